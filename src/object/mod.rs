@@ -1,0 +1,1 @@
+//! Objects: meshes, signed distance, surface samples, convex pieces.

@@ -1,0 +1,1 @@
+//! MuJoCo scenes: two hands plus an object.
