@@ -1,1 +1,6 @@
-mod smoke { #[test] fn loads() {} }
+//! One integration-test binary (links once: cheap on 2 cores).
+mod common;
+mod hand;
+mod object;
+mod scene;
+mod cli;

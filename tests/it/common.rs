@@ -1,0 +1,45 @@
+//! Helpers shared by the integration tests.
+#![allow(dead_code)]
+use std::path::PathBuf;
+
+/// The repository root.
+pub fn repo_root() -> PathBuf {
+    PathBuf::from(env!("CARGO_MANIFEST_DIR"))
+}
+
+/// `../shared/assets` beside this checkout (reference data of the workplace), or
+/// `$DUALGRASP_ASSETS`. Users do not have it: tests that need it call this and return
+/// early, printing why, when it is absent.
+pub fn shared_assets() -> Option<PathBuf> {
+    let dir = std::env::var_os("DUALGRASP_ASSETS")
+        .map(PathBuf::from)
+        .unwrap_or_else(|| repo_root().join("..").join("shared").join("assets"));
+    if dir.is_dir() {
+        Some(dir)
+    } else {
+        eprintln!("skipped: reference assets not found at {} (set DUALGRASP_ASSETS)", dir.display());
+        None
+    }
+}
+
+/// The YCB meshes installed by `pipeline fetch-ycb` (`scripts/setup.sh --with-ycb` puts them
+/// in `.cache/ycb`), or `$DUALGRASP_YCB`. Tests that need them skip when absent.
+pub fn ycb_dir() -> Option<PathBuf> {
+    let dir = std::env::var_os("DUALGRASP_YCB")
+        .map(PathBuf::from)
+        .unwrap_or_else(|| repo_root().join(".cache").join("ycb"));
+    if dir.join("025_mug.stl").is_file() {
+        Some(dir)
+    } else {
+        eprintln!("skipped: YCB meshes not found in {} (run `scripts/setup.sh --with-ycb`)", dir.display());
+        None
+    }
+}
+
+/// A fresh empty directory under target/ for one test.
+pub fn temp_dir(name: &str) -> PathBuf {
+    let dir = repo_root().join("target").join("test-tmp").join(name);
+    let _ = std::fs::remove_dir_all(&dir);
+    std::fs::create_dir_all(&dir).unwrap();
+    dir
+}
