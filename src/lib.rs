@@ -1,4 +1,9 @@
 //! dualgrasp: bimanual dexterous grasp synthesis for two Shadow hands, validated in MuJoCo.
+//!
+//! One module a concern (see docs/ARCHITECTURE.md): [`hand`] (models, kinematics),
+//! [`object`] (meshes, signed distance, convex pieces), [`scene`] (MuJoCo scenes),
+//! [`ycb`] (installing the YCB scans).
 pub mod hand;
 pub mod object;
 pub mod scene;
+pub mod ycb;
