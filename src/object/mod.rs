@@ -1,1 +1,32 @@
-//! Objects: meshes, signed distance, surface samples, convex pieces.
+//! Objects: meshes (OBJ/STL/PLY) validated with clear errors, centred and scaled; a signed
+//! distance grid (positive outside, gradient = outward normal) robust to open scans; evenly
+//! spread surface samples; convex pieces for MuJoCo; embedded default objects. Grids and
+//! decompositions are cached on disk.
+mod cache;
+mod convex;
+mod embedded;
+mod error;
+mod io;
+mod mesh;
+mod model;
+mod placement;
+mod ply;
+mod pseudo_normal;
+mod sampling;
+mod sdf;
+mod sdf_cache;
+mod validate;
+mod winding;
+
+pub use convex::{decompose, ConvexDecomposition, ConvexParams};
+pub use embedded::{embedded, embedded_objects, EMBEDDED_NAMES};
+pub use error::ObjectError;
+pub use io::{load_mesh, load_mesh_with_report, SUPPORTED_EXTENSIONS};
+pub use mesh::{Bounds, Mesh, Topology};
+pub use model::{ObjectInput, ObjectModel, ObjectOptions, ObjectSource};
+pub use placement::{place, Placement, Scaling, Units, MAX_METRIC_DIAGONAL};
+pub use sampling::{sample_surface, SurfacePoint, DEFAULT_SURFACE_POINTS};
+pub use sdf::{SdfGrid, SdfParams, SignStats};
+pub use sdf_cache::sdf_cached;
+pub use validate::{is_degenerate, validate_mesh, LoadReport, DEGENERATE_SINE, MAX_DEGENERATE_FRACTION};
+pub use winding::{exact_distance, winding_number};

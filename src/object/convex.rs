@@ -1,0 +1,135 @@
+//! Convex decomposition for MuJoCo collision: parry3d's VHACD, one convex hull mesh a piece,
+//! capped in count and vertex number, slivers dropped, cached on disk.
+use super::cache;
+use super::error::ObjectError;
+use super::mesh::Mesh;
+use nalgebra::Point3;
+use parry3d_f64::transformation::vhacd::{VHACDParameters, VHACD};
+use std::path::Path;
+
+/// Decomposition settings.
+#[derive(Debug, Clone, Copy, PartialEq, serde::Serialize, serde::Deserialize)]
+pub struct ConvexParams {
+    /// VHACD voxel resolution along the longest axis (default 64).
+    pub resolution: u32,
+    /// Largest number of pieces VHACD may produce (default 48).
+    pub max_pieces: u32,
+    /// Vertex cap per hull (MuJoCo meshes stay small; default 200).
+    pub max_hull_vertices: usize,
+    /// Pieces with less than this fraction of the total hull volume are dropped (default 1e-3).
+    pub min_volume_fraction: f64,
+}
+
+impl Default for ConvexParams {
+    fn default() -> Self {
+        ConvexParams { resolution: 64, max_pieces: 48, max_hull_vertices: 200, min_volume_fraction: 1e-3 }
+    }
+}
+
+/// The convex pieces of an object, each a closed outward convex hull in the object frame.
+#[derive(Debug, Clone, PartialEq)]
+pub struct ConvexDecomposition {
+    /// The hulls.
+    pub pieces: Vec<Mesh>,
+    /// Whether they were read from the cache rather than computed.
+    pub from_cache: bool,
+    /// Pieces dropped as slivers.
+    pub dropped: usize,
+}
+
+const MAGIC: &[u8; 8] = b"DGCVX001";
+
+/// Decomposes `mesh` (named `name` in errors), reading and writing `cache_dir` when given.
+pub fn decompose(mesh: &Mesh, name: &str, params: &ConvexParams, cache_dir: Option<&Path>) -> Result<ConvexDecomposition, ObjectError> {
+    let path = cache_dir.map(|dir| cache::path(dir, "convex", &cache::key(&[MAGIC, &cache::mesh_bytes(mesh), &serde_json::to_vec(params).expect("plain data")])));
+    if let Some(path) = &path {
+        if let Some(pieces) = cache::read(path).and_then(|b| decode(&b)) {
+            return Ok(ConvexDecomposition { pieces, from_cache: true, dropped: 0 });
+        }
+    }
+    let (pieces, dropped) = compute(mesh, name, params)?;
+    if let Some(path) = &path {
+        cache::write(path, &encode(&pieces))?;
+    }
+    Ok(ConvexDecomposition { pieces, from_cache: false, dropped })
+}
+
+fn compute(mesh: &Mesh, name: &str, params: &ConvexParams) -> Result<(Vec<Mesh>, usize), ObjectError> {
+    let fail = |reason: String| ObjectError::Decomposition { name: name.into(), reason };
+    if params.resolution < 8 || params.max_pieces == 0 || params.max_hull_vertices < 4 {
+        return Err(fail(format!("invalid parameters {params:?} (resolution ≥ 8, max_pieces ≥ 1, max_hull_vertices ≥ 4)")));
+    }
+    let vhacd_params = VHACDParameters { resolution: params.resolution, max_convex_hulls: params.max_pieces, ..Default::default() };
+    let hulls = std::panic::catch_unwind(|| {
+        let d = VHACD::decompose(&vhacd_params, &mesh.vertices, &mesh.faces, true);
+        d.compute_exact_convex_hulls(&mesh.vertices, &mesh.faces)
+    })
+    .map_err(|_| fail("VHACD panicked (is the mesh degenerate or flat?)".into()))?;
+    let mut pieces: Vec<(Mesh, f64)> = hulls
+        .into_iter()
+        .filter(|(v, f)| v.len() >= 4 && !f.is_empty())
+        .map(|(v, f)| {
+            let hull = cap_vertices(Mesh::new(v, f), params.max_hull_vertices);
+            let vol = hull.signed_volume();
+            (hull, vol)
+        })
+        .collect();
+    let total: f64 = pieces.iter().map(|(_, v)| v.abs()).sum();
+    let before = pieces.len();
+    pieces.retain(|(_, v)| v.abs() > params.min_volume_fraction * total && v.abs() > 0.0);
+    let dropped = before - pieces.len();
+    if pieces.is_empty() {
+        return Err(fail("no convex piece with a positive volume (is the mesh flat or open everywhere?)".into()));
+    }
+    Ok((
+        pieces
+            .into_iter()
+            .map(|(mut m, v)| {
+                if v < 0.0 {
+                    m.flip();
+                }
+                m
+            })
+            .collect(),
+        dropped,
+    ))
+}
+
+/// Keeps at most `max` hull vertices (farthest-point subset) and re-hulls.
+fn cap_vertices(hull: Mesh, max: usize) -> Mesh {
+    if hull.vertices.len() <= max {
+        return hull;
+    }
+    let pts = &hull.vertices;
+    let mut nearest = vec![f64::INFINITY; pts.len()];
+    let mut keep: Vec<Point3<f64>> = Vec::with_capacity(max);
+    let mut next = 0;
+    for _ in 0..max {
+        keep.push(pts[next]);
+        let mut best = (0.0, 0);
+        for (i, q) in pts.iter().enumerate() {
+            nearest[i] = nearest[i].min((q - pts[next]).norm_squared());
+            if nearest[i] > best.0 {
+                best = (nearest[i], i);
+            }
+        }
+        next = best.1;
+    }
+    let (v, f) = parry3d_f64::transformation::convex_hull(&keep);
+    Mesh::new(v, f)
+}
+
+fn encode(pieces: &[Mesh]) -> Vec<u8> {
+    let plain: Vec<(Vec<[f64; 3]>, &Vec<[u32; 3]>)> = pieces.iter().map(|m| (m.vertices.iter().map(|p| [p.x, p.y, p.z]).collect(), &m.faces)).collect();
+    let mut out = MAGIC.to_vec();
+    out.extend(serde_json::to_vec(&plain).expect("plain data"));
+    out
+}
+
+fn decode(b: &[u8]) -> Option<Vec<Mesh>> {
+    if b.len() < 8 || &b[..8] != MAGIC {
+        return None;
+    }
+    let plain: Vec<(Vec<[f64; 3]>, Vec<[u32; 3]>)> = serde_json::from_slice(&b[8..]).ok()?;
+    Some(plain.into_iter().map(|(v, f)| Mesh::new(v.into_iter().map(Point3::from).collect(), f)).collect())
+}

@@ -1,0 +1,185 @@
+//! The object model: a prepared mesh with its signed distance grid, surface samples and
+//! (on first use) convex pieces.
+use super::convex::{decompose, ConvexDecomposition, ConvexParams};
+use super::embedded::{embedded, EMBEDDED_NAMES};
+use super::error::ObjectError;
+use super::io::load_mesh_with_report;
+use super::mesh::{Bounds, Mesh};
+use super::placement::{place, Placement, Scaling, Units};
+use super::sampling::{sample_surface, SurfacePoint, DEFAULT_SURFACE_POINTS};
+use super::sdf::{SdfGrid, SdfParams};
+use super::sdf_cache::sdf_cached;
+use super::validate::{validate_mesh, LoadReport};
+use std::path::PathBuf;
+use std::sync::OnceLock;
+
+/// Where an object's mesh comes from.
+#[derive(Debug, Clone, PartialEq)]
+pub enum ObjectSource {
+    /// A mesh file (OBJ, STL, PLY).
+    File(PathBuf),
+    /// One of the embedded objects ([`EMBEDDED_NAMES`]).
+    Embedded(String),
+    /// A mesh handed over in memory.
+    Memory,
+}
+
+/// What to load: a file, an embedded object, or a mesh already in memory.
+#[derive(Debug, Clone)]
+pub enum ObjectInput {
+    /// A mesh file.
+    File(PathBuf),
+    /// An embedded object by name.
+    Embedded(String),
+    /// A mesh in memory (validated like a file).
+    Mesh(Mesh),
+}
+
+impl ObjectInput {
+    /// `embedded:<name>` or a bare embedded name selects an embedded object; anything else is a path.
+    pub fn parse(s: &str) -> ObjectInput {
+        let name = s.strip_prefix("embedded:").unwrap_or(s);
+        if EMBEDDED_NAMES.contains(&name) {
+            ObjectInput::Embedded(name.into())
+        } else {
+            ObjectInput::File(s.into())
+        }
+    }
+}
+
+impl From<PathBuf> for ObjectInput {
+    fn from(p: PathBuf) -> Self {
+        ObjectInput::File(p)
+    }
+}
+impl From<&std::path::Path> for ObjectInput {
+    fn from(p: &std::path::Path) -> Self {
+        ObjectInput::File(p.into())
+    }
+}
+impl From<Mesh> for ObjectInput {
+    fn from(m: Mesh) -> Self {
+        ObjectInput::Mesh(m)
+    }
+}
+
+/// Settings for preparing an object.
+#[derive(Debug, Clone, PartialEq)]
+pub struct ObjectOptions {
+    /// Where grids and decompositions are cached (`None`: always compute).
+    pub cache_dir: Option<PathBuf>,
+    /// Units of the file's coordinates (used with [`Scaling::Metric`]).
+    pub units: Units,
+    /// Signed distance grid layout.
+    pub sdf: SdfParams,
+    /// Number of surface points (default 2000).
+    pub n_surface: usize,
+    /// Candidates drawn per kept surface point before farthest-point thinning (default 10).
+    pub oversample: usize,
+    /// Seed of the surface sampler.
+    pub seed: u64,
+    /// Convex decomposition settings.
+    pub convex: ConvexParams,
+}
+
+impl Default for ObjectOptions {
+    fn default() -> Self {
+        ObjectOptions { cache_dir: None, units: Units::Metres, sdf: SdfParams::default(), n_surface: DEFAULT_SURFACE_POINTS, oversample: 10, seed: 0, convex: ConvexParams::default() }
+    }
+}
+
+/// A prepared object, in its own frame (bounding-box centre at the origin, metres).
+///
+/// The mesh, grid and surface points are computed by [`ObjectModel::load`]; the convex
+/// pieces only on the first call of [`ObjectModel::convex`] (the optimiser never needs them).
+#[derive(Debug)]
+pub struct ObjectModel {
+    /// Name used in reports and errors.
+    pub name: String,
+    /// Where the mesh came from.
+    pub source: ObjectSource,
+    /// The centred, scaled mesh.
+    pub mesh: Mesh,
+    /// What loading found (degenerate faces dropped, holes).
+    pub report: LoadReport,
+    /// File coordinates → object frame.
+    pub placement: Placement,
+    /// How the object was sized.
+    pub scaling: Scaling,
+    /// Bounding box in the object frame.
+    pub bounds: Bounds,
+    /// Signed distance grid (positive outside).
+    pub sdf: SdfGrid,
+    /// Whether the grid came from the cache.
+    pub sdf_from_cache: bool,
+    /// Evenly spread surface points with outward normals.
+    pub surface: Vec<SurfacePoint>,
+    convex_params: ConvexParams,
+    cache_dir: Option<PathBuf>,
+    convex: OnceLock<ConvexDecomposition>,
+}
+
+impl ObjectModel {
+    /// Loads, validates, centres and scales the mesh, then builds (or reads from the cache)
+    /// its signed distance grid and samples its surface.
+    pub fn load(input: impl Into<ObjectInput>, name: &str, scaling: Scaling, options: &ObjectOptions) -> Result<ObjectModel, ObjectError> {
+        let (source, file, mesh, report) = match input.into() {
+            ObjectInput::File(path) => {
+                let (mesh, report) = load_mesh_with_report(&path)?;
+                let file = path.display().to_string();
+                (ObjectSource::File(path), file, mesh, report)
+            }
+            ObjectInput::Embedded(n) => {
+                let file = format!("embedded:{n}");
+                let mesh = embedded(&n).ok_or_else(|| ObjectError::NotFound { file: format!("{file} (embedded objects: {})", EMBEDDED_NAMES.join(", ")) })?;
+                let (mesh, report) = validate_mesh(&file, mesh)?;
+                (ObjectSource::Embedded(n), file, mesh, report)
+            }
+            ObjectInput::Mesh(m) => {
+                let file = format!("{name} (in memory)");
+                let (mesh, report) = validate_mesh(&file, m)?;
+                (ObjectSource::Memory, file, mesh, report)
+            }
+        };
+        if options.n_surface == 0 {
+            return Err(ObjectError::InvalidOption { file, reason: "n_surface must be at least 1".into() });
+        }
+        if !(options.sdf.voxel > 0.0 && options.sdf.voxel.is_finite()) {
+            return Err(ObjectError::InvalidOption { file, reason: format!("grid voxel must be positive, got {}", options.sdf.voxel) });
+        }
+        let mut mesh = mesh;
+        let placement = place(&file, &mut mesh, options.units, scaling)?;
+        let (sdf, sdf_from_cache) = sdf_cached(&mesh, &options.sdf, options.cache_dir.as_deref())?;
+        let mut surface = sample_surface(&mesh, options.n_surface, options.oversample, options.seed);
+        // Trust the grid's sign over the face orientation of a scan.
+        for s in &mut surface {
+            if sdf.query(&s.position).1.dot(&s.normal) < 0.0 {
+                s.normal = -s.normal;
+            }
+        }
+        Ok(ObjectModel {
+            name: name.into(),
+            source,
+            bounds: mesh.bounds(),
+            mesh,
+            report,
+            placement,
+            scaling,
+            sdf,
+            sdf_from_cache,
+            surface,
+            convex_params: options.convex,
+            cache_dir: options.cache_dir.clone(),
+            convex: OnceLock::new(),
+        })
+    }
+
+    /// The convex pieces, decomposed (or read from the cache) on the first call.
+    pub fn convex(&self) -> Result<&ConvexDecomposition, ObjectError> {
+        if let Some(c) = self.convex.get() {
+            return Ok(c);
+        }
+        let c = decompose(&self.mesh, &self.name, &self.convex_params, self.cache_dir.as_deref())?;
+        Ok(self.convex.get_or_init(|| c))
+    }
+}

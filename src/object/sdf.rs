@@ -1,0 +1,240 @@
+//! A signed distance grid: exact unsigned distances at the nodes, signs robust to open scans,
+//! trilinear interpolation. Positive outside, negative inside; gradient = outward normal.
+use super::mesh::Mesh;
+use super::pseudo_normal::PseudoNormals;
+use super::winding::WindingTree;
+use nalgebra::{Point3, Vector3};
+use parry3d_f64::query::PointQueryWithLocation;
+use rayon::prelude::*;
+use std::collections::VecDeque;
+
+/// How the grid is laid out.
+#[derive(Debug, Clone, Copy, PartialEq, serde::Serialize, serde::Deserialize)]
+pub struct SdfParams {
+    /// Node spacing, metres (default 1 mm).
+    pub voxel: f64,
+    /// Margin around the bounding box covered by the grid, metres (default 2 cm; at least
+    /// three voxels are always added).
+    pub padding: f64,
+    /// Upper bound on the node count; the voxel grows to respect it (default 2^24).
+    pub max_nodes: usize,
+}
+
+impl Default for SdfParams {
+    fn default() -> Self {
+        SdfParams { voxel: 0.001, padding: 0.02, max_nodes: 1 << 24 }
+    }
+}
+
+/// How the signs were settled, for reports and tests.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, serde::Serialize, serde::Deserialize)]
+pub struct SignStats {
+    /// Nodes whose sign came from the closest-point pseudo-normal alone.
+    pub by_normal: usize,
+    /// Nodes where normal, flood fill or a neighbour disagreed, settled by the winding number.
+    pub by_winding: usize,
+    /// Nodes reached by the outside flood fill.
+    pub flooded: usize,
+}
+
+/// A regular grid of signed distances (f32 at the nodes).
+///
+/// Node (i, j, k) sits at `origin + voxel · (i, j, k)`; values are stored x fastest.
+#[derive(Debug, Clone, PartialEq)]
+pub struct SdfGrid {
+    origin: Point3<f64>,
+    voxel: f64,
+    inv_voxel: f64,
+    dims: [usize; 3],
+    values: Vec<f32>,
+    /// How the signs were settled when the grid was built.
+    pub stats: SignStats,
+}
+
+/// Far nodes (flood-fill domain) are farther than this many voxels from the surface.
+const FAR_VOXELS: f64 = 1.5;
+
+impl SdfGrid {
+    /// Number of nodes along x, y, z.
+    pub fn dims(&self) -> [usize; 3] {
+        self.dims
+    }
+    /// Node spacing, metres.
+    pub fn voxel(&self) -> f64 {
+        self.voxel
+    }
+    /// Position of node (0, 0, 0).
+    pub fn origin(&self) -> Point3<f64> {
+        self.origin
+    }
+    /// The node values (x fastest, then y, then z).
+    pub fn values(&self) -> &[f32] {
+        &self.values
+    }
+    /// Largest corner of the grid box.
+    pub fn max_corner(&self) -> Point3<f64> {
+        self.origin + Vector3::from(self.dims.map(|n| (n - 1) as f64)) * self.voxel
+    }
+
+    /// Assembles a grid from its parts (used by the cache reader).
+    pub(crate) fn from_parts(origin: Point3<f64>, voxel: f64, dims: [usize; 3], values: Vec<f32>, stats: SignStats) -> Option<Self> {
+        let ok = voxel > 0.0 && voxel.is_finite() && dims.iter().all(|&n| n >= 2) && values.len() == dims.iter().product::<usize>();
+        ok.then(|| SdfGrid { origin, voxel, inv_voxel: 1.0 / voxel, dims, values, stats })
+    }
+
+    /// Signed distance at `p` (metres; positive outside) and its gradient (≈ unit outward
+    /// normal: the exact derivative of the trilinear interpolant). Outside the grid box the
+    /// value is the distance to the box plus the value at the clamped point, so it stays
+    /// positive and grows away from the object. No allocation.
+    #[inline]
+    pub fn query(&self, p: &Point3<f64>) -> (f64, Vector3<f64>) {
+        let mut cell = [0usize; 3];
+        let mut t = [0.0f64; 3];
+        let mut outside = Vector3::zeros();
+        let mut clamped = [false; 3];
+        for a in 0..3 {
+            let u = (p[a] - self.origin[a]) * self.inv_voxel;
+            let top = (self.dims[a] - 1) as f64;
+            let uc = u.clamp(0.0, top);
+            if uc != u {
+                clamped[a] = true;
+                outside[a] = (u - uc) * self.voxel;
+            }
+            let i = (uc as usize).min(self.dims[a] - 2);
+            cell[a] = i;
+            t[a] = uc - i as f64;
+        }
+        let (nx, nxy) = (self.dims[0], self.dims[0] * self.dims[1]);
+        let base = cell[0] + nx * cell[1] + nxy * cell[2];
+        let v = &self.values;
+        let c = |o: usize| v[base + o] as f64;
+        let (c000, c100, c010, c110) = (c(0), c(1), c(nx), c(nx + 1));
+        let (c001, c101, c011, c111) = (c(nxy), c(nxy + 1), c(nxy + nx), c(nxy + nx + 1));
+        let [tx, ty, tz] = t;
+        // Along x first, then y, then z.
+        let c00 = c000 + tx * (c100 - c000);
+        let c10 = c010 + tx * (c110 - c010);
+        let c01 = c001 + tx * (c101 - c001);
+        let c11 = c011 + tx * (c111 - c011);
+        let c0 = c00 + ty * (c10 - c00);
+        let c1 = c01 + ty * (c11 - c01);
+        let value = c0 + tz * (c1 - c0);
+        let dx0 = (c100 - c000) + ty * ((c110 - c010) - (c100 - c000));
+        let dx1 = (c101 - c001) + ty * ((c111 - c011) - (c101 - c001));
+        let gx = dx0 + tz * (dx1 - dx0);
+        let gy = (c10 - c00) + tz * ((c11 - c01) - (c10 - c00));
+        let gz = c1 - c0;
+        let mut grad = Vector3::new(gx, gy, gz) * self.inv_voxel;
+        if clamped[0] || clamped[1] || clamped[2] {
+            let e = outside.norm();
+            for a in 0..3 {
+                if clamped[a] {
+                    grad[a] = 0.0;
+                }
+            }
+            return (value + e, grad + outside / e);
+        }
+        (value, grad)
+    }
+
+    /// Signed distance only (see [`SdfGrid::query`]).
+    #[inline]
+    pub fn distance(&self, p: &Point3<f64>) -> f64 {
+        self.query(p).0
+    }
+
+    /// Builds the grid for `mesh` (see the module notes on signs). Uses all rayon threads.
+    pub fn build(mesh: &Mesh, params: &SdfParams) -> SdfGrid {
+        let b = mesh.bounds();
+        let pad_of = |h: f64| params.padding.max(3.0 * h);
+        let mut h = params.voxel;
+        let count = |h: f64| b.extent().map(|e| ((e + 2.0 * pad_of(h)) / h).ceil() as usize + 1);
+        while count(h).iter().product::<usize>() > params.max_nodes {
+            h *= 1.05;
+        }
+        let n = count(h);
+        let dims = [n.x, n.y, n.z];
+        let origin = b.center() - Vector3::from(dims.map(|k| (k - 1) as f64)) * h * 0.5;
+        let node = |i: usize| -> Point3<f64> {
+            let (x, y, z) = (i % dims[0], (i / dims[0]) % dims[1], i / (dims[0] * dims[1]));
+            origin + Vector3::new(x as f64, y as f64, z as f64) * h
+        };
+
+        // 1. Exact unsigned distance and the pseudo-normal sign at every node.
+        let trimesh = mesh.to_trimesh();
+        let normals = PseudoNormals::new(mesh);
+        let total = dims.iter().product::<usize>();
+        let mut dist = vec![0.0f64; total];
+        let mut sign = vec![0i8; total];
+        dist.par_chunks_mut(dims[0]).zip(sign.par_chunks_mut(dims[0])).enumerate().for_each(|(row, (d, s))| {
+            let mut bound = f64::MAX;
+            for x in 0..dims[0] {
+                let p = node(row * dims[0] + x);
+                // The previous node is one voxel away: the distance grows by at most h.
+                let found = trimesh
+                    .project_local_point_and_get_location_with_max_dist(&p, false, bound)
+                    .or_else(|| trimesh.project_local_point_and_get_location_with_max_dist(&p, false, f64::MAX));
+                let (proj, (f, loc)) = found.expect("a mesh with faces has a closest point");
+                d[x] = (proj.point - p).norm();
+                s[x] = normals.sign(mesh, &p, &proj.point, f, &loc);
+                bound = d[x] + h * 1.001 + 1e-12;
+            }
+        });
+
+        // 2. Flood "outside" from the border through nodes far from the surface.
+        let far = FAR_VOXELS * h;
+        let mut flooded = vec![false; total];
+        let mut queue = VecDeque::new();
+        for i in 0..total {
+            let (x, y, z) = (i % dims[0], (i / dims[0]) % dims[1], i / (dims[0] * dims[1]));
+            let border = x == 0 || y == 0 || z == 0 || x + 1 == dims[0] || y + 1 == dims[1] || z + 1 == dims[2];
+            if border && dist[i] > far {
+                flooded[i] = true;
+                queue.push_back(i);
+            }
+        }
+        let strides = [1isize, dims[0] as isize, (dims[0] * dims[1]) as isize];
+        let neighbours = |i: usize| {
+            let c = [i % dims[0], (i / dims[0]) % dims[1], i / (dims[0] * dims[1])];
+            let mut out = [usize::MAX; 6];
+            for a in 0..3 {
+                if c[a] > 0 {
+                    out[2 * a] = (i as isize - strides[a]) as usize;
+                }
+                if c[a] + 1 < dims[a] {
+                    out[2 * a + 1] = (i as isize + strides[a]) as usize;
+                }
+            }
+            out
+        };
+        while let Some(i) = queue.pop_front() {
+            for j in neighbours(i) {
+                if j != usize::MAX && !flooded[j] && dist[j] > far {
+                    flooded[j] = true;
+                    queue.push_back(j);
+                }
+            }
+        }
+
+        // 3. Where the pseudo-normal disagrees with the flood fill (far nodes) or with a
+        //    neighbour it cannot be separated from by the surface (d_a + d_b > h), ask the
+        //    winding number.
+        let suspect: Vec<usize> = (0..total)
+            .into_par_iter()
+            .filter(|&i| {
+                if dist[i] > far && (flooded[i] != (sign[i] > 0)) {
+                    return true;
+                }
+                neighbours(i).iter().any(|&j| j != usize::MAX && sign[j] != sign[i] && dist[i] + dist[j] > h * 1.0001)
+            })
+            .collect();
+        let tree = WindingTree::new(mesh);
+        let settled: Vec<i8> = suspect.par_iter().map(|&i| if tree.winding_number(&node(i)) > 0.5 { -1 } else { 1 }).collect();
+        for (&i, &s) in suspect.iter().zip(&settled) {
+            sign[i] = s;
+        }
+        let stats = SignStats { by_normal: total - suspect.len(), by_winding: suspect.len(), flooded: flooded.iter().filter(|&&f| f).count() };
+        let values = dist.iter().zip(&sign).map(|(&d, &s)| (d * s as f64) as f32).collect();
+        SdfGrid { origin, voxel: h, inv_voxel: 1.0 / h, dims, values, stats }
+    }
+}
