@@ -1,0 +1,269 @@
+<!--
+  dualgrasp: Shadow Hand E3M5, RIGHT hand, without forearm and wrist.
+
+  Written for dualgrasp (see models/README.md). Link offsets, joint axes and joint
+  limits are the public kinematic facts of the E3M5 hand; the collision geometry is our
+  own set of primitives (capsules, spheres, boxes) sized from the real link dimensions.
+  The grasp optimiser (src/hand) reads every number from this file through MuJoCo's
+  compiler, so Rust and MuJoCo use exactly the same kinematics and geoms.
+
+  Frames: the root body is the palm, same frame as the Shadow palm link: z from the wrist
+  toward the fingers, -y out of the palm (palmar side), thumb on the +x side for this hand.
+  The free joint rh_root is the 6-DoF floating wrist.
+
+  Names: every body, joint, geom, site, actuator and default class starts with rh_.
+  Mirroring: the left hand file is generated from this one by mirroring through the palm's x = 0 plane.
+  Mirror-sensitive attributes are only pos, quat, axis and fromto (the generator
+  rewrites exactly these), so write no euler/xyaxes/zaxis here.
+-->
+<mujoco model="rh_shadow_hand">
+  <compiler angle="radian" autolimits="true"/>
+
+  <default>
+    <default class="rh_hand">
+      <!--
+        Joint dynamics. armature 0.001 kg m^2 stands for the reflected inertia of the
+        tendon drive; with it the stiffest actuator below (kp 4 N m/rad) has a natural
+        frequency sqrt(kp/armature) of about 63 rad/s, so omega*dt = 0.25 at dt 0.004
+        (explicit stiffness is stable well below 2). damping 0.1 N m s/rad gives a
+        damping ratio c / (2 sqrt(kp armature)) of about 0.8 (treated implicitly by the
+        implicit/implicitfast integrators).
+      -->
+      <joint type="hinge" damping="0.1" armature="0.001"/>
+      <geom contype="1" conaffinity="1" condim="4" friction="1 0.02 0.0001" rgba="0.2 0.2 0.22 1"/>
+      <site group="4" size="0.002" rgba="1 0.3 0.1 1"/>
+      <!--
+        Position actuators, one per finger joint, ctrlrange = joint range (written on each
+        actuator). Why these gains: the validator holds a grasp by commanding targets
+        beyond the contact configuration (squeeze = 1.1 q, i.e. a joint error of about
+        0.1 rad). Holding 1 kg with two hands needs about 9.8 N / (mu 0.6 * 8 contacts),
+        i.e. about 2 N normal force per contact; at the 0.05-0.09 m lever of a finger that
+        is 0.1-0.2 N m per flexion joint. kp 4 N m/rad gives 0.4 N m at 0.1 rad error
+        (2-4x margin), and forcerange +-2 N m caps a fingertip at roughly 20-40 N, in the
+        range of the real hand. Abduction and thumb-base joints carry less load: kp 2,
+        +-1 N m.
+      -->
+      <position kp="4" forcerange="-2 2"/>
+      <default class="rh_flex">
+        <position kp="4" forcerange="-2 2"/>
+      </default>
+      <default class="rh_side">
+        <position kp="2" forcerange="-1 1"/>
+      </default>
+
+      <!-- Joint limits of the E3M5 hand (radians). -->
+      <default class="rh_knuckle">
+        <joint axis="0 -1 0" range="-0.349066 0.349066"/>
+      </default>
+      <default class="rh_proximal">
+        <joint axis="1 0 0" range="-0.261799 1.5708"/>
+      </default>
+      <default class="rh_middle_distal">
+        <joint axis="1 0 0" range="0 1.5708"/>
+      </default>
+      <default class="rh_metacarpal">
+        <joint axis="0.573576 0 0.819152" range="0 0.785398"/>
+      </default>
+      <default class="rh_thbase">
+        <joint axis="0 0 -1" range="-1.0472 1.0472"/>
+      </default>
+      <default class="rh_thproximal">
+        <joint axis="1 0 0" range="0 1.22173"/>
+      </default>
+      <default class="rh_thhub">
+        <joint axis="1 0 0" range="-0.20944 0.20944"/>
+      </default>
+      <default class="rh_thmiddle">
+        <joint axis="0 -1 0" range="-0.698132 0.698132"/>
+      </default>
+      <default class="rh_thdistal">
+        <joint axis="1 0 0" range="-0.261799 1.5708"/>
+      </default>
+    </default>
+  </default>
+
+  <worldbody>
+    <body name="rh_palm" childclass="rh_hand">
+      <freejoint name="rh_root"/>
+      <inertial mass="0.3" pos="0 0 0.035" diaginertia="0.00036 0.00053 0.00019"/>
+      <!--
+        Palm: a back plate over the whole palm, a palmar block under the middle, ring and
+        first finger bases, a small block under the first finger knuckle, the thumb-side
+        heel and the little-finger-side heel. The region in front of the back plate
+        between the heel and the first finger (thenar side) is left open for the thumb.
+      -->
+      <geom name="rh_palm_back" type="box" size="0.032 0.004 0.048" pos="0.01 0.008 0.04"/>
+      <geom name="rh_palm_core" type="box" size="0.02 0.008 0.048" pos="-0.002 -0.004 0.04"/>
+      <geom name="rh_palm_ffbase" type="box" size="0.012 0.008 0.007" pos="0.03 -0.004 0.081"/>
+      <geom name="rh_palm_heel" type="box" size="0.011 0.011 0.011" pos="0.031 -0.007 0.002"/>
+      <geom name="rh_palm_lfheel" type="box" size="0.0095 0.011 0.018" pos="-0.0315 0 0.01"/>
+      <site name="rh_grasp_site" pos="0 -0.035 0.09"/>
+
+      <!-- First finger. -->
+      <body name="rh_ffknuckle" pos="0.033 0 0.095">
+        <inertial mass="0.008" pos="0 0 0" diaginertia="2.6e-07 2.6e-07 3.2e-07"/>
+        <joint name="rh_FFJ4" class="rh_knuckle"/>
+        <geom name="rh_ffknuckle" type="sphere" size="0.009"/>
+        <body name="rh_ffproximal">
+          <inertial mass="0.03" pos="0 0 0.0225" diaginertia="9.8e-06 1e-05 1.8e-06"/>
+          <joint name="rh_FFJ3" class="rh_proximal"/>
+          <geom name="rh_ffproximal" type="capsule" size="0.0095" fromto="0 0 0.005 0 0 0.04"/>
+          <body name="rh_ffmiddle" pos="0 0 0.045">
+            <inertial mass="0.017" pos="0 0 0.0125" diaginertia="2.6e-06 2.7e-06 8.7e-07"/>
+            <joint name="rh_FFJ2" class="rh_middle_distal"/>
+            <geom name="rh_ffmiddle" type="capsule" size="0.009" fromto="0 0 0.003 0 0 0.022"/>
+            <body name="rh_ffdistal" pos="0 0 0.025">
+              <inertial mass="0.013" pos="0 0 0.013" diaginertia="1.1e-06 1.3e-06 5.3e-07"/>
+              <joint name="rh_FFJ1" class="rh_middle_distal"/>
+              <geom name="rh_ffdistal" type="capsule" size="0.008" fromto="0 0 0.006 0 0 0.024"/>
+              <site name="rh_fftip" pos="0 -0.004 0.024"/>
+            </body>
+          </body>
+        </body>
+      </body>
+
+      <!-- Middle finger. -->
+      <body name="rh_mfknuckle" pos="0.011 0 0.099">
+        <inertial mass="0.008" pos="0 0 0" diaginertia="2.6e-07 2.6e-07 3.2e-07"/>
+        <joint name="rh_MFJ4" class="rh_knuckle"/>
+        <geom name="rh_mfknuckle" type="sphere" size="0.009"/>
+        <body name="rh_mfproximal">
+          <inertial mass="0.03" pos="0 0 0.0225" diaginertia="9.8e-06 1e-05 1.8e-06"/>
+          <joint name="rh_MFJ3" class="rh_proximal"/>
+          <geom name="rh_mfproximal" type="capsule" size="0.0095" fromto="0 0 0.005 0 0 0.04"/>
+          <body name="rh_mfmiddle" pos="0 0 0.045">
+            <inertial mass="0.017" pos="0 0 0.0125" diaginertia="2.6e-06 2.7e-06 8.7e-07"/>
+            <joint name="rh_MFJ2" class="rh_middle_distal"/>
+            <geom name="rh_mfmiddle" type="capsule" size="0.009" fromto="0 0 0.003 0 0 0.022"/>
+            <body name="rh_mfdistal" pos="0 0 0.025">
+              <inertial mass="0.013" pos="0 0 0.013" diaginertia="1.1e-06 1.3e-06 5.3e-07"/>
+              <joint name="rh_MFJ1" class="rh_middle_distal"/>
+              <geom name="rh_mfdistal" type="capsule" size="0.008" fromto="0 0 0.006 0 0 0.024"/>
+              <site name="rh_mftip" pos="0 -0.004 0.024"/>
+            </body>
+          </body>
+        </body>
+      </body>
+
+      <!-- Ring finger (its abduction axis points the other way than first/middle). -->
+      <body name="rh_rfknuckle" pos="-0.011 0 0.095">
+        <inertial mass="0.008" pos="0 0 0" diaginertia="2.6e-07 2.6e-07 3.2e-07"/>
+        <joint name="rh_RFJ4" class="rh_knuckle" axis="0 1 0"/>
+        <geom name="rh_rfknuckle" type="sphere" size="0.009"/>
+        <body name="rh_rfproximal">
+          <inertial mass="0.03" pos="0 0 0.0225" diaginertia="9.8e-06 1e-05 1.8e-06"/>
+          <joint name="rh_RFJ3" class="rh_proximal"/>
+          <geom name="rh_rfproximal" type="capsule" size="0.0095" fromto="0 0 0.005 0 0 0.04"/>
+          <body name="rh_rfmiddle" pos="0 0 0.045">
+            <inertial mass="0.017" pos="0 0 0.0125" diaginertia="2.6e-06 2.7e-06 8.7e-07"/>
+            <joint name="rh_RFJ2" class="rh_middle_distal"/>
+            <geom name="rh_rfmiddle" type="capsule" size="0.009" fromto="0 0 0.003 0 0 0.022"/>
+            <body name="rh_rfdistal" pos="0 0 0.025">
+              <inertial mass="0.013" pos="0 0 0.013" diaginertia="1.1e-06 1.3e-06 5.3e-07"/>
+              <joint name="rh_RFJ1" class="rh_middle_distal"/>
+              <geom name="rh_rfdistal" type="capsule" size="0.008" fromto="0 0 0.006 0 0 0.024"/>
+              <site name="rh_rftip" pos="0 -0.004 0.024"/>
+            </body>
+          </body>
+        </body>
+      </body>
+
+      <!-- Little finger, on its metacarpal (LFJ5 cups the palm). -->
+      <body name="rh_lfmetacarpal" pos="-0.033 0 0.02071">
+        <inertial mass="0.03" pos="0 0 0.04" diaginertia="1.45e-05 1.64e-05 4.3e-06"/>
+        <joint name="rh_LFJ5" class="rh_metacarpal"/>
+        <geom name="rh_lfmetacarpal" type="box" size="0.0095 0.011 0.024" pos="0.0015 0 0.034"/>
+        <body name="rh_lfknuckle" pos="0 0 0.06579">
+          <inertial mass="0.008" pos="0 0 0" diaginertia="2.6e-07 2.6e-07 3.2e-07"/>
+          <joint name="rh_LFJ4" class="rh_knuckle" axis="0 1 0"/>
+          <geom name="rh_lfknuckle" type="sphere" size="0.009"/>
+          <body name="rh_lfproximal">
+            <inertial mass="0.03" pos="0 0 0.0225" diaginertia="9.8e-06 1e-05 1.8e-06"/>
+            <joint name="rh_LFJ3" class="rh_proximal"/>
+            <geom name="rh_lfproximal" type="capsule" size="0.0095" fromto="0 0 0.005 0 0 0.04"/>
+            <body name="rh_lfmiddle" pos="0 0 0.045">
+              <inertial mass="0.017" pos="0 0 0.0125" diaginertia="2.6e-06 2.7e-06 8.7e-07"/>
+              <joint name="rh_LFJ2" class="rh_middle_distal"/>
+              <geom name="rh_lfmiddle" type="capsule" size="0.009" fromto="0 0 0.003 0 0 0.022"/>
+              <body name="rh_lfdistal" pos="0 0 0.025">
+                <inertial mass="0.013" pos="0 0 0.013" diaginertia="1.1e-06 1.3e-06 5.3e-07"/>
+                <joint name="rh_LFJ1" class="rh_middle_distal"/>
+                <geom name="rh_lfdistal" type="capsule" size="0.008" fromto="0 0 0.006 0 0 0.024"/>
+                <site name="rh_lftip" pos="0 -0.004 0.024"/>
+              </body>
+            </body>
+          </body>
+        </body>
+      </body>
+
+      <!-- Thumb: base tilted 45 degrees about the palm's y axis. -->
+      <body name="rh_thbase" pos="0.034 -0.00858 0.029" quat="0.92388 0 0.382683 0">
+        <inertial mass="0.01" pos="0 0 0" diaginertia="1.6e-07 1.6e-07 1.6e-07"/>
+        <joint name="rh_THJ5" class="rh_thbase"/>
+        <geom name="rh_thbase" type="sphere" size="0.012"/>
+        <body name="rh_thproximal">
+          <inertial mass="0.04" pos="0 0 0.019" diaginertia="1.36e-05 1.36e-05 3.1e-06"/>
+          <joint name="rh_THJ4" class="rh_thproximal"/>
+          <geom name="rh_thproximal" type="capsule" size="0.0115" fromto="0 0 0.008 0 0 0.031"/>
+          <body name="rh_thhub" pos="0 0 0.038">
+            <inertial mass="0.005" pos="0 0 0" diaginertia="1e-06 1e-06 3e-07"/>
+            <joint name="rh_THJ3" class="rh_thhub"/>
+            <geom name="rh_thhub" type="sphere" size="0.01"/>
+            <body name="rh_thmiddle">
+              <inertial mass="0.02" pos="0 0 0.016" diaginertia="5.1e-06 5.1e-06 1.2e-06"/>
+              <joint name="rh_THJ2" class="rh_thmiddle"/>
+              <geom name="rh_thmiddle" type="capsule" size="0.0105" fromto="0 0 0.004 0 0 0.026"/>
+              <body name="rh_thdistal" pos="0 0 0.032" quat="0.707107 0 0 -0.707107">
+                <inertial mass="0.017" pos="0 0 0.0145" diaginertia="2.3e-06 2.4e-06 1e-06"/>
+                <joint name="rh_THJ1" class="rh_thdistal"/>
+                <geom name="rh_thdistal" type="capsule" size="0.0095" fromto="0 0 0.0055 0 0 0.0255"/>
+                <site name="rh_thtip" pos="0 -0.004 0.026"/>
+              </body>
+            </body>
+          </body>
+        </body>
+      </body>
+    </body>
+  </worldbody>
+
+  <!--
+    Pairs that overlap by design at the joints (MuJoCo already skips parent-child pairs):
+    the proximal phalanges sit in the palm's knuckle row, the thumb's proximal phalanx
+    sits on the palm beside its base sphere, the little finger's proximal phalanx folds
+    over its metacarpal, and the thumb's proximal and middle phalanges meet around the hub.
+  -->
+  <contact>
+    <exclude body1="rh_palm" body2="rh_ffproximal"/>
+    <exclude body1="rh_palm" body2="rh_mfproximal"/>
+    <exclude body1="rh_palm" body2="rh_rfproximal"/>
+    <exclude body1="rh_palm" body2="rh_thproximal"/>
+    <exclude body1="rh_lfmetacarpal" body2="rh_lfproximal"/>
+    <exclude body1="rh_thproximal" body2="rh_thmiddle"/>
+  </contact>
+
+  <!-- One position actuator per finger joint; ctrlrange = the joint's range. -->
+  <actuator>
+    <position name="rh_A_FFJ4" joint="rh_FFJ4" class="rh_side" ctrlrange="-0.349066 0.349066"/>
+    <position name="rh_A_FFJ3" joint="rh_FFJ3" class="rh_flex" ctrlrange="-0.261799 1.5708"/>
+    <position name="rh_A_FFJ2" joint="rh_FFJ2" class="rh_flex" ctrlrange="0 1.5708"/>
+    <position name="rh_A_FFJ1" joint="rh_FFJ1" class="rh_flex" ctrlrange="0 1.5708"/>
+    <position name="rh_A_MFJ4" joint="rh_MFJ4" class="rh_side" ctrlrange="-0.349066 0.349066"/>
+    <position name="rh_A_MFJ3" joint="rh_MFJ3" class="rh_flex" ctrlrange="-0.261799 1.5708"/>
+    <position name="rh_A_MFJ2" joint="rh_MFJ2" class="rh_flex" ctrlrange="0 1.5708"/>
+    <position name="rh_A_MFJ1" joint="rh_MFJ1" class="rh_flex" ctrlrange="0 1.5708"/>
+    <position name="rh_A_RFJ4" joint="rh_RFJ4" class="rh_side" ctrlrange="-0.349066 0.349066"/>
+    <position name="rh_A_RFJ3" joint="rh_RFJ3" class="rh_flex" ctrlrange="-0.261799 1.5708"/>
+    <position name="rh_A_RFJ2" joint="rh_RFJ2" class="rh_flex" ctrlrange="0 1.5708"/>
+    <position name="rh_A_RFJ1" joint="rh_RFJ1" class="rh_flex" ctrlrange="0 1.5708"/>
+    <position name="rh_A_LFJ5" joint="rh_LFJ5" class="rh_side" ctrlrange="0 0.785398"/>
+    <position name="rh_A_LFJ4" joint="rh_LFJ4" class="rh_side" ctrlrange="-0.349066 0.349066"/>
+    <position name="rh_A_LFJ3" joint="rh_LFJ3" class="rh_flex" ctrlrange="-0.261799 1.5708"/>
+    <position name="rh_A_LFJ2" joint="rh_LFJ2" class="rh_flex" ctrlrange="0 1.5708"/>
+    <position name="rh_A_LFJ1" joint="rh_LFJ1" class="rh_flex" ctrlrange="0 1.5708"/>
+    <position name="rh_A_THJ5" joint="rh_THJ5" class="rh_side" ctrlrange="-1.0472 1.0472"/>
+    <position name="rh_A_THJ4" joint="rh_THJ4" class="rh_flex" ctrlrange="0 1.22173"/>
+    <position name="rh_A_THJ3" joint="rh_THJ3" class="rh_side" ctrlrange="-0.20944 0.20944"/>
+    <position name="rh_A_THJ2" joint="rh_THJ2" class="rh_flex" ctrlrange="-0.698132 0.698132"/>
+    <position name="rh_A_THJ1" joint="rh_THJ1" class="rh_flex" ctrlrange="-0.261799 1.5708"/>
+  </actuator>
+</mujoco>
