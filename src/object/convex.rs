@@ -119,17 +119,40 @@ fn cap_vertices(hull: Mesh, max: usize) -> Mesh {
     Mesh::new(v, f)
 }
 
+/// Binary layout: magic, piece count, then per piece vertex and face counts, vertices
+/// (f64 LE), faces (u32 LE). Exact, unlike a decimal text round trip.
 fn encode(pieces: &[Mesh]) -> Vec<u8> {
-    let plain: Vec<(Vec<[f64; 3]>, &Vec<[u32; 3]>)> = pieces.iter().map(|m| (m.vertices.iter().map(|p| [p.x, p.y, p.z]).collect(), &m.faces)).collect();
     let mut out = MAGIC.to_vec();
-    out.extend(serde_json::to_vec(&plain).expect("plain data"));
+    out.extend((pieces.len() as u64).to_le_bytes());
+    for m in pieces {
+        out.extend((m.vertices.len() as u64).to_le_bytes());
+        out.extend((m.faces.len() as u64).to_le_bytes());
+        m.vertices.iter().flat_map(|p| p.iter().copied()).for_each(|c| out.extend(c.to_le_bytes()));
+        m.faces.iter().flatten().for_each(|i| out.extend(i.to_le_bytes()));
+    }
     out
 }
 
 fn decode(b: &[u8]) -> Option<Vec<Mesh>> {
-    if b.len() < 8 || &b[..8] != MAGIC {
+    let mut at = 0;
+    let mut take = |n: usize| -> Option<&[u8]> {
+        let s = b.get(at..at + n)?;
+        at += n;
+        Some(s)
+    };
+    if take(8)? != MAGIC {
         return None;
     }
-    let plain: Vec<(Vec<[f64; 3]>, Vec<[u32; 3]>)> = serde_json::from_slice(&b[8..]).ok()?;
-    Some(plain.into_iter().map(|(v, f)| Mesh::new(v.into_iter().map(Point3::from).collect(), f)).collect())
+    let count = |s: &[u8]| u64::from_le_bytes(s.try_into().unwrap()) as usize;
+    let pieces = count(take(8)?);
+    let mut out = Vec::with_capacity(pieces.min(4096));
+    for _ in 0..pieces {
+        let (nv, nf) = (count(take(8)?), count(take(8)?));
+        let v = take(nv.checked_mul(24)?)?;
+        let f = take(nf.checked_mul(12)?)?;
+        let vertices = v.chunks_exact(24).map(|c| Point3::from(std::array::from_fn(|k| f64::from_le_bytes(c[8 * k..8 * k + 8].try_into().unwrap())))).collect();
+        let faces = f.chunks_exact(12).map(|c| std::array::from_fn(|k| u32::from_le_bytes(c[4 * k..4 * k + 4].try_into().unwrap()))).collect();
+        out.push(Mesh::new(vertices, faces));
+    }
+    Some(out)
 }
