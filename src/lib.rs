@@ -2,8 +2,10 @@
 //!
 //! One module a concern (see docs/ARCHITECTURE.md): [`hand`] (models, kinematics),
 //! [`object`] (meshes, signed distance, convex pieces), [`scene`] (MuJoCo scenes),
-//! [`ycb`] (installing the YCB scans).
+//! [`ycb`] (installing the YCB scans), [`files`] (atomic writes).
+pub mod files;
 pub mod hand;
+pub mod mujoco_log;
 pub mod object;
 pub mod scene;
 pub mod ycb;

@@ -8,6 +8,7 @@ use clap::Parser;
 mod cmd;
 
 fn main() -> ExitCode {
+    dualgrasp::mujoco_log::install();
     let cli = cmd::Cli::parse();
     match cmd::run(cli) {
         Ok(code) => code,

@@ -1,1 +1,411 @@
-//! MuJoCo scenes: two hands plus an object.
+//! MuJoCo scenes: two Shadow hands plus an object, built with MjSpec.
+//!
+//! The object is a free body made of its convex pieces (inline mesh vertices, so a saved
+//! scene is one standalone file), with density ρ in kg/m³. Each hand is its own MJCF
+//! (`models/`), attached through MjSpec into a frame at the wrist pose; its free root joint
+//! is removed, so the palm is held rigidly at that pose (the "hands fixed" of the Isaac Gym
+//! validators). Finger joints are position-controlled by the hand files' actuators.
+use std::fmt::Write as _;
+
+use mujoco_rs::prelude::*;
+use mujoco_rs::wrappers::mj_model::MjtObjBase;
+use nalgebra::{UnitQuaternion, Vector3};
+use serde::{Deserialize, Serialize};
+
+use crate::hand::{self, Side, JOINT_NAMES};
+use crate::object::Mesh;
+
+/// Name of the object body and of its free joint in every scene.
+pub const OBJECT_BODY: &str = "object";
+/// Name of the object's free joint.
+pub const OBJECT_JOINT: &str = "object_root";
+
+/// MuJoCo's integrator choice.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "lowercase")]
+pub enum Integrator {
+    Euler,
+    Implicitfast,
+    Implicit,
+    Rk4,
+}
+
+impl Integrator {
+    fn mjcf(self) -> &'static str {
+        match self {
+            Integrator::Euler => "Euler",
+            Integrator::Implicitfast => "implicitfast",
+            Integrator::Implicit => "implicit",
+            Integrator::Rk4 => "RK4",
+        }
+    }
+}
+
+/// Friction cone model.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "lowercase")]
+pub enum Cone {
+    Pyramidal,
+    Elliptic,
+}
+
+/// Physics settings of a scene. Two documented presets: [`PhysicsOptions::isaac_like`]
+/// (the Isaac Gym validator whose numbers the BimanGrasp table reports) and
+/// [`PhysicsOptions::dexgraspbench`] (the stricter MuJoCo protocol).
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct PhysicsOptions {
+    /// Simulation step, seconds.
+    pub timestep: f64,
+    pub integrator: Integrator,
+    pub cone: Cone,
+    /// Ratio of frictional to normal constraint impedance (MuJoCo `impratio`).
+    pub impratio: f64,
+    /// Sliding, torsional, rolling friction of the object's geoms (MuJoCo takes the
+    /// larger of the two geoms' values for a contact).
+    pub friction: [f64; 3],
+    /// Contact dimensionality of the object's geoms (3: sliding only, 4: + torsion).
+    pub condim: u32,
+    /// Gravity vector, m/s².
+    pub gravity: [f64; 3],
+    /// Constraint solver iterations.
+    pub iterations: u32,
+}
+
+impl PhysicsOptions {
+    /// Close to the Isaac Gym validator of DexGraspNet/BimanGrasp: friction 3.0 and a
+    /// stiff hold; dt 2 ms instead of Isaac's 1/60 s because MuJoCo's soft contacts need
+    /// a finer step to stay stable at such friction.
+    pub fn isaac_like() -> Self {
+        PhysicsOptions {
+            timestep: 0.002,
+            integrator: Integrator::Implicitfast,
+            cone: Cone::Pyramidal,
+            impratio: 1.0,
+            friction: [3.0, 0.02, 0.0001],
+            condim: 4,
+            gravity: [0.0, 0.0, -9.81],
+            iterations: 100,
+        }
+    }
+
+    /// DexGraspBench / BimanDexGraspBench: dt 0.004, implicitfast, elliptic cones,
+    /// impratio 10, friction [0.6, 0.02], condim 4.
+    pub fn dexgraspbench() -> Self {
+        PhysicsOptions {
+            timestep: 0.004,
+            integrator: Integrator::Implicitfast,
+            cone: Cone::Elliptic,
+            impratio: 10.0,
+            friction: [0.6, 0.02, 0.0001],
+            condim: 4,
+            gravity: [0.0, 0.0, -9.81],
+            iterations: 100,
+        }
+    }
+}
+
+impl Default for PhysicsOptions {
+    fn default() -> Self {
+        Self::isaac_like()
+    }
+}
+
+/// Where a hand is held: the palm frame in world coordinates and its 22 finger joints
+/// (order of [`JOINT_NAMES`]).
+#[derive(Debug, Clone, PartialEq)]
+pub struct HandPlacement {
+    pub side: Side,
+    pub position: Vector3<f64>,
+    pub rotation: UnitQuaternion<f64>,
+    pub joints: [f64; 22],
+}
+
+impl HandPlacement {
+    /// The two hands on either side of an object of bounding radius `radius` centred at the
+    /// origin: palms facing the object along ±x, fingers up, in the open pose. The right
+    /// hand stands at +x, the left one at −x (its mirror image).
+    pub fn facing_pair(radius: f64) -> [HandPlacement; 2] {
+        // Palm −y faces the object, palm z points up; x completes the right-handed frame.
+        let standoff = radius + 0.04;
+        let frame = |y_world: Vector3<f64>| {
+            let z = Vector3::z();
+            let x = y_world.cross(&z);
+            let m = nalgebra::Matrix3::from_columns(&[x, y_world, z]);
+            UnitQuaternion::from_matrix(&m)
+        };
+        [
+            HandPlacement {
+                side: Side::Left,
+                position: Vector3::new(-standoff, 0.0, -0.06),
+                rotation: frame(-Vector3::x()),
+                joints: hand::OPEN_POSE,
+            },
+            HandPlacement {
+                side: Side::Right,
+                position: Vector3::new(standoff, 0.0, -0.06),
+                rotation: frame(Vector3::x()),
+                joints: hand::OPEN_POSE,
+            },
+        ]
+    }
+}
+
+/// The object of a scene: its convex pieces (in the object frame) and density.
+#[derive(Debug, Clone, Copy)]
+pub struct SceneObject<'a> {
+    pub name: &'a str,
+    pub pieces: &'a [Mesh],
+    /// kg/m³.
+    pub density: f64,
+    /// Initial object position in the world, m.
+    pub position: [f64; 3],
+}
+
+/// A named pose of the scene written as a MuJoCo keyframe: finger joints for each hand
+/// (in the order of the scene's hands), used as qpos and as position-actuator targets.
+#[derive(Debug, Clone)]
+pub struct Keyframe {
+    pub name: String,
+    pub joints: Vec<[f64; 22]>,
+}
+
+/// Errors building a scene; each names the part that failed.
+#[derive(Debug, thiserror::Error)]
+pub enum SceneError {
+    #[error("MuJoCo rejected the {what}: {message}")]
+    Mujoco { what: String, message: String },
+    #[error("the object `{0}` has no convex pieces to collide with")]
+    NoPieces(String),
+    #[error("a scene holds at most one hand of each side (got two {0:?} hands)")]
+    DuplicateSide(Side),
+    #[error("keyframe `{name}` has {got} joint vectors for {want} hands")]
+    KeyframeHands { name: String, got: usize, want: usize },
+}
+
+fn mujoco_err(what: &str) -> impl Fn(MjEditError) -> SceneError + '_ {
+    move |e| SceneError::Mujoco { what: what.to_string(), message: e.to_string() }
+}
+
+/// A built scene: the MjSpec (for saving) and its compiled model.
+pub struct Scene {
+    pub spec: MjSpec,
+    pub model: MjModel,
+    /// The sides of the hands, in the order given.
+    pub sides: Vec<Side>,
+}
+
+impl Scene {
+    /// Builds the scene: hands (at most one per side), an optional object, physics
+    /// options, and keyframes. The first keyframe (if any) is also the scene's initial
+    /// state in the viewer.
+    pub fn build(
+        hands: &[HandPlacement],
+        object: Option<&SceneObject>,
+        physics: &PhysicsOptions,
+        keyframes: &[Keyframe],
+    ) -> Result<Scene, SceneError> {
+        for (i, h) in hands.iter().enumerate() {
+            if hands[..i].iter().any(|o| o.side == h.side) {
+                return Err(SceneError::DuplicateSide(h.side));
+            }
+        }
+        let root = root_xml(object, physics)?;
+        let mut spec = MjSpec::from_xml_string(&root).map_err(mujoco_err("scene root"))?;
+        for h in hands {
+            let mut hand_spec =
+                MjSpec::from_xml_string(hand::mjcf(h.side)).map_err(mujoco_err("hand model"))?;
+            let root_joint = format!("{}root", h.side.prefix());
+            if let Some(joint) = hand_spec.joint_mut(&root_joint) {
+                // SAFETY: the handle is not used after the deletion, and nothing else refers
+                // to the joint.
+                unsafe { joint.delete() }.map_err(mujoco_err("hand root joint"))?;
+            }
+            // With its root joint gone the palm is welded to the world, and MuJoCo's
+            // parent–child contact filter does not apply to the world: exclude the palm's
+            // contacts with its child links explicitly, as the filter did before.
+            let palm = format!("{}palm", h.side.prefix());
+            let children = palm_children(&mut hand_spec, &palm)?;
+            for child in &children {
+                hand_spec.add_exclude().with_bodyname1(&palm).with_bodyname2(child);
+            }
+            let q = h.rotation.quaternion();
+            let frame = spec
+                .world_body_mut()
+                .add_frame()
+                .with_pos([h.position.x, h.position.y, h.position.z])
+                .with_quat([q.w, q.i, q.j, q.k]);
+            frame.attach_by_deep_copy(&mut hand_spec, "", "").map_err(mujoco_err("hand attachment"))?;
+        }
+        let model = spec.compile().map_err(mujoco_err("scene"))?;
+        let sides: Vec<Side> = hands.iter().map(|h| h.side).collect();
+        if keyframes.is_empty() {
+            return Ok(Scene { spec, model, sides });
+        }
+        let layout = JointLayout::new(&model, &sides)?;
+        for key in keyframes {
+            if key.joints.len() != hands.len() {
+                return Err(SceneError::KeyframeHands {
+                    name: key.name.clone(),
+                    got: key.joints.len(),
+                    want: hands.len(),
+                });
+            }
+            let mut qpos = model.qpos0().to_vec();
+            let mut ctrl = vec![0.0; model.ffi().nu as usize];
+            layout.write(&key.joints, &mut qpos, &mut ctrl);
+            let k = spec.add_key().with_name(&key.name);
+            k.set_qpos(&qpos);
+            k.set_ctrl(&ctrl);
+        }
+        let model = spec.compile().map_err(mujoco_err("scene with keyframes"))?;
+        Ok(Scene { spec, model, sides })
+    }
+
+    /// The scene as one standalone MJCF document (opens in `python -m mujoco.viewer`).
+    pub fn to_xml(&self) -> Result<String, SceneError> {
+        let xml = self.spec.save_xml_string(1 << 24).map_err(mujoco_err("scene export"))?;
+        Ok(name_attached_defaults(&xml))
+    }
+}
+
+/// Names of the bodies whose parent is `palm` in a hand spec.
+fn palm_children(hand_spec: &mut MjSpec, palm: &str) -> Result<Vec<String>, SceneError> {
+    let model = hand_spec.compile().map_err(mujoco_err("hand model"))?;
+    let palm_id = model.name_to_id(MjtObjBase::mjOBJ_BODY, palm).ok_or_else(|| SceneError::Mujoco {
+        what: "hand model".into(),
+        message: format!("no body named {palm}"),
+    })?;
+    Ok((0..model.ffi().nbody as usize)
+        .filter(|&b| b != palm_id && model.body_parentid()[b] as usize == palm_id)
+        .filter_map(|b| model.id_to_name(MjtObjBase::mjOBJ_BODY, b).map(str::to_string))
+        .collect())
+}
+
+/// MuJoCo 3.17 saves the top-level default class of each spec attached with an empty
+/// prefix as a nested `<default>` without a name, which its own parser then refuses
+/// ("empty class name"). Our hand files keep every setting in named classes, so naming
+/// those wrappers changes nothing but makes the file load; `tests/it/scene.rs` checks that
+/// the saved scene compiles to the same model.
+fn name_attached_defaults(xml: &str) -> String {
+    const UNNAMED: &str = "\n    <default>\n";
+    let mut out = String::with_capacity(xml.len() + 64);
+    let mut rest = xml;
+    let mut k = 0;
+    while let Some(i) = rest.find(UNNAMED) {
+        out.push_str(&rest[..i]);
+        let _ = write!(out, "\n    <default class=\"attached_main{k}\">\n");
+        rest = &rest[i + UNNAMED.len()..];
+        k += 1;
+    }
+    out.push_str(rest);
+    out
+}
+
+/// Where each hand's finger joints and actuators live in a compiled scene, by name.
+pub struct JointLayout {
+    /// Per hand, per joint in [`JOINT_NAMES`] order: qpos address.
+    pub qpos: Vec<[usize; 22]>,
+    /// Per hand, per joint: the actuator driving that joint, if any.
+    pub actuator: Vec<[Option<usize>; 22]>,
+}
+
+impl JointLayout {
+    /// Resolves every finger joint and its actuator by name.
+    pub fn new(model: &MjModel, sides: &[Side]) -> Result<Self, SceneError> {
+        let adr = model.jnt_qposadr();
+        let trnid = model.actuator_trnid();
+        let mut qpos = Vec::new();
+        let mut actuator = Vec::new();
+        for side in sides {
+            let mut q = [0usize; 22];
+            let mut a = [None; 22];
+            for (k, name) in JOINT_NAMES.iter().enumerate() {
+                let full = format!("{}{}", side.prefix(), name);
+                let id = model.name_to_id(MjtObjBase::mjOBJ_JOINT, &full).ok_or_else(|| {
+                    SceneError::Mujoco { what: "hand model".into(), message: format!("no joint named {full}") }
+                })?;
+                q[k] = adr[id] as usize;
+                a[k] = (0..trnid.len()).find(|&u| {
+                    model.actuator_trntype()[u] == MjtTrn::mjTRN_JOINT && trnid[u][0] as usize == id
+                });
+            }
+            qpos.push(q);
+            actuator.push(a);
+        }
+        Ok(JointLayout { qpos, actuator })
+    }
+
+    /// Writes the hands' joint angles into `qpos` and, as position targets, into `ctrl`.
+    pub fn write(&self, joints: &[[f64; 22]], qpos: &mut [f64], ctrl: &mut [f64]) {
+        for (h, js) in joints.iter().enumerate() {
+            for k in 0..22 {
+                qpos[self.qpos[h][k]] = js[k];
+                if let Some(u) = self.actuator[h][k] {
+                    ctrl[u] = js[k];
+                }
+            }
+        }
+    }
+}
+
+/// The scene's own MJCF: options, light, and the object body with its convex pieces.
+fn root_xml(object: Option<&SceneObject>, physics: &PhysicsOptions) -> Result<String, SceneError> {
+    let p = physics;
+    let cone = match p.cone {
+        Cone::Pyramidal => "pyramidal",
+        Cone::Elliptic => "elliptic",
+    };
+    let mut xml = String::new();
+    let _ = write!(
+        xml,
+        r#"<mujoco model="dualgrasp_scene">
+  <compiler angle="radian" autolimits="true"/>
+  <option timestep="{}" integrator="{}" cone="{cone}" impratio="{}" iterations="{}" gravity="{} {} {}"/>
+  <visual><global offwidth="1280" offheight="960"/></visual>
+  <statistic center="0 0 0" extent="0.4"/>
+"#,
+        p.timestep,
+        p.integrator.mjcf(),
+        p.impratio,
+        p.iterations,
+        p.gravity[0],
+        p.gravity[1],
+        p.gravity[2],
+    );
+    if let Some(obj) = object {
+        if obj.pieces.is_empty() {
+            return Err(SceneError::NoPieces(obj.name.to_string()));
+        }
+        xml.push_str("  <asset>\n");
+        for (i, piece) in obj.pieces.iter().enumerate() {
+            let _ = write!(xml, r#"    <mesh name="object_piece{i}" vertex=""#);
+            for (j, v) in piece.vertices.iter().enumerate() {
+                if j > 0 {
+                    xml.push(' ');
+                }
+                let _ = write!(xml, "{} {} {}", v.x, v.y, v.z);
+            }
+            xml.push_str("\"/>\n");
+        }
+        xml.push_str("  </asset>\n");
+    }
+    xml.push_str(
+        "  <worldbody>\n    <light name=\"top\" pos=\"0 0 1.5\" dir=\"0 0 -1\" directional=\"true\"/>\n",
+    );
+    if let Some(obj) = object {
+        let [x, y, z] = obj.position;
+        let _ = writeln!(xml, r#"    <body name="{OBJECT_BODY}" pos="{x} {y} {z}">"#);
+        let _ = writeln!(xml, r#"      <freejoint name="{OBJECT_JOINT}"/>"#);
+        for i in 0..obj.pieces.len() {
+            let _ = writeln!(
+                xml,
+                r#"      <geom name="object_geom{i}" type="mesh" mesh="object_piece{i}" density="{}" friction="{} {} {}" condim="{}" rgba="0.85 0.55 0.2 1"/>"#,
+                obj.density, p.friction[0], p.friction[1], p.friction[2], p.condim
+            );
+        }
+        xml.push_str("    </body>\n");
+    }
+    xml.push_str("  </worldbody>\n</mujoco>\n");
+    Ok(xml)
+}

@@ -1,0 +1,174 @@
+//! `pipeline bench`: throughput of the inner-loop primitives on this machine.
+//!
+//! Prints one line per measurement with its rate. Timings use the wall clock over a
+//! fixed amount of work, after a warm-up; they are figures for notes, never test gates.
+use std::hint::black_box;
+use std::process::ExitCode;
+use std::time::Instant;
+
+use anyhow::Context as _;
+use dualgrasp::hand::{HandModel, HandPose, LinkFrames, Side, POSE_DIM};
+use nalgebra::{Matrix3, Point3, Rotation3, Vector3};
+use rand::{Rng, SeedableRng};
+use rand_chacha::ChaCha8Rng;
+use rayon::prelude::*;
+
+use super::common::ObjectArgs;
+
+#[derive(Debug, clap::Args)]
+pub struct Args {
+    /// What to measure.
+    #[arg(value_enum, default_value_t = Target::All)]
+    pub target: Target,
+    /// Objects for the SDF benchmark (paths or embedded names).
+    #[arg(long = "object", value_name = "PATH|NAME", default_values_t = vec!["mug".to_string(), "bottle".to_string()])]
+    pub objects: Vec<String>,
+    #[command(flatten)]
+    pub object: ObjectArgs,
+}
+
+#[derive(Debug, Clone, Copy, PartialEq, Eq, clap::ValueEnum)]
+pub enum Target {
+    /// Forward kinematics, point gradients and hand signed distance.
+    Kinematics,
+    /// Object signed distance grid queries (and grid build time).
+    Sdf,
+    /// Both.
+    All,
+}
+
+pub fn run(args: Args) -> anyhow::Result<ExitCode> {
+    println!(
+        "bench: {} threads available to rayon, release build: {}",
+        rayon::current_num_threads(),
+        !cfg!(debug_assertions)
+    );
+    if matches!(args.target, Target::Kinematics | Target::All) {
+        bench_kinematics()?;
+    }
+    if matches!(args.target, Target::Sdf | Target::All) {
+        bench_sdf(&args)?;
+    }
+    Ok(ExitCode::SUCCESS)
+}
+
+fn random_poses(hand: &HandModel, n: usize, seed: u64) -> Vec<HandPose> {
+    let mut rng = ChaCha8Rng::seed_from_u64(seed);
+    let ranges = hand.joint_ranges();
+    (0..n)
+        .map(|_| {
+            let axis = Vector3::new(rng.random::<f64>() - 0.5, rng.random::<f64>() - 0.5, rng.random::<f64>() - 0.5);
+            let r: Matrix3<f64> = Rotation3::new(axis * 4.0).into_inner();
+            let t = Vector3::new(rng.random::<f64>() - 0.5, rng.random::<f64>() - 0.5, rng.random::<f64>()) * 0.3;
+            let mut q = [0.0; 22];
+            for (k, qk) in q.iter_mut().enumerate() {
+                *qk = ranges[k][0] + rng.random::<f64>() * (ranges[k][1] - ranges[k][0]);
+            }
+            HandPose::from_rotation(t, &r, q)
+        })
+        .collect()
+}
+
+/// Runs `work` once to warm up, then `reps` times, and returns seconds per rep.
+fn time<F: FnMut()>(reps: usize, mut work: F) -> f64 {
+    work();
+    let start = Instant::now();
+    for _ in 0..reps {
+        work();
+    }
+    start.elapsed().as_secs_f64() / reps as f64
+}
+
+fn rate(label: &str, count: f64, seconds: f64, unit: &str) {
+    let per = seconds / count;
+    let (scaled, suffix) = if per < 1e-6 { (per * 1e9, "ns") } else { (per * 1e6, "µs") };
+    println!("{label:<44} {:>12.0} {unit}/s  ({scaled:.1} {suffix} each)", count / seconds);
+}
+
+fn bench_kinematics() -> anyhow::Result<()> {
+    let hand = HandModel::load(Side::Right).context("cannot load the right hand model")?;
+    let poses = random_poses(&hand, 4096, 7);
+    let mut frames = LinkFrames::new(&hand);
+    let s = time(20, || {
+        for p in &poses {
+            hand.forward(black_box(p), &mut frames);
+        }
+        black_box(&frames);
+    });
+    rate("kinematics: forward, 1 thread", poses.len() as f64, s, "poses");
+
+    let mut batch = vec![LinkFrames::new(&hand); poses.len()];
+    let s = time(20, || hand.forward_batch(black_box(&poses), &mut batch));
+    rate(&format!("kinematics: forward_batch, {} threads", rayon::current_num_threads()), poses.len() as f64, s, "poses");
+
+    // The optimiser's per-contact cost: a contact point and its gradient chained to 31 numbers.
+    let candidates = hand.contact_candidates();
+    hand.forward(&poses[0], &mut frames);
+    let mut grad = [0.0; POSE_DIM];
+    let s = time(200, || {
+        for c in candidates {
+            let p = frames.point(c.link, &c.position);
+            hand.accumulate_point_gradient(&frames, c.link, &p, &Vector3::new(0.1, -0.2, 0.3), &mut grad);
+        }
+        black_box(&grad);
+    });
+    rate("kinematics: contact point + gradient", candidates.len() as f64, s, "points");
+
+    // Object points against the hand's collision primitives (E_pen's inner query).
+    hand.forward_with_geoms(&poses[0], &mut frames);
+    let mut rng = ChaCha8Rng::seed_from_u64(3);
+    let origin = *frames.translation(0);
+    let queries: Vec<Vector3<f64>> = (0..2000)
+        .map(|_| origin + Vector3::new(rng.random::<f64>() - 0.5, rng.random::<f64>() - 0.5, rng.random::<f64>()) * 0.2)
+        .collect();
+    let s = time(50, || {
+        let mut acc = 0.0;
+        for q in &queries {
+            acc += hand.signed_distance(&frames, q).distance;
+        }
+        black_box(acc);
+    });
+    rate("kinematics: hand signed distance (all geoms)", queries.len() as f64, s, "queries");
+    Ok(())
+}
+
+fn bench_sdf(args: &Args) -> anyhow::Result<()> {
+    for spec in &args.objects {
+        let start = Instant::now();
+        let object = args.object.load(spec)?;
+        let load = start.elapsed().as_secs_f64();
+        let dims = object.sdf.dims();
+        println!(
+            "sdf: {:<20} grid {}x{}x{} voxel {:.2} mm, prepared in {:.2} s ({})",
+            object.name,
+            dims[0],
+            dims[1],
+            dims[2],
+            object.sdf.voxel() * 1e3,
+            load,
+            if object.sdf_from_cache { "grid from cache" } else { "grid built" }
+        );
+        // Points spread within 2 cm of the surface, as hand points are during a grasp.
+        let mut rng = ChaCha8Rng::seed_from_u64(11);
+        let points: Vec<Point3<f64>> = (0..100_000)
+            .map(|i| {
+                let s = &object.surface[i % object.surface.len()];
+                s.position + s.normal * (rng.random::<f64>() * 0.04 - 0.02)
+            })
+            .collect();
+        let s = time(10, || {
+            let mut acc = 0.0;
+            for p in &points {
+                acc += object.sdf.query(black_box(p)).0;
+            }
+            black_box(acc);
+        });
+        rate(&format!("sdf: query + gradient, 1 thread ({})", object.name), points.len() as f64, s, "queries");
+        let s = time(10, || {
+            let acc: f64 = points.par_iter().map(|p| object.sdf.query(p).0).sum();
+            black_box(acc);
+        });
+        rate(&format!("sdf: query + gradient, {} threads ({})", rayon::current_num_threads(), object.name), points.len() as f64, s, "queries");
+    }
+    Ok(())
+}

@@ -1,0 +1,77 @@
+//! Argument groups shared by several subcommands.
+use std::path::PathBuf;
+
+use anyhow::Context as _;
+use dualgrasp::object::{ObjectInput, ObjectModel, ObjectOptions, Scaling, Units, EMBEDDED_NAMES};
+
+/// How objects are read and sized.
+#[derive(Debug, Clone, clap::Args)]
+pub struct ObjectArgs {
+    /// Object sizing: `metric` keeps the file's size (YCB scans are in metres);
+    /// `normalized` scales the largest radius to SCALE/1.03 m, as BimanGrasp.
+    #[arg(long, value_enum, default_value_t = ScalingArg::Metric)]
+    pub scaling: ScalingArg,
+    /// Scale factor for `--scaling normalized` (BimanGrasp's large objects: 0.15–0.17).
+    #[arg(long, default_value_t = 0.16)]
+    pub scale: f64,
+    /// Unit of the mesh files' coordinates.
+    #[arg(long, value_enum, default_value_t = UnitsArg::M)]
+    pub units: UnitsArg,
+    /// Where signed distance grids and convex decompositions are cached.
+    #[arg(long, default_value = ".cache/dualgrasp")]
+    pub cache_dir: PathBuf,
+}
+
+#[derive(Debug, Clone, Copy, PartialEq, Eq, clap::ValueEnum)]
+pub enum ScalingArg {
+    Metric,
+    Normalized,
+}
+
+#[derive(Debug, Clone, Copy, PartialEq, Eq, clap::ValueEnum)]
+pub enum UnitsArg {
+    M,
+    Cm,
+    Mm,
+}
+
+impl ObjectArgs {
+    pub fn scaling(&self) -> Scaling {
+        match self.scaling {
+            ScalingArg::Metric => Scaling::Metric,
+            ScalingArg::Normalized => Scaling::Normalized { scale: self.scale },
+        }
+    }
+
+    pub fn options(&self) -> ObjectOptions {
+        ObjectOptions {
+            cache_dir: Some(self.cache_dir.clone()),
+            units: match self.units {
+                UnitsArg::M => Units::Metres,
+                UnitsArg::Cm => Units::Centimetres,
+                UnitsArg::Mm => Units::Millimetres,
+            },
+            ..ObjectOptions::default()
+        }
+    }
+
+    /// Loads one object given as a path or an embedded name.
+    pub fn load(&self, spec: &str) -> anyhow::Result<ObjectModel> {
+        let input = ObjectInput::parse(spec);
+        let name = object_name(spec);
+        ObjectModel::load(input, &name, self.scaling(), &self.options())
+            .with_context(|| format!("cannot prepare object `{spec}`"))
+    }
+}
+
+/// The report name of an object: the embedded name or the file stem.
+pub fn object_name(spec: &str) -> String {
+    let bare = spec.strip_prefix("embedded:").unwrap_or(spec);
+    if EMBEDDED_NAMES.contains(&bare) {
+        return bare.to_string();
+    }
+    std::path::Path::new(spec)
+        .file_stem()
+        .map(|s| s.to_string_lossy().into_owned())
+        .unwrap_or_else(|| spec.to_string())
+}
