@@ -87,6 +87,22 @@ impl LinkFrames {
     }
 }
 
+/// `m · Rot(e_k, θ)` for a coordinate axis `e_k`, given `s = sin θ`, `c = cos θ`.
+#[inline]
+fn rotate_columns(m: &Matrix3<f64>, k: usize, s: f64, c: f64) -> Matrix3<f64> {
+    // Rot(e_k, θ) maps e_a → c e_a + s e_b and e_b → −s e_a + c e_b, with (k, a, b) cyclic.
+    let (a, b) = ((k + 1) % 3, (k + 2) % 3);
+    let mut r = *m;
+    let cols = &m.data.0; // column-major [[f64; 3]; 3]
+    let out = &mut r.data.0;
+    for row in 0..3 {
+        let (xa, xb) = (cols[a][row], cols[b][row]);
+        out[a][row] = xa * c + xb * s;
+        out[b][row] = xb * c - xa * s;
+    }
+    r
+}
+
 impl HandModel {
     /// Forward kinematics: fills `frames` with the world frame of every link for `pose`
     /// (same numbers as MuJoCo's `mj_kinematics` with qpos = [t, quat(R), joints]).
@@ -103,13 +119,23 @@ impl HandModel {
             let (Some(p), Some(j)) = (link.parent, link.joint) else { continue };
             let joint = &self.joints[j];
             let (s, c) = (pose.joints[j] - joint.qpos0).sin_cos();
-            let local = link.k2 + link.k0 * c + link.k1 * s;
             let rp = frames.rot[p];
             let anchor = frames.pos[p] + rp * link.anchor_in_parent;
-            let r = rp * local;
-            frames.axis[j] = r * joint.axis;
+            let (r, axis) = match link.fast_axis {
+                // R = R_parent · Rot(±e_k, θ): only two columns change.
+                Some((k, sign)) => {
+                    let r = rotate_columns(&rp, k, sign * s, c);
+                    let axis = r.column(k) * sign;
+                    (r, axis)
+                }
+                None => {
+                    let r = rp * (link.k2 + link.k0 * c + link.k1 * s);
+                    (r, r * joint.axis)
+                }
+            };
+            frames.axis[j] = axis;
             frames.anchor[j] = anchor;
-            frames.pos[i] = anchor - r * joint.anchor;
+            frames.pos[i] = if link.anchor_at_origin { anchor } else { anchor - r * joint.anchor };
             frames.rot[i] = r;
         }
     }
@@ -205,3 +231,4 @@ impl HandModel {
         jac
     }
 }
+

@@ -28,6 +28,11 @@ pub struct Link {
     pub(crate) anchor_in_parent: Vector3<f64>,
     /// Ancestor joints of this link (including its own), root first.
     pub(crate) chain: Vec<usize>,
+    /// Fast path of forward kinematics: the body rotation is the identity and the joint
+    /// axis is a coordinate axis (index, sign); `None` uses the general k0/k1/k2 form.
+    pub(crate) fast_axis: Option<(usize, f64)>,
+    /// The joint anchor is the link origin (then the link origin is the anchor).
+    pub(crate) anchor_at_origin: bool,
 }
 
 /// One finger hinge joint.
@@ -235,7 +240,14 @@ impl HandModel {
                     (k0, k1, k2, pos + rot * joints[j].anchor, chain)
                 }
             };
-            links.push(Link { name, parent, pos, rot, joint, k0, k1, k2, anchor_in_parent, chain });
+            let fast_axis = joint.and_then(|j| {
+                let a = joints[j].axis;
+                let k = a.iamax();
+                let exact = (a[k].abs() - 1.0).abs() < 1e-15 && (a.norm_squared() - 1.0).abs() < 1e-15;
+                (exact && rot == Matrix3::identity()).then(|| (k, a[k].signum()))
+            });
+            let anchor_at_origin = joint.is_none_or(|j| joints[j].anchor == Vector3::zeros());
+            links.push(Link { name, parent, pos, rot, joint, k0, k1, k2, anchor_in_parent, chain, fast_axis, anchor_at_origin });
         }
         if nbody != LINK_NAMES.len() + 1 {
             return Err(invalid(format!("expected {} bodies besides the world, found {}", LINK_NAMES.len(), nbody - 1)));

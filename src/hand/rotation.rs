@@ -79,3 +79,4 @@ impl GramSchmidt {
         [ga1.x, ga1.y, ga1.z, ga2.x, ga2.y, ga2.z]
     }
 }
+

@@ -1,7 +1,7 @@
 //! Tests of the hand module.
 use dualgrasp::hand::*;
 use mujoco_rs::prelude::*;
-use nalgebra::{Matrix3, UnitQuaternion, Vector3};
+use nalgebra::{Matrix3, Vector3};
 use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 
@@ -637,6 +637,20 @@ fn signed_distance_matches_brute_force_and_finite_differences() {
     assert!(n_in >= 5 && n_out >= 100, "{n_in} inside, {n_out} outside");
 }
 
+/// Per-call time of `f`, the minimum over short batches (robust to other processes
+/// sharing the cores).
+fn time_per_call(mut f: impl FnMut(usize)) -> f64 {
+    let mut best = f64::INFINITY;
+    for b in 0..200 {
+        let start = std::time::Instant::now();
+        for i in 0..2000 {
+            f(b * 2000 + i);
+        }
+        best = best.min(start.elapsed().as_secs_f64() / 2000.0);
+    }
+    best
+}
+
 #[test]
 fn forward_kinematics_timing() {
     // Prints the cost of one FK call (run with --nocapture); no assertion on time.
@@ -644,33 +658,37 @@ fn forward_kinematics_timing() {
     let mut rng = ChaCha8Rng::seed_from_u64(17);
     let poses: Vec<HandPose> = (0..256).map(|_| random_pose(&hand, &mut rng)).collect();
     let mut frames = LinkFrames::new(&hand);
-    let n = 200_000;
-    let start = std::time::Instant::now();
-    for i in 0..n {
+    let fk = time_per_call(|i| {
         hand.forward(std::hint::black_box(&poses[i % poses.len()]), &mut frames);
         std::hint::black_box(&frames);
-    }
-    let fk = start.elapsed().as_secs_f64() / n as f64;
-    let start = std::time::Instant::now();
-    for i in 0..n {
+    });
+    let fkg = time_per_call(|i| {
         hand.forward_with_geoms(std::hint::black_box(&poses[i % poses.len()]), &mut frames);
         std::hint::black_box(&frames);
-    }
-    let fkg = start.elapsed().as_secs_f64() / n as f64;
-    let p = frames.translation(0) + Vector3::new(0.0, -0.02, 0.08);
-    let start = std::time::Instant::now();
-    let mut acc = 0.0;
-    for i in 0..n {
+    });
+    let p = frames.translation(0) + frames.rotation(0) * Vector3::new(0.0, -0.02, 0.08);
+    let sd = time_per_call(|i| {
         let q = p + Vector3::new((i % 7) as f64 * 1e-3, 0.0, 0.0);
-        acc += hand.signed_distance(&frames, std::hint::black_box(&q)).distance;
-    }
-    let sd = start.elapsed().as_secs_f64() / n as f64;
-    std::hint::black_box(acc);
+        std::hint::black_box(hand.signed_distance(&frames, std::hint::black_box(&q)));
+    });
+    let pen = time_per_call(|i| {
+        let q = p + Vector3::new((i % 7) as f64 * 1e-3, 0.0, 0.0);
+        std::hint::black_box(hand.signed_distance_below(&frames, std::hint::black_box(&q), 0.0));
+    });
+    let mut grad = [0.0; POSE_DIM];
+    let jac = time_per_call(|i| {
+        let c = &hand.contact_candidates()[i % 140];
+        let w = frames.point(c.link, &c.position);
+        hand.accumulate_point_gradient(&frames, c.link, &w, &Vector3::new(1.0, 2.0, 3.0), &mut grad);
+    });
+    std::hint::black_box(grad);
     eprintln!(
-        "timing (one thread): forward {:.0} ns, forward + place_geoms {:.0} ns, signed_distance {:.0} ns",
+        "timing (one thread): forward {:.0} ns, forward + place_geoms {:.0} ns, signed_distance {:.0} ns, \
+         signed_distance_below(0) {:.0} ns, accumulate_point_gradient {:.0} ns",
         fk * 1e9,
         fkg * 1e9,
-        sd * 1e9
+        sd * 1e9,
+        pen * 1e9,
+        jac * 1e9
     );
-    let _ = UnitQuaternion::<f64>::identity();
 }
