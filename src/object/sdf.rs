@@ -1,5 +1,16 @@
 //! A signed distance grid: exact unsigned distances at the nodes, signs robust to open scans,
 //! trilinear interpolation. Positive outside, negative inside; gradient = outward normal.
+//!
+//! Signs, in three steps that also work for scans that are not watertight:
+//! 1. every node takes the sign of (p − c)·n, with c its closest surface point and n the
+//!    angle-weighted pseudo-normal of the face, edge or vertex c lies on;
+//! 2. "outside" is flood-filled from the grid border through nodes farther than 1.5 voxels
+//!    from the surface (it enters open cavities such as a cup's, not small scan holes);
+//! 3. nodes where step 1 contradicts step 2, or a 6-neighbour that the surface cannot pass
+//!    between (d_a + d_b > h), are settled by the generalised winding number (> ½ inside).
+//!
+//! On the 78 YCB scans step 3 touches at most a handful of nodes; on a mug with faces
+//! deleted it repairs the flooded wall interior.
 use super::mesh::Mesh;
 use super::pseudo_normal::PseudoNormals;
 use super::winding::WindingTree;
