@@ -91,16 +91,24 @@ impl LinkFrames {
 #[inline]
 fn rotate_columns(m: &Matrix3<f64>, k: usize, s: f64, c: f64) -> Matrix3<f64> {
     // Rot(e_k, θ) maps e_a → c e_a + s e_b and e_b → −s e_a + c e_b, with (k, a, b) cyclic.
-    let (a, b) = ((k + 1) % 3, (k + 2) % 3);
-    let mut r = *m;
-    let cols = &m.data.0; // column-major [[f64; 3]; 3]
-    let out = &mut r.data.0;
-    for row in 0..3 {
-        let (xa, xb) = (cols[a][row], cols[b][row]);
-        out[a][row] = xa * c + xb * s;
-        out[b][row] = xb * c - xa * s;
+    // Constant column indices let the compiler keep everything in registers.
+    match k {
+        0 => rotate_pair::<1, 2>(m, s, c),
+        1 => rotate_pair::<2, 0>(m, s, c),
+        _ => rotate_pair::<0, 1>(m, s, c),
     }
-    r
+}
+
+#[inline(always)]
+fn rotate_pair<const A: usize, const B: usize>(m: &Matrix3<f64>, s: f64, c: f64) -> Matrix3<f64> {
+    let cols = &m.data.0; // column-major [[f64; 3]; 3]
+    let mut out = *cols;
+    for row in 0..3 {
+        let (xa, xb) = (cols[A][row], cols[B][row]);
+        out[A][row] = xa * c + xb * s;
+        out[B][row] = xb * c - xa * s;
+    }
+    Matrix3::from_data(nalgebra::ArrayStorage(out))
 }
 
 impl HandModel {
@@ -125,7 +133,8 @@ impl HandModel {
                 // R = R_parent · Rot(±e_k, θ): only two columns change.
                 Some((k, sign)) => {
                     let r = rotate_columns(&rp, k, sign * s, c);
-                    let axis = r.column(k) * sign;
+                    let col = r.data.0[k];
+                    let axis = Vector3::new(col[0], col[1], col[2]) * sign;
                     (r, axis)
                 }
                 None => {
