@@ -333,8 +333,7 @@ fn decomposition_is_cached() {
     }
     let again = decompose(&mesh, "bottle", &ConvexParams::default(), Some(&dir)).unwrap();
     assert!(!again.from_cache);
-    // (parry's VHACD is not deterministic run to run: compare sizes loosely, not pieces.)
-    assert!(!again.pieces.is_empty());
+    assert_eq!(again.pieces, first.pieces, "a recomputed decomposition must equal the first one");
     assert!(decompose(&mesh, "bottle", &ConvexParams::default(), Some(&dir)).unwrap().from_cache);
 }
 
@@ -701,4 +700,14 @@ fn measure_ycb() {
         let verts = d.pieces.iter().map(|p| p.vertices.len()).max().unwrap();
         println!("{name:20} grid {:?} build {build:.2} s (winding-settled {}) | vhacd {dt:.2} s, {} pieces (max {verts} vertices, {} slivers dropped)", g.dims(), g.stats.by_winding, d.pieces.len(), d.dropped);
     }
+}
+
+#[test]
+fn convex_decomposition_is_deterministic_without_a_cache() {
+    // Validation results must not depend on whether a machine had the cache.
+    let mesh = centred(embedded("mug").unwrap());
+    let a = decompose(&mesh, "mug", &ConvexParams::default(), None).unwrap();
+    let b = decompose(&mesh, "mug", &ConvexParams::default(), None).unwrap();
+    assert!(!a.from_cache && !b.from_cache);
+    assert_eq!(a.pieces, b.pieces);
 }
