@@ -231,11 +231,16 @@
     the proximal phalanges sit in the palm's knuckle row, the thumb's proximal phalanx
     sits on the palm beside its base sphere, the little finger's proximal phalanx folds
     over its metacarpal, and the thumb's proximal and middle phalanges meet around the hub.
+    When LFJ5 cups the palm, the little finger's knuckle and proximal phalanx swing into
+    the box that stands for the palm's ulnar side (the real palm is shaped to let them
+    pass), so those two pairs are excluded as well.
   -->
   <contact>
     <exclude body1="rh_palm" body2="rh_ffproximal"/>
     <exclude body1="rh_palm" body2="rh_mfproximal"/>
     <exclude body1="rh_palm" body2="rh_rfproximal"/>
+    <exclude body1="rh_palm" body2="rh_lfknuckle"/>
+    <exclude body1="rh_palm" body2="rh_lfproximal"/>
     <exclude body1="rh_palm" body2="rh_thproximal"/>
     <exclude body1="rh_lfmetacarpal" body2="rh_lfproximal"/>
     <exclude body1="rh_thproximal" body2="rh_thmiddle"/>

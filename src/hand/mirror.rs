@@ -40,7 +40,7 @@ fn negated_components(attr: &str) -> Option<&'static [usize]> {
 /// Negates a number written in the file, textually (no reformatting); zero stays as is.
 fn negate(token: &str) -> String {
     match token.parse::<f64>() {
-        Ok(v) if v == 0.0 => token.to_string(),
+        Ok(0.0) => token.to_string(),
         _ => match token.strip_prefix('-') {
             Some(rest) => rest.to_string(),
             None => format!("-{token}"),

@@ -80,15 +80,7 @@ fn link(name: &str) -> Result<usize, String> {
     link_index(name).ok_or_else(|| format!("unknown link {name}"))
 }
 
-/// Contact candidates: on each link of [`CONTACT_LINKS`], 10 points on the palmar side of
-/// the link's capsule. The palmar direction of a link is `d = normalize(a × z)`, with `a`
-/// its own joint axis and `z` the link's z axis (toward the fingertip): the direction in
-/// which flexing that joint moves the link. For the finger phalanges (axis +x) and the
-/// thumb's distal phalanx (axis +x) it is −y of the link frame; for the thumb's middle
-/// phalanx (THJ2, axis −y) it is −x; the left hand's mirrored axes give the mirrored
-/// directions. Points: at 5 heights along the capsule core × 2 angles (±30° about d);
-/// on a fingertip link (no child) the top row moves onto the tip cap (45° up from the
-/// side), so that the pads of the fingertips are candidates.
+/// See [`HandModel::contact_candidates`].
 pub(crate) fn build_contact_candidates(hand: &HandModel) -> Result<Vec<HandPoint>, String> {
     let mut out = Vec::with_capacity(CONTACT_LINKS.len() * 10);
     for name in CONTACT_LINKS {
@@ -202,8 +194,21 @@ fn sample_shape(shape: &GeomShape, rng: &mut ChaCha8Rng) -> (Vector3<f64>, Vecto
 }
 
 impl HandModel {
-    /// The contact candidates (140: 10 on each of 14 finger links, on the palmar side;
-    /// see the module's `build_contact_candidates` doc). Deterministic.
+    /// Contact candidates: 10 points on the palmar side of the capsule of each of 14
+    /// links (first, middle, ring and little finger proximal/middle/distal phalanges,
+    /// thumb middle and distal phalanges). The palmar direction of a link is
+    /// `d = normalize(a × z)`, with `a` its own joint axis and `z` the link's z axis
+    /// (toward the fingertip): the direction in which flexing that joint moves the link.
+    /// For the finger phalanges (axis +x) and the thumb's distal phalanx (THJ1, axis +x)
+    /// it is −y of the link frame; for the thumb's middle phalanx (THJ2, axis −y) it is
+    /// −x; the left hand's mirrored axes give the mirrored
+    /// directions. Points: at 5 heights along the capsule core × 2 angles (±30° about d);
+    /// on a fingertip link (no child) the top row moves onto the tip cap (45° up from the
+    /// side), so that the pads of the fingertips are candidates.
+    ///
+    /// 140 points in total, ordered by link (in the order above), then by height from
+    /// the joint, then by angle. Candidate `k` of the left hand is the mirror image of
+    /// candidate `k` of the right hand. Deterministic (no randomness).
     pub fn contact_candidates(&self) -> &[HandPoint] {
         &self.contact_candidates
     }

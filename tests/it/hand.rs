@@ -113,11 +113,14 @@ fn both_models_load_with_expected_structure() {
             assert!(link.parent.unwrap() < i);
             assert_eq!(hand.joints()[link.joint.unwrap()].link, i);
         }
-        // E3M5 limits (spot checks) and the thumb's five-joint chain.
+        // E3M5 limits (spot checks; published values, not fractions of π) and the
+        // thumb's five-joint chain.
         let r = hand.joint_ranges();
-        assert!((r[joint_index("FFJ3").unwrap()][1] - 1.5708).abs() < 1e-9);
-        assert!((r[joint_index("THJ5").unwrap()][0] + 1.0472).abs() < 1e-9);
-        assert!((r[joint_index("LFJ5").unwrap()][1] - 0.785398).abs() < 1e-9);
+        #[allow(clippy::approx_constant)]
+        let (ffj3_hi, thj5_lo, lfj5_hi) = (1.5708, -1.0472, 0.785398);
+        assert!((r[joint_index("FFJ3").unwrap()][1] - ffj3_hi).abs() < 1e-9);
+        assert!((r[joint_index("THJ5").unwrap()][0] - thj5_lo).abs() < 1e-9);
+        assert!((r[joint_index("LFJ5").unwrap()][1] - lfj5_hi).abs() < 1e-9);
         assert_eq!(hand.chain(link_index("thdistal").unwrap()).len(), 5);
         assert_eq!(hand.chain(link_index("lfdistal").unwrap()).len(), 5);
         assert_eq!(hand.chain(link_index("ffdistal").unwrap()).len(), 4);
@@ -299,12 +302,12 @@ fn left_hand_is_the_mirrored_right_hand() {
         let pose = HandPose::from_rotation(Vector3::zeros(), &Matrix3::identity(), q);
         left.forward_with_geoms(&pose, &mut fl);
         right.forward_with_geoms(&pose, &mut fr);
-        for l in 0..NUM_LINKS {
-            assert!((fl.translation(l) - m * fr.translation(l)).norm() < 1e-12, "{} position", LINK_NAMES[l]);
-            assert!((fl.rotation(l) - m * fr.rotation(l) * m).norm() < 1e-12, "{} rotation", LINK_NAMES[l]);
+        for (l, name) in LINK_NAMES.iter().enumerate() {
+            assert!((fl.translation(l) - m * fr.translation(l)).norm() < 1e-12, "{name} position");
+            assert!((fl.rotation(l) - m * fr.rotation(l) * m).norm() < 1e-12, "{name} rotation");
         }
-        for j in 0..NUM_JOINTS {
-            assert!((fl.joint_axis(j) + m * fr.joint_axis(j)).norm() < 1e-12, "{} axis", JOINT_NAMES[j]);
+        for (j, name) in JOINT_NAMES.iter().enumerate() {
+            assert!((fl.joint_axis(j) + m * fr.joint_axis(j)).norm() < 1e-12, "{name} axis");
         }
         // Hand points: candidate k / keypoint k of the left hand mirrors that of the right.
         for (a, b) in left.contact_candidates().iter().zip(right.contact_candidates()) {
@@ -325,9 +328,12 @@ fn left_hand_is_the_mirrored_right_hand() {
     }
 }
 
+/// A link of a Menagerie hand in its palm frame: position, rotation, joint axes.
+type MenagerieLink = (Vector3<f64>, Matrix3<f64>, Vec<Vector3<f64>>);
+
 /// Positions (and rotations) of the finger links in the palm frame of a Menagerie hand,
 /// its wrist joints at 0.
-fn menagerie_links_in_palm(path: &std::path::Path, side: Side, q: &[f64; NUM_JOINTS]) -> Vec<(Vector3<f64>, Matrix3<f64>, Vec<Vector3<f64>>)> {
+fn menagerie_links_in_palm(path: &std::path::Path, side: Side, q: &[f64; NUM_JOINTS]) -> Vec<MenagerieLink> {
     let model = MjModel::from_xml(path).unwrap();
     let mut data = MjData::new(&model);
     let p = side.prefix();
@@ -383,9 +389,7 @@ fn kinematics_agree_with_menagerie_shadow_hand() {
                     let ours = frames.joint_axis(j);
                     assert_eq!(axes.len(), 1);
                     assert!((ours - axes[0]).norm() < 1e-6, "{side} {}: axis {ours:?} vs {:?}", JOINT_NAMES[j], axes[0]);
-                    if (hand.joints()[j].axis - rot.transpose() * axes[0]).norm() > 1e-6
-                        || rotation_error(frames.rotation(l), rot) > 1e-6
-                    {
+                    if (hand.joints()[j].axis - rot.transpose() * axes[0]).norm() > 1e-6 {
                         differing_local_axis.insert(JOINT_NAMES[j]);
                     }
                 }
@@ -395,8 +399,10 @@ fn kinematics_agree_with_menagerie_shadow_hand() {
             "{side}: link positions and joint axes agree with the Menagerie; link frames rotated differently: {differing_rot:?}; \
              joints whose local axis is written differently: {differing_local_axis:?}"
         );
-        if side == Side::Right {
-            assert!(differing_rot.is_empty(), "right hand frames differ: {differing_rot:?}");
+        match side {
+            Side::Right => assert!(differing_rot.is_empty(), "right hand frames differ: {differing_rot:?}"),
+            // The Menagerie's left thumb frames are turned 180° about z (same motion).
+            Side::Left => assert!(differing_rot.iter().all(|n| n.starts_with("th")), "left frames differ: {differing_rot:?}"),
         }
     }
 }
@@ -692,3 +698,4 @@ fn forward_kinematics_timing() {
         jac * 1e9
     );
 }
+
