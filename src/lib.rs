@@ -3,6 +3,7 @@
 //! One module a concern (see docs/ARCHITECTURE.md): [`hand`] (models, kinematics),
 //! [`object`] (meshes, signed distance, convex pieces), [`scene`] (MuJoCo scenes),
 //! [`ycb`] (installing the YCB scans), [`files`] (atomic writes).
+pub mod energy;
 pub mod files;
 pub mod hand;
 pub mod mujoco_log;

@@ -1,5 +1,6 @@
 //! One integration-test binary (links once: cheap on 2 cores).
 mod common;
+mod energy;
 mod hand;
 mod object;
 mod scene;

@@ -1,0 +1,302 @@
+//! Energy weights and parameters (serde, unknown keys rejected), the seed's default
+//! table, and the named variants.
+//!
+//! Defaults are the seed's "Default Parameter" table (`../shared/REFERENCE.md` §1):
+//! w_dis 150, w_pen 160, w_spen 10, w_joints 40, w_bimpen 10, w_vew 1, w_contact_sep 0,
+//! w_gravity_support 0, w_vertical_stability 0, separation_threshold 0.02. Parameters
+//! the seed names without a value (E_div's α and β, the gravity-support threshold) get
+//! documented choices of this crate.
+use std::path::Path;
+
+use serde::{Deserialize, Serialize};
+
+/// Weights of the energy terms: the total is `Σ w_term · E_term`.
+#[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct EnergyWeights {
+    /// E_dis, hand–object distance of the 8 active contacts. Default 150 (seed).
+    pub w_dis: f64,
+    /// E_fc, force closure (form chosen by [`EnergyConfig::fc_form`]). Default 1: the seed
+    /// table gives no w_fc; DexGraspNet and BimanGrasp add E_fc unweighted.
+    pub w_fc: f64,
+    /// E_vew, wrench ellipse volume (form chosen by [`EnergyConfig::vew_form`]).
+    /// Default 1 (seed "w_view"; the key `w_view` is accepted as an alias).
+    #[serde(alias = "w_view")]
+    pub w_vew: f64,
+    /// E_pen, hand–object penetration. Default 160 (seed).
+    pub w_pen: f64,
+    /// E_spen, self-penetration of each hand. Default 10 (seed).
+    pub w_spen: f64,
+    /// E_bimpen, inter-hand penetration (both ways). Default 10 (seed).
+    pub w_bimpen: f64,
+    /// E_joint, joint-limit violation over the 44 joints. Default 40 (seed "w_joints").
+    pub w_joints: f64,
+    /// E_sep, contact separation between the two hands ((δ − d_min)² below δ). Default 0
+    /// (seed "w_contact_sep").
+    pub w_contact_sep: f64,
+    /// E_div, contact diversity (exp(−α d_min) + β (mean d_LL + mean d_RR)). Default 0:
+    /// the seed defines the term but gives it no weight of its own.
+    pub w_div: f64,
+    /// E_gravity_support, ReLU(threshold − Σ n_z). Default 0 (seed).
+    pub w_gravity_support: f64,
+    /// E_vertical_stability, ‖Σ r_i × f_i‖. Default 0 (seed).
+    pub w_vertical_stability: f64,
+}
+
+impl Default for EnergyWeights {
+    fn default() -> Self {
+        EnergyWeights {
+            w_dis: 150.0,
+            w_fc: 1.0,
+            w_vew: 1.0,
+            w_pen: 160.0,
+            w_spen: 10.0,
+            w_bimpen: 10.0,
+            w_joints: 40.0,
+            w_contact_sep: 0.0,
+            w_div: 0.0,
+            w_gravity_support: 0.0,
+            w_vertical_stability: 0.0,
+        }
+    }
+}
+
+/// Which force-closure energy (REFERENCE §3).
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Default, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum FcForm {
+    /// DexGraspNet / paper era: ‖Σ n_i‖² + ‖Σ x_i × n_i‖² over the 8 contacts. Default.
+    #[default]
+    DexGraspNet,
+    /// BimanGrasp release: log(σ_max/σ_min + 1)/10, σ the singular values of the 6×8
+    /// grasp matrix G (columns [n_i; x_i × n_i]).
+    LogCondition,
+}
+
+/// Which wrench-ellipse-volume energy.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Default, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum VewForm {
+    /// The seed's (det GGᵀ)^(−1/2) = 1/Π σ_i. Default.
+    #[default]
+    InverseSqrtDet,
+    /// The BimanGrasp release's (Π σ_i)^(−1/10) = (det GGᵀ)^(−1/20).
+    ProductPow,
+}
+
+/// Everything the energy needs besides the hands and the object.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct EnergyConfig {
+    /// Term weights.
+    pub weights: EnergyWeights,
+    /// δ of E_sep, metres: left–right contact pairs closer than this are penalised.
+    /// Default 0.02 (seed "separation_threshold").
+    pub separation_threshold: f64,
+    /// α of E_div, 1/metre: the decay rate of exp(−α d_min). Default 50 = 1/δ (the seed
+    /// gives no value), so the penalty falls to 1/e at d_min = δ.
+    pub div_alpha: f64,
+    /// β of E_div, 1/metre: multiplies (mean d_LL + mean d_RR). The seed writes the term
+    /// as "+ β (…)" and calls it a *coverage bonus*; a bonus lowers the energy as the
+    /// contacts spread, so this crate reads β as signed and defaults it to −1 (spread
+    /// rewarded). A positive β is the literal "+" reading (spread penalised).
+    pub div_beta: f64,
+    /// Threshold of E_gravity_support = ReLU(threshold − Σ_i n_i,z), where n_i is the
+    /// direction in which contact i pushes the object (the inward normal −∇d). Default 1:
+    /// the contacts together must push up at least as much as one contact directly under
+    /// the object pushing straight up (the seed gives no value).
+    pub gravity_threshold: f64,
+    /// Force-closure form. Default [`FcForm::DexGraspNet`].
+    pub fc_form: FcForm,
+    /// Wrench-ellipse-volume form. Default [`VewForm::InverseSqrtDet`].
+    pub vew_form: VewForm,
+    /// ε added to the diagonal of GGᵀ before the determinant / eigenvalues (E_vew, the
+    /// log-condition E_fc), so that a rank-deficient grasp matrix gives a large finite
+    /// energy instead of infinity. Default 1e-9 (GGᵀ's entries are O(1e-2..10)).
+    pub gram_regularization: f64,
+    /// E_bimpen margin, metres: points of one hand closer than this to the other hand
+    /// count, Σ max(0, margin − d). Default 0 (only actual overlap).
+    pub bimpen_margin: f64,
+    /// Number of surface points sampled on each hand for E_bimpen (checked against the
+    /// other hand, both ways) and for the optional hand-in-object part of E_pen.
+    /// Default 256.
+    pub hand_points: usize,
+    /// Add hand surface points inside the object, Σ max(0, −d_obj(p)), to E_pen (besides
+    /// BimanGrasp's object surface points inside the hands). Default false (BimanGrasp
+    /// does not have it); it catches thin objects passing between sparse object samples.
+    pub hand_in_object: bool,
+}
+
+impl Default for EnergyConfig {
+    fn default() -> Self {
+        EnergyConfig {
+            weights: EnergyWeights::default(),
+            separation_threshold: 0.02,
+            div_alpha: 50.0,
+            div_beta: -1.0,
+            gravity_threshold: 1.0,
+            fc_form: FcForm::default(),
+            vew_form: VewForm::default(),
+            gram_regularization: 1e-9,
+            bimpen_margin: 0.0,
+            hand_points: 256,
+            hand_in_object: false,
+        }
+    }
+}
+
+/// Errors of reading or checking a configuration.
+#[derive(Debug, thiserror::Error)]
+pub enum ConfigError {
+    /// The file could not be read.
+    #[error("{file}: cannot read: {source}")]
+    Read {
+        /// The file.
+        file: String,
+        /// The cause.
+        source: std::io::Error,
+    },
+    /// The text is not a valid configuration (syntax, unknown key, wrong type).
+    #[error("{file}: {message}")]
+    Parse {
+        /// The file (or `<string>`).
+        file: String,
+        /// serde_json's message, naming the key and position.
+        message: String,
+    },
+    /// A value is out of its domain.
+    #[error("{file}: {message}")]
+    Invalid {
+        /// The file (or `<string>`).
+        file: String,
+        /// What is wrong.
+        message: String,
+    },
+}
+
+impl EnergyConfig {
+    /// Parses a JSON configuration; missing keys take their defaults, unknown keys are
+    /// an error naming the key. `file` is only used in messages.
+    pub fn from_json_str(text: &str, file: &str) -> Result<EnergyConfig, ConfigError> {
+        let c: EnergyConfig = serde_json::from_str(text).map_err(|e| ConfigError::Parse { file: file.into(), message: e.to_string() })?;
+        c.validate().map_err(|message| ConfigError::Invalid { file: file.into(), message })?;
+        Ok(c)
+    }
+
+    /// Reads a JSON configuration file (see [`EnergyConfig::from_json_str`]).
+    pub fn load(path: &Path) -> Result<EnergyConfig, ConfigError> {
+        let file = path.display().to_string();
+        let text = std::fs::read_to_string(path).map_err(|source| ConfigError::Read { file: file.clone(), source })?;
+        EnergyConfig::from_json_str(&text, &file)
+    }
+
+    /// Pretty JSON of every field (what is written next to results).
+    pub fn to_json(&self) -> String {
+        serde_json::to_string_pretty(self).expect("the config serialises")
+    }
+
+    /// Checks domains: finite weights and parameters, non-negative thresholds.
+    pub fn validate(&self) -> Result<(), String> {
+        let w = &self.weights;
+        let named = [
+            ("w_dis", w.w_dis),
+            ("w_fc", w.w_fc),
+            ("w_vew", w.w_vew),
+            ("w_pen", w.w_pen),
+            ("w_spen", w.w_spen),
+            ("w_bimpen", w.w_bimpen),
+            ("w_joints", w.w_joints),
+            ("w_contact_sep", w.w_contact_sep),
+            ("w_div", w.w_div),
+            ("w_gravity_support", w.w_gravity_support),
+            ("w_vertical_stability", w.w_vertical_stability),
+            ("div_alpha", self.div_alpha),
+            ("div_beta", self.div_beta),
+            ("gravity_threshold", self.gravity_threshold),
+        ];
+        for (name, v) in named {
+            if !v.is_finite() {
+                return Err(format!("{name} must be finite, got {v}"));
+            }
+        }
+        for (name, v) in [("separation_threshold", self.separation_threshold), ("gram_regularization", self.gram_regularization), ("bimpen_margin", self.bimpen_margin)] {
+            if !(v.is_finite() && v >= 0.0) {
+                return Err(format!("{name} must be finite and non-negative, got {v}"));
+            }
+        }
+        Ok(())
+    }
+}
+
+/// Named presets any run can select (issue 3, item 4).
+///
+/// The four energy variants differ only in weights. `Left`, `Right` and `Uni2bim` are
+/// optimiser modes (the paper's single-hand rows); their names are reserved here and
+/// they use the baseline weights — what they optimise is up to the optimiser.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Hash, Serialize, Deserialize)]
+#[serde(rename_all = "lowercase")]
+pub enum Variant {
+    /// The seed's default table.
+    Baseline,
+    /// Baseline + w_contact_sep 5.
+    Sep,
+    /// Baseline + w_gravity_support 10, w_vertical_stability 20.
+    Gravity,
+    /// `sep` and `gravity` together.
+    All,
+    /// Reserved: only the left hand is optimised and validated (baseline weights).
+    Left,
+    /// Reserved: only the right hand is optimised and validated (baseline weights).
+    Right,
+    /// Reserved: two independently optimised single-hand grasps put together, then
+    /// checked as one bimanual grasp (baseline weights).
+    Uni2bim,
+}
+
+impl Variant {
+    /// Every variant, in declaration order.
+    pub const ALL: [Variant; 7] = [Variant::Baseline, Variant::Sep, Variant::Gravity, Variant::All, Variant::Left, Variant::Right, Variant::Uni2bim];
+
+    /// The lowercase name (`baseline`, `sep`, …).
+    pub fn name(self) -> &'static str {
+        match self {
+            Variant::Baseline => "baseline",
+            Variant::Sep => "sep",
+            Variant::Gravity => "gravity",
+            Variant::All => "all",
+            Variant::Left => "left",
+            Variant::Right => "right",
+            Variant::Uni2bim => "uni2bim",
+        }
+    }
+
+    /// The energy configuration of this variant (defaults plus its weight changes).
+    pub fn config(self) -> EnergyConfig {
+        let mut c = EnergyConfig::default();
+        let w = &mut c.weights;
+        if matches!(self, Variant::Sep | Variant::All) {
+            w.w_contact_sep = 5.0;
+        }
+        if matches!(self, Variant::Gravity | Variant::All) {
+            w.w_gravity_support = 10.0;
+            w.w_vertical_stability = 20.0;
+        }
+        c
+    }
+}
+
+impl std::fmt::Display for Variant {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.write_str(self.name())
+    }
+}
+
+impl std::str::FromStr for Variant {
+    type Err = String;
+    fn from_str(s: &str) -> Result<Self, String> {
+        Variant::ALL
+            .into_iter()
+            .find(|v| v.name() == s)
+            .ok_or_else(|| format!("unknown variant {s:?} (expected one of {})", Variant::ALL.map(|v| v.name()).join(", ")))
+    }
+}

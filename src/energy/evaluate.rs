@@ -1,0 +1,463 @@
+//! The bimanual energy: the terms chained through both hands' Jacobians to the 62 pose
+//! parameters (31 left, then 31 right).
+use std::time::Instant;
+
+use nalgebra::{Point3, Vector3};
+use serde::{Deserialize, Serialize};
+
+use super::config::{EnergyConfig, FcForm, VewForm};
+use super::field::ObjectField;
+use super::point_grid::PointGrid;
+use super::terms::{contact, joints, ContactGrad, Contacts, NUM_CONTACTS};
+use super::Bimanual;
+use crate::hand::{HandModel, HandPoint, HandPose, LinkFrames, Side, JOINT_OFFSET, NUM_JOINTS, POSE_DIM};
+
+type V3 = Vector3<f64>;
+
+/// A bounding sphere: (centre, radius).
+type Sphere = (V3, f64);
+
+/// Active contacts per hand.
+pub const CONTACTS_PER_HAND: usize = NUM_CONTACTS / 2;
+
+/// Length of the bimanual parameter vector: 31 left, then 31 right.
+pub const GRASP_DIM: usize = 2 * POSE_DIM;
+
+/// Side of the cells of the object-point grid used to find object points near a hand
+/// geom, metres.
+const POINT_CELL: f64 = 0.015;
+
+/// One bimanual grasp being optimised: both hand poses and, per hand, 4 indices into
+/// that hand's [`HandModel::contact_candidates`].
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct GraspState {
+    /// The two hand poses.
+    pub poses: Bimanual<HandPose>,
+    /// Active contact candidates per hand.
+    pub contacts: Bimanual<[usize; CONTACTS_PER_HAND]>,
+}
+
+impl GraspState {
+    /// The 62-vector `[left pose (31), right pose (31)]`.
+    pub fn to_array(&self) -> [f64; GRASP_DIM] {
+        let mut x = [0.0; GRASP_DIM];
+        self.poses.left.write_to(&mut x[..POSE_DIM]);
+        self.poses.right.write_to(&mut x[POSE_DIM..]);
+        x
+    }
+
+    /// Replaces both poses from a 62-vector (contacts unchanged).
+    pub fn set_from_array(&mut self, x: &[f64; GRASP_DIM]) {
+        self.poses.left = HandPose::from_slice(&x[..POSE_DIM]).expect("31 numbers");
+        self.poses.right = HandPose::from_slice(&x[POSE_DIM..]).expect("31 numbers");
+    }
+}
+
+/// Every term's unweighted value and the weighted total (always returned).
+#[derive(Clone, Copy, Debug, Default, PartialEq, Serialize, Deserialize)]
+pub struct EnergyBreakdown {
+    /// E_dis, metres (Σ |d| over the 8 contacts).
+    pub dis: f64,
+    /// E_fc (form of [`EnergyConfig::fc_form`]).
+    pub fc: f64,
+    /// E_vew (form of [`EnergyConfig::vew_form`]).
+    pub vew: f64,
+    /// E_pen, metres: object points inside either hand (plus hand points inside the
+    /// object if [`EnergyConfig::hand_in_object`]).
+    pub pen: f64,
+    /// E_spen, metres: both hands' self-penetration.
+    pub spen: f64,
+    /// E_bimpen, metres: points of each hand inside the other, both ways.
+    pub bimpen: f64,
+    /// E_joint, radians: limit violation over 44 joints.
+    pub joints: f64,
+    /// E_sep, m².
+    pub sep: f64,
+    /// E_div.
+    pub div: f64,
+    /// E_gravity_support.
+    pub gravity_support: f64,
+    /// E_vertical_stability.
+    pub vertical_stability: f64,
+    /// Σ w · E.
+    pub total: f64,
+}
+
+/// Nanoseconds spent per stage, accumulated over evaluations while
+/// [`EnergyScratch::profile`] is on.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Serialize, Deserialize)]
+pub struct EnergyProfile {
+    /// Evaluations counted.
+    pub evaluations: u64,
+    /// Forward kinematics and geom placement of both hands.
+    pub kinematics: f64,
+    /// Object queries at the contacts, all contact terms, chaining them to the poses.
+    pub contacts: f64,
+    /// E_pen.
+    pub pen: f64,
+    /// E_spen.
+    pub spen: f64,
+    /// E_bimpen.
+    pub bimpen: f64,
+    /// E_joint.
+    pub joints: f64,
+}
+
+/// Preallocated working memory of [`BimanualEnergy::evaluate`] (one per thread).
+#[derive(Clone, Debug)]
+pub struct EnergyScratch {
+    frames: Bimanual<LinkFrames>,
+    /// World bounding sphere (centre, radius) of each geom.
+    geom_sphere: Bimanual<Vec<Sphere>>,
+    /// Object signed distance at each geom centre.
+    geom_dobj: Bimanual<Vec<f64>>,
+    /// Bounding sphere of each hand.
+    hand_sphere: Bimanual<Sphere>,
+    /// World positions of the hand surface points.
+    hand_world: Bimanual<Vec<V3>>,
+    stamp: Vec<u32>,
+    generation: u32,
+    candidates: Vec<u32>,
+    contacts: Contacts,
+    contact_grad: ContactGrad,
+    grad: Bimanual<[f64; POSE_DIM]>,
+    /// Collect [`EnergyScratch::timings`] (a few `Instant::now` calls per evaluation).
+    pub profile: bool,
+    /// Time per stage while `profile` is on.
+    pub timings: EnergyProfile,
+}
+
+impl EnergyScratch {
+    /// The link frames of the last evaluation.
+    pub fn frames(&self) -> &Bimanual<LinkFrames> {
+        &self.frames
+    }
+}
+
+/// The bimanual energy for one object and two hands.
+pub struct BimanualEnergy<'a, F: ObjectField> {
+    hands: Bimanual<&'a HandModel>,
+    field: &'a F,
+    centre: V3,
+    object_points: PointGrid,
+    hand_points: Bimanual<Vec<HandPoint>>,
+    ranges: Bimanual<[[f64; 2]; NUM_JOINTS]>,
+    config: EnergyConfig,
+}
+
+/// Margin added to bounding-sphere tests, metres.
+const CULL_EPS: f64 = 1e-9;
+
+impl<'a, F: ObjectField> BimanualEnergy<'a, F> {
+    /// An energy over `field` (world = object frame, z up) with surface samples
+    /// `surface` (for E_pen), object centre `centre` (for E_fc, E_vew,
+    /// E_vertical_stability), both hands (`hands.left` must be the left hand) and
+    /// `config`. Panics if a hand has the wrong side or the config is invalid.
+    pub fn new(hands: Bimanual<&'a HandModel>, field: &'a F, surface: &[Point3<f64>], centre: Point3<f64>, config: EnergyConfig) -> Self {
+        assert_eq!(hands.left.side(), Side::Left, "hands.left must be the left hand");
+        assert_eq!(hands.right.side(), Side::Right, "hands.right must be the right hand");
+        if let Err(e) = config.validate() {
+            panic!("invalid energy config: {e}");
+        }
+        let object_points = PointGrid::new(surface.iter().map(|p| p.coords).collect(), POINT_CELL);
+        let n = config.hand_points;
+        BimanualEnergy {
+            hands,
+            field,
+            centre: centre.coords,
+            object_points,
+            hand_points: hands.map(|h| if n > 0 { h.surface_points(n) } else { Vec::new() }),
+            ranges: hands.map(|h| h.joint_ranges()),
+            config,
+        }
+    }
+
+    /// The configuration.
+    pub fn config(&self) -> &EnergyConfig {
+        &self.config
+    }
+
+    /// The two hands.
+    pub fn hands(&self) -> Bimanual<&'a HandModel> {
+        self.hands
+    }
+
+    /// Working memory for [`BimanualEnergy::evaluate`].
+    pub fn scratch(&self) -> EnergyScratch {
+        EnergyScratch {
+            frames: self.hands.map(LinkFrames::new),
+            geom_sphere: self.hands.map(|h| vec![(V3::zeros(), 0.0); h.geoms().len()]),
+            geom_dobj: self.hands.map(|h| vec![0.0; h.geoms().len()]),
+            hand_sphere: Bimanual::default(),
+            hand_world: self.hand_points.as_ref().map(|p| vec![V3::zeros(); p.len()]),
+            stamp: vec![0; self.object_points.points().len()],
+            generation: 0,
+            candidates: Vec::with_capacity(self.object_points.points().len()),
+            contacts: Contacts::default(),
+            contact_grad: ContactGrad::default(),
+            grad: Bimanual::new([0.0; POSE_DIM], [0.0; POSE_DIM]),
+            profile: false,
+            timings: EnergyProfile::default(),
+        }
+    }
+
+    /// Evaluates every term for `state`; with `grad`, writes ∂total/∂x (62: left pose,
+    /// then right pose) into it (overwriting). No allocation. Panics if a contact index
+    /// is out of range.
+    pub fn evaluate(&self, state: &GraspState, s: &mut EnergyScratch, grad: Option<&mut [f64; GRASP_DIM]>) -> EnergyBreakdown {
+        let want = grad.is_some();
+        let w = self.config.weights;
+        let mut b = EnergyBreakdown::default();
+        let mut clock = Stopwatch::new(s.profile);
+        for side in Side::BOTH {
+            self.hands[side].forward_with_geoms(&state.poses[side], &mut s.frames[side]);
+            self.place_bounds(side, s);
+            s.grad[side] = [0.0; POSE_DIM];
+        }
+        s.timings.kinematics += clock.lap();
+
+        // Contacts: E_dis, E_fc, E_vew, E_sep, E_div, E_gravity_support, E_vertical_stability.
+        self.read_contacts(state, s);
+        s.contact_grad.clear();
+        let c = &s.contacts;
+        let mut g = if want { Some(&mut s.contact_grad) } else { None };
+        let eps = self.config.gram_regularization;
+        b.dis = contact::distance(c, w.w_dis, g.as_deref_mut());
+        b.fc = match self.config.fc_form {
+            FcForm::DexGraspNet => contact::force_closure_dexgraspnet(c, w.w_fc, g.as_deref_mut()),
+            FcForm::LogCondition => contact::force_closure_log_condition(c, eps, w.w_fc, g.as_deref_mut()),
+        };
+        let p = match self.config.vew_form {
+            VewForm::InverseSqrtDet => 0.5,
+            VewForm::ProductPow => 0.05,
+        };
+        b.vew = contact::wrench_volume(c, p, eps, w.w_vew, g.as_deref_mut());
+        b.sep = contact::separation(c, self.config.separation_threshold, w.w_contact_sep, g.as_deref_mut());
+        b.div = contact::diversity(c, self.config.div_alpha, self.config.div_beta, w.w_div, g.as_deref_mut());
+        b.gravity_support = contact::gravity_support(c, self.config.gravity_threshold, w.w_gravity_support, g.as_deref_mut());
+        b.vertical_stability = contact::vertical_stability(c, w.w_vertical_stability, g);
+        if want {
+            self.chain_contacts(state, s);
+        }
+        s.timings.contacts += clock.lap();
+
+        b.pen = self.penetration(s, w.w_pen, want);
+        s.timings.pen += clock.lap();
+
+        for side in Side::BOTH {
+            let mut tmp = [0.0; POSE_DIM];
+            b.spen += self.hands[side].self_penetration(&s.frames[side], if want { Some(&mut tmp) } else { None });
+            if want {
+                for (a, t) in s.grad[side].iter_mut().zip(&tmp) {
+                    *a += w.w_spen * t;
+                }
+            }
+        }
+        s.timings.spen += clock.lap();
+
+        b.bimpen = self.inter_hand(s, w.w_bimpen, want);
+        s.timings.bimpen += clock.lap();
+
+        for side in Side::BOTH {
+            let g = if want { Some(&mut s.grad[side][JOINT_OFFSET..]) } else { None };
+            b.joints += joints::joint_limits(&state.poses[side].joints, &self.ranges[side], w.w_joints, g);
+        }
+        s.timings.joints += clock.lap();
+        if s.profile {
+            s.timings.evaluations += 1;
+        }
+
+        b.total = w.w_dis * b.dis
+            + w.w_fc * b.fc
+            + w.w_vew * b.vew
+            + w.w_pen * b.pen
+            + w.w_spen * b.spen
+            + w.w_bimpen * b.bimpen
+            + w.w_joints * b.joints
+            + w.w_contact_sep * b.sep
+            + w.w_div * b.div
+            + w.w_gravity_support * b.gravity_support
+            + w.w_vertical_stability * b.vertical_stability;
+        if let Some(out) = grad {
+            out[..POSE_DIM].copy_from_slice(&s.grad.left);
+            out[POSE_DIM..].copy_from_slice(&s.grad.right);
+        }
+        b
+    }
+
+    /// Geom bounding spheres, the object distance at their centres, the hand's sphere.
+    fn place_bounds(&self, side: Side, s: &mut EnergyScratch) {
+        let hand = self.hands[side];
+        let frames = &s.frames[side];
+        let spheres = &mut s.geom_sphere[side];
+        let mut mean = V3::zeros();
+        for (k, geom) in hand.geoms().iter().enumerate() {
+            let c = frames.point(geom.link, &geom.pos);
+            spheres[k] = (c, geom.shape.bounding_radius());
+            s.geom_dobj[side][k] = self.field.distance(&c);
+            mean += c;
+        }
+        mean /= spheres.len() as f64;
+        let r = spheres.iter().map(|(c, r)| (c - mean).norm() + r).fold(0.0, f64::max);
+        s.hand_sphere[side] = (mean, r);
+    }
+
+    /// Fills `s.contacts` from the active candidates.
+    fn read_contacts(&self, state: &GraspState, s: &mut EnergyScratch) {
+        for (h, side) in Side::BOTH.into_iter().enumerate() {
+            let cands = self.hands[side].contact_candidates();
+            for (k, &idx) in state.contacts[side].iter().enumerate() {
+                let cp = &cands[idx];
+                let world = s.frames[side].point(cp.link, &cp.position);
+                let f = self.field.sample(&world);
+                let i = h * CONTACTS_PER_HAND + k;
+                s.contacts.x[i] = world - self.centre;
+                s.contacts.n[i] = f.normal;
+                s.contacts.d[i] = f.distance;
+                s.contacts.g[i] = f.gradient;
+            }
+        }
+    }
+
+    /// Chains the contact gradient (positions, and normals through ∂n/∂x when the
+    /// field gives it) to the poses.
+    fn chain_contacts(&self, state: &GraspState, s: &mut EnergyScratch) {
+        for (h, side) in Side::BOTH.into_iter().enumerate() {
+            let hand = self.hands[side];
+            let cands = hand.contact_candidates();
+            for (k, &idx) in state.contacts[side].iter().enumerate() {
+                let i = h * CONTACTS_PER_HAND + k;
+                let world = s.contacts.x[i] + self.centre;
+                let mut gx = s.contact_grad.x[i];
+                let gn = s.contact_grad.n[i];
+                if gn != V3::zeros() {
+                    if let Some(j) = self.field.sample(&world).normal_jacobian {
+                        gx += j.transpose() * gn;
+                    }
+                }
+                hand.accumulate_point_gradient(&s.frames[side], cands[idx].link, &world, &gx, &mut s.grad[side]);
+            }
+        }
+    }
+
+    /// E_pen: Σ max(0, −d_hand(p)) over object surface points p inside either hand; the
+    /// candidates are the object points within the bounding sphere of a geom that can
+    /// reach the object surface (|d_obj(centre)| ≤ radius + margin). Optionally adds
+    /// hand surface points inside the object.
+    fn penetration(&self, s: &mut EnergyScratch, w: f64, want: bool) -> f64 {
+        let mut e = 0.0;
+        let margin = self.field.cull_margin() + CULL_EPS;
+        let pts = self.object_points.points();
+        for side in Side::BOTH {
+            let hand = self.hands[side];
+            s.generation = s.generation.wrapping_add(1);
+            if s.generation == 0 {
+                s.stamp.fill(0);
+                s.generation = 1;
+            }
+            s.candidates.clear();
+            let (stamp, cand, gen) = (&mut s.stamp, &mut s.candidates, s.generation);
+            for (k, &(c, r)) in s.geom_sphere[side].iter().enumerate() {
+                if s.geom_dobj[side][k].abs() > r + margin {
+                    continue;
+                }
+                self.object_points.for_each_in_sphere(&c, r + CULL_EPS, |i| {
+                    if stamp[i] != gen {
+                        stamp[i] = gen;
+                        cand.push(i as u32);
+                    }
+                });
+            }
+            let frames = &s.frames[side];
+            for &i in s.candidates.iter() {
+                let p = &pts[i as usize];
+                if let Some(hit) = hand.signed_distance_below(frames, p, 0.0) {
+                    e -= hit.distance;
+                    if want {
+                        hand.accumulate_distance_gradient(frames, &hit, p, -w, &mut s.grad[side]);
+                    }
+                }
+            }
+            if self.config.hand_in_object {
+                e += self.hand_in_object(side, s, w, want);
+            }
+        }
+        e
+    }
+
+    /// Σ max(0, −d_obj(p)) over the hand's surface points, skipping links none of whose
+    /// geoms reaches into the object.
+    fn hand_in_object(&self, side: Side, s: &mut EnergyScratch, w: f64, want: bool) -> f64 {
+        let hand = self.hands[side];
+        let margin = self.field.cull_margin() + CULL_EPS;
+        let mut e = 0.0;
+        for hp in &self.hand_points[side] {
+            let near = hand.geoms().iter().enumerate().any(|(k, g)| g.link == hp.link && s.geom_dobj[side][k] <= s.geom_sphere[side][k].1 + margin);
+            if !near {
+                continue;
+            }
+            let p = s.frames[side].point(hp.link, &hp.position);
+            let (d, grad) = self.field.distance_gradient(&p);
+            if d < 0.0 {
+                e -= d;
+                if want {
+                    hand.accumulate_point_gradient(&s.frames[side], hp.link, &p, &(-w * grad), &mut s.grad[side]);
+                }
+            }
+        }
+        e
+    }
+
+    /// E_bimpen: Σ max(0, margin − d_B(p)) over surface points p of hand A against hand
+    /// B, for (A, B) = (left, right) and (right, left). Both poses get gradients: p
+    /// moves with A, the distance field with B.
+    fn inter_hand(&self, s: &mut EnergyScratch, w: f64, want: bool) -> f64 {
+        let margin = self.config.bimpen_margin;
+        let ((cl, rl), (cr, rr)) = (s.hand_sphere.left, s.hand_sphere.right);
+        if (cl - cr).norm() > rl + rr + margin + CULL_EPS {
+            return 0.0;
+        }
+        let mut e = 0.0;
+        for a in Side::BOTH {
+            let bs = a.other();
+            let (hand_a, hand_b) = (self.hands[a], self.hands[bs]);
+            let (cb, rb) = s.hand_sphere[bs];
+            let reach = rb + margin + CULL_EPS;
+            for (k, hp) in self.hand_points[a].iter().enumerate() {
+                let p = s.frames[a].point(hp.link, &hp.position);
+                s.hand_world[a][k] = p;
+                if (p - cb).norm_squared() >= reach * reach {
+                    continue;
+                }
+                let Some(hit) = hand_b.signed_distance_below(&s.frames[bs], &p, margin) else { continue };
+                e += margin - hit.distance;
+                if want {
+                    hand_a.accumulate_point_gradient(&s.frames[a], hp.link, &p, &(-w * hit.gradient), &mut s.grad[a]);
+                    hand_b.accumulate_distance_gradient(&s.frames[bs], &hit, &p, -w, &mut s.grad[bs]);
+                }
+            }
+        }
+        e
+    }
+}
+
+/// Lap timer that does nothing when off.
+struct Stopwatch(Option<Instant>);
+
+impl Stopwatch {
+    fn new(on: bool) -> Self {
+        Stopwatch(on.then(Instant::now))
+    }
+    /// Nanoseconds since the last lap (0 when off).
+    fn lap(&mut self) -> f64 {
+        match &mut self.0 {
+            Some(t) => {
+                let now = Instant::now();
+                let d = (now - *t).as_secs_f64() * 1e9;
+                *t = now;
+                d
+            }
+            None => 0.0,
+        }
+    }
+}

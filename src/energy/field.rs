@@ -1,0 +1,105 @@
+//! The object as the energy sees it: a signed distance field with outward normals.
+use nalgebra::{Matrix3, Point3, Vector3};
+
+use crate::object::SdfGrid;
+
+/// Signed distance, its gradient and the outward normal at one point.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct FieldSample {
+    /// Signed distance, metres (positive outside).
+    pub distance: f64,
+    /// ∇d (world, ≈ unit length for a grid).
+    pub gradient: Vector3<f64>,
+    /// The outward unit normal used as the contact normal: ∇d/‖∇d‖ (zero where ∇d = 0,
+    /// so that such a contact adds nothing rather than a made-up direction).
+    pub normal: Vector3<f64>,
+    /// ∂normal/∂p (3×3), if the field provides it; `None` means the normal is treated
+    /// as locally constant for gradients.
+    pub normal_jacobian: Option<Matrix3<f64>>,
+}
+
+/// An object shape for the energy, in the world (= object) frame.
+pub trait ObjectField: Sync {
+    /// Signed distance and its gradient at `p`.
+    fn distance_gradient(&self, p: &Vector3<f64>) -> (f64, Vector3<f64>);
+
+    /// Signed distance only (used for culling).
+    fn distance(&self, p: &Vector3<f64>) -> f64 {
+        self.distance_gradient(p).0
+    }
+
+    /// Distance, gradient, normal and (optionally) the normal's Jacobian at `p`.
+    fn sample(&self, p: &Vector3<f64>) -> FieldSample;
+
+    /// An upper bound on how far a surface sample can be from the zero level set of
+    /// [`ObjectField::distance`], metres (grid interpolation error); culling adds it.
+    fn cull_margin(&self) -> f64;
+}
+
+fn unit_or_zero(g: &Vector3<f64>) -> Vector3<f64> {
+    let n = g.norm();
+    if n > 1e-12 {
+        g / n
+    } else {
+        Vector3::zeros()
+    }
+}
+
+/// The grid: the normal is ∇d/‖∇d‖ of the trilinear interpolant and is treated as
+/// **locally constant** for gradients (`normal_jacobian = None`), as DexGraspNet and
+/// BimanGrasp effectively do (their normals come from the closest mesh face, whose
+/// derivative is zero). Consequence: terms that read only normals (E_gravity_support)
+/// get no pose gradient on grid objects; they act through contact re-draws and the
+/// Metropolis test.
+impl ObjectField for SdfGrid {
+    #[inline]
+    fn distance_gradient(&self, p: &Vector3<f64>) -> (f64, Vector3<f64>) {
+        self.query(&Point3::from(*p))
+    }
+
+    #[inline]
+    fn distance(&self, p: &Vector3<f64>) -> f64 {
+        SdfGrid::distance(self, &Point3::from(*p))
+    }
+
+    #[inline]
+    fn sample(&self, p: &Vector3<f64>) -> FieldSample {
+        let (distance, gradient) = self.query(&Point3::from(*p));
+        FieldSample { distance, gradient, normal: unit_or_zero(&gradient), normal_jacobian: None }
+    }
+
+    fn cull_margin(&self) -> f64 {
+        2.0 * self.voxel()
+    }
+}
+
+/// An analytic sphere: exact distance, normal and normal Jacobian
+/// (`(I − n nᵀ)/‖p − c‖`). Used by the gradient tests, where the full chain rule
+/// through the normals can be checked against finite differences.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct SphereField {
+    /// Centre, metres.
+    pub centre: Vector3<f64>,
+    /// Radius, metres.
+    pub radius: f64,
+}
+
+impl ObjectField for SphereField {
+    fn distance_gradient(&self, p: &Vector3<f64>) -> (f64, Vector3<f64>) {
+        let v = p - self.centre;
+        let r = v.norm();
+        (r - self.radius, unit_or_zero(&v))
+    }
+
+    fn sample(&self, p: &Vector3<f64>) -> FieldSample {
+        let v = p - self.centre;
+        let r = v.norm();
+        let n = unit_or_zero(&v);
+        let jac = if r > 1e-12 { Some((Matrix3::identity() - n * n.transpose()) / r) } else { None };
+        FieldSample { distance: r - self.radius, gradient: n, normal: n, normal_jacobian: jac }
+    }
+
+    fn cull_margin(&self) -> f64 {
+        1e-9
+    }
+}

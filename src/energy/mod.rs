@@ -1,0 +1,38 @@
+//! The grasp energy: BimanGrasp's terms (E_dis, E_fc, E_vew, E_pen, E_spen, E_bimpen,
+//! E_joint) and the seed's new ones (E_sep, E_div, E_gravity_support,
+//! E_vertical_stability), with analytic gradients chained once through both hands'
+//! Jacobians to the 62 pose parameters (31 left, then 31 right).
+//!
+//! - [`EnergyConfig`] / [`EnergyWeights`]: weights and parameters (serde, unknown keys
+//!   rejected), defaults from the seed's table; [`Variant`]: the named presets.
+//! - [`ObjectField`]: the object's signed distance and normals ([`crate::object::SdfGrid`],
+//!   or the analytic [`SphereField`] of the tests).
+//! - [`terms`]: each term as a small unit over contact points / normals.
+//! - [`BimanualEnergy::evaluate`]: all terms for one [`GraspState`], an
+//!   [`EnergyBreakdown`] (always), the 62-gradient (optionally), no allocation
+//!   ([`EnergyScratch`] is preallocated per thread).
+//!
+//! Conventions: world = object frame, metres, z up (gravity −z). Contact normals are the
+//! object's *outward* normals; a contact pushes the object along −n. Contact positions
+//! in E_fc, E_vew and E_vertical_stability are relative to the object centre.
+//!
+//! Normals and gradients: the contact normal is ∇d/‖∇d‖ of the object field. On the
+//! grid it is treated as locally constant (no ∂n/∂x), as DexGraspNet effectively does;
+//! on [`SphereField`] its exact Jacobian is chained, which is how the tests check every
+//! normal-reading term against finite differences.
+//!
+//! E_pen is BimanGrasp's: object surface samples inside each hand, Σ max(0, −d_hand(p)),
+//! both hands (the released code gave the left hand none); with
+//! [`EnergyConfig::hand_in_object`] it also counts hand surface points inside the object.
+mod bimanual;
+mod config;
+mod evaluate;
+mod field;
+mod point_grid;
+pub mod terms;
+
+pub use bimanual::Bimanual;
+pub use config::{ConfigError, EnergyConfig, EnergyWeights, FcForm, Variant, VewForm};
+pub use evaluate::{BimanualEnergy, EnergyBreakdown, EnergyProfile, EnergyScratch, GraspState, CONTACTS_PER_HAND, GRASP_DIM};
+pub use field::{FieldSample, ObjectField, SphereField};
+pub use point_grid::PointGrid;

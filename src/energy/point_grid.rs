@@ -1,0 +1,84 @@
+//! A uniform grid over fixed points (the object's surface samples) for sphere queries.
+use nalgebra::Vector3;
+
+/// Points binned into cubic cells (CSR layout: `start[c]..start[c + 1]` indexes
+/// `order`). Built once per object; queries do not allocate.
+#[derive(Clone, Debug)]
+pub struct PointGrid {
+    points: Vec<Vector3<f64>>,
+    origin: Vector3<f64>,
+    cell: f64,
+    dims: [usize; 3],
+    start: Vec<u32>,
+    order: Vec<u32>,
+}
+
+impl PointGrid {
+    /// Bins `points` into cells of side `cell` metres (> 0).
+    pub fn new(points: Vec<Vector3<f64>>, cell: f64) -> Self {
+        assert!(cell > 0.0 && cell.is_finite(), "cell size must be positive");
+        let (mut lo, mut hi) = (Vector3::repeat(f64::INFINITY), Vector3::repeat(f64::NEG_INFINITY));
+        for p in &points {
+            lo = lo.inf(p);
+            hi = hi.sup(p);
+        }
+        if points.is_empty() {
+            lo = Vector3::zeros();
+            hi = Vector3::zeros();
+        }
+        let dims = [0, 1, 2].map(|a| (((hi[a] - lo[a]) / cell).floor() as usize + 1).max(1));
+        let mut grid = PointGrid { points, origin: lo, cell, dims, start: vec![0; dims[0] * dims[1] * dims[2] + 1], order: Vec::new() };
+        let cells: Vec<usize> = grid.points.iter().map(|p| grid.cell_of(p)).collect();
+        for &c in &cells {
+            grid.start[c + 1] += 1;
+        }
+        for c in 0..grid.start.len() - 1 {
+            grid.start[c + 1] += grid.start[c];
+        }
+        let mut fill = grid.start.clone();
+        grid.order = vec![0; grid.points.len()];
+        for (i, &c) in cells.iter().enumerate() {
+            grid.order[fill[c] as usize] = i as u32;
+            fill[c] += 1;
+        }
+        grid
+    }
+
+    fn cell_of(&self, p: &Vector3<f64>) -> usize {
+        let i = [0, 1, 2].map(|a| (((p[a] - self.origin[a]) / self.cell).floor().max(0.0) as usize).min(self.dims[a] - 1));
+        i[0] + self.dims[0] * (i[1] + self.dims[1] * i[2])
+    }
+
+    /// The points, in input order.
+    pub fn points(&self) -> &[Vector3<f64>] {
+        &self.points
+    }
+
+    /// Calls `f(index)` for every point strictly within `radius` of `centre`.
+    #[inline]
+    pub fn for_each_in_sphere(&self, centre: &Vector3<f64>, radius: f64, mut f: impl FnMut(usize)) {
+        let mut lo = [0usize; 3];
+        let mut hi = [0usize; 3];
+        for a in 0..3 {
+            let l = ((centre[a] - radius - self.origin[a]) / self.cell).floor();
+            let h = ((centre[a] + radius - self.origin[a]) / self.cell).floor();
+            if h < 0.0 || l > (self.dims[a] - 1) as f64 {
+                return;
+            }
+            lo[a] = l.max(0.0) as usize;
+            hi[a] = (h as usize).min(self.dims[a] - 1);
+        }
+        let r2 = radius * radius;
+        for k in lo[2]..=hi[2] {
+            for j in lo[1]..=hi[1] {
+                let row = self.dims[0] * (j + self.dims[1] * k);
+                let (s, e) = (self.start[row + lo[0]] as usize, self.start[row + hi[0] + 1] as usize);
+                for &i in &self.order[s..e] {
+                    if (self.points[i as usize] - centre).norm_squared() < r2 {
+                        f(i as usize);
+                    }
+                }
+            }
+        }
+    }
+}

@@ -1,0 +1,539 @@
+//! Tests of the energy module: every term's gradient against central finite
+//! differences, zeros where a term should vanish, configs and variants, a timing.
+use std::sync::OnceLock;
+
+use dualgrasp::energy::terms::{contact, Contacts, ContactGrad};
+use dualgrasp::energy::*;
+use dualgrasp::hand::*;
+use dualgrasp::object::{ObjectInput, ObjectModel, ObjectOptions, Scaling, SdfParams};
+use nalgebra::{Matrix3, Point3, Rotation3, Vector3};
+use rand::{Rng, SeedableRng};
+use rand_chacha::ChaCha8Rng;
+
+fn hands() -> Bimanual<&'static HandModel> {
+    static H: OnceLock<(HandModel, HandModel)> = OnceLock::new();
+    let (l, r) = H.get_or_init(|| (HandModel::load(Side::Left).unwrap(), HandModel::load(Side::Right).unwrap()));
+    Bimanual::new(l, r)
+}
+
+/// The embedded can (r 0.034 m, h 0.10 m, centred), 2 mm grid, 2000 surface points.
+fn can() -> &'static ObjectModel {
+    static O: OnceLock<ObjectModel> = OnceLock::new();
+    O.get_or_init(|| {
+        let options = ObjectOptions { sdf: SdfParams { voxel: 0.002, ..Default::default() }, ..Default::default() };
+        ObjectModel::load(ObjectInput::parse("embedded:can"), "can", Scaling::Metric, &options).unwrap()
+    })
+}
+
+/// Fibonacci points on a sphere.
+fn sphere_points(s: &SphereField, n: usize) -> Vec<Point3<f64>> {
+    let golden = std::f64::consts::PI * (3.0 - 5f64.sqrt());
+    (0..n)
+        .map(|i| {
+            let z = 1.0 - 2.0 * (i as f64 + 0.5) / n as f64;
+            let r = (1.0 - z * z).sqrt();
+            let phi = golden * i as f64;
+            Point3::from(s.centre + Vector3::new(r * phi.cos(), r * phi.sin(), z) * s.radius)
+        })
+        .collect()
+}
+
+/// Only one weight on (all others 0).
+fn only(term: &str) -> EnergyConfig {
+    let mut c = EnergyConfig::default();
+    let w = &mut c.weights;
+    for (name, v) in [
+        ("dis", &mut w.w_dis),
+        ("fc", &mut w.w_fc),
+        ("vew", &mut w.w_vew),
+        ("pen", &mut w.w_pen),
+        ("spen", &mut w.w_spen),
+        ("bimpen", &mut w.w_bimpen),
+        ("joints", &mut w.w_joints),
+        ("sep", &mut w.w_contact_sep),
+        ("div", &mut w.w_div),
+        ("gravity_support", &mut w.w_gravity_support),
+        ("vertical_stability", &mut w.w_vertical_stability),
+    ] {
+        *v = if name == term { 1.0 } else { 0.0 };
+    }
+    c
+}
+
+fn term_value(b: &EnergyBreakdown, term: &str) -> f64 {
+    match term {
+        "dis" => b.dis,
+        "fc" => b.fc,
+        "vew" => b.vew,
+        "pen" => b.pen,
+        "spen" => b.spen,
+        "bimpen" => b.bimpen,
+        "joints" => b.joints,
+        "sep" => b.sep,
+        "div" => b.div,
+        "gravity_support" => b.gravity_support,
+        "vertical_stability" => b.vertical_stability,
+        _ => unreachable!(),
+    }
+}
+
+fn small_rotation(rng: &mut ChaCha8Rng, angle: f64) -> Matrix3<f64> {
+    let axis = Vector3::new(rng.random_range(-1.0..1.0), rng.random_range(-1.0..1.0), rng.random_range(-1.0..1.0));
+    Rotation3::new(axis.normalize() * rng.random_range(-angle..angle)).into_inner()
+}
+
+/// Two hands on opposite sides of the origin, palms facing it (left at −x, right at +x),
+/// fingers up, perturbed: `gap` is the palm origin's distance from the z axis. Joints
+/// around the flexed pose; raw rot6d scaled and mixed so Gram–Schmidt is exercised.
+fn random_state(rng: &mut ChaCha8Rng, gap: f64, z: f64) -> GraspState {
+    let h = hands();
+    let base = Bimanual::new(
+        // Palm −y toward +x: y = −x_w, z = z_w, x = y × z = +y_w.
+        Matrix3::from_columns(&[Vector3::y(), -Vector3::x(), Vector3::z()]),
+        Matrix3::from_columns(&[-Vector3::y(), Vector3::x(), Vector3::z()]),
+    );
+    let pose = |side: Side, rng: &mut ChaCha8Rng| {
+        let sign = if side == Side::Left { -1.0 } else { 1.0 };
+        let r = small_rotation(rng, 0.3) * base[side];
+        let t = Vector3::new(sign * gap, 0.0, z) + Vector3::from_fn(|_, _| rng.random_range(-0.01..0.01));
+        let ranges = h[side].joint_ranges();
+        let q = std::array::from_fn(|j| (FLEXED_POSE[j] + rng.random_range(-0.2..0.2)).clamp(ranges[j][0], ranges[j][1]));
+        let mut p = HandPose::from_rotation(t, &r, q);
+        let k = rng.random_range(-0.5..0.5);
+        let s = rng.random_range(0.7..1.5);
+        for i in 0..3 {
+            p.rot6d[i] *= s;
+            p.rot6d[3 + i] += k * p.rot6d[i];
+        }
+        p
+    };
+    let contacts = |rng: &mut ChaCha8Rng| std::array::from_fn(|_| rng.random_range(0..140));
+    GraspState { poses: Bimanual::new(pose(Side::Left, rng), pose(Side::Right, rng)), contacts: Bimanual::new(contacts(rng), contacts(rng)) }
+}
+
+/// Central finite differences of the total energy against the analytic gradient;
+/// returns (relative error of the whole 62-vector, ‖analytic‖). On smooth fields (the
+/// analytic sphere) one Richardson step ((4 D(h/2) − D(h))/3, h = 1e-5, error O(h⁴):
+/// E_vew is steep); on the grid plain central differences with h = 1e-6, so that
+/// points rarely cross a trilinear cell face or a penetration kink within the step.
+fn gradient_error<F: ObjectField>(energy: &BimanualEnergy<F>, state: &GraspState) -> (f64, f64) {
+    let smooth = energy_is_smooth(energy);
+    let mut s = energy.scratch();
+    let mut g = [0.0; GRASP_DIM];
+    energy.evaluate(state, &mut s, Some(&mut g));
+    let x0 = state.to_array();
+    let mut fd = [0.0; GRASP_DIM];
+    let mut st = *state;
+    let mut central = |k: usize, h: f64, st: &mut GraspState| {
+        let mut x = x0;
+        x[k] = x0[k] + h;
+        st.set_from_array(&x);
+        let ep = energy.evaluate(st, &mut s, None).total;
+        x[k] = x0[k] - h;
+        st.set_from_array(&x);
+        let em = energy.evaluate(st, &mut s, None).total;
+        (ep - em) / (2.0 * h)
+    };
+    for (k, f) in fd.iter_mut().enumerate() {
+        *f = if smooth { (4.0 * central(k, 0.5e-5, &mut st) - central(k, 1e-5, &mut st)) / 3.0 } else { central(k, 1e-6, &mut st) };
+    }
+    let diff: f64 = g.iter().zip(&fd).map(|(a, b)| (a - b) * (a - b)).sum::<f64>().sqrt();
+    let norm: f64 = fd.iter().map(|a| a * a).sum::<f64>().sqrt();
+    let gn: f64 = g.iter().map(|a| a * a).sum::<f64>().sqrt();
+    (diff / norm.max(1e-12), gn)
+}
+
+/// Whether the field is analytic (exact normals, smooth).
+fn energy_is_smooth<F: ObjectField>(_: &BimanualEnergy<F>) -> bool {
+    !std::any::type_name::<F>().ends_with("SdfGrid")
+}
+
+/// Contacts spread over the hand: the distal phalanges of the first, middle and little
+/// fingers and of the thumb (well-conditioned grasp matrix, as in a real grasp).
+fn spread_contacts(rng: &mut ChaCha8Rng) -> [usize; 4] {
+    [20, 50, 110, 130].map(|base| base + rng.random_range(0..10))
+}
+
+/// Checks one term's gradient on `tries` random states where the term is non-zero.
+fn check_term<F: ObjectField>(field: &F, surface: &[Point3<f64>], term: &str, make: impl Fn(&mut ChaCha8Rng) -> GraspState, seed: u64) {
+    let mut cfg = only(term);
+    cfg.hand_in_object = term == "pen";
+    let energy = BimanualEnergy::new(hands(), field, surface, Point3::origin(), cfg);
+    let mut rng = ChaCha8Rng::seed_from_u64(seed);
+    let mut s = energy.scratch();
+    let mut checked = 0;
+    for _ in 0..200 {
+        let state = make(&mut rng);
+        let b = energy.evaluate(&state, &mut s, None);
+        if term_value(&b, term).abs() < 1e-9 {
+            continue;
+        }
+        let (err, gn) = gradient_error(&energy, &state);
+        assert!(gn > 0.0, "{term}: zero gradient at a non-zero value {b:?}");
+        assert!(err < 1e-4, "{term}: relative gradient error {err:.3e} (value {}, |g| {gn:.3e})", term_value(&b, term));
+        checked += 1;
+        if checked == 3 {
+            return;
+        }
+    }
+    panic!("{term}: found only {checked} states with a non-zero value");
+}
+
+/// An analytic ellipsoid field φ = s (‖D(p − c)‖ − 1), D = diag(1/a, 1/b, 1/c): not a
+/// true distance away from the surface, but smooth with exact normals and normal
+/// Jacobian. Unlike a sphere (radial normals, no torque: G has rank 5) it gives a
+/// well-conditioned grasp matrix, which E_vew and the log-condition E_fc need.
+struct Ellipsoid {
+    centre: Vector3<f64>,
+    axes: Vector3<f64>,
+}
+
+impl Ellipsoid {
+    fn scale(&self) -> f64 {
+        self.axes.min()
+    }
+}
+
+impl ObjectField for Ellipsoid {
+    fn distance_gradient(&self, p: &Vector3<f64>) -> (f64, Vector3<f64>) {
+        let f = self.sample(p);
+        (f.distance, f.gradient)
+    }
+
+    fn sample(&self, p: &Vector3<f64>) -> FieldSample {
+        let d = Matrix3::from_diagonal(&self.axes.map(|a| 1.0 / a));
+        let q = d * (p - self.centre);
+        let rho = q.norm();
+        let s = self.scale();
+        let g = d * q * (s / rho);
+        let dg = d * (Matrix3::identity() - q * q.transpose() / (rho * rho)) * d * (s / rho);
+        let gn = g.norm();
+        let n = g / gn;
+        let jn = (Matrix3::identity() - n * n.transpose()) * dg / gn;
+        FieldSample { distance: s * (rho - 1.0), gradient: g, normal: n, normal_jacobian: Some(jn) }
+    }
+
+    fn cull_margin(&self) -> f64 {
+        // φ underestimates the distance by at most the axis ratio; generous margin.
+        0.02
+    }
+}
+
+fn analytic_ellipsoid() -> (Ellipsoid, Vec<Point3<f64>>) {
+    let e = Ellipsoid { centre: Vector3::new(0.005, -0.003, 0.04), axes: Vector3::new(0.045, 0.035, 0.06) };
+    let unit = SphereField { centre: Vector3::zeros(), radius: 1.0 };
+    let pts = sphere_points(&unit, 2000).into_iter().map(|p| Point3::from(e.centre + p.coords.component_mul(&e.axes))).collect();
+    (e, pts)
+}
+
+fn analytic_ball() -> (SphereField, Vec<Point3<f64>>) {
+    let s = SphereField { centre: Vector3::new(0.0, 0.0, 0.04), radius: 0.05 };
+    let pts = sphere_points(&s, 2000);
+    (s, pts)
+}
+
+// ---- gradients ----
+
+/// Terms reading contact normals, on an analytic sphere and ellipsoid (the normal
+/// Jacobian is exact, so the full chain rule is checked).
+#[test]
+fn normal_terms_gradients_on_analytic_fields() {
+    let (ball, pts) = analytic_ball();
+    let (ell, epts) = analytic_ellipsoid();
+    let near = |rng: &mut ChaCha8Rng| {
+        let mut st = random_state(rng, 0.075, -0.03);
+        st.contacts = Bimanual::new(spread_contacts(rng), spread_contacts(rng));
+        st
+    };
+    for (i, term) in ["fc", "vew", "gravity_support", "vertical_stability", "dis", "pen"].iter().enumerate() {
+        // On a sphere every normal is radial, so G has rank 5 and E_vew is only the
+        // regularisation (1e12 and up): no meaningful gradient to check there.
+        if *term != "vew" {
+            check_term(&ball, &pts, term, near, 10 + i as u64);
+        }
+        check_term(&ell, &epts, term, near, 20 + i as u64);
+    }
+}
+
+/// Both published E_fc / E_vew forms, on the analytic ellipsoid.
+#[test]
+fn release_forms_gradients_on_analytic_ellipsoid() {
+    let (ball, pts) = analytic_ellipsoid();
+    for (fc, vew) in [(FcForm::LogCondition, VewForm::ProductPow), (FcForm::DexGraspNet, VewForm::ProductPow)] {
+        let mut cfg = EnergyConfig::default();
+        cfg.fc_form = fc;
+        cfg.vew_form = vew;
+        cfg.weights = EnergyWeights { w_dis: 0.0, w_pen: 0.0, w_spen: 0.0, w_bimpen: 0.0, w_joints: 0.0, ..cfg.weights };
+        let energy = BimanualEnergy::new(hands(), &ball, &pts, Point3::origin(), cfg);
+        let mut rng = ChaCha8Rng::seed_from_u64(7);
+        for _ in 0..3 {
+            let mut state = random_state(&mut rng, 0.075, -0.03);
+            state.contacts = Bimanual::new(spread_contacts(&mut rng), spread_contacts(&mut rng));
+            let (err, _) = gradient_error(&energy, &state);
+            assert!(err < 1e-4, "{fc:?}/{vew:?}: relative gradient error {err:.3e}");
+        }
+    }
+}
+
+/// Terms reading only positions (or the hands), on the can's grid.
+#[test]
+fn position_terms_gradients_on_grid_object() {
+    let can = can();
+    let surface: Vec<_> = can.surface.iter().map(|s| s.position).collect();
+    let near = |rng: &mut ChaCha8Rng| random_state(rng, 0.06, -0.05);
+    check_term(&can.sdf, &surface, "dis", near, 1);
+    check_term(&can.sdf, &surface, "pen", near, 2);
+    check_term(&can.sdf, &surface, "div", near, 3);
+    // Self-penetration: joints drawn over the full ranges.
+    let wild = |rng: &mut ChaCha8Rng| {
+        let mut st = random_state(rng, 0.06, -0.05);
+        for side in Side::BOTH {
+            let r = hands()[side].joint_ranges();
+            st.poses[side].joints = std::array::from_fn(|j| rng.random_range(r[j][0]..r[j][1]));
+        }
+        st
+    };
+    check_term(&can.sdf, &surface, "spen", wild, 4);
+    // Joint limits: joints pushed past their limits.
+    let out = |rng: &mut ChaCha8Rng| {
+        let mut st = random_state(rng, 0.06, -0.05);
+        for side in Side::BOTH {
+            let r = hands()[side].joint_ranges();
+            st.poses[side].joints = std::array::from_fn(|j| rng.random_range(r[j][0] - 0.3..r[j][1] + 0.3));
+        }
+        st
+    };
+    check_term(&can.sdf, &surface, "joints", out, 5);
+    // Hands close together: inter-hand penetration and contact separation.
+    let close = |rng: &mut ChaCha8Rng| random_state(rng, 0.01, -0.05);
+    check_term(&can.sdf, &surface, "bimpen", close, 6);
+    check_term(&can.sdf, &surface, "sep", close, 7);
+}
+
+/// The total with the default weights of every variant, on the analytic ellipsoid.
+#[test]
+fn total_gradient_of_every_variant() {
+    let (ball, pts) = analytic_ellipsoid();
+    for v in [Variant::Baseline, Variant::Sep, Variant::Gravity, Variant::All] {
+        let mut cfg = v.config();
+        cfg.weights.w_div = 1.0;
+        let energy = BimanualEnergy::new(hands(), &ball, &pts, Point3::origin(), cfg);
+        let mut rng = ChaCha8Rng::seed_from_u64(99);
+        let mut state = random_state(&mut rng, 0.07, -0.03);
+        state.contacts = Bimanual::new(spread_contacts(&mut rng), spread_contacts(&mut rng));
+        let (err, _) = gradient_error(&energy, &state);
+        assert!(err < 1e-4, "{v}: relative gradient error {err:.3e}");
+    }
+}
+
+/// The contact units against finite differences in their own inputs (x, n independent).
+#[test]
+fn contact_units_match_finite_differences() {
+    let mut rng = ChaCha8Rng::seed_from_u64(3);
+    let mut c = Contacts::default();
+    for i in 0..8 {
+        c.x[i] = Vector3::from_fn(|_, _| rng.random_range(-0.06..0.06));
+        c.n[i] = Vector3::from_fn(|_, _| rng.random_range(-1.0..1.0)).normalize();
+        c.d[i] = rng.random_range(-0.01..0.01);
+        c.g[i] = c.n[i];
+    }
+    type Unit = fn(&Contacts, Option<&mut ContactGrad>) -> f64;
+    let units: [(&str, Unit); 8] = [
+        ("fc", |c, g| contact::force_closure_dexgraspnet(c, 1.0, g)),
+        ("fc-log", |c, g| contact::force_closure_log_condition(c, 1e-9, 1.0, g)),
+        ("vew", |c, g| contact::wrench_volume(c, 0.5, 1e-9, 1.0, g)),
+        ("vew-release", |c, g| contact::wrench_volume(c, 0.05, 1e-9, 1.0, g)),
+        ("sep", |c, g| contact::separation(c, 0.2, 1.0, g)),
+        ("div", |c, g| contact::diversity(c, 50.0, -1.0, 1.0, g)),
+        ("gravity", |c, g| contact::gravity_support(c, 5.0, 1.0, g)),
+        ("stability", |c, g| contact::vertical_stability(c, 1.0, g)),
+    ];
+    for (name, f) in units {
+        let mut g = ContactGrad::default();
+        f(&c, Some(&mut g));
+        let h = 1e-7;
+        let (mut diff, mut norm) = (0.0, 0.0);
+        for i in 0..8 {
+            for a in 0..3 {
+                for which in 0..2 {
+                    let mut p = c;
+                    let mut m = c;
+                    if which == 0 {
+                        p.x[i][a] += h;
+                        m.x[i][a] -= h;
+                    } else {
+                        p.n[i][a] += h;
+                        m.n[i][a] -= h;
+                    }
+                    let fd = (f(&p, None) - f(&m, None)) / (2.0 * h);
+                    let an = if which == 0 { g.x[i][a] } else { g.n[i][a] };
+                    diff += (fd - an) * (fd - an);
+                    norm += fd * fd;
+                }
+            }
+        }
+        let err = diff.sqrt() / norm.sqrt().max(1e-12);
+        assert!(norm > 0.0 && err < 1e-5, "{name}: relative error {err:.3e}");
+    }
+}
+
+// ---- zeros ----
+
+#[test]
+fn terms_vanish_where_they_should() {
+    let can = can();
+    let surface: Vec<_> = can.surface.iter().map(|s| s.position).collect();
+    let energy = BimanualEnergy::new(hands(), &can.sdf, &surface, Point3::origin(), EnergyConfig { hand_in_object: true, ..Default::default() });
+    let mut s = energy.scratch();
+    let mut rng = ChaCha8Rng::seed_from_u64(11);
+    // Hands 0.5 m either side: no penetration of any kind, contacts far apart.
+    for _ in 0..5 {
+        let state = random_state(&mut rng, 0.5, 0.0);
+        let mut g = [0.0; GRASP_DIM];
+        let b = energy.evaluate(&state, &mut s, Some(&mut g));
+        assert_eq!((b.pen, b.bimpen, b.sep), (0.0, 0.0, 0.0), "{b:?}");
+        assert!(b.dis > 8.0 * 0.3, "{b:?}");
+        // Joints within limits (random_state clamps them).
+        assert_eq!(b.joints, 0.0);
+    }
+    // The flexed pose is within limits and has no self-penetration.
+    let mut state = random_state(&mut rng, 0.5, 0.0);
+    for side in Side::BOTH {
+        state.poses[side].joints = FLEXED_POSE;
+    }
+    let b = energy.evaluate(&state, &mut s, None);
+    assert_eq!((b.joints, b.spen), (0.0, 0.0), "{b:?}");
+    // Pushed past a limit: violation equals the overshoot.
+    let hi = hands().left.joint_ranges()[2][1];
+    state.poses.left.joints[2] = hi + 0.1;
+    let b = energy.evaluate(&state, &mut s, None);
+    assert!((b.joints - 0.1).abs() < 1e-12, "{b:?}");
+}
+
+/// Contacts exactly on the surface: the right hand is the world mirror (x → −x) of the
+/// left hand, all contacts use one candidate, and the analytic sphere is centred on the
+/// mirror plane through both contact points: E_dis = 0 (to rounding) and E_sep = 0 when
+/// the pair is farther apart than δ.
+#[test]
+fn contacts_on_the_surface_have_zero_distance() {
+    let h = hands();
+    let m = Matrix3::from_diagonal(&Vector3::new(-1.0, 1.0, 1.0));
+    let mut rng = ChaCha8Rng::seed_from_u64(5);
+    let st = random_state(&mut rng, 0.06, 0.0);
+    let right = st.poses.right;
+    let rot = right.rotation();
+    let left = HandPose::from_rotation(m * right.translation, &(m * rot * m), right.joints);
+    let k = 57;
+    let state = GraspState { poses: Bimanual::new(left, right), contacts: Bimanual::new([k; 4], [k; 4]) };
+    let mut frames = LinkFrames::new(h.right);
+    h.right.forward(&right, &mut frames);
+    let cp = h.right.contact_candidates()[k];
+    let p = frames.point(cp.link, &cp.position);
+    let ball = SphereField { centre: Vector3::new(0.0, p.y, p.z), radius: p.x.abs() };
+    let pts = sphere_points(&ball, 500);
+    let energy = BimanualEnergy::new(h, &ball, &pts, Point3::origin(), EnergyConfig::default());
+    let mut s = energy.scratch();
+    let b = energy.evaluate(&state, &mut s, None);
+    assert!(b.dis < 1e-12, "{b:?}");
+    assert!(2.0 * p.x.abs() > 0.02 && b.sep == 0.0, "{b:?} (pair {} m apart)", 2.0 * p.x.abs());
+}
+
+// ---- configs and variants ----
+
+#[test]
+fn config_round_trip_and_unknown_keys() {
+    let mut c = Variant::All.config();
+    c.fc_form = FcForm::LogCondition;
+    c.vew_form = VewForm::ProductPow;
+    c.div_beta = 0.5;
+    let text = c.to_json();
+    assert_eq!(EnergyConfig::from_json_str(&text, "x.json").unwrap(), c);
+    // Files too.
+    let dir = crate::common::temp_dir("energy-config");
+    let path = dir.join("energy.json");
+    std::fs::write(&path, &text).unwrap();
+    assert_eq!(EnergyConfig::load(&path).unwrap(), c);
+    // Missing keys take defaults; the seed's "w_view" spelling is accepted.
+    let partial = EnergyConfig::from_json_str(r#"{"weights": {"w_view": 0.5}, "fc_form": "log_condition"}"#, "p.json").unwrap();
+    assert_eq!(partial.weights.w_vew, 0.5);
+    assert_eq!(partial.weights.w_dis, 150.0);
+    assert_eq!(partial.fc_form, FcForm::LogCondition);
+    // Unknown keys, top level and nested, are errors naming the key and the file.
+    for (text, key) in [(r#"{"w_dis": 1}"#, "w_dis"), (r#"{"weights": {"w_pne": 1}}"#, "w_pne"), (r#"{"fc_form": "svd"}"#, "svd")] {
+        let e = EnergyConfig::from_json_str(text, "bad.json").unwrap_err().to_string();
+        assert!(e.contains(key) && e.contains("bad.json"), "{e}");
+    }
+    let e = EnergyConfig::from_json_str(r#"{"separation_threshold": -1}"#, "neg.json").unwrap_err().to_string();
+    assert!(e.contains("separation_threshold"), "{e}");
+    let e = EnergyConfig::load(&dir.join("missing.json")).unwrap_err().to_string();
+    assert!(e.contains("missing.json"), "{e}");
+}
+
+#[test]
+fn variants_have_the_documented_weights() {
+    let d = EnergyConfig::default();
+    let w = d.weights;
+    assert_eq!(
+        [w.w_dis, w.w_pen, w.w_spen, w.w_joints, w.w_bimpen, w.w_vew, w.w_contact_sep, w.w_gravity_support, w.w_vertical_stability],
+        [150.0, 160.0, 10.0, 40.0, 10.0, 1.0, 0.0, 0.0, 0.0]
+    );
+    assert_eq!(d.separation_threshold, 0.02);
+    assert_eq!((d.fc_form, d.vew_form), (FcForm::DexGraspNet, VewForm::InverseSqrtDet));
+    assert_eq!(Variant::Baseline.config(), d);
+    let sep = Variant::Sep.config().weights;
+    assert_eq!(sep, EnergyWeights { w_contact_sep: 5.0, ..w });
+    let grav = Variant::Gravity.config().weights;
+    assert_eq!(grav, EnergyWeights { w_gravity_support: 10.0, w_vertical_stability: 20.0, ..w });
+    assert_eq!(Variant::All.config().weights, EnergyWeights { w_contact_sep: 5.0, w_gravity_support: 10.0, w_vertical_stability: 20.0, ..w });
+    for v in [Variant::Left, Variant::Right, Variant::Uni2bim] {
+        assert_eq!(v.config(), d, "{v} uses the baseline weights");
+    }
+    for v in Variant::ALL {
+        assert_eq!(v.name().parse::<Variant>().unwrap(), v);
+        assert_eq!(serde_json::to_string(&v).unwrap(), format!("\"{}\"", v.name()));
+    }
+    assert!("both".parse::<Variant>().unwrap_err().contains("baseline"));
+}
+
+// ---- timing ----
+
+/// One full evaluation with gradient near the can (no assertion on time; run with
+/// `--nocapture` to read it).
+#[test]
+fn evaluation_timing() {
+    let can = can();
+    let surface: Vec<_> = can.surface.iter().map(|s| s.position).collect();
+    let energy = BimanualEnergy::new(hands(), &can.sdf, &surface, Point3::origin(), Variant::All.config());
+    let mut rng = ChaCha8Rng::seed_from_u64(1);
+    let states: Vec<_> = (0..32).map(|_| random_state(&mut rng, 0.06, -0.05)).collect();
+    let mut s = energy.scratch();
+    let mut g = [0.0; GRASP_DIM];
+    let n = 3000;
+    let mut best = f64::INFINITY;
+    for _ in 0..5 {
+        let t = std::time::Instant::now();
+        for i in 0..n {
+            std::hint::black_box(energy.evaluate(&states[i % states.len()], &mut s, Some(&mut g)));
+        }
+        best = best.min(t.elapsed().as_secs_f64() / n as f64);
+    }
+    s.profile = true;
+    for i in 0..n {
+        energy.evaluate(&states[i % states.len()], &mut s, Some(&mut g));
+    }
+    let p = s.timings;
+    let total = p.kinematics + p.contacts + p.pen + p.spen + p.bimpen + p.joints;
+    let share = |x: f64| 100.0 * x / total;
+    eprintln!(
+        "energy: {:.2} µs per bimanual evaluation with gradient; shares: kinematics {:.0}%, contacts {:.0}%, pen {:.0}%, spen {:.0}%, bimpen {:.0}%, joints {:.0}%",
+        best * 1e6,
+        share(p.kinematics),
+        share(p.contacts),
+        share(p.pen),
+        share(p.spen),
+        share(p.bimpen),
+        share(p.joints)
+    );
+    let b = energy.evaluate(&states[0], &mut s, None);
+    eprintln!("energy: breakdown of one state {b:?}");
+}
