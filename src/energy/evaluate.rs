@@ -10,7 +10,7 @@ use super::field::ObjectField;
 use super::point_grid::PointGrid;
 use super::terms::{contact, joints, ContactGrad, Contacts, NUM_CONTACTS};
 use super::Bimanual;
-use crate::hand::{HandModel, HandPoint, HandPose, LinkFrames, Side, JOINT_OFFSET, NUM_JOINTS, POSE_DIM};
+use crate::hand::{GeomShape, HandModel, HandPoint, HandPose, LinkFrames, Side, JOINT_OFFSET, NUM_JOINTS, NUM_LINKS, POSE_DIM};
 
 type V3 = Vector3<f64>;
 
@@ -113,10 +113,12 @@ pub struct EnergyScratch {
     geom_dobj: Bimanual<Vec<f64>>,
     /// Bounding sphere of each hand.
     hand_sphere: Bimanual<Sphere>,
-    /// World positions of the hand surface points.
-    hand_world: Bimanual<Vec<V3>>,
     stamp: Vec<u32>,
     generation: u32,
+    /// Per object point: deepest signed distance, its geom and ∇d (valid when stamped).
+    best_d: Vec<f64>,
+    best_geom: Vec<u32>,
+    best_grad: Vec<V3>,
     candidates: Vec<u32>,
     contacts: Contacts,
     contact_grad: ContactGrad,
@@ -189,9 +191,11 @@ impl<'a, F: ObjectField> BimanualEnergy<'a, F> {
             geom_sphere: self.hands.map(|h| vec![(V3::zeros(), 0.0); h.geoms().len()]),
             geom_dobj: self.hands.map(|h| vec![0.0; h.geoms().len()]),
             hand_sphere: Bimanual::default(),
-            hand_world: self.hand_points.as_ref().map(|p| vec![V3::zeros(); p.len()]),
             stamp: vec![0; self.object_points.points().len()],
             generation: 0,
+            best_d: vec![0.0; self.object_points.points().len()],
+            best_geom: vec![0; self.object_points.points().len()],
+            best_grad: vec![V3::zeros(); self.object_points.points().len()],
             candidates: Vec::with_capacity(self.object_points.points().len()),
             contacts: Contacts::default(),
             contact_grad: ContactGrad::default(),
@@ -340,10 +344,13 @@ impl<'a, F: ObjectField> BimanualEnergy<'a, F> {
         }
     }
 
-    /// E_pen: Σ max(0, −d_hand(p)) over object surface points p inside either hand; the
-    /// candidates are the object points within the bounding sphere of a geom that can
-    /// reach the object surface (|d_obj(centre)| ≤ radius + margin). Optionally adds
-    /// hand surface points inside the object.
+    /// E_pen: Σ max(0, −d_hand(p)) over object surface points p inside either hand.
+    /// Per geom: skip it if it cannot reach the object surface (|d_obj| at its centre
+    /// beyond its bounding radius, or for a capsule at its centre and both segment ends
+    /// beyond radius + half length/2, by the 1-Lipschitz bound plus the field's margin);
+    /// otherwise test the object points in its bounding sphere against that geom alone.
+    /// A point's depth is the largest over the geoms that contain it (the hand is their
+    /// union). Optionally adds hand surface points inside the object.
     fn penetration(&self, s: &mut EnergyScratch, w: f64, want: bool) -> f64 {
         let mut e = 0.0;
         let margin = self.field.cull_margin() + CULL_EPS;
@@ -356,26 +363,76 @@ impl<'a, F: ObjectField> BimanualEnergy<'a, F> {
                 s.generation = 1;
             }
             s.candidates.clear();
+            let frames = &s.frames[side];
             let (stamp, cand, gen) = (&mut s.stamp, &mut s.candidates, s.generation);
-            for (k, &(c, r)) in s.geom_sphere[side].iter().enumerate() {
-                if s.geom_dobj[side][k].abs() > r + margin {
+            let (best_d, best_g, best_n) = (&mut s.best_d, &mut s.best_geom, &mut s.best_grad);
+            for (k, geom) in hand.geoms().iter().enumerate() {
+                let (c, r) = s.geom_sphere[side][k];
+                let dc = s.geom_dobj[side][k].abs();
+                if dc > r + margin {
                     continue;
                 }
-                self.object_points.for_each_in_sphere(&c, r + CULL_EPS, |i| {
+                let rot = frames.rotation(geom.link) * geom.rot;
+                // Candidates: the object points in the cells overlapping the geom's world
+                // box, kept if a cheap exact inside test passes; then the full distance.
+                let mut visit = |i: usize, p: &V3| {
+                    let (d, g) = hand.geom_signed_distance(frames, k, p);
+                    if d >= 0.0 {
+                        return;
+                    }
                     if stamp[i] != gen {
                         stamp[i] = gen;
                         cand.push(i as u32);
+                    } else if d >= best_d[i] {
+                        return;
                     }
-                });
+                    best_d[i] = d;
+                    best_g[i] = k as u32;
+                    best_n[i] = g;
+                };
+                match geom.shape {
+                    GeomShape::Capsule { radius, half_length } => {
+                        let u: V3 = rot.column(2).into_owned();
+                        let reach = radius + 0.5 * half_length + margin;
+                        if dc > reach && self.field.distance(&(c + u * half_length)).abs() > reach && self.field.distance(&(c - u * half_length)).abs() > reach {
+                            continue;
+                        }
+                        let ext = u.abs() * half_length + V3::repeat(radius);
+                        let r2 = radius * radius;
+                        self.object_points.for_each_in_box(&(c - ext), &(c + ext), |i, p| {
+                            let v = p - c;
+                            let t = u.dot(&v).clamp(-half_length, half_length);
+                            if (v - u * t).norm_squared() < r2 {
+                                visit(i, p);
+                            }
+                        });
+                    }
+                    GeomShape::Box { half } => {
+                        let ext = rot.abs() * half;
+                        self.object_points.for_each_in_box(&(c - ext), &(c + ext), |i, p| {
+                            let l = rot.tr_mul(&(p - c));
+                            if l.x.abs() < half.x && l.y.abs() < half.y && l.z.abs() < half.z {
+                                visit(i, p);
+                            }
+                        });
+                    }
+                    GeomShape::Sphere { radius } => {
+                        let r2 = radius * radius;
+                        self.object_points.for_each_in_box(&(c - V3::repeat(radius)), &(c + V3::repeat(radius)), |i, p| {
+                            if (p - c).norm_squared() < r2 {
+                                visit(i, p);
+                            }
+                        });
+                    }
+                }
             }
-            let frames = &s.frames[side];
             for &i in s.candidates.iter() {
-                let p = &pts[i as usize];
-                if let Some(hit) = hand.signed_distance_below(frames, p, 0.0) {
-                    e -= hit.distance;
-                    if want {
-                        hand.accumulate_distance_gradient(frames, &hit, p, -w, &mut s.grad[side]);
-                    }
+                let i = i as usize;
+                e -= s.best_d[i];
+                if want {
+                    // E = −d(p) with p fixed in the world: ∂E/∂x = +(∇d)ᵀ J_link(p).
+                    let link = hand.geoms()[s.best_geom[i] as usize].link;
+                    hand.accumulate_point_gradient(frames, link, &pts[i], &(s.best_grad[i] * w), &mut s.grad[side]);
                 }
             }
             if self.config.hand_in_object {
@@ -423,9 +480,22 @@ impl<'a, F: ObjectField> BimanualEnergy<'a, F> {
             let (hand_a, hand_b) = (self.hands[a], self.hands[bs]);
             let (cb, rb) = s.hand_sphere[bs];
             let reach = rb + margin + CULL_EPS;
-            for (k, hp) in self.hand_points[a].iter().enumerate() {
+            // Links of A with a geom whose bounding sphere meets one of B's.
+            let mut active = [false; NUM_LINKS];
+            for (ga, &(ca, ra)) in hand_a.geoms().iter().zip(&s.geom_sphere[a]) {
+                if active[ga.link] {
+                    continue;
+                }
+                active[ga.link] = s.geom_sphere[bs].iter().any(|&(c, r)| {
+                    let lim = ra + r + margin + CULL_EPS;
+                    (ca - c).norm_squared() < lim * lim
+                });
+            }
+            for hp in self.hand_points[a].iter() {
+                if !active[hp.link] {
+                    continue;
+                }
                 let p = s.frames[a].point(hp.link, &hp.position);
-                s.hand_world[a][k] = p;
                 if (p - cb).norm_squared() >= reach * reach {
                     continue;
                 }

@@ -57,26 +57,35 @@ impl PointGrid {
     /// Calls `f(index)` for every point strictly within `radius` of `centre`.
     #[inline]
     pub fn for_each_in_sphere(&self, centre: &Vector3<f64>, radius: f64, mut f: impl FnMut(usize)) {
-        let mut lo = [0usize; 3];
-        let mut hi = [0usize; 3];
+        let r2 = radius * radius;
+        self.for_each_in_box(&(centre - Vector3::repeat(radius)), &(centre + Vector3::repeat(radius)), |i, p| {
+            if (p - centre).norm_squared() < r2 {
+                f(i);
+            }
+        });
+    }
+
+    /// Calls `f(index, point)` for every point of the cells overlapping the box
+    /// `[lo, hi]` (a superset of the points inside it).
+    #[inline]
+    pub fn for_each_in_box(&self, lo: &Vector3<f64>, hi: &Vector3<f64>, mut f: impl FnMut(usize, &Vector3<f64>)) {
+        let mut a0 = [0usize; 3];
+        let mut a1 = [0usize; 3];
         for a in 0..3 {
-            let l = ((centre[a] - radius - self.origin[a]) / self.cell).floor();
-            let h = ((centre[a] + radius - self.origin[a]) / self.cell).floor();
+            let l = ((lo[a] - self.origin[a]) / self.cell).floor();
+            let h = ((hi[a] - self.origin[a]) / self.cell).floor();
             if h < 0.0 || l > (self.dims[a] - 1) as f64 {
                 return;
             }
-            lo[a] = l.max(0.0) as usize;
-            hi[a] = (h as usize).min(self.dims[a] - 1);
+            a0[a] = l.max(0.0) as usize;
+            a1[a] = (h as usize).min(self.dims[a] - 1);
         }
-        let r2 = radius * radius;
-        for k in lo[2]..=hi[2] {
-            for j in lo[1]..=hi[1] {
+        for k in a0[2]..=a1[2] {
+            for j in a0[1]..=a1[1] {
                 let row = self.dims[0] * (j + self.dims[1] * k);
-                let (s, e) = (self.start[row + lo[0]] as usize, self.start[row + hi[0] + 1] as usize);
+                let (s, e) = (self.start[row + a0[0]] as usize, self.start[row + a1[0] + 1] as usize);
                 for &i in &self.order[s..e] {
-                    if (self.points[i as usize] - centre).norm_squared() < r2 {
-                        f(i as usize);
-                    }
+                    f(i as usize, &self.points[i as usize]);
                 }
             }
         }
