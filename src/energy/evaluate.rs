@@ -158,6 +158,7 @@ impl<'a, F: ObjectField> BimanualEnergy<'a, F> {
     pub fn new(hands: Bimanual<&'a HandModel>, field: &'a F, surface: &[Point3<f64>], centre: Point3<f64>, config: EnergyConfig) -> Self {
         assert_eq!(hands.left.side(), Side::Left, "hands.left must be the left hand");
         assert_eq!(hands.right.side(), Side::Right, "hands.right must be the right hand");
+        assert!(hands.left.geoms().len() <= 64 && hands.right.geoms().len() <= 64, "E_bimpen's geom masks hold at most 64 geoms per hand");
         if let Err(e) = config.validate() {
             panic!("invalid energy config: {e}");
         }
@@ -480,30 +481,49 @@ impl<'a, F: ObjectField> BimanualEnergy<'a, F> {
             let (hand_a, hand_b) = (self.hands[a], self.hands[bs]);
             let (cb, rb) = s.hand_sphere[bs];
             let reach = rb + margin + CULL_EPS;
-            // Links of A with a geom whose bounding sphere meets one of B's.
-            let mut active = [false; NUM_LINKS];
+            // Per link of A: the geoms of B whose bounding spheres meet one of its geoms'.
+            let mut near = [0u64; NUM_LINKS];
             for (ga, &(ca, ra)) in hand_a.geoms().iter().zip(&s.geom_sphere[a]) {
-                if active[ga.link] {
-                    continue;
-                }
-                active[ga.link] = s.geom_sphere[bs].iter().any(|&(c, r)| {
+                for (kb, &(c, r)) in s.geom_sphere[bs].iter().enumerate() {
                     let lim = ra + r + margin + CULL_EPS;
-                    (ca - c).norm_squared() < lim * lim
-                });
+                    if (ca - c).norm_squared() < lim * lim {
+                        near[ga.link] |= 1 << kb;
+                    }
+                }
             }
             for hp in self.hand_points[a].iter() {
-                if !active[hp.link] {
+                let mut mask = near[hp.link];
+                if mask == 0 {
                     continue;
                 }
                 let p = s.frames[a].point(hp.link, &hp.position);
                 if (p - cb).norm_squared() >= reach * reach {
                     continue;
                 }
-                let Some(hit) = hand_b.signed_distance_below(&s.frames[bs], &p, margin) else { continue };
-                e += margin - hit.distance;
+                // Distance to the union of the candidate geoms of B (the others are
+                // farther than the margin: p lies inside one of A's bounding spheres).
+                let (mut best, mut best_k, mut best_g) = (margin, usize::MAX, V3::zeros());
+                while mask != 0 {
+                    let kb = mask.trailing_zeros() as usize;
+                    mask &= mask - 1;
+                    let (c, r) = s.geom_sphere[bs][kb];
+                    let lim = best + r;
+                    if lim <= 0.0 || (p - c).norm_squared() >= lim * lim {
+                        continue;
+                    }
+                    let (d, g) = hand_b.geom_signed_distance(&s.frames[bs], kb, &p);
+                    if d < best {
+                        (best, best_k, best_g) = (d, kb, g);
+                    }
+                }
+                if best_k == usize::MAX {
+                    continue;
+                }
+                e += margin - best;
                 if want {
-                    hand_a.accumulate_point_gradient(&s.frames[a], hp.link, &p, &(-w * hit.gradient), &mut s.grad[a]);
-                    hand_b.accumulate_distance_gradient(&s.frames[bs], &hit, &p, -w, &mut s.grad[bs]);
+                    hand_a.accumulate_point_gradient(&s.frames[a], hp.link, &p, &(-w * best_g), &mut s.grad[a]);
+                    let link_b = hand_b.geoms()[best_k].link;
+                    hand_b.accumulate_point_gradient(&s.frames[bs], link_b, &p, &(w * best_g), &mut s.grad[bs]);
                 }
             }
         }
