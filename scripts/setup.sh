@@ -9,7 +9,7 @@ dest="$root/.mujoco"
 lib="$dest/lib/libmujoco.so.$version"
 python="${PYTHON:-python3}"
 
-if [ -f "$lib" ] && [ -e "$dest/lib/libmujoco.so" ]; then
+if [ -f "$lib" ] && [ -f "$dest/include/mujoco/mujoco.h" ]; then
   echo "setup: MuJoCo $version already in $dest"
   exit 0
 fi
@@ -23,27 +23,29 @@ trap 'rm -rf "$tmp"' EXIT
 echo "setup: downloading the mujoco==$version wheel from PyPI"
 "$python" -m pip download --quiet --no-deps --only-binary=:all: "mujoco==$version" -d "$tmp"
 wheel="$(ls "$tmp"/mujoco-"$version"-*.whl | head -n 1)"
-rm -rf "$dest.partial"
-mkdir -p "$dest.partial/lib" "$dest.partial/include"
-"$python" - "$wheel" "$dest.partial" "$version" <<'PY'
+mkdir -p "$dest/lib"
+# Unpack into the same folder under temporary names, then rename: an interrupted setup
+# leaves either the old state or the complete library, never half a file.
+"$python" - "$wheel" "$dest" "$version" <<'PY'
 import sys, zipfile, os, shutil
 wheel, dest, version = sys.argv[1:4]
+libname = f"libmujoco.so.{version}"
+found = False
 with zipfile.ZipFile(wheel) as z:
     for name in z.namelist():
-        if name == f"mujoco/libmujoco.so.{version}":
-            target = os.path.join(dest, "lib", os.path.basename(name))
+        if name == f"mujoco/{libname}":
+            target = os.path.join(dest, "lib", libname)
+            found = True
         elif name.startswith("mujoco/include/mujoco/") and not name.endswith("/"):
             target = os.path.join(dest, "include", name[len("mujoco/include/"):])
         else:
             continue
         os.makedirs(os.path.dirname(target), exist_ok=True)
-        with z.open(name) as src, open(target, "wb") as out:
+        partial = target + ".partial"
+        with z.open(name) as src, open(partial, "wb") as out:
             shutil.copyfileobj(src, out)
-if not os.path.exists(os.path.join(dest, "lib", f"libmujoco.so.{version}")):
-    sys.exit(f"setup: the wheel {wheel} has no libmujoco.so.{version}")
+        os.replace(partial, target)
+if not found:
+    sys.exit(f"setup: the wheel {wheel} has no {libname}")
 PY
-# The wheel ships only the versioned name; the linker wants the plain one.
-ln -sf "libmujoco.so.$version" "$dest.partial/lib/libmujoco.so"
-rm -rf "$dest"
-mv "$dest.partial" "$dest"
 echo "setup: MuJoCo $version installed in $dest"
