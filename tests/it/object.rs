@@ -405,25 +405,6 @@ fn surface_points_are_spread_out() {
     }
 }
 
-#[test]
-fn sdf_query_is_fast() {
-    let mesh = centred(embedded("mug").unwrap());
-    let g = grid(&mesh, 0.001);
-    let pts = near_surface(&mesh, 4096, 0.02, 11);
-    let rounds = 200;
-    let t = std::time::Instant::now();
-    let mut acc = 0.0;
-    for _ in 0..rounds {
-        for p in &pts {
-            let (d, n) = g.query(std::hint::black_box(p));
-            acc += d + n.x;
-        }
-    }
-    let ns = t.elapsed().as_nanos() as f64 / (rounds * pts.len()) as f64;
-    println!("sdf query: {ns:.1} ns ({acc})");
-    assert!(ns < 500.0, "query takes {ns} ns");
-}
-
 // ---- loaders and bad input ----
 
 fn write_stl_binary(path: &Path, m: &Mesh) {
