@@ -33,7 +33,9 @@ pub enum Target {
     Kinematics,
     /// Object signed distance grid queries (and grid build time).
     Sdf,
-    /// Both.
+    /// One bimanual energy evaluation with its 62-number gradient (variant `all`).
+    Energy,
+    /// Everything.
     All,
 }
 
@@ -48,6 +50,9 @@ pub fn run(args: Args) -> anyhow::Result<ExitCode> {
     }
     if matches!(args.target, Target::Sdf | Target::All) {
         bench_sdf(&args)?;
+    }
+    if matches!(args.target, Target::Energy | Target::All) {
+        bench_energy(&args)?;
     }
     Ok(ExitCode::SUCCESS)
 }
@@ -170,5 +175,59 @@ fn bench_sdf(args: &Args) -> anyhow::Result<()> {
         });
         rate(&format!("sdf: query + gradient, {} threads ({})", rayon::current_num_threads(), object.name), points.len() as f64, s, "queries");
     }
+    Ok(())
+}
+
+fn bench_energy(args: &Args) -> anyhow::Result<()> {
+    use dualgrasp::energy::{Bimanual, BimanualEnergy, GraspState, Variant, GRASP_DIM};
+    use dualgrasp::hand::FLEXED_POSE;
+    use dualgrasp::scene::HandPlacement;
+
+    let left = HandModel::load(Side::Left).context("cannot load the left hand model")?;
+    let right = HandModel::load(Side::Right).context("cannot load the right hand model")?;
+    let object = args.object.load("can")?;
+    let surface: Vec<Point3<f64>> = object.surface.iter().map(|s| s.position).collect();
+    let energy = BimanualEnergy::new(Bimanual::new(&left, &right), &object.sdf, &surface, Point3::origin(), Variant::All.config());
+    // Near-grasps: the hands facing the can from both sides, fingers flexed, jittered.
+    let placements = HandPlacement::facing_pair(0.04);
+    let mut rng = ChaCha8Rng::seed_from_u64(5);
+    let states: Vec<GraspState> = (0..64)
+        .map(|_| {
+            let mut pose = |p: &HandPlacement, hand: &HandModel| {
+                let ranges = hand.joint_ranges();
+                let q = std::array::from_fn(|j| (FLEXED_POSE[j] + (rng.random::<f64>() - 0.5) * 0.4).clamp(ranges[j][0], ranges[j][1]));
+                let t = p.position + Vector3::new(rng.random::<f64>() - 0.5, rng.random::<f64>() - 0.5, rng.random::<f64>() - 0.5) * 0.02;
+                HandPose::from_rotation(t, p.rotation.to_rotation_matrix().matrix(), q)
+            };
+            let poses = Bimanual::new(pose(&placements[0], &left), pose(&placements[1], &right));
+            let contacts = Bimanual::new(std::array::from_fn(|_| rng.random_range(0..140)), std::array::from_fn(|_| rng.random_range(0..140)));
+            GraspState { poses, contacts }
+        })
+        .collect();
+    let mut scratch = energy.scratch();
+    let mut grad = [0.0; GRASP_DIM];
+    let n = 3000;
+    let s = time(3, || {
+        for i in 0..n {
+            black_box(energy.evaluate(&states[i % states.len()], &mut scratch, Some(&mut grad)));
+        }
+    });
+    rate("energy: evaluation + gradient (variant all, can)", n as f64, s, "grasps");
+    scratch.profile = true;
+    for i in 0..n {
+        energy.evaluate(&states[i % states.len()], &mut scratch, Some(&mut grad));
+    }
+    let p = scratch.timings;
+    let total = p.kinematics + p.contacts + p.pen + p.spen + p.bimpen + p.joints;
+    let share = |x: f64| 100.0 * x / total;
+    println!(
+        "energy: time shares: kinematics {:.0}%, contacts {:.0}%, E_pen {:.0}%, E_spen {:.0}%, E_bimpen {:.0}%, E_joint {:.0}%",
+        share(p.kinematics),
+        share(p.contacts),
+        share(p.pen),
+        share(p.spen),
+        share(p.bimpen),
+        share(p.joints)
+    );
     Ok(())
 }
