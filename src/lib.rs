@@ -8,5 +8,6 @@ pub mod files;
 pub mod hand;
 pub mod mujoco_log;
 pub mod object;
+pub mod optimize;
 pub mod scene;
 pub mod ycb;

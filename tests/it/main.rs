@@ -3,5 +3,6 @@ mod common;
 mod energy;
 mod hand;
 mod object;
+mod optimize;
 mod scene;
 mod cli;

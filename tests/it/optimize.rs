@@ -1,0 +1,206 @@
+//! Tests of the optimiser: initialisation geometry, the accept/reject rule, energy
+//! descent on an embedded object, determinism over thread counts and seeds, and a
+//! throughput print (`--ignored --nocapture`).
+use std::sync::OnceLock;
+
+use dualgrasp::energy::*;
+use dualgrasp::hand::*;
+use dualgrasp::object::{ObjectInput, ObjectModel, ObjectOptions, Scaling, SdfParams};
+use dualgrasp::optimize::*;
+use nalgebra::Point3;
+
+fn hands() -> Bimanual<&'static HandModel> {
+    static H: OnceLock<(HandModel, HandModel)> = OnceLock::new();
+    let (l, r) = H.get_or_init(|| (HandModel::load(Side::Left).unwrap(), HandModel::load(Side::Right).unwrap()));
+    Bimanual::new(l, r)
+}
+
+/// The embedded can, 2 mm grid, default surface samples.
+fn can() -> &'static ObjectModel {
+    static O: OnceLock<ObjectModel> = OnceLock::new();
+    O.get_or_init(|| {
+        let options = ObjectOptions { sdf: SdfParams { voxel: 0.002, ..Default::default() }, ..Default::default() };
+        ObjectModel::load(ObjectInput::parse("embedded:can"), "can", Scaling::Metric, &options).unwrap()
+    })
+}
+
+fn settings(batch: usize, iters: u32, seed: u64, threads: usize) -> OptimizeSettings {
+    OptimizeSettings { iters, batch, seed, threads, record_every: 25, ..Default::default() }
+}
+
+fn bits(r: &OptimizeResult) -> Vec<u64> {
+    let mut v = Vec::new();
+    for g in &r.grasps {
+        v.extend(g.left.iter().chain(&g.right).map(|x| x.to_bits()));
+        v.extend(g.contacts.left.iter().chain(&g.contacts.right).map(|&c| c as u64));
+        v.push(g.energy.total.to_bits());
+        v.push(g.energy.dis.to_bits());
+        v.push(g.energy.pen.to_bits());
+    }
+    for h in &r.history {
+        v.push(h.mean.total.to_bits());
+    }
+    v
+}
+
+#[test]
+fn initial_hands_on_opposite_sides_and_outside() {
+    let can = can();
+    let init = Initializer::new(&can.mesh, &can.name, hands()).unwrap();
+    let surface: Vec<_> = can.surface.iter().map(|s| s.position).collect();
+    let energy = BimanualEnergy::new(hands(), &can.sdf, &surface, Point3::origin(), EnergyConfig::default());
+    let mut scratch = energy.scratch();
+    let mut frames = hands().map(LinkFrames::new);
+    let mut hull_count = 0;
+    for i in 0..64 {
+        let mut rng = grasp_rng(3, "can", i);
+        let s = init.sample(&mut rng);
+        let (l, r) = (s.poses.left.translation, s.poses.right.translation);
+        assert!(l.x < 0.0 && r.x > 0.0, "grasp {i}: left palm x {} right palm x {}", l.x, r.x);
+        for side in Side::BOTH {
+            let pose = &s.poses[side];
+            // Palm −y points roughly at the object (within the 30° cone of the inward
+            // direction, which itself points at the hull).
+            let to_object = (-pose.translation).normalize();
+            let palm_normal = -pose.rotation().column(1).into_owned();
+            assert!(palm_normal.dot(&to_object) > 0.3, "grasp {i} {side:?}: palm faces away");
+            let d = can.sdf.distance(&Point3::from(pose.translation));
+            assert!((0.18..0.45).contains(&d), "grasp {i} {side:?}: wrist {d} m from the object");
+            // Joints within range, contacts distinct.
+            for (q, rg) in pose.joints.iter().zip(hands()[side].joint_ranges()) {
+                assert!(*q >= rg[0] && *q <= rg[1]);
+            }
+            let c = s.contacts[side];
+            for a in 0..4 {
+                for b in 0..a {
+                    assert_ne!(c[a], c[b]);
+                }
+            }
+            // Every contact candidate is outside the object.
+            hands()[side].forward(pose, &mut frames[side]);
+            for p in hands()[side].contact_candidates() {
+                let w = frames[side].point(p.link, &p.position);
+                assert!(can.sdf.distance(&Point3::from(w)) > 0.02, "grasp {i} {side:?}: a finger starts near or inside the object");
+            }
+        }
+        let b = energy.evaluate(&s, &mut scratch, None);
+        assert_eq!((b.pen, b.bimpen), (0.0, 0.0), "grasp {i}: {b:?}");
+        hull_count += 1;
+    }
+    assert_eq!(hull_count, 64);
+}
+
+fn candidate(total: f64, x0: f64) -> Candidate {
+    let mut poses = Bimanual::new(HandPose::default(), HandPose::default());
+    poses.left.translation.x = x0;
+    let mut grad = [0.0; GRASP_DIM];
+    grad[5] = x0 * 2.0;
+    Candidate { state: GraspState { poses, contacts: Bimanual::new([0, 1, 2, 3], [4, 5, 6, 7]) }, energy: EnergyBreakdown { total, dis: total / 2.0, ..Default::default() }, grad }
+}
+
+#[test]
+fn rejected_proposal_restores_the_state_exactly() {
+    let before = candidate(1.0, 0.1);
+    let mut proposal = candidate(2.0, 0.3);
+    proposal.state.contacts.right = [9, 10, 11, 12];
+    // exp((1 − 2)/0.5) = 0.135: u = 0.5 rejects.
+    let mut current = before;
+    assert!(!accept_or_reject(&mut current, &proposal, 0.5, 0.5));
+    assert_eq!(current, before);
+    assert_eq!(current.state.to_array().map(f64::to_bits), before.state.to_array().map(f64::to_bits));
+    // u = 0.1 < 0.135 accepts the worse proposal.
+    assert!(accept_or_reject(&mut current, &proposal, 0.5, 0.1));
+    assert_eq!(current, proposal);
+    // A lower energy is always accepted; a NaN energy never.
+    let mut current = before;
+    assert!(accept_or_reject(&mut current, &candidate(0.5, 0.2), 1e-3, 0.999_999));
+    let mut current = before;
+    assert!(!accept_or_reject(&mut current, &candidate(f64::NAN, 0.2), 10.0, 0.0));
+    assert_eq!(current, before);
+}
+
+#[test]
+fn schedule_and_redraw_constants() {
+    let s = Schedule::default();
+    assert_eq!(s.temperature(0), 18.0);
+    assert_eq!(s.temperature(29), 18.0);
+    assert!((s.temperature(30) - 18.0 * 0.95).abs() < 1e-12);
+    assert!((s.step(100) - 0.005 * 0.95f64.powi(2)).abs() < 1e-15);
+    assert_eq!(ContactRedraw::default().probability(1.0, 18.0), 0.5);
+    assert!((ContactRedraw::Release.probability(18.0, 18.0) - 0.5).abs() < 1e-12);
+    let json = serde_json::to_string(&OptimizeSettings { contact_redraw: ContactRedraw::Release, ..Default::default() }).unwrap();
+    let back: OptimizeSettings = serde_json::from_str(&json).unwrap();
+    assert_eq!(back.contact_redraw, ContactRedraw::Release);
+    assert_eq!(serde_json::from_str::<OptimizeSettings>(r#"{"iters": 10}"#).unwrap().iters, 10);
+    assert!(serde_json::from_str::<OptimizeSettings>(r#"{"iterations": 10}"#).is_err());
+}
+
+#[test]
+fn energy_falls_on_the_can() {
+    let mut calls = Vec::new();
+    let mut observer = |p: &Progress| calls.push((p.iteration, p.mean_total));
+    let r = optimize_object(can(), hands(), &EnergyConfig::default(), &settings(8, 400, 1, 2), &mut observer).unwrap();
+    let initial = r.grasps.iter().map(|g| g.initial_energy.total).sum::<f64>() / 8.0;
+    let last = r.grasps.iter().map(|g| g.energy.total).sum::<f64>() / 8.0;
+    eprintln!("optimize: mean total {initial:.3} -> {last:.3} in 400 iterations; final {:?}", r.history.last().unwrap().mean);
+    assert!(last < 0.5 * initial, "mean total {initial} -> {last}");
+    assert!(r.grasps.iter().all(|g| g.energy.total <= g.initial_energy.total * 1.5));
+    assert_eq!(calls.len(), 1 + 400 / 25);
+    assert_eq!(calls.first().unwrap().0, 0);
+    assert_eq!(calls.last().unwrap().0, 400);
+    assert_eq!(r.history.len(), calls.len());
+    assert!(r.history_csv().lines().count() == r.history.len() + 1);
+    let json = serde_json::to_string(&r.grasps[0]).unwrap();
+    let back: GraspRecord = serde_json::from_str(&json).unwrap();
+    // serde_json without `float_roundtrip` may be off by an ulp.
+    assert_eq!(back.contacts, r.grasps[0].contacts);
+    for (a, b) in back.left.iter().chain(&back.right).zip(r.grasps[0].left.iter().chain(&r.grasps[0].right)) {
+        assert!((a - b).abs() <= 1e-15 * b.abs().max(1.0));
+    }
+}
+
+#[test]
+fn deterministic_over_threads_and_seeds() {
+    let cfg = EnergyConfig::default();
+    let one = optimize_object(can(), hands(), &cfg, &settings(4, 60, 7, 1), &mut ()).unwrap();
+    let two = optimize_object(can(), hands(), &cfg, &settings(4, 60, 7, 2), &mut ()).unwrap();
+    assert_eq!(bits(&one), bits(&two), "1 vs 2 threads");
+    let again = optimize_object(can(), hands(), &cfg, &settings(4, 60, 7, 2), &mut ()).unwrap();
+    assert_eq!(bits(&one), bits(&again), "same seed");
+    let other = optimize_object(can(), hands(), &cfg, &settings(4, 60, 8, 2), &mut ()).unwrap();
+    assert_ne!(bits(&one)[..62], bits(&other)[..62], "different seed");
+    // Grasp i does not depend on the batch it runs in.
+    let small = optimize_object(can(), hands(), &cfg, &settings(2, 60, 7, 2), &mut ()).unwrap();
+    assert_eq!(small.grasps[..], one.grasps[..2]);
+}
+
+/// Throughput and energy-threshold fractions at the default settings (batch 64,
+/// 5000 iterations, 2 threads). Slow: run with `--ignored --nocapture`.
+#[test]
+#[ignore]
+fn throughput_on_the_can() {
+    let iters: u32 = std::env::var("DUALGRASP_OPT_ITERS").ok().and_then(|s| s.parse().ok()).unwrap_or(5000);
+    let mut s = OptimizeSettings { iters, batch: 64, seed: 0, threads: 2, record_every: 500, ..Default::default() };
+    let mut obs = |p: &Progress| eprintln!("  it {:5} T {:.3} mean {:.3} best {:.3} acc {:.2}", p.iteration, p.temperature, p.mean_total, p.best_total, p.acceptance);
+    // DUALGRASP_OPT_VEW=release|off: the release's (Πσ)^(−1/10) E_vew, or w_vew 0.
+    let mut cfg = EnergyConfig::default();
+    match std::env::var("DUALGRASP_OPT_VEW").as_deref() {
+        Ok("release") => cfg.vew_form = VewForm::ProductPow,
+        Ok("off") => cfg.weights.w_vew = 0.0,
+        _ => {}
+    }
+    if std::env::var("DUALGRASP_OPT_REDRAW").as_deref() == Ok("release") {
+        s.contact_redraw = ContactRedraw::Release;
+    }
+    let r = optimize_object(can(), hands(), &cfg, &s, &mut obs).unwrap();
+    eprintln!("optimize: {:.2} grasps/s (batch 64, {iters} iterations, 2 threads, can; {:.1} s annealing, {:.2} s setup)", r.timings.grasps_per_second, r.timings.anneal_seconds, r.timings.setup_seconds);
+    let n = r.grasps.len() as f64;
+    let frac = |f: &dyn Fn(&EnergyBreakdown) -> bool| r.grasps.iter().filter(|g| f(&g.energy)).count() as f64 / n;
+    for dis in [0.005, 0.01, 0.02, 0.05] {
+        for pen in [0.001, 0.01, 0.02] {
+            eprintln!("  E_dis < {dis} and E_pen < {pen}: {:.0}%", 100.0 * frac(&|e| e.dis < dis && e.pen < pen));
+        }
+    }
+    eprintln!("  E_dis < 0.01: {:.0}%, E_pen < 0.01: {:.0}%, E_bimpen < 0.01: {:.0}%", 100.0 * frac(&|e| e.dis < 0.01), 100.0 * frac(&|e| e.pen < 0.01), 100.0 * frac(&|e| e.bimpen < 0.01));
+    eprintln!("  final mean {:?}", r.history.last().unwrap().mean);
+}
