@@ -159,6 +159,29 @@ fn energy_falls_on_the_can() {
     }
 }
 
+/// With the release's E_vew form the hands reach the object: E_dis falls by more than
+/// half. (With the default (det GGᵀ)^(−1/2) form and w_vew 1, E_vew dominates far from
+/// the object and almost every proposal is rejected; see the module notes of
+/// `dualgrasp::optimize`.)
+#[test]
+fn hands_approach_the_can_with_the_release_vew() {
+    let cfg = EnergyConfig { vew_form: VewForm::ProductPow, ..Default::default() };
+    let r = optimize_object(can(), hands(), &cfg, &settings(8, 400, 2, 2), &mut ()).unwrap();
+    let initial = r.grasps.iter().map(|g| g.initial_energy.dis).sum::<f64>() / 8.0;
+    let last = r.grasps.iter().map(|g| g.energy.dis).sum::<f64>() / 8.0;
+    eprintln!("optimize: mean E_dis {initial:.3} -> {last:.3} m in 400 iterations (release E_vew)");
+    assert!(last < 0.5 * initial, "mean E_dis {initial} -> {last}");
+    for g in &r.grasps {
+        for c in [g.contacts.left, g.contacts.right] {
+            for a in 0..4 {
+                for b in 0..a {
+                    assert_ne!(c[a], c[b], "contacts stay distinct");
+                }
+            }
+        }
+    }
+}
+
 #[test]
 fn deterministic_over_threads_and_seeds() {
     let cfg = EnergyConfig::default();
