@@ -215,8 +215,18 @@ fn throughput_on_the_can() {
     if std::env::var("DUALGRASP_OPT_REDRAW").as_deref() == Ok("release") {
         s.contact_redraw = ContactRedraw::Release;
     }
-    let r = optimize_object(can(), hands(), &cfg, &s, &mut obs).unwrap();
-    eprintln!("optimize: {:.2} grasps/s (batch 64, {iters} iterations, 2 threads, can; {:.1} s annealing, {:.2} s setup)", r.timings.grasps_per_second, r.timings.anneal_seconds, r.timings.setup_seconds);
+    // DUALGRASP_OPT_OBJECT: another embedded object (default can).
+    let name = std::env::var("DUALGRASP_OPT_OBJECT").unwrap_or_else(|_| "can".into());
+    let other;
+    let object = if name == "can" {
+        can()
+    } else {
+        let options = ObjectOptions { sdf: SdfParams { voxel: 0.002, ..Default::default() }, ..Default::default() };
+        other = ObjectModel::load(ObjectInput::parse(&format!("embedded:{name}")), &name, Scaling::Metric, &options).unwrap();
+        &other
+    };
+    let r = optimize_object(object, hands(), &cfg, &s, &mut obs).unwrap();
+    eprintln!("optimize: {:.2} grasps/s (batch 64, {iters} iterations, 2 threads, {name}; {:.1} s annealing, {:.2} s setup)", r.timings.grasps_per_second, r.timings.anneal_seconds, r.timings.setup_seconds);
     let n = r.grasps.len() as f64;
     let frac = |f: &dyn Fn(&EnergyBreakdown) -> bool| r.grasps.iter().filter(|g| f(&g.energy)).count() as f64 / n;
     for dis in [0.005, 0.01, 0.02, 0.05] {
