@@ -43,3 +43,22 @@ pub fn temp_dir(name: &str) -> PathBuf {
     std::fs::create_dir_all(&dir).unwrap();
     dir
 }
+
+/// Both hand models, loaded once per test binary.
+pub fn hands() -> dualgrasp::energy::Bimanual<&'static dualgrasp::hand::HandModel> {
+    use dualgrasp::hand::{HandModel, Side};
+    static H: std::sync::OnceLock<(HandModel, HandModel)> = std::sync::OnceLock::new();
+    let (l, r) = H.get_or_init(|| (HandModel::load(Side::Left).unwrap(), HandModel::load(Side::Right).unwrap()));
+    dualgrasp::energy::Bimanual::new(l, r)
+}
+
+/// The embedded can (r 0.034 m, h 0.10 m, centred), 2 mm grid, default surface samples;
+/// loaded once per test binary.
+pub fn can() -> &'static dualgrasp::object::ObjectModel {
+    use dualgrasp::object::{ObjectInput, ObjectModel, ObjectOptions, Scaling, SdfParams};
+    static O: std::sync::OnceLock<ObjectModel> = std::sync::OnceLock::new();
+    O.get_or_init(|| {
+        let options = ObjectOptions { sdf: SdfParams { voxel: 0.002, ..Default::default() }, ..Default::default() };
+        ObjectModel::load(ObjectInput::parse("embedded:can"), "can", Scaling::Metric, &options).unwrap()
+    })
+}

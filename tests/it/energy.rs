@@ -1,29 +1,15 @@
 //! Tests of the energy module: every term's gradient against central finite
 //! differences, zeros where a term should vanish, configs and variants, a timing.
-use std::sync::OnceLock;
 
 use dualgrasp::energy::terms::{contact, Contacts, ContactGrad};
+use crate::common::{can, hands};
 use dualgrasp::energy::*;
 use dualgrasp::hand::*;
-use dualgrasp::object::{ObjectInput, ObjectModel, ObjectOptions, Scaling, SdfParams};
 use nalgebra::{Matrix3, Point3, Rotation3, Vector3};
 use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 
-fn hands() -> Bimanual<&'static HandModel> {
-    static H: OnceLock<(HandModel, HandModel)> = OnceLock::new();
-    let (l, r) = H.get_or_init(|| (HandModel::load(Side::Left).unwrap(), HandModel::load(Side::Right).unwrap()));
-    Bimanual::new(l, r)
-}
 
-/// The embedded can (r 0.034 m, h 0.10 m, centred), 2 mm grid, 2000 surface points.
-fn can() -> &'static ObjectModel {
-    static O: OnceLock<ObjectModel> = OnceLock::new();
-    O.get_or_init(|| {
-        let options = ObjectOptions { sdf: SdfParams { voxel: 0.002, ..Default::default() }, ..Default::default() };
-        ObjectModel::load(ObjectInput::parse("embedded:can"), "can", Scaling::Metric, &options).unwrap()
-    })
-}
 
 /// Fibonacci points on a sphere.
 fn sphere_points(s: &SphereField, n: usize) -> Vec<Point3<f64>> {

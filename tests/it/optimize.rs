@@ -1,28 +1,15 @@
 //! Tests of the optimiser: initialisation geometry, the accept/reject rule, energy
 //! descent on an embedded object, determinism over thread counts and seeds, and a
 //! throughput print (`--ignored --nocapture`).
-use std::sync::OnceLock;
 
+use crate::common::{can, hands};
 use dualgrasp::energy::*;
 use dualgrasp::hand::*;
 use dualgrasp::object::{ObjectInput, ObjectModel, ObjectOptions, Scaling, SdfParams};
 use dualgrasp::optimize::*;
 use nalgebra::Point3;
 
-fn hands() -> Bimanual<&'static HandModel> {
-    static H: OnceLock<(HandModel, HandModel)> = OnceLock::new();
-    let (l, r) = H.get_or_init(|| (HandModel::load(Side::Left).unwrap(), HandModel::load(Side::Right).unwrap()));
-    Bimanual::new(l, r)
-}
 
-/// The embedded can, 2 mm grid, default surface samples.
-fn can() -> &'static ObjectModel {
-    static O: OnceLock<ObjectModel> = OnceLock::new();
-    O.get_or_init(|| {
-        let options = ObjectOptions { sdf: SdfParams { voxel: 0.002, ..Default::default() }, ..Default::default() };
-        ObjectModel::load(ObjectInput::parse("embedded:can"), "can", Scaling::Metric, &options).unwrap()
-    })
-}
 
 fn settings(batch: usize, iters: u32, seed: u64, threads: usize) -> OptimizeSettings {
     OptimizeSettings { iters, batch, seed, threads, record_every: 25, ..Default::default() }
