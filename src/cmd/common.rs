@@ -2,7 +2,7 @@
 use std::path::PathBuf;
 
 use anyhow::Context as _;
-use dualgrasp::object::{ObjectInput, ObjectModel, ObjectOptions, Scaling, Units, EMBEDDED_NAMES};
+use dualgrasp::object::{ObjectInput, ObjectModel, ObjectOptions, PreparedMesh, Scaling, Units};
 
 /// How objects are read and sized.
 #[derive(Debug, Clone, clap::Args)]
@@ -55,23 +55,20 @@ impl ObjectArgs {
         }
     }
 
-    /// Loads one object given as a path or an embedded name.
+    /// Loads one object given as a path or an embedded name, with its signed distance
+    /// grid and surface samples.
     pub fn load(&self, spec: &str) -> anyhow::Result<ObjectModel> {
         let input = ObjectInput::parse(spec);
-        let name = object_name(spec);
+        let name = input.default_name();
         ObjectModel::load(input, &name, self.scaling(), &self.options())
             .with_context(|| format!("cannot prepare object `{spec}`"))
     }
-}
 
-/// The report name of an object: the embedded name or the file stem.
-pub fn object_name(spec: &str) -> String {
-    let bare = spec.strip_prefix("embedded:").unwrap_or(spec);
-    if EMBEDDED_NAMES.contains(&bare) {
-        return bare.to_string();
+    /// Reads, validates, centres and scales one object's mesh only (no grid).
+    pub fn load_mesh(&self, spec: &str) -> anyhow::Result<PreparedMesh> {
+        let input = ObjectInput::parse(spec);
+        let name = input.default_name();
+        PreparedMesh::load(input, &name, self.scaling(), self.options().units)
+            .with_context(|| format!("cannot read object `{spec}`"))
     }
-    std::path::Path::new(spec)
-        .file_stem()
-        .map(|s| s.to_string_lossy().into_owned())
-        .unwrap_or_else(|| spec.to_string())
 }

@@ -4,7 +4,7 @@ use std::process::ExitCode;
 
 use anyhow::Context as _;
 use dualgrasp::hand;
-use dualgrasp::object::EMBEDDED_NAMES;
+use dualgrasp::object::{decompose, EMBEDDED_NAMES};
 use dualgrasp::scene::{HandPlacement, Keyframe, PhysicsOptions, Scene, SceneObject};
 
 use super::common::ObjectArgs;
@@ -56,7 +56,7 @@ pub fn run(args: Args) -> anyhow::Result<ExitCode> {
     };
     let mut failed = 0;
     for spec in &objects {
-        let name = super::common::object_name(spec);
+        let name = dualgrasp::object::ObjectInput::parse(spec).default_name();
         let out = if single_file { args.out.clone() } else { args.out.join(format!("{name}.xml")) };
         match write_scene(spec, &name, &out, &args, &physics) {
             Ok(summary) => println!("scene: {summary} -> {}", out.display()),
@@ -75,9 +75,12 @@ pub fn run(args: Args) -> anyhow::Result<ExitCode> {
 }
 
 fn write_scene(spec: &str, name: &str, out: &Path, args: &Args, physics: &PhysicsOptions) -> anyhow::Result<String> {
-    let object = args.object.load(spec)?;
-    let convex = object.convex().with_context(|| format!("cannot decompose `{spec}`"))?;
-    let radius = object.bounds.extent().norm() / 2.0;
+    // A scene needs the convex pieces only, not the optimiser's signed distance grid.
+    let prepared = args.object.load_mesh(spec)?;
+    let options = args.object.options();
+    let convex = decompose(&prepared.mesh, name, &options.convex, options.cache_dir.as_deref())
+        .with_context(|| format!("cannot decompose `{spec}`"))?;
+    let radius = prepared.mesh.bounds().extent().norm() / 2.0;
     let hands = HandPlacement::facing_pair(radius);
     let scene_object = SceneObject { name, pieces: &convex.pieces, density: args.rho, position: [0.0, 0.0, 0.0] };
     let open = Keyframe { name: "open".into(), joints: vec![hand::OPEN_POSE; hands.len()] };

@@ -83,6 +83,29 @@ pub struct EnergyBreakdown {
     pub total: f64,
 }
 
+impl EnergyBreakdown {
+    /// Field names in the order of [`EnergyBreakdown::values`] (also the CSV column names).
+    pub const NAMES: [&'static str; 12] =
+        ["dis", "fc", "vew", "pen", "spen", "bimpen", "joints", "sep", "div", "gravity_support", "vertical_stability", "total"];
+
+    /// Every field, in the order of [`EnergyBreakdown::NAMES`].
+    pub fn values(&self) -> [f64; 12] {
+        [
+            self.dis, self.fc, self.vew, self.pen, self.spen, self.bimpen, self.joints, self.sep, self.div,
+            self.gravity_support, self.vertical_stability, self.total,
+        ]
+    }
+
+    /// Every field, mutably, in the order of [`EnergyBreakdown::NAMES`].
+    pub fn values_mut(&mut self) -> [&mut f64; 12] {
+        [
+            &mut self.dis, &mut self.fc, &mut self.vew, &mut self.pen, &mut self.spen, &mut self.bimpen,
+            &mut self.joints, &mut self.sep, &mut self.div, &mut self.gravity_support,
+            &mut self.vertical_stability, &mut self.total,
+        ]
+    }
+}
+
 /// Nanoseconds spent per stage, accumulated over evaluations while
 /// [`EnergyScratch::profile`] is on.
 #[derive(Clone, Copy, Debug, Default, PartialEq, Serialize, Deserialize)]

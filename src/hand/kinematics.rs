@@ -215,29 +215,26 @@ impl HandModel {
     /// link frame) with respect to the pose vector, at the pose of `frames`.
     pub fn point_jacobian(&self, frames: &LinkFrames, link: usize, local_point: &Vector3<f64>) -> SMatrix<f64, 3, POSE_DIM> {
         let p = frames.point(link, local_point);
-        let mut jac = SMatrix::<f64, 3, POSE_DIM>::zeros();
-        for row in 0..3 {
-            let mut g = [0.0; POSE_DIM];
-            self.accumulate_point_gradient(frames, link, &p, &Vector3::ith(row, 1.0), &mut g);
-            for (col, v) in g.iter().enumerate() {
-                jac[(row, col)] = *v;
-            }
-        }
-        jac
+        jacobian_rows(|row, g| self.accumulate_point_gradient(frames, link, &p, &row, g))
     }
 
     /// The 3×31 Jacobian of a direction fixed on `link` (given in the link frame).
     pub fn direction_jacobian(&self, frames: &LinkFrames, link: usize, local_dir: &Vector3<f64>) -> SMatrix<f64, 3, POSE_DIM> {
         let n = frames.direction(link, local_dir);
-        let mut jac = SMatrix::<f64, 3, POSE_DIM>::zeros();
-        for row in 0..3 {
-            let mut g = [0.0; POSE_DIM];
-            self.accumulate_direction_gradient(frames, link, &n, &Vector3::ith(row, 1.0), &mut g);
-            for (col, v) in g.iter().enumerate() {
-                jac[(row, col)] = *v;
-            }
-        }
-        jac
+        jacobian_rows(|row, g| self.accumulate_direction_gradient(frames, link, &n, &row, g))
     }
 }
 
+/// Builds a 3×31 Jacobian row by row from a gradient accumulator: row i is the gradient
+/// of the i-th world coordinate (accumulated with the unit vector e_i as dE/dx).
+fn jacobian_rows(mut accumulate: impl FnMut(Vector3<f64>, &mut [f64; POSE_DIM])) -> SMatrix<f64, 3, POSE_DIM> {
+    let mut jac = SMatrix::<f64, 3, POSE_DIM>::zeros();
+    for row in 0..3 {
+        let mut g = [0.0; POSE_DIM];
+        accumulate(Vector3::ith(row, 1.0), &mut g);
+        for (col, v) in g.iter().enumerate() {
+            jac[(row, col)] = *v;
+        }
+    }
+    jac
+}

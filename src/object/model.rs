@@ -47,6 +47,17 @@ impl ObjectInput {
     }
 }
 
+impl ObjectInput {
+    /// The name reports use for this input: the embedded name or the file stem.
+    pub fn default_name(&self) -> String {
+        match self {
+            ObjectInput::Embedded(n) => n.clone(),
+            ObjectInput::File(p) => p.file_stem().map(|s| s.to_string_lossy().into_owned()).unwrap_or_else(|| p.display().to_string()),
+            ObjectInput::Mesh(_) => "mesh".into(),
+        }
+    }
+}
+
 impl From<PathBuf> for ObjectInput {
     fn from(p: PathBuf) -> Self {
         ObjectInput::File(p)
@@ -119,10 +130,26 @@ pub struct ObjectModel {
     convex: OnceLock<ConvexDecomposition>,
 }
 
-impl ObjectModel {
-    /// Loads, validates, centres and scales the mesh, then builds (or reads from the cache)
-    /// its signed distance grid and samples its surface.
-    pub fn load(input: impl Into<ObjectInput>, name: &str, scaling: Scaling, options: &ObjectOptions) -> Result<ObjectModel, ObjectError> {
+/// A mesh read, validated, centred and scaled: the first half of [`ObjectModel::load`],
+/// for callers that need the geometry but not the signed distance grid (scene export).
+#[derive(Debug, Clone)]
+pub struct PreparedMesh {
+    /// Where the mesh came from.
+    pub source: ObjectSource,
+    /// How errors name it (`path` or `embedded:name`).
+    pub file: String,
+    /// The centred, scaled mesh.
+    pub mesh: Mesh,
+    /// What loading found.
+    pub report: LoadReport,
+    /// File coordinates → object frame.
+    pub placement: Placement,
+}
+
+impl PreparedMesh {
+    /// Reads and validates the mesh of `input` (named `name` when in memory), then centres
+    /// and scales it.
+    pub fn load(input: impl Into<ObjectInput>, name: &str, scaling: Scaling, units: Units) -> Result<PreparedMesh, ObjectError> {
         let (source, file, mesh, report) = match input.into() {
             ObjectInput::File(path) => {
                 let (mesh, report) = load_mesh_with_report(&path)?;
@@ -141,14 +168,23 @@ impl ObjectModel {
                 (ObjectSource::Memory, file, mesh, report)
             }
         };
+        let mut mesh = mesh;
+        let placement = place(&file, &mut mesh, units, scaling)?;
+        Ok(PreparedMesh { source, file, mesh, report, placement })
+    }
+}
+
+impl ObjectModel {
+    /// Loads, validates, centres and scales the mesh, then builds (or reads from the cache)
+    /// its signed distance grid and samples its surface.
+    pub fn load(input: impl Into<ObjectInput>, name: &str, scaling: Scaling, options: &ObjectOptions) -> Result<ObjectModel, ObjectError> {
+        let PreparedMesh { source, file, mesh, report, placement } = PreparedMesh::load(input, name, scaling, options.units)?;
         if options.n_surface == 0 {
             return Err(ObjectError::InvalidOption { file, reason: "n_surface must be at least 1".into() });
         }
         if !(options.sdf.voxel > 0.0 && options.sdf.voxel.is_finite()) {
             return Err(ObjectError::InvalidOption { file, reason: format!("grid voxel must be positive, got {}", options.sdf.voxel) });
         }
-        let mut mesh = mesh;
-        let placement = place(&file, &mut mesh, options.units, scaling)?;
         let (sdf, sdf_from_cache) = sdf_cached(&mesh, &options.sdf, options.cache_dir.as_deref())?;
         let mut surface = sample_surface(&mesh, options.n_surface, options.oversample, options.seed);
         // Trust the grid's sign over the face orientation of a scan.

@@ -282,21 +282,12 @@ pub fn mean_breakdown<'a>(energies: impl Iterator<Item = &'a EnergyBreakdown>) -
     let mut n = 0usize;
     for e in energies {
         n += 1;
-        m.dis += e.dis;
-        m.fc += e.fc;
-        m.vew += e.vew;
-        m.pen += e.pen;
-        m.spen += e.spen;
-        m.bimpen += e.bimpen;
-        m.joints += e.joints;
-        m.sep += e.sep;
-        m.div += e.div;
-        m.gravity_support += e.gravity_support;
-        m.vertical_stability += e.vertical_stability;
-        m.total += e.total;
+        for (sum, v) in m.values_mut().into_iter().zip(e.values()) {
+            *sum += v;
+        }
     }
     let f = 1.0 / n.max(1) as f64;
-    for v in [&mut m.dis, &mut m.fc, &mut m.vew, &mut m.pen, &mut m.spen, &mut m.bimpen, &mut m.joints, &mut m.sep, &mut m.div, &mut m.gravity_support, &mut m.vertical_stability, &mut m.total] {
+    for v in m.values_mut() {
         *v *= f;
     }
     m

@@ -115,13 +115,14 @@ impl OptimizeResult {
     /// The history as CSV: `iteration,temperature,step,acceptance,best_total,` then the
     /// mean of every term.
     pub fn history_csv(&self) -> String {
-        let mut s = String::from("iteration,temperature,step,acceptance,best_total,dis,fc,vew,pen,spen,bimpen,joints,sep,div,gravity_support,vertical_stability,total\n");
+        use std::fmt::Write as _;
+        let mut s = format!("iteration,temperature,step,acceptance,best_total,{}\n", EnergyBreakdown::NAMES.join(","));
         for r in &self.history {
-            let m = &r.mean;
-            s.push_str(&format!(
-                "{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{}\n",
-                r.iteration, r.temperature, r.step, r.acceptance, r.best_total, m.dis, m.fc, m.vew, m.pen, m.spen, m.bimpen, m.joints, m.sep, m.div, m.gravity_support, m.vertical_stability, m.total
-            ));
+            let _ = write!(s, "{},{},{},{},{}", r.iteration, r.temperature, r.step, r.acceptance, r.best_total);
+            for v in r.mean.values() {
+                let _ = write!(s, ",{v}");
+            }
+            s.push('\n');
         }
         s
     }
