@@ -77,10 +77,12 @@ pub enum FcForm {
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Default, Serialize, Deserialize)]
 #[serde(rename_all = "snake_case")]
 pub enum VewForm {
-    /// The seed's (det GGᵀ)^(−1/2) = 1/Π σ_i. Default.
-    #[default]
+    /// The seed's slide formula (det GGᵀ)^(−1/2) = 1/Π σ_i. Far from the object it
+    /// reaches 10⁴–10⁷ and, at w_vew 1, the annealer rejects almost every step.
     InverseSqrtDet,
-    /// The BimanGrasp release's (Π σ_i)^(−1/10) = (det GGᵀ)^(−1/20).
+    /// The BimanGrasp release's (Π σ_i)^(−1/10) = (det GGᵀ)^(−1/20). Default: the
+    /// seed's weight table (w_view 1) was run with the release code, i.e. this form.
+    #[default]
     ProductPow,
 }
 
@@ -108,7 +110,7 @@ pub struct EnergyConfig {
     pub gravity_threshold: f64,
     /// Force-closure form. Default [`FcForm::DexGraspNet`].
     pub fc_form: FcForm,
-    /// Wrench-ellipse-volume form. Default [`VewForm::InverseSqrtDet`].
+    /// Wrench-ellipse-volume form. Default [`VewForm::ProductPow`] (see there why).
     pub vew_form: VewForm,
     /// ε added to the diagonal of GGᵀ before the determinant / eigenvalues (E_vew, the
     /// log-condition E_fc), so that a rank-deficient grasp matrix gives a large finite

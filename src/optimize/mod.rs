@@ -8,12 +8,12 @@
 //! so results are bit-identical for any thread count and for any batch size (grasp `i`
 //! is the same in a batch of 8 and of 64).
 //!
-//! Measured on the embedded can (batch 64, 5000 iterations, 2 threads): with the default
-//! energy (E_vew = (det GGᵀ)^(−1/2), w_vew 1) E_vew is 10⁴–10⁷ while the hands are
-//! still far, the Metropolis test rejects almost every proposal (acceptance < 2 %) and
-//! the hands never reach the object (mean E_dis stays ≈ 2.1 m). With the release's
-//! (Πσ)^(−1/10) form (`vew_form: product_pow`) acceptance starts near 70 %, mean E_dis
-//! ends at 0.014 m and ≈ 13 grasps/s are optimised.
+//! Measured on the embedded can (batch 64, 5000 iterations, 2 threads): with the seed's
+//! slide form E_vew = (det GGᵀ)^(−1/2) at w_vew 1 (`vew_form: inverse_sqrt_det`), E_vew
+//! is 10⁴–10⁷ while the hands are still far, the Metropolis test rejects almost every
+//! proposal (acceptance < 2 %) and the hands never reach the object (mean E_dis stays
+//! ≈ 2.1 m). With the release's (Πσ)^(−1/10) form, the default, acceptance starts near
+//! 70 %, mean E_dis ends at 0.014 m and ≈ 13 grasps/s are optimised.
 mod anneal;
 mod init;
 

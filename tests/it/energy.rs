@@ -307,6 +307,14 @@ fn total_gradient_of_every_variant() {
         let mut rng = ChaCha8Rng::seed_from_u64(99);
         let mut state = random_state(&mut rng, 0.07, -0.03);
         state.contacts = Bimanual::new(spread_contacts(&mut rng), spread_contacts(&mut rng));
+        // random_state clamps joints onto their limits, where E_joint has a kink; keep
+        // them 0.01 rad inside so the total is smooth at the test point.
+        for side in Side::BOTH {
+            let r = hands()[side].joint_ranges();
+            for (j, q) in state.poses[side].joints.iter_mut().enumerate() {
+                *q = q.clamp(r[j][0] + 0.01, r[j][1] - 0.01);
+            }
+        }
         let (err, _) = gradient_error(&energy, &state);
         assert!(err < 1e-4, "{v}: relative gradient error {err:.3e}");
     }
@@ -464,7 +472,7 @@ fn variants_have_the_documented_weights() {
         [150.0, 160.0, 10.0, 40.0, 10.0, 1.0, 0.0, 0.0, 0.0]
     );
     assert_eq!(d.separation_threshold, 0.02);
-    assert_eq!((d.fc_form, d.vew_form), (FcForm::DexGraspNet, VewForm::InverseSqrtDet));
+    assert_eq!((d.fc_form, d.vew_form), (FcForm::DexGraspNet, VewForm::ProductPow));
     assert_eq!(Variant::Baseline.config(), d);
     let sep = Variant::Sep.config().weights;
     assert_eq!(sep, EnergyWeights { w_contact_sep: 5.0, ..w });
@@ -480,3 +488,4 @@ fn variants_have_the_documented_weights() {
     }
     assert!("both".parse::<Variant>().unwrap_err().contains("baseline"));
 }
+

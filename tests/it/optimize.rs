@@ -147,7 +147,7 @@ fn energy_falls_on_the_can() {
 }
 
 /// With the release's E_vew form the hands reach the object: E_dis falls by more than
-/// half. (With the default (det GGᵀ)^(−1/2) form and w_vew 1, E_vew dominates far from
+/// half. (With the seed's slide form (det GGᵀ)^(−1/2) and w_vew 1, E_vew dominates far from
 /// the object and almost every proposal is rejected; see the module notes of
 /// `dualgrasp::optimize`.)
 #[test]
