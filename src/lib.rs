@@ -4,6 +4,7 @@
 //! [`object`] (meshes, signed distance, convex pieces), [`scene`] (MuJoCo scenes),
 //! [`ycb`] (installing the YCB scans), [`files`] (atomic writes).
 pub mod energy;
+pub mod estimate;
 pub mod files;
 pub mod hand;
 pub mod mujoco_log;

@@ -23,6 +23,18 @@ pub struct Args {
     /// Objects for the SDF benchmark (paths or embedded names).
     #[arg(long = "object", value_name = "PATH|NAME", default_values_t = vec!["mug".to_string(), "bottle".to_string()])]
     pub objects: Vec<String>,
+    /// Object of the optimiser benchmark.
+    #[arg(long, default_value = "can")]
+    pub opt_object: String,
+    /// Grasps in the optimiser benchmark's batch.
+    #[arg(long, default_value_t = 64)]
+    pub batch: usize,
+    /// Annealing iterations of the optimiser benchmark.
+    #[arg(long, default_value_t = 5000)]
+    pub iters: u32,
+    /// Threads of the optimiser benchmark.
+    #[arg(long, default_value_t = 2)]
+    pub threads: usize,
     #[command(flatten)]
     pub object: ObjectArgs,
 }
@@ -35,6 +47,8 @@ pub enum Target {
     Sdf,
     /// One bimanual energy evaluation with its 62-number gradient (variant `all`).
     Energy,
+    /// The annealing optimiser: optimised bimanual grasps per second (variant baseline).
+    Optimize,
     /// Everything.
     All,
 }
@@ -53,6 +67,9 @@ pub fn run(args: Args) -> anyhow::Result<ExitCode> {
     }
     if matches!(args.target, Target::Energy | Target::All) {
         bench_energy(&args)?;
+    }
+    if matches!(args.target, Target::Optimize | Target::All) {
+        bench_optimize(&args)?;
     }
     Ok(ExitCode::SUCCESS)
 }
@@ -222,6 +239,57 @@ fn bench_energy(args: &Args) -> anyhow::Result<()> {
     let share = |x: f64| 100.0 * x / total;
     println!(
         "energy: time shares: kinematics {:.0}%, contacts {:.0}%, E_pen {:.0}%, E_spen {:.0}%, E_bimpen {:.0}%, E_joint {:.0}%",
+        share(p.kinematics),
+        share(p.contacts),
+        share(p.pen),
+        share(p.spen),
+        share(p.bimpen),
+        share(p.joints)
+    );
+    Ok(())
+}
+
+fn bench_optimize(args: &Args) -> anyhow::Result<()> {
+    use dualgrasp::energy::{Bimanual, BimanualEnergy, GraspState, Variant, GRASP_DIM};
+    use dualgrasp::optimize::OptimizeSettings;
+    use super::optimize_variant;
+
+    let left = HandModel::load(Side::Left).context("cannot load the left hand model")?;
+    let right = HandModel::load(Side::Right).context("cannot load the right hand model")?;
+    let object = args.object.load(&args.opt_object)?;
+    let config = Variant::Baseline.config();
+    let settings = OptimizeSettings { iters: args.iters, batch: args.batch, threads: args.threads, record_every: args.iters, ..Default::default() };
+    let result = optimize_variant(&object, Bimanual::new(&left, &right), Variant::Baseline, &config, &settings, &mut ())?;
+    let t = result.timings;
+    println!(
+        "optimize: {} ({} grasps x {} iterations, {} threads, variant baseline): {:.2} grasps/s (annealing {:.1} s, setup {:.2} s)",
+        object.name, args.batch, args.iters, args.threads, t.grasps_per_second, t.anneal_seconds, t.setup_seconds
+    );
+    // Where the time goes: the energy stages, profiled on the optimised grasps (the late,
+    // close-contact phase where most iterations are spent), against the annealing time.
+    let surface: Vec<Point3<f64>> = object.surface.iter().map(|s| s.position).collect();
+    let energy = BimanualEnergy::new(Bimanual::new(&left, &right), &object.sdf, &surface, Point3::origin(), config);
+    let states: Vec<GraspState> =
+        result.grasps.iter().map(|g| GraspState { poses: g.poses(), contacts: g.contacts }).collect();
+    let mut scratch = energy.scratch();
+    scratch.profile = true;
+    let mut grad = [0.0; GRASP_DIM];
+    let reps = 2000;
+    for i in 0..reps {
+        energy.evaluate(&states[i % states.len()], &mut scratch, Some(&mut grad));
+    }
+    let p = scratch.timings;
+    let per_eval = (p.kinematics + p.contacts + p.pen + p.spen + p.bimpen + p.joints) / reps as f64 * 1e-9;
+    let evaluations = (args.batch as f64) * (args.iters as f64);
+    let energy_share = 100.0 * per_eval * evaluations / (t.anneal_seconds * args.threads.max(1) as f64);
+    let share = |x: f64| 100.0 * x / (p.kinematics + p.contacts + p.pen + p.spen + p.bimpen + p.joints);
+    println!(
+        "optimize: energy + gradient {:.1} µs per grasp-iteration at the optimised grasps, about {:.0}% of the annealing core time",
+        per_eval * 1e6,
+        energy_share
+    );
+    println!(
+        "optimize: energy time shares: kinematics {:.0}%, contact terms (E_dis, E_fc, E_vew, E_sep, E_div, gravity) {:.0}%, E_pen {:.0}%, E_spen {:.0}%, E_bimpen {:.0}%, E_joint {:.0}%",
         share(p.kinematics),
         share(p.contacts),
         share(p.pen),

@@ -4,6 +4,7 @@
 //! decompositions are cached on disk.
 mod cache;
 mod convex;
+mod discover;
 mod embedded;
 mod error;
 mod io;
@@ -19,6 +20,7 @@ mod validate;
 mod winding;
 
 pub use convex::{decompose, ConvexDecomposition, ConvexParams};
+pub use discover::{discover, FoundObject};
 pub use embedded::{embedded, embedded_objects, EMBEDDED_NAMES};
 pub use error::ObjectError;
 pub use io::{load_mesh, load_mesh_with_report, SUPPORTED_EXTENSIONS};

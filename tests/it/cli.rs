@@ -56,3 +56,80 @@ fn unknown_options_and_bad_values_are_usage_errors() {
     assert_eq!(out.status.code(), Some(2), "{}", text(&out));
     assert!(text(&out).contains("--rho"), "{}", text(&out));
 }
+
+fn write_obj(path: &std::path::Path, mesh: &dualgrasp::object::Mesh) {
+    let mut s = String::new();
+    for v in &mesh.vertices {
+        s.push_str(&format!("v {} {} {}\n", v.x, v.y, v.z));
+    }
+    for f in &mesh.faces {
+        s.push_str(&format!("f {} {} {}\n", f[0] + 1, f[1] + 1, f[2] + 1));
+    }
+    std::fs::write(path, s).unwrap();
+}
+
+fn grasps_of(dir: &std::path::Path, object: &str) -> serde_json::Value {
+    let text = std::fs::read_to_string(dir.join(object).join("grasps.json")).unwrap();
+    serde_json::from_str::<serde_json::Value>(&text).unwrap()["grasps"].clone()
+}
+
+#[test]
+fn optimize_writes_grasps_history_config_and_summary() {
+    let dir = crate::common::temp_dir("cli_optimize");
+    let objects = dir.join("objects");
+    std::fs::create_dir_all(&objects).unwrap();
+    write_obj(&objects.join("ball.obj"), &dualgrasp::object::embedded("ball").unwrap());
+    let out = dir.join("run");
+    let o = pipeline(&["optimize", "--objects", objects.to_str().unwrap(), "--batch", "4", "--iters", "60", "--out", out.to_str().unwrap()]);
+    assert!(o.status.success(), "{}", text(&o));
+    let grasps = grasps_of(&out, "ball");
+    assert_eq!(grasps.as_array().unwrap().len(), 4);
+    assert_eq!(grasps[0]["left"].as_array().unwrap().len(), 31);
+    assert_eq!(grasps[0]["right"].as_array().unwrap().len(), 31);
+    for term in dualgrasp::energy::EnergyBreakdown::NAMES {
+        assert!(grasps[0]["energy"][term].is_number(), "energy term {term} missing");
+    }
+    let history = std::fs::read_to_string(out.join("ball/history.csv")).unwrap();
+    assert!(history.starts_with("iteration,") && history.lines().count() > 2, "{history}");
+    let config: serde_json::Value = serde_json::from_str(&std::fs::read_to_string(out.join("config.json")).unwrap()).unwrap();
+    assert_eq!(config["variant"], "baseline");
+    assert_eq!(config["optimize"]["iters"], 60);
+    let summary = std::fs::read_to_string(out.join("summary.csv")).unwrap();
+    assert!(summary.lines().nth(1).unwrap().starts_with("ball,ok,4,"), "{summary}");
+}
+
+#[test]
+fn optimize_gives_the_same_grasps_with_one_or_two_threads() {
+    let dir = crate::common::temp_dir("cli_optimize_threads");
+    let run = |threads: &str| {
+        let out = dir.join(format!("t{threads}"));
+        let o = pipeline(&["optimize", "--objects", "embedded", "--batch", "3", "--iters", "40", "--threads", threads, "--out", out.to_str().unwrap()]);
+        assert!(o.status.success(), "{}", text(&o));
+        grasps_of(&out, "mug")
+    };
+    assert_eq!(run("1"), run("2"));
+}
+
+#[test]
+fn optimize_reports_a_broken_mesh_and_goes_on() {
+    let dir = crate::common::temp_dir("cli_optimize_broken");
+    let objects = dir.join("objects");
+    std::fs::create_dir_all(&objects).unwrap();
+    write_obj(&objects.join("can.obj"), &dualgrasp::object::embedded("can").unwrap());
+    std::fs::write(objects.join("broken.stl"), b"solid x\nfacet normal 0 0 1\nendsolid\n").unwrap();
+    let out = dir.join("run");
+    let o = pipeline(&["optimize", "--objects", objects.to_str().unwrap(), "--batch", "2", "--iters", "20", "--out", out.to_str().unwrap()]);
+    assert_eq!(o.status.code(), Some(1), "{}", text(&o));
+    assert!(text(&o).contains("broken"), "{}", text(&o));
+    let summary = std::fs::read_to_string(out.join("summary.csv")).unwrap();
+    assert!(summary.contains("broken,failed"), "{summary}");
+    assert!(summary.contains("can,ok,2,"), "{summary}");
+    assert!(out.join("can/grasps.json").is_file());
+}
+
+#[test]
+fn optimize_refuses_an_unknown_variant_naming_the_known_ones() {
+    let o = pipeline(&["optimize", "--variant", "both"]);
+    assert_eq!(o.status.code(), Some(2), "{}", text(&o));
+    assert!(text(&o).contains("baseline"), "{}", text(&o));
+}

@@ -1,0 +1,247 @@
+//! `pipeline optimize`: optimise a batch of bimanual grasps for every object.
+//!
+//! Writes into `--out`:
+//! - `config.json`: everything that decided the result (variant, energy config, optimiser
+//!   settings, object preparation, estimate thresholds, program version);
+//! - `<object>/grasps.json`: the object's grasps (both wrist poses and 22 joints per hand,
+//!   contacts, every energy term, initial energy, acceptance), settings and timings;
+//! - `<object>/history.csv`: the batch-mean energy per term over iterations;
+//! - `summary.csv`: one row per object: status, energy-estimated success, grasps/s.
+//!
+//! Every file is written atomically; an object that cannot be loaded is reported in
+//! `summary.csv` and on the terminal, and the run goes on (exit code 1 at the end).
+use std::path::{Path, PathBuf};
+use std::process::ExitCode;
+use std::time::Instant;
+
+use anyhow::Context as _;
+use dualgrasp::energy::{Bimanual, EnergyConfig, Variant};
+use dualgrasp::estimate::{Estimate, EstimateThresholds};
+use dualgrasp::files::write_atomically;
+use dualgrasp::hand::{HandModel, Side};
+use dualgrasp::object::{discover, EMBEDDED_NAMES};
+use dualgrasp::optimize::{OptimizeResult, OptimizeSettings, Progress};
+use super::optimize_variant;
+use indicatif::{ProgressBar, ProgressStyle};
+use serde::Serialize;
+
+use super::common::ObjectArgs;
+
+#[derive(Debug, clap::Args)]
+pub struct Args {
+    /// Objects: a folder of OBJ/STL/PLY files (or of one folder per object), one mesh
+    /// file, or `embedded` for the objects that ship with the program.
+    #[arg(long, default_value = "embedded")]
+    pub objects: String,
+    /// Energy variant: baseline, sep, gravity, all, left, right, uni2bim.
+    #[arg(long, default_value = "baseline")]
+    pub variant: Variant,
+    /// An energy config (JSON, as written in a run's config.json under "energy"); replaces
+    /// the variant's weights.
+    #[arg(long)]
+    pub config: Option<PathBuf>,
+    /// Grasps per object.
+    #[arg(long, default_value_t = 64)]
+    pub batch: usize,
+    /// Annealing iterations.
+    #[arg(long, default_value_t = 5000)]
+    pub iters: u32,
+    /// Random seed (with the object name and grasp index it fixes every random draw).
+    #[arg(long, default_value_t = 0)]
+    pub seed: u64,
+    /// Worker threads (0: one per core). Results do not depend on it.
+    #[arg(long, default_value_t = 0)]
+    pub threads: usize,
+    /// Output folder.
+    #[arg(long, default_value = "runs/optimize")]
+    pub out: PathBuf,
+    /// No progress bar (also off when standard error is not a terminal).
+    #[arg(long)]
+    pub quiet: bool,
+    #[command(flatten)]
+    pub object: ObjectArgs,
+}
+
+/// What `config.json` records.
+#[derive(Serialize)]
+struct RunConfig<'a> {
+    program: String,
+    variant: Variant,
+    energy: &'a EnergyConfig,
+    optimize: &'a OptimizeSettings,
+    objects: &'a str,
+    scaling: String,
+    units: String,
+    estimate: EstimateThresholds,
+}
+
+/// One row of `summary.csv`.
+struct ObjectRow {
+    name: String,
+    status: String,
+    estimate: Estimate,
+    grasps_per_second: f64,
+    mean_dis: f64,
+    mean_pen: f64,
+    mean_total: f64,
+}
+
+pub fn run(args: Args) -> anyhow::Result<ExitCode> {
+    if args.batch == 0 || args.iters == 0 {
+        anyhow::bail!("--batch and --iters must be at least 1");
+    }
+    let energy = match &args.config {
+        Some(path) => EnergyConfig::load(path)?,
+        None => args.variant.config(),
+    };
+    let settings = OptimizeSettings {
+        iters: args.iters,
+        batch: args.batch,
+        seed: args.seed,
+        threads: args.threads,
+        record_every: (args.iters / 100).max(1),
+        ..OptimizeSettings::default()
+    };
+    let objects: Vec<(String, String)> = if args.objects == "embedded" {
+        EMBEDDED_NAMES.iter().map(|n| (n.to_string(), n.to_string())).collect()
+    } else {
+        discover(Path::new(&args.objects))?.into_iter().map(|o| (o.name, o.path.display().to_string())).collect()
+    };
+    std::fs::create_dir_all(&args.out).with_context(|| format!("cannot create {}", args.out.display()))?;
+    let thresholds = EstimateThresholds::default();
+    let config = RunConfig {
+        program: format!("dualgrasp {}", env!("CARGO_PKG_VERSION")),
+        variant: args.variant,
+        energy: &energy,
+        optimize: &settings,
+        objects: &args.objects,
+        scaling: format!("{:?}", args.object.scaling()),
+        units: format!("{:?}", args.object.units),
+        estimate: thresholds,
+    };
+    write_atomically(&args.out.join("config.json"), serde_json::to_string_pretty(&config)?.as_bytes())?;
+
+    let hands = (HandModel::load(Side::Left)?, HandModel::load(Side::Right)?);
+    let bar = progress_bar(&args, objects.len() as u64 * args.iters as u64);
+    let started = Instant::now();
+    let mut rows = Vec::new();
+    for (k, (name, spec)) in objects.iter().enumerate() {
+        bar.set_message(format!("{name} ({}/{})", k + 1, objects.len()));
+        let done_before = k as u64 * args.iters as u64;
+        let row = match optimize_one(name, spec, &args, &energy, &settings, &hands, &bar, done_before) {
+            Ok((result, estimate)) => ObjectRow {
+                name: name.clone(),
+                status: "ok".into(),
+                estimate,
+                grasps_per_second: result.timings.grasps_per_second,
+                mean_dis: mean(&result, |g| g.energy.dis),
+                mean_pen: mean(&result, |g| g.energy.pen),
+                mean_total: mean(&result, |g| g.energy.total),
+            },
+            Err(err) => {
+                bar.suspend(|| eprintln!("optimize: {name}: error: {err:#}"));
+                ObjectRow {
+                    name: name.clone(),
+                    status: format!("failed: {}", format!("{err:#}").replace(['\n', ','], " ")),
+                    estimate: Estimate::default(),
+                    grasps_per_second: 0.0,
+                    mean_dis: f64::NAN,
+                    mean_pen: f64::NAN,
+                    mean_total: f64::NAN,
+                }
+            }
+        };
+        bar.set_position(done_before + args.iters as u64);
+        rows.push(row);
+    }
+    bar.finish_and_clear();
+    write_atomically(&args.out.join("summary.csv"), summary_csv(&rows).as_bytes())?;
+    print_summary(&args, &rows, started.elapsed().as_secs_f64());
+    let failed = rows.iter().filter(|r| r.status != "ok").count();
+    Ok(if failed > 0 { ExitCode::from(1) } else { ExitCode::SUCCESS })
+}
+
+#[allow(clippy::too_many_arguments)]
+fn optimize_one(
+    name: &str,
+    spec: &str,
+    args: &Args,
+    energy: &EnergyConfig,
+    settings: &OptimizeSettings,
+    hands: &(HandModel, HandModel),
+    bar: &ProgressBar,
+    done_before: u64,
+) -> anyhow::Result<(OptimizeResult, Estimate)> {
+    let mut object = args.object.load(spec)?;
+    object.name = name.to_string();
+    let mut observer = |p: &Progress| bar.set_position(done_before + p.iteration as u64);
+    let result = optimize_variant(&object, Bimanual::new(&hands.0, &hands.1), args.variant, energy, settings, &mut observer)
+        .with_context(|| format!("optimising {name}"))?;
+    let dir = args.out.join(name);
+    std::fs::create_dir_all(&dir).with_context(|| format!("cannot create {}", dir.display()))?;
+    let estimate = Estimate::of(result.grasps.iter().map(|g| &g.energy), &EstimateThresholds::default());
+    write_atomically(&dir.join("grasps.json"), serde_json::to_string_pretty(&result)?.as_bytes())?;
+    write_atomically(&dir.join("history.csv"), result.history_csv().as_bytes())?;
+    Ok((result, estimate))
+}
+
+fn mean(result: &OptimizeResult, f: impl Fn(&dualgrasp::optimize::GraspRecord) -> f64) -> f64 {
+    result.grasps.iter().map(f).sum::<f64>() / result.grasps.len().max(1) as f64
+}
+
+fn progress_bar(args: &Args, total: u64) -> ProgressBar {
+    use std::io::IsTerminal as _;
+    if args.quiet || !std::io::stderr().is_terminal() {
+        return ProgressBar::hidden();
+    }
+    let bar = ProgressBar::new(total);
+    bar.set_style(
+        ProgressStyle::with_template("optimize {msg:28} [{bar:30}] {percent:>3}% {elapsed_precise} ETA {eta}")
+            .expect("a valid template")
+            .progress_chars("=> "),
+    );
+    bar
+}
+
+fn summary_csv(rows: &[ObjectRow]) -> String {
+    let mut s = String::from("object,status,grasps,est_success,est_success_pct,dis_ok,pen_ok,fc_ok,mean_dis,mean_pen,mean_total,grasps_per_second\n");
+    for r in rows {
+        let e = &r.estimate;
+        s.push_str(&format!(
+            "{},{},{},{},{:.2},{},{},{},{:.6},{:.6},{:.6},{:.3}\n",
+            r.name, r.status, e.grasps, e.success, e.rate(), e.dis_ok, e.pen_ok, e.fc_ok, r.mean_dis, r.mean_pen, r.mean_total, r.grasps_per_second
+        ));
+    }
+    s
+}
+
+fn print_summary(args: &Args, rows: &[ObjectRow], seconds: f64) {
+    println!(
+        "optimize: variant {}, {} grasps × {} iterations per object, seed {}, {:.1} s",
+        args.variant, args.batch, args.iters, args.seed, seconds
+    );
+    println!("{:<24} {:>8} {:>12} {:>10} {:>10} {:>9}", "object", "grasps", "est. success", "mean E_dis", "mean E_pen", "grasps/s");
+    for r in rows {
+        if r.status == "ok" {
+            println!(
+                "{:<24} {:>8} {:>11.1}% {:>10.4} {:>10.4} {:>9.1}",
+                r.name,
+                r.estimate.grasps,
+                r.estimate.rate(),
+                r.mean_dis,
+                r.mean_pen,
+                r.grasps_per_second
+            );
+        } else {
+            println!("{:<24} {}", r.name, r.status);
+        }
+    }
+    let t = EstimateThresholds::default();
+    println!(
+        "est. success: E_dis < {} m, E_pen < {} m, E_fc < {} (energy only; simulation decides). Results in {}",
+        t.dis,
+        t.pen,
+        t.fc,
+        args.out.display()
+    );
+}
