@@ -78,3 +78,59 @@ impl<T> std::ops::IndexMut<Side> for Bimanual<T> {
         self.get_mut(side)
     }
 }
+
+/// Which hands take part in a grasp: both (bimanual), or one alone (the paper's
+/// single-hand rows; the other hand is excluded from the energy and parked far away).
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Hash, Serialize, Deserialize)]
+#[serde(rename_all = "lowercase")]
+pub enum Active {
+    /// Both hands.
+    #[default]
+    Both,
+    /// Only the left hand.
+    Left,
+    /// Only the right hand.
+    Right,
+}
+
+impl Active {
+    /// Whether `side` takes part.
+    pub fn includes(self, side: Side) -> bool {
+        match self {
+            Active::Both => true,
+            Active::Left => side == Side::Left,
+            Active::Right => side == Side::Right,
+        }
+    }
+
+    /// The single active side (`None` for [`Active::Both`]).
+    pub fn single(self) -> Option<Side> {
+        match self {
+            Active::Both => None,
+            Active::Left => Some(Side::Left),
+            Active::Right => Some(Side::Right),
+        }
+    }
+
+    /// `Active::Left` / `Active::Right` for one side.
+    pub fn only(side: Side) -> Active {
+        match side {
+            Side::Left => Active::Left,
+            Side::Right => Active::Right,
+        }
+    }
+
+    /// Both flags as a pair.
+    pub fn flags(self) -> Bimanual<bool> {
+        Bimanual::from_fn(|s| self.includes(s))
+    }
+
+    /// The lowercase name (`both`, `left`, `right`).
+    pub fn name(self) -> &'static str {
+        match self {
+            Active::Both => "both",
+            Active::Left => "left",
+            Active::Right => "right",
+        }
+    }
+}

@@ -8,8 +8,9 @@ use serde::{Deserialize, Serialize};
 use super::config::{EnergyConfig, FcForm, VewForm};
 use super::field::ObjectField;
 use super::point_grid::PointGrid;
-use super::terms::{contact, joints, ContactGrad, Contacts, NUM_CONTACTS};
-use super::Bimanual;
+use super::terms::contact::{self, ALL_SPAN, LEFT_SPAN, RIGHT_SPAN};
+use super::terms::{joints, ContactGrad, Contacts, Span, NUM_CONTACTS};
+use super::{Active, Bimanual};
 use crate::hand::{GeomShape, HandModel, HandPoint, HandPose, LinkFrames, Side, JOINT_OFFSET, NUM_JOINTS, NUM_LINKS, POSE_DIM};
 
 type V3 = Vector3<f64>;
@@ -168,6 +169,7 @@ pub struct BimanualEnergy<'a, F: ObjectField> {
     hand_points: Bimanual<Vec<HandPoint>>,
     ranges: Bimanual<[[f64; 2]; NUM_JOINTS]>,
     config: EnergyConfig,
+    active: Active,
 }
 
 /// Margin added to bounding-sphere tests, metres.
@@ -195,7 +197,39 @@ impl<'a, F: ObjectField> BimanualEnergy<'a, F> {
             hand_points: hands.map(|h| if n > 0 { h.surface_points(n) } else { Vec::new() }),
             ranges: hands.map(|h| h.joint_ranges()),
             config,
+            active: Active::Both,
         }
+    }
+
+    /// The same energy over the hands in `active` only. With one hand (the paper's
+    /// single-hand rows): E_dis, E_fc, E_vew, E_gravity_support and
+    /// E_vertical_stability read that hand's 4 contacts only (G is 6×4), E_pen, E_spen
+    /// and E_joint are that hand's, E_div keeps only its in-hand spread part β·mean d
+    /// (see [`contact::diversity_single`]), and the cross-hand terms E_bimpen, E_sep and
+    /// the exp(−α d_min) of E_div are 0. The other hand's pose is not read (its
+    /// kinematics are not even computed) and its 31 gradient entries are exactly 0.
+    pub fn with_active(mut self, active: Active) -> Self {
+        self.active = active;
+        self
+    }
+
+    /// Which hands the energy covers.
+    pub fn active(&self) -> Active {
+        self.active
+    }
+
+    /// The contacts the contact terms read.
+    fn span(&self) -> Span {
+        match self.active {
+            Active::Both => ALL_SPAN,
+            Active::Left => LEFT_SPAN,
+            Active::Right => RIGHT_SPAN,
+        }
+    }
+
+    /// The sides in the energy, in order.
+    fn sides(&self) -> impl Iterator<Item = (usize, Side)> + '_ {
+        Side::BOTH.into_iter().enumerate().filter(move |(_, side)| self.active.includes(*side))
     }
 
     /// The configuration.
@@ -238,9 +272,11 @@ impl<'a, F: ObjectField> BimanualEnergy<'a, F> {
         let mut b = EnergyBreakdown::default();
         let mut clock = Stopwatch::new(s.profile);
         for side in Side::BOTH {
+            s.grad[side] = [0.0; POSE_DIM];
+        }
+        for (_, side) in self.sides() {
             self.hands[side].forward_with_geoms(&state.poses[side], &mut s.frames[side]);
             self.place_bounds(side, s);
-            s.grad[side] = [0.0; POSE_DIM];
         }
         s.timings.kinematics += clock.lap();
 
@@ -250,20 +286,25 @@ impl<'a, F: ObjectField> BimanualEnergy<'a, F> {
         let c = &s.contacts;
         let mut g = if want { Some(&mut s.contact_grad) } else { None };
         let eps = self.config.gram_regularization;
-        b.dis = contact::distance(c, w.w_dis, g.as_deref_mut());
+        let span = self.span();
+        b.dis = contact::distance_over(c, span.clone(), w.w_dis, g.as_deref_mut());
         b.fc = match self.config.fc_form {
-            FcForm::DexGraspNet => contact::force_closure_dexgraspnet(c, w.w_fc, g.as_deref_mut()),
-            FcForm::LogCondition => contact::force_closure_log_condition(c, eps, w.w_fc, g.as_deref_mut()),
+            FcForm::DexGraspNet => contact::force_closure_dexgraspnet_over(c, span.clone(), w.w_fc, g.as_deref_mut()),
+            FcForm::LogCondition => contact::force_closure_log_condition_over(c, span.clone(), eps, w.w_fc, g.as_deref_mut()),
         };
         let p = match self.config.vew_form {
             VewForm::InverseSqrtDet => 0.5,
             VewForm::ProductPow => 0.05,
         };
-        b.vew = contact::wrench_volume(c, p, eps, w.w_vew, g.as_deref_mut());
-        b.sep = contact::separation(c, self.config.separation_threshold, w.w_contact_sep, g.as_deref_mut());
-        b.div = contact::diversity(c, self.config.div_alpha, self.config.div_beta, w.w_div, g.as_deref_mut());
-        b.gravity_support = contact::gravity_support(c, self.config.gravity_threshold, w.w_gravity_support, g.as_deref_mut());
-        b.vertical_stability = contact::vertical_stability(c, w.w_vertical_stability, g);
+        b.vew = contact::wrench_volume_over(c, span.clone(), p, eps, w.w_vew, g.as_deref_mut());
+        if self.active == Active::Both {
+            b.sep = contact::separation(c, self.config.separation_threshold, w.w_contact_sep, g.as_deref_mut());
+            b.div = contact::diversity(c, self.config.div_alpha, self.config.div_beta, w.w_div, g.as_deref_mut());
+        } else {
+            b.div = contact::diversity_single(c, span.clone(), self.config.div_beta, w.w_div, g.as_deref_mut());
+        }
+        b.gravity_support = contact::gravity_support_over(c, span.clone(), self.config.gravity_threshold, w.w_gravity_support, g.as_deref_mut());
+        b.vertical_stability = contact::vertical_stability_over(c, span, w.w_vertical_stability, g);
         if want {
             self.chain_contacts(state, s);
         }
@@ -272,7 +313,7 @@ impl<'a, F: ObjectField> BimanualEnergy<'a, F> {
         b.pen = self.penetration(s, w.w_pen, want);
         s.timings.pen += clock.lap();
 
-        for side in Side::BOTH {
+        for (_, side) in self.sides() {
             let mut tmp = [0.0; POSE_DIM];
             b.spen += self.hands[side].self_penetration(&s.frames[side], if want { Some(&mut tmp) } else { None });
             if want {
@@ -283,10 +324,12 @@ impl<'a, F: ObjectField> BimanualEnergy<'a, F> {
         }
         s.timings.spen += clock.lap();
 
-        b.bimpen = self.inter_hand(s, w.w_bimpen, want);
+        if self.active == Active::Both {
+            b.bimpen = self.inter_hand(s, w.w_bimpen, want);
+        }
         s.timings.bimpen += clock.lap();
 
-        for side in Side::BOTH {
+        for (_, side) in self.sides() {
             let g = if want { Some(&mut s.grad[side][JOINT_OFFSET..]) } else { None };
             b.joints += joints::joint_limits(&state.poses[side].joints, &self.ranges[side], w.w_joints, g);
         }
@@ -332,7 +375,7 @@ impl<'a, F: ObjectField> BimanualEnergy<'a, F> {
 
     /// Fills `s.contacts` from the active candidates.
     fn read_contacts(&self, state: &GraspState, s: &mut EnergyScratch) {
-        for (h, side) in Side::BOTH.into_iter().enumerate() {
+        for (h, side) in self.sides() {
             let cands = self.hands[side].contact_candidates();
             for (k, &idx) in state.contacts[side].iter().enumerate() {
                 let cp = &cands[idx];
@@ -350,7 +393,7 @@ impl<'a, F: ObjectField> BimanualEnergy<'a, F> {
     /// Chains the contact gradient (positions, and normals through ∂n/∂x when the
     /// field gives it) to the poses.
     fn chain_contacts(&self, state: &GraspState, s: &mut EnergyScratch) {
-        for (h, side) in Side::BOTH.into_iter().enumerate() {
+        for (h, side) in self.sides() {
             let hand = self.hands[side];
             let cands = hand.contact_candidates();
             for (k, &idx) in state.contacts[side].iter().enumerate() {
@@ -379,7 +422,7 @@ impl<'a, F: ObjectField> BimanualEnergy<'a, F> {
         let mut e = 0.0;
         let margin = self.field.cull_margin() + CULL_EPS;
         let pts = self.object_points.points();
-        for side in Side::BOTH {
+        for (_, side) in self.sides() {
             let hand = self.hands[side];
             s.generation = s.generation.wrapping_add(1);
             if s.generation == 0 {

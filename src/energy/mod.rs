@@ -11,6 +11,12 @@
 //! - [`BimanualEnergy::evaluate`]: all terms for one [`GraspState`], an
 //!   [`EnergyBreakdown`] (always), the 62-gradient (optionally), no allocation
 //!   ([`EnergyScratch`] is preallocated per thread).
+//! - [`BimanualEnergy::with_active`]: the single-hand energy of the paper's Left/Right
+//!   Hand Only rows ([`Active`]): one hand's 4 contacts (G is 6×4), its E_pen, E_spen,
+//!   E_joint, no cross-hand terms; the other hand's pose is ignored and its 31 gradient
+//!   entries are 0. With 4 contacts GGᵀ has rank ≤ 4, so E_vew's value carries a
+//!   constant set by `gram_regularization` (≈ 8 at ε = 1e-9 with the default form);
+//!   its gradient still spreads the 4 non-zero singular values.
 //!
 //! Conventions: world = object frame, metres, z up (gravity −z). Contact normals are the
 //! object's *outward* normals; a contact pushes the object along −n. Contact positions
@@ -31,7 +37,7 @@ mod field;
 mod point_grid;
 pub mod terms;
 
-pub use bimanual::Bimanual;
+pub use bimanual::{Active, Bimanual};
 pub use config::{ConfigError, EnergyConfig, EnergyWeights, FcForm, Variant, VewForm};
 pub use evaluate::{BimanualEnergy, EnergyBreakdown, EnergyProfile, EnergyScratch, GraspState, CONTACTS_PER_HAND, GRASP_DIM};
 pub use field::{FieldSample, ObjectField, SphereField};

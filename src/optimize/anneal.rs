@@ -5,6 +5,8 @@
 //!
 //! Per iteration k (0-based) and grasp:
 //! - temperature T_k = T_0 · 0.95^⌊k/30⌋, step s_k = s_0 · 0.95^⌊k/50⌋ ([`Schedule`]);
+//! - only the hands of [`GraspProblem::active`] move (both, or one for the single-hand
+//!   variants: the other's pose and contacts are left untouched);
 //! - RMSProp of g² with factor 0.98, **bias-corrected** (÷ (1 − 0.98^(k+1))), per grasp;
 //!   Δ = s_k · g / (√ema + 1e-6) on all 62 pose parameters;
 //! - each of the 8 contact indices is re-drawn with probability
@@ -23,8 +25,8 @@ use rayon::prelude::*;
 use serde::{Deserialize, Serialize};
 
 use super::init::draw_distinct;
-use crate::energy::{Bimanual, BimanualEnergy, EnergyBreakdown, EnergyScratch, GraspState, ObjectField, CONTACTS_PER_HAND, GRASP_DIM};
-use crate::hand::Side;
+use crate::energy::{Active, Bimanual, BimanualEnergy, EnergyBreakdown, EnergyScratch, GraspState, ObjectField, CONTACTS_PER_HAND, GRASP_DIM};
+use crate::hand::{Side, POSE_DIM};
 
 /// What the solver needs of a problem: energy with gradient, working memory, and how
 /// many contact candidates each hand has.
@@ -37,6 +39,12 @@ pub trait GraspProblem: Sync {
     fn evaluate(&self, state: &GraspState, scratch: &mut Self::Scratch, grad: &mut [f64; GRASP_DIM]) -> EnergyBreakdown;
     /// Number of contact candidates per hand.
     fn candidates(&self) -> Bimanual<usize>;
+    /// The hands being optimised (default both). The annealer neither steps the pose
+    /// nor re-draws the contacts of a hand outside it, so that hand stays bit for bit
+    /// as it started.
+    fn active(&self) -> Active {
+        Active::Both
+    }
 }
 
 impl<F: ObjectField + Sync> GraspProblem for BimanualEnergy<'_, F> {
@@ -49,6 +57,9 @@ impl<F: ObjectField + Sync> GraspProblem for BimanualEnergy<'_, F> {
     }
     fn candidates(&self) -> Bimanual<usize> {
         self.hands().map(|h| h.contact_candidates().len())
+    }
+    fn active(&self) -> Active {
+        BimanualEnergy::active(self)
     }
 }
 
@@ -194,7 +205,13 @@ impl Annealer {
         let bias = 1.0 - sch.mu.powi(k as i32 + 1);
         let mut x = chain.current.state.to_array();
         let g = &chain.current.grad;
-        for i in 0..GRASP_DIM {
+        let active = problem.active();
+        let params = match active {
+            Active::Both => 0..GRASP_DIM,
+            Active::Left => 0..POSE_DIM,
+            Active::Right => POSE_DIM..GRASP_DIM,
+        };
+        for i in params {
             chain.ema[i] = sch.mu * chain.ema[i] + (1.0 - sch.mu) * g[i] * g[i];
             x[i] -= s * g[i] / ((chain.ema[i] / bias).sqrt() + sch.epsilon);
         }
@@ -203,7 +220,7 @@ impl Annealer {
         p.state.set_from_array(&x);
         let prob = self.contact_redraw.probability(t, sch.starting_temperature);
         let n = problem.candidates();
-        for side in Side::BOTH {
+        for side in Side::BOTH.into_iter().filter(|&s| active.includes(s)) {
             let c = &mut p.state.contacts[side];
             for i in 0..CONTACTS_PER_HAND {
                 if chain.rng.random::<f64>() < prob {

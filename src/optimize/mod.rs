@@ -1,12 +1,17 @@
 //! The optimiser stage: initialisation ([`Initializer`], BimanGrasp's mirrored
 //! convex-hull placement) and the annealer ([`Annealer`], [`run`]), wired for one object
-//! by [`optimize_object`] (what a CLI calls).
+//! by [`optimize_object`], and per named variant by [`optimize_variant`] (what a CLI
+//! calls): the energy variants run [`optimize_object`]; `left` / `right` optimise one hand
+//! under the single-hand energy with the other parked at [`parked_pose`]; `uni2bim` joins
+//! a `left` and a `right` run grasp by grasp and evaluates each pair once as a bimanual
+//! grasp.
 //!
 //! Determinism: grasp `i` of object `name` with seed `s` draws everything (initial pose,
 //! contacts, re-draws, Metropolis decisions) from its own ChaCha8 stream seeded by
 //! SHA-256 of (`s`, `name`, `i`) ([`grasp_rng`]), and no state is shared between grasps,
 //! so results are bit-identical for any thread count and for any batch size (grasp `i`
-//! is the same in a batch of 8 and of 64).
+//! is the same in a batch of 8 and of 64). Single-hand runs use their own streams
+//! ([`grasp_rng_for`]), shared by `left` / `right` and the halves of `uni2bim`.
 //!
 //! Measured on the embedded can (batch 64, 5000 iterations, 2 threads): with the seed's
 //! slide form E_vew = (det GGᵀ)^(−1/2) at w_vew 1 (`vew_form: inverse_sqrt_det`), E_vew
@@ -28,8 +33,8 @@ use rand_chacha::ChaCha8Rng;
 use serde::{Deserialize, Serialize};
 use sha2::{Digest, Sha256};
 
-use crate::energy::{Bimanual, BimanualEnergy, EnergyBreakdown, EnergyConfig, CONTACTS_PER_HAND};
-use crate::hand::{HandModel, HandPose};
+use crate::energy::{Active, Bimanual, BimanualEnergy, EnergyBreakdown, EnergyConfig, GraspState, Variant, CONTACTS_PER_HAND};
+use crate::hand::{HandModel, HandPose, Side, NUM_JOINTS};
 use crate::object::ObjectModel;
 
 /// Settings of one optimisation run (serde; unknown keys rejected; missing keys default).
@@ -76,6 +81,11 @@ pub struct GraspRecord {
     pub initial_energy: EnergyBreakdown,
     /// Fraction of proposals accepted.
     pub acceptance: f64,
+    /// The hands of the grasp: `both`, or `left` / `right` for a single-hand grasp
+    /// (the other hand is parked at [`parked_pose`], outside the energy, and is to be
+    /// left out of validation). Missing in older files: `both`.
+    #[serde(default)]
+    pub hands: Active,
 }
 
 impl GraspRecord {
@@ -101,6 +111,10 @@ pub struct OptimizeTimings {
 pub struct OptimizeResult {
     /// Object name.
     pub object: String,
+    /// The variant run by [`optimize_variant`] (`None` from [`optimize_object`], whose
+    /// caller chose the weights).
+    #[serde(default)]
+    pub variant: Option<Variant>,
     /// The settings used.
     pub settings: OptimizeSettings,
     /// One record per grasp, in index order.
@@ -154,6 +168,46 @@ pub fn grasp_rng(seed: u64, object: &str, index: usize) -> ChaCha8Rng {
     ChaCha8Rng::from_seed(h.finalize().into())
 }
 
+/// The random stream of grasp `index` of `object` under `seed` for a run over the
+/// hands in `active`: [`grasp_rng`] for both hands; for one hand, ChaCha8 seeded with
+/// SHA-256("dualgrasp/optimize/left" or ".../right" ‖ seed ‖ len(object) ‖ object ‖ index).
+/// The `left` variant and the left run of `uni2bim` share it, so with the same seed
+/// they give the same left hands.
+pub fn grasp_rng_for(seed: u64, object: &str, index: usize, active: Active) -> ChaCha8Rng {
+    let tag: &[u8] = match active {
+        Active::Both => return grasp_rng(seed, object, index),
+        Active::Left => b"dualgrasp/optimize/left",
+        Active::Right => b"dualgrasp/optimize/right",
+    };
+    let mut h = Sha256::new();
+    h.update(tag);
+    h.update(seed.to_le_bytes());
+    h.update((object.len() as u64).to_le_bytes());
+    h.update(object.as_bytes());
+    h.update((index as u64).to_le_bytes());
+    ChaCha8Rng::from_seed(h.finalize().into())
+}
+
+/// Distance of a parked hand's palm from the object centre, metres.
+pub const PARK_DISTANCE: f64 = 2.0;
+
+/// Where the hand left out of a single-hand grasp is put: palm at x = −2 m (left) or
+/// +2 m (right), identity rotation, joints at 0 clamped into their ranges. Every point
+/// of the hand is then more than 1.5 m from the object centre (the hand is under 0.5 m
+/// long), far outside any object and any contact of the other hand.
+pub fn parked_pose(hand: &HandModel) -> HandPose {
+    let x = match hand.side() {
+        Side::Left => -PARK_DISTANCE,
+        Side::Right => PARK_DISTANCE,
+    };
+    let ranges = hand.joint_ranges();
+    let mut joints = [0.0f64; NUM_JOINTS];
+    for (q, r) in joints.iter_mut().zip(ranges) {
+        *q = q.clamp(r[0], r[1]);
+    }
+    HandPose::from_rotation(nalgebra::Vector3::new(x, 0.0, 0.0), &nalgebra::Matrix3::identity(), joints)
+}
+
 /// Optimises `settings.batch` bimanual grasps of `object` (world = object frame, centred:
 /// contact positions in E_fc etc. are taken relative to the origin) with both hands
 /// (`hands.left` the left hand) under `energy_config`, calling `observer` every
@@ -165,23 +219,182 @@ pub fn optimize_object(
     settings: &OptimizeSettings,
     observer: &mut dyn Observer,
 ) -> Result<OptimizeResult, OptimizeError> {
+    let pool = check_and_pool(energy_config, settings)?;
+    let run = run_batch(object, hands, energy_config, settings, Active::Both, &pool, observer)?;
+    Ok(run.into_result(object, None, settings))
+}
+
+/// Optimises `settings.batch` grasps of `object` for `variant`, with the weights of
+/// `energy_config` (a CLI passes `variant.config()` or a user's file):
+///
+/// - `baseline`, `sep`, `gravity`, `all`: the bimanual [`optimize_object`].
+/// - `left`, `right`: only that hand is optimised, under the single-hand energy
+///   ([`BimanualEnergy::with_active`]); the other hand is put at [`parked_pose`] and
+///   never moves (its pose in the records is that pose, its contacts the initial draw).
+///   Grasp `i` starts from the same placement draw as a bimanual grasp would, but on the
+///   side's own stream ([`grasp_rng_for`]). Records carry `hands: left|right` and the
+///   single-hand energy.
+/// - `uni2bim`: a `left` and a `right` run (same seed, their own streams, so each equals
+///   the corresponding single-hand variant), then grasp `i` = left hand (pose and
+///   contacts) of left grasp `i` + right hand of right grasp `i`, evaluated once as one
+///   bimanual grasp under the full energy (no further optimisation). `initial_energy`
+///   is the full energy of the two initial hands put together, `acceptance` the mean of
+///   the two runs'. The history rows add the two runs' batch means term by term (and
+///   their best totals; acceptance is their mean); the observer sees the two runs one
+///   after the other as one run of 2·iters iterations.
+pub fn optimize_variant(
+    object: &ObjectModel,
+    hands: Bimanual<&HandModel>,
+    variant: Variant,
+    energy_config: &EnergyConfig,
+    settings: &OptimizeSettings,
+    observer: &mut dyn Observer,
+) -> Result<OptimizeResult, OptimizeError> {
+    let pool = check_and_pool(energy_config, settings)?;
+    let single = |side: Side, observer: &mut dyn Observer| run_batch(object, hands, energy_config, settings, Active::only(side), &pool, observer);
+    match variant {
+        Variant::Baseline | Variant::Sep | Variant::Gravity | Variant::All => {
+            let run = run_batch(object, hands, energy_config, settings, Active::Both, &pool, observer)?;
+            Ok(run.into_result(object, Some(variant), settings))
+        }
+        Variant::Left => Ok(single(Side::Left, observer)?.into_result(object, Some(variant), settings)),
+        Variant::Right => Ok(single(Side::Right, observer)?.into_result(object, Some(variant), settings)),
+        Variant::Uni2bim => {
+            let iters = settings.iters;
+            let left = single(Side::Left, &mut Offset { inner: &mut *observer, offset: 0, iters })?;
+            let right = single(Side::Right, &mut Offset { inner: &mut *observer, offset: iters, iters })?;
+            let t0 = Instant::now();
+            let surface: Vec<Point3<f64>> = object.surface.iter().map(|s| s.position).collect();
+            let energy = BimanualEnergy::new(hands, &object.sdf, &surface, Point3::origin(), energy_config.clone());
+            let mut scratch = energy.scratch();
+            let join = |l: &GraspState, r: &GraspState| GraspState {
+                poses: Bimanual::new(l.poses.left, r.poses.right),
+                contacts: Bimanual::new(l.contacts.left, r.contacts.right),
+            };
+            let mut grasps = Vec::with_capacity(settings.batch);
+            for (i, ((lc, li), (rc, ri))) in left.chains.iter().zip(&left.initial).zip(right.chains.iter().zip(&right.initial)).enumerate() {
+                let state = join(&lc.current.state, &rc.current.state);
+                let energy_now = energy.evaluate(&state, &mut scratch, None);
+                let initial_energy = energy.evaluate(&join(li, ri), &mut scratch, None);
+                grasps.push(GraspRecord {
+                    index: i,
+                    left: state.poses.left.to_vec(),
+                    right: state.poses.right.to_vec(),
+                    contacts: state.contacts,
+                    energy: energy_now,
+                    initial_energy,
+                    acceptance: 0.5 * (acceptance(lc, iters) + acceptance(rc, iters)),
+                    hands: Active::Both,
+                });
+            }
+            let history = left
+                .history
+                .iter()
+                .zip(&right.history)
+                .map(|(l, r)| {
+                    let mut mean = l.mean;
+                    for (m, v) in mean.values_mut().into_iter().zip(r.mean.values()) {
+                        *m += v;
+                    }
+                    HistoryRow { acceptance: 0.5 * (l.acceptance + r.acceptance), best_total: l.best_total + r.best_total, mean, ..*l }
+                })
+                .collect();
+            let setup_seconds = left.timings.setup_seconds + right.timings.setup_seconds + t0.elapsed().as_secs_f64();
+            let anneal_seconds = left.timings.anneal_seconds + right.timings.anneal_seconds;
+            Ok(OptimizeResult {
+                object: object.name.clone(),
+                variant: Some(variant),
+                settings: settings.clone(),
+                grasps,
+                history,
+                timings: OptimizeTimings { setup_seconds, anneal_seconds, grasps_per_second: settings.batch as f64 / anneal_seconds.max(1e-12) },
+            })
+        }
+    }
+}
+
+/// Reports an inner run's progress shifted by `offset` iterations, out of `2·iters`.
+struct Offset<'a> {
+    inner: &'a mut dyn Observer,
+    offset: u32,
+    iters: u32,
+}
+
+impl Observer for Offset<'_> {
+    fn observe(&mut self, p: &Progress) {
+        self.inner.observe(&Progress { iteration: p.iteration + self.offset, iters: 2 * self.iters, ..*p });
+    }
+}
+
+fn acceptance(c: &Chain, iters: u32) -> f64 {
+    if iters > 0 {
+        c.accepted as f64 / iters as f64
+    } else {
+        0.0
+    }
+}
+
+/// Checks the settings and the config, builds the pool.
+fn check_and_pool(energy_config: &EnergyConfig, settings: &OptimizeSettings) -> Result<rayon::ThreadPool, OptimizeError> {
     if settings.batch == 0 {
         return Err(OptimizeError::Settings("batch must be at least 1".into()));
     }
     if let Err(e) = energy_config.validate() {
         return Err(OptimizeError::Settings(format!("energy config: {e}")));
     }
-    let t0 = Instant::now();
     let mut builder = rayon::ThreadPoolBuilder::new();
     if settings.threads > 0 {
         builder = builder.num_threads(settings.threads);
     }
-    let pool = builder.build()?;
+    Ok(builder.build()?)
+}
+
+/// One annealing run over the hands in `active`.
+struct BatchRun {
+    active: Active,
+    chains: Vec<Chain>,
+    initial: Vec<GraspState>,
+    history: Vec<HistoryRow>,
+    timings: OptimizeTimings,
+}
+
+impl BatchRun {
+    fn into_result(self, object: &ObjectModel, variant: Option<Variant>, settings: &OptimizeSettings) -> OptimizeResult {
+        let grasps = self
+            .chains
+            .iter()
+            .enumerate()
+            .map(|(index, c)| GraspRecord {
+                index,
+                left: c.current.state.poses.left.to_vec(),
+                right: c.current.state.poses.right.to_vec(),
+                contacts: c.current.state.contacts,
+                energy: c.current.energy,
+                initial_energy: c.initial,
+                acceptance: acceptance(c, settings.iters),
+                hands: self.active,
+            })
+            .collect();
+        OptimizeResult { object: object.name.clone(), variant, settings: settings.clone(), grasps, history: self.history, timings: self.timings }
+    }
+}
+
+fn run_batch(
+    object: &ObjectModel,
+    hands: Bimanual<&HandModel>,
+    energy_config: &EnergyConfig,
+    settings: &OptimizeSettings,
+    active: Active,
+    pool: &rayon::ThreadPool,
+    observer: &mut dyn Observer,
+) -> Result<BatchRun, OptimizeError> {
+    let t0 = Instant::now();
     let init = Initializer::new(&object.mesh, &object.name, hands)?;
     let surface: Vec<Point3<f64>> = object.surface.iter().map(|s| s.position).collect();
-    let energy = BimanualEnergy::new(hands, &object.sdf, &surface, Point3::origin(), energy_config.clone());
+    let energy = BimanualEnergy::new(hands, &object.sdf, &surface, Point3::origin(), energy_config.clone()).with_active(active);
     let annealer = Annealer { schedule: settings.schedule, contact_redraw: settings.contact_redraw };
-    let mut chains: Vec<Chain> = {
+    let parked = hands.map(parked_pose);
+    let (mut chains, initial): (Vec<Chain>, Vec<GraspState>) = {
         use rayon::prelude::*;
         pool.install(|| {
             (0..settings.batch)
@@ -189,36 +402,23 @@ pub fn optimize_object(
                 .map_init(
                     || GraspProblem::scratch(&energy),
                     |scratch, i| {
-                        let mut rng = grasp_rng(settings.seed, &object.name, i);
-                        let state = init.sample(&mut rng);
-                        Chain::new(&energy, state, rng, scratch)
+                        let mut rng = grasp_rng_for(settings.seed, &object.name, i, active);
+                        let mut state = init.sample(&mut rng);
+                        for side in Side::BOTH {
+                            if !active.includes(side) {
+                                state.poses[side] = parked[side];
+                            }
+                        }
+                        (Chain::new(&energy, state, rng, scratch), state)
                     },
                 )
-                .collect()
+                .unzip()
         })
     };
     let setup_seconds = t0.elapsed().as_secs_f64();
     let t1 = Instant::now();
-    let history = run(&energy, &annealer, &mut chains, settings.iters, settings.record_every, &pool, observer);
+    let history = run(&energy, &annealer, &mut chains, settings.iters, settings.record_every, pool, observer);
     let anneal_seconds = t1.elapsed().as_secs_f64();
-    let grasps = chains
-        .iter()
-        .enumerate()
-        .map(|(index, c)| GraspRecord {
-            index,
-            left: c.current.state.poses.left.to_vec(),
-            right: c.current.state.poses.right.to_vec(),
-            contacts: c.current.state.contacts,
-            energy: c.current.energy,
-            initial_energy: c.initial,
-            acceptance: if settings.iters > 0 { c.accepted as f64 / settings.iters as f64 } else { 0.0 },
-        })
-        .collect();
-    Ok(OptimizeResult {
-        object: object.name.clone(),
-        settings: settings.clone(),
-        grasps,
-        history,
-        timings: OptimizeTimings { setup_seconds, anneal_seconds, grasps_per_second: settings.batch as f64 / anneal_seconds.max(1e-12) },
-    })
+    let timings = OptimizeTimings { setup_seconds, anneal_seconds, grasps_per_second: settings.batch as f64 / anneal_seconds.max(1e-12) };
+    Ok(BatchRun { active, chains, initial, history, timings })
 }

@@ -489,3 +489,141 @@ fn variants_have_the_documented_weights() {
     assert!("both".parse::<Variant>().unwrap_err().contains("baseline"));
 }
 
+
+/// Joints 0.01 rad inside their limits (E_joint has a kink on the limit).
+fn inside_limits(state: &mut GraspState) {
+    for side in Side::BOTH {
+        let r = hands()[side].joint_ranges();
+        for (j, q) in state.poses[side].joints.iter_mut().enumerate() {
+            *q = q.clamp(r[j][0] + 0.01, r[j][1] - 0.01);
+        }
+    }
+}
+
+/// The single-hand energy (every term weighted) against finite differences on the
+/// analytic ellipsoid; the inactive hand's 31 gradient entries are exactly 0 and the
+/// cross terms vanish.
+#[test]
+fn single_hand_gradients_on_analytic_ellipsoid() {
+    let (field, pts) = analytic_ellipsoid();
+    for side in Side::BOTH {
+        let mut cfg = Variant::All.config();
+        cfg.weights.w_div = 1.0;
+        let energy = BimanualEnergy::new(hands(), &field, &pts, Point3::origin(), cfg).with_active(Active::only(side));
+        assert_eq!(energy.active(), Active::only(side));
+        let mut rng = ChaCha8Rng::seed_from_u64(41);
+        let mut checked = 0;
+        // (At gap 0.07 of this stream an object sample sits on a right-hand geom's
+        // boundary, an E_pen kink the bimanual energy has as well.)
+        for gap in [0.075, 0.08, 0.085] {
+            let mut state = random_state(&mut rng, gap, -0.03);
+            state.contacts = Bimanual::new(spread_contacts(&mut rng), spread_contacts(&mut rng));
+            inside_limits(&mut state);
+            let mut s = energy.scratch();
+            let mut g = [f64::NAN; GRASP_DIM];
+            let b = energy.evaluate(&state, &mut s, Some(&mut g));
+            assert_eq!((b.bimpen, b.sep), (0.0, 0.0), "{side:?}: cross terms in a single-hand energy");
+            let off = if side == Side::Left { POSE_DIM..GRASP_DIM } else { 0..POSE_DIM };
+            assert!(g[off].iter().all(|&v| v == 0.0), "{side:?}: inactive hand has a gradient");
+            let (err, gn) = gradient_error(&energy, &state);
+            assert!(gn > 0.0);
+            assert!(err < 1e-4, "{side:?} gap {gap}: relative gradient error {err:.3e} ({b:?})");
+            checked += 1;
+        }
+        assert_eq!(checked, 3);
+    }
+}
+
+/// Single-hand E_dis and E_pen gradients on the can's grid (fingers near and in the
+/// surface).
+#[test]
+fn single_hand_position_terms_on_grid_object() {
+    let can = can();
+    let surface: Vec<_> = can.surface.iter().map(|s| s.position).collect();
+    for side in Side::BOTH {
+        for term in ["dis", "pen"] {
+            let mut cfg = only(term);
+            cfg.hand_in_object = term == "pen";
+            let energy = BimanualEnergy::new(hands(), &can.sdf, &surface, Point3::origin(), cfg).with_active(Active::only(side));
+            let mut rng = ChaCha8Rng::seed_from_u64(5);
+            let mut s = energy.scratch();
+            let mut checked = 0;
+            for _ in 0..200 {
+                let mut state = random_state(&mut rng, 0.06, -0.05);
+                inside_limits(&mut state);
+                let b = energy.evaluate(&state, &mut s, None);
+                if term_value(&b, term).abs() < 1e-9 {
+                    continue;
+                }
+                let (err, _) = gradient_error(&energy, &state);
+                assert!(err < 1e-4, "{side:?} {term}: relative gradient error {err:.3e}");
+                checked += 1;
+                if checked == 2 {
+                    break;
+                }
+            }
+            assert_eq!(checked, 2, "{side:?} {term}: too few states with a non-zero value");
+        }
+    }
+}
+
+/// Moving, bending or overlapping the inactive hand changes neither the value nor the
+/// gradient (bit for bit); the single-hand terms equal the bimanual energy's share of
+/// that hand when the other hand is far away.
+#[test]
+fn inactive_hand_changes_nothing() {
+    let can = can();
+    let surface: Vec<_> = can.surface.iter().map(|s| s.position).collect();
+    let mut cfg = Variant::All.config();
+    cfg.weights.w_div = 1.0;
+    cfg.hand_in_object = true;
+    for side in Side::BOTH {
+        let energy = BimanualEnergy::new(hands(), &can.sdf, &surface, Point3::origin(), cfg.clone()).with_active(Active::only(side));
+        let mut rng = ChaCha8Rng::seed_from_u64(17);
+        let mut s = energy.scratch();
+        for _ in 0..5 {
+            let state = random_state(&mut rng, 0.05, -0.04);
+            let mut g0 = [0.0; GRASP_DIM];
+            let b0 = energy.evaluate(&state, &mut s, Some(&mut g0));
+            assert!(b0.total.is_finite() && b0.total > 0.0);
+            for k in 0..4 {
+                let mut moved = state;
+                let other = side.other();
+                // Into the object, onto the active hand, far away, and a random bend.
+                moved.poses[other] = match k {
+                    0 => HandPose::default(),
+                    1 => state.poses[side],
+                    2 => HandPose::from_rotation(Vector3::new(5.0, -3.0, 1.0), &Matrix3::identity(), [0.3; NUM_JOINTS]),
+                    _ => random_state(&mut rng, 0.02, 0.0).poses[other],
+                };
+                moved.contacts[other] = std::array::from_fn(|i| 30 + 7 * i + k);
+                let mut g = [0.0; GRASP_DIM];
+                let b = energy.evaluate(&moved, &mut s, Some(&mut g));
+                assert_eq!(b, b0, "{side:?} move {k}: the value changed");
+                assert_eq!(g.map(f64::to_bits), g0.map(f64::to_bits), "{side:?} move {k}: the gradient changed");
+            }
+            // Against the bimanual energy with the other hand 5 m away and w_div off
+            // (E_div's exp(−α d_min) is a cross term): the hand's own terms agree.
+            let mut c2 = cfg.clone();
+            c2.weights.w_div = 0.0;
+            let both = BimanualEnergy::new(hands(), &can.sdf, &surface, Point3::origin(), c2.clone());
+            let single = BimanualEnergy::new(hands(), &can.sdf, &surface, Point3::origin(), c2).with_active(Active::only(side));
+            let mut far = state;
+            far.poses[side.other()].translation += Vector3::new(0.0, 0.0, 5.0);
+            let (bb, bs) = (both.evaluate(&far, &mut both.scratch(), None), single.evaluate(&far, &mut single.scratch(), None));
+            assert!((bb.spen - bs.spen - both_spen_other(&both, &far, side)).abs() < 1e-12);
+            assert!((bs.pen - bb.pen).abs() < 1e-12, "{side:?}: E_pen {} vs {}", bs.pen, bb.pen);
+            assert!(bs.joints <= bb.joints + 1e-12);
+        }
+    }
+}
+
+/// E_spen of the other hand alone (for the comparison above).
+fn both_spen_other<F: ObjectField>(both: &BimanualEnergy<F>, state: &GraspState, side: Side) -> f64 {
+    let other = side.other();
+    let mut frames = LinkFrames::new(hands()[other]);
+    hands()[other].forward_with_geoms(&state.poses[other], &mut frames);
+    let _ = both;
+    hands()[other].self_penetration(&frames, None)
+}
+

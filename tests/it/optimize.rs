@@ -224,3 +224,109 @@ fn throughput_on_the_can() {
     eprintln!("  E_dis < 0.01: {:.0}%, E_pen < 0.01: {:.0}%, E_bimpen < 0.01: {:.0}%", 100.0 * frac(&|e| e.dis < 0.01), 100.0 * frac(&|e| e.pen < 0.01), 100.0 * frac(&|e| e.bimpen < 0.01));
     eprintln!("  final mean {:?}", r.history.last().unwrap().mean);
 }
+
+fn single(side: Side) -> Variant {
+    if side == Side::Left {
+        Variant::Left
+    } else {
+        Variant::Right
+    }
+}
+
+/// `left` / `right`: only that hand moves; the other stays at the parked pose bit for
+/// bit, ≥ 1 m from the object; the energy of the optimised hand falls; records say which
+/// hand is active and the result names the variant.
+#[test]
+fn single_hand_runs_move_only_their_hand() {
+    for side in Side::BOTH {
+        let v = single(side);
+        let r = optimize_variant(can(), hands(), v, &v.config(), &settings(6, 300, 3, 2), &mut ()).unwrap();
+        assert_eq!(r.variant, Some(v));
+        let other = side.other();
+        let parked = parked_pose(hands()[other]);
+        let initial = r.grasps.iter().map(|g| g.initial_energy.total).sum::<f64>() / 6.0;
+        let last = r.grasps.iter().map(|g| g.energy.total).sum::<f64>() / 6.0;
+        eprintln!("optimize {v}: mean total {initial:.3} -> {last:.3}; final {:?}", r.history.last().unwrap().mean);
+        assert!(last < 0.5 * initial, "{v}: mean total {initial} -> {last}");
+        let mut frames = LinkFrames::new(hands()[other]);
+        for g in &r.grasps {
+            assert_eq!(g.hands, Active::only(side));
+            assert_eq!((g.energy.bimpen, g.energy.sep), (0.0, 0.0));
+            let poses = g.poses();
+            assert_eq!(poses[other].to_array().map(f64::to_bits), parked.to_array().map(f64::to_bits), "{v}: the parked hand moved");
+            hands()[other].forward_with_geoms(&poses[other], &mut frames);
+            for p in hands()[other].contact_candidates() {
+                let w = frames.point(p.link, &p.position);
+                assert!(can().sdf.distance(&Point3::from(w)) >= 1.0, "{v}: parked hand within 1 m of the object");
+            }
+            for geom in hands()[other].geoms() {
+                let c = frames.point(geom.link, &geom.pos);
+                assert!(c.norm() - geom.shape.bounding_radius() >= 1.0);
+            }
+            // The active hand moved away from its start.
+            assert!((poses[side].translation - poses[other].translation).norm() > 1.0);
+            assert!(g.energy.total < g.initial_energy.total * 1.5);
+        }
+        let json = serde_json::to_string(&r.grasps[0]).unwrap();
+        assert!(json.contains(&format!("\"hands\":\"{}\"", Active::only(side).name())), "{json}");
+        let back: GraspRecord = serde_json::from_str(&json).unwrap();
+        assert_eq!(back.hands, Active::only(side));
+    }
+    // Old records without `hands` read as both.
+    let mut v: serde_json::Value = serde_json::to_value(optimize_object(can(), hands(), &EnergyConfig::default(), &settings(1, 2, 0, 1), &mut ()).unwrap().grasps[0].clone()).unwrap();
+    assert_eq!(v["hands"], "both");
+    v.as_object_mut().unwrap().remove("hands");
+    assert_eq!(serde_json::from_value::<GraspRecord>(v).unwrap().hands, Active::Both);
+}
+
+/// `left` and `uni2bim` are bit-identical over 1 and 2 threads; uni2bim's hands are
+/// the `left` and `right` runs' hands, and its energy is the full bimanual energy of
+/// the joined grasp.
+#[test]
+fn uni2bim_joins_the_single_hand_runs_deterministically() {
+    let s1 = settings(4, 80, 11, 1);
+    let s2 = settings(4, 80, 11, 2);
+    let cfg = Variant::Baseline.config();
+    let left1 = optimize_variant(can(), hands(), Variant::Left, &cfg, &s1, &mut ()).unwrap();
+    let left2 = optimize_variant(can(), hands(), Variant::Left, &cfg, &s2, &mut ()).unwrap();
+    assert_eq!(bits(&left1), bits(&left2), "left: 1 vs 2 threads");
+    let right = optimize_variant(can(), hands(), Variant::Right, &cfg, &s2, &mut ()).unwrap();
+    let mut seen = Vec::new();
+    let mut obs = |p: &Progress| seen.push((p.iteration, p.iters));
+    let u1 = optimize_variant(can(), hands(), Variant::Uni2bim, &cfg, &s1, &mut obs).unwrap();
+    let u2 = optimize_variant(can(), hands(), Variant::Uni2bim, &cfg, &s2, &mut ()).unwrap();
+    assert_eq!(bits(&u1), bits(&u2), "uni2bim: 1 vs 2 threads");
+    assert_eq!(u1.variant, Some(Variant::Uni2bim));
+    // The observer sees one run of 2·iters iterations.
+    assert_eq!(seen.first(), Some(&(0, 160)));
+    assert_eq!(seen.last(), Some(&(160, 160)));
+    assert!(seen.windows(2).all(|w| w[0].0 <= w[1].0));
+    assert_eq!(u1.history.len(), left1.history.len());
+    // Different streams per side: the left and right runs do not mirror one draw.
+    assert_ne!(left1.grasps[0].initial_energy.total.to_bits(), right.grasps[0].initial_energy.total.to_bits());
+    let surface: Vec<_> = can().surface.iter().map(|s| s.position).collect();
+    let full = BimanualEnergy::new(hands(), &can().sdf, &surface, Point3::origin(), cfg.clone());
+    let mut scratch = full.scratch();
+    for ((u, l), r) in u1.grasps.iter().zip(&left1.grasps).zip(&right.grasps) {
+        assert_eq!(u.hands, Active::Both);
+        assert_eq!(u.left.iter().map(|x| x.to_bits()).collect::<Vec<_>>(), l.left.iter().map(|x| x.to_bits()).collect::<Vec<_>>());
+        assert_eq!(u.right.iter().map(|x| x.to_bits()).collect::<Vec<_>>(), r.right.iter().map(|x| x.to_bits()).collect::<Vec<_>>());
+        assert_eq!(u.contacts, Bimanual::new(l.contacts.left, r.contacts.right));
+        let state = GraspState { poses: u.poses(), contacts: u.contacts };
+        assert_eq!(full.evaluate(&state, &mut scratch, None), u.energy);
+        // Both hands' terms are in it: E_dis adds the two single-hand E_dis.
+        assert!((u.energy.dis - (l.energy.dis + r.energy.dis)).abs() < 1e-12);
+        assert!((u.acceptance - 0.5 * (l.acceptance + r.acceptance)).abs() < 1e-15);
+    }
+}
+
+/// The energy variants dispatch to the bimanual optimiser unchanged.
+#[test]
+fn bimanual_variants_are_optimize_object() {
+    let cfg = Variant::Sep.config();
+    let a = optimize_variant(can(), hands(), Variant::Sep, &cfg, &settings(2, 40, 5, 2), &mut ()).unwrap();
+    let b = optimize_object(can(), hands(), &cfg, &settings(2, 40, 5, 2), &mut ()).unwrap();
+    assert_eq!(bits(&a), bits(&b));
+    assert_eq!((a.variant, b.variant), (Some(Variant::Sep), None));
+    assert!(a.grasps.iter().all(|g| g.hands == Active::Both));
+}

@@ -10,4 +10,4 @@
 pub mod contact;
 pub mod joints;
 
-pub use contact::{ContactGrad, Contacts, NUM_CONTACTS};
+pub use contact::{ContactGrad, Contacts, Span, NUM_CONTACTS};
