@@ -233,8 +233,9 @@ impl EnergyConfig {
 /// Named presets any run can select (issue 3, item 4).
 ///
 /// The four energy variants differ only in weights. `Left`, `Right` and `Uni2bim` are
-/// optimiser modes (the paper's single-hand rows); their names are reserved here and
-/// they use the baseline weights — what they optimise is up to the optimiser.
+/// optimiser modes (the paper's single-hand rows) with the baseline weights; what they
+/// optimise is `crate::optimize::optimize_variant`'s (one hand under
+/// [`crate::energy::BimanualEnergy::with_active`], or two single-hand runs joined).
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Hash, Serialize, Deserialize)]
 #[serde(rename_all = "lowercase")]
 pub enum Variant {
@@ -246,11 +247,11 @@ pub enum Variant {
     Gravity,
     /// `sep` and `gravity` together.
     All,
-    /// Reserved: only the left hand is optimised and validated (baseline weights).
+    /// Only the left hand is optimised and validated (baseline weights).
     Left,
-    /// Reserved: only the right hand is optimised and validated (baseline weights).
+    /// Only the right hand is optimised and validated (baseline weights).
     Right,
-    /// Reserved: two independently optimised single-hand grasps put together, then
+    /// Two independently optimised single-hand grasps put together, then
     /// checked as one bimanual grasp (baseline weights).
     Uni2bim,
 }
