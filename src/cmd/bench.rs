@@ -251,8 +251,7 @@ fn bench_energy(args: &Args) -> anyhow::Result<()> {
 
 fn bench_optimize(args: &Args) -> anyhow::Result<()> {
     use dualgrasp::energy::{Bimanual, BimanualEnergy, GraspState, Variant, GRASP_DIM};
-    use dualgrasp::optimize::OptimizeSettings;
-    use super::optimize_variant;
+    use dualgrasp::optimize::{optimize_variant, OptimizeSettings};
 
     let left = HandModel::load(Side::Left).context("cannot load the left hand model")?;
     let right = HandModel::load(Side::Right).context("cannot load the right hand model")?;

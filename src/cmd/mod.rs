@@ -39,19 +39,3 @@ pub fn run(cli: Cli) -> anyhow::Result<ExitCode> {
     }
 }
 
-/// Temporary stand-in until `dualgrasp::optimize::optimize_variant` lands: bimanual
-/// variants only.
-pub(crate) fn optimize_variant(
-    object: &dualgrasp::object::ObjectModel,
-    hands: dualgrasp::energy::Bimanual<&dualgrasp::hand::HandModel>,
-    variant: dualgrasp::energy::Variant,
-    config: &dualgrasp::energy::EnergyConfig,
-    settings: &dualgrasp::optimize::OptimizeSettings,
-    observer: &mut dyn dualgrasp::optimize::Observer,
-) -> anyhow::Result<dualgrasp::optimize::OptimizeResult> {
-    use dualgrasp::energy::Variant;
-    if matches!(variant, Variant::Left | Variant::Right | Variant::Uni2bim) {
-        anyhow::bail!("variant {variant} is not implemented yet");
-    }
-    Ok(dualgrasp::optimize::optimize_object(object, hands, config, settings, observer)?)
-}

@@ -20,8 +20,7 @@ use dualgrasp::estimate::{Estimate, EstimateThresholds};
 use dualgrasp::files::write_atomically;
 use dualgrasp::hand::{HandModel, Side};
 use dualgrasp::object::{discover, EMBEDDED_NAMES};
-use dualgrasp::optimize::{OptimizeResult, OptimizeSettings, Progress};
-use super::optimize_variant;
+use dualgrasp::optimize::{optimize_variant, OptimizeResult, OptimizeSettings, Progress};
 use indicatif::{ProgressBar, ProgressStyle};
 use serde::Serialize;
 
@@ -33,7 +32,8 @@ pub struct Args {
     /// file, or `embedded` for the objects that ship with the program.
     #[arg(long, default_value = "embedded")]
     pub objects: String,
-    /// Energy variant: baseline, sep, gravity, all, left, right, uni2bim.
+    /// Energy variant: baseline, sep, gravity, all; left / right (one hand optimised, the
+    /// other parked 2 m away); uni2bim (independent left and right runs joined).
     #[arg(long, default_value = "baseline")]
     pub variant: Variant,
     /// An energy config (JSON, as written in a run's config.json under "energy"); replaces
@@ -174,7 +174,9 @@ fn optimize_one(
 ) -> anyhow::Result<(OptimizeResult, Estimate)> {
     let mut object = args.object.load(spec)?;
     object.name = name.to_string();
-    let mut observer = |p: &Progress| bar.set_position(done_before + p.iteration as u64);
+    // uni2bim reports its two runs as one of 2·iters iterations: scale to this object's span.
+    let span = args.iters as u64;
+    let mut observer = |p: &Progress| bar.set_position(done_before + p.iteration as u64 * span / p.iters.max(1) as u64);
     let result = optimize_variant(&object, Bimanual::new(&hands.0, &hands.1), args.variant, energy, settings, &mut observer)
         .with_context(|| format!("optimising {name}"))?;
     let dir = args.out.join(name);

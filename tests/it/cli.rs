@@ -133,3 +133,13 @@ fn optimize_refuses_an_unknown_variant_naming_the_known_ones() {
     assert_eq!(o.status.code(), Some(2), "{}", text(&o));
     assert!(text(&o).contains("baseline"), "{}", text(&o));
 }
+
+#[test]
+fn optimize_left_only_records_which_hand_is_active() {
+    let dir = crate::common::temp_dir("cli_optimize_left");
+    let out = dir.join("run");
+    let o = pipeline(&["optimize", "--variant", "left", "--batch", "2", "--iters", "30", "--out", out.to_str().unwrap()]);
+    assert!(o.status.success(), "{}", text(&o));
+    let grasps = grasps_of(&out, "can");
+    assert!(grasps.as_array().unwrap().iter().all(|g| g["hands"] == "left"), "{grasps}");
+}
