@@ -279,16 +279,15 @@ fn bench_optimize(args: &Args) -> anyhow::Result<()> {
     }
     let p = scratch.timings;
     let per_eval = (p.kinematics + p.contacts + p.pen + p.spen + p.bimpen + p.joints) / reps as f64 * 1e-9;
-    let evaluations = (args.batch as f64) * (args.iters as f64);
-    let energy_share = 100.0 * per_eval * evaluations / (t.anneal_seconds * args.threads.max(1) as f64);
+    let run_mean = t.anneal_seconds * args.threads.max(1) as f64 / (args.batch as f64 * args.iters as f64);
+    println!(
+        "optimize: {:.1} µs per grasp-iteration over the run (core time / iterations); energy + gradient at the optimised grasps {:.1} µs",
+        run_mean * 1e6,
+        per_eval * 1e6
+    );
     let share = |x: f64| 100.0 * x / (p.kinematics + p.contacts + p.pen + p.spen + p.bimpen + p.joints);
     println!(
-        "optimize: energy + gradient {:.1} µs per grasp-iteration at the optimised grasps, about {:.0}% of the annealing core time",
-        per_eval * 1e6,
-        energy_share
-    );
-    println!(
-        "optimize: energy time shares: kinematics {:.0}%, contact terms (E_dis, E_fc, E_vew, E_sep, E_div, gravity) {:.0}%, E_pen {:.0}%, E_spen {:.0}%, E_bimpen {:.0}%, E_joint {:.0}%",
+        "optimize: energy time shares at the optimised grasps: kinematics {:.0}%, contact terms (E_dis, E_fc, E_vew, E_sep, E_div, gravity) {:.0}%, E_pen {:.0}%, E_spen {:.0}%, E_bimpen {:.0}%, E_joint {:.0}%",
         share(p.kinematics),
         share(p.contacts),
         share(p.pen),
