@@ -143,3 +143,20 @@ fn optimize_left_only_records_which_hand_is_active() {
     let grasps = grasps_of(&out, "can");
     assert!(grasps.as_array().unwrap().iter().all(|g| g["hands"] == "left"), "{grasps}");
 }
+
+#[test]
+fn optimize_takes_an_energy_config_and_refuses_unknown_keys() {
+    let dir = crate::common::temp_dir("cli_optimize_config");
+    let good = dir.join("energy.json");
+    std::fs::write(&good, r#"{"weights": {"w_contact_sep": 7.5}}"#).unwrap();
+    let out = dir.join("run");
+    let o = pipeline(&["optimize", "--config", good.to_str().unwrap(), "--batch", "1", "--iters", "5", "--out", out.to_str().unwrap()]);
+    assert!(o.status.success(), "{}", text(&o));
+    let config: serde_json::Value = serde_json::from_str(&std::fs::read_to_string(out.join("config.json")).unwrap()).unwrap();
+    assert_eq!(config["energy"]["weights"]["w_contact_sep"], 7.5);
+    let bad = dir.join("bad.json");
+    std::fs::write(&bad, r#"{"weights": {"w_sepp": 1}}"#).unwrap();
+    let o = pipeline(&["optimize", "--config", bad.to_str().unwrap(), "--out", out.to_str().unwrap()]);
+    assert_eq!(o.status.code(), Some(2), "{}", text(&o));
+    assert!(text(&o).contains("w_sepp") && text(&o).contains("bad.json"), "{}", text(&o));
+}
