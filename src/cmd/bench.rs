@@ -234,18 +234,7 @@ fn bench_energy(args: &Args) -> anyhow::Result<()> {
     for i in 0..n {
         energy.evaluate(&states[i % states.len()], &mut scratch, Some(&mut grad));
     }
-    let p = scratch.timings;
-    let total = p.kinematics + p.contacts + p.pen + p.spen + p.bimpen + p.joints;
-    let share = |x: f64| 100.0 * x / total;
-    println!(
-        "energy: time shares: kinematics {:.0}%, contacts {:.0}%, E_pen {:.0}%, E_spen {:.0}%, E_bimpen {:.0}%, E_joint {:.0}%",
-        share(p.kinematics),
-        share(p.contacts),
-        share(p.pen),
-        share(p.spen),
-        share(p.bimpen),
-        share(p.joints)
-    );
+    print_shares("energy: time shares", &scratch.timings);
     Ok(())
 }
 
@@ -285,9 +274,16 @@ fn bench_optimize(args: &Args) -> anyhow::Result<()> {
         run_mean * 1e6,
         per_eval * 1e6
     );
-    let share = |x: f64| 100.0 * x / (p.kinematics + p.contacts + p.pen + p.spen + p.bimpen + p.joints);
+    print_shares("optimize: energy time shares at the optimised grasps", &p);
+    Ok(())
+}
+
+/// One line with each energy stage's share of the profiled time.
+fn print_shares(label: &str, p: &dualgrasp::energy::EnergyProfile) {
+    let total = p.kinematics + p.contacts + p.pen + p.spen + p.bimpen + p.joints;
+    let share = |x: f64| 100.0 * x / total;
     println!(
-        "optimize: energy time shares at the optimised grasps: kinematics {:.0}%, contact terms (E_dis, E_fc, E_vew, E_sep, E_div, gravity) {:.0}%, E_pen {:.0}%, E_spen {:.0}%, E_bimpen {:.0}%, E_joint {:.0}%",
+        "{label}: kinematics {:.0}%, contact terms (E_dis, E_fc, E_vew, E_sep, E_div, gravity) {:.0}%, E_pen {:.0}%, E_spen {:.0}%, E_bimpen {:.0}%, E_joint {:.0}%",
         share(p.kinematics),
         share(p.contacts),
         share(p.pen),
@@ -295,5 +291,4 @@ fn bench_optimize(args: &Args) -> anyhow::Result<()> {
         share(p.bimpen),
         share(p.joints)
     );
-    Ok(())
 }
