@@ -131,6 +131,9 @@ pub fn paper_label(v: Variant) -> &'static str {
         Variant::Left => "Left Hand Only",
         Variant::Right => "Right Hand Only",
         Variant::Uni2bim => "Uni2Bim",
+        Variant::Convex => "Both Hands + convex force closure (SpringGrasp)",
+        Variant::Spring => "Both Hands + spring equilibrium E_sp (SpringGrasp)",
+        Variant::Uncer => "Both Hands + shape uncertainty E_uncer (SpringGrasp)",
     }
 }
 

@@ -228,7 +228,7 @@ fn bench_energy(args: &Args) -> anyhow::Result<()> {
             };
             let poses = Bimanual::new(pose(&placements[0], &left), pose(&placements[1], &right));
             let contacts = Bimanual::new(std::array::from_fn(|_| rng.random_range(0..140)), std::array::from_fn(|_| rng.random_range(0..140)));
-            GraspState { poses, contacts }
+            GraspState::new(poses, contacts)
         })
         .collect();
     let mut scratch = energy.scratch();
@@ -245,6 +245,18 @@ fn bench_energy(args: &Args) -> anyhow::Result<()> {
         energy.evaluate(&states[i % states.len()], &mut scratch, Some(&mut grad));
     }
     print_shares("energy: time shares", &scratch.timings);
+    // SpringGrasp's terms: the convex E_fc is a conic program per evaluation.
+    for v in [Variant::Convex, Variant::Spring] {
+        let energy = BimanualEnergy::new(Bimanual::new(&left, &right), &object.sdf, &surface, Point3::origin(), v.config());
+        let mut scratch = energy.scratch();
+        let n = if v == Variant::Convex { 300 } else { 3000 };
+        let s = time(3, || {
+            for i in 0..n {
+                black_box(energy.evaluate(&states[i % states.len()], &mut scratch, Some(&mut grad)));
+            }
+        });
+        rate(&format!("energy: evaluation + gradient (variant {v}, can)"), n as f64, s, "grasps");
+    }
     Ok(())
 }
 
@@ -268,7 +280,7 @@ fn bench_optimize(args: &Args) -> anyhow::Result<()> {
     let surface: Vec<Point3<f64>> = object.surface.iter().map(|s| s.position).collect();
     let energy = BimanualEnergy::new(Bimanual::new(&left, &right), &object.sdf, &surface, Point3::origin(), config);
     let states: Vec<GraspState> =
-        result.grasps.iter().map(|g| GraspState { poses: g.poses(), contacts: g.contacts }).collect();
+        result.grasps.iter().map(|g| g.state()).collect();
     let mut scratch = energy.scratch();
     scratch.profile = true;
     let mut grad = [0.0; GRASP_DIM];

@@ -32,7 +32,7 @@ pub struct Args {
     /// file, `embedded` for the objects that ship with the program, or one of their names.
     #[arg(long, default_value = "embedded")]
     pub objects: String,
-    /// Energy variant: baseline, sep, gravity, all; left / right (one hand optimised, the
+    /// Energy variant: baseline, sep, gravity, all; convex, spring, uncer (SpringGrasp terms); left / right (one hand optimised, the
     /// other parked 2 m away); uni2bim (independent left and right runs joined).
     #[arg(long, default_value = "baseline")]
     pub variant: Variant,

@@ -10,6 +10,8 @@ use std::path::Path;
 
 use serde::{Deserialize, Serialize};
 
+pub use super::terms::convex_fc::ConvexFcParams;
+
 /// Weights of the energy terms: the total is `Σ w_term · E_term`.
 #[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields, default)]
@@ -44,6 +46,11 @@ pub struct EnergyWeights {
     /// E_uncer, SpringGrasp's Σ shape variance at the contacts (GPIS objects only; m³ of
     /// the GPIS latent function, so weights are large, e.g. 1000). Default 0.
     pub w_uncer: f64,
+    /// E_sp, SpringGrasp's spring-equilibrium energy (dimensionless; see
+    /// [`SpringSettings`]); it also makes the per-contact controller gains optimised
+    /// variables. Default 0.
+    #[serde(default)]
+    pub w_spring: f64,
 }
 
 impl Default for EnergyWeights {
@@ -61,6 +68,7 @@ impl Default for EnergyWeights {
             w_gravity_support: 0.0,
             w_vertical_stability: 0.0,
             w_uncer: 0.0,
+            w_spring: 0.0,
         }
     }
 }
@@ -75,6 +83,39 @@ pub enum FcForm {
     /// BimanGrasp release: log(σ_max/σ_min + 1)/10, σ the singular values of the 6×8
     /// grasp matrix G (columns [n_i; x_i × n_i]).
     LogCondition,
+    /// SpringGrasp's convex metric min ‖Σ f_i‖ + ‖Σ x_i × f_i‖ over forces in the friction
+    /// cones pushing at least F_min ([`crate::energy::terms::convex_fc`], settings in
+    /// [`EnergyConfig::convex_fc`]), gradient from the conic program's dual variables.
+    /// A second-order cone program per evaluation: ≈ 0.1 ms, several times the rest of the
+    /// energy (see README's benchmark figures).
+    Convex,
+}
+
+/// E_sp's model (SpringGrasp appendix E, [`crate::energy::terms::spring`]), fitted to this
+/// optimiser: each active contact x_i is driven by an impedance controller of gain
+/// k_i = `base_gain` · exp(s_i) toward the target o_i = x_i − `squeeze_depth` · n_i (just
+/// inside the object along the inward normal, the way the validator's squeeze closes the
+/// fingers past the surface), and the log-gains s_i are optimised with the poses. Only the
+/// gains' ratios matter (the equilibrium has no external load), so `base_gain` only sets the
+/// unit of the reported gains.
+#[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct SpringSettings {
+    /// Friction coefficient μ of the contact margins (default 0.6, as the convex metric).
+    pub mu: f64,
+    /// Depth of the controller targets below the contacts, metres (default 0.02).
+    pub squeeze_depth: f64,
+    /// Gain at s_i = 0, N/m (default 100, a fingertip impedance of SpringGrasp's order).
+    pub base_gain: f64,
+    /// The log-gains are clamped to ±this (default 3: gains within e³ ≈ 20× of each other
+    /// and of `base_gain`).
+    pub max_log_gain: f64,
+}
+
+impl Default for SpringSettings {
+    fn default() -> Self {
+        SpringSettings { mu: 0.6, squeeze_depth: 0.02, base_gain: 100.0, max_log_gain: 3.0 }
+    }
 }
 
 /// Which wrench-ellipse-volume energy.
@@ -131,6 +172,12 @@ pub struct EnergyConfig {
     /// BimanGrasp's object surface points inside the hands). Default false (BimanGrasp
     /// does not have it); it catches thin objects passing between sparse object samples.
     pub hand_in_object: bool,
+    /// μ and F_min of the convex force-closure form ([`FcForm::Convex`]).
+    #[serde(default)]
+    pub convex_fc: ConvexFcParams,
+    /// E_sp's controller model (read when `w_spring` > 0).
+    #[serde(default)]
+    pub spring: SpringSettings,
 }
 
 impl Default for EnergyConfig {
@@ -147,6 +194,8 @@ impl Default for EnergyConfig {
             bimpen_margin: 0.0,
             hand_points: 256,
             hand_in_object: false,
+            convex_fc: ConvexFcParams::default(),
+            spring: SpringSettings::default(),
         }
     }
 }
@@ -217,6 +266,7 @@ impl EnergyConfig {
             ("w_gravity_support", w.w_gravity_support),
             ("w_vertical_stability", w.w_vertical_stability),
             ("w_uncer", w.w_uncer),
+            ("w_spring", w.w_spring),
             ("div_alpha", self.div_alpha),
             ("div_beta", self.div_beta),
             ("gravity_threshold", self.gravity_threshold),
@@ -229,6 +279,21 @@ impl EnergyConfig {
         for (name, v) in [("separation_threshold", self.separation_threshold), ("gram_regularization", self.gram_regularization), ("bimpen_margin", self.bimpen_margin)] {
             if !(v.is_finite() && v >= 0.0) {
                 return Err(format!("{name} must be finite and non-negative, got {v}"));
+            }
+        }
+        let (fc, sp) = (&self.convex_fc, &self.spring);
+        if !(fc.mu.is_finite() && fc.mu >= 0.0) {
+            return Err(format!("convex_fc.mu must be a finite friction coefficient ≥ 0, got {}", fc.mu));
+        }
+        if !(fc.f_min.is_finite() && fc.f_min > 0.0) {
+            return Err(format!("convex_fc.f_min must be a positive force in newtons, got {}", fc.f_min));
+        }
+        if !(sp.mu.is_finite() && sp.mu >= 0.0) {
+            return Err(format!("spring.mu must be a finite friction coefficient ≥ 0, got {}", sp.mu));
+        }
+        for (name, v) in [("spring.squeeze_depth", sp.squeeze_depth), ("spring.base_gain", sp.base_gain), ("spring.max_log_gain", sp.max_log_gain)] {
+            if !(v.is_finite() && v > 0.0) {
+                return Err(format!("{name} must be finite and positive, got {v}"));
             }
         }
         Ok(())
@@ -259,11 +324,41 @@ pub enum Variant {
     /// Two independently optimised single-hand grasps put together, then
     /// checked as one bimanual grasp (baseline weights).
     Uni2bim,
+    /// SpringGrasp's convex force-closure metric in place of the DexGraspNet E_fc
+    /// ([`FcForm::Convex`], w_fc 1).
+    Convex,
+    /// Baseline + E_sp (w_spring [`SPRING_WEIGHT`]) with the controller gains optimised.
+    Spring,
+    /// Baseline + E_uncer (w_uncer [`UNCER_WEIGHT`]): prefer contacts where the shape was
+    /// seen. Only differs from `baseline` on shapes with a variance (`run --observe`).
+    Uncer,
 }
+
+/// w_spring of the `spring` variant: E_sp's 16 contact-state terms span about −2 (every
+/// force inside its cone at both states) to +10 (forces far outside), against a baseline
+/// total of 5–40 at the end of a run, so weight 1 lets it matter without swamping E_dis.
+pub const SPRING_WEIGHT: f64 = 1.0;
+
+/// w_uncer of the `uncer` variant, chosen by the weight sweep in README (results/).
+pub const UNCER_WEIGHT: f64 = 500.0;
 
 impl Variant {
     /// Every variant, in declaration order.
-    pub const ALL: [Variant; 7] = [Variant::Baseline, Variant::Sep, Variant::Gravity, Variant::All, Variant::Left, Variant::Right, Variant::Uni2bim];
+    pub const ALL: [Variant; 10] = [
+        Variant::Baseline,
+        Variant::Sep,
+        Variant::Gravity,
+        Variant::All,
+        Variant::Left,
+        Variant::Right,
+        Variant::Uni2bim,
+        Variant::Convex,
+        Variant::Spring,
+        Variant::Uncer,
+    ];
+
+    /// The rows of the BimanGrasp tables (what `pipeline run` runs by default).
+    pub const PAPER: [Variant; 7] = [Variant::Baseline, Variant::Sep, Variant::Gravity, Variant::All, Variant::Left, Variant::Right, Variant::Uni2bim];
 
     /// The lowercase name (`baseline`, `sep`, …).
     pub fn name(self) -> &'static str {
@@ -275,6 +370,9 @@ impl Variant {
             Variant::Left => "left",
             Variant::Right => "right",
             Variant::Uni2bim => "uni2bim",
+            Variant::Convex => "convex",
+            Variant::Spring => "spring",
+            Variant::Uncer => "uncer",
         }
     }
 
@@ -288,6 +386,12 @@ impl Variant {
         if matches!(self, Variant::Gravity | Variant::All) {
             w.w_gravity_support = 10.0;
             w.w_vertical_stability = 20.0;
+        }
+        match self {
+            Variant::Convex => c.fc_form = FcForm::Convex,
+            Variant::Spring => c.weights.w_spring = SPRING_WEIGHT,
+            Variant::Uncer => c.weights.w_uncer = UNCER_WEIGHT,
+            _ => {}
         }
         c
     }

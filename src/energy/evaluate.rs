@@ -24,6 +24,10 @@ pub const CONTACTS_PER_HAND: usize = NUM_CONTACTS / 2;
 /// Length of the bimanual parameter vector: 31 left, then 31 right.
 pub const GRASP_DIM: usize = 2 * POSE_DIM;
 
+/// Everything the annealer steps: the 62 pose parameters, then the 8 log-gains of E_sp's
+/// controllers (4 left, 4 right; [`GraspState::log_gains`]).
+pub const STATE_DIM: usize = GRASP_DIM + NUM_CONTACTS;
+
 /// Side of the cells of the object-point grid used to find object points near a hand
 /// geom, metres.
 const POINT_CELL: f64 = 0.015;
@@ -36,9 +40,18 @@ pub struct GraspState {
     pub poses: Bimanual<HandPose>,
     /// Active contact candidates per hand.
     pub contacts: Bimanual<[usize; CONTACTS_PER_HAND]>,
+    /// E_sp's controller log-gains s_i, one per active contact slot (left 0..4, right
+    /// 4..8): gain k_i = base_gain · exp(s_i) (see [`crate::energy::SpringSettings`]).
+    /// Start at 0; only E_sp reads them, so without it they stay 0.
+    pub log_gains: [f64; NUM_CONTACTS],
 }
 
 impl GraspState {
+    /// Both poses and contacts, log-gains 0.
+    pub fn new(poses: Bimanual<HandPose>, contacts: Bimanual<[usize; CONTACTS_PER_HAND]>) -> Self {
+        GraspState { poses, contacts, log_gains: [0.0; NUM_CONTACTS] }
+    }
+
     /// The 62-vector `[left pose (31), right pose (31)]`.
     pub fn to_array(&self) -> [f64; GRASP_DIM] {
         let mut x = [0.0; GRASP_DIM];
@@ -51,6 +64,20 @@ impl GraspState {
     pub fn set_from_array(&mut self, x: &[f64; GRASP_DIM]) {
         self.poses.left = HandPose::from_slice(&x[..POSE_DIM]).expect("31 numbers");
         self.poses.right = HandPose::from_slice(&x[POSE_DIM..]).expect("31 numbers");
+    }
+
+    /// The 70-vector the annealer steps: [`GraspState::to_array`], then the log-gains.
+    pub fn to_state_array(&self) -> [f64; STATE_DIM] {
+        let mut x = [0.0; STATE_DIM];
+        x[..GRASP_DIM].copy_from_slice(&self.to_array());
+        x[GRASP_DIM..].copy_from_slice(&self.log_gains);
+        x
+    }
+
+    /// Replaces poses and log-gains from a 70-vector (contacts unchanged).
+    pub fn set_from_state_array(&mut self, x: &[f64; STATE_DIM]) {
+        self.set_from_array(x[..GRASP_DIM].try_into().expect("62 numbers"));
+        self.log_gains.copy_from_slice(&x[GRASP_DIM..]);
     }
 }
 
@@ -84,29 +111,33 @@ pub struct EnergyBreakdown {
     /// files: 0.
     #[serde(default)]
     pub uncer: f64,
+    /// E_sp, SpringGrasp's spring-equilibrium energy (0 unless w_spring > 0). Missing in
+    /// older files: 0.
+    #[serde(default)]
+    pub spring: f64,
     /// Σ w · E.
     pub total: f64,
 }
 
 impl EnergyBreakdown {
     /// Field names in the order of [`EnergyBreakdown::values`] (also the CSV column names).
-    pub const NAMES: [&'static str; 13] =
-        ["dis", "fc", "vew", "pen", "spen", "bimpen", "joints", "sep", "div", "gravity_support", "vertical_stability", "uncer", "total"];
+    pub const NAMES: [&'static str; 14] =
+        ["dis", "fc", "vew", "pen", "spen", "bimpen", "joints", "sep", "div", "gravity_support", "vertical_stability", "uncer", "spring", "total"];
 
     /// Every field, in the order of [`EnergyBreakdown::NAMES`].
-    pub fn values(&self) -> [f64; 13] {
+    pub fn values(&self) -> [f64; 14] {
         [
             self.dis, self.fc, self.vew, self.pen, self.spen, self.bimpen, self.joints, self.sep, self.div,
-            self.gravity_support, self.vertical_stability, self.uncer, self.total,
+            self.gravity_support, self.vertical_stability, self.uncer, self.spring, self.total,
         ]
     }
 
     /// Every field, mutably, in the order of [`EnergyBreakdown::NAMES`].
-    pub fn values_mut(&mut self) -> [&mut f64; 13] {
+    pub fn values_mut(&mut self) -> [&mut f64; 14] {
         [
             &mut self.dis, &mut self.fc, &mut self.vew, &mut self.pen, &mut self.spen, &mut self.bimpen,
             &mut self.joints, &mut self.sep, &mut self.div, &mut self.gravity_support,
-            &mut self.vertical_stability, &mut self.uncer, &mut self.total,
+            &mut self.vertical_stability, &mut self.uncer, &mut self.spring, &mut self.total,
         ]
     }
 }
@@ -151,6 +182,8 @@ pub struct EnergyScratch {
     contacts: Contacts,
     contact_grad: ContactGrad,
     grad: Bimanual<[f64; POSE_DIM]>,
+    /// ∂total/∂s_i of the last evaluation with a gradient (E_sp's log-gains).
+    gain_grad: [f64; NUM_CONTACTS],
     /// Collect [`EnergyScratch::timings`] (a few `Instant::now` calls per evaluation).
     pub profile: bool,
     /// Time per stage while `profile` is on.
@@ -161,6 +194,11 @@ impl EnergyScratch {
     /// The link frames of the last evaluation.
     pub fn frames(&self) -> &Bimanual<LinkFrames> {
         &self.frames
+    }
+
+    /// ∂total/∂(log-gains) of the last evaluation with a gradient (zero without E_sp).
+    pub fn gain_gradient(&self) -> &[f64; NUM_CONTACTS] {
+        &self.gain_grad
     }
 }
 
@@ -262,6 +300,7 @@ impl<'a, F: ObjectField> BimanualEnergy<'a, F> {
             contacts: Contacts::default(),
             contact_grad: ContactGrad::default(),
             grad: Bimanual::new([0.0; POSE_DIM], [0.0; POSE_DIM]),
+            gain_grad: [0.0; NUM_CONTACTS],
             profile: false,
             timings: EnergyProfile::default(),
         }
@@ -295,6 +334,7 @@ impl<'a, F: ObjectField> BimanualEnergy<'a, F> {
         b.fc = match self.config.fc_form {
             FcForm::DexGraspNet => contact::force_closure_dexgraspnet_over(c, span.clone(), w.w_fc, g.as_deref_mut()),
             FcForm::LogCondition => contact::force_closure_log_condition_over(c, span.clone(), eps, w.w_fc, g.as_deref_mut()),
+            FcForm::Convex => terms::convex_fc::convex_force_closure_energy(c, span.clone(), &self.config.convex_fc, w.w_fc, g.as_deref_mut()),
         };
         let p = match self.config.vew_form {
             VewForm::InverseSqrtDet => 0.5,
@@ -310,6 +350,11 @@ impl<'a, F: ObjectField> BimanualEnergy<'a, F> {
         b.gravity_support = contact::gravity_support_over(c, span.clone(), self.config.gravity_threshold, w.w_gravity_support, g.as_deref_mut());
         if w.w_uncer > 0.0 {
             b.uncer = terms::uncertainty::uncertainty_over(c, span.clone(), &self.centre, &FieldVariance(self.field), w.w_uncer, g.as_deref_mut());
+        }
+        s.gain_grad = [0.0; NUM_CONTACTS];
+        if w.w_spring > 0.0 {
+            let gg = if want { Some(&mut s.gain_grad) } else { None };
+            b.spring = terms::spring::spring_energy_over(c, span.clone(), &state.log_gains, &self.config.spring, w.w_spring, g.as_deref_mut(), gg);
         }
         b.vertical_stability = contact::vertical_stability_over(c, span, w.w_vertical_stability, g);
         if want {
@@ -356,7 +401,8 @@ impl<'a, F: ObjectField> BimanualEnergy<'a, F> {
             + w.w_div * b.div
             + w.w_gravity_support * b.gravity_support
             + w.w_vertical_stability * b.vertical_stability
-            + w.w_uncer * b.uncer;
+            + w.w_uncer * b.uncer
+            + w.w_spring * b.spring;
         if let Some(out) = grad {
             out[..POSE_DIM].copy_from_slice(&s.grad.left);
             out[POSE_DIM..].copy_from_slice(&s.grad.right);

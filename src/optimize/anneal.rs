@@ -8,7 +8,8 @@
 //! - only the hands of [`GraspProblem::active`] move (both, or one for the single-hand
 //!   variants: the other's pose and contacts are left untouched);
 //! - RMSProp of g² with factor 0.98, **bias-corrected** (÷ (1 − 0.98^(k+1))), per grasp;
-//!   Δ = s_k · g / (√ema + 1e-6) on all 62 pose parameters;
+//!   Δ = s_k · g / (√ema + 1e-6) on all 62 pose parameters and the 8 log-gains of E_sp
+//!   (whose gradient is 0, so they stay put, unless w_spring > 0);
 //! - each of the 8 contact indices is re-drawn with probability
 //!   [`ContactRedraw::probability`] (uniform over the hand's other candidates not already
 //!   active, so the 4 stay distinct);
@@ -25,7 +26,7 @@ use rayon::prelude::*;
 use serde::{Deserialize, Serialize};
 
 use super::init::draw_distinct;
-use crate::energy::{Active, Bimanual, BimanualEnergy, EnergyBreakdown, EnergyScratch, GraspState, ObjectField, CONTACTS_PER_HAND, GRASP_DIM};
+use crate::energy::{Active, Bimanual, BimanualEnergy, EnergyBreakdown, EnergyScratch, GraspState, ObjectField, CONTACTS_PER_HAND, GRASP_DIM, STATE_DIM};
 use crate::hand::{Side, POSE_DIM};
 
 /// What the solver needs of a problem: energy with gradient, working memory, and how
@@ -35,8 +36,9 @@ pub trait GraspProblem: Sync {
     type Scratch: Send;
     /// Fresh working memory.
     fn scratch(&self) -> Self::Scratch;
-    /// Energy of `state`, its gradient (62) written into `grad`.
-    fn evaluate(&self, state: &GraspState, scratch: &mut Self::Scratch, grad: &mut [f64; GRASP_DIM]) -> EnergyBreakdown;
+    /// Energy of `state`, its gradient written into `grad`: 62 pose entries, then the 8
+    /// log-gains' ([`STATE_DIM`]).
+    fn evaluate(&self, state: &GraspState, scratch: &mut Self::Scratch, grad: &mut [f64; STATE_DIM]) -> EnergyBreakdown;
     /// Number of contact candidates per hand.
     fn candidates(&self) -> Bimanual<usize>;
     /// The hands being optimised (default both). The annealer neither steps the pose
@@ -52,8 +54,12 @@ impl<F: ObjectField + Sync> GraspProblem for BimanualEnergy<'_, F> {
     fn scratch(&self) -> EnergyScratch {
         BimanualEnergy::scratch(self)
     }
-    fn evaluate(&self, state: &GraspState, scratch: &mut EnergyScratch, grad: &mut [f64; GRASP_DIM]) -> EnergyBreakdown {
-        BimanualEnergy::evaluate(self, state, scratch, Some(grad))
+    fn evaluate(&self, state: &GraspState, scratch: &mut EnergyScratch, grad: &mut [f64; STATE_DIM]) -> EnergyBreakdown {
+        let mut pose = [0.0; GRASP_DIM];
+        let e = BimanualEnergy::evaluate(self, state, scratch, Some(&mut pose));
+        grad[..GRASP_DIM].copy_from_slice(&pose);
+        grad[GRASP_DIM..].copy_from_slice(scratch.gain_gradient());
+        e
     }
     fn candidates(&self) -> Bimanual<usize> {
         self.hands().map(|h| h.contact_candidates().len())
@@ -145,8 +151,8 @@ pub struct Candidate {
     pub state: GraspState,
     /// Energy breakdown of `state`.
     pub energy: EnergyBreakdown,
-    /// ∂total/∂x of `state` (62).
-    pub grad: [f64; GRASP_DIM],
+    /// ∂total/∂x of `state` (62 pose entries, then 8 log-gains).
+    pub grad: [f64; STATE_DIM],
 }
 
 /// The Metropolis decision: with `u` uniform in [0, 1), accepts `proposal` (copies it into
@@ -168,7 +174,7 @@ pub struct Chain {
     /// The current (last accepted) grasp.
     pub current: Candidate,
     proposal: Candidate,
-    ema: [f64; GRASP_DIM],
+    ema: [f64; STATE_DIM],
     rng: ChaCha8Rng,
     /// Energy of the initial grasp.
     pub initial: EnergyBreakdown,
@@ -179,10 +185,10 @@ pub struct Chain {
 impl Chain {
     /// A chain starting at `state` (evaluated here), drawing from `rng` afterwards.
     pub fn new<P: GraspProblem>(problem: &P, state: GraspState, rng: ChaCha8Rng, scratch: &mut P::Scratch) -> Chain {
-        let mut grad = [0.0; GRASP_DIM];
+        let mut grad = [0.0; STATE_DIM];
         let energy = problem.evaluate(&state, scratch, &mut grad);
         let current = Candidate { state, energy, grad };
-        Chain { current, proposal: current, ema: [0.0; GRASP_DIM], rng, initial: energy, accepted: 0 }
+        Chain { current, proposal: current, ema: [0.0; STATE_DIM], rng, initial: energy, accepted: 0 }
     }
 }
 
@@ -203,21 +209,23 @@ impl Annealer {
         let t = sch.temperature(k);
         let s = sch.step(k);
         let bias = 1.0 - sch.mu.powi(k as i32 + 1);
-        let mut x = chain.current.state.to_array();
+        let mut x = chain.current.state.to_state_array();
         let g = &chain.current.grad;
         let active = problem.active();
+        // A hand's pose parameters, then its 4 log-gains.
+        let half = CONTACTS_PER_HAND;
         let params = match active {
-            Active::Both => 0..GRASP_DIM,
-            Active::Left => 0..POSE_DIM,
-            Active::Right => POSE_DIM..GRASP_DIM,
+            Active::Both => [0..GRASP_DIM, GRASP_DIM..STATE_DIM],
+            Active::Left => [0..POSE_DIM, GRASP_DIM..GRASP_DIM + half],
+            Active::Right => [POSE_DIM..GRASP_DIM, GRASP_DIM + half..STATE_DIM],
         };
-        for i in params {
+        for i in params.into_iter().flatten() {
             chain.ema[i] = sch.mu * chain.ema[i] + (1.0 - sch.mu) * g[i] * g[i];
             x[i] -= s * g[i] / ((chain.ema[i] / bias).sqrt() + sch.epsilon);
         }
         let p = &mut chain.proposal;
         p.state = chain.current.state;
-        p.state.set_from_array(&x);
+        p.state.set_from_state_array(&x);
         let prob = self.contact_redraw.probability(t, sch.starting_temperature);
         let n = problem.candidates();
         for side in Side::BOTH.into_iter().filter(|&s| active.includes(s)) {

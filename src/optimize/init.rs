@@ -201,7 +201,7 @@ impl Initializer {
             poses[side] = HandPose::from_rotation(t, &r, q);
             contacts[side] = self.sample_contacts(side, rng);
         }
-        GraspState { poses, contacts }
+        GraspState::new(poses, contacts)
     }
 }
 

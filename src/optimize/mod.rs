@@ -33,6 +33,7 @@ use rand_chacha::ChaCha8Rng;
 use serde::{Deserialize, Serialize};
 use sha2::{Digest, Sha256};
 
+use crate::energy::terms::NUM_CONTACTS;
 use crate::energy::{Active, Bimanual, BimanualEnergy, EnergyBreakdown, EnergyConfig, GraspState, Variant, CONTACTS_PER_HAND};
 use crate::hand::{HandModel, HandPose, Side, NUM_JOINTS};
 use crate::energy::ObjectField;
@@ -87,12 +88,25 @@ pub struct GraspRecord {
     /// left out of validation). Missing in older files: `both`.
     #[serde(default)]
     pub hands: Active,
+    /// E_sp's optimised controller log-gains s_i (gain = base_gain · e^{s_i}, contact slots
+    /// as in `contacts`, left then right). Written only when one is non-zero (E_sp was on).
+    #[serde(default, skip_serializing_if = "all_zero")]
+    pub log_gains: [f64; NUM_CONTACTS],
+}
+
+fn all_zero(x: &[f64; NUM_CONTACTS]) -> bool {
+    x.iter().all(|&v| v == 0.0)
 }
 
 impl GraspRecord {
     /// The two poses.
     pub fn poses(&self) -> Bimanual<HandPose> {
         Bimanual::new(HandPose::from_slice(&self.left).expect("31 numbers"), HandPose::from_slice(&self.right).expect("31 numbers"))
+    }
+
+    /// The optimiser state this record holds (poses, contacts, log-gains).
+    pub fn state(&self) -> GraspState {
+        GraspState { poses: self.poses(), contacts: self.contacts, log_gains: self.log_gains }
     }
 }
 
@@ -289,7 +303,7 @@ pub fn optimize_variant_on<F: ObjectField>(
     let pool = check_and_pool(energy_config, settings)?;
     let single = |side: Side, observer: &mut dyn Observer| run_batch(object, hands, energy_config, settings, Active::only(side), &pool, observer);
     match variant {
-        Variant::Baseline | Variant::Sep | Variant::Gravity | Variant::All => {
+        Variant::Baseline | Variant::Sep | Variant::Gravity | Variant::All | Variant::Convex | Variant::Spring | Variant::Uncer => {
             let run = run_batch(object, hands, energy_config, settings, Active::Both, &pool, observer)?;
             Ok(run.into_result(object.name, Some(variant), settings))
         }
@@ -302,9 +316,10 @@ pub fn optimize_variant_on<F: ObjectField>(
             let t0 = Instant::now();
             let energy = BimanualEnergy::new(hands, object.field, &object.surface, Point3::origin(), energy_config.clone());
             let mut scratch = energy.scratch();
-            let join = |l: &GraspState, r: &GraspState| GraspState {
-                poses: Bimanual::new(l.poses.left, r.poses.right),
-                contacts: Bimanual::new(l.contacts.left, r.contacts.right),
+            let join = |l: &GraspState, r: &GraspState| {
+                let mut log_gains = l.log_gains;
+                log_gains[CONTACTS_PER_HAND..].copy_from_slice(&r.log_gains[CONTACTS_PER_HAND..]);
+                GraspState { poses: Bimanual::new(l.poses.left, r.poses.right), contacts: Bimanual::new(l.contacts.left, r.contacts.right), log_gains }
             };
             let mut grasps = Vec::with_capacity(settings.batch);
             for (i, ((lc, li), (rc, ri))) in left.chains.iter().zip(&left.initial).zip(right.chains.iter().zip(&right.initial)).enumerate() {
@@ -320,6 +335,7 @@ pub fn optimize_variant_on<F: ObjectField>(
                     initial_energy,
                     acceptance: 0.5 * (acceptance(lc, iters) + acceptance(rc, iters)),
                     hands: Active::Both,
+                    log_gains: state.log_gains,
                 });
             }
             let history = left
@@ -409,6 +425,7 @@ impl BatchRun {
                 initial_energy: c.initial,
                 acceptance: acceptance(c, settings.iters),
                 hands: self.active,
+                log_gains: c.current.state.log_gains,
             })
             .collect();
         OptimizeResult { object: object.to_string(), source: None, variant, settings: settings.clone(), grasps, history: self.history, timings: self.timings }

@@ -41,6 +41,7 @@ fn only(term: &str) -> EnergyConfig {
         ("gravity_support", &mut w.w_gravity_support),
         ("vertical_stability", &mut w.w_vertical_stability),
         ("uncer", &mut w.w_uncer),
+        ("spring", &mut w.w_spring),
     ] {
         *v = if name == term { 1.0 } else { 0.0 };
     }
@@ -61,6 +62,7 @@ fn term_value(b: &EnergyBreakdown, term: &str) -> f64 {
         "gravity_support" => b.gravity_support,
         "vertical_stability" => b.vertical_stability,
         "uncer" => b.uncer,
+        "spring" => b.spring,
         _ => unreachable!(),
     }
 }
@@ -96,7 +98,7 @@ fn random_state(rng: &mut ChaCha8Rng, gap: f64, z: f64) -> GraspState {
         p
     };
     let contacts = |rng: &mut ChaCha8Rng| std::array::from_fn(|_| rng.random_range(0..140));
-    GraspState { poses: Bimanual::new(pose(Side::Left, rng), pose(Side::Right, rng)), contacts: Bimanual::new(contacts(rng), contacts(rng)) }
+    GraspState::new(Bimanual::new(pose(Side::Left, rng), pose(Side::Right, rng)), Bimanual::new(contacts(rng), contacts(rng)))
 }
 
 /// Central finite differences of the total energy against the analytic gradient;
@@ -261,6 +263,142 @@ fn release_forms_gradients_on_analytic_ellipsoid() {
             assert!(err < 1e-4, "{fc:?}/{vew:?}: relative gradient error {err:.3e}");
         }
     }
+}
+
+/// SpringGrasp's convex force-closure form of E_fc through the whole energy: the conic
+/// program's dual-variable gradient, chained through the exact normal Jacobian of the
+/// analytic ellipsoid to the 62 pose numbers, against finite differences of the solved
+/// metric (at states where it is not 0, i.e. off the kink of force closure).
+#[test]
+fn convex_fc_form_gradient_through_the_energy() {
+    let (ell, pts) = analytic_ellipsoid();
+    let near = |rng: &mut ChaCha8Rng| {
+        let mut st = random_state(rng, 0.075, -0.03);
+        st.contacts = Bimanual::new(spread_contacts(rng), spread_contacts(rng));
+        st
+    };
+    let mut cfg = only("fc");
+    cfg.fc_form = FcForm::Convex;
+    let energy = BimanualEnergy::new(hands(), &ell, &pts, Point3::origin(), cfg);
+    let mut rng = ChaCha8Rng::seed_from_u64(31);
+    let mut s = energy.scratch();
+    let mut checked = 0;
+    for _ in 0..200 {
+        let state = near(&mut rng);
+        let b = energy.evaluate(&state, &mut s, None);
+        assert!(b.fc.is_finite() && b.fc >= -1e-9, "convex E_fc {}", b.fc);
+        if b.fc < 1e-3 {
+            continue;
+        }
+        let (err, gn) = gradient_error(&energy, &state);
+        assert!(gn > 0.0);
+        assert!(err < 1e-3, "convex E_fc: relative gradient error {err:.3e} (value {})", b.fc);
+        checked += 1;
+        if checked == 3 {
+            break;
+        }
+    }
+    assert_eq!(checked, 3, "found too few states with a positive convex E_fc");
+}
+
+/// The convex E_fc in the energy agrees with the metric solved on the same contacts, and a
+/// one-sided contact set (all on one hand's side of the object, pushing the same way) is
+/// worse than the two hands facing each other.
+#[test]
+fn convex_fc_form_matches_the_metric_and_ranks_grasps() {
+    use dualgrasp::energy::terms::convex_fc::{convex_force_closure, ConvexFcParams};
+    let (ell, pts) = analytic_ellipsoid();
+    let mut cfg = only("fc");
+    cfg.fc_form = FcForm::Convex;
+    let energy = BimanualEnergy::new(hands(), &ell, &pts, Point3::origin(), cfg);
+    let mut rng = ChaCha8Rng::seed_from_u64(5);
+    let mut state = random_state(&mut rng, 0.075, -0.03);
+    state.contacts = Bimanual::new(spread_contacts(&mut rng), spread_contacts(&mut rng));
+    let mut s = energy.scratch();
+    let b = energy.evaluate(&state, &mut s, None);
+    // Rebuild the 8 contacts by hand: positions from the frames, normals from the field.
+    let mut p = Vec::new();
+    let mut n = Vec::new();
+    for side in Side::BOTH {
+        let hand = hands()[side];
+        for &k in &state.contacts[side] {
+            let c = &hand.contact_candidates()[k];
+            let x = s.frames()[side].point(c.link, &c.position);
+            p.push(x);
+            n.push(ell.sample(&x).normal);
+        }
+    }
+    let direct = convex_force_closure(&p, &n, &ConvexFcParams::default()).unwrap();
+    assert!((b.fc - direct.value).abs() < 1e-9, "energy {} vs metric {}", b.fc, direct.value);
+    // The same positions all pushing along one normal cannot cancel their pushes: each
+    // presses ≥ F_min along −n, so ‖Σ f‖ ≥ 8 F_min.
+    let same = vec![n[0]; 8];
+    let one_way = convex_force_closure(&p, &same, &ConvexFcParams::default()).unwrap();
+    assert!(one_way.value >= 8.0 - 1e-6 && one_way.value > b.fc + 1.0, "one way {} vs the grasp {}", one_way.value, b.fc);
+}
+
+/// E_sp through the whole energy: its gradient with respect to the 62 pose numbers (the
+/// contacts, their normals and the targets that move with them) and to the 8 log-gains,
+/// against finite differences on the analytic ellipsoid.
+#[test]
+fn spring_energy_gradients_through_the_energy() {
+    let (ell, pts) = analytic_ellipsoid();
+    let near = |rng: &mut ChaCha8Rng| {
+        let mut st = random_state(rng, 0.075, -0.03);
+        st.contacts = Bimanual::new(spread_contacts(rng), spread_contacts(rng));
+        st.log_gains = std::array::from_fn(|_| rng.random_range(-1.0..1.0));
+        st
+    };
+    check_term(&ell, &pts, "spring", near, 41);
+    let energy = BimanualEnergy::new(hands(), &ell, &pts, Point3::origin(), only("spring"));
+    let mut rng = ChaCha8Rng::seed_from_u64(43);
+    let mut s = energy.scratch();
+    for _ in 0..3 {
+        let state = near(&mut rng);
+        let mut g = [0.0; GRASP_DIM];
+        energy.evaluate(&state, &mut s, Some(&mut g));
+        let analytic = *s.gain_gradient();
+        assert!(analytic.iter().any(|v| v.abs() > 1e-6), "no gain gradient: {analytic:?}");
+        for i in 0..8 {
+            let h = 1e-6;
+            let mut st = state;
+            st.log_gains[i] += h;
+            let ep = energy.evaluate(&st, &mut s, None).spring;
+            st.log_gains[i] -= 2.0 * h;
+            let em = energy.evaluate(&st, &mut s, None).spring;
+            let fd = (ep - em) / (2.0 * h);
+            assert!((fd - analytic[i]).abs() < 1e-5 * (1.0 + fd.abs()), "gain {i}: analytic {} vs fd {fd}", analytic[i]);
+        }
+    }
+}
+
+/// E_sp ignores the log-gains' common scale (the equilibrium has no external load), so
+/// adding the same constant to every log-gain leaves it unchanged, while changing one
+/// gain moves it; and without E_sp the gains get no gradient.
+#[test]
+fn spring_energy_depends_on_gain_ratios_only() {
+    let (ell, pts) = analytic_ellipsoid();
+    let energy = BimanualEnergy::new(hands(), &ell, &pts, Point3::origin(), only("spring"));
+    let mut rng = ChaCha8Rng::seed_from_u64(3);
+    let mut state = random_state(&mut rng, 0.075, -0.03);
+    state.contacts = Bimanual::new(spread_contacts(&mut rng), spread_contacts(&mut rng));
+    state.log_gains = [0.3, -0.2, 0.1, 0.0, 0.5, -0.4, 0.2, 0.1];
+    let mut s = energy.scratch();
+    let e0 = energy.evaluate(&state, &mut s, None).spring;
+    let mut shifted = state;
+    shifted.log_gains = state.log_gains.map(|v| v + 0.7);
+    let e1 = energy.evaluate(&shifted, &mut s, None).spring;
+    assert!((e0 - e1).abs() < 1e-9 * (1.0 + e0.abs()), "{e0} vs {e1}");
+    let mut one = state;
+    one.log_gains[2] += 1.0;
+    let e2 = energy.evaluate(&one, &mut s, None).spring;
+    assert!((e2 - e0).abs() > 1e-6, "one gain changed, E_sp did not: {e0} vs {e2}");
+    let base = BimanualEnergy::new(hands(), &ell, &pts, Point3::origin(), EnergyConfig::default());
+    let mut sb = base.scratch();
+    let mut g = [0.0; GRASP_DIM];
+    let b = base.evaluate(&state, &mut sb, Some(&mut g));
+    assert_eq!(b.spring, 0.0);
+    assert_eq!(*sb.gain_gradient(), [0.0; 8]);
 }
 
 /// Terms reading only positions (or the hands), on the can's grid.
@@ -437,7 +575,7 @@ fn contacts_on_the_surface_have_zero_distance() {
     let rot = right.rotation();
     let left = HandPose::from_rotation(m * right.translation, &(m * rot * m), right.joints);
     let k = 57;
-    let state = GraspState { poses: Bimanual::new(left, right), contacts: Bimanual::new([k; 4], [k; 4]) };
+    let state = GraspState::new(Bimanual::new(left, right), Bimanual::new([k; 4], [k; 4]));
     let mut frames = LinkFrames::new(h.right);
     h.right.forward(&right, &mut frames);
     let cp = h.right.contact_candidates()[k];

@@ -80,9 +80,9 @@ fn initial_hands_on_opposite_sides_and_outside() {
 fn candidate(total: f64, x0: f64) -> Candidate {
     let mut poses = Bimanual::new(HandPose::default(), HandPose::default());
     poses.left.translation.x = x0;
-    let mut grad = [0.0; GRASP_DIM];
+    let mut grad = [0.0; STATE_DIM];
     grad[5] = x0 * 2.0;
-    Candidate { state: GraspState { poses, contacts: Bimanual::new([0, 1, 2, 3], [4, 5, 6, 7]) }, energy: EnergyBreakdown { total, dis: total / 2.0, ..Default::default() }, grad }
+    Candidate { state: GraspState::new(poses, Bimanual::new([0, 1, 2, 3], [4, 5, 6, 7])), energy: EnergyBreakdown { total, dis: total / 2.0, ..Default::default() }, grad }
 }
 
 #[test]
@@ -312,7 +312,7 @@ fn uni2bim_joins_the_single_hand_runs_deterministically() {
         assert_eq!(u.left.iter().map(|x| x.to_bits()).collect::<Vec<_>>(), l.left.iter().map(|x| x.to_bits()).collect::<Vec<_>>());
         assert_eq!(u.right.iter().map(|x| x.to_bits()).collect::<Vec<_>>(), r.right.iter().map(|x| x.to_bits()).collect::<Vec<_>>());
         assert_eq!(u.contacts, Bimanual::new(l.contacts.left, r.contacts.right));
-        let state = GraspState { poses: u.poses(), contacts: u.contacts };
+        let state = u.state();
         assert_eq!(full.evaluate(&state, &mut scratch, None), u.energy);
         // Both hands' terms are in it: E_dis adds the two single-hand E_dis.
         assert!((u.energy.dis - (l.energy.dis + r.energy.dis)).abs() < 1e-12);
@@ -329,4 +329,27 @@ fn bimanual_variants_are_optimize_object() {
     assert_eq!(bits(&a), bits(&b));
     assert_eq!((a.variant, b.variant), (Some(Variant::Sep), None));
     assert!(a.grasps.iter().all(|g| g.hands == Active::Both));
+}
+
+/// The `spring` variant optimises the controller gains with the poses: they move, E_sp
+/// falls, the record carries them (and a baseline record has none), and the result is the
+/// same on 1 and 2 threads.
+#[test]
+fn spring_variant_optimises_the_gains() {
+    let v = Variant::Spring;
+    let a = optimize_variant(can(), hands(), v, &v.config(), &settings(4, 300, 2, 2), &mut ()).unwrap();
+    let b = optimize_variant(can(), hands(), v, &v.config(), &settings(4, 300, 2, 1), &mut ()).unwrap();
+    assert_eq!(bits(&a), bits(&b));
+    assert_eq!(a.grasps.iter().map(|g| g.log_gains.map(f64::to_bits)).collect::<Vec<_>>(), b.grasps.iter().map(|g| g.log_gains.map(f64::to_bits)).collect::<Vec<_>>());
+    assert!(a.grasps.iter().all(|g| g.log_gains.iter().any(|s| s.abs() > 1e-4)), "gains did not move");
+    let first: f64 = a.grasps.iter().map(|g| g.initial_energy.spring).sum();
+    let last: f64 = a.grasps.iter().map(|g| g.energy.spring).sum();
+    assert!(last < first, "E_sp rose: {first} → {last}");
+    let json = serde_json::to_string(&a.grasps[0]).unwrap();
+    assert!(json.contains("log_gains"));
+    let back: GraspRecord = serde_json::from_str(&json).unwrap();
+    assert_eq!(back.state().log_gains, a.grasps[0].log_gains);
+    let base = optimize_variant(can(), hands(), Variant::Baseline, &Variant::Baseline.config(), &settings(1, 20, 2, 2), &mut ()).unwrap();
+    assert!(!serde_json::to_string(&base.grasps[0]).unwrap().contains("log_gains"));
+    assert_eq!(base.grasps[0].log_gains, [0.0; 8]);
 }

@@ -122,6 +122,7 @@ fn hand_placed_grasp(hands_active: Active) -> GraspRecord {
         initial_energy: EnergyBreakdown::default(),
         acceptance: 0.0,
         hands: hands_active,
+        log_gains: [0.0; 8],
     }
 }
 

@@ -159,6 +159,8 @@ pub fn convex_force_closure(p: &[V3], n: &[V3], params: &ConvexFcParams) -> Resu
     let mut cones = vec![SupportedConeT::SecondOrderConeT(4), SupportedConeT::SecondOrderConeT(4)];
     cones.extend(std::iter::repeat_n(SupportedConeT::SecondOrderConeT(4), m));
     cones.push(SupportedConeT::NonnegativeConeT(m));
+    // Tight tolerances: the value is differenced by the annealer and the tests; looser
+    // ones (1e-6, 1e-8) were measured to save < 15 % of the solve time.
     let settings = DefaultSettings::<f64> { verbose: false, tol_gap_abs: 1e-10, tol_gap_rel: 1e-10, tol_feas: 1e-10, ..DefaultSettings::default() };
     let mut solver = DefaultSolver::new(&pmat, &q, &a, &b, &cones, settings)
         .map_err(|e| ConvexFcError::Solver { status: format!("setup failed ({e})"), contacts: m })?;
@@ -188,4 +190,33 @@ pub fn convex_force_closure_over(c: &Contacts, span: Span, params: &ConvexFcPara
         }
     }
     Ok(r.value)
+}
+
+/// E_fc in the energy ([`crate::energy::FcForm::Convex`]): [`convex_force_closure_over`]
+/// over the contacts of `span` whose normal is defined (a field's normal is zero where its
+/// gradient vanishes, and such a contact can push nowhere), adding `w · ∂E` to `grad`.
+/// Where no program can be posed or solved (fewer than one usable contact, a solver
+/// failure) it returns `m · F_min` for the `m` contacts of the span, with no gradient: the
+/// net force of `m` pushes that cancel nothing, an upper-end value, so the annealer moves
+/// away from such states rather than stalling on a NaN.
+pub fn convex_force_closure_energy(c: &Contacts, span: Span, params: &ConvexFcParams, w: f64, grad: Option<&mut ContactGrad>) -> f64 {
+    let usable: Vec<usize> = span.clone().filter(|&i| c.n[i].norm() > 1e-9).collect();
+    let fallback = span.len() as f64 * params.f_min;
+    if usable.is_empty() {
+        return fallback;
+    }
+    let p: Vec<V3> = usable.iter().map(|&i| c.x[i]).collect();
+    let n: Vec<V3> = usable.iter().map(|&i| c.n[i]).collect();
+    match convex_force_closure(&p, &n, params) {
+        Ok(r) => {
+            if let Some(g) = grad {
+                for (k, &i) in usable.iter().enumerate() {
+                    g.x[i] += r.grad_p[k] * w;
+                    g.n[i] += r.grad_n[k] * w;
+                }
+            }
+            r.value
+        }
+        Err(_) => fallback,
+    }
 }

@@ -232,3 +232,57 @@ pub fn spring_energy(contacts: &[SpringContact], mu: f64, grad: Option<&mut Spri
     }
     Ok(SpringEnergy { value, margins_initial: eps0, margins_equilibrium: eps1, rotation: rot, translation: trans, leaky })
 }
+
+/// E_sp in the energy: the contacts of `span` ([`Contacts`], positions relative to the
+/// object centre, outward normals) as springs of gain `base_gain · exp(s_i)` (`log_gains`,
+/// clamped to ±`max_log_gain`) toward targets `x_i − squeeze_depth · n_i`
+/// ([`crate::energy::SpringSettings`]). Adds `w · ∂E/∂x_i`, `w · ∂E/∂n_i` to `grad` (the
+/// target moves with both) and `w · ∂E/∂s_i` to `gain_grad` (0 where a log-gain is
+/// clamped). A contact without a normal (zero) or a degenerate equilibrium gives
+/// `2 m ln 2` with no gradient: every one of the 2m contact-states at margin −½, a bad but
+/// finite value, so the annealer leaves such states.
+pub fn spring_energy_over(
+    c: &super::contact::Contacts,
+    span: super::contact::Span,
+    log_gains: &[f64; super::contact::NUM_CONTACTS],
+    settings: &crate::energy::SpringSettings,
+    w: f64,
+    mut grad: Option<&mut super::contact::ContactGrad>,
+    mut gain_grad: Option<&mut [f64; super::contact::NUM_CONTACTS]>,
+) -> f64 {
+    let fallback = 2.0 * span.len() as f64 * std::f64::consts::LN_2;
+    if span.clone().any(|i| c.n[i].norm() < 1e-9) {
+        return fallback;
+    }
+    let lim = settings.max_log_gain;
+    let springs: Vec<SpringContact> = span
+        .clone()
+        .map(|i| SpringContact {
+            p: c.x[i],
+            n: c.n[i],
+            target: c.x[i] - c.n[i] * settings.squeeze_depth,
+            gain: settings.base_gain * log_gains[i].clamp(-lim, lim).exp(),
+        })
+        .collect();
+    let want = grad.is_some() || gain_grad.is_some();
+    let mut g = SpringGrad::default();
+    match spring_energy(&springs, settings.mu, want.then_some(&mut g)) {
+        Ok(e) => {
+            if want {
+                for (k, i) in span.enumerate() {
+                    if let Some(cg) = grad.as_deref_mut() {
+                        cg.x[i] += (g.p[k] + g.target[k]) * w;
+                        cg.n[i] += (g.n[k] - g.target[k] * settings.squeeze_depth) * w;
+                    }
+                    if let Some(gg) = gain_grad.as_deref_mut() {
+                        if log_gains[i].abs() < lim {
+                            gg[i] += w * springs[k].gain * g.gain[k];
+                        }
+                    }
+                }
+            }
+            e.value
+        }
+        Err(_) => fallback,
+    }
+}
