@@ -169,7 +169,7 @@ fn kernel(r: f64, big_r: f64, r3: f64) -> (f64, f64) {
 impl Gpis {
     /// Fits the GPIS to `cloud` (object frame, metres) as appendix F describes.
     pub fn fit(cloud: &[Point3<f64>], params: &GpisParams) -> Result<Gpis, GpisError> {
-        check_params(params)?;
+        params.check()?;
         if cloud.is_empty() {
             return Err(GpisError::EmptyCloud);
         }
@@ -386,6 +386,14 @@ impl ObjectField for Gpis {
 impl VarianceField for Gpis {
     fn variance_gradient(&self, p: &V3) -> (f64, V3) {
         Gpis::variance_gradient(self, &Point3::from(*p))
+    }
+}
+
+impl GpisParams {
+    /// Checks the settings ([`Gpis::fit`] does too), so that a command can refuse bad ones
+    /// before any work.
+    pub fn check(&self) -> Result<(), GpisError> {
+        check_params(self)
     }
 }
 

@@ -64,6 +64,24 @@ impl Default for Sensor {
     }
 }
 
+impl Sensor {
+    /// Checks the settings that do not depend on the object (the camera distance must also
+    /// exceed the object's bounding-sphere radius, which [`observe`] checks), so that a
+    /// command can refuse bad settings before any work.
+    pub fn check(&self) -> Result<(), ObserveError> {
+        if !(1..=4096).contains(&self.resolution) {
+            return Err(ObserveError::BadSensor { reason: format!("resolution must be 1 to 4096 rays per side, got {}", self.resolution) });
+        }
+        if !(self.noise >= 0.0 && self.noise.is_finite()) {
+            return Err(ObserveError::BadSensor { reason: format!("noise must be a finite standard deviation ≥ 0 m, got {}", self.noise) });
+        }
+        if !(self.distance > 0.0 && self.distance.is_finite()) {
+            return Err(ObserveError::BadSensor { reason: format!("camera distance must be a positive number of metres, got {}", self.distance) });
+        }
+        Ok(())
+    }
+}
+
 /// One observed point, with the view that saw it.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct ObservedPoint {
@@ -117,12 +135,7 @@ pub fn observe(mesh: &Mesh, views: &[Vector3<f64>], sensor: &Sensor, seed: u64) 
     if let Some(i) = mesh.vertices.iter().position(|v| !v.coords.iter().all(|c| c.is_finite())) {
         return Err(ObserveError::BadMesh { reason: format!("vertex {i} is not finite") });
     }
-    if !(1..=4096).contains(&sensor.resolution) {
-        return Err(ObserveError::BadSensor { reason: format!("resolution must be 1 to 4096 rays per side, got {}", sensor.resolution) });
-    }
-    if !(sensor.noise >= 0.0 && sensor.noise.is_finite()) {
-        return Err(ObserveError::BadSensor { reason: format!("noise must be a finite standard deviation ≥ 0 m, got {}", sensor.noise) });
-    }
+    sensor.check()?;
     let bounds = mesh.bounds();
     let centre = bounds.center();
     let radius = 0.5 * bounds.diagonal();

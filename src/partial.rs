@@ -4,8 +4,9 @@
 //! mesh, which the planner never sees.
 use nalgebra::Point3;
 
+use crate::energy::ObjectField;
 use crate::gpis::{Gpis, GpisError, GpisParams};
-use crate::object::Mesh;
+use crate::object::{Mesh, ObjectModel};
 use crate::observe::{default_views, observe, ObserveError, ObservedPoint, Sensor};
 use crate::optimize::PlanningObject;
 
@@ -13,9 +14,10 @@ use crate::optimize::PlanningObject;
 /// the cloud is thinned evenly by index, which keeps every view's share.
 pub const MAX_PEN_POINTS: usize = 2000;
 
-/// Settings of a partial observation.
+/// Settings of a partial observation (serde; unknown keys rejected; missing keys default,
+/// so a config file names only what it changes).
 #[derive(Debug, Clone, Default, PartialEq, serde::Serialize, serde::Deserialize)]
-#[serde(deny_unknown_fields)]
+#[serde(deny_unknown_fields, default)]
 pub struct PartialSettings {
     pub sensor: Sensor,
     pub gpis: GpisParams,
@@ -67,5 +69,100 @@ impl PartialObject {
         let step = n.div_ceil(MAX_PEN_POINTS).max(1);
         let surface = self.cloud.iter().step_by(step).map(|c| c.point.position).collect();
         PlanningObject { name, hull: &self.hull, field: &self.gpis, surface }
+    }
+}
+
+/// How many true surface points [`PartialObject::quality`] compares the GPIS with.
+pub const QUALITY_POINTS: usize = 500;
+/// How far along the true normal the sign probes sit, metres.
+pub const PROBE_OFFSET: f64 = 0.005;
+/// Probes whose true signed distance is closer to 0 than this (metres) are not counted: the
+/// grid is exact to about 0.5 mm, and a 5 mm probe into a 5 mm wall (the mug) ends on the
+/// other surface, where neither sign is wrong.
+pub const PROBE_MARGIN: f64 = 0.001;
+/// A true surface point counts as seen when a cloud point is this close, metres.
+pub const SEEN_RADIUS: f64 = 0.005;
+
+/// How a GPIS compares with the true object on true surface points that it never saw
+/// (the first [`QUALITY_POINTS`] of the object's surface samples: a farthest-point sample of
+/// the mesh, normals oriented by the grid). Distances are the GPIS's [`ObjectField`]
+/// distance (the scaled mean the energy reads), not the raw posterior mean.
+#[derive(Debug, Clone, PartialEq, serde::Serialize, serde::Deserialize)]
+pub struct GpisQuality {
+    /// True surface points compared.
+    pub surface_points: usize,
+    /// Mean |GPIS distance| on them, metres (0 for a perfect fit).
+    pub mean_abs_distance: f64,
+    /// Largest |GPIS distance| on them, metres.
+    pub max_abs_distance: f64,
+    /// Probes counted: each point moved [`PROBE_OFFSET`] in and out along its true normal,
+    /// less those within [`PROBE_MARGIN`] of the true surface.
+    pub sign_probes: usize,
+    /// Fraction of the probes where the GPIS distance has the true sign (negative inside).
+    pub sign_accuracy: f64,
+    /// The same, for the inward probes only.
+    pub sign_accuracy_inside: f64,
+    /// The same, for the outward probes only.
+    pub sign_accuracy_outside: f64,
+    /// True surface points within [`SEEN_RADIUS`] of a cloud point.
+    pub seen_points: usize,
+    /// The others.
+    pub unseen_points: usize,
+    /// Mean GPIS variance (m³) at the seen points (`None` when there are none).
+    pub variance_seen: Option<f64>,
+    /// Mean GPIS variance (m³) at the unseen points (`None` when there are none).
+    pub variance_unseen: Option<f64>,
+}
+
+impl PartialObject {
+    /// Compares the GPIS with `truth`, the object it observed (same frame): see
+    /// [`GpisQuality`]. Deterministic: no random draws.
+    pub fn quality(&self, truth: &ObjectModel) -> GpisQuality {
+        let points = &truth.surface[..truth.surface.len().min(QUALITY_POINTS)];
+        let cloud: Vec<Point3<f64>> = self.cloud.iter().map(|c| c.point.position).collect();
+        let distance = |p: &Point3<f64>| self.gpis.distance_gradient(&p.coords).0;
+        let mean = |v: &[f64]| (!v.is_empty()).then(|| v.iter().sum::<f64>() / v.len() as f64);
+
+        let abs: Vec<f64> = points.iter().map(|s| distance(&s.position).abs()).collect();
+        // [inside, outside]: (right, counted).
+        let mut probes = [(0usize, 0usize); 2];
+        for s in points {
+            for (k, sign) in [-1.0, 1.0].into_iter().enumerate() {
+                let p = s.position + s.normal * (sign * PROBE_OFFSET);
+                let truth_d = truth.sdf.distance(&p);
+                if truth_d.abs() < PROBE_MARGIN {
+                    continue;
+                }
+                probes[k].1 += 1;
+                if (distance(&p) < 0.0) == (truth_d < 0.0) {
+                    probes[k].0 += 1;
+                }
+            }
+        }
+        let fraction = |(right, n): (usize, usize)| if n == 0 { 0.0 } else { right as f64 / n as f64 };
+
+        let r2 = SEEN_RADIUS * SEEN_RADIUS;
+        let (mut seen, mut unseen) = (Vec::new(), Vec::new());
+        for s in points {
+            let variance = self.gpis.query(&s.position).variance;
+            if cloud.iter().any(|c| (c - s.position).norm_squared() <= r2) {
+                seen.push(variance);
+            } else {
+                unseen.push(variance);
+            }
+        }
+        GpisQuality {
+            surface_points: points.len(),
+            mean_abs_distance: mean(&abs).unwrap_or(0.0),
+            max_abs_distance: abs.iter().cloned().fold(0.0, f64::max),
+            sign_probes: probes[0].1 + probes[1].1,
+            sign_accuracy: fraction((probes[0].0 + probes[1].0, probes[0].1 + probes[1].1)),
+            sign_accuracy_inside: fraction(probes[0]),
+            sign_accuracy_outside: fraction(probes[1]),
+            seen_points: seen.len(),
+            unseen_points: unseen.len(),
+            variance_seen: mean(&seen),
+            variance_unseen: mean(&unseen),
+        }
     }
 }
