@@ -27,6 +27,7 @@ pub use io::{load_mesh, load_mesh_with_report, SUPPORTED_EXTENSIONS};
 pub use mesh::{Bounds, Mesh, Topology};
 pub use model::{ObjectInput, ObjectModel, ObjectRef, ObjectOptions, ObjectSource, PreparedMesh};
 pub use placement::{place, Placement, Scaling, Units, MAX_METRIC_DIAGONAL};
+pub use ply::point_cloud_ply;
 pub use sampling::{sample_surface, SurfacePoint, DEFAULT_SURFACE_POINTS};
 pub(crate) use sampling::farthest_point_indices;
 pub(crate) use sdf::extend_past_box;

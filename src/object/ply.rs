@@ -210,3 +210,29 @@ pub(crate) fn read_ply(bytes: &[u8]) -> Result<(Vec<Point3<f64>>, Vec<[i64; 3]>)
     }
     Ok((vertices, faces))
 }
+
+/// An ASCII PLY point cloud of `points`: one `vertex` element with `x y z nx ny nz`
+/// (doubles), no faces, each line of `comments` as a header comment. Positions are written
+/// in Rust's shortest round-trip form, so reading them back gives the same `f64`s (a cloud
+/// read from the file fits the same GPIS); normals, unit vectors, to 6 decimals.
+pub fn point_cloud_ply(points: &[super::SurfacePoint], comments: &[&str]) -> String {
+    use std::fmt::Write as _;
+    let mut s = String::from("ply\nformat ascii 1.0\n");
+    for c in comments {
+        // A header line ends at a newline; keep each comment on its own line.
+        for line in c.lines() {
+            let _ = writeln!(s, "comment {line}");
+        }
+    }
+    let _ = write!(
+        s,
+        "element vertex {}\nproperty double x\nproperty double y\nproperty double z\n\
+         property double nx\nproperty double ny\nproperty double nz\nend_header\n",
+        points.len()
+    );
+    for p in points {
+        let (x, n) = (p.position, p.normal);
+        let _ = writeln!(s, "{} {} {} {:.6} {:.6} {:.6}", x.x, x.y, x.z, n.x, n.y, n.z);
+    }
+    s
+}
