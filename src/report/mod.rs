@@ -9,7 +9,7 @@ pub mod view3d;
 
 pub use html::Page;
 pub use plot::{energy_history_plot, energy_history_series, line_plot, Series};
-pub use view3d::{grasp_view3d, grasps_view3d, view3d, Frame, Scene, ViewOptions};
+pub use view3d::{grasp_view3d, grasps_view3d, view3d, Frame, PointSet, Scene, ViewOptions};
 
 /// `text` with the five XML/HTML special characters escaped, safe in element text and
 /// in quoted attributes.

@@ -4,6 +4,16 @@
 //! its data and the script (the script defines itself once per page), so any number of
 //! viewers can share one page.
 //!
+//! A scene may also carry point sets (an observed point cloud over the true mesh): each is
+//! drawn in every frame as round dots shaded like small spheres of
+//! [`ViewOptions::point_radius`], in one colour per set. Points that sit on a surface, or
+//! just under it as noisy depth readings do, would be hidden by it half the time, so they
+//! are drawn [`ViewOptions::point_lift`] nearer the camera along their line of sight
+//! (which moves them in depth only, not on the screen). Points with normals
+//! ([`Scene::add_surface_points`]) are not drawn while their normal faces away from the
+//! camera: they lie on a surface turned away, and the lift must not pull them through a
+//! wall thinner than it (the mug's far inner side seen through its near wall).
+//!
 //! Data are embedded compactly: coordinates quantised to [`ViewOptions::quantum`]
 //! (0.1 mm), vertex coordinates and triangle indices each as differences to the previous
 //! one (zigzag LEB128 varints, base64): neighbouring vertices and indices are close, so
@@ -11,13 +21,13 @@
 //! multi-grasp viewer stores them once per hand and only the vertex positions per grasp.
 use std::sync::atomic::{AtomicU64, Ordering};
 
-use nalgebra::Point3;
+use nalgebra::{Point3, Vector3};
 use serde_json::{json, Value};
 
 use super::tessellate::{decimate, hand_mesh, Tessellation};
 use crate::energy::{Active, Bimanual};
 use crate::hand::{HandModel, HandPose, Side};
-use crate::object::Mesh;
+use crate::object::{Mesh, SurfacePoint};
 use crate::optimize::GraspRecord;
 
 /// Size, colours and detail of a viewer.
@@ -42,10 +52,16 @@ pub struct ViewOptions {
     /// Draw on a 2D canvas instead of WebGL: browsers keep only about 16 WebGL contexts per
     /// page, so a report with many viewers draws the later ones in 2D.
     pub force_2d: bool,
+    /// Radius of the dots of point sets ([`Scene::add_points`]), metres.
+    pub point_radius: f64,
+    /// How much nearer the camera point sets are drawn than they are, metres (see the
+    /// module notes): a little more than the points' depth below the surface.
+    pub point_lift: f64,
 }
 
 impl Default for ViewOptions {
-    /// 560 × 420, green object, blue left hand, orange right hand, 20 000 object triangles.
+    /// 560 × 420, green object, blue left hand, orange right hand, 20 000 object triangles;
+    /// points of 1 mm radius lifted by 4 mm (1 mm depth noise stays within 3 σ of it).
     fn default() -> Self {
         ViewOptions {
             width: 560,
@@ -57,6 +73,8 @@ impl Default for ViewOptions {
             quantum: 1e-4,
             tessellation: Tessellation::default(),
             force_2d: false,
+            point_radius: 0.001,
+            point_lift: 0.004,
         }
     }
 }
@@ -71,13 +89,28 @@ pub struct Frame {
     pub hands: Bimanual<Option<Mesh>>,
 }
 
+/// Points drawn over a [`Scene`] in every frame, in one colour, named in the legend.
+#[derive(Clone, Debug, PartialEq)]
+pub struct PointSet {
+    /// Shown in the legend.
+    pub label: String,
+    /// Positions, object frame.
+    pub points: Vec<Point3<f64>>,
+    /// Outward unit normals, one per point (`None`: drawn from every side).
+    pub normals: Option<Vec<Vector3<f64>>>,
+    /// sRGB colour.
+    pub color: [u8; 3],
+}
+
 /// The object and any number of grasps of it, rendered as one viewer with a grasp
-/// selector (no selector for a single grasp).
+/// selector (no selector for a single grasp), and any number of point sets.
 #[derive(Clone, Debug)]
 pub struct Scene<'a> {
-    hands: Bimanual<&'a HandModel>,
+    /// `None` for a scene of the object alone ([`Scene::object_only`]).
+    hands: Option<Bimanual<&'a HandModel>>,
     object: Mesh,
     frames: Vec<Frame>,
+    points: Vec<PointSet>,
     options: ViewOptions,
 }
 
@@ -87,20 +120,48 @@ impl<'a> Scene<'a> {
     pub fn new(hands: Bimanual<&'a HandModel>, object: &Mesh, options: &ViewOptions) -> Self {
         assert_eq!(hands.left.side(), Side::Left, "hands.left must be the left hand");
         assert_eq!(hands.right.side(), Side::Right, "hands.right must be the right hand");
+        Scene { hands: Some(hands), ..Scene::object_only(object, options) }
+    }
+
+    /// A scene of `object` alone (no hand models, so no grasps: [`Scene::add_poses`] and
+    /// [`Scene::add_grasp`] panic on it), e.g. to show point sets over the object.
+    pub fn object_only(object: &Mesh, options: &ViewOptions) -> Scene<'static> {
         Scene {
-            hands,
+            hands: None,
             object: decimate(object, options.max_object_faces),
             frames: Vec::new(),
+            points: Vec::new(),
             options: options.clone(),
         }
     }
 
     /// Adds a grasp: the hands in `active` at `poses` (the others are not drawn).
+    ///
+    /// Panics on a scene made by [`Scene::object_only`].
     pub fn add_poses(&mut self, label: impl Into<String>, poses: &Bimanual<HandPose>, active: Active) -> &mut Self {
         let t = self.options.tessellation;
-        let hands =
-            Bimanual::from_fn(|side| active.includes(side).then(|| hand_mesh(self.hands[side], &poses[side], t)));
+        let models = self.hands.expect("grasps need a scene made with hand models (Scene::new, not Scene::object_only)");
+        let hands = Bimanual::from_fn(|side| active.includes(side).then(|| hand_mesh(models[side], &poses[side], t)));
         self.frames.push(Frame { label: label.into(), hands });
+        self
+    }
+
+    /// Adds a set of points (object frame) drawn in `color` over every frame, named
+    /// `label` in the legend.
+    pub fn add_points(&mut self, label: impl Into<String>, points: &[Point3<f64>], color: [u8; 3]) -> &mut Self {
+        self.points.push(PointSet { label: label.into(), points: points.to_vec(), normals: None, color });
+        self
+    }
+
+    /// Adds surface points with their outward normals (an observed cloud), drawn in `color`
+    /// over every frame while they face the camera, named `label` in the legend.
+    pub fn add_surface_points(&mut self, label: impl Into<String>, points: &[SurfacePoint], color: [u8; 3]) -> &mut Self {
+        self.points.push(PointSet {
+            label: label.into(),
+            points: points.iter().map(|p| p.position).collect(),
+            normals: Some(points.iter().map(|p| p.normal).collect()),
+            color,
+        });
         self
     }
 
@@ -125,6 +186,11 @@ impl<'a> Scene<'a> {
         &self.frames
     }
 
+    /// The point sets, in the order added.
+    pub fn point_sets(&self) -> &[PointSet] {
+        &self.points
+    }
+
     /// The viewer as a self-contained HTML fragment (a `<div>` with a `<canvas>`, a
     /// legend, a selector for several grasps and the inline script), with an id unique
     /// in this process (`dgv-…`).
@@ -141,6 +207,13 @@ impl<'a> Scene<'a> {
                     css(o.hand_colors[side])
                 ));
             }
+        }
+        for set in &self.points {
+            legend.push_str(&format!(
+                "<span><i style=\"background:{};border-radius:50%\"></i>{}</span>",
+                css(set.color),
+                super::escape(&set.label)
+            ));
         }
         let selector = if self.frames.len() > 1 {
             let options: String = self
@@ -172,19 +245,24 @@ impl<'a> Scene<'a> {
     fn data(&self) -> Value {
         let o = &self.options;
         let quantum = o.quantum;
-        // The camera aims at what a frame draws: the object and that grasp's hands.
+        // The camera aims at what a frame draws: the object, the point sets and that grasp's
+        // hands.
         let sphere = |hands: &[&Option<Mesh>]| {
             let mut points: Vec<&Point3<f64>> = self.object.vertices.iter().collect();
+            for set in &self.points {
+                points.extend(&set.points);
+            }
             for m in hands.iter().copied().flatten() {
                 points.extend(&m.vertices);
             }
             let (c, r) = bounding_sphere(&points);
             json!({ "centre": [c.x, c.y, c.z], "radius": r })
         };
-        let vertices = |m: &Mesh| {
-            let q: Vec<i64> = m.vertices.iter().flat_map(|v| v.iter().map(|x| (x / quantum).round() as i64)).collect();
+        let coords = |points: &[Point3<f64>]| {
+            let q: Vec<i64> = points.iter().flat_map(|v| v.iter().map(|x| (x / quantum).round() as i64)).collect();
             pack(&q, 3)
         };
+        let vertices = |m: &Mesh| coords(&m.vertices);
         let indices = |m: &Mesh| pack(&m.faces.iter().flatten().map(|&i| i as i64).collect::<Vec<_>>(), 1);
         let part = |m: &Mesh, color: [u8; 3]| json!({ "v": vertices(m), "i": indices(m), "color": color });
         // A hand's faces are the same in every frame (same model, same tessellation).
@@ -206,7 +284,7 @@ impl<'a> Scene<'a> {
                 json!({ "label": f.label, "v": v, "view": sphere(&[&f.hands.left, &f.hands.right]) })
             })
             .collect();
-        json!({
+        let mut data = json!({
             "q": quantum,
             "view": sphere(&[]),
             "background": o.background,
@@ -214,7 +292,25 @@ impl<'a> Scene<'a> {
             "hands": hands,
             "frames": frames,
             "force2d": o.force_2d,
-        })
+        });
+        // Only when there are points, so that viewers without any keep their exact data.
+        if !self.points.is_empty() {
+            let sets: Vec<Value> = self
+                .points
+                .iter()
+                .map(|set| {
+                    let mut v = json!({ "v": coords(&set.points), "color": set.color });
+                    if let Some(normals) = &set.normals {
+                        // Unit vectors to 1e-3 (about 0.06°), as differences like the positions.
+                        let q: Vec<i64> = normals.iter().flat_map(|n| n.iter().map(|x| (x * 1000.0).round() as i64)).collect();
+                        v["n"] = pack(&q, 3).into();
+                    }
+                    v
+                })
+                .collect();
+            data["points"] = json!({ "sets": sets, "radius": o.point_radius, "lift": o.point_lift });
+        }
+        data
     }
 }
 
