@@ -6,6 +6,7 @@ use clap::{Parser, Subcommand};
 mod bench;
 mod common;
 mod fetch_ycb;
+mod observe;
 mod optimize;
 mod replay;
 mod report;
@@ -32,6 +33,9 @@ pub enum Command {
     Optimize(optimize::Args),
     /// Replay optimised grasps in MuJoCo: grasp stages, then hold tests, at each density ρ.
     Validate(validate::Args),
+    /// Ray-cast point clouds of each object from 1–3 views, fit a GPIS to each and measure
+    /// it against the true mesh (PLY clouds, observe.json, observe.html).
+    Observe(observe::Args),
     /// Write one grasp as a MuJoCo scene with keyframes pregrasp, grasp, squeeze.
     Replay(replay::Args),
     /// Write standalone MuJoCo scenes: two hands in the open pose around an object.
@@ -49,6 +53,7 @@ pub fn run(cli: Cli) -> anyhow::Result<ExitCode> {
         Command::Report(args) => report::run(args),
         Command::Optimize(args) => optimize::run(args),
         Command::Validate(args) => validate::run(args),
+        Command::Observe(args) => observe::run(args),
         Command::Replay(args) => replay::run(args),
         Command::Scene(args) => scene::run(args),
         Command::FetchYcb(args) => fetch_ycb::run(args),
