@@ -4,6 +4,7 @@ mod energy;
 mod gpis;
 mod hand;
 mod object;
+mod observe;
 mod optimize;
 mod report;
 mod run;
