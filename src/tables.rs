@@ -384,11 +384,14 @@ impl Summary {
         }
         let _ = writeln!(s, "\n## Energy and the simulator\n");
         let _ = writeln!(s, "Mean energy terms of the optimised grasps (unweighted), the energy-estimated success (E_dis < 0.01, E_pen < 0.001, E_fc < 0.5) and the simulated success.\n");
-        let terms = ["dis", "fc", "pen", "spen", "bimpen", "sep", "total"];
+        // SpringGrasp's terms only where some variant used them (0 otherwise).
+        let used = |t: &str| self.variants.iter().any(|v| v.mean_energy.get(t).is_some_and(|m| *m != 0.0));
+        let terms: Vec<&str> =
+            ["dis", "fc", "pen", "spen", "bimpen", "sep", "uncer", "spring", "total"].into_iter().filter(|t| !matches!(*t, "uncer" | "spring") || used(t)).collect();
         let _ = writeln!(
             s,
             "| method | {} | estimated | {} |",
-            terms.map(|t| format!("E_{t}")).join(" | "),
+            terms.iter().map(|t| format!("E_{t}")).collect::<Vec<_>>().join(" | "),
             self.density_headers().iter().map(|h| format!("simulated {h}")).collect::<Vec<_>>().join(" | ")
         );
         let _ = writeln!(s, "|---|{}", "---|".repeat(terms.len() + 1 + self.densities.len()));

@@ -122,6 +122,31 @@ fn optimize_left_only_records_which_hand_is_active() {
     assert!(grasps.as_array().unwrap().iter().all(|g| g["hands"] == "left"), "{grasps}");
 }
 
+/// SpringGrasp's variants from the command line: `spring` records its optimised gains,
+/// `convex` its convex E_fc, and a bad spring setting is refused naming the field.
+#[test]
+fn optimize_runs_the_springgrasp_variants() {
+    let dir = crate::common::temp_dir("cli_optimize_springgrasp");
+    let out = dir.join("spring");
+    let o = pipeline(&["optimize", "--objects", "can", "--variant", "spring", "--batch", "2", "--iters", "40", "--out", out.to_str().unwrap()]);
+    assert!(o.status.success(), "{}", text(&o));
+    let grasps = grasps_of(&out, "can");
+    for g in grasps.as_array().unwrap() {
+        assert_eq!(g["log_gains"].as_array().map(|a| a.len()), Some(8), "{g}");
+        assert!(g["energy"]["spring"].as_f64().unwrap() != 0.0, "{g}");
+    }
+    let out = dir.join("convex");
+    let o = pipeline(&["optimize", "--objects", "can", "--variant", "convex", "--batch", "1", "--iters", "20", "--out", out.to_str().unwrap()]);
+    assert!(o.status.success(), "{}", text(&o));
+    let config: serde_json::Value = serde_json::from_str(&std::fs::read_to_string(out.join("config.json")).unwrap()).unwrap();
+    assert_eq!(config["energy"]["fc_form"], "convex", "{config}");
+    let bad = dir.join("bad.json");
+    std::fs::write(&bad, r#"{"weights": {"w_spring": 1}, "spring": {"squeeze_depth": -0.01}}"#).unwrap();
+    let o = pipeline(&["optimize", "--config", bad.to_str().unwrap(), "--out", dir.join("bad").to_str().unwrap()]);
+    assert_eq!(o.status.code(), Some(2), "{}", text(&o));
+    assert!(text(&o).contains("spring.squeeze_depth"), "{}", text(&o));
+}
+
 #[test]
 fn optimize_takes_an_energy_config_and_refuses_unknown_keys() {
     let dir = crate::common::temp_dir("cli_optimize_config");
