@@ -136,6 +136,42 @@ impl Default for Penetration {
     }
 }
 
+/// SpringGrasp's convex force-closure metric, computed at the post-squeeze state from
+/// MuJoCo's hand–object contacts: a reported grasp quality, not a pass criterion (the hold
+/// tests decide success). See `Validator` in `sim.rs` for how the contacts are chosen.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct ConvexFcSettings {
+    /// Compute the metric (default true; about 1 ms per grasp against about 1 s of
+    /// simulation, see `pipeline bench validate`). Off, outcomes carry no metric and the
+    /// tables say it was not recorded.
+    pub enabled: bool,
+    /// Minimum normal push of every contact F_min, newtons (default 1). SpringGrasp's
+    /// appendix gives none; the metric is linear in it, so 1 N makes it read "newtons of
+    /// unbalanced force (+ N·m of torque) per newton of grip".
+    pub f_min: f64,
+    /// At most this many contacts enter the conic program (default 24), after merging to one
+    /// contact per hand geom; the deepest are kept. The hands have 27 collision geoms each,
+    /// and the optimised embedded-object grasps touch with 13 on average after the squeeze
+    /// (at most 23), so the cap rarely bites; it bounds the solve time (about 0.3 ms at 10
+    /// contacts, growing with them) and keeps a grasp pressing with every link from scoring
+    /// large merely for that (a set that is not in force closure scores about its unbalanced
+    /// pushes, which grow with the number of contacts).
+    pub max_contacts: usize,
+    /// The friction coefficient of the metric's cones. None (default): the sliding friction
+    /// MuJoCo applies at the contacts, the larger of the hand geoms' (1.0) and the object's
+    /// (`physics.friction[0]`): 3.0 under `gravity6`, 1.0 under `force6`. A value here
+    /// rates the same contacts as if friction were lower (SpringGrasp plans with an
+    /// assumed μ), without changing the simulation.
+    pub mu: Option<f64>,
+}
+
+impl Default for ConvexFcSettings {
+    fn default() -> Self {
+        ConvexFcSettings { enabled: true, f_min: 1.0, max_contacts: 24, mu: None }
+    }
+}
+
 /// Everything the validator needs besides the grasps and densities.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
@@ -153,6 +189,10 @@ pub struct ValidationConfig {
     pub finger_force_scale: f64,
     /// The extra force of `force6`, in units of the object's weight m·g.
     pub force_scale: f64,
+    /// The grasp-quality metric reported beside the outcome. Defaulted, so configs and
+    /// run.json files written before it existed still load.
+    #[serde(default)]
+    pub convex_fc: ConvexFcSettings,
 }
 
 impl ValidationConfig {
@@ -174,6 +214,7 @@ impl ValidationConfig {
             finger_kp_scale: kp,
             finger_force_scale: force,
             force_scale: 1.0,
+            convex_fc: ConvexFcSettings::default(),
         }
     }
 
@@ -196,6 +237,7 @@ impl ValidationConfig {
             ("finger_kp_scale", self.finger_kp_scale),
             ("finger_force_scale", self.finger_force_scale),
             ("penetration.gate", self.penetration.gate),
+            ("convex_fc.f_min", self.convex_fc.f_min),
         ];
         for (name, v) in positive {
             if !(v > 0.0 && v.is_finite()) {
@@ -211,6 +253,17 @@ impl ValidationConfig {
         for (name, v) in non_negative {
             if !(v >= 0.0 && v.is_finite()) {
                 return Err(format!("{name} must be zero or positive, got {v}"));
+            }
+        }
+        if self.convex_fc.enabled && self.convex_fc.max_contacts < 2 {
+            return Err(format!(
+                "convex_fc.max_contacts must be at least 2 (force closure needs two contacts), got {}; set convex_fc.enabled to false to skip the metric",
+                self.convex_fc.max_contacts
+            ));
+        }
+        if let Some(mu) = self.convex_fc.mu {
+            if !(mu >= 0.0 && mu.is_finite()) {
+                return Err(format!("convex_fc.mu must be zero or positive (or null for MuJoCo's contact friction), got {mu}"));
             }
         }
         if self.criteria.early_stop_factor.is_nan() || self.criteria.early_stop_factor < 1.0 {

@@ -15,6 +15,6 @@ mod outcome;
 mod sim;
 
 pub use batch::{validate_batch, validate_result, BatchProgress};
-pub use config::{ConfigError, Criteria, LoadTest, Penetration, Protocol, Stages, ValidationConfig};
-pub use outcome::{tests_csv, DensityOutcome, FailurePattern, GraspOutcome, ObjectValidation, PenetrationDepths, TestOutcome, TESTS_CSV_HEADER};
+pub use config::{ConfigError, ConvexFcSettings, Criteria, LoadTest, Penetration, Protocol, Stages, ValidationConfig};
+pub use outcome::{tests_csv, ConvexFcOutcome, DensityOutcome, FailurePattern, FcMissing, GraspOutcome, ObjectValidation, PenetrationDepths, TestOutcome, TESTS_CSV_HEADER};
 pub use sim::{poses_from_records, sides_of, GraspPoses, ValidateError, Validator, Workspace};

@@ -80,6 +80,66 @@ pub struct TestOutcome {
     pub unstable: Option<String>,
 }
 
+/// Why a density outcome has no force-closure value.
+#[derive(Debug, Clone, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case", tag = "reason", content = "detail")]
+pub enum FcMissing {
+    /// Rejected by the penetration gate: never simulated, so there is no post-squeeze state.
+    Gated,
+    /// The simulation diverged while the hand closed: no post-squeeze state to measure.
+    Diverged,
+    /// Fewer than two hand–object contacts after the squeeze: no force closure is possible
+    /// and the value (at least F_min) would say nothing more.
+    FewContacts,
+    /// The conic solver stopped without a solution; its message.
+    Solver(String),
+}
+
+impl FcMissing {
+    /// Every reason's name, in report order.
+    pub const NAMES: [&'static str; 4] = ["gated", "diverged", "few_contacts", "solver"];
+
+    /// The reason's name (one of [`FcMissing::NAMES`]).
+    pub fn name(&self) -> &'static str {
+        match self {
+            FcMissing::Gated => "gated",
+            FcMissing::Diverged => "diverged",
+            FcMissing::FewContacts => "few_contacts",
+            FcMissing::Solver(_) => "solver",
+        }
+    }
+}
+
+/// SpringGrasp's convex force-closure metric of one grasp at one density, from MuJoCo's
+/// hand–object contacts at the post-squeeze state (the state every hold test starts from):
+/// E_fc = min ‖Σ f_i‖ + ‖Σ p_i × f_i‖ over forces in the friction cones that push at least
+/// F_min (`energy::terms::convex_fc`). 0 means the contacts can hold the object in
+/// equilibrium with every contact pressing; larger is further from force closure.
+/// Independent of the optimiser's energy: it sees only where MuJoCo's contacts are.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct ConvexFcOutcome {
+    /// E_fc in N (+ N·m) at the config's F_min; values below 1e-6·F_min (the solver's
+    /// noise) are stored as 0. None when it could not be computed: `missing` says why.
+    pub value: Option<f64>,
+    /// Why `value` is None.
+    pub missing: Option<FcMissing>,
+    /// Hand–object contacts MuJoCo reported at that state.
+    pub contacts: usize,
+    /// Contacts the metric used: one per touching hand geom, capped at `max_contacts`.
+    pub used: usize,
+    /// The friction coefficient of the cones: `convex_fc.mu` of the config, or by default
+    /// the sliding friction MuJoCo applies at these contacts (the larger of the hand's and
+    /// the object's; 0 when there is no contact to read it from).
+    pub mu: f64,
+}
+
+impl ConvexFcOutcome {
+    /// No value, for `reason`.
+    pub fn missing(reason: FcMissing) -> Self {
+        ConvexFcOutcome { value: None, missing: Some(reason), contacts: 0, used: 0, mu: 0.0 }
+    }
+}
+
 /// One grasp at one density.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct DensityOutcome {
@@ -97,6 +157,10 @@ pub struct DensityOutcome {
     pub stage_contacts: usize,
     /// The hold tests (empty when the grasp was rejected by the gate or diverged in the stages).
     pub tests: Vec<TestOutcome>,
+    /// The convex force-closure metric at the post-squeeze state. None: not recorded (a
+    /// file written before the metric existed, or the metric switched off in the config).
+    #[serde(default)]
+    pub convex_fc: Option<ConvexFcOutcome>,
 }
 
 /// One grasp at every density.
@@ -134,9 +198,13 @@ pub struct ObjectValidation {
 }
 
 /// Header of [`tests_csv`].
-pub const TESTS_CSV_HEADER: &str = "object,grasp,density,test,passed,displacement_m,rotation_deg,contacts,seconds,stopped_early,unstable,grasp_success,failure,pen_hand_object_m,pen_self_m,pen_inter_hand_m";
+pub const TESTS_CSV_HEADER: &str = "object,grasp,density,test,passed,displacement_m,rotation_deg,contacts,seconds,stopped_early,unstable,grasp_success,failure,pen_hand_object_m,pen_self_m,pen_inter_hand_m,convex_fc,convex_fc_missing";
 
 /// One row per grasp × density × test (a gated or diverged grasp has one row with test `-`).
+/// The columns after `grasp_success` are per grasp × density (or per grasp), repeated on
+/// each of its tests' rows: the failure pattern, the penetration depths and the convex
+/// force-closure metric (`convex_fc`, empty when missing; `convex_fc_missing` then names
+/// the reason, or `not_recorded` when the metric was off).
 pub fn tests_csv(object: &str, outcomes: &[GraspOutcome], with_header: bool) -> String {
     use std::fmt::Write as _;
     let mut s = String::new();
@@ -148,7 +216,13 @@ pub fn tests_csv(object: &str, outcomes: &[GraspOutcome], with_header: bool) -> 
         let p = &g.penetration;
         for d in &g.densities {
             let failure = d.failure.as_ref().map(|f| f.label()).unwrap_or_default().replace(',', ";");
-            let tail = format!("{},{},{:.6},{:.6},{:.6}", d.success, failure, p.hand_object, p.self_collision, p.inter_hand);
+            let (fc, fc_missing) = match &d.convex_fc {
+                Some(ConvexFcOutcome { value: Some(v), .. }) => (format!("{v:.6}"), ""),
+                Some(ConvexFcOutcome { missing: Some(m), .. }) => (String::new(), m.name()),
+                Some(_) => (String::new(), ""),
+                None => (String::new(), "not_recorded"),
+            };
+            let tail = format!("{},{},{:.6},{:.6},{:.6},{fc},{fc_missing}", d.success, failure, p.hand_object, p.self_collision, p.inter_hand);
             if d.tests.is_empty() {
                 let _ = writeln!(s, "{object},{},{},-,false,,,,,,,{tail}", g.index, d.density);
             }

@@ -11,7 +11,8 @@ use mujoco_rs::wrappers::mj_model::MjtObjBase;
 use nalgebra::{UnitQuaternion, Vector3};
 
 use super::config::{LoadTest, ValidationConfig};
-use super::outcome::{DensityOutcome, FailurePattern, GraspOutcome, PenetrationDepths, TestOutcome};
+use super::outcome::{ConvexFcOutcome, DensityOutcome, FailurePattern, FcMissing, GraspOutcome, PenetrationDepths, TestOutcome};
+use crate::energy::terms::convex_fc::{convex_force_closure, ConvexFcParams};
 use crate::energy::Active;
 use crate::hand::{HandPose, Side, NUM_JOINTS};
 use crate::object::Mesh;
@@ -80,12 +81,37 @@ pub struct Validator {
     gravity: f64,
 }
 
-/// One worker's simulation state: an MjData per density and the buffer of the saved
-/// post-squeeze state.
+/// One worker's simulation state: an MjData per density, the buffer of the saved
+/// post-squeeze state and the force-closure metric's buffers.
 pub struct Workspace<'v> {
     data: Vec<MjData<&'v MjModel>>,
     saved: Vec<f64>,
+    fc: FcScratch,
 }
+
+/// The force-closure metric's buffers, reused across grasps, and its time spent.
+#[derive(Default)]
+struct FcScratch {
+    /// (hand geom, contact distance, contact index) of every hand–object contact.
+    pick: Vec<(usize, f64, usize)>,
+    p: Vec<Vector3<f64>>,
+    n: Vec<Vector3<f64>>,
+    solves: usize,
+    seconds: f64,
+}
+
+impl Workspace<'_> {
+    /// Conic solves of the force-closure metric done with this workspace and their
+    /// wall-clock seconds (contact collection included): for `pipeline bench validate`;
+    /// never part of an outcome.
+    pub fn convex_fc_timing(&self) -> (usize, f64) {
+        (self.fc.solves, self.fc.seconds)
+    }
+}
+
+/// Metric values below this many F_min are the conic solver's noise (its tolerances are
+/// 1e-10), stored as exactly 0 so that grasps in force closure tie in the tables.
+const FC_ZERO: f64 = 1e-6;
 
 const STATE: u32 = MjtState::mjSTATE_INTEGRATION as u32;
 
@@ -182,24 +208,13 @@ impl Validator {
     /// Simulation state for one worker.
     pub fn workspace(&self) -> Workspace<'_> {
         let state_size = self.models[0].model.state_size(STATE);
-        Workspace { data: self.models.iter().map(|m| MjData::new(&m.model)).collect(), saved: vec![0.0; state_size] }
+        Workspace { data: self.models.iter().map(|m| MjData::new(&m.model)).collect(), saved: vec![0.0; state_size], fc: FcScratch::default() }
     }
 
     /// Validates one grasp at every density. Never panics on bad physics: a divergence is a
     /// failure with a reason.
     pub fn validate(&self, grasp: &GraspPoses, ws: &mut Workspace) -> Result<GraspOutcome, ValidateError> {
-        if grasp.hands.len() != self.sides.len() {
-            return Err(ValidateError::BadGrasp {
-                index: grasp.index,
-                message: format!("{} hand poses for a validator of {} hands", grasp.hands.len(), self.sides.len()),
-            });
-        }
-        let finite = grasp.hands.iter().all(|h| {
-            h.translation.iter().chain(h.rot6d.iter()).chain(h.joints.iter()).all(|v| v.is_finite())
-        });
-        if !finite {
-            return Err(ValidateError::BadGrasp { index: grasp.index, message: "a hand pose holds NaN or infinity".into() });
-        }
+        self.check_grasp(grasp)?;
         let joints: Vec<[f64; NUM_JOINTS]> = grasp.hands.iter().map(|h| h.joints).collect();
         let penetration = self.penetration(grasp, &joints, &mut ws.data[0]);
         let gated = penetration.hand_object > self.config.penetration.gate;
@@ -214,13 +229,31 @@ impl Validator {
                     stage_displacement: 0.0,
                     stage_contacts: penetration.contacts,
                     tests: Vec::new(),
+                    convex_fc: self.config.convex_fc.enabled.then(|| ConvexFcOutcome::missing(FcMissing::Gated)),
                 }
             } else {
-                self.simulate(grasp, &joints, dm, &penetration, &mut ws.data[k], &mut ws.saved)
+                self.simulate(grasp, &joints, dm, &penetration, &mut ws.data[k], &mut ws.saved, &mut ws.fc)
             };
             densities.push(outcome);
         }
         Ok(GraspOutcome { index: grasp.index, penetration, gated, densities })
+    }
+
+    /// A grasp this validator can simulate: one pose per hand, all finite.
+    fn check_grasp(&self, grasp: &GraspPoses) -> Result<(), ValidateError> {
+        if grasp.hands.len() != self.sides.len() {
+            return Err(ValidateError::BadGrasp {
+                index: grasp.index,
+                message: format!("{} hand poses for a validator of {} hands", grasp.hands.len(), self.sides.len()),
+            });
+        }
+        let finite = grasp.hands.iter().all(|h| {
+            h.translation.iter().chain(h.rot6d.iter()).chain(h.joints.iter()).all(|v| v.is_finite())
+        });
+        if !finite {
+            return Err(ValidateError::BadGrasp { index: grasp.index, message: "a hand pose holds NaN or infinity".into() });
+        }
+        Ok(())
     }
 
     /// Puts the scene at the start of a simulation: fresh reset, wrists at the grasp poses,
@@ -268,32 +301,15 @@ impl Validator {
         p
     }
 
-    /// The grasp stages and hold tests at one density.
-    fn simulate(
-        &self,
-        grasp: &GraspPoses,
-        joints: &[[f64; NUM_JOINTS]],
-        dm: &DensityModel,
-        penetration: &PenetrationDepths,
-        data: &mut MjData<&MjModel>,
-        saved: &mut [f64],
-    ) -> DensityOutcome {
+    /// The stages without load, from a fresh start: the fingers close from pregrasp to the
+    /// grasp, then to squeeze. Err: why the simulation diverged.
+    fn close_hand(&self, grasp: &GraspPoses, joints: &[[f64; NUM_JOINTS]], data: &mut MjData<&MjModel>) -> Result<(), String> {
         let cfg = &self.config;
         let scaled = |s: f64| -> Vec<[f64; NUM_JOINTS]> { joints.iter().map(|js| js.map(|q| q * s)).collect() };
         let pregrasp = scaled(cfg.stages.pregrasp_scale);
         let squeeze = scaled(cfg.stages.squeeze_scale);
-        let mut out = DensityOutcome {
-            density: dm.density,
-            mass: dm.body_mass[self.object_body],
-            success: false,
-            failure: None,
-            stage_displacement: 0.0,
-            stage_contacts: 0,
-            tests: Vec::new(),
-        };
         self.place(grasp, &pregrasp, data);
         let dt = cfg.physics.timestep;
-        // Stages without load: the fingers close from pregrasp to grasp, then to squeeze.
         let mut target = pregrasp.clone();
         for (from, to, seconds) in [(&pregrasp[..], joints, cfg.stages.grasp_seconds), (joints, &squeeze[..], cfg.stages.squeeze_seconds)] {
             let steps = (seconds / dt).round() as usize;
@@ -305,15 +321,68 @@ impl Validator {
                 self.layout.write_targets(&target, data.ctrl_mut());
                 data.step();
                 if let Some(reason) = self.diverged(data) {
-                    out.failure = Some(FailurePattern::Unstable(format!("closing the hand: {reason}")));
-                    return out;
+                    return Err(reason);
                 }
             }
         }
+        Ok(())
+    }
+
+    /// The contacts the force-closure metric of `validate` uses for `grasp` at density
+    /// `k` (in [`Validator::densities`] order): positions relative to the object's centre
+    /// of mass and the object's outward normals at the post-squeeze state, world axes.
+    /// None when the simulation diverged closing the hand. For inspection and tests: it
+    /// replays the stages, so it costs about a tenth of a grasp's validation.
+    pub fn convex_fc_contacts(&self, grasp: &GraspPoses, k: usize, ws: &mut Workspace) -> Result<Option<(Vec<Vector3<f64>>, Vec<Vector3<f64>>)>, ValidateError> {
+        self.check_grasp(grasp)?;
+        if k >= self.models.len() {
+            return Err(ValidateError::BadGrasp { index: grasp.index, message: format!("density index {k} for a validator of {} densities", self.models.len()) });
+        }
+        let joints: Vec<[f64; NUM_JOINTS]> = grasp.hands.iter().map(|h| h.joints).collect();
+        let data = &mut ws.data[k];
+        if self.close_hand(grasp, &joints, data).is_err() {
+            return Ok(None);
+        }
+        self.convex_fc_contact_set(data, &mut ws.fc);
+        Ok(Some((ws.fc.p.clone(), ws.fc.n.clone())))
+    }
+
+    /// The grasp stages and hold tests at one density.
+    fn simulate(
+        &self,
+        grasp: &GraspPoses,
+        joints: &[[f64; NUM_JOINTS]],
+        dm: &DensityModel,
+        penetration: &PenetrationDepths,
+        data: &mut MjData<&MjModel>,
+        saved: &mut [f64],
+        fc: &mut FcScratch,
+    ) -> DensityOutcome {
+        let cfg = &self.config;
+        let mut out = DensityOutcome {
+            density: dm.density,
+            mass: dm.body_mass[self.object_body],
+            success: false,
+            failure: None,
+            stage_displacement: 0.0,
+            stage_contacts: 0,
+            tests: Vec::new(),
+            convex_fc: self.config.convex_fc.enabled.then(|| ConvexFcOutcome::missing(FcMissing::Diverged)),
+        };
+        if let Err(reason) = self.close_hand(grasp, joints, data) {
+            out.failure = Some(FailurePattern::Unstable(format!("closing the hand: {reason}")));
+            return out;
+        }
+        let dt = cfg.physics.timestep;
         let (disp, _) = self.object_motion(data);
         out.stage_displacement = disp;
         out.stage_contacts = self.hand_object_contacts(data);
         data.read_state_into(STATE, saved);
+        if self.config.convex_fc.enabled {
+            // After the state is saved: the metric's forward pass changes nothing the hold
+            // tests see, each restores the saved state first.
+            out.convex_fc = Some(self.convex_fc(data, fc));
+        }
 
         let hold_steps = (cfg.stages.hold_seconds / dt).round().max(1.0) as usize;
         let lost = cfg.criteria.max_displacement * cfg.criteria.early_stop_factor;
@@ -361,6 +430,79 @@ impl Validator {
             out.failure = Some(self.blame(&out, penetration));
         }
         out
+    }
+
+    /// The convex force-closure metric at the current (post-squeeze) state, from MuJoCo's
+    /// hand–object contacts: positions relative to the object's centre of mass, normals the
+    /// object's outward ones. MuJoCo's contact normal (`frame[0..3]`) points from
+    /// `geom[0]` to `geom[1]`, so it is outward when the object is `geom[0]` and is flipped
+    /// otherwise.
+    ///
+    /// The contact set, deterministic: one contact per hand geom, its deepest (MuJoCo makes
+    /// one contact per hand geom × convex piece, so a link across a seam of the
+    /// decomposition would otherwise count twice, at nearly the same point); then at most
+    /// `max_contacts` of them, the deepest (ties by geom id), in geom order.
+    fn convex_fc(&self, data: &mut MjData<&MjModel>, fc: &mut FcScratch) -> ConvexFcOutcome {
+        let t0 = std::time::Instant::now();
+        let settings = &self.config.convex_fc;
+        let (contacts, mu) = self.convex_fc_contact_set(data, fc);
+        let used = fc.p.len();
+        let mut out = ConvexFcOutcome { value: None, missing: None, contacts, used, mu };
+        if used < 2 {
+            out.missing = Some(FcMissing::FewContacts);
+            return out;
+        }
+        match convex_force_closure(&fc.p, &fc.n, &ConvexFcParams { mu, f_min: settings.f_min }) {
+            Ok(r) => out.value = Some(if r.value < FC_ZERO * settings.f_min { 0.0 } else { r.value }),
+            Err(e) => out.missing = Some(FcMissing::Solver(e.to_string())),
+        }
+        fc.solves += 1;
+        fc.seconds += t0.elapsed().as_secs_f64();
+        out
+    }
+
+    /// Fills `fc.p`, `fc.n` with the metric's contact set at the current state (see
+    /// [`Validator::convex_fc`]); returns MuJoCo's hand–object contact count and the μ
+    /// of the cones.
+    fn convex_fc_contact_set(&self, data: &mut MjData<&MjModel>, fc: &mut FcScratch) -> (usize, f64) {
+        let settings = &self.config.convex_fc;
+        // Contacts and centre of mass at exactly the saved state (a step leaves the ones of
+        // its start).
+        data.forward();
+        fc.pick.clear();
+        for (i, c) in data.contact().iter().enumerate() {
+            let hand_geom = match (self.owner[c.geom[0] as usize], self.owner[c.geom[1] as usize]) {
+                (Owner::Object, Owner::Hand(_)) => c.geom[1],
+                (Owner::Hand(_), Owner::Object) => c.geom[0],
+                _ => continue,
+            };
+            fc.pick.push((hand_geom as usize, c.dist, i));
+        }
+        let contacts = fc.pick.len();
+        fc.pick.sort_by(|a, b| a.0.cmp(&b.0).then(a.1.total_cmp(&b.1)).then(a.2.cmp(&b.2)));
+        fc.pick.dedup_by_key(|e| e.0);
+        if fc.pick.len() > settings.max_contacts {
+            fc.pick.sort_by(|a, b| a.1.total_cmp(&b.1).then(a.0.cmp(&b.0)));
+            fc.pick.truncate(settings.max_contacts);
+            fc.pick.sort_by_key(|e| e.0);
+        }
+        let all = data.contact();
+        let com = Vector3::from(data.xipos()[self.object_body]);
+        fc.p.clear();
+        fc.n.clear();
+        let mut mu = f64::INFINITY;
+        for &(_, _, i) in &fc.pick {
+            let c = &all[i];
+            let normal = Vector3::new(c.frame[0], c.frame[1], c.frame[2]);
+            let outward = if self.owner[c.geom[0] as usize] == Owner::Object { normal } else { -normal };
+            fc.p.push(Vector3::from(c.pos) - com);
+            fc.n.push(outward);
+            mu = mu.min(c.friction[0]);
+        }
+        if let Some(fixed) = settings.mu {
+            mu = fixed;
+        }
+        (contacts, if mu.is_finite() { mu } else { 0.0 })
     }
 
     /// The failure pattern of a failed density outcome, in the documented order.

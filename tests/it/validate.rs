@@ -4,7 +4,8 @@ use dualgrasp::hand::{HandPose, Side, OPEN_POSE};
 use dualgrasp::object::{decompose, Mesh, ObjectInput, PreparedMesh, Scaling, Units};
 use dualgrasp::optimize::{optimize_variant, OptimizeSettings};
 use dualgrasp::validate::{
-    poses_from_records, validate_batch, FailurePattern, GraspPoses, Protocol, ValidationConfig, Validator,
+    poses_from_records, tests_csv, validate_batch, FailurePattern, FcMissing, GraspPoses, ObjectValidation, Protocol, ValidationConfig,
+    Validator,
 };
 use nalgebra::Vector3;
 
@@ -62,6 +63,78 @@ fn hands_far_from_the_object_fail_with_no_contact() {
         let down = d.tests.iter().find(|t| t.test == "-z").unwrap();
         assert!(down.stopped_early && down.displacement > 0.05, "{down:?}");
     }
+}
+
+#[test]
+fn the_force_closure_metric_is_zero_for_the_clamped_box_and_missing_or_large_when_one_palm_or_no_hand_touches() {
+    let v = validator(&[100.0], Protocol::Gravity6);
+    let mut ws = v.workspace();
+    let clamped = clamp(0.002, 0.0);
+    let out = v.validate(&clamped, &mut ws).unwrap();
+    let fc = out.densities[0].convex_fc.clone().expect("the metric is recorded");
+    eprintln!("clamped box: {fc:?}");
+    assert!(fc.used >= 2 && fc.used <= fc.contacts, "{fc:?}");
+    assert_eq!(fc.mu, 3.0, "the friction MuJoCo applies: the larger of the hand's 1 and the object's 3");
+    assert_eq!(fc.value, Some(0.0), "two palms pressing opposite faces are in force closure: {fc:?}");
+
+    // The contact set: one per hand geom, on both ±y faces, normals the box's outward ones
+    // (a convex body around its centre of mass: p · n > 0 at every surface point).
+    let (p, n) = v.convex_fc_contacts(&clamped, 0, &mut ws).unwrap().expect("no divergence");
+    assert_eq!(p.len(), fc.used);
+    for (p, n) in p.iter().zip(&n) {
+        assert!((n.norm() - 1.0).abs() < 1e-9 && p.dot(n) > 0.0, "inward normal {n:?} at {p:?}");
+    }
+    assert!(n.iter().any(|n| n.y > 0.9) && n.iter().any(|n| n.y < -0.9), "both palms' faces: {n:?}");
+    // The +y face alone cannot balance its pushes: at least F_min of net force per contact.
+    let one_side: Vec<usize> = (0..n.len()).filter(|&i| n[i].y > 0.9).collect();
+    let params = dualgrasp::energy::terms::convex_fc::ConvexFcParams { mu: 3.0, f_min: 1.0 };
+    let sub = |v: &[Vector3<f64>]| one_side.iter().map(|&i| v[i]).collect::<Vec<_>>();
+    let e = dualgrasp::energy::terms::convex_fc::convex_force_closure(&sub(&p), &sub(&n), &params).unwrap();
+    assert!(e.value > 0.9 * one_side.len() as f64, "one face: E_fc {} for {} contacts", e.value, one_side.len());
+
+    // One palm pressing, the other hand far off: one-sided, so large, or no contact left.
+    let mut one_palm = clamped.clone();
+    one_palm.hands[0] = clamp(0.0, 0.25).hands[0];
+    let fc = v.validate(&one_palm, &mut ws).unwrap().densities[0].convex_fc.clone().unwrap();
+    eprintln!("one palm: {fc:?}");
+    match fc.value {
+        Some(e) => assert!(e >= 0.5, "one-sided contacts scored {e}: {fc:?}"),
+        None => assert_eq!(fc.missing, Some(FcMissing::FewContacts), "{fc:?}"),
+    }
+
+    // No hand near the object: no contact, no value, and the reason says so.
+    let far = v.validate(&clamp(0.0, 0.25), &mut ws).unwrap();
+    let fc = far.densities[0].convex_fc.clone().unwrap();
+    assert_eq!((fc.value, fc.missing.clone(), fc.contacts), (None, Some(FcMissing::FewContacts), 0), "{fc:?}");
+
+    // Gated grasps were never simulated, and say so.
+    let gated = v.validate(&clamp(0.02, 0.0), &mut ws).unwrap();
+    assert_eq!(gated.densities[0].convex_fc.as_ref().unwrap().missing, Some(FcMissing::Gated));
+}
+
+#[test]
+fn a_validation_file_written_before_the_metric_still_loads_and_says_it_is_not_recorded() {
+    let v = validator(&[100.0], Protocol::Gravity6);
+    let grasps = vec![v.validate(&clamp(0.002, 0.0), &mut v.workspace()).unwrap()];
+    let file = ObjectValidation { object: "box".into(), densities: v.densities(), masses: v.masses(), tests: vec![], grasps, seconds: 1.0 };
+    let mut json = serde_json::to_value(&file).unwrap();
+    assert!(json["grasps"][0]["densities"][0]["convex_fc"]["value"].is_number(), "{json}");
+    // An older file: no `convex_fc` anywhere, and no such key in its validation config.
+    for d in json["grasps"][0]["densities"].as_array_mut().unwrap() {
+        d.as_object_mut().unwrap().remove("convex_fc");
+    }
+    let old: ObjectValidation = serde_json::from_value(json).expect("an old validation.json still parses");
+    assert!(old.grasps[0].densities[0].convex_fc.is_none());
+    let csv = tests_csv("box", &old.grasps, true);
+    assert!(csv.lines().next().unwrap().ends_with(",convex_fc,convex_fc_missing"), "{csv}");
+    assert!(csv.lines().skip(1).all(|l| l.ends_with(",,not_recorded")), "{csv}");
+    let new_csv = tests_csv("box", &file.grasps, false);
+    assert!(new_csv.lines().all(|l| l.ends_with(",0.000000,")), "{new_csv}");
+
+    let mut cfg = serde_json::to_value(ValidationConfig::default()).unwrap();
+    cfg.as_object_mut().unwrap().remove("convex_fc");
+    let cfg: ValidationConfig = serde_json::from_value(cfg).expect("an old validation config still parses");
+    assert_eq!(cfg, ValidationConfig::default());
 }
 
 #[test]
@@ -134,6 +207,9 @@ fn success_does_not_rise_with_density_and_outcomes_do_not_depend_on_threads() {
     assert_eq!(one, two, "1 and 2 threads give identical outcomes");
     let again = validate_batch(&v, &grasps, 2, None).unwrap();
     assert_eq!(two, again, "a repeated run gives identical outcomes");
+    // The comparisons above include the force-closure metric: make sure there is one.
+    let measured = two.iter().flat_map(|g| &g.densities).filter(|d| d.convex_fc.as_ref().is_some_and(|f| f.value.is_some())).count();
+    assert!(measured > 0, "no grasp got a force-closure value: {two:#?}");
     let counts: Vec<usize> = (0..densities.len()).map(|k| two.iter().filter(|g| g.densities[k].success).count()).collect();
     eprintln!("successes per density {densities:?}: {counts:?}");
     assert!(counts.windows(2).all(|w| w[0] >= w[1]), "success count rose with density: {counts:?}");
