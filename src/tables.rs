@@ -1,10 +1,12 @@
 //! The tables of a run, built from its stored per-grasp results only (so `pipeline report`
 //! rebuilds them byte for byte): success per variant × density (the BimanGrasp paper's
-//! table), per object, per penetration-depth gate, failure patterns, and the energy next to
-//! the simulator. Wall-clock figures are left out, so the same seed gives the same tables.
+//! table), per object, per penetration-depth gate, failure patterns, the simulator's
+//! grasp quality (convex force closure) against its outcome, and the energy next to the
+//! simulator. Wall-clock figures are left out, so the same seed gives the same tables.
 //!
 //! `summary.json` is [`Summary`] serialised (schema version [`SCHEMA`]; 2 added `key`,
-//! `seen`, `partial` and the views table); `summary.csv` is
+//! `seen`, `partial` and the views table; 3 added `quality` per variant and density and
+//! `quality_settings`, both defaulted so schema-2 files still load); `summary.csv` is
 //! the same numbers in long form, one row per figure (see [`Summary::to_csv`]).
 use std::collections::BTreeMap;
 use std::fmt::Write as _;
@@ -15,10 +17,10 @@ use crate::energy::{EnergyBreakdown, Variant};
 use crate::estimate::{Estimate, EstimateThresholds};
 use crate::experiment::{CellState, RunDir, RunSpec, Seen};
 use crate::optimize::OptimizeResult;
-use crate::validate::{FailurePattern, ObjectValidation};
+use crate::validate::{FailurePattern, FcMissing, ObjectValidation, ValidationConfig};
 
 /// Version of the `summary.json` layout.
-pub const SCHEMA: u32 = 2;
+pub const SCHEMA: u32 = 3;
 
 /// A count out of a total.
 #[derive(Debug, Clone, Copy, Default, PartialEq, Serialize, Deserialize)]
@@ -76,6 +78,96 @@ pub struct GateRow {
     pub success: Vec<Rate>,
 }
 
+/// Mean and median of some grasps' metric values (None when there are none).
+#[derive(Debug, Clone, Copy, Default, PartialEq, Serialize, Deserialize)]
+pub struct Spread {
+    pub count: usize,
+    pub mean: Option<f64>,
+    pub median: Option<f64>,
+}
+
+impl Spread {
+    /// Of `values`, sorted in place (the median needs them in order).
+    fn of(values: &mut [f64]) -> Self {
+        values.sort_by(f64::total_cmp);
+        Spread { count: values.len(), mean: mean(values), median: median(values) }
+    }
+
+    fn cell(&self) -> String {
+        match (self.mean, self.median) {
+            (Some(m), Some(q)) => format!("{m:.3} / {q:.3} ({})", self.count),
+            _ => "–".into(),
+        }
+    }
+}
+
+fn mean(values: &[f64]) -> Option<f64> {
+    (!values.is_empty()).then(|| values.iter().sum::<f64>() / values.len() as f64)
+}
+
+/// The median of sorted `values`: the middle one, or the mean of the two middle ones.
+fn median(sorted: &[f64]) -> Option<f64> {
+    let n = sorted.len();
+    match n {
+        0 => None,
+        _ if n % 2 == 1 => Some(sorted[n / 2]),
+        _ => Some(0.5 * (sorted[n / 2 - 1] + sorted[n / 2])),
+    }
+}
+
+/// Does the simulator's grasp quality predict its outcome? The convex force-closure metric
+/// E_fc of every grasp at one density (from MuJoCo's contacts after the squeeze, see
+/// `validate::ConvexFcOutcome`), split by the outcome and by the metric's median.
+#[derive(Debug, Clone, Default, PartialEq, Serialize, Deserialize)]
+pub struct QualityRow {
+    /// Grasps with a value.
+    pub measured: usize,
+    /// Grasps whose outcome holds no record of the metric: validated before it existed,
+    /// or with `convex_fc.enabled` off.
+    pub not_recorded: usize,
+    /// Grasps with a record but no value, by reason ([`FcMissing::NAMES`]).
+    pub missing: BTreeMap<String, usize>,
+    /// E_fc of the measured grasps that held at this density.
+    pub held: Spread,
+    /// E_fc of the measured grasps that failed.
+    pub failed: Spread,
+    /// The median E_fc of all measured grasps: the split of `lower` and `upper`.
+    pub median: Option<f64>,
+    /// Success among the measured grasps with E_fc at most the median. Grasps in force
+    /// closure all score 0, so ties at the median all fall here.
+    pub lower: Rate,
+    /// Success among the measured grasps with E_fc above the median.
+    pub upper: Rate,
+}
+
+impl QualityRow {
+    /// From (E_fc, held) of the measured grasps, in a fixed order.
+    fn of(values: &[(f64, bool)], not_recorded: usize, missing: BTreeMap<String, usize>) -> Self {
+        let pick = |held: bool| -> Vec<f64> { values.iter().filter(|v| v.1 == held).map(|v| v.0).collect() };
+        let mut all: Vec<f64> = values.iter().map(|v| v.0).collect();
+        all.sort_by(f64::total_cmp);
+        let median = median(&all);
+        let (mut lower, mut upper) = (Rate::default(), Rate::default());
+        if let Some(m) = median {
+            for &(v, held) in values {
+                let r = if v <= m { &mut lower } else { &mut upper };
+                r.total += 1;
+                r.count += held as usize;
+            }
+        }
+        QualityRow {
+            measured: values.len(),
+            not_recorded,
+            missing,
+            held: Spread::of(&mut pick(true)),
+            failed: Spread::of(&mut pick(false)),
+            median,
+            lower,
+            upper,
+        }
+    }
+}
+
 /// Everything about one variant.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct VariantSummary {
@@ -99,6 +191,10 @@ pub struct VariantSummary {
     pub failures: Vec<BTreeMap<String, usize>>,
     /// Failed grasps that still passed some of the hold tests, per density.
     pub partial: Vec<Rate>,
+    /// The convex force-closure metric against the outcome, per density (empty without
+    /// validation; absent from schema-2 files).
+    #[serde(default)]
+    pub quality: Vec<QualityRow>,
     /// Mean of each energy term over the grasps (names of [`EnergyBreakdown::NAMES`]).
     pub mean_energy: BTreeMap<String, f64>,
     /// Energy-estimated success over the grasps.
@@ -114,6 +210,9 @@ pub struct Summary {
     pub settings: String,
     pub densities: Vec<f64>,
     pub validated: bool,
+    /// How the grasp-quality metric was computed (F_min, μ, contact cap), one line.
+    #[serde(default)]
+    pub quality_settings: String,
     pub variants: Vec<VariantSummary>,
     /// Objects that failed, with the reason (`variant/object: reason`).
     pub failed: Vec<String>,
@@ -192,10 +291,16 @@ pub fn summarise(spec: &RunSpec, data: &[VariantData], pending: Vec<String>) -> 
             gates: thresholds.iter().map(|&t| GateRow { threshold: t, success: vec![Rate::default(); if spec.validate { nd } else { 0 }] }).collect(),
             failures: vec![BTreeMap::new(); if spec.validate { nd } else { 0 }],
             partial: vec![Rate::default(); if spec.validate { nd } else { 0 }],
+            quality: Vec::new(),
             mean_energy: BTreeMap::new(),
             estimated: Rate::default(),
         };
         let mut energy_sum = [0.0; EnergyBreakdown::NAMES.len()];
+        // Per density: (E_fc, held) of the measured grasps, the unrecorded count, and the
+        // missing values by reason; in object then grasp order, so the sums are reproducible.
+        let mut fc_values: Vec<Vec<(f64, bool)>> = vec![Vec::new(); nd];
+        let mut fc_unrecorded = vec![0usize; nd];
+        let mut fc_missing: Vec<BTreeMap<String, usize>> = vec![BTreeMap::new(); nd];
         for (name, cell) in &vd.objects {
             let (opt, val) = match cell {
                 Ok(c) => c,
@@ -237,10 +342,21 @@ pub fn summarise(spec: &RunSpec, data: &[VariantData], pending: Vec<String>) -> 
                         }
                         s.partial[k].total += 1;
                         s.partial[k].count += (!d.success && d.tests.iter().any(|t| t.passed)) as usize;
+                        match &d.convex_fc {
+                            None => fc_unrecorded[k] += 1,
+                            Some(fc) => match (fc.value, &fc.missing) {
+                                (Some(v), _) => fc_values[k].push((v, d.success)),
+                                (None, Some(m)) => *fc_missing[k].entry(m.name().to_string()).or_default() += 1,
+                                (None, None) => fc_unrecorded[k] += 1,
+                            },
+                        }
                     }
                 }
             }
             s.objects.push(ObjectRow { object: name.clone(), status: "ok".into(), grasps: opt.grasps.len(), success, estimated });
+        }
+        if spec.validate {
+            s.quality = (0..nd).map(|k| QualityRow::of(&fc_values[k], fc_unrecorded[k], std::mem::take(&mut fc_missing[k]))).collect();
         }
         for (name, sum) in EnergyBreakdown::NAMES.iter().zip(energy_sum) {
             s.mean_energy.insert(name.to_string(), if s.grasps > 0 { sum / s.grasps as f64 } else { 0.0 });
@@ -268,7 +384,39 @@ pub fn summarise(spec: &RunSpec, data: &[VariantData], pending: Vec<String>) -> 
             ", not validated".into()
         }
     );
-    Summary { schema: SCHEMA, program: spec.program.clone(), settings, densities: spec.densities.clone(), validated: spec.validate, variants, failed, pending }
+    let recorded = variants.iter().flat_map(|v| &v.quality).any(|q| q.measured > 0 || !q.missing.is_empty());
+    let quality_settings = match (spec.validate, recorded) {
+        (false, _) => String::new(),
+        (true, false) => "not recorded".into(),
+        (true, true) => quality_settings(&spec.validation),
+    };
+    Summary {
+        schema: SCHEMA,
+        program: spec.program.clone(),
+        settings,
+        densities: spec.densities.clone(),
+        validated: spec.validate,
+        quality_settings,
+        variants,
+        failed,
+        pending,
+    }
+}
+
+/// The metric's settings in words, for the tables.
+fn quality_settings(v: &ValidationConfig) -> String {
+    let c = &v.convex_fc;
+    if !c.enabled {
+        return "off in this run's validation config (convex_fc.enabled false)".into();
+    }
+    let mu = match c.mu {
+        Some(mu) => format!("μ = {mu} (set in the config; the simulation used its own friction)"),
+        None => format!(
+            "μ = the sliding friction MuJoCo applies at the contacts (the larger of the hand geoms' 1 and the object's {})",
+            v.physics.friction[0]
+        ),
+    };
+    format!("F_min = {} N, {mu}, one contact per hand geom, at most {} contacts", c.f_min, c.max_contacts)
 }
 
 impl Summary {
@@ -328,6 +476,43 @@ impl Summary {
         s
     }
 
+    /// Does the simulator's grasp quality predict its outcome: E_fc of held against failed
+    /// grasps, and success below and above the median E_fc, per variant × density.
+    pub fn quality_table(&self) -> String {
+        let mut s = String::new();
+        let _ = writeln!(s, "\n## Grasp quality: convex force closure in the simulator\n");
+        let _ = writeln!(
+            s,
+            "SpringGrasp's convex force-closure metric E_fc = min ‖Σ f‖ + ‖Σ p × f‖ over contact forces in the friction cones that each push at least F_min, from MuJoCo's hand–object contacts after the squeeze (the state the hold tests start from), independent of the optimiser's energy. 0: the contacts can balance their own pushes; larger is further from force closure. Cells: mean / median E_fc (grasps); success of the grasps at or below the median E_fc of that row against those above it; grasps without a value (gated by penetration / diverged / fewer than 2 contacts / solver failed).\n"
+        );
+        let recorded = self.variants.iter().flat_map(|v| &v.quality).any(|q| q.measured > 0 || !q.missing.is_empty());
+        if !recorded {
+            let _ = writeln!(s, "**Not recorded**: this run's grasps were validated before the metric existed (or with it off); validate them again (`pipeline validate`, or a new `pipeline run`) to get it.");
+            return s;
+        }
+        let _ = writeln!(s, "Settings: {}.\n", self.quality_settings);
+        let _ = writeln!(s, "| method | ρ | E_fc held | E_fc failed | median E_fc | success, E_fc ≤ median | success, E_fc > median | no value | not recorded |");
+        let _ = writeln!(s, "|---|---|---|---|---|---|---|---|---|");
+        for v in &self.variants {
+            for (q, d) in v.quality.iter().zip(&self.densities) {
+                let median = q.median.map(|m| format!("{m:.3}")).unwrap_or_else(|| "–".into());
+                let missing: Vec<String> = FcMissing::NAMES.iter().map(|n| q.missing.get(*n).copied().unwrap_or(0).to_string()).collect();
+                let _ = writeln!(
+                    s,
+                    "| {} | {d} | {} | {} | {median} | {} | {} | {} | {} |",
+                    v.key,
+                    q.held.cell(),
+                    q.failed.cell(),
+                    q.lower.cell(),
+                    q.upper.cell(),
+                    missing.join(" / "),
+                    q.not_recorded
+                );
+            }
+        }
+        s
+    }
+
     /// `summary.md`.
     pub fn to_markdown(&self) -> String {
         let mut s = String::new();
@@ -378,6 +563,7 @@ impl Summary {
                 let _ = writeln!(s, "| {} | {} | {} |", v.key, cells.join(" | "), partial.join(" / "));
             }
             s.push_str(&self.views_table());
+            s.push_str(&self.quality_table());
         }
         let _ = writeln!(s, "\n## Energy and the simulator\n");
         let _ = writeln!(s, "Mean energy terms of the optimised grasps (unweighted), the energy-estimated success (E_dis < 0.01, E_pen < 0.001, E_fc < 0.5) and the simulated success.\n");
@@ -416,8 +602,11 @@ impl Summary {
     /// one row per figure; `variant` is the run folder's key (`baseline`, or
     /// `baseline-3views` when planned on 3 observed views). Sections: `success` (object
     /// `*` = all), `object_success`, `gate`, `failure` (metric = pattern), `partial`
-    /// (failed grasps that held in some tests), `energy` (metric = term, value = mean),
-    /// `estimated`.
+    /// (failed grasps that held in some tests), `quality` (the convex force-closure metric:
+    /// `measured`, `not_recorded` and `missing_<reason>` counts, `held_mean`,
+    /// `held_median`, `failed_mean`, `failed_median`, `median` values, only where they
+    /// exist, and `lower_success_pct` / `upper_success_pct` with their counts), `energy`
+    /// (metric = term, value = mean), `estimated`.
     pub fn to_csv(&self) -> String {
         let mut s = String::from("section,variant,object,density,threshold,metric,count,total,value\n");
         let mut row = |sec: &str, v: &str, o: &str, d: Option<f64>, t: Option<f64>, m: &str, r: Option<Rate>, value: f64| {
@@ -452,6 +641,28 @@ impl Summary {
                     let n = f.get(p).copied().unwrap_or(0);
                     row("failure", &v.key, "*", Some(self.densities[k]), None, p, None, n as f64);
                 }
+            }
+            for (k, q) in v.quality.iter().enumerate() {
+                let d = Some(self.densities[k]);
+                row("quality", &v.key, "*", d, None, "measured", None, q.measured as f64);
+                row("quality", &v.key, "*", d, None, "not_recorded", None, q.not_recorded as f64);
+                for name in FcMissing::NAMES {
+                    row("quality", &v.key, "*", d, None, &format!("missing_{name}"), None, q.missing.get(name).copied().unwrap_or(0) as f64);
+                }
+                let values = [
+                    ("held_mean", q.held.mean),
+                    ("held_median", q.held.median),
+                    ("failed_mean", q.failed.mean),
+                    ("failed_median", q.failed.median),
+                    ("median", q.median),
+                ];
+                for (name, value) in values {
+                    if let Some(x) = value {
+                        row("quality", &v.key, "*", d, None, name, None, x);
+                    }
+                }
+                row("quality", &v.key, "*", d, None, "lower_success_pct", Some(q.lower), q.lower.pct());
+                row("quality", &v.key, "*", d, None, "upper_success_pct", Some(q.upper), q.upper.pct());
             }
             for (t, m) in &v.mean_energy {
                 row("energy", &v.key, "*", None, None, t, None, *m);

@@ -49,9 +49,23 @@ fn a_small_run_writes_tables_report_and_every_cell_and_report_rebuilds_them_byte
     assert_eq!(summary["variants"].as_array().unwrap().len(), 2);
     assert_eq!(summary["variants"][0]["success"][0]["total"], 4, "2 objects × 2 grasps");
     let md = read(&out.join("summary.md"));
-    for heading in ["per object density", "Object success rate", "penetration-depth gate", "Failure patterns", "Energy and the simulator", "Per object"] {
+    for heading in ["per object density", "Object success rate", "penetration-depth gate", "Failure patterns", "Grasp quality", "Energy and the simulator", "Per object"] {
         assert!(md.contains(heading), "summary.md lacks `{heading}`:\n{md}");
     }
+    // The grasp-quality table has a row per variant × ρ, and every grasp is accounted for:
+    // a value, or a reason for none.
+    assert!(!md.contains("Not recorded"), "{md}");
+    assert!(md.contains("| baseline | 4000 |") && md.contains("| right | 400 |"), "{md}");
+    let mut measured = 0;
+    for v in summary["variants"].as_array().unwrap() {
+        for q in v["quality"].as_array().unwrap() {
+            let missing: u64 = q["missing"].as_object().unwrap().values().map(|n| n.as_u64().unwrap()).sum();
+            assert_eq!(q["measured"].as_u64().unwrap() + missing, 4, "{q}");
+            assert_eq!(q["not_recorded"], 0, "{q}");
+            measured += q["measured"].as_u64().unwrap();
+        }
+    }
+    assert!(measured > 0, "no grasp of the run got a force-closure value:\n{md}");
     let html = read(&out.join("report.html"));
     assert!(html.contains("<canvas") && html.contains("<svg") && html.contains("<table"));
     for fetch in ["src=\"http", "href=\"http", "url(http", "import "] {
@@ -83,6 +97,56 @@ fn a_small_run_writes_tables_report_and_every_cell_and_report_rebuilds_them_byte
     let o = run_small(&objects, &out, &["--resume"]);
     assert!(o.status.success(), "a finished run resumes to the same tables: {}", text(&o));
     assert_eq!(read(&out.join("summary.json")), before[2]);
+
+    // A run validated before the metric existed: its validation.json files have no
+    // `convex_fc`; the report still builds and says the metric was not recorded.
+    let old = dir.join("old");
+    copy_dir(&out, &old);
+    for v in ["baseline", "right"] {
+        for obj in ["ball", "can"] {
+            let path = old.join(v).join(obj).join("validation.json");
+            let mut json: serde_json::Value = serde_json::from_str(&read(&path)).unwrap();
+            for g in json["grasps"].as_array_mut().unwrap() {
+                for d in g["densities"].as_array_mut().unwrap() {
+                    assert!(d.as_object_mut().unwrap().remove("convex_fc").is_some());
+                }
+            }
+            std::fs::write(&path, json.to_string()).unwrap();
+        }
+    }
+    let o = pipeline(&["report", old.to_str().unwrap()]);
+    assert!(o.status.success(), "{}", text(&o));
+    let md = read(&old.join("summary.md"));
+    assert!(md.contains("Grasp quality") && md.contains("Not recorded"), "{md}");
+    let others = |md: &str| {
+        let (head, rest) = md.split_once("## Grasp quality").unwrap();
+        (head.to_string(), rest.split_once("## Energy and the simulator").unwrap().1.to_string())
+    };
+    assert_eq!(others(&md), others(&before[0]), "the other tables do not change");
+    let summary: serde_json::Value = serde_json::from_str(&read(&old.join("summary.json"))).unwrap();
+    assert_eq!(summary["variants"][0]["quality"][0]["not_recorded"], 4);
+    // And a schema-2 summary.json (no quality fields) still loads as a Summary.
+    let mut v2: serde_json::Value = serde_json::from_str(&before[2]).unwrap();
+    v2["schema"] = 2.into();
+    v2.as_object_mut().unwrap().remove("quality_settings");
+    for v in v2["variants"].as_array_mut().unwrap() {
+        v.as_object_mut().unwrap().remove("quality");
+    }
+    let parsed: dualgrasp::tables::Summary = serde_json::from_value(v2).expect("a schema-2 summary.json still loads");
+    assert!(parsed.variants.iter().all(|v| v.quality.is_empty()));
+}
+
+fn copy_dir(from: &Path, to: &Path) {
+    std::fs::create_dir_all(to).unwrap();
+    for e in std::fs::read_dir(from).unwrap() {
+        let e = e.unwrap();
+        let target = to.join(e.file_name());
+        if e.file_type().unwrap().is_dir() {
+            copy_dir(&e.path(), &target);
+        } else {
+            std::fs::copy(e.path(), &target).unwrap();
+        }
+    }
 }
 
 #[test]
