@@ -333,7 +333,9 @@ fn bench_gpis(args: &Args) -> anyhow::Result<()> {
 }
 
 /// Validation of real optimised grasps (the can: 16 grasps × 2000 iterations, seed 0) with
-/// the default protocol (gravity6: stages plus six 2 s holds) at ρ = 5000, 2500, 500.
+/// the default protocol (gravity6: stages plus six 2 s holds) at ρ = 5000, 2500, 500; then
+/// the cost of the convex force-closure metric: the same validation with it switched off,
+/// and its solve time per grasp × density (a pass through the stages on one worker).
 fn bench_validate(args: &Args) -> anyhow::Result<()> {
     use dualgrasp::energy::{Bimanual, Variant};
     use dualgrasp::optimize::{optimize_variant, OptimizeSettings};
@@ -383,6 +385,39 @@ fn bench_validate(args: &Args) -> anyhow::Result<()> {
         seconds * args.threads.max(1) as f64 / steps.max(1.0) * 1e6,
         gated,
         ok
+    );
+
+    // The metric's cost: the same batch without it, then its own time, read from one
+    // worker's timers over the stages (the holds come after it and do not change it).
+    let mut off = config.clone();
+    off.convex_fc.enabled = false;
+    let validator_off = Validator::new(&object.name, &object.convex()?.pieces, &sides, &densities, &off)?;
+    let t0 = Instant::now();
+    let outcomes_off = validate_batch(&validator_off, &grasps, args.threads, None)?;
+    let seconds_off = t0.elapsed().as_secs_f64();
+    let same = outcomes.iter().zip(&outcomes_off).all(|(a, b)| {
+        a.densities.iter().zip(&b.densities).all(|(x, y)| x.success == y.success && x.tests == y.tests)
+    });
+    let mut stages_only = config.clone();
+    stages_only.stages.hold_seconds = dt;
+    let timer = Validator::new(&object.name, &object.convex()?.pieces, &sides, &densities, &stages_only)?;
+    let mut ws = timer.workspace();
+    for g in &grasps {
+        timer.validate(g, &mut ws)?;
+    }
+    let (solves, solve_seconds) = ws.convex_fc_timing();
+    let used: Vec<usize> = outcomes.iter().flat_map(|g| &g.densities).filter_map(|d| d.convex_fc.as_ref()).filter(|f| f.value.is_some()).map(|f| f.used).collect();
+    let core_seconds = seconds * args.threads.max(1) as f64;
+    println!(
+        "validate: convex force-closure metric {:.0} µs per grasp × density ({} solves, {:.1} contacts on average, at most {}), {:.2} ms per grasp = {:.2} % of the validation's core time; without it {:.2} grasps/s (outcomes {})",
+        solve_seconds / solves.max(1) as f64 * 1e6,
+        solves,
+        used.iter().sum::<usize>() as f64 / used.len().max(1) as f64,
+        used.iter().max().copied().unwrap_or(0),
+        solve_seconds / grasps.len() as f64 * 1e3,
+        100.0 * solve_seconds / core_seconds,
+        grasps.len() as f64 / seconds_off,
+        if same { "identical" } else { "DIFFER: report this" }
     );
     Ok(())
 }
