@@ -4,9 +4,11 @@
 //! `pipeline optimize`) and writes into `--out`:
 //! - `validation.json`: the validation config used (protocol, physics, stages, criteria);
 //! - `<object>/validation.json`: every grasp's penetration depths and, per density, its
-//!   outcome, failure pattern and per-test displacement, rotation and contacts;
+//!   outcome, failure pattern, per-test displacement, rotation and contacts, and the
+//!   convex force-closure metric at the post-squeeze state;
 //! - `<object>/tests.csv` and `tests.csv` (all objects): one row per grasp × density × test;
-//! - `summary.csv`: success rate per object × density with failure-pattern counts.
+//! - `summary.csv`: success rate per object × density with failure-pattern counts and the
+//!   mean force-closure metric of the held and the failed grasps.
 use std::path::{Path, PathBuf};
 use std::process::ExitCode;
 use std::time::Instant;
@@ -168,7 +170,7 @@ fn validate_file(file: &Path, args: &Args, config: &ValidationConfig) -> anyhow:
 }
 
 const SUMMARY_HEADER: &str =
-    "object,status,density,mass_kg,grasps,success,success_pct,penetration,self_penetration,inter_hand_penetration,no_contact,slipped,unstable";
+    "object,status,density,mass_kg,grasps,success,success_pct,penetration,self_penetration,inter_hand_penetration,no_contact,slipped,unstable,convex_fc_measured,convex_fc_held_mean,convex_fc_failed_mean";
 
 fn summary_rows(v: &ObjectValidation) -> String {
     let mut s = String::new();
@@ -177,13 +179,23 @@ fn summary_rows(v: &ObjectValidation) -> String {
         let success = outcomes.iter().filter(|d| d.success).count();
         let count = |name: &str| outcomes.iter().filter(|d| d.failure.as_ref().map(FailurePattern::name) == Some(name)).count();
         let patterns: Vec<String> = FailurePattern::NAMES.iter().map(|n| count(n).to_string()).collect();
+        // The metric's mean over the grasps with a value, held and failed apart (empty
+        // when there is none).
+        let fc: Vec<(f64, bool)> = outcomes.iter().filter_map(|d| Some((d.convex_fc.as_ref()?.value?, d.success))).collect();
+        let mean = |held: bool| {
+            let v: Vec<f64> = fc.iter().filter(|x| x.1 == held).map(|x| x.0).collect();
+            if v.is_empty() { String::new() } else { format!("{:.6}", v.iter().sum::<f64>() / v.len() as f64) }
+        };
         s.push_str(&format!(
-            "{},ok,{rho},{:.4},{},{success},{:.2},{}\n",
+            "{},ok,{rho},{:.4},{},{success},{:.2},{},{},{},{}\n",
             v.object,
             v.masses[k],
             outcomes.len(),
             100.0 * success as f64 / outcomes.len().max(1) as f64,
-            patterns.join(",")
+            patterns.join(","),
+            fc.len(),
+            mean(true),
+            mean(false)
         ));
     }
     s

@@ -152,10 +152,19 @@ fn validate_and_replay_work_on_optimiser_output() {
     let summary = std::fs::read_to_string(val.join("summary.csv")).unwrap();
     assert!(summary.starts_with("object,status,density,"), "{summary}");
     assert!(summary.contains("ball,ok,5000,") && summary.contains("ball,ok,500,"), "{summary}");
+    let header = summary.lines().next().unwrap();
+    assert!(header.ends_with(",convex_fc_measured,convex_fc_held_mean,convex_fc_failed_mean"), "{header}");
+    assert!(summary.lines().all(|l| l.split(',').count() == header.split(',').count()), "{summary}");
     let tests = std::fs::read_to_string(val.join("ball/tests.csv")).unwrap();
     assert!(tests.starts_with(dualgrasp::validate::TESTS_CSV_HEADER));
     let v: serde_json::Value = serde_json::from_str(&std::fs::read_to_string(val.join("ball/validation.json")).unwrap()).unwrap();
     assert_eq!(v["grasps"].as_array().unwrap().len(), 3);
+    for g in v["grasps"].as_array().unwrap() {
+        for d in g["densities"].as_array().unwrap() {
+            let fc = &d["convex_fc"];
+            assert!(fc["value"].is_number() != fc["missing"].is_object(), "a value or a reason: {fc}");
+        }
+    }
     assert_eq!(v["tests"].as_array().unwrap().len(), 6);
     let cfg: serde_json::Value = serde_json::from_str(&std::fs::read_to_string(val.join("validation.json")).unwrap()).unwrap();
     assert_eq!(cfg["protocol"], "gravity6");
