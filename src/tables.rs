@@ -274,6 +274,8 @@ pub fn summarise(spec: &RunSpec, data: &[VariantData], pending: Vec<String>) -> 
     let est_t = EstimateThresholds::default();
     let mut failed = Vec::new();
     let mut variants = Vec::new();
+    // The friction coefficients the metric's values were computed with.
+    let mut fc_mu: Vec<f64> = Vec::new();
     for vd in data {
         let label = match vd.seen {
             Seen::Full => paper_label(vd.variant).to_string(),
@@ -345,7 +347,10 @@ pub fn summarise(spec: &RunSpec, data: &[VariantData], pending: Vec<String>) -> 
                         match &d.convex_fc {
                             None => fc_unrecorded[k] += 1,
                             Some(fc) => match (fc.value, &fc.missing) {
-                                (Some(v), _) => fc_values[k].push((v, d.success)),
+                                (Some(v), _) => {
+                                    fc_values[k].push((v, d.success));
+                                    fc_mu.push(fc.mu);
+                                }
                                 (None, Some(m)) => *fc_missing[k].entry(m.name().to_string()).or_default() += 1,
                                 (None, None) => fc_unrecorded[k] += 1,
                             },
@@ -388,7 +393,11 @@ pub fn summarise(spec: &RunSpec, data: &[VariantData], pending: Vec<String>) -> 
     let quality_settings = match (spec.validate, recorded) {
         (false, _) => String::new(),
         (true, false) => "not recorded".into(),
-        (true, true) => quality_settings(&spec.validation),
+        (true, true) => {
+            fc_mu.sort_by(f64::total_cmp);
+            fc_mu.dedup();
+            quality_settings(&spec.validation, &fc_mu)
+        }
     };
     Summary {
         schema: SCHEMA,
@@ -404,19 +413,16 @@ pub fn summarise(spec: &RunSpec, data: &[VariantData], pending: Vec<String>) -> 
 }
 
 /// The metric's settings in words, for the tables.
-fn quality_settings(v: &ValidationConfig) -> String {
+/// The metric's settings in words, for the tables: F_min and the contact cap from the
+/// run's config, μ as the outcomes recorded it (`mus`, sorted, distinct).
+fn quality_settings(v: &ValidationConfig, mus: &[f64]) -> String {
     let c = &v.convex_fc;
-    if !c.enabled {
-        return "off in this run's validation config (convex_fc.enabled false)".into();
-    }
-    let mu = match c.mu {
-        Some(mu) => format!("μ = {mu} (set in the config; the simulation used its own friction)"),
-        None => format!(
-            "μ = the sliding friction MuJoCo applies at the contacts (the larger of the hand geoms' 1 and the object's {})",
-            v.physics.friction[0]
-        ),
+    let list = mus.iter().map(|m| m.to_string()).collect::<Vec<_>>().join(", ");
+    let why = match c.mu {
+        Some(_) => "set by convex_fc.mu in the validation config; the simulation keeps its own friction".to_string(),
+        None => format!("the sliding friction MuJoCo applies at the contacts: the larger of the hand geoms' 1 and the object's {}", v.physics.friction[0]),
     };
-    format!("F_min = {} N, {mu}, one contact per hand geom, at most {} contacts", c.f_min, c.max_contacts)
+    format!("F_min = {} N, μ = {list} ({why}), one contact per hand geom, at most {} contacts", c.f_min, c.max_contacts)
 }
 
 impl Summary {
