@@ -332,7 +332,7 @@ impl Validator {
     /// `k` (in [`Validator::densities`] order): positions relative to the object's centre
     /// of mass and the object's outward normals at the post-squeeze state, world axes.
     /// None when the simulation diverged closing the hand. For inspection and tests: it
-    /// replays the stages, so it costs about a tenth of a grasp's validation.
+    /// replays the stages (200 of the 3200 steps of a `gravity6` density).
     pub fn convex_fc_contacts(&self, grasp: &GraspPoses, k: usize, ws: &mut Workspace) -> Result<Option<(Vec<Vector3<f64>>, Vec<Vector3<f64>>)>, ValidateError> {
         self.check_grasp(grasp)?;
         if k >= self.models.len() {
