@@ -34,8 +34,9 @@ type V3 = Vector3<f64>;
 #[derive(Debug, Clone, Copy, PartialEq, serde::Serialize, serde::Deserialize)]
 #[serde(deny_unknown_fields, default)]
 pub struct ConvexFcParams {
-    /// Friction coefficient μ (default 0.6, the MuJoCo validation protocol's sliding
-    /// friction; the appendix does not give its μ).
+    /// Friction coefficient μ (default 0.6, DexGraspBench's object friction, a common
+    /// planning value; the appendix does not give its μ). The validator's own contacts run
+    /// at μ 3 (`gravity6`) or 1 (`force6`), so the planner's cones are the narrower ones.
     pub mu: f64,
     /// Minimum normal push F_min, newtons (default 1; the appendix does not give it, and
     /// the metric scales linearly with it).
