@@ -41,6 +41,9 @@
 use nalgebra::{Cholesky, DMatrix, DVector, Dyn, Point3, Vector3};
 use rand::{Rng, SeedableRng};
 
+mod grid;
+pub use grid::{GpisGrid, GridAccuracy};
+
 use crate::energy::terms::uncertainty::VarianceField;
 use crate::energy::{FieldSample, ObjectField};
 use crate::object::extend_past_box;
@@ -291,6 +294,63 @@ impl Gpis {
         (var, g * -2.0)
     }
 
+    /// Posterior variances (m³) at many points at once, equal to [`Gpis::query`]'s up to
+    /// rounding. One blocked forward substitution L V = K(X, P) for all of them: each column
+    /// of L is read once per block instead of once per point, and the inner loop is an axpy
+    /// over the points (vectorised), several times faster than one solve per point. Used to
+    /// fill [`GpisGrid`] a row of nodes at a time.
+    pub fn variances(&self, points: &[V3]) -> Vec<f64> {
+        let (n, b) = (self.xs.len(), points.len());
+        if b == 0 {
+            return Vec::new();
+        }
+        // v[i·b + k] = k(p_k, x_i): training points down, query points across.
+        let mut v = vec![0.0; n * b];
+        for (row, x) in v.chunks_exact_mut(b).zip(&self.xs) {
+            for (e, p) in row.iter_mut().zip(points) {
+                *e = kernel((p - x).norm(), self.r, self.r3).0;
+            }
+        }
+        let l = self.l.as_slice();
+        for j in 0..n {
+            let col = &l[j * n..(j + 1) * n];
+            let (head, tail) = v.split_at_mut((j + 1) * b);
+            let vj = &mut head[j * b..];
+            let inv = 1.0 / col[j];
+            for e in vj.iter_mut() {
+                *e *= inv;
+            }
+            for (i, vi) in (j + 1..n).zip(tail.chunks_exact_mut(b)) {
+                let lij = col[i];
+                if lij != 0.0 {
+                    for (a, c) in vi.iter_mut().zip(vj.iter()) {
+                        *a -= lij * c;
+                    }
+                }
+            }
+        }
+        let mut sq = vec![0.0; b];
+        for row in v.chunks_exact(b) {
+            for (s, e) in sq.iter_mut().zip(row) {
+                *s += e * e;
+            }
+        }
+        sq.into_iter().map(|s| (self.r3 - s).max(0.0)).collect()
+    }
+
+    /// The standard deviation of the [`ObjectField`] distance at `p`, metres:
+    /// σ = distance_scale · sqrt(variance) (the variance is that of the latent function,
+    /// whose values the mean is in, so scaling the mean into a distance scales its standard
+    /// deviation alike), and ∇σ = distance_scale · ∇v / (2 sqrt v), 0 where v ≤ 1e-18 m³
+    /// (σ ≈ 0: sqrt's slope is unbounded there; the noise floor keeps v well above it on
+    /// every training point).
+    pub fn distance_std_gradient(&self, p: &Point3<f64>) -> (f64, V3) {
+        let (v, g) = self.variance_gradient(p);
+        let root = v.sqrt();
+        let grad = if v > 1e-18 { g * (self.distance_scale / (2.0 * root)) } else { V3::zeros() };
+        (self.distance_scale * root, grad)
+    }
+
     /// Largest ‖∇m‖ found at the surface training points and on a 9³ lattice of the
     /// scaled box (×1.05): a Lipschitz estimate of the mean.
     fn lipschitz_estimate(&self) -> f64 {
@@ -380,6 +440,17 @@ impl ObjectField for Gpis {
 
     fn variance_gradient(&self, p: &V3) -> Option<(f64, V3)> {
         Some(Gpis::variance_gradient(self, &Point3::from(*p)))
+    }
+
+    /// Two triangular solves per point (17 µs): affordable at 8 contacts, not at every
+    /// hand point; plan on a [`GpisGrid`] for the uncertain margin.
+    fn distance_std_gradient(&self, p: &V3) -> Option<(f64, V3)> {
+        Some(Gpis::distance_std_gradient(self, &Point3::from(*p)))
+    }
+
+    /// The prior's: v ≤ k(0) = R³.
+    fn distance_std_bound(&self) -> f64 {
+        self.distance_scale * self.r3.sqrt()
     }
 }
 

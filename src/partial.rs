@@ -2,10 +2,10 @@
 //! ([`crate::observe`]), a GPIS fitted to that cloud ([`crate::gpis`]), and the pieces the
 //! optimiser needs ([`PlanningObject`]). Grasps planned this way are validated on the true
 //! mesh, which the planner never sees.
-use nalgebra::Point3;
+use nalgebra::{Point3, Vector3};
 
-use crate::energy::ObjectField;
-use crate::gpis::{Gpis, GpisError, GpisParams};
+use crate::energy::{FieldSample, ObjectField};
+use crate::gpis::{Gpis, GpisError, GpisGrid, GpisParams};
 use crate::object::{Mesh, ObjectModel};
 use crate::observe::{default_views, observe, ObserveError, ObservedPoint, Sensor};
 use crate::optimize::PlanningObject;
@@ -23,6 +23,13 @@ pub struct PartialSettings {
     pub gpis: GpisParams,
     /// Seed of the sensor noise (with the object it fixes the cloud).
     pub seed: u64,
+    /// Plan on the GPIS precomputed onto a grid of this node spacing, metres
+    /// ([`GpisGrid`]; 3 mm keeps it within a few tenths of a mm of the exact GPIS near
+    /// the surface), instead of on the exact posterior. Default `None`: the exact GPIS (and
+    /// absent from files written without it). Needed in practice for
+    /// [`crate::energy::EnergyConfig::uncertain_margin`], which reads σ at every hand point.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub grid_voxel: Option<f64>,
 }
 
 /// Why a partial model could not be made.
@@ -34,6 +41,8 @@ pub enum PartialError {
     Fit { object: String, views: usize, points: usize, source: GpisError },
     #[error("`{object}` seen from {views} view(s) gives only {points} points; the optimiser needs at least 4 (move the sensor closer or raise its resolution)")]
     TooFewPoints { object: String, views: usize, points: usize },
+    #[error("gridding the GPIS of `{object}` seen from {views} view(s): {source}")]
+    Grid { object: String, views: usize, source: GpisError },
 }
 
 /// An object seen from `views` viewpoints and the GPIS fitted to it.
@@ -41,6 +50,9 @@ pub struct PartialObject {
     pub views: usize,
     pub cloud: Vec<ObservedPoint>,
     pub gpis: Gpis,
+    /// The GPIS on a grid, when [`PartialSettings::grid_voxel`] asks for one: then the
+    /// planner reads it instead of `gpis`.
+    pub grid: Option<GpisGrid>,
     /// The cloud as a mesh without faces: its convex hull seeds the initial wrist poses.
     pub hull: Mesh,
 }
@@ -58,17 +70,79 @@ impl PartialObject {
         let points: Vec<Point3<f64>> = cloud.iter().map(|c| c.point.position).collect();
         let gpis = Gpis::fit(&points, &settings.gpis)
             .map_err(|source| PartialError::Fit { object: name.into(), views, points: points.len(), source })?;
+        let grid = match settings.grid_voxel {
+            Some(voxel) => Some(GpisGrid::build(&gpis, voxel).map_err(|source| PartialError::Grid { object: name.into(), views, source })?),
+            None => None,
+        };
         let hull = Mesh { vertices: points, faces: Vec::new() };
-        Ok(PartialObject { views, cloud, gpis, hull })
+        Ok(PartialObject { views, cloud, gpis, grid, hull })
     }
 
-    /// What the optimiser plans on: the GPIS as the object field, the observed points for
-    /// E_pen (at most [`MAX_PEN_POINTS`]) and the cloud's hull for initialisation.
-    pub fn planning<'a>(&'a self, name: &'a str) -> PlanningObject<'a, Gpis> {
+    /// What the optimiser plans on: this object as the field (the grid if one was built,
+    /// else the exact GPIS; see the [`ObjectField`] impl), the observed points for E_pen
+    /// (at most [`MAX_PEN_POINTS`]) and the cloud's hull for initialisation.
+    pub fn planning<'a>(&'a self, name: &'a str) -> PlanningObject<'a, PartialObject> {
         let n = self.cloud.len();
         let step = n.div_ceil(MAX_PEN_POINTS).max(1);
         let surface = self.cloud.iter().step_by(step).map(|c| c.point.position).collect();
-        PlanningObject { name, hull: &self.hull, field: &self.gpis, surface }
+        PlanningObject { name, hull: &self.hull, field: self, surface }
+    }
+}
+
+/// The field the planner reads: the [`GpisGrid`] when there is one, else the exact
+/// [`Gpis`] (one branch per query; the exact path computes exactly what it did before).
+impl ObjectField for PartialObject {
+    #[inline]
+    fn distance_gradient(&self, p: &Vector3<f64>) -> (f64, Vector3<f64>) {
+        match &self.grid {
+            Some(g) => g.distance_gradient(p),
+            None => self.gpis.distance_gradient(p),
+        }
+    }
+
+    #[inline]
+    fn distance(&self, p: &Vector3<f64>) -> f64 {
+        match &self.grid {
+            Some(g) => g.distance(p),
+            None => ObjectField::distance(&self.gpis, p),
+        }
+    }
+
+    #[inline]
+    fn sample(&self, p: &Vector3<f64>) -> FieldSample {
+        match &self.grid {
+            Some(g) => g.sample(p),
+            None => self.gpis.sample(p),
+        }
+    }
+
+    fn cull_margin(&self) -> f64 {
+        match &self.grid {
+            Some(g) => g.cull_margin(),
+            None => self.gpis.cull_margin(),
+        }
+    }
+
+    fn variance_gradient(&self, p: &Vector3<f64>) -> Option<(f64, Vector3<f64>)> {
+        match &self.grid {
+            Some(g) => ObjectField::variance_gradient(g, p),
+            None => ObjectField::variance_gradient(&self.gpis, p),
+        }
+    }
+
+    #[inline]
+    fn distance_std_gradient(&self, p: &Vector3<f64>) -> Option<(f64, Vector3<f64>)> {
+        match &self.grid {
+            Some(g) => g.distance_std_gradient(p),
+            None => ObjectField::distance_std_gradient(&self.gpis, p),
+        }
+    }
+
+    fn distance_std_bound(&self) -> f64 {
+        match &self.grid {
+            Some(g) => g.distance_std_bound(),
+            None => self.gpis.distance_std_bound(),
+        }
     }
 }
 

@@ -172,6 +172,17 @@ pub struct EnergyConfig {
     /// BimanGrasp's object surface points inside the hands). Default false (BimanGrasp
     /// does not have it); it catches thin objects passing between sparse object samples.
     pub hand_in_object: bool,
+    /// k of the uncertain margin, in standard deviations (default 0: off). When > 0, the
+    /// hand-in-object part of E_pen reads the conservative distance d(p) − k·σ(p), with σ
+    /// the field's standard deviation of d at p ([`crate::energy::ObjectField::distance_std_gradient`],
+    /// metres; 0 on exact shapes, where nothing changes): a hand point must stay k σ clear
+    /// of a *fitted* surface where the shape is a guess (a GPIS's unseen back) and may
+    /// touch it where it was seen (σ small). It acts on the hand's surface points, so it
+    /// needs `hand_in_object` = true (refused otherwise rather than switched on silently).
+    /// It reads σ at every hand point near the object: practical on a
+    /// [`crate::gpis::GpisGrid`] (tens of ns), about 17 µs a point on the exact GPIS.
+    #[serde(default, skip_serializing_if = "is_zero")]
+    pub uncertain_margin: f64,
     /// μ and F_min of the convex force-closure form ([`FcForm::Convex`]).
     #[serde(default)]
     pub convex_fc: ConvexFcParams,
@@ -194,6 +205,7 @@ impl Default for EnergyConfig {
             bimpen_margin: 0.0,
             hand_points: 256,
             hand_in_object: false,
+            uncertain_margin: 0.0,
             convex_fc: ConvexFcParams::default(),
             spring: SpringSettings::default(),
         }
@@ -280,6 +292,15 @@ impl EnergyConfig {
             if !(v.is_finite() && v >= 0.0) {
                 return Err(format!("{name} must be finite and non-negative, got {v}"));
             }
+        }
+        if !(self.uncertain_margin.is_finite() && self.uncertain_margin >= 0.0) {
+            return Err(format!("uncertain_margin must be a finite number of standard deviations ≥ 0, got {}", self.uncertain_margin));
+        }
+        if self.uncertain_margin > 0.0 && !self.hand_in_object {
+            return Err(format!(
+                "uncertain_margin {} acts on the hand's surface points against the object, which only hand_in_object checks: set \"hand_in_object\": true as well (or uncertain_margin 0)",
+                self.uncertain_margin
+            ));
         }
         let (fc, sp) = (&self.convex_fc, &self.spring);
         if !(fc.mu.is_finite() && fc.mu >= 0.0) {
@@ -411,4 +432,10 @@ impl std::str::FromStr for Variant {
             .find(|v| v.name() == s)
             .ok_or_else(|| format!("unknown variant {s:?} (expected one of {})", Variant::ALL.map(|v| v.name()).join(", ")))
     }
+}
+
+/// Whether a setting is at its "off" value 0 (so that configs written before it existed,
+/// and results made with it off, serialise unchanged).
+fn is_zero(v: &f64) -> bool {
+    *v == 0.0
 }

@@ -564,10 +564,17 @@ impl<'a, F: ObjectField> BimanualEnergy<'a, F> {
     }
 
     /// Σ max(0, −d_obj(p)) over the hand's surface points, skipping links none of whose
-    /// geoms reaches into the object.
+    /// geoms reaches into the object. With the uncertain margin k > 0
+    /// ([`EnergyConfig::uncertain_margin`]) d_obj is the conservative d − k·σ, gradient
+    /// ∇d − k∇σ, and the culling widens by k times the field's bound on σ (the geom test
+    /// is a Lipschitz bound on d; d − kσ ≥ d − k·σ_max).
     fn hand_in_object(&self, side: Side, s: &mut EnergyScratch, w: f64, want: bool) -> f64 {
         let hand = self.hands[side];
-        let margin = self.field.cull_margin() + CULL_EPS;
+        let k = self.config.uncertain_margin;
+        let mut margin = self.field.cull_margin() + CULL_EPS;
+        if k > 0.0 {
+            margin += k * self.field.distance_std_bound();
+        }
         let mut e = 0.0;
         for hp in &self.hand_points[side] {
             let near = hand.geoms().iter().enumerate().any(|(k, g)| g.link == hp.link && s.geom_dobj[side][k] <= s.geom_sphere[side][k].1 + margin);
@@ -575,7 +582,13 @@ impl<'a, F: ObjectField> BimanualEnergy<'a, F> {
                 continue;
             }
             let p = s.frames[side].point(hp.link, &hp.position);
-            let (d, grad) = self.field.distance_gradient(&p);
+            let (mut d, mut grad) = self.field.distance_gradient(&p);
+            if k > 0.0 {
+                if let Some((sd, gsd)) = self.field.distance_std_gradient(&p) {
+                    d -= k * sd;
+                    grad -= gsd * k;
+                }
+            }
             if d < 0.0 {
                 e -= d;
                 if want {

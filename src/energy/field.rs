@@ -40,6 +40,20 @@ pub trait ObjectField: Sync {
     fn variance_gradient(&self, _p: &Vector3<f64>) -> Option<(f64, Vector3<f64>)> {
         None
     }
+
+    /// The standard deviation σ of [`ObjectField::distance`] at `p`, metres, and ∇σ, for
+    /// fields that have one; `None` for exact shapes. It is in the distance's own scale
+    /// (for a GPIS, `distance_scale · sqrt(variance)`), so that d − k·σ is a distance
+    /// k standard deviations on the safe side ([`crate::energy::EnergyConfig::uncertain_margin`]).
+    fn distance_std_gradient(&self, _p: &Vector3<f64>) -> Option<(f64, Vector3<f64>)> {
+        None
+    }
+
+    /// An upper bound on [`ObjectField::distance_std_gradient`]'s σ over all space, metres
+    /// (0 for exact shapes): culling with the uncertain margin k widens by k times it.
+    fn distance_std_bound(&self) -> f64 {
+        0.0
+    }
 }
 
 /// g/‖g‖, or zero where g vanishes (so such a contact adds nothing rather than a made-up

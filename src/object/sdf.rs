@@ -99,6 +99,16 @@ impl SdfGrid {
     /// positive and grows away from the object. No allocation.
     #[inline]
     pub fn query(&self, p: &Point3<f64>) -> (f64, Vector3<f64>) {
+        let (value, grad, clamped, outside) = self.interpolate(p);
+        extend_past_box(value, grad, clamped, &outside)
+    }
+
+    /// The trilinear interpolant at `p` clamped into the grid box and its exact gradient,
+    /// with which axes were clamped and the offset from the clamped point to `p`: the
+    /// shared core of [`SdfGrid::query`] and of fields that continue differently past the
+    /// box (the GPIS grid's standard deviation stays constant there).
+    #[inline]
+    pub(crate) fn interpolate(&self, p: &Point3<f64>) -> (f64, Vector3<f64>, [bool; 3], Vector3<f64>) {
         let mut cell = [0usize; 3];
         let mut t = [0.0f64; 3];
         let mut outside = Vector3::zeros();
@@ -135,7 +145,7 @@ impl SdfGrid {
         let gx = dx0 + tz * (dx1 - dx0);
         let gy = (c10 - c00) + tz * ((c11 - c01) - (c10 - c00));
         let gz = c1 - c0;
-        extend_past_box(value, Vector3::new(gx, gy, gz) * self.inv_voxel, clamped, &outside)
+        (value, Vector3::new(gx, gy, gz) * self.inv_voxel, clamped, outside)
     }
 
     /// Signed distance only (see [`SdfGrid::query`]).
