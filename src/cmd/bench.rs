@@ -301,9 +301,11 @@ fn bench_optimize(args: &Args) -> anyhow::Result<()> {
 }
 
 /// Observing the optimiser benchmark's object from 1, 2, 3 views, fitting the GPIS, and
-/// the energy's query (mean + gradient) and the full query with variance.
+/// the energy's query (mean + gradient) and the full query with variance; then the GPIS on
+/// 2, 3 and 4 mm grids: build time, accuracy near the surface, query cost.
 fn bench_gpis(args: &Args) -> anyhow::Result<()> {
     use dualgrasp::energy::ObjectField;
+    use dualgrasp::gpis::GpisGrid;
     use dualgrasp::partial::{PartialObject, PartialSettings};
     let object = args.object.load_mesh(&args.opt_object)?;
     let settings = PartialSettings::default();
@@ -340,6 +342,51 @@ fn bench_gpis(args: &Args) -> anyhow::Result<()> {
             mean_q * 1e6,
             full_q * 1e6
         );
+        // The same GPIS on grids: build time, |grid − exact| near the surface (random points
+        // of the scaled box with |exact distance| < 2 cm, at most 3000), and the query cost.
+        let (lo, hi) = p.gpis.bounds();
+        let near: Vec<Vector3<f64>> = (0..40_000)
+            .map(|_| Vector3::from_fn(|i, _| rng.random_range(lo[i]..hi[i])))
+            .filter(|q| p.gpis.distance(q).abs() < 0.02)
+            .take(3000)
+            .collect();
+        for voxel in [0.002, 0.003, 0.004] {
+            let reps = 3;
+            let t0 = Instant::now();
+            let mut built = None;
+            for _ in 0..reps {
+                built = Some(black_box(GpisGrid::build(&p.gpis, voxel)?));
+            }
+            let build = t0.elapsed().as_secs_f64() / reps as f64;
+            let g = built.expect("reps > 0");
+            let a = g.accuracy(&p.gpis, &near);
+            let t0 = Instant::now();
+            let mut acc = 0.0;
+            for q in &points {
+                acc += g.distance_gradient(q).0;
+            }
+            let dq = t0.elapsed().as_secs_f64() / points.len() as f64;
+            let t0 = Instant::now();
+            for q in &points {
+                acc += g.distance_gradient(q).0 + g.distance_std_gradient(q).map_or(0.0, |s| s.0);
+            }
+            let sq = t0.elapsed().as_secs_f64() / points.len() as f64;
+            black_box(acc);
+            let [nx, ny, nz] = g.dims();
+            println!(
+                "gpis grid: {views} view(s), voxel {:.0} mm: {nx}×{ny}×{nz} nodes, build {:.0} ms; |grid − exact| at {} points with |d| < 2 cm: distance max {:.3} mean {:.4} mm, σ max {:.3} mean {:.4} mm (σ up to {:.1} mm); distance + gradient {:.0} ns; with σ {:.0} ns",
+                voxel * 1e3,
+                build * 1e3,
+                a.points,
+                a.distance_max * 1e3,
+                a.distance_mean * 1e3,
+                a.std_max * 1e3,
+                a.std_mean * 1e3,
+                g.max_std() * 1e3,
+                dq * 1e9,
+                sq * 1e9
+            );
+        }
     }
     Ok(())
 }

@@ -54,7 +54,8 @@ pub struct Args {
     #[arg(long, value_enum, default_value_t = Protocol::Gravity6)]
     pub protocol: Protocol,
     /// A run config (JSON): `{"energy": {"<variant>": <energy config>, ...}, "validation":
-    /// <validation config>}`, both parts optional; replaces those defaults.
+    /// <validation config>, "partial": <partial settings>}`, all parts optional; replaces
+    /// those defaults.
     #[arg(long)]
     pub config: Option<PathBuf>,
     /// Also plan from partial point clouds seen from these numbers of views (1–3,
@@ -82,6 +83,8 @@ struct RunConfigFile {
     #[serde(default)]
     energy: std::collections::BTreeMap<String, EnergyConfig>,
     validation: Option<ValidationConfig>,
+    /// Partial-view settings (sensor, GPIS, `grid_voxel`); the sensor seed is always --seed.
+    partial: Option<PartialSettings>,
 }
 
 pub fn run(args: Args) -> anyhow::Result<ExitCode> {
@@ -246,7 +249,7 @@ fn build_spec(args: &Args) -> anyhow::Result<RunSpec> {
         densities: args.rho.clone(),
         validation,
         observe: args.observe.clone(),
-        partial: PartialSettings { seed: args.seed, ..PartialSettings::default() },
+        partial: PartialSettings { seed: args.seed, ..file.partial.clone().unwrap_or_default() },
     })
 }
 

@@ -135,7 +135,8 @@ fn gradient_error<F: ObjectField>(energy: &BimanualEnergy<F>, state: &GraspState
 
 /// Whether the field is analytic (exact normals, smooth).
 fn energy_is_smooth<F: ObjectField>(_: &BimanualEnergy<F>) -> bool {
-    !std::any::type_name::<F>().ends_with("SdfGrid")
+    let name = std::any::type_name::<F>();
+    !(name.ends_with("SdfGrid") || name.ends_with("GpisGrid"))
 }
 
 /// Contacts spread over the hand: the distal phalanges of the first, middle and little
@@ -451,6 +452,106 @@ fn uncertainty_gradient_on_a_gpis_and_zero_on_a_grid() {
     let energy = BimanualEnergy::new(hands(), &can.sdf, &surface, Point3::origin(), only("uncer"));
     let b = energy.evaluate(&near(&mut ChaCha8Rng::seed_from_u64(1)), &mut energy.scratch(), None);
     assert_eq!(b.uncer, 0.0);
+}
+
+/// The can seen from one view (+x), its GPIS on a 3 mm grid.
+fn can_one_view_grid() -> dualgrasp::partial::PartialObject {
+    use dualgrasp::partial::{PartialObject, PartialSettings};
+    let settings = PartialSettings { grid_voxel: Some(0.003), ..PartialSettings::default() };
+    PartialObject::observe("can", &can().mesh, 1, &settings).unwrap()
+}
+
+fn pen_with_margin(k: f64) -> EnergyConfig {
+    let mut cfg = only("pen");
+    cfg.hand_in_object = true;
+    cfg.uncertain_margin = k;
+    cfg
+}
+
+/// E_pen with the uncertain margin (d − kσ at the hand points) through the whole energy on
+/// the GPIS grid of the can seen from one view, against finite differences.
+#[test]
+fn uncertain_margin_gradient_on_a_gpis_grid() {
+    let partial = can_one_view_grid();
+    let grid = partial.grid.as_ref().unwrap();
+    let plan = partial.planning("can");
+    let energy = BimanualEnergy::new(hands(), grid, &plan.surface, Point3::origin(), pen_with_margin(2.0));
+    let plain = BimanualEnergy::new(hands(), grid, &plan.surface, Point3::origin(), pen_with_margin(0.0));
+    let mut rng = ChaCha8Rng::seed_from_u64(21);
+    let (mut s, mut checked) = (energy.scratch(), 0);
+    for _ in 0..200 {
+        let state = random_state(&mut rng, 0.06, -0.05);
+        let b = energy.evaluate(&state, &mut s, None);
+        let b0 = plain.evaluate(&state, &mut s, None);
+        // The margin only adds depth; look for states where it adds some.
+        assert!(b.pen >= b0.pen - 1e-12, "margin lowered E_pen: {} < {}", b.pen, b0.pen);
+        if b.pen - b0.pen < 1e-6 {
+            continue;
+        }
+        let (err, gn) = gradient_error(&energy, &state);
+        assert!(gn > 0.0 && err < 1e-4, "uncertain margin: relative gradient error {err:.3e} (E_pen {} vs {} without, |g| {gn:.3e})", b.pen, b0.pen);
+        checked += 1;
+        if checked == 3 {
+            return;
+        }
+    }
+    panic!("found only {checked} states where the margin adds to E_pen");
+}
+
+/// The margin pushes the hand off the unseen back of the can (seen from +x) more than off
+/// its seen front, and changes nothing on the exact mesh grid (no σ), bit for bit.
+#[test]
+fn uncertain_margin_weighs_unseen_sides_and_not_exact_shapes() {
+    let partial = can_one_view_grid();
+    let plan = partial.planning("can");
+    let with = BimanualEnergy::new(hands(), plan.field, &plan.surface, Point3::origin(), pen_with_margin(2.0));
+    let without = BimanualEnergy::new(hands(), plan.field, &plan.surface, Point3::origin(), pen_with_margin(0.0));
+    let mut s = with.scratch();
+    let mut rng = ChaCha8Rng::seed_from_u64(22);
+    // random_state puts the left hand at −x (the back), the right at +x (the front); move
+    // the other one far away so that each E_pen is one side's.
+    let (mut back, mut front) = (0.0, 0.0);
+    for _ in 0..40 {
+        let state = random_state(&mut rng, 0.07, -0.05);
+        let (mut only_left, mut only_right) = (state, state);
+        only_left.poses.right.translation += Vector3::new(1.0, 0.0, 0.0);
+        only_right.poses.left.translation -= Vector3::new(1.0, 0.0, 0.0);
+        back += with.evaluate(&only_left, &mut s, None).pen - without.evaluate(&only_left, &mut s, None).pen;
+        front += with.evaluate(&only_right, &mut s, None).pen - without.evaluate(&only_right, &mut s, None).pen;
+    }
+    eprintln!("uncertain margin k = 2: added E_pen over 40 states, unseen back {back:.4} m, seen front {front:.4} m");
+    // σ grows away from the data on every side (the seen front too, a few mm off it), so
+    // the front pays as well; the unseen back about 2.5 times as much (measured).
+    assert!(back > 0.0 && back > 1.5 * front, "back {back} vs front {front}");
+
+    let can = can();
+    let surface: Vec<_> = can.surface.iter().map(|s| s.position).collect();
+    let with = BimanualEnergy::new(hands(), &can.sdf, &surface, Point3::origin(), pen_with_margin(2.0));
+    let without = BimanualEnergy::new(hands(), &can.sdf, &surface, Point3::origin(), pen_with_margin(0.0));
+    let mut rng = ChaCha8Rng::seed_from_u64(23);
+    for _ in 0..10 {
+        let state = random_state(&mut rng, 0.03, -0.05);
+        let (mut g1, mut g0) = ([0.0; GRASP_DIM], [0.0; GRASP_DIM]);
+        let b1 = with.evaluate(&state, &mut s, Some(&mut g1));
+        let b0 = without.evaluate(&state, &mut without.scratch(), Some(&mut g0));
+        assert_eq!((b1.pen, g1), (b0.pen, g0));
+    }
+}
+
+/// The margin is refused without the hand-point check it acts through, and when negative.
+#[test]
+fn uncertain_margin_needs_hand_in_object() {
+    let mut cfg = EnergyConfig { uncertain_margin: 1.0, ..EnergyConfig::default() };
+    let e = cfg.validate().unwrap_err();
+    assert!(e.contains("hand_in_object"), "{e}");
+    cfg.hand_in_object = true;
+    cfg.validate().unwrap();
+    cfg.uncertain_margin = -1.0;
+    assert!(cfg.validate().is_err());
+    // Off by default, and absent from what is written (results made without it unchanged).
+    assert!(!EnergyConfig::default().to_json().contains("uncertain_margin"));
+    let parsed = EnergyConfig::from_json_str(r#"{"hand_in_object": true, "uncertain_margin": 2}"#, "<string>").unwrap();
+    assert_eq!(parsed.uncertain_margin, 2.0);
 }
 
 /// The total with the default weights of every variant, on the analytic ellipsoid.

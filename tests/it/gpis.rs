@@ -6,7 +6,7 @@ use dualgrasp::energy::terms::convex_fc::{convex_force_closure, ConvexFcParams};
 use dualgrasp::energy::terms::spring::{contact_margin, margin_energy, spring_energy, SpringContact, SpringError, SpringGrad};
 use dualgrasp::energy::terms::uncertainty::uncertainty;
 use dualgrasp::energy::ObjectField;
-use dualgrasp::gpis::{Gpis, GpisError, GpisParams};
+use dualgrasp::gpis::{Gpis, GpisError, GpisGrid, GpisParams};
 use dualgrasp::object::{embedded, exact_distance, place, sample_surface, Mesh, Scaling, Units};
 use dualgrasp::observe::{default_views, observe, positions, ObserveError, Sensor};
 use nalgebra::{Point3, Vector3};
@@ -556,4 +556,105 @@ fn grasps_planned_on_a_partial_view_land_on_the_true_surface() {
     let v = Validator::new("can", &can.convex().unwrap().pieces, &sides, &[500.0], &ValidationConfig::default()).unwrap();
     let outcomes = validate_batch(&v, &poses, 2, None).unwrap();
     assert_eq!(outcomes.len(), 4);
+}
+
+// ---------------------------------------------------------------- GPIS grid
+
+/// Points within 2 cm of the true can surface: surface samples moved along their normals.
+fn near_surface(mesh: &Mesh) -> Vec<V3> {
+    let truth = sample_surface(mesh, 400, 4, 9);
+    let mut out = Vec::new();
+    for (i, s) in truth.iter().enumerate() {
+        let t = -0.015 + 0.03 * ((i * 7) % 11) as f64 / 10.0;
+        out.push(s.position.coords + s.normal * t);
+    }
+    out
+}
+
+#[test]
+fn gpis_grid_agrees_with_the_exact_gpis_near_the_surface() {
+    let mesh = object("can");
+    let points = near_surface(&mesh);
+    for views in [1, 3] {
+        let g = fit(&mesh, views);
+        // The blocked variance solve is the per-point one up to rounding.
+        let vs = g.variances(&points[..50]);
+        for (p, v) in points.iter().zip(&vs) {
+            let exact = g.query(&Point3::from(*p)).variance;
+            assert!((v - exact).abs() <= 1e-9 * exact.max(1e-9), "variance {v} vs {exact}");
+        }
+        let t0 = Instant::now();
+        let grid = GpisGrid::build(&g, 0.003).unwrap();
+        let build = t0.elapsed().as_secs_f64();
+        let a = grid.accuracy(&g, &points);
+        eprintln!("can, {views} view(s), 3 mm grid {:?} built in {build:.2} s: {a:?}", grid.dims());
+        assert!(a.distance_max < 1.5e-3 && a.distance_mean < 2e-4, "distance error {a:?}");
+        assert!(a.std_max < 1e-3 && a.std_mean < 2e-4, "σ error {a:?}");
+        // The variance it reports is the GPIS's (m³), from the σ channel.
+        let p = points[3];
+        let (v, _) = ObjectField::variance_gradient(&grid, &p).unwrap();
+        let exact = g.query(&Point3::from(p)).variance;
+        assert!((v - exact).abs() < 0.05 * exact + 1e-7, "variance {v} vs {exact}");
+        assert!(grid.max_std() >= g.distance_std_gradient(&Point3::from(p)).0);
+    }
+}
+
+#[test]
+fn gpis_grid_sign_and_variance_follow_the_exact_gpis() {
+    let mesh = object("can");
+    let one = fit(&mesh, 1);
+    let (g1, g3) = (GpisGrid::build(&one, 0.003).unwrap(), GpisGrid::build(&fit(&mesh, 3), 0.003).unwrap());
+    // Inside negative, outside positive, and past the grid box still positive and growing.
+    assert!(g1.distance(&V3::zeros()) < 0.0);
+    assert!(g1.distance(&V3::new(0.06, 0.0, 0.0)) > 0.0);
+    let (d, grad) = g1.distance_gradient(&V3::new(0.5, 0.1, 0.0));
+    assert!(d > 0.3 && g1.distance(&V3::new(0.7, 0.1, 0.0)) > d && grad.x > 0.0, "far: {d} {grad:?}");
+    // σ constant past the grid box (it must not grow with the distance there).
+    let (s1, gs) = g1.std_gradient(&V3::new(0.5, 0.0, 0.0));
+    assert_eq!(gs.x, 0.0);
+    assert_eq!(s1, g1.std_gradient(&V3::new(0.9, 0.0, 0.0)).0);
+    // The view looks from +x: the back (x < 0) is uncertain, less so with 3 views.
+    let truth = sample_surface(&mesh, 300, 4, 5);
+    let mean_var = |g: &GpisGrid, front: bool| {
+        let v: Vec<f64> = truth
+            .iter()
+            .filter(|s| (s.position.x > 0.02) == front && s.position.x.abs() > 0.02)
+            .map(|s| ObjectField::variance_gradient(g, &s.position.coords).unwrap().0)
+            .collect();
+        v.iter().sum::<f64>() / v.len() as f64
+    };
+    let (front, back, back3) = (mean_var(&g1, true), mean_var(&g1, false), mean_var(&g3, false));
+    eprintln!("can grid variance: 1 view front {front:.3e}, back {back:.3e}; 3 views back {back3:.3e} (m³)");
+    assert!(back > 3.0 * front && back3 < 0.5 * back);
+    let v: Vec<f64> = [0.04, 0.06, 0.08].iter().map(|&x| g1.std_gradient(&V3::new(x, 0.0, 0.0)).0).collect();
+    assert!(v[0] < v[1] && v[1] < v[2], "σ along +x: {v:?}");
+    // A bad voxel is refused with its reason.
+    for bad in [0.0, -0.003, f64::NAN, 1e-5] {
+        let e = GpisGrid::build(&one, bad).unwrap_err().to_string();
+        assert!(e.contains("grid_voxel"), "{e}");
+    }
+}
+
+#[test]
+fn gpis_grid_gradients_match_finite_differences() {
+    let mesh = object("box");
+    let g = GpisGrid::build(&fit(&mesh, 2), 0.003).unwrap();
+    let h = 1e-7;
+    for p in [[0.031, 0.011, 0.052], [-0.071, 0.021, -0.089], [0.0011, -0.0351, 0.0013], [0.051, 0.041, 0.1001]] {
+        let p = V3::from(p);
+        let (_, gd) = g.distance_gradient(&p);
+        let (_, gs) = g.std_gradient(&p);
+        let (_, gv) = ObjectField::variance_gradient(&g, &p).unwrap();
+        for a in 0..3 {
+            let mut e = V3::zeros();
+            e[a] = h;
+            let fd = |f: &dyn Fn(&V3) -> f64| (f(&(p + e)) - f(&(p - e))) / (2.0 * h);
+            let fd_d = fd(&|q| g.distance(q));
+            let fd_s = fd(&|q| g.std_gradient(q).0);
+            let fd_v = fd(&|q| ObjectField::variance_gradient(&g, q).unwrap().0);
+            assert!((fd_d - gd[a]).abs() < 1e-5 * gd.norm().max(1.0), "distance grad {a} at {p:?}: {} vs fd {fd_d}", gd[a]);
+            assert!((fd_s - gs[a]).abs() < 1e-5 * gs.norm().max(1e-3), "σ grad {a} at {p:?}: {} vs fd {fd_s}", gs[a]);
+            assert!((fd_v - gv[a]).abs() < 1e-4 * gv.norm().max(1e-6), "variance grad {a} at {p:?}: {} vs fd {fd_v}", gv[a]);
+        }
+    }
 }
