@@ -532,7 +532,7 @@ fn uncertain_margin_weighs_unseen_sides_and_not_exact_shapes() {
     for _ in 0..10 {
         let state = random_state(&mut rng, 0.03, -0.05);
         let (mut g1, mut g0) = ([0.0; GRASP_DIM], [0.0; GRASP_DIM]);
-        let b1 = with.evaluate(&state, &mut s, Some(&mut g1));
+        let b1 = with.evaluate(&state, &mut with.scratch(), Some(&mut g1));
         let b0 = without.evaluate(&state, &mut without.scratch(), Some(&mut g0));
         assert_eq!((b1.pen, g1), (b0.pen, g0));
     }
