@@ -157,6 +157,8 @@ pub struct Gpis {
     box_min: Point3<f64>,
     box_max: Point3<f64>,
     distance_scale: f64,
+    /// Median σ (distance scale) at the surface training points: the seen surface's level.
+    observed_std: f64,
 }
 
 /// Thin-plate covariance and dk/dr divided by r (so ∇_p k = that · (p − x)).
@@ -240,8 +242,11 @@ impl Gpis {
             return Err(GpisError::Singular { points: n });
         }
         let l = chol.unpack();
-        let mut g = Gpis { training, xs, alpha, l, r, r3, n_surface: surface.len(), box_min, box_max, distance_scale: 1.0 };
+        let mut g = Gpis { training, xs, alpha, l, r, r3, n_surface: surface.len(), box_min, box_max, distance_scale: 1.0, observed_std: 0.0 };
         g.distance_scale = g.lipschitz_estimate().recip();
+        let mut seen: Vec<f64> = surface.iter().map(|p| g.distance_std_gradient(p).0).collect();
+        seen.sort_by(f64::total_cmp);
+        g.observed_std = seen[seen.len() / 2];
         Ok(g)
     }
 
@@ -451,6 +456,10 @@ impl ObjectField for Gpis {
     /// The prior's: v ≤ k(0) = R³.
     fn distance_std_bound(&self) -> f64 {
         self.distance_scale * self.r3.sqrt()
+    }
+
+    fn observed_std(&self) -> f64 {
+        self.observed_std
     }
 }
 

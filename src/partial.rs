@@ -144,6 +144,10 @@ impl ObjectField for PartialObject {
             None => self.gpis.distance_std_bound(),
         }
     }
+
+    fn observed_std(&self) -> f64 {
+        ObjectField::observed_std(&self.gpis)
+    }
 }
 
 /// How many true surface points [`PartialObject::quality`] compares the GPIS with.

@@ -585,8 +585,11 @@ impl<'a, F: ObjectField> BimanualEnergy<'a, F> {
             let (mut d, mut grad) = self.field.distance_gradient(&p);
             if k > 0.0 {
                 if let Some((sd, gsd)) = self.field.distance_std_gradient(&p) {
-                    d -= k * sd;
-                    grad -= gsd * k;
+                    let excess = sd - self.field.observed_std();
+                    if excess > 0.0 {
+                        d -= k * excess;
+                        grad -= gsd * k;
+                    }
                 }
             }
             if d < 0.0 {

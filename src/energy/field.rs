@@ -49,6 +49,13 @@ pub trait ObjectField: Sync {
         None
     }
 
+    /// The σ of a surface the sensor saw (for a GPIS: the median σ at its surface training
+    /// points), metres; 0 for exact shapes. The uncertain margin acts on σ above this
+    /// level, so a seen surface keeps no margin at all and contacts can touch it.
+    fn observed_std(&self) -> f64 {
+        0.0
+    }
+
     /// An upper bound on [`ObjectField::distance_std_gradient`]'s σ over all space, metres
     /// (0 for exact shapes): culling with the uncertain margin k widens by k times it.
     fn distance_std_bound(&self) -> f64 {

@@ -43,6 +43,7 @@ pub struct GpisGrid {
     distance_scale: f64,
     max_std: f64,
     margin: f64,
+    observed_std: f64,
 }
 
 /// |grid − exact| over a set of points (see [`GpisGrid::accuracy`]), metres.
@@ -96,6 +97,7 @@ impl GpisGrid {
             std: grid(std),
             distance_scale: gpis.distance_scale(),
             max_std,
+            observed_std: ObjectField::observed_std(gpis),
             // The GPIS's own margin plus the interpolation error, bounded as for a mesh grid
             // by two voxels (the distance is about 1-Lipschitz; measured errors near the
             // surface are far smaller, see README / `bench gpis`).
@@ -201,6 +203,10 @@ impl ObjectField for GpisGrid {
 
     fn distance_std_bound(&self) -> f64 {
         self.max_std
+    }
+
+    fn observed_std(&self) -> f64 {
+        self.observed_std
     }
 }
 

@@ -520,9 +520,10 @@ fn uncertain_margin_weighs_unseen_sides_and_not_exact_shapes() {
         front += with.evaluate(&only_right, &mut s, None).pen - without.evaluate(&only_right, &mut s, None).pen;
     }
     eprintln!("uncertain margin k = 2: added E_pen over 40 states, unseen back {back:.4} m, seen front {front:.4} m");
-    // σ grows away from the data on every side (the seen front too, a few mm off it), so
-    // the front pays as well; the unseen back about 2.5 times as much (measured).
-    assert!(back > 0.0 && back > 1.5 * front, "back {back} vs front {front}");
+    // σ grows away from the data on every side (in the free space in front of the seen
+    // surface too: the GPIS does not know what the camera saw empty), so the front pays as
+    // well; the unseen back about 3 times as much (measured with σ above the seen level).
+    assert!(back > 0.0 && back > 2.0 * front, "back {back} vs front {front}");
 
     let can = can();
     let surface: Vec<_> = can.surface.iter().map(|s| s.position).collect();

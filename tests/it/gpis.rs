@@ -628,6 +628,14 @@ fn gpis_grid_sign_and_variance_follow_the_exact_gpis() {
     assert!(back > 3.0 * front && back3 < 0.5 * back);
     let v: Vec<f64> = [0.04, 0.06, 0.08].iter().map(|&x| g1.std_gradient(&V3::new(x, 0.0, 0.0)).0).collect();
     assert!(v[0] < v[1] && v[1] < v[2], "σ along +x: {v:?}");
+    // The seen surface's σ level (what the uncertain margin subtracts): the median at the
+    // fit's surface points, the same for the grid, and well below σ on the unseen back.
+    let seen = ObjectField::observed_std(&one);
+    assert!(seen > 0.0 && seen == ObjectField::observed_std(&g1), "{seen}");
+    let back_std: Vec<f64> = truth.iter().filter(|s| s.position.x < -0.02).map(|s| g1.std_gradient(&s.position.coords).0).collect();
+    let median_back = { let mut b = back_std.clone(); b.sort_by(f64::total_cmp); b[b.len() / 2] };
+    eprintln!("can, 1 view: σ on the seen surface {:.2} mm, median σ on the unseen back {:.2} mm", seen * 1e3, median_back * 1e3);
+    assert!(median_back > 2.0 * seen, "back σ {median_back} vs seen {seen}");
     // A bad voxel is refused with its reason.
     for bad in [0.0, -0.003, f64::NAN, 1e-5] {
         let e = GpisGrid::build(&one, bad).unwrap_err().to_string();
