@@ -302,9 +302,9 @@ fn convex_fc_form_gradient_through_the_energy() {
     assert_eq!(checked, 3, "found too few states with a positive convex E_fc");
 }
 
-/// The convex E_fc in the energy agrees with the metric solved on the same contacts, and a
-/// one-sided contact set (all on one hand's side of the object, pushing the same way) is
-/// worse than the two hands facing each other.
+/// The convex E_fc in the energy agrees with the metric solved on the same contacts, and
+/// the same contacts all pushing along one normal score at least 8 F_min, worse than the
+/// grasp.
 #[test]
 fn convex_fc_form_matches_the_metric_and_ranks_grasps() {
     use dualgrasp::energy::terms::convex_fc::{convex_force_closure, ConvexFcParams};
