@@ -363,7 +363,9 @@ pub enum Variant {
 /// total of 5–40 at the end of a run, so weight 1 lets it matter without swamping E_dis.
 pub const SPRING_WEIGHT: f64 = 1.0;
 
-/// w_uncer of the `uncer` variant, chosen by the weight sweep in README (results/).
+/// w_uncer of the `uncer` variant. Of the weights swept on the DexYCB views runs (100, 500,
+/// 5000; README, results/) none raised success; 500 is the largest at which E_uncer does not
+/// dominate the energy (at 5000 it pulls the contacts off the fitted surface).
 pub const UNCER_WEIGHT: f64 = 500.0;
 
 impl Variant {
