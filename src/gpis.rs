@@ -158,7 +158,9 @@ pub struct Gpis {
     box_max: Point3<f64>,
     distance_scale: f64,
     /// Median σ (distance scale) at the surface training points: the seen surface's level.
-    observed_std: f64,
+    /// Computed on first use (only the uncertain margin reads it; it costs ~300 variance
+    /// solves, more than the fit itself).
+    observed_std: std::sync::OnceLock<f64>,
 }
 
 /// Thin-plate covariance and dk/dr divided by r (so ∇_p k = that · (p − x)).
@@ -242,11 +244,8 @@ impl Gpis {
             return Err(GpisError::Singular { points: n });
         }
         let l = chol.unpack();
-        let mut g = Gpis { training, xs, alpha, l, r, r3, n_surface: surface.len(), box_min, box_max, distance_scale: 1.0, observed_std: 0.0 };
+        let mut g = Gpis { training, xs, alpha, l, r, r3, n_surface: surface.len(), box_min, box_max, distance_scale: 1.0, observed_std: std::sync::OnceLock::new() };
         g.distance_scale = g.lipschitz_estimate().recip();
-        let mut seen: Vec<f64> = surface.iter().map(|p| g.distance_std_gradient(p).0).collect();
-        seen.sort_by(f64::total_cmp);
-        g.observed_std = seen[seen.len() / 2];
         Ok(g)
     }
 
@@ -459,7 +458,11 @@ impl ObjectField for Gpis {
     }
 
     fn observed_std(&self) -> f64 {
-        self.observed_std
+        *self.observed_std.get_or_init(|| {
+            let mut seen: Vec<f64> = self.training[..self.n_surface].iter().map(|t| self.distance_std_gradient(&t.position).0).collect();
+            seen.sort_by(f64::total_cmp);
+            seen[seen.len() / 2]
+        })
     }
 }
 
