@@ -86,7 +86,9 @@ pub fn run(args: Args) -> anyhow::Result<ExitCode> {
                 failed += 1;
                 eprintln!("validate: {}: error: {err:#}", file.display());
                 let name = file.parent().and_then(|p| p.file_name()).map(|s| s.to_string_lossy().into_owned()).unwrap_or_default();
-                summary.push_str(&format!("{name},failed: {},,,,\n", format!("{err:#}").replace([',', '\n'], " ")));
+                // As many fields as the header: the reason in `status`, the rest empty.
+                let empty = ",".repeat(SUMMARY_HEADER.matches(',').count() - 1);
+                summary.push_str(&format!("{name},failed: {}{empty}\n", format!("{err:#}").replace([',', '\n'], " ")));
                 lines.push(format!("{name:<24} failed: {err:#}"));
             }
         }

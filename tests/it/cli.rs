@@ -164,6 +164,25 @@ fn optimize_takes_an_energy_config_and_refuses_unknown_keys() {
     assert!(text(&o).contains("w_sepp") && text(&o).contains("bad.json"), "{}", text(&o));
 }
 
+/// A grasps file that cannot be read is reported, and its summary.csv row has as many
+/// fields as the header (the reason in `status`).
+#[test]
+fn validate_reports_an_unreadable_grasps_file_in_a_well_formed_row() {
+    let dir = crate::common::temp_dir("cli_validate_broken");
+    let opt = dir.join("opt");
+    std::fs::create_dir_all(opt.join("broken")).unwrap();
+    std::fs::write(opt.join("broken/grasps.json"), "{not json").unwrap();
+    let val = dir.join("val");
+    let o = pipeline(&["validate", "--grasps", opt.to_str().unwrap(), "--out", val.to_str().unwrap()]);
+    assert_eq!(o.status.code(), Some(1), "{}", text(&o));
+    let summary = std::fs::read_to_string(val.join("summary.csv")).unwrap();
+    let mut lines = summary.lines();
+    let header = lines.next().unwrap();
+    let row = lines.next().unwrap();
+    assert!(row.starts_with("broken,failed: "), "{summary}");
+    assert_eq!(row.split(',').count(), header.split(',').count(), "{summary}");
+}
+
 #[test]
 fn validate_and_replay_work_on_optimiser_output() {
     let dir = crate::common::temp_dir("cli_validate");
