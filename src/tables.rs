@@ -392,7 +392,7 @@ pub fn summarise(spec: &RunSpec, data: &[VariantData], pending: Vec<String>) -> 
             ", not validated".into()
         }
     );
-    let recorded = variants.iter().flat_map(|v| &v.quality).any(|q| q.measured > 0 || !q.missing.is_empty());
+    let recorded = quality_recorded(&variants);
     let quality_settings = match (spec.validate, recorded) {
         (false, _) => String::new(),
         (true, false) => "not recorded".into(),
@@ -415,7 +415,12 @@ pub fn summarise(spec: &RunSpec, data: &[VariantData], pending: Vec<String>) -> 
     }
 }
 
-/// The metric's settings in words, for the tables.
+/// Whether any grasp of `variants` has a record of the grasp-quality metric (a value or a
+/// reason for none).
+fn quality_recorded(variants: &[VariantSummary]) -> bool {
+    variants.iter().flat_map(|v| &v.quality).any(|q| q.measured > 0 || !q.missing.is_empty())
+}
+
 /// The metric's settings in words, for the tables: F_min and the contact cap from the
 /// run's config, μ as the outcomes recorded it (`mus`, sorted, distinct).
 fn quality_settings(v: &ValidationConfig, mus: &[f64]) -> String {
@@ -494,8 +499,7 @@ impl Summary {
             s,
             "SpringGrasp's convex force-closure metric E_fc = min ‖Σ f‖ + ‖Σ p × f‖ over contact forces in the friction cones that each push at least F_min, from MuJoCo's hand–object contacts after the squeeze (the state the hold tests start from), independent of the optimiser's energy. 0: the contacts can balance their own pushes; larger is further from force closure. Cells: mean / median E_fc (grasps); success of the grasps at or below the median E_fc of that row against those above it; grasps without a value (gated by penetration / diverged / fewer than 2 contacts / solver failed).\n"
         );
-        let recorded = self.variants.iter().flat_map(|v| &v.quality).any(|q| q.measured > 0 || !q.missing.is_empty());
-        if !recorded {
+        if !quality_recorded(&self.variants) {
             let _ = writeln!(s, "**Not recorded**: this run's grasps were validated before the metric existed (or with it off); validate them again (`pipeline validate`, or a new `pipeline run`) to get it.");
             return s;
         }

@@ -83,6 +83,22 @@ impl ObjectArgs {
     }
 }
 
+/// The objects named by an `--objects` value, as (name, spec for [`ObjectArgs::load`]):
+/// `embedded` for every embedded object, one embedded name, a mesh file, or a folder of
+/// meshes (or of one folder per object).
+pub fn object_list(objects: &str) -> anyhow::Result<Vec<(String, String)>> {
+    if objects == "embedded" {
+        return Ok(dualgrasp::object::EMBEDDED_NAMES.iter().map(|n| (n.to_string(), format!("embedded:{n}"))).collect());
+    }
+    if let ObjectInput::Embedded(n) = ObjectInput::parse(objects) {
+        return Ok(vec![(n.clone(), format!("embedded:{n}"))]);
+    }
+    let found = dualgrasp::object::discover(std::path::Path::new(objects)).with_context(|| {
+        format!("--objects {objects}: give a mesh file, a folder of meshes, `embedded` or one of {}", dualgrasp::object::EMBEDDED_NAMES.join(", "))
+    })?;
+    Ok(found.into_iter().map(|o| (o.name, o.path.display().to_string())).collect())
+}
+
 /// A progress bar with `template` (indicatif syntax), or a hidden one when asked to be
 /// quiet or when standard error is not a terminal (logs and pipes stay clean).
 pub fn progress_bar(quiet: bool, total: u64, template: &str) -> indicatif::ProgressBar {

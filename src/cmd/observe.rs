@@ -19,13 +19,13 @@ use std::process::ExitCode;
 
 use anyhow::Context as _;
 use dualgrasp::files::write_atomically;
-use dualgrasp::object::{discover, point_cloud_ply, ObjectInput, ObjectModel, ObjectRef, EMBEDDED_NAMES};
+use dualgrasp::object::{point_cloud_ply, ObjectModel, ObjectRef};
 use dualgrasp::observe::{default_views, Projection, Sensor, MAX_DEFAULT_VIEWS};
 use dualgrasp::partial::{GpisQuality, PartialObject, PartialSettings, PROBE_MARGIN, PROBE_OFFSET, QUALITY_POINTS, SEEN_RADIUS};
 use dualgrasp::report::{escape, Page, Scene, ViewOptions};
 use serde::Serialize;
 
-use super::common::{progress_bar, ObjectArgs};
+use super::common::{object_list, progress_bar, ObjectArgs};
 
 #[derive(Debug, clap::Args)]
 pub struct Args {
@@ -109,17 +109,7 @@ pub fn run(args: Args) -> anyhow::Result<ExitCode> {
     let mut views = args.views.clone();
     views.sort_unstable();
     views.dedup();
-    let objects: Vec<(String, String)> = if args.objects == "embedded" {
-        EMBEDDED_NAMES.iter().map(|n| (n.to_string(), format!("embedded:{n}"))).collect()
-    } else if let ObjectInput::Embedded(n) = ObjectInput::parse(&args.objects) {
-        vec![(n.clone(), format!("embedded:{n}"))]
-    } else {
-        discover(Path::new(&args.objects))
-            .with_context(|| format!("--objects {}: give a mesh file, a folder of meshes, `embedded` or one of {}", args.objects, EMBEDDED_NAMES.join(", ")))?
-            .into_iter()
-            .map(|o| (o.name, o.path.display().to_string()))
-            .collect()
-    };
+    let objects = object_list(&args.objects)?;
     std::fs::create_dir_all(&args.out).with_context(|| format!("cannot create {}", args.out.display()))?;
 
     let bar = progress_bar(args.quiet, (objects.len() * views.len()) as u64, "observe {msg:28} [{bar:30}] {pos}/{len} object×views ETA {eta}");

@@ -10,7 +10,7 @@
 //!
 //! Every file is written atomically; an object that cannot be loaded is reported in
 //! `summary.csv` and on the terminal, and the run goes on (exit code 1 at the end).
-use std::path::{Path, PathBuf};
+use std::path::PathBuf;
 use std::process::ExitCode;
 use std::time::Instant;
 
@@ -19,12 +19,11 @@ use dualgrasp::energy::{Bimanual, EnergyConfig, Variant};
 use dualgrasp::estimate::{Estimate, EstimateThresholds};
 use dualgrasp::files::write_atomically;
 use dualgrasp::hand::{HandModel, Side};
-use dualgrasp::object::{discover, EMBEDDED_NAMES};
 use dualgrasp::optimize::{optimize_variant, OptimizeResult, OptimizeSettings, Progress};
 use indicatif::ProgressBar;
 use serde::Serialize;
 
-use super::common::{progress_bar, ObjectArgs};
+use super::common::{object_list, progress_bar, ObjectArgs};
 
 #[derive(Debug, clap::Args)]
 pub struct Args {
@@ -102,13 +101,7 @@ pub fn run(args: Args) -> anyhow::Result<ExitCode> {
         record_every: (args.iters / 100).max(1),
         ..OptimizeSettings::default()
     };
-    let objects: Vec<(String, String)> = if args.objects == "embedded" {
-        EMBEDDED_NAMES.iter().map(|n| (n.to_string(), n.to_string())).collect()
-    } else if let dualgrasp::object::ObjectInput::Embedded(n) = dualgrasp::object::ObjectInput::parse(&args.objects) {
-        vec![(n.clone(), n)]
-    } else {
-        discover(Path::new(&args.objects))?.into_iter().map(|o| (o.name, o.path.display().to_string())).collect()
-    };
+    let objects = object_list(&args.objects)?;
     std::fs::create_dir_all(&args.out).with_context(|| format!("cannot create {}", args.out.display()))?;
     let thresholds = EstimateThresholds::default();
     let config = RunConfig {

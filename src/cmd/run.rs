@@ -13,14 +13,14 @@ use dualgrasp::energy::{Bimanual, EnergyConfig, Variant};
 use dualgrasp::experiment::{spec_difference, CellState, RunDir, RunObject, RunSpec, Seen};
 use dualgrasp::files::write_atomically;
 use dualgrasp::hand::{HandModel, Side};
-use dualgrasp::object::{discover, ObjectInput, ObjectModel, EMBEDDED_NAMES};
+use dualgrasp::object::ObjectModel;
 use dualgrasp::optimize::{optimize_variant, optimize_variant_on, OptimizeResult, OptimizeSettings, Progress};
 use dualgrasp::partial::{PartialObject, PartialSettings};
 use dualgrasp::validate::{tests_csv, validate_result, Protocol, ValidationConfig};
 use indicatif::{MultiProgress, ProgressBar};
 use serde::Deserialize;
 
-use super::common::{bar_style, show_progress, ObjectArgs};
+use super::common::{bar_style, object_list, show_progress, ObjectArgs};
 use super::report::{print_summary, write_report};
 
 #[derive(Debug, clap::Args)]
@@ -218,16 +218,7 @@ fn build_spec(args: &Args) -> anyhow::Result<RunSpec> {
         }
         None => ValidationConfig::for_protocol(args.protocol),
     };
-    let objects: Vec<RunObject> = if args.objects == "embedded" {
-        EMBEDDED_NAMES.iter().map(|n| RunObject { name: n.to_string(), input: format!("embedded:{n}") }).collect()
-    } else if let ObjectInput::Embedded(n) = ObjectInput::parse(&args.objects) {
-        vec![RunObject { name: n.clone(), input: format!("embedded:{n}") }]
-    } else {
-        discover(std::path::Path::new(&args.objects))?
-            .into_iter()
-            .map(|o| RunObject { name: o.name, input: o.path.display().to_string() })
-            .collect()
-    };
+    let objects: Vec<RunObject> = object_list(&args.objects)?.into_iter().map(|(name, input)| RunObject { name, input }).collect();
     let optimize = OptimizeSettings {
         iters: args.iters,
         batch: args.batch,

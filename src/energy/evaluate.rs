@@ -307,7 +307,8 @@ impl<'a, F: ObjectField> BimanualEnergy<'a, F> {
     }
 
     /// Evaluates every term for `state`; with `grad`, writes ∂total/∂x (62: left pose,
-    /// then right pose) into it (overwriting). No allocation. Panics if a contact index
+    /// then right pose) into it (overwriting). No allocation, except in SpringGrasp's terms when
+    /// they are on (the convex E_fc's conic program, E_sp's per-contact buffers). Panics if a contact index
     /// is out of range.
     pub fn evaluate(&self, state: &GraspState, s: &mut EnergyScratch, grad: Option<&mut [f64; GRASP_DIM]>) -> EnergyBreakdown {
         let want = grad.is_some();
@@ -572,8 +573,10 @@ impl<'a, F: ObjectField> BimanualEnergy<'a, F> {
         let hand = self.hands[side];
         let k = self.config.uncertain_margin;
         let mut margin = self.field.cull_margin() + CULL_EPS;
+        let mut seen_std = 0.0;
         if k > 0.0 {
             margin += k * self.field.distance_std_bound();
+            seen_std = self.field.observed_std();
         }
         let mut e = 0.0;
         for hp in &self.hand_points[side] {
@@ -585,7 +588,7 @@ impl<'a, F: ObjectField> BimanualEnergy<'a, F> {
             let (mut d, mut grad) = self.field.distance_gradient(&p);
             if k > 0.0 {
                 if let Some((sd, gsd)) = self.field.distance_std_gradient(&p) {
-                    let excess = sd - self.field.observed_std();
+                    let excess = sd - seen_std;
                     if excess > 0.0 {
                         d -= k * excess;
                         grad -= gsd * k;

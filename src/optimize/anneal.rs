@@ -19,7 +19,7 @@
 //!
 //! Nothing couples one grasp to another: RMSProp state and random stream are per grasp, so
 //! the result does not depend on the thread count or on the batch composition.
-//! No allocation per iteration.
+//! No allocation per iteration (SpringGrasp's convex E_fc and E_sp allocate when they are on).
 use rand::Rng;
 use rand_chacha::ChaCha8Rng;
 use rayon::prelude::*;
@@ -55,10 +55,9 @@ impl<F: ObjectField + Sync> GraspProblem for BimanualEnergy<'_, F> {
         BimanualEnergy::scratch(self)
     }
     fn evaluate(&self, state: &GraspState, scratch: &mut EnergyScratch, grad: &mut [f64; STATE_DIM]) -> EnergyBreakdown {
-        let mut pose = [0.0; GRASP_DIM];
-        let e = BimanualEnergy::evaluate(self, state, scratch, Some(&mut pose));
-        grad[..GRASP_DIM].copy_from_slice(&pose);
-        grad[GRASP_DIM..].copy_from_slice(scratch.gain_gradient());
+        let (pose, gains) = grad.split_at_mut(GRASP_DIM);
+        let e = BimanualEnergy::evaluate(self, state, scratch, Some(pose.try_into().expect("62 pose entries")));
+        gains.copy_from_slice(scratch.gain_gradient());
         e
     }
     fn candidates(&self) -> Bimanual<usize> {

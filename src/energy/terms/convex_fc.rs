@@ -180,21 +180,8 @@ pub fn convex_force_closure(p: &[V3], n: &[V3], params: &ConvexFcParams) -> Resu
     Ok(ConvexFc { value: net_force + net_torque, net_force, net_torque, forces, grad_p, grad_n })
 }
 
-/// E_fc over the contacts in `span` of [`Contacts`] (the energy's contact layout); with
-/// `grad`, adds `w · ∂E/∂x_i` and `w · ∂E/∂n_i`.
-pub fn convex_force_closure_over(c: &Contacts, span: Span, params: &ConvexFcParams, w: f64, grad: Option<&mut ContactGrad>) -> Result<f64, ConvexFcError> {
-    let r = convex_force_closure(&c.x[span.clone()], &c.n[span.clone()], params)?;
-    if let Some(g) = grad {
-        for (k, i) in span.enumerate() {
-            g.x[i] += r.grad_p[k] * w;
-            g.n[i] += r.grad_n[k] * w;
-        }
-    }
-    Ok(r.value)
-}
-
-/// E_fc in the energy ([`crate::energy::FcForm::Convex`]): [`convex_force_closure_over`]
-/// over the contacts of `span` whose normal is defined (a field's normal is zero where its
+/// E_fc in the energy ([`crate::energy::FcForm::Convex`]): [`convex_force_closure`] over
+/// the contacts of `span` whose normal is defined (a field's normal is zero where its
 /// gradient vanishes, and such a contact can push nowhere), adding `w · ∂E` to `grad`.
 /// Where no program can be posed or solved (fewer than one usable contact, a solver
 /// failure) it returns `m · F_min` for the `m` contacts of the span, with no gradient: the
