@@ -85,7 +85,7 @@ impl PartialObject {
         let n = self.cloud.len();
         let step = n.div_ceil(MAX_PEN_POINTS).max(1);
         let surface = self.cloud.iter().step_by(step).map(|c| c.point.position).collect();
-        PlanningObject { name, hull: &self.hull, field: self, surface }
+        PlanningObject { name, hull: &self.hull, field: self, surface, pieces: Vec::new() }
     }
 }
 

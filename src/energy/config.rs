@@ -131,6 +131,35 @@ pub enum VewForm {
     ProductPow,
 }
 
+/// How the penetration terms E_pen, E_spen and E_bimpen see the hands.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Default, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum PenetrationModel {
+    /// On the collision primitives MuJoCo simulates (default): E_pen = Σ over hand geoms of
+    /// the depth of the geom in the object (its deepest core point, r − d), E_spen = Σ over
+    /// the geom pairs MuJoCo collides within a hand of their overlap, E_bimpen = Σ over all
+    /// left × right geom pairs of max(0, margin − distance). Closer to the seed's Table I
+    /// (E_objpen as a sum over the hand against the object's distance) than the release.
+    #[default]
+    Primitives,
+    /// BimanGrasp's released code: object surface points inside the hands (E_pen), 19
+    /// keypoint spheres per hand (E_spen), hand surface points inside the other hand
+    /// (E_bimpen, here both ways). Fingers can sink between the object points unseen.
+    Bimangrasp,
+}
+
+/// Which object shape the energy reads (distance, normals, penetration).
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Default, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum ObjectGeometry {
+    /// The union of the convex pieces the simulator collides (default), so the energy and
+    /// MuJoCo see the same object, concavities the pieces fill included.
+    #[default]
+    ConvexPieces,
+    /// The mesh itself (its signed-distance grid).
+    Mesh,
+}
+
 /// Everything the energy needs besides the hands and the object.
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields, default)]
@@ -153,6 +182,10 @@ pub struct EnergyConfig {
     /// the contacts together must push up at least as much as one contact directly under
     /// the object pushing straight up (the seed gives no value).
     pub gravity_threshold: f64,
+    /// How E_pen, E_spen and E_bimpen see the hands. Default [`PenetrationModel::Primitives`].
+    pub penetration: PenetrationModel,
+    /// Which object shape the energy reads. Default [`ObjectGeometry::ConvexPieces`].
+    pub object_geometry: ObjectGeometry,
     /// Force-closure form. Default [`FcForm::DexGraspNet`].
     pub fc_form: FcForm,
     /// Wrench-ellipse-volume form. Default [`VewForm::ProductPow`] (see there why).
@@ -202,6 +235,8 @@ impl Default for EnergyConfig {
             div_alpha: 50.0,
             div_beta: -1.0,
             gravity_threshold: 1.0,
+            penetration: PenetrationModel::default(),
+            object_geometry: ObjectGeometry::default(),
             fc_form: FcForm::default(),
             vew_form: VewForm::default(),
             gram_regularization: 1e-9,

@@ -5,13 +5,13 @@ use std::time::Instant;
 use nalgebra::{Point3, Vector3};
 use serde::{Deserialize, Serialize};
 
-use super::config::{EnergyConfig, FcForm, VewForm};
+use super::config::{EnergyConfig, FcForm, PenetrationModel, VewForm};
 use super::field::ObjectField;
 use super::point_grid::PointGrid;
 use super::terms::contact::{self, ALL_SPAN, LEFT_SPAN, RIGHT_SPAN};
 use super::terms::{self, joints, ContactGrad, Contacts, Span, NUM_CONTACTS};
 use super::{Active, Bimanual};
-use crate::hand::{GeomShape, HandModel, HandPoint, HandPose, LinkFrames, Side, JOINT_OFFSET, NUM_JOINTS, NUM_LINKS, POSE_DIM};
+use crate::hand::{field_depth, pair_distance, pieces_depth, ConvexPiece, GeomShape, HandModel, HandPoint, HandPose, LinkFrames, Side, JOINT_OFFSET, NUM_JOINTS, NUM_LINKS, POSE_DIM};
 
 type V3 = Vector3<f64>;
 
@@ -212,6 +212,7 @@ pub struct BimanualEnergy<'a, F: ObjectField> {
     ranges: Bimanual<[[f64; 2]; NUM_JOINTS]>,
     config: EnergyConfig,
     active: Active,
+    pieces: &'a [ConvexPiece],
 }
 
 /// Margin added to bounding-sphere tests, metres.
@@ -240,7 +241,17 @@ impl<'a, F: ObjectField> BimanualEnergy<'a, F> {
             ranges: hands.map(|h| h.joint_ranges()),
             config,
             active: Active::Both,
+            pieces: &[],
         }
+    }
+
+    /// The same energy with the object's convex pieces (what the simulator collides): a
+    /// box geom's depth in the object is then its minimal translation distance out of
+    /// the piece it overlaps most, as MuJoCo measures it, not the depth of its deepest
+    /// point in the grid (which is smaller where an edge or a face slices a piece).
+    pub fn with_pieces(mut self, pieces: &'a [ConvexPiece]) -> Self {
+        self.pieces = pieces;
+        self
     }
 
     /// The same energy over the hands in `active` only. With one hand (the paper's
@@ -363,10 +374,15 @@ impl<'a, F: ObjectField> BimanualEnergy<'a, F> {
         }
         s.timings.contacts += clock.lap();
 
-        b.pen = self.penetration(s, w.w_pen, want);
+        let primitives = self.config.penetration == PenetrationModel::Primitives;
+        b.pen = if primitives { self.object_depths(s, w.w_pen, want, None) } else { self.penetration(s, w.w_pen, want) };
         s.timings.pen += clock.lap();
 
         for (_, side) in self.sides() {
+            if primitives {
+                b.spen += self.self_overlap(side, s, w.w_spen, want, None);
+                continue;
+            }
             let mut tmp = [0.0; POSE_DIM];
             b.spen += self.hands[side].self_penetration(&s.frames[side], if want { Some(&mut tmp) } else { None });
             if want {
@@ -378,7 +394,7 @@ impl<'a, F: ObjectField> BimanualEnergy<'a, F> {
         s.timings.spen += clock.lap();
 
         if self.active == Active::Both {
-            b.bimpen = self.inter_hand(s, w.w_bimpen, want);
+            b.bimpen = if primitives { self.inter_hand_overlap(s, w.w_bimpen, want, None) } else { self.inter_hand(s, w.w_bimpen, want) };
         }
         s.timings.bimpen += clock.lap();
 
@@ -409,6 +425,135 @@ impl<'a, F: ObjectField> BimanualEnergy<'a, F> {
             out[POSE_DIM..].copy_from_slice(&s.grad.right);
         }
         b
+    }
+
+    /// The deepest hand–object, self and inter-hand penetrations of `state` on the collision
+    /// primitives, metres (0 when apart), whatever [`EnergyConfig::penetration`] says: what
+    /// the simulator's penetration check measures, for comparing the two.
+    pub fn deepest_penetrations(&self, state: &GraspState, s: &mut EnergyScratch) -> Depths {
+        let mut out = Depths::default();
+        for (_, side) in self.sides() {
+            self.hands[side].forward_with_geoms(&state.poses[side], &mut s.frames[side]);
+            self.place_bounds(side, s);
+        }
+        self.object_depths(s, 0.0, false, Some(&mut out.hand_object));
+        for (_, side) in self.sides() {
+            self.self_overlap(side, s, 0.0, false, Some(&mut out.self_collision));
+        }
+        if self.active == Active::Both {
+            self.inter_hand_overlap(s, 0.0, false, Some(&mut out.inter_hand));
+        }
+        out
+    }
+
+    /// E_pen on the primitives: Σ over the geoms of both hands of their depth in the object
+    /// ([`field_depth`]: r − d at the deepest core point), geoms whose bounding sphere
+    /// cannot reach the object skipped. ∂E/∂x = −∇d(p*)ᵀ J(p*) at the deepest point p*
+    /// (fixed on the link; the envelope theorem drops the search). `deepest` collects the
+    /// largest depth.
+    fn object_depths(&self, s: &mut EnergyScratch, w: f64, want: bool, mut deepest: Option<&mut f64>) -> f64 {
+        let slack = self.field.cull_margin() + CULL_EPS;
+        let field = |p: &V3| self.field.distance_gradient(p);
+        let mut e = 0.0;
+        for (_, side) in self.sides() {
+            let hand = self.hands[side];
+            for (k, geom) in hand.geoms().iter().enumerate() {
+                let (_, r) = s.geom_sphere[side][k];
+                if s.geom_dobj[side][k] - r > slack {
+                    continue;
+                }
+                let placed = hand.placed_geom(&s.frames[side], k);
+                let exact_box = matches!(geom.shape, GeomShape::Box { .. }) && !self.pieces.is_empty();
+                let hit = if exact_box {
+                    // A box within reach of the object is measured against the pieces
+                    // exactly: a face slicing a thin piece overlaps it far more than its
+                    // deepest point in the grid says, and the grid's search can miss it.
+                    pieces_depth(&placed, self.pieces)
+                } else {
+                    field_depth(&placed, &field, 0.0, slack)
+                };
+                let Some(hit) = hit else { continue };
+                if hit.depth <= 0.0 {
+                    continue;
+                }
+                e += hit.depth;
+                if let Some(m) = deepest.as_deref_mut() {
+                    *m = m.max(hit.depth);
+                }
+                if want {
+                    hand.accumulate_point_gradient(&s.frames[side], geom.link, &hit.point, &(-w * hit.gradient), &mut s.grad[side]);
+                }
+            }
+        }
+        e
+    }
+
+    /// E_spen on the primitives for one hand: Σ max(0, −distance) over the geom pairs MuJoCo
+    /// collides within the hand ([`HandModel::self_pairs`]).
+    fn self_overlap(&self, side: Side, s: &mut EnergyScratch, w: f64, want: bool, deepest: Option<&mut f64>) -> f64 {
+        let hand = self.hands[side];
+        let spheres = &s.geom_sphere[side];
+        let mut e = 0.0;
+        let mut worst = 0.0f64;
+        for &[a, b] in hand.self_pairs() {
+            let ((ca, ra), (cb, rb)) = (spheres[a], spheres[b]);
+            let lim = ra + rb + CULL_EPS;
+            if (ca - cb).norm_squared() >= lim * lim {
+                continue;
+            }
+            let frames = &s.frames[side];
+            let Some(c) = pair_distance(&hand.placed_geom(frames, a), &hand.placed_geom(frames, b), 0.0) else { continue };
+            e -= c.distance;
+            worst = worst.max(-c.distance);
+            if want {
+                let geoms = hand.geoms();
+                hand.accumulate_point_gradient(&s.frames[side], geoms[a].link, &c.point_a, &(w * c.normal), &mut s.grad[side]);
+                hand.accumulate_point_gradient(&s.frames[side], geoms[b].link, &c.point_b, &(-w * c.normal), &mut s.grad[side]);
+            }
+        }
+        if let Some(m) = deepest {
+            *m = m.max(worst);
+        }
+        e
+    }
+
+    /// E_bimpen on the primitives: Σ max(0, margin − distance) over all left × right geom
+    /// pairs (the palms included), both poses get gradients.
+    fn inter_hand_overlap(&self, s: &mut EnergyScratch, w: f64, want: bool, deepest: Option<&mut f64>) -> f64 {
+        let margin = self.config.bimpen_margin;
+        let ((cl, rl), (cr, rr)) = (s.hand_sphere.left, s.hand_sphere.right);
+        if (cl - cr).norm() > rl + rr + margin + CULL_EPS {
+            return 0.0;
+        }
+        let (left, right) = (self.hands.left, self.hands.right);
+        let mut e = 0.0;
+        let mut worst = 0.0f64;
+        for a in 0..left.geoms().len() {
+            let (ca, ra) = s.geom_sphere.left[a];
+            if (ca - cr).norm() > ra + rr + margin + CULL_EPS {
+                continue;
+            }
+            for b in 0..right.geoms().len() {
+                let (cb, rb) = s.geom_sphere.right[b];
+                let lim = ra + rb + margin + CULL_EPS;
+                if (ca - cb).norm_squared() >= lim * lim {
+                    continue;
+                }
+                let pa = left.placed_geom(&s.frames.left, a);
+                let pb = right.placed_geom(&s.frames.right, b);
+                let Some(c) = pair_distance(&pa, &pb, margin) else { continue };
+                e += margin - c.distance;
+                worst = worst.max(-c.distance);
+                if want {
+                    left.accumulate_point_gradient(&s.frames.left, left.geoms()[a].link, &c.point_a, &(w * c.normal), &mut s.grad.left);
+                    right.accumulate_point_gradient(&s.frames.right, right.geoms()[b].link, &c.point_b, &(-w * c.normal), &mut s.grad.right);
+                }
+            }
+        }
+        if let Some(m) = deepest {
+            *m = m.max(worst);
+        }
+        e
     }
 
     /// Geom bounding spheres, the object distance at their centres, the hand's sphere.
@@ -668,6 +813,18 @@ impl<'a, F: ObjectField> BimanualEnergy<'a, F> {
         }
         e
     }
+}
+
+/// Deepest penetrations of one grasp on the collision primitives, metres (0 when apart):
+/// [`BimanualEnergy::deepest_penetrations`].
+#[derive(Clone, Copy, Debug, Default, PartialEq)]
+pub struct Depths {
+    /// Deepest hand geom in the object.
+    pub hand_object: f64,
+    /// Deepest overlap of two geoms of one hand that MuJoCo collides.
+    pub self_collision: f64,
+    /// Deepest overlap of a left and a right geom.
+    pub inter_hand: f64,
 }
 
 /// Lap timer that does nothing when off.

@@ -39,8 +39,8 @@ mod point_grid;
 pub mod terms;
 
 pub use bimanual::{Active, Bimanual};
-pub use config::{ConfigError, ConvexFcParams, EnergyConfig, EnergyWeights, FcForm, SpringSettings, Variant, VewForm, SPRING_WEIGHT, UNCER_WEIGHT};
-pub use evaluate::{BimanualEnergy, EnergyBreakdown, EnergyProfile, EnergyScratch, GraspState, CONTACTS_PER_HAND, GRASP_DIM, STATE_DIM};
+pub use config::{ConfigError, ConvexFcParams, EnergyConfig, EnergyWeights, FcForm, ObjectGeometry, PenetrationModel, SpringSettings, Variant, VewForm, SPRING_WEIGHT, UNCER_WEIGHT};
+pub use evaluate::{BimanualEnergy, Depths, EnergyBreakdown, EnergyProfile, EnergyScratch, GraspState, CONTACTS_PER_HAND, GRASP_DIM, STATE_DIM};
 pub use field::{FieldSample, ObjectField, SphereField};
 pub(crate) use field::unit_or_zero;
 pub use point_grid::PointGrid;

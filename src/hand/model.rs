@@ -125,6 +125,7 @@ pub struct HandModel {
     pub(crate) geoms: Vec<Geom>,
     pub(crate) contact_candidates: Vec<HandPoint>,
     pub(crate) keypoints: Vec<Keypoint>,
+    pub(crate) self_pairs: Vec<[usize; 2]>,
 }
 
 fn vec3(a: &[f64; 3]) -> Vector3<f64> {
@@ -133,6 +134,44 @@ fn vec3(a: &[f64; 3]) -> Vector3<f64> {
 
 fn skew(a: &Vector3<f64>) -> Matrix3<f64> {
     Matrix3::new(0.0, -a.z, a.y, a.z, 0.0, -a.x, -a.y, a.x, 0.0)
+}
+
+/// The pairs of `geoms` (MuJoCo geom ids; returned as indices into that list) that
+/// MuJoCo's collision detection considers: different bodies, not parent and child (unless
+/// the model disables that filter), not excluded by `<contact><exclude>`, and
+/// contype/conaffinity compatible.
+fn colliding_pairs(model: &MjModel, geoms: &[usize]) -> Vec<[usize; 2]> {
+    let ffi = model.ffi();
+    let excludes: Vec<i32> = if ffi.nexclude > 0 {
+        // SAFETY: MuJoCo allocates `nexclude` signatures in the compiled model.
+        unsafe { std::slice::from_raw_parts(ffi.exclude_signature, ffi.nexclude as usize) }.to_vec()
+    } else {
+        Vec::new()
+    };
+    let filter_parent = ffi.opt.disableflags & (MjtDisableBit::mjDSBL_FILTERPARENT as i32) == 0;
+    let (body, parent) = (model.geom_bodyid(), model.body_parentid());
+    let (contype, conaff) = (model.geom_contype(), model.geom_conaffinity());
+    let mut out = Vec::new();
+    for (i, &g1) in geoms.iter().enumerate() {
+        for (j, &g2) in geoms.iter().enumerate().skip(i + 1) {
+            let (b1, b2) = (body[g1], body[g2]);
+            if b1 == b2 {
+                continue;
+            }
+            if filter_parent && (parent[b1 as usize] == b2 || parent[b2 as usize] == b1) {
+                continue;
+            }
+            let (lo, hi) = (b1.min(b2), b1.max(b2));
+            if excludes.contains(&((lo << 16) + hi)) {
+                continue;
+            }
+            if contype[g1] & conaff[g2] == 0 && contype[g2] & conaff[g1] == 0 {
+                continue;
+            }
+            out.push([i, j]);
+        }
+    }
+    out
 }
 
 impl HandModel {
@@ -256,6 +295,7 @@ impl HandModel {
         // Collision geoms: every geom that can collide.
         let ngeom = model.ffi().ngeom as usize;
         let mut geoms = Vec::new();
+        let mut mj_geom = Vec::new();
         for g in 0..ngeom {
             if model.geom_contype()[g] == 0 && model.geom_conaffinity()[g] == 0 {
                 continue;
@@ -274,6 +314,7 @@ impl HandModel {
                 MjtGeomBase::mjGEOM_BOX => GeomShape::Box { half: vec3(&size) },
                 other => return Err(invalid(format!("collision geom `{name}` has type {other:?}; only sphere, capsule, box are supported"))),
             };
+            mj_geom.push(g);
             geoms.push(Geom {
                 name,
                 link,
@@ -286,7 +327,8 @@ impl HandModel {
             return Err(invalid("no collision geoms".into()));
         }
 
-        let mut hand = HandModel { side, links, joints, geoms, contact_candidates: Vec::new(), keypoints: Vec::new() };
+        let self_pairs = colliding_pairs(model, &mj_geom);
+        let mut hand = HandModel { side, links, joints, geoms, contact_candidates: Vec::new(), keypoints: Vec::new(), self_pairs };
         hand.contact_candidates = points::build_contact_candidates(&hand).map_err(invalid)?;
         hand.keypoints = points::build_keypoints(&hand).map_err(invalid)?;
         Ok(hand)

@@ -32,6 +32,6 @@ pub use sampling::{sample_surface, SurfacePoint, DEFAULT_SURFACE_POINTS};
 pub(crate) use sampling::farthest_point_indices;
 pub(crate) use sdf::extend_past_box;
 pub use sdf::{SdfGrid, SdfParams, SignStats};
-pub use sdf_cache::sdf_cached;
+pub use sdf_cache::{convex_sdf_cached, sdf_cached};
 pub use validate::{is_degenerate, validate_mesh, LoadReport, DEGENERATE_SINE, MAX_DEGENERATE_FRACTION};
 pub use winding::{exact_distance, winding_number};

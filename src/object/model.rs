@@ -8,7 +8,7 @@ use super::mesh::{Bounds, Mesh};
 use super::placement::{place, Placement, Scaling, Units};
 use super::sampling::{sample_surface, SurfacePoint, DEFAULT_SURFACE_POINTS};
 use super::sdf::{SdfGrid, SdfParams};
-use super::sdf_cache::sdf_cached;
+use super::sdf_cache::{convex_sdf_cached, sdf_cached};
 use super::validate::{validate_mesh, LoadReport};
 use std::path::PathBuf;
 use std::sync::OnceLock;
@@ -138,6 +138,8 @@ pub struct ObjectModel {
     convex_params: ConvexParams,
     cache_dir: Option<PathBuf>,
     convex: OnceLock<ConvexDecomposition>,
+    collision_sdf: OnceLock<SdfGrid>,
+    sdf_params: SdfParams,
 }
 
 /// A mesh read, validated, centred and scaled: the first half of [`ObjectModel::load`],
@@ -217,6 +219,8 @@ impl ObjectModel {
             convex_params: options.convex,
             cache_dir: options.cache_dir.clone(),
             convex: OnceLock::new(),
+            collision_sdf: OnceLock::new(),
+            sdf_params: options.sdf,
         })
     }
 
@@ -227,5 +231,17 @@ impl ObjectModel {
         }
         let c = decompose(&self.mesh, &self.name, &self.convex_params, self.cache_dir.as_deref())?;
         Ok(self.convex.get_or_init(|| c))
+    }
+
+    /// The signed distance grid of what the simulator collides: the union of the convex
+    /// pieces ([`SdfGrid::build_convex_union`], same layout parameters as [`ObjectModel::sdf`]),
+    /// built (or read from the cache) on the first call.
+    pub fn collision_sdf(&self) -> Result<&SdfGrid, ObjectError> {
+        if let Some(g) = self.collision_sdf.get() {
+            return Ok(g);
+        }
+        let pieces = &self.convex()?.pieces;
+        let (g, _) = convex_sdf_cached(pieces, &self.sdf_params, self.cache_dir.as_deref())?;
+        Ok(self.collision_sdf.get_or_init(|| g))
     }
 }

@@ -15,7 +15,7 @@ use super::mesh::Mesh;
 use super::pseudo_normal::PseudoNormals;
 use super::winding::WindingTree;
 use nalgebra::{Point3, Vector3};
-use parry3d_f64::query::PointQueryWithLocation;
+use parry3d_f64::query::{PointQuery, PointQueryWithLocation};
 use rayon::prelude::*;
 use std::collections::VecDeque;
 
@@ -156,20 +156,8 @@ impl SdfGrid {
 
     /// Builds the grid for `mesh` (see the module notes on signs). Uses all rayon threads.
     pub fn build(mesh: &Mesh, params: &SdfParams) -> SdfGrid {
-        let b = mesh.bounds();
-        let pad_of = |h: f64| params.padding.max(3.0 * h);
-        let mut h = params.voxel;
-        let count = |h: f64| b.extent().map(|e| ((e + 2.0 * pad_of(h)) / h).ceil() as usize + 1);
-        while count(h).iter().product::<usize>() > params.max_nodes {
-            h *= 1.05;
-        }
-        let n = count(h);
-        let dims = [n.x, n.y, n.z];
-        let origin = b.center() - Vector3::from(dims.map(|k| (k - 1) as f64)) * h * 0.5;
-        let node = |i: usize| -> Point3<f64> {
-            let (x, y, z) = (i % dims[0], (i / dims[0]) % dims[1], i / (dims[0] * dims[1]));
-            origin + Vector3::new(x as f64, y as f64, z as f64) * h
-        };
+        let (origin, h, dims) = layout(&mesh.bounds(), params);
+        let node = |i: usize| node_position(origin, h, dims, i);
 
         // 1. Exact unsigned distance and the pseudo-normal sign at every node.
         let trimesh = mesh.to_trimesh();
@@ -247,6 +235,92 @@ impl SdfGrid {
         let stats = SignStats { by_normal: total - suspect.len(), by_winding: suspect.len(), flooded: flooded.iter().filter(|&&f| f).count() };
         let values = dist.iter().zip(&sign).map(|(&d, &s)| (d * s as f64) as f32).collect();
         SdfGrid { origin, voxel: h, inv_voxel: 1.0 / h, dims, values, stats }
+    }
+}
+
+/// The grid's layout over the box `b`: origin, voxel (grown until the node count fits
+/// `max_nodes`) and node counts, the box centred in the grid with `padding` around it.
+fn layout(b: &super::mesh::Bounds, params: &SdfParams) -> (Point3<f64>, f64, [usize; 3]) {
+    let pad_of = |h: f64| params.padding.max(3.0 * h);
+    let mut h = params.voxel;
+    let count = |h: f64| b.extent().map(|e| ((e + 2.0 * pad_of(h)) / h).ceil() as usize + 1);
+    while count(h).iter().product::<usize>() > params.max_nodes {
+        h *= 1.05;
+    }
+    let n = count(h);
+    let dims = [n.x, n.y, n.z];
+    let origin = b.center() - Vector3::from(dims.map(|k| (k - 1) as f64)) * h * 0.5;
+    (origin, h, dims)
+}
+
+/// Position of node `i` (x fastest) of a grid laid out by [`layout`].
+#[inline]
+fn node_position(origin: Point3<f64>, h: f64, dims: [usize; 3], i: usize) -> Point3<f64> {
+    let (x, y, z) = (i % dims[0], (i / dims[0]) % dims[1], i / (dims[0] * dims[1]));
+    origin + Vector3::new(x as f64, y as f64, z as f64) * h
+}
+
+impl SdfGrid {
+    /// The grid of what MuJoCo collides: the object as the union of its convex `pieces`
+    /// (closed outward hulls, [`super::ConvexDecomposition`]). Outside every piece the value
+    /// is the exact distance to the nearest piece; inside, minus the depth in the piece it
+    /// is deepest in (min over pieces of each piece's signed distance). That is the depth
+    /// MuJoCo reports, since it collides a hand geom with each piece separately and the
+    /// deepest pair wins. Inside a convex piece the distance to its boundary is the
+    /// smallest distance to its face planes, so no projection is needed there.
+    pub fn build_convex_union(pieces: &[Mesh], params: &SdfParams) -> SdfGrid {
+        let mut all = Mesh::new(Vec::new(), Vec::new());
+        for p in pieces {
+            all.append(p);
+        }
+        let (origin, h, dims) = layout(&all.bounds(), params);
+        // Per piece: its bounding box and face planes n·x ≤ c (unit outward n).
+        let planes: Vec<(super::mesh::Bounds, Vec<(Vector3<f64>, f64)>)> = pieces
+            .iter()
+            .map(|m| {
+                let pl = (0..m.faces.len())
+                    .filter_map(|f| {
+                        let n = m.face_cross(f);
+                        let len = n.norm();
+                        (len > 1e-18).then(|| {
+                            let n = n / len;
+                            (n, n.dot(&m.triangle(f)[0].coords))
+                        })
+                    })
+                    .collect();
+                (m.bounds(), pl)
+            })
+            .collect();
+        let trimesh = all.to_trimesh();
+        let total = dims.iter().product::<usize>();
+        let mut values = vec![0.0f32; total];
+        values.par_chunks_mut(dims[0]).enumerate().for_each(|(row, out)| {
+            // The previous node is one voxel away: its distance bounds this one's search.
+            let mut bound = f64::MAX;
+            for (x, v) in out.iter_mut().enumerate() {
+                let p = node_position(origin, h, dims, row * dims[0] + x);
+                let mut depth = 0.0f64;
+                for (b, pl) in &planes {
+                    if (0..3).any(|a| p[a] < b.min[a] || p[a] > b.max[a]) {
+                        continue;
+                    }
+                    let s = pl.iter().map(|(n, c)| n.dot(&p.coords) - c).fold(f64::NEG_INFINITY, f64::max);
+                    depth = depth.max(-s);
+                }
+                *v = if depth > 0.0 {
+                    bound = f64::MAX;
+                    -depth as f32
+                } else {
+                    let proj = trimesh
+                        .project_local_point_with_max_dist(&p, false, bound)
+                        .unwrap_or_else(|| trimesh.project_local_point(&p, false));
+                    let d = (proj.point - p).norm();
+                    bound = d + h * 1.001 + 1e-12;
+                    d as f32
+                };
+            }
+        });
+        SdfGrid { origin, voxel: h, inv_voxel: 1.0 / h, dims, values, stats: SignStats::default() }
     }
 }
 

@@ -7,6 +7,7 @@ use nalgebra::Point3;
 use std::path::Path;
 
 const MAGIC: &[u8; 8] = b"DGSDF001";
+const MAGIC_CONVEX: &[u8; 8] = b"DGSDFCX1";
 
 /// Builds the grid, or reads it from `cache_dir` when an intact copy for the same mesh and
 /// parameters is there (then writes it for next time). Returns the grid and whether it came
@@ -19,6 +20,22 @@ pub fn sdf_cached(mesh: &Mesh, params: &SdfParams, cache_dir: Option<&Path>) -> 
         return Ok((grid, true));
     }
     let grid = SdfGrid::build(mesh, params);
+    cache::write(&path, &encode(&grid))?;
+    Ok((grid, false))
+}
+
+/// [`SdfGrid::build_convex_union`] of `pieces`, cached like [`sdf_cached`] (keyed by every
+/// piece and the parameters).
+pub fn convex_sdf_cached(pieces: &[Mesh], params: &SdfParams, cache_dir: Option<&Path>) -> Result<(SdfGrid, bool), ObjectError> {
+    let Some(dir) = cache_dir else { return Ok((SdfGrid::build_convex_union(pieces, params), false)) };
+    let mut parts: Vec<Vec<u8>> = vec![MAGIC_CONVEX.to_vec(), serde_json::to_vec(params).expect("plain data")];
+    parts.extend(pieces.iter().map(cache::mesh_bytes));
+    let refs: Vec<&[u8]> = parts.iter().map(|p| p.as_slice()).collect();
+    let path = cache::path(dir, "sdf", &cache::key(&refs));
+    if let Some(grid) = cache::read(&path).and_then(|b| decode(&b)) {
+        return Ok((grid, true));
+    }
+    let grid = SdfGrid::build_convex_union(pieces, params);
     cache::write(&path, &encode(&grid))?;
     Ok((grid, false))
 }

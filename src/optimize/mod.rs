@@ -34,8 +34,8 @@ use serde::{Deserialize, Serialize};
 use sha2::{Digest, Sha256};
 
 use crate::energy::terms::NUM_CONTACTS;
-use crate::energy::{Active, Bimanual, BimanualEnergy, EnergyBreakdown, EnergyConfig, GraspState, Variant, CONTACTS_PER_HAND};
-use crate::hand::{HandModel, HandPose, Side, NUM_JOINTS};
+use crate::energy::{Active, Bimanual, BimanualEnergy, EnergyBreakdown, EnergyConfig, GraspState, ObjectGeometry, Variant, CONTACTS_PER_HAND};
+use crate::hand::{ConvexPiece, HandModel, HandPose, Side, NUM_JOINTS};
 use crate::energy::ObjectField;
 use crate::object::{Mesh, ObjectModel, ObjectRef, SdfGrid};
 
@@ -173,6 +173,9 @@ pub enum OptimizeError {
     /// The thread pool could not be built.
     #[error("thread pool: {0}")]
     ThreadPool(#[from] rayon::ThreadPoolBuildError),
+    /// The object shape the energy reads could not be built (e.g. its convex pieces).
+    #[error(transparent)]
+    Object(#[from] crate::object::ObjectError),
 }
 
 /// The random stream of grasp `index` of `object` under `seed`: ChaCha8 seeded with
@@ -237,12 +240,25 @@ pub struct PlanningObject<'a, F: ObjectField> {
     pub hull: &'a Mesh,
     pub field: &'a F,
     pub surface: Vec<Point3<f64>>,
+    /// The convex pieces the simulator collides, when the energy reads them (box geoms'
+    /// exact depth, [`BimanualEnergy::with_pieces`]); empty for fitted shapes.
+    pub pieces: Vec<ConvexPiece>,
 }
 
 impl<'a> PlanningObject<'a, SdfGrid> {
-    /// The mesh model's hull, grid and surface samples.
-    pub fn from_model(object: &'a ObjectModel) -> Self {
-        PlanningObject { name: &object.name, hull: &object.mesh, field: &object.sdf, surface: object.surface.iter().map(|s| s.position).collect() }
+    /// The mesh model's hull and surface samples, and the grid `config` asks for
+    /// ([`EnergyConfig::object_geometry`]): the union of the convex pieces the simulator
+    /// collides (built on first use), or the mesh's own grid.
+    pub fn from_model(object: &'a ObjectModel, config: &EnergyConfig) -> Result<Self, OptimizeError> {
+        let (field, pieces) = match config.object_geometry {
+            ObjectGeometry::ConvexPieces => {
+                let pieces = object.convex()?.pieces.iter().filter_map(|m| ConvexPiece::new(&m.vertices)).collect();
+                (object.collision_sdf()?, pieces)
+            }
+            ObjectGeometry::Mesh => (&object.sdf, Vec::new()),
+        };
+        let surface = object.surface.iter().map(|s| s.position).collect();
+        Ok(PlanningObject { name: &object.name, hull: &object.mesh, field, surface, pieces })
     }
 }
 
@@ -258,7 +274,7 @@ pub fn optimize_object(
     observer: &mut dyn Observer,
 ) -> Result<OptimizeResult, OptimizeError> {
     let pool = check_and_pool(energy_config, settings)?;
-    let run = run_batch(&PlanningObject::from_model(object), hands, energy_config, settings, Active::Both, &pool, observer)?;
+    let run = run_batch(&PlanningObject::from_model(object, energy_config)?, hands, energy_config, settings, Active::Both, &pool, observer)?;
     Ok(run.into_result(&object.name, None, settings))
 }
 
@@ -288,7 +304,7 @@ pub fn optimize_variant(
     settings: &OptimizeSettings,
     observer: &mut dyn Observer,
 ) -> Result<OptimizeResult, OptimizeError> {
-    optimize_variant_on(&PlanningObject::from_model(object), hands, variant, energy_config, settings, observer)
+    optimize_variant_on(&PlanningObject::from_model(object, energy_config)?, hands, variant, energy_config, settings, observer)
 }
 
 /// [`optimize_variant`] on any object field (e.g. a shape fitted to a partial view).
@@ -314,7 +330,7 @@ pub fn optimize_variant_on<F: ObjectField>(
             let left = single(Side::Left, &mut Offset { inner: &mut *observer, offset: 0, iters })?;
             let right = single(Side::Right, &mut Offset { inner: &mut *observer, offset: iters, iters })?;
             let t0 = Instant::now();
-            let energy = BimanualEnergy::new(hands, object.field, &object.surface, Point3::origin(), energy_config.clone());
+            let energy = BimanualEnergy::new(hands, object.field, &object.surface, Point3::origin(), energy_config.clone()).with_pieces(&object.pieces);
             let mut scratch = energy.scratch();
             let join = |l: &GraspState, r: &GraspState| {
                 let mut log_gains = l.log_gains;
@@ -443,7 +459,7 @@ fn run_batch<F: ObjectField>(
 ) -> Result<BatchRun, OptimizeError> {
     let t0 = Instant::now();
     let init = Initializer::new(object.hull, object.name, hands)?;
-    let energy = BimanualEnergy::new(hands, object.field, &object.surface, Point3::origin(), energy_config.clone()).with_active(active);
+    let energy = BimanualEnergy::new(hands, object.field, &object.surface, Point3::origin(), energy_config.clone()).with_active(active).with_pieces(&object.pieces);
     let annealer = Annealer { schedule: settings.schedule, contact_redraw: settings.contact_redraw };
     let parked = hands.map(parked_pose);
     let (mut chains, initial): (Vec<Chain>, Vec<GraspState>) = {

@@ -239,6 +239,15 @@ impl Validator {
         Ok(GraspOutcome { index: grasp.index, penetration, gated, densities })
     }
 
+    /// The deepest hand–object, self and inter-hand penetrations of `grasp` at its pose, as
+    /// [`Validator::validate`] measures them before any step (for comparing with the
+    /// energy's own measure).
+    pub fn penetration_at(&self, grasp: &GraspPoses, ws: &mut Workspace) -> Result<PenetrationDepths, ValidateError> {
+        self.check_grasp(grasp)?;
+        let joints: Vec<[f64; NUM_JOINTS]> = grasp.hands.iter().map(|h| h.joints).collect();
+        Ok(self.penetration(grasp, &joints, &mut ws.data[0]))
+    }
+
     /// A grasp this validator can simulate: one pose per hand, all finite.
     fn check_grasp(&self, grasp: &GraspPoses) -> Result<(), ValidateError> {
         if grasp.hands.len() != self.sides.len() {

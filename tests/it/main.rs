@@ -6,6 +6,7 @@ mod hand;
 mod object;
 mod observe;
 mod optimize;
+mod penetration;
 mod report;
 mod run;
 mod scene;

@@ -1,0 +1,302 @@
+//! Penetration between the collision primitives MuJoCo simulates: primitive against
+//! primitive (self and inter-hand pairs), and primitive against an object's signed
+//! distance field (hand–object), each as a signed distance with the witness points the
+//! gradients need.
+//!
+//! Conventions: world frame, metres; a distance is positive when apart, negative when
+//! overlapping (minus the penetration depth); normals point from the first shape to the
+//! second.
+use nalgebra::{Isometry3, Matrix3, Rotation3, Translation3, UnitQuaternion, Vector3};
+use parry3d_f64::shape::{Ball, Capsule, ConvexPolyhedron, Cuboid, Shape};
+
+use super::{GeomShape, HandModel, LinkFrames};
+
+type V3 = Vector3<f64>;
+
+/// A collision primitive placed in the world.
+#[derive(Clone, Copy, Debug)]
+pub struct PlacedGeom<'a> {
+    /// Its shape (geom frame).
+    pub shape: &'a GeomShape,
+    /// World position of the geom frame's origin (the shape's centre).
+    pub centre: V3,
+    /// Geom frame → world rotation (a capsule's axis is its z column).
+    pub rot: Matrix3<f64>,
+}
+
+/// The signed distance between two primitives and where it is attained.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct PairDistance {
+    /// Signed distance, metres (negative: the penetration depth).
+    pub distance: f64,
+    /// The witness point on (or, overlapping, deepest in) the first shape, world.
+    pub point_a: V3,
+    /// The witness point on the second shape, world.
+    pub point_b: V3,
+    /// Unit direction from the first shape to the second: moving the second shape by δ
+    /// changes the distance by `normal · δ`.
+    pub normal: V3,
+}
+
+/// The deepest point of a primitive inside an object's signed-distance field.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct FieldDepth {
+    /// Penetration depth, metres: `r − d(p)` at the deepest core point `p` (r the sphere or
+    /// capsule radius, 0 for a box). Negative: the primitive is that far clear.
+    pub depth: f64,
+    /// The core point where it is attained (world): a sphere's centre, a point of a
+    /// capsule's segment, a point of a box.
+    pub point: V3,
+    /// ∇d at `point` (world).
+    pub gradient: V3,
+}
+
+impl HandModel {
+    /// Geom `g` placed for the frames of the last [`HandModel::forward_with_geoms`].
+    pub fn placed_geom<'a>(&'a self, frames: &LinkFrames, g: usize) -> PlacedGeom<'a> {
+        assert!(frames.geoms.valid, "place_geoms must be called after forward before collision queries");
+        let s = frames.geoms.sphere[g];
+        PlacedGeom { shape: &self.geoms[g].shape, centre: V3::new(s[0], s[1], s[2]), rot: frames.geoms.rot[g] }
+    }
+
+    /// The pairs of this hand's geoms (indices into [`HandModel::geoms`], first < second)
+    /// that MuJoCo collides with each other: geoms on different bodies that are not parent
+    /// and child, not excluded by the model's `<contact><exclude>`, with compatible
+    /// contype/conaffinity (read from the compiled model by [`HandModel::load`]).
+    pub fn self_pairs(&self) -> &[[usize; 2]] {
+        &self.self_pairs
+    }
+}
+
+/// Closest points of the segments `p0 + s·d0`, `s ∈ [0, 1]`, and `p1 + t·d1`, `t ∈ [0, 1]`
+/// (either may be a point, d = 0). Returns (s, t).
+fn segment_segment(p0: &V3, d0: &V3, p1: &V3, d1: &V3) -> (f64, f64) {
+    let r = p0 - p1;
+    let (a, e, f) = (d0.norm_squared(), d1.norm_squared(), d1.dot(&r));
+    const EPS: f64 = 1e-18;
+    if a <= EPS && e <= EPS {
+        return (0.0, 0.0);
+    }
+    if a <= EPS {
+        return (0.0, (f / e).clamp(0.0, 1.0));
+    }
+    let c = d0.dot(&r);
+    if e <= EPS {
+        return ((-c / a).clamp(0.0, 1.0), 0.0);
+    }
+    let b = d0.dot(d1);
+    let denom = a * e - b * b;
+    let mut s = if denom > EPS * a * e { ((b * f - c * e) / denom).clamp(0.0, 1.0) } else { 0.0 };
+    let mut t = (b * s + f) / e;
+    if t < 0.0 {
+        t = 0.0;
+        s = (-c / a).clamp(0.0, 1.0);
+    } else if t > 1.0 {
+        t = 1.0;
+        s = ((b - c) / a).clamp(0.0, 1.0);
+    }
+    (s, t)
+}
+
+/// A sphere or capsule as its core segment (start, direction to the end) and radius.
+fn core_segment(g: &PlacedGeom) -> Option<(V3, V3, f64)> {
+    match *g.shape {
+        GeomShape::Sphere { radius } => Some((g.centre, V3::zeros(), radius)),
+        GeomShape::Capsule { radius, half_length } => {
+            let u: V3 = g.rot.column(2).into_owned();
+            Some((g.centre - u * half_length, u * (2.0 * half_length), radius))
+        }
+        GeomShape::Box { .. } => None,
+    }
+}
+
+/// Any unit vector perpendicular to `v` (for coincident cores).
+fn perpendicular(v: &V3) -> V3 {
+    let a = if v.x.abs() < 0.9 { V3::x() } else { V3::y() };
+    let p = v.cross(&a);
+    let n = p.norm();
+    if n > 1e-12 {
+        p / n
+    } else {
+        V3::z()
+    }
+}
+
+/// Signed distance between two placed primitives, or `None` when they are at least
+/// `cutoff` apart. Spheres and capsules in closed form (closest points of their core
+/// segments); pairs with a box through parry3d's contact query (separating axes for
+/// box–box, GJK/EPA otherwise), which measures overlap as the minimal translation
+/// distance, as MuJoCo's collision functions do.
+pub fn pair_distance(a: &PlacedGeom, b: &PlacedGeom, cutoff: f64) -> Option<PairDistance> {
+    if let (Some((p0, d0, r0)), Some((p1, d1, r1))) = (core_segment(a), core_segment(b)) {
+        let (s, t) = segment_segment(&p0, &d0, &p1, &d1);
+        let (ca, cb) = (p0 + d0 * s, p1 + d1 * t);
+        let w = cb - ca;
+        let len = w.norm();
+        let distance = len - r0 - r1;
+        if distance >= cutoff {
+            return None;
+        }
+        let normal = if len > 1e-12 { w / len } else { perpendicular(&if d0 != V3::zeros() { d0 } else { d1 }) };
+        return Some(PairDistance { distance, point_a: ca + normal * r0, point_b: cb - normal * r1, normal });
+    }
+    let (ia, ib) = (isometry(a), isometry(b));
+    let c = parry3d_f64::query::contact(&ia, parry_shape(a.shape).as_ref(), &ib, parry_shape(b.shape).as_ref(), cutoff).ok()??;
+    if c.dist >= cutoff {
+        return None;
+    }
+    Some(PairDistance { distance: c.dist, point_a: c.point1.coords, point_b: c.point2.coords, normal: c.normal1.into_inner() })
+}
+
+fn isometry(g: &PlacedGeom) -> Isometry3<f64> {
+    let q = UnitQuaternion::from_rotation_matrix(&Rotation3::from_matrix_unchecked(g.rot));
+    Isometry3::from_parts(Translation3::from(g.centre), q)
+}
+
+fn parry_shape(s: &GeomShape) -> Box<dyn Shape> {
+    match *s {
+        GeomShape::Sphere { radius } => Box::new(Ball::new(radius)),
+        GeomShape::Capsule { radius, half_length } => Box::new(Capsule::new_z(half_length, radius)),
+        GeomShape::Box { half } => Box::new(Cuboid::new(half)),
+    }
+}
+
+/// Largest spacing of the starting points along a capsule's segment, metres.
+const SEGMENT_SEED_SPACING: f64 = 0.004;
+
+/// Descent steps after the best starting point (each one field query).
+const DESCENT_STEPS: usize = 12;
+
+/// The deepest point of `g` inside the field `field(p) = (d, ∇d)`, or `None` when the
+/// primitive is certainly more than `cutoff` clear of it (by the 1-Lipschitz bound on d,
+/// widened by `slack`, the field's own error). The core (a sphere's centre, a capsule's
+/// segment, a solid box) is searched for the smallest d: starting points (the segment at
+/// ≤ 4 mm spacing; a box's corners, edge midpoints and face centres), then projected descent on ∇d from
+/// the best one with the step halved on every non-improving step. With a 1 mm grid the
+/// result is within the grid's own error of the exact deepest point for the shapes of a
+/// hand against an object (checked against MuJoCo in the tests).
+pub fn field_depth(g: &PlacedGeom, field: &impl Fn(&V3) -> (f64, V3), cutoff: f64, slack: f64) -> Option<FieldDepth> {
+    let (r, ext) = match *g.shape {
+        GeomShape::Sphere { radius } => {
+            let (d, grad) = field(&g.centre);
+            let depth = radius - d;
+            return (depth > -cutoff).then_some(FieldDepth { depth, point: g.centre, gradient: grad });
+        }
+        GeomShape::Capsule { radius, half_length } => (radius, V3::new(0.0, 0.0, half_length)),
+        GeomShape::Box { half } => (0.0, half),
+    };
+    let reach = ext.norm();
+    let (dc, gc) = field(&g.centre);
+    if dc - reach - r - slack >= cutoff {
+        return None;
+    }
+    let at = |l: &V3| g.centre + g.rot * l;
+    // Starting points, in the geom frame; the centre is one of them.
+    let mut best = (dc, V3::zeros(), gc);
+    let consider = |l: V3, best: &mut (f64, V3, V3)| {
+        let (d, grad) = field(&at(&l));
+        if d < best.0 {
+            *best = (d, l, grad);
+        }
+    };
+    let spacing;
+    match *g.shape {
+        GeomShape::Capsule { half_length, .. } => {
+            let n = ((2.0 * half_length / SEGMENT_SEED_SPACING).ceil() as usize).max(2);
+            spacing = 2.0 * half_length / n as f64;
+            for k in 0..=n {
+                let z = -half_length + spacing * k as f64;
+                if k * 2 != n {
+                    consider(V3::new(0.0, 0.0, z), &mut best);
+                }
+            }
+        }
+        _ => {
+            // The 26 surface points of the 3 × 3 × 3 lattice: corners, edge midpoints, face
+            // centres.
+            spacing = 0.5 * ext.max();
+            for k in 0..27 {
+                let c = [k % 3, (k / 3) % 3, k / 9];
+                if c == [1, 1, 1] {
+                    continue;
+                }
+                consider(V3::from_fn(|a, _| (c[a] as f64 - 1.0) * ext[a]), &mut best);
+            }
+        }
+    }
+    // No core point can be deeper than the best start by more than the Lipschitz reach of
+    // the starts' spacing (capsule: half the spacing; box: its half diagonal, loose).
+    let lip = match *g.shape {
+        GeomShape::Capsule { .. } => 0.5 * spacing,
+        _ => reach,
+    };
+    if best.0 - lip - r - slack >= cutoff {
+        return None;
+    }
+    let (mut d, mut l, mut grad) = best;
+    let mut step = 0.5 * spacing;
+    for _ in 0..DESCENT_STEPS {
+        let local_grad = g.rot.tr_mul(&grad);
+        let n = local_grad.norm();
+        if n < 1e-12 || step < 1e-5 {
+            break;
+        }
+        let trial = (l - local_grad * (step / n)).zip_map(&ext, |x, e| x.clamp(-e, e));
+        if (trial - l).norm_squared() < 1e-14 {
+            break;
+        }
+        let (dt, gt) = field(&at(&trial));
+        if dt < d {
+            (d, l, grad) = (dt, trial, gt);
+            step *= 1.5;
+        } else {
+            step *= 0.5;
+        }
+    }
+    let depth = r - d;
+    (depth > -cutoff).then_some(FieldDepth { depth, point: at(&l), gradient: grad })
+}
+
+/// One convex piece of an object as the simulator collides it, ready for exact
+/// box–piece queries (object frame).
+#[derive(Clone, Debug)]
+pub struct ConvexPiece {
+    shape: ConvexPolyhedron,
+    centre: V3,
+    radius: f64,
+}
+
+impl ConvexPiece {
+    /// The hull of `vertices` (a piece's vertices; faces are recomputed). `None` when they
+    /// span no volume.
+    pub fn new(vertices: &[nalgebra::Point3<f64>]) -> Option<ConvexPiece> {
+        let shape = ConvexPolyhedron::from_convex_hull(vertices)?;
+        let n = vertices.len() as f64;
+        let centre = vertices.iter().map(|p| p.coords).sum::<V3>() / n;
+        let radius = vertices.iter().map(|p| (p.coords - centre).norm()).fold(0.0, f64::max);
+        Some(ConvexPiece { shape, centre, radius })
+    }
+}
+
+/// The deepest overlap of a placed primitive with any of `pieces`, as the minimal
+/// translation distance of each primitive–piece pair (MuJoCo's measure; parry3d's
+/// GJK/EPA), or `None` when it overlaps none. `point` is the witness point on the
+/// primitive and `gradient` the unit direction from the piece toward the primitive there
+/// (the piece's outward normal), so the depth grows as the primitive moves along
+/// −gradient.
+pub fn pieces_depth(g: &PlacedGeom, pieces: &[ConvexPiece]) -> Option<FieldDepth> {
+    let iso = isometry(g);
+    let shape = parry_shape(g.shape);
+    let reach = g.shape.bounding_radius();
+    let mut best: Option<FieldDepth> = None;
+    for p in pieces {
+        if (p.centre - g.centre).norm() >= reach + p.radius {
+            continue;
+        }
+        let Ok(Some(c)) = parry3d_f64::query::contact(&iso, shape.as_ref(), &Isometry3::identity(), &p.shape, 0.0) else { continue };
+        if c.dist < 0.0 && best.is_none_or(|b| -c.dist > b.depth) {
+            best = Some(FieldDepth { depth: -c.dist, point: c.point1.coords, gradient: -c.normal1.into_inner() });
+        }
+    }
+    best
+}
