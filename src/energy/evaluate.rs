@@ -449,8 +449,10 @@ impl<'a, F: ObjectField> BimanualEnergy<'a, F> {
     /// E_pen on the primitives: Σ over the geoms of both hands of their depth in the object
     /// ([`field_depth`]: r − d at the deepest core point), geoms whose bounding sphere
     /// cannot reach the object skipped. ∂E/∂x = −∇d(p*)ᵀ J(p*) at the deepest point p*
-    /// (fixed on the link; the envelope theorem drops the search). `deepest` collects the
-    /// largest depth.
+    /// (fixed on the link; the envelope theorem drops the search). With
+    /// [`EnergyConfig::hand_in_object`] the hand's surface points inside the object are
+    /// added as in the released form (that is where the uncertain margin of a fitted shape
+    /// acts). `deepest` collects the largest primitive depth (and skips the points).
     fn object_depths(&self, s: &mut EnergyScratch, w: f64, want: bool, mut deepest: Option<&mut f64>) -> f64 {
         let slack = self.field.cull_margin() + CULL_EPS;
         let field = |p: &V3| self.field.distance_gradient(p);
@@ -483,6 +485,9 @@ impl<'a, F: ObjectField> BimanualEnergy<'a, F> {
                 if want {
                     hand.accumulate_point_gradient(&s.frames[side], geom.link, &hit.point, &(-w * hit.gradient), &mut s.grad[side]);
                 }
+            }
+            if self.config.hand_in_object && deepest.is_none() {
+                e += self.hand_in_object(side, s, w, want);
             }
         }
         e

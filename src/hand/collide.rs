@@ -253,6 +253,28 @@ pub fn field_depth(g: &PlacedGeom, field: &impl Fn(&V3) -> (f64, V3), cutoff: f6
             step *= 0.5;
         }
     }
+    // A penetrating core point is polished until the step is below 1e-9 m, so that the
+    // depth is stationary in the search variable and its pose gradient (taken with the
+    // point fixed on the link) is the true one.
+    if r - d > 0.0 {
+        for _ in 0..60 {
+            let local_grad = g.rot.tr_mul(&grad);
+            let n = local_grad.norm();
+            if n < 1e-12 || step < 1e-9 {
+                break;
+            }
+            let trial = (l - local_grad * (step / n)).zip_map(&ext, |x, e| x.clamp(-e, e));
+            if (trial - l).norm_squared() < 1e-20 {
+                break;
+            }
+            let (dt, gt) = field(&at(&trial));
+            if dt < d {
+                (d, l, grad) = (dt, trial, gt);
+            } else {
+                step *= 0.5;
+            }
+        }
+    }
     let depth = r - d;
     (depth > -cutoff).then_some(FieldDepth { depth, point: at(&l), gradient: grad })
 }

@@ -135,8 +135,13 @@ fn gradient_error<F: ObjectField>(energy: &BimanualEnergy<F>, state: &GraspState
 
 /// Whether the field is analytic (exact normals, smooth).
 fn energy_is_smooth<F: ObjectField>(_: &BimanualEnergy<F>) -> bool {
+    !on_grid::<F>()
+}
+
+/// Whether `F` is a trilinear grid.
+fn on_grid<F>() -> bool {
     let name = std::any::type_name::<F>();
-    !(name.ends_with("SdfGrid") || name.ends_with("GpisGrid"))
+    name.ends_with("SdfGrid") || name.ends_with("GpisGrid")
 }
 
 /// Contacts spread over the hand: the distal phalanges of the first, middle and little
@@ -149,6 +154,12 @@ fn spread_contacts(rng: &mut ChaCha8Rng) -> [usize; 4] {
 fn check_term<F: ObjectField>(field: &F, surface: &[Point3<f64>], term: &str, make: impl Fn(&mut ChaCha8Rng) -> GraspState, seed: u64) {
     let mut cfg = only(term);
     cfg.hand_in_object = term == "pen";
+    if term == "pen" && on_grid::<F>() {
+        // The primitives' depth is a minimum over each geom's core, which on a trilinear
+        // grid sits on cell-face kinks where finite differences are meaningless; it is
+        // checked on the analytic fields. On the grid, check the released form.
+        cfg.penetration = PenetrationModel::Bimangrasp;
+    }
     let energy = BimanualEnergy::new(hands(), field, surface, Point3::origin(), cfg);
     let mut rng = ChaCha8Rng::seed_from_u64(seed);
     let mut s = energy.scratch();
@@ -463,6 +474,9 @@ fn can_one_view_grid() -> dualgrasp::partial::PartialObject {
 
 fn pen_with_margin(k: f64) -> EnergyConfig {
     let mut cfg = only("pen");
+    // The released form, so that E_pen is the hand points' part alone besides the object
+    // points (the primitives' grid kinks: see check_term).
+    cfg.penetration = PenetrationModel::Bimangrasp;
     cfg.hand_in_object = true;
     cfg.uncertain_margin = k;
     cfg
@@ -803,6 +817,9 @@ fn single_hand_position_terms_on_grid_object() {
         for term in ["dis", "pen"] {
             let mut cfg = only(term);
             cfg.hand_in_object = term == "pen";
+            if term == "pen" {
+                cfg.penetration = PenetrationModel::Bimangrasp; // grid: see check_term
+            }
             let energy = BimanualEnergy::new(hands(), &can.sdf, &surface, Point3::origin(), cfg).with_active(Active::only(side));
             let mut rng = ChaCha8Rng::seed_from_u64(5);
             let mut s = energy.scratch();
@@ -879,10 +896,9 @@ fn inactive_hand_changes_nothing() {
 
 /// E_spen of the other hand alone (for the comparison above).
 fn both_spen_other<F: ObjectField>(both: &BimanualEnergy<F>, state: &GraspState, side: Side) -> f64 {
-    let other = side.other();
-    let mut frames = LinkFrames::new(hands()[other]);
-    hands()[other].forward_with_geoms(&state.poses[other], &mut frames);
-    let _ = both;
-    hands()[other].self_penetration(&frames, None)
+    let can = can();
+    let surface: Vec<_> = can.surface.iter().map(|s| s.position).collect();
+    let other = BimanualEnergy::new(hands(), &can.sdf, &surface, Point3::origin(), both.config().clone()).with_active(Active::only(side.other()));
+    other.evaluate(state, &mut other.scratch(), None).spen
 }
 
