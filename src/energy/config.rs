@@ -1,9 +1,12 @@
 //! Energy weights and parameters (serde, unknown keys rejected), the seed's default
 //! table, and the named variants.
 //!
-//! Defaults are the seed's "Default Parameter" table (`../shared/REFERENCE.md` §1):
-//! w_dis 150, w_pen 160, w_spen 10, w_joints 40, w_bimpen 10, w_vew 1, w_contact_sep 0,
-//! w_gravity_support 0, w_vertical_stability 0, separation_threshold 0.02. Parameters
+//! Defaults are the seed's "Default Parameter" table (w_dis 150, w_joints 40, w_vew 1,
+//! w_contact_sep 0, w_gravity_support 0, w_vertical_stability 0, separation_threshold
+//! 0.02) but for the penetration weights, re-tuned for the penetration terms on the
+//! collision primitives (the seed's w_pen 160, w_spen 10, w_bimpen 10 were set for the
+//! released point-based forms; `results/bimangrasp_released.json` restores them with
+//! that form). Parameters
 //! the seed names without a value (E_div's α and β, the gravity-support threshold) get
 //! documented choices of this crate.
 use std::path::Path;
@@ -25,11 +28,17 @@ pub struct EnergyWeights {
     /// Default 1 (seed "w_view"; the key `w_view` is accepted as an alias).
     #[serde(alias = "w_view")]
     pub w_vew: f64,
-    /// E_pen, hand–object penetration. Default 160 (seed).
+    /// E_pen, hand–object penetration. Default 1000 (the seed's 160 was set for the
+    /// released form, a sum over many object points inside a hand; on the primitives a
+    /// penetrating geom counts once, and at 160 the grasps kept 1.1 mm of mean depth on the
+    /// embedded objects, at 1000 0.3 mm).
     pub w_pen: f64,
-    /// E_spen, self-penetration of each hand. Default 10 (seed).
+    /// E_spen, self-penetration of each hand. Default 300 (seed 10: 1.4 mm of mean
+    /// self-penetration on the embedded objects with the primitives, 0 at 300).
     pub w_spen: f64,
-    /// E_bimpen, inter-hand penetration (both ways). Default 10 (seed).
+    /// E_bimpen, inter-hand penetration (both ways). Default 1000 (seed 10, "weak": 6.7 mm
+    /// of mean inter-hand penetration on the embedded objects with the primitives, 0 at
+    /// 1000).
     pub w_bimpen: f64,
     /// E_joint, joint-limit violation over the 44 joints. Default 40 (seed "w_joints").
     pub w_joints: f64,
@@ -59,9 +68,9 @@ impl Default for EnergyWeights {
             w_dis: 150.0,
             w_fc: 1.0,
             w_vew: 1.0,
-            w_pen: 160.0,
-            w_spen: 10.0,
-            w_bimpen: 10.0,
+            w_pen: 1000.0,
+            w_spen: 300.0,
+            w_bimpen: 1000.0,
             w_joints: 40.0,
             w_contact_sep: 0.0,
             w_div: 0.0,

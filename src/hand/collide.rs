@@ -140,8 +140,18 @@ pub fn pair_distance(a: &PlacedGeom, b: &PlacedGeom, cutoff: f64) -> Option<Pair
         let normal = if len > 1e-12 { w / len } else { perpendicular(&if d0 != V3::zeros() { d0 } else { d1 }) };
         return Some(PairDistance { distance, point_a: ca + normal * r0, point_b: cb - normal * r1, normal });
     }
+    // A box against a sphere or capsule: its signed distance at the other's bounding
+    // sphere centre bounds the pair's distance from below (cheap cull).
+    for (bx, other) in [(a, b), (b, a)] {
+        if matches!(bx.shape, GeomShape::Box { .. }) && !matches!(other.shape, GeomShape::Box { .. }) {
+            let d = super::distance::shape_distance(bx.shape, &bx.rot, &(other.centre - bx.centre));
+            if d - other.shape.bounding_radius() >= cutoff {
+                return None;
+            }
+        }
+    }
     let (ia, ib) = (isometry(a), isometry(b));
-    let c = parry3d_f64::query::contact(&ia, parry_shape(a.shape).as_ref(), &ib, parry_shape(b.shape).as_ref(), cutoff).ok()??;
+    let c = with_parry_shape(a.shape, |sa| with_parry_shape(b.shape, |sb| parry3d_f64::query::contact(&ia, sa, &ib, sb, cutoff).ok().flatten()))?;
     if c.dist >= cutoff {
         return None;
     }
@@ -153,11 +163,12 @@ fn isometry(g: &PlacedGeom) -> Isometry3<f64> {
     Isometry3::from_parts(Translation3::from(g.centre), q)
 }
 
-fn parry_shape(s: &GeomShape) -> Box<dyn Shape> {
+/// Calls `f` with the parry shape of `s`, built on the stack.
+fn with_parry_shape<R>(s: &GeomShape, f: impl FnOnce(&dyn Shape) -> R) -> R {
     match *s {
-        GeomShape::Sphere { radius } => Box::new(Ball::new(radius)),
-        GeomShape::Capsule { radius, half_length } => Box::new(Capsule::new_z(half_length, radius)),
-        GeomShape::Box { half } => Box::new(Cuboid::new(half)),
+        GeomShape::Sphere { radius } => f(&Ball::new(radius)),
+        GeomShape::Capsule { radius, half_length } => f(&Capsule::new_z(half_length, radius)),
+        GeomShape::Box { half } => f(&Cuboid::new(half)),
     }
 }
 
@@ -308,17 +319,18 @@ impl ConvexPiece {
 /// −gradient.
 pub fn pieces_depth(g: &PlacedGeom, pieces: &[ConvexPiece]) -> Option<FieldDepth> {
     let iso = isometry(g);
-    let shape = parry_shape(g.shape);
     let reach = g.shape.bounding_radius();
-    let mut best: Option<FieldDepth> = None;
-    for p in pieces {
-        if (p.centre - g.centre).norm() >= reach + p.radius {
-            continue;
+    with_parry_shape(g.shape, |shape| {
+        let mut best: Option<FieldDepth> = None;
+        for p in pieces {
+            if (p.centre - g.centre).norm() >= reach + p.radius {
+                continue;
+            }
+            let Ok(Some(c)) = parry3d_f64::query::contact(&iso, shape, &Isometry3::identity(), &p.shape, 0.0) else { continue };
+            if c.dist < 0.0 && best.is_none_or(|b| -c.dist > b.depth) {
+                best = Some(FieldDepth { depth: -c.dist, point: c.point1.coords, gradient: -c.normal1.into_inner() });
+            }
         }
-        let Ok(Some(c)) = parry3d_f64::query::contact(&iso, shape.as_ref(), &Isometry3::identity(), &p.shape, 0.0) else { continue };
-        if c.dist < 0.0 && best.is_none_or(|b| -c.dist > b.depth) {
-            best = Some(FieldDepth { depth: -c.dist, point: c.point1.coords, gradient: -c.normal1.into_inner() });
-        }
-    }
-    best
+        best
+    })
 }

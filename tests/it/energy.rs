@@ -742,8 +742,16 @@ fn variants_have_the_documented_weights() {
     let w = d.weights;
     assert_eq!(
         [w.w_dis, w.w_pen, w.w_spen, w.w_joints, w.w_bimpen, w.w_vew, w.w_contact_sep, w.w_gravity_support, w.w_vertical_stability],
-        [150.0, 160.0, 10.0, 40.0, 10.0, 1.0, 0.0, 0.0, 0.0]
+        [150.0, 1000.0, 300.0, 40.0, 1000.0, 1.0, 0.0, 0.0, 0.0]
     );
+    assert_eq!((d.penetration, d.object_geometry), (PenetrationModel::Primitives, ObjectGeometry::ConvexPieces));
+    // The released formulation, as results/bimangrasp_released.json selects it.
+    let text = std::fs::read_to_string(crate::common::repo_root().join("results/bimangrasp_released.json")).unwrap();
+    let v: serde_json::Value = serde_json::from_str(&text).unwrap();
+    let released = EnergyConfig::from_json_str(&v["energy"]["baseline"].to_string(), "released").unwrap();
+    let rw = released.weights;
+    assert_eq!([rw.w_pen, rw.w_spen, rw.w_bimpen], [160.0, 10.0, 10.0]);
+    assert_eq!((released.penetration, released.object_geometry), (PenetrationModel::Bimangrasp, ObjectGeometry::Mesh));
     assert_eq!(d.separation_threshold, 0.02);
     assert_eq!((d.fc_form, d.vew_form), (FcForm::DexGraspNet, VewForm::ProductPow));
     assert_eq!(Variant::Baseline.config(), d);
