@@ -18,6 +18,7 @@ use serde::{Deserialize, Serialize};
 
 use crate::energy::{EnergyConfig, Variant};
 use crate::object::{Scaling, Units};
+use crate::optimize::record::GRASPS_FILE;
 use crate::optimize::{OptimizeResult, OptimizeSettings};
 use crate::partial::PartialSettings;
 use crate::validate::{ObjectValidation, ValidationConfig};
@@ -131,7 +132,7 @@ impl RunDir {
     }
 
     pub fn grasps_path(&self, key: &str, object: &str) -> PathBuf {
-        self.cell(key, object).join("grasps.json")
+        self.cell(key, object).join(GRASPS_FILE)
     }
 
     pub fn validation_path(&self, key: &str, object: &str) -> PathBuf {
@@ -166,15 +167,12 @@ impl RunDir {
 
     /// Reads one cell's results.
     pub fn read_cell(&self, key: &str, object: &str) -> anyhow::Result<(OptimizeResult, Option<ObjectValidation>)> {
-        let read = |p: PathBuf| -> anyhow::Result<String> {
-            std::fs::read_to_string(&p).map_err(|e| anyhow::anyhow!("cannot read {}: {e}", p.display()))
-        };
-        let gp = self.grasps_path(key, object);
-        let grasps: OptimizeResult =
-            serde_json::from_str(&read(gp.clone())?).map_err(|e| anyhow::anyhow!("{} is damaged ({e}); delete it and rerun with --resume", gp.display()))?;
+        let damaged = |e: anyhow::Error| anyhow::anyhow!("{e:#}; delete it and rerun with --resume");
+        let grasps = OptimizeResult::read(&self.grasps_path(key, object)).map_err(damaged)?;
         let vp = self.validation_path(key, object);
         let validation = if vp.is_file() {
-            Some(serde_json::from_str(&read(vp.clone())?).map_err(|e| anyhow::anyhow!("{} is damaged ({e}); delete it and rerun with --resume", vp.display()))?)
+            let text = std::fs::read_to_string(&vp).map_err(|e| anyhow::anyhow!("cannot read {}: {e}", vp.display()))?;
+            Some(serde_json::from_str(&text).map_err(|e| anyhow::anyhow!("{} is damaged ({e}); delete it and rerun with --resume", vp.display()))?)
         } else {
             None
         };

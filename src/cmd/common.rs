@@ -2,7 +2,8 @@
 use std::path::PathBuf;
 
 use anyhow::Context as _;
-use dualgrasp::object::{ObjectInput, ObjectModel, ObjectOptions, ObjectRef, PreparedMesh, Scaling, Units};
+use dualgrasp::object::{ConvexDecomposition, ObjectInput, ObjectModel, ObjectOptions, ObjectRef, PreparedMesh, Scaling, Units};
+use dualgrasp::optimize::OptimizeResult;
 
 /// How objects are read and sized.
 #[derive(Debug, Clone, clap::Args)]
@@ -72,6 +73,13 @@ impl ObjectArgs {
         let name = input.default_name();
         ObjectModel::load(input, &name, self.scaling(), &self.options())
             .with_context(|| format!("cannot prepare object `{spec}`"))
+    }
+
+    /// The object of a grasps file and its convex pieces ([`OptimizeResult::load_object`]),
+    /// these options' sizing for an older file that does not record its own.
+    pub fn load_recorded(&self, result: &OptimizeResult) -> anyhow::Result<(PreparedMesh, ConvexDecomposition)> {
+        let options = self.options();
+        result.load_object(self.scaling(), options.units, &options)
     }
 
     /// Reads, validates, centres and scales one object's mesh only (no grid).

@@ -4,7 +4,8 @@
 //! - `config.json`: everything that decided the result (variant, energy config, optimiser
 //!   settings, object preparation, estimate thresholds, program version);
 //! - `<object>/grasps.json`: the object's grasps (both wrist poses and 22 joints per hand,
-//!   contacts, every energy term, initial energy, acceptance), settings and timings;
+//!   contacts, every energy term, initial energy, acceptance) and settings, written by
+//!   `OptimizeResult::write` (no timings: they go to the terminal);
 //! - `<object>/history.csv`: the batch-mean energy per term over iterations;
 //! - `summary.csv`: one row per object: status, energy-estimated success, grasps/s.
 //!
@@ -108,7 +109,8 @@ pub fn run(args: Args) -> anyhow::Result<ExitCode> {
         program: format!("dualgrasp {}", env!("CARGO_PKG_VERSION")),
         variant: args.variant,
         energy: &energy,
-        optimize: &settings,
+        // As in grasps.json: the thread count does not decide the result.
+        optimize: &OptimizeSettings { threads: 0, ..settings.clone() },
         objects: &args.objects,
         scaling: format!("{:?}", args.object.scaling()),
         units: format!("{:?}", args.object.units),
@@ -175,11 +177,8 @@ fn optimize_one(
     let mut result = optimize_variant(&object, Bimanual::new(&hands.0, &hands.1), args.variant, energy, settings, &mut observer)
         .with_context(|| format!("optimising {name}"))?;
     result.source = Some(args.object.object_ref(spec));
-    let dir = args.out.join(name);
-    std::fs::create_dir_all(&dir).with_context(|| format!("cannot create {}", dir.display()))?;
     let estimate = Estimate::of(result.grasps.iter().map(|g| &g.energy), &EstimateThresholds::default());
-    write_atomically(&dir.join("grasps.json"), serde_json::to_string_pretty(&result)?.as_bytes())?;
-    write_atomically(&dir.join("history.csv"), result.history_csv().as_bytes())?;
+    result.write(&args.out.join(name))?;
     Ok((result, estimate))
 }
 

@@ -9,11 +9,11 @@ use std::process::ExitCode;
 use anyhow::Context as _;
 use dualgrasp::files::write_atomically;
 use dualgrasp::hand::NUM_JOINTS;
+use dualgrasp::optimize::OptimizeResult;
 use dualgrasp::scene::{HandPlacement, Keyframe, PhysicsOptions, Scene, SceneObject};
 use dualgrasp::validate::{poses_from_records, Protocol, ValidationConfig};
 
 use super::common::ObjectArgs;
-use super::validate::{load_pieces, read_grasps};
 
 #[derive(Debug, clap::Args)]
 pub struct Args {
@@ -47,7 +47,7 @@ pub fn run(args: Args) -> anyhow::Result<ExitCode> {
         Some(path) => ValidationConfig::load(path)?,
         None => ValidationConfig::for_protocol(args.protocol),
     };
-    let result = read_grasps(&args.grasps)?;
+    let result = OptimizeResult::read(&args.grasps)?;
     let Some(k) = result.grasps.iter().position(|g| g.index == args.index) else {
         anyhow::bail!(
             "{} has no grasp with index {} (it holds indices 0..{})",
@@ -57,7 +57,7 @@ pub fn run(args: Args) -> anyhow::Result<ExitCode> {
         );
     };
     let (sides, poses) = poses_from_records(&result.grasps[k..=k])?;
-    let (_, convex) = load_pieces(&result, &args.object)?;
+    let (_, convex) = args.object.load_recorded(&result)?;
     let grasp = &poses[0];
     let placements: Vec<HandPlacement> = sides.iter().zip(&grasp.hands).map(|(&side, pose)| HandPlacement::from_pose(side, pose)).collect();
     let stage = |name: &str, scale: f64| Keyframe {

@@ -295,10 +295,7 @@ fn run_cell(dir: &RunDir, spec: &RunSpec, job: &CellJob, hands: &(HandModel, Han
         }
         .with_context(|| format!("optimising {}", object.name))?;
         result.source = Some(args.object.object_ref(&source.input));
-        // Thread count is not part of the result: keep the file independent of it.
-        result.settings.threads = 0;
-        write_atomically(&cell.join("history.csv"), result.history_csv().as_bytes())?;
-        write_atomically(&dir.grasps_path(key, &object.name), without_timings(&result)?.as_bytes())?;
+        result.write(&cell)?;
         result
     };
     if spec.validate {
@@ -312,14 +309,6 @@ fn run_cell(dir: &RunDir, spec: &RunSpec, job: &CellJob, hands: &(HandModel, Han
         write_atomically(&dir.validation_path(key, &object.name), serde_json::to_string(&v)?.as_bytes())?;
     }
     Ok(())
-}
-
-/// The result as compact JSON (these files are data; a run holds hundreds) with wall-clock timings zeroed, so that the same seed gives the same
-/// files (timings go to the terminal and the benchmark, not into results).
-fn without_timings(result: &OptimizeResult) -> anyhow::Result<String> {
-    let mut r = result.clone();
-    r.timings = Default::default();
-    Ok(serde_json::to_string(&r)?)
 }
 
 /// The two progress bars: cells done (with ETA) and the current stage.

@@ -15,7 +15,7 @@ use std::time::Instant;
 
 use anyhow::Context as _;
 use dualgrasp::files::write_atomically;
-use dualgrasp::object::{decompose, ConvexDecomposition, ObjectInput, PreparedMesh};
+use dualgrasp::optimize::record::grasp_files;
 use dualgrasp::optimize::OptimizeResult;
 use dualgrasp::validate::{
     tests_csv, validate_result, FailurePattern, ObjectValidation, Protocol, ValidationConfig,
@@ -115,51 +115,9 @@ pub fn run(args: Args) -> anyhow::Result<ExitCode> {
     Ok(ExitCode::SUCCESS)
 }
 
-/// The grasps.json files named by `path`: the file itself, or `<dir>/*/grasps.json` sorted.
-pub fn grasp_files(path: &Path) -> anyhow::Result<Vec<PathBuf>> {
-    if path.is_file() {
-        return Ok(vec![path.to_path_buf()]);
-    }
-    if !path.is_dir() {
-        anyhow::bail!("{} does not exist (give a grasps.json file or a folder written by `pipeline optimize`)", path.display());
-    }
-    let mut files: Vec<PathBuf> = std::fs::read_dir(path)
-        .with_context(|| format!("cannot list {}", path.display()))?
-        .filter_map(|e| e.ok())
-        .map(|e| e.path().join("grasps.json"))
-        .filter(|p| p.is_file())
-        .collect();
-    files.sort();
-    if files.is_empty() {
-        anyhow::bail!("no <object>/grasps.json under {} (run `pipeline optimize --out {}` first)", path.display(), path.display());
-    }
-    Ok(files)
-}
-
-/// Reads a grasps.json file.
-pub fn read_grasps(file: &Path) -> anyhow::Result<OptimizeResult> {
-    let text = std::fs::read_to_string(file).with_context(|| format!("cannot read {}", file.display()))?;
-    serde_json::from_str(&text).with_context(|| format!("{} is not a grasps file written by `pipeline optimize`", file.display()))
-}
-
-/// The object of a grasps file, and its convex pieces: from the file's recorded source, or
-/// from `--scaling`/`--units` defaults when an older file has none.
-pub fn load_pieces(result: &OptimizeResult, object: &ObjectArgs) -> anyhow::Result<(PreparedMesh, ConvexDecomposition)> {
-    let (input, scaling, units) = match &result.source {
-        Some(s) => (s.input.clone(), s.scaling, s.units),
-        None => (result.object.clone(), object.scaling(), object.options().units),
-    };
-    let prepared = PreparedMesh::load(ObjectInput::parse(&input), &result.object, scaling, units)
-        .with_context(|| format!("cannot load the object `{input}` of these grasps (paths are relative to the folder `pipeline optimize` ran in)"))?;
-    let options = object.options();
-    let convex = decompose(&prepared.mesh, &result.object, &options.convex, options.cache_dir.as_deref())
-        .with_context(|| format!("cannot decompose `{input}` into convex pieces"))?;
-    Ok((prepared, convex))
-}
-
 fn validate_file(file: &Path, args: &Args, config: &ValidationConfig) -> anyhow::Result<ObjectValidation> {
-    let mut result = read_grasps(file)?;
-    let (_, convex) = load_pieces(&result, &args.object)?;
+    let mut result = OptimizeResult::read(file)?;
+    let (_, convex) = args.object.load_recorded(&result)?;
     if let Some(n) = args.limit {
         result.grasps.truncate(n);
     }

@@ -21,8 +21,10 @@
 //! 70 %, mean E_dis ends at 0.014 m and ≈ 13 grasps/s are optimised.
 mod anneal;
 mod init;
+pub mod record;
 
 pub use anneal::{accept_or_reject, mean_breakdown, run, Annealer, Candidate, Chain, ContactRedraw, GraspProblem, HistoryRow, Observer, Progress, Schedule};
+pub use record::{GraspRecord, OptimizeResult, OptimizeTimings};
 pub use init::{InitError, Initializer, CONE_HALF_ANGLE, HULL_INFLATION, JOINT_JITTER, SIDE_MARGIN, WRIST_DISTANCE};
 
 use std::time::Instant;
@@ -33,11 +35,10 @@ use rand_chacha::ChaCha8Rng;
 use serde::{Deserialize, Serialize};
 use sha2::{Digest, Sha256};
 
-use crate::energy::terms::NUM_CONTACTS;
-use crate::energy::{Active, Bimanual, BimanualEnergy, EnergyBreakdown, EnergyConfig, GraspState, Variant, CONTACTS_PER_HAND};
+use crate::energy::{Active, Bimanual, BimanualEnergy, EnergyConfig, GraspState, Variant, CONTACTS_PER_HAND};
 use crate::hand::{HandModel, HandPose, Side, NUM_JOINTS};
 use crate::energy::ObjectField;
-use crate::object::{Mesh, ObjectModel, ObjectRef, SdfGrid};
+use crate::object::{Mesh, ObjectModel, SdfGrid};
 
 /// Settings of one optimisation run (serde; unknown keys rejected; missing keys default).
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
@@ -63,101 +64,6 @@ pub struct OptimizeSettings {
 impl Default for OptimizeSettings {
     fn default() -> Self {
         OptimizeSettings { iters: 5000, batch: 64, seed: 0, threads: 0, contact_redraw: ContactRedraw::default(), record_every: 50, schedule: Schedule::default() }
-    }
-}
-
-/// One optimised grasp.
-#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
-pub struct GraspRecord {
-    /// Index in the batch (with the seed and object name it fixes the random stream).
-    pub index: usize,
-    /// Left pose, 31 numbers `[translation (3), rot6d (6), joints (22)]`.
-    pub left: Vec<f64>,
-    /// Right pose, same layout.
-    pub right: Vec<f64>,
-    /// Active contact candidates per hand.
-    pub contacts: Bimanual<[usize; CONTACTS_PER_HAND]>,
-    /// Final energy.
-    pub energy: EnergyBreakdown,
-    /// Energy of the initial grasp.
-    pub initial_energy: EnergyBreakdown,
-    /// Fraction of proposals accepted.
-    pub acceptance: f64,
-    /// The hands of the grasp: `both`, or `left` / `right` for a single-hand grasp
-    /// (the other hand is parked at [`parked_pose`], outside the energy, and is to be
-    /// left out of validation). Missing in older files: `both`.
-    #[serde(default)]
-    pub hands: Active,
-    /// E_sp's optimised controller log-gains s_i (gain = base_gain · e^{s_i}, contact slots
-    /// as in `contacts`, left then right). Written only when one is non-zero (E_sp was on).
-    #[serde(default, skip_serializing_if = "all_zero")]
-    pub log_gains: [f64; NUM_CONTACTS],
-}
-
-fn all_zero(x: &[f64; NUM_CONTACTS]) -> bool {
-    x.iter().all(|&v| v == 0.0)
-}
-
-impl GraspRecord {
-    /// The two poses.
-    pub fn poses(&self) -> Bimanual<HandPose> {
-        Bimanual::new(HandPose::from_slice(&self.left).expect("31 numbers"), HandPose::from_slice(&self.right).expect("31 numbers"))
-    }
-
-    /// The optimiser state this record holds (poses, contacts, log-gains).
-    pub fn state(&self) -> GraspState {
-        GraspState { poses: self.poses(), contacts: self.contacts, log_gains: self.log_gains }
-    }
-}
-
-/// Wall-clock seconds of the stages.
-#[derive(Clone, Copy, Debug, Default, PartialEq, Serialize, Deserialize)]
-pub struct OptimizeTimings {
-    /// Hull, energy setup, initial grasps.
-    pub setup_seconds: f64,
-    /// The annealing loop.
-    pub anneal_seconds: f64,
-    /// Optimised bimanual grasps per second of annealing.
-    pub grasps_per_second: f64,
-}
-
-/// The result for one object.
-#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
-pub struct OptimizeResult {
-    /// Object name.
-    pub object: String,
-    /// How to load the object again (file or embedded name, sizing), so the validator and
-    /// the report can rebuild it from this file alone. Set by the caller that loaded it.
-    #[serde(default)]
-    pub source: Option<ObjectRef>,
-    /// The variant run by [`optimize_variant`] (`None` from [`optimize_object`], whose
-    /// caller chose the weights).
-    #[serde(default)]
-    pub variant: Option<Variant>,
-    /// The settings used.
-    pub settings: OptimizeSettings,
-    /// One record per grasp, in index order.
-    pub grasps: Vec<GraspRecord>,
-    /// Batch means per term, every `record_every` iterations (and at 0 and the end).
-    pub history: Vec<HistoryRow>,
-    /// Timings.
-    pub timings: OptimizeTimings,
-}
-
-impl OptimizeResult {
-    /// The history as CSV: `iteration,temperature,step,acceptance,best_total,` then the
-    /// mean of every term.
-    pub fn history_csv(&self) -> String {
-        use std::fmt::Write as _;
-        let mut s = format!("iteration,temperature,step,acceptance,best_total,{}\n", EnergyBreakdown::NAMES.join(","));
-        for r in &self.history {
-            let _ = write!(s, "{},{},{},{},{}", r.iteration, r.temperature, r.step, r.acceptance, r.best_total);
-            for v in r.mean.values() {
-                let _ = write!(s, ",{v}");
-            }
-            s.push('\n');
-        }
-        s
     }
 }
 

@@ -88,6 +88,24 @@ fn optimize_gives_the_same_grasps_with_one_or_two_threads() {
     assert_eq!(run("1"), run("2"));
 }
 
+/// Issue 11: `optimize` wrote wall-clock timings (and the thread count) into grasps.json,
+/// so two runs with the same seed gave different files; the record's one writer zeroes them.
+#[test]
+fn optimize_files_are_the_same_bytes_with_one_or_two_threads() {
+    let dir = crate::common::temp_dir("cli_optimize_bytes");
+    let run = |threads: &str| {
+        let out = dir.join(format!("t{threads}"));
+        let o = pipeline(&["optimize", "--objects", "ball", "--batch", "2", "--iters", "20", "--threads", threads, "--out", out.to_str().unwrap()]);
+        assert!(o.status.success(), "{}", text(&o));
+        ["config.json", "ball/grasps.json", "ball/history.csv"].map(|f| std::fs::read(out.join(f)).unwrap())
+    };
+    let (one, two) = (run("1"), run("2"));
+    assert!(one == two, "files differ between --threads 1 and 2");
+    let grasps: serde_json::Value = serde_json::from_slice(&one[1]).unwrap();
+    assert_eq!(grasps["timings"]["anneal_seconds"], 0.0);
+    assert_eq!(grasps["settings"]["threads"], 0);
+}
+
 #[test]
 fn optimize_reports_a_broken_mesh_and_goes_on() {
     let dir = crate::common::temp_dir("cli_optimize_broken");

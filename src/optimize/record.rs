@@ -1,0 +1,173 @@
+//! The grasp record: the optimiser's output for one object ([`OptimizeResult`], one
+//! [`GraspRecord`] per grasp) and its files, `grasps.json` and `history.csv`. This module
+//! owns the format: one writer ([`OptimizeResult::write`]), one reader
+//! ([`OptimizeResult::read`]), and one rule: the files hold nothing of the machine that
+//! made them (no wall-clock timings, no thread count), so the same seed gives the same
+//! bytes; timings are for the terminal and `pipeline bench`.
+use std::path::{Path, PathBuf};
+
+use anyhow::Context as _;
+use serde::{Deserialize, Serialize};
+
+use super::{HistoryRow, OptimizeSettings};
+use crate::energy::terms::NUM_CONTACTS;
+use crate::energy::{Active, Bimanual, EnergyBreakdown, GraspState, Variant, CONTACTS_PER_HAND};
+use crate::files::write_atomically;
+use crate::hand::HandPose;
+use crate::object::{decompose, ConvexDecomposition, ObjectInput, ObjectOptions, ObjectRef, PreparedMesh, Scaling, Units};
+
+/// The grasps file of an object's folder.
+pub const GRASPS_FILE: &str = "grasps.json";
+/// The energy history of an object's folder.
+pub const HISTORY_FILE: &str = "history.csv";
+
+/// One optimised grasp.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct GraspRecord {
+    /// Index in the batch (with the seed and object name it fixes the random stream).
+    pub index: usize,
+    /// Left pose, 31 numbers `[translation (3), rot6d (6), joints (22)]`.
+    pub left: Vec<f64>,
+    /// Right pose, same layout.
+    pub right: Vec<f64>,
+    /// Active contact candidates per hand.
+    pub contacts: Bimanual<[usize; CONTACTS_PER_HAND]>,
+    /// Final energy.
+    pub energy: EnergyBreakdown,
+    /// Energy of the initial grasp.
+    pub initial_energy: EnergyBreakdown,
+    /// Fraction of proposals accepted.
+    pub acceptance: f64,
+    /// The hands of the grasp: `both`, or `left` / `right` for a single-hand grasp
+    /// (the other hand is parked at [`parked_pose`](super::parked_pose), outside the energy, and is to be
+    /// left out of validation). Missing in older files: `both`.
+    #[serde(default)]
+    pub hands: Active,
+    /// E_sp's optimised controller log-gains s_i (gain = base_gain · e^{s_i}, contact slots
+    /// as in `contacts`, left then right). Written only when one is non-zero (E_sp was on).
+    #[serde(default, skip_serializing_if = "all_zero")]
+    pub log_gains: [f64; NUM_CONTACTS],
+}
+
+fn all_zero(x: &[f64; NUM_CONTACTS]) -> bool {
+    x.iter().all(|&v| v == 0.0)
+}
+
+impl GraspRecord {
+    /// The two poses.
+    pub fn poses(&self) -> Bimanual<HandPose> {
+        Bimanual::new(HandPose::from_slice(&self.left).expect("31 numbers"), HandPose::from_slice(&self.right).expect("31 numbers"))
+    }
+
+    /// The optimiser state this record holds (poses, contacts, log-gains).
+    pub fn state(&self) -> GraspState {
+        GraspState { poses: self.poses(), contacts: self.contacts, log_gains: self.log_gains }
+    }
+}
+
+/// Wall-clock seconds of the stages.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Serialize, Deserialize)]
+pub struct OptimizeTimings {
+    /// Hull, energy setup, initial grasps.
+    pub setup_seconds: f64,
+    /// The annealing loop.
+    pub anneal_seconds: f64,
+    /// Optimised bimanual grasps per second of annealing.
+    pub grasps_per_second: f64,
+}
+
+/// The result for one object.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct OptimizeResult {
+    /// Object name.
+    pub object: String,
+    /// How to load the object again (file or embedded name, sizing), so the validator and
+    /// the report can rebuild it from this file alone. Set by the caller that loaded it.
+    #[serde(default)]
+    pub source: Option<ObjectRef>,
+    /// The variant run by [`optimize_variant`](super::optimize_variant) (`None` from [`optimize_object`](super::optimize_object), whose
+    /// caller chose the weights).
+    #[serde(default)]
+    pub variant: Option<Variant>,
+    /// The settings used.
+    pub settings: OptimizeSettings,
+    /// One record per grasp, in index order.
+    pub grasps: Vec<GraspRecord>,
+    /// Batch means per term, every `record_every` iterations (and at 0 and the end).
+    pub history: Vec<HistoryRow>,
+    /// Timings.
+    pub timings: OptimizeTimings,
+}
+
+impl OptimizeResult {
+    /// The history as CSV: `iteration,temperature,step,acceptance,best_total,` then the
+    /// mean of every term.
+    pub fn history_csv(&self) -> String {
+        use std::fmt::Write as _;
+        let mut s = format!("iteration,temperature,step,acceptance,best_total,{}\n", EnergyBreakdown::NAMES.join(","));
+        for r in &self.history {
+            let _ = write!(s, "{},{},{},{},{}", r.iteration, r.temperature, r.step, r.acceptance, r.best_total);
+            for v in r.mean.values() {
+                let _ = write!(s, ",{v}");
+            }
+            s.push('\n');
+        }
+        s
+    }
+
+    /// Writes `history.csv`, then `grasps.json` (compact: these files are data, a run holds
+    /// hundreds) into `dir`, both atomically; `grasps.json` last, so its presence marks the
+    /// object optimised. Timings and the thread count are left out (zeroed).
+    pub fn write(&self, dir: &Path) -> anyhow::Result<()> {
+        std::fs::create_dir_all(dir).with_context(|| format!("cannot create {}", dir.display()))?;
+        write_atomically(&dir.join(HISTORY_FILE), self.history_csv().as_bytes())?;
+        let mut r = self.clone();
+        r.timings = OptimizeTimings::default();
+        r.settings.threads = 0;
+        write_atomically(&dir.join(GRASPS_FILE), serde_json::to_string(&r)?.as_bytes())?;
+        Ok(())
+    }
+
+    /// Reads a `grasps.json` file.
+    pub fn read(file: &Path) -> anyhow::Result<Self> {
+        let text = std::fs::read_to_string(file).with_context(|| format!("cannot read {}", file.display()))?;
+        serde_json::from_str(&text).with_context(|| format!("{} is not a grasps file written by dualgrasp", file.display()))
+    }
+
+    /// The object of these grasps and its convex pieces: loaded from the recorded
+    /// [`source`](Self::source), or, for an older file without one, from the object name
+    /// with `scaling` and `units`; decomposed with `options` (pieces and cache folder).
+    pub fn load_object(&self, scaling: Scaling, units: Units, options: &ObjectOptions) -> anyhow::Result<(PreparedMesh, ConvexDecomposition)> {
+        let (input, scaling, units) = match &self.source {
+            Some(s) => (s.input.clone(), s.scaling, s.units),
+            None => (self.object.clone(), scaling, units),
+        };
+        let prepared = PreparedMesh::load(ObjectInput::parse(&input), &self.object, scaling, units)
+            .with_context(|| format!("cannot load the object `{input}` of these grasps (paths are relative to the folder `pipeline optimize` ran in)"))?;
+        let convex = decompose(&prepared.mesh, &self.object, &options.convex, options.cache_dir.as_deref())
+            .with_context(|| format!("cannot decompose `{input}` into convex pieces"))?;
+        Ok((prepared, convex))
+    }
+}
+
+/// The grasps files named by `path`: the file itself, or `<path>/*/grasps.json` sorted
+/// (a folder written by `pipeline optimize`).
+pub fn grasp_files(path: &Path) -> anyhow::Result<Vec<PathBuf>> {
+    if path.is_file() {
+        return Ok(vec![path.to_path_buf()]);
+    }
+    if !path.is_dir() {
+        anyhow::bail!("{} does not exist (give a grasps.json file or a folder written by `pipeline optimize`)", path.display());
+    }
+    let mut files: Vec<PathBuf> = std::fs::read_dir(path)
+        .with_context(|| format!("cannot list {}", path.display()))?
+        .filter_map(|e| e.ok())
+        .map(|e| e.path().join(GRASPS_FILE))
+        .filter(|p| p.is_file())
+        .collect();
+    files.sort();
+    if files.is_empty() {
+        anyhow::bail!("no <object>/grasps.json under {} (run `pipeline optimize --out {}` first)", path.display(), path.display());
+    }
+    Ok(files)
+}
