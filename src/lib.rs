@@ -8,11 +8,9 @@ pub mod energy;
 pub mod estimate;
 pub mod experiment;
 pub mod files;
-pub mod gpis;
 pub mod hand;
 pub mod mujoco_log;
 pub mod object;
-pub mod observe;
 pub mod optimize;
 pub mod partial;
 pub mod report;
@@ -20,3 +18,6 @@ pub mod scene;
 pub mod tables;
 pub mod validate;
 pub mod ycb;
+
+/// The partial-view modules under their old paths.
+pub use partial::{gpis, observe};

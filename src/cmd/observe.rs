@@ -20,7 +20,7 @@ use std::process::ExitCode;
 use anyhow::Context as _;
 use dualgrasp::files::write_atomically;
 use dualgrasp::object::{point_cloud_ply, ObjectModel, ObjectRef};
-use dualgrasp::observe::{default_views, Projection, Sensor, MAX_DEFAULT_VIEWS};
+use dualgrasp::partial::observe::{default_views, Projection, Sensor, MAX_DEFAULT_VIEWS};
 use dualgrasp::partial::{GpisQuality, PartialObject, PartialSettings, PROBE_MARGIN, PROBE_OFFSET, QUALITY_POINTS, SEEN_RADIUS};
 use dualgrasp::report::{escape, Page, Scene, ViewOptions};
 use serde::Serialize;

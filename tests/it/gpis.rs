@@ -6,9 +6,9 @@ use dualgrasp::energy::terms::convex_fc::{convex_force_closure, ConvexFcParams};
 use dualgrasp::energy::terms::spring::{contact_margin, margin_energy, spring_energy, SpringContact, SpringError, SpringGrad};
 use dualgrasp::energy::terms::uncertainty::uncertainty;
 use dualgrasp::energy::ObjectField;
-use dualgrasp::gpis::{Gpis, GpisError, GpisGrid, GpisParams};
+use dualgrasp::partial::gpis::{Gpis, GpisError, GpisGrid, GpisParams};
 use dualgrasp::object::{embedded, exact_distance, place, sample_surface, Mesh, Scaling, Units};
-use dualgrasp::observe::{default_views, observe, positions, ObserveError, Sensor};
+use dualgrasp::partial::observe::{default_views, observe, positions, ObserveError, Sensor};
 use nalgebra::{Point3, Vector3};
 
 type V3 = Vector3<f64>;

@@ -4,7 +4,7 @@ use std::path::{Path, PathBuf};
 
 use crate::common::{pipeline, temp_dir, text};
 use dualgrasp::object::{point_cloud_ply, Mesh, SurfacePoint};
-use dualgrasp::observe::{default_views, observe, Sensor};
+use dualgrasp::partial::observe::{default_views, observe, Sensor};
 use dualgrasp::report::{Scene, ViewOptions};
 use nalgebra::{Point3, Vector3};
 

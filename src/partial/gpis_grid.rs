@@ -23,7 +23,7 @@
 use nalgebra::{Point3, Vector3};
 use rayon::prelude::*;
 
-use super::{Gpis, GpisError};
+use super::gpis::{Gpis, GpisError};
 use crate::energy::terms::uncertainty::VarianceField;
 use crate::energy::{unit_or_zero, FieldSample, ObjectField};
 use crate::object::{SdfGrid, SignStats};

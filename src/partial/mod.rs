@@ -1,13 +1,19 @@
 //! Planning from a partial view: the object as a depth camera sees it from 1–3 viewpoints
-//! ([`crate::observe`]), a GPIS fitted to that cloud ([`crate::gpis`]), and the pieces the
-//! optimiser needs ([`PlanningObject`]). Grasps planned this way are validated on the true
-//! mesh, which the planner never sees.
+//! ([`observe`]), a GPIS fitted to that cloud ([`gpis`], precomputed onto a grid by
+//! [`gpis::GpisGrid`]), and the pieces the optimiser needs ([`PlanningObject`]). Grasps
+//! planned this way are validated on the true mesh, which the planner never sees.
+//!
+//! `crate::observe` and `crate::gpis` are the same modules re-exported at the top.
+pub mod gpis;
+mod gpis_grid;
+pub mod observe;
+
 use nalgebra::{Point3, Vector3};
 
 use crate::energy::{FieldSample, ObjectField};
-use crate::gpis::{Gpis, GpisError, GpisGrid, GpisParams};
+use gpis::{Gpis, GpisError, GpisGrid, GpisParams};
 use crate::object::{Mesh, ObjectModel};
-use crate::observe::{default_views, observe, ObserveError, ObservedPoint, Sensor};
+use observe::{default_views, observe, ObserveError, ObservedPoint, Sensor};
 use crate::optimize::PlanningObject;
 
 /// At most this many observed points go into E_pen (the mesh model uses 2000 samples);

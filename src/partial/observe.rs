@@ -198,7 +198,7 @@ pub fn observe(mesh: &Mesh, views: &[Vector3<f64>], sensor: &Sensor, seed: u64) 
     Ok(out)
 }
 
-/// The positions of an observed cloud (what [`crate::gpis::Gpis::fit`] takes).
+/// The positions of an observed cloud (what [`super::gpis::Gpis::fit`] takes).
 pub fn positions(cloud: &[ObservedPoint]) -> Vec<Point3<f64>> {
     cloud.iter().map(|o| o.point.position).collect()
 }

@@ -41,8 +41,7 @@
 use nalgebra::{Cholesky, DMatrix, DVector, Dyn, Point3, Vector3};
 use rand::{Rng, SeedableRng};
 
-mod grid;
-pub use grid::{GpisGrid, GridAccuracy};
+pub use super::gpis_grid::{GpisGrid, GridAccuracy};
 
 use crate::energy::terms::uncertainty::VarianceField;
 use crate::energy::{FieldSample, ObjectField};
