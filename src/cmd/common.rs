@@ -1,9 +1,10 @@
 //! Argument groups shared by several subcommands.
-use std::path::PathBuf;
+use std::path::{Path, PathBuf};
 
 use anyhow::Context as _;
 use dualgrasp::object::{ConvexDecomposition, ObjectInput, ObjectModel, ObjectOptions, ObjectRef, PreparedMesh, Scaling, Units};
 use dualgrasp::optimize::OptimizeResult;
+use dualgrasp::tables::Summary;
 
 /// How objects are read and sized.
 #[derive(Debug, Clone, clap::Args)]
@@ -127,4 +128,26 @@ pub fn show_progress(quiet: bool) -> bool {
 /// The project's bar style with `template`.
 pub fn bar_style(template: &str) -> indicatif::ProgressStyle {
     indicatif::ProgressStyle::with_template(template).expect("a valid template").progress_chars("=> ")
+}
+
+/// The one-screen summary at the end of a run.
+pub fn print_summary(summary: &Summary, dir: &Path) {
+    println!("{}", summary.settings);
+    if summary.validated {
+        print!("{}", summary.paper_table());
+    } else {
+        for v in &summary.variants {
+            println!("{:<10} {:>6} grasps, energy-estimated success {:.1} %", v.variant, v.grasps, v.estimated.pct());
+        }
+    }
+    for f in &summary.failed {
+        println!("failed: {f}");
+    }
+    if !summary.pending.is_empty() {
+        println!("not finished: {} (continue with --resume)", summary.pending.join(", "));
+    }
+    println!(
+        "tables: {0}/summary.md (also .csv, .json); pictures: {0}/report.html",
+        dir.display()
+    );
 }

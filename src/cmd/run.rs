@@ -16,12 +16,12 @@ use dualgrasp::hand::{HandModel, Side};
 use dualgrasp::object::ObjectModel;
 use dualgrasp::optimize::{optimize_variant, optimize_variant_on, OptimizeResult, OptimizeSettings, Progress};
 use dualgrasp::partial::{PartialObject, PartialSettings};
+use dualgrasp::report::write_report;
 use dualgrasp::validate::{tests_csv, validate_result, Protocol, ValidationConfig};
 use indicatif::{MultiProgress, ProgressBar};
 use serde::Deserialize;
 
-use super::common::{bar_style, object_list, show_progress, ObjectArgs};
-use super::report::{print_summary, write_report};
+use super::common::{bar_style, object_list, print_summary, show_progress, ObjectArgs};
 
 #[derive(Debug, clap::Args)]
 pub struct Args {
