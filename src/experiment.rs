@@ -140,7 +140,7 @@ impl RunDir {
     }
 
     pub fn error_path(&self, key: &str, object: &str) -> PathBuf {
-        self.cell(key, object).join("error.txt")
+        self.cell(key, object).join(crate::files::ERROR_FILE)
     }
 
     /// Reads `run.json`.

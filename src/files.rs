@@ -14,3 +14,15 @@ pub fn write_atomically(path: &Path, bytes: &[u8]) -> std::io::Result<()> {
     }
     std::fs::rename(&tmp, path)
 }
+
+/// The file that records why an item (an object, a run's cell) failed.
+pub const ERROR_FILE: &str = "error.txt";
+
+/// Records a failed item: `message` on one line in `dir/error.txt` (the folder is created
+/// if need be), written atomically.
+pub fn record_failure(dir: &Path, message: &str) -> anyhow::Result<()> {
+    use anyhow::Context as _;
+    std::fs::create_dir_all(dir).with_context(|| format!("cannot create {}", dir.display()))?;
+    write_atomically(&dir.join(ERROR_FILE), format!("{}\n", message.replace('\n', " ")).as_bytes())?;
+    Ok(())
+}

@@ -4,6 +4,9 @@
 //! [`object`] (meshes, signed distance, convex pieces), [`scene`] (MuJoCo scenes),
 //! [`ycb`] (installing the YCB scans), [`files`] (atomic writes), [`observe`] (partial
 //! point clouds by ray casting), [`gpis`] (the GPIS shape model fitted to them).
+/// A 3-vector in f64 (positions, directions, gradients: the crate's geometry is f64).
+pub type V3 = nalgebra::Vector3<f64>;
+
 pub mod energy;
 pub mod estimate;
 pub mod experiment;

@@ -3,7 +3,7 @@ use std::path::{Path, PathBuf};
 
 use anyhow::Context as _;
 use dualgrasp::object::{ConvexDecomposition, ObjectInput, ObjectModel, ObjectOptions, ObjectRef, PreparedMesh, Scaling, Units};
-use dualgrasp::optimize::OptimizeResult;
+use dualgrasp::optimize::{OptimizeResult, OptimizeSettings};
 use dualgrasp::tables::Summary;
 
 /// How objects are read and sized.
@@ -89,6 +89,42 @@ impl ObjectArgs {
         let name = input.default_name();
         PreparedMesh::load(input, &name, self.scaling(), self.options().units)
             .with_context(|| format!("cannot read object `{spec}`"))
+    }
+}
+
+/// The optimiser's flags (`optimize`, `run`). A command with another default batch than
+/// 64 says so with `#[command(mut_arg("batch", ...))]` (clap cannot take it as a parameter).
+#[derive(Debug, Clone, clap::Args)]
+pub struct OptimizerArgs {
+    /// Grasps per object.
+    #[arg(long, default_value_t = 64)]
+    pub batch: usize,
+    /// Annealing iterations.
+    #[arg(long, default_value_t = 5000)]
+    pub iters: u32,
+    /// Random seed (with the object name and grasp index it fixes every random draw).
+    #[arg(long, default_value_t = 0)]
+    pub seed: u64,
+    /// Worker threads (0: one per core). Results do not depend on it.
+    #[arg(long, default_value_t = 0)]
+    pub threads: usize,
+}
+
+impl OptimizerArgs {
+    /// The optimiser settings of these flags (history every iters/100 iterations, the
+    /// rest default), or a usage error.
+    pub fn settings(&self) -> anyhow::Result<OptimizeSettings> {
+        if self.batch == 0 || self.iters == 0 {
+            anyhow::bail!("--batch and --iters must be at least 1");
+        }
+        Ok(OptimizeSettings {
+            iters: self.iters,
+            batch: self.batch,
+            seed: self.seed,
+            threads: self.threads,
+            record_every: (self.iters / 100).max(1),
+            ..OptimizeSettings::default()
+        })
     }
 }
 

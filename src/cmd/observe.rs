@@ -252,12 +252,10 @@ fn observe_object(
 /// An object that failed: its error in `error.txt`, and no summary left from an earlier run
 /// that would claim otherwise.
 fn record_failure(dir: &Path, message: &str) -> anyhow::Result<()> {
-    std::fs::create_dir_all(dir).with_context(|| format!("cannot create {}", dir.display()))?;
     for stale in ["observe.json", "observe.html"] {
         let _ = std::fs::remove_file(dir.join(stale));
     }
-    write_atomically(&dir.join("error.txt"), format!("{}\n", message.replace('\n', " ")).as_bytes())?;
-    Ok(())
+    dualgrasp::files::record_failure(dir, message)
 }
 
 fn mm(metres: f64) -> String {

@@ -24,7 +24,7 @@ use dualgrasp::optimize::{optimize_variant, OptimizeResult, OptimizeSettings, Pr
 use indicatif::ProgressBar;
 use serde::Serialize;
 
-use super::common::{object_list, progress_bar, ObjectArgs};
+use super::common::{object_list, progress_bar, ObjectArgs, OptimizerArgs};
 
 #[derive(Debug, clap::Args)]
 pub struct Args {
@@ -40,18 +40,8 @@ pub struct Args {
     /// the variant's weights.
     #[arg(long)]
     pub config: Option<PathBuf>,
-    /// Grasps per object.
-    #[arg(long, default_value_t = 64)]
-    pub batch: usize,
-    /// Annealing iterations.
-    #[arg(long, default_value_t = 5000)]
-    pub iters: u32,
-    /// Random seed (with the object name and grasp index it fixes every random draw).
-    #[arg(long, default_value_t = 0)]
-    pub seed: u64,
-    /// Worker threads (0: one per core). Results do not depend on it.
-    #[arg(long, default_value_t = 0)]
-    pub threads: usize,
+    #[command(flatten)]
+    pub optimizer: OptimizerArgs,
     /// Output folder.
     #[arg(long, default_value = "runs/optimize")]
     pub out: PathBuf,
@@ -87,20 +77,10 @@ struct ObjectRow {
 }
 
 pub fn run(args: Args) -> anyhow::Result<ExitCode> {
-    if args.batch == 0 || args.iters == 0 {
-        anyhow::bail!("--batch and --iters must be at least 1");
-    }
+    let settings = args.optimizer.settings()?;
     let energy = match &args.config {
         Some(path) => EnergyConfig::load(path)?,
         None => args.variant.config(),
-    };
-    let settings = OptimizeSettings {
-        iters: args.iters,
-        batch: args.batch,
-        seed: args.seed,
-        threads: args.threads,
-        record_every: (args.iters / 100).max(1),
-        ..OptimizeSettings::default()
     };
     let objects = object_list(&args.objects)?;
     std::fs::create_dir_all(&args.out).with_context(|| format!("cannot create {}", args.out.display()))?;
@@ -119,12 +99,12 @@ pub fn run(args: Args) -> anyhow::Result<ExitCode> {
     write_atomically(&args.out.join("config.json"), serde_json::to_string_pretty(&config)?.as_bytes())?;
 
     let hands = (HandModel::load(Side::Left)?, HandModel::load(Side::Right)?);
-    let bar = progress_bar(args.quiet, objects.len() as u64 * args.iters as u64, "optimize {msg:28} [{bar:30}] {percent:>3}% {elapsed_precise} ETA {eta}");
+    let bar = progress_bar(args.quiet, objects.len() as u64 * settings.iters as u64, "optimize {msg:28} [{bar:30}] {percent:>3}% {elapsed_precise} ETA {eta}");
     let started = Instant::now();
     let mut rows = Vec::new();
     for (k, (name, spec)) in objects.iter().enumerate() {
         bar.set_message(format!("{name} ({}/{})", k + 1, objects.len()));
-        let done_before = k as u64 * args.iters as u64;
+        let done_before = k as u64 * settings.iters as u64;
         let row = match optimize_one(name, spec, &args, &energy, &settings, &hands, &bar, done_before) {
             Ok((result, estimate)) => ObjectRow {
                 name: name.clone(),
@@ -148,7 +128,7 @@ pub fn run(args: Args) -> anyhow::Result<ExitCode> {
                 }
             }
         };
-        bar.set_position(done_before + args.iters as u64);
+        bar.set_position(done_before + settings.iters as u64);
         rows.push(row);
     }
     bar.finish_and_clear();
@@ -172,7 +152,7 @@ fn optimize_one(
     let mut object = args.object.load(spec)?;
     object.name = name.to_string();
     // uni2bim reports its two runs as one of 2·iters iterations: scale to this object's span.
-    let span = args.iters as u64;
+    let span = settings.iters as u64;
     let mut observer = |p: &Progress| bar.set_position(done_before + p.iteration as u64 * span / p.iters.max(1) as u64);
     let mut result = optimize_variant(&object, Bimanual::new(&hands.0, &hands.1), args.variant, energy, settings, &mut observer)
         .with_context(|| format!("optimising {name}"))?;
@@ -201,7 +181,7 @@ fn summary_csv(rows: &[ObjectRow]) -> String {
 fn print_summary(args: &Args, rows: &[ObjectRow], seconds: f64) {
     println!(
         "optimize: variant {}, {} grasps × {} iterations per object, seed {}, {:.1} s",
-        args.variant, args.batch, args.iters, args.seed, seconds
+        args.variant, args.optimizer.batch, args.optimizer.iters, args.optimizer.seed, seconds
     );
     println!("{:<24} {:>8} {:>12} {:>10} {:>10} {:>9}", "object", "grasps", "est. success", "mean E_dis", "mean E_pen", "grasps/s");
     for r in rows {

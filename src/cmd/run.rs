@@ -21,9 +21,13 @@ use dualgrasp::validate::{tests_csv, validate_result, Protocol, ValidationConfig
 use indicatif::{MultiProgress, ProgressBar};
 use serde::Deserialize;
 
-use super::common::{bar_style, object_list, print_summary, show_progress, ObjectArgs};
+use super::common::{bar_style, object_list, print_summary, show_progress, ObjectArgs, OptimizerArgs};
+
+/// The default `--variants`: the rows of the BimanGrasp tables, comma-separated.
+static PAPER_VARIANTS: std::sync::LazyLock<String> = std::sync::LazyLock::new(|| Variant::PAPER.map(Variant::name).join(","));
 
 #[derive(Debug, clap::Args)]
+#[command(mut_arg("batch", |a| a.default_value("32").help("Grasps per object and variant")))]
 pub struct Args {
     /// Objects: a folder of OBJ/STL/PLY files (or of one folder per object), one mesh
     /// file, `embedded` (the objects that ship with the program) or one embedded name.
@@ -33,23 +37,13 @@ pub struct Args {
     #[arg(long)]
     pub validate: bool,
     /// Energy variants, comma-separated.
-    #[arg(long, value_delimiter = ',', default_value = "baseline,sep,gravity,all,left,right,uni2bim")]
+    #[arg(long, value_delimiter = ',', default_value = PAPER_VARIANTS.as_str())]
     pub variants: Vec<Variant>,
     /// Object densities ρ for validation, kg/m³, comma-separated.
     #[arg(long, value_delimiter = ',', default_value = "5000,2500,500")]
     pub rho: Vec<f64>,
-    /// Grasps per object and variant.
-    #[arg(long, default_value_t = 32)]
-    pub batch: usize,
-    /// Annealing iterations.
-    #[arg(long, default_value_t = 5000)]
-    pub iters: u32,
-    /// Random seed (with the object name and grasp index it fixes every random draw).
-    #[arg(long, default_value_t = 0)]
-    pub seed: u64,
-    /// Worker threads (0: one per core). Results do not depend on it.
-    #[arg(long, default_value_t = 0)]
-    pub threads: usize,
+    #[command(flatten)]
+    pub optimizer: OptimizerArgs,
     /// Hold tests of the validation: gravity6 (Isaac-like) or force6 (DexGraspBench-like).
     #[arg(long, value_enum, default_value_t = Protocol::Gravity6)]
     pub protocol: Protocol,
@@ -88,9 +82,8 @@ struct RunConfigFile {
 }
 
 pub fn run(args: Args) -> anyhow::Result<ExitCode> {
-    if args.batch == 0 || args.iters == 0 {
-        anyhow::bail!("--batch and --iters must be at least 1");
-    }
+    // Threads are not part of the spec: results do not depend on them.
+    let optimize = OptimizeSettings { threads: 0, ..args.optimizer.settings()? };
     if args.variants.is_empty() {
         anyhow::bail!("--variants is empty (known: {})", Variant::ALL.map(|v| v.name()).join(", "));
     }
@@ -100,7 +93,7 @@ pub fn run(args: Args) -> anyhow::Result<ExitCode> {
     if let Some(bad) = args.rho.iter().find(|r| !(**r > 0.0 && r.is_finite())) {
         anyhow::bail!("--rho must hold positive densities in kg/m³, got {bad}");
     }
-    let spec = build_spec(&args)?;
+    let spec = build_spec(&args, optimize)?;
     let dir = RunDir::new(&args.out);
     if dir.spec_path().is_file() {
         if !args.resume {
@@ -198,7 +191,7 @@ pub fn run(args: Args) -> anyhow::Result<ExitCode> {
     Ok(if summary.failed.is_empty() { ExitCode::SUCCESS } else { ExitCode::from(1) })
 }
 
-fn build_spec(args: &Args) -> anyhow::Result<RunSpec> {
+fn build_spec(args: &Args, optimize: OptimizeSettings) -> anyhow::Result<RunSpec> {
     let file: RunConfigFile = match &args.config {
         Some(path) => {
             let text = std::fs::read_to_string(path).with_context(|| format!("cannot read {}", path.display()))?;
@@ -219,14 +212,7 @@ fn build_spec(args: &Args) -> anyhow::Result<RunSpec> {
         None => ValidationConfig::for_protocol(args.protocol),
     };
     let objects: Vec<RunObject> = object_list(&args.objects)?.into_iter().map(|(name, input)| RunObject { name, input }).collect();
-    let optimize = OptimizeSettings {
-        iters: args.iters,
-        batch: args.batch,
-        seed: args.seed,
-        threads: 0,
-        record_every: (args.iters / 100).max(1),
-        ..OptimizeSettings::default()
-    };
+    let seed = optimize.seed;
     Ok(RunSpec {
         program: format!("dualgrasp {}", env!("CARGO_PKG_VERSION")),
         objects_arg: args.objects.clone(),
@@ -240,7 +226,7 @@ fn build_spec(args: &Args) -> anyhow::Result<RunSpec> {
         densities: args.rho.clone(),
         validation,
         observe: args.observe.clone(),
-        partial: PartialSettings { seed: args.seed, ..file.partial.clone().unwrap_or_default() },
+        partial: PartialSettings { seed, ..file.partial.clone().unwrap_or_default() },
     })
 }
 
@@ -260,10 +246,7 @@ enum Planned<'a> {
 }
 
 fn record_failure(dir: &RunDir, key: &str, object: &str, message: &str) -> anyhow::Result<()> {
-    let cell = dir.cell(key, object);
-    std::fs::create_dir_all(&cell).with_context(|| format!("cannot create {}", cell.display()))?;
-    write_atomically(&dir.error_path(key, object), format!("{}\n", message.replace('\n', " ")).as_bytes())?;
-    Ok(())
+    dualgrasp::files::record_failure(&dir.cell(key, object), message)
 }
 
 /// One object × variant × condition to optimise (and validate).
@@ -285,9 +268,9 @@ fn run_cell(dir: &RunDir, spec: &RunSpec, job: &CellJob, hands: &(HandModel, Han
     let result: OptimizeResult = if dir.grasps_path(key, &object.name).is_file() {
         dir.read_cell(key, &object.name)?.0
     } else {
-        let settings = OptimizeSettings { threads: args.threads, ..spec.optimize.clone() };
-        bars.stage(&format!("optimize {} / {key}", object.name), args.iters as u64);
-        let mut observer = |p: &Progress| bars.step.set_position(p.iteration as u64 * args.iters as u64 / p.iters.max(1) as u64);
+        let settings = OptimizeSettings { threads: args.optimizer.threads, ..spec.optimize.clone() };
+        bars.stage(&format!("optimize {} / {key}", object.name), spec.optimize.iters as u64);
+        let mut observer = |p: &Progress| bars.step.set_position(p.iteration as u64 * spec.optimize.iters as u64 / p.iters.max(1) as u64);
         let both = Bimanual::new(&hands.0, &hands.1);
         let mut result = match planned {
             Planned::Mesh => optimize_variant(object, both, variant, energy, &settings, &mut observer),
@@ -302,7 +285,7 @@ fn run_cell(dir: &RunDir, spec: &RunSpec, job: &CellJob, hands: &(HandModel, Han
         let convex = object.convex().with_context(|| format!("cannot decompose {} into convex pieces", object.name))?;
         bars.stage(&format!("validate {} / {key}", object.name), result.grasps.len() as u64);
         let progress = |n: usize| bars.step.set_position(n as u64);
-        let mut v = validate_result(&result, &convex.pieces, &spec.densities, &spec.validation, args.threads, Some(&progress))?;
+        let mut v = validate_result(&result, &convex.pieces, &spec.densities, &spec.validation, args.optimizer.threads, Some(&progress))?;
         v.seconds = 0.0;
         write_atomically(&cell.join("tests.csv"), tests_csv(&object.name, &v.grasps, true).as_bytes())?;
         // Written last: its presence marks the cell finished.

@@ -10,8 +10,8 @@
 //! contacts, re-draws, Metropolis decisions) from its own ChaCha8 stream seeded by
 //! SHA-256 of (`s`, `name`, `i`) ([`grasp_rng`]), and no state is shared between grasps,
 //! so results are bit-identical for any thread count and for any batch size (grasp `i`
-//! is the same in a batch of 8 and of 64). Single-hand runs use their own streams
-//! ([`grasp_rng_for`]), shared by `left` / `right` and the halves of `uni2bim`.
+//! is the same in a batch of 8 and of 64). Single-hand runs use their own streams (the
+//! same function with the hand), shared by `left` / `right` and the halves of `uni2bim`.
 //!
 //! Measured on the embedded can (batch 64, 5000 iterations, 2 threads): with the seed's
 //! slide form E_vew = (det GGᵀ)^(−1/2) at w_vew 1 (`vew_form: inverse_sqrt_det`), E_vew
@@ -81,26 +81,14 @@ pub enum OptimizeError {
     ThreadPool(#[from] rayon::ThreadPoolBuildError),
 }
 
-/// The random stream of grasp `index` of `object` under `seed`: ChaCha8 seeded with
-/// SHA-256("dualgrasp/optimize" ‖ seed ‖ len(object) ‖ object ‖ index), integers little-endian.
-pub fn grasp_rng(seed: u64, object: &str, index: usize) -> ChaCha8Rng {
-    let mut h = Sha256::new();
-    h.update(b"dualgrasp/optimize");
-    h.update(seed.to_le_bytes());
-    h.update((object.len() as u64).to_le_bytes());
-    h.update(object.as_bytes());
-    h.update((index as u64).to_le_bytes());
-    ChaCha8Rng::from_seed(h.finalize().into())
-}
-
-/// The random stream of grasp `index` of `object` under `seed` for a run over the
-/// hands in `active`: [`grasp_rng`] for both hands; for one hand, ChaCha8 seeded with
-/// SHA-256("dualgrasp/optimize/left" or ".../right" ‖ seed ‖ len(object) ‖ object ‖ index).
-/// The `left` variant and the left run of `uni2bim` share it, so with the same seed
-/// they give the same left hands.
-pub fn grasp_rng_for(seed: u64, object: &str, index: usize, active: Active) -> ChaCha8Rng {
+/// The random stream of grasp `index` of `object` under `seed` for a run over the hands
+/// in `active`: ChaCha8 seeded with SHA-256(tag ‖ seed ‖ len(object) ‖ object ‖ index),
+/// integers little-endian, the tag `dualgrasp/optimize` for both hands and
+/// `dualgrasp/optimize/left` or `.../right` for one. The `left` variant and the left run
+/// of `uni2bim` share a stream, so with the same seed they give the same left hands.
+pub fn grasp_rng(seed: u64, object: &str, index: usize, active: Active) -> ChaCha8Rng {
     let tag: &[u8] = match active {
-        Active::Both => return grasp_rng(seed, object, index),
+        Active::Both => b"dualgrasp/optimize",
         Active::Left => b"dualgrasp/optimize/left",
         Active::Right => b"dualgrasp/optimize/right",
     };
@@ -176,7 +164,7 @@ pub fn optimize_object(
 ///   ([`BimanualEnergy::with_active`]); the other hand is put at [`parked_pose`] and
 ///   never moves (its pose in the records is that pose, its contacts the initial draw).
 ///   Grasp `i` starts from the same placement draw as a bimanual grasp would, but on the
-///   side's own stream ([`grasp_rng_for`]). Records carry `hands: left|right` and the
+///   side's own stream ([`grasp_rng`]). Records carry `hands: left|right` and the
 ///   single-hand energy.
 /// - `uni2bim`: a `left` and a `right` run (same seed, their own streams, so each equals
 ///   the corresponding single-hand variant), then grasp `i` = left hand (pose and
@@ -360,7 +348,7 @@ fn run_batch<F: ObjectField>(
                 .map_init(
                     || GraspProblem::scratch(&energy),
                     |scratch, i| {
-                        let mut rng = grasp_rng_for(settings.seed, object.name, i, active);
+                        let mut rng = grasp_rng(settings.seed, object.name, i, active);
                         let mut state = init.sample(&mut rng);
                         for side in Side::BOTH {
                             if !active.includes(side) {

@@ -38,7 +38,7 @@
 //!
 //! Known limit of the method: interior points are convex combinations of the *seen*
 //! points, so for a non-convex object (a mug's cavity) some can fall outside the object.
-use nalgebra::{Cholesky, DMatrix, DVector, Dyn, Point3, Vector3};
+use nalgebra::{Cholesky, DMatrix, DVector, Dyn, Point3};
 use rand::{Rng, SeedableRng};
 
 pub use super::gpis_grid::{GpisGrid, GridAccuracy};
@@ -47,7 +47,7 @@ use crate::energy::terms::uncertainty::VarianceField;
 use crate::energy::{FieldSample, ObjectField};
 use crate::object::extend_past_box;
 
-type V3 = Vector3<f64>;
+use crate::V3;
 
 /// Where the exterior points sit on the scaled bounding box.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, serde::Serialize, serde::Deserialize)]

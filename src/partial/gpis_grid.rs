@@ -20,7 +20,7 @@
 //! points within a few cm of the box read interpolated values, farther ones the
 //! continuation. Nodes are pure functions of their position, filled in parallel a row at a
 //! time ([`Gpis::variances`]), so the grid is the same for any thread count.
-use nalgebra::{Point3, Vector3};
+use nalgebra::Point3;
 use rayon::prelude::*;
 
 use super::gpis::{Gpis, GpisError};
@@ -28,7 +28,7 @@ use crate::energy::terms::uncertainty::VarianceField;
 use crate::energy::{unit_or_zero, FieldSample, ObjectField};
 use crate::object::{SdfGrid, SignStats};
 
-type V3 = Vector3<f64>;
+use crate::V3;
 
 /// Margin around the GPIS's scaled box covered by the grid, metres (at least 3 voxels).
 pub const GRID_PADDING: f64 = 0.02;

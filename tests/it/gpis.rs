@@ -9,9 +9,9 @@ use dualgrasp::energy::ObjectField;
 use dualgrasp::partial::gpis::{Gpis, GpisError, GpisGrid, GpisParams};
 use dualgrasp::object::{embedded, exact_distance, place, sample_surface, Mesh, Scaling, Units};
 use dualgrasp::partial::observe::{default_views, observe, positions, ObserveError, Sensor};
-use nalgebra::{Point3, Vector3};
+use nalgebra::Point3;
 
-type V3 = Vector3<f64>;
+use dualgrasp::V3;
 
 /// An embedded object, centred on its bounding box (the object frame).
 fn object(name: &str) -> Mesh {

@@ -40,7 +40,7 @@ fn initial_hands_on_opposite_sides_and_outside() {
     let mut frames = hands().map(LinkFrames::new);
     let mut hull_count = 0;
     for i in 0..64 {
-        let mut rng = grasp_rng(3, "can", i);
+        let mut rng = grasp_rng(3, "can", i, dualgrasp::energy::Active::Both);
         let s = init.sample(&mut rng);
         let (l, r) = (s.poses.left.translation, s.poses.right.translation);
         assert!(l.x < 0.0 && r.x > 0.0, "grasp {i}: left palm x {} right palm x {}", l.x, r.x);
