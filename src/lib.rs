@@ -17,6 +17,7 @@ pub mod object;
 pub mod optimize;
 pub mod partial;
 pub mod report;
+pub mod run_config;
 pub mod scene;
 pub mod tables;
 pub mod validate;

@@ -21,6 +21,7 @@ use dualgrasp::estimate::{Estimate, EstimateThresholds};
 use dualgrasp::files::write_atomically;
 use dualgrasp::hand::{HandModel, Side};
 use dualgrasp::optimize::{optimize_variant, OptimizeResult, OptimizeSettings, Progress};
+use dualgrasp::run_config::RunConfig;
 use indicatif::ProgressBar;
 use serde::Serialize;
 
@@ -36,8 +37,9 @@ pub struct Args {
     /// other parked 2 m away); uni2bim (independent left and right runs joined).
     #[arg(long, default_value = "baseline")]
     pub variant: Variant,
-    /// An energy config (JSON, as written in a run's config.json under "energy"); replaces
-    /// the variant's weights.
+    /// A config (JSON): as `pipeline run --config`, `{"energy": {"<variant>": <energy
+    /// config>}}` (its energy for --variant is used), or a bare energy config (as written
+    /// in a run's run.json under "energy"); replaces the variant's weights.
     #[arg(long)]
     pub config: Option<PathBuf>,
     #[command(flatten)]
@@ -54,7 +56,7 @@ pub struct Args {
 
 /// What `config.json` records.
 #[derive(Serialize)]
-struct RunConfig<'a> {
+struct ConfigJson<'a> {
     program: String,
     variant: Variant,
     energy: &'a EnergyConfig,
@@ -79,13 +81,15 @@ struct ObjectRow {
 pub fn run(args: Args) -> anyhow::Result<ExitCode> {
     let settings = args.optimizer.settings()?;
     let energy = match &args.config {
+        // A run's config: its energy for this variant (the other parts are not used here).
+        Some(path) if RunConfig::is_run_config(path)? => RunConfig::load(path)?.energies(&[args.variant])?.remove(0),
         Some(path) => EnergyConfig::load(path)?,
         None => args.variant.config(),
     };
     let objects = object_list(&args.objects)?;
     std::fs::create_dir_all(&args.out).with_context(|| format!("cannot create {}", args.out.display()))?;
     let thresholds = EstimateThresholds::default();
-    let config = RunConfig {
+    let config = ConfigJson {
         program: format!("dualgrasp {}", env!("CARGO_PKG_VERSION")),
         variant: args.variant,
         energy: &energy,

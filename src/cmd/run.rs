@@ -10,6 +10,7 @@ use std::time::Instant;
 
 use anyhow::Context as _;
 use dualgrasp::energy::{Bimanual, EnergyConfig, Variant};
+use dualgrasp::run_config::RunConfig;
 use dualgrasp::experiment::{spec_difference, CellState, RunDir, RunObject, RunSpec, Seen};
 use dualgrasp::files::write_atomically;
 use dualgrasp::hand::{HandModel, Side};
@@ -19,7 +20,6 @@ use dualgrasp::partial::{PartialObject, PartialSettings};
 use dualgrasp::report::write_report;
 use dualgrasp::validate::{tests_csv, validate_result, Protocol, ValidationConfig};
 use indicatif::{MultiProgress, ProgressBar};
-use serde::Deserialize;
 
 use super::common::{bar_style, object_list, print_summary, show_progress, ObjectArgs, OptimizerArgs};
 
@@ -68,17 +68,6 @@ pub struct Args {
     pub quiet: bool,
     #[command(flatten)]
     pub object: ObjectArgs,
-}
-
-/// What `--config` may hold.
-#[derive(Debug, Default, Deserialize)]
-#[serde(deny_unknown_fields)]
-struct RunConfigFile {
-    #[serde(default)]
-    energy: std::collections::BTreeMap<String, EnergyConfig>,
-    validation: Option<ValidationConfig>,
-    /// Partial-view settings (sensor, GPIS, `grid_voxel`); the sensor seed is always --seed.
-    partial: Option<PartialSettings>,
 }
 
 pub fn run(args: Args) -> anyhow::Result<ExitCode> {
@@ -192,18 +181,12 @@ pub fn run(args: Args) -> anyhow::Result<ExitCode> {
 }
 
 fn build_spec(args: &Args, optimize: OptimizeSettings) -> anyhow::Result<RunSpec> {
-    let file: RunConfigFile = match &args.config {
-        Some(path) => {
-            let text = std::fs::read_to_string(path).with_context(|| format!("cannot read {}", path.display()))?;
-            serde_json::from_str(&text).with_context(|| format!("run config {}", path.display()))?
-        }
-        None => RunConfigFile::default(),
+    let file = match &args.config {
+        Some(path) => RunConfig::load(path)?,
+        None => RunConfig::default(),
     };
-    for key in file.energy.keys() {
-        if !args.variants.iter().any(|v| v.name() == key) {
-            anyhow::bail!("run config: energy for `{key}`, which is not among --variants ({})", args.variants.iter().map(|v| v.name()).collect::<Vec<_>>().join(","));
-        }
-    }
+    let energy = file.energies(&args.variants)?;
+    file.check_partial()?;
     let validation = match file.validation {
         Some(v) => {
             v.check().map_err(|e| anyhow::anyhow!("run config: validation: {e}"))?;
@@ -221,7 +204,7 @@ fn build_spec(args: &Args, optimize: OptimizeSettings) -> anyhow::Result<RunSpec
         units: args.object.options().units,
         variants: args.variants.clone(),
         optimize,
-        energy: args.variants.iter().map(|v| file.energy.get(v.name()).cloned().unwrap_or_else(|| v.config())).collect(),
+        energy,
         validate: args.validate,
         densities: args.rho.clone(),
         validation,

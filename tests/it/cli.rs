@@ -182,6 +182,29 @@ fn optimize_takes_an_energy_config_and_refuses_unknown_keys() {
     assert!(text(&o).contains("w_sepp") && text(&o).contains("bad.json"), "{}", text(&o));
 }
 
+/// Issue 11: `optimize --config` took only a bare energy config while `run --config` takes
+/// `{"energy": {"<variant>": ...}}`; it now takes both.
+#[test]
+fn optimize_takes_the_run_config_format_too() {
+    let dir = crate::common::temp_dir("cli_optimize_run_config");
+    let config = dir.join("run_config.json");
+    std::fs::write(&config, r#"{"energy": {"sep": {"weights": {"w_contact_sep": 7.5}}}}"#).unwrap();
+    let out = dir.join("run");
+    let o = pipeline(&["optimize", "--objects", "ball", "--variant", "sep", "--config", config.to_str().unwrap(), "--batch", "1", "--iters", "5", "--out", out.to_str().unwrap()]);
+    assert!(o.status.success(), "{}", text(&o));
+    let written: serde_json::Value = serde_json::from_str(&std::fs::read_to_string(out.join("config.json")).unwrap()).unwrap();
+    assert_eq!(written["energy"]["weights"]["w_contact_sep"], 7.5);
+    // An energy for another variant than the one run is refused, naming it.
+    let o = pipeline(&["optimize", "--objects", "ball", "--variant", "baseline", "--config", config.to_str().unwrap(), "--out", out.to_str().unwrap()]);
+    assert_eq!(o.status.code(), Some(2), "{}", text(&o));
+    assert!(text(&o).contains("`sep`"), "{}", text(&o));
+    // A bad value is a usage error naming its key.
+    std::fs::write(&config, r#"{"energy": {"sep": {"uncertain_margin": -1}}}"#).unwrap();
+    let o = pipeline(&["optimize", "--objects", "ball", "--variant", "sep", "--config", config.to_str().unwrap(), "--out", out.to_str().unwrap()]);
+    assert_eq!(o.status.code(), Some(2), "{}", text(&o));
+    assert!(text(&o).contains("energy.sep") && text(&o).contains("uncertain_margin"), "{}", text(&o));
+}
+
 /// A grasps file that cannot be read is reported, and its summary.csv row has as many
 /// fields as the header (the reason in `status`).
 #[test]

@@ -245,3 +245,17 @@ fn a_run_can_also_plan_from_partial_views_and_tabulates_them_against_the_full_me
     assert_eq!(o.status.code(), Some(2), "{}", text(&o));
     assert!(text(&o).contains("--observe"), "{}", text(&o));
 }
+
+/// Issue 11: a bad energy value in `run --config` was found inside each cell (every cell
+/// failed, exit 1); it is now a usage error (exit 2) naming the key, before any work.
+#[test]
+fn a_bad_energy_value_in_the_run_config_is_a_usage_error_before_any_work() {
+    let dir = crate::common::temp_dir("run_bad_energy_config");
+    let config = dir.join("run_config.json");
+    std::fs::write(&config, r#"{"energy": {"baseline": {"uncertain_margin": -1}}}"#).unwrap();
+    let out = dir.join("run");
+    let o = pipeline(&["run", "--objects", "ball", "--variants", "baseline", "--batch", "1", "--iters", "5", "--config", config.to_str().unwrap(), "--out", out.to_str().unwrap(), "--quiet"]);
+    assert_eq!(o.status.code(), Some(2), "{}", text(&o));
+    assert!(text(&o).contains("energy.baseline") && text(&o).contains("uncertain_margin"), "{}", text(&o));
+    assert!(!out.join("run.json").exists(), "no work was started");
+}
