@@ -45,7 +45,15 @@ pub fn run(args: Args) -> anyhow::Result<ExitCode> {
     } else {
         args.objects.clone()
     };
-    let single_file = objects.len() == 1 && args.out.extension().is_some_and(|e| e == "xml");
+    let xml_out = args.out.extension().is_some_and(|e| e == "xml");
+    if xml_out && objects.len() > 1 {
+        anyhow::bail!(
+            "--out {} is one .xml file, but there are {} objects; give one --object for a single file, or a folder as --out (one NAME.xml per object)",
+            args.out.display(),
+            objects.len()
+        );
+    }
+    let single_file = xml_out;
     if !single_file {
         std::fs::create_dir_all(&args.out)
             .with_context(|| format!("cannot create the output folder {}", args.out.display()))?;

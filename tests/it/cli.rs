@@ -14,6 +14,17 @@ fn scene_writes_a_standalone_mjcf_that_mujoco_loads() {
     assert_eq!(model.ffi().nu, 44);
 }
 
+/// Issue 11: `scene --out X.xml` with several objects made a folder named `X.xml`.
+#[test]
+fn scene_refuses_one_xml_file_for_several_objects_and_names_the_way_out() {
+    let dir = crate::common::temp_dir("cli_scene_xml_many");
+    let out = dir.join("two.xml");
+    let o = pipeline(&["scene", "--object", "ball", "--object", "box", "--out", out.to_str().unwrap()]);
+    assert_eq!(o.status.code(), Some(2), "{}", text(&o));
+    assert!(text(&o).contains("one --object") && text(&o).contains("folder"), "{}", text(&o));
+    assert!(!out.exists(), "nothing written");
+}
+
 #[test]
 fn a_missing_mesh_is_named_and_the_exit_code_says_so() {
     let dir = crate::common::temp_dir("cli_missing");
