@@ -26,3 +26,17 @@ pub fn record_failure(dir: &Path, message: &str) -> anyhow::Result<()> {
     write_atomically(&dir.join(ERROR_FILE), format!("{}\n", message.replace('\n', " ")).as_bytes())?;
     Ok(())
 }
+
+/// CSV text (RFC 4180, `\n` line ends) of `records`, the header first: fields holding a
+/// comma, a quote or a line break are quoted, so any object name survives.
+pub fn csv_text<R, F>(records: impl IntoIterator<Item = R>) -> String
+where
+    R: IntoIterator<Item = F>,
+    F: AsRef<[u8]>,
+{
+    let mut w = csv::WriterBuilder::new().flexible(true).from_writer(Vec::new());
+    for r in records {
+        w.write_record(r).expect("writing CSV to memory");
+    }
+    String::from_utf8(w.into_inner().expect("writing CSV to memory")).expect("UTF-8 fields give UTF-8 CSV")
+}

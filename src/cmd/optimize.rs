@@ -18,7 +18,7 @@ use std::time::Instant;
 use anyhow::Context as _;
 use dualgrasp::energy::{Bimanual, EnergyConfig, Variant};
 use dualgrasp::estimate::{Estimate, EstimateThresholds};
-use dualgrasp::files::write_atomically;
+use dualgrasp::files::{csv_text, write_atomically};
 use dualgrasp::hand::{HandModel, Side};
 use dualgrasp::optimize::{optimize_variant, OptimizeResult, OptimizeSettings, Progress};
 use dualgrasp::run_config::RunConfig;
@@ -171,15 +171,26 @@ fn mean(result: &OptimizeResult, f: impl Fn(&dualgrasp::optimize::GraspRecord) -
 }
 
 fn summary_csv(rows: &[ObjectRow]) -> String {
-    let mut s = String::from("object,status,grasps,est_success,est_success_pct,dis_ok,pen_ok,fc_ok,mean_dis,mean_pen,mean_total,grasps_per_second\n");
-    for r in rows {
+    const HEADER: [&str; 12] =
+        ["object", "status", "grasps", "est_success", "est_success_pct", "dis_ok", "pen_ok", "fc_ok", "mean_dis", "mean_pen", "mean_total", "grasps_per_second"];
+    let records = rows.iter().map(|r| {
         let e = &r.estimate;
-        s.push_str(&format!(
-            "{},{},{},{},{:.2},{},{},{},{:.6},{:.6},{:.6},{:.3}\n",
-            r.name, r.status, e.grasps, e.success, e.rate(), e.dis_ok, e.pen_ok, e.fc_ok, r.mean_dis, r.mean_pen, r.mean_total, r.grasps_per_second
-        ));
-    }
-    s
+        vec![
+            r.name.clone(),
+            r.status.clone(),
+            e.grasps.to_string(),
+            e.success.to_string(),
+            format!("{:.2}", e.rate()),
+            e.dis_ok.to_string(),
+            e.pen_ok.to_string(),
+            e.fc_ok.to_string(),
+            format!("{:.6}", r.mean_dis),
+            format!("{:.6}", r.mean_pen),
+            format!("{:.6}", r.mean_total),
+            format!("{:.3}", r.grasps_per_second),
+        ]
+    });
+    csv_text(std::iter::once(HEADER.map(String::from).to_vec()).chain(records))
 }
 
 fn print_summary(args: &Args, rows: &[ObjectRow], seconds: f64) {

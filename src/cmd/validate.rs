@@ -14,7 +14,7 @@ use std::process::ExitCode;
 use std::time::Instant;
 
 use anyhow::Context as _;
-use dualgrasp::files::write_atomically;
+use dualgrasp::files::{csv_text, write_atomically};
 use dualgrasp::optimize::record::grasp_files;
 use dualgrasp::optimize::OptimizeResult;
 use dualgrasp::validate::{
@@ -65,8 +65,7 @@ pub fn run(args: Args) -> anyhow::Result<ExitCode> {
     std::fs::create_dir_all(&args.out).with_context(|| format!("cannot create {}", args.out.display()))?;
     write_atomically(&args.out.join("validation.json"), serde_json::to_string_pretty(&config)?.as_bytes())?;
     let started = Instant::now();
-    let mut summary = String::from(SUMMARY_HEADER);
-    summary.push('\n');
+    let mut summary: Vec<Vec<String>> = vec![SUMMARY_HEADER.map(String::from).to_vec()];
     let mut all_tests = format!("{TESTS_CSV_HEADER}\n");
     let mut failed = 0;
     let mut lines = Vec::new();
@@ -79,7 +78,7 @@ pub fn run(args: Args) -> anyhow::Result<ExitCode> {
                 let csv = tests_csv(&v.object, &v.grasps, true);
                 write_atomically(&dir.join("tests.csv"), csv.as_bytes())?;
                 all_tests.push_str(&tests_csv(&v.object, &v.grasps, false));
-                summary.push_str(&summary_rows(&v));
+                summary.extend(summary_rows(&v));
                 lines.push(summary_line(&v));
             }
             Err(err) => {
@@ -87,14 +86,16 @@ pub fn run(args: Args) -> anyhow::Result<ExitCode> {
                 eprintln!("validate: {}: error: {err:#}", file.display());
                 let name = file.parent().and_then(|p| p.file_name()).map(|s| s.to_string_lossy().into_owned()).unwrap_or_default();
                 // As many fields as the header: the reason in `status`, the rest empty.
-                let empty = ",".repeat(SUMMARY_HEADER.matches(',').count() - 1);
-                summary.push_str(&format!("{name},failed: {}{empty}\n", format!("{err:#}").replace([',', '\n'], " ")));
+                let mut row = vec![String::new(); SUMMARY_HEADER.len()];
+                row[0] = name.clone();
+                row[1] = format!("failed: {}", format!("{err:#}").replace([',', '\n'], " "));
+                summary.push(row);
                 lines.push(format!("{name:<24} failed: {err:#}"));
             }
         }
     }
     write_atomically(&args.out.join("tests.csv"), all_tests.as_bytes())?;
-    write_atomically(&args.out.join("summary.csv"), summary.as_bytes())?;
+    write_atomically(&args.out.join("summary.csv"), csv_text(summary).as_bytes())?;
     println!(
         "validate: protocol {}, ρ = {:?} kg/m³, {} object(s), {:.1} s",
         config.protocol,
@@ -129,11 +130,14 @@ fn validate_file(file: &Path, args: &Args, config: &ValidationConfig) -> anyhow:
     Ok(v)
 }
 
-const SUMMARY_HEADER: &str =
-    "object,status,density,mass_kg,grasps,success,success_pct,penetration,self_penetration,inter_hand_penetration,no_contact,slipped,unstable,convex_fc_measured,convex_fc_held_mean,convex_fc_failed_mean";
+const SUMMARY_HEADER: [&str; 16] = [
+    "object", "status", "density", "mass_kg", "grasps", "success", "success_pct", "penetration", "self_penetration", "inter_hand_penetration", "no_contact",
+    "slipped", "unstable", "convex_fc_measured", "convex_fc_held_mean", "convex_fc_failed_mean",
+];
 
-fn summary_rows(v: &ObjectValidation) -> String {
-    let mut s = String::new();
+/// The `summary.csv` rows of one object, one per density.
+fn summary_rows(v: &ObjectValidation) -> Vec<Vec<String>> {
+    let mut rows = Vec::new();
     for (k, &rho) in v.densities.iter().enumerate() {
         let outcomes: Vec<_> = v.grasps.iter().filter_map(|g| g.densities.get(k)).collect();
         let success = outcomes.iter().filter(|d| d.success).count();
@@ -146,19 +150,20 @@ fn summary_rows(v: &ObjectValidation) -> String {
             let v: Vec<f64> = fc.iter().filter(|x| x.1 == held).map(|x| x.0).collect();
             if v.is_empty() { String::new() } else { format!("{:.6}", v.iter().sum::<f64>() / v.len() as f64) }
         };
-        s.push_str(&format!(
-            "{},ok,{rho},{:.4},{},{success},{:.2},{},{},{},{}\n",
-            v.object,
-            v.masses[k],
-            outcomes.len(),
-            100.0 * success as f64 / outcomes.len().max(1) as f64,
-            patterns.join(","),
-            fc.len(),
-            mean(true),
-            mean(false)
-        ));
+        let mut row = vec![
+            v.object.clone(),
+            "ok".into(),
+            rho.to_string(),
+            format!("{:.4}", v.masses[k]),
+            outcomes.len().to_string(),
+            success.to_string(),
+            format!("{:.2}", 100.0 * success as f64 / outcomes.len().max(1) as f64),
+        ];
+        row.extend(patterns);
+        row.extend([fc.len().to_string(), mean(true), mean(false)]);
+        rows.push(row);
     }
-    s
+    rows
 }
 
 fn summary_line(v: &ObjectValidation) -> String {

@@ -103,16 +103,12 @@ impl OptimizeResult {
     /// The history as CSV: `iteration,temperature,step,acceptance,best_total,` then the
     /// mean of every term.
     pub fn history_csv(&self) -> String {
-        use std::fmt::Write as _;
-        let mut s = format!("iteration,temperature,step,acceptance,best_total,{}\n", EnergyBreakdown::NAMES.join(","));
-        for r in &self.history {
-            let _ = write!(s, "{},{},{},{},{}", r.iteration, r.temperature, r.step, r.acceptance, r.best_total);
-            for v in r.mean.values() {
-                let _ = write!(s, ",{v}");
-            }
-            s.push('\n');
-        }
-        s
+        let header: Vec<String> = ["iteration", "temperature", "step", "acceptance", "best_total"].into_iter().chain(EnergyBreakdown::NAMES).map(String::from).collect();
+        let rows = self.history.iter().map(|r| {
+            let head = [r.iteration.to_string(), r.temperature.to_string(), r.step.to_string(), r.acceptance.to_string(), r.best_total.to_string()];
+            head.into_iter().chain(r.mean.values().into_iter().map(|v| v.to_string())).collect::<Vec<_>>()
+        });
+        crate::files::csv_text(std::iter::once(header).chain(rows))
     }
 
     /// Writes `history.csv`, then `grasps.json` (compact: these files are data, a run holds

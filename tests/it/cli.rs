@@ -216,6 +216,40 @@ fn optimize_takes_the_run_config_format_too() {
     assert!(text(&o).contains("energy.sep") && text(&o).contains("uncertain_margin"), "{}", text(&o));
 }
 
+/// Issue 11: the CSV files were built with `format!`, so an object named like `a,b.stl` or
+/// with a quote broke them; they are written with the csv crate now.
+#[test]
+fn optimize_and_validate_csv_files_survive_commas_and_quotes_in_object_names() {
+    let dir = crate::common::temp_dir("cli_csv_names");
+    let objects = dir.join("objects");
+    std::fs::create_dir_all(&objects).unwrap();
+    let names = ["a,b", "say \"hi\""];
+    for n in names {
+        write_obj(&objects.join(format!("{n}.obj")), &dualgrasp::object::embedded("ball").unwrap());
+    }
+    let opt = dir.join("opt");
+    let o = pipeline(&["optimize", "--objects", objects.to_str().unwrap(), "--batch", "1", "--iters", "10", "--out", opt.to_str().unwrap()]);
+    assert!(o.status.success(), "{}", text(&o));
+    let val = dir.join("val");
+    let o = pipeline(&["validate", "--grasps", opt.to_str().unwrap(), "--rho", "500", "--out", val.to_str().unwrap()]);
+    assert!(o.status.code() == Some(0), "{}", text(&o));
+    let read = |p: std::path::PathBuf| -> Vec<csv::StringRecord> {
+        let mut r = csv::ReaderBuilder::new().has_headers(false).from_path(&p).unwrap_or_else(|e| panic!("{}: {e}", p.display()));
+        r.records().map(|x| x.unwrap()).collect()
+    };
+    for file in [opt.join("summary.csv"), val.join("summary.csv")] {
+        let rows = read(file.clone());
+        assert_eq!(rows.len(), 3, "{}", file.display());
+        assert!(rows.iter().all(|r| r.len() == rows[0].len()), "{}: ragged rows", file.display());
+        let mut got: Vec<&str> = rows[1..].iter().map(|r| &r[0]).collect();
+        got.sort();
+        assert_eq!(got, names, "{}", file.display());
+        assert!(rows[1..].iter().all(|r| &r[1] == "ok"), "{}", file.display());
+    }
+    let history = read(opt.join("a,b").join("history.csv"));
+    assert!(history.len() > 2 && history.iter().all(|r| r.len() == history[0].len()));
+}
+
 /// A grasps file that cannot be read is reported, and its summary.csv row has as many
 /// fields as the header (the reason in `status`).
 #[test]
