@@ -61,39 +61,48 @@ pub struct RunSpec {
     pub partial: PartialSettings,
 }
 
-/// What the planner saw of the object.
+/// What the planner saw of the object: the grasps of a cell were planned on this.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
 #[serde(rename_all = "snake_case")]
-pub enum Seen {
+pub enum PlannedOn {
     /// The full mesh (signed-distance grid).
     Full,
     /// A GPIS fitted to this many observed views.
     Views(usize),
 }
 
-impl Seen {
-    /// The folder name of a variant under this condition: `baseline`, `baseline-3views`.
-    pub fn key(self, variant: Variant) -> String {
+/// The old name of [`PlannedOn`] (tables.rs still uses it).
+pub type Seen = PlannedOn;
+
+impl PlannedOn {
+    /// The folder name of a variant's cells under this condition: `baseline`,
+    /// `baseline-3views`.
+    pub fn folder(self, variant: Variant) -> String {
         match self {
-            Seen::Full => variant.to_string(),
-            Seen::Views(k) => format!("{variant}-{k}views"),
+            PlannedOn::Full => variant.to_string(),
+            PlannedOn::Views(k) => format!("{variant}-{k}views"),
         }
+    }
+
+    /// The old name of [`PlannedOn::folder`] (tables.rs still uses it).
+    pub fn key(self, variant: Variant) -> String {
+        self.folder(variant)
     }
 
     /// `full mesh`, `1 view`, `3 views`.
     pub fn label(self) -> String {
         match self {
-            Seen::Full => "full mesh".into(),
-            Seen::Views(1) => "1 view".into(),
-            Seen::Views(k) => format!("{k} views"),
+            PlannedOn::Full => "full mesh".into(),
+            PlannedOn::Views(1) => "1 view".into(),
+            PlannedOn::Views(k) => format!("{k} views"),
         }
     }
 }
 
 impl RunSpec {
     /// The full mesh, then each number of views asked for.
-    pub fn conditions(&self) -> Vec<Seen> {
-        std::iter::once(Seen::Full).chain(self.observe.iter().map(|&k| Seen::Views(k))).collect()
+    pub fn conditions(&self) -> Vec<PlannedOn> {
+        std::iter::once(PlannedOn::Full).chain(self.observe.iter().map(|&k| PlannedOn::Views(k))).collect()
     }
 }
 
@@ -125,22 +134,22 @@ impl RunDir {
         self.root.join("run.json")
     }
 
-    /// `<root>/<key>/<object>/`, the key being a variant's name under a condition
-    /// ([`Seen::key`]).
-    pub fn cell(&self, key: &str, object: &str) -> PathBuf {
-        self.root.join(key).join(object)
+    /// `<root>/<folder>/<object>/`, the folder being a variant's under a condition
+    /// ([`PlannedOn::folder`]).
+    pub fn cell(&self, folder: &str, object: &str) -> PathBuf {
+        self.root.join(folder).join(object)
     }
 
-    pub fn grasps_path(&self, key: &str, object: &str) -> PathBuf {
-        self.cell(key, object).join(GRASPS_FILE)
+    pub fn grasps_path(&self, folder: &str, object: &str) -> PathBuf {
+        self.cell(folder, object).join(GRASPS_FILE)
     }
 
-    pub fn validation_path(&self, key: &str, object: &str) -> PathBuf {
-        self.cell(key, object).join("validation.json")
+    pub fn validation_path(&self, folder: &str, object: &str) -> PathBuf {
+        self.cell(folder, object).join("validation.json")
     }
 
-    pub fn error_path(&self, key: &str, object: &str) -> PathBuf {
-        self.cell(key, object).join(crate::files::ERROR_FILE)
+    pub fn error_path(&self, folder: &str, object: &str) -> PathBuf {
+        self.cell(folder, object).join(crate::files::ERROR_FILE)
     }
 
     /// Reads `run.json`.
@@ -152,24 +161,24 @@ impl RunDir {
     }
 
     /// What is on disk for one object × variant.
-    pub fn state(&self, key: &str, object: &str) -> CellState {
-        if self.validation_path(key, object).is_file() {
+    pub fn state(&self, folder: &str, object: &str) -> CellState {
+        if self.validation_path(folder, object).is_file() {
             return CellState::Validated;
         }
-        if self.grasps_path(key, object).is_file() {
+        if self.grasps_path(folder, object).is_file() {
             return CellState::Optimized;
         }
-        match std::fs::read_to_string(self.error_path(key, object)) {
+        match std::fs::read_to_string(self.error_path(folder, object)) {
             Ok(msg) => CellState::Failed(msg.trim().to_string()),
             Err(_) => CellState::Pending,
         }
     }
 
     /// Reads one cell's results.
-    pub fn read_cell(&self, key: &str, object: &str) -> anyhow::Result<(OptimizeResult, Option<ObjectValidation>)> {
+    pub fn read_cell(&self, folder: &str, object: &str) -> anyhow::Result<(OptimizeResult, Option<ObjectValidation>)> {
         let damaged = |e: anyhow::Error| anyhow::anyhow!("{e:#}; delete it and rerun with --resume");
-        let grasps = OptimizeResult::read(&self.grasps_path(key, object)).map_err(damaged)?;
-        let vp = self.validation_path(key, object);
+        let grasps = OptimizeResult::read(&self.grasps_path(folder, object)).map_err(damaged)?;
+        let vp = self.validation_path(folder, object);
         let validation = if vp.is_file() {
             let text = std::fs::read_to_string(&vp).map_err(|e| anyhow::anyhow!("cannot read {}: {e}", vp.display()))?;
             Some(serde_json::from_str(&text).map_err(|e| anyhow::anyhow!("{} is damaged ({e}); delete it and rerun with --resume", vp.display()))?)

@@ -1,9 +1,14 @@
 //! dualgrasp: bimanual dexterous grasp synthesis for two Shadow hands, validated in MuJoCo.
 //!
-//! One module a concern (see docs/ARCHITECTURE.md): [`hand`] (models, kinematics),
-//! [`object`] (meshes, signed distance, convex pieces), [`scene`] (MuJoCo scenes),
-//! [`ycb`] (installing the YCB scans), [`files`] (atomic writes), [`observe`] (partial
-//! point clouds by ray casting), [`gpis`] (the GPIS shape model fitted to them).
+//! One module a concern (see docs/ARCHITECTURE.md): [`object`] (meshes, signed distance,
+//! convex pieces), [`hand`] (models, kinematics), [`energy`] (the grasp energy),
+//! [`optimize`] (initialisation, the annealer, and [`optimize::record`], the grasp record
+//! and its files), [`estimate`] (energy-estimated success), [`partial`] (point clouds,
+//! the GPIS fitted to them, planning on it), [`scene`] (MuJoCo scenes), [`validate`]
+//! (MuJoCo validation), [`experiment`] (the run folder), [`run_config`] (the `--config`
+//! file), [`tables`] (the run's tables), [`report`] (pictures and the report page),
+//! [`files`] (atomic writes, CSV, error records), [`mujoco_log`] (MuJoCo's messages),
+//! [`ycb`] (installing the YCB scans).
 /// A 3-vector in f64 (positions, directions, gradients: the crate's geometry is f64).
 pub type V3 = nalgebra::Vector3<f64>;
 

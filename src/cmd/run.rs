@@ -11,7 +11,7 @@ use std::time::Instant;
 use anyhow::Context as _;
 use dualgrasp::energy::{Bimanual, EnergyConfig, Variant};
 use dualgrasp::run_config::RunConfig;
-use dualgrasp::experiment::{spec_difference, CellState, RunDir, RunObject, RunSpec, Seen};
+use dualgrasp::experiment::{spec_difference, CellState, PlannedOn, RunDir, RunObject, RunSpec};
 use dualgrasp::files::write_atomically;
 use dualgrasp::hand::{HandModel, Side};
 use dualgrasp::object::ObjectModel;
@@ -109,10 +109,10 @@ pub fn run(args: Args) -> anyhow::Result<ExitCode> {
     let started = Instant::now();
     let mut done_before = 0;
     for o in &spec.objects {
-        let todo: Vec<(Seen, usize, Variant)> = conditions
+        let todo: Vec<(PlannedOn, usize, Variant)> = conditions
             .iter()
             .flat_map(|&seen| spec.variants.iter().copied().enumerate().map(move |(k, v)| (seen, k, v)))
-            .filter(|(seen, _, v)| match dir.state(&seen.key(*v), &o.name) {
+            .filter(|(seen, _, v)| match dir.state(&seen.folder(*v), &o.name) {
                 CellState::Validated => false,
                 CellState::Optimized => spec.validate,
                 _ => true,
@@ -128,7 +128,7 @@ pub fn run(args: Args) -> anyhow::Result<ExitCode> {
             Err(err) => {
                 bars.println(format!("run: {}: error: {err:#}", o.name));
                 for (seen, _, v) in &todo {
-                    record_failure(&dir, &seen.key(*v), &o.name, &format!("{err:#}"))?;
+                    record_failure(&dir, &seen.folder(*v), &o.name, &format!("{err:#}"))?;
                 }
                 done_before += per_object;
                 bars.total.set_position(done_before as u64);
@@ -137,11 +137,11 @@ pub fn run(args: Args) -> anyhow::Result<ExitCode> {
         };
         let mut partials: Vec<(usize, Result<PartialObject, String>)> = Vec::new();
         for (seen, k, variant) in &todo {
-            let key = seen.key(*variant);
+            let key = seen.folder(*variant);
             bars.total.set_message(format!("{} / {key}", o.name));
             let planned = match seen {
-                Seen::Full => Planned::Mesh,
-                Seen::Views(n) => {
+                PlannedOn::Full => Planned::Mesh,
+                PlannedOn::Views(n) => {
                     if !partials.iter().any(|(m, _)| m == n) {
                         let p = PartialObject::observe(&o.name, &object.mesh, *n, &spec.partial).map_err(|e| e.to_string());
                         partials.push((*n, p));
@@ -157,7 +157,7 @@ pub fn run(args: Args) -> anyhow::Result<ExitCode> {
                     }
                 }
             };
-            let job = CellJob { source: o, object: &object, key: &key, planned, variant: *variant, energy: &spec.energy[*k] };
+            let job = CellJob { source: o, object: &object, folder: &key, planned, variant: *variant, energy: &spec.energy[*k] };
             if let Err(err) = run_cell(&dir, &spec, &job, &hands, &args, &bars) {
                 bars.println(format!("run: {} / {key}: error: {err:#}", o.name));
                 record_failure(&dir, &key, &o.name, &format!("{err:#}"))?;
@@ -236,15 +236,15 @@ fn record_failure(dir: &RunDir, key: &str, object: &str, message: &str) -> anyho
 struct CellJob<'a> {
     source: &'a RunObject,
     object: &'a ObjectModel,
-    /// The cell's folder name ([`Seen::key`]).
-    key: &'a str,
+    /// The cell's folder name ([`PlannedOn::folder`]).
+    folder: &'a str,
     planned: Planned<'a>,
     variant: Variant,
     energy: &'a EnergyConfig,
 }
 
 fn run_cell(dir: &RunDir, spec: &RunSpec, job: &CellJob, hands: &(HandModel, HandModel), args: &Args, bars: &Bars) -> anyhow::Result<()> {
-    let CellJob { source, object, key, planned, variant, energy } = *job;
+    let CellJob { source, object, folder: key, planned, variant, energy } = *job;
     let cell = dir.cell(key, &object.name);
     std::fs::create_dir_all(&cell).with_context(|| format!("cannot create {}", cell.display()))?;
     let _ = std::fs::remove_file(dir.error_path(key, &object.name));

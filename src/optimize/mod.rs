@@ -13,12 +13,10 @@
 //! is the same in a batch of 8 and of 64). Single-hand runs use their own streams (the
 //! same function with the hand), shared by `left` / `right` and the halves of `uni2bim`.
 //!
-//! Measured on the embedded can (batch 64, 5000 iterations, 2 threads): with the seed's
-//! slide form E_vew = (det GGᵀ)^(−1/2) at w_vew 1 (`vew_form: inverse_sqrt_det`), E_vew
-//! is 10⁴–10⁷ while the hands are still far, the Metropolis test rejects almost every
-//! proposal (acceptance < 2 %) and the hands never reach the object (mean E_dis stays
-//! ≈ 2.1 m). With the release's (Πσ)^(−1/10) form, the default, acceptance starts near
-//! 70 %, mean E_dis ends at 0.014 m and ≈ 13 grasps/s are optimised.
+//! E_vew's form matters for the search: with the seed's slide form (det GGᵀ)^(−1/2)
+//! (`vew_form: inverse_sqrt_det`) the annealer rejects almost every proposal while the
+//! hands are far and they never reach the object; the release's (Πσ)^(−1/10), the default,
+//! does (README, "Measured figures").
 mod anneal;
 mod init;
 pub mod record;

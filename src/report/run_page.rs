@@ -88,7 +88,7 @@ fn report_html(spec: &RunSpec, data: &[VariantData], summary: &Summary) -> anyho
             let Some((_, Ok((opt, val)))) = vd.objects.iter().find(|(n, _)| *n == o.name) else { continue };
             for r in best_grasps(opt, val.as_ref(), SHOWN_PER_VARIANT) {
                 let g = r.grasp;
-                frames.push((format!("{} · grasp {} · E = {:.3} · {}", vd.seen.key(vd.variant), g.index, g.energy.total, r.note), g));
+                frames.push((format!("{} · grasp {} · E = {:.3} · {}", vd.seen.folder(vd.variant), g.index, g.energy.total, r.note), g));
             }
         }
         if frames.is_empty() {
@@ -119,7 +119,7 @@ fn report_html(spec: &RunSpec, data: &[VariantData], summary: &Summary) -> anyho
         let histories: Vec<&[HistoryRow]> =
             vd.objects.iter().filter_map(|(_, c)| c.as_ref().ok()).map(|(opt, _)| opt.history.as_slice()).collect();
         if let Some(mean) = mean_history(&histories) {
-            page.raw(&energy_history_plot(&format!("{} — energy terms", vd.seen.key(vd.variant)), &mean));
+            page.raw(&energy_history_plot(&format!("{} — energy terms", vd.seen.folder(vd.variant)), &mean));
         }
     }
     Ok(page.finish())
@@ -139,7 +139,7 @@ fn best_of_run(spec: &RunSpec, data: &[VariantData], hands: &(HandModel, HandMod
                     Some((h, e, ..)) => r.held > *h || (r.held == *h && g.energy.total < *e),
                 };
                 if better {
-                    let label = format!("best grasp of the run: {name} · {} · grasp {} · {}", vd.seen.key(vd.variant), g.index, r.note);
+                    let label = format!("best grasp of the run: {name} · {} · grasp {} · {}", vd.seen.folder(vd.variant), g.index, r.note);
                     best = Some((r.held, g.energy.total, label, g, name.as_str()));
                 }
             }
