@@ -123,7 +123,8 @@ pub fn run(args: Args) -> anyhow::Result<ExitCode> {
                 bar.suspend(|| eprintln!("optimize: {name}: error: {err:#}"));
                 ObjectRow {
                     name: name.clone(),
-                    status: format!("failed: {}", format!("{err:#}").replace(['\n', ','], " ")),
+                    // The reason as one plain field: no comma, line break or quote.
+                    status: format!("failed: {}", format!("{err:#}").replace(['\n', ','], " ").replace('"', "'")),
                     estimate: Estimate::default(),
                     grasps_per_second: 0.0,
                     mean_dis: f64::NAN,

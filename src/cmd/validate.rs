@@ -88,7 +88,8 @@ pub fn run(args: Args) -> anyhow::Result<ExitCode> {
                 // As many fields as the header: the reason in `status`, the rest empty.
                 let mut row = vec![String::new(); SUMMARY_HEADER.len()];
                 row[0] = name.clone();
-                row[1] = format!("failed: {}", format!("{err:#}").replace([',', '\n'], " "));
+                // The reason as one plain field: no comma, line break or quote.
+                row[1] = format!("failed: {}", format!("{err:#}").replace([',', '\n'], " ").replace('"', "'"));
                 summary.push(row);
                 lines.push(format!("{name:<24} failed: {err:#}"));
             }
