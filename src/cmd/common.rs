@@ -1,8 +1,10 @@
 //! Argument groups shared by several subcommands.
-use std::path::PathBuf;
+use std::path::{Path, PathBuf};
 
 use anyhow::Context as _;
-use dualgrasp::object::{ObjectInput, ObjectModel, ObjectOptions, ObjectRef, PreparedMesh, Scaling, Units};
+use dualgrasp::object::{ConvexDecomposition, ObjectInput, ObjectModel, ObjectOptions, ObjectRef, PreparedMesh, Scaling, Units};
+use dualgrasp::optimize::{OptimizeResult, OptimizeSettings};
+use dualgrasp::tables::Summary;
 
 /// How objects are read and sized.
 #[derive(Debug, Clone, clap::Args)]
@@ -74,12 +76,55 @@ impl ObjectArgs {
             .with_context(|| format!("cannot prepare object `{spec}`"))
     }
 
+    /// The object of a grasps file and its convex pieces ([`OptimizeResult::load_object`]),
+    /// these options' sizing for an older file that does not record its own.
+    pub fn load_recorded(&self, result: &OptimizeResult) -> anyhow::Result<(PreparedMesh, ConvexDecomposition)> {
+        let options = self.options();
+        result.load_object(self.scaling(), options.units, &options)
+    }
+
     /// Reads, validates, centres and scales one object's mesh only (no grid).
     pub fn load_mesh(&self, spec: &str) -> anyhow::Result<PreparedMesh> {
         let input = ObjectInput::parse(spec);
         let name = input.default_name();
         PreparedMesh::load(input, &name, self.scaling(), self.options().units)
             .with_context(|| format!("cannot read object `{spec}`"))
+    }
+}
+
+/// The optimiser's flags (`optimize`, `run`). A command with another default batch than
+/// 64 says so with `#[command(mut_arg("batch", ...))]` (clap cannot take it as a parameter).
+#[derive(Debug, Clone, clap::Args)]
+pub struct OptimizerArgs {
+    /// Grasps per object.
+    #[arg(long, default_value_t = 64)]
+    pub batch: usize,
+    /// Annealing iterations.
+    #[arg(long, default_value_t = 5000)]
+    pub iters: u32,
+    /// Random seed (with the object name and grasp index it fixes every random draw).
+    #[arg(long, default_value_t = 0)]
+    pub seed: u64,
+    /// Worker threads (0: one per core). Results do not depend on it.
+    #[arg(long, default_value_t = 0)]
+    pub threads: usize,
+}
+
+impl OptimizerArgs {
+    /// The optimiser settings of these flags (history every iters/100 iterations, the
+    /// rest default), or a usage error.
+    pub fn settings(&self) -> anyhow::Result<OptimizeSettings> {
+        if self.batch == 0 || self.iters == 0 {
+            anyhow::bail!("--batch and --iters must be at least 1");
+        }
+        Ok(OptimizeSettings {
+            iters: self.iters,
+            batch: self.batch,
+            seed: self.seed,
+            threads: self.threads,
+            record_every: (self.iters / 100).max(1),
+            ..OptimizeSettings::default()
+        })
     }
 }
 
@@ -119,4 +164,26 @@ pub fn show_progress(quiet: bool) -> bool {
 /// The project's bar style with `template`.
 pub fn bar_style(template: &str) -> indicatif::ProgressStyle {
     indicatif::ProgressStyle::with_template(template).expect("a valid template").progress_chars("=> ")
+}
+
+/// The one-screen summary at the end of a run.
+pub fn print_summary(summary: &Summary, dir: &Path) {
+    println!("{}", summary.settings);
+    if summary.validated {
+        print!("{}", summary.paper_table());
+    } else {
+        for v in &summary.variants {
+            println!("{:<10} {:>6} grasps, energy-estimated success {:.1} %", v.variant, v.grasps, v.estimated.pct());
+        }
+    }
+    for f in &summary.failed {
+        println!("failed: {f}");
+    }
+    if !summary.pending.is_empty() {
+        println!("not finished: {} (continue with --resume)", summary.pending.join(", "));
+    }
+    println!(
+        "tables: {0}/summary.md (also .csv, .json); pictures: {0}/report.html",
+        dir.display()
+    );
 }

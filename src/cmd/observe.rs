@@ -20,7 +20,7 @@ use std::process::ExitCode;
 use anyhow::Context as _;
 use dualgrasp::files::write_atomically;
 use dualgrasp::object::{point_cloud_ply, ObjectModel, ObjectRef};
-use dualgrasp::observe::{default_views, Projection, Sensor, MAX_DEFAULT_VIEWS};
+use dualgrasp::partial::observe::{default_views, Projection, Sensor, MAX_DEFAULT_VIEWS};
 use dualgrasp::partial::{GpisQuality, PartialObject, PartialSettings, PROBE_MARGIN, PROBE_OFFSET, QUALITY_POINTS, SEEN_RADIUS};
 use dualgrasp::report::{escape, Page, Scene, ViewOptions};
 use serde::Serialize;
@@ -252,12 +252,10 @@ fn observe_object(
 /// An object that failed: its error in `error.txt`, and no summary left from an earlier run
 /// that would claim otherwise.
 fn record_failure(dir: &Path, message: &str) -> anyhow::Result<()> {
-    std::fs::create_dir_all(dir).with_context(|| format!("cannot create {}", dir.display()))?;
     for stale in ["observe.json", "observe.html"] {
         let _ = std::fs::remove_file(dir.join(stale));
     }
-    write_atomically(&dir.join("error.txt"), format!("{}\n", message.replace('\n', " ")).as_bytes())?;
-    Ok(())
+    dualgrasp::files::record_failure(dir, message)
 }
 
 fn mm(metres: f64) -> String {

@@ -4,7 +4,8 @@
 //! - `config.json`: everything that decided the result (variant, energy config, optimiser
 //!   settings, object preparation, estimate thresholds, program version);
 //! - `<object>/grasps.json`: the object's grasps (both wrist poses and 22 joints per hand,
-//!   contacts, every energy term, initial energy, acceptance), settings and timings;
+//!   contacts, every energy term, initial energy, acceptance) and settings, written by
+//!   `OptimizeResult::write` (no timings: they go to the terminal);
 //! - `<object>/history.csv`: the batch-mean energy per term over iterations;
 //! - `summary.csv`: one row per object: status, energy-estimated success, grasps/s.
 //!
@@ -17,13 +18,14 @@ use std::time::Instant;
 use anyhow::Context as _;
 use dualgrasp::energy::{Bimanual, EnergyConfig, Variant};
 use dualgrasp::estimate::{Estimate, EstimateThresholds};
-use dualgrasp::files::write_atomically;
+use dualgrasp::files::{csv_text, write_atomically};
 use dualgrasp::hand::{HandModel, Side};
 use dualgrasp::optimize::{optimize_variant, OptimizeResult, OptimizeSettings, Progress};
+use dualgrasp::run_config::RunConfig;
 use indicatif::ProgressBar;
 use serde::Serialize;
 
-use super::common::{object_list, progress_bar, ObjectArgs};
+use super::common::{object_list, progress_bar, ObjectArgs, OptimizerArgs};
 
 #[derive(Debug, clap::Args)]
 pub struct Args {
@@ -35,22 +37,13 @@ pub struct Args {
     /// other parked 2 m away); uni2bim (independent left and right runs joined).
     #[arg(long, default_value = "baseline")]
     pub variant: Variant,
-    /// An energy config (JSON, as written in a run's config.json under "energy"); replaces
-    /// the variant's weights.
+    /// A config (JSON): as `pipeline run --config`, `{"energy": {"<variant>": <energy
+    /// config>}}` (its energy for --variant is used), or a bare energy config (as written
+    /// in a run's run.json under "energy"); replaces the variant's weights.
     #[arg(long)]
     pub config: Option<PathBuf>,
-    /// Grasps per object.
-    #[arg(long, default_value_t = 64)]
-    pub batch: usize,
-    /// Annealing iterations.
-    #[arg(long, default_value_t = 5000)]
-    pub iters: u32,
-    /// Random seed (with the object name and grasp index it fixes every random draw).
-    #[arg(long, default_value_t = 0)]
-    pub seed: u64,
-    /// Worker threads (0: one per core). Results do not depend on it.
-    #[arg(long, default_value_t = 0)]
-    pub threads: usize,
+    #[command(flatten)]
+    pub optimizer: OptimizerArgs,
     /// Output folder.
     #[arg(long, default_value = "runs/optimize")]
     pub out: PathBuf,
@@ -63,7 +56,7 @@ pub struct Args {
 
 /// What `config.json` records.
 #[derive(Serialize)]
-struct RunConfig<'a> {
+struct ConfigJson<'a> {
     program: String,
     variant: Variant,
     energy: &'a EnergyConfig,
@@ -86,29 +79,22 @@ struct ObjectRow {
 }
 
 pub fn run(args: Args) -> anyhow::Result<ExitCode> {
-    if args.batch == 0 || args.iters == 0 {
-        anyhow::bail!("--batch and --iters must be at least 1");
-    }
+    let settings = args.optimizer.settings()?;
     let energy = match &args.config {
+        // A run's config: its energy for this variant (the other parts are not used here).
+        Some(path) if RunConfig::is_run_config(path)? => RunConfig::load(path)?.energies(&[args.variant])?.remove(0),
         Some(path) => EnergyConfig::load(path)?,
         None => args.variant.config(),
-    };
-    let settings = OptimizeSettings {
-        iters: args.iters,
-        batch: args.batch,
-        seed: args.seed,
-        threads: args.threads,
-        record_every: (args.iters / 100).max(1),
-        ..OptimizeSettings::default()
     };
     let objects = object_list(&args.objects)?;
     std::fs::create_dir_all(&args.out).with_context(|| format!("cannot create {}", args.out.display()))?;
     let thresholds = EstimateThresholds::default();
-    let config = RunConfig {
+    let config = ConfigJson {
         program: format!("dualgrasp {}", env!("CARGO_PKG_VERSION")),
         variant: args.variant,
         energy: &energy,
-        optimize: &settings,
+        // As in grasps.json: the thread count does not decide the result.
+        optimize: &OptimizeSettings { threads: 0, ..settings.clone() },
         objects: &args.objects,
         scaling: format!("{:?}", args.object.scaling()),
         units: format!("{:?}", args.object.units),
@@ -117,12 +103,12 @@ pub fn run(args: Args) -> anyhow::Result<ExitCode> {
     write_atomically(&args.out.join("config.json"), serde_json::to_string_pretty(&config)?.as_bytes())?;
 
     let hands = (HandModel::load(Side::Left)?, HandModel::load(Side::Right)?);
-    let bar = progress_bar(args.quiet, objects.len() as u64 * args.iters as u64, "optimize {msg:28} [{bar:30}] {percent:>3}% {elapsed_precise} ETA {eta}");
+    let bar = progress_bar(args.quiet, objects.len() as u64 * settings.iters as u64, "optimize {msg:28} [{bar:30}] {percent:>3}% {elapsed_precise} ETA {eta}");
     let started = Instant::now();
     let mut rows = Vec::new();
     for (k, (name, spec)) in objects.iter().enumerate() {
         bar.set_message(format!("{name} ({}/{})", k + 1, objects.len()));
-        let done_before = k as u64 * args.iters as u64;
+        let done_before = k as u64 * settings.iters as u64;
         let row = match optimize_one(name, spec, &args, &energy, &settings, &hands, &bar, done_before) {
             Ok((result, estimate)) => ObjectRow {
                 name: name.clone(),
@@ -137,7 +123,8 @@ pub fn run(args: Args) -> anyhow::Result<ExitCode> {
                 bar.suspend(|| eprintln!("optimize: {name}: error: {err:#}"));
                 ObjectRow {
                     name: name.clone(),
-                    status: format!("failed: {}", format!("{err:#}").replace(['\n', ','], " ")),
+                    // The reason as one plain field: no comma, line break or quote.
+                    status: format!("failed: {}", format!("{err:#}").replace(['\n', ','], " ").replace('"', "'")),
                     estimate: Estimate::default(),
                     grasps_per_second: 0.0,
                     mean_dis: f64::NAN,
@@ -146,7 +133,7 @@ pub fn run(args: Args) -> anyhow::Result<ExitCode> {
                 }
             }
         };
-        bar.set_position(done_before + args.iters as u64);
+        bar.set_position(done_before + settings.iters as u64);
         rows.push(row);
     }
     bar.finish_and_clear();
@@ -170,16 +157,13 @@ fn optimize_one(
     let mut object = args.object.load(spec)?;
     object.name = name.to_string();
     // uni2bim reports its two runs as one of 2·iters iterations: scale to this object's span.
-    let span = args.iters as u64;
+    let span = settings.iters as u64;
     let mut observer = |p: &Progress| bar.set_position(done_before + p.iteration as u64 * span / p.iters.max(1) as u64);
     let mut result = optimize_variant(&object, Bimanual::new(&hands.0, &hands.1), args.variant, energy, settings, &mut observer)
         .with_context(|| format!("optimising {name}"))?;
     result.source = Some(args.object.object_ref(spec));
-    let dir = args.out.join(name);
-    std::fs::create_dir_all(&dir).with_context(|| format!("cannot create {}", dir.display()))?;
     let estimate = Estimate::of(result.grasps.iter().map(|g| &g.energy), &EstimateThresholds::default());
-    write_atomically(&dir.join("grasps.json"), serde_json::to_string_pretty(&result)?.as_bytes())?;
-    write_atomically(&dir.join("history.csv"), result.history_csv().as_bytes())?;
+    result.write(&args.out.join(name))?;
     Ok((result, estimate))
 }
 
@@ -188,21 +172,32 @@ fn mean(result: &OptimizeResult, f: impl Fn(&dualgrasp::optimize::GraspRecord) -
 }
 
 fn summary_csv(rows: &[ObjectRow]) -> String {
-    let mut s = String::from("object,status,grasps,est_success,est_success_pct,dis_ok,pen_ok,fc_ok,mean_dis,mean_pen,mean_total,grasps_per_second\n");
-    for r in rows {
+    const HEADER: [&str; 12] =
+        ["object", "status", "grasps", "est_success", "est_success_pct", "dis_ok", "pen_ok", "fc_ok", "mean_dis", "mean_pen", "mean_total", "grasps_per_second"];
+    let records = rows.iter().map(|r| {
         let e = &r.estimate;
-        s.push_str(&format!(
-            "{},{},{},{},{:.2},{},{},{},{:.6},{:.6},{:.6},{:.3}\n",
-            r.name, r.status, e.grasps, e.success, e.rate(), e.dis_ok, e.pen_ok, e.fc_ok, r.mean_dis, r.mean_pen, r.mean_total, r.grasps_per_second
-        ));
-    }
-    s
+        vec![
+            r.name.clone(),
+            r.status.clone(),
+            e.grasps.to_string(),
+            e.success.to_string(),
+            format!("{:.2}", e.rate()),
+            e.dis_ok.to_string(),
+            e.pen_ok.to_string(),
+            e.fc_ok.to_string(),
+            format!("{:.6}", r.mean_dis),
+            format!("{:.6}", r.mean_pen),
+            format!("{:.6}", r.mean_total),
+            format!("{:.3}", r.grasps_per_second),
+        ]
+    });
+    csv_text(std::iter::once(HEADER.map(String::from).to_vec()).chain(records))
 }
 
 fn print_summary(args: &Args, rows: &[ObjectRow], seconds: f64) {
     println!(
         "optimize: variant {}, {} grasps × {} iterations per object, seed {}, {:.1} s",
-        args.variant, args.batch, args.iters, args.seed, seconds
+        args.variant, args.optimizer.batch, args.optimizer.iters, args.optimizer.seed, seconds
     );
     println!("{:<24} {:>8} {:>12} {:>10} {:>10} {:>9}", "object", "grasps", "est. success", "mean E_dis", "mean E_pen", "grasps/s");
     for r in rows {

@@ -10,20 +10,24 @@ use std::time::Instant;
 
 use anyhow::Context as _;
 use dualgrasp::energy::{Bimanual, EnergyConfig, Variant};
-use dualgrasp::experiment::{spec_difference, CellState, RunDir, RunObject, RunSpec, Seen};
+use dualgrasp::run_config::RunConfig;
+use dualgrasp::experiment::{spec_difference, CellState, PlannedOn, RunDir, RunObject, RunSpec};
 use dualgrasp::files::write_atomically;
 use dualgrasp::hand::{HandModel, Side};
 use dualgrasp::object::ObjectModel;
 use dualgrasp::optimize::{optimize_variant, optimize_variant_on, OptimizeResult, OptimizeSettings, Progress};
 use dualgrasp::partial::{PartialObject, PartialSettings};
+use dualgrasp::report::write_report;
 use dualgrasp::validate::{tests_csv, validate_result, Protocol, ValidationConfig};
 use indicatif::{MultiProgress, ProgressBar};
-use serde::Deserialize;
 
-use super::common::{bar_style, object_list, show_progress, ObjectArgs};
-use super::report::{print_summary, write_report};
+use super::common::{bar_style, object_list, print_summary, show_progress, ObjectArgs, OptimizerArgs};
+
+/// The default `--variants`: the rows of the BimanGrasp tables, comma-separated.
+static PAPER_VARIANTS: std::sync::LazyLock<String> = std::sync::LazyLock::new(|| Variant::PAPER.map(Variant::name).join(","));
 
 #[derive(Debug, clap::Args)]
+#[command(mut_arg("batch", |a| a.default_value("32").help("Grasps per object and variant")))]
 pub struct Args {
     /// Objects: a folder of OBJ/STL/PLY files (or of one folder per object), one mesh
     /// file, `embedded` (the objects that ship with the program) or one embedded name.
@@ -33,23 +37,13 @@ pub struct Args {
     #[arg(long)]
     pub validate: bool,
     /// Energy variants, comma-separated.
-    #[arg(long, value_delimiter = ',', default_value = "baseline,sep,gravity,all,left,right,uni2bim")]
+    #[arg(long, value_delimiter = ',', default_value = PAPER_VARIANTS.as_str())]
     pub variants: Vec<Variant>,
     /// Object densities ρ for validation, kg/m³, comma-separated.
     #[arg(long, value_delimiter = ',', default_value = "5000,2500,500")]
     pub rho: Vec<f64>,
-    /// Grasps per object and variant.
-    #[arg(long, default_value_t = 32)]
-    pub batch: usize,
-    /// Annealing iterations.
-    #[arg(long, default_value_t = 5000)]
-    pub iters: u32,
-    /// Random seed (with the object name and grasp index it fixes every random draw).
-    #[arg(long, default_value_t = 0)]
-    pub seed: u64,
-    /// Worker threads (0: one per core). Results do not depend on it.
-    #[arg(long, default_value_t = 0)]
-    pub threads: usize,
+    #[command(flatten)]
+    pub optimizer: OptimizerArgs,
     /// Hold tests of the validation: gravity6 (Isaac-like) or force6 (DexGraspBench-like).
     #[arg(long, value_enum, default_value_t = Protocol::Gravity6)]
     pub protocol: Protocol,
@@ -76,21 +70,9 @@ pub struct Args {
     pub object: ObjectArgs,
 }
 
-/// What `--config` may hold.
-#[derive(Debug, Default, Deserialize)]
-#[serde(deny_unknown_fields)]
-struct RunConfigFile {
-    #[serde(default)]
-    energy: std::collections::BTreeMap<String, EnergyConfig>,
-    validation: Option<ValidationConfig>,
-    /// Partial-view settings (sensor, GPIS, `grid_voxel`); the sensor seed is always --seed.
-    partial: Option<PartialSettings>,
-}
-
 pub fn run(args: Args) -> anyhow::Result<ExitCode> {
-    if args.batch == 0 || args.iters == 0 {
-        anyhow::bail!("--batch and --iters must be at least 1");
-    }
+    // Threads are not part of the spec: results do not depend on them.
+    let optimize = OptimizeSettings { threads: 0, ..args.optimizer.settings()? };
     if args.variants.is_empty() {
         anyhow::bail!("--variants is empty (known: {})", Variant::ALL.map(|v| v.name()).join(", "));
     }
@@ -100,7 +82,7 @@ pub fn run(args: Args) -> anyhow::Result<ExitCode> {
     if let Some(bad) = args.rho.iter().find(|r| !(**r > 0.0 && r.is_finite())) {
         anyhow::bail!("--rho must hold positive densities in kg/m³, got {bad}");
     }
-    let spec = build_spec(&args)?;
+    let spec = build_spec(&args, optimize)?;
     let dir = RunDir::new(&args.out);
     if dir.spec_path().is_file() {
         if !args.resume {
@@ -127,10 +109,10 @@ pub fn run(args: Args) -> anyhow::Result<ExitCode> {
     let started = Instant::now();
     let mut done_before = 0;
     for o in &spec.objects {
-        let todo: Vec<(Seen, usize, Variant)> = conditions
+        let todo: Vec<(PlannedOn, usize, Variant)> = conditions
             .iter()
             .flat_map(|&seen| spec.variants.iter().copied().enumerate().map(move |(k, v)| (seen, k, v)))
-            .filter(|(seen, _, v)| match dir.state(&seen.key(*v), &o.name) {
+            .filter(|(seen, _, v)| match dir.state(&seen.folder(*v), &o.name) {
                 CellState::Validated => false,
                 CellState::Optimized => spec.validate,
                 _ => true,
@@ -146,7 +128,7 @@ pub fn run(args: Args) -> anyhow::Result<ExitCode> {
             Err(err) => {
                 bars.println(format!("run: {}: error: {err:#}", o.name));
                 for (seen, _, v) in &todo {
-                    record_failure(&dir, &seen.key(*v), &o.name, &format!("{err:#}"))?;
+                    record_failure(&dir, &seen.folder(*v), &o.name, &format!("{err:#}"))?;
                 }
                 done_before += per_object;
                 bars.total.set_position(done_before as u64);
@@ -155,11 +137,11 @@ pub fn run(args: Args) -> anyhow::Result<ExitCode> {
         };
         let mut partials: Vec<(usize, Result<PartialObject, String>)> = Vec::new();
         for (seen, k, variant) in &todo {
-            let key = seen.key(*variant);
+            let key = seen.folder(*variant);
             bars.total.set_message(format!("{} / {key}", o.name));
             let planned = match seen {
-                Seen::Full => Planned::Mesh,
-                Seen::Views(n) => {
+                PlannedOn::Full => Planned::Mesh,
+                PlannedOn::Views(n) => {
                     if !partials.iter().any(|(m, _)| m == n) {
                         let p = PartialObject::observe(&o.name, &object.mesh, *n, &spec.partial).map_err(|e| e.to_string());
                         partials.push((*n, p));
@@ -175,7 +157,7 @@ pub fn run(args: Args) -> anyhow::Result<ExitCode> {
                     }
                 }
             };
-            let job = CellJob { source: o, object: &object, key: &key, planned, variant: *variant, energy: &spec.energy[*k] };
+            let job = CellJob { source: o, object: &object, folder: &key, planned, variant: *variant, energy: &spec.energy[*k] };
             if let Err(err) = run_cell(&dir, &spec, &job, &hands, &args, &bars) {
                 bars.println(format!("run: {} / {key}: error: {err:#}", o.name));
                 record_failure(&dir, &key, &o.name, &format!("{err:#}"))?;
@@ -198,19 +180,13 @@ pub fn run(args: Args) -> anyhow::Result<ExitCode> {
     Ok(if summary.failed.is_empty() { ExitCode::SUCCESS } else { ExitCode::from(1) })
 }
 
-fn build_spec(args: &Args) -> anyhow::Result<RunSpec> {
-    let file: RunConfigFile = match &args.config {
-        Some(path) => {
-            let text = std::fs::read_to_string(path).with_context(|| format!("cannot read {}", path.display()))?;
-            serde_json::from_str(&text).with_context(|| format!("run config {}", path.display()))?
-        }
-        None => RunConfigFile::default(),
+fn build_spec(args: &Args, optimize: OptimizeSettings) -> anyhow::Result<RunSpec> {
+    let file = match &args.config {
+        Some(path) => RunConfig::load(path)?,
+        None => RunConfig::default(),
     };
-    for key in file.energy.keys() {
-        if !args.variants.iter().any(|v| v.name() == key) {
-            anyhow::bail!("run config: energy for `{key}`, which is not among --variants ({})", args.variants.iter().map(|v| v.name()).collect::<Vec<_>>().join(","));
-        }
-    }
+    let energy = file.energies(&args.variants)?;
+    file.check_partial()?;
     let validation = match file.validation {
         Some(v) => {
             v.check().map_err(|e| anyhow::anyhow!("run config: validation: {e}"))?;
@@ -219,14 +195,7 @@ fn build_spec(args: &Args) -> anyhow::Result<RunSpec> {
         None => ValidationConfig::for_protocol(args.protocol),
     };
     let objects: Vec<RunObject> = object_list(&args.objects)?.into_iter().map(|(name, input)| RunObject { name, input }).collect();
-    let optimize = OptimizeSettings {
-        iters: args.iters,
-        batch: args.batch,
-        seed: args.seed,
-        threads: 0,
-        record_every: (args.iters / 100).max(1),
-        ..OptimizeSettings::default()
-    };
+    let seed = optimize.seed;
     Ok(RunSpec {
         program: format!("dualgrasp {}", env!("CARGO_PKG_VERSION")),
         objects_arg: args.objects.clone(),
@@ -235,12 +204,12 @@ fn build_spec(args: &Args) -> anyhow::Result<RunSpec> {
         units: args.object.options().units,
         variants: args.variants.clone(),
         optimize,
-        energy: args.variants.iter().map(|v| file.energy.get(v.name()).cloned().unwrap_or_else(|| v.config())).collect(),
+        energy,
         validate: args.validate,
         densities: args.rho.clone(),
         validation,
         observe: args.observe.clone(),
-        partial: PartialSettings { seed: args.seed, ..file.partial.clone().unwrap_or_default() },
+        partial: PartialSettings { seed, ..file.partial.clone().unwrap_or_default() },
     })
 }
 
@@ -260,34 +229,31 @@ enum Planned<'a> {
 }
 
 fn record_failure(dir: &RunDir, key: &str, object: &str, message: &str) -> anyhow::Result<()> {
-    let cell = dir.cell(key, object);
-    std::fs::create_dir_all(&cell).with_context(|| format!("cannot create {}", cell.display()))?;
-    write_atomically(&dir.error_path(key, object), format!("{}\n", message.replace('\n', " ")).as_bytes())?;
-    Ok(())
+    dualgrasp::files::record_failure(&dir.cell(key, object), message)
 }
 
 /// One object × variant × condition to optimise (and validate).
 struct CellJob<'a> {
     source: &'a RunObject,
     object: &'a ObjectModel,
-    /// The cell's folder name ([`Seen::key`]).
-    key: &'a str,
+    /// The cell's folder name ([`PlannedOn::folder`]).
+    folder: &'a str,
     planned: Planned<'a>,
     variant: Variant,
     energy: &'a EnergyConfig,
 }
 
 fn run_cell(dir: &RunDir, spec: &RunSpec, job: &CellJob, hands: &(HandModel, HandModel), args: &Args, bars: &Bars) -> anyhow::Result<()> {
-    let CellJob { source, object, key, planned, variant, energy } = *job;
+    let CellJob { source, object, folder: key, planned, variant, energy } = *job;
     let cell = dir.cell(key, &object.name);
     std::fs::create_dir_all(&cell).with_context(|| format!("cannot create {}", cell.display()))?;
     let _ = std::fs::remove_file(dir.error_path(key, &object.name));
     let result: OptimizeResult = if dir.grasps_path(key, &object.name).is_file() {
         dir.read_cell(key, &object.name)?.0
     } else {
-        let settings = OptimizeSettings { threads: args.threads, ..spec.optimize.clone() };
-        bars.stage(&format!("optimize {} / {key}", object.name), args.iters as u64);
-        let mut observer = |p: &Progress| bars.step.set_position(p.iteration as u64 * args.iters as u64 / p.iters.max(1) as u64);
+        let settings = OptimizeSettings { threads: args.optimizer.threads, ..spec.optimize.clone() };
+        bars.stage(&format!("optimize {} / {key}", object.name), spec.optimize.iters as u64);
+        let mut observer = |p: &Progress| bars.step.set_position(p.iteration as u64 * spec.optimize.iters as u64 / p.iters.max(1) as u64);
         let both = Bimanual::new(&hands.0, &hands.1);
         let mut result = match planned {
             Planned::Mesh => optimize_variant(object, both, variant, energy, &settings, &mut observer),
@@ -295,31 +261,20 @@ fn run_cell(dir: &RunDir, spec: &RunSpec, job: &CellJob, hands: &(HandModel, Han
         }
         .with_context(|| format!("optimising {}", object.name))?;
         result.source = Some(args.object.object_ref(&source.input));
-        // Thread count is not part of the result: keep the file independent of it.
-        result.settings.threads = 0;
-        write_atomically(&cell.join("history.csv"), result.history_csv().as_bytes())?;
-        write_atomically(&dir.grasps_path(key, &object.name), without_timings(&result)?.as_bytes())?;
+        result.write(&cell)?;
         result
     };
     if spec.validate {
         let convex = object.convex().with_context(|| format!("cannot decompose {} into convex pieces", object.name))?;
         bars.stage(&format!("validate {} / {key}", object.name), result.grasps.len() as u64);
         let progress = |n: usize| bars.step.set_position(n as u64);
-        let mut v = validate_result(&result, &convex.pieces, &spec.densities, &spec.validation, args.threads, Some(&progress))?;
+        let mut v = validate_result(&result, &convex.pieces, &spec.densities, &spec.validation, args.optimizer.threads, Some(&progress))?;
         v.seconds = 0.0;
         write_atomically(&cell.join("tests.csv"), tests_csv(&object.name, &v.grasps, true).as_bytes())?;
         // Written last: its presence marks the cell finished.
         write_atomically(&dir.validation_path(key, &object.name), serde_json::to_string(&v)?.as_bytes())?;
     }
     Ok(())
-}
-
-/// The result as compact JSON (these files are data; a run holds hundreds) with wall-clock timings zeroed, so that the same seed gives the same
-/// files (timings go to the terminal and the benchmark, not into results).
-fn without_timings(result: &OptimizeResult) -> anyhow::Result<String> {
-    let mut r = result.clone();
-    r.timings = Default::default();
-    Ok(serde_json::to_string(&r)?)
 }
 
 /// The two progress bars: cells done (with ETA) and the current stage.

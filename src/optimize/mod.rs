@@ -10,19 +10,19 @@
 //! contacts, re-draws, Metropolis decisions) from its own ChaCha8 stream seeded by
 //! SHA-256 of (`s`, `name`, `i`) ([`grasp_rng`]), and no state is shared between grasps,
 //! so results are bit-identical for any thread count and for any batch size (grasp `i`
-//! is the same in a batch of 8 and of 64). Single-hand runs use their own streams
-//! ([`grasp_rng_for`]), shared by `left` / `right` and the halves of `uni2bim`.
+//! is the same in a batch of 8 and of 64). Single-hand runs use their own streams (the
+//! same function with the hand), shared by `left` / `right` and the halves of `uni2bim`.
 //!
-//! Measured on the embedded can (batch 64, 5000 iterations, 2 threads): with the seed's
-//! slide form E_vew = (det GGᵀ)^(−1/2) at w_vew 1 (`vew_form: inverse_sqrt_det`), E_vew
-//! is 10⁴–10⁷ while the hands are still far, the Metropolis test rejects almost every
-//! proposal (acceptance < 2 %) and the hands never reach the object (mean E_dis stays
-//! ≈ 2.1 m). With the release's (Πσ)^(−1/10) form, the default, acceptance starts near
-//! 70 %, mean E_dis ends at 0.014 m and ≈ 13 grasps/s are optimised.
+//! E_vew's form matters for the search: with the seed's slide form (det GGᵀ)^(−1/2)
+//! (`vew_form: inverse_sqrt_det`) the annealer rejects almost every proposal while the
+//! hands are far and they never reach the object; the release's (Πσ)^(−1/10), the default,
+//! does (README, "Measured figures").
 mod anneal;
 mod init;
+pub mod record;
 
 pub use anneal::{accept_or_reject, mean_breakdown, run, Annealer, Candidate, Chain, ContactRedraw, GraspProblem, HistoryRow, Observer, Progress, Schedule};
+pub use record::{GraspRecord, OptimizeResult, OptimizeTimings};
 pub use init::{InitError, Initializer, CONE_HALF_ANGLE, HULL_INFLATION, JOINT_JITTER, SIDE_MARGIN, WRIST_DISTANCE};
 
 use std::time::Instant;
@@ -33,11 +33,10 @@ use rand_chacha::ChaCha8Rng;
 use serde::{Deserialize, Serialize};
 use sha2::{Digest, Sha256};
 
-use crate::energy::terms::NUM_CONTACTS;
-use crate::energy::{Active, Bimanual, BimanualEnergy, EnergyBreakdown, EnergyConfig, GraspState, ObjectGeometry, Variant, CONTACTS_PER_HAND};
+use crate::energy::{Active, Bimanual, BimanualEnergy, EnergyConfig, GraspState, ObjectGeometry, Variant, CONTACTS_PER_HAND};
 use crate::hand::{ConvexPiece, HandModel, HandPose, Side, NUM_JOINTS};
 use crate::energy::ObjectField;
-use crate::object::{Mesh, ObjectModel, ObjectRef, SdfGrid};
+use crate::object::{Mesh, ObjectModel, SdfGrid};
 
 /// Settings of one optimisation run (serde; unknown keys rejected; missing keys default).
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
@@ -66,101 +65,6 @@ impl Default for OptimizeSettings {
     }
 }
 
-/// One optimised grasp.
-#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
-pub struct GraspRecord {
-    /// Index in the batch (with the seed and object name it fixes the random stream).
-    pub index: usize,
-    /// Left pose, 31 numbers `[translation (3), rot6d (6), joints (22)]`.
-    pub left: Vec<f64>,
-    /// Right pose, same layout.
-    pub right: Vec<f64>,
-    /// Active contact candidates per hand.
-    pub contacts: Bimanual<[usize; CONTACTS_PER_HAND]>,
-    /// Final energy.
-    pub energy: EnergyBreakdown,
-    /// Energy of the initial grasp.
-    pub initial_energy: EnergyBreakdown,
-    /// Fraction of proposals accepted.
-    pub acceptance: f64,
-    /// The hands of the grasp: `both`, or `left` / `right` for a single-hand grasp
-    /// (the other hand is parked at [`parked_pose`], outside the energy, and is to be
-    /// left out of validation). Missing in older files: `both`.
-    #[serde(default)]
-    pub hands: Active,
-    /// E_sp's optimised controller log-gains s_i (gain = base_gain · e^{s_i}, contact slots
-    /// as in `contacts`, left then right). Written only when one is non-zero (E_sp was on).
-    #[serde(default, skip_serializing_if = "all_zero")]
-    pub log_gains: [f64; NUM_CONTACTS],
-}
-
-fn all_zero(x: &[f64; NUM_CONTACTS]) -> bool {
-    x.iter().all(|&v| v == 0.0)
-}
-
-impl GraspRecord {
-    /// The two poses.
-    pub fn poses(&self) -> Bimanual<HandPose> {
-        Bimanual::new(HandPose::from_slice(&self.left).expect("31 numbers"), HandPose::from_slice(&self.right).expect("31 numbers"))
-    }
-
-    /// The optimiser state this record holds (poses, contacts, log-gains).
-    pub fn state(&self) -> GraspState {
-        GraspState { poses: self.poses(), contacts: self.contacts, log_gains: self.log_gains }
-    }
-}
-
-/// Wall-clock seconds of the stages.
-#[derive(Clone, Copy, Debug, Default, PartialEq, Serialize, Deserialize)]
-pub struct OptimizeTimings {
-    /// Hull, energy setup, initial grasps.
-    pub setup_seconds: f64,
-    /// The annealing loop.
-    pub anneal_seconds: f64,
-    /// Optimised bimanual grasps per second of annealing.
-    pub grasps_per_second: f64,
-}
-
-/// The result for one object.
-#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
-pub struct OptimizeResult {
-    /// Object name.
-    pub object: String,
-    /// How to load the object again (file or embedded name, sizing), so the validator and
-    /// the report can rebuild it from this file alone. Set by the caller that loaded it.
-    #[serde(default)]
-    pub source: Option<ObjectRef>,
-    /// The variant run by [`optimize_variant`] (`None` from [`optimize_object`], whose
-    /// caller chose the weights).
-    #[serde(default)]
-    pub variant: Option<Variant>,
-    /// The settings used.
-    pub settings: OptimizeSettings,
-    /// One record per grasp, in index order.
-    pub grasps: Vec<GraspRecord>,
-    /// Batch means per term, every `record_every` iterations (and at 0 and the end).
-    pub history: Vec<HistoryRow>,
-    /// Timings.
-    pub timings: OptimizeTimings,
-}
-
-impl OptimizeResult {
-    /// The history as CSV: `iteration,temperature,step,acceptance,best_total,` then the
-    /// mean of every term.
-    pub fn history_csv(&self) -> String {
-        use std::fmt::Write as _;
-        let mut s = format!("iteration,temperature,step,acceptance,best_total,{}\n", EnergyBreakdown::NAMES.join(","));
-        for r in &self.history {
-            let _ = write!(s, "{},{},{},{},{}", r.iteration, r.temperature, r.step, r.acceptance, r.best_total);
-            for v in r.mean.values() {
-                let _ = write!(s, ",{v}");
-            }
-            s.push('\n');
-        }
-        s
-    }
-}
-
 /// Errors of [`optimize_object`].
 #[derive(Debug, thiserror::Error)]
 pub enum OptimizeError {
@@ -178,26 +82,14 @@ pub enum OptimizeError {
     Object(#[from] crate::object::ObjectError),
 }
 
-/// The random stream of grasp `index` of `object` under `seed`: ChaCha8 seeded with
-/// SHA-256("dualgrasp/optimize" ‖ seed ‖ len(object) ‖ object ‖ index), integers little-endian.
-pub fn grasp_rng(seed: u64, object: &str, index: usize) -> ChaCha8Rng {
-    let mut h = Sha256::new();
-    h.update(b"dualgrasp/optimize");
-    h.update(seed.to_le_bytes());
-    h.update((object.len() as u64).to_le_bytes());
-    h.update(object.as_bytes());
-    h.update((index as u64).to_le_bytes());
-    ChaCha8Rng::from_seed(h.finalize().into())
-}
-
-/// The random stream of grasp `index` of `object` under `seed` for a run over the
-/// hands in `active`: [`grasp_rng`] for both hands; for one hand, ChaCha8 seeded with
-/// SHA-256("dualgrasp/optimize/left" or ".../right" ‖ seed ‖ len(object) ‖ object ‖ index).
-/// The `left` variant and the left run of `uni2bim` share it, so with the same seed
-/// they give the same left hands.
-pub fn grasp_rng_for(seed: u64, object: &str, index: usize, active: Active) -> ChaCha8Rng {
+/// The random stream of grasp `index` of `object` under `seed` for a run over the hands
+/// in `active`: ChaCha8 seeded with SHA-256(tag ‖ seed ‖ len(object) ‖ object ‖ index),
+/// integers little-endian, the tag `dualgrasp/optimize` for both hands and
+/// `dualgrasp/optimize/left` or `.../right` for one. The `left` variant and the left run
+/// of `uni2bim` share a stream, so with the same seed they give the same left hands.
+pub fn grasp_rng(seed: u64, object: &str, index: usize, active: Active) -> ChaCha8Rng {
     let tag: &[u8] = match active {
-        Active::Both => return grasp_rng(seed, object, index),
+        Active::Both => b"dualgrasp/optimize",
         Active::Left => b"dualgrasp/optimize/left",
         Active::Right => b"dualgrasp/optimize/right",
     };
@@ -286,7 +178,7 @@ pub fn optimize_object(
 ///   ([`BimanualEnergy::with_active`]); the other hand is put at [`parked_pose`] and
 ///   never moves (its pose in the records is that pose, its contacts the initial draw).
 ///   Grasp `i` starts from the same placement draw as a bimanual grasp would, but on the
-///   side's own stream ([`grasp_rng_for`]). Records carry `hands: left|right` and the
+///   side's own stream ([`grasp_rng`]). Records carry `hands: left|right` and the
 ///   single-hand energy.
 /// - `uni2bim`: a `left` and a `right` run (same seed, their own streams, so each equals
 ///   the corresponding single-hand variant), then grasp `i` = left hand (pose and
@@ -470,7 +362,7 @@ fn run_batch<F: ObjectField>(
                 .map_init(
                     || GraspProblem::scratch(&energy),
                     |scratch, i| {
-                        let mut rng = grasp_rng_for(settings.seed, object.name, i, active);
+                        let mut rng = grasp_rng(settings.seed, object.name, i, active);
                         let mut state = init.sample(&mut rng);
                         for side in Side::BOTH {
                             if !active.includes(side) {

@@ -14,6 +14,17 @@ fn scene_writes_a_standalone_mjcf_that_mujoco_loads() {
     assert_eq!(model.ffi().nu, 44);
 }
 
+/// Issue 11: `scene --out X.xml` with several objects made a folder named `X.xml`.
+#[test]
+fn scene_refuses_one_xml_file_for_several_objects_and_names_the_way_out() {
+    let dir = crate::common::temp_dir("cli_scene_xml_many");
+    let out = dir.join("two.xml");
+    let o = pipeline(&["scene", "--object", "ball", "--object", "box", "--out", out.to_str().unwrap()]);
+    assert_eq!(o.status.code(), Some(2), "{}", text(&o));
+    assert!(text(&o).contains("one --object") && text(&o).contains("folder"), "{}", text(&o));
+    assert!(!out.exists(), "nothing written");
+}
+
 #[test]
 fn a_missing_mesh_is_named_and_the_exit_code_says_so() {
     let dir = crate::common::temp_dir("cli_missing");
@@ -86,6 +97,24 @@ fn optimize_gives_the_same_grasps_with_one_or_two_threads() {
         grasps_of(&out, "mug")
     };
     assert_eq!(run("1"), run("2"));
+}
+
+/// Issue 11: `optimize` wrote wall-clock timings (and the thread count) into grasps.json,
+/// so two runs with the same seed gave different files; the record's one writer zeroes them.
+#[test]
+fn optimize_files_are_the_same_bytes_with_one_or_two_threads() {
+    let dir = crate::common::temp_dir("cli_optimize_bytes");
+    let run = |threads: &str| {
+        let out = dir.join(format!("t{threads}"));
+        let o = pipeline(&["optimize", "--objects", "ball", "--batch", "2", "--iters", "20", "--threads", threads, "--out", out.to_str().unwrap()]);
+        assert!(o.status.success(), "{}", text(&o));
+        ["config.json", "ball/grasps.json", "ball/history.csv"].map(|f| std::fs::read(out.join(f)).unwrap())
+    };
+    let (one, two) = (run("1"), run("2"));
+    assert!(one == two, "files differ between --threads 1 and 2");
+    let grasps: serde_json::Value = serde_json::from_slice(&one[1]).unwrap();
+    assert_eq!(grasps["timings"]["anneal_seconds"], 0.0);
+    assert_eq!(grasps["settings"]["threads"], 0);
 }
 
 #[test]
@@ -162,6 +191,63 @@ fn optimize_takes_an_energy_config_and_refuses_unknown_keys() {
     let o = pipeline(&["optimize", "--config", bad.to_str().unwrap(), "--out", out.to_str().unwrap()]);
     assert_eq!(o.status.code(), Some(2), "{}", text(&o));
     assert!(text(&o).contains("w_sepp") && text(&o).contains("bad.json"), "{}", text(&o));
+}
+
+/// Issue 11: `optimize --config` took only a bare energy config while `run --config` takes
+/// `{"energy": {"<variant>": ...}}`; it now takes both.
+#[test]
+fn optimize_takes_the_run_config_format_too() {
+    let dir = crate::common::temp_dir("cli_optimize_run_config");
+    let config = dir.join("run_config.json");
+    std::fs::write(&config, r#"{"energy": {"sep": {"weights": {"w_contact_sep": 7.5}}}}"#).unwrap();
+    let out = dir.join("run");
+    let o = pipeline(&["optimize", "--objects", "ball", "--variant", "sep", "--config", config.to_str().unwrap(), "--batch", "1", "--iters", "5", "--out", out.to_str().unwrap()]);
+    assert!(o.status.success(), "{}", text(&o));
+    let written: serde_json::Value = serde_json::from_str(&std::fs::read_to_string(out.join("config.json")).unwrap()).unwrap();
+    assert_eq!(written["energy"]["weights"]["w_contact_sep"], 7.5);
+    // An energy for another variant than the one run is refused, naming it.
+    let o = pipeline(&["optimize", "--objects", "ball", "--variant", "baseline", "--config", config.to_str().unwrap(), "--out", out.to_str().unwrap()]);
+    assert_eq!(o.status.code(), Some(2), "{}", text(&o));
+    assert!(text(&o).contains("`sep`"), "{}", text(&o));
+    // A bad value is a usage error naming its key.
+    std::fs::write(&config, r#"{"energy": {"sep": {"uncertain_margin": -1}}}"#).unwrap();
+    let o = pipeline(&["optimize", "--objects", "ball", "--variant", "sep", "--config", config.to_str().unwrap(), "--out", out.to_str().unwrap()]);
+    assert_eq!(o.status.code(), Some(2), "{}", text(&o));
+    assert!(text(&o).contains("energy.sep") && text(&o).contains("uncertain_margin"), "{}", text(&o));
+}
+
+/// Issue 11: the CSV files were built with `format!`, so an object named like `a,b.stl` or
+/// with a quote broke them; they are written with the csv crate now.
+#[test]
+fn optimize_and_validate_csv_files_survive_commas_and_quotes_in_object_names() {
+    let dir = crate::common::temp_dir("cli_csv_names");
+    let objects = dir.join("objects");
+    std::fs::create_dir_all(&objects).unwrap();
+    let names = ["a,b", "say \"hi\""];
+    for n in names {
+        write_obj(&objects.join(format!("{n}.obj")), &dualgrasp::object::embedded("ball").unwrap());
+    }
+    let opt = dir.join("opt");
+    let o = pipeline(&["optimize", "--objects", objects.to_str().unwrap(), "--batch", "1", "--iters", "10", "--out", opt.to_str().unwrap()]);
+    assert!(o.status.success(), "{}", text(&o));
+    let val = dir.join("val");
+    let o = pipeline(&["validate", "--grasps", opt.to_str().unwrap(), "--rho", "500", "--out", val.to_str().unwrap()]);
+    assert!(o.status.code() == Some(0), "{}", text(&o));
+    let read = |p: std::path::PathBuf| -> Vec<csv::StringRecord> {
+        let mut r = csv::ReaderBuilder::new().has_headers(false).from_path(&p).unwrap_or_else(|e| panic!("{}: {e}", p.display()));
+        r.records().map(|x| x.unwrap()).collect()
+    };
+    for file in [opt.join("summary.csv"), val.join("summary.csv")] {
+        let rows = read(file.clone());
+        assert_eq!(rows.len(), 3, "{}", file.display());
+        assert!(rows.iter().all(|r| r.len() == rows[0].len()), "{}: ragged rows", file.display());
+        let mut got: Vec<&str> = rows[1..].iter().map(|r| &r[0]).collect();
+        got.sort();
+        assert_eq!(got, names, "{}", file.display());
+        assert!(rows[1..].iter().all(|r| &r[1] == "ok"), "{}", file.display());
+    }
+    let history = read(opt.join("a,b").join("history.csv"));
+    assert!(history.len() > 2 && history.iter().all(|r| r.len() == history[0].len()));
 }
 
 /// A grasps file that cannot be read is reported, and its summary.csv row has as many
