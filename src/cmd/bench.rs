@@ -213,8 +213,9 @@ fn bench_energy(args: &Args) -> anyhow::Result<()> {
     let left = HandModel::load(Side::Left).context("cannot load the left hand model")?;
     let right = HandModel::load(Side::Right).context("cannot load the right hand model")?;
     let object = args.object.load("can")?;
-    let surface: Vec<Point3<f64>> = object.surface.iter().map(|s| s.position).collect();
-    let energy = BimanualEnergy::new(Bimanual::new(&left, &right), &object.sdf, &surface, Point3::origin(), Variant::All.config());
+    // What the optimiser reads by default: the grid of the convex pieces, and the pieces.
+    let planning = dualgrasp::optimize::PlanningObject::from_model(&object, &Variant::All.config())?;
+    let energy = BimanualEnergy::new(Bimanual::new(&left, &right), planning.field, &planning.surface, Point3::origin(), Variant::All.config()).with_pieces(&planning.pieces);
     // Near-grasps: the hands facing the can from both sides, fingers flexed, jittered.
     let placements = HandPlacement::facing_pair(0.04);
     let mut rng = ChaCha8Rng::seed_from_u64(5);
@@ -247,7 +248,7 @@ fn bench_energy(args: &Args) -> anyhow::Result<()> {
     print_shares("energy: time shares", &scratch.timings);
     // SpringGrasp's terms: the convex E_fc is a conic program per evaluation.
     for v in [Variant::Convex, Variant::Spring] {
-        let energy = BimanualEnergy::new(Bimanual::new(&left, &right), &object.sdf, &surface, Point3::origin(), v.config());
+        let energy = BimanualEnergy::new(Bimanual::new(&left, &right), planning.field, &planning.surface, Point3::origin(), v.config()).with_pieces(&planning.pieces);
         let mut scratch = energy.scratch();
         let n = if v == Variant::Convex { 300 } else { 3000 };
         let s = time(3, || {

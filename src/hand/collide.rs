@@ -326,6 +326,16 @@ pub fn pieces_depth(g: &PlacedGeom, pieces: &[ConvexPiece]) -> Option<FieldDepth
             if (p.centre - g.centre).norm() >= reach + p.radius {
                 continue;
             }
+            // Tighter for a box: its own signed distance at the piece's bounding centre.
+            if matches!(g.shape, GeomShape::Box { .. }) && super::distance::shape_distance(g.shape, &g.rot, &(p.centre - g.centre)) >= p.radius {
+                continue;
+            }
+            // Most pairs near a grasp only touch or are apart: the boolean GJK test exits
+            // at the first separating direction, the penetration depth is computed only
+            // for overlapping pairs.
+            if !parry3d_f64::query::intersection_test(&iso, shape, &Isometry3::identity(), &p.shape).unwrap_or(true) {
+                continue;
+            }
             let Ok(Some(c)) = parry3d_f64::query::contact(&iso, shape, &Isometry3::identity(), &p.shape, 0.0) else { continue };
             if c.dist < 0.0 && best.is_none_or(|b| -c.dist > b.depth) {
                 best = Some(FieldDepth { depth: -c.dist, point: c.point1.coords, gradient: -c.normal1.into_inner() });
