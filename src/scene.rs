@@ -49,9 +49,11 @@ pub enum Cone {
     Elliptic,
 }
 
-/// Physics settings of a scene. Two documented presets: [`PhysicsOptions::isaac_like`]
-/// (the Isaac Gym validator whose numbers the BimanGrasp table reports) and
-/// [`PhysicsOptions::dexgraspbench`] (the stricter MuJoCo protocol).
+/// Physics settings of a scene. Three documented presets: [`PhysicsOptions::gravity6`]
+/// (friction 3 of the Isaac Gym validators on DexGraspBench's MuJoCo step, for the strict
+/// `gravity6` protocol), [`PhysicsOptions::dexgraspbench`] (the stricter MuJoCo protocol)
+/// and [`PhysicsOptions::bimangrasp`] (the Isaac Gym validator whose numbers the BimanGrasp
+/// table reports, mapped onto MuJoCo).
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct PhysicsOptions {
@@ -70,14 +72,29 @@ pub struct PhysicsOptions {
     pub gravity: [f64; 3],
     /// Constraint solver iterations.
     pub iterations: u32,
+    /// Give every geom, the hands' included, the object's `friction` (and keep their
+    /// condim), so every contact runs at it: MuJoCo takes the larger of two geoms' friction
+    /// and the hand files' geoms have 1.0, so without this a lower object friction (0.6 of
+    /// DexGraspBench) is overridden. Default false: files written before the option ran
+    /// with the hand files' friction.
+    #[serde(default)]
+    pub friction_everywhere: bool,
 }
 
 impl PhysicsOptions {
-    /// Close to the Isaac Gym validator of DexGraspNet/BimanGrasp: friction 3.0 and a
-    /// stiff hold. dt 4 ms (DexGraspBench's MuJoCo step) instead of Isaac's 1/60 s: MuJoCo's
-    /// soft contacts need the finer step; 2 ms gave the same outcomes on 16 optimised can
-    /// grasps at twice the cost, and `tests/it/validate.rs` checks the stiffest gains stay
-    /// stable at 4 ms.
+    /// The physics of the strict `gravity6` protocol: the Isaac Gym validators' friction 3.0
+    /// on DexGraspBench's MuJoCo step (dt 4 ms, implicitfast); it is not the Isaac
+    /// validator (that is [`PhysicsOptions::bimangrasp`]). 2 ms gave the same outcomes on 16
+    /// optimised can grasps at twice the cost, and `tests/it/validate.rs` checks the
+    /// stiffest gains stay stable at 4 ms. Hand geoms keep their own friction (1.0, below
+    /// the object's 3.0, so contacts run at 3.0 anyway); the `gravity6` protocol also sets
+    /// `friction_everywhere`.
+    pub fn gravity6() -> Self {
+        Self::isaac_like()
+    }
+
+    /// The same as [`PhysicsOptions::gravity6`] (its older name, kept for `pipeline scene
+    /// --physics isaac`).
     pub fn isaac_like() -> Self {
         PhysicsOptions {
             timestep: 0.004,
@@ -88,6 +105,28 @@ impl PhysicsOptions {
             condim: 4,
             gravity: [0.0, 0.0, -9.81],
             iterations: 100,
+            friction_everywhere: false,
+        }
+    }
+
+    /// BimanGrasp's / DexGraspNet's Isaac Gym validator (PhysX, dt 1/60 s with 2 substeps)
+    /// mapped onto MuJoCo: dt 1/120 s, the substep PhysX integrates with (MuJoCo has no
+    /// substeps; stepping 1/120 s twice is the same as 1/60 s with 2 substeps, and the hold's
+    /// 2 s are 240 steps); friction 3 on every geom (Isaac: 3 on hand and object); sliding
+    /// friction only (condim 3: PhysX's default contacts have no torsional or rolling
+    /// friction); pyramidal cones, implicitfast, 100 solver iterations (PhysX's 8 position
+    /// iterations have no MuJoCo counterpart).
+    pub fn bimangrasp() -> Self {
+        PhysicsOptions {
+            timestep: 1.0 / 120.0,
+            integrator: Integrator::Implicitfast,
+            cone: Cone::Pyramidal,
+            impratio: 1.0,
+            friction: [3.0, 0.0, 0.0],
+            condim: 3,
+            gravity: [0.0, 0.0, -9.81],
+            iterations: 100,
+            friction_everywhere: true,
         }
     }
 
@@ -103,6 +142,7 @@ impl PhysicsOptions {
             condim: 4,
             gravity: [0.0, 0.0, -9.81],
             iterations: 100,
+            friction_everywhere: false,
         }
     }
 }
@@ -273,6 +313,14 @@ impl Scene {
                 .with_quat([q.w, q.i, q.j, q.k]);
             frame.attach_by_deep_copy(&mut hand_spec, "", "").map_err(mujoco_err("hand attachment"))?;
         }
+        if physics.friction_everywhere {
+            for g in spec.geom_iter_mut() {
+                *g.friction_mut() = physics.friction;
+                if physics.condim == 3 {
+                    g.set_condim(3);
+                }
+            }
+        }
         let model = spec.compile().map_err(mujoco_err("scene"))?;
         let sides: Vec<Side> = hands.iter().map(|h| h.side).collect();
         if keyframes.is_empty() {
@@ -313,6 +361,32 @@ impl Scene {
             f[1] *= force_scale;
         }
         self.model = self.spec.compile().map_err(mujoco_err("scene with scaled actuators"))?;
+        Ok(())
+    }
+
+    /// Sets every actuator's position gain to `kp` (gain and bias terms, no velocity
+    /// term), its force limit to ±`force_limit` (None: unlimited), and every hinge joint's
+    /// armature and damping; then recompiles. The validator's `fingers` drive (`bimangrasp`).
+    pub fn set_finger_drive(&mut self, kp: f64, force_limit: Option<f64>, armature: f64, damping: f64) -> Result<(), SceneError> {
+        for a in self.spec.actuator_iter_mut() {
+            a.gainprm_mut()[0] = kp;
+            a.biasprm_mut()[1] = -kp;
+            a.biasprm_mut()[2] = 0.0;
+            match force_limit {
+                Some(l) => {
+                    a.set_forcelimited(mujoco_rs::wrappers::mj_editing::MjtLimited::mjLIMITED_TRUE);
+                    *a.forcerange_mut() = [-l, l];
+                }
+                None => a.set_forcelimited(mujoco_rs::wrappers::mj_editing::MjtLimited::mjLIMITED_FALSE),
+            }
+        }
+        for j in self.spec.joint_iter_mut() {
+            if j.type_() == MjtJoint::mjJNT_HINGE {
+                j.set_armature(armature);
+                j.damping_mut()[0] = damping;
+            }
+        }
+        self.model = self.spec.compile().map_err(mujoco_err("scene with set finger drives"))?;
         Ok(())
     }
 

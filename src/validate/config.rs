@@ -6,16 +6,23 @@ use serde::{Deserialize, Serialize};
 
 use crate::scene::PhysicsOptions;
 
-/// Which load tests follow the grasp stages.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize, clap::ValueEnum)]
+/// Which load tests follow the grasp stages, with which physics and pass criteria.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, PartialOrd, Ord, Serialize, Deserialize, clap::ValueEnum)]
 #[serde(rename_all = "lowercase")]
 pub enum Protocol {
-    /// The Isaac Gym validator of DexGraspNet/BimanGrasp: six tests, gravity along −z, +z,
-    /// +x, −x, +y, −y of the object (grasp) frame in turn.
+    /// Strict six-direction gravity test: gravity along −z, +z, +x, −x, +y, −y of the
+    /// object (grasp) frame in turn (the directions of the Isaac Gym validators), with
+    /// DexGraspBench's pass limits (5 cm, 15°, contact) and stages. Not the Isaac validator:
+    /// that one is `bimangrasp`.
     Gravity6,
     /// DexGraspBench: gravity stays along −z; a gravity-only test, then six tests adding an
-    /// external force of `force_scale`·m·g on the object along ±x, ±y, ±z.
+    /// external force of `force_scale`·m·g on the object along ±x, ±y, ±z; friction 0.6 at
+    /// every contact.
     Force6,
+    /// BimanGrasp's (DexGraspNet's) Isaac Gym validator mapped onto MuJoCo: friction 3, finger
+    /// kp 1000 without force limit, the contact-normal squeeze, gravity along the six axes
+    /// for 2 s each from the grasp pose, success = a hand still touches the object.
+    Bimangrasp,
 }
 
 impl std::fmt::Display for Protocol {
@@ -23,6 +30,7 @@ impl std::fmt::Display for Protocol {
         f.write_str(match self {
             Protocol::Gravity6 => "gravity6",
             Protocol::Force6 => "force6",
+            Protocol::Bimangrasp => "bimangrasp",
         })
     }
 }
@@ -51,7 +59,9 @@ impl Protocol {
     /// The hold tests in the order they are run and reported.
     pub fn tests(self) -> Vec<LoadTest> {
         match self {
-            Protocol::Gravity6 => AXES.iter().map(|&(name, d)| LoadTest { name, gravity_dir: d, force_dir: [0.0; 3] }).collect(),
+            Protocol::Gravity6 | Protocol::Bimangrasp => {
+                AXES.iter().map(|&(name, d)| LoadTest { name, gravity_dir: d, force_dir: [0.0; 3] }).collect()
+            }
             Protocol::Force6 => {
                 let down = [0.0, 0.0, -1.0];
                 let mut v = vec![LoadTest { name: "gravity", gravity_dir: down, force_dir: [0.0; 3] }];
@@ -64,10 +74,29 @@ impl Protocol {
     /// The physics each protocol is defined with.
     pub fn physics(self) -> PhysicsOptions {
         match self {
-            Protocol::Gravity6 => PhysicsOptions::isaac_like(),
-            Protocol::Force6 => PhysicsOptions::dexgraspbench(),
+            Protocol::Gravity6 => PhysicsOptions { friction_everywhere: true, ..PhysicsOptions::isaac_like() },
+            Protocol::Force6 => PhysicsOptions { friction_everywhere: true, ..PhysicsOptions::dexgraspbench() },
+            Protocol::Bimangrasp => PhysicsOptions::bimangrasp(),
         }
     }
+}
+
+/// How the squeeze targets (the joint targets of the hold tests) are made from the grasp.
+#[derive(Debug, Clone, Copy, Default, PartialEq, Eq, Serialize, Deserialize, clap::ValueEnum)]
+#[serde(rename_all = "snake_case")]
+pub enum Squeeze {
+    /// `squeeze_scale` × the grasp's joint angles (DexGraspBench's static grasps: 1.1).
+    #[default]
+    Scale,
+    /// DexGraspNet's: every hand link whose closest point is within `contact_reach` of the
+    /// object gets a target `contact_push` inside the object along its outward normal, and
+    /// the joint angles take one gradient step on Σ‖p − target‖² (exact line search on the
+    /// linearised loss; see `Validator::contact_normal_targets`).
+    ContactNormal,
+}
+
+fn default_contact_mm() -> f64 {
+    0.001
 }
 
 /// Durations and joint targets of the stages before the hold tests.
@@ -86,11 +115,31 @@ pub struct Stages {
     pub squeeze_seconds: f64,
     /// Each hold test, s (Isaac validator: 120 steps of 1/60 s = 2 s).
     pub hold_seconds: f64,
+    /// How the squeeze targets are made (default `scale`; files written before the option
+    /// existed used `scale`).
+    #[serde(default)]
+    pub squeeze: Squeeze,
+    /// `contact_normal`: links whose closest point is at most this far from the object
+    /// take part, m (DexGraspNet: 1 mm; penetrating links always do).
+    #[serde(default = "default_contact_mm")]
+    pub contact_reach: f64,
+    /// `contact_normal`: how far inside the object each link's target lies, m (1 mm).
+    #[serde(default = "default_contact_mm")]
+    pub contact_push: f64,
 }
 
 impl Default for Stages {
     fn default() -> Self {
-        Stages { pregrasp_scale: 0.9, squeeze_scale: 1.1, grasp_seconds: 0.4, squeeze_seconds: 0.4, hold_seconds: 2.0 }
+        Stages {
+            pregrasp_scale: 0.9,
+            squeeze_scale: 1.1,
+            grasp_seconds: 0.4,
+            squeeze_seconds: 0.4,
+            hold_seconds: 2.0,
+            squeeze: Squeeze::Scale,
+            contact_reach: 0.001,
+            contact_push: 0.001,
+        }
     }
 }
 
@@ -104,35 +153,79 @@ pub struct Criteria {
     pub max_rotation_deg: f64,
     /// The object must still touch a hand at the end of the hold.
     pub require_contact: bool,
+    /// Apply `max_displacement` and `max_rotation_deg` (default true). Off (`bimangrasp`,
+    /// as the Isaac validator): a test passes on contact alone, and a hold stops early only
+    /// once the object is [`LOST_WITHOUT_LIMITS`] away.
+    #[serde(default = "yes")]
+    pub pose_limits: bool,
     /// A hold stops early once the object is this many times `max_displacement` away: it is
     /// then falling freely and cannot come back, so the outcome cannot change.
     pub early_stop_factor: f64,
 }
 
+fn yes() -> bool {
+    true
+}
+
+/// Without pose limits a hold stops early once the object is this far from its planned
+/// position, m: no hand reaches it there (a wrist is within about 0.2 m of the object's
+/// centre and a finger is under 0.2 m long), and an object falling freely does not come
+/// back up, so its contact at the end cannot change.
+pub const LOST_WITHOUT_LIMITS: f64 = 1.0;
+
 impl Default for Criteria {
     fn default() -> Self {
-        Criteria { max_displacement: 0.05, max_rotation_deg: 15.0, require_contact: true, early_stop_factor: 3.0 }
+        Criteria { max_displacement: 0.05, max_rotation_deg: 15.0, require_contact: true, pose_limits: true, early_stop_factor: 3.0 }
     }
 }
 
-/// Penetration measured at the grasp pose (MuJoCo contact depths between the collision
-/// geoms, before any step).
+/// Penetration measured at the grasp pose: the hands at the grasp's wrist poses and joint
+/// angles (not the pregrasp), the object at its planned pose, before any step; MuJoCo's
+/// contact depths between collision geoms (hand–object, self) and pairwise geom distances
+/// (hand–hand).
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct Penetration {
     /// Grasps whose deepest hand–object penetration exceeds this are rejected without
     /// simulation (failure pattern "penetration"), m. DexGraspBench rejects above 1 cm.
     pub gate: f64,
+    /// Grasps whose two hands overlap deeper than this are rejected without simulation
+    /// (failure pattern "inter_hand_penetration"), m. Default 2 mm: two rigid hands cannot
+    /// pass through each other, and 2 mm is already beyond what the capsule geoms' fit to
+    /// the links explains; DexGraspBench's bimanual gate is 1 cm, shallower than many of
+    /// our grasps' overlaps but still lenient. None (files written before the gate): no gate.
+    #[serde(default)]
+    pub inter_hand_gate: Option<f64>,
+    /// Grasps with links of one hand overlapping deeper than this are rejected without
+    /// simulation (failure pattern "self_penetration"), m. Default 2 mm, for the same reason.
+    /// None (files written before the gate): no gate.
+    #[serde(default)]
+    pub self_gate: Option<f64>,
     /// A failed grasp is blamed on inter-hand or self-penetration above this depth, m.
     pub pattern_depth: f64,
     /// Success is also reported among grasps whose hand–object depth is at most each of
     /// these, m (BimanGrasp's data set used 1.5 mm).
     pub thresholds: Vec<f64>,
+    /// Success is also reported among grasps whose deeper of the self and inter-hand
+    /// penetrations is at most each of these, m (what a gate at that depth would give).
+    #[serde(default = "default_hand_thresholds")]
+    pub hand_thresholds: Vec<f64>,
+}
+
+fn default_hand_thresholds() -> Vec<f64> {
+    vec![0.001, 0.002, 0.005, 0.01, 0.02]
 }
 
 impl Default for Penetration {
     fn default() -> Self {
-        Penetration { gate: 0.01, pattern_depth: 0.002, thresholds: vec![0.0005, 0.001, 0.0015, 0.002, 0.005] }
+        Penetration {
+            gate: 0.01,
+            inter_hand_gate: Some(0.002),
+            self_gate: Some(0.002),
+            pattern_depth: 0.002,
+            thresholds: vec![0.0005, 0.001, 0.0015, 0.002, 0.005],
+            hand_thresholds: default_hand_thresholds(),
+        }
     }
 }
 
@@ -172,6 +265,25 @@ impl Default for ConvexFcSettings {
     }
 }
 
+/// Finger position drives set outright (instead of scaling the hand files' gains): every
+/// finger actuator gets gain `kp`, every finger joint `armature` and `damping`.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct FingerDrive {
+    /// Position gain of every finger actuator, N·m/rad (Isaac validators: stiffness 1000).
+    pub kp: f64,
+    /// Force limit of every finger actuator, N·m; None: unlimited (the Isaac validators set
+    /// no effort limit).
+    pub force_limit: Option<f64>,
+    /// Armature of every finger joint, kg·m². MuJoCo's implicitfast integrates actuator
+    /// stiffness explicitly, so kp 1000 needs ω·dt = √(kp/armature)·dt well below 2: with
+    /// the hand files' 0.001 (or 0.01) it diverges at dt 1/120 on every grasp tried, with 0.1
+    /// (ω·dt = 0.83) it is stable. PhysX integrates drive stiffness implicitly and needs none.
+    pub armature: f64,
+    /// Damping of every finger joint, N·m·s/rad (the Isaac validators: 0).
+    pub damping: f64,
+}
+
 /// Everything the validator needs besides the grasps and densities.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
@@ -193,19 +305,28 @@ pub struct ValidationConfig {
     /// run.json files written before it existed still load.
     #[serde(default)]
     pub convex_fc: ConvexFcSettings,
+    /// Finger drives set outright; None (default of `gravity6` and `force6`): the hand files'
+    /// drives scaled by `finger_kp_scale` and `finger_force_scale`. With it those scales
+    /// must be 1.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub fingers: Option<FingerDrive>,
 }
 
 impl ValidationConfig {
     /// The defaults of a protocol: its physics preset, the stages and criteria above.
     ///
-    /// `gravity6` stiffens the fingers (kp ×5, force limit ×2) as the Isaac validator's
-    /// stiff PD hold does; `force6` keeps the hand files' gains, like DexGraspBench's hand.
+    /// `gravity6` stiffens the fingers (kp ×5, force limit ×2) for a firmer hold;
+    /// `force6` keeps the hand files' gains, like DexGraspBench's hand. `bimangrasp` is the
+    /// Isaac validator: fingers at kp 1000 without force limit (armature 0.1, damping 0, see
+    /// [`FingerDrive`]), no pregrasp or squeeze stage (the hold tests start at the grasp pose
+    /// with the squeezed targets, gravity on from the first step), the contact-normal
+    /// squeeze, pass on contact alone.
     pub fn for_protocol(protocol: Protocol) -> Self {
         let (kp, force) = match protocol {
             Protocol::Gravity6 => (5.0, 2.0),
-            Protocol::Force6 => (1.0, 1.0),
+            Protocol::Force6 | Protocol::Bimangrasp => (1.0, 1.0),
         };
-        ValidationConfig {
+        let mut cfg = ValidationConfig {
             protocol,
             physics: protocol.physics(),
             stages: Stages::default(),
@@ -215,7 +336,21 @@ impl ValidationConfig {
             finger_force_scale: force,
             force_scale: 1.0,
             convex_fc: ConvexFcSettings::default(),
+            fingers: None,
+        };
+        if protocol == Protocol::Bimangrasp {
+            cfg.stages = Stages {
+                pregrasp_scale: 1.0,
+                squeeze_scale: 1.0,
+                grasp_seconds: 0.0,
+                squeeze_seconds: 0.0,
+                squeeze: Squeeze::ContactNormal,
+                ..Stages::default()
+            };
+            cfg.criteria.pose_limits = false;
+            cfg.fingers = Some(FingerDrive { kp: 1000.0, force_limit: None, armature: 0.1, damping: 0.0 });
         }
+        cfg
     }
 
     /// Reads a config from JSON; unknown keys are refused, naming the key and the file.
@@ -249,10 +384,38 @@ impl ValidationConfig {
             ("stages.squeeze_seconds", self.stages.squeeze_seconds),
             ("force_scale", self.force_scale),
             ("penetration.pattern_depth", self.penetration.pattern_depth),
+            ("stages.contact_reach", self.stages.contact_reach),
+            ("stages.contact_push", self.stages.contact_push),
         ];
         for (name, v) in non_negative {
             if !(v >= 0.0 && v.is_finite()) {
                 return Err(format!("{name} must be zero or positive, got {v}"));
+            }
+        }
+        for (name, v) in [("penetration.inter_hand_gate", self.penetration.inter_hand_gate), ("penetration.self_gate", self.penetration.self_gate)] {
+            if let Some(v) = v {
+                if !(v >= 0.0 && v.is_finite()) {
+                    return Err(format!("{name} must be zero or positive (or null for no gate), got {v}"));
+                }
+            }
+        }
+        if let Some(f) = &self.fingers {
+            if !(f.kp > 0.0 && f.kp.is_finite()) {
+                return Err(format!("fingers.kp must be a positive number, got {}", f.kp));
+            }
+            if !(f.armature >= 0.0 && f.armature.is_finite()) || !(f.damping >= 0.0 && f.damping.is_finite()) {
+                return Err(format!("fingers.armature and fingers.damping must be zero or positive, got {} and {}", f.armature, f.damping));
+            }
+            if let Some(l) = f.force_limit {
+                if !(l > 0.0 && l.is_finite()) {
+                    return Err(format!("fingers.force_limit must be a positive number (or null for none), got {l}"));
+                }
+            }
+            if self.finger_kp_scale != 1.0 || self.finger_force_scale != 1.0 {
+                return Err(format!(
+                    "fingers sets the finger drives outright: finger_kp_scale and finger_force_scale must be 1, got {} and {}",
+                    self.finger_kp_scale, self.finger_force_scale
+                ));
             }
         }
         if self.convex_fc.enabled && self.convex_fc.max_contacts < 2 {

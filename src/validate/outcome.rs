@@ -9,9 +9,11 @@ use serde::{Deserialize, Serialize};
 pub enum FailurePattern {
     /// (A) Hand–object penetration deeper than the gate at the grasp pose: not simulated.
     Penetration,
-    /// (B) Penetration between links of one hand deeper than `pattern_depth`.
+    /// (B) Penetration between links of one hand deeper than `self_gate` (not simulated),
+    /// or, for a simulated grasp that failed, deeper than `pattern_depth`.
     SelfPenetration,
-    /// (C) Penetration between the two hands deeper than `pattern_depth`.
+    /// (C) Penetration between the two hands deeper than `inter_hand_gate` (not
+    /// simulated), or, for a simulated grasp that failed, deeper than `pattern_depth`.
     InterHandPenetration,
     /// (D) No hand touches the object after the squeeze stage.
     NoContact,
@@ -163,14 +165,42 @@ pub struct DensityOutcome {
     pub convex_fc: Option<ConvexFcOutcome>,
 }
 
+/// Which penetration gate rejected a grasp at its grasp pose.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum Gate {
+    /// Hand–object penetration deeper than `penetration.gate`.
+    HandObject,
+    /// The two hands overlap deeper than `penetration.inter_hand_gate`.
+    InterHand,
+    /// Links of one hand overlap deeper than `penetration.self_gate`.
+    SelfCollision,
+}
+
+impl Gate {
+    /// The failure pattern a grasp rejected by this gate gets.
+    pub fn pattern(self) -> FailurePattern {
+        match self {
+            Gate::HandObject => FailurePattern::Penetration,
+            Gate::InterHand => FailurePattern::InterHandPenetration,
+            Gate::SelfCollision => FailurePattern::SelfPenetration,
+        }
+    }
+}
+
 /// One grasp at every density.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct GraspOutcome {
     /// The grasp's index in its file.
     pub index: usize,
     pub penetration: PenetrationDepths,
-    /// Rejected by the penetration gate (not simulated).
+    /// Rejected by a penetration gate (not simulated).
     pub gated: bool,
+    /// The gate that rejected it, checked in this order: hand–object, inter-hand, self.
+    /// None when not gated, or in files written before the hand–hand gates (whose gated
+    /// grasps were all hand–object).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub gate: Option<Gate>,
     /// One entry per density, in the order asked for.
     pub densities: Vec<DensityOutcome>,
 }

@@ -10,8 +10,8 @@ use mujoco_rs::wrappers::mj_data::{MjtState, MjtWarning};
 use mujoco_rs::wrappers::mj_model::MjtObjBase;
 use nalgebra::{UnitQuaternion, Vector3};
 
-use super::config::{LoadTest, ValidationConfig};
-use super::outcome::{ConvexFcOutcome, DensityOutcome, FailurePattern, FcMissing, GraspOutcome, PenetrationDepths, TestOutcome};
+use super::config::{LoadTest, Squeeze, ValidationConfig, LOST_WITHOUT_LIMITS};
+use super::outcome::{ConvexFcOutcome, DensityOutcome, FailurePattern, FcMissing, Gate, GraspOutcome, PenetrationDepths, TestOutcome};
 use crate::energy::terms::convex_fc::{convex_force_closure, ConvexFcParams};
 use crate::energy::Active;
 use crate::hand::{HandPose, Side, NUM_JOINTS};
@@ -77,8 +77,30 @@ pub struct Validator {
     object_dof: usize,
     owner: Vec<Owner>,
     hand_geoms: Vec<Vec<usize>>,
+    /// The object's collision geoms (its convex pieces).
+    object_geoms: Vec<usize>,
+    /// Per hand, per joint in `JOINT_NAMES` order: the dof address (for Jacobian columns).
+    dofs: Vec<[usize; NUM_JOINTS]>,
     tests: Vec<LoadTest>,
     gravity: f64,
+}
+
+/// One hand link taking part in the contact-normal squeeze: its closest point to the
+/// object at the grasp pose and the object's outward normal there.
+#[derive(Debug, Clone, PartialEq)]
+pub struct SqueezeContact {
+    /// Index of the hand in the validator's side order.
+    pub hand: usize,
+    /// The link's body name in the scene (`rh_ffdistal`, ...).
+    pub body: String,
+    /// The closest point on the link, world frame, m.
+    pub point: [f64; 3],
+    /// The same point in the link's body frame.
+    pub local: [f64; 3],
+    /// The object's outward unit normal at the point.
+    pub normal: [f64; 3],
+    /// Signed distance to the object, m (negative: penetrating).
+    pub distance: f64,
 }
 
 /// One worker's simulation state: an MjData per density, the buffer of the saved
@@ -133,6 +155,9 @@ impl Validator {
             let so = SceneObject { name: object_name, pieces, density, position: [0.0; 3] };
             let mut scene = Scene::build_mocap(sides, Some(&so), &physics)?;
             scene.scale_actuators(config.finger_kp_scale, config.finger_force_scale)?;
+            if let Some(f) = &config.fingers {
+                scene.set_finger_drive(f.kp, f.force_limit, f.armature, f.damping)?;
+            }
             let model = scene.model;
             let body_mass = model.body_mass().to_vec();
             models.push(DensityModel { density, model, body_mass });
@@ -162,6 +187,17 @@ impl Validator {
             })
             .collect();
         let hand_geoms = (0..sides.len()).map(|h| (0..owner.len()).filter(|&g| owner[g] == Owner::Hand(h)).collect()).collect();
+        let object_geoms = (0..owner.len()).filter(|&g| owner[g] == Owner::Object).collect();
+        let mut dofs = Vec::with_capacity(sides.len());
+        for side in sides {
+            let mut d = [0usize; NUM_JOINTS];
+            for (k, name) in crate::hand::JOINT_NAMES.iter().enumerate() {
+                let full = format!("{}{}", side.prefix(), name);
+                let id = model.name_to_id(MjtObjBase::mjOBJ_JOINT, &full).ok_or_else(|| missing("joint", &full))?;
+                d[k] = model.jnt_dofadr()[id] as usize;
+            }
+            dofs.push(d);
+        }
         let g = config.physics.gravity;
         let gravity = (g[0] * g[0] + g[1] * g[1] + g[2] * g[2]).sqrt();
         Ok(Validator {
@@ -176,6 +212,8 @@ impl Validator {
             object_dof,
             owner,
             hand_geoms,
+            object_geoms,
+            dofs,
             gravity,
         })
     }
@@ -217,26 +255,162 @@ impl Validator {
         self.check_grasp(grasp)?;
         let joints: Vec<[f64; NUM_JOINTS]> = grasp.hands.iter().map(|h| h.joints).collect();
         let penetration = self.penetration(grasp, &joints, &mut ws.data[0]);
-        let gated = penetration.hand_object > self.config.penetration.gate;
+        let gate = self.gate(&penetration);
+        let gated = gate.is_some();
+        // The squeeze targets, from the grasp pose (the same at every density).
+        let squeeze = if gated { Vec::new() } else { self.squeeze_targets(grasp, &joints, &mut ws.data[0]) };
         let mut densities = Vec::with_capacity(self.models.len());
         for (k, dm) in self.models.iter().enumerate() {
-            let outcome = if gated {
+            let outcome = if let Some(gate) = gate {
                 DensityOutcome {
                     density: dm.density,
                     mass: dm.body_mass[self.object_body],
                     success: false,
-                    failure: Some(FailurePattern::Penetration),
+                    failure: Some(gate.pattern()),
                     stage_displacement: 0.0,
                     stage_contacts: penetration.contacts,
                     tests: Vec::new(),
                     convex_fc: self.config.convex_fc.enabled.then(|| ConvexFcOutcome::missing(FcMissing::Gated)),
                 }
             } else {
-                self.simulate(grasp, &joints, dm, &penetration, &mut ws.data[k], &mut ws.saved, &mut ws.fc)
+                self.simulate(grasp, &joints, &squeeze, dm, &penetration, &mut ws.data[k], &mut ws.saved, &mut ws.fc)
             };
             densities.push(outcome);
         }
-        Ok(GraspOutcome { index: grasp.index, penetration, gated, densities })
+        Ok(GraspOutcome { index: grasp.index, penetration, gated, gate, densities })
+    }
+
+    /// The squeeze targets of the config's [`Squeeze`] mode.
+    fn squeeze_targets(&self, grasp: &GraspPoses, joints: &[[f64; NUM_JOINTS]], data: &mut MjData<&MjModel>) -> Vec<[f64; NUM_JOINTS]> {
+        match self.config.stages.squeeze {
+            Squeeze::Scale => joints.iter().map(|js| js.map(|q| q * self.config.stages.squeeze_scale)).collect(),
+            Squeeze::ContactNormal => self.contact_normal_targets(grasp, data).0,
+        }
+    }
+
+    /// The first penetration gate the grasp pose fails, in the order hand–object,
+    /// inter-hand, self.
+    fn gate(&self, p: &PenetrationDepths) -> Option<Gate> {
+        let cfg = &self.config.penetration;
+        if p.hand_object > cfg.gate {
+            Some(Gate::HandObject)
+        } else if cfg.inter_hand_gate.is_some_and(|t| p.inter_hand > t) {
+            Some(Gate::InterHand)
+        } else if cfg.self_gate.is_some_and(|t| p.self_collision > t) {
+            Some(Gate::SelfCollision)
+        } else {
+            None
+        }
+    }
+
+    /// DexGraspNet's contact-normal squeeze: at the grasp pose, every hand link (body)
+    /// whose closest point to the object is within `stages.contact_reach` (or inside it)
+    /// gets a target `stages.contact_push` inside the object along the outward normal at
+    /// that point; then the finger joints take one gradient step on
+    /// L = Σ‖p_i(q) − target_i‖², per hand: Δq = −α ∇L with ∇L = 2·push·Σ J_iᵀ n_i (J_i the
+    /// point's translational Jacobian over that hand's finger joints). DexGraspNet uses a
+    /// fixed step (500) tuned to its hand model and units, meant to push the contacts about
+    /// 1 mm in; here α is set so that, to first order, the links that can move (not the
+    /// palm) go in by `contact_push` on average, whatever the hand's lever arms. Targets
+    /// are clamped to the joint ranges. Returns the targets per hand and the links used.
+    ///
+    /// Closest points from `mj_geomDistance` between each collision geom of the link and
+    /// each convex piece of the object: fromto runs from the object's point to the link's,
+    /// and (to − from)/distance is the object's outward normal for a separated and a
+    /// penetrating pair alike.
+    fn contact_normal_targets(&self, grasp: &GraspPoses, data: &mut MjData<&MjModel>) -> (Vec<[f64; NUM_JOINTS]>, Vec<SqueezeContact>) {
+        let joints: Vec<[f64; NUM_JOINTS]> = grasp.hands.iter().map(|h| h.joints).collect();
+        self.place(grasp, &joints, data);
+        let reach = self.config.stages.contact_reach;
+        let push = self.config.stages.contact_push;
+        // Every density's model has the same bodies and geoms.
+        let model = &self.models[0].model;
+        let body_of = model.geom_bodyid().to_vec();
+        let (contype, conaff) = (model.geom_contype().to_vec(), model.geom_conaffinity().to_vec());
+        let nv = model.ffi().nv as usize;
+        let mut contacts = Vec::new();
+        let mut targets = Vec::with_capacity(self.sides.len());
+        for (h, geoms) in self.hand_geoms.iter().enumerate() {
+            // Per body: the closest (distance, point on the link, normal) over its geoms.
+            let mut best: Vec<(usize, f64, [f64; 3], [f64; 3])> = Vec::new();
+            for &g in geoms {
+                if contype[g] == 0 && conaff[g] == 0 {
+                    continue;
+                }
+                for &o in &self.object_geoms {
+                    let mut ft = [0.0; 6];
+                    let d = data.geom_distance(o, g, reach, Some(&mut ft));
+                    if d > reach || d.abs() < 1e-12 {
+                        continue;
+                    }
+                    let n = Vector3::new(ft[3] - ft[0], ft[4] - ft[1], ft[5] - ft[2]) / d;
+                    if !(n.norm() > 0.5) {
+                        continue;
+                    }
+                    let n = n.normalize();
+                    let b = body_of[g] as usize;
+                    let entry = (b, d, [ft[3], ft[4], ft[5]], [n.x, n.y, n.z]);
+                    match best.iter_mut().find(|e| e.0 == b) {
+                        Some(e) if d < e.1 => *e = entry,
+                        Some(_) => {}
+                        None => best.push(entry),
+                    }
+                }
+            }
+            best.sort_by_key(|e| e.0);
+            // ∇L/2push = Σ J_iᵀ n_i over this hand's finger joints; the line search needs J_i.
+            let dofs = &self.dofs[h];
+            let mut jac: Vec<[[f64; NUM_JOINTS]; 3]> = Vec::with_capacity(best.len());
+            let mut g = [0.0; NUM_JOINTS];
+            for &(b, d, p, n) in &best {
+                let (jp, _) = data.jac(true, false, &p, b);
+                let mut j = [[0.0; NUM_JOINTS]; 3];
+                for r in 0..3 {
+                    for (k, &dof) in dofs.iter().enumerate() {
+                        j[r][k] = jp[r * nv + dof];
+                    }
+                }
+                for k in 0..NUM_JOINTS {
+                    g[k] += j[0][k] * n[0] + j[1][k] * n[1] + j[2][k] * n[2];
+                }
+                jac.push(j);
+                let xpos = data.xpos()[b];
+                let xmat = data.xmat()[b];
+                let rel = [p[0] - xpos[0], p[1] - xpos[1], p[2] - xpos[2]];
+                // local = Rᵀ (p − x), R row-major.
+                let local = std::array::from_fn(|c| (0..3).map(|r| xmat[3 * r + c] * rel[r]).sum());
+                let body = model.id_to_name(MjtObjBase::mjOBJ_BODY, b).unwrap_or("").to_string();
+                contacts.push(SqueezeContact { hand: h, body, point: p, local, normal: n, distance: d });
+            }
+            // Step direction −g: the linearised inward motion of contact i is α·(J_i g)·n_i.
+            // α makes the mean over the links that can move (a palm is held by its wrist
+            // and has no finger joints) equal to `push`.
+            let (mut inward, mut moving) = (0.0, 0usize);
+            for (j, &(_, _, _, n)) in jac.iter().zip(&best) {
+                if j.iter().all(|row| row.iter().all(|x| *x == 0.0)) {
+                    continue;
+                }
+                let jg: [f64; 3] = std::array::from_fn(|r| (0..NUM_JOINTS).map(|k| j[r][k] * g[k]).sum());
+                inward += jg[0] * n[0] + jg[1] * n[1] + jg[2] * n[2];
+                moving += 1;
+            }
+            let alpha = if inward > 1e-18 { push * moving as f64 / inward } else { 0.0 };
+            let q = &joints[h];
+            let target: [f64; NUM_JOINTS] = std::array::from_fn(|k| {
+                let [lo, hi] = self.layout.range[h][k];
+                (q[k] - alpha * g[k]).clamp(lo, hi)
+            });
+            targets.push(target);
+        }
+        (targets, contacts)
+    }
+
+    /// The contact-normal squeeze of `grasp` (see [`Squeeze::ContactNormal`]): the joint
+    /// targets per hand, in the validator's side order, and the links that took part. For
+    /// inspection and tests.
+    pub fn contact_normal_squeeze(&self, grasp: &GraspPoses, ws: &mut Workspace) -> Result<(Vec<[f64; NUM_JOINTS]>, Vec<SqueezeContact>), ValidateError> {
+        self.check_grasp(grasp)?;
+        Ok(self.contact_normal_targets(grasp, &mut ws.data[0]))
     }
 
     /// A grasp this validator can simulate: one pose per hand, all finite.
@@ -302,16 +476,17 @@ impl Validator {
     }
 
     /// The stages without load, from a fresh start: the fingers close from pregrasp to the
-    /// grasp, then to squeeze. Err: why the simulation diverged.
-    fn close_hand(&self, grasp: &GraspPoses, joints: &[[f64; NUM_JOINTS]], data: &mut MjData<&MjModel>) -> Result<(), String> {
+    /// grasp, then to the `squeeze` targets. A stage of zero duration is skipped; the
+    /// targets are the squeeze's at the end either way. Err: why the simulation diverged.
+    fn close_hand(&self, grasp: &GraspPoses, joints: &[[f64; NUM_JOINTS]], squeeze: &[[f64; NUM_JOINTS]], data: &mut MjData<&MjModel>) -> Result<(), String> {
         let cfg = &self.config;
         let scaled = |s: f64| -> Vec<[f64; NUM_JOINTS]> { joints.iter().map(|js| js.map(|q| q * s)).collect() };
         let pregrasp = scaled(cfg.stages.pregrasp_scale);
-        let squeeze = scaled(cfg.stages.squeeze_scale);
         self.place(grasp, &pregrasp, data);
         let dt = cfg.physics.timestep;
         let mut target = pregrasp.clone();
-        for (from, to, seconds) in [(&pregrasp[..], joints, cfg.stages.grasp_seconds), (joints, &squeeze[..], cfg.stages.squeeze_seconds)] {
+        let squeeze_steps = (cfg.stages.squeeze_seconds / dt).round() as usize;
+        for (from, to, seconds) in [(&pregrasp[..], joints, cfg.stages.grasp_seconds), (joints, squeeze, cfg.stages.squeeze_seconds)] {
             let steps = (seconds / dt).round() as usize;
             for i in 1..=steps {
                 let t = i as f64 / steps as f64;
@@ -324,6 +499,10 @@ impl Validator {
                     return Err(reason);
                 }
             }
+        }
+        if squeeze_steps == 0 {
+            // No squeeze stage (`bimangrasp`): the hold tests start with its targets.
+            self.layout.write_targets(squeeze, data.ctrl_mut());
         }
         Ok(())
     }
@@ -339,8 +518,9 @@ impl Validator {
             return Err(ValidateError::BadGrasp { index: grasp.index, message: format!("density index {k} for a validator of {} densities", self.models.len()) });
         }
         let joints: Vec<[f64; NUM_JOINTS]> = grasp.hands.iter().map(|h| h.joints).collect();
+        let squeeze = self.squeeze_targets(grasp, &joints, &mut ws.data[0]);
         let data = &mut ws.data[k];
-        if self.close_hand(grasp, &joints, data).is_err() {
+        if self.close_hand(grasp, &joints, &squeeze, data).is_err() {
             return Ok(None);
         }
         self.convex_fc_contact_set(data, &mut ws.fc);
@@ -352,6 +532,7 @@ impl Validator {
         &self,
         grasp: &GraspPoses,
         joints: &[[f64; NUM_JOINTS]],
+        squeeze: &[[f64; NUM_JOINTS]],
         dm: &DensityModel,
         penetration: &PenetrationDepths,
         data: &mut MjData<&MjModel>,
@@ -369,7 +550,7 @@ impl Validator {
             tests: Vec::new(),
             convex_fc: self.config.convex_fc.enabled.then(|| ConvexFcOutcome::missing(FcMissing::Diverged)),
         };
-        if let Err(reason) = self.close_hand(grasp, joints, data) {
+        if let Err(reason) = self.close_hand(grasp, joints, squeeze, data) {
             out.failure = Some(FailurePattern::Unstable(format!("closing the hand: {reason}")));
             return out;
         }
@@ -385,7 +566,7 @@ impl Validator {
         }
 
         let hold_steps = (cfg.stages.hold_seconds / dt).round().max(1.0) as usize;
-        let lost = cfg.criteria.max_displacement * cfg.criteria.early_stop_factor;
+        let lost = if cfg.criteria.pose_limits { cfg.criteria.max_displacement * cfg.criteria.early_stop_factor } else { LOST_WITHOUT_LIMITS };
         for test in &self.tests {
             data.set_state(saved, STATE).expect("a state read from the same model");
             self.apply_load(test, &dm.body_mass, data);
@@ -418,10 +599,10 @@ impl Validator {
             result.displacement = disp;
             result.rotation_deg = rot;
             result.contacts = self.hand_object_contacts(data);
+            let within = !cfg.criteria.pose_limits || (disp < cfg.criteria.max_displacement && rot < cfg.criteria.max_rotation_deg);
             result.passed = result.unstable.is_none()
                 && !result.stopped_early
-                && disp < cfg.criteria.max_displacement
-                && rot < cfg.criteria.max_rotation_deg
+                && within
                 && (!cfg.criteria.require_contact || result.contacts > 0);
             out.tests.push(result);
         }

@@ -192,6 +192,14 @@ fn can_grasps(batch: usize) -> Vec<GraspPoses> {
     poses
 }
 
+/// `config` without the self and inter-hand gates: for tests of the simulation itself on
+/// optimised grasps, most of which these gates reject.
+fn without_hand_gates(mut config: ValidationConfig) -> ValidationConfig {
+    config.penetration.inter_hand_gate = None;
+    config.penetration.self_gate = None;
+    config
+}
+
 fn can_validator(densities: &[f64], config: &ValidationConfig) -> Validator {
     let pieces = &crate::common::can().convex().unwrap().pieces;
     Validator::new("can", pieces, &BOTH, densities, config).unwrap()
@@ -201,7 +209,7 @@ fn can_validator(densities: &[f64], config: &ValidationConfig) -> Validator {
 fn success_does_not_rise_with_density_and_outcomes_do_not_depend_on_threads() {
     let grasps = can_grasps(8);
     let densities = [200.0, 1000.0, 5000.0, 40000.0];
-    let v = can_validator(&densities, &ValidationConfig::default());
+    let v = can_validator(&densities, &without_hand_gates(ValidationConfig::default()));
     let two = validate_batch(&v, &grasps, 2, None).unwrap();
     let one = validate_batch(&v, &grasps, 1, None).unwrap();
     assert_eq!(one, two, "1 and 2 threads give identical outcomes");
@@ -227,7 +235,7 @@ fn the_stiffest_settings_do_not_blow_up() {
     // force ×2), on real optimised grasps closing on the object: no divergence anywhere.
     let grasps = can_grasps(4);
     for protocol in [Protocol::Gravity6, Protocol::Force6] {
-        let mut cfg = ValidationConfig::for_protocol(protocol);
+        let mut cfg = without_hand_gates(ValidationConfig::for_protocol(protocol));
         cfg.finger_kp_scale = cfg.finger_kp_scale.max(5.0);
         cfg.finger_force_scale = cfg.finger_force_scale.max(2.0);
         let v = can_validator(&[500.0, 5000.0], &cfg);
@@ -264,7 +272,7 @@ fn a_replayed_grasp_moves_as_the_validator_reported() {
     use mujoco_rs::wrappers::mj_model::MjtObjBase;
 
     let grasps = can_grasps(8);
-    let cfg = ValidationConfig::default();
+    let cfg = without_hand_gates(ValidationConfig::default());
     let v = can_validator(&[1000.0], &cfg);
     let outs = validate_batch(&v, &grasps, 2, None).unwrap();
     let (g, out) = grasps
@@ -318,4 +326,188 @@ fn a_replayed_grasp_moves_as_the_validator_reported() {
     eprintln!("grasp {}: replay {displacement:.6} m {rotation:.4}°, validator {:.6} m {:.4}°", g.index, expected.displacement, expected.rotation_deg);
     assert!((displacement - expected.displacement).abs() < 1e-4, "replay {displacement} m vs validator {} m", expected.displacement);
     assert!((rotation - expected.rotation_deg).abs() < 0.05, "replay {rotation}° vs validator {}°", expected.rotation_deg);
+}
+
+/// The committed optimised grasps of the embedded objects (`results/embedded`: 16 grasps
+/// × 5 objects × 7 variants) with each object's convex pieces.
+fn committed_grasps(variants: &[&str]) -> Vec<(String, Vec<dualgrasp::optimize::GraspRecord>)> {
+    let root = crate::common::repo_root().join("results/embedded");
+    let mut out = Vec::new();
+    for v in variants {
+        for o in ["ball", "bottle", "box", "can", "mug"] {
+            let text = std::fs::read_to_string(root.join(v).join(o).join("grasps.json")).unwrap();
+            let r: dualgrasp::optimize::OptimizeResult = serde_json::from_str(&text).unwrap();
+            out.push((o.to_string(), r.grasps));
+        }
+    }
+    out
+}
+
+fn embedded_pieces(name: &str) -> Vec<Mesh> {
+    let p = PreparedMesh::load(ObjectInput::parse(name), name, Scaling::Metric, Units::Metres).unwrap();
+    decompose(&p.mesh, name, &Default::default(), Some(&crate::common::repo_root().join("target/test-cache"))).unwrap().pieces
+}
+
+#[test]
+fn hands_inside_each_other_are_gated_and_never_count_as_held() {
+    // The box clamped as in the holding test, then the left hand moved onto the right one
+    // (same orientation, 1.5 cm further from the box): the right palm still presses the box, the hands overlap by
+    // centimetres.
+    let mut g = clamp(0.002, 0.0);
+    let right = g.hands[1].clone();
+    g.hands[0] = HandPose { translation: right.translation + Vector3::new(0.0, 0.015, 0.0), ..right.clone() };
+    for protocol in [Protocol::Gravity6, Protocol::Force6, Protocol::Bimangrasp] {
+        let v = validator(&[100.0], protocol);
+        let out = v.validate(&g, &mut v.workspace()).unwrap();
+        assert!(out.penetration.inter_hand > 0.01, "{:?}", out.penetration);
+        assert!(out.penetration.hand_object < 0.01, "not the hand–object gate: {:?}", out.penetration);
+        assert!(out.gated && out.gate == Some(dualgrasp::validate::Gate::InterHand), "{protocol}: {out:?}");
+        let d = &out.densities[0];
+        assert!(!d.success && d.tests.is_empty(), "{protocol}: simulated or held: {d:#?}");
+        assert_eq!(d.failure, Some(FailurePattern::InterHandPenetration));
+    }
+    // Without the gate the same grasp is simulated (so the gate, not the simulation, refused it).
+    let mut cfg = ValidationConfig::for_protocol(Protocol::Gravity6);
+    cfg.penetration.inter_hand_gate = None;
+    let v = Validator::new("box", &box_pieces(), &BOTH, &[100.0], &cfg).unwrap();
+    let out = v.validate(&g, &mut v.workspace()).unwrap();
+    assert!(!out.gated && !out.densities[0].tests.is_empty(), "{out:?}");
+    // The clamped box itself passes the hand–hand gates: the two hands are 6 cm apart.
+    let v = validator(&[100.0], Protocol::Gravity6);
+    let ok = v.validate(&clamp(0.002, 0.0), &mut v.workspace()).unwrap();
+    assert!(!ok.gated && ok.gate.is_none(), "{:?}", ok.penetration);
+}
+
+#[test]
+fn every_contact_runs_at_the_protocols_friction() {
+    // μ of the cones is read from MuJoCo's own hand–object contacts (`friction[0]` of each).
+    for (protocol, mu) in [(Protocol::Gravity6, 3.0), (Protocol::Force6, 0.6), (Protocol::Bimangrasp, 3.0)] {
+        let v = validator(&[100.0], protocol);
+        let out = v.validate(&clamp(0.002, 0.0), &mut v.workspace()).unwrap();
+        let fc = out.densities[0].convex_fc.clone().unwrap();
+        assert!(fc.contacts > 0, "{protocol}: {fc:?}");
+        assert_eq!(fc.mu, mu, "{protocol}: contacts run at μ {}", fc.mu);
+    }
+    // The scene option itself: off, the hand geoms' 1.0 wins over the object's 0.6.
+    let mut cfg = ValidationConfig::for_protocol(Protocol::Force6);
+    cfg.physics.friction_everywhere = false;
+    let v = Validator::new("box", &box_pieces(), &BOTH, &[100.0], &cfg).unwrap();
+    let fc = v.validate(&clamp(0.002, 0.0), &mut v.workspace()).unwrap().densities[0].convex_fc.clone().unwrap();
+    assert_eq!(fc.mu, 1.0, "{fc:?}");
+}
+
+#[test]
+fn bimangrasp_holds_the_clamped_box_and_drops_it_with_the_hands_25_cm_away() {
+    let v = validator(&[1000.0, 5000.0], Protocol::Bimangrasp);
+    assert_eq!(v.tests().len(), 6);
+    let mut ws = v.workspace();
+    let out = v.validate(&clamp(0.002, 0.0), &mut ws).unwrap();
+    assert!(!out.gated, "{:?}", out.penetration);
+    for d in &out.densities {
+        assert!(d.success, "{d:#?}");
+        assert!(d.tests.iter().all(|t| t.contacts > 0 && t.unstable.is_none() && (t.seconds - 2.0).abs() < 1e-9), "{d:#?}");
+    }
+    let far = v.validate(&clamp(0.0, 0.25), &mut ws).unwrap();
+    for d in &far.densities {
+        assert!(!d.success, "{d:#?}");
+        assert_eq!(d.failure, Some(FailurePattern::NoContact), "{d:#?}");
+        // Across the gap the object falls freely; along ±y (towards a palm 25 cm away) it
+        // lands on that palm and touches it at the end, which the Isaac validator's test
+        // counts as a pass: the grasp still fails, it needs all six.
+        for t in &d.tests {
+            if t.test.ends_with('y') {
+                assert!(t.displacement > 0.2, "{t:?}");
+            } else {
+                assert!(!t.passed && t.contacts == 0 && t.stopped_early, "{t:?}");
+            }
+        }
+    }
+}
+
+#[test]
+fn the_contact_normal_squeeze_moves_the_contacts_about_1_mm_into_the_object() {
+    use dualgrasp::scene::{HandPlacement, PhysicsOptions, Scene, SceneObject};
+    use mujoco_rs::prelude::*;
+    use mujoco_rs::wrappers::mj_model::MjtObjBase;
+    let pieces = box_pieces();
+    let cfg = ValidationConfig::for_protocol(Protocol::Bimangrasp);
+    let v = Validator::new("box", &pieces, &BOTH, &[500.0], &cfg).unwrap();
+    // The palms 0.5 mm off the faces, so only links within reach take part.
+    let g = clamp(-0.0005, 0.0);
+    let (targets, contacts) = v.contact_normal_squeeze(&g, &mut v.workspace()).unwrap();
+    assert!(contacts.len() >= 4 && contacts.iter().any(|c| c.hand == 0) && contacts.iter().any(|c| c.hand == 1), "{contacts:#?}");
+    assert!(contacts.iter().all(|c| c.distance <= 0.001 + 1e-9), "{contacts:#?}");
+    assert_ne!(targets[0], g.hands[0].joints, "the left hand's joints moved");
+    // Forward kinematics in an independent scene (hands welded at frames, not mocap):
+    // each link's point before and after, along the object's outward normal.
+    let fk = |joints: &[[f64; 22]]| -> Vec<[f64; 3]> {
+        let placements: Vec<HandPlacement> =
+            BOTH.iter().zip(&g.hands).zip(joints).map(|((&side, p), j)| HandPlacement { joints: *j, ..HandPlacement::from_pose(side, p) }).collect();
+        let so = SceneObject { name: "box", pieces: &pieces, density: 500.0, position: [0.0; 3] };
+        let scene = Scene::build(&placements, Some(&so), &PhysicsOptions::bimangrasp(), &[]).unwrap();
+        let mut d = MjData::new(&scene.model);
+        let layout = dualgrasp::scene::JointLayout::new(&scene.model, &BOTH).unwrap();
+        layout.write_positions(joints, d.qpos_mut());
+        d.forward();
+        contacts
+            .iter()
+            .map(|c| {
+                let b = scene.model.name_to_id(MjtObjBase::mjOBJ_BODY, &c.body).unwrap();
+                let (x, r) = (d.xpos()[b], d.xmat()[b]);
+                std::array::from_fn(|i| x[i] + (0..3).map(|k| r[3 * i + k] * c.local[k]).sum::<f64>())
+            })
+            .collect()
+    };
+    let before = fk(&g.hands.iter().map(|h| h.joints).collect::<Vec<_>>());
+    let after = fk(&targets);
+    let mut inward = Vec::new();
+    for ((c, b), a) in contacts.iter().zip(&before).zip(&after) {
+        for i in 0..3 {
+            assert!((b[i] - c.point[i]).abs() < 1e-6, "FK reproduces the contact point: {b:?} vs {:?}", c.point);
+        }
+        let moved = -(0..3).map(|i| (a[i] - b[i]) * c.normal[i]).sum::<f64>();
+        if c.body.ends_with("palm") {
+            // Held by the wrist: no finger joint moves it.
+            assert!(moved.abs() < 1e-9, "{}: {moved}", c.body);
+        } else {
+            inward.push(moved);
+        }
+    }
+    assert!(inward.len() >= 2, "finger links took part: {contacts:#?}");
+    let mean = inward.iter().sum::<f64>() / inward.len() as f64;
+    eprintln!("inward motion of {} contacts: mean {:.3} mm, {:?}", inward.len(), mean * 1e3, inward.iter().map(|x| (x * 1e4).round() / 10.0).collect::<Vec<_>>());
+    assert!((mean - 0.001).abs() < 0.0003, "mean inward motion {mean} m");
+    assert!(inward.iter().all(|x| *x > -0.0002), "no contact moves out of the object: {inward:?}");
+}
+
+#[test]
+fn kp_1000_does_not_diverge_on_200_optimised_grasps_and_threads_do_not_change_outcomes() {
+    // Every committed bimanual grasp of three variants (240), gates off so that all are
+    // simulated, at the heaviest density; the bimangrasp preset otherwise.
+    let mut cfg = ValidationConfig::for_protocol(Protocol::Bimangrasp);
+    cfg.penetration.gate = 1.0;
+    cfg.penetration.inter_hand_gate = None;
+    cfg.penetration.self_gate = None;
+    cfg.convex_fc.enabled = false;
+    let mut simulated = 0;
+    let mut held = 0;
+    for (object, records) in committed_grasps(&["baseline", "sep", "uni2bim"]) {
+        let (sides, poses) = poses_from_records(&records).unwrap();
+        let v = Validator::new(&object, &embedded_pieces(&object), &sides, &[5000.0], &cfg).unwrap();
+        let out = validate_batch(&v, &poses, 2, None).unwrap();
+        for g in &out {
+            let d = &g.densities[0];
+            assert!(!matches!(d.failure, Some(FailurePattern::Unstable(_))), "{object} grasp {}: {d:#?}", g.index);
+            assert!(d.tests.len() == 6 && d.tests.iter().all(|t| t.unstable.is_none() && t.displacement.is_finite()), "{object} grasp {}: {d:#?}", g.index);
+            simulated += 1;
+            held += d.success as usize;
+        }
+        if object == "mug" || object == "ball" {
+            let one = validate_batch(&v, &poses, 1, None).unwrap();
+            assert_eq!(one, out, "{object}: 1 and 2 threads give identical outcomes");
+        }
+    }
+    eprintln!("bimangrasp at kp 1000: {simulated} grasps simulated, {held} held, none diverged");
+    assert!(simulated >= 200);
+    assert!(held > 0 && held < simulated, "{held} of {simulated}");
 }
