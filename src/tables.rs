@@ -187,6 +187,18 @@ pub struct VariantSummary {
     pub object_success: Vec<Rate>,
     pub objects: Vec<ObjectRow>,
     pub gates: Vec<GateRow>,
+    /// Success among all grasps when a grasp must also have the deeper of its self and
+    /// inter-hand penetrations at the grasp pose at most `threshold` metres (absent from
+    /// files written before the hand–hand gates).
+    #[serde(default)]
+    pub hand_gates: Vec<GateRow>,
+    /// Pass rate of each hold test over the simulated and gated grasps alike (a gated grasp
+    /// passes no test), per test name in the protocol's order, per density.
+    #[serde(default)]
+    pub per_test: Vec<(String, Vec<Rate>)>,
+    /// Success among the grasps with E_pen < 0.001 (DexGraspNet's filter), per density.
+    #[serde(default)]
+    pub epen_filtered: Vec<Rate>,
     /// Failure pattern → count, per density.
     pub failures: Vec<BTreeMap<String, usize>>,
     /// Failed grasps that still passed some of the hold tests, per density.
@@ -213,6 +225,9 @@ pub struct Summary {
     /// How the grasp-quality metric was computed (F_min, μ, contact cap), one line.
     #[serde(default)]
     pub quality_settings: String,
+    /// Whether the validation gated self and inter-hand penetration, one line.
+    #[serde(default)]
+    pub hand_gate_note: String,
     pub variants: Vec<VariantSummary>,
     /// Objects that failed, with the reason (`variant/object: reason`).
     pub failed: Vec<String>,
@@ -274,6 +289,7 @@ pub fn read_run(dir: &RunDir) -> anyhow::Result<(RunSpec, Vec<VariantData>, Vec<
 pub fn summarise(spec: &RunSpec, data: &[VariantData], pending: Vec<String>) -> Summary {
     let nd = spec.densities.len();
     let thresholds = &spec.validation.penetration.thresholds;
+    let hand_thresholds = &spec.validation.penetration.hand_thresholds;
     let est_t = EstimateThresholds::default();
     let mut failed = Vec::new();
     let mut variants = Vec::new();
@@ -294,6 +310,9 @@ pub fn summarise(spec: &RunSpec, data: &[VariantData], pending: Vec<String>) -> 
             object_success: vec![Rate::default(); if spec.validate { nd } else { 0 }],
             objects: Vec::new(),
             gates: thresholds.iter().map(|&t| GateRow { threshold: t, success: vec![Rate::default(); if spec.validate { nd } else { 0 }] }).collect(),
+            hand_gates: hand_thresholds.iter().map(|&t| GateRow { threshold: t, success: vec![Rate::default(); if spec.validate { nd } else { 0 }] }).collect(),
+            per_test: Vec::new(),
+            epen_filtered: vec![Rate::default(); if spec.validate { nd } else { 0 }],
             failures: vec![BTreeMap::new(); if spec.validate { nd } else { 0 }],
             partial: vec![Rate::default(); if spec.validate { nd } else { 0 }],
             quality: Vec::new(),
@@ -339,6 +358,30 @@ pub fn summarise(spec: &RunSpec, data: &[VariantData], pending: Vec<String>) -> 
                         gate.success[k].total += v.grasps.len();
                         gate.success[k].count +=
                             v.grasps.iter().filter(|g| g.densities[k].success && g.penetration.hand_object <= t).count();
+                    }
+                    for (gate, &t) in s.hand_gates.iter_mut().zip(hand_thresholds) {
+                        gate.success[k].total += v.grasps.len();
+                        gate.success[k].count += v
+                            .grasps
+                            .iter()
+                            .filter(|g| g.densities[k].success && g.penetration.self_collision.max(g.penetration.inter_hand) <= t)
+                            .count();
+                    }
+                    for (i, name) in v.tests.iter().enumerate() {
+                        if s.per_test.len() <= i {
+                            s.per_test.push((name.clone(), vec![Rate::default(); nd]));
+                        }
+                        let r = &mut s.per_test[i].1[k];
+                        r.total += v.grasps.len();
+                        r.count += v.grasps.iter().filter(|g| g.densities[k].tests.iter().any(|t| t.test == *name && t.passed)).count();
+                    }
+                    for g in &v.grasps {
+                        if let Some(rec) = opt.grasps.iter().find(|r| r.index == g.index) {
+                            if rec.energy.pen < 0.001 {
+                                s.epen_filtered[k].total += 1;
+                                s.epen_filtered[k].count += g.densities[k].success as usize;
+                            }
+                        }
                     }
                     for g in &v.grasps {
                         let d = &g.densities[k];
@@ -402,6 +445,12 @@ pub fn summarise(spec: &RunSpec, data: &[VariantData], pending: Vec<String>) -> 
             quality_settings(&spec.validation, &fc_mu)
         }
     };
+    let pen = &spec.validation.penetration;
+    let mm = |t: Option<f64>| t.map_or("none".to_string(), |t| format!("{} mm", t * 1000.0));
+    let hand_gate_note = match (pen.inter_hand_gate, pen.self_gate) {
+        (None, None) => "This run's validation had no hand–hand gate: such grasps were simulated and could count as held.".to_string(),
+        (i, s) => format!("This run's validation rejected grasps deeper than {} inter-hand or {} self-penetration without simulating them.", mm(i), mm(s)),
+    };
     Summary {
         schema: SCHEMA,
         program: spec.program.clone(),
@@ -409,6 +458,7 @@ pub fn summarise(spec: &RunSpec, data: &[VariantData], pending: Vec<String>) -> 
         densities: spec.densities.clone(),
         validated: spec.validate,
         quality_settings,
+        hand_gate_note,
         variants,
         failed,
         pending,
@@ -428,6 +478,7 @@ fn quality_settings(v: &ValidationConfig, mus: &[f64]) -> String {
     let list = mus.iter().map(|m| m.to_string()).collect::<Vec<_>>().join(", ");
     let why = match c.mu {
         Some(_) => "set by convex_fc.mu in the validation config; the simulation keeps its own friction".to_string(),
+        None if v.physics.friction_everywhere => format!("the sliding friction MuJoCo applies at the contacts: {} on every geom", v.physics.friction[0]),
         None => format!("the sliding friction MuJoCo applies at the contacts: the larger of the hand geoms' 1 and the object's {}", v.physics.friction[0]),
     };
     format!("F_min = {} N, μ = {list} ({why}), one contact per hand geom, at most {} contacts", c.f_min, c.max_contacts)
@@ -563,8 +614,31 @@ impl Summary {
                     let _ = writeln!(s, "| {} | {} |", v.key, cells.join(" | "));
                 }
             }
+            let _ = writeln!(s, "\n## Success with a hand–hand penetration gate\n");
+            let _ = writeln!(s, "Success counted only for grasps whose deeper self or inter-hand penetration at the grasp pose (before any step) is at most the threshold; percent of all grasps, cells `ρ = {}`. {}\n", self.densities.iter().map(|d| d.to_string()).collect::<Vec<_>>().join(" / "), self.hand_gate_note);
+            if let Some(first) = self.variants.first() {
+                let heads: Vec<String> = first.hand_gates.iter().map(|g| format!("≤ {} mm", g.threshold * 1000.0)).collect();
+                let _ = writeln!(s, "| method | {} |", heads.join(" | "));
+                let _ = writeln!(s, "|---|{}", "---|".repeat(heads.len()));
+                for v in &self.variants {
+                    let cells: Vec<String> = v.hand_gates.iter().map(|g| g.success.iter().map(Rate::short).collect::<Vec<_>>().join(" / ")).collect();
+                    let _ = writeln!(s, "| {} | {} |", v.key, cells.join(" | "));
+                }
+            }
+            let _ = writeln!(s, "\n## Pass rate per hold test, and DexGraspNet's E_pen filter\n");
+            let _ = writeln!(s, "Percent of all grasps that passed each hold test (gated grasps pass none); the last column is the success rate among the grasps with E_pen < 0.001 (the optimiser's penetration energy, DexGraspNet's filter), with their count; cells `ρ = {}`.\n", self.densities.iter().map(|d| d.to_string()).collect::<Vec<_>>().join(" / "));
+            if let Some(first) = self.variants.iter().find(|v| !v.per_test.is_empty()) {
+                let heads: Vec<String> = first.per_test.iter().map(|t| format!("`{}`", t.0)).collect();
+                let _ = writeln!(s, "| method | {} | success, E_pen < 0.001 |", heads.join(" | "));
+                let _ = writeln!(s, "|---|{}---|", "---|".repeat(heads.len()));
+                for v in &self.variants {
+                    let cells: Vec<String> = v.per_test.iter().map(|t| t.1.iter().map(Rate::short).collect::<Vec<_>>().join(" / ")).collect();
+                    let filt: Vec<String> = v.epen_filtered.iter().map(|r| if r.total == 0 { "–".into() } else { format!("{:.1} ({}/{})", r.pct(), r.count, r.total) }).collect();
+                    let _ = writeln!(s, "| {} | {} | {} |", v.key, cells.join(" | "), filt.join(" / "));
+                }
+            }
             let _ = writeln!(s, "\n## Failure patterns\n");
-            let _ = writeln!(s, "Failed grasps by the first pattern that applies (A penetration gate, C inter-hand, B self, D no contact, slipped, unstable); cells `ρ = {}`.\n", self.densities.iter().map(|d| d.to_string()).collect::<Vec<_>>().join(" / "));
+            let _ = writeln!(s, "Failed grasps by the first pattern that applies (A hand–object penetration gate, C inter-hand, B self (gated, or deeper than the pattern depth), D no contact, slipped, unstable); cells `ρ = {}`.\n", self.densities.iter().map(|d| d.to_string()).collect::<Vec<_>>().join(" / "));
             let _ = writeln!(s, "| method | {} | partial (failed, some tests held) |", FailurePattern::NAMES.join(" | "));
             let _ = writeln!(s, "|---|{}---|", "---|".repeat(FailurePattern::NAMES.len()));
             for v in &self.variants {
@@ -617,7 +691,9 @@ impl Summary {
     /// `summary.csv`: `section,variant,object,density,threshold,metric,count,total,value`,
     /// one row per figure; `variant` is the run folder's key (`baseline`, or
     /// `baseline-3views` when planned on 3 observed views). Sections: `success` (object
-    /// `*` = all), `object_success`, `gate`, `failure` (metric = pattern), `partial`
+    /// `*` = all), `object_success`, `gate`, `hand_gate` (self/inter-hand threshold),
+    /// `test` (metric = `pass_pct_<test>`), `epen_filtered` (success among E_pen < 0.001),
+    /// `failure` (metric = pattern), `partial`
     /// (failed grasps that held in some tests), `quality` (the convex force-closure metric:
     /// `measured`, `not_recorded` and `missing_<reason>` counts, `held_mean`,
     /// `held_median`, `failed_mean`, `failed_median`, `median` values, only where they
@@ -651,6 +727,19 @@ impl Summary {
                 for (k, r) in g.success.iter().enumerate() {
                     row("gate", &v.key, "*", Some(self.densities[k]), Some(g.threshold), "success_pct", Some(*r), r.pct());
                 }
+            }
+            for g in &v.hand_gates {
+                for (k, r) in g.success.iter().enumerate() {
+                    row("hand_gate", &v.key, "*", Some(self.densities[k]), Some(g.threshold), "success_pct", Some(*r), r.pct());
+                }
+            }
+            for (name, rates) in &v.per_test {
+                for (k, r) in rates.iter().enumerate() {
+                    row("test", &v.key, "*", Some(self.densities[k]), None, &format!("pass_pct_{name}"), Some(*r), r.pct());
+                }
+            }
+            for (k, r) in v.epen_filtered.iter().enumerate() {
+                row("epen_filtered", &v.key, "*", Some(self.densities[k]), Some(0.001), "success_pct", Some(*r), r.pct());
             }
             for (k, f) in v.failures.iter().enumerate() {
                 for p in FailurePattern::NAMES {
