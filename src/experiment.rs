@@ -6,7 +6,10 @@
 //!   and validation configs, program version): everything that decides the results;
 //! - `<variant>/<object>/grasps.json`, `history.csv`: the optimiser's output (planned on
 //!   the full mesh; `<variant>-<k>views/<object>/` when planned on k observed views);
-//! - `<variant>/<object>/validation.json`, `tests.csv`: the validator's (with `--validate`);
+//! - `<variant>/<object>/validation.json`, `tests.csv`: the validator's (with `--validate`)
+//!   under the run's first protocol (`validation` in run.json); under each further
+//!   protocol (`more_validations`, from `--protocol a,b,c`) `validation.<protocol>.json`
+//!   and `tests.<protocol>.csv` beside them, validating the same grasps;
 //! - `<variant>/<object>/error.txt`: why that object failed (it is retried on resume);
 //! - `summary.md`, `summary.csv`, `summary.json`, `report.html`: built from the above.
 //!
@@ -50,7 +53,12 @@ pub struct RunSpec {
     pub validate: bool,
     /// Object densities of the validation, kg/m³.
     pub densities: Vec<f64>,
+    /// The validation under the first protocol asked for.
     pub validation: ValidationConfig,
+    /// The validations under the further protocols, in the order asked for (each a
+    /// different protocol; absent from single-protocol runs).
+    #[serde(default, skip_serializing_if = "Vec::is_empty")]
+    pub more_validations: Vec<ValidationConfig>,
     /// Numbers of views to plan from besides the full mesh (`--observe 1,2,3`): the
     /// planner sees a GPIS fitted to a partial point cloud; validation uses the true mesh.
     #[serde(default)]
@@ -90,6 +98,11 @@ impl Seen {
 }
 
 impl RunSpec {
+    /// Every validation of the run: `validation`, then `more_validations`.
+    pub fn validations(&self) -> Vec<&ValidationConfig> {
+        std::iter::once(&self.validation).chain(&self.more_validations).collect()
+    }
+
     /// The full mesh, then each number of views asked for.
     pub fn conditions(&self) -> Vec<Seen> {
         std::iter::once(Seen::Full).chain(self.observe.iter().map(|&k| Seen::Views(k))).collect()
@@ -136,6 +149,52 @@ impl RunDir {
 
     pub fn validation_path(&self, key: &str, object: &str) -> PathBuf {
         self.cell(key, object).join("validation.json")
+    }
+
+    /// The validation file of the run's `k`-th validation (0: `validation.json`, then
+    /// `validation.<protocol>.json`).
+    pub fn validation_path_of(&self, key: &str, object: &str, k: usize, config: &ValidationConfig) -> PathBuf {
+        if k == 0 {
+            self.validation_path(key, object)
+        } else {
+            self.cell(key, object).join(format!("validation.{}.json", config.protocol))
+        }
+    }
+
+    /// The per-test CSV of the run's `k`-th validation (0: `tests.csv`, then
+    /// `tests.<protocol>.csv`).
+    pub fn tests_path_of(&self, key: &str, object: &str, k: usize, config: &ValidationConfig) -> PathBuf {
+        if k == 0 {
+            self.cell(key, object).join("tests.csv")
+        } else {
+            self.cell(key, object).join(format!("tests.{}.csv", config.protocol))
+        }
+    }
+
+    /// What is on disk for one object × variant of `spec`'s run: validated only once every
+    /// validation of the spec is.
+    pub fn state_of(&self, spec: &RunSpec, key: &str, object: &str) -> CellState {
+        match self.state(key, object) {
+            CellState::Validated => {
+                let all = spec.validations().iter().enumerate().all(|(k, c)| self.validation_path_of(key, object, k, c).is_file());
+                if all {
+                    CellState::Validated
+                } else {
+                    CellState::Optimized
+                }
+            }
+            other => other,
+        }
+    }
+
+    /// Reads the `k`-th validation of a cell, if it is on disk.
+    pub fn read_validation(&self, key: &str, object: &str, k: usize, config: &ValidationConfig) -> anyhow::Result<Option<ObjectValidation>> {
+        let vp = self.validation_path_of(key, object, k, config);
+        if !vp.is_file() {
+            return Ok(None);
+        }
+        let text = std::fs::read_to_string(&vp).map_err(|e| anyhow::anyhow!("cannot read {}: {e}", vp.display()))?;
+        Ok(Some(serde_json::from_str(&text).map_err(|e| anyhow::anyhow!("{} is damaged ({e}); delete it and rerun with --resume", vp.display()))?))
     }
 
     pub fn error_path(&self, key: &str, object: &str) -> PathBuf {

@@ -228,6 +228,13 @@ pub struct Summary {
     /// Whether the validation gated self and inter-hand penetration, one line.
     #[serde(default)]
     pub hand_gate_note: String,
+    /// The protocol of these tables (absent from files written before several protocols).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub protocol: Option<String>,
+    /// The same run's tables under each further protocol (`pipeline run --protocol a,b`),
+    /// in the order asked for; empty for a run of one protocol.
+    #[serde(default, skip_serializing_if = "Vec::is_empty")]
+    pub protocols: Vec<Summary>,
     pub variants: Vec<VariantSummary>,
     /// Objects that failed, with the reason (`variant/object: reason`).
     pub failed: Vec<String>,
@@ -260,6 +267,9 @@ pub struct VariantData {
     pub variant: Variant,
     pub seen: Seen,
     pub objects: Vec<(String, CellData)>,
+    /// Per further protocol of the run (`RunSpec::more_validations`), per object of
+    /// `objects`: that protocol's validation, if on disk.
+    pub more: Vec<Vec<Option<ObjectValidation>>>,
 }
 
 /// Reads every finished cell of a run. Unfinished cells are listed as pending.
@@ -272,21 +282,53 @@ pub fn read_run(dir: &RunDir) -> anyhow::Result<(RunSpec, Vec<VariantData>, Vec<
             let key = seen.key(variant);
             let mut objects = Vec::new();
             for o in &spec.objects {
-                match dir.state(&key, &o.name) {
+                match dir.state_of(&spec, &key, &o.name) {
                     CellState::Pending => pending.push(format!("{key}/{}", o.name)),
                     CellState::Optimized if spec.validate => pending.push(format!("{key}/{}", o.name)),
                     CellState::Failed(msg) => objects.push((o.name.clone(), Err(msg))),
                     CellState::Optimized | CellState::Validated => objects.push((o.name.clone(), Ok(dir.read_cell(&key, &o.name)?))),
                 }
             }
-            data.push(VariantData { variant, seen, objects });
+            let mut more = Vec::with_capacity(spec.more_validations.len());
+            for (k, config) in spec.more_validations.iter().enumerate() {
+                let mut per_object = Vec::with_capacity(objects.len());
+                for (name, cell) in &objects {
+                    per_object.push(if cell.is_ok() { dir.read_validation(&key, name, k + 1, config)? } else { None });
+                }
+                more.push(per_object);
+            }
+            data.push(VariantData { variant, seen, objects, more });
         }
     }
     Ok((spec, data, pending))
 }
 
-/// Builds the tables.
+/// Builds the tables: the run's first protocol, and each further one in `protocols`.
 pub fn summarise(spec: &RunSpec, data: &[VariantData], pending: Vec<String>) -> Summary {
+    let mut summary = summarise_one(spec, data, pending.clone());
+    for (k, config) in spec.more_validations.iter().enumerate() {
+        let other = RunSpec { validation: config.clone(), more_validations: Vec::new(), ..spec.clone() };
+        let other_data: Vec<VariantData> = data
+            .iter()
+            .map(|vd| VariantData {
+                variant: vd.variant,
+                seen: vd.seen,
+                objects: vd
+                    .objects
+                    .iter()
+                    .zip(&vd.more[k])
+                    .map(|((name, cell), v)| (name.clone(), cell.as_ref().map(|(opt, _)| (opt.clone(), v.clone())).map_err(|e| e.clone())))
+                    .collect(),
+                more: Vec::new(),
+            })
+            .collect();
+        summary.protocols.push(summarise_one(&other, &other_data, pending.clone()));
+    }
+    summary
+}
+
+/// The tables of one protocol.
+fn summarise_one(spec: &RunSpec, data: &[VariantData], pending: Vec<String>) -> Summary {
     let nd = spec.densities.len();
     let thresholds = &spec.validation.penetration.thresholds;
     let hand_thresholds = &spec.validation.penetration.hand_thresholds;
@@ -459,6 +501,8 @@ pub fn summarise(spec: &RunSpec, data: &[VariantData], pending: Vec<String>) -> 
         validated: spec.validate,
         quality_settings,
         hand_gate_note,
+        protocol: spec.validate.then(|| spec.validation.protocol.to_string()),
+        protocols: Vec::new(),
         variants,
         failed,
         pending,
@@ -577,8 +621,51 @@ impl Summary {
         s
     }
 
+    /// The success of every protocol of the run side by side (empty for one protocol):
+    /// one column per protocol, cells `ρ = …` in percent.
+    pub fn protocols_table(&self) -> String {
+        let mut s = String::new();
+        if self.protocols.is_empty() {
+            return s;
+        }
+        let all: Vec<&Summary> = std::iter::once(self).chain(&self.protocols).collect();
+        let name = |x: &Summary| x.protocol.clone().unwrap_or_else(|| "?".into());
+        let _ = writeln!(s, "\n## Protocols side by side\n");
+        let _ = writeln!(
+            s,
+            "The same grasps validated under each protocol; percent of all grasps held, cells `ρ = {}`. Each protocol's full tables follow at the end (`# Protocol …`).\n",
+            self.densities.iter().map(|d| d.to_string()).collect::<Vec<_>>().join(" / ")
+        );
+        let _ = writeln!(s, "| method | {} |", all.iter().map(|x| format!("`{}`", name(x))).collect::<Vec<_>>().join(" | "));
+        let _ = writeln!(s, "|---|{}", "---|".repeat(all.len()));
+        for (i, v) in self.variants.iter().enumerate() {
+            let cells: Vec<String> = all
+                .iter()
+                .map(|x| x.variants.get(i).map(|w| w.success.iter().map(Rate::short).collect::<Vec<_>>().join(" / ")).unwrap_or_else(|| "–".into()))
+                .collect();
+            let _ = writeln!(s, "| {} | {} |", v.key, cells.join(" | "));
+        }
+        s
+    }
+
     /// `summary.md`.
     pub fn to_markdown(&self) -> String {
+        let mut s = self.to_markdown_one();
+        for p in &self.protocols {
+            let _ = writeln!(s, "\n# Protocol `{}`\n", p.protocol.as_deref().unwrap_or("?"));
+            // Its own tables one heading level down, without the title line.
+            for line in p.to_markdown_one().lines().skip(1) {
+                if line.starts_with('#') {
+                    s.push('#');
+                }
+                s.push_str(line);
+                s.push('\n');
+            }
+        }
+        s
+    }
+
+    fn to_markdown_one(&self) -> String {
         let mut s = String::new();
         let _ = writeln!(s, "# Run summary\n");
         let _ = writeln!(s, "{}; {}.\n", self.program, self.settings);
@@ -596,6 +683,7 @@ impl Summary {
             let _ = writeln!(s, "## Simulated success rate per object density ρ (kg/m³)\n");
             let _ = writeln!(s, "A grasp succeeds at ρ when, in every hold test, the object stays within the displacement and rotation limits and still touches a hand. Percent of all grasps (successes/grasps).\n");
             s.push_str(&self.paper_table());
+            s.push_str(&self.protocols_table());
             let _ = writeln!(s, "\n## Object success rate (objects with at least one successful grasp)\n");
             let _ = writeln!(s, "| method | {} |", self.density_headers().join(" | "));
             let _ = writeln!(s, "|---|{}", "---|".repeat(self.densities.len()));
@@ -699,13 +787,24 @@ impl Summary {
     /// `held_median`, `failed_mean`, `failed_median`, `median` values, only where they
     /// exist, and `lower_success_pct` / `upper_success_pct` with their counts), `energy`
     /// (metric = term, value = mean), `estimated`.
+    ///
+    /// The further protocols of a run follow, their sections prefixed `<protocol>:`.
     pub fn to_csv(&self) -> String {
+        let mut s = self.to_csv_one("");
+        for p in &self.protocols {
+            let prefix = format!("{}:", p.protocol.as_deref().unwrap_or("?"));
+            s.push_str(p.to_csv_one(&prefix).split_once('\n').map(|x| x.1).unwrap_or(""));
+        }
+        s
+    }
+
+    fn to_csv_one(&self, prefix: &str) -> String {
         let mut s = String::from("section,variant,object,density,threshold,metric,count,total,value\n");
         let mut row = |sec: &str, v: &str, o: &str, d: Option<f64>, t: Option<f64>, m: &str, r: Option<Rate>, value: f64| {
             let d = d.map(|x| x.to_string()).unwrap_or_default();
             let t = t.map(|x| x.to_string()).unwrap_or_default();
             let (c, n) = r.map(|r| (r.count.to_string(), r.total.to_string())).unwrap_or_default();
-            let _ = writeln!(s, "{sec},{v},{o},{d},{t},{m},{c},{n},{value:.6}");
+            let _ = writeln!(s, "{prefix}{sec},{v},{o},{d},{t},{m},{c},{n},{value:.6}");
         };
         for v in &self.variants {
             for (k, r) in v.partial.iter().enumerate() {

@@ -50,12 +50,16 @@ pub struct Args {
     /// Worker threads (0: one per core). Results do not depend on it.
     #[arg(long, default_value_t = 0)]
     pub threads: usize,
-    /// Hold tests of the validation: gravity6 (Isaac-like) or force6 (DexGraspBench-like).
-    #[arg(long, value_enum, default_value_t = Protocol::Gravity6)]
-    pub protocol: Protocol,
+    /// Validation protocols, comma-separated: gravity6 (six gravity directions, strict
+    /// limits), force6 (DexGraspBench's), bimangrasp (BimanGrasp's Isaac validator mapped
+    /// onto MuJoCo). The grasps are optimised once and validated under each; the tables put
+    /// the protocols side by side.
+    #[arg(long, value_enum, value_delimiter = ',', default_value = "gravity6")]
+    pub protocol: Vec<Protocol>,
     /// A run config (JSON): `{"energy": {"<variant>": <energy config>, ...}, "validation":
     /// <validation config>, "partial": <partial settings>}`, all parts optional; replaces
-    /// those defaults.
+    /// those defaults (the validation config replaces the defaults of its own protocol,
+    /// which must be among --protocol).
     #[arg(long)]
     pub config: Option<PathBuf>,
     /// Also plan from partial point clouds seen from these numbers of views (1–3,
@@ -130,7 +134,7 @@ pub fn run(args: Args) -> anyhow::Result<ExitCode> {
         let todo: Vec<(Seen, usize, Variant)> = conditions
             .iter()
             .flat_map(|&seen| spec.variants.iter().copied().enumerate().map(move |(k, v)| (seen, k, v)))
-            .filter(|(seen, _, v)| match dir.state(&seen.key(*v), &o.name) {
+            .filter(|(seen, _, v)| match dir.state_of(&spec, &seen.key(*v), &o.name) {
                 CellState::Validated => false,
                 CellState::Optimized => spec.validate,
                 _ => true,
@@ -211,13 +215,29 @@ fn build_spec(args: &Args) -> anyhow::Result<RunSpec> {
             anyhow::bail!("run config: energy for `{key}`, which is not among --variants ({})", args.variants.iter().map(|v| v.name()).collect::<Vec<_>>().join(","));
         }
     }
-    let validation = match file.validation {
-        Some(v) => {
-            v.check().map_err(|e| anyhow::anyhow!("run config: validation: {e}"))?;
-            v
+    if args.protocol.is_empty() {
+        anyhow::bail!("--protocol is empty (known: gravity6, force6, bimangrasp)");
+    }
+    for (i, p) in args.protocol.iter().enumerate() {
+        if args.protocol[..i].contains(p) {
+            anyhow::bail!("--protocol names {p} twice");
         }
-        None => ValidationConfig::for_protocol(args.protocol),
-    };
+    }
+    if let Some(v) = &file.validation {
+        v.check().map_err(|e| anyhow::anyhow!("run config: validation: {e}"))?;
+        if !args.protocol.contains(&v.protocol) {
+            anyhow::bail!("run config: the validation config is for protocol {}, which is not among --protocol", v.protocol);
+        }
+    }
+    let mut validations: Vec<ValidationConfig> = args
+        .protocol
+        .iter()
+        .map(|&p| match &file.validation {
+            Some(v) if v.protocol == p => v.clone(),
+            _ => ValidationConfig::for_protocol(p),
+        })
+        .collect();
+    let validation = validations.remove(0);
     let objects: Vec<RunObject> = object_list(&args.objects)?.into_iter().map(|(name, input)| RunObject { name, input }).collect();
     let optimize = OptimizeSettings {
         iters: args.iters,
@@ -239,6 +259,7 @@ fn build_spec(args: &Args) -> anyhow::Result<RunSpec> {
         validate: args.validate,
         densities: args.rho.clone(),
         validation,
+        more_validations: validations,
         observe: args.observe.clone(),
         partial: PartialSettings { seed: args.seed, ..file.partial.clone().unwrap_or_default() },
     })
@@ -303,13 +324,22 @@ fn run_cell(dir: &RunDir, spec: &RunSpec, job: &CellJob, hands: &(HandModel, Han
     };
     if spec.validate {
         let convex = object.convex().with_context(|| format!("cannot decompose {} into convex pieces", object.name))?;
-        bars.stage(&format!("validate {} / {key}", object.name), result.grasps.len() as u64);
-        let progress = |n: usize| bars.step.set_position(n as u64);
-        let mut v = validate_result(&result, &convex.pieces, &spec.densities, &spec.validation, args.threads, Some(&progress))?;
-        v.seconds = 0.0;
-        write_atomically(&cell.join("tests.csv"), tests_csv(&object.name, &v.grasps, true).as_bytes())?;
-        // Written last: its presence marks the cell finished.
-        write_atomically(&dir.validation_path(key, &object.name), serde_json::to_string(&v)?.as_bytes())?;
+        // The further protocols first: `validation.json`, written last, marks the cell
+        // finished for runs of one protocol (and `pipeline report` of older code).
+        let validations = spec.validations();
+        let order = (1..validations.len()).chain(std::iter::once(0));
+        for k in order {
+            let config = validations[k];
+            if dir.validation_path_of(key, &object.name, k, config).is_file() {
+                continue;
+            }
+            bars.stage(&format!("validate {} / {key} / {}", object.name, config.protocol), result.grasps.len() as u64);
+            let progress = |n: usize| bars.step.set_position(n as u64);
+            let mut v = validate_result(&result, &convex.pieces, &spec.densities, config, args.threads, Some(&progress))?;
+            v.seconds = 0.0;
+            write_atomically(&dir.tests_path_of(key, &object.name, k, config), tests_csv(&object.name, &v.grasps, true).as_bytes())?;
+            write_atomically(&dir.validation_path_of(key, &object.name, k, config), serde_json::to_string(&v)?.as_bytes())?;
+        }
     }
     Ok(())
 }

@@ -245,3 +245,56 @@ fn a_run_can_also_plan_from_partial_views_and_tabulates_them_against_the_full_me
     assert_eq!(o.status.code(), Some(2), "{}", text(&o));
     assert!(text(&o).contains("--observe"), "{}", text(&o));
 }
+
+#[test]
+fn a_run_validates_the_same_grasps_under_several_protocols_side_by_side_and_resumes_only_with_the_same_ones() {
+    let dir = crate::common::temp_dir("run_protocols");
+    let objects = objects_dir(&dir, &["ball"]);
+    let out = dir.join("run");
+    let o = run_small(&objects, &out, &["--protocol", "force6,bimangrasp"]);
+    assert!(o.status.success(), "{}", text(&o));
+    for v in ["baseline", "right"] {
+        let cell = out.join(v).join("ball");
+        for f in ["validation.json", "tests.csv", "validation.bimangrasp.json", "tests.bimangrasp.csv"] {
+            assert!(cell.join(f).is_file(), "{v}/ball/{f}");
+        }
+        let first: dualgrasp::validate::ObjectValidation = serde_json::from_str(&read(&cell.join("validation.json"))).unwrap();
+        let second: dualgrasp::validate::ObjectValidation = serde_json::from_str(&read(&cell.join("validation.bimangrasp.json"))).unwrap();
+        assert_eq!(first.tests.len(), 7, "force6: gravity + six forces");
+        assert_eq!(second.tests, ["-z", "+z", "+x", "-x", "+y", "-y"]);
+        assert_eq!(first.grasps.len(), second.grasps.len());
+    }
+    let spec: serde_json::Value = serde_json::from_str(&read(&out.join("run.json"))).unwrap();
+    assert_eq!(spec["validation"]["protocol"], "force6");
+    assert_eq!(spec["more_validations"][0]["protocol"], "bimangrasp");
+    let summary: serde_json::Value = serde_json::from_str(&read(&out.join("summary.json"))).unwrap();
+    assert_eq!(summary["protocol"], "force6");
+    assert_eq!(summary["protocols"][0]["protocol"], "bimangrasp");
+    assert_eq!(summary["protocols"][0]["variants"][0]["success"][0]["total"], 2);
+    let md = read(&out.join("summary.md"));
+    assert!(md.contains("## Protocols side by side") && md.contains("| method | `force6` | `bimangrasp` |") && md.contains("# Protocol `bimangrasp`"), "{md}");
+    assert!(read(&out.join("summary.csv")).contains("\nbimangrasp:success,baseline,*,4000,"));
+
+    // Other protocols on resume: refused, naming the field; the same ones: nothing to do,
+    // the same tables.
+    let before: Vec<String> = TABLES.iter().map(|f| read(&out.join(f))).collect();
+    let o = run_small(&objects, &out, &["--protocol", "force6", "--resume"]);
+    assert!(!o.status.success() && text(&o).contains("more_validations"), "{}", text(&o));
+    let o = run_small(&objects, &out, &["--protocol", "force6,bimangrasp", "--resume"]);
+    assert!(o.status.success(), "{}", text(&o));
+    for (f, b) in TABLES.iter().zip(&before) {
+        assert_eq!(&read(&out.join(f)), b, "{f} changed on a resume with nothing to do");
+    }
+    // A missing validation of the second protocol is redone on resume, the first kept.
+    std::fs::remove_file(out.join("right/ball/validation.bimangrasp.json")).unwrap();
+    let kept = read(&out.join("right/ball/validation.json"));
+    let o = run_small(&objects, &out, &["--protocol", "force6,bimangrasp", "--resume"]);
+    assert!(o.status.success(), "{}", text(&o));
+    assert!(out.join("right/ball/validation.bimangrasp.json").is_file());
+    assert_eq!(read(&out.join("right/ball/validation.json")), kept);
+    for (f, b) in TABLES.iter().zip(&before) {
+        assert_eq!(&read(&out.join(f)), b, "{f} differs after redoing one validation");
+    }
+    let o = run_small(&objects, &dir.join("twice"), &["--protocol", "force6,force6"]);
+    assert!(!o.status.success() && text(&o).contains("twice"), "{}", text(&o));
+}
