@@ -35,6 +35,9 @@ pub struct Args {
     /// Threads of the optimiser benchmark.
     #[arg(long, default_value_t = 2)]
     pub threads: usize,
+    /// Protocol of the validator benchmark.
+    #[arg(long, value_enum, default_value_t = dualgrasp::validate::Protocol::Gravity6)]
+    pub protocol: dualgrasp::validate::Protocol,
     #[command(flatten)]
     pub object: ObjectArgs,
 }
@@ -49,7 +52,7 @@ pub enum Target {
     Energy,
     /// The annealing optimiser: optimised bimanual grasps per second (variant baseline).
     Optimize,
-    /// The MuJoCo validator: validated grasps per second (gravity6, three densities).
+    /// The MuJoCo validator: validated grasps per second (--protocol, three densities).
     Validate,
     /// Partial views: observing, fitting a GPIS and querying it, at 1, 2 and 3 views.
     Gpis,
@@ -391,8 +394,10 @@ fn bench_gpis(args: &Args) -> anyhow::Result<()> {
     Ok(())
 }
 
-/// Validation of real optimised grasps (the can: 16 grasps × 2000 iterations, seed 0) with
-/// the default protocol (gravity6: stages plus six 2 s holds) at ρ = 5000, 2500, 500; then
+/// Validation of real optimised grasps (the can: 16 grasps × 2000 iterations, seed 0) under
+/// `--protocol` (default gravity6: stages plus six 2 s holds) at ρ = 5000, 2500, 500, with
+/// the self and inter-hand gates off so that every grasp is simulated (the gates would
+/// reject most of these and measure nothing); then
 /// the cost of the convex force-closure metric: the same validation with it switched off,
 /// and its solve time per grasp × density (a pass through the stages on one worker).
 fn bench_validate(args: &Args) -> anyhow::Result<()> {
@@ -407,7 +412,9 @@ fn bench_validate(args: &Args) -> anyhow::Result<()> {
     let variant = Variant::Baseline;
     let result = optimize_variant(&object, Bimanual::new(&left, &right), variant, &variant.config(), &settings, &mut ())?;
     let (sides, grasps) = poses_from_records(&result.grasps)?;
-    let config = ValidationConfig::default();
+    let mut config = ValidationConfig::for_protocol(args.protocol);
+    config.penetration.inter_hand_gate = None;
+    config.penetration.self_gate = None;
     let densities = [5000.0, 2500.0, 500.0];
     let t0 = Instant::now();
     let validator = Validator::new(&object.name, &object.convex()?.pieces, &sides, &densities, &config)?;
@@ -429,7 +436,7 @@ fn bench_validate(args: &Args) -> anyhow::Result<()> {
     let gated = outcomes.iter().filter(|g| g.gated).count();
     let ok: Vec<usize> = (0..densities.len()).map(|k| outcomes.iter().filter(|g| g.densities[k].success).count()).collect();
     println!(
-        "validate: {} ({} grasps, {} protocol, ρ = 5000/2500/500, dt {} s, {} threads): {:.2} grasps/s (scene setup {:.2} s)",
+        "validate: {} ({} grasps, {} protocol, hand–hand gates off, ρ = 5000/2500/500, dt {:.6} s, {} threads): {:.2} grasps/s (scene setup {:.2} s)",
         object.name,
         grasps.len(),
         config.protocol,

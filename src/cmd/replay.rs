@@ -10,7 +10,7 @@ use anyhow::Context as _;
 use dualgrasp::files::write_atomically;
 use dualgrasp::hand::NUM_JOINTS;
 use dualgrasp::scene::{HandPlacement, Keyframe, PhysicsOptions, Scene, SceneObject};
-use dualgrasp::validate::{poses_from_records, Protocol, ValidationConfig};
+use dualgrasp::validate::{poses_from_records, Protocol, Squeeze, ValidationConfig, Validator};
 
 use super::common::ObjectArgs;
 use super::validate::{load_pieces, read_grasps};
@@ -64,16 +64,24 @@ pub fn run(args: Args) -> anyhow::Result<ExitCode> {
         name: name.into(),
         joints: grasp.hands.iter().map(|h| -> [f64; NUM_JOINTS] { h.joints.map(|q| q * scale) }).collect(),
     };
-    let keys = [
-        stage("pregrasp", config.stages.pregrasp_scale),
-        stage("grasp", 1.0),
-        stage("squeeze", config.stages.squeeze_scale),
-    ];
+    let squeeze = match config.stages.squeeze {
+        Squeeze::Scale => stage("squeeze", config.stages.squeeze_scale),
+        Squeeze::ContactNormal => {
+            // The validator's own targets for this grasp.
+            let v = Validator::new(&result.object, &convex.pieces, &sides, &[args.rho], &config)?;
+            let (joints, _) = v.contact_normal_squeeze(grasp, &mut v.workspace())?;
+            Keyframe { name: "squeeze".into(), joints }
+        }
+    };
+    let keys = [stage("pregrasp", config.stages.pregrasp_scale), stage("grasp", 1.0), squeeze];
     let g = config.physics.gravity;
     let physics = PhysicsOptions { gravity: [0.0, 0.0, -(g[0] * g[0] + g[1] * g[1] + g[2] * g[2]).sqrt()], ..config.physics.clone() };
     let so = SceneObject { name: &result.object, pieces: &convex.pieces, density: args.rho, position: [0.0; 3] };
     let mut scene = Scene::build(&placements, Some(&so), &physics, &keys)?;
     scene.scale_actuators(config.finger_kp_scale, config.finger_force_scale)?;
+    if let Some(f) = &config.fingers {
+        scene.set_finger_drive(f.kp, f.force_limit, f.armature, f.damping)?;
+    }
     let xml = scene.to_xml()?;
     write_atomically(&args.out, xml.as_bytes()).with_context(|| format!("cannot write {}", args.out.display()))?;
     println!(

@@ -32,8 +32,9 @@ pub struct Args {
     /// Object densities ρ, kg/m³, comma-separated.
     #[arg(long, value_delimiter = ',', default_value = "5000,2500,500")]
     pub rho: Vec<f64>,
-    /// Hold tests: gravity6 (six gravity directions, the Isaac validator's) or force6
-    /// (gravity plus a force m·g along ±x, ±y, ±z, DexGraspBench's).
+    /// Protocol: gravity6 (six gravity directions with strict limits), force6 (gravity
+    /// plus a force m·g along ±x, ±y, ±z, DexGraspBench's) or bimangrasp (BimanGrasp's
+    /// Isaac validator mapped onto MuJoCo: six gravity directions, pass on contact).
     #[arg(long, value_enum, default_value_t = Protocol::Gravity6)]
     pub protocol: Protocol,
     /// A validation config (JSON, as written in validation.json); replaces the protocol's
@@ -107,7 +108,11 @@ pub fn run(args: Args) -> anyhow::Result<ExitCode> {
     for l in &lines {
         println!("{l}");
     }
-    println!("success = the object stays within {} m and {}° in every test and still touches a hand. Results in {}", config.criteria.max_displacement, config.criteria.max_rotation_deg, args.out.display());
+    if config.criteria.pose_limits {
+        println!("success = the object stays within {} m and {}° in every test and still touches a hand. Results in {}", config.criteria.max_displacement, config.criteria.max_rotation_deg, args.out.display());
+    } else {
+        println!("success = the object still touches a hand at the end of every test. Results in {}", args.out.display());
+    }
     if failed > 0 {
         eprintln!("validate: {failed} of {} files failed (see above); the others were validated", files.len());
         return Ok(ExitCode::from(1));
