@@ -34,6 +34,22 @@ fn a_small_run_writes_tables_report_and_every_cell_and_report_rebuilds_them_byte
     let dir = crate::common::temp_dir("run_small");
     let objects = objects_dir(&dir, &["ball", "can"]);
     let out = dir.join("run");
+    // Without the self and inter-hand gates, which would reject every grasp of so short an
+    // optimisation and leave the simulation's tables below empty, and with the hand files'
+    // friction on the hand geoms: with these seeds it leaves one grasp touching with two
+    // links after the squeeze, so that the force-closure metric gets a value to tabulate.
+    let mut validation = dualgrasp::validate::ValidationConfig::default();
+    validation.penetration.inter_hand_gate = None;
+    validation.penetration.self_gate = None;
+    validation.physics.friction_everywhere = false;
+    let config = dir.join("config.json");
+    std::fs::write(&config, serde_json::json!({ "validation": validation }).to_string()).unwrap();
+    let cfg = config.to_str().unwrap().to_string();
+    let run_small = |objects: &Path, out: &Path, extra: &[&str]| {
+        let mut args = vec!["--config", cfg.as_str()];
+        args.extend_from_slice(extra);
+        run_small(objects, out, &args)
+    };
     let o = run_small(&objects, &out, &[]);
     assert!(o.status.success(), "{}", text(&o));
     assert!(text(&o).contains("| method | ρ = 4000 | ρ = 400 |"), "{}", text(&o));
@@ -258,4 +274,57 @@ fn a_bad_energy_value_in_the_run_config_is_a_usage_error_before_any_work() {
     assert_eq!(o.status.code(), Some(2), "{}", text(&o));
     assert!(text(&o).contains("energy.baseline") && text(&o).contains("uncertain_margin"), "{}", text(&o));
     assert!(!out.join("run.json").exists(), "no work was started");
+}
+
+#[test]
+fn a_run_validates_the_same_grasps_under_several_protocols_side_by_side_and_resumes_only_with_the_same_ones() {
+    let dir = crate::common::temp_dir("run_protocols");
+    let objects = objects_dir(&dir, &["ball"]);
+    let out = dir.join("run");
+    let o = run_small(&objects, &out, &["--protocol", "force6,bimangrasp"]);
+    assert!(o.status.success(), "{}", text(&o));
+    for v in ["baseline", "right"] {
+        let cell = out.join(v).join("ball");
+        for f in ["validation.json", "tests.csv", "validation.bimangrasp.json", "tests.bimangrasp.csv"] {
+            assert!(cell.join(f).is_file(), "{v}/ball/{f}");
+        }
+        let first: dualgrasp::validate::ObjectValidation = serde_json::from_str(&read(&cell.join("validation.json"))).unwrap();
+        let second: dualgrasp::validate::ObjectValidation = serde_json::from_str(&read(&cell.join("validation.bimangrasp.json"))).unwrap();
+        assert_eq!(first.tests.len(), 7, "force6: gravity + six forces");
+        assert_eq!(second.tests, ["-z", "+z", "+x", "-x", "+y", "-y"]);
+        assert_eq!(first.grasps.len(), second.grasps.len());
+    }
+    let spec: serde_json::Value = serde_json::from_str(&read(&out.join("run.json"))).unwrap();
+    assert_eq!(spec["validation"]["protocol"], "force6");
+    assert_eq!(spec["more_validations"][0]["protocol"], "bimangrasp");
+    let summary: serde_json::Value = serde_json::from_str(&read(&out.join("summary.json"))).unwrap();
+    assert_eq!(summary["protocol"], "force6");
+    assert_eq!(summary["protocols"][0]["protocol"], "bimangrasp");
+    assert_eq!(summary["protocols"][0]["variants"][0]["success"][0]["total"], 2);
+    let md = read(&out.join("summary.md"));
+    assert!(md.contains("## Protocols side by side") && md.contains("| method | `force6` | `bimangrasp` |") && md.contains("# Protocol `bimangrasp`"), "{md}");
+    assert!(read(&out.join("summary.csv")).contains("\nbimangrasp:success,baseline,*,4000,"));
+
+    // Other protocols on resume: refused, naming the field; the same ones: nothing to do,
+    // the same tables.
+    let before: Vec<String> = TABLES.iter().map(|f| read(&out.join(f))).collect();
+    let o = run_small(&objects, &out, &["--protocol", "force6", "--resume"]);
+    assert!(!o.status.success() && text(&o).contains("more_validations"), "{}", text(&o));
+    let o = run_small(&objects, &out, &["--protocol", "force6,bimangrasp", "--resume"]);
+    assert!(o.status.success(), "{}", text(&o));
+    for (f, b) in TABLES.iter().zip(&before) {
+        assert_eq!(&read(&out.join(f)), b, "{f} changed on a resume with nothing to do");
+    }
+    // A missing validation of the second protocol is redone on resume, the first kept.
+    std::fs::remove_file(out.join("right/ball/validation.bimangrasp.json")).unwrap();
+    let kept = read(&out.join("right/ball/validation.json"));
+    let o = run_small(&objects, &out, &["--protocol", "force6,bimangrasp", "--resume"]);
+    assert!(o.status.success(), "{}", text(&o));
+    assert!(out.join("right/ball/validation.bimangrasp.json").is_file());
+    assert_eq!(read(&out.join("right/ball/validation.json")), kept);
+    for (f, b) in TABLES.iter().zip(&before) {
+        assert_eq!(&read(&out.join(f)), b, "{f} differs after redoing one validation");
+    }
+    let o = run_small(&objects, &dir.join("twice"), &["--protocol", "force6,force6"]);
+    assert!(!o.status.success() && text(&o).contains("twice"), "{}", text(&o));
 }
