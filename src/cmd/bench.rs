@@ -7,7 +7,7 @@ use std::process::ExitCode;
 use std::time::Instant;
 
 use anyhow::Context as _;
-use dualgrasp::hand::{HandModel, HandPose, LinkFrames, Side, POSE_DIM};
+use dualgrasp::hand::{Bimanual, HandModel, HandPose, LinkFrames, Side, POSE_DIM};
 use nalgebra::{Matrix3, Point3, Rotation3, Vector3};
 use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
@@ -206,7 +206,7 @@ fn bench_sdf(args: &Args) -> anyhow::Result<()> {
 }
 
 fn bench_energy(args: &Args) -> anyhow::Result<()> {
-    use dualgrasp::energy::{Bimanual, BimanualEnergy, GraspState, Variant, GRASP_DIM};
+    use dualgrasp::energy::{BimanualEnergy, GraspState, Variant, GRASP_DIM};
     use dualgrasp::hand::FLEXED_POSE;
     use dualgrasp::scene::HandPlacement;
 
@@ -261,7 +261,7 @@ fn bench_energy(args: &Args) -> anyhow::Result<()> {
 }
 
 fn bench_optimize(args: &Args) -> anyhow::Result<()> {
-    use dualgrasp::energy::{Bimanual, BimanualEnergy, GraspState, Variant, GRASP_DIM};
+    use dualgrasp::energy::{BimanualEnergy, GraspState, Variant, GRASP_DIM};
     use dualgrasp::optimize::{optimize_variant, OptimizeSettings};
 
     let left = HandModel::load(Side::Left).context("cannot load the left hand model")?;
@@ -396,7 +396,7 @@ fn bench_gpis(args: &Args) -> anyhow::Result<()> {
 /// the cost of the convex force-closure metric: the same validation with it switched off,
 /// and its solve time per grasp × density (a pass through the stages on one worker).
 fn bench_validate(args: &Args) -> anyhow::Result<()> {
-    use dualgrasp::energy::{Bimanual, Variant};
+    use dualgrasp::energy::Variant;
     use dualgrasp::optimize::{optimize_variant, OptimizeSettings};
     use dualgrasp::validate::{poses_from_records, validate_batch, ValidationConfig, Validator};
 

@@ -16,10 +16,10 @@ use std::process::ExitCode;
 use std::time::Instant;
 
 use anyhow::Context as _;
-use dualgrasp::energy::{Bimanual, EnergyConfig, Variant};
+use dualgrasp::energy::{EnergyConfig, Variant};
 use dualgrasp::estimate::{Estimate, EstimateThresholds};
 use dualgrasp::files::{csv_text, write_atomically};
-use dualgrasp::hand::{HandModel, Side};
+use dualgrasp::hand::{Bimanual, HandModel, Side};
 use dualgrasp::optimize::{optimize_variant, OptimizeResult, OptimizeSettings, Progress};
 use dualgrasp::run_config::RunConfig;
 use indicatif::ProgressBar;

@@ -10,8 +10,7 @@ use super::field::ObjectField;
 use super::point_grid::PointGrid;
 use super::terms::contact::{self, ALL_SPAN, LEFT_SPAN, RIGHT_SPAN};
 use super::terms::{self, joints, ContactGrad, Contacts, Span, NUM_CONTACTS};
-use super::{Active, Bimanual};
-use crate::hand::{field_depth, pair_distance, pieces_depth, ConvexPiece, GeomShape, HandModel, HandPoint, HandPose, LinkFrames, Side, JOINT_OFFSET, NUM_JOINTS, NUM_LINKS, POSE_DIM};
+use crate::hand::{field_depth, pair_distance, pieces_depth, Active, Bimanual, ConvexPiece, GeomShape, HandModel, HandPoint, HandPose, LinkFrames, Side, JOINT_OFFSET, NUM_JOINTS, NUM_LINKS, POSE_DIM};
 
 type V3 = Vector3<f64>;
 

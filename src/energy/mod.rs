@@ -31,14 +31,14 @@
 //! E_pen is BimanGrasp's: object surface samples inside each hand, Σ max(0, −d_hand(p)),
 //! both hands (the released code gave the left hand none); with
 //! [`EnergyConfig::hand_in_object`] it also counts hand surface points inside the object.
-mod bimanual;
 mod config;
 mod evaluate;
 mod field;
 mod point_grid;
 pub mod terms;
 
-pub use bimanual::{Active, Bimanual};
+/// The pair type and the active hands, re-exported from [`crate::hand`] where they live.
+pub use crate::hand::{Active, Bimanual};
 pub use config::{ConfigError, ConvexFcParams, EnergyConfig, EnergyWeights, FcForm, ObjectGeometry, PenetrationModel, SpringSettings, Variant, VewForm, SPRING_WEIGHT, UNCER_WEIGHT};
 pub use evaluate::{BimanualEnergy, Depths, EnergyBreakdown, EnergyProfile, EnergyScratch, GraspState, CONTACTS_PER_HAND, GRASP_DIM, STATE_DIM};
 pub use field::{FieldSample, ObjectField, SphereField};

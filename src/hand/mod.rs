@@ -17,6 +17,7 @@
 //! compiled MuJoCo model by name ([`HandModel::load`]), so the optimiser and the
 //! simulator use identical kinematics and collision geometry.
 
+mod bimanual;
 mod collide;
 mod distance;
 mod error;
@@ -27,6 +28,7 @@ mod points;
 mod pose;
 mod rotation;
 
+pub use bimanual::{Active, Bimanual};
 pub use collide::{field_depth, pair_distance, pieces_depth, ConvexPiece, FieldDepth, PairDistance, PlacedGeom};
 pub use distance::HandDistance;
 pub use error::HandError;

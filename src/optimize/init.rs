@@ -24,8 +24,8 @@ use parry3d_f64::query::PointQuery;
 use parry3d_f64::shape::TriMesh;
 use rand::Rng;
 
-use crate::energy::{Bimanual, GraspState, CONTACTS_PER_HAND};
-use crate::hand::{HandModel, HandPose, Side, FLEXED_POSE, NUM_JOINTS};
+use crate::energy::{GraspState, CONTACTS_PER_HAND};
+use crate::hand::{Bimanual, HandModel, HandPose, Side, FLEXED_POSE, NUM_JOINTS};
 use crate::object::Mesh;
 
 /// Radial inflation of the convex hull, metres (DexGraspNet / BimanGrasp: 0.2).

@@ -33,8 +33,8 @@ use rand_chacha::ChaCha8Rng;
 use serde::{Deserialize, Serialize};
 use sha2::{Digest, Sha256};
 
-use crate::energy::{Active, Bimanual, BimanualEnergy, EnergyConfig, GraspState, ObjectGeometry, Variant, CONTACTS_PER_HAND};
-use crate::hand::{ConvexPiece, HandModel, HandPose, Side, NUM_JOINTS};
+use crate::energy::{BimanualEnergy, EnergyConfig, GraspState, ObjectGeometry, Variant, CONTACTS_PER_HAND};
+use crate::hand::{Active, Bimanual, ConvexPiece, HandModel, HandPose, Side, NUM_JOINTS};
 use crate::energy::ObjectField;
 use crate::object::{Mesh, ObjectModel, SdfGrid};
 

@@ -11,9 +11,9 @@ use serde::{Deserialize, Serialize};
 
 use super::{HistoryRow, OptimizeSettings};
 use crate::energy::terms::NUM_CONTACTS;
-use crate::energy::{Active, Bimanual, EnergyBreakdown, GraspState, Variant, CONTACTS_PER_HAND};
+use crate::energy::{EnergyBreakdown, GraspState, Variant, CONTACTS_PER_HAND};
 use crate::files::write_atomically;
-use crate::hand::HandPose;
+use crate::hand::{Active, Bimanual, HandPose};
 use crate::object::{decompose, ConvexDecomposition, ObjectInput, ObjectOptions, ObjectRef, PreparedMesh, Scaling, Units};
 
 /// The grasps file of an object's folder.

@@ -4,10 +4,10 @@
 use anyhow::Context as _;
 
 use super::{energy_history_plot, escape, Page, Scene, ViewOptions};
-use crate::energy::{Bimanual, EnergyBreakdown};
+use crate::energy::EnergyBreakdown;
 use crate::experiment::{RunDir, RunSpec};
 use crate::files::write_atomically;
-use crate::hand::{HandModel, Side};
+use crate::hand::{Bimanual, HandModel, Side};
 use crate::object::{ObjectInput, PreparedMesh};
 use crate::optimize::{GraspRecord, HistoryRow, OptimizeResult};
 use crate::tables::{read_run, summarise, Summary, VariantData};

@@ -25,8 +25,7 @@ use nalgebra::{Point3, Vector3};
 use serde_json::{json, Value};
 
 use super::tessellate::{decimate, hand_mesh, Tessellation};
-use crate::energy::{Active, Bimanual};
-use crate::hand::{HandModel, HandPose, Side};
+use crate::hand::{Active, Bimanual, HandModel, HandPose, Side};
 use crate::object::{Mesh, SurfacePoint};
 use crate::optimize::GraspRecord;
 

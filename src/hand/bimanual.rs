@@ -1,7 +1,7 @@
 //! One value per hand.
 use serde::{Deserialize, Serialize};
 
-use crate::hand::Side;
+use super::Side;
 
 /// A pair of values, one per hand: the same function is applied to both with
 /// [`Bimanual::map`] / [`Bimanual::zip`] instead of being written twice.
@@ -53,11 +53,6 @@ impl<T> Bimanual<T> {
     /// References to both values.
     pub fn as_ref(&self) -> Bimanual<&T> {
         Bimanual { left: &self.left, right: &self.right }
-    }
-
-    /// Mutable references to both values.
-    pub fn as_mut(&mut self) -> Bimanual<&mut T> {
-        Bimanual { left: &mut self.left, right: &mut self.right }
     }
 
     /// `[(Left, left), (Right, right)]`.
@@ -118,6 +113,12 @@ impl Active {
             Side::Left => Active::Left,
             Side::Right => Active::Right,
         }
+    }
+
+    /// The sides that take part, left first (the hands of a grasp record, in scene
+    /// order).
+    pub fn sides(self) -> Vec<Side> {
+        Side::BOTH.into_iter().filter(|&s| self.includes(s)).collect()
     }
 
     /// Both flags as a pair.
