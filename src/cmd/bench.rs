@@ -304,8 +304,8 @@ fn bench_optimize(args: &Args) -> anyhow::Result<()> {
 /// the energy's query (mean + gradient) and the full query with variance; then the GPIS on
 /// 2, 3 and 4 mm grids: build time, accuracy near the surface, query cost.
 fn bench_gpis(args: &Args) -> anyhow::Result<()> {
-    use dualgrasp::energy::ObjectField;
     use dualgrasp::gpis::GpisGrid;
+    use dualgrasp::object::ObjectField;
     use dualgrasp::partial::{PartialObject, PartialSettings};
     let object = args.object.load_mesh(&args.opt_object)?;
     let settings = PartialSettings::default();

@@ -216,9 +216,9 @@ pub struct EnergyConfig {
     pub hand_in_object: bool,
     /// k of the uncertain margin, in standard deviations (default 0: off). When > 0, the
     /// hand-in-object part of E_pen reads the conservative distance d(p) − k·max(0, σ(p) − σ₀),
-    /// with σ the field's standard deviation of d at p ([`crate::energy::ObjectField::distance_std_gradient`],
+    /// with σ the field's standard deviation of d at p ([`crate::object::ObjectField::distance_std_gradient`],
     /// metres; 0 on exact shapes, where nothing changes) and σ₀ its level on the seen
-    /// surface ([`crate::energy::ObjectField::observed_std`]): a hand point must stay k σ
+    /// surface ([`crate::object::ObjectField::observed_std`]): a hand point must stay k σ
     /// clear of a *fitted* surface where the shape is a guess (a GPIS's unseen back) and
     /// may touch it where it was seen. (With σ₀ = 0 the margin also pushed the fingertip
     /// contacts off the seen surface, since the GPIS's σ is a few mm there too, and on the

@@ -6,11 +6,11 @@ use nalgebra::{Point3, Vector3};
 use serde::{Deserialize, Serialize};
 
 use super::config::{EnergyConfig, FcForm, PenetrationModel, VewForm};
-use super::field::ObjectField;
 use super::point_grid::PointGrid;
 use super::terms::contact::{self, ALL_SPAN, LEFT_SPAN, RIGHT_SPAN};
 use super::terms::{self, joints, ContactGrad, Contacts, Span, NUM_CONTACTS};
 use crate::hand::{field_depth, pair_distance, pieces_depth, Active, Bimanual, ConvexPiece, GeomShape, HandModel, HandPoint, HandPose, LinkFrames, Side, JOINT_OFFSET, NUM_JOINTS, NUM_LINKS, POSE_DIM};
+use crate::object::ObjectField;
 
 type V3 = Vector3<f64>;
 
@@ -360,7 +360,7 @@ impl<'a, F: ObjectField> BimanualEnergy<'a, F> {
         }
         b.gravity_support = contact::gravity_support_over(c, span.clone(), self.config.gravity_threshold, w.w_gravity_support, g.as_deref_mut());
         if w.w_uncer > 0.0 {
-            b.uncer = terms::uncertainty::uncertainty_over(c, span.clone(), &self.centre, &FieldVariance(self.field), w.w_uncer, g.as_deref_mut());
+            b.uncer = terms::uncertainty::uncertainty_over(c, span.clone(), &self.centre, self.field, w.w_uncer, g.as_deref_mut());
         }
         s.gain_grad = [0.0; NUM_CONTACTS];
         if w.w_spring > 0.0 {
@@ -849,14 +849,5 @@ impl Stopwatch {
             }
             None => 0.0,
         }
-    }
-}
-
-/// A field's variance as E_uncer reads it (0 where the field has none).
-struct FieldVariance<'a, F>(&'a F);
-
-impl<F: ObjectField> terms::uncertainty::VarianceField for FieldVariance<'_, F> {
-    fn variance_gradient(&self, p: &V3) -> (f64, V3) {
-        self.0.variance_gradient(p).unwrap_or((0.0, V3::zeros()))
     }
 }

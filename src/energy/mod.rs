@@ -5,9 +5,10 @@
 //!
 //! - [`EnergyConfig`] / [`EnergyWeights`]: weights and parameters (serde, unknown keys
 //!   rejected), defaults from the seed's table; [`Variant`]: the named presets.
-//! - [`ObjectField`]: the object's signed distance and normals ([`crate::object::SdfGrid`],
-//!   the GPIS of a partial cloud [`crate::gpis::Gpis`], or the analytic [`SphereField`]
-//!   of the tests).
+//! - [`ObjectField`] (it lives in [`crate::object`]): what the energy reads of the object,
+//!   its signed distance and normals, and a variance for E_uncer where the shape has one
+//!   ([`crate::object::SdfGrid`], the GPIS of a partial cloud [`crate::gpis::Gpis`], or the
+//!   analytic [`SphereField`] of the tests).
 //! - [`terms`]: each term as a small unit over contact points / normals.
 //! - [`BimanualEnergy::evaluate`]: all terms for one [`GraspState`], an
 //!   [`EnergyBreakdown`] (always), the 62-gradient (optionally), no allocation
@@ -33,7 +34,6 @@
 //! [`EnergyConfig::hand_in_object`] it also counts hand surface points inside the object.
 mod config;
 mod evaluate;
-mod field;
 mod point_grid;
 pub mod terms;
 
@@ -41,6 +41,6 @@ pub mod terms;
 pub use crate::hand::{Active, Bimanual};
 pub use config::{ConfigError, ConvexFcParams, EnergyConfig, EnergyWeights, FcForm, ObjectGeometry, PenetrationModel, SpringSettings, Variant, VewForm, SPRING_WEIGHT, UNCER_WEIGHT};
 pub use evaluate::{BimanualEnergy, Depths, EnergyBreakdown, EnergyProfile, EnergyScratch, GraspState, CONTACTS_PER_HAND, GRASP_DIM, STATE_DIM};
-pub use field::{FieldSample, ObjectField, SphereField};
-pub(crate) use field::unit_or_zero;
+/// The object field, re-exported from [`crate::object`] where it lives.
+pub use crate::object::{FieldSample, ObjectField, SphereField};
 pub use point_grid::PointGrid;

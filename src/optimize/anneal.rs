@@ -26,8 +26,9 @@ use rayon::prelude::*;
 use serde::{Deserialize, Serialize};
 
 use super::init::draw_distinct;
-use crate::energy::{BimanualEnergy, EnergyBreakdown, EnergyScratch, GraspState, ObjectField, CONTACTS_PER_HAND, GRASP_DIM, STATE_DIM};
+use crate::energy::{BimanualEnergy, EnergyBreakdown, EnergyScratch, GraspState, CONTACTS_PER_HAND, GRASP_DIM, STATE_DIM};
 use crate::hand::{Active, Bimanual, Side, POSE_DIM};
+use crate::object::ObjectField;
 
 /// What the solver needs of a problem: energy with gradient, working memory, and how
 /// many contact candidates each hand has.

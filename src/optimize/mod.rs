@@ -35,8 +35,7 @@ use sha2::{Digest, Sha256};
 
 use crate::energy::{BimanualEnergy, EnergyConfig, GraspState, ObjectGeometry, Variant, CONTACTS_PER_HAND};
 use crate::hand::{Active, Bimanual, ConvexPiece, HandModel, HandPose, Side, NUM_JOINTS};
-use crate::energy::ObjectField;
-use crate::object::{Mesh, ObjectModel, SdfGrid};
+use crate::object::{Mesh, ObjectField, ObjectModel, SdfGrid};
 
 /// Settings of one optimisation run (serde; unknown keys rejected; missing keys default).
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]

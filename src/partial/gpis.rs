@@ -43,9 +43,7 @@ use rand::{Rng, SeedableRng};
 
 pub use super::gpis_grid::{GpisGrid, GridAccuracy};
 
-use crate::energy::terms::uncertainty::VarianceField;
-use crate::energy::{FieldSample, ObjectField};
-use crate::object::extend_past_box;
+use crate::object::{extend_past_box, unit_or_zero, FieldSample, ObjectField};
 
 use crate::V3;
 
@@ -432,7 +430,7 @@ impl ObjectField for Gpis {
 
     fn sample(&self, p: &V3) -> FieldSample {
         let (distance, gradient) = self.distance_gradient(p);
-        FieldSample { distance, gradient, normal: crate::energy::unit_or_zero(&gradient), normal_jacobian: None }
+        FieldSample { distance, gradient, normal: unit_or_zero(&gradient), normal_jacobian: None }
     }
 
     /// The surface points are fitted with 5 mm noise: the zero level set can sit that far
@@ -462,12 +460,6 @@ impl ObjectField for Gpis {
             seen.sort_by(f64::total_cmp);
             seen[seen.len() / 2]
         })
-    }
-}
-
-impl VarianceField for Gpis {
-    fn variance_gradient(&self, p: &V3) -> (f64, V3) {
-        Gpis::variance_gradient(self, &Point3::from(*p))
     }
 }
 

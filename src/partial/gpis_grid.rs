@@ -24,9 +24,7 @@ use nalgebra::Point3;
 use rayon::prelude::*;
 
 use super::gpis::{Gpis, GpisError};
-use crate::energy::terms::uncertainty::VarianceField;
-use crate::energy::{unit_or_zero, FieldSample, ObjectField};
-use crate::object::{SdfGrid, SignStats};
+use crate::object::{unit_or_zero, FieldSample, ObjectField, SdfGrid, SignStats};
 
 use crate::V3;
 
@@ -207,11 +205,5 @@ impl ObjectField for GpisGrid {
 
     fn observed_std(&self) -> f64 {
         self.observed_std
-    }
-}
-
-impl VarianceField for GpisGrid {
-    fn variance_gradient(&self, p: &V3) -> (f64, V3) {
-        self.variance_from_std(p)
     }
 }

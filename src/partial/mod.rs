@@ -10,7 +10,7 @@ pub mod observe;
 
 use nalgebra::{Point3, Vector3};
 
-use crate::energy::{FieldSample, ObjectField};
+use crate::object::{FieldSample, ObjectField};
 use gpis::{Gpis, GpisError, GpisGrid, GpisParams};
 use crate::object::{Mesh, ObjectModel};
 use observe::{default_views, observe, ObserveError, ObservedPoint, Sensor};

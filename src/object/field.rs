@@ -1,7 +1,11 @@
-//! The object as the energy sees it: a signed distance field with outward normals.
+//! The object as the energy sees it: a signed distance field with outward normals, and,
+//! for shapes that have one, its uncertainty ([`ObjectField::variance_gradient`],
+//! [`ObjectField::distance_std_gradient`]). Implemented by [`SdfGrid`], the GPIS of a
+//! partial cloud ([`crate::gpis::Gpis`], [`crate::gpis::GpisGrid`]) and the analytic
+//! [`SphereField`] of the tests.
 use nalgebra::{Matrix3, Point3, Vector3};
 
-use crate::object::SdfGrid;
+use super::SdfGrid;
 
 /// Signed distance, its gradient and the outward normal at one point.
 #[derive(Clone, Copy, Debug, PartialEq)]
@@ -36,7 +40,8 @@ pub trait ObjectField: Sync {
     fn cull_margin(&self) -> f64;
 
     /// The shape's uncertainty at `p` and its gradient, for fields that have one (a GPIS:
-    /// the posterior variance); `None` for exact shapes, where E_uncer is 0.
+    /// the posterior variance, what E_uncer sums); `None` for exact shapes, where E_uncer
+    /// is 0.
     fn variance_gradient(&self, _p: &Vector3<f64>) -> Option<(f64, Vector3<f64>)> {
         None
     }
