@@ -23,6 +23,8 @@ pub mod record;
 
 pub use anneal::{accept_or_reject, mean_breakdown, run, Annealer, Candidate, Chain, ContactRedraw, GraspProblem, HistoryRow, Observer, Progress, Schedule};
 pub use record::{GraspRecord, OptimizeResult, OptimizeTimings};
+/// The object as the optimiser plans on it, re-exported from [`crate::object`] where it lives.
+pub use crate::object::PlanningObject;
 pub use init::{InitError, Initializer, CONE_HALF_ANGLE, HULL_INFLATION, JOINT_JITTER, SIDE_MARGIN, WRIST_DISTANCE};
 
 use std::time::Instant;
@@ -35,7 +37,7 @@ use sha2::{Digest, Sha256};
 
 use crate::energy::{BimanualEnergy, EnergyConfig, GraspState, ObjectGeometry, Variant, CONTACTS_PER_HAND};
 use crate::hand::{Active, Bimanual, ConvexPiece, HandModel, HandPose, Side, NUM_JOINTS};
-use crate::object::{Mesh, ObjectField, ObjectModel, SdfGrid};
+use crate::object::{ObjectField, ObjectModel, SdfGrid};
 
 /// Settings of one optimisation run (serde; unknown keys rejected; missing keys default).
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
@@ -121,21 +123,8 @@ pub fn parked_pose(hand: &HandModel) -> HandPose {
     HandPose::from_rotation(nalgebra::Vector3::new(x, 0.0, 0.0), &nalgebra::Matrix3::identity(), joints)
 }
 
-/// What the optimiser needs of an object: a name (it seeds the random streams), points
-/// whose convex hull seeds the wrist poses, the signed-distance field the energy reads,
-/// and surface points for E_pen. [`PlanningObject::from_model`] takes them from a full
-/// mesh model; a partial observation supplies its cloud and a fitted field instead.
-pub struct PlanningObject<'a, F: ObjectField> {
-    pub name: &'a str,
-    /// Only the vertices are used (their convex hull); faces may be empty.
-    pub hull: &'a Mesh,
-    pub field: &'a F,
-    pub surface: Vec<Point3<f64>>,
-    /// The convex pieces the simulator collides, when the energy reads them (box geoms'
-    /// exact depth, [`BimanualEnergy::with_pieces`]); empty for fitted shapes.
-    pub pieces: Vec<ConvexPiece>,
-}
-
+/// [`PlanningObject`] from a mesh model: here rather than in [`crate::object`] because it
+/// reads the energy's config (which object geometry the energy collides with).
 impl<'a> PlanningObject<'a, SdfGrid> {
     /// The mesh model's hull and surface samples, and the grid `config` asks for
     /// ([`EnergyConfig::object_geometry`]): the union of the convex pieces the simulator

@@ -10,11 +10,9 @@ pub mod observe;
 
 use nalgebra::{Point3, Vector3};
 
-use crate::object::{FieldSample, ObjectField};
 use gpis::{Gpis, GpisError, GpisGrid, GpisParams};
-use crate::object::{Mesh, ObjectModel};
+use crate::object::{FieldSample, Mesh, ObjectField, ObjectModel, PlanningObject};
 use observe::{default_views, observe, ObserveError, ObservedPoint, Sensor};
-use crate::optimize::PlanningObject;
 
 /// At most this many observed points go into E_pen (the mesh model uses 2000 samples);
 /// the cloud is thinned evenly by index, which keeps every view's share.
