@@ -54,17 +54,6 @@ impl PointGrid {
         &self.points
     }
 
-    /// Calls `f(index)` for every point strictly within `radius` of `centre`.
-    #[inline]
-    pub fn for_each_in_sphere(&self, centre: &Vector3<f64>, radius: f64, mut f: impl FnMut(usize)) {
-        let r2 = radius * radius;
-        self.for_each_in_box(&(centre - Vector3::repeat(radius)), &(centre + Vector3::repeat(radius)), |i, p| {
-            if (p - centre).norm_squared() < r2 {
-                f(i);
-            }
-        });
-    }
-
     /// Calls `f(index, point)` for every point of the cells overlapping the box
     /// `[lo, hi]` (a superset of the points inside it).
     #[inline]

@@ -107,11 +107,6 @@ fn column(c: &Contacts, i: usize) -> Vector6<f64> {
     Vector6::new(c.n[i].x, c.n[i].y, c.n[i].z, t.x, t.y, t.z)
 }
 
-/// `M = G Gᵀ + ε I` (6×6).
-pub fn gram(c: &Contacts, eps: f64) -> Matrix6<f64> {
-    gram_over(c, ALL_SPAN, eps)
-}
-
 /// `M = G Gᵀ + ε I` with G the 6×|span| grasp matrix of the contacts in `span`.
 pub fn gram_over(c: &Contacts, span: Span, eps: f64) -> Matrix6<f64> {
     let mut m = Matrix6::identity() * eps;
