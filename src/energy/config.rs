@@ -1,7 +1,7 @@
-//! Energy weights and parameters (serde, unknown keys rejected), the seed's default
-//! table, and the named variants.
+//! Energy weights and parameters (serde, unknown keys rejected), the default table of the
+//! seed document (BimanGrasp's improvement proposal; "seed" below), and the named variants.
 //!
-//! Defaults are the seed's "Default Parameter" table (w_dis 150, w_joints 40, w_vew 1,
+//! Defaults are the seed document's "Default Parameter" table (w_dis 150, w_joints 40, w_vew 1,
 //! w_contact_sep 0, w_gravity_support 0, w_vertical_stability 0, separation_threshold
 //! 0.02) but for the penetration weights, re-tuned for the penetration terms on the
 //! collision primitives (the seed's w_pen 160, w_spen 10, w_bimpen 10 were set for the
@@ -95,8 +95,8 @@ pub enum FcForm {
     /// SpringGrasp's convex metric min ‖Σ f_i‖ + ‖Σ x_i × f_i‖ over forces in the friction
     /// cones pushing at least F_min ([`crate::energy::terms::convex_fc`], settings in
     /// [`EnergyConfig::convex_fc`]), gradient from the conic program's dual variables.
-    /// A second-order cone program per evaluation: ≈ 0.1 ms, several times the rest of the
-    /// energy (see README's benchmark figures).
+    /// A second-order cone program per evaluation, several times the cost of the rest of
+    /// the energy (README's measured figures).
     Convex,
 }
 
@@ -225,7 +225,8 @@ pub struct EnergyConfig {
     /// 1-view can no grasp then passed the energy filter.) It acts on the hand's surface points, so it
     /// needs `hand_in_object` = true (refused otherwise rather than switched on silently).
     /// It reads σ at every hand point near the object: practical on a
-    /// [`crate::gpis::GpisGrid`] (tens of ns), about 17 µs a point on the exact GPIS.
+    /// [`crate::gpis::GpisGrid`] (an interpolation), slow on the exact GPIS (two triangular
+    /// solves a point; README's measured figures).
     #[serde(default, skip_serializing_if = "is_zero")]
     pub uncertain_margin: f64,
     /// μ and F_min of the convex force-closure form ([`FcForm::Convex`]).
