@@ -2,7 +2,7 @@
 //! parameters (31 left, then 31 right).
 use std::time::Instant;
 
-use nalgebra::{Point3, Vector3};
+use nalgebra::Point3;
 use serde::{Deserialize, Serialize};
 
 use super::config::{EnergyConfig, FcForm, PenetrationModel, VewForm};
@@ -12,7 +12,7 @@ use super::terms::{self, joints, ContactGrad, Contacts, Span, NUM_CONTACTS};
 use crate::hand::{field_depth, pair_distance, pieces_depth, Active, Bimanual, ConvexPiece, GeomShape, HandModel, HandPoint, HandPose, LinkFrames, Side, JOINT_OFFSET, NUM_JOINTS, NUM_LINKS, POSE_DIM};
 use crate::object::ObjectField;
 
-type V3 = Vector3<f64>;
+use crate::V3;
 
 /// A bounding sphere: (centre, radius).
 type Sphere = (V3, f64);

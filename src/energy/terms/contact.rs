@@ -9,7 +9,7 @@
 //! read nor given a gradient.
 use std::ops::Range;
 
-use nalgebra::{Matrix6, Vector3, Vector6};
+use nalgebra::{Matrix6, Vector6};
 
 /// Active contacts per grasp (4 per hand).
 pub const NUM_CONTACTS: usize = 8;
@@ -17,7 +17,7 @@ pub const NUM_CONTACTS: usize = 8;
 /// Contacts of the left hand are `0..HALF`, of the right hand `HALF..`.
 const HALF: usize = NUM_CONTACTS / 2;
 
-type V3 = Vector3<f64>;
+use crate::V3;
 
 /// The contacts a term reads: `0..8` both hands, [`LEFT_SPAN`] or [`RIGHT_SPAN`] one.
 pub type Span = Range<usize>;

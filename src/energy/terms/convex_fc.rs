@@ -24,11 +24,10 @@
 //! caller chains through its normalisation); they should be unit length.
 use clarabel::algebra::CscMatrix;
 use clarabel::solver::{DefaultSettings, DefaultSolver, IPSolver, SolverStatus, SupportedConeT};
-use nalgebra::Vector3;
 
 use super::contact::{ContactGrad, Contacts, Span};
 
-type V3 = Vector3<f64>;
+use crate::V3;
 
 /// Friction and minimum push.
 #[derive(Debug, Clone, Copy, PartialEq, serde::Serialize, serde::Deserialize)]

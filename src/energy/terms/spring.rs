@@ -30,9 +30,9 @@
 //! λᵀ ∂(∇V)/∂θ with H λ = ∂E/∂(ω, τ), H the 6×6 Hessian of V at the equilibrium.
 use std::ops::AddAssign;
 
-use nalgebra::{Matrix3, Matrix6, Vector3, Vector6};
+use nalgebra::{Matrix3, Matrix6, Vector6};
 
-type V3 = Vector3<f64>;
+use crate::V3;
 
 /// One spring contact.
 #[derive(Debug, Clone, Copy, PartialEq)]
