@@ -6,12 +6,12 @@
 //! Conventions: world frame, metres; a distance is positive when apart, negative when
 //! overlapping (minus the penetration depth); normals point from the first shape to the
 //! second.
-use nalgebra::{Isometry3, Matrix3, Rotation3, Translation3, UnitQuaternion, Vector3};
+use nalgebra::{Isometry3, Matrix3, Rotation3, Translation3, UnitQuaternion};
 use parry3d_f64::shape::{Ball, Capsule, ConvexPolyhedron, Cuboid, Shape};
 
 use super::{GeomShape, HandModel, LinkFrames};
 
-type V3 = Vector3<f64>;
+use crate::V3;
 
 /// A collision primitive placed in the world.
 #[derive(Clone, Copy, Debug)]
