@@ -1,7 +1,8 @@
 //! dualgrasp: bimanual dexterous grasp synthesis for two Shadow hands, validated in MuJoCo.
 //!
 //! One module a concern (see docs/ARCHITECTURE.md): [`object`] (meshes, signed distance,
-//! convex pieces), [`hand`] (models, kinematics), [`energy`] (the grasp energy),
+//! convex pieces, the field the energy reads, the object as planned on), [`hand`] (models,
+//! kinematics, collision primitives, the pair of hands), [`energy`] (the grasp energy),
 //! [`optimize`] (initialisation, the annealer, and [`optimize::record`], the grasp record
 //! and its files), [`estimate`] (energy-estimated success), [`partial`] (point clouds,
 //! the GPIS fitted to them, planning on it), [`scene`] (MuJoCo scenes), [`validate`]
