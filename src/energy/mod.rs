@@ -1,13 +1,15 @@
 //! The grasp energy: BimanGrasp's terms (E_dis, E_fc, E_vew, E_pen, E_spen, E_bimpen,
-//! E_joint) and the seed's new ones (E_sep, E_div, E_gravity_support,
-//! E_vertical_stability), with analytic gradients chained once through both hands'
-//! Jacobians to the 62 pose parameters (31 left, then 31 right).
+//! E_joint), the new ones of the seed document, BimanGrasp's improvement proposal (E_sep,
+//! E_div, E_gravity_support, E_vertical_stability), and SpringGrasp's (E_uncer, E_sp, the
+//! convex force-closure metric), with analytic gradients chained once through both
+//! hands' Jacobians to the 62 pose parameters (31 left, then 31 right).
 //!
 //! - [`EnergyConfig`] / [`EnergyWeights`]: weights and parameters (serde, unknown keys
-//!   rejected), defaults from the seed's table; [`Variant`]: the named presets.
-//! - [`ObjectField`]: the object's signed distance and normals ([`crate::object::SdfGrid`],
-//!   the GPIS of a partial cloud [`crate::gpis::Gpis`], or the analytic [`SphereField`]
-//!   of the tests).
+//!   rejected), defaults from the seed document's table; [`Variant`]: the named presets.
+//! - [`ObjectField`] (it lives in [`crate::object`]): what the energy reads of the object,
+//!   its signed distance and normals, and a variance for E_uncer where the shape has one
+//!   ([`crate::object::SdfGrid`], the GPIS of a partial cloud [`crate::gpis::Gpis`], or the
+//!   analytic [`SphereField`] of the tests).
 //! - [`terms`]: each term as a small unit over contact points / normals.
 //! - [`BimanualEnergy::evaluate`]: all terms for one [`GraspState`], an
 //!   [`EnergyBreakdown`] (always), the 62-gradient (optionally), no allocation
@@ -31,16 +33,15 @@
 //! E_pen is BimanGrasp's: object surface samples inside each hand, Σ max(0, −d_hand(p)),
 //! both hands (the released code gave the left hand none); with
 //! [`EnergyConfig::hand_in_object`] it also counts hand surface points inside the object.
-mod bimanual;
 mod config;
 mod evaluate;
-mod field;
 mod point_grid;
 pub mod terms;
 
-pub use bimanual::{Active, Bimanual};
+/// The pair type and the active hands, re-exported from [`crate::hand`] where they live.
+pub use crate::hand::{Active, Bimanual};
 pub use config::{ConfigError, ConvexFcParams, EnergyConfig, EnergyWeights, FcForm, ObjectGeometry, PenetrationModel, SpringSettings, Variant, VewForm, SPRING_WEIGHT, UNCER_WEIGHT};
 pub use evaluate::{BimanualEnergy, Depths, EnergyBreakdown, EnergyProfile, EnergyScratch, GraspState, CONTACTS_PER_HAND, GRASP_DIM, STATE_DIM};
-pub use field::{FieldSample, ObjectField, SphereField};
-pub(crate) use field::unit_or_zero;
+/// The object field, re-exported from [`crate::object`] where it lives.
+pub use crate::object::{FieldSample, ObjectField, SphereField};
 pub use point_grid::PointGrid;

@@ -9,7 +9,7 @@
 //! read nor given a gradient.
 use std::ops::Range;
 
-use nalgebra::{Matrix6, Vector3, Vector6};
+use nalgebra::{Matrix6, Vector6};
 
 /// Active contacts per grasp (4 per hand).
 pub const NUM_CONTACTS: usize = 8;
@@ -17,7 +17,7 @@ pub const NUM_CONTACTS: usize = 8;
 /// Contacts of the left hand are `0..HALF`, of the right hand `HALF..`.
 const HALF: usize = NUM_CONTACTS / 2;
 
-type V3 = Vector3<f64>;
+use crate::V3;
 
 /// The contacts a term reads: `0..8` both hands, [`LEFT_SPAN`] or [`RIGHT_SPAN`] one.
 pub type Span = Range<usize>;
@@ -105,11 +105,6 @@ pub fn force_closure_dexgraspnet_over(c: &Contacts, span: Span, w: f64, grad: Op
 fn column(c: &Contacts, i: usize) -> Vector6<f64> {
     let t = c.x[i].cross(&c.n[i]);
     Vector6::new(c.n[i].x, c.n[i].y, c.n[i].z, t.x, t.y, t.z)
-}
-
-/// `M = G Gᵀ + ε I` (6×6).
-pub fn gram(c: &Contacts, eps: f64) -> Matrix6<f64> {
-    gram_over(c, ALL_SPAN, eps)
 }
 
 /// `M = G Gᵀ + ε I` with G the 6×|span| grasp matrix of the contacts in `span`.
