@@ -374,7 +374,8 @@ impl<'a, F: ObjectField> BimanualEnergy<'a, F> {
         s.timings.contacts += clock.lap();
 
         let primitives = self.config.penetration == PenetrationModel::Primitives;
-        b.pen = if primitives { self.object_depths(s, w.w_pen, want, None) } else { self.penetration(s, w.w_pen, want) };
+        // A fitted shape is no distance deep inside: its E_pen stays the object-points form.
+        b.pen = if primitives && self.field.metric_inside() { self.object_depths(s, w.w_pen, want, None) } else { self.penetration(s, w.w_pen, want) };
         s.timings.pen += clock.lap();
 
         for (_, side) in self.sides() {

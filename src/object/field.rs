@@ -66,6 +66,15 @@ pub trait ObjectField: Sync {
     fn distance_std_bound(&self) -> f64 {
         0.0
     }
+
+    /// Whether [`ObjectField::distance`] is a distance inside the object too (true for
+    /// grids of a shape). A shape fitted to a partial cloud (a GPIS) is a distance only
+    /// near its data: deep inside it the value is a blend of the seen points, so the
+    /// energy's primitive depths would read it as millimetres what may be centimetres and
+    /// E_pen falls back to the object-points form there.
+    fn metric_inside(&self) -> bool {
+        true
+    }
 }
 
 /// g/‖g‖, or zero where g vanishes (so such a contact adds nothing rather than a made-up

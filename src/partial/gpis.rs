@@ -412,6 +412,11 @@ impl Gpis {
 /// at the clamped point plus the distance to the box, like [`crate::object::SdfGrid`]
 /// outside its grid: positive and growing away from the object.
 impl ObjectField for Gpis {
+    /// A fitted shape: a distance only near its data ([`ObjectField::metric_inside`]).
+    fn metric_inside(&self) -> bool {
+        false
+    }
+
     fn distance_gradient(&self, p: &V3) -> (f64, V3) {
         let mut q = *p;
         let mut outside = V3::zeros();

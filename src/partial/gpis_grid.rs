@@ -169,6 +169,11 @@ impl GpisGrid {
 
 /// As [`SdfGrid`]'s: the normal is ∇d/‖∇d‖ of the interpolant, treated as locally constant.
 impl ObjectField for GpisGrid {
+    /// A fitted shape: a distance only near its data ([`ObjectField::metric_inside`]).
+    fn metric_inside(&self) -> bool {
+        false
+    }
+
     #[inline]
     fn distance_gradient(&self, p: &V3) -> (f64, V3) {
         self.distance.query(&Point3::from(*p))

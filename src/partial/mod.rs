@@ -127,6 +127,10 @@ impl ObjectField for PartialObject {
         }
     }
 
+    fn metric_inside(&self) -> bool {
+        false
+    }
+
     fn variance_gradient(&self, p: &Vector3<f64>) -> Option<(f64, Vector3<f64>)> {
         match &self.grid {
             Some(g) => ObjectField::variance_gradient(g, p),

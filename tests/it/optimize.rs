@@ -304,8 +304,9 @@ fn uni2bim_joins_the_single_hand_runs_deterministically() {
     assert_eq!(u1.history.len(), left1.history.len());
     // Different streams per side: the left and right runs do not mirror one draw.
     assert_ne!(left1.grasps[0].initial_energy.total.to_bits(), right.grasps[0].initial_energy.total.to_bits());
-    let surface: Vec<_> = can().surface.iter().map(|s| s.position).collect();
-    let full = BimanualEnergy::new(hands(), &can().sdf, &surface, Point3::origin(), cfg.clone());
+    // The energy the optimiser uses: the grid of the can's convex pieces, and the pieces.
+    let planning = dualgrasp::optimize::PlanningObject::from_model(can(), &cfg).unwrap();
+    let full = BimanualEnergy::new(hands(), planning.field, &planning.surface, Point3::origin(), cfg.clone()).with_pieces(&planning.pieces);
     let mut scratch = full.scratch();
     for ((u, l), r) in u1.grasps.iter().zip(&left1.grasps).zip(&right.grasps) {
         assert_eq!(u.hands, Active::Both);
