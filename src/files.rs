@@ -3,16 +3,62 @@ use std::io::Write as _;
 use std::path::Path;
 
 /// Writes `bytes` to `path` through a temporary file in the same folder, flushed to disk,
-/// then renamed over `path` (atomic on POSIX file systems).
+/// then renamed over `path` (atomic on POSIX file systems). The temporary file's name is
+/// unique to this process and call (host, process id, a counter), so that processes
+/// sharing a folder (the shards of a run on a shared file system) never write into each
+/// other's.
 pub fn write_atomically(path: &Path, bytes: &[u8]) -> std::io::Result<()> {
-    let name = path.file_name().map(|n| n.to_string_lossy().into_owned()).unwrap_or_default();
-    let tmp = path.with_file_name(format!(".{name}.partial"));
+    let tmp = temp_path(path, "partial");
     {
         let mut f = std::fs::File::create(&tmp)?;
         f.write_all(bytes)?;
         f.sync_all()?;
     }
     std::fs::rename(&tmp, path)
+}
+
+/// A temporary name beside `path` unique to this process and call:
+/// `.<name>.<host>.<pid>.<n>.<suffix>`.
+pub fn temp_path(path: &Path, suffix: &str) -> std::path::PathBuf {
+    use std::sync::atomic::{AtomicU64, Ordering};
+    static COUNTER: AtomicU64 = AtomicU64::new(0);
+    let name = path.file_name().map(|n| n.to_string_lossy().into_owned()).unwrap_or_default();
+    let n = COUNTER.fetch_add(1, Ordering::Relaxed);
+    path.with_file_name(format!(".{name}.{}.{}.{n}.{suffix}", host_name(), std::process::id()))
+}
+
+/// This machine's host name (`host` if it cannot be read).
+pub fn host_name() -> String {
+    static NAME: std::sync::OnceLock<String> = std::sync::OnceLock::new();
+    NAME.get_or_init(|| {
+        std::fs::read_to_string("/proc/sys/kernel/hostname")
+            .ok()
+            .map(|h| h.trim().to_string())
+            .or_else(|| std::env::var("HOSTNAME").ok())
+            .filter(|h| !h.is_empty() && !h.contains('/'))
+            .unwrap_or_else(|| "host".into())
+    })
+    .clone()
+}
+
+/// Writes `bytes` at `path` only if nothing is there yet: through a temporary file, then a
+/// hard link to `path`, which fails when `path` exists (also on NFS), so concurrent writers
+/// never replace each other's file and a reader never sees half of it. Returns whether
+/// this call wrote the file.
+pub fn create_once(path: &Path, bytes: &[u8]) -> std::io::Result<bool> {
+    let tmp = temp_path(path, "new");
+    {
+        let mut f = std::fs::File::create(&tmp)?;
+        f.write_all(bytes)?;
+        f.sync_all()?;
+    }
+    let linked = std::fs::hard_link(&tmp, path);
+    let _ = std::fs::remove_file(&tmp);
+    match linked {
+        Ok(()) => Ok(true),
+        Err(e) if e.kind() == std::io::ErrorKind::AlreadyExists => Ok(false),
+        Err(e) => Err(e),
+    }
 }
 
 /// The file that records why an item (an object, a run's cell) failed.

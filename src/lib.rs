@@ -24,6 +24,7 @@ pub mod partial;
 pub mod report;
 pub mod run_config;
 pub mod scene;
+pub mod shard;
 pub mod tables;
 pub mod validate;
 pub mod ycb;

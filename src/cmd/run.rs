@@ -18,6 +18,7 @@ use dualgrasp::object::ObjectModel;
 use dualgrasp::optimize::{optimize_variant, optimize_variant_on, OptimizeResult, OptimizeSettings, Progress};
 use dualgrasp::partial::{PartialObject, PartialSettings};
 use dualgrasp::report::write_report;
+use dualgrasp::shard::{self, Assignment, Shard};
 use dualgrasp::validate::{tests_csv, validate_result, Protocol, ValidationConfig};
 use indicatif::{MultiProgress, ProgressBar};
 
@@ -70,6 +71,11 @@ pub struct Args {
     /// No progress bars.
     #[arg(long)]
     pub quiet: bool,
+    /// Run only shard K of N (1 ≤ K ≤ N) of the cells, split by their estimated cost; N
+    /// processes (e.g. a Slurm job array) may share one --out at once. The last shard to
+    /// finish writes the tables; `pipeline report` says which cells are missing before.
+    #[arg(long, value_name = "K/N")]
+    pub shard: Option<Shard>,
     #[command(flatten)]
     pub object: ObjectArgs,
 }
@@ -88,7 +94,19 @@ pub fn run(args: Args) -> anyhow::Result<ExitCode> {
     }
     let spec = build_spec(&args, optimize)?;
     let dir = RunDir::new(&args.out);
-    if dir.spec_path().is_file() {
+    // Held while this shard runs, so the same shard never runs twice at once.
+    let mut _lock = None;
+    let mine: Option<std::collections::HashSet<String>> = match args.shard {
+        Some(s) => {
+            let (assignment, lock) = join_shared_run(&dir, &spec, s, args.resume)?;
+            _lock = Some(lock);
+            Some(assignment.cells.into_iter().collect())
+        }
+        None => None,
+    };
+    if args.shard.is_some() {
+        // run.json is in place (written once by the first shard, checked by the others).
+    } else if dir.spec_path().is_file() {
         if !args.resume {
             anyhow::bail!(
                 "{} already holds a run; continue it with --resume (same options), or choose a new --out",
@@ -103,19 +121,27 @@ pub fn run(args: Args) -> anyhow::Result<ExitCode> {
             );
         }
     }
-    std::fs::create_dir_all(&args.out).with_context(|| format!("cannot create {}", args.out.display()))?;
-    write_atomically(&dir.spec_path(), serde_json::to_string_pretty(&spec)?.as_bytes())?;
+    if args.shard.is_none() {
+        std::fs::create_dir_all(&args.out).with_context(|| format!("cannot create {}", args.out.display()))?;
+        write_atomically(&dir.spec_path(), serde_json::to_string_pretty(&spec)?.as_bytes())?;
+    }
+    let is_mine = |key: &str, object: &str| mine.as_ref().is_none_or(|cells| cells.contains(&format!("{key}/{object}")));
 
     let hands = (HandModel::load(Side::Left)?, HandModel::load(Side::Right)?);
     let conditions = spec.conditions();
-    let per_object = spec.variants.len() * conditions.len();
-    let bars = Bars::new(args.quiet, (spec.objects.len() * per_object) as u64);
+    // The progress bar counts this process's cells (all of them without --shard).
+    let own = |o: &RunObject| {
+        conditions.iter().map(|seen| spec.variants.iter().filter(|v| is_mine(&seen.folder(**v), &o.name)).count()).sum::<usize>()
+    };
+    let bars = Bars::new(args.quiet, spec.objects.iter().map(own).sum::<usize>() as u64);
     let started = Instant::now();
     let mut done_before = 0;
     for o in &spec.objects {
+        let per_object = own(o);
         let todo: Vec<(PlannedOn, usize, Variant)> = conditions
             .iter()
             .flat_map(|&seen| spec.variants.iter().copied().enumerate().map(move |(k, v)| (seen, k, v)))
+            .filter(|(seen, _, v)| is_mine(&seen.folder(*v), &o.name))
             .filter(|(seen, _, v)| match dir.state_of(&spec, &seen.folder(*v), &o.name) {
                 CellState::Validated => false,
                 CellState::Optimized => spec.validate,
@@ -172,6 +198,23 @@ pub fn run(args: Args) -> anyhow::Result<ExitCode> {
         bars.total.set_position(done_before as u64);
     }
     bars.finish();
+    if let (Some(s), Some(cells)) = (args.shard, &mine) {
+        let left = shard::cells(&spec).iter().filter(|c| !finished(&dir, &spec, &c.folder(), &c.object)).count();
+        if left > 0 {
+            let failed = cells
+                .iter()
+                .filter(|c| c.rsplit_once('/').is_some_and(|(key, object)| matches!(dir.state_of(&spec, key, object), CellState::Failed(_))))
+                .count();
+            println!(
+                "run: shard {s}: its {} cells done in {:.1} s ({failed} failed); {left} cells of the run are left to other shards; `pipeline report {}` builds the tables once they are in",
+                cells.len(),
+                started.elapsed().as_secs_f64(),
+                args.out.display()
+            );
+            return Ok(if failed == 0 { ExitCode::SUCCESS } else { ExitCode::from(1) });
+        }
+        println!("run: shard {s}: its {} cells done, and every cell of the run is finished: writing the tables", cells.len());
+    }
     let summary = write_report(&dir)?;
     println!(
         "run: {} objects × {} variants × {} conditions in {:.1} s",
@@ -182,6 +225,68 @@ pub fn run(args: Args) -> anyhow::Result<ExitCode> {
     );
     print_summary(&summary, &args.out);
     Ok(if summary.failed.is_empty() { ExitCode::SUCCESS } else { ExitCode::from(1) })
+}
+
+/// Whether a cell needs no more work (validated, or optimised in a run without validation,
+/// or failed: failures are retried only by a `--resume`).
+fn finished(dir: &RunDir, spec: &RunSpec, key: &str, object: &str) -> bool {
+    match dir.state_of(spec, key, object) {
+        CellState::Pending => false,
+        CellState::Optimized => !spec.validate,
+        CellState::Validated | CellState::Failed(_) => true,
+    }
+}
+
+/// Joins (or starts) a run folder shared by the shards of one run: writes `run.json` if no
+/// shard has yet (exclusively, so concurrent shards never replace each other's), or checks
+/// that it holds these settings; refuses another shard count than the folder's; takes the
+/// shard's lock; records its assignment in `shards/K-of-N.json`.
+fn join_shared_run(dir: &RunDir, spec: &RunSpec, s: Shard, resume: bool) -> anyhow::Result<(Assignment, std::fs::File)> {
+    let out = dir.root.display();
+    std::fs::create_dir_all(&dir.root).with_context(|| format!("cannot create {out}"))?;
+    let text = serde_json::to_string_pretty(spec)?;
+    let created = dualgrasp::files::create_once(&dir.spec_path(), text.as_bytes()).with_context(|| format!("cannot write {}", dir.spec_path().display()))?;
+    if !created {
+        let old = dir.read_spec()?;
+        if let Some(field) = spec_difference(&old, spec) {
+            anyhow::bail!("cannot join the run in {out} as shard {s}: it was started with different settings (`{field}` differs); use the same options as the other shards, or a new --out");
+        }
+    }
+    let folder = shard::shards_dir(dir);
+    std::fs::create_dir_all(&folder).with_context(|| format!("cannot create {}", folder.display()))?;
+    if let Some(other) = shard::read_assignments(dir)?.iter().find(|a| a.count != s.count) {
+        anyhow::bail!(
+            "{out} is split into {} shards (shards/{}-of-{}.json), not {}: give --shard K/{}, so that no two shards share a cell",
+            other.count,
+            other.index,
+            other.count,
+            s.count,
+            other.count
+        );
+    }
+    let lock_path = folder.join(format!("{}.lock", s.stem()));
+    let lock = std::fs::OpenOptions::new().create(true).truncate(false).write(true).open(&lock_path).with_context(|| format!("cannot open {}", lock_path.display()))?;
+    match lock.try_lock() {
+        Ok(()) => {}
+        Err(std::fs::TryLockError::WouldBlock) => {
+            let holder = std::fs::read_to_string(&lock_path).unwrap_or_default();
+            anyhow::bail!("shard {s} of {out} is being run by another process ({}); wait for it to end or stop it", holder.trim());
+        }
+        Err(std::fs::TryLockError::Error(e)) => anyhow::bail!("cannot lock {}: {e}", lock_path.display()),
+    }
+    {
+        use std::io::Write as _;
+        let mut l = &lock;
+        let _ = l.set_len(0);
+        let _ = writeln!(l, "process {} on {}", std::process::id(), dualgrasp::files::host_name());
+    }
+    let assignment = Assignment::of(spec, s);
+    let path = shard::assignment_path(dir, s);
+    if path.is_file() && !resume {
+        anyhow::bail!("shard {s} of {out} has already started ({}); continue it with --resume (same options)", path.display());
+    }
+    write_atomically(&path, (serde_json::to_string_pretty(&assignment)? + "\n").as_bytes())?;
+    Ok((assignment, lock))
 }
 
 fn build_spec(args: &Args, optimize: OptimizeSettings) -> anyhow::Result<RunSpec> {
