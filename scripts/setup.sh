@@ -6,28 +6,51 @@
 # --with-chromium also installs Debian's `chromium` (headless screenshots of report.html in
 # the tests) when apt-get and root (or sudo) are available; otherwise it says so and the
 # screenshot tests skip.
+# --with-slurm likewise installs Debian's `slurm-wlm` and `munge`, for the test that runs a
+# sharded run on a single-node Slurm cluster it starts on localhost (tests/it/slurm.rs).
 set -euo pipefail
 
 with_chromium=0
+with_slurm=0
 for arg in "$@"; do
   case "$arg" in
     --with-chromium) with_chromium=1 ;;
-    *) echo "setup: unknown option $arg (known: --with-chromium)" >&2; exit 2 ;;
+    --with-slurm) with_slurm=1 ;;
+    *) echo "setup: unknown option $arg (known: --with-chromium, --with-slurm)" >&2; exit 2 ;;
   esac
 done
+apt_updated=0
+# apt_install WHAT PACKAGES…: installs Debian packages when apt-get and root (or sudo) are
+# there, or says why not (the tests that need them then skip).
+apt_install() {
+  local what="$1"; shift
+  if ! command -v apt-get >/dev/null 2>&1; then
+    echo "setup: no apt-get here; install $* yourself to run $what" >&2
+    return 0
+  fi
+  local sudo=""
+  if [ "$(id -u)" != 0 ]; then sudo="sudo -n"; fi
+  echo "setup: installing $* with apt-get (for $what)"
+  if [ "$apt_updated" = 0 ]; then
+    $sudo env DEBIAN_FRONTEND=noninteractive apt-get update -qq || true
+    apt_updated=1
+  fi
+  if ! $sudo env DEBIAN_FRONTEND=noninteractive apt-get install -y -qq "$@" >/dev/null; then
+    echo "setup: could not install $*; $what will skip" >&2
+  fi
+}
 if [ "$with_chromium" = 1 ]; then
   if command -v chromium >/dev/null 2>&1 || command -v chromium-browser >/dev/null 2>&1; then
     echo "setup: chromium already installed"
-  elif command -v apt-get >/dev/null 2>&1; then
-    sudo=""
-    if [ "$(id -u)" != 0 ]; then sudo="sudo -n"; fi
-    echo "setup: installing chromium with apt-get (for the report screenshot tests)"
-    if ! { $sudo env DEBIAN_FRONTEND=noninteractive apt-get update -qq && \
-           $sudo env DEBIAN_FRONTEND=noninteractive apt-get install -y -qq chromium >/dev/null; }; then
-      echo "setup: could not install chromium; the screenshot tests will skip" >&2
-    fi
   else
-    echo "setup: no apt-get here; install chromium yourself to run the screenshot tests" >&2
+    apt_install "the report screenshot tests" chromium
+  fi
+fi
+if [ "$with_slurm" = 1 ]; then
+  if command -v sbatch >/dev/null 2>&1 && command -v slurmctld >/dev/null 2>&1 && command -v slurmd >/dev/null 2>&1 && command -v munged >/dev/null 2>&1; then
+    echo "setup: slurm and munge already installed"
+  else
+    apt_install "the Slurm test" slurm-wlm munge
   fi
 fi
 root="$(cd "$(dirname "${BASH_SOURCE[0]}")/.." && pwd)"

@@ -10,5 +10,6 @@ mod penetration;
 mod report;
 mod run;
 mod scene;
+mod slurm;
 mod validate;
 mod cli;
