@@ -3,9 +3,10 @@
 # each task `pipeline run … --shard K/N --resume`) and the report as a job that runs once
 # all of them have succeeded (scripts/slurm/report.sbatch, --dependency=afterok:).
 #
-#   scripts/slurm/submit.sh --shards N [--tasks LIST] [--after JOBS] -- RUN OPTIONS…
+#   scripts/slurm/submit.sh --shards N [--cpus C] [--tasks LIST] [--after JOBS] -- RUN OPTIONS…
 #
 #   --shards N     how many shards (array tasks) the run is split into
+#   --cpus C       CPUs per task (sbatch --cpus-per-task; the shard runs C threads), default 1
 #   --tasks LIST   submit only these array tasks (e.g. 3,5-6): to resubmit shards that were
 #                  cancelled or failed; they resume their cells
 #   --after JOBS   the report also waits for these jobs to succeed (colon-separated job
@@ -16,21 +17,23 @@
 # Run from the repository root on a login node whose file system the compute nodes share.
 # Outputs: the run folder (--out, default runs/run); Slurm's logs in <out>/logs/.
 # Other sbatch settings through sbatch's environment variables, e.g.
-# SBATCH_PARTITION=cpu SBATCH_TIMELIMIT=12:00:00 SLURM_CPUS_PER_TASK=8 (or SBATCH_ACCOUNT).
+# SBATCH_PARTITION=cpu SBATCH_TIMELIMIT=12:00:00 SBATCH_ACCOUNT=… SBATCH_QOS=….
 set -euo pipefail
 
-usage() { echo "usage: $0 --shards N [--tasks LIST] [--after JOBS] -- RUN OPTIONS…" >&2; exit 2; }
-shards="" tasks="" after=""
+usage() { echo "usage: $0 --shards N [--cpus C] [--tasks LIST] [--after JOBS] -- RUN OPTIONS…" >&2; exit 2; }
+shards="" tasks="" after="" cpus=1
 while [ $# -gt 0 ]; do
   case "$1" in
     --shards) shards="${2:-}"; shift 2 || usage ;;
     --tasks) tasks="${2:-}"; shift 2 || usage ;;
+    --cpus) cpus="${2:-}"; shift 2 || usage ;;
     --after) after="${2:-}"; shift 2 || usage ;;
     --) shift; break ;;
     *) echo "submit: unknown option $1 (run options go after --)" >&2; usage ;;
   esac
 done
 case "$shards" in ''|*[!0-9]*|0) echo "submit: --shards takes a whole number ≥ 1, got '${shards}'" >&2; exit 2 ;; esac
+case "$cpus" in ''|*[!0-9]*|0) echo "submit: --cpus takes a whole number ≥ 1, got '${cpus}'" >&2; exit 2 ;; esac
 if [ -z "$tasks" ]; then tasks="1-$shards"; fi
 
 out="runs/run"
@@ -50,7 +53,7 @@ if [ ! -x "$pipeline" ]; then
 fi
 mkdir -p "$out/logs"
 
-array=$(sbatch --parsable --array="$tasks" --chdir="$PWD" \
+array=$(sbatch --parsable --array="$tasks" --cpus-per-task="$cpus" --chdir="$PWD" \
   --output="$out/logs/shard_%A_%a.out" \
   --export="ALL,DUALGRASP_SHARDS=$shards,DUALGRASP_PIPELINE=$pipeline" \
   "$here/array.sbatch" "$@")
