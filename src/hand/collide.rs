@@ -244,50 +244,53 @@ pub fn field_depth(g: &PlacedGeom, field: &impl Fn(&V3) -> (f64, V3), cutoff: f6
     if best.0 - lip - r - slack >= cutoff {
         return None;
     }
-    let (mut d, mut l, mut grad) = best;
-    let mut step = 0.5 * spacing;
-    for _ in 0..DESCENT_STEPS {
-        let local_grad = g.rot.tr_mul(&grad);
-        let n = local_grad.norm();
-        if n < 1e-12 || step < 1e-5 {
-            break;
-        }
-        let trial = (l - local_grad * (step / n)).zip_map(&ext, |x, e| x.clamp(-e, e));
-        if (trial - l).norm_squared() < 1e-14 {
-            break;
-        }
-        let (dt, gt) = field(&at(&trial));
-        if dt < d {
-            (d, l, grad) = (dt, trial, gt);
-            step *= 1.5;
-        } else {
-            step *= 0.5;
-        }
-    }
+    let mut search = Descent { d: best.0, l: best.1, grad: best.2, step: 0.5 * spacing };
+    search.run(g, &ext, field, DESCENT_STEPS, 1e-5, 1e-14, 1.5);
     // A penetrating core point is polished until the step is below 1e-9 m, so that the
     // depth is stationary in the search variable and its pose gradient (taken with the
     // point fixed on the link) is the true one.
-    if r - d > 0.0 {
-        for _ in 0..60 {
-            let local_grad = g.rot.tr_mul(&grad);
+    if r - search.d > 0.0 {
+        search.run(g, &ext, field, 60, 1e-9, 1e-20, 1.0);
+    }
+    let Descent { d, l, grad, .. } = search;
+    let depth = r - d;
+    (depth > -cutoff).then_some(FieldDepth { depth, point: at(&l), gradient: grad })
+}
+
+/// Projected descent on d over a geom's core box `[−ext, ext]` (geom frame): the point
+/// `l`, its value `d` and ∇d there, and the step length.
+struct Descent {
+    d: f64,
+    l: V3,
+    grad: V3,
+    step: f64,
+}
+
+impl Descent {
+    /// At most `steps` field queries: a step along −∇d (clamped into the box) is kept if it
+    /// lowers d, the step then growing by `grow`, else halved; stops once the step is below
+    /// `min_step`, the move below √`min_move2`, or ∇d vanishes.
+    #[allow(clippy::too_many_arguments)]
+    fn run(&mut self, g: &PlacedGeom, ext: &V3, field: &impl Fn(&V3) -> (f64, V3), steps: usize, min_step: f64, min_move2: f64, grow: f64) {
+        for _ in 0..steps {
+            let local_grad = g.rot.tr_mul(&self.grad);
             let n = local_grad.norm();
-            if n < 1e-12 || step < 1e-9 {
+            if n < 1e-12 || self.step < min_step {
                 break;
             }
-            let trial = (l - local_grad * (step / n)).zip_map(&ext, |x, e| x.clamp(-e, e));
-            if (trial - l).norm_squared() < 1e-20 {
+            let trial = (self.l - local_grad * (self.step / n)).zip_map(ext, |x, e| x.clamp(-e, e));
+            if (trial - self.l).norm_squared() < min_move2 {
                 break;
             }
-            let (dt, gt) = field(&at(&trial));
-            if dt < d {
-                (d, l, grad) = (dt, trial, gt);
+            let (dt, gt) = field(&(g.centre + g.rot * trial));
+            if dt < self.d {
+                (self.d, self.l, self.grad) = (dt, trial, gt);
+                self.step *= grow;
             } else {
-                step *= 0.5;
+                self.step *= 0.5;
             }
         }
     }
-    let depth = r - d;
-    (depth > -cutoff).then_some(FieldDepth { depth, point: at(&l), gradient: grad })
 }
 
 /// One convex piece of an object as the simulator collides it, ready for exact
