@@ -21,7 +21,7 @@ pub fn write_report(dir: &RunDir) -> anyhow::Result<Summary> {
     let root = &dir.root;
     write_atomically(&root.join("summary.md"), summary.to_markdown().as_bytes())?;
     write_atomically(&root.join("summary.csv"), summary.to_csv().as_bytes())?;
-    write_atomically(&root.join("summary.json"), (serde_json::to_string_pretty(&summary)? + "\n").as_bytes())?;
+    write_atomically(&root.join("summary.json"), summary.to_json().as_bytes())?;
     let html = report_html(&spec, &data, &summary).context("cannot draw the report")?;
     write_atomically(&root.join("report.html"), html.as_bytes())?;
     Ok(summary)

@@ -1,0 +1,112 @@
+//! `summary.csv` (the figures in long form) and `summary.json` (the [`Summary`] itself).
+use std::fmt::Write as _;
+
+use super::{Rate, Summary};
+use crate::validate::{FailurePattern, FcMissing};
+
+impl Summary {
+    /// `summary.csv`: `section,variant,object,density,threshold,metric,count,total,value`,
+    /// one row per figure; `variant` is the run folder's key (`baseline`, or
+    /// `baseline-3views` when planned on 3 observed views). Sections: `success` (object
+    /// `*` = all), `object_success`, `gate`, `hand_gate` (self/inter-hand threshold),
+    /// `test` (metric = `pass_pct_<test>`), `epen_filtered` (success among E_pen < 0.001),
+    /// `failure` (metric = pattern), `partial`
+    /// (failed grasps that held in some tests), `quality` (the convex force-closure metric:
+    /// `measured`, `not_recorded` and `missing_<reason>` counts, `held_mean`,
+    /// `held_median`, `failed_mean`, `failed_median`, `median` values, only where they
+    /// exist, and `lower_success_pct` / `upper_success_pct` with their counts), `energy`
+    /// (metric = term, value = mean), `estimated`.
+    ///
+    /// The further protocols of a run follow, their sections prefixed `<protocol>:`.
+    pub fn to_csv(&self) -> String {
+        let mut s = self.to_csv_one("");
+        for p in &self.protocols {
+            let prefix = format!("{}:", p.protocol.as_deref().unwrap_or("?"));
+            s.push_str(p.to_csv_one(&prefix).split_once('\n').map(|x| x.1).unwrap_or(""));
+        }
+        s
+    }
+
+    fn to_csv_one(&self, prefix: &str) -> String {
+        let mut s = String::from("section,variant,object,density,threshold,metric,count,total,value\n");
+        let mut row = |sec: &str, v: &str, o: &str, d: Option<f64>, t: Option<f64>, m: &str, r: Option<Rate>, value: f64| {
+            let d = d.map(|x| x.to_string()).unwrap_or_default();
+            let t = t.map(|x| x.to_string()).unwrap_or_default();
+            let (c, n) = r.map(|r| (r.count.to_string(), r.total.to_string())).unwrap_or_default();
+            let _ = writeln!(s, "{prefix}{sec},{v},{o},{d},{t},{m},{c},{n},{value:.6}");
+        };
+        for v in &self.variants {
+            for (k, r) in v.partial.iter().enumerate() {
+                row("partial", &v.key, "*", Some(self.densities[k]), None, "partial_count", Some(*r), r.count as f64);
+            }
+            for (k, r) in v.success.iter().enumerate() {
+                row("success", &v.key, "*", Some(self.densities[k]), None, "success_pct", Some(*r), r.pct());
+            }
+            for (k, r) in v.object_success.iter().enumerate() {
+                row("object_success", &v.key, "*", Some(self.densities[k]), None, "objects_pct", Some(*r), r.pct());
+            }
+            for o in &v.objects {
+                for (k, r) in o.success.iter().enumerate() {
+                    row("success", &v.key, &o.object, Some(self.densities[k]), None, "success_pct", Some(*r), r.pct());
+                }
+                row("estimated", &v.key, &o.object, None, None, "estimated_pct", Some(o.estimated), o.estimated.pct());
+            }
+            for g in &v.gates {
+                for (k, r) in g.success.iter().enumerate() {
+                    row("gate", &v.key, "*", Some(self.densities[k]), Some(g.threshold), "success_pct", Some(*r), r.pct());
+                }
+            }
+            for g in &v.hand_gates {
+                for (k, r) in g.success.iter().enumerate() {
+                    row("hand_gate", &v.key, "*", Some(self.densities[k]), Some(g.threshold), "success_pct", Some(*r), r.pct());
+                }
+            }
+            for (name, rates) in &v.per_test {
+                for (k, r) in rates.iter().enumerate() {
+                    row("test", &v.key, "*", Some(self.densities[k]), None, &format!("pass_pct_{name}"), Some(*r), r.pct());
+                }
+            }
+            for (k, r) in v.epen_filtered.iter().enumerate() {
+                row("epen_filtered", &v.key, "*", Some(self.densities[k]), Some(0.001), "success_pct", Some(*r), r.pct());
+            }
+            for (k, f) in v.failures.iter().enumerate() {
+                for p in FailurePattern::NAMES {
+                    let n = f.get(p).copied().unwrap_or(0);
+                    row("failure", &v.key, "*", Some(self.densities[k]), None, p, None, n as f64);
+                }
+            }
+            for (k, q) in v.quality.iter().enumerate() {
+                let d = Some(self.densities[k]);
+                row("quality", &v.key, "*", d, None, "measured", None, q.measured as f64);
+                row("quality", &v.key, "*", d, None, "not_recorded", None, q.not_recorded as f64);
+                for name in FcMissing::NAMES {
+                    row("quality", &v.key, "*", d, None, &format!("missing_{name}"), None, q.missing.get(name).copied().unwrap_or(0) as f64);
+                }
+                let values = [
+                    ("held_mean", q.held.mean),
+                    ("held_median", q.held.median),
+                    ("failed_mean", q.failed.mean),
+                    ("failed_median", q.failed.median),
+                    ("median", q.median),
+                ];
+                for (name, value) in values {
+                    if let Some(x) = value {
+                        row("quality", &v.key, "*", d, None, name, None, x);
+                    }
+                }
+                row("quality", &v.key, "*", d, None, "lower_success_pct", Some(q.lower), q.lower.pct());
+                row("quality", &v.key, "*", d, None, "upper_success_pct", Some(q.upper), q.upper.pct());
+            }
+            for (t, m) in &v.mean_energy {
+                row("energy", &v.key, "*", None, None, t, None, *m);
+            }
+            row("estimated", &v.key, "*", None, None, "estimated_pct", Some(v.estimated), v.estimated.pct());
+        }
+        s
+    }
+
+    /// `summary.json`: the summary itself, pretty-printed, with a final line break.
+    pub fn to_json(&self) -> String {
+        serde_json::to_string_pretty(self).expect("a Summary serialises") + "\n"
+    }
+}

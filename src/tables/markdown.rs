@@ -1,0 +1,397 @@
+//! `summary.md`: the tables for humans (and, through the same Markdown, the report page's).
+use std::fmt::Write as _;
+
+use super::summarise::quality_recorded;
+use super::{GateRow, Rate, Spread, Summary, VariantSummary};
+use crate::validate::{FailurePattern, FcMissing};
+
+impl Rate {
+    /// `12.5 % (10/80)`, or `–` for no grasps.
+    pub(super) fn cell(&self) -> String {
+        if self.total == 0 {
+            "–".into()
+        } else {
+            format!("{:.1} % ({}/{})", self.pct(), self.count, self.total)
+        }
+    }
+
+    /// `12.5`, or `–` for no grasps.
+    pub(super) fn short(&self) -> String {
+        if self.total == 0 {
+            "–".into()
+        } else {
+            format!("{:.1}", self.pct())
+        }
+    }
+}
+
+impl Spread {
+    fn cell(&self) -> String {
+        match (self.mean, self.median) {
+            (Some(m), Some(q)) => format!("{m:.3} / {q:.3} ({})", self.count),
+            _ => "–".into(),
+        }
+    }
+}
+
+/// Sentences of the tables' prose, one piece a line; [`prose`] joins them with spaces.
+mod text {
+    pub const SUCCESS: &[&str] = &[
+        "A grasp succeeds at ρ when, in every hold test, the object stays within the",
+        "displacement and rotation limits and still touches a hand.",
+        "Percent of all grasps (successes/grasps).",
+    ];
+    pub const VIEWS: &[&str] = &[
+        "Grasps planned on the full mesh or on a GPIS fitted to a partial point cloud from 1–3 views,",
+        "all validated on the true mesh; cells `ρ = {densities}` in percent.",
+    ];
+    pub const QUALITY: &[&str] = &[
+        "SpringGrasp's convex force-closure metric E_fc = min ‖Σ f‖ + ‖Σ p × f‖ over contact forces",
+        "in the friction cones that each push at least F_min, from MuJoCo's hand–object contacts",
+        "after the squeeze (the state the hold tests start from), independent of the optimiser's energy.",
+        "0: the contacts can balance their own pushes; larger is further from force closure.",
+        "Cells: mean / median E_fc (grasps); success of the grasps at or below the median E_fc of that",
+        "row against those above it; grasps without a value (gated by penetration / diverged /",
+        "fewer than 2 contacts / solver failed).",
+    ];
+    pub const QUALITY_NOT_RECORDED: &[&str] = &[
+        "**Not recorded**: this run's grasps were validated before the metric existed (or with it off);",
+        "validate them again (`pipeline validate`, or a new `pipeline run`) to get it.",
+    ];
+    pub const PROTOCOLS: &[&str] = &[
+        "The same grasps validated under each protocol; percent of all grasps held, cells `ρ = {densities}`.",
+        "Each protocol's full tables follow at the end (`# Protocol …`).",
+    ];
+    pub const GATE: &[&str] = &[
+        "Success counted only for grasps whose deepest hand–object penetration at the grasp pose",
+        "is at most the threshold; percent of all grasps, cells `ρ = {densities}`.",
+    ];
+    pub const HAND_GATE: &[&str] = &[
+        "Success counted only for grasps whose deeper self or inter-hand penetration at the grasp pose",
+        "(before any step) is at most the threshold; percent of all grasps, cells `ρ = {densities}`.",
+    ];
+    pub const PER_TEST: &[&str] = &[
+        "Percent of all grasps that passed each hold test (gated grasps pass none); the last column is",
+        "the success rate among the grasps with E_pen < 0.001 (the optimiser's penetration energy,",
+        "DexGraspNet's filter), with their count; cells `ρ = {densities}`.",
+    ];
+    pub const FAILURES: &[&str] = &[
+        "Failed grasps by the first pattern that applies (A hand–object penetration gate, C inter-hand,",
+        "B self (gated, or deeper than the pattern depth), D no contact, slipped, unstable);",
+        "cells `ρ = {densities}`.",
+    ];
+    pub const ENERGY: &[&str] = &[
+        "Mean energy terms of the optimised grasps (unweighted), the energy-estimated success",
+        "(E_dis < 0.01, E_pen < 0.001, E_fc < 0.5) and the simulated success.",
+    ];
+}
+
+/// `pieces` joined with spaces.
+fn prose(pieces: &[&str]) -> String {
+    pieces.join(" ")
+}
+
+/// A paragraph: the text, then a blank line.
+fn paragraph(s: &mut String, text: &str) {
+    let _ = writeln!(s, "{text}\n");
+}
+
+/// A section heading after a blank line, then a blank line.
+fn heading(s: &mut String, title: &str) {
+    let _ = writeln!(s, "\n## {title}\n");
+}
+
+/// One table row: `| a | b |`.
+fn row(s: &mut String, cells: &[&str]) {
+    let _ = writeln!(s, "| {} |", cells.join(" | "));
+}
+
+/// The rule under a table's header: `|---|` and `n` more `---|`.
+fn rule(s: &mut String, n: usize) {
+    let _ = writeln!(s, "|---|{}", "---|".repeat(n));
+}
+
+/// Per-density figures of one cell, `a / b / c`.
+fn per_density(rates: &[Rate], f: impl Fn(&Rate) -> String) -> String {
+    rates.iter().map(f).collect::<Vec<_>>().join(" / ")
+}
+
+impl Summary {
+    fn density_headers(&self) -> Vec<String> {
+        self.densities.iter().map(|d| format!("ρ = {d}")).collect()
+    }
+
+    /// The densities as a table cell's key, `5000 / 2500 / 500`.
+    fn density_list(&self) -> String {
+        self.densities.iter().map(|d| d.to_string()).collect::<Vec<_>>().join(" / ")
+    }
+
+    /// `pieces` joined, with `{densities}` replaced by [`Summary::density_list`].
+    fn prose_with_densities(&self, pieces: &[&str]) -> String {
+        prose(pieces).replace("{densities}", &self.density_list())
+    }
+
+    /// The paper's table alone (for the terminal and the README).
+    pub fn paper_table(&self) -> String {
+        let mut s = String::new();
+        row(&mut s, &["method", &self.density_headers().join(" | ")]);
+        rule(&mut s, self.densities.len());
+        for v in &self.variants {
+            let cells: Vec<String> = v.success.iter().map(Rate::cell).collect();
+            row(&mut s, &[&format!("{} ({})", v.label, v.key), &cells.join(" | ")]);
+        }
+        s
+    }
+
+    /// Success per object and per number of views (the full mesh as the reference), for
+    /// each variant planned on partial views; empty when the run observed nothing.
+    pub fn views_table(&self) -> String {
+        let mut s = String::new();
+        let mut variants: Vec<&str> = Vec::new();
+        for v in &self.variants {
+            if v.key != v.variant && !variants.contains(&v.variant.as_str()) {
+                variants.push(&v.variant);
+            }
+        }
+        if variants.is_empty() {
+            return s;
+        }
+        heading(&mut s, "Success by what the planner saw");
+        paragraph(&mut s, &self.prose_with_densities(text::VIEWS));
+        for name in variants {
+            let rows: Vec<&VariantSummary> = self.variants.iter().filter(|v| v.variant == name).collect();
+            let _ = writeln!(s, "### {name}\n");
+            row(&mut s, &["object", &rows.iter().map(|r| r.seen.clone()).collect::<Vec<_>>().join(" | ")]);
+            rule(&mut s, rows.len());
+            let objects: Vec<&str> = rows[0].objects.iter().map(|o| o.object.as_str()).collect();
+            for o in objects {
+                let cells: Vec<String> = rows
+                    .iter()
+                    .map(|r| match r.objects.iter().find(|x| x.object == o) {
+                        Some(x) if x.status == "ok" => per_density(&x.success, Rate::short),
+                        Some(_) => "failed".into(),
+                        None => "–".into(),
+                    })
+                    .collect();
+                row(&mut s, &[o, &cells.join(" | ")]);
+            }
+            let all: Vec<String> = rows.iter().map(|r| per_density(&r.success, Rate::short)).collect();
+            row(&mut s, &["**all objects**", &all.join(" | ")]);
+            let partial: Vec<String> = rows.iter().map(|r| per_density(&r.partial, |p| p.count.to_string())).collect();
+            row(&mut s, &["partial successes (grasps)", &partial.join(" | ")]);
+            s.push('\n');
+        }
+        s
+    }
+
+    /// Does the simulator's grasp quality predict its outcome: E_fc of held against failed
+    /// grasps, and success below and above the median E_fc, per variant × density.
+    pub fn quality_table(&self) -> String {
+        let mut s = String::new();
+        heading(&mut s, "Grasp quality: convex force closure in the simulator");
+        paragraph(&mut s, &prose(text::QUALITY));
+        if !quality_recorded(&self.variants) {
+            let _ = writeln!(s, "{}", prose(text::QUALITY_NOT_RECORDED));
+            return s;
+        }
+        paragraph(&mut s, &format!("Settings: {}.", self.quality_settings));
+        let heads = [
+            "method",
+            "ρ",
+            "E_fc held",
+            "E_fc failed",
+            "median E_fc",
+            "success, E_fc ≤ median",
+            "success, E_fc > median",
+            "no value",
+            "not recorded",
+        ];
+        row(&mut s, &heads);
+        rule(&mut s, heads.len() - 1);
+        for v in &self.variants {
+            for (q, d) in v.quality.iter().zip(&self.densities) {
+                let median = q.median.map(|m| format!("{m:.3}")).unwrap_or_else(|| "–".into());
+                let missing: Vec<String> = FcMissing::NAMES.iter().map(|n| q.missing.get(*n).copied().unwrap_or(0).to_string()).collect();
+                let cells = [
+                    v.key.clone(),
+                    d.to_string(),
+                    q.held.cell(),
+                    q.failed.cell(),
+                    median,
+                    q.lower.cell(),
+                    q.upper.cell(),
+                    missing.join(" / "),
+                    q.not_recorded.to_string(),
+                ];
+                row(&mut s, &cells.iter().map(String::as_str).collect::<Vec<_>>());
+            }
+        }
+        s
+    }
+
+    /// The success of every protocol of the run side by side (empty for one protocol):
+    /// one column per protocol, cells `ρ = …` in percent.
+    pub fn protocols_table(&self) -> String {
+        let mut s = String::new();
+        if self.protocols.is_empty() {
+            return s;
+        }
+        let all: Vec<&Summary> = std::iter::once(self).chain(&self.protocols).collect();
+        let name = |x: &Summary| x.protocol.clone().unwrap_or_else(|| "?".into());
+        heading(&mut s, "Protocols side by side");
+        paragraph(&mut s, &self.prose_with_densities(text::PROTOCOLS));
+        row(&mut s, &["method", &all.iter().map(|x| format!("`{}`", name(x))).collect::<Vec<_>>().join(" | ")]);
+        rule(&mut s, all.len());
+        for (i, v) in self.variants.iter().enumerate() {
+            let cells: Vec<String> =
+                all.iter().map(|x| x.variants.get(i).map(|w| per_density(&w.success, Rate::short)).unwrap_or_else(|| "–".into())).collect();
+            row(&mut s, &[&v.key, &cells.join(" | ")]);
+        }
+        s
+    }
+
+    /// `summary.md`.
+    pub fn to_markdown(&self) -> String {
+        let mut s = self.to_markdown_one();
+        for p in &self.protocols {
+            let _ = writeln!(s, "\n# Protocol `{}`\n", p.protocol.as_deref().unwrap_or("?"));
+            // Its own tables one heading level down, without the title line.
+            for line in p.to_markdown_one().lines().skip(1) {
+                if line.starts_with('#') {
+                    s.push('#');
+                }
+                s.push_str(line);
+                s.push('\n');
+            }
+        }
+        s
+    }
+
+    fn to_markdown_one(&self) -> String {
+        let mut s = String::new();
+        let _ = writeln!(s, "# Run summary\n");
+        paragraph(&mut s, &format!("{}; {}.", self.program, self.settings));
+        if !self.failed.is_empty() {
+            paragraph(&mut s, "**Failed objects** (left out of the tables below):");
+            for f in &self.failed {
+                let _ = writeln!(s, "- {f}");
+            }
+            s.push('\n');
+        }
+        if !self.pending.is_empty() {
+            paragraph(&mut s, &format!("**Not finished** (resume with `pipeline run --resume`): {}", self.pending.join(", ")));
+        }
+        if self.validated {
+            paragraph(&mut s, "## Simulated success rate per object density ρ (kg/m³)");
+            paragraph(&mut s, &prose(text::SUCCESS));
+            s.push_str(&self.paper_table());
+            s.push_str(&self.protocols_table());
+            self.object_success_table(&mut s);
+            self.gate_tables(&mut s);
+            self.per_test_table(&mut s);
+            self.failure_table(&mut s);
+            s.push_str(&self.views_table());
+            s.push_str(&self.quality_table());
+        }
+        self.energy_table(&mut s);
+        self.per_object_tables(&mut s);
+        s
+    }
+
+    fn object_success_table(&self, s: &mut String) {
+        heading(s, "Object success rate (objects with at least one successful grasp)");
+        row(s, &["method", &self.density_headers().join(" | ")]);
+        rule(s, self.densities.len());
+        for v in &self.variants {
+            let cells: Vec<String> = v.object_success.iter().map(Rate::cell).collect();
+            row(s, &[&v.key, &cells.join(" | ")]);
+        }
+    }
+
+    /// The hand–object and the hand–hand penetration gates.
+    fn gate_tables(&self, s: &mut String) {
+        heading(s, "Success with a penetration-depth gate");
+        paragraph(s, &self.prose_with_densities(text::GATE));
+        self.gate_table(s, |v| &v.gates);
+        heading(s, "Success with a hand–hand penetration gate");
+        paragraph(s, &format!("{} {}", self.prose_with_densities(text::HAND_GATE), self.hand_gate_note));
+        self.gate_table(s, |v| &v.hand_gates);
+    }
+
+    fn gate_table(&self, s: &mut String, gates: impl Fn(&VariantSummary) -> &[GateRow]) {
+        let Some(first) = self.variants.first() else { return };
+        let heads: Vec<String> = gates(first).iter().map(|g| format!("≤ {} mm", g.threshold * 1000.0)).collect();
+        row(s, &["method", &heads.join(" | ")]);
+        rule(s, heads.len());
+        for v in &self.variants {
+            let cells: Vec<String> = gates(v).iter().map(|g| per_density(&g.success, Rate::short)).collect();
+            row(s, &[&v.key, &cells.join(" | ")]);
+        }
+    }
+
+    fn per_test_table(&self, s: &mut String) {
+        heading(s, "Pass rate per hold test, and DexGraspNet's E_pen filter");
+        paragraph(s, &self.prose_with_densities(text::PER_TEST));
+        let Some(first) = self.variants.iter().find(|v| !v.per_test.is_empty()) else { return };
+        let heads: Vec<String> = first.per_test.iter().map(|t| format!("`{}`", t.0)).collect();
+        row(s, &["method", &heads.join(" | "), "success, E_pen < 0.001"]);
+        rule(s, heads.len() + 1);
+        for v in &self.variants {
+            let cells: Vec<String> = v.per_test.iter().map(|t| per_density(&t.1, Rate::short)).collect();
+            let filtered =
+                per_density(&v.epen_filtered, |r| if r.total == 0 { "–".into() } else { format!("{:.1} ({}/{})", r.pct(), r.count, r.total) });
+            row(s, &[&v.key, &cells.join(" | "), &filtered]);
+        }
+    }
+
+    fn failure_table(&self, s: &mut String) {
+        heading(s, "Failure patterns");
+        paragraph(s, &self.prose_with_densities(text::FAILURES));
+        row(s, &["method", &FailurePattern::NAMES.join(" | "), "partial (failed, some tests held)"]);
+        rule(s, FailurePattern::NAMES.len() + 1);
+        for v in &self.variants {
+            let cells: Vec<String> = FailurePattern::NAMES
+                .iter()
+                .map(|p| v.failures.iter().map(|f| f.get(*p).copied().unwrap_or(0).to_string()).collect::<Vec<_>>().join(" / "))
+                .collect();
+            let partial = per_density(&v.partial, |r| r.count.to_string());
+            row(s, &[&v.key, &cells.join(" | "), &partial]);
+        }
+    }
+
+    fn energy_table(&self, s: &mut String) {
+        heading(s, "Energy and the simulator");
+        paragraph(s, &prose(text::ENERGY));
+        // SpringGrasp's terms only where some variant used them (0 otherwise).
+        let used = |t: &str| self.variants.iter().any(|v| v.mean_energy.get(t).is_some_and(|m| *m != 0.0));
+        let all_terms = ["dis", "fc", "pen", "spen", "bimpen", "sep", "uncer", "spring", "total"];
+        let terms: Vec<&str> = all_terms.into_iter().filter(|t| !matches!(*t, "uncer" | "spring") || used(t)).collect();
+        let energy_heads = terms.iter().map(|t| format!("E_{t}")).collect::<Vec<_>>().join(" | ");
+        let sim_heads = self.density_headers().iter().map(|h| format!("simulated {h}")).collect::<Vec<_>>().join(" | ");
+        row(s, &["method", &energy_heads, "estimated", &sim_heads]);
+        rule(s, terms.len() + 1 + self.densities.len());
+        for v in &self.variants {
+            let e: Vec<String> = terms.iter().map(|t| format!("{:.4}", v.mean_energy.get(*t).copied().unwrap_or(0.0))).collect();
+            let sim: Vec<String> = v.success.iter().map(|r| format!("{:.1} %", r.pct())).collect();
+            row(s, &[&v.key, &e.join(" | "), &format!("{:.1} %", v.estimated.pct()), &sim.join(" | ")]);
+        }
+    }
+
+    fn per_object_tables(&self, s: &mut String) {
+        heading(s, "Per object");
+        for v in &self.variants {
+            let _ = writeln!(s, "### {} ({})\n", v.label, v.key);
+            row(s, &["object", "grasps", "estimated", &self.density_headers().join(" | ")]);
+            rule(s, 2 + self.densities.len());
+            for o in &v.objects {
+                if o.status != "ok" {
+                    let _ = writeln!(s, "| {} | {} | | |", o.object, o.status.replace('|', "/"));
+                    continue;
+                }
+                let cells: Vec<String> = o.success.iter().map(Rate::cell).collect();
+                row(s, &[&o.object, &o.grasps.to_string(), &format!("{:.1} %", o.estimated.pct()), &cells.join(" | ")]);
+            }
+            s.push('\n');
+        }
+    }
+}

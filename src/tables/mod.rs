@@ -1,0 +1,199 @@
+//! The tables of a run, built from its stored per-grasp results only (so `pipeline report`
+//! rebuilds them byte for byte): success per variant × density (the BimanGrasp paper's
+//! table), per object, per penetration-depth gate, failure patterns, the simulator's
+//! grasp quality (convex force closure) against its outcome, and the energy next to the
+//! simulator. Wall-clock figures are left out, so the same seed gives the same tables.
+//!
+//! One file per thing produced: this one holds the [`Summary`] types (what `summary.json`
+//! serialises) and the schema; [`summarise`](mod@summarise) reads a run folder and
+//! counts; `markdown` writes `summary.md` (and the tables the terminal and the report page
+//! show); `csv_json` writes `summary.csv` and `summary.json`.
+//!
+//! `summary.json` is [`Summary`] serialised (schema version [`SCHEMA`]; 2 added `key`,
+//! `seen`, `partial` and the views table; 3 added `quality` per variant and density and
+//! `quality_settings`, both defaulted so schema-2 files still load); `summary.csv` is
+//! the same numbers in long form, one row per figure (see [`Summary::to_csv`]).
+use std::collections::BTreeMap;
+
+use serde::{Deserialize, Serialize};
+
+use crate::energy::Variant;
+
+mod csv_json;
+mod markdown;
+pub mod summarise;
+
+pub use summarise::{read_run, summarise, CellData, VariantData};
+
+/// Version of the `summary.json` layout.
+pub const SCHEMA: u32 = 3;
+
+
+/// A count out of a total.
+#[derive(Debug, Clone, Copy, Default, PartialEq, Serialize, Deserialize)]
+pub struct Rate {
+    pub count: usize,
+    pub total: usize,
+}
+
+impl Rate {
+    /// Percent (0 when the total is 0).
+    pub fn pct(&self) -> f64 {
+        if self.total == 0 {
+            0.0
+        } else {
+            100.0 * self.count as f64 / self.total as f64
+        }
+    }
+
+}
+
+
+/// One object of one variant.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct ObjectRow {
+    pub object: String,
+    /// `ok`, or `failed: <reason>`.
+    pub status: String,
+    pub grasps: usize,
+    /// Simulated success per density (empty without validation).
+    pub success: Vec<Rate>,
+    /// Energy-estimated success.
+    pub estimated: Rate,
+}
+
+/// Success among all grasps when a grasp must also have its hand–object penetration at
+/// the grasp pose at most `threshold` metres.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct GateRow {
+    pub threshold: f64,
+    /// Per density.
+    pub success: Vec<Rate>,
+}
+
+/// Mean and median of some grasps' metric values (None when there are none).
+#[derive(Debug, Clone, Copy, Default, PartialEq, Serialize, Deserialize)]
+pub struct Spread {
+    pub count: usize,
+    pub mean: Option<f64>,
+    pub median: Option<f64>,
+}
+
+
+
+/// Does the simulator's grasp quality predict its outcome? The convex force-closure metric
+/// E_fc of every grasp at one density (from MuJoCo's contacts after the squeeze, see
+/// `validate::ConvexFcOutcome`), split by the outcome and by the metric's median.
+#[derive(Debug, Clone, Default, PartialEq, Serialize, Deserialize)]
+pub struct QualityRow {
+    /// Grasps with a value.
+    pub measured: usize,
+    /// Grasps whose outcome holds no record of the metric: validated before it existed,
+    /// or with `convex_fc.enabled` off.
+    pub not_recorded: usize,
+    /// Grasps with a record but no value, by reason ([`FcMissing::NAMES`]).
+    pub missing: BTreeMap<String, usize>,
+    /// E_fc of the measured grasps that held at this density.
+    pub held: Spread,
+    /// E_fc of the measured grasps that failed.
+    pub failed: Spread,
+    /// The median E_fc of all measured grasps: the split of `lower` and `upper`.
+    pub median: Option<f64>,
+    /// Success among the measured grasps with E_fc at most the median. Grasps in force
+    /// closure all score 0, so ties at the median all fall here.
+    pub lower: Rate,
+    /// Success among the measured grasps with E_fc above the median.
+    pub upper: Rate,
+}
+
+
+
+/// Everything about one variant.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct VariantSummary {
+    pub variant: String,
+    /// `variant` under the condition: `baseline`, or `baseline-3views` when planned on 3
+    /// observed views (the run folder's name).
+    pub key: String,
+    /// What the planner saw: `full mesh`, `1 view`, `2 views`, ...
+    pub seen: String,
+    /// The row name of the paper's table.
+    pub label: String,
+    /// Grasps of the objects that finished.
+    pub grasps: usize,
+    /// Simulated success per density over all grasps (empty without validation).
+    pub success: Vec<Rate>,
+    /// Objects with at least one successful grasp, per density.
+    pub object_success: Vec<Rate>,
+    pub objects: Vec<ObjectRow>,
+    pub gates: Vec<GateRow>,
+    /// Success among all grasps when a grasp must also have the deeper of its self and
+    /// inter-hand penetrations at the grasp pose at most `threshold` metres (absent from
+    /// files written before the hand–hand gates).
+    #[serde(default)]
+    pub hand_gates: Vec<GateRow>,
+    /// Pass rate of each hold test over the simulated and gated grasps alike (a gated grasp
+    /// passes no test), per test name in the protocol's order, per density.
+    #[serde(default)]
+    pub per_test: Vec<(String, Vec<Rate>)>,
+    /// Success among the grasps with E_pen < 0.001 (DexGraspNet's filter), per density.
+    #[serde(default)]
+    pub epen_filtered: Vec<Rate>,
+    /// Failure pattern → count, per density.
+    pub failures: Vec<BTreeMap<String, usize>>,
+    /// Failed grasps that still passed some of the hold tests, per density.
+    pub partial: Vec<Rate>,
+    /// The convex force-closure metric against the outcome, per density (empty without
+    /// validation; absent from schema-2 files).
+    #[serde(default)]
+    pub quality: Vec<QualityRow>,
+    /// Mean of each energy term over the grasps (names of [`EnergyBreakdown::NAMES`]).
+    pub mean_energy: BTreeMap<String, f64>,
+    /// Energy-estimated success over the grasps.
+    pub estimated: Rate,
+}
+
+/// The tables of one run.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct Summary {
+    pub schema: u32,
+    pub program: String,
+    /// The settings in one line (objects, batch, iterations, seed, protocol).
+    pub settings: String,
+    pub densities: Vec<f64>,
+    pub validated: bool,
+    /// How the grasp-quality metric was computed (F_min, μ, contact cap), one line.
+    #[serde(default)]
+    pub quality_settings: String,
+    /// Whether the validation gated self and inter-hand penetration, one line.
+    #[serde(default)]
+    pub hand_gate_note: String,
+    /// The protocol of these tables (absent from files written before several protocols).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub protocol: Option<String>,
+    /// The same run's tables under each further protocol (`pipeline run --protocol a,b`),
+    /// in the order asked for; empty for a run of one protocol.
+    #[serde(default, skip_serializing_if = "Vec::is_empty")]
+    pub protocols: Vec<Summary>,
+    pub variants: Vec<VariantSummary>,
+    /// Objects that failed, with the reason (`variant/object: reason`).
+    pub failed: Vec<String>,
+    /// Objects not finished yet (an interrupted run).
+    pub pending: Vec<String>,
+}
+
+/// The paper's row names for the variants.
+pub fn paper_label(v: Variant) -> &'static str {
+    match v {
+        Variant::Baseline => "Both Hands (optimisation, baseline energy)",
+        Variant::Sep => "Both Hands + contact separation",
+        Variant::Gravity => "Both Hands + gravity support + vertical stability",
+        Variant::All => "Both Hands + all new terms",
+        Variant::Left => "Left Hand Only",
+        Variant::Right => "Right Hand Only",
+        Variant::Uni2bim => "Uni2Bim",
+        Variant::Convex => "Both Hands + convex force closure (SpringGrasp)",
+        Variant::Spring => "Both Hands + spring equilibrium E_sp (SpringGrasp)",
+        Variant::Uncer => "Both Hands + shape uncertainty E_uncer (SpringGrasp)",
+    }
+}

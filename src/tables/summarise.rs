@@ -1,0 +1,334 @@
+//! Counting: a run folder's stored results read back ([`read_run`]) and summarised into
+//! the tables' figures ([`summarise`]), per variant, object, density, gate and test, in
+//! object then grasp order so every sum is reproducible.
+use std::collections::BTreeMap;
+
+use super::{paper_label, GateRow, ObjectRow, QualityRow, Rate, Spread, Summary, VariantSummary, SCHEMA};
+use crate::energy::{EnergyBreakdown, Variant};
+use crate::estimate::{Estimate, EstimateThresholds};
+use crate::experiment::{CellState, RunDir, RunSpec, Seen};
+use crate::optimize::OptimizeResult;
+use crate::validate::{ObjectValidation, ValidationConfig};
+
+impl Spread {
+    /// Of `values`, sorted in place (the median needs them in order).
+    pub(super) fn of(values: &mut [f64]) -> Self {
+        values.sort_by(f64::total_cmp);
+        Spread { count: values.len(), mean: mean(values), median: median(values) }
+    }
+
+}
+
+
+fn mean(values: &[f64]) -> Option<f64> {
+    (!values.is_empty()).then(|| values.iter().sum::<f64>() / values.len() as f64)
+}
+
+/// The median of sorted `values`: the middle one, or the mean of the two middle ones.
+fn median(sorted: &[f64]) -> Option<f64> {
+    let n = sorted.len();
+    match n {
+        0 => None,
+        _ if n % 2 == 1 => Some(sorted[n / 2]),
+        _ => Some(0.5 * (sorted[n / 2 - 1] + sorted[n / 2])),
+    }
+}
+
+impl QualityRow {
+    /// From (E_fc, held) of the measured grasps, in a fixed order.
+    fn of(values: &[(f64, bool)], not_recorded: usize, missing: BTreeMap<String, usize>) -> Self {
+        let pick = |held: bool| -> Vec<f64> { values.iter().filter(|v| v.1 == held).map(|v| v.0).collect() };
+        let mut all: Vec<f64> = values.iter().map(|v| v.0).collect();
+        all.sort_by(f64::total_cmp);
+        let median = median(&all);
+        let (mut lower, mut upper) = (Rate::default(), Rate::default());
+        if let Some(m) = median {
+            for &(v, held) in values {
+                let r = if v <= m { &mut lower } else { &mut upper };
+                r.total += 1;
+                r.count += held as usize;
+            }
+        }
+        QualityRow {
+            measured: values.len(),
+            not_recorded,
+            missing,
+            held: Spread::of(&mut pick(true)),
+            failed: Spread::of(&mut pick(false)),
+            median,
+            lower,
+            upper,
+        }
+    }
+}
+
+
+/// One object's stored results (grasps, validation if any) or why it failed.
+pub type CellData = Result<(OptimizeResult, Option<ObjectValidation>), String>;
+
+/// One variant's results under one condition, as read from disk: per object, the results
+/// or the failure.
+pub struct VariantData {
+    pub variant: Variant,
+    pub seen: Seen,
+    pub objects: Vec<(String, CellData)>,
+    /// Per further protocol of the run (`RunSpec::more_validations`), per object of
+    /// `objects`: that protocol's validation, if on disk.
+    pub more: Vec<Vec<Option<ObjectValidation>>>,
+}
+
+/// Reads every finished cell of a run. Unfinished cells are listed as pending.
+pub fn read_run(dir: &RunDir) -> anyhow::Result<(RunSpec, Vec<VariantData>, Vec<String>)> {
+    let spec = dir.read_spec()?;
+    let mut data = Vec::new();
+    let mut pending = Vec::new();
+    for seen in spec.conditions() {
+        for &variant in &spec.variants {
+            let key = seen.key(variant);
+            let mut objects = Vec::new();
+            for o in &spec.objects {
+                match dir.state_of(&spec, &key, &o.name) {
+                    CellState::Pending => pending.push(format!("{key}/{}", o.name)),
+                    CellState::Optimized if spec.validate => pending.push(format!("{key}/{}", o.name)),
+                    CellState::Failed(msg) => objects.push((o.name.clone(), Err(msg))),
+                    CellState::Optimized | CellState::Validated => objects.push((o.name.clone(), Ok(dir.read_cell(&key, &o.name)?))),
+                }
+            }
+            let mut more = Vec::with_capacity(spec.more_validations.len());
+            for (k, config) in spec.more_validations.iter().enumerate() {
+                let mut per_object = Vec::with_capacity(objects.len());
+                for (name, cell) in &objects {
+                    per_object.push(if cell.is_ok() { dir.read_validation(&key, name, k + 1, config)? } else { None });
+                }
+                more.push(per_object);
+            }
+            data.push(VariantData { variant, seen, objects, more });
+        }
+    }
+    Ok((spec, data, pending))
+}
+
+/// Builds the tables: the run's first protocol, and each further one in `protocols`.
+pub fn summarise(spec: &RunSpec, data: &[VariantData], pending: Vec<String>) -> Summary {
+    let mut summary = summarise_one(spec, data, pending.clone());
+    for (k, config) in spec.more_validations.iter().enumerate() {
+        let other = RunSpec { validation: config.clone(), more_validations: Vec::new(), ..spec.clone() };
+        let other_data: Vec<VariantData> = data
+            .iter()
+            .map(|vd| VariantData {
+                variant: vd.variant,
+                seen: vd.seen,
+                objects: vd
+                    .objects
+                    .iter()
+                    .zip(&vd.more[k])
+                    .map(|((name, cell), v)| (name.clone(), cell.as_ref().map(|(opt, _)| (opt.clone(), v.clone())).map_err(|e| e.clone())))
+                    .collect(),
+                more: Vec::new(),
+            })
+            .collect();
+        summary.protocols.push(summarise_one(&other, &other_data, pending.clone()));
+    }
+    summary
+}
+
+/// The tables of one protocol.
+fn summarise_one(spec: &RunSpec, data: &[VariantData], pending: Vec<String>) -> Summary {
+    let nd = spec.densities.len();
+    let thresholds = &spec.validation.penetration.thresholds;
+    let hand_thresholds = &spec.validation.penetration.hand_thresholds;
+    let est_t = EstimateThresholds::default();
+    let mut failed = Vec::new();
+    let mut variants = Vec::new();
+    // The friction coefficients the metric's values were computed with.
+    let mut fc_mu: Vec<f64> = Vec::new();
+    for vd in data {
+        let label = match vd.seen {
+            Seen::Full => paper_label(vd.variant).to_string(),
+            seen => format!("{}, planned on {}", paper_label(vd.variant), seen.label()),
+        };
+        let mut s = VariantSummary {
+            variant: vd.variant.to_string(),
+            key: vd.seen.key(vd.variant),
+            seen: vd.seen.label(),
+            label,
+            grasps: 0,
+            success: vec![Rate::default(); if spec.validate { nd } else { 0 }],
+            object_success: vec![Rate::default(); if spec.validate { nd } else { 0 }],
+            objects: Vec::new(),
+            gates: thresholds.iter().map(|&t| GateRow { threshold: t, success: vec![Rate::default(); if spec.validate { nd } else { 0 }] }).collect(),
+            hand_gates: hand_thresholds.iter().map(|&t| GateRow { threshold: t, success: vec![Rate::default(); if spec.validate { nd } else { 0 }] }).collect(),
+            per_test: Vec::new(),
+            epen_filtered: vec![Rate::default(); if spec.validate { nd } else { 0 }],
+            failures: vec![BTreeMap::new(); if spec.validate { nd } else { 0 }],
+            partial: vec![Rate::default(); if spec.validate { nd } else { 0 }],
+            quality: Vec::new(),
+            mean_energy: BTreeMap::new(),
+            estimated: Rate::default(),
+        };
+        let mut energy_sum = [0.0; EnergyBreakdown::NAMES.len()];
+        // Per density: (E_fc, held) of the measured grasps, the unrecorded count, and the
+        // missing values by reason; in object then grasp order, so the sums are reproducible.
+        let mut fc_values: Vec<Vec<(f64, bool)>> = vec![Vec::new(); nd];
+        let mut fc_unrecorded = vec![0usize; nd];
+        let mut fc_missing: Vec<BTreeMap<String, usize>> = vec![BTreeMap::new(); nd];
+        for (name, cell) in &vd.objects {
+            let (opt, val) = match cell {
+                Ok(c) => c,
+                Err(msg) => {
+                    failed.push(format!("{}/{name}: {msg}", vd.seen.key(vd.variant)));
+                    s.objects.push(ObjectRow { object: name.clone(), status: format!("failed: {msg}"), grasps: 0, success: Vec::new(), estimated: Rate::default() });
+                    continue;
+                }
+            };
+            let est = Estimate::of(opt.grasps.iter().map(|g| &g.energy), &est_t);
+            let estimated = Rate { count: est.success, total: est.grasps };
+            s.estimated.count += estimated.count;
+            s.estimated.total += estimated.total;
+            s.grasps += opt.grasps.len();
+            for g in &opt.grasps {
+                for (acc, v) in energy_sum.iter_mut().zip(g.energy.values()) {
+                    *acc += v;
+                }
+            }
+            let mut success = Vec::new();
+            if let Some(v) = val {
+                for k in 0..nd.min(v.densities.len()) {
+                    let ok = v.grasps.iter().filter(|g| g.densities[k].success).count();
+                    let r = Rate { count: ok, total: v.grasps.len() };
+                    success.push(r);
+                    s.success[k].count += ok;
+                    s.success[k].total += r.total;
+                    s.object_success[k].total += 1;
+                    s.object_success[k].count += (ok > 0) as usize;
+                    for (gate, &t) in s.gates.iter_mut().zip(thresholds) {
+                        gate.success[k].total += v.grasps.len();
+                        gate.success[k].count +=
+                            v.grasps.iter().filter(|g| g.densities[k].success && g.penetration.hand_object <= t).count();
+                    }
+                    for (gate, &t) in s.hand_gates.iter_mut().zip(hand_thresholds) {
+                        gate.success[k].total += v.grasps.len();
+                        gate.success[k].count += v
+                            .grasps
+                            .iter()
+                            .filter(|g| g.densities[k].success && g.penetration.self_collision.max(g.penetration.inter_hand) <= t)
+                            .count();
+                    }
+                    for (i, name) in v.tests.iter().enumerate() {
+                        if s.per_test.len() <= i {
+                            s.per_test.push((name.clone(), vec![Rate::default(); nd]));
+                        }
+                        let r = &mut s.per_test[i].1[k];
+                        r.total += v.grasps.len();
+                        r.count += v.grasps.iter().filter(|g| g.densities[k].tests.iter().any(|t| t.test == *name && t.passed)).count();
+                    }
+                    for g in &v.grasps {
+                        if let Some(rec) = opt.grasps.iter().find(|r| r.index == g.index) {
+                            if rec.energy.pen < 0.001 {
+                                s.epen_filtered[k].total += 1;
+                                s.epen_filtered[k].count += g.densities[k].success as usize;
+                            }
+                        }
+                    }
+                    for g in &v.grasps {
+                        let d = &g.densities[k];
+                        if let Some(f) = &d.failure {
+                            *s.failures[k].entry(f.name().to_string()).or_default() += 1;
+                        }
+                        s.partial[k].total += 1;
+                        s.partial[k].count += (!d.success && d.tests.iter().any(|t| t.passed)) as usize;
+                        match &d.convex_fc {
+                            None => fc_unrecorded[k] += 1,
+                            Some(fc) => match (fc.value, &fc.missing) {
+                                (Some(v), _) => {
+                                    fc_values[k].push((v, d.success));
+                                    fc_mu.push(fc.mu);
+                                }
+                                (None, Some(m)) => *fc_missing[k].entry(m.name().to_string()).or_default() += 1,
+                                (None, None) => fc_unrecorded[k] += 1,
+                            },
+                        }
+                    }
+                }
+            }
+            s.objects.push(ObjectRow { object: name.clone(), status: "ok".into(), grasps: opt.grasps.len(), success, estimated });
+        }
+        if spec.validate {
+            s.quality = (0..nd).map(|k| QualityRow::of(&fc_values[k], fc_unrecorded[k], std::mem::take(&mut fc_missing[k]))).collect();
+        }
+        for (name, sum) in EnergyBreakdown::NAMES.iter().zip(energy_sum) {
+            s.mean_energy.insert(name.to_string(), if s.grasps > 0 { sum / s.grasps as f64 } else { 0.0 });
+        }
+        variants.push(s);
+    }
+    let o = &spec.optimize;
+    let settings = format!(
+        "objects {} ({}), {} grasps × {} iterations per object and variant, seed {}{}",
+        spec.objects_arg,
+        spec.objects.len(),
+        o.batch,
+        o.iters,
+        o.seed,
+        if spec.validate {
+            format!(
+                ", validated with protocol {} (dt {} s, friction {}, {} s holds) at ρ = {} kg/m³",
+                spec.validation.protocol,
+                spec.validation.physics.timestep,
+                spec.validation.physics.friction[0],
+                spec.validation.stages.hold_seconds,
+                spec.densities.iter().map(|d| d.to_string()).collect::<Vec<_>>().join(", ")
+            )
+        } else {
+            ", not validated".into()
+        }
+    );
+    let recorded = quality_recorded(&variants);
+    let quality_settings = match (spec.validate, recorded) {
+        (false, _) => String::new(),
+        (true, false) => "not recorded".into(),
+        (true, true) => {
+            fc_mu.sort_by(f64::total_cmp);
+            fc_mu.dedup();
+            quality_settings(&spec.validation, &fc_mu)
+        }
+    };
+    let pen = &spec.validation.penetration;
+    let mm = |t: Option<f64>| t.map_or("none".to_string(), |t| format!("{} mm", t * 1000.0));
+    let hand_gate_note = match (pen.inter_hand_gate, pen.self_gate) {
+        (None, None) => "This run's validation had no hand–hand gate: such grasps were simulated and could count as held.".to_string(),
+        (i, s) => format!("This run's validation rejected grasps deeper than {} inter-hand or {} self-penetration without simulating them.", mm(i), mm(s)),
+    };
+    Summary {
+        schema: SCHEMA,
+        program: spec.program.clone(),
+        settings,
+        densities: spec.densities.clone(),
+        validated: spec.validate,
+        quality_settings,
+        hand_gate_note,
+        protocol: spec.validate.then(|| spec.validation.protocol.to_string()),
+        protocols: Vec::new(),
+        variants,
+        failed,
+        pending,
+    }
+}
+
+/// Whether any grasp of `variants` has a record of the grasp-quality metric (a value or a
+/// reason for none).
+pub(super) fn quality_recorded(variants: &[VariantSummary]) -> bool {
+    variants.iter().flat_map(|v| &v.quality).any(|q| q.measured > 0 || !q.missing.is_empty())
+}
+
+/// The metric's settings in words, for the tables: F_min and the contact cap from the
+/// run's config, μ as the outcomes recorded it (`mus`, sorted, distinct).
+fn quality_settings(v: &ValidationConfig, mus: &[f64]) -> String {
+    let c = &v.convex_fc;
+    let list = mus.iter().map(|m| m.to_string()).collect::<Vec<_>>().join(", ");
+    let why = match c.mu {
+        Some(_) => "set by convex_fc.mu in the validation config; the simulation keeps its own friction".to_string(),
+        None if v.physics.friction_everywhere => format!("the sliding friction MuJoCo applies at the contacts: {} on every geom", v.physics.friction[0]),
+        None => format!("the sliding friction MuJoCo applies at the contacts: the larger of the hand geoms' 1 and the object's {}", v.physics.friction[0]),
+    };
+    format!("F_min = {} N, μ = {list} ({why}), one contact per hand geom, at most {} contacts", c.f_min, c.max_contacts)
+}
