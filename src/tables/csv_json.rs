@@ -1,7 +1,9 @@
 //! `summary.csv` (the figures in long form) and `summary.json` (the [`Summary`] itself).
-use std::fmt::Write as _;
-
 use super::{Rate, Summary};
+use crate::files::csv_text;
+
+/// The columns of `summary.csv`.
+pub const CSV_HEADER: [&str; 9] = ["section", "variant", "object", "density", "threshold", "metric", "count", "total", "value"];
 use crate::validate::{FailurePattern, FcMissing};
 
 impl Summary {
@@ -19,21 +21,22 @@ impl Summary {
     ///
     /// The further protocols of a run follow, their sections prefixed `<protocol>:`.
     pub fn to_csv(&self) -> String {
-        let mut s = self.to_csv_one("");
+        let mut records = vec![CSV_HEADER.map(String::from).to_vec()];
+        self.csv_records("", &mut records);
         for p in &self.protocols {
             let prefix = format!("{}:", p.protocol.as_deref().unwrap_or("?"));
-            s.push_str(p.to_csv_one(&prefix).split_once('\n').map(|x| x.1).unwrap_or(""));
+            p.csv_records(&prefix, &mut records);
         }
-        s
+        csv_text(records)
     }
 
-    fn to_csv_one(&self, prefix: &str) -> String {
-        let mut s = String::from("section,variant,object,density,threshold,metric,count,total,value\n");
+    /// The rows of one protocol's tables, `prefix` before each section name.
+    fn csv_records(&self, prefix: &str, records: &mut Vec<Vec<String>>) {
         let mut row = |sec: &str, v: &str, o: &str, d: Option<f64>, t: Option<f64>, m: &str, r: Option<Rate>, value: f64| {
             let d = d.map(|x| x.to_string()).unwrap_or_default();
             let t = t.map(|x| x.to_string()).unwrap_or_default();
             let (c, n) = r.map(|r| (r.count.to_string(), r.total.to_string())).unwrap_or_default();
-            let _ = writeln!(s, "{prefix}{sec},{v},{o},{d},{t},{m},{c},{n},{value:.6}");
+            records.push(vec![format!("{prefix}{sec}"), v.into(), o.into(), d, t, m.into(), c, n, format!("{value:.6}")]);
         };
         for v in &self.variants {
             for (k, r) in v.partial.iter().enumerate() {
@@ -102,7 +105,6 @@ impl Summary {
             }
             row("estimated", &v.key, "*", None, None, "estimated_pct", Some(v.estimated), v.estimated.pct());
         }
-        s
     }
 
     /// `summary.json`: the summary itself, pretty-printed, with a final line break.

@@ -23,6 +23,7 @@ mod csv_json;
 mod markdown;
 pub mod summarise;
 
+pub use csv_json::CSV_HEADER;
 pub use summarise::{read_run, summarise, CellData, VariantData};
 
 /// Version of the `summary.json` layout.
@@ -197,3 +198,6 @@ pub fn paper_label(v: Variant) -> &'static str {
         Variant::Uncer => "Both Hands + shape uncertainty E_uncer (SpringGrasp)",
     }
 }
+
+#[cfg(test)]
+mod tests;

@@ -234,17 +234,17 @@ pub const TESTS_CSV_HEADER: &str = "object,grasp,density,test,passed,displacemen
 /// The columns after `grasp_success` are per grasp × density (or per grasp), repeated on
 /// each of its tests' rows: the failure pattern, the penetration depths and the convex
 /// force-closure metric (`convex_fc`, empty when missing; `convex_fc_missing` then names
-/// the reason, or `not_recorded` when the metric was off).
+/// the reason, or `not_recorded` when the metric was off). Written with the csv crate, so
+/// an object named `a,b` or with a quote is one quoted field.
 pub fn tests_csv(object: &str, outcomes: &[GraspOutcome], with_header: bool) -> String {
-    use std::fmt::Write as _;
-    let mut s = String::new();
+    let mut records: Vec<Vec<String>> = Vec::new();
     if with_header {
-        s.push_str(TESTS_CSV_HEADER);
-        s.push('\n');
+        records.push(TESTS_CSV_HEADER.split(',').map(String::from).collect());
     }
     for g in outcomes {
         let p = &g.penetration;
         for d in &g.densities {
+            // Failure labels and instability notes stay one plain field (`;` for `,`), as before.
             let failure = d.failure.as_ref().map(|f| f.label()).unwrap_or_default().replace(',', ";");
             let (fc, fc_missing) = match &d.convex_fc {
                 Some(ConvexFcOutcome { value: Some(v), .. }) => (format!("{v:.6}"), ""),
@@ -252,27 +252,80 @@ pub fn tests_csv(object: &str, outcomes: &[GraspOutcome], with_header: bool) -> 
                 Some(_) => (String::new(), ""),
                 None => (String::new(), "not_recorded"),
             };
-            let tail = format!("{},{},{:.6},{:.6},{:.6},{fc},{fc_missing}", d.success, failure, p.hand_object, p.self_collision, p.inter_hand);
+            let tail = [
+                d.success.to_string(),
+                failure,
+                format!("{:.6}", p.hand_object),
+                format!("{:.6}", p.self_collision),
+                format!("{:.6}", p.inter_hand),
+                fc,
+                fc_missing.to_string(),
+            ];
+            let head = [object.to_string(), g.index.to_string(), d.density.to_string()];
             if d.tests.is_empty() {
-                let _ = writeln!(s, "{object},{},{},-,false,,,,,,,{tail}", g.index, d.density);
+                let untested = ["-", "false", "", "", "", "", "", ""].map(String::from);
+                records.push(head.iter().cloned().chain(untested).chain(tail.iter().cloned()).collect());
             }
             for t in &d.tests {
-                let _ = writeln!(
-                    s,
-                    "{object},{},{},{},{},{:.6},{:.3},{},{:.3},{},{},{tail}",
-                    g.index,
-                    d.density,
-                    t.test,
-                    t.passed,
-                    t.displacement,
-                    t.rotation_deg,
-                    t.contacts,
-                    t.seconds,
-                    t.stopped_early,
+                let test = [
+                    t.test.clone(),
+                    t.passed.to_string(),
+                    format!("{:.6}", t.displacement),
+                    format!("{:.3}", t.rotation_deg),
+                    t.contacts.to_string(),
+                    format!("{:.3}", t.seconds),
+                    t.stopped_early.to_string(),
                     t.unstable.as_deref().unwrap_or("").replace(',', ";"),
-                );
+                ];
+                records.push(head.iter().cloned().chain(test).chain(tail.iter().cloned()).collect());
             }
         }
     }
-    s
+    crate::files::csv_text(records)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn outcome() -> GraspOutcome {
+        let test = TestOutcome {
+            test: "+x".into(),
+            passed: false,
+            displacement: 0.07,
+            rotation_deg: 3.0,
+            contacts: 2,
+            seconds: 2.0,
+            stopped_early: true,
+            unstable: Some("nan, qacc".into()),
+        };
+        let density = DensityOutcome {
+            density: 500.0,
+            mass: 0.5,
+            success: false,
+            failure: Some(FailurePattern::Slipped("+x, -z".into())),
+            stage_displacement: 0.0,
+            stage_contacts: 3,
+            tests: vec![test],
+            convex_fc: None,
+        };
+        GraspOutcome { index: 4, penetration: PenetrationDepths::default(), gated: false, gate: None, densities: vec![density] }
+    }
+
+    #[test]
+    fn tests_csv_quotes_an_object_name_with_a_comma_or_a_quote_and_reads_back() {
+        let plain = tests_csv("box", &[outcome()], true);
+        let expected_row = "box,4,500,+x,false,0.070000,3.000,2,2.000,true,nan; qacc,false,slipped:+x; -z,0.000000,0.000000,0.000000,,not_recorded";
+        assert_eq!(plain, format!("{TESTS_CSV_HEADER}\n{expected_row}\n"), "an ordinary name is written as before");
+        for name in ["a,b", "say \"cheese\"", "two\nlines"] {
+            let text = tests_csv(name, &[outcome()], true);
+            assert!(text.contains(&format!("\"{}\",4,", name.replace('"', "\"\""))), "{name} is one quoted field:\n{text}");
+            let mut reader = csv::Reader::from_reader(text.as_bytes());
+            let rows: Vec<csv::StringRecord> = reader.records().map(Result::unwrap).collect();
+            assert_eq!(rows.len(), 1);
+            assert_eq!(rows[0].len(), TESTS_CSV_HEADER.split(',').count(), "as many fields as the header");
+            assert_eq!(&rows[0][0], name);
+            assert_eq!(&rows[0][12], "slipped:+x; -z");
+        }
+    }
 }
