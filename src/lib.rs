@@ -26,6 +26,7 @@ pub mod report;
 pub mod run_config;
 pub mod scene;
 pub mod shard;
+pub mod stats;
 pub mod tables;
 pub mod validate;
 pub mod ycb;
