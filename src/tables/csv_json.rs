@@ -17,7 +17,11 @@ impl Summary {
     /// `measured`, `not_recorded` and `missing_<reason>` counts, `held_mean`,
     /// `held_median`, `failed_mean`, `failed_median`, `median` values, only where they
     /// exist, and `lower_success_pct` / `upper_success_pct` with their counts), `energy`
-    /// (metric = term, value = mean), `estimated`.
+    /// (metric = term, value = mean), `estimated`, `versus_baseline` (the comparison with
+    /// the baseline: `difference_pp`, `ci95_low_pp`, `ci95_high_pp`, and where grasps are
+    /// paired `mcnemar_only_variant`, `mcnemar_only_baseline`, `mcnemar_p`; `resolved` 1 or
+    /// 0), `grasps_needed` (`per_variant`, `per_object`, with the baseline's count and
+    /// total). The Wilson intervals are not repeated here: they follow from count and total.
     ///
     /// The further protocols of a run follow, their sections prefixed `<protocol>:`.
     pub fn to_csv(&self) -> String {
@@ -104,6 +108,23 @@ impl Summary {
                 row("energy", &v.key, "*", None, None, t, None, *m);
             }
             row("estimated", &v.key, "*", None, None, "estimated_pct", Some(v.estimated), v.estimated.pct());
+            for c in &v.versus_baseline {
+                let d = Some(c.density);
+                row("versus_baseline", &v.key, "*", d, None, "difference_pp", None, c.difference_pp);
+                row("versus_baseline", &v.key, "*", d, None, "ci95_low_pp", None, c.ci95_pp[0]);
+                row("versus_baseline", &v.key, "*", d, None, "ci95_high_pp", None, c.ci95_pp[1]);
+                if let Some(m) = c.mcnemar {
+                    row("versus_baseline", &v.key, "*", d, None, "mcnemar_only_variant", None, m.only_variant as f64);
+                    row("versus_baseline", &v.key, "*", d, None, "mcnemar_only_baseline", None, m.only_baseline as f64);
+                    row("versus_baseline", &v.key, "*", d, None, "mcnemar_p", None, m.p);
+                }
+                row("versus_baseline", &v.key, "*", d, None, "resolved", None, c.resolved as u8 as f64);
+            }
+        }
+        for n in &self.grasps_needed {
+            let d = Some(n.density);
+            row("grasps_needed", "baseline", "*", d, None, "per_variant", Some(n.baseline), n.per_variant as f64);
+            row("grasps_needed", "baseline", "*", d, None, "per_object", Some(n.baseline), n.per_object as f64);
         }
     }
 

@@ -3,26 +3,39 @@ use std::fmt::Write as _;
 
 use super::summarise::quality_recorded;
 use super::{GateRow, Rate, Spread, Summary, VariantSummary};
+use crate::stats::{BOOTSTRAP_RESAMPLES, BOOTSTRAP_SEED};
 use crate::validate::{FailurePattern, FcMissing};
 
 impl Rate {
-    /// `12.5 % (10/80)`, or `–` for no grasps.
+    /// `20.0 % (16/80) [12.7, 30.0]` (the 95 % Wilson interval in brackets), or `–` for no
+    /// grasps.
     pub(super) fn cell(&self) -> String {
-        if self.total == 0 {
-            "–".into()
-        } else {
-            format!("{:.1} % ({}/{})", self.pct(), self.count, self.total)
+        match self.ci95() {
+            None => "–".into(),
+            Some(ci) => format!("{:.1} % ({}/{}) {}", self.pct(), self.count, self.total, interval(ci)),
         }
     }
 
-    /// `12.5`, or `–` for no grasps.
+    /// `20.0 [12.7, 30.0]`, or `–` for no grasps.
     pub(super) fn short(&self) -> String {
-        if self.total == 0 {
-            "–".into()
-        } else {
-            format!("{:.1}", self.pct())
+        match self.ci95() {
+            None => "–".into(),
+            Some(ci) => format!("{:.1} {}", self.pct(), interval(ci)),
         }
     }
+
+    /// `20.0 % [12.7, 30.0]`, or `–` for no grasps.
+    fn percent(&self) -> String {
+        match self.ci95() {
+            None => "–".into(),
+            Some(ci) => format!("{:.1} % {}", self.pct(), interval(ci)),
+        }
+    }
+}
+
+/// `[12.7, 30.0]`.
+fn interval((lo, hi): (f64, f64)) -> String {
+    format!("[{lo:.1}, {hi:.1}]")
 }
 
 impl Spread {
@@ -39,7 +52,29 @@ mod text {
     pub const SUCCESS: &[&str] = &[
         "A grasp succeeds at ρ when, in every hold test, the object stays within the",
         "displacement and rotation limits and still touches a hand.",
-        "Percent of all grasps (successes/grasps).",
+        "Percent of all grasps (successes/grasps) [95 % Wilson score interval];",
+        "every rate below carries its interval in brackets.",
+    ];
+    pub const VERSUS: &[&str] = &[
+        "Each variant against `baseline` planned on the same view, on the objects both finished.",
+        "The difference is in percentage points, with a 95 % percentile bootstrap interval over objects",
+        "({resamples} resamples of the objects with replacement, each keeping all its grasps under both",
+        "variants, seed {seed}).",
+        "McNemar's exact test (two-sided binomial on the discordant pairs) compares grasps paired by",
+        "seed, object and index, which start from the same initial grasp in every two-hand variant;",
+        "`left`, `right` and `uni2bim` draw their hands from the single-hand streams, so their grasps are",
+        "not paired with the baseline's and the test is skipped (–).",
+        "A difference is resolved when its interval excludes 0 and, where McNemar applies, p < 0.05.",
+    ];
+    pub const NO_BASELINE: &str = "No `baseline` in this run: nothing to compare with.";
+    pub const ONLY_BASELINE: &str = "No variant besides `baseline` on the same view and objects: nothing to compare.";
+    pub const NEEDED: &[&str] = &[
+        "Grasps per variant to resolve a difference of {points} percentage points from this run's baseline",
+        "rate (two-sided test at 5 %, power 80 %), by the normal approximation for two independent",
+        "proportions (Fleiss, no continuity correction; rough for rates near 0 or 100 %), and per object",
+        "over this run's objects.",
+        "It ignores the pairing of grasps (paired grasps whose outcomes agree need fewer) and the",
+        "clustering of grasps in objects (objects that differ need more).",
     ];
     pub const VIEWS: &[&str] = &[
         "Grasps planned on the full mesh or on a GPIS fitted to a partial point cloud from 1–3 views,",
@@ -84,6 +119,15 @@ mod text {
         "Mean energy terms of the optimised grasps (unweighted), the energy-estimated success",
         "(E_dis < 0.01, E_pen < 0.001, E_fc < 0.5) and the simulated success.",
     ];
+}
+
+/// A p-value in a table: three significant decimals, `< 0.001` below.
+fn p_value(p: f64) -> String {
+    if p < 0.001 {
+        "< 0.001".into()
+    } else {
+        format!("{p:.3}")
+    }
 }
 
 /// `pieces` joined with spaces.
@@ -285,6 +329,8 @@ impl Summary {
             paragraph(&mut s, "## Simulated success rate per object density ρ (kg/m³)");
             paragraph(&mut s, &prose(text::SUCCESS));
             s.push_str(&self.paper_table());
+            self.versus_table(&mut s);
+            self.needed_table(&mut s);
             s.push_str(&self.protocols_table());
             self.object_success_table(&mut s);
             self.gate_tables(&mut s);
@@ -296,6 +342,72 @@ impl Summary {
         self.energy_table(&mut s);
         self.per_object_tables(&mut s);
         s
+    }
+
+    /// Each variant against the baseline, per density.
+    fn versus_table(&self, s: &mut String) {
+        heading(s, "Against the baseline");
+        if !self.variants.iter().any(|v| v.variant == "baseline") {
+            paragraph(s, text::NO_BASELINE);
+            return;
+        }
+        if self.variants.iter().all(|v| v.versus_baseline.is_empty()) {
+            paragraph(s, text::ONLY_BASELINE);
+            return;
+        }
+        let intro = prose(text::VERSUS).replace("{resamples}", &BOOTSTRAP_RESAMPLES.to_string()).replace("{seed}", &BOOTSTRAP_SEED.to_string());
+        paragraph(s, &intro);
+        let heads = [
+            "method",
+            "ρ",
+            "objects",
+            "success",
+            "baseline",
+            "difference, pp [95 % bootstrap]",
+            "McNemar: only this / only baseline, p",
+            "resolved?",
+        ];
+        row(s, &heads);
+        rule(s, heads.len() - 1);
+        for v in &self.variants {
+            for c in &v.versus_baseline {
+                let [lo, hi] = c.ci95_pp;
+                let difference = format!("{:+.1} [{lo:+.1}, {hi:+.1}]", c.difference_pp);
+                let mcnemar = c.mcnemar.map_or("–".to_string(), |m| format!("{} / {}, p = {}", m.only_variant, m.only_baseline, p_value(m.p)));
+                let verdict = if c.resolved {
+                    "yes"
+                } else if lo <= 0.0 && hi >= 0.0 {
+                    "no: interval contains 0"
+                } else {
+                    "no: p ≥ 0.05"
+                };
+                let cells = [
+                    format!("{} vs {}", v.key, c.baseline),
+                    c.density.to_string(),
+                    c.objects.to_string(),
+                    c.success.cell(),
+                    c.baseline_success.cell(),
+                    difference,
+                    mcnemar,
+                    verdict.to_string(),
+                ];
+                row(s, &cells.iter().map(String::as_str).collect::<Vec<_>>());
+            }
+        }
+    }
+
+    /// Grasps needed to resolve a 5-point difference.
+    fn needed_table(&self, s: &mut String) {
+        let Some(first) = self.grasps_needed.first() else { return };
+        heading(s, "Grasps needed to resolve a difference");
+        paragraph(s, &prose(text::NEEDED).replace("{points}", &first.difference_pp.to_string()));
+        let per_object = format!("grasps per object ({} objects)", first.objects);
+        row(s, &["ρ", "baseline", "grasps per variant", &per_object, "this run, per object"]);
+        rule(s, 4);
+        for n in &self.grasps_needed {
+            let this_run = format!("{:.0}", n.baseline.total as f64 / n.objects as f64);
+            row(s, &[&n.density.to_string(), &n.baseline.cell(), &n.per_variant.to_string(), &n.per_object.to_string(), &this_run]);
+        }
     }
 
     fn object_success_table(&self, s: &mut String) {
@@ -338,8 +450,10 @@ impl Summary {
         rule(s, heads.len() + 1);
         for v in &self.variants {
             let cells: Vec<String> = v.per_test.iter().map(|t| per_density(&t.1, Rate::short)).collect();
-            let filtered =
-                per_density(&v.epen_filtered, |r| if r.total == 0 { "–".into() } else { format!("{:.1} ({}/{})", r.pct(), r.count, r.total) });
+            let filtered = per_density(&v.epen_filtered, |r| match r.ci95() {
+                None => "–".into(),
+                Some(ci) => format!("{:.1} ({}/{}) {}", r.pct(), r.count, r.total, interval(ci)),
+            });
             row(s, &[&v.key, &cells.join(" | "), &filtered]);
         }
     }
@@ -372,8 +486,8 @@ impl Summary {
         rule(s, terms.len() + 1 + self.densities.len());
         for v in &self.variants {
             let e: Vec<String> = terms.iter().map(|t| format!("{:.4}", v.mean_energy.get(*t).copied().unwrap_or(0.0))).collect();
-            let sim: Vec<String> = v.success.iter().map(|r| format!("{:.1} %", r.pct())).collect();
-            row(s, &[&v.key, &e.join(" | "), &format!("{:.1} %", v.estimated.pct()), &sim.join(" | ")]);
+            let sim: Vec<String> = v.success.iter().map(Rate::percent).collect();
+            row(s, &[&v.key, &e.join(" | "), &v.estimated.percent(), &sim.join(" | ")]);
         }
     }
 
@@ -389,7 +503,7 @@ impl Summary {
                     continue;
                 }
                 let cells: Vec<String> = o.success.iter().map(Rate::cell).collect();
-                row(s, &[&o.object, &o.grasps.to_string(), &format!("{:.1} %", o.estimated.pct()), &cells.join(" | ")]);
+                row(s, &[&o.object, &o.grasps.to_string(), &o.estimated.percent(), &cells.join(" | ")]);
             }
             s.push('\n');
         }

@@ -9,16 +9,23 @@
 //! counts; `markdown` writes `summary.md` (and the tables the terminal and the report page
 //! show); `csv_json` writes `summary.csv` and `summary.json`.
 //!
+//! Every rate carries its 95 % Wilson interval, and every variant its comparison with the
+//! baseline ([`Comparison`]: bootstrap over objects, McNemar on paired grasps), from
+//! [`crate::stats`].
+//!
 //! `summary.json` is [`Summary`] serialised (schema version [`SCHEMA`]; 2 added `key`,
 //! `seen`, `partial` and the views table; 3 added `quality` per variant and density and
-//! `quality_settings`, both defaulted so schema-2 files still load); `summary.csv` is
-//! the same numbers in long form, one row per figure (see [`Summary::to_csv`]).
+//! `quality_settings`; 4 added `ci95_pct` to every rate, `versus_baseline` per variant and
+//! `grasps_needed`; the added fields are defaulted, so schema-2 and -3 files still load);
+//! `summary.csv` is the same numbers in long form, one row per figure (see
+//! [`Summary::to_csv`]).
 use std::collections::BTreeMap;
 
 use serde::{Deserialize, Serialize};
 
 use crate::energy::Variant;
 
+pub mod compare;
 mod csv_json;
 mod markdown;
 pub mod summarise;
@@ -27,14 +34,27 @@ pub use csv_json::CSV_HEADER;
 pub use summarise::{read_run, summarise, CellData, VariantData};
 
 /// Version of the `summary.json` layout.
-pub const SCHEMA: u32 = 3;
+pub const SCHEMA: u32 = 4;
 
-
-/// A count out of a total.
-#[derive(Debug, Clone, Copy, Default, PartialEq, Serialize, Deserialize)]
+/// A count out of a total. In JSON `{count, total, ci95_pct}`, the last its 95 % Wilson
+/// interval in percent (absent for no trials; computed on writing, ignored on reading).
+#[derive(Debug, Clone, Copy, Default, PartialEq, Deserialize)]
 pub struct Rate {
     pub count: usize,
     pub total: usize,
+}
+
+impl Serialize for Rate {
+    fn serialize<S: serde::Serializer>(&self, serializer: S) -> Result<S::Ok, S::Error> {
+        #[derive(Serialize)]
+        struct Written {
+            count: usize,
+            total: usize,
+            #[serde(skip_serializing_if = "Option::is_none")]
+            ci95_pct: Option<[f64; 2]>,
+        }
+        Written { count: self.count, total: self.total, ci95_pct: self.ci95().map(|(lo, hi)| [lo, hi]) }.serialize(serializer)
+    }
 }
 
 impl Rate {
@@ -47,6 +67,10 @@ impl Rate {
         }
     }
 
+    /// The 95 % Wilson score interval in percent (None for no trials).
+    pub fn ci95(&self) -> Option<(f64, f64)> {
+        crate::stats::wilson95_pct(self.count, self.total)
+    }
 }
 
 
@@ -152,6 +176,11 @@ pub struct VariantSummary {
     pub mean_energy: BTreeMap<String, f64>,
     /// Energy-estimated success over the grasps.
     pub estimated: Rate,
+    /// This variant against the baseline planned on the same view, per density (empty for
+    /// the baseline itself, without validation or without a baseline; absent before
+    /// schema 4).
+    #[serde(default)]
+    pub versus_baseline: Vec<Comparison>,
 }
 
 /// The tables of one run.
@@ -181,6 +210,61 @@ pub struct Summary {
     pub failed: Vec<String>,
     /// Objects not finished yet (an interrupted run).
     pub pending: Vec<String>,
+    /// Grasps needed to resolve a 5-point difference at the baseline's rates, per density
+    /// (empty without validation or a baseline; absent before schema 4).
+    #[serde(default)]
+    pub grasps_needed: Vec<GraspsNeeded>,
+}
+
+/// One variant against the baseline at one density, on the objects both finished.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct Comparison {
+    pub density: f64,
+    /// The baseline's folder key (`baseline`, `baseline-3views`).
+    pub baseline: String,
+    /// Objects compared.
+    pub objects: usize,
+    /// This variant's and the baseline's success on those objects.
+    pub success: Rate,
+    pub baseline_success: Rate,
+    /// Success minus the baseline's, percentage points.
+    pub difference_pp: f64,
+    /// Its 95 % percentile bootstrap interval over objects, percentage points.
+    pub ci95_pp: [f64; 2],
+    /// McNemar's exact test on the grasps paired with the baseline's (same seed, object,
+    /// index and initialisation); None where grasps are not paired (`left`, `right`,
+    /// `uni2bim` start from their own streams).
+    pub mcnemar: Option<McNemar>,
+    /// The interval excludes 0 and, where McNemar applies, p < 0.05.
+    pub resolved: bool,
+}
+
+/// McNemar's exact test: the discordant pairs and the two-sided p.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+pub struct McNemar {
+    /// Pairs where only this variant's grasp held.
+    pub only_variant: usize,
+    /// Pairs where only the baseline's grasp held.
+    pub only_baseline: usize,
+    pub p: f64,
+}
+
+/// How many grasps resolve a difference of `difference_pp` from the baseline's rate at one
+/// density (two-sided 5 %, power 80 %, normal approximation for two independent
+/// proportions, see [`crate::stats::two_proportion_sample_size`]).
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct GraspsNeeded {
+    pub density: f64,
+    /// The baseline's success in this run.
+    pub baseline: Rate,
+    /// The difference to resolve, percentage points.
+    pub difference_pp: f64,
+    /// Grasps per variant.
+    pub per_variant: usize,
+    /// Objects of the run the grasps are spread over.
+    pub objects: usize,
+    /// Grasps per object and variant: `per_variant / objects`, rounded up.
+    pub per_object: usize,
 }
 
 /// The paper's row names for the variants.

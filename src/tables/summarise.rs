@@ -3,6 +3,7 @@
 //! object then grasp order so every sum is reproducible.
 use std::collections::BTreeMap;
 
+use super::compare::{compare, grasps_needed as needed};
 use super::{paper_label, GateRow, ObjectRow, QualityRow, Rate, Spread, Summary, VariantSummary, SCHEMA};
 use crate::energy::{EnergyBreakdown, Variant};
 use crate::estimate::{Estimate, EstimateThresholds};
@@ -165,6 +166,7 @@ fn summarise_one(spec: &RunSpec, data: &[VariantData], pending: Vec<String>) -> 
             quality: Vec::new(),
             mean_energy: BTreeMap::new(),
             estimated: Rate::default(),
+            versus_baseline: Vec::new(),
         };
         let mut energy_sum = [0.0; EnergyBreakdown::NAMES.len()];
         // Per density: (E_fc, held) of the measured grasps, the unrecorded count, and the
@@ -292,6 +294,20 @@ fn summarise_one(spec: &RunSpec, data: &[VariantData], pending: Vec<String>) -> 
             quality_settings(&spec.validation, &fc_mu)
         }
     };
+    let mut grasps_needed = Vec::new();
+    if spec.validate {
+        // Each variant against the baseline planned on the same view.
+        for (vd, s) in data.iter().zip(variants.iter_mut()) {
+            let base = data.iter().position(|b| b.variant == Variant::Baseline && b.seen == vd.seen);
+            if let Some(b) = base.filter(|_| vd.variant != Variant::Baseline) {
+                s.versus_baseline = compare(vd, &data[b], &data[b].seen.key(Variant::Baseline), &spec.densities);
+            }
+        }
+        if let Some(b) = data.iter().position(|b| b.variant == Variant::Baseline && b.seen == Seen::Full) {
+            let objects = variants[b].object_success.first().map_or(0, |r| r.total);
+            grasps_needed = needed(&spec.densities, &variants[b].success, objects);
+        }
+    }
     let pen = &spec.validation.penetration;
     let mm = |t: Option<f64>| t.map_or("none".to_string(), |t| format!("{} mm", t * 1000.0));
     let hand_gate_note = match (pen.inter_hand_gate, pen.self_gate) {
@@ -311,6 +327,7 @@ fn summarise_one(spec: &RunSpec, data: &[VariantData], pending: Vec<String>) -> 
         variants,
         failed,
         pending,
+        grasps_needed,
     }
 }
 

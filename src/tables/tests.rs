@@ -1,5 +1,6 @@
 //! The tables' writers on hand-made summaries.
 use super::*;
+use crate::energy::Variant;
 
 /// A validated summary of one variant over `objects`, each with `(held, grasps)` at one
 /// density.
@@ -33,6 +34,7 @@ pub(super) fn summary_of(objects: &[(&str, usize, usize)]) -> Summary {
         quality: Vec::new(),
         mean_energy: BTreeMap::new(),
         estimated: Rate { count: 0, total: all.total },
+        versus_baseline: Vec::new(),
     };
     Summary {
         schema: SCHEMA,
@@ -47,6 +49,7 @@ pub(super) fn summary_of(objects: &[(&str, usize, usize)]) -> Summary {
         variants: vec![variant],
         failed: Vec::new(),
         pending: Vec::new(),
+        grasps_needed: Vec::new(),
     }
 }
 
@@ -69,4 +72,105 @@ fn summary_csv_quotes_an_object_name_with_a_comma_or_a_quote_and_reads_back() {
         }
     }
     assert_eq!(seen, vec![(odd[0].to_string(), "1".to_string()), (odd[1].to_string(), "2".to_string())]);
+}
+
+/// The committed embedded run (read only), as the tables read it.
+fn embedded() -> (crate::experiment::RunSpec, Vec<VariantData>) {
+    let (spec, data, pending) = read_run(&crate::experiment::RunDir::new("results/embedded")).expect("results/embedded is committed");
+    assert!(pending.is_empty());
+    (spec, data)
+}
+
+#[test]
+fn a_variant_compared_with_itself_differs_by_zero_with_p_one() {
+    let (spec, data) = embedded();
+    let base = data.iter().find(|d| d.variant == Variant::Baseline).unwrap();
+    // The baseline's own cells under another variant's name (paired, so McNemar applies).
+    let same = VariantData { variant: Variant::Sep, seen: base.seen, objects: base.objects.clone(), more: Vec::new() };
+    let c = compare::compare(&same, base, "baseline", &spec.densities);
+    assert_eq!(c.len(), spec.densities.len());
+    for c in &c {
+        assert_eq!(c.success, c.baseline_success);
+        assert_eq!((c.difference_pp, c.ci95_pp), (0.0, [0.0, 0.0]));
+        let m = c.mcnemar.expect("two-hand variants are paired");
+        assert_eq!((m.only_variant, m.only_baseline, m.p), (0, 0, 1.0));
+        assert!(!c.resolved, "no difference is not a resolved one");
+    }
+}
+
+#[test]
+fn the_comparisons_of_a_run_agree_with_its_rates_and_pairing() {
+    let (spec, data) = embedded();
+    let summary = summarise(&spec, &data, Vec::new());
+    let base = summary.variants.iter().find(|v| v.key == "baseline").unwrap();
+    assert!(base.versus_baseline.is_empty(), "the baseline is not compared with itself");
+    for v in summary.variants.iter().filter(|v| v.key != "baseline") {
+        assert_eq!(v.versus_baseline.len(), spec.densities.len(), "{}", v.key);
+        for (k, c) in v.versus_baseline.iter().enumerate() {
+            assert_eq!((c.success, c.baseline_success), (v.success[k], base.success[k]), "every object finished under both");
+            let d = v.success[k].pct() - base.success[k].pct();
+            assert!((c.difference_pp - d).abs() < 1e-9 && c.ci95_pp[0] <= d && d <= c.ci95_pp[1], "{}: {c:?}", v.key);
+            let contains_zero = c.ci95_pp[0] <= 0.0 && 0.0 <= c.ci95_pp[1];
+            match (v.variant.as_str(), c.mcnemar) {
+                ("left" | "right" | "uni2bim", m) => {
+                    assert_eq!(m, None, "{} is not paired with the baseline", v.key);
+                    assert_eq!(c.resolved, !contains_zero);
+                }
+                (_, Some(m)) => {
+                    // Every grasp paired: the discordant pairs differ by the difference in successes.
+                    assert_eq!(m.only_variant as i64 - m.only_baseline as i64, v.success[k].count as i64 - base.success[k].count as i64);
+                    assert_eq!(m.p, crate::stats::mcnemar_exact(m.only_variant, m.only_baseline));
+                    assert_eq!(c.resolved, !contains_zero && m.p < 0.05);
+                }
+                (_, None) => panic!("{} should be paired", v.key),
+            }
+        }
+    }
+    // One hand holds nothing at ρ = 5000 where both hands hold 16 of 80: resolved.
+    let left = summary.variants.iter().find(|v| v.key == "left").unwrap();
+    assert!(left.versus_baseline[0].resolved && left.versus_baseline[0].ci95_pp[1] < 0.0);
+    // Grasps needed: from the baseline's rate at each density.
+    assert_eq!(summary.grasps_needed.len(), spec.densities.len());
+    for (n, r) in summary.grasps_needed.iter().zip(&base.success) {
+        let p = r.count as f64 / r.total as f64;
+        assert_eq!(Some(n.per_variant), crate::stats::two_proportion_sample_size(p, p + 0.05));
+        assert_eq!((n.objects, n.per_object), (5, n.per_variant.div_ceil(5)));
+    }
+    // Rebuilt twice, the same bytes (the bootstrap is seeded).
+    assert_eq!(summary.to_markdown(), summarise(&spec, &data, Vec::new()).to_markdown());
+}
+
+#[test]
+fn every_rate_in_summary_json_carries_its_wilson_interval_and_old_files_still_load() {
+    let s = summary_of(&[("box", 5, 10), ("can", 0, 10)]);
+    let json: serde_json::Value = serde_json::from_str(&s.to_json()).unwrap();
+    let ci = json["variants"][0]["objects"][0]["success"][0]["ci95_pct"].as_array().unwrap().clone();
+    let (lo, hi) = crate::stats::wilson95_pct(5, 10).unwrap();
+    assert_eq!((ci[0].as_f64().unwrap(), ci[1].as_f64().unwrap()), (lo, hi));
+    assert!(json["variants"][0]["objects"][1]["success"][0]["ci95_pct"][0].as_f64() == Some(0.0));
+    assert!(json["variants"][0]["estimated"]["ci95_pct"].is_array());
+    // Read back: the interval is recomputed, not stored in Rate.
+    let back: Summary = serde_json::from_str(&s.to_json()).unwrap();
+    assert_eq!(back, s);
+    // A schema-3 file (no ci95_pct, versus_baseline, grasps_needed) still loads.
+    let mut old = json.clone();
+    old["schema"] = 3.into();
+    old.as_object_mut().unwrap().remove("grasps_needed");
+    old["variants"][0].as_object_mut().unwrap().remove("versus_baseline");
+    old["variants"][0]["success"][0].as_object_mut().unwrap().remove("ci95_pct");
+    let parsed: Summary = serde_json::from_value(old).expect("a schema-3 summary.json still loads");
+    assert_eq!(parsed.variants[0].success, s.variants[0].success);
+}
+
+#[test]
+fn summary_md_gives_intervals_and_says_when_a_difference_is_not_resolved() {
+    let (spec, data) = embedded();
+    let md = summarise(&spec, &data, Vec::new()).to_markdown();
+    // The embedded baseline at ρ = 5000: 16 of 80, Wilson [12.7, 30.0].
+    assert!(md.contains("| 20.0 % (16/80) [12.7, 30.0] |"), "{md}");
+    assert!(md.contains("## Against the baseline"));
+    assert!(md.contains("| sep vs baseline | 5000 | 5 |"));
+    assert!(md.contains("no: interval contains 0"));
+    assert!(md.contains("## Grasps needed to resolve a difference"));
+    assert!(md.contains("two independent proportions"));
 }
