@@ -79,9 +79,6 @@ pub enum PlannedOn {
     Views(usize),
 }
 
-/// The old name of [`PlannedOn`] (tables.rs still uses it).
-pub type Seen = PlannedOn;
-
 impl PlannedOn {
     /// The folder name of a variant's cells under this condition: `baseline`,
     /// `baseline-3views`.
@@ -90,11 +87,6 @@ impl PlannedOn {
             PlannedOn::Full => variant.to_string(),
             PlannedOn::Views(k) => format!("{variant}-{k}views"),
         }
-    }
-
-    /// The old name of [`PlannedOn::folder`] (tables.rs still uses it).
-    pub fn key(self, variant: Variant) -> String {
-        self.folder(variant)
     }
 
     /// `full mesh`, `1 view`, `3 views`.

@@ -7,9 +7,9 @@
 //! and its files), [`estimate`] (energy-estimated success), [`partial`] (point clouds,
 //! the GPIS fitted to them, planning on it), [`scene`] (MuJoCo scenes), [`validate`]
 //! (MuJoCo validation), [`experiment`] (the run folder), [`run_config`] (the `--config`
-//! file), [`tables`] (the run's tables), [`report`] (pictures and the report page),
-//! [`files`] (atomic writes, CSV, error records), [`mujoco_log`] (MuJoCo's messages),
-//! [`ycb`] (installing the YCB scans).
+//! file), [`stats`] (intervals and tests for the tables), [`tables`] (the run's tables),
+//! [`report`] (pictures and the report page), [`files`] (atomic writes, CSV, error
+//! records), [`mujoco_log`] (MuJoCo's messages), [`ycb`] (installing the YCB scans).
 /// A 3-vector in f64 (positions, directions, gradients: the crate's geometry is f64).
 pub type V3 = nalgebra::Vector3<f64>;
 

@@ -7,7 +7,7 @@ use super::compare::{compare, grasps_needed as needed};
 use super::{paper_label, GateRow, ObjectRow, QualityRow, Rate, Spread, Summary, VariantSummary, SCHEMA};
 use crate::energy::{EnergyBreakdown, Variant};
 use crate::estimate::{Estimate, EstimateThresholds};
-use crate::experiment::{CellState, RunDir, RunSpec, Seen};
+use crate::experiment::{CellState, PlannedOn, RunDir, RunSpec};
 use crate::optimize::OptimizeResult;
 use crate::validate::{ObjectValidation, ValidationConfig};
 
@@ -71,7 +71,7 @@ pub type CellData = Result<(OptimizeResult, Option<ObjectValidation>), String>;
 /// or the failure.
 pub struct VariantData {
     pub variant: Variant,
-    pub seen: Seen,
+    pub seen: PlannedOn,
     pub objects: Vec<(String, CellData)>,
     /// Per further protocol of the run (`RunSpec::more_validations`), per object of
     /// `objects`: that protocol's validation, if on disk.
@@ -85,7 +85,7 @@ pub fn read_run(dir: &RunDir) -> anyhow::Result<(RunSpec, Vec<VariantData>, Vec<
     let mut pending = Vec::new();
     for seen in spec.conditions() {
         for &variant in &spec.variants {
-            let key = seen.key(variant);
+            let key = seen.folder(variant);
             let mut objects = Vec::new();
             for o in &spec.objects {
                 match dir.state_of(&spec, &key, &o.name) {
@@ -145,12 +145,12 @@ fn summarise_one(spec: &RunSpec, data: &[VariantData], pending: Vec<String>) -> 
     let mut fc_mu: Vec<f64> = Vec::new();
     for vd in data {
         let label = match vd.seen {
-            Seen::Full => paper_label(vd.variant).to_string(),
+            PlannedOn::Full => paper_label(vd.variant).to_string(),
             seen => format!("{}, planned on {}", paper_label(vd.variant), seen.label()),
         };
         let mut s = VariantSummary {
             variant: vd.variant.to_string(),
-            key: vd.seen.key(vd.variant),
+            key: vd.seen.folder(vd.variant),
             seen: vd.seen.label(),
             label,
             grasps: 0,
@@ -178,7 +178,7 @@ fn summarise_one(spec: &RunSpec, data: &[VariantData], pending: Vec<String>) -> 
             let (opt, val) = match cell {
                 Ok(c) => c,
                 Err(msg) => {
-                    failed.push(format!("{}/{name}: {msg}", vd.seen.key(vd.variant)));
+                    failed.push(format!("{}/{name}: {msg}", vd.seen.folder(vd.variant)));
                     s.objects.push(ObjectRow { object: name.clone(), status: format!("failed: {msg}"), grasps: 0, success: Vec::new(), estimated: Rate::default() });
                     continue;
                 }
@@ -300,10 +300,10 @@ fn summarise_one(spec: &RunSpec, data: &[VariantData], pending: Vec<String>) -> 
         for (vd, s) in data.iter().zip(variants.iter_mut()) {
             let base = data.iter().position(|b| b.variant == Variant::Baseline && b.seen == vd.seen);
             if let Some(b) = base.filter(|_| vd.variant != Variant::Baseline) {
-                s.versus_baseline = compare(vd, &data[b], &data[b].seen.key(Variant::Baseline), &spec.densities);
+                s.versus_baseline = compare(vd, &data[b], &data[b].seen.folder(Variant::Baseline), &spec.densities);
             }
         }
-        if let Some(b) = data.iter().position(|b| b.variant == Variant::Baseline && b.seen == Seen::Full) {
+        if let Some(b) = data.iter().position(|b| b.variant == Variant::Baseline && b.seen == PlannedOn::Full) {
             let objects = variants[b].object_success.first().map_or(0, |r| r.total);
             grasps_needed = needed(&spec.densities, &variants[b].success, objects);
         }

@@ -64,8 +64,14 @@ fn a_small_run_writes_tables_report_and_every_cell_and_report_rebuilds_them_byte
     assert_eq!(summary["schema"], dualgrasp::tables::SCHEMA);
     assert_eq!(summary["variants"].as_array().unwrap().len(), 2);
     assert_eq!(summary["variants"][0]["success"][0]["total"], 4, "2 objects × 2 grasps");
+    assert!(summary["variants"][0]["success"][0]["ci95_pct"].is_array(), "every rate carries its interval");
+    // `right` against the baseline at both densities, without McNemar (not paired).
+    let versus = summary["variants"][1]["versus_baseline"].as_array().unwrap();
+    assert_eq!(versus.len(), 2);
+    assert!(versus.iter().all(|c| c["mcnemar"].is_null() && c["objects"] == 2), "{versus:?}");
+    assert_eq!(summary["grasps_needed"].as_array().unwrap().len(), 2, "one per density");
     let md = read(&out.join("summary.md"));
-    for heading in ["per object density", "Object success rate", "penetration-depth gate", "Failure patterns", "Grasp quality", "Energy and the simulator", "Per object"] {
+    for heading in ["per object density", "Against the baseline", "| right vs baseline | 4000 | 2 |", "Object success rate", "penetration-depth gate", "Failure patterns", "Grasp quality", "Energy and the simulator", "Per object"] {
         assert!(md.contains(heading), "summary.md lacks `{heading}`:\n{md}");
     }
     // The grasp-quality table has a row per variant × ρ, and every grasp is accounted for:
