@@ -116,7 +116,7 @@ pub struct QualityRow {
     /// Grasps whose outcome holds no record of the metric: validated before it existed,
     /// or with `convex_fc.enabled` off.
     pub not_recorded: usize,
-    /// Grasps with a record but no value, by reason ([`FcMissing::NAMES`]).
+    /// Grasps with a record but no value, by reason ([`FcMissing::NAMES`](crate::validate::FcMissing::NAMES)).
     pub missing: BTreeMap<String, usize>,
     /// E_fc of the measured grasps that held at this density.
     pub held: Spread,
@@ -172,7 +172,7 @@ pub struct VariantSummary {
     /// validation; absent from schema-2 files).
     #[serde(default)]
     pub quality: Vec<QualityRow>,
-    /// Mean of each energy term over the grasps (names of [`EnergyBreakdown::NAMES`]).
+    /// Mean of each energy term over the grasps (names of [`EnergyBreakdown::NAMES`](crate::energy::EnergyBreakdown::NAMES)).
     pub mean_energy: BTreeMap<String, f64>,
     /// Energy-estimated success over the grasps.
     pub estimated: Rate,
