@@ -17,7 +17,8 @@ impl Summary {
     /// `measured`, `not_recorded` and `missing_<reason>` counts, `held_mean`,
     /// `held_median`, `failed_mean`, `failed_median`, `median` values, only where they
     /// exist, and `lower_success_pct` / `upper_success_pct` with their counts), `energy`
-    /// (metric = term, value = mean), `estimated`, `versus_baseline` (the comparison with
+    /// (metric = term, value = mean), `estimated`, `estimate` (its precision and recall
+    /// against the simulator), `versus_baseline` (the comparison with
     /// the baseline: `difference_pp`, `ci95_low_pp`, `ci95_high_pp`, and where grasps are
     /// paired `mcnemar_only_variant`, `mcnemar_only_baseline`, `mcnemar_p`; `resolved` 1 or
     /// 0), `grasps_needed` (`per_variant`, `per_object`, with the baseline's count and
@@ -75,6 +76,12 @@ impl Summary {
             }
             for (k, r) in v.epen_filtered.iter().enumerate() {
                 row("epen_filtered", &v.key, "*", Some(self.densities[k]), Some(0.001), "success_pct", Some(*r), r.pct());
+            }
+            for (k, r) in v.estimate_precision.iter().enumerate() {
+                row("estimate", &v.key, "*", Some(self.densities[k]), None, "precision_pct", Some(*r), r.pct());
+            }
+            for (k, r) in v.estimate_recall.iter().enumerate() {
+                row("estimate", &v.key, "*", Some(self.densities[k]), None, "recall_pct", Some(*r), r.pct());
             }
             for (k, f) in v.failures.iter().enumerate() {
                 for p in FailurePattern::NAMES {

@@ -117,7 +117,13 @@ mod text {
     ];
     pub const ENERGY: &[&str] = &[
         "Mean energy terms of the optimised grasps (unweighted), the energy-estimated success",
-        "(E_dis < 0.01, E_pen < 0.001, E_fc < 0.5) and the simulated success.",
+        "(E_dis < 0.02, E_pen < 0.001, E_fc < 0.5, E_spen < 0.002, E_bimpen < 0.002) and the",
+        "simulated success.",
+    ];
+    pub const ESTIMATE: &[&str] = &[
+        "How well the energy estimate predicts the simulator: of the grasps it passes, the share",
+        "that held (precision), and of the grasps that held, the share it passed (recall);",
+        "cells `ρ = {densities}`.",
     ];
 }
 
@@ -340,6 +346,7 @@ impl Summary {
             s.push_str(&self.quality_table());
         }
         self.energy_table(&mut s);
+        self.estimate_table(&mut s);
         self.per_object_tables(&mut s);
         s
     }
@@ -488,6 +495,20 @@ impl Summary {
             let e: Vec<String> = terms.iter().map(|t| format!("{:.4}", v.mean_energy.get(*t).copied().unwrap_or(0.0))).collect();
             let sim: Vec<String> = v.success.iter().map(Rate::percent).collect();
             row(s, &[&v.key, &e.join(" | "), &v.estimated.percent(), &sim.join(" | ")]);
+        }
+    }
+
+    fn estimate_table(&self, s: &mut String) {
+        if self.variants.iter().all(|v| v.estimate_precision.is_empty()) {
+            return;
+        }
+        heading(s, "Energy estimate against the simulator");
+        paragraph(s, &self.prose_with_densities(text::ESTIMATE));
+        row(s, &["method", "precision", "recall"]);
+        rule(s, 2);
+        let cell = |r: &Rate| if r.total == 0 { "–".to_string() } else { format!("{:.0} % ({}/{})", r.pct(), r.count, r.total) };
+        for v in &self.variants {
+            row(s, &[&v.key, &per_density(&v.estimate_precision, cell), &per_density(&v.estimate_recall, cell)]);
         }
     }
 

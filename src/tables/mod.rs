@@ -164,6 +164,14 @@ pub struct VariantSummary {
     /// Success among the grasps with E_pen < 0.001 (DexGraspNet's filter), per density.
     #[serde(default)]
     pub epen_filtered: Vec<Rate>,
+    /// How the energy estimate predicts the simulator, per density: of the grasps the
+    /// estimate passes, how many held (`count` of `total`: its precision), and of the held
+    /// grasps, how many it passed (`recall`).
+    #[serde(default)]
+    pub estimate_precision: Vec<Rate>,
+    /// See [`VariantSummary::estimate_precision`].
+    #[serde(default)]
+    pub estimate_recall: Vec<Rate>,
     /// Failure pattern → count, per density.
     pub failures: Vec<BTreeMap<String, usize>>,
     /// Failed grasps that still passed some of the hold tests, per density.

@@ -161,6 +161,8 @@ fn summarise_one(spec: &RunSpec, data: &[VariantData], pending: Vec<String>) -> 
             hand_gates: hand_thresholds.iter().map(|&t| GateRow { threshold: t, success: vec![Rate::default(); if spec.validate { nd } else { 0 }] }).collect(),
             per_test: Vec::new(),
             epen_filtered: vec![Rate::default(); if spec.validate { nd } else { 0 }],
+            estimate_precision: vec![Rate::default(); if spec.validate { nd } else { 0 }],
+            estimate_recall: vec![Rate::default(); if spec.validate { nd } else { 0 }],
             failures: vec![BTreeMap::new(); if spec.validate { nd } else { 0 }],
             partial: vec![Rate::default(); if spec.validate { nd } else { 0 }],
             quality: Vec::new(),
@@ -226,9 +228,19 @@ fn summarise_one(spec: &RunSpec, data: &[VariantData], pending: Vec<String>) -> 
                     }
                     for g in &v.grasps {
                         if let Some(rec) = opt.grasps.iter().find(|r| r.index == g.index) {
+                            let held = g.densities[k].success;
                             if rec.energy.pen < 0.001 {
                                 s.epen_filtered[k].total += 1;
-                                s.epen_filtered[k].count += g.densities[k].success as usize;
+                                s.epen_filtered[k].count += held as usize;
+                            }
+                            let passed = est_t.passes(&rec.energy);
+                            if passed {
+                                s.estimate_precision[k].total += 1;
+                                s.estimate_precision[k].count += held as usize;
+                            }
+                            if held {
+                                s.estimate_recall[k].total += 1;
+                                s.estimate_recall[k].count += passed as usize;
                             }
                         }
                     }

@@ -70,6 +70,16 @@ fn a_small_run_writes_tables_report_and_every_cell_and_report_rebuilds_them_byte
     assert_eq!(versus.len(), 2);
     assert!(versus.iter().all(|c| c["mcnemar"].is_null() && c["objects"] == 2), "{versus:?}");
     assert_eq!(summary["grasps_needed"].as_array().unwrap().len(), 2, "one per density");
+    // The estimate against the simulator: both shares count the grasps it passed that held,
+    // the precision's total is the grasps it passed, the recall's the grasps that held.
+    for v in summary["variants"].as_array().unwrap() {
+        for k in 0..2 {
+            let (p, r, held) = (&v["estimate_precision"][k], &v["estimate_recall"][k], &v["success"][k]);
+            assert_eq!(p["count"], r["count"], "{v}");
+            assert_eq!(r["total"], held["count"], "recall over the held grasps: {v}");
+            assert!(p["total"].as_u64().unwrap() <= v["estimated"]["total"].as_u64().unwrap());
+        }
+    }
     let md = read(&out.join("summary.md"));
     for heading in ["per object density", "Against the baseline", "| right vs baseline | 4000 | 2 |", "Object success rate", "penetration-depth gate", "Failure patterns", "Grasp quality", "Energy and the simulator", "Per object"] {
         assert!(md.contains(heading), "summary.md lacks `{heading}`:\n{md}");
