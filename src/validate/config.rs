@@ -246,8 +246,8 @@ pub struct ConvexFcSettings {
     /// At most this many contacts enter the conic program (default 24), after merging to one
     /// contact per hand geom; the deepest are kept. The hands have 27 collision geoms each,
     /// and the optimised embedded-object grasps touch with 13 on average after the squeeze
-    /// (at most 23), so the cap rarely bites; it bounds the solve time (0.4–0.7 ms at 10
-    /// contacts, 1.3 ms at 24, on this 2-core machine under load) and keeps a grasp pressing with every link from scoring
+    /// (at most 23), so the cap rarely bites; it bounds the solve time (README's measured
+    /// figures) and keeps a grasp pressing with every link from scoring
     /// large merely for that (a set that is not in force closure scores about its unbalanced
     /// pushes, which grow with the number of contacts).
     pub max_contacts: usize,

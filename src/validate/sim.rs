@@ -13,19 +13,9 @@ use nalgebra::{UnitQuaternion, Vector3};
 use super::config::{LoadTest, Squeeze, ValidationConfig, LOST_WITHOUT_LIMITS};
 use super::outcome::{ConvexFcOutcome, DensityOutcome, FailurePattern, FcMissing, Gate, GraspOutcome, PenetrationDepths, TestOutcome};
 use crate::energy::terms::convex_fc::{convex_force_closure, ConvexFcParams};
-use crate::energy::Active;
 use crate::hand::{HandPose, Side, NUM_JOINTS};
 use crate::object::Mesh;
 use crate::scene::{JointLayout, PhysicsOptions, Scene, SceneError, SceneObject, OBJECT_BODY, OBJECT_JOINT};
-
-/// The hands a grasp record uses, in scene order.
-pub fn sides_of(active: Active) -> Vec<Side> {
-    match active {
-        Active::Both => vec![Side::Left, Side::Right],
-        Active::Left => vec![Side::Left],
-        Active::Right => vec![Side::Right],
-    }
-}
 
 /// The poses of one grasp's active hands (in the validator's side order).
 #[derive(Debug, Clone)]
@@ -779,7 +769,7 @@ fn missing(kind: &str, name: &str) -> ValidateError {
 /// file must use the same hands (one optimiser variant).
 pub fn poses_from_records(records: &[crate::optimize::GraspRecord]) -> Result<(Vec<Side>, Vec<GraspPoses>), ValidateError> {
     let active = records.first().map(|r| r.hands).unwrap_or_default();
-    let sides = sides_of(active);
+    let sides = active.sides();
     let mut out = Vec::with_capacity(records.len());
     for r in records {
         if r.hands != active {
