@@ -29,6 +29,8 @@ pub(super) fn summary_of(objects: &[(&str, usize, usize)]) -> Summary {
         hand_gates: Vec::new(),
         per_test: Vec::new(),
         epen_filtered: vec![Rate::default()],
+        estimate_precision: vec![Rate::default()],
+        estimate_recall: vec![Rate::default()],
         failures: vec![BTreeMap::new()],
         partial: vec![Rate::default()],
         quality: Vec::new(),
