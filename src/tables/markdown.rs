@@ -50,11 +50,12 @@ impl Spread {
 /// Sentences of the tables' prose, one piece a line; [`prose`] joins them with spaces.
 mod text {
     pub const SUCCESS: &[&str] = &[
-        "A grasp succeeds at ρ when, in every hold test, the object stays within the",
-        "displacement and rotation limits and still touches a hand.",
+        "A grasp succeeds at ρ when, in every hold test, {rule}.",
         "Percent of all grasps (successes/grasps) [95 % Wilson score interval];",
         "every rate below carries its interval in brackets.",
     ];
+    /// The pass rule of files written before it was recorded (every protocol then had it).
+    pub const OLD_RULE: &str = "the object stays within the displacement and rotation limits and still touches a hand";
     pub const VERSUS: &[&str] = &[
         "Each variant against `baseline` planned on the same view, on the objects both finished.",
         "The difference is in percentage points, with a 95 % percentile bootstrap interval over objects",
@@ -333,7 +334,8 @@ impl Summary {
         }
         if self.validated {
             paragraph(&mut s, "## Simulated success rate per object density ρ (kg/m³)");
-            paragraph(&mut s, &prose(text::SUCCESS));
+            let rule = if self.pass_rule.is_empty() { text::OLD_RULE } else { &self.pass_rule };
+            paragraph(&mut s, &prose(text::SUCCESS).replace("{rule}", rule));
             s.push_str(&self.paper_table());
             self.versus_table(&mut s);
             self.needed_table(&mut s);

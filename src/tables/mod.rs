@@ -200,6 +200,10 @@ pub struct Summary {
     pub settings: String,
     pub densities: Vec<f64>,
     pub validated: bool,
+    /// When a hold test passes under the run's protocol, as a clause ("the object stays
+    /// within …", or contact only); empty in files written before it was recorded.
+    #[serde(default)]
+    pub pass_rule: String,
     /// How the grasp-quality metric was computed (F_min, μ, contact cap), one line.
     #[serde(default)]
     pub quality_settings: String,

@@ -332,6 +332,7 @@ fn summarise_one(spec: &RunSpec, data: &[VariantData], pending: Vec<String>) -> 
         settings,
         densities: spec.densities.clone(),
         validated: spec.validate,
+        pass_rule: pass_rule(&spec.validation.criteria),
         quality_settings,
         hand_gate_note,
         protocol: spec.validate.then(|| spec.validation.protocol.to_string()),
@@ -360,4 +361,16 @@ fn quality_settings(v: &ValidationConfig, mus: &[f64]) -> String {
         None => format!("the sliding friction MuJoCo applies at the contacts: the larger of the hand geoms' 1 and the object's {}", v.physics.friction[0]),
     };
     format!("F_min = {} N, μ = {list} ({why}), one contact per hand geom, at most {} contacts", c.f_min, c.max_contacts)
+}
+
+/// When a hold test passes, as the tables say it.
+fn pass_rule(c: &crate::validate::Criteria) -> String {
+    let contact = if c.require_contact { " and still touches a hand" } else { "" };
+    if c.pose_limits {
+        format!("the object ends within {} cm and {}° of its planned pose{contact}", c.max_displacement * 100.0, c.max_rotation_deg)
+    } else if c.require_contact {
+        "a hand still touches the object at its end (no displacement or rotation limit)".into()
+    } else {
+        "the simulation stays stable".into()
+    }
 }

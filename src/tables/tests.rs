@@ -44,6 +44,7 @@ pub(super) fn summary_of(objects: &[(&str, usize, usize)]) -> Summary {
         settings: "hand-made".into(),
         densities: vec![500.0],
         validated: true,
+        pass_rule: String::new(),
         quality_settings: String::new(),
         hand_gate_note: String::new(),
         protocol: Some("gravity6".into()),
