@@ -287,7 +287,7 @@ fn summarise_one(spec: &RunSpec, data: &[VariantData], pending: Vec<String>) -> 
             format!(
                 ", validated with protocol {} (dt {} s, friction {}, {} s holds) at ρ = {} kg/m³",
                 spec.validation.protocol,
-                spec.validation.physics.timestep,
+                short_number(spec.validation.physics.timestep),
                 spec.validation.physics.friction[0],
                 spec.validation.stages.hold_seconds,
                 spec.densities.iter().map(|d| d.to_string()).collect::<Vec<_>>().join(", ")
@@ -373,4 +373,11 @@ fn pass_rule(c: &crate::validate::Criteria) -> String {
     } else {
         "the simulation stays stable".into()
     }
+}
+
+/// `x` with at most six decimals and no trailing zeros (`0.004`, `0.008333` for 1/120).
+fn short_number(x: f64) -> String {
+    let t = format!("{x:.6}");
+    let t = t.trim_end_matches('0').trim_end_matches('.');
+    t.to_string()
 }
