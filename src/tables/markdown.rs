@@ -87,8 +87,9 @@ mod text {
         "after the squeeze (the state the hold tests start from), independent of the optimiser's energy.",
         "0: the contacts can balance their own pushes; larger is further from force closure.",
         "Cells: mean / median E_fc (grasps); success of the grasps at or below the median E_fc of that",
-        "row against those above it; grasps without a value (gated by penetration / diverged /",
-        "fewer than 2 contacts / solver failed).",
+        "row against those above it; the ROC AUC of E_fc for held against failed grasps (the chance",
+        "that a held grasp scores lower than a failed one, ties half: 0.5 separates nothing);",
+        "grasps without a value (gated by penetration / diverged / fewer than 2 contacts / solver failed).",
     ];
     pub const QUALITY_NOT_RECORDED: &[&str] = &[
         "**Not recorded**: this run's grasps were validated before the metric existed (or with it off);",
@@ -254,6 +255,7 @@ impl Summary {
             "median E_fc",
             "success, E_fc ≤ median",
             "success, E_fc > median",
+            "ROC AUC",
             "no value",
             "not recorded",
         ];
@@ -271,6 +273,7 @@ impl Summary {
                     median,
                     q.lower.cell(),
                     q.upper.cell(),
+                    q.auc.map(|a| format!("{a:.2}")).unwrap_or_else(|| "–".into()),
                     missing.join(" / "),
                     q.not_recorded.to_string(),
                 ];

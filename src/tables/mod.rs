@@ -129,6 +129,11 @@ pub struct QualityRow {
     pub lower: Rate,
     /// Success among the measured grasps with E_fc above the median.
     pub upper: Rate,
+    /// ROC AUC of E_fc as a predictor of holding: the chance that a held grasp scores
+    /// below a failed one, ties counted half (0.5: it separates nothing; `None` without
+    /// both held and failed grasps). Missing in older files.
+    #[serde(default)]
+    pub auc: Option<f64>,
 }
 
 

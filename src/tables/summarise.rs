@@ -37,7 +37,7 @@ fn median(sorted: &[f64]) -> Option<f64> {
 
 impl QualityRow {
     /// From (E_fc, held) of the measured grasps, in a fixed order.
-    fn of(values: &[(f64, bool)], not_recorded: usize, missing: BTreeMap<String, usize>) -> Self {
+    pub(super) fn of(values: &[(f64, bool)], not_recorded: usize, missing: BTreeMap<String, usize>) -> Self {
         let pick = |held: bool| -> Vec<f64> { values.iter().filter(|v| v.1 == held).map(|v| v.0).collect() };
         let mut all: Vec<f64> = values.iter().map(|v| v.0).collect();
         all.sort_by(f64::total_cmp);
@@ -50,7 +50,18 @@ impl QualityRow {
                 r.count += held as usize;
             }
         }
+        let (held, failed) = (pick(true), pick(false));
+        let auc = (!held.is_empty() && !failed.is_empty()).then(|| {
+            let mut score = 0.0;
+            for h in &held {
+                for f in &failed {
+                    score += if h < f { 1.0 } else if h == f { 0.5 } else { 0.0 };
+                }
+            }
+            score / (held.len() * failed.len()) as f64
+        });
         QualityRow {
+            auc,
             measured: values.len(),
             not_recorded,
             missing,

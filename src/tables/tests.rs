@@ -177,3 +177,17 @@ fn summary_md_gives_intervals_and_says_when_a_difference_is_not_resolved() {
     assert!(md.contains("## Grasps needed to resolve a difference"));
     assert!(md.contains("two independent proportions"));
 }
+
+/// The grasp-quality AUC: 1 when every held grasp scores below every failed one, 0 the
+/// other way round, 0.5 when all tie (the metric separates nothing), none without both.
+#[test]
+fn quality_auc_against_hand_computed_values() {
+    use std::collections::BTreeMap;
+    let auc = |v: &[(f64, bool)]| QualityRow::of(v, 0, BTreeMap::new()).auc;
+    assert_eq!(auc(&[(0.0, true), (0.1, true), (0.5, false), (0.7, false)]), Some(1.0));
+    assert_eq!(auc(&[(0.9, true), (0.1, false)]), Some(0.0));
+    assert_eq!(auc(&[(0.0, true), (0.0, false), (0.0, false)]), Some(0.5));
+    // 2 held × 2 failed: (0.2 < 0.3) (0.2 < 0.6) (0.4 > 0.3) (0.4 < 0.6) = 3 of 4.
+    assert_eq!(auc(&[(0.2, true), (0.4, true), (0.3, false), (0.6, false)]), Some(0.75));
+    assert_eq!(auc(&[(0.2, true)]), None);
+}
