@@ -328,10 +328,7 @@ impl<'a, F: ObjectField> BimanualEnergy<'a, F> {
         for side in Side::BOTH {
             s.grad[side] = [0.0; POSE_DIM];
         }
-        for (_, side) in self.sides() {
-            self.hands[side].forward_with_geoms(&state.poses[side], &mut s.frames[side]);
-            self.place_bounds(side, s);
-        }
+        self.place_hands(state, s);
         s.timings.kinematics += clock.lap();
 
         // Contacts: E_dis, E_fc, E_vew, E_sep, E_div, E_gravity_support, E_vertical_stability.
@@ -432,10 +429,7 @@ impl<'a, F: ObjectField> BimanualEnergy<'a, F> {
     /// the simulator's penetration check measures, for comparing the two.
     pub fn deepest_penetrations(&self, state: &GraspState, s: &mut EnergyScratch) -> Depths {
         let mut out = Depths::default();
-        for (_, side) in self.sides() {
-            self.hands[side].forward_with_geoms(&state.poses[side], &mut s.frames[side]);
-            self.place_bounds(side, s);
-        }
+        self.place_hands(state, s);
         self.object_depths(s, 0.0, false, Some(&mut out.hand_object));
         for (_, side) in self.sides() {
             self.self_overlap(side, s, 0.0, false, Some(&mut out.self_collision));
@@ -559,6 +553,14 @@ impl<'a, F: ObjectField> BimanualEnergy<'a, F> {
             *m = m.max(worst);
         }
         e
+    }
+
+    /// Kinematics, geom placement and bounds of the hands in the energy for `state`.
+    fn place_hands(&self, state: &GraspState, s: &mut EnergyScratch) {
+        for (_, side) in self.sides() {
+            self.hands[side].forward_with_geoms(&state.poses[side], &mut s.frames[side]);
+            self.place_bounds(side, s);
+        }
     }
 
     /// Geom bounding spheres, the object distance at their centres, the hand's sphere.
