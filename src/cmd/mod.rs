@@ -12,6 +12,7 @@ mod replay;
 mod report;
 mod run;
 mod scene;
+mod sweep;
 mod validate;
 
 /// Bimanual dexterous grasp synthesis for two Shadow hands, validated in MuJoCo.
@@ -36,6 +37,9 @@ pub enum Command {
     /// Ray-cast point clouds of each object from 1–3 views, fit a GPIS to each and measure
     /// it against the true mesh (PLY clouds, observe.json, observe.html).
     Observe(observe::Args),
+    /// Energy settings, each a run of its own, against a base run's baseline: success,
+    /// paired differences and intervals per protocol and density (sweep.md/.csv/.json/.svg).
+    Sweep(sweep::Args),
     /// Write one grasp as a MuJoCo scene with keyframes pregrasp, grasp, squeeze.
     Replay(replay::Args),
     /// Write standalone MuJoCo scenes: two hands in the open pose around an object.
@@ -54,6 +58,7 @@ pub fn run(cli: Cli) -> anyhow::Result<ExitCode> {
         Command::Optimize(args) => optimize::run(args),
         Command::Validate(args) => validate::run(args),
         Command::Observe(args) => observe::run(args),
+        Command::Sweep(args) => sweep::run(args),
         Command::Replay(args) => replay::run(args),
         Command::Scene(args) => scene::run(args),
         Command::FetchYcb(args) => fetch_ycb::run(args),

@@ -130,7 +130,7 @@ mod text {
 }
 
 /// A p-value in a table: three significant decimals, `< 0.001` below.
-fn p_value(p: f64) -> String {
+pub(super) fn p_value(p: f64) -> String {
     if p < 0.001 {
         "< 0.001".into()
     } else {

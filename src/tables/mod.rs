@@ -29,6 +29,7 @@ pub mod compare;
 mod csv_json;
 mod markdown;
 pub mod summarise;
+pub mod sweep;
 
 pub use csv_json::CSV_HEADER;
 pub use summarise::{read_run, summarise, CellData, VariantData};

@@ -11,5 +11,6 @@ mod report;
 mod run;
 mod scene;
 mod slurm;
+mod sweep;
 mod validate;
 mod cli;

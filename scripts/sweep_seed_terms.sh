@@ -1,0 +1,51 @@
+#!/usr/bin/env bash
+# The seed team's terms swept (issue 16): one `pipeline run` per setting, each a single
+# variant whose energy is the baseline's plus the setting's changes
+# (results/sweeps/configs/<setting>.json), on the same objects, optimiser settings, seed
+# and protocols as a committed base run, so every grasp pairs with the base run's
+# baseline grasp of the same object and index. `pipeline sweep` then writes the table of
+# every setting against that baseline (intervals, bootstrap difference, McNemar).
+#
+#   scripts/sweep_seed_terms.sh dexycb     # 21 normalised DexYCB objects against results/ycb_dexycb
+#   scripts/sweep_seed_terms.sh embedded   # the embedded objects against results/embedded
+#
+# Interrupted, it resumes: a finished setting is skipped, an unfinished one continues.
+# The per-grasp optimiser traces (history.csv) and report.html are removed afterwards to
+# keep results/ small; the tables rebuild without them (`pipeline report`).
+set -euo pipefail
+cd "$(dirname "$0")/.."
+which="${1:-dexycb}"
+# PIPELINE: a built binary to use instead of `cargo run --release` (e.g. one copied aside,
+# so that rebuilding during a long sweep does not change it halfway).
+pipeline() { if [ -n "${PIPELINE:-}" ]; then "$PIPELINE" "$@"; else cargo run --release --quiet -- "$@"; fi; }
+configs=results/sweeps/configs
+
+case "$which" in
+  dexycb)
+    [ -d .cache/dexycb ] || pipeline fetch-ycb .cache/dexycb --dexycb
+    base=results/ycb_dexycb
+    out=results/sweeps/dexycb
+    settings="sep_w5_d05 sep_w50_d05 sep_w500_d05 sep_w50_d10 sep_w500_d10 div_w1 div_w10 div_w10_a10 gs_w10 gs_w50 gs_w10_t2 vs_w20 vs_w100"
+    run_options=(--objects .cache/dexycb --batch 16 --scaling normalized --scale 0.16 --protocol bimangrasp,force6)
+    ;;
+  embedded)
+    base=results/embedded
+    out=results/sweeps/embedded
+    settings="sep_w50_d02 sep_w500_d02 sep_w50_d05 sep_w500_d05 div_w10 gs_w10 vs_w20"
+    run_options=(--batch 16)
+    ;;
+  *) echo "usage: $0 dexycb|embedded" >&2; exit 2 ;;
+esac
+
+mkdir -p "$out"
+for s in $settings; do
+  variant=$(python3 -c 'import json,sys; print(*json.load(open(sys.argv[1]))["energy"])' "$configs/$s.json")
+  resume=()
+  [ -f "$out/$s/run.json" ] && resume=(--resume)
+  if [ -f "$out/$s/summary.json" ]; then echo "sweep: $s done"; continue; fi
+  echo "sweep: $s ($variant)"
+  pipeline run "${run_options[@]}" --validate --variants "$variant" --config "$configs/$s.json" --out "$out/$s" --quiet "${resume[@]}" || echo "sweep: $s ended with failures (see $out/$s/summary.md)"
+  find "$out/$s" -name history.csv -delete
+  rm -f "$out/$s/report.html"
+done
+pipeline sweep --base "$base" --out "$out" $(for s in $settings; do echo "$out/$s"; done)

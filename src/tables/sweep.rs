@@ -1,0 +1,415 @@
+//! `pipeline sweep`: energy settings, each optimised and validated as a run of its own,
+//! set against the baseline of one base run. The runs must share the base run's objects,
+//! optimiser settings (seed included), densities and validation configs, so that every
+//! grasp of a setting starts from the same initial grasp as the base baseline's grasp of
+//! the same object and index and the paired comparison ([`compare`]) applies.
+//!
+//! Rows are the base run's own two-hand variants, then each run's variants, in the order
+//! given; each shows what its energy changes from the baseline's (read from the configs,
+//! not from names), the mean of the changed terms at the grasps (a term that is 0 there
+//! cannot have changed anything), and per protocol and density its success with the
+//! difference from the baseline (bootstrap interval over objects, McNemar on the pairs).
+use std::collections::BTreeMap;
+use std::fmt::Write as _;
+
+use anyhow::Context as _;
+use serde::{Deserialize, Serialize};
+
+use super::compare::{compare, paired_with_baseline};
+use super::{read_run, Comparison, Rate, VariantData};
+use crate::energy::{EnergyConfig, Variant};
+use crate::experiment::{RunDir, RunSpec};
+
+/// Version of the `sweep.json` layout.
+pub const SWEEP_SCHEMA: u32 = 1;
+
+/// One setting: a variant of a run, against the base run's baseline.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct SweepRow {
+    /// The run folder's name (the base run's for its own variants) and the variant:
+    /// `sep_w50_d05` or `ycb_dexycb/sep`.
+    pub setting: String,
+    pub variant: String,
+    /// The energy config's values that differ from the base baseline's, as
+    /// `key: baseline → setting` (keys of `EnergyConfig`, `weights.` left out).
+    pub changes: Vec<String>,
+    /// The mean over the grasps of each energy term whose weight the setting changes
+    /// (E_sep for `w_contact_sep`, ...), at the optimised grasps.
+    pub term_means: BTreeMap<String, f64>,
+    /// Per protocol of the sweep (in `Sweep::protocols` order), per density.
+    pub versus: Vec<Vec<Comparison>>,
+}
+
+/// The sweep table.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct Sweep {
+    pub schema: u32,
+    pub program: String,
+    /// The base run's folder as given.
+    pub base: String,
+    /// Objects, grasps, iterations and seed, one line.
+    pub settings: String,
+    pub densities: Vec<f64>,
+    /// Protocols compared: those of the base run every setting run was validated under too.
+    pub protocols: Vec<String>,
+    /// The base baseline's success per protocol and density, over its validated objects.
+    pub baseline: Vec<Vec<Rate>>,
+    pub rows: Vec<SweepRow>,
+}
+
+/// `VariantData` of a run under its validation `k` (0 the first, as `RunSpec::validations`).
+fn under(vd: &VariantData, k: usize) -> VariantData {
+    if k == 0 {
+        return VariantData { variant: vd.variant, seen: vd.seen, objects: vd.objects.clone(), more: Vec::new() };
+    }
+    VariantData {
+        variant: vd.variant,
+        seen: vd.seen,
+        objects: vd
+            .objects
+            .iter()
+            .zip(&vd.more[k - 1])
+            .map(|((name, cell), v)| (name.clone(), cell.as_ref().map(|(opt, _)| (opt.clone(), v.clone())).map_err(|e| e.clone())))
+            .collect(),
+        more: Vec::new(),
+    }
+}
+
+/// Why `run` cannot be set against `base`, naming the first setting that differs.
+fn check_comparable(base: &RunSpec, run: &RunSpec, name: &str) -> anyhow::Result<()> {
+    let differs = |what: &str| anyhow::anyhow!("sweep: {name} differs from the base run in {what}; rerun it with the base run's options (only the energy config may differ)");
+    if base.objects != run.objects {
+        return Err(differs("its objects (--objects)"));
+    }
+    if base.scaling != run.scaling || base.units != run.units {
+        return Err(differs("the object scaling or units (--scaling, --scale, --units)"));
+    }
+    if base.optimize != run.optimize {
+        return Err(differs("the optimiser settings (--batch, --iters, --seed, schedule)"));
+    }
+    if base.densities != run.densities {
+        return Err(differs("its densities (--rho)"));
+    }
+    if !run.validate {
+        return Err(differs("validation: it was not validated (--validate)"));
+    }
+    if !run.observe.is_empty() {
+        return Err(differs("its views (--observe): a sweep compares grasps planned on the full mesh"));
+    }
+    Ok(())
+}
+
+/// Leaf values of two JSON documents that differ, as `path: a → b`.
+fn changes(base: &serde_json::Value, other: &serde_json::Value, path: &str, out: &mut Vec<String>) {
+    match (base, other) {
+        (serde_json::Value::Object(a), serde_json::Value::Object(b)) => {
+            let keys: std::collections::BTreeSet<&String> = a.keys().chain(b.keys()).collect();
+            for k in keys {
+                let p = if path.is_empty() { k.clone() } else { format!("{path}.{k}") };
+                let null = serde_json::Value::Null;
+                changes(a.get(k).unwrap_or(&null), b.get(k).unwrap_or(&null), &p, out);
+            }
+        }
+        (a, b) if a != b => out.push(format!("{}: {a} → {b}", path.strip_prefix("weights.").unwrap_or(path))),
+        _ => {}
+    }
+}
+
+/// The energy term a weight multiplies (the names of `EnergyBreakdown`).
+fn term_of_weight(key: &str) -> Option<&'static str> {
+    Some(match key {
+        "w_dis" => "dis",
+        "w_fc" => "fc",
+        "w_vew" => "vew",
+        "w_pen" => "pen",
+        "w_spen" => "spen",
+        "w_bimpen" => "bimpen",
+        "w_joints" => "joints",
+        "w_contact_sep" => "sep",
+        "w_div" => "div",
+        "w_gravity_support" => "gravity_support",
+        "w_vertical_stability" => "vertical_stability",
+        "w_uncer" => "uncer",
+        "w_spring" => "spring",
+        _ => return None,
+    })
+}
+
+fn row(setting: String, vd: &VariantData, energy: &EnergyConfig, base_energy: &EnergyConfig, runs: &[(usize, usize)], base_vd: &[VariantData], spec: &RunSpec) -> anyhow::Result<SweepRow> {
+    let mut diff = Vec::new();
+    changes(&serde_json::to_value(base_energy)?, &serde_json::to_value(energy)?, "", &mut diff);
+    let mut term_means = BTreeMap::new();
+    let (bw, w) = (serde_json::to_value(base_energy.weights)?, serde_json::to_value(energy.weights)?);
+    let changed = bw.as_object().into_iter().flatten().filter(|(k, v)| w.get(k.as_str()) != Some(v)).map(|(k, _)| k.clone());
+    for key in changed {
+        let Some(term) = term_of_weight(&key) else { continue };
+        let Some(t) = crate::energy::EnergyBreakdown::NAMES.iter().position(|n| *n == term) else { continue };
+        let values: Vec<f64> = vd
+            .objects
+            .iter()
+            .filter_map(|(_, cell)| cell.as_ref().ok())
+            .flat_map(|(opt, _)| opt.grasps.iter().map(move |g| g.energy.values()[t]))
+            .collect();
+        if !values.is_empty() {
+            term_means.insert(term.to_string(), values.iter().sum::<f64>() / values.len() as f64);
+        }
+    }
+    let versus = runs
+        .iter()
+        .map(|&(k_run, k_base)| compare(&under(vd, k_run), &base_vd[k_base], "baseline", &spec.densities))
+        .collect();
+    Ok(SweepRow { setting, variant: vd.variant.to_string(), changes: diff, term_means, versus })
+}
+
+/// The sweep of `runs` against the baseline of `base`.
+pub fn sweep(base: &RunDir, base_label: &str, runs: &[RunDir]) -> anyhow::Result<Sweep> {
+    let (spec, data, pending) = read_run(base).with_context(|| format!("sweep: cannot read the base run {}", base.root.display()))?;
+    if !pending.is_empty() {
+        anyhow::bail!("sweep: the base run {} is not finished ({} cells pending); resume it first", base.root.display(), pending.len());
+    }
+    if !spec.validate {
+        anyhow::bail!("sweep: the base run {} was not validated; a sweep compares simulated success", base.root.display());
+    }
+    let Some(bk) = spec.variants.iter().position(|v| *v == Variant::Baseline) else {
+        anyhow::bail!("sweep: the base run {} has no `baseline` variant to compare with", base.root.display());
+    };
+    let base_validations = spec.validations();
+    let base_full: Vec<&VariantData> = data.iter().filter(|vd| vd.seen == crate::experiment::PlannedOn::Full).collect();
+    let baseline_vd = base_full.iter().find(|vd| vd.variant == Variant::Baseline).expect("the baseline's data");
+    let baseline_by_protocol: Vec<VariantData> = (0..base_validations.len()).map(|k| under(baseline_vd, k)).collect();
+
+    // The setting runs, read and checked first: one mismatch stops the sweep before any table.
+    let mut read = Vec::new();
+    for dir in runs {
+        let name = dir.root.file_name().map(|n| n.to_string_lossy().into_owned()).unwrap_or_else(|| dir.root.display().to_string());
+        let (rspec, rdata, rpending) = read_run(dir).with_context(|| format!("sweep: cannot read {}", dir.root.display()))?;
+        check_comparable(&spec, &rspec, &name)?;
+        if !rpending.is_empty() {
+            anyhow::bail!("sweep: {name} is not finished ({} cells pending); resume it with `pipeline run … --resume` first", rpending.len());
+        }
+        read.push((name, rspec, rdata));
+    }
+    // The protocols every run shares with the base, each with the base's exact config.
+    let mut protocols: Vec<(usize, String)> = Vec::new();
+    for (j, config) in base_validations.iter().enumerate() {
+        if read.iter().all(|(_, rspec, _)| rspec.validations().iter().any(|c| c == config)) {
+            protocols.push((j, config.protocol.to_string()));
+        }
+    }
+    if protocols.is_empty() {
+        anyhow::bail!(
+            "sweep: no protocol was validated with the same settings in the base run and in every setting run (base: {}); validate the settings with one of the base's --protocol and no validation config of their own",
+            base_validations.iter().map(|c| c.protocol.to_string()).collect::<Vec<_>>().join(", ")
+        );
+    }
+    let base_energy = &spec.energy[bk];
+    let mut rows = Vec::new();
+    let base_pairs: Vec<(usize, usize)> = protocols.iter().map(|&(j, _)| (j, j)).collect();
+    for vd in &base_full {
+        if vd.variant == Variant::Baseline || !paired_with_baseline(vd.variant) {
+            continue;
+        }
+        let k = spec.variants.iter().position(|v| *v == vd.variant).expect("a variant of the run");
+        rows.push(row(format!("{base_label}/{}", vd.variant), vd, &spec.energy[k], base_energy, &base_pairs, &baseline_by_protocol, &spec)?);
+    }
+    for (name, rspec, rdata) in &read {
+        let validations = rspec.validations();
+        let pairs: Vec<(usize, usize)> = protocols.iter().map(|&(j, _)| (validations.iter().position(|c| *c == base_validations[j]).expect("checked above"), j)).collect();
+        for vd in rdata {
+            if !paired_with_baseline(vd.variant) {
+                anyhow::bail!("sweep: {name}/{}: only two-hand variants pair with the baseline's grasps", vd.variant);
+            }
+            let k = rspec.variants.iter().position(|v| *v == vd.variant).expect("a variant of the run");
+            let setting = if rdata.len() == 1 { name.clone() } else { format!("{name}/{}", vd.variant) };
+            rows.push(row(setting, vd, &rspec.energy[k], base_energy, &pairs, &baseline_by_protocol, &spec)?);
+        }
+    }
+    let baseline = protocols
+        .iter()
+        .map(|&(j, _)| {
+            (0..spec.densities.len())
+                .map(|d| {
+                    let mut r = Rate::default();
+                    for (_, cell) in &baseline_by_protocol[j].objects {
+                        if let Ok((_, Some(v))) = cell {
+                            r.total += v.grasps.len();
+                            r.count += v.grasps.iter().filter(|g| g.densities.get(d).is_some_and(|x| x.success)).count();
+                        }
+                    }
+                    r
+                })
+                .collect()
+        })
+        .collect();
+    let settings = format!(
+        "{} objects ({}), {} grasps each, {} iterations, seed {}",
+        spec.objects.len(),
+        spec.objects_arg,
+        spec.optimize.batch,
+        spec.optimize.iters,
+        spec.optimize.seed
+    );
+    Ok(Sweep {
+        schema: SWEEP_SCHEMA,
+        program: format!("dualgrasp {}", env!("CARGO_PKG_VERSION")),
+        base: base_label.to_string(),
+        settings,
+        densities: spec.densities.clone(),
+        protocols: protocols.into_iter().map(|(_, p)| p).collect(),
+        baseline,
+        rows,
+    })
+}
+
+/// `+1.2 [−0.3, +2.9]`.
+fn difference(c: &Comparison) -> String {
+    format!("{:+.1} [{:+.1}, {:+.1}]", c.difference_pp, c.ci95_pp[0], c.ci95_pp[1])
+}
+
+impl Sweep {
+    /// `sweep.md`.
+    pub fn to_markdown(&self) -> String {
+        let mut s = String::new();
+        let _ = writeln!(s, "# Energy settings against the baseline of `{}`\n", self.base);
+        let _ = writeln!(s, "{}; {}.\n", self.program, self.settings);
+        let _ = writeln!(
+            s,
+            "Each row is one energy setting, optimised from the same initial grasps as the baseline (same seed, objects and indices) and validated under the same protocols. \
+             *Changes* lists the energy config values that differ from the baseline's (`baseline → setting`); *term at the grasps* the mean of each term whose weight changed, at the optimised grasps (a term that is 0 there no longer acted at the end of the optimisation). \
+             Each density's cell: the setting's success [95 % Wilson interval], its difference from the baseline in percentage points [95 % bootstrap interval over objects], and McNemar's exact p on the paired grasps; **bold** where the difference is resolved (the interval excludes 0 and p < 0.05).\n"
+        );
+        let _ = writeln!(s, "![difference from the baseline per setting](sweep.svg)\n");
+        for (p, protocol) in self.protocols.iter().enumerate() {
+            let _ = writeln!(s, "\n## Protocol `{protocol}`\n");
+            let base_cells: Vec<String> = self.baseline[p].iter().map(|r| r.cell()).collect();
+            let _ = writeln!(s, "Baseline: {}.\n", self.densities.iter().zip(&base_cells).map(|(d, c)| format!("ρ = {d} {c}")).collect::<Vec<_>>().join("; "));
+            let mut header = vec!["setting".to_string(), "changes".into(), "term at the grasps".into()];
+            header.extend(self.densities.iter().map(|d| format!("ρ = {d}")));
+            let _ = writeln!(s, "| {} |", header.join(" | "));
+            let _ = writeln!(s, "|{}", "---|".repeat(header.len()));
+            for r in &self.rows {
+                let changes = if r.changes.is_empty() { "none".to_string() } else { r.changes.join("; ") };
+                let terms = if r.term_means.is_empty() { "–".to_string() } else { r.term_means.iter().map(|(k, v)| format!("E_{k} {v:.4}")).collect::<Vec<_>>().join("; ") };
+                let mut cells = vec![format!("`{}`", r.setting), changes, terms];
+                for c in &r.versus[p] {
+                    let p_text = c.mcnemar.map(|m| if m.p < 0.001 { ", p < 0.001".to_string() } else { format!(", p = {}", super::markdown::p_value(m.p)) }).unwrap_or_default();
+                    let text = format!("{} {}{}", c.success.short(), difference(c), p_text);
+                    cells.push(if c.resolved { format!("**{text}**") } else { text });
+                }
+                let _ = writeln!(s, "| {} |", cells.join(" | "));
+            }
+        }
+        s
+    }
+
+    /// `sweep.json`.
+    pub fn to_json(&self) -> String {
+        serde_json::to_string_pretty(self).expect("a sweep serialises") + "\n"
+    }
+
+    /// `sweep.csv`: one row per setting, protocol and density.
+    pub fn to_csv(&self) -> String {
+        let mut records: Vec<Vec<String>> = vec![
+            ["setting", "variant", "changes", "protocol", "density", "held", "grasps", "success_pct", "ci95_lo", "ci95_hi", "baseline_held", "baseline_grasps", "difference_pp", "difference_lo", "difference_hi", "mcnemar_p", "resolved"]
+                .map(String::from)
+                .to_vec(),
+        ];
+        for r in &self.rows {
+            for (p, protocol) in self.protocols.iter().enumerate() {
+                for c in &r.versus[p] {
+                    let (lo, hi) = c.success.ci95().unwrap_or((f64::NAN, f64::NAN));
+                    records.push(vec![
+                        r.setting.clone(),
+                        r.variant.clone(),
+                        r.changes.join("; "),
+                        protocol.clone(),
+                        c.density.to_string(),
+                        c.success.count.to_string(),
+                        c.success.total.to_string(),
+                        format!("{:.3}", c.success.pct()),
+                        format!("{lo:.3}"),
+                        format!("{hi:.3}"),
+                        c.baseline_success.count.to_string(),
+                        c.baseline_success.total.to_string(),
+                        format!("{:.3}", c.difference_pp),
+                        format!("{:.3}", c.ci95_pp[0]),
+                        format!("{:.3}", c.ci95_pp[1]),
+                        c.mcnemar.map(|m| format!("{:.4}", m.p)).unwrap_or_default(),
+                        c.resolved.to_string(),
+                    ]);
+                }
+            }
+        }
+        crate::files::csv_text(records)
+    }
+
+    /// `sweep.svg`: per protocol a panel, per setting the difference from the baseline at
+    /// each density with its bootstrap interval.
+    pub fn to_svg(&self) -> String {
+        const ROW: f64 = 18.0;
+        const LABEL: f64 = 170.0;
+        const PANEL: f64 = 300.0;
+        const GAP: f64 = 30.0;
+        const TOP: f64 = 46.0;
+        let colours = ["#1f77b4", "#d62728", "#2ca02c", "#9467bd", "#ff7f0e"];
+        let n = self.rows.len().max(1) as f64;
+        let width = LABEL + self.protocols.len() as f64 * (PANEL + GAP);
+        let height = TOP + n * ROW + 40.0;
+        let mut s = format!(
+            "<svg xmlns=\"http://www.w3.org/2000/svg\" viewBox=\"0 0 {width} {height}\" width=\"{width}\" height=\"{height}\" font-family=\"sans-serif\" font-size=\"11\">\n<rect width=\"100%\" height=\"100%\" fill=\"white\"/>\n"
+        );
+        for (i, r) in self.rows.iter().enumerate() {
+            let y = TOP + (i as f64 + 0.5) * ROW;
+            let _ = writeln!(s, "<text x=\"{:.1}\" y=\"{:.1}\" text-anchor=\"end\">{}</text>", LABEL - 6.0, y + 4.0, xml(&r.setting));
+        }
+        for (p, protocol) in self.protocols.iter().enumerate() {
+            let x0 = LABEL + p as f64 * (PANEL + GAP);
+            // A symmetric axis in round steps (1, 2, 5, 10, … points) that holds every interval.
+            let reach = self.rows.iter().flat_map(|r| r.versus[p].iter().flat_map(|c| [c.ci95_pp[0].abs(), c.ci95_pp[1].abs()])).fold(1.0_f64, f64::max);
+            let step = [1.0, 2.0, 5.0, 10.0, 20.0, 50.0].into_iter().find(|s| reach / s <= 3.0).unwrap_or(50.0);
+            let half = (reach / step).ceil() * step;
+            let x = |v: f64| x0 + PANEL * (v + half) / (2.0 * half);
+            let _ = writeln!(s, "<text x=\"{:.1}\" y=\"16\" text-anchor=\"middle\" font-weight=\"bold\">{}</text>", x0 + PANEL / 2.0, xml(protocol));
+            let _ = writeln!(s, "<text x=\"{:.1}\" y=\"{:.1}\" text-anchor=\"middle\">success − baseline, percentage points</text>", x0 + PANEL / 2.0, height - 8.0);
+            let bottom = TOP + n * ROW;
+            let mut tick = -half;
+            while tick <= half + 1e-9 {
+                let _ = writeln!(
+                    s,
+                    "<line x1=\"{0:.1}\" x2=\"{0:.1}\" y1=\"{TOP}\" y2=\"{bottom:.1}\" stroke=\"{1}\"/><text x=\"{0:.1}\" y=\"{2:.1}\" text-anchor=\"middle\">{3:+}</text>",
+                    x(tick),
+                    if tick.abs() < 1e-9 { "#444" } else { "#e4e4e4" },
+                    bottom + 14.0,
+                    tick
+                );
+                tick += step;
+            }
+            for (i, r) in self.rows.iter().enumerate() {
+                for (d, c) in r.versus[p].iter().enumerate() {
+                    let y = TOP + i as f64 * ROW + ROW * (d as f64 + 1.0) / (r.versus[p].len() as f64 + 1.0);
+                    let colour = colours[d % colours.len()];
+                    let _ = writeln!(
+                        s,
+                        "<line x1=\"{:.1}\" x2=\"{:.1}\" y1=\"{y:.1}\" y2=\"{y:.1}\" stroke=\"{colour}\"/><circle cx=\"{:.1}\" cy=\"{y:.1}\" r=\"{}\" fill=\"{}\" stroke=\"{colour}\"/>",
+                        x(c.ci95_pp[0]),
+                        x(c.ci95_pp[1]),
+                        x(c.difference_pp),
+                        if c.resolved { 3.5 } else { 2.5 },
+                        if c.resolved { colour } else { "white" }
+                    );
+                }
+            }
+        }
+        for (d, density) in self.densities.iter().enumerate() {
+            let colour = colours[d % colours.len()];
+            let _ = writeln!(s, "<circle cx=\"{:.1}\" cy=\"32\" r=\"3\" fill=\"{colour}\"/><text x=\"{:.1}\" y=\"36\">ρ = {density}</text>", 12.0 + 80.0 * d as f64, 18.0 + 80.0 * d as f64);
+        }
+        let _ = writeln!(s, "<text x=\"{:.1}\" y=\"36\">filled: resolved</text>", 12.0 + 80.0 * self.densities.len() as f64);
+        s.push_str("</svg>\n");
+        s
+    }
+}
+
+fn xml(text: &str) -> String {
+    text.replace('&', "&amp;").replace('<', "&lt;").replace('>', "&gt;")
+}
