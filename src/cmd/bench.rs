@@ -84,6 +84,9 @@ pub fn run(args: Args) -> anyhow::Result<ExitCode> {
     if matches!(args.target, Target::Gpis | Target::All) {
         bench_gpis(&args)?;
     }
+    if let Some(m) = super::common::peak_memory_mib() {
+        println!("bench: peak memory {m:.0} MiB");
+    }
     Ok(ExitCode::SUCCESS)
 }
 
@@ -281,8 +284,9 @@ fn bench_optimize(args: &Args) -> anyhow::Result<()> {
     );
     // Where the time goes: the energy stages, profiled on the optimised grasps (the late,
     // close-contact phase where most iterations are spent), against the annealing time.
-    let surface: Vec<Point3<f64>> = object.surface.iter().map(|s| s.position).collect();
-    let energy = BimanualEnergy::new(Bimanual::new(&left, &right), &object.sdf, &surface, Point3::origin(), config);
+    // On what the optimiser reads: the grid of the convex pieces, and the pieces.
+    let planning = dualgrasp::optimize::PlanningObject::from_model(&object, &config)?;
+    let energy = BimanualEnergy::new(Bimanual::new(&left, &right), planning.field, &planning.surface, Point3::origin(), config.clone()).with_pieces(&planning.pieces);
     let states: Vec<GraspState> =
         result.grasps.iter().map(|g| g.state()).collect();
     let mut scratch = energy.scratch();
@@ -453,6 +457,38 @@ fn bench_validate(args: &Args) -> anyhow::Result<()> {
         gated,
         ok
     );
+
+    // The validator against MuJoCo alone, on one thread, back to back on the same grasps:
+    // its wall time per simulated step over that of bare mj_step calls replaying the same
+    // stages and the same number of steps per test from the same states.
+    let sample: Vec<usize> = (0..grasps.len()).filter(|&i| !outcomes[i].gated).take(4).collect();
+    let mut ws = validator.workspace();
+    let t0 = Instant::now();
+    let mut check = Vec::with_capacity(sample.len());
+    for &i in &sample {
+        check.push(validator.validate(&grasps[i], &mut ws)?);
+    }
+    let validator_seconds = t0.elapsed().as_secs_f64();
+    let (mut bare_steps, mut bare_seconds, mut same) = (0usize, 0.0, true);
+    for (&i, outcome) in sample.iter().zip(&check) {
+        let (n, t, s) = validator.replay_bare(&grasps[i], outcome, &mut ws)?;
+        bare_steps += n;
+        bare_seconds += t;
+        same &= s;
+    }
+    if bare_steps > 0 {
+        let per_step = validator_seconds / bare_steps as f64;
+        let bare = bare_seconds / bare_steps as f64;
+        println!(
+            "validate: {:.2}× a bare mj_step ({} grasps on one thread, {} steps: {:.1} µs per step in the validator, {:.1} µs in mj_step alone; the bare replay ends every test {})",
+            per_step / bare,
+            sample.len(),
+            bare_steps,
+            per_step * 1e6,
+            bare * 1e6,
+            if same { "where the validator did" } else { "ELSEWHERE: report this" }
+        );
+    }
 
     // The metric's cost: the same batch without it, then its own time, read from one
     // worker's timers over the stages (the holds come after it and do not change it).

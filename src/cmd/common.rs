@@ -187,3 +187,11 @@ pub fn print_summary(summary: &Summary, dir: &Path) {
         dir.display()
     );
 }
+
+/// This process's peak resident memory so far, MiB (Linux's `VmHWM`; None elsewhere).
+pub fn peak_memory_mib() -> Option<f64> {
+    let status = std::fs::read_to_string("/proc/self/status").ok()?;
+    let line = status.lines().find(|l| l.starts_with("VmHWM:"))?;
+    let kib: f64 = line.trim_start_matches("VmHWM:").trim().trim_end_matches("kB").trim().parse().ok()?;
+    Some(kib / 1024.0)
+}

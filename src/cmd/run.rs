@@ -217,11 +217,12 @@ pub fn run(args: Args) -> anyhow::Result<ExitCode> {
     }
     let summary = write_report(&dir)?;
     println!(
-        "run: {} objects × {} variants × {} conditions in {:.1} s",
+        "run: {} objects × {} variants × {} conditions in {:.1} s{}",
         spec.objects.len(),
         spec.variants.len(),
         conditions.len(),
-        started.elapsed().as_secs_f64()
+        started.elapsed().as_secs_f64(),
+        super::common::peak_memory_mib().map(|m| format!(", peak memory {m:.0} MiB")).unwrap_or_default()
     );
     print_summary(&summary, &args.out);
     Ok(if summary.failed.is_empty() { ExitCode::SUCCESS } else { ExitCode::from(1) })

@@ -478,6 +478,21 @@ impl Validator {
     /// grasp, then to the `squeeze` targets. A stage of zero duration is skipped; the
     /// targets are the squeeze's at the end either way. Err: why the simulation diverged.
     fn close_hand(&self, grasp: &GraspPoses, joints: &[[f64; NUM_JOINTS]], squeeze: &[[f64; NUM_JOINTS]], data: &mut MjData<&MjModel>) -> Result<(), String> {
+        self.close_hand_stepping(grasp, joints, squeeze, data, &mut |data| {
+            data.step();
+            self.diverged(data).map_or(Ok(()), Err)
+        })
+    }
+
+    /// The grasp stages of [`Validator::close_hand`], each simulated step taken by `step`.
+    fn close_hand_stepping(
+        &self,
+        grasp: &GraspPoses,
+        joints: &[[f64; NUM_JOINTS]],
+        squeeze: &[[f64; NUM_JOINTS]],
+        data: &mut MjData<&MjModel>,
+        step: &mut impl FnMut(&mut MjData<&MjModel>) -> Result<(), String>,
+    ) -> Result<(), String> {
         let cfg = &self.config;
         let scaled = |s: f64| -> Vec<[f64; NUM_JOINTS]> { joints.iter().map(|js| js.map(|q| q * s)).collect() };
         let pregrasp = scaled(cfg.stages.pregrasp_scale);
@@ -493,10 +508,7 @@ impl Validator {
                     *out_h = std::array::from_fn(|k| a[k] + t * (b[k] - a[k]));
                 }
                 self.layout.write_targets(&target, data.ctrl_mut());
-                data.step();
-                if let Some(reason) = self.diverged(data) {
-                    return Err(reason);
-                }
+                step(data)?;
             }
         }
         if squeeze_steps == 0 {
@@ -504,6 +516,51 @@ impl Validator {
             self.layout.write_targets(squeeze, data.ctrl_mut());
         }
         Ok(())
+    }
+
+    /// Replays `grasp` as [`Validator::validate`] simulated it (`outcome` is that result),
+    /// calling bare `mj_step`: the same stages, then per hold test the same number of steps
+    /// from the same saved state, without the validator's checks, early stops, metric and
+    /// bookkeeping. Returns the steps, the wall seconds spent inside them, and whether every
+    /// test ended with the object where the validator's did (bit for bit). The reference of
+    /// `pipeline bench validate`'s overhead ratio; never part of an outcome.
+    pub fn replay_bare(&self, grasp: &GraspPoses, outcome: &GraspOutcome, ws: &mut Workspace) -> Result<(usize, f64, bool), ValidateError> {
+        self.check_grasp(grasp)?;
+        if outcome.gated {
+            return Ok((0, 0.0, true));
+        }
+        let joints: Vec<[f64; NUM_JOINTS]> = grasp.hands.iter().map(|h| h.joints).collect();
+        let squeeze = self.squeeze_targets(grasp, &joints, &mut ws.data[0]);
+        let dt = self.config.physics.timestep;
+        let (mut steps, mut seconds, mut same) = (0usize, 0.0f64, true);
+        for (k, dm) in self.models.iter().enumerate() {
+            let data = &mut ws.data[k];
+            let mut timed = |data: &mut MjData<&MjModel>| {
+                let t0 = std::time::Instant::now();
+                data.step();
+                seconds += t0.elapsed().as_secs_f64();
+                steps += 1;
+                Ok(())
+            };
+            let _ = self.close_hand_stepping(grasp, &joints, &squeeze, data, &mut timed);
+            if outcome.densities[k].tests.is_empty() {
+                continue;
+            }
+            data.read_state_into(STATE, &mut ws.saved);
+            for (test, result) in self.tests.iter().zip(&outcome.densities[k].tests) {
+                data.set_state(&ws.saved, STATE).expect("a state read from the same model");
+                self.apply_load(test, &dm.body_mass, data);
+                let n = (result.seconds / dt).round() as usize;
+                let t0 = std::time::Instant::now();
+                for _ in 0..n {
+                    data.step();
+                }
+                seconds += t0.elapsed().as_secs_f64();
+                steps += n;
+                same &= self.object_motion(data).0 == result.displacement;
+            }
+        }
+        Ok((steps, seconds, same))
     }
 
     /// The contacts the force-closure metric of `validate` uses for `grasp` at density

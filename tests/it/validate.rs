@@ -511,3 +511,20 @@ fn kp_1000_does_not_diverge_on_200_optimised_grasps_and_threads_do_not_change_ou
     assert!(simulated >= 200);
     assert!(held > 0 && held < simulated, "{held} of {simulated}");
 }
+
+#[test]
+fn a_bare_replay_of_a_validation_ends_every_test_where_the_validator_did() {
+    // The held box and a box the palms no longer reach (3 cm further out: it falls, and the
+    // tests stop early): the bare mj_step replay `bench validate` divides by must reproduce both.
+    let v = validator(&[100.0, 2000.0], Protocol::Gravity6);
+    let mut ws = v.workspace();
+    for grasp in [clamp(0.002, 0.0), clamp(0.002, 0.03)] {
+        let out = v.validate(&grasp, &mut ws).unwrap();
+        let (steps, seconds, same) = v.replay_bare(&grasp, &out, &mut ws).unwrap();
+        assert!(same, "{out:#?}");
+        let dt = v.config().physics.timestep;
+        let expected: usize = out.densities.iter().map(|d| d.tests.iter().map(|t| (t.seconds / dt).round() as usize).sum::<usize>()).sum();
+        assert!(steps > expected, "{steps} steps replayed, {expected} in the hold tests alone");
+        assert!(seconds > 0.0);
+    }
+}
