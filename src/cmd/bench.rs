@@ -469,12 +469,13 @@ fn bench_validate(args: &Args) -> anyhow::Result<()> {
         check.push(validator.validate(&grasps[i], &mut ws)?);
     }
     let validator_seconds = t0.elapsed().as_secs_f64();
-    let (mut bare_steps, mut bare_seconds, mut same) = (0usize, 0.0, true);
+    let (mut bare_steps, mut bare_seconds, mut same, mut contacts) = (0usize, 0.0, true, 0usize);
     for (&i, outcome) in sample.iter().zip(&check) {
-        let (n, t, s) = validator.replay_bare(&grasps[i], outcome, &mut ws)?;
-        bare_steps += n;
-        bare_seconds += t;
-        same &= s;
+        let r = validator.replay_bare(&grasps[i], outcome, &mut ws)?;
+        bare_steps += r.steps;
+        bare_seconds += r.seconds;
+        same &= r.same;
+        contacts += r.contacts;
     }
     if bare_steps > 0 {
         let per_step = validator_seconds / bare_steps as f64;
@@ -487,6 +488,33 @@ fn bench_validate(args: &Args) -> anyhow::Result<()> {
             per_step * 1e6,
             bare * 1e6,
             if same { "where the validator did" } else { "ELSEWHERE: report this" }
+        );
+        // Where MuJoCo's step goes, from its own timers (installed for this replay only).
+        unsafe extern "C" fn now_ms() -> f64 {
+            static START: std::sync::OnceLock<Instant> = std::sync::OnceLock::new();
+            START.get_or_init(Instant::now).elapsed().as_secs_f64() * 1e3
+        }
+        let before = ws.mujoco_timers();
+        // SAFETY: set while no other thread steps MuJoCo (the batches above have joined),
+        // and reset right after.
+        unsafe { mujoco_rs::mujoco_c::mjcb_time = Some(now_ms) };
+        for (&i, outcome) in sample.iter().zip(&check) {
+            validator.replay_bare(&grasps[i], outcome, &mut ws)?;
+        }
+        unsafe { mujoco_rs::mujoco_c::mjcb_time = None };
+        let after = ws.mujoco_timers();
+        let t: Vec<f64> = after.iter().zip(&before).map(|(a, b)| a - b).collect();
+        use mujoco_rs::mujoco_c::mjtTimer as T;
+        let share = |k: T| 100.0 * t[k as usize] / t[T::mjTIMER_STEP as usize].max(1e-12);
+        println!(
+            "validate: inside mj_step ({:.1} contacts a step on average): collision {:.0} % (broad phase {:.0} %, narrow phase {:.0} %), making the constraints {:.0} %, the constraint solver {:.0} %, kinematics and inertia {:.0} %",
+            contacts as f64 / bare_steps as f64,
+            share(T::mjTIMER_POS_COLLISION),
+            share(T::mjTIMER_COL_BROAD),
+            share(T::mjTIMER_COL_NARROW),
+            share(T::mjTIMER_POS_MAKE) + share(T::mjTIMER_POS_PROJECT),
+            share(T::mjTIMER_CONSTRAINT),
+            share(T::mjTIMER_POS_KINEMATICS) + share(T::mjTIMER_POS_INERTIA)
         );
     }
 

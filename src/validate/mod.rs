@@ -19,4 +19,4 @@ mod sim;
 pub use batch::{validate_batch, validate_result, BatchProgress};
 pub use config::{ConfigError, ConvexFcSettings, Criteria, FingerDrive, LoadTest, Penetration, Protocol, Squeeze, Stages, ValidationConfig, LOST_WITHOUT_LIMITS};
 pub use outcome::{tests_csv, ConvexFcOutcome, DensityOutcome, FailurePattern, FcMissing, Gate, GraspOutcome, ObjectValidation, PenetrationDepths, TestOutcome, TESTS_CSV_HEADER};
-pub use sim::{poses_from_records, GraspPoses, SqueezeContact, ValidateError, Validator, Workspace};
+pub use sim::{poses_from_records, BareReplay, GraspPoses, SqueezeContact, ValidateError, Validator, Workspace};

@@ -112,7 +112,32 @@ struct FcScratch {
     seconds: f64,
 }
 
+/// What [`Validator::replay_bare`] measured.
+#[derive(Debug, Clone, Copy)]
+pub struct BareReplay {
+    /// `mj_step` calls.
+    pub steps: usize,
+    /// Wall seconds inside them.
+    pub seconds: f64,
+    /// Every hold test ended with the object where the validator's did, bit for bit.
+    pub same: bool,
+    /// MuJoCo contacts summed over the steps (`ncon` after each).
+    pub contacts: usize,
+}
+
 impl Workspace<'_> {
+    /// MuJoCo's own timers (`mjData.timer` durations, in the unit of the installed
+    /// `mjcb_time`; all 0 without one), summed over this workspace's densities.
+    pub fn mujoco_timers(&self) -> [f64; 15] {
+        let mut t = [0.0; 15];
+        for d in &self.data {
+            for (acc, stat) in t.iter_mut().zip(d.timer().iter()) {
+                *acc += stat.duration;
+            }
+        }
+        t
+    }
+
     /// Conic solves of the force-closure metric done with this workspace and their
     /// wall-clock seconds (contact collection included): for `pipeline bench validate`;
     /// never part of an outcome.
@@ -524,15 +549,15 @@ impl Validator {
     /// bookkeeping. Returns the steps, the wall seconds spent inside them, and whether every
     /// test ended with the object where the validator's did (bit for bit). The reference of
     /// `pipeline bench validate`'s overhead ratio; never part of an outcome.
-    pub fn replay_bare(&self, grasp: &GraspPoses, outcome: &GraspOutcome, ws: &mut Workspace) -> Result<(usize, f64, bool), ValidateError> {
+    pub fn replay_bare(&self, grasp: &GraspPoses, outcome: &GraspOutcome, ws: &mut Workspace) -> Result<BareReplay, ValidateError> {
         self.check_grasp(grasp)?;
         if outcome.gated {
-            return Ok((0, 0.0, true));
+            return Ok(BareReplay { steps: 0, seconds: 0.0, same: true, contacts: 0 });
         }
         let joints: Vec<[f64; NUM_JOINTS]> = grasp.hands.iter().map(|h| h.joints).collect();
         let squeeze = self.squeeze_targets(grasp, &joints, &mut ws.data[0]);
         let dt = self.config.physics.timestep;
-        let (mut steps, mut seconds, mut same) = (0usize, 0.0f64, true);
+        let (mut steps, mut seconds, mut same, mut contacts) = (0usize, 0.0f64, true, 0usize);
         for (k, dm) in self.models.iter().enumerate() {
             let data = &mut ws.data[k];
             let mut timed = |data: &mut MjData<&MjModel>| {
@@ -540,6 +565,7 @@ impl Validator {
                 data.step();
                 seconds += t0.elapsed().as_secs_f64();
                 steps += 1;
+                contacts += data.ncon() as usize;
                 Ok(())
             };
             let _ = self.close_hand_stepping(grasp, &joints, &squeeze, data, &mut timed);
@@ -554,13 +580,14 @@ impl Validator {
                 let t0 = std::time::Instant::now();
                 for _ in 0..n {
                     data.step();
+                    contacts += data.ncon() as usize;
                 }
                 seconds += t0.elapsed().as_secs_f64();
                 steps += n;
                 same &= self.object_motion(data).0 == result.displacement;
             }
         }
-        Ok((steps, seconds, same))
+        Ok(BareReplay { steps, seconds, same, contacts })
     }
 
     /// The contacts the force-closure metric of `validate` uses for `grasp` at density

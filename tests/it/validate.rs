@@ -520,8 +520,9 @@ fn a_bare_replay_of_a_validation_ends_every_test_where_the_validator_did() {
     let mut ws = v.workspace();
     for grasp in [clamp(0.002, 0.0), clamp(0.002, 0.03)] {
         let out = v.validate(&grasp, &mut ws).unwrap();
-        let (steps, seconds, same) = v.replay_bare(&grasp, &out, &mut ws).unwrap();
-        assert!(same, "{out:#?}");
+        let r = v.replay_bare(&grasp, &out, &mut ws).unwrap();
+        let (steps, seconds) = (r.steps, r.seconds);
+        assert!(r.same, "{out:#?}");
         let dt = v.config().physics.timestep;
         let expected: usize = out.densities.iter().map(|d| d.tests.iter().map(|t| (t.seconds / dt).round() as usize).sum::<usize>()).sum();
         assert!(steps > expected, "{steps} steps replayed, {expected} in the hold tests alone");
