@@ -110,6 +110,16 @@ impl Summary {
                 }
                 row("quality", &v.key, "*", d, None, "lower_success_pct", Some(q.lower), q.lower.pct());
                 row("quality", &v.key, "*", d, None, "upper_success_pct", Some(q.upper), q.upper.pct());
+                if let Some(c) = &q.closure_mu {
+                    row("closure_mu", &v.key, "*", d, None, "recorded", None, c.recorded as f64);
+                    for (name, value) in [("held_mean", c.held.mean), ("held_median", c.held.median), ("failed_mean", c.failed.mean), ("failed_median", c.failed.median), ("auc", c.auc)] {
+                        if let Some(x) = value {
+                            row("closure_mu", &v.key, "*", d, None, name, None, x);
+                        }
+                    }
+                    row("closure_mu", &v.key, "*", d, None, "held_open_pct", Some(c.held_open), c.held_open.pct());
+                    row("closure_mu", &v.key, "*", d, None, "failed_open_pct", Some(c.failed_open), c.failed_open.pct());
+                }
             }
             for (t, m) in &v.mean_energy {
                 row("energy", &v.key, "*", None, None, t, None, *m);

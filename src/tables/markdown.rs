@@ -91,6 +91,14 @@ mod text {
         "that a held grasp scores lower than a failed one, ties half: 0.5 separates nothing);",
         "grasps without a value (gated by penetration / diverged / fewer than 2 contacts / solver failed).",
     ];
+    pub const CLOSURE_MU: &[&str] = &[
+        "**The least friction that closes the grasp**: the smallest μ at which the same contacts",
+        "reach force closure (E_fc = 0), by bisection to 1/256 of the cones' μ; where E_fc is 0 at",
+        "the protocol's μ for almost every grasp, this still orders them. Cells: mean / median μ",
+        "(grasps reaching closure within the cones' μ); the grasps that do not even there",
+        "(of the held, of the failed); the ROC AUC of the least μ for held against failed grasps",
+        "(those without closure ranked last): above 0.5, grasps that need less friction hold more often.",
+    ];
     pub const QUALITY_NOT_RECORDED: &[&str] = &[
         "**Not recorded**: this run's grasps were validated before the metric existed (or with it off);",
         "validate them again (`pipeline validate`, or a new `pipeline run`) to get it.",
@@ -278,6 +286,29 @@ impl Summary {
                     q.not_recorded.to_string(),
                 ];
                 row(&mut s, &cells.iter().map(String::as_str).collect::<Vec<_>>());
+            }
+        }
+        if self.variants.iter().flat_map(|v| &v.quality).any(|q| q.closure_mu.is_some()) {
+            s.push('\n');
+            paragraph(&mut s, &prose(text::CLOSURE_MU));
+            let heads = ["method", "ρ", "μ held", "μ failed", "no closure at μ: held", "no closure at μ: failed", "ROC AUC", "recorded"];
+            row(&mut s, &heads);
+            rule(&mut s, heads.len() - 1);
+            for v in &self.variants {
+                for (q, d) in v.quality.iter().zip(&self.densities) {
+                    let Some(c) = &q.closure_mu else { continue };
+                    let cells = [
+                        v.key.clone(),
+                        d.to_string(),
+                        c.held.cell(),
+                        c.failed.cell(),
+                        c.held_open.cell(),
+                        c.failed_open.cell(),
+                        c.auc.map(|a| format!("{a:.2}")).unwrap_or_else(|| "–".into()),
+                        c.recorded.to_string(),
+                    ];
+                    row(&mut s, &cells.iter().map(String::as_str).collect::<Vec<_>>());
+                }
             }
         }
         s

@@ -135,6 +135,30 @@ pub struct QualityRow {
     /// both held and failed grasps). Missing in older files.
     #[serde(default)]
     pub auc: Option<f64>,
+    /// The least friction at which the contacts reach closure, where the outcomes recorded
+    /// it (absent from older files and runs).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub closure_mu: Option<ClosureMuRow>,
+}
+
+/// The least friction reaching force closure ([`crate::validate::ClosureMu`]) against the
+/// outcome, at one density.
+#[derive(Debug, Clone, Default, PartialEq, Serialize, Deserialize)]
+pub struct ClosureMuRow {
+    /// Grasps with a record.
+    pub recorded: usize,
+    /// μ of the held grasps that reach closure within the cones' μ.
+    pub held: Spread,
+    /// μ of the failed grasps that reach closure within the cones' μ.
+    pub failed: Spread,
+    /// Held grasps whose contacts do not reach closure even at the cones' μ, of all held
+    /// grasps with a record.
+    pub held_open: Rate,
+    /// The same of the failed grasps.
+    pub failed_open: Rate,
+    /// ROC AUC of the least μ (grasps without closure ranked last, tied) for held against
+    /// failed grasps: the chance that a held grasp needs less friction, ties half.
+    pub auc: Option<f64>,
 }
 
 

@@ -4,7 +4,7 @@
 use std::collections::BTreeMap;
 
 use super::compare::{compare, grasps_needed as needed};
-use super::{paper_label, GateRow, ObjectRow, QualityRow, Rate, Spread, Summary, VariantSummary, SCHEMA};
+use super::{paper_label, ClosureMuRow, GateRow, ObjectRow, QualityRow, Rate, Spread, Summary, VariantSummary, SCHEMA};
 use crate::energy::{EnergyBreakdown, Variant};
 use crate::estimate::{Estimate, EstimateThresholds};
 use crate::experiment::{CellState, PlannedOn, RunDir, RunSpec};
@@ -51,17 +51,9 @@ impl QualityRow {
             }
         }
         let (held, failed) = (pick(true), pick(false));
-        let auc = (!held.is_empty() && !failed.is_empty()).then(|| {
-            let mut score = 0.0;
-            for h in &held {
-                for f in &failed {
-                    score += if h < f { 1.0 } else if h == f { 0.5 } else { 0.0 };
-                }
-            }
-            score / (held.len() * failed.len()) as f64
-        });
         QualityRow {
-            auc,
+            auc: roc_auc(&held, &failed),
+            closure_mu: None,
             measured: values.len(),
             not_recorded,
             missing,
@@ -74,6 +66,38 @@ impl QualityRow {
     }
 }
 
+
+/// The chance that a `held` score is lower than a `failed` one, ties half (None without
+/// both).
+fn roc_auc(held: &[f64], failed: &[f64]) -> Option<f64> {
+    (!held.is_empty() && !failed.is_empty()).then(|| {
+        let mut score = 0.0;
+        for h in held {
+            for f in failed {
+                score += if h < f { 1.0 } else if h == f { 0.5 } else { 0.0 };
+            }
+        }
+        score / (held.len() * failed.len()) as f64
+    })
+}
+
+/// The least-μ row from (least μ score, held) of the grasps with a record, in a fixed
+/// order ([`crate::validate::ClosureMu::score`]: infinite without closure).
+pub(super) fn closure_mu_row(values: &[(f64, bool)]) -> ClosureMuRow {
+    {
+        let finite = |held: bool| -> Vec<f64> { values.iter().filter(|v| v.1 == held && v.0.is_finite()).map(|v| v.0).collect() };
+        let open = |held: bool| Rate { count: values.iter().filter(|v| v.1 == held && !v.0.is_finite()).count(), total: values.iter().filter(|v| v.1 == held).count() };
+        let scores = |held: bool| -> Vec<f64> { values.iter().filter(|v| v.1 == held).map(|v| v.0).collect() };
+        ClosureMuRow {
+            recorded: values.len(),
+            held: Spread::of(&mut finite(true)),
+            failed: Spread::of(&mut finite(false)),
+            held_open: open(true),
+            failed_open: open(false),
+            auc: roc_auc(&scores(true), &scores(false)),
+        }
+    }
+}
 
 /// One object's stored results (grasps, validation if any) or why it failed.
 pub type CellData = Result<(OptimizeResult, Option<ObjectValidation>), String>;
@@ -187,6 +211,8 @@ fn summarise_one(spec: &RunSpec, data: &[VariantData], pending: Vec<String>) -> 
         let mut fc_values: Vec<Vec<(f64, bool)>> = vec![Vec::new(); nd];
         let mut fc_unrecorded = vec![0usize; nd];
         let mut fc_missing: Vec<BTreeMap<String, usize>> = vec![BTreeMap::new(); nd];
+        // (least μ reaching closure, held) of the grasps that recorded it, per density.
+        let mut closure: Vec<Vec<(f64, bool)>> = vec![Vec::new(); nd];
         for (name, cell) in &vd.objects {
             let (opt, val) = match cell {
                 Ok(c) => c,
@@ -265,6 +291,11 @@ fn summarise_one(spec: &RunSpec, data: &[VariantData], pending: Vec<String>) -> 
                         match &d.convex_fc {
                             None => fc_unrecorded[k] += 1,
                             Some(fc) => match (fc.value, &fc.missing) {
+                                (Some(v), _) if fc.closure_mu.is_some() => {
+                                    fc_values[k].push((v, d.success));
+                                    fc_mu.push(fc.mu);
+                                    closure[k].push((fc.closure_mu.expect("checked").score(), d.success));
+                                }
                                 (Some(v), _) => {
                                     fc_values[k].push((v, d.success));
                                     fc_mu.push(fc.mu);
@@ -279,7 +310,12 @@ fn summarise_one(spec: &RunSpec, data: &[VariantData], pending: Vec<String>) -> 
             s.objects.push(ObjectRow { object: name.clone(), status: "ok".into(), grasps: opt.grasps.len(), success, estimated });
         }
         if spec.validate {
-            s.quality = (0..nd).map(|k| QualityRow::of(&fc_values[k], fc_unrecorded[k], std::mem::take(&mut fc_missing[k]))).collect();
+            s.quality = (0..nd)
+                .map(|k| QualityRow {
+                    closure_mu: (!closure[k].is_empty()).then(|| closure_mu_row(&closure[k])),
+                    ..QualityRow::of(&fc_values[k], fc_unrecorded[k], std::mem::take(&mut fc_missing[k]))
+                })
+                .collect();
         }
         for (name, sum) in EnergyBreakdown::NAMES.iter().zip(energy_sum) {
             s.mean_energy.insert(name.to_string(), if s.grasps > 0 { sum / s.grasps as f64 } else { 0.0 });

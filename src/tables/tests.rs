@@ -191,3 +191,21 @@ fn quality_auc_against_hand_computed_values() {
     assert_eq!(auc(&[(0.2, true), (0.4, true), (0.3, false), (0.6, false)]), Some(0.75));
     assert_eq!(auc(&[(0.2, true)]), None);
 }
+
+/// The least-μ table: grasps without closure rank last and tie with each other; the spreads
+/// hold only the grasps that close.
+#[test]
+fn closure_mu_rows_against_hand_computed_values() {
+    let inf = f64::INFINITY;
+    // held 0.3, 0.6, open; failed 0.9, open, open.
+    let r = super::summarise::closure_mu_row(&[(0.3, true), (0.9, false), (inf, false), (0.6, true), (inf, true), (inf, false)]);
+    assert_eq!(r.recorded, 6);
+    assert_eq!(r.held.count, 2);
+    assert!((r.held.median.unwrap() - 0.45).abs() < 1e-12, "{:?}", r.held);
+    assert_eq!((r.failed.count, r.failed.median), (1, Some(0.9)));
+    assert_eq!((r.held_open.count, r.held_open.total), (1, 3));
+    assert_eq!((r.failed_open.count, r.failed_open.total), (2, 3));
+    // Held × failed: 0.3 and 0.6 beat all three (6); open held ties two opens (1) and loses
+    // to 0.9 (0): 7 of 9.
+    assert_eq!(r.auc, Some(7.0 / 9.0));
+}

@@ -18,5 +18,5 @@ mod sim;
 
 pub use batch::{validate_batch, validate_result, BatchProgress};
 pub use config::{ConfigError, ConvexFcSettings, Criteria, FingerDrive, LoadTest, Penetration, Protocol, Squeeze, Stages, ValidationConfig, LOST_WITHOUT_LIMITS};
-pub use outcome::{tests_csv, ConvexFcOutcome, DensityOutcome, FailurePattern, FcMissing, Gate, GraspOutcome, ObjectValidation, PenetrationDepths, TestOutcome, TESTS_CSV_HEADER};
+pub use outcome::{tests_csv, ClosureMu, ConvexFcOutcome, DensityOutcome, FailurePattern, FcMissing, Gate, GraspOutcome, ObjectValidation, PenetrationDepths, TestOutcome, TESTS_CSV_HEADER};
 pub use sim::{poses_from_records, BareReplay, GraspPoses, SqueezeContact, ValidateError, Validator, Workspace};

@@ -133,12 +133,40 @@ pub struct ConvexFcOutcome {
     /// the sliding friction MuJoCo applies at these contacts (the larger of the hand's and
     /// the object's; 0 when there is no contact to read it from).
     pub mu: f64,
+    /// The least friction at which the same contacts reach force closure (see
+    /// [`ClosureMu`]): a score that still orders grasps where `value` is 0 for almost all
+    /// of them (at μ = 3). None where `value` is None, and in files written before it.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub closure_mu: Option<ClosureMu>,
+}
+
+/// The smallest friction coefficient in [0, μ] (μ of the cones, [`ConvexFcOutcome::mu`])
+/// at which a grasp's contacts reach force closure, found by bisection on the metric's
+/// value to μ/2⁸ (the metric can only fall as the cones widen).
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum ClosureMu {
+    /// Closure from this μ on (the upper end of the last bisection interval).
+    At(f64),
+    /// No closure even at this μ, the cones' own (`value` > 0).
+    Above(f64),
+}
+
+impl ClosureMu {
+    /// A score for ranking, lower is better: the μ, or (for `Above`) infinity, so that
+    /// every grasp that reaches closure ranks before every grasp that does not.
+    pub fn score(&self) -> f64 {
+        match *self {
+            ClosureMu::At(mu) => mu,
+            ClosureMu::Above(_) => f64::INFINITY,
+        }
+    }
 }
 
 impl ConvexFcOutcome {
     /// No value, for `reason`.
     pub fn missing(reason: FcMissing) -> Self {
-        ConvexFcOutcome { value: None, missing: Some(reason), contacts: 0, used: 0, mu: 0.0 }
+        ConvexFcOutcome { value: None, missing: Some(reason), contacts: 0, used: 0, mu: 0.0, closure_mu: None }
     }
 }
 

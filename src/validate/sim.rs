@@ -11,7 +11,7 @@ use mujoco_rs::wrappers::mj_model::MjtObjBase;
 use nalgebra::{UnitQuaternion, Vector3};
 
 use super::config::{LoadTest, Squeeze, ValidationConfig, LOST_WITHOUT_LIMITS};
-use super::outcome::{ConvexFcOutcome, DensityOutcome, FailurePattern, FcMissing, Gate, GraspOutcome, PenetrationDepths, TestOutcome};
+use super::outcome::{ClosureMu, ConvexFcOutcome, DensityOutcome, FailurePattern, FcMissing, Gate, GraspOutcome, PenetrationDepths, TestOutcome};
 use crate::energy::terms::convex_fc::{convex_force_closure, ConvexFcParams};
 use crate::hand::{HandPose, Side, NUM_JOINTS};
 use crate::object::Mesh;
@@ -149,6 +149,9 @@ impl Workspace<'_> {
 /// Metric values below this many F_min are the conic solver's noise (its tolerances are
 /// 1e-10), stored as exactly 0 so that grasps in force closure tie in the tables.
 const FC_ZERO: f64 = 1e-6;
+
+/// Bisection steps of [`ClosureMu`]: μ to 1/256 of the cones' (0.012 at μ = 3).
+const CLOSURE_MU_BISECTIONS: usize = 8;
 
 const STATE: u32 = MjtState::mjSTATE_INTEGRATION as u32;
 
@@ -711,16 +714,35 @@ impl Validator {
         let settings = &self.config.convex_fc;
         let (contacts, mu) = self.convex_fc_contact_set(data, fc);
         let used = fc.p.len();
-        let mut out = ConvexFcOutcome { value: None, missing: None, contacts, used, mu };
+        let mut out = ConvexFcOutcome { value: None, missing: None, contacts, used, mu, closure_mu: None };
         if used < 2 {
             out.missing = Some(FcMissing::FewContacts);
             return out;
         }
+        let closed = |mu: f64| convex_force_closure(&fc.p, &fc.n, &ConvexFcParams { mu, f_min: settings.f_min }).map(|r| r.value < FC_ZERO * settings.f_min);
         match convex_force_closure(&fc.p, &fc.n, &ConvexFcParams { mu, f_min: settings.f_min }) {
             Ok(r) => out.value = Some(if r.value < FC_ZERO * settings.f_min { 0.0 } else { r.value }),
             Err(e) => out.missing = Some(FcMissing::Solver(e.to_string())),
         }
         fc.solves += 1;
+        out.closure_mu = match out.value {
+            None => None,
+            Some(v) if v > 0.0 => Some(ClosureMu::Above(mu)),
+            Some(_) => {
+                // Bisection on [0, μ]: closure holds at `hi`, not at `lo`. A solver
+                // failure on the way counts as no closure there (the interval stays honest).
+                let (mut lo, mut hi) = (0.0, mu);
+                for _ in 0..CLOSURE_MU_BISECTIONS {
+                    let mid = 0.5 * (lo + hi);
+                    if closed(mid).unwrap_or(false) {
+                        hi = mid;
+                    } else {
+                        lo = mid;
+                    }
+                }
+                Some(ClosureMu::At(hi))
+            }
+        };
         fc.seconds += t0.elapsed().as_secs_f64();
         out
     }

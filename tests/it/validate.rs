@@ -4,6 +4,7 @@ use dualgrasp::hand::{HandPose, Side, OPEN_POSE};
 use dualgrasp::object::{decompose, Mesh, ObjectInput, PreparedMesh, Scaling, Units};
 use dualgrasp::optimize::{optimize_variant, OptimizeSettings};
 use dualgrasp::validate::{
+    ClosureMu,
     poses_from_records, tests_csv, validate_batch, FailurePattern, FcMissing, GraspPoses, ObjectValidation, Protocol, ValidationConfig,
     Validator,
 };
@@ -92,14 +93,29 @@ fn the_force_closure_metric_is_zero_for_the_clamped_box_and_missing_or_large_whe
     let e = dualgrasp::energy::terms::convex_fc::convex_force_closure(&sub(&p), &sub(&n), &params).unwrap();
     assert!(e.value > 0.9 * one_side.len() as f64, "one face: E_fc {} for {} contacts", e.value, one_side.len());
 
+    // The least friction that closes it: the same contacts are closed at it and, unless it
+    // is the first bisection point above 0, open one bisection step (3/256) below.
+    let Some(ClosureMu::At(m)) = fc.closure_mu else { panic!("closed at μ 3, so a least μ: {fc:?}") };
+    assert!(m > 0.0 && m <= 3.0, "{m}");
+    let at = |mu: f64| dualgrasp::energy::terms::convex_fc::convex_force_closure(&p, &n, &dualgrasp::energy::terms::convex_fc::ConvexFcParams { mu, f_min: 1.0 }).unwrap().value;
+    assert!(at(m) < 1e-6, "E_fc {} at the least μ {m}", at(m));
+    let step = 3.0 / 256.0;
+    assert!(m <= step * 1.000001 || at(m - step) >= 1e-6, "E_fc {} below the least μ {m}", at(m - step));
+    // The +y face's contacts alone never close, whatever the friction.
+    let open = dualgrasp::energy::terms::convex_fc::convex_force_closure(&sub(&p), &sub(&n), &dualgrasp::energy::terms::convex_fc::ConvexFcParams { mu: 100.0, f_min: 1.0 }).unwrap();
+    assert!(open.value > 0.5, "one face at μ 100: {}", open.value);
+
     // One palm pressing, the other hand far off: one-sided, so large, or no contact left.
     let mut one_palm = clamped.clone();
     one_palm.hands[0] = clamp(0.0, 0.25).hands[0];
     let fc = v.validate(&one_palm, &mut ws).unwrap().densities[0].convex_fc.clone().unwrap();
     eprintln!("one palm: {fc:?}");
     match fc.value {
-        Some(e) => assert!(e >= 0.5, "one-sided contacts scored {e}: {fc:?}"),
-        None => assert_eq!(fc.missing, Some(FcMissing::FewContacts), "{fc:?}"),
+        Some(e) => {
+            assert!(e >= 0.5, "one-sided contacts scored {e}: {fc:?}");
+            assert_eq!(fc.closure_mu, Some(ClosureMu::Above(3.0)), "{fc:?}");
+        }
+        None => assert_eq!((fc.missing.clone(), fc.closure_mu), (Some(FcMissing::FewContacts), None), "{fc:?}"),
     }
 
     // No hand near the object: no contact, no value, and the reason says so.
