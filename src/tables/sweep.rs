@@ -38,6 +38,13 @@ pub struct SweepRow {
     pub term_means: BTreeMap<String, f64>,
     /// Per protocol of the sweep (in `Sweep::protocols` order), per density.
     pub versus: Vec<Vec<Comparison>>,
+    /// McNemar's p of each of `versus`, Holm-adjusted over every comparison of the sweep
+    /// (all rows, protocols and densities): with dozens of settings some unadjusted p fall
+    /// below 0.05 by chance alone.
+    pub holm_p: Vec<Vec<Option<f64>>>,
+    /// The difference is resolved across the sweep: its interval excludes 0 and its
+    /// Holm-adjusted p is below 0.05.
+    pub resolved: Vec<Vec<bool>>,
 }
 
 /// The sweep table.
@@ -158,7 +165,7 @@ fn row(setting: String, vd: &VariantData, energy: &EnergyConfig, base_energy: &E
         .iter()
         .map(|&(k_run, k_base)| compare(&under(vd, k_run), &base_vd[k_base], "baseline", &spec.densities))
         .collect();
-    Ok(SweepRow { setting, variant: vd.variant.to_string(), changes: diff, term_means, versus })
+    Ok(SweepRow { setting, variant: vd.variant.to_string(), changes: diff, term_means, versus, holm_p: Vec::new(), resolved: Vec::new() })
 }
 
 /// The sweep of `runs` against the baseline of `base`.
@@ -224,6 +231,7 @@ pub fn sweep(base: &RunDir, base_label: &str, runs: &[RunDir]) -> anyhow::Result
             rows.push(row(setting, vd, &rspec.energy[k], base_energy, &pairs, &baseline_by_protocol, &spec)?);
         }
     }
+    holm_adjust(&mut rows);
     let baseline = protocols
         .iter()
         .map(|&(j, _)| {
@@ -261,6 +269,64 @@ pub fn sweep(base: &RunDir, base_label: &str, runs: &[RunDir]) -> anyhow::Result
     })
 }
 
+/// Fills every row's `holm_p` and `resolved`: Holm's step-down adjustment of the McNemar p
+/// of all the sweep's comparisons, in a fixed order (rows, protocols, densities; ties keep
+/// it), so the table stays deterministic.
+fn holm_adjust(rows: &mut [SweepRow]) {
+    let mut ps: Vec<(f64, usize, usize, usize)> = Vec::new();
+    for (r, row) in rows.iter().enumerate() {
+        for (p, cs) in row.versus.iter().enumerate() {
+            for (d, c) in cs.iter().enumerate() {
+                if let Some(m) = c.mcnemar {
+                    ps.push((m.p, r, p, d));
+                }
+            }
+        }
+    }
+    ps.sort_by(|a, b| a.0.total_cmp(&b.0));
+    let m = ps.len();
+    let mut adjusted = vec![(0.0, 0, 0, 0); m];
+    let mut running = 0.0f64;
+    for (i, &(p, r, q, d)) in ps.iter().enumerate() {
+        running = running.max(((m - i) as f64 * p).min(1.0));
+        adjusted[i] = (running, r, q, d);
+    }
+    for row in rows.iter_mut() {
+        row.holm_p = row.versus.iter().map(|cs| vec![None; cs.len()]).collect();
+        row.resolved = row.versus.iter().map(|cs| vec![false; cs.len()]).collect();
+    }
+    for (p, r, q, d) in adjusted {
+        rows[r].holm_p[q][d] = Some(p);
+    }
+    for row in rows.iter_mut() {
+        for (q, cs) in row.versus.iter().enumerate() {
+            for (d, c) in cs.iter().enumerate() {
+                let excludes_zero = c.ci95_pp[0] > 0.0 || c.ci95_pp[1] < 0.0;
+                row.resolved[q][d] = excludes_zero && row.holm_p[q][d].is_none_or(|p| p < 0.05);
+            }
+        }
+    }
+}
+
+/// `= 0.021`, `< 0.001`.
+fn p_text(p: f64) -> String {
+    if p < 0.001 {
+        "< 0.001".into()
+    } else {
+        format!("= {}", super::markdown::p_value(p))
+    }
+}
+
+/// A term's mean at the grasps: four decimals, or three significant digits when small, so
+/// that a term that still acts a little does not read as 0.
+fn term_value(v: f64) -> String {
+    if v == 0.0 || v.abs() >= 0.01 {
+        format!("{v:.4}")
+    } else {
+        format!("{v:.2e}")
+    }
+}
+
 /// `+1.2 [−0.3, +2.9]`.
 fn difference(c: &Comparison) -> String {
     format!("{:+.1} [{:+.1}, {:+.1}]", c.difference_pp, c.ci95_pp[0], c.ci95_pp[1])
@@ -276,7 +342,7 @@ impl Sweep {
             s,
             "Each row is one energy setting, optimised from the same initial grasps as the baseline (same seed, objects and indices) and validated under the same protocols. \
              *Changes* lists the energy config values that differ from the baseline's (`baseline → setting`); *term at the grasps* the mean of each term whose weight changed, at the optimised grasps (a term that is 0 there no longer acted at the end of the optimisation). \
-             Each density's cell: the setting's success [95 % Wilson interval], its difference from the baseline in percentage points [95 % bootstrap interval over objects], and McNemar's exact p on the paired grasps; **bold** where the difference is resolved (the interval excludes 0 and p < 0.05).\n"
+             Each density's cell: the setting's success [95 % Wilson interval], its difference from the baseline in percentage points [95 % bootstrap interval over objects], the discordant pairs (grasps only the setting held / only the baseline held) with McNemar's exact p, and that p Holm-adjusted over every comparison of this table; **bold** where the difference is resolved across the sweep (the interval excludes 0 and the adjusted p < 0.05). With this many comparisons a few unadjusted p fall below 0.05 by chance.\n"
         );
         let _ = writeln!(s, "![difference from the baseline per setting](sweep.svg)\n");
         for (p, protocol) in self.protocols.iter().enumerate() {
@@ -289,12 +355,15 @@ impl Sweep {
             let _ = writeln!(s, "|{}", "---|".repeat(header.len()));
             for r in &self.rows {
                 let changes = if r.changes.is_empty() { "none".to_string() } else { r.changes.join("; ") };
-                let terms = if r.term_means.is_empty() { "–".to_string() } else { r.term_means.iter().map(|(k, v)| format!("E_{k} {v:.4}")).collect::<Vec<_>>().join("; ") };
+                let terms = if r.term_means.is_empty() { "–".to_string() } else { r.term_means.iter().map(|(k, v)| format!("E_{k} {}", term_value(*v))).collect::<Vec<_>>().join("; ") };
                 let mut cells = vec![format!("`{}`", r.setting), changes, terms];
-                for c in &r.versus[p] {
-                    let p_text = c.mcnemar.map(|m| if m.p < 0.001 { ", p < 0.001".to_string() } else { format!(", p = {}", super::markdown::p_value(m.p)) }).unwrap_or_default();
+                for (d, c) in r.versus[p].iter().enumerate() {
+                    let p_text = match (c.mcnemar, r.holm_p[p][d]) {
+                        (Some(m), Some(h)) => format!(", {} / {}, p {} (Holm {})", m.only_variant, m.only_baseline, p_text(m.p), p_text(h)),
+                        _ => String::new(),
+                    };
                     let text = format!("{} {}{}", c.success.short(), difference(c), p_text);
-                    cells.push(if c.resolved { format!("**{text}**") } else { text });
+                    cells.push(if r.resolved[p][d] { format!("**{text}**") } else { text });
                 }
                 let _ = writeln!(s, "| {} |", cells.join(" | "));
             }
@@ -310,13 +379,13 @@ impl Sweep {
     /// `sweep.csv`: one row per setting, protocol and density.
     pub fn to_csv(&self) -> String {
         let mut records: Vec<Vec<String>> = vec![
-            ["setting", "variant", "changes", "protocol", "density", "held", "grasps", "success_pct", "ci95_lo", "ci95_hi", "baseline_held", "baseline_grasps", "difference_pp", "difference_lo", "difference_hi", "mcnemar_p", "resolved"]
+            ["setting", "variant", "changes", "protocol", "density", "held", "grasps", "success_pct", "ci95_lo", "ci95_hi", "baseline_held", "baseline_grasps", "difference_pp", "difference_lo", "difference_hi", "only_setting_held", "only_baseline_held", "mcnemar_p", "holm_p", "resolved"]
                 .map(String::from)
                 .to_vec(),
         ];
         for r in &self.rows {
             for (p, protocol) in self.protocols.iter().enumerate() {
-                for c in &r.versus[p] {
+                for (d, c) in r.versus[p].iter().enumerate() {
                     let (lo, hi) = c.success.ci95().unwrap_or((f64::NAN, f64::NAN));
                     records.push(vec![
                         r.setting.clone(),
@@ -334,8 +403,11 @@ impl Sweep {
                         format!("{:.3}", c.difference_pp),
                         format!("{:.3}", c.ci95_pp[0]),
                         format!("{:.3}", c.ci95_pp[1]),
+                        c.mcnemar.map(|m| m.only_variant.to_string()).unwrap_or_default(),
+                        c.mcnemar.map(|m| m.only_baseline.to_string()).unwrap_or_default(),
                         c.mcnemar.map(|m| format!("{:.4}", m.p)).unwrap_or_default(),
-                        c.resolved.to_string(),
+                        r.holm_p[p][d].map(|h| format!("{h:.4}")).unwrap_or_default(),
+                        r.resolved[p][d].to_string(),
                     ]);
                 }
             }
@@ -386,6 +458,7 @@ impl Sweep {
             }
             for (i, r) in self.rows.iter().enumerate() {
                 for (d, c) in r.versus[p].iter().enumerate() {
+                    let resolved = r.resolved[p][d];
                     let y = TOP + i as f64 * ROW + ROW * (d as f64 + 1.0) / (r.versus[p].len() as f64 + 1.0);
                     let colour = colours[d % colours.len()];
                     let _ = writeln!(
@@ -394,8 +467,8 @@ impl Sweep {
                         x(c.ci95_pp[0]),
                         x(c.ci95_pp[1]),
                         x(c.difference_pp),
-                        if c.resolved { 3.5 } else { 2.5 },
-                        if c.resolved { colour } else { "white" }
+                        if resolved { 3.5 } else { 2.5 },
+                        if resolved { colour } else { "white" }
                     );
                 }
             }
@@ -412,4 +485,43 @@ impl Sweep {
 
 fn xml(text: &str) -> String {
     text.replace('&', "&amp;").replace('<', "&lt;").replace('>', "&gt;")
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::tables::McNemar;
+
+    fn comparison(p: f64, ci: [f64; 2]) -> Comparison {
+        Comparison {
+            density: 500.0,
+            baseline: "baseline".into(),
+            objects: 1,
+            success: Rate { count: 1, total: 2 },
+            baseline_success: Rate { count: 1, total: 2 },
+            difference_pp: 0.5 * (ci[0] + ci[1]),
+            ci95_pp: ci,
+            mcnemar: Some(McNemar { only_variant: 1, only_baseline: 0, p }),
+            resolved: false,
+        }
+    }
+
+    fn row(cs: Vec<Comparison>) -> SweepRow {
+        SweepRow { setting: "s".into(), variant: "sep".into(), changes: Vec::new(), term_means: BTreeMap::new(), versus: vec![cs], holm_p: Vec::new(), resolved: Vec::new() }
+    }
+
+    /// Holm on p = 0.01, 0.04, 0.03 (m = 3): sorted 0.01, 0.03, 0.04 → 0.03, 0.06, 0.06
+    /// (the running maximum keeps the order); only the first stays below 0.05, and only
+    /// where its interval also excludes 0.
+    #[test]
+    fn holm_adjustment_against_hand_computed_values() {
+        let mut rows = vec![row(vec![comparison(0.01, [1.0, 3.0]), comparison(0.04, [0.5, 2.0])]), row(vec![comparison(0.03, [-1.0, 2.0])])];
+        holm_adjust(&mut rows);
+        let close = |a: Option<f64>, b: f64| (a.unwrap() - b).abs() < 1e-12;
+        assert!(close(rows[0].holm_p[0][0], 0.03), "{:?}", rows[0].holm_p);
+        assert!(close(rows[0].holm_p[0][1], 0.06), "{:?}", rows[0].holm_p);
+        assert!(close(rows[1].holm_p[0][0], 0.06), "{:?}", rows[1].holm_p);
+        assert_eq!(rows[0].resolved, vec![vec![true, false]]);
+        assert_eq!(rows[1].resolved, vec![vec![false]]);
+    }
 }
