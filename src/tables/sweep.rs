@@ -19,6 +19,7 @@ use super::compare::{compare, paired_with_baseline};
 use super::{read_run, Comparison, Rate, VariantData};
 use crate::energy::{EnergyConfig, Variant};
 use crate::experiment::{RunDir, RunSpec};
+use crate::validate::{DensityOutcome, GraspOutcome, ObjectValidation};
 
 /// Version of the `sweep.json` layout.
 pub const SWEEP_SCHEMA: u32 = 1;
@@ -80,6 +81,95 @@ fn under(vd: &VariantData, k: usize) -> VariantData {
             .collect(),
         more: Vec::new(),
     }
+}
+
+/// Per-grasp success read back from a `tests.csv` (one row or more per grasp × density,
+/// each with `grasp_success`), as an [`ObjectValidation`] that holds only what the sweep
+/// compares: the grasp indices and their success per density of `densities`. For setting
+/// runs committed without their `validation*.json` (results/ keeps `tests*.csv`).
+fn outcomes_from_tests_csv(path: &std::path::Path, object: &str, densities: &[f64]) -> anyhow::Result<ObjectValidation> {
+    let damaged = |what: &str| anyhow::anyhow!("{} is damaged ({what}); rerun its setting's command with --resume to rebuild it", path.display());
+    let mut reader = csv::Reader::from_path(path).map_err(|e| anyhow::anyhow!("cannot read {}: {e}", path.display()))?;
+    let headers = reader.headers().map_err(|e| damaged(&e.to_string()))?.clone();
+    let col = |name: &str| headers.iter().position(|h| h == name).ok_or_else(|| damaged(&format!("no `{name}` column")));
+    let (gc, dc, sc) = (col("grasp")?, col("density")?, col("grasp_success")?);
+    // grasp index → success per density (None until a row says).
+    let mut grasps: BTreeMap<usize, Vec<Option<bool>>> = BTreeMap::new();
+    for record in reader.records() {
+        let r = record.map_err(|e| damaged(&e.to_string()))?;
+        let field = |i: usize| r.get(i).ok_or_else(|| damaged("a short row"));
+        let index: usize = field(gc)?.parse().map_err(|_| damaged("a grasp index that is not a number"))?;
+        let density: f64 = field(dc)?.parse().map_err(|_| damaged("a density that is not a number"))?;
+        let success = match field(sc)? {
+            "true" => true,
+            "false" => false,
+            _ => return Err(damaged("a grasp_success that is neither true nor false")),
+        };
+        let k = densities.iter().position(|d| *d == density).ok_or_else(|| damaged(&format!("density {density}, not one of the run's")))?;
+        grasps.entry(index).or_insert_with(|| vec![None; densities.len()])[k] = Some(success);
+    }
+    let grasps = grasps
+        .into_iter()
+        .map(|(index, per)| {
+            let densities = per
+                .iter()
+                .zip(densities)
+                .map(|(ok, &density)| {
+                    let success = ok.ok_or_else(|| damaged(&format!("no row for grasp {index} at ρ = {density}")))?;
+                    Ok(DensityOutcome { density, mass: 0.0, success, failure: None, stage_displacement: 0.0, stage_contacts: 0, tests: Vec::new(), convex_fc: None })
+                })
+                .collect::<anyhow::Result<Vec<_>>>()?;
+            Ok(GraspOutcome { index, penetration: Default::default(), gated: false, gate: None, densities })
+        })
+        .collect::<anyhow::Result<Vec<_>>>()?;
+    Ok(ObjectValidation { object: object.to_string(), densities: densities.to_vec(), masses: Vec::new(), tests: Vec::new(), grasps, seconds: 0.0 })
+}
+
+/// A setting run read for the sweep: per variant, its grasps and per validation of the
+/// spec the outcomes, from `validation*.json` or, where those were left out, `tests*.csv`.
+/// A cell with neither is unfinished, and the sweep refuses the run.
+fn read_setting(dir: &RunDir, name: &str) -> anyhow::Result<(RunSpec, Vec<VariantData>)> {
+    let spec = dir.read_spec()?;
+    let validations = spec.validations();
+    let mut data = Vec::new();
+    for &variant in &spec.variants {
+        let key = crate::experiment::PlannedOn::Full.folder(variant);
+        let mut objects = Vec::new();
+        let mut more: Vec<Vec<Option<ObjectValidation>>> = vec![Vec::new(); validations.len().saturating_sub(1)];
+        for o in &spec.objects {
+            if let crate::experiment::CellState::Failed(msg) = dir.state(&key, &o.name) {
+                objects.push((o.name.clone(), Err(msg)));
+                more.iter_mut().for_each(|m| m.push(None));
+                continue;
+            }
+            if !dir.grasps_path(&key, &o.name).is_file() {
+                anyhow::bail!("sweep: {name} is not finished ({key}/{} has no grasps.json); resume it with its `pipeline run … --resume` first", o.name);
+            }
+            let (opt, _) = dir.read_cell(&key, &o.name)?;
+            let mut per = Vec::with_capacity(validations.len());
+            for (k, config) in validations.iter().enumerate() {
+                let v = match dir.read_validation(&key, &o.name, k, config)? {
+                    Some(v) => v,
+                    None => {
+                        let tests = dir.tests_path_of(&key, &o.name, k, config);
+                        if !tests.is_file() {
+                            anyhow::bail!("sweep: {name} is not finished ({key}/{} has no {} validation); resume it with its `pipeline run … --resume` first", o.name, config.protocol);
+                        }
+                        outcomes_from_tests_csv(&tests, &o.name, &spec.densities)?
+                    }
+                };
+                per.push(v);
+            }
+            let mut per = per.into_iter();
+            let first = per.next();
+            for (m, v) in more.iter_mut().zip(per) {
+                m.push(Some(v));
+            }
+            objects.push((o.name.clone(), Ok((opt, first))));
+        }
+        data.push(VariantData { variant, seen: crate::experiment::PlannedOn::Full, objects, more });
+    }
+    Ok((spec, data))
 }
 
 /// Why `run` cannot be set against `base`, naming the first setting that differs.
@@ -189,11 +279,9 @@ pub fn sweep(base: &RunDir, base_label: &str, runs: &[RunDir]) -> anyhow::Result
     let mut read = Vec::new();
     for dir in runs {
         let name = dir.root.file_name().map(|n| n.to_string_lossy().into_owned()).unwrap_or_else(|| dir.root.display().to_string());
-        let (rspec, rdata, rpending) = read_run(dir).with_context(|| format!("sweep: cannot read {}", dir.root.display()))?;
+        let rspec = dir.read_spec().with_context(|| format!("sweep: cannot read {}", dir.root.display()))?;
         check_comparable(&spec, &rspec, &name)?;
-        if !rpending.is_empty() {
-            anyhow::bail!("sweep: {name} is not finished ({} cells pending); resume it with `pipeline run … --resume` first", rpending.len());
-        }
+        let (rspec, rdata) = read_setting(dir, &name)?;
         read.push((name, rspec, rdata));
     }
     // The protocols every run shares with the base, each with the base's exact config.

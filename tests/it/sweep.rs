@@ -71,6 +71,24 @@ fn a_sweep_sets_each_setting_against_the_base_baseline_and_refuses_runs_that_do_
     let after: Vec<Vec<u8>> = ["sweep.md", "sweep.csv", "sweep.json", "sweep.svg"].iter().map(|f| std::fs::read(out.join(f)).unwrap()).collect();
     assert!(before == after, "sweep tables differ between two builds");
 
+    // A setting kept without its validation.json (results/ keeps tests.csv only) gives the
+    // same table, read back from tests.csv.
+    for v in ["sep"] {
+        for entry in std::fs::read_dir(sep50.join(v)).unwrap() {
+            std::fs::remove_file(entry.unwrap().path().join("validation.json")).unwrap();
+        }
+    }
+    assert!(call(&[&same, &sep50]).status.success());
+    let from_csv: Vec<Vec<u8>> = ["sweep.md", "sweep.csv", "sweep.json", "sweep.svg"].iter().map(|f| std::fs::read(out.join(f)).unwrap()).collect();
+    assert!(before == from_csv, "the sweep read from tests.csv differs from the one read from validation.json");
+    // Without either, the setting is unfinished, and the sweep says how to go on.
+    for entry in std::fs::read_dir(sep50.join("sep")).unwrap() {
+        std::fs::remove_file(entry.unwrap().path().join("tests.csv")).unwrap();
+    }
+    let o = call(&[&same, &sep50]);
+    assert!(!o.status.success());
+    assert!(text(&o).contains("sep50 is not finished") && text(&o).contains("--resume"), "{}", text(&o));
+
     // Another seed: its grasps do not pair with the base's, so the sweep refuses it.
     let other = dir.join("seed4");
     run(&other, "baseline", None, "4");
