@@ -10,8 +10,10 @@
 #   scripts/sweep_seed_terms.sh embedded   # the embedded objects against results/embedded
 #
 # Interrupted, it resumes: a finished setting is skipped, an unfinished one continues.
-# The per-grasp optimiser traces (history.csv) and report.html are removed afterwards to
-# keep results/ small; the tables rebuild without them (`pipeline report`).
+# Each finished setting keeps its tables, run.json, grasps.json and tests*.csv: history.csv
+# (repeated in grasps.json), validation*.json (3 MB a setting; `pipeline sweep` reads the
+# outcomes from tests*.csv, and a --resume of the setting's run rebuilds them) and
+# report.html are removed to keep results/ small.
 set -euo pipefail
 cd "$(dirname "$0")/.."
 which="${1:-dexycb}"
@@ -45,7 +47,7 @@ for s in $settings; do
   if [ -f "$out/$s/summary.json" ]; then echo "sweep: $s done"; continue; fi
   echo "sweep: $s ($variant)"
   pipeline run "${run_options[@]}" --validate --variants "$variant" --config "$configs/$s.json" --out "$out/$s" --quiet "${resume[@]}" || echo "sweep: $s ended with failures (see $out/$s/summary.md)"
-  find "$out/$s" -name history.csv -delete
+  find "$out/$s" \( -name history.csv -o -name 'validation*.json' \) -delete
   rm -f "$out/$s/report.html"
 done
 pipeline sweep --base "$base" --out "$out" $(for s in $settings; do echo "$out/$s"; done)

@@ -565,7 +565,7 @@ impl Sweep {
             let colour = colours[d % colours.len()];
             let _ = writeln!(s, "<circle cx=\"{:.1}\" cy=\"32\" r=\"3\" fill=\"{colour}\"/><text x=\"{:.1}\" y=\"36\">ρ = {density}</text>", 12.0 + 80.0 * d as f64, 18.0 + 80.0 * d as f64);
         }
-        let _ = writeln!(s, "<text x=\"{:.1}\" y=\"36\">filled: resolved</text>", 12.0 + 80.0 * self.densities.len() as f64);
+        let _ = writeln!(s, "<text x=\"{:.1}\" y=\"36\">filled: resolved across the sweep (Holm)</text>", 12.0 + 80.0 * self.densities.len() as f64);
         s.push_str("</svg>\n");
         s
     }
