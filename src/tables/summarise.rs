@@ -113,6 +113,23 @@ pub struct VariantData {
     pub more: Vec<Vec<Option<ObjectValidation>>>,
 }
 
+impl VariantData {
+    /// This variant's data under the run's validation `k` (0 the first, in
+    /// `RunSpec::validations` order) in the place of the first, without the others.
+    pub fn under(&self, k: usize) -> VariantData {
+        let objects = if k == 0 {
+            self.objects.clone()
+        } else {
+            self.objects
+                .iter()
+                .zip(&self.more[k - 1])
+                .map(|((name, cell), v)| (name.clone(), cell.as_ref().map(|(opt, _)| (opt.clone(), v.clone())).map_err(|e| e.clone())))
+                .collect()
+        };
+        VariantData { variant: self.variant, seen: self.seen, objects, more: Vec::new() }
+    }
+}
+
 /// Reads every finished cell of a run. Unfinished cells are listed as pending.
 pub fn read_run(dir: &RunDir) -> anyhow::Result<(RunSpec, Vec<VariantData>, Vec<String>)> {
     let spec = dir.read_spec()?;
@@ -149,20 +166,7 @@ pub fn summarise(spec: &RunSpec, data: &[VariantData], pending: Vec<String>) -> 
     let mut summary = summarise_one(spec, data, pending.clone());
     for (k, config) in spec.more_validations.iter().enumerate() {
         let other = RunSpec { validation: config.clone(), more_validations: Vec::new(), ..spec.clone() };
-        let other_data: Vec<VariantData> = data
-            .iter()
-            .map(|vd| VariantData {
-                variant: vd.variant,
-                seen: vd.seen,
-                objects: vd
-                    .objects
-                    .iter()
-                    .zip(&vd.more[k])
-                    .map(|((name, cell), v)| (name.clone(), cell.as_ref().map(|(opt, _)| (opt.clone(), v.clone())).map_err(|e| e.clone())))
-                    .collect(),
-                more: Vec::new(),
-            })
-            .collect();
+        let other_data: Vec<VariantData> = data.iter().map(|vd| vd.under(k + 1)).collect();
         summary.protocols.push(summarise_one(&other, &other_data, pending.clone()));
     }
     summary

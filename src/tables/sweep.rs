@@ -65,24 +65,6 @@ pub struct Sweep {
     pub rows: Vec<SweepRow>,
 }
 
-/// `VariantData` of a run under its validation `k` (0 the first, as `RunSpec::validations`).
-fn under(vd: &VariantData, k: usize) -> VariantData {
-    if k == 0 {
-        return VariantData { variant: vd.variant, seen: vd.seen, objects: vd.objects.clone(), more: Vec::new() };
-    }
-    VariantData {
-        variant: vd.variant,
-        seen: vd.seen,
-        objects: vd
-            .objects
-            .iter()
-            .zip(&vd.more[k - 1])
-            .map(|((name, cell), v)| (name.clone(), cell.as_ref().map(|(opt, _)| (opt.clone(), v.clone())).map_err(|e| e.clone())))
-            .collect(),
-        more: Vec::new(),
-    }
-}
-
 /// Per-grasp success read back from a `tests.csv` (one row or more per grasp × density,
 /// each with `grasp_success`), as an [`ObjectValidation`] that holds only what the sweep
 /// compares: the grasp indices and their success per density of `densities`. For setting
@@ -253,7 +235,7 @@ fn row(setting: String, vd: &VariantData, energy: &EnergyConfig, base_energy: &E
     }
     let versus = runs
         .iter()
-        .map(|&(k_run, k_base)| compare(&under(vd, k_run), &base_vd[k_base], "baseline", &spec.densities))
+        .map(|&(k_run, k_base)| compare(&vd.under(k_run), &base_vd[k_base], "baseline", &spec.densities))
         .collect();
     Ok(SweepRow { setting, variant: vd.variant.to_string(), changes: diff, term_means, versus, holm_p: Vec::new(), resolved: Vec::new() })
 }
@@ -273,7 +255,7 @@ pub fn sweep(base: &RunDir, base_label: &str, runs: &[RunDir]) -> anyhow::Result
     let base_validations = spec.validations();
     let base_full: Vec<&VariantData> = data.iter().filter(|vd| vd.seen == crate::experiment::PlannedOn::Full).collect();
     let baseline_vd = base_full.iter().find(|vd| vd.variant == Variant::Baseline).expect("the baseline's data");
-    let baseline_by_protocol: Vec<VariantData> = (0..base_validations.len()).map(|k| under(baseline_vd, k)).collect();
+    let baseline_by_protocol: Vec<VariantData> = (0..base_validations.len()).map(|k| baseline_vd.under(k)).collect();
 
     // The setting runs, read and checked first: one mismatch stops the sweep before any table.
     let mut read = Vec::new();
