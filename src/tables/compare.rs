@@ -17,12 +17,12 @@ pub fn paired_with_baseline(v: Variant) -> bool {
 }
 
 /// The validated objects of a variant, by name.
-fn validated(vd: &VariantData) -> Vec<(&str, &ObjectValidation)> {
+pub(super) fn validated(vd: &VariantData) -> Vec<(&str, &ObjectValidation)> {
     vd.objects.iter().filter_map(|(name, cell)| cell.as_ref().ok().and_then(|(_, v)| v.as_ref()).map(|v| (name.as_str(), v))).collect()
 }
 
 /// Grasps of `v` that held at density index `k`.
-fn held(v: &ObjectValidation, k: usize) -> usize {
+pub(super) fn held(v: &ObjectValidation, k: usize) -> usize {
     v.grasps.iter().filter(|g| g.densities.get(k).is_some_and(|d| d.success)).count()
 }
 

@@ -15,7 +15,7 @@ use std::fmt::Write as _;
 use anyhow::Context as _;
 use serde::{Deserialize, Serialize};
 
-use super::compare::{compare, paired_with_baseline};
+use super::compare::{compare, held, paired_with_baseline, validated};
 use super::{read_run, Comparison, Rate, VariantData};
 use crate::energy::{EnergyConfig, Variant};
 use crate::experiment::{RunDir, RunSpec};
@@ -178,8 +178,8 @@ fn check_comparable(base: &RunSpec, run: &RunSpec, name: &str) -> anyhow::Result
     Ok(())
 }
 
-/// Leaf values of two JSON documents that differ, as `path: a → b`.
-fn changes(base: &serde_json::Value, other: &serde_json::Value, path: &str, out: &mut Vec<String>) {
+/// Leaf values of two JSON documents that differ: (dotted path, base value, other value).
+fn changes(base: &serde_json::Value, other: &serde_json::Value, path: &str, out: &mut Vec<(String, serde_json::Value, serde_json::Value)>) {
     match (base, other) {
         (serde_json::Value::Object(a), serde_json::Value::Object(b)) => {
             let keys: std::collections::BTreeSet<&String> = a.keys().chain(b.keys()).collect();
@@ -189,7 +189,7 @@ fn changes(base: &serde_json::Value, other: &serde_json::Value, path: &str, out:
                 changes(a.get(k).unwrap_or(&null), b.get(k).unwrap_or(&null), &p, out);
             }
         }
-        (a, b) if a != b => out.push(format!("{}: {a} → {b}", path.strip_prefix("weights.").unwrap_or(path))),
+        (a, b) if a != b => out.push((path.to_string(), a.clone(), b.clone())),
         _ => {}
     }
 }
@@ -218,10 +218,8 @@ fn row(setting: String, vd: &VariantData, energy: &EnergyConfig, base_energy: &E
     let mut diff = Vec::new();
     changes(&serde_json::to_value(base_energy)?, &serde_json::to_value(energy)?, "", &mut diff);
     let mut term_means = BTreeMap::new();
-    let (bw, w) = (serde_json::to_value(base_energy.weights)?, serde_json::to_value(energy.weights)?);
-    let changed = bw.as_object().into_iter().flatten().filter(|(k, v)| w.get(k.as_str()) != Some(v)).map(|(k, _)| k.clone());
-    for key in changed {
-        let Some(term) = term_of_weight(&key) else { continue };
+    for key in diff.iter().filter_map(|(path, _, _)| path.strip_prefix("weights.")) {
+        let Some(term) = term_of_weight(key) else { continue };
         let Some(t) = crate::energy::EnergyBreakdown::NAMES.iter().position(|n| *n == term) else { continue };
         let values: Vec<f64> = vd
             .objects
@@ -237,7 +235,8 @@ fn row(setting: String, vd: &VariantData, energy: &EnergyConfig, base_energy: &E
         .iter()
         .map(|&(k_run, k_base)| compare(&vd.under(k_run), &base_vd[k_base], "baseline", &spec.densities))
         .collect();
-    Ok(SweepRow { setting, variant: vd.variant.to_string(), changes: diff, term_means, versus, holm_p: Vec::new(), resolved: Vec::new() })
+    let changes = diff.iter().map(|(path, a, b)| format!("{}: {a} → {b}", path.strip_prefix("weights.").unwrap_or(path))).collect();
+    Ok(SweepRow { setting, variant: vd.variant.to_string(), changes, term_means, versus, holm_p: Vec::new(), resolved: Vec::new() })
 }
 
 /// The sweep of `runs` against the baseline of `base`.
@@ -305,17 +304,9 @@ pub fn sweep(base: &RunDir, base_label: &str, runs: &[RunDir]) -> anyhow::Result
     let baseline = protocols
         .iter()
         .map(|&(j, _)| {
+            let objects = validated(&baseline_by_protocol[j]);
             (0..spec.densities.len())
-                .map(|d| {
-                    let mut r = Rate::default();
-                    for (_, cell) in &baseline_by_protocol[j].objects {
-                        if let Ok((_, Some(v))) = cell {
-                            r.total += v.grasps.len();
-                            r.count += v.grasps.iter().filter(|g| g.densities.get(d).is_some_and(|x| x.success)).count();
-                        }
-                    }
-                    r
-                })
+                .map(|d| Rate { count: objects.iter().map(|(_, v)| held(v, d)).sum(), total: objects.iter().map(|(_, v)| v.grasps.len()).sum() })
                 .collect()
         })
         .collect();
