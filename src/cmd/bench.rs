@@ -35,6 +35,11 @@ pub struct Args {
     /// Threads of the optimiser benchmark.
     #[arg(long, default_value_t = 2)]
     pub threads: usize,
+    /// A run config (`pipeline run --config`'s format): the optimiser benchmark uses its
+    /// `energy.baseline` instead of the default baseline energy (for instance
+    /// results/bimangrasp_released.json, BimanGrasp's released penetration terms).
+    #[arg(long, value_name = "FILE")]
+    pub config: Option<std::path::PathBuf>,
     /// Protocol of the validator benchmark.
     #[arg(long, value_enum, default_value_t = dualgrasp::validate::Protocol::Gravity6)]
     pub protocol: dualgrasp::validate::Protocol,
@@ -274,13 +279,20 @@ fn bench_optimize(args: &Args) -> anyhow::Result<()> {
     let left = HandModel::load(Side::Left).context("cannot load the left hand model")?;
     let right = HandModel::load(Side::Right).context("cannot load the right hand model")?;
     let object = args.object.load(&args.opt_object)?;
-    let config = Variant::Baseline.config();
+    let config = match &args.config {
+        Some(path) => dualgrasp::run_config::RunConfig::load(path)?.energies(&[Variant::Baseline])?.remove(0),
+        None => Variant::Baseline.config(),
+    };
     let settings = OptimizeSettings { iters: args.iters, batch: args.batch, threads: args.threads, record_every: args.iters, ..Default::default() };
     let result = optimize_variant(&object, Bimanual::new(&left, &right), Variant::Baseline, &config, &settings, &mut ())?;
     let t = result.timings;
     println!(
-        "optimize: {} ({} grasps x {} iterations, {} threads, variant baseline): {:.2} grasps/s (annealing {:.1} s, setup {:.2} s)",
-        object.name, args.batch, args.iters, args.threads, t.grasps_per_second, t.anneal_seconds, t.setup_seconds
+        "optimize: {} ({} grasps x {} iterations, {} threads, variant baseline{}): {:.2} grasps/s (annealing {:.1} s, setup {:.2} s)",
+        object.name,
+        args.batch,
+        args.iters,
+        args.threads,
+        args.config.as_ref().map(|p| format!(", energy of {}", p.display())).unwrap_or_default(), t.grasps_per_second, t.anneal_seconds, t.setup_seconds
     );
     // Where the time goes: the energy stages, profiled on the optimised grasps (the late,
     // close-contact phase where most iterations are spent), against the annealing time.
@@ -305,6 +317,13 @@ fn bench_optimize(args: &Args) -> anyhow::Result<()> {
         per_eval * 1e6
     );
     print_shares("optimize: energy time shares at the optimised grasps", &p);
+    let per = |x: u64| x as f64 / reps as f64;
+    println!(
+        "optimize: E_pen per evaluation at the optimised grasps: {:.1} geoms within reach ({:.1} boxes against the convex pieces), {:.0} field queries",
+        per(p.pen_geoms),
+        per(p.pen_boxes),
+        per(p.pen_queries)
+    );
     Ok(())
 }
 

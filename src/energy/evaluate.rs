@@ -159,6 +159,14 @@ pub struct EnergyProfile {
     pub bimpen: f64,
     /// E_joint.
     pub joints: f64,
+    /// Object field queries of E_pen's primitive search (beyond the one at each geom's
+    /// centre that every evaluation makes).
+    pub pen_queries: u64,
+    /// Geoms E_pen searched (within reach of the object), and boxes among them measured
+    /// exactly against the convex pieces.
+    pub pen_geoms: u64,
+    /// Of [`EnergyProfile::pen_geoms`], the boxes measured against the convex pieces.
+    pub pen_boxes: u64,
 }
 
 /// Preallocated working memory of [`BimanualEnergy::evaluate`] (one per thread).
@@ -169,6 +177,8 @@ pub struct EnergyScratch {
     geom_sphere: Bimanual<Vec<Sphere>>,
     /// Object signed distance at each geom centre.
     geom_dobj: Bimanual<Vec<f64>>,
+    /// ∇d at each geom's centre (with `geom_dobj`, the field there).
+    geom_gobj: Bimanual<Vec<V3>>,
     /// Bounding sphere of each hand.
     hand_sphere: Bimanual<Sphere>,
     stamp: Vec<u32>,
@@ -300,6 +310,7 @@ impl<'a, F: ObjectField> BimanualEnergy<'a, F> {
             frames: self.hands.map(LinkFrames::new),
             geom_sphere: self.hands.map(|h| vec![(V3::zeros(), 0.0); h.geoms().len()]),
             geom_dobj: self.hands.map(|h| vec![0.0; h.geoms().len()]),
+            geom_gobj: self.hands.map(|h| vec![V3::zeros(); h.geoms().len()]),
             hand_sphere: Bimanual::default(),
             stamp: vec![0; self.object_points.points().len()],
             generation: 0,
@@ -449,7 +460,12 @@ impl<'a, F: ObjectField> BimanualEnergy<'a, F> {
     /// acts). `deepest` collects the largest primitive depth (and skips the points).
     fn object_depths(&self, s: &mut EnergyScratch, w: f64, want: bool, mut deepest: Option<&mut f64>) -> f64 {
         let slack = self.field.cull_margin() + CULL_EPS;
-        let field = |p: &V3| self.field.distance_gradient(p);
+        let queries = std::cell::Cell::new(0u64);
+        let field = |p: &V3| {
+            queries.set(queries.get() + 1);
+            self.field.distance_gradient(p)
+        };
+        let (mut geoms, mut boxes) = (0u64, 0u64);
         let mut e = 0.0;
         for (_, side) in self.sides() {
             let hand = self.hands[side];
@@ -460,13 +476,15 @@ impl<'a, F: ObjectField> BimanualEnergy<'a, F> {
                 }
                 let placed = hand.placed_geom(&s.frames[side], k);
                 let exact_box = matches!(geom.shape, GeomShape::Box { .. }) && !self.pieces.is_empty();
+                geoms += 1;
+                boxes += exact_box as u64;
                 let hit = if exact_box {
                     // A box within reach of the object is measured against the pieces
                     // exactly: a face slicing a thin piece overlaps it far more than its
                     // deepest point in the grid says, and the grid's search can miss it.
                     pieces_depth(&placed, self.pieces)
                 } else {
-                    field_depth(&placed, &field, 0.0, slack)
+                    field_depth(&placed, (s.geom_dobj[side][k], s.geom_gobj[side][k]), &field, 0.0, slack)
                 };
                 let Some(hit) = hit else { continue };
                 if hit.depth <= 0.0 {
@@ -483,6 +501,11 @@ impl<'a, F: ObjectField> BimanualEnergy<'a, F> {
             if self.config.hand_in_object && deepest.is_none() {
                 e += self.hand_in_object(side, s, w, want);
             }
+        }
+        if s.profile {
+            s.timings.pen_queries += queries.get();
+            s.timings.pen_geoms += geoms;
+            s.timings.pen_boxes += boxes;
         }
         e
     }
@@ -570,9 +593,10 @@ impl<'a, F: ObjectField> BimanualEnergy<'a, F> {
         let spheres = &mut s.geom_sphere[side];
         let mut mean = V3::zeros();
         for (k, geom) in hand.geoms().iter().enumerate() {
-            let c = frames.point(geom.link, &geom.pos);
+            // Where the primitive is placed (the centre the penetration search starts from).
+            let c = V3::from_row_slice(&frames.geoms.sphere[k][..3]);
             spheres[k] = (c, geom.shape.bounding_radius());
-            s.geom_dobj[side][k] = self.field.distance(&c);
+            (s.geom_dobj[side][k], s.geom_gobj[side][k]) = self.field.distance_gradient(&c);
             mean += c;
         }
         mean /= spheres.len() as f64;

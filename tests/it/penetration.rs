@@ -156,3 +156,56 @@ fn energy_penetration_matches_mujoco() {
 }
 
 
+
+/// The capsule search of [`field_depth`] against closed forms: the field is the distance
+/// to the union of two balls (min of the two, so a segment can have two local minima),
+/// whose depth along a segment is r − min over the balls of (distance from the ball's
+/// centre to the segment − its radius). On 2000 random capsules crossing or passing the
+/// balls, a penetrating capsule's depth is exact to 1e-7 m and its point lies on the
+/// segment where that depth is attained; a capsule the search calls clear is clear.
+#[test]
+fn capsule_depth_matches_closed_form() {
+    use dualgrasp::hand::{field_depth, GeomShape, PlacedGeom};
+    use nalgebra::{Matrix3, Rotation3, Unit, Vector3};
+    let balls = [(Vector3::new(0.0, 0.0, 0.0), 0.03), (Vector3::new(0.05, 0.0, 0.0), 0.02)];
+    let field = |p: &Vector3<f64>| {
+        balls
+            .iter()
+            .map(|(c, r)| {
+                let v = p - c;
+                (v.norm() - r, v.normalize())
+            })
+            .min_by(|a, b| a.0.total_cmp(&b.0))
+            .unwrap()
+    };
+    let segment_distance = |a: &Vector3<f64>, b: &Vector3<f64>, c: &Vector3<f64>| {
+        let t = ((c - a).dot(&(b - a)) / (b - a).norm_squared()).clamp(0.0, 1.0);
+        (a + (b - a) * t - c).norm()
+    };
+    let mut rng = ChaCha8Rng::seed_from_u64(21);
+    let (mut penetrating, mut clear) = (0, 0);
+    for i in 0..2000 {
+        let (radius, half_length) = (rng.random_range(0.005..0.012), rng.random_range(0.004..0.03));
+        let shape = GeomShape::Capsule { radius, half_length };
+        let centre = Vector3::new(rng.random_range(-0.05..0.1), rng.random_range(-0.06..0.06), rng.random_range(-0.06..0.06));
+        let axis = Unit::new_normalize(Vector3::new(rng.random_range(-1.0..1.0), rng.random_range(-1.0..1.0), rng.random_range(-1.0..1.0)));
+        let rot: Matrix3<f64> = *Rotation3::rotation_between(&Vector3::z(), &axis).unwrap_or(Rotation3::identity()).matrix();
+        let g = PlacedGeom { shape: &shape, centre, rot };
+        let (a, b) = (centre - axis.into_inner() * half_length, centre + axis.into_inner() * half_length);
+        let exact = balls.iter().map(|(c, r)| radius - (segment_distance(&a, &b, c) - r)).fold(f64::NEG_INFINITY, f64::max);
+        match field_depth(&g, field(&centre), &field, 0.0, 1e-9) {
+            Some(hit) => {
+                penetrating += 1;
+                assert!((hit.depth - exact).abs() < 1e-7, "capsule {i}: depth {} against exact {exact}", hit.depth);
+                let d_point = radius - field(&hit.point).0;
+                assert!((d_point - hit.depth).abs() < 1e-12, "capsule {i}: the point is not where the depth is");
+                assert!(segment_distance(&a, &b, &hit.point) < 1e-9, "capsule {i}: the point is off the segment");
+            }
+            None => {
+                clear += 1;
+                assert!(exact <= 1e-9, "capsule {i}: called clear but {exact} m deep");
+            }
+        }
+    }
+    assert!(penetrating > 300 && clear > 300, "{penetrating} penetrating, {clear} clear: too few of one kind to test");
+}
