@@ -548,6 +548,16 @@ impl<'a, F: ObjectField> BimanualEnergy<'a, F> {
             return 0.0;
         }
         let (left, right) = (self.hands.left, self.hands.right);
+        // The right geoms that can reach the left hand's sphere at all (in order, so the
+        // sum is the same as over all of them).
+        let mut near = [0usize; 64];
+        let mut n_near = 0;
+        for (b, (cb, rb)) in s.geom_sphere.right.iter().enumerate() {
+            if (cb - cl).norm() <= rb + rl + margin + CULL_EPS {
+                near[n_near] = b;
+                n_near += 1;
+            }
+        }
         let mut e = 0.0;
         let mut worst = 0.0f64;
         for a in 0..left.geoms().len() {
@@ -555,7 +565,7 @@ impl<'a, F: ObjectField> BimanualEnergy<'a, F> {
             if (ca - cr).norm() > ra + rr + margin + CULL_EPS {
                 continue;
             }
-            for b in 0..right.geoms().len() {
+            for &b in &near[..n_near] {
                 let (cb, rb) = s.geom_sphere.right[b];
                 let lim = ra + rb + margin + CULL_EPS;
                 if (ca - cb).norm_squared() >= lim * lim {
