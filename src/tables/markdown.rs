@@ -137,12 +137,12 @@ mod text {
     ];
 }
 
-/// A p-value in a table: three significant decimals, `< 0.001` below.
-pub(super) fn p_value(p: f64) -> String {
+/// A p-value with its relation, for "p {}": `= 0.021` (three decimals), `< 0.001` below.
+pub(super) fn p_text(p: f64) -> String {
     if p < 0.001 {
         "< 0.001".into()
     } else {
-        format!("{p:.3}")
+        format!("= {p:.3}")
     }
 }
 
@@ -416,7 +416,7 @@ impl Summary {
             for c in &v.versus_baseline {
                 let [lo, hi] = c.ci95_pp;
                 let difference = format!("{:+.1} [{lo:+.1}, {hi:+.1}]", c.difference_pp);
-                let mcnemar = c.mcnemar.map_or("–".to_string(), |m| format!("{} / {}, p = {}", m.only_variant, m.only_baseline, p_value(m.p)));
+                let mcnemar = c.mcnemar.map_or("–".to_string(), |m| format!("{} / {}, p {}", m.only_variant, m.only_baseline, p_text(m.p)));
                 let verdict = if c.resolved {
                     "yes"
                 } else if lo <= 0.0 && hi >= 0.0 {

@@ -16,6 +16,7 @@ use anyhow::Context as _;
 use serde::{Deserialize, Serialize};
 
 use super::compare::{compare, held, paired_with_baseline, validated};
+use super::markdown::p_text;
 use super::{read_run, Comparison, Rate, VariantData};
 use crate::energy::{EnergyConfig, Variant};
 use crate::experiment::{RunDir, RunSpec};
@@ -369,14 +370,6 @@ fn holm_adjust(rows: &mut [SweepRow]) {
     }
 }
 
-/// `= 0.021`, `< 0.001`.
-fn p_text(p: f64) -> String {
-    if p < 0.001 {
-        "< 0.001".into()
-    } else {
-        format!("= {}", super::markdown::p_value(p))
-    }
-}
 
 /// A term's mean at the grasps: four decimals, or three significant digits when small, so
 /// that a term that still acts a little does not read as 0.
@@ -419,11 +412,11 @@ impl Sweep {
                 let terms = if r.term_means.is_empty() { "–".to_string() } else { r.term_means.iter().map(|(k, v)| format!("E_{k} {}", term_value(*v))).collect::<Vec<_>>().join("; ") };
                 let mut cells = vec![format!("`{}`", r.setting), changes, terms];
                 for (d, c) in r.versus[p].iter().enumerate() {
-                    let p_text = match (c.mcnemar, r.holm_p[p][d]) {
+                    let tests = match (c.mcnemar, r.holm_p[p][d]) {
                         (Some(m), Some(h)) => format!(", {} / {}, p {} (Holm {})", m.only_variant, m.only_baseline, p_text(m.p), p_text(h)),
                         _ => String::new(),
                     };
-                    let text = format!("{} {}{}", c.success.short(), difference(c), p_text);
+                    let text = format!("{} {}{}", c.success.short(), difference(c), tests);
                     cells.push(if r.resolved[p][d] { format!("**{text}**") } else { text });
                 }
                 let _ = writeln!(s, "| {} |", cells.join(" | "));

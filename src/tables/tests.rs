@@ -209,3 +209,11 @@ fn closure_mu_rows_against_hand_computed_values() {
     // to 0.9 (0): 7 of 9.
     assert_eq!(r.auc, Some(7.0 / 9.0));
 }
+
+/// A p-value reads "p = 0.193" or "p < 0.001", never "p = < 0.001".
+#[test]
+fn p_values_carry_their_relation() {
+    assert_eq!(format!("p {}", markdown::p_text(0.1934)), "p = 0.193");
+    assert_eq!(format!("p {}", markdown::p_text(0.001)), "p = 0.001");
+    assert_eq!(format!("p {}", markdown::p_text(0.0004)), "p < 0.001");
+}
