@@ -175,8 +175,9 @@ fn with_parry_shape<R>(s: &GeomShape, f: impl FnOnce(&dyn Shape) -> R) -> R {
 /// Largest spacing of the starting points along a capsule's segment, metres.
 const SEGMENT_SEED_SPACING: f64 = 0.004;
 
-/// Most starting points along a capsule's segment (longer segments get a wider spacing).
-const MAX_SEGMENT_SEEDS: usize = 64;
+/// Most starting points along a capsule's segment (segments longer than 12.8 cm, none in the
+/// Shadow hand, get a wider spacing).
+const MAX_SEGMENT_SEEDS: usize = 32;
 
 /// Descent steps after the best starting point (each one field query), for boxes.
 const DESCENT_STEPS: usize = 12;
