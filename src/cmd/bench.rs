@@ -23,7 +23,9 @@ pub struct Args {
     /// Objects for the SDF benchmark (paths or embedded names).
     #[arg(long = "object", value_name = "PATH|NAME", default_values_t = vec!["mug".to_string(), "bottle".to_string()])]
     pub objects: Vec<String>,
-    /// Object of the optimiser benchmark.
+    /// Object of the optimiser benchmark (and of `validate` and `gpis`); for `optimize`
+    /// also a folder of meshes, each benchmarked, then their mean (e.g. `.cache/dexycb
+    /// --scaling normalized`, issue 14's 21 objects).
     #[arg(long, default_value = "can")]
     pub opt_object: String,
     /// Grasps in the optimiser benchmark's batch.
@@ -278,12 +280,36 @@ fn bench_optimize(args: &Args) -> anyhow::Result<()> {
 
     let left = HandModel::load(Side::Left).context("cannot load the left hand model")?;
     let right = HandModel::load(Side::Right).context("cannot load the right hand model")?;
-    let object = args.object.load(&args.opt_object)?;
     let config = match &args.config {
         Some(path) => dualgrasp::run_config::RunConfig::load(path)?.energies(&[Variant::Baseline])?.remove(0),
         None => Variant::Baseline.config(),
     };
     let settings = OptimizeSettings { iters: args.iters, batch: args.batch, threads: args.threads, record_every: args.iters, ..Default::default() };
+    // A folder of meshes: each object's rate (grids and pieces built or read from the cache
+    // first, outside the timing), then their mean.
+    let objects = super::common::object_list(&args.opt_object)?;
+    if objects.len() > 1 {
+        let mut rates = Vec::with_capacity(objects.len());
+        for (name, spec) in &objects {
+            let object = args.object.load(spec)?;
+            dualgrasp::optimize::PlanningObject::from_model(&object, &config)?;
+            let result = optimize_variant(&object, Bimanual::new(&left, &right), Variant::Baseline, &config, &settings, &mut ())?;
+            println!("optimize: {name}: {:.2} grasps/s", result.timings.grasps_per_second);
+            rates.push(result.timings.grasps_per_second);
+        }
+        println!(
+            "optimize: {} objects ({} grasps x {} iterations each, {} threads, variant baseline): mean {:.2} grasps/s (slowest {:.2}, fastest {:.2})",
+            rates.len(),
+            args.batch,
+            args.iters,
+            args.threads,
+            rates.iter().sum::<f64>() / rates.len() as f64,
+            rates.iter().copied().fold(f64::INFINITY, f64::min),
+            rates.iter().copied().fold(0.0, f64::max)
+        );
+        return Ok(());
+    }
+    let object = args.object.load(&objects[0].1)?;
     let result = optimize_variant(&object, Bimanual::new(&left, &right), Variant::Baseline, &config, &settings, &mut ())?;
     let t = result.timings;
     println!(
