@@ -174,7 +174,7 @@ mod tests {
         let (lo, hi) = wilson(10, 10, Z95).unwrap();
         assert!(close(lo, 0.72247, 1e-4), "{lo}");
         assert_eq!(hi, 1.0);
-        // 16/80 (the embedded baseline at ρ = 5000): [0.1270, 0.3005].
+        // 16/80: [0.1270, 0.3005].
         let (lo, hi) = wilson(16, 80, Z95).unwrap();
         assert!(close(lo, 0.12703, 1e-4) && close(hi, 0.30046, 1e-4), "{lo} {hi}");
         assert_eq!(wilson(0, 0, Z95), None);

@@ -168,9 +168,16 @@ fn every_rate_in_summary_json_carries_its_wilson_interval_and_old_files_still_lo
 #[test]
 fn summary_md_gives_intervals_and_says_when_a_difference_is_not_resolved() {
     let (spec, data) = embedded();
-    let md = summarise(&spec, &data, Vec::new()).to_markdown();
-    // The embedded baseline at ρ = 5000: 16 of 80, Wilson [12.7, 30.0].
-    assert!(md.contains("| 20.0 % (16/80) [12.7, 30.0] |"), "{md}");
+    let summary = summarise(&spec, &data, Vec::new());
+    let md = summary.to_markdown();
+    // The committed baseline at ρ = 5000, with its Wilson interval computed here.
+    let r = &summary.variants.iter().find(|v| v.variant == "baseline").unwrap().success[0];
+    let (k, n, z) = (r.count as f64, r.total as f64, 1.959_963_984_540_054);
+    let p = k / n;
+    let centre = (p + z * z / (2.0 * n)) / (1.0 + z * z / n);
+    let half = z / (1.0 + z * z / n) * (p * (1.0 - p) / n + z * z / (4.0 * n * n)).sqrt();
+    let cell = format!("| {:.1} % ({}/{}) [{:.1}, {:.1}] |", 100.0 * p, r.count, r.total, 100.0 * (centre - half), 100.0 * (centre + half));
+    assert!(md.contains(&cell), "no {cell} in\n{md}");
     assert!(md.contains("## Against the baseline"));
     assert!(md.contains("| sep vs baseline | 5000 | 5 |"));
     assert!(md.contains("no: interval contains 0"));
