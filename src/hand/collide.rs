@@ -239,13 +239,7 @@ pub fn field_depth(g: &PlacedGeom, centre: (f64, V3), field: &impl Fn(&V3) -> (f
         return None;
     }
     let mut search = Descent { d: best.0, l: best.1, grad: best.2, step: 0.5 * spacing };
-    search.run(g, &ext, field, DESCENT_STEPS, 1e-5, 1e-14, 1.5);
-    // A penetrating core point is polished until the step is below 1e-9 m, so that the
-    // depth is stationary in the search variable and its pose gradient (taken with the
-    // point fixed on the link) is the true one.
-    if r - search.d > 0.0 {
-        search.run(g, &ext, field, 60, 1e-9, 1e-20, 1.0);
-    }
+    search.descend_and_polish(g, &ext, field, r);
     let Descent { d, l, grad, .. } = search;
     let depth = r - d;
     (depth > -cutoff).then_some(FieldDepth { depth, point: at(&l), gradient: grad })
@@ -332,10 +326,7 @@ fn segment_search(g: &PlacedGeom, r: f64, h: f64, centre: (f64, V3), field: &imp
             // No sign change: d is not unimodal between the seeds; descend instead.
             let ext = V3::new(0.0, 0.0, h);
             let mut search = Descent { d: best.0, l: V3::new(0.0, 0.0, best.1), grad: best.2, step: 0.5 * spacing };
-            search.run(g, &ext, field, DESCENT_STEPS, 1e-5, 1e-14, 1.5);
-            if r - search.d > 0.0 {
-                search.run(g, &ext, field, 60, 1e-9, 1e-20, 1.0);
-            }
+            search.descend_and_polish(g, &ext, field, r);
             best = (search.d, search.l.z, search.grad);
         } else {
             let mut last = 0i8;
@@ -392,6 +383,17 @@ struct Descent {
 }
 
 impl Descent {
+    /// [`DESCENT_STEPS`] of descent; then a penetrating core point (r − d > 0) is polished
+    /// until the step is below 1e-9 m, so that the depth is stationary in the search
+    /// variable and its pose gradient (taken with the point fixed on the link) is the true
+    /// one.
+    fn descend_and_polish(&mut self, g: &PlacedGeom, ext: &V3, field: &impl Fn(&V3) -> (f64, V3), r: f64) {
+        self.run(g, ext, field, DESCENT_STEPS, 1e-5, 1e-14, 1.5);
+        if r - self.d > 0.0 {
+            self.run(g, ext, field, 60, 1e-9, 1e-20, 1.0);
+        }
+    }
+
     /// At most `steps` field queries: a step along −∇d (clamped into the box) is kept if it
     /// lowers d, the step then growing by `grow`, else halved; stops once the step is below
     /// `min_step`, the move below √`min_move2`, or ∇d vanishes.
