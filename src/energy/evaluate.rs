@@ -162,8 +162,7 @@ pub struct EnergyProfile {
     /// Object field queries of E_pen's primitive search (beyond the one at each geom's
     /// centre that every evaluation makes).
     pub pen_queries: u64,
-    /// Geoms E_pen searched (within reach of the object), and boxes among them measured
-    /// exactly against the convex pieces.
+    /// Geoms E_pen searched (within reach of the object).
     pub pen_geoms: u64,
     /// Of [`EnergyProfile::pen_geoms`], the boxes measured against the convex pieces.
     pub pen_boxes: u64,
@@ -177,7 +176,8 @@ pub struct EnergyScratch {
     geom_sphere: Bimanual<Vec<Sphere>>,
     /// Object signed distance at each geom centre.
     geom_dobj: Bimanual<Vec<f64>>,
-    /// ∇d at each geom's centre (with `geom_dobj`, the field there).
+    /// ∇d at each geom's centre (with `geom_dobj`, the field there), for fields that are a
+    /// distance inside too ([`ObjectField::metric_inside`]); zero otherwise.
     geom_gobj: Bimanual<Vec<V3>>,
     /// Bounding sphere of each hand.
     hand_sphere: Bimanual<Sphere>,
@@ -484,7 +484,8 @@ impl<'a, F: ObjectField> BimanualEnergy<'a, F> {
                     // deepest point in the grid says, and the grid's search can miss it.
                     pieces_depth(&placed, self.pieces)
                 } else {
-                    field_depth(&placed, (s.geom_dobj[side][k], s.geom_gobj[side][k]), &field, 0.0, slack)
+                    let centre = if self.field.metric_inside() { (s.geom_dobj[side][k], s.geom_gobj[side][k]) } else { self.field.distance_gradient(&placed.centre) };
+                    field_depth(&placed, centre, &field, 0.0, slack)
                 };
                 let Some(hit) = hit else { continue };
                 if hit.depth <= 0.0 {
@@ -606,7 +607,13 @@ impl<'a, F: ObjectField> BimanualEnergy<'a, F> {
             // Where the primitive is placed (the centre the penetration search starts from).
             let c = V3::from_row_slice(&frames.geoms.sphere[k][..3]);
             spheres[k] = (c, geom.shape.bounding_radius());
-            (s.geom_dobj[side][k], s.geom_gobj[side][k]) = self.field.distance_gradient(&c);
+            // ∇d too where E_pen's primitive search starts from it (a fitted shape's E_pen
+            // reads only d, and its gradient costs more than d).
+            if self.field.metric_inside() {
+                (s.geom_dobj[side][k], s.geom_gobj[side][k]) = self.field.distance_gradient(&c);
+            } else {
+                s.geom_dobj[side][k] = self.field.distance(&c);
+            }
             mean += c;
         }
         mean /= spheres.len() as f64;
