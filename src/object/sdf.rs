@@ -50,16 +50,84 @@ pub struct SignStats {
 
 /// A regular grid of signed distances (f32 at the nodes).
 ///
-/// Node (i, j, k) sits at `origin + voxel · (i, j, k)`; values are stored x fastest.
+/// Node (i, j, k) sits at `origin + voxel · (i, j, k)`. The values are stored in blocks of
+/// 4 × 2 × 2 nodes (x, y, z), each one 64-byte cache line ([`Blocks`]): a query reads the
+/// 2 × 2 × 2 nodes of its cell, which then span 2.8 lines on average instead of 4.25 with
+/// rows stored x fastest, and the energy's queries are bound by those memory reads.
 #[derive(Debug, Clone, PartialEq)]
 pub struct SdfGrid {
     origin: Point3<f64>,
     voxel: f64,
     inv_voxel: f64,
     dims: [usize; 3],
-    values: Vec<f32>,
+    values: Blocks,
     /// How the signs were settled when the grid was built.
     pub stats: SignStats,
+}
+
+/// One storage block of [`Blocks`]: 4 × 2 × 2 node values, x fastest, on one cache line.
+#[derive(Debug, Clone, Copy, PartialEq)]
+#[repr(C, align(64))]
+struct Block([f32; 16]);
+
+/// Node values in blocks of 4 × 2 × 2 (x, y, z), the blocks x fastest, then y, then z.
+/// Node (i, j, k) is value `(i & 3) | (j & 1) << 2 | (k & 1) << 3` of block
+/// `(i >> 2, j >> 1, k >> 1)`. The blocks past the last node hold zeros, never read.
+#[derive(Debug, Clone, PartialEq)]
+struct Blocks {
+    blocks: Vec<Block>,
+    /// Blocks along x, and blocks along x times along y.
+    stride: [usize; 2],
+}
+
+impl Blocks {
+    /// `values` of a grid with `dims` nodes, x fastest.
+    fn new(dims: [usize; 3], values: &[f32]) -> Blocks {
+        let nb = [dims[0].div_ceil(4), dims[1].div_ceil(2), dims[2].div_ceil(2)];
+        let mut b = Blocks { blocks: vec![Block([0.0; 16]); nb[0] * nb[1] * nb[2]], stride: [nb[0], nb[0] * nb[1]] };
+        let mut n = 0;
+        for k in 0..dims[2] {
+            for j in 0..dims[1] {
+                for i in 0..dims[0] {
+                    let at = b.index(i, j, k);
+                    b.data_mut()[at] = values[n];
+                    n += 1;
+                }
+            }
+        }
+        b
+    }
+
+    /// The flat position of node (i, j, k) in [`Blocks::data`].
+    #[inline]
+    fn index(&self, i: usize, j: usize, k: usize) -> usize {
+        16 * ((i >> 2) + self.stride[0] * (j >> 1) + self.stride[1] * (k >> 1)) + ((i & 3) | (j & 1) << 2 | (k & 1) << 3)
+    }
+
+    /// The eight node values of cell `c` (its nodes c + (x, y, z), x, y, z ∈ {0, 1}), in
+    /// the order 000, 100, 010, 110, 001, 101, 011, 111.
+    #[inline]
+    fn cell(&self, c: [usize; 3]) -> [f64; 8] {
+        let v = self.data();
+        let [i, j, k] = c;
+        let (x0, x1) = (self.index(i, 0, 0), self.index(i + 1, 0, 0));
+        let (y0, y1) = (self.index(0, j, 0), self.index(0, j + 1, 0));
+        let (z0, z1) = (self.index(0, 0, k), self.index(0, 0, k + 1));
+        // index() is a sum of independent x, y and z parts.
+        let at = |x: usize, y: usize, z: usize| v[x + y + z] as f64;
+        [at(x0, y0, z0), at(x1, y0, z0), at(x0, y1, z0), at(x1, y1, z0), at(x0, y0, z1), at(x1, y0, z1), at(x0, y1, z1), at(x1, y1, z1)]
+    }
+
+    #[inline]
+    fn data(&self) -> &[f32] {
+        // SAFETY: a Block is 16 f32 with no padding (repr(C), 64 bytes, align 64).
+        unsafe { std::slice::from_raw_parts(self.blocks.as_ptr().cast::<f32>(), 16 * self.blocks.len()) }
+    }
+
+    fn data_mut(&mut self) -> &mut [f32] {
+        // SAFETY: as in `data`.
+        unsafe { std::slice::from_raw_parts_mut(self.blocks.as_mut_ptr().cast::<f32>(), 16 * self.blocks.len()) }
+    }
 }
 
 /// Far nodes (flood-fill domain) are farther than this many voxels from the surface.
@@ -79,8 +147,15 @@ impl SdfGrid {
         self.origin
     }
     /// The node values (x fastest, then y, then z).
-    pub fn values(&self) -> &[f32] {
-        &self.values
+    pub fn values(&self) -> Vec<f32> {
+        let [nx, ny, nz] = self.dims;
+        let mut out = Vec::with_capacity(nx * ny * nz);
+        for k in 0..nz {
+            for j in 0..ny {
+                out.extend((0..nx).map(|i| self.values.data()[self.values.index(i, j, k)]));
+            }
+        }
+        out
     }
     /// Largest corner of the grid box.
     pub fn max_corner(&self) -> Point3<f64> {
@@ -90,7 +165,7 @@ impl SdfGrid {
     /// Assembles a grid from its parts (used by the cache reader).
     pub(crate) fn from_parts(origin: Point3<f64>, voxel: f64, dims: [usize; 3], values: Vec<f32>, stats: SignStats) -> Option<Self> {
         let ok = voxel > 0.0 && voxel.is_finite() && dims.iter().all(|&n| n >= 2) && values.len() == dims.iter().product::<usize>();
-        ok.then(|| SdfGrid { origin, voxel, inv_voxel: 1.0 / voxel, dims, values, stats })
+        ok.then(|| SdfGrid { origin, voxel, inv_voxel: 1.0 / voxel, dims, values: Blocks::new(dims, &values), stats })
     }
 
     /// Signed distance at `p` (metres; positive outside) and its gradient (≈ unit outward
@@ -125,12 +200,7 @@ impl SdfGrid {
             cell[a] = i;
             t[a] = uc - i as f64;
         }
-        let (nx, nxy) = (self.dims[0], self.dims[0] * self.dims[1]);
-        let base = cell[0] + nx * cell[1] + nxy * cell[2];
-        let v = &self.values;
-        let c = |o: usize| v[base + o] as f64;
-        let (c000, c100, c010, c110) = (c(0), c(1), c(nx), c(nx + 1));
-        let (c001, c101, c011, c111) = (c(nxy), c(nxy + 1), c(nxy + nx), c(nxy + nx + 1));
+        let [c000, c100, c010, c110, c001, c101, c011, c111] = self.values.cell(cell);
         let [tx, ty, tz] = t;
         // Along x first, then y, then z.
         let c00 = c000 + tx * (c100 - c000);
@@ -233,8 +303,8 @@ impl SdfGrid {
             sign[i] = s;
         }
         let stats = SignStats { by_normal: total - suspect.len(), by_winding: suspect.len(), flooded: flooded.iter().filter(|&&f| f).count() };
-        let values = dist.iter().zip(&sign).map(|(&d, &s)| (d * s as f64) as f32).collect();
-        SdfGrid { origin, voxel: h, inv_voxel: 1.0 / h, dims, values, stats }
+        let values: Vec<f32> = dist.iter().zip(&sign).map(|(&d, &s)| (d * s as f64) as f32).collect();
+        SdfGrid { origin, voxel: h, inv_voxel: 1.0 / h, dims, values: Blocks::new(dims, &values), stats }
     }
 }
 
@@ -320,7 +390,7 @@ impl SdfGrid {
                 };
             }
         });
-        SdfGrid { origin, voxel: h, inv_voxel: 1.0 / h, dims, values, stats: SignStats::default() }
+        SdfGrid { origin, voxel: h, inv_voxel: 1.0 / h, dims, values: Blocks::new(dims, &values), stats: SignStats::default() }
     }
 }
 
@@ -340,4 +410,35 @@ pub(crate) fn extend_past_box(value: f64, mut grad: Vector3<f64>, clamped: [bool
         }
     }
     (value + e, grad + outside / e)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// The blocked layout reads back the values it was given, node for node, and a cell
+    /// reads its eight nodes, on dims that are not multiples of the block (partial blocks
+    /// at every far face).
+    #[test]
+    fn blocks_hold_the_nodes_they_were_given() {
+        let dims = [7, 5, 3];
+        let linear: Vec<f32> = (0..dims.iter().product::<usize>()).map(|n| n as f32 * 0.5 - 20.0).collect();
+        let b = Blocks::new(dims, &linear);
+        let at = |i: usize, j: usize, k: usize| linear[i + dims[0] * (j + dims[1] * k)] as f64;
+        for k in 0..dims[2] {
+            for j in 0..dims[1] {
+                for i in 0..dims[0] {
+                    assert_eq!(b.data()[b.index(i, j, k)] as f64, at(i, j, k), "node ({i}, {j}, {k})");
+                    if i + 1 < dims[0] && j + 1 < dims[1] && k + 1 < dims[2] {
+                        let want = [at(i, j, k), at(i + 1, j, k), at(i, j + 1, k), at(i + 1, j + 1, k), at(i, j, k + 1), at(i + 1, j, k + 1), at(i, j + 1, k + 1), at(i + 1, j + 1, k + 1)];
+                        assert_eq!(b.cell([i, j, k]), want, "cell ({i}, {j}, {k})");
+                    }
+                }
+            }
+        }
+        let g = SdfGrid::from_parts(Point3::origin(), 0.001, dims, linear.clone(), SignStats::default()).unwrap();
+        assert_eq!(g.values(), linear);
+        assert_eq!(std::mem::align_of::<Block>(), 64);
+        assert_eq!(std::mem::size_of::<Block>(), 64);
+    }
 }
