@@ -174,10 +174,13 @@ pub struct EnergyScratch {
     frames: Bimanual<LinkFrames>,
     /// World bounding sphere (centre, radius) of each geom.
     geom_sphere: Bimanual<Vec<Sphere>>,
-    /// Object signed distance at each geom centre.
+    /// Object signed distance at each geom centre; where a geom is far from the object
+    /// (more than its radius plus the cull margin), possibly only a lower bound on it
+    /// showing so ([`ObjectField::distance_lower_bound`]).
     geom_dobj: Bimanual<Vec<f64>>,
     /// ∇d at each geom's centre (with `geom_dobj`, the field there), for fields that are a
-    /// distance inside too ([`ObjectField::metric_inside`]); zero otherwise.
+    /// distance inside too ([`ObjectField::metric_inside`]) and the geom is not far; zero
+    /// otherwise.
     geom_gobj: Bimanual<Vec<V3>>,
     /// Bounding sphere of each hand.
     hand_sphere: Bimanual<Sphere>,
@@ -602,11 +605,22 @@ impl<'a, F: ObjectField> BimanualEnergy<'a, F> {
         let hand = self.hands[side];
         let frames = &s.frames[side];
         let spheres = &mut s.geom_sphere[side];
+        // Every reader of geom_dobj skips a geom farther than its radius plus this from
+        // the object (E_pen's cull, the object-points form's, hand_in_object's): where the
+        // field's cheap lower bound already shows that, it stands in for the query.
+        let far = self.field.cull_margin() + CULL_EPS + self.config.uncertain_margin.max(0.0) * self.field.distance_std_bound();
         let mut mean = V3::zeros();
         for (k, geom) in hand.geoms().iter().enumerate() {
             // Where the primitive is placed (the centre the penetration search starts from).
             let c = V3::from_row_slice(&frames.geoms.sphere[k][..3]);
-            spheres[k] = (c, geom.shape.bounding_radius());
+            let r = geom.shape.bounding_radius();
+            spheres[k] = (c, r);
+            mean += c;
+            let bound = self.field.distance_lower_bound(&c);
+            if bound - r > far {
+                (s.geom_dobj[side][k], s.geom_gobj[side][k]) = (bound, V3::zeros());
+                continue;
+            }
             // ∇d too where E_pen's primitive search starts from it (a fitted shape's E_pen
             // reads only d, and its gradient costs more than d).
             if self.field.metric_inside() {
@@ -614,7 +628,6 @@ impl<'a, F: ObjectField> BimanualEnergy<'a, F> {
             } else {
                 s.geom_dobj[side][k] = self.field.distance(&c);
             }
-            mean += c;
         }
         mean /= spheres.len() as f64;
         let r = spheres.iter().map(|(c, r)| (c - mean).norm() + r).fold(0.0, f64::max);

@@ -32,6 +32,12 @@ pub trait ObjectField: Sync {
         self.distance_gradient(p).0
     }
 
+    /// A lower bound on [`ObjectField::distance`] at `p`, cheaper than it, for culling
+    /// what is far from the object; −∞ (no bound) unless the field has one.
+    fn distance_lower_bound(&self, _p: &Vector3<f64>) -> f64 {
+        f64::NEG_INFINITY
+    }
+
     /// Distance, gradient, normal and (optionally) the normal's Jacobian at `p`.
     fn sample(&self, p: &Vector3<f64>) -> FieldSample;
 
@@ -103,6 +109,11 @@ impl ObjectField for SdfGrid {
     #[inline]
     fn distance(&self, p: &Vector3<f64>) -> f64 {
         SdfGrid::distance(self, &Point3::from(*p))
+    }
+
+    #[inline]
+    fn distance_lower_bound(&self, p: &Vector3<f64>) -> f64 {
+        SdfGrid::distance_lower_bound(self, &Point3::from(*p))
     }
 
     #[inline]

@@ -61,6 +61,8 @@ pub struct SdfGrid {
     inv_voxel: f64,
     dims: [usize; 3],
     values: Blocks,
+    /// The smallest node value of each coarse cell, for [`SdfGrid::distance_lower_bound`].
+    coarse: CoarseMin,
     /// How the signs were settled when the grid was built.
     pub stats: SignStats,
 }
@@ -110,11 +112,20 @@ impl Blocks {
     fn cell(&self, c: [usize; 3]) -> [f64; 8] {
         let v = self.data();
         let [i, j, k] = c;
-        let (x0, x1) = (self.index(i, 0, 0), self.index(i + 1, 0, 0));
-        let (y0, y1) = (self.index(0, j, 0), self.index(0, j + 1, 0));
-        let (z0, z1) = (self.index(0, 0, k), self.index(0, 0, k + 1));
-        // index() is a sum of independent x, y and z parts.
-        let at = |x: usize, y: usize, z: usize| v[x + y + z] as f64;
+        // index() is a sum of independent x, y and z parts; each axis's part for node
+        // + 1 is its part for the node plus a step (to the next lane, or to the next
+        // block's first lane).
+        let x0 = ((i >> 2) << 4) | (i & 3);
+        let x1 = x0 + if i & 3 == 3 { 13 } else { 1 };
+        let y0 = 16 * self.stride[0] * (j >> 1) + ((j & 1) << 2);
+        let y1 = y0 + if j & 1 == 1 { 16 * self.stride[0] - 4 } else { 4 };
+        let z0 = 16 * self.stride[1] * (k >> 1) + ((k & 1) << 3);
+        let z1 = z0 + if k & 1 == 1 { 16 * self.stride[1] - 8 } else { 8 };
+        // Every step is positive, so x1 + y1 + z1 is the largest of the eight positions:
+        // one bounds check for all of them.
+        assert!(x1 + y1 + z1 < v.len(), "cell {c:?} outside the grid");
+        // SAFETY: each position is at most x1 + y1 + z1, checked above.
+        let at = |x: usize, y: usize, z: usize| unsafe { *v.get_unchecked(x + y + z) } as f64;
         [at(x0, y0, z0), at(x1, y0, z0), at(x0, y1, z0), at(x1, y1, z0), at(x0, y0, z1), at(x1, y0, z1), at(x0, y1, z1), at(x1, y1, z1)]
     }
 
@@ -128,6 +139,64 @@ impl Blocks {
         // SAFETY: as in `data`.
         unsafe { std::slice::from_raw_parts_mut(self.blocks.as_mut_ptr().cast::<f32>(), 16 * self.blocks.len()) }
     }
+}
+
+/// Cells of [`CoarseMin`] are 2^COARSE_SHIFT voxels wide.
+const COARSE_SHIFT: usize = 3;
+
+/// Subtracted from [`CoarseMin`]'s bound, metres: far more than the rounding of the
+/// interpolation in f64 (which can dip an ulp below its smallest node), far less than
+/// any distance a caller culls at.
+const COARSE_ROUNDING: f64 = 1e-6;
+
+/// The smallest node value over each block of 8 × 8 × 8 cells (its 9 × 9 × 9 nodes, so a
+/// block's minimum bounds the interpolant in every cell of the block). 1/512 of the grid:
+/// a few kB to a few hundred, in cache where the grid is not.
+#[derive(Debug, Clone, PartialEq)]
+struct CoarseMin {
+    min: Vec<f32>,
+    dims: [usize; 2],
+}
+
+impl CoarseMin {
+    fn new(dims: [usize; 3], values: &[f32]) -> CoarseMin {
+        // Cells run 0..dims − 1 along each axis, blocks over cells.
+        let nb = dims.map(|n| (n - 1).div_ceil(1 << COARSE_SHIFT));
+        let mut min = vec![f32::INFINITY; nb[0] * nb[1] * nb[2]];
+        for k in 0..dims[2] {
+            for j in 0..dims[1] {
+                for i in 0..dims[0] {
+                    let v = values[i + dims[0] * (j + dims[1] * k)];
+                    // A node belongs to the blocks of the cells it is a corner of: on a
+                    // block's face it belongs to both sides.
+                    for bk in blocks_of(k, dims[2]) {
+                        for bj in blocks_of(j, dims[1]) {
+                            for bi in blocks_of(i, dims[0]) {
+                                let m = &mut min[bi + nb[0] * (bj + nb[1] * bk)];
+                                *m = m.min(v);
+                            }
+                        }
+                    }
+                }
+            }
+        }
+        CoarseMin { min, dims: [nb[0], nb[1]] }
+    }
+
+    /// The bound for the cell whose lowest node is `c`.
+    #[inline]
+    fn min_around(&self, c: [usize; 3]) -> f32 {
+        let [bi, bj, bk] = c.map(|x| x >> COARSE_SHIFT);
+        self.min[bi + self.dims[0] * (bj + self.dims[1] * bk)]
+    }
+}
+
+/// The blocks whose cells have node `i` (of `nodes` along an axis) as a corner: those of
+/// cells i − 1 and i, where they exist.
+fn blocks_of(i: usize, nodes: usize) -> std::ops::RangeInclusive<usize> {
+    let first = if i > 0 { (i - 1) >> COARSE_SHIFT } else { 0 };
+    let last = if i + 1 < nodes { i >> COARSE_SHIFT } else { (i - 1) >> COARSE_SHIFT };
+    first..=last
 }
 
 /// Far nodes (flood-fill domain) are farther than this many voxels from the surface.
@@ -165,7 +234,50 @@ impl SdfGrid {
     /// Assembles a grid from its parts (used by the cache reader).
     pub(crate) fn from_parts(origin: Point3<f64>, voxel: f64, dims: [usize; 3], values: Vec<f32>, stats: SignStats) -> Option<Self> {
         let ok = voxel > 0.0 && voxel.is_finite() && dims.iter().all(|&n| n >= 2) && values.len() == dims.iter().product::<usize>();
-        ok.then(|| SdfGrid { origin, voxel, inv_voxel: 1.0 / voxel, dims, values: Blocks::new(dims, &values), stats })
+        ok.then(|| SdfGrid::assemble(origin, voxel, dims, &values, stats))
+    }
+
+    fn assemble(origin: Point3<f64>, voxel: f64, dims: [usize; 3], values: &[f32], stats: SignStats) -> SdfGrid {
+        SdfGrid { origin, voxel, inv_voxel: 1.0 / voxel, dims, values: Blocks::new(dims, values), coarse: CoarseMin::new(dims, values), stats }
+    }
+
+    /// The cell of `p` clamped into the grid box (its lowest node) and the distance from
+    /// `p` to the box along each axis.
+    #[inline]
+    fn locate(&self, p: &Point3<f64>) -> ([usize; 3], [f64; 3], [bool; 3], Vector3<f64>) {
+        let mut cell = [0usize; 3];
+        let mut t = [0.0f64; 3];
+        let mut outside = Vector3::zeros();
+        let mut clamped = [false; 3];
+        for a in 0..3 {
+            let u = (p[a] - self.origin[a]) * self.inv_voxel;
+            let top = (self.dims[a] - 1) as f64;
+            let uc = u.clamp(0.0, top);
+            if uc != u {
+                clamped[a] = true;
+                outside[a] = (u - uc) * self.voxel;
+            }
+            let i = (uc as usize).min(self.dims[a] - 2);
+            cell[a] = i;
+            t[a] = uc - i as f64;
+        }
+        (cell, t, clamped, outside)
+    }
+
+    /// A lower bound on [`SdfGrid::distance`] at `p` from one read of a small table (the
+    /// smallest node value of the 8 × 8 × 8-voxel block around `p`'s cell): the
+    /// interpolant is a weighted mean of its cell's nodes, and past the box the distance to
+    /// the box is added, as the query does. Lets callers skip the full query where they
+    /// only need to know that `p` is far from the object.
+    #[inline]
+    pub fn distance_lower_bound(&self, p: &Point3<f64>) -> f64 {
+        let (cell, _, clamped, outside) = self.locate(p);
+        let below = self.coarse.min_around(cell) as f64 - COARSE_ROUNDING;
+        if clamped.iter().any(|&c| c) {
+            below + outside.norm()
+        } else {
+            below
+        }
     }
 
     /// Signed distance at `p` (metres; positive outside) and its gradient (≈ unit outward
@@ -184,22 +296,7 @@ impl SdfGrid {
     /// box (the GPIS grid's standard deviation stays constant there).
     #[inline]
     pub(crate) fn interpolate(&self, p: &Point3<f64>) -> (f64, Vector3<f64>, [bool; 3], Vector3<f64>) {
-        let mut cell = [0usize; 3];
-        let mut t = [0.0f64; 3];
-        let mut outside = Vector3::zeros();
-        let mut clamped = [false; 3];
-        for a in 0..3 {
-            let u = (p[a] - self.origin[a]) * self.inv_voxel;
-            let top = (self.dims[a] - 1) as f64;
-            let uc = u.clamp(0.0, top);
-            if uc != u {
-                clamped[a] = true;
-                outside[a] = (u - uc) * self.voxel;
-            }
-            let i = (uc as usize).min(self.dims[a] - 2);
-            cell[a] = i;
-            t[a] = uc - i as f64;
-        }
+        let (cell, t, clamped, outside) = self.locate(p);
         let [c000, c100, c010, c110, c001, c101, c011, c111] = self.values.cell(cell);
         let [tx, ty, tz] = t;
         // Along x first, then y, then z.
@@ -304,7 +401,7 @@ impl SdfGrid {
         }
         let stats = SignStats { by_normal: total - suspect.len(), by_winding: suspect.len(), flooded: flooded.iter().filter(|&&f| f).count() };
         let values: Vec<f32> = dist.iter().zip(&sign).map(|(&d, &s)| (d * s as f64) as f32).collect();
-        SdfGrid { origin, voxel: h, inv_voxel: 1.0 / h, dims, values: Blocks::new(dims, &values), stats }
+        SdfGrid::assemble(origin, h, dims, &values, stats)
     }
 }
 
@@ -390,7 +487,7 @@ impl SdfGrid {
                 };
             }
         });
-        SdfGrid { origin, voxel: h, inv_voxel: 1.0 / h, dims, values: Blocks::new(dims, &values), stats: SignStats::default() }
+        SdfGrid::assemble(origin, h, dims, &values, SignStats::default())
     }
 }
 
@@ -440,5 +537,39 @@ mod tests {
         assert_eq!(g.values(), linear);
         assert_eq!(std::mem::align_of::<Block>(), 64);
         assert_eq!(std::mem::size_of::<Block>(), 64);
+    }
+
+    /// The coarse bound never exceeds the query, anywhere in or around the grid (dims not
+    /// multiples of the block, points past every face), and it is close: the field here is
+    /// 1-Lipschitz (a sphere's distance), so the bound is within a block's diagonal of it.
+    #[test]
+    fn coarse_bound_is_below_the_query_and_close_to_it() {
+        let dims = [27, 19, 12];
+        let voxel = 0.002;
+        let centre = Vector3::new(0.026, 0.02, 0.01);
+        let mut linear = Vec::new();
+        for k in 0..dims[2] {
+            for j in 0..dims[1] {
+                for i in 0..dims[0] {
+                    let p = Vector3::new(i as f64, j as f64, k as f64) * voxel;
+                    linear.push(((p - centre).norm() - 0.012) as f32);
+                }
+            }
+        }
+        let g = SdfGrid::from_parts(Point3::origin(), voxel, dims, linear, SignStats::default()).unwrap();
+        let mut x = 0x2545_f491_4f6c_dd1du64;
+        let mut uniform = || {
+            x ^= x << 13;
+            x ^= x >> 7;
+            x ^= x << 17;
+            (x >> 11) as f64 / (1u64 << 53) as f64
+        };
+        let diagonal = 8.0 * voxel * 3f64.sqrt();
+        for _ in 0..20_000 {
+            let p = Point3::new(uniform() * 0.07 - 0.009, uniform() * 0.05 - 0.007, uniform() * 0.04 - 0.008);
+            let (d, bound) = (g.distance(&p), g.distance_lower_bound(&p));
+            assert!(bound <= d, "bound {bound} above the query {d} at {p}");
+            assert!(d - bound < diagonal + 1e-5, "bound {bound} too loose for {d} at {p}");
+        }
     }
 }
