@@ -87,15 +87,9 @@ impl Blocks {
     fn new(dims: [usize; 3], values: &[f32]) -> Blocks {
         let nb = [dims[0].div_ceil(4), dims[1].div_ceil(2), dims[2].div_ceil(2)];
         let mut b = Blocks { blocks: vec![Block([0.0; 16]); nb[0] * nb[1] * nb[2]], stride: [nb[0], nb[0] * nb[1]] };
-        let mut n = 0;
-        for k in 0..dims[2] {
-            for j in 0..dims[1] {
-                for i in 0..dims[0] {
-                    let at = b.index(i, j, k);
-                    b.data_mut()[at] = values[n];
-                    n += 1;
-                }
-            }
+        for ([i, j, k], &v) in nodes(dims).zip(values) {
+            let at = b.index(i, j, k);
+            b.data_mut()[at] = v;
         }
         b
     }
@@ -163,19 +157,14 @@ impl CoarseMin {
         // Cells run 0..dims − 1 along each axis, blocks over cells.
         let nb = dims.map(|n| (n - 1).div_ceil(1 << COARSE_SHIFT));
         let mut min = vec![f32::INFINITY; nb[0] * nb[1] * nb[2]];
-        for k in 0..dims[2] {
-            for j in 0..dims[1] {
-                for i in 0..dims[0] {
-                    let v = values[i + dims[0] * (j + dims[1] * k)];
-                    // A node belongs to the blocks of the cells it is a corner of: on a
-                    // block's face it belongs to both sides.
-                    for bk in blocks_of(k, dims[2]) {
-                        for bj in blocks_of(j, dims[1]) {
-                            for bi in blocks_of(i, dims[0]) {
-                                let m = &mut min[bi + nb[0] * (bj + nb[1] * bk)];
-                                *m = m.min(v);
-                            }
-                        }
+        for ([i, j, k], &v) in nodes(dims).zip(values) {
+            // A node belongs to the blocks of the cells it is a corner of: on a block's
+            // face it belongs to both sides.
+            for bk in blocks_of(k, dims[2]) {
+                for bj in blocks_of(j, dims[1]) {
+                    for bi in blocks_of(i, dims[0]) {
+                        let m = &mut min[bi + nb[0] * (bj + nb[1] * bk)];
+                        *m = m.min(v);
                     }
                 }
             }
@@ -189,6 +178,12 @@ impl CoarseMin {
         let [bi, bj, bk] = c.map(|x| x >> COARSE_SHIFT);
         self.min[bi + self.dims[0] * (bj + self.dims[1] * bk)]
     }
+}
+
+/// The node indices of a grid with `dims` nodes, x fastest, then y, then z (the order of
+/// [`SdfGrid::values`] and of the cache file).
+fn nodes(dims: [usize; 3]) -> impl Iterator<Item = [usize; 3]> {
+    (0..dims[2]).flat_map(move |k| (0..dims[1]).flat_map(move |j| (0..dims[0]).map(move |i| [i, j, k])))
 }
 
 /// The blocks whose cells have node `i` (of `nodes` along an axis) as a corner: those of
@@ -217,14 +212,8 @@ impl SdfGrid {
     }
     /// The node values (x fastest, then y, then z).
     pub fn values(&self) -> Vec<f32> {
-        let [nx, ny, nz] = self.dims;
-        let mut out = Vec::with_capacity(nx * ny * nz);
-        for k in 0..nz {
-            for j in 0..ny {
-                out.extend((0..nx).map(|i| self.values.data()[self.values.index(i, j, k)]));
-            }
-        }
-        out
+        let data = self.values.data();
+        nodes(self.dims).map(|[i, j, k]| data[self.values.index(i, j, k)]).collect()
     }
     /// Largest corner of the grid box.
     pub fn max_corner(&self) -> Point3<f64> {
