@@ -335,6 +335,18 @@ impl<'a, F: ObjectField> BimanualEnergy<'a, F> {
     /// they are on (the convex E_fc's conic program, E_sp's per-contact buffers). Panics if a contact index
     /// is out of range.
     pub fn evaluate(&self, state: &GraspState, s: &mut EnergyScratch, grad: Option<&mut [f64; GRASP_DIM]>) -> EnergyBreakdown {
+        self.evaluate_below(state, s, grad, f64::INFINITY).expect("no limit")
+    }
+
+    /// [`BimanualEnergy::evaluate`], except that it gives up (returns `None`, `grad` and the
+    /// breakdown unfinished) as soon as the energy is shown to exceed `limit`: after the
+    /// contact terms, when they alone exceed it, since the penetration and joint-limit terms
+    /// still to come are never negative (checked: their weights must be ≥ 0 for this to
+    /// apply). The annealer's Metropolis test rejects most proposals on the contact terms,
+    /// so it passes its acceptance threshold here and skips their penetration terms, the
+    /// larger part of an evaluation. A finished evaluation is exactly
+    /// [`BimanualEnergy::evaluate`]'s.
+    pub fn evaluate_below(&self, state: &GraspState, s: &mut EnergyScratch, grad: Option<&mut [f64; GRASP_DIM]>, limit: f64) -> Option<EnergyBreakdown> {
         let want = grad.is_some();
         let w = self.config.weights;
         let mut b = EnergyBreakdown::default();
@@ -379,6 +391,21 @@ impl<'a, F: ObjectField> BimanualEnergy<'a, F> {
             b.spring = terms::spring::spring_energy_over(c, span.clone(), &state.log_gains, &self.config.spring, w.w_spring, g.as_deref_mut(), gg);
         }
         b.vertical_stability = contact::vertical_stability_over(c, span, w.w_vertical_stability, g);
+        if limit < f64::INFINITY && w.w_pen >= 0.0 && w.w_spen >= 0.0 && w.w_bimpen >= 0.0 && w.w_joints >= 0.0 {
+            let contact_terms = w.w_dis * b.dis
+                + w.w_fc * b.fc
+                + w.w_vew * b.vew
+                + w.w_contact_sep * b.sep
+                + w.w_div * b.div
+                + w.w_gravity_support * b.gravity_support
+                + w.w_vertical_stability * b.vertical_stability
+                + w.w_uncer * b.uncer
+                + w.w_spring * b.spring;
+            if contact_terms > limit {
+                s.timings.contacts += clock.lap();
+                return None;
+            }
+        }
         if want {
             self.chain_contacts(state, s);
         }
@@ -435,7 +462,7 @@ impl<'a, F: ObjectField> BimanualEnergy<'a, F> {
             out[..POSE_DIM].copy_from_slice(&s.grad.left);
             out[POSE_DIM..].copy_from_slice(&s.grad.right);
         }
-        b
+        Some(b)
     }
 
     /// The deepest hand–object, self and inter-hand penetrations of `state` on the collision

@@ -15,7 +15,9 @@
 //!   active, so the 4 stay distinct);
 //! - one Metropolis decision per bimanual grasp, probability min(1, exp((E_old − E_new)/T_k));
 //!   a rejected proposal leaves pose, contacts, energy and gradient as they were (the
-//!   proposal lives in its own buffer; [`accept_or_reject`]).
+//!   proposal lives in its own buffer; [`accept_or_reject`]). The proposal's evaluation
+//!   stops as soon as its energy is certain to fail that test ([`rejection_limit`]), which
+//!   changes no decision and saves most of the penetration terms' cost.
 //!
 //! Nothing couples one grasp to another: RMSProp state and random stream are per grasp, so
 //! the result does not depend on the thread count or on the batch composition.
@@ -40,6 +42,11 @@ pub trait GraspProblem: Sync {
     /// Energy of `state`, its gradient written into `grad`: 62 pose entries, then the 8
     /// log-gains' ([`STATE_DIM`]).
     fn evaluate(&self, state: &GraspState, scratch: &mut Self::Scratch, grad: &mut [f64; STATE_DIM]) -> EnergyBreakdown;
+    /// [`GraspProblem::evaluate`], or `None` once the energy is shown to exceed `limit`
+    /// (then `grad` is unspecified). The default never gives up.
+    fn evaluate_below(&self, state: &GraspState, scratch: &mut Self::Scratch, grad: &mut [f64; STATE_DIM], _limit: f64) -> Option<EnergyBreakdown> {
+        Some(self.evaluate(state, scratch, grad))
+    }
     /// Number of contact candidates per hand.
     fn candidates(&self) -> Bimanual<usize>;
     /// The hands being optimised (default both). The annealer neither steps the pose
@@ -60,6 +67,12 @@ impl<F: ObjectField + Sync> GraspProblem for BimanualEnergy<'_, F> {
         let e = BimanualEnergy::evaluate(self, state, scratch, Some(pose.try_into().expect("62 pose entries")));
         gains.copy_from_slice(scratch.gain_gradient());
         e
+    }
+    fn evaluate_below(&self, state: &GraspState, scratch: &mut EnergyScratch, grad: &mut [f64; STATE_DIM], limit: f64) -> Option<EnergyBreakdown> {
+        let (pose, gains) = grad.split_at_mut(GRASP_DIM);
+        let e = BimanualEnergy::evaluate_below(self, state, scratch, Some(pose.try_into().expect("62 pose entries")), limit)?;
+        gains.copy_from_slice(scratch.gain_gradient());
+        Some(e)
     }
     fn candidates(&self) -> Bimanual<usize> {
         self.hands().map(|h| h.contact_candidates().len())
@@ -168,6 +181,19 @@ pub fn accept_or_reject(current: &mut Candidate, proposal: &Candidate, temperatu
     }
 }
 
+/// An energy above which a proposal is certainly rejected by [`accept_or_reject`] with
+/// this `u`: u < exp((E_current − E)/T) ⇔ E < E_current − T ln u, widened by a relative
+/// 1e-9 so that rounding in exp, ln and the order of the energy's sum can never turn a
+/// proposal the full test would accept into an early rejection. +∞ (never reject early)
+/// when u is 0 or T is not a positive number.
+pub fn rejection_limit(current: f64, temperature: f64, u: f64) -> f64 {
+    if !(temperature > 0.0) || !(u > 0.0) || !current.is_finite() {
+        return f64::INFINITY;
+    }
+    let rise = -temperature * u.ln();
+    current + rise + 1e-9 * (current.abs() + rise.abs()) + 1e-12
+}
+
 /// One grasp's Markov chain: its state, RMSProp average and random stream.
 #[derive(Clone, Debug)]
 pub struct Chain {
@@ -244,8 +270,14 @@ impl Annealer {
                 }
             }
         }
-        p.energy = problem.evaluate(&p.state, scratch, &mut p.grad);
+        // u is drawn before the evaluation (which draws nothing), so the evaluation can stop
+        // once the proposal is certain to be rejected: most are, on the contact terms alone.
         let u: f64 = chain.rng.random();
+        let limit = rejection_limit(chain.current.energy.total, t, u);
+        let Some(energy) = problem.evaluate_below(&p.state, scratch, &mut p.grad, limit) else {
+            return false;
+        };
+        p.energy = energy;
         let accepted = accept_or_reject(&mut chain.current, &chain.proposal, t, u);
         chain.accepted += accepted as u64;
         accepted
