@@ -354,7 +354,11 @@ impl<'a, F: ObjectField> BimanualEnergy<'a, F> {
         for side in Side::BOTH {
             s.grad[side] = [0.0; POSE_DIM];
         }
-        self.place_hands(state, s);
+        // The geoms' bounds wait until the contact terms have had their say: only the
+        // penetration terms read them.
+        for (_, side) in self.sides() {
+            self.hands[side].forward_with_geoms(&state.poses[side], &mut s.frames[side]);
+        }
         s.timings.kinematics += clock.lap();
 
         // Contacts: E_dis, E_fc, E_vew, E_sep, E_div, E_gravity_support, E_vertical_stability.
@@ -391,8 +395,11 @@ impl<'a, F: ObjectField> BimanualEnergy<'a, F> {
             b.spring = terms::spring::spring_energy_over(c, span.clone(), &state.log_gains, &self.config.spring, w.w_spring, g.as_deref_mut(), gg);
         }
         b.vertical_stability = contact::vertical_stability_over(c, span, w.w_vertical_stability, g);
-        if limit < f64::INFINITY && w.w_pen >= 0.0 && w.w_spen >= 0.0 && w.w_bimpen >= 0.0 && w.w_joints >= 0.0 {
-            let contact_terms = w.w_dis * b.dis
+        // What the terms computed so far add up to, when the terms still to come cannot
+        // lower the total (None: the evaluation runs to the end).
+        let stoppable = limit < f64::INFINITY && w.w_pen >= 0.0 && w.w_spen >= 0.0 && w.w_bimpen >= 0.0 && w.w_joints >= 0.0;
+        let contact_terms = stoppable.then(|| {
+            w.w_dis * b.dis
                 + w.w_fc * b.fc
                 + w.w_vew * b.vew
                 + w.w_contact_sep * b.sep
@@ -400,21 +407,28 @@ impl<'a, F: ObjectField> BimanualEnergy<'a, F> {
                 + w.w_gravity_support * b.gravity_support
                 + w.w_vertical_stability * b.vertical_stability
                 + w.w_uncer * b.uncer
-                + w.w_spring * b.spring;
-            if contact_terms > limit {
-                s.timings.contacts += clock.lap();
-                return None;
-            }
+                + w.w_spring * b.spring
+        });
+        if contact_terms.is_some_and(|e| e > limit) {
+            s.timings.contacts += clock.lap();
+            return None;
         }
         if want {
             self.chain_contacts(state, s);
         }
         s.timings.contacts += clock.lap();
+        for (_, side) in self.sides() {
+            self.place_bounds(side, s);
+        }
+        s.timings.kinematics += clock.lap();
 
         let primitives = self.config.penetration == PenetrationModel::Primitives;
         // A fitted shape is no distance deep inside: its E_pen stays the object-points form.
         b.pen = if primitives && self.field.metric_inside() { self.object_depths(s, w.w_pen, want, None) } else { self.penetration(s, w.w_pen, want) };
         s.timings.pen += clock.lap();
+        if contact_terms.is_some_and(|e| e + w.w_pen * b.pen > limit) {
+            return None;
+        }
 
         for (_, side) in self.sides() {
             if primitives {
