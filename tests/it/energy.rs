@@ -910,3 +910,45 @@ fn both_spen_other<F: ObjectField>(both: &BimanualEnergy<F>, state: &GraspState,
     other.evaluate(state, &mut other.scratch(), None).spen
 }
 
+
+/// `evaluate_below` either finishes with exactly `evaluate`'s energy and gradient, or gives
+/// up only when `evaluate`'s total is above the limit; with a term that could lower the
+/// total (a negative penalty weight) it never gives up.
+#[test]
+fn evaluation_stops_only_above_its_limit() {
+    // The optimiser's own object: the grid of the can's convex pieces, and the pieces.
+    let planning = dualgrasp::optimize::PlanningObject::from_model(can(), &EnergyConfig::default()).unwrap();
+    let mut rng = ChaCha8Rng::seed_from_u64(41);
+    let mut negative = EnergyConfig::default();
+    negative.weights.w_pen = -1.0;
+    for (config, may_stop) in [(EnergyConfig::default(), true), (negative, false)] {
+        let energy = BimanualEnergy::new(hands(), planning.field, &planning.surface, Point3::origin(), config).with_pieces(&planning.pieces);
+        let mut s = energy.scratch();
+        let (mut stopped, mut finished) = (0, 0);
+        for i in 0..300 {
+            let state = random_state(&mut rng, if i % 2 == 0 { 0.06 } else { 0.03 }, -0.05);
+            let mut g_full = [0.0; GRASP_DIM];
+            let full = energy.evaluate(&state, &mut s, Some(&mut g_full));
+            let contact_part = full.total - energy.config().weights.w_pen * full.pen - energy.config().weights.w_spen * full.spen - energy.config().weights.w_bimpen * full.bimpen - energy.config().weights.w_joints * full.joints;
+            for limit in [full.total - 1e-9, full.total + 1e-9, 0.5 * (contact_part + full.total), contact_part - 1e-9, contact_part + 1e-9, f64::NEG_INFINITY] {
+                let mut g = [0.0; GRASP_DIM];
+                match energy.evaluate_below(&state, &mut s, Some(&mut g), limit) {
+                    Some(b) => {
+                        finished += 1;
+                        assert_eq!(b.total.to_bits(), full.total.to_bits(), "state {i}, limit {limit}");
+                        assert_eq!(b, full);
+                        assert_eq!(g.map(f64::to_bits), g_full.map(f64::to_bits));
+                    }
+                    None => {
+                        stopped += 1;
+                        assert!(may_stop, "state {i}: stopped with a negative penalty weight");
+                        assert!(full.total > limit, "state {i}: stopped below the limit {limit} (total {})", full.total);
+                    }
+                }
+            }
+        }
+        if may_stop {
+            assert!(stopped > 300 && finished > 300, "stopped {stopped}, finished {finished}");
+        }
+    }
+}

@@ -354,3 +354,78 @@ fn spring_variant_optimises_the_gains() {
     assert!(!serde_json::to_string(&base.grasps[0]).unwrap().contains("log_gains"));
     assert_eq!(base.grasps[0].log_gains, [0.0; 8]);
 }
+
+/// The problem without the early stop: `evaluate_below` is the trait's default (always
+/// the full evaluation).
+struct FullEvaluations<'a, P>(&'a P);
+
+impl<P: GraspProblem> GraspProblem for FullEvaluations<'_, P> {
+    type Scratch = P::Scratch;
+    fn scratch(&self) -> P::Scratch {
+        self.0.scratch()
+    }
+    fn evaluate(&self, state: &GraspState, scratch: &mut P::Scratch, grad: &mut [f64; STATE_DIM]) -> EnergyBreakdown {
+        self.0.evaluate(state, scratch, grad)
+    }
+    fn candidates(&self) -> Bimanual<usize> {
+        self.0.candidates()
+    }
+}
+
+/// Stopping a proposal's evaluation once it is certain to be rejected changes nothing:
+/// every chain ends bit for bit where full evaluations take it, with as many acceptances.
+#[test]
+fn early_rejection_changes_no_chain() {
+    let can = can();
+    let planning = PlanningObject::from_model(can, &EnergyConfig::default()).unwrap();
+    let energy = BimanualEnergy::new(hands(), planning.field, &planning.surface, Point3::origin(), EnergyConfig::default()).with_pieces(&planning.pieces);
+    let init = Initializer::new(&can.mesh, &can.name, hands()).unwrap();
+    let annealer = Annealer::default();
+    let pool = rayon::ThreadPoolBuilder::new().num_threads(2).build().unwrap();
+    let chains = |problem: &dyn Fn(GraspState, rand_chacha::ChaCha8Rng) -> Chain| -> Vec<Chain> {
+        (0..6).map(|i| {
+            let mut rng = grasp_rng(5, "can", i, dualgrasp::energy::Active::Both);
+            let state = init.sample(&mut rng);
+            problem(state, rng)
+        }).collect()
+    };
+    let full = FullEvaluations(&energy);
+    let mut a = chains(&|st, rng| Chain::new(&energy, st, rng, &mut energy.scratch()));
+    let mut b = chains(&|st, rng| Chain::new(&full, st, rng, &mut full.scratch()));
+    let ha = run(&energy, &annealer, &mut a, 600, 100, &pool, &mut ());
+    let hb = run(&full, &annealer, &mut b, 600, 100, &pool, &mut ());
+    assert_eq!(ha, hb);
+    for (x, y) in a.iter().zip(&b) {
+        assert_eq!(x.current.state.to_state_array().map(f64::to_bits), y.current.state.to_state_array().map(f64::to_bits));
+        assert_eq!(x.current.energy, y.current.energy);
+        assert_eq!(x.accepted, y.accepted);
+    }
+    assert!(a.iter().map(|c| c.accepted).sum::<u64>() > 0);
+}
+
+/// The early-rejection limit never rejects a proposal the Metropolis test accepts, and is
+/// no looser than the rounding it allows for.
+#[test]
+fn rejection_limit_is_on_the_safe_side_of_the_metropolis_test() {
+    use rand::{Rng, SeedableRng};
+    let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(9);
+    for _ in 0..200_000 {
+        let current: f64 = rng.random_range(-5.0..500.0);
+        let t: f64 = 18.0 * 0.95f64.powi(rng.random_range(0..170));
+        let u: f64 = rng.random();
+        let exact = current - t * u.ln();
+        let limit = rejection_limit(current, t, u);
+        assert!(limit >= exact && limit - exact <= 1e-8 * (current.abs() + exact.abs() + 1.0), "limit {limit} exact {exact}");
+        // Proposals around the threshold, down to the last bits.
+        for k in -4i64..=4 {
+            let proposal = f64::from_bits((exact.to_bits() as i64 + k) as u64);
+            let mut c = candidate(current, 0.0);
+            if accept_or_reject(&mut c, &candidate(proposal, 0.0), t, u) {
+                assert!(proposal <= limit);
+            }
+        }
+    }
+    assert_eq!(rejection_limit(1.0, 0.5, 0.0), f64::INFINITY);
+    assert_eq!(rejection_limit(1.0, 0.0, 0.5), f64::INFINITY);
+    assert_eq!(rejection_limit(f64::NAN, 0.5, 0.5), f64::INFINITY);
+}
