@@ -424,7 +424,21 @@ impl<'a, F: ObjectField> BimanualEnergy<'a, F> {
 
         let primitives = self.config.penetration == PenetrationModel::Primitives;
         // A fitted shape is no distance deep inside: its E_pen stays the object-points form.
-        b.pen = if primitives && self.field.metric_inside() { self.object_depths(s, w.w_pen, want, None) } else { self.penetration(s, w.w_pen, want) };
+        // E_pen may stop summing once it alone carries the total past the limit.
+        let pen_stop = match contact_terms {
+            Some(c) if w.w_pen > 0.0 => (limit - c) / w.w_pen,
+            _ => f64::INFINITY,
+        };
+        b.pen = if primitives && self.field.metric_inside() {
+            let (pen, complete) = self.object_depths(s, w.w_pen, want, None, pen_stop);
+            if !complete {
+                s.timings.pen += clock.lap();
+                return None;
+            }
+            pen
+        } else {
+            self.penetration(s, w.w_pen, want)
+        };
         s.timings.pen += clock.lap();
         if contact_terms.is_some_and(|e| e + w.w_pen * b.pen > limit) {
             return None;
@@ -485,7 +499,7 @@ impl<'a, F: ObjectField> BimanualEnergy<'a, F> {
     pub fn deepest_penetrations(&self, state: &GraspState, s: &mut EnergyScratch) -> Depths {
         let mut out = Depths::default();
         self.place_hands(state, s);
-        self.object_depths(s, 0.0, false, Some(&mut out.hand_object));
+        self.object_depths(s, 0.0, false, Some(&mut out.hand_object), f64::INFINITY);
         for (_, side) in self.sides() {
             self.self_overlap(side, s, 0.0, false, Some(&mut out.self_collision));
         }
@@ -502,7 +516,9 @@ impl<'a, F: ObjectField> BimanualEnergy<'a, F> {
     /// [`EnergyConfig::hand_in_object`] the hand's surface points inside the object are
     /// added as in the released form (that is where the uncertain margin of a fitted shape
     /// acts). `deepest` collects the largest primitive depth (and skips the points).
-    fn object_depths(&self, s: &mut EnergyScratch, w: f64, want: bool, mut deepest: Option<&mut f64>) -> f64 {
+    /// Returns the sum and whether it is complete: the sum stops, partial, once it exceeds
+    /// `stop_above`.
+    fn object_depths(&self, s: &mut EnergyScratch, w: f64, want: bool, mut deepest: Option<&mut f64>, stop_above: f64) -> (f64, bool) {
         let slack = self.field.cull_margin() + CULL_EPS;
         let queries = std::cell::Cell::new(0u64);
         let field = |p: &V3| {
@@ -536,6 +552,9 @@ impl<'a, F: ObjectField> BimanualEnergy<'a, F> {
                     continue;
                 }
                 e += hit.depth;
+                if e > stop_above {
+                    return (e, false);
+                }
                 if let Some(m) = deepest.as_deref_mut() {
                     *m = m.max(hit.depth);
                 }
@@ -552,7 +571,7 @@ impl<'a, F: ObjectField> BimanualEnergy<'a, F> {
             s.timings.pen_geoms += geoms;
             s.timings.pen_boxes += boxes;
         }
-        e
+        (e, true)
     }
 
     /// E_spen on the primitives for one hand: Σ max(0, −distance) over the geom pairs MuJoCo
