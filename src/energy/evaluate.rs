@@ -354,10 +354,10 @@ impl<'a, F: ObjectField> BimanualEnergy<'a, F> {
         for side in Side::BOTH {
             s.grad[side] = [0.0; POSE_DIM];
         }
-        // The geoms' bounds wait until the contact terms have had their say: only the
-        // penetration terms read them.
+        // The geoms wait until the contact terms have had their say: only the penetration
+        // terms read them.
         for (_, side) in self.sides() {
-            self.hands[side].forward_with_geoms(&state.poses[side], &mut s.frames[side]);
+            self.hands[side].forward(&state.poses[side], &mut s.frames[side]);
         }
         s.timings.kinematics += clock.lap();
 
@@ -418,6 +418,7 @@ impl<'a, F: ObjectField> BimanualEnergy<'a, F> {
         }
         s.timings.contacts += clock.lap();
         for (_, side) in self.sides() {
+            self.hands[side].place_geoms(&mut s.frames[side]);
             self.place_bounds(side, s);
         }
         s.timings.kinematics += clock.lap();
