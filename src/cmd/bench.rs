@@ -503,6 +503,28 @@ fn bench_validate(args: &Args) -> anyhow::Result<()> {
         ok
     );
 
+    // The same grasps with `--fail-fast`: a grasp's tests stop at its first failure.
+    let mut fast_config = config.clone();
+    fast_config.criteria.stop_at_first_failure = true;
+    let fast_validator = Validator::new(&object.name, &object.convex()?.pieces, &sides, &densities, &fast_config)?;
+    let t0 = Instant::now();
+    let fast = validate_batch(&fast_validator, &grasps, args.threads, None)?;
+    let fast_seconds = t0.elapsed().as_secs_f64();
+    let same_success = outcomes.iter().zip(&fast).all(|(a, b)| a.densities.iter().zip(&b.densities).all(|(x, y)| x.success == y.success));
+    let other_pattern = outcomes
+        .iter()
+        .zip(&fast)
+        .flat_map(|(a, b)| a.densities.iter().zip(&b.densities))
+        .filter(|(x, y)| x.failure.as_ref().map(|f| f.name()) != y.failure.as_ref().map(|f| f.name()))
+        .count();
+    println!(
+        "validate: with --fail-fast {:.2} grasps/s ({:.2}× the full tests); successes {}, failure patterns differing in {} grasp × density",
+        grasps.len() as f64 / fast_seconds,
+        seconds / fast_seconds,
+        if same_success { "identical" } else { "DIFFERENT: report this" },
+        other_pattern
+    );
+
     // The validator against MuJoCo alone, on one thread, back to back on the same grasps:
     // its wall time per simulated step over that of bare mj_step calls replaying the same
     // stages and the same number of steps per test from the same states.

@@ -62,6 +62,11 @@ pub struct Args {
     /// validated on the true mesh.
     #[arg(long, value_delimiter = ',')]
     pub observe: Vec<usize>,
+    /// Stop each grasp's hold tests at its first failed test (its success at that density
+    /// is then decided): the same successes, in a fraction of the time when most grasps
+    /// fail; the per-test pass rates become lower bounds. For building data sets.
+    #[arg(long)]
+    pub fail_fast: bool,
     /// Output folder.
     #[arg(long, default_value = "runs/run")]
     pub out: PathBuf,
@@ -319,6 +324,11 @@ fn build_spec(args: &Args, optimize: OptimizeSettings) -> anyhow::Result<RunSpec
             _ => ValidationConfig::for_protocol(p),
         })
         .collect();
+    if args.fail_fast {
+        for v in &mut validations {
+            v.criteria.stop_at_first_failure = true;
+        }
+    }
     let validation = validations.remove(0);
     let objects: Vec<RunObject> = object_list(&args.objects)?.into_iter().map(|(name, input)| RunObject { name, input }).collect();
     let seed = optimize.seed;

@@ -47,6 +47,10 @@ pub struct Args {
     /// Worker threads (0: one per core). Outcomes do not depend on it.
     #[arg(long, default_value_t = 0)]
     pub threads: usize,
+    /// Stop each grasp's hold tests at its first failed test (as `pipeline run
+    /// --fail-fast`): the same successes; the per-test pass rates become lower bounds.
+    #[arg(long)]
+    pub fail_fast: bool,
     /// Output folder.
     #[arg(long, default_value = "runs/validate")]
     pub out: PathBuf,
@@ -58,10 +62,11 @@ pub struct Args {
 }
 
 pub fn run(args: Args) -> anyhow::Result<ExitCode> {
-    let config = match &args.config {
+    let mut config = match &args.config {
         Some(path) => ValidationConfig::load(path)?,
         None => ValidationConfig::for_protocol(args.protocol),
     };
+    config.criteria.stop_at_first_failure |= args.fail_fast;
     let files = grasp_files(&args.grasps)?;
     std::fs::create_dir_all(&args.out).with_context(|| format!("cannot create {}", args.out.display()))?;
     write_atomically(&args.out.join("validation.json"), serde_json::to_string_pretty(&config)?.as_bytes())?;

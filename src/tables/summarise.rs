@@ -336,12 +336,17 @@ fn summarise_one(spec: &RunSpec, data: &[VariantData], pending: Vec<String>) -> 
         o.seed,
         if spec.validate {
             format!(
-                ", validated with protocol {} (dt {} s, friction {}, {} s holds) at ρ = {} kg/m³",
+                ", validated with protocol {} (dt {} s, friction {}, {} s holds) at ρ = {} kg/m³{}",
                 spec.validation.protocol,
                 short_number(spec.validation.physics.timestep),
                 spec.validation.physics.friction[0],
                 spec.validation.stages.hold_seconds,
-                spec.densities.iter().map(|d| d.to_string()).collect::<Vec<_>>().join(", ")
+                spec.densities.iter().map(|d| d.to_string()).collect::<Vec<_>>().join(", "),
+                if spec.validation.criteria.stop_at_first_failure {
+                    "; each grasp's hold tests stopped at its first failure (`--fail-fast`): a test after it was not run and counts as not passed, so the per-test pass rates are lower bounds"
+                } else {
+                    ""
+                }
             )
         } else {
             ", not validated".into()

@@ -161,6 +161,13 @@ pub struct Criteria {
     /// A hold stops early once the object is this many times `max_displacement` away: it is
     /// then falling freely and cannot come back, so the outcome cannot change.
     pub early_stop_factor: f64,
+    /// Stop a grasp's hold tests at its first failed test (`--fail-fast`): its success at
+    /// that density is decided, so the tests after it are not run. Success and the failure
+    /// pattern's class are unchanged; the per-test pass rates count a test not run as not
+    /// passed (lower bounds), and a divergence in a later test goes unseen. Off by default;
+    /// written to the config file only when on.
+    #[serde(default, skip_serializing_if = "std::ops::Not::not")]
+    pub stop_at_first_failure: bool,
 }
 
 fn yes() -> bool {
@@ -175,7 +182,7 @@ pub const LOST_WITHOUT_LIMITS: f64 = 1.0;
 
 impl Default for Criteria {
     fn default() -> Self {
-        Criteria { max_displacement: 0.05, max_rotation_deg: 15.0, require_contact: true, pose_limits: true, early_stop_factor: 3.0 }
+        Criteria { max_displacement: 0.05, max_rotation_deg: 15.0, require_contact: true, pose_limits: true, early_stop_factor: 3.0, stop_at_first_failure: false }
     }
 }
 

@@ -690,7 +690,11 @@ impl Validator {
                 && !result.stopped_early
                 && within
                 && (!cfg.criteria.require_contact || result.contacts > 0);
+            let failed = !result.passed;
             out.tests.push(result);
+            if failed && cfg.criteria.stop_at_first_failure {
+                break;
+            }
         }
         out.success = out.tests.iter().all(|t| t.passed);
         if !out.success {

@@ -545,3 +545,36 @@ fn a_bare_replay_of_a_validation_ends_every_test_where_the_validator_did() {
         assert!(seconds > 0.0);
     }
 }
+
+/// `--fail-fast` stops a grasp's tests at its first failure and changes nothing else: the
+/// same successes and failure classes, each test it ran identical to the full run's, and a
+/// grasp × density that failed ends at its first failed test. Off, the key is not written.
+#[test]
+fn fail_fast_keeps_every_success_and_runs_a_prefix_of_the_tests() {
+    let grasps = can_grasps(8);
+    let densities = [500.0, 5000.0, 40000.0];
+    let full_config = without_hand_gates(ValidationConfig::default());
+    let mut fast_config = full_config.clone();
+    fast_config.criteria.stop_at_first_failure = true;
+    let full = validate_batch(&can_validator(&densities, &full_config), &grasps, 2, None).unwrap();
+    let fast = validate_batch(&can_validator(&densities, &fast_config), &grasps, 2, None).unwrap();
+    let (mut skipped, mut held) = (0, 0);
+    for (a, b) in full.iter().zip(&fast) {
+        for (x, y) in a.densities.iter().zip(&b.densities) {
+            assert_eq!(x.success, y.success);
+            assert_eq!(x.failure.as_ref().map(|f| f.name()), y.failure.as_ref().map(|f| f.name()));
+            assert_eq!(x.tests[..y.tests.len()], y.tests[..], "the tests run are the full run's");
+            match y.tests.iter().position(|t| !t.passed) {
+                Some(i) => assert_eq!(i + 1, y.tests.len(), "stopped at the first failure"),
+                None => assert_eq!(y.tests.len(), x.tests.len()),
+            }
+            skipped += x.tests.len() - y.tests.len();
+            held += x.success as usize;
+        }
+    }
+    assert!(skipped > 0 && held > 0, "both paths exercised: {skipped} tests skipped, {held} held");
+    let written = serde_json::to_string(&full_config).unwrap();
+    assert!(!written.contains("stop_at_first_failure"));
+    let back: ValidationConfig = serde_json::from_str(&serde_json::to_string(&fast_config).unwrap()).unwrap();
+    assert!(back.criteria.stop_at_first_failure);
+}
