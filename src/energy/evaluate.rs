@@ -459,6 +459,9 @@ impl<'a, F: ObjectField> BimanualEnergy<'a, F> {
             }
         }
         s.timings.spen += clock.lap();
+        if contact_terms.is_some_and(|e| e + w.w_pen * b.pen + w.w_spen * b.spen > limit) {
+            return None;
+        }
 
         if self.active == Active::Both {
             b.bimpen = if primitives { self.inter_hand_overlap(s, w.w_bimpen, want, None) } else { self.inter_hand(s, w.w_bimpen, want) };
