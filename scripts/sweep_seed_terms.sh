@@ -8,6 +8,10 @@
 #
 #   scripts/sweep_seed_terms.sh dexycb     # 21 normalised DexYCB objects against results/ycb_dexycb
 #   scripts/sweep_seed_terms.sh embedded   # the embedded objects against results/embedded
+#   scripts/sweep_seed_terms.sh dexycb64   # the two settings that point to a gain, at 64 grasps
+#                                          # an object, against their own baseline run (made
+#                                          # here first: results/sweeps/dexycb64/base), with
+#                                          # --fail-fast (success is all the sweep reads)
 #
 # Interrupted, it resumes: a finished setting is skipped, an unfinished one continues.
 # Each finished setting keeps its tables, run.json, grasps.json and tests*.csv: history.csv
@@ -30,16 +34,35 @@ case "$which" in
     settings="sep_w5_d05 sep_w50_d05 sep_w500_d05 sep_w50_d10 sep_w500_d10 div_w1 div_w10 div_w10_a10 gs_w10 gs_w50 gs_w10_t2 vs_w20 vs_w100"
     run_options=(--objects .cache/dexycb --batch 16 --scaling normalized --scale 0.16 --protocol bimangrasp,force6)
     ;;
+  dexycb64)
+    [ -d .cache/dexycb ] || pipeline fetch-ycb .cache/dexycb --dexycb
+    base=results/sweeps/dexycb64/base
+    out=results/sweeps/dexycb64
+    settings="vs_w20 div_w10"
+    run_options=(--objects .cache/dexycb --batch 64 --scaling normalized --scale 0.16 --protocol bimangrasp,force6 --fail-fast)
+    ;;
   embedded)
     base=results/embedded
     out=results/sweeps/embedded
     settings="sep_w50_d02 sep_w500_d02 sep_w50_d05 sep_w500_d05 div_w10 gs_w10 vs_w20"
     run_options=(--batch 16)
     ;;
-  *) echo "usage: $0 dexycb|embedded" >&2; exit 2 ;;
+  *) echo "usage: $0 dexycb|embedded|dexycb64" >&2; exit 2 ;;
 esac
 
 mkdir -p "$out"
+# slim DIR: what a committed setting keeps (see above).
+slim() {
+  find "$1" \( -name history.csv -o -name 'validation*.json' \) -delete
+  rm -f "$1/report.html"
+}
+if [ "$which" = dexycb64 ] && [ ! -f "$base/summary.json" ]; then
+  resume=()
+  [ -f "$base/run.json" ] && resume=(--resume)
+  echo "sweep: base (baseline)"
+  pipeline run "${run_options[@]}" --validate --variants baseline --out "$base" --quiet "${resume[@]}" || echo "sweep: base ended with failures (see $base/summary.md)"
+  slim "$base"
+fi
 for s in $settings; do
   variant=$(python3 -c 'import json,sys; print(*json.load(open(sys.argv[1]))["energy"])' "$configs/$s.json")
   resume=()
@@ -47,7 +70,6 @@ for s in $settings; do
   if [ -f "$out/$s/summary.json" ]; then echo "sweep: $s done"; continue; fi
   echo "sweep: $s ($variant)"
   pipeline run "${run_options[@]}" --validate --variants "$variant" --config "$configs/$s.json" --out "$out/$s" --quiet "${resume[@]}" || echo "sweep: $s ended with failures (see $out/$s/summary.md)"
-  find "$out/$s" \( -name history.csv -o -name 'validation*.json' \) -delete
-  rm -f "$out/$s/report.html"
+  slim "$out/$s"
 done
 pipeline sweep --base "$base" --out "$out" $(for s in $settings; do echo "$out/$s"; done)
