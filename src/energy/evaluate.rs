@@ -340,12 +340,13 @@ impl<'a, F: ObjectField> BimanualEnergy<'a, F> {
 
     /// [`BimanualEnergy::evaluate`], except that it gives up (returns `None`, `grad` and the
     /// breakdown unfinished) as soon as the energy is shown to exceed `limit`: after the
-    /// contact terms, when they alone exceed it, since the penetration and joint-limit terms
-    /// still to come are never negative (checked: their weights must be ≥ 0 for this to
-    /// apply). The annealer's Metropolis test rejects most proposals on the contact terms,
-    /// so it passes its acceptance threshold here and skips their penetration terms, the
-    /// larger part of an evaluation. A finished evaluation is exactly
-    /// [`BimanualEnergy::evaluate`]'s.
+    /// contact terms, when they alone exceed it, and again during and after E_pen and after
+    /// E_spen, since the penetration and joint-limit terms still to come are never negative
+    /// (their weights must be ≥ 0 for this to apply; otherwise it never gives up). The
+    /// geoms are placed only after the contact terms, which do not read them. The annealer's
+    /// Metropolis test rejects most proposals on the contact terms, so it passes its
+    /// acceptance threshold here and skips their penetration terms, the larger part of an
+    /// evaluation. A finished evaluation is exactly [`BimanualEnergy::evaluate`]'s.
     pub fn evaluate_below(&self, state: &GraspState, s: &mut EnergyScratch, grad: Option<&mut [f64; GRASP_DIM]>, limit: f64) -> Option<EnergyBreakdown> {
         let want = grad.is_some();
         let w = self.config.weights;
