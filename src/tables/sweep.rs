@@ -243,9 +243,14 @@ fn row(setting: String, vd: &VariantData, energy: &EnergyConfig, base_energy: &E
 /// The sweep of `runs` against the baseline of `base`.
 pub fn sweep(base: &RunDir, base_label: &str, runs: &[RunDir]) -> anyhow::Result<Sweep> {
     let (spec, data, pending) = read_run(base).with_context(|| format!("sweep: cannot read the base run {}", base.root.display()))?;
-    if !pending.is_empty() {
-        anyhow::bail!("sweep: the base run {} is not finished ({} cells pending); resume it first", base.root.display(), pending.len());
-    }
+    let (spec, data) = if pending.is_empty() {
+        (spec, data)
+    } else {
+        // A base kept lean like the committed settings (tests*.csv without validation*.json)
+        // reads as a setting does; one with cells really missing is refused there.
+        let name = base.root.display().to_string();
+        read_setting(base, &name).map_err(|e| anyhow::anyhow!("sweep: the base run {name} is not finished ({} cells pending; {e}); resume it first", pending.len()))?
+    };
     if !spec.validate {
         anyhow::bail!("sweep: the base run {} was not validated; a sweep compares simulated success", base.root.display());
     }

@@ -81,6 +81,16 @@ fn a_sweep_sets_each_setting_against_the_base_baseline_and_refuses_runs_that_do_
     assert!(call(&[&same, &sep50]).status.success());
     let from_csv: Vec<Vec<u8>> = ["sweep.md", "sweep.csv", "sweep.json", "sweep.svg"].iter().map(|f| std::fs::read(out.join(f)).unwrap()).collect();
     assert!(before == from_csv, "the sweep read from tests.csv differs from the one read from validation.json");
+    // So does a base run kept as lean (results/sweeps/dexycb64/base).
+    for v in ["baseline", "sep"] {
+        for entry in std::fs::read_dir(base.join(v)).unwrap() {
+            std::fs::remove_file(entry.unwrap().path().join("validation.json")).unwrap();
+        }
+    }
+    let o = call(&[&same, &sep50]);
+    assert!(o.status.success(), "{}", text(&o));
+    let lean_base: Vec<Vec<u8>> = ["sweep.md", "sweep.csv", "sweep.json", "sweep.svg"].iter().map(|f| std::fs::read(out.join(f)).unwrap()).collect();
+    assert!(before == lean_base, "the sweep against a base without validation.json differs");
     // Without either, the setting is unfinished, and the sweep says how to go on.
     for entry in std::fs::read_dir(sep50.join("sep")).unwrap() {
         std::fs::remove_file(entry.unwrap().path().join("tests.csv")).unwrap();
