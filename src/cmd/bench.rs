@@ -504,12 +504,16 @@ fn bench_validate(args: &Args) -> anyhow::Result<()> {
     );
 
     // The same grasps with `--fail-fast`: a grasp's tests stop at its first failure.
-    let mut fast_config = config.clone();
-    fast_config.criteria.stop_at_first_failure = true;
-    let fast_validator = Validator::new(&object.name, &object.convex()?.pieces, &sides, &densities, &fast_config)?;
-    let t0 = Instant::now();
-    let fast = validate_batch(&fast_validator, &grasps, args.threads, None)?;
-    let fast_seconds = t0.elapsed().as_secs_f64();
+    // The batch validated again under a changed config: its outcomes and wall time.
+    let again = |change: &dyn Fn(&mut ValidationConfig)| -> anyhow::Result<(Vec<_>, f64)> {
+        let mut changed = config.clone();
+        change(&mut changed);
+        let validator = Validator::new(&object.name, &object.convex()?.pieces, &sides, &densities, &changed)?;
+        let t0 = Instant::now();
+        let outcomes = validate_batch(&validator, &grasps, args.threads, None)?;
+        Ok((outcomes, t0.elapsed().as_secs_f64()))
+    };
+    let (fast, fast_seconds) = again(&|c| c.criteria.stop_at_first_failure = true)?;
     let same_success = outcomes.iter().zip(&fast).all(|(a, b)| a.densities.iter().zip(&b.densities).all(|(x, y)| x.success == y.success));
     let other_pattern = outcomes
         .iter()
@@ -587,12 +591,7 @@ fn bench_validate(args: &Args) -> anyhow::Result<()> {
 
     // The metric's cost: the same batch without it, then its own time, read from one
     // worker's timers over the stages (the holds come after it and do not change it).
-    let mut off = config.clone();
-    off.convex_fc.enabled = false;
-    let validator_off = Validator::new(&object.name, &object.convex()?.pieces, &sides, &densities, &off)?;
-    let t0 = Instant::now();
-    let outcomes_off = validate_batch(&validator_off, &grasps, args.threads, None)?;
-    let seconds_off = t0.elapsed().as_secs_f64();
+    let (outcomes_off, seconds_off) = again(&|c| c.convex_fc.enabled = false)?;
     let same = outcomes.iter().zip(&outcomes_off).all(|(a, b)| {
         a.densities.iter().zip(&b.densities).all(|(x, y)| x.success == y.success && x.tests == y.tests)
     });
