@@ -1,6 +1,7 @@
 //! The config file that `--config` takes in `pipeline run` and `pipeline optimize`:
 //! `{"energy": {"<variant>": <energy config>, ...}, "validation": <validation config>,
-//! "partial": <partial settings>}`, every part optional, unknown keys refused. Read and
+//! "partial": <partial settings>, "schedule": <annealing schedule>}`, every part optional,
+//! unknown keys refused. Read and
 //! checked whole before any work ([`RunConfig::load`], [`RunConfig::energies`]), so a bad
 //! value is a usage error naming its key, not a failure of every object.
 use std::collections::BTreeMap;
@@ -10,6 +11,7 @@ use anyhow::Context as _;
 use serde::Deserialize;
 
 use crate::energy::{EnergyConfig, Variant};
+use crate::optimize::Schedule;
 use crate::partial::PartialSettings;
 use crate::validate::ValidationConfig;
 
@@ -24,6 +26,9 @@ pub struct RunConfig {
     pub validation: Option<ValidationConfig>,
     /// Partial-view settings (sensor, GPIS, `grid_voxel`).
     pub partial: Option<PartialSettings>,
+    /// The annealing schedule (temperature, step size, RMSProp constants) of every
+    /// variant; keys left out keep their defaults.
+    pub schedule: Option<Schedule>,
 }
 
 impl RunConfig {
@@ -33,12 +38,12 @@ impl RunConfig {
         serde_json::from_str(&text).with_context(|| format!("run config {}", path.display()))
     }
 
-    /// Whether `path` holds this format (a JSON object with an `energy`, `validation` or
-    /// `partial` key) rather than a bare energy config, which `pipeline optimize` also reads.
+    /// Whether `path` holds this format (a JSON object with an `energy`, `validation`,
+    /// `partial` or `schedule` key) rather than a bare energy config, which `pipeline optimize` also reads.
     pub fn is_run_config(path: &Path) -> anyhow::Result<bool> {
         let text = std::fs::read_to_string(path).with_context(|| format!("cannot read {}", path.display()))?;
         let value: serde_json::Value = serde_json::from_str(&text).with_context(|| format!("{} is not JSON", path.display()))?;
-        Ok(value.as_object().is_some_and(|o| ["energy", "validation", "partial"].iter().any(|k| o.contains_key(*k))))
+        Ok(value.as_object().is_some_and(|o| ["energy", "validation", "partial", "schedule"].iter().any(|k| o.contains_key(*k))))
     }
 
     /// The energy config of each of `variants`, in order: the file's, else the variant's

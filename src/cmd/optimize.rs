@@ -79,10 +79,18 @@ struct ObjectRow {
 }
 
 pub fn run(args: Args) -> anyhow::Result<ExitCode> {
-    let settings = args.optimizer.settings()?;
+    let mut settings = args.optimizer.settings()?;
     let energy = match &args.config {
-        // A run's config: its energy for this variant (the other parts are not used here).
-        Some(path) if RunConfig::is_run_config(path)? => RunConfig::load(path)?.energies(&[args.variant])?.remove(0),
+        // A run's config: its energy for this variant and its schedule (the other parts are
+        // not used here).
+        Some(path) if RunConfig::is_run_config(path)? => {
+            let file = RunConfig::load(path)?;
+            if let Some(schedule) = file.schedule {
+                schedule.check().map_err(|e| anyhow::anyhow!("run config: {e}"))?;
+                settings.schedule = schedule;
+            }
+            file.energies(&[args.variant])?.remove(0)
+        }
         Some(path) => EnergyConfig::load(path)?,
         None => args.variant.config(),
     };

@@ -295,11 +295,15 @@ fn join_shared_run(dir: &RunDir, spec: &RunSpec, s: Shard, resume: bool) -> anyh
     Ok((assignment, lock))
 }
 
-fn build_spec(args: &Args, optimize: OptimizeSettings) -> anyhow::Result<RunSpec> {
+fn build_spec(args: &Args, mut optimize: OptimizeSettings) -> anyhow::Result<RunSpec> {
     let file = match &args.config {
         Some(path) => RunConfig::load(path)?,
         None => RunConfig::default(),
     };
+    if let Some(schedule) = file.schedule {
+        schedule.check().map_err(|e| anyhow::anyhow!("run config: {e}"))?;
+        optimize.schedule = schedule;
+    }
     let energy = file.energies(&args.variants)?;
     file.check_partial()?;
     if args.protocol.is_empty() {

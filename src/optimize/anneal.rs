@@ -120,6 +120,30 @@ impl Default for Schedule {
 }
 
 impl Schedule {
+    /// Checks ranges; the message names the field.
+    pub fn check(&self) -> Result<(), String> {
+        let positive = [("starting_temperature", self.starting_temperature), ("step_size", self.step_size), ("epsilon", self.epsilon)];
+        for (name, v) in positive {
+            if !(v > 0.0 && v.is_finite()) {
+                return Err(format!("schedule.{name} must be a positive number, got {v}"));
+            }
+        }
+        for (name, v) in [("temperature_decay", self.temperature_decay), ("step_size_decay", self.step_size_decay)] {
+            if !(v > 0.0 && v <= 1.0) {
+                return Err(format!("schedule.{name} must be in (0, 1] (a factor per period), got {v}"));
+            }
+        }
+        if !(self.mu >= 0.0 && self.mu < 1.0) {
+            return Err(format!("schedule.mu must be in [0, 1) (RMSProp's averaging factor), got {}", self.mu));
+        }
+        for (name, v) in [("annealing_period", self.annealing_period), ("step_size_period", self.step_size_period)] {
+            if v == 0 {
+                return Err(format!("schedule.{name} must be at least 1 iteration"));
+            }
+        }
+        Ok(())
+    }
+
     /// T_k.
     pub fn temperature(&self, k: u32) -> f64 {
         self.starting_temperature * self.temperature_decay.powi((k / self.annealing_period.max(1)) as i32)

@@ -344,3 +344,40 @@ fn a_run_validates_the_same_grasps_under_several_protocols_side_by_side_and_resu
     let o = run_small(&objects, &dir.join("twice"), &["--protocol", "force6,force6"]);
     assert!(!o.status.success() && text(&o).contains("twice"), "{}", text(&o));
 }
+
+/// The annealing schedule comes from the run config's `schedule` key (keys left out keep
+/// their defaults), is written to run.json, changes the grasps, and a bad value is a usage
+/// error naming the key.
+#[test]
+fn the_run_config_sets_the_annealing_schedule() {
+    let dir = crate::common::temp_dir("run_schedule_config");
+    let config = dir.join("run_config.json");
+    std::fs::write(&config, r#"{"schedule": {"annealing_period": 120, "step_size_period": 200}}"#).unwrap();
+    let run = |out: &std::path::Path, config: Option<&std::path::Path>| {
+        let mut a = vec!["run", "--objects", "ball", "--variants", "baseline", "--batch", "2", "--iters", "60", "--out", out.to_str().unwrap(), "--quiet"];
+        if let Some(c) = config {
+            a.extend(["--config", c.to_str().unwrap()]);
+        }
+        pipeline(&a)
+    };
+    let (plain, stretched) = (dir.join("plain"), dir.join("stretched"));
+    let o = run(&plain, None);
+    assert!(o.status.success(), "{}", text(&o));
+    let o = run(&stretched, Some(&config));
+    assert!(o.status.success(), "{}", text(&o));
+    let spec: serde_json::Value = serde_json::from_str(&std::fs::read_to_string(stretched.join("run.json")).unwrap()).unwrap();
+    let schedule = &spec["optimize"]["schedule"];
+    assert_eq!(schedule["annealing_period"], 120, "{spec}");
+    assert_eq!(schedule["step_size_period"], 200, "{spec}");
+    assert_eq!(schedule["starting_temperature"], 18.0, "{spec}");
+    let grasps = |d: &std::path::Path| std::fs::read_to_string(d.join("baseline/ball/grasps.json")).unwrap();
+    assert_ne!(grasps(&plain), grasps(&stretched), "a slower schedule changes the chains");
+    std::fs::write(&config, r#"{"schedule": {"temperature_decay": 1.5}}"#).unwrap();
+    let o = run(&dir.join("bad"), Some(&config));
+    assert_eq!(o.status.code(), Some(2), "{}", text(&o));
+    assert!(text(&o).contains("schedule.temperature_decay"), "{}", text(&o));
+    std::fs::write(&config, r#"{"schedule": {"annealing_periodd": 1}}"#).unwrap();
+    let o = run(&dir.join("bad2"), Some(&config));
+    assert_eq!(o.status.code(), Some(2), "{}", text(&o));
+    assert!(text(&o).contains("annealing_periodd"), "{}", text(&o));
+}
