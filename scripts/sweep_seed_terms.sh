@@ -6,12 +6,18 @@
 # baseline grasp of the same object and index. `pipeline sweep` then writes the table of
 # every setting against that baseline (intervals, bootstrap difference, McNemar).
 #
-#   scripts/sweep_seed_terms.sh dexycb     # 21 normalised DexYCB objects against results/ycb_dexycb
-#   scripts/sweep_seed_terms.sh embedded   # the embedded objects against results/embedded
+#   scripts/sweep_seed_terms.sh dexycb     # 21 normalised DexYCB objects
+#   scripts/sweep_seed_terms.sh embedded   # the embedded objects
 #   scripts/sweep_seed_terms.sh dexycb64   # the two settings that point to a gain, at 64 grasps
-#                                          # an object, against their own baseline run (made
-#                                          # here first: results/sweeps/dexycb64/base), with
-#                                          # --fail-fast (success is all the sweep reads)
+#                                          # an object, with --fail-fast (success is all the
+#                                          # sweep reads)
+#
+# Every sweep runs 5000 iterations (`--iters 5000`: the seed's per-iteration schedule, the
+# default until session 9) against a base run of its own in the sweep's folder, made here
+# first when it is missing: dexycb's `ycb_dexycb_5000/` and embedded's `embedded_5000/` are
+# the baseline, sep, gravity and all variants of `results/ycb_dexycb` and
+# `results/embedded` as they were at 5000 iterations (grasp for grasp the same as that
+# command makes), dexycb64's `base/` a baseline run at 64 grasps an object.
 #
 # Interrupted, it resumes: a finished setting is skipped, an unfinished one continues.
 # Each finished setting keeps its tables, run.json, grasps.json and tests*.csv: history.csv
@@ -29,23 +35,26 @@ configs=results/sweeps/configs
 case "$which" in
   dexycb)
     [ -d .cache/dexycb ] || pipeline fetch-ycb .cache/dexycb --dexycb
-    base=results/ycb_dexycb
     out=results/sweeps/dexycb
+    base=$out/ycb_dexycb_5000
     settings="sep_w5_d05 sep_w50_d05 sep_w500_d05 sep_w50_d10 sep_w500_d10 div_w1 div_w10 div_w10_a10 gs_w10 gs_w50 gs_w10_t2 vs_w20 vs_w100"
-    run_options=(--objects .cache/dexycb --batch 16 --scaling normalized --scale 0.16 --protocol bimangrasp,force6)
+    run_options=(--objects .cache/dexycb --batch 16 --iters 5000 --scaling normalized --scale 0.16 --protocol bimangrasp,force6)
+    base_options=(--objects .cache/dexycb --batch 16 --iters 5000 --scaling normalized --scale 0.16 --protocol bimangrasp,gravity6,force6 --variants baseline,sep,gravity,all)
     ;;
   dexycb64)
     [ -d .cache/dexycb ] || pipeline fetch-ycb .cache/dexycb --dexycb
     base=results/sweeps/dexycb64/base
     out=results/sweeps/dexycb64
     settings="vs_w20 div_w10"
-    run_options=(--objects .cache/dexycb --batch 64 --scaling normalized --scale 0.16 --protocol bimangrasp,force6 --fail-fast)
+    run_options=(--objects .cache/dexycb --batch 64 --iters 5000 --scaling normalized --scale 0.16 --protocol bimangrasp,force6 --fail-fast)
+    base_options=("${run_options[@]}" --variants baseline)
     ;;
   embedded)
-    base=results/embedded
     out=results/sweeps/embedded
+    base=$out/embedded_5000
     settings="sep_w50_d02 sep_w500_d02 sep_w50_d05 sep_w500_d05 div_w10 gs_w10 vs_w20"
-    run_options=(--batch 16)
+    run_options=(--batch 16 --iters 5000)
+    base_options=(--batch 16 --iters 5000 --variants baseline,sep,gravity,all)
     ;;
   *) echo "usage: $0 dexycb|embedded|dexycb64" >&2; exit 2 ;;
 esac
@@ -56,12 +65,16 @@ slim() {
   find "$1" \( -name history.csv -o -name 'validation*.json' \) -delete
   rm -f "$1/report.html"
 }
-if [ "$which" = dexycb64 ] && [ ! -f "$base/summary.json" ]; then
+# The base is complete once its grasps are all there (a committed base keeps no summary).
+marker="$out/.${base##*/}.unfinished"
+if [ ! -f "$base/run.json" ] || [ -f "$marker" ]; then
   resume=()
   [ -f "$base/run.json" ] && resume=(--resume)
-  echo "sweep: base (baseline)"
-  pipeline run "${run_options[@]}" --validate --variants baseline --out "$base" --quiet "${resume[@]}" || echo "sweep: base ended with failures (see $base/summary.md)"
+  touch "$marker"
+  echo "sweep: base ($base)"
+  pipeline run "${base_options[@]}" --validate --out "$base" --quiet "${resume[@]}" || echo "sweep: base ended with failures (see $base/summary.md)"
   slim "$base"
+  rm -f "$marker"
 fi
 for s in $settings; do
   variant=$(python3 -c 'import json,sys; print(*json.load(open(sys.argv[1]))["energy"])' "$configs/$s.json")
