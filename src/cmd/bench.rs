@@ -458,7 +458,16 @@ fn bench_validate(args: &Args) -> anyhow::Result<()> {
     let left = HandModel::load(Side::Left).context("cannot load the left hand model")?;
     let right = HandModel::load(Side::Right).context("cannot load the right hand model")?;
     let object = args.object.load(&args.opt_object)?;
-    let settings = OptimizeSettings { iters: 2000, batch: 16, threads: args.threads, record_every: 2000, ..Default::default() };
+    // The schedule per iteration (length 0): the same 16 grasps as before the schedule
+    // stretched over the run, so validation figures stay comparable across sessions.
+    let settings = OptimizeSettings {
+        iters: 2000,
+        batch: 16,
+        threads: args.threads,
+        record_every: 2000,
+        schedule: dualgrasp::optimize::Schedule { length: 0, ..Default::default() },
+        ..Default::default()
+    };
     let variant = Variant::Baseline;
     let result = optimize_variant(&object, Bimanual::new(&left, &right), variant, &variant.config(), &settings, &mut ())?;
     let (sides, grasps) = poses_from_records(&result.grasps)?;

@@ -99,8 +99,11 @@ pub struct OptimizerArgs {
     /// Grasps per object.
     #[arg(long, default_value_t = 64)]
     pub batch: usize,
-    /// Annealing iterations.
-    #[arg(long, default_value_t = 5000)]
+    /// Annealing iterations. The schedule cools over the whole run (its periods are written
+    /// for 5000 iterations and stretched by iters/5000): 5000 is the seed's per-iteration
+    /// schedule exactly, the default 20000 the same cooling four times slower, which holds more
+    /// grasps in simulation (README: Results).
+    #[arg(long, default_value_t = 20000)]
     pub iters: u32,
     /// Random seed (with the object name and grasp index it fixes every random draw).
     #[arg(long, default_value_t = 0)]

@@ -4,7 +4,10 @@
 //! [`Observer`] (which defaults to nothing: `()`).
 //!
 //! Per iteration k (0-based) and grasp:
-//! - temperature T_k = T_0 · 0.95^⌊k/30⌋, step s_k = s_0 · 0.95^⌊k/50⌋ ([`Schedule`]);
+//! - temperature T_k = T_0 · 0.95^⌊k/P_T⌋, step s_k = s_0 · 0.95^⌊k/P_s⌋ ([`Schedule`]),
+//!   the periods P_T = 30 and P_s = 50 per 5000 iterations of the run
+//!   ([`Schedule::over`]: BimanGrasp's per-iteration schedule at 5000 iterations, the same
+//!   cooling spread over a longer run);
 //! - only the hands of [`GraspProblem::active`] move (both, or one for the single-hand
 //!   variants: the other's pose and contacts are left untouched);
 //! - RMSProp of g² with factor 0.98, **bias-corrected** (÷ (1 − 0.98^(k+1))), per grasp;
@@ -102,6 +105,19 @@ pub struct Schedule {
     pub mu: f64,
     /// ε of Δ = s g / (√ema + ε) (1e-6).
     pub epsilon: f64,
+    /// The run length, in iterations, the two periods are written for (5000): a run of
+    /// `iters` iterations uses periods × iters / length, rounded ([`Schedule::over`]), so
+    /// that every run cools to the same final temperature and step size whatever its
+    /// length. At 5000 iterations the periods are exactly BimanGrasp's per-iteration
+    /// schedule; 0 keeps the periods as written (per iteration) at any length. Missing in
+    /// files written before it existed: 5000, as those runs' periods were used at 5000 or
+    /// as written.
+    #[serde(default = "default_schedule_length")]
+    pub length: u32,
+}
+
+fn default_schedule_length() -> u32 {
+    5000
 }
 
 impl Default for Schedule {
@@ -115,6 +131,7 @@ impl Default for Schedule {
             step_size_period: 50,
             mu: 0.98,
             epsilon: 1e-6,
+            length: default_schedule_length(),
         }
     }
 }
@@ -142,6 +159,17 @@ impl Schedule {
             }
         }
         Ok(())
+    }
+
+    /// The schedule a run of `iters` iterations anneals with: both periods stretched by
+    /// iters / length (rounded, at least 1), `length` then equal to `iters`. The identity
+    /// when `iters` equals `length` or `length` is 0.
+    pub fn over(&self, iters: u32) -> Schedule {
+        if self.length == 0 || iters == self.length {
+            return *self;
+        }
+        let stretch = |period: u32| ((period as f64 * iters as f64 / self.length as f64).round() as u32).max(1);
+        Schedule { annealing_period: stretch(self.annealing_period), step_size_period: stretch(self.step_size_period), length: iters, ..*self }
     }
 
     /// T_k.

@@ -43,7 +43,8 @@ use crate::object::{ObjectField, ObjectModel, SdfGrid};
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields, default)]
 pub struct OptimizeSettings {
-    /// Annealing iterations (default 5000).
+    /// Annealing iterations (default 20000; the schedule is stretched over them, see
+    /// [`Schedule::over`]).
     pub iters: u32,
     /// Grasps per object (default 64).
     pub batch: usize,
@@ -62,7 +63,7 @@ pub struct OptimizeSettings {
 
 impl Default for OptimizeSettings {
     fn default() -> Self {
-        OptimizeSettings { iters: 5000, batch: 64, seed: 0, threads: 0, contact_redraw: ContactRedraw::default(), record_every: 50, schedule: Schedule::default() }
+        OptimizeSettings { iters: 20000, batch: 64, seed: 0, threads: 0, contact_redraw: ContactRedraw::default(), record_every: 50, schedule: Schedule::default() }
     }
 }
 
@@ -340,7 +341,7 @@ fn run_batch<F: ObjectField>(
     let t0 = Instant::now();
     let init = Initializer::new(object.hull, object.name, hands)?;
     let energy = BimanualEnergy::new(hands, object.field, &object.surface, Point3::origin(), energy_config.clone()).with_active(active).with_pieces(&object.pieces);
-    let annealer = Annealer { schedule: settings.schedule, contact_redraw: settings.contact_redraw };
+    let annealer = Annealer { schedule: settings.schedule.over(settings.iters), contact_redraw: settings.contact_redraw };
     let parked = hands.map(parked_pose);
     let (mut chains, initial): (Vec<Chain>, Vec<GraspState>) = {
         use rayon::prelude::*;

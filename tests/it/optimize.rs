@@ -122,6 +122,31 @@ fn schedule_and_redraw_constants() {
     assert!(serde_json::from_str::<OptimizeSettings>(r#"{"iterations": 10}"#).is_err());
 }
 
+/// The schedule is written for a run length (5000 iterations): a longer run spreads the same
+/// cooling over its iterations, a run of that length is BimanGrasp's schedule exactly, and a
+/// length of 0 keeps the periods per iteration. Files without the field read as 5000.
+#[test]
+fn the_schedule_stretches_over_the_run() {
+    let s = Schedule::default();
+    assert_eq!(s.length, 5000);
+    assert_eq!(s.over(5000), s);
+    let long = s.over(20000);
+    assert_eq!((long.annealing_period, long.step_size_period, long.length), (120, 200, 20000));
+    // The same temperature and step at the same fraction of the run.
+    for k in [0u32, 29, 30, 1234, 4999] {
+        assert_eq!(long.temperature(4 * k), s.temperature(k), "k {k}");
+        assert_eq!(long.step(4 * k), s.step(k), "k {k}");
+    }
+    assert_eq!(long.temperature(19999), s.temperature(4999));
+    let short = s.over(100);
+    assert_eq!((short.annealing_period, short.step_size_period), (1, 1));
+    let fixed = Schedule { length: 0, ..s };
+    assert_eq!(fixed.over(20000), fixed);
+    let mut json: serde_json::Value = serde_json::to_value(s).unwrap();
+    json.as_object_mut().unwrap().remove("length");
+    assert_eq!(serde_json::from_value::<Schedule>(json).unwrap(), s);
+}
+
 #[test]
 fn energy_falls_on_the_can() {
     let mut calls = Vec::new();
