@@ -36,14 +36,15 @@ fn a_small_run_writes_tables_report_and_every_cell_and_report_rebuilds_them_byte
     let out = dir.join("run");
     // Without the self and inter-hand gates, which would reject every grasp of so short an
     // optimisation and leave the simulation's tables below empty, and with the hand files'
-    // friction on the hand geoms: with these seeds it leaves one grasp touching with two
-    // links after the squeeze, so that the force-closure metric gets a value to tabulate.
+    // friction on the hand geoms, and the schedule per iteration (the seed's, cut short at
+    // these few iterations): with these seeds it leaves one grasp touching with two links
+    // after the squeeze, so that the force-closure metric gets a value to tabulate.
     let mut validation = dualgrasp::validate::ValidationConfig::default();
     validation.penetration.inter_hand_gate = None;
     validation.penetration.self_gate = None;
     validation.physics.friction_everywhere = false;
     let config = dir.join("config.json");
-    std::fs::write(&config, serde_json::json!({ "validation": validation }).to_string()).unwrap();
+    std::fs::write(&config, serde_json::json!({ "validation": validation, "schedule": { "length": 0 } }).to_string()).unwrap();
     let cfg = config.to_str().unwrap().to_string();
     let run_small = |objects: &Path, out: &Path, extra: &[&str]| {
         let mut args = vec!["--config", cfg.as_str()];
