@@ -68,6 +68,16 @@ impl RunConfig {
             .collect()
     }
 
+    /// Puts the file's schedule, if any, into `settings`, checked (a bad value is a usage
+    /// error naming its key).
+    pub fn apply_schedule(&self, settings: &mut crate::optimize::OptimizeSettings) -> anyhow::Result<()> {
+        if let Some(schedule) = self.schedule {
+            schedule.check().map_err(|e| anyhow::anyhow!("run config: {e}"))?;
+            settings.schedule = schedule;
+        }
+        Ok(())
+    }
+
     /// Checks the partial-view part, if any (sensor, GPIS, grid spacing), naming the key.
     pub fn check_partial(&self) -> anyhow::Result<()> {
         let Some(p) = &self.partial else { return Ok(()) };

@@ -85,10 +85,7 @@ pub fn run(args: Args) -> anyhow::Result<ExitCode> {
         // not used here).
         Some(path) if RunConfig::is_run_config(path)? => {
             let file = RunConfig::load(path)?;
-            if let Some(schedule) = file.schedule {
-                schedule.check().map_err(|e| anyhow::anyhow!("run config: {e}"))?;
-                settings.schedule = schedule;
-            }
+            file.apply_schedule(&mut settings)?;
             file.energies(&[args.variant])?.remove(0)
         }
         Some(path) => EnergyConfig::load(path)?,

@@ -300,10 +300,7 @@ fn build_spec(args: &Args, mut optimize: OptimizeSettings) -> anyhow::Result<Run
         Some(path) => RunConfig::load(path)?,
         None => RunConfig::default(),
     };
-    if let Some(schedule) = file.schedule {
-        schedule.check().map_err(|e| anyhow::anyhow!("run config: {e}"))?;
-        optimize.schedule = schedule;
-    }
+    file.apply_schedule(&mut optimize)?;
     let energy = file.energies(&args.variants)?;
     file.check_partial()?;
     if args.protocol.is_empty() {
