@@ -325,10 +325,8 @@ fn build_spec(args: &Args, mut optimize: OptimizeSettings) -> anyhow::Result<Run
             _ => ValidationConfig::for_protocol(p),
         })
         .collect();
-    if args.fail_fast {
-        for v in &mut validations {
-            v.criteria.stop_at_first_failure = true;
-        }
+    for v in &mut validations {
+        v.criteria.stop_at_first_failure |= args.fail_fast;
     }
     let validation = validations.remove(0);
     let objects: Vec<RunObject> = object_list(&args.objects)?.into_iter().map(|(name, input)| RunObject { name, input }).collect();

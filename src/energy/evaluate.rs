@@ -410,7 +410,10 @@ impl<'a, F: ObjectField> BimanualEnergy<'a, F> {
                 + w.w_uncer * b.uncer
                 + w.w_spring * b.spring
         });
-        if contact_terms.is_some_and(|e| e > limit) {
+        // The running total of the terms computed so far, checked against the limit after
+        // each group (None: never stops).
+        let mut so_far = contact_terms;
+        if so_far.is_some_and(|e| e > limit) {
             s.timings.contacts += clock.lap();
             return None;
         }
@@ -442,7 +445,8 @@ impl<'a, F: ObjectField> BimanualEnergy<'a, F> {
             self.penetration(s, w.w_pen, want)
         };
         s.timings.pen += clock.lap();
-        if contact_terms.is_some_and(|e| e + w.w_pen * b.pen > limit) {
+        so_far = so_far.map(|e| e + w.w_pen * b.pen);
+        if so_far.is_some_and(|e| e > limit) {
             return None;
         }
 
@@ -460,7 +464,8 @@ impl<'a, F: ObjectField> BimanualEnergy<'a, F> {
             }
         }
         s.timings.spen += clock.lap();
-        if contact_terms.is_some_and(|e| e + w.w_pen * b.pen + w.w_spen * b.spen > limit) {
+        so_far = so_far.map(|e| e + w.w_spen * b.spen);
+        if so_far.is_some_and(|e| e > limit) {
             return None;
         }
 
