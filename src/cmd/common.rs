@@ -175,8 +175,17 @@ pub fn print_summary(summary: &Summary, dir: &Path) {
     if summary.validated {
         print!("{}", summary.paper_table());
     } else {
+        let densities = summary.densities.iter().map(|d| d.to_string()).collect::<Vec<_>>().join(" / ");
         for v in &summary.variants {
-            println!("{:<10} {:>6} grasps, energy-estimated success {:.1} %", v.variant, v.grasps, v.estimated.pct());
+            let predicted = if v.predicted.is_empty() {
+                String::new()
+            } else {
+                format!(
+                    "; predicted success at ρ = {densities}: {} %",
+                    v.predicted.iter().map(|p| format!("{p:.1}")).collect::<Vec<_>>().join(" / ")
+                )
+            };
+            println!("{:<10} {:>6} grasps, energy gate passed {:.1} %{predicted}", v.variant, v.grasps, v.estimated.pct());
         }
     }
     for f in &summary.failed {

@@ -4,6 +4,7 @@ use std::process::ExitCode;
 use clap::{Parser, Subcommand};
 
 mod bench;
+mod calibrate;
 mod common;
 mod fetch_ycb;
 mod observe;
@@ -40,6 +41,9 @@ pub enum Command {
     /// Energy settings, each a run of its own, against a base run's baseline: success,
     /// paired differences and intervals per protocol and density (sweep.md/.csv/.json/.svg).
     Sweep(sweep::Args),
+    /// Fit the energy estimate's hold models (the chance a grasp holds under a protocol,
+    /// from its energy terms) to validated runs; `report --calibration` predicts with them.
+    Calibrate(calibrate::Args),
     /// Write one grasp as a MuJoCo scene with keyframes pregrasp, grasp, squeeze.
     Replay(replay::Args),
     /// Write standalone MuJoCo scenes: two hands in the open pose around an object.
@@ -59,6 +63,7 @@ pub fn run(cli: Cli) -> anyhow::Result<ExitCode> {
         Command::Validate(args) => validate::run(args),
         Command::Observe(args) => observe::run(args),
         Command::Sweep(args) => sweep::run(args),
+        Command::Calibrate(args) => calibrate::run(args),
         Command::Replay(args) => replay::run(args),
         Command::Scene(args) => scene::run(args),
         Command::FetchYcb(args) => fetch_ycb::run(args),

@@ -7,6 +7,7 @@
 use std::path::PathBuf;
 use std::process::ExitCode;
 
+use dualgrasp::estimate::Calibration;
 use dualgrasp::experiment::{CellState, RunDir};
 use dualgrasp::report::write_report;
 use dualgrasp::shard;
@@ -17,6 +18,10 @@ use super::common::print_summary;
 pub struct Args {
     /// A run folder written by `pipeline run`.
     pub run_dir: PathBuf,
+    /// Predict success with the models of this file (written by `pipeline calibrate`)
+    /// instead of the shipped ones.
+    #[arg(long)]
+    pub calibration: Option<PathBuf>,
 }
 
 pub fn run(args: Args) -> anyhow::Result<ExitCode> {
@@ -62,7 +67,15 @@ pub fn run(args: Args) -> anyhow::Result<ExitCode> {
             return Ok(ExitCode::from(1));
         }
     }
-    let summary = write_report(&dir)?;
+    let own;
+    let cal = match &args.calibration {
+        Some(path) => {
+            own = Calibration::read(path)?;
+            &own
+        }
+        None => Calibration::shipped(),
+    };
+    let summary = write_report(&dir, cal)?;
     print_summary(&summary, &args.run_dir);
     Ok(ExitCode::SUCCESS)
 }

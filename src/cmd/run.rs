@@ -220,7 +220,7 @@ pub fn run(args: Args) -> anyhow::Result<ExitCode> {
         }
         println!("run: shard {s}: its {} cells done, and every cell of the run is finished: writing the tables", cells.len());
     }
-    let summary = write_report(&dir)?;
+    let summary = write_report(&dir, dualgrasp::estimate::Calibration::shipped())?;
     println!(
         "run: {} objects × {} variants × {} conditions in {:.1} s{}",
         spec.objects.len(),

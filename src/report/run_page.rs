@@ -10,14 +10,15 @@ use crate::files::write_atomically;
 use crate::hand::{Bimanual, HandModel, Side};
 use crate::object::{ObjectInput, PreparedMesh};
 use crate::optimize::{GraspRecord, HistoryRow, OptimizeResult};
-use crate::tables::{read_run, summarise, Summary, VariantData};
+use crate::estimate::Calibration;
+use crate::tables::{read_run, summarise_with, Summary, VariantData};
 use crate::validate::ObjectValidation;
 
 /// Writes `summary.md`, `summary.csv`, `summary.json` and `report.html` into the run folder
-/// from what is stored there, and returns the summary.
-pub fn write_report(dir: &RunDir) -> anyhow::Result<Summary> {
+/// from what is stored there, predicting with `cal`, and returns the summary.
+pub fn write_report(dir: &RunDir, cal: &Calibration) -> anyhow::Result<Summary> {
     let (spec, data, pending) = read_run(dir)?;
-    let summary = summarise(&spec, &data, pending);
+    let summary = summarise_with(&spec, &data, pending, cal);
     let root = &dir.root;
     write_atomically(&root.join("summary.md"), summary.to_markdown().as_bytes())?;
     write_atomically(&root.join("summary.csv"), summary.to_csv().as_bytes())?;
@@ -79,6 +80,8 @@ fn report_html(spec: &RunSpec, data: &[VariantData], summary: &Summary) -> anyho
         }
     }
 
+    prediction_plots(&mut page, summary);
+
     page.section("Best grasps per object");
     page.raw("<a id=\"grasps\"></a>\n");
     page.paragraph("Drag to turn, wheel to zoom, double-click to reset; the menu picks a grasp. Per variant the two grasps that hold at the most densities (then lowest energy). Hands are drawn with their collision geoms.");
@@ -123,6 +126,32 @@ fn report_html(spec: &RunSpec, data: &[VariantData], summary: &Summary) -> anyho
         }
     }
     Ok(page.finish())
+}
+
+/// Per protocol with predictions and simulated outcomes: predicted against simulated
+/// success, one line per variant through its densities, beside the diagonal where a
+/// prediction is exact.
+fn prediction_plots(page: &mut Page, summary: &Summary) {
+    let all: Vec<&Summary> = std::iter::once(summary).chain(&summary.protocols).collect();
+    let shown: Vec<&&Summary> = all.iter().filter(|s| s.validated && s.variants.iter().any(|v| !v.predicted.is_empty())).collect();
+    if shown.is_empty() {
+        return;
+    }
+    page.section("Predicted against simulated success");
+    page.paragraph(
+        "Each line is a variant through the run's densities, at (simulated, predicted) success; on the line `exact` the prediction equals the simulator, and points above it flatter the grasps.",
+    );
+    for s in shown {
+        let mut series = vec![super::plot::Series::new("exact", vec![(0.0, 0.0), (100.0, 100.0)])];
+        for v in &s.variants {
+            if v.predicted.is_empty() {
+                continue;
+            }
+            series.push(super::plot::Series::new(v.key.clone(), v.success.iter().zip(&v.predicted).map(|(r, p)| (r.pct(), *p)).collect()));
+        }
+        let title = format!("{}: predicted against simulated success", s.protocol.as_deref().unwrap_or("?"));
+        page.raw(&super::plot::line_plot(&title, "simulated success, %", "predicted success, %", &series, false));
+    }
 }
 
 /// A viewer of the run's best grasp: most densities held, then lowest energy, over every

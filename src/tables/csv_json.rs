@@ -17,8 +17,9 @@ impl Summary {
     /// `measured`, `not_recorded` and `missing_<reason>` counts, `held_mean`,
     /// `held_median`, `failed_mean`, `failed_median`, `median` values, only where they
     /// exist, and `lower_success_pct` / `upper_success_pct` with their counts), `energy`
-    /// (metric = term, value = mean), `estimated`, `estimate` (its precision and recall
-    /// against the simulator), `versus_baseline` (the comparison with
+    /// (metric = term, value = mean), `estimated` (the energy gate's pass rate), `estimate`
+    /// (its precision and recall against the simulator), `predicted` (the calibrated
+    /// model's `predicted_pct` per object and density, and its `auc` per density), `versus_baseline` (the comparison with
     /// the baseline: `difference_pp`, `ci95_low_pp`, `ci95_high_pp`, and where grasps are
     /// paired `mcnemar_only_variant`, `mcnemar_only_baseline`, `mcnemar_p`; `resolved` 1 or
     /// 0), `grasps_needed` (`per_variant`, `per_object`, with the baseline's count and
@@ -58,6 +59,9 @@ impl Summary {
                     row("success", &v.key, &o.object, Some(self.densities[k]), None, "success_pct", Some(*r), r.pct());
                 }
                 row("estimated", &v.key, &o.object, None, None, "estimated_pct", Some(o.estimated), o.estimated.pct());
+                for (k, p) in o.predicted.iter().enumerate() {
+                    row("predicted", &v.key, &o.object, Some(self.densities[k]), None, "predicted_pct", None, *p);
+                }
             }
             for g in &v.gates {
                 for (k, r) in g.success.iter().enumerate() {
@@ -125,6 +129,14 @@ impl Summary {
                 row("energy", &v.key, "*", None, None, t, None, *m);
             }
             row("estimated", &v.key, "*", None, None, "estimated_pct", Some(v.estimated), v.estimated.pct());
+            for (k, p) in v.predicted.iter().enumerate() {
+                row("predicted", &v.key, "*", Some(self.densities[k]), None, "predicted_pct", None, *p);
+            }
+            for (k, a) in v.predicted_auc.iter().enumerate() {
+                if let Some(a) = a {
+                    row("predicted", &v.key, "*", Some(self.densities[k]), None, "auc", None, *a);
+                }
+            }
             for c in &v.versus_baseline {
                 let d = Some(c.density);
                 row("versus_baseline", &v.key, "*", d, None, "difference_pp", None, c.difference_pp);

@@ -126,14 +126,32 @@ mod text {
         "cells `ρ = {densities}`.",
     ];
     pub const ENERGY: &[&str] = &[
-        "Mean energy terms of the optimised grasps (unweighted), the energy-estimated success",
-        "(E_dis < 0.02, E_pen < 0.001, E_fc < 0.5, E_spen < 0.002, E_bimpen < 0.002) and the",
-        "simulated success.",
+        "Mean energy terms of the optimised grasps (unweighted), the share that passes the",
+        "energy gate (E_dis < 0.02, E_pen < 0.001, E_fc < 0.5, E_spen < 0.002, E_bimpen <",
+        "0.002: DexGraspNet's kind of estimate, one figure for every protocol and density),",
+        "the predicted success (below) and the simulated success.",
+    ];
+    pub const PREDICTED: &[&str] = &[
+        "The predicted success is the mean, over the grasps, of the chance a logistic model",
+        "gives each from its energy terms, its hand count, the density and the object's volume",
+        "as MuJoCo simulates it (its convex pieces'); the model was fitted to the",
+        "simulated outcomes of other grasps under this protocol's settings: {source}. AUC: the",
+        "chance that a held grasp gets a higher predicted chance than a failed one (0.5 is",
+        "no better than a coin). Cells `ρ = {densities}`.",
+    ];
+    pub const NOT_PREDICTED: &[&str] = &[
+        "No predicted success: no calibrated model matches this protocol's settings (the",
+        "shipped models cover the default gravity6, force6 and bimangrasp; `pipeline",
+        "calibrate` fits one to validated runs, `pipeline report --calibration` uses it).",
+    ];
+    pub const NEEDS_MASSES: &[&str] = &[
+        "No predicted success: the model needs each object's simulated volume, which the",
+        "validation records with its mass (run with --validate).",
     ];
     pub const ESTIMATE: &[&str] = &[
-        "How well the energy estimate predicts the simulator: of the grasps it passes, the share",
-        "that held (precision), and of the grasps that held, the share it passed (recall);",
-        "cells `ρ = {densities}`.",
+        "The energy gate against the simulator: of the grasps it passes, the share that held",
+        "(precision), and of the grasps that held, the share it passed (recall); cells",
+        "`ρ = {densities}`.",
     ];
 }
 
@@ -382,6 +400,7 @@ impl Summary {
             s.push_str(&self.quality_table());
         }
         self.energy_table(&mut s);
+        self.prediction_table(&mut s);
         self.estimate_table(&mut s);
         self.per_object_tables(&mut s);
         s
@@ -524,13 +543,58 @@ impl Summary {
         let all_terms = ["dis", "fc", "pen", "spen", "bimpen", "sep", "uncer", "spring", "total"];
         let terms: Vec<&str> = all_terms.into_iter().filter(|t| !matches!(*t, "uncer" | "spring") || used(t)).collect();
         let energy_heads = terms.iter().map(|t| format!("E_{t}")).collect::<Vec<_>>().join(" | ");
-        let sim_heads = self.density_headers().iter().map(|h| format!("simulated {h}")).collect::<Vec<_>>().join(" | ");
-        row(s, &["method", &energy_heads, "estimated", &sim_heads]);
-        rule(s, terms.len() + 1 + self.densities.len());
+        let predicted = self.variants.iter().any(|v| !v.predicted.is_empty());
+        let mut heads = vec!["method".to_string(), energy_heads, "energy gate".to_string()];
+        if predicted {
+            heads.extend(self.density_headers().iter().map(|h| format!("predicted {h}")));
+        }
+        if self.validated {
+            heads.extend(self.density_headers().iter().map(|h| format!("simulated {h}")));
+        }
+        let heads: Vec<&str> = heads.iter().map(String::as_str).collect();
+        row(s, &heads);
+        let nd = self.densities.len();
+        rule(s, terms.len() + 1 + if predicted { nd } else { 0 } + if self.validated { nd } else { 0 });
         for v in &self.variants {
-            let e: Vec<String> = terms.iter().map(|t| format!("{:.4}", v.mean_energy.get(*t).copied().unwrap_or(0.0))).collect();
-            let sim: Vec<String> = v.success.iter().map(Rate::percent).collect();
-            row(s, &[&v.key, &e.join(" | "), &v.estimated.percent(), &sim.join(" | ")]);
+            let mut cells = vec![v.key.clone()];
+            cells.extend(terms.iter().map(|t| format!("{:.4}", v.mean_energy.get(*t).copied().unwrap_or(0.0))));
+            cells.push(v.estimated.percent());
+            if predicted {
+                cells.extend((0..self.densities.len()).map(|k| v.predicted.get(k).map_or("–".to_string(), |p| format!("{p:.1} %"))));
+            }
+            cells.extend(v.success.iter().map(Rate::percent));
+            let cells: Vec<&str> = cells.iter().map(String::as_str).collect();
+            row(s, &cells);
+        }
+    }
+
+    /// Predicted against simulated success, per variant and density, and the AUC.
+    fn prediction_table(&self, s: &mut String) {
+        if !self.variants.iter().any(|v| !v.predicted.is_empty()) {
+            heading(s, "Predicted success against the simulator");
+            paragraph(s, &prose(if self.validated { text::NOT_PREDICTED } else { text::NEEDS_MASSES }));
+            return;
+        }
+        heading(s, "Predicted success against the simulator");
+        paragraph(s, &self.prose_with_densities(text::PREDICTED).replace("{source}", &self.prediction));
+        let pct = |p: &f64| format!("{p:.1} %");
+        if self.validated {
+            row(s, &["method", "predicted", "simulated", "predicted − simulated (points)", "AUC"]);
+            rule(s, 4);
+        } else {
+            row(s, &["method", "predicted"]);
+            rule(s, 1);
+        }
+        for v in &self.variants {
+            let predicted = v.predicted.iter().map(pct).collect::<Vec<_>>().join(" / ");
+            if !self.validated {
+                row(s, &[&v.key, &predicted]);
+                continue;
+            }
+            let simulated = v.success.iter().map(|r| format!("{:.1} %", r.pct())).collect::<Vec<_>>().join(" / ");
+            let gap = v.predicted.iter().zip(&v.success).map(|(p, r)| format!("{:+.1}", p - r.pct())).collect::<Vec<_>>().join(" / ");
+            let auc = v.predicted_auc.iter().map(|a| a.map_or("–".to_string(), |a| format!("{a:.2}"))).collect::<Vec<_>>().join(" / ");
+            row(s, &[&v.key, &predicted, &simulated, &gap, &auc]);
         }
     }
 
@@ -538,7 +602,7 @@ impl Summary {
         if self.variants.iter().all(|v| v.estimate_precision.is_empty()) {
             return;
         }
-        heading(s, "Energy estimate against the simulator");
+        heading(s, "Energy gate against the simulator");
         paragraph(s, &self.prose_with_densities(text::ESTIMATE));
         row(s, &["method", "precision", "recall"]);
         rule(s, 2);
@@ -552,15 +616,16 @@ impl Summary {
         heading(s, "Per object");
         for v in &self.variants {
             let _ = writeln!(s, "### {} ({})\n", v.label, v.key);
-            row(s, &["object", "grasps", "estimated", &self.density_headers().join(" | ")]);
-            rule(s, 2 + self.densities.len());
+            row(s, &["object", "grasps", "energy gate", "predicted", &self.density_headers().join(" | ")]);
+            rule(s, 3 + self.densities.len());
             for o in &v.objects {
                 if o.status != "ok" {
-                    let _ = writeln!(s, "| {} | {} | | |", o.object, o.status.replace('|', "/"));
+                    let _ = writeln!(s, "| {} | {} | | | |", o.object, o.status.replace('|', "/"));
                     continue;
                 }
                 let cells: Vec<String> = o.success.iter().map(Rate::cell).collect();
-                row(s, &[&o.object, &o.grasps.to_string(), &o.estimated.percent(), &cells.join(" | ")]);
+                let predicted = if o.predicted.is_empty() { "–".to_string() } else { o.predicted.iter().map(|p| format!("{p:.0}")).collect::<Vec<_>>().join(" / ") + " %" };
+                row(s, &[&o.object, &o.grasps.to_string(), &o.estimated.percent(), &predicted, &cells.join(" | ")]);
             }
             s.push('\n');
         }

@@ -16,7 +16,8 @@
 //! `summary.json` is [`Summary`] serialised (schema version [`SCHEMA`]; 2 added `key`,
 //! `seen`, `partial` and the views table; 3 added `quality` per variant and density and
 //! `quality_settings`; 4 added `ci95_pct` to every rate, `versus_baseline` per variant and
-//! `grasps_needed`; the added fields are defaulted, so schema-2 and -3 files still load);
+//! `grasps_needed`; 5 added `predicted` per variant and object, `predicted_auc` and
+//! `prediction`; the added fields are defaulted, so older files still load);
 //! `summary.csv` is the same numbers in long form, one row per figure (see
 //! [`Summary::to_csv`]).
 use std::collections::BTreeMap;
@@ -25,6 +26,7 @@ use serde::{Deserialize, Serialize};
 
 use crate::energy::Variant;
 
+pub mod calibrate;
 pub mod compare;
 mod csv_json;
 mod markdown;
@@ -32,10 +34,10 @@ pub mod summarise;
 pub mod sweep;
 
 pub use csv_json::CSV_HEADER;
-pub use summarise::{read_run, summarise, CellData, VariantData};
+pub use summarise::{read_run, summarise, summarise_with, CellData, VariantData};
 
 /// Version of the `summary.json` layout.
-pub const SCHEMA: u32 = 4;
+pub const SCHEMA: u32 = 5;
 
 /// A count out of a total. In JSON `{count, total, ci95_pct}`, the last its 95 % Wilson
 /// interval in percent (absent for no trials; computed on writing, ignored on reading).
@@ -86,6 +88,10 @@ pub struct ObjectRow {
     pub success: Vec<Rate>,
     /// Energy-estimated success.
     pub estimated: Rate,
+    /// Predicted success per density, percent (the mean of the calibrated chances; empty
+    /// without a model for the run's validation).
+    #[serde(default)]
+    pub predicted: Vec<f64>,
 }
 
 /// Success among all grasps when a grasp must also have its hand–object penetration at
@@ -214,6 +220,14 @@ pub struct VariantSummary {
     pub mean_energy: BTreeMap<String, f64>,
     /// Energy-estimated success over the grasps.
     pub estimated: Rate,
+    /// Predicted success per density, percent: the mean over the grasps of the chance the
+    /// calibrated model gives each (empty without a model for the run's validation).
+    #[serde(default)]
+    pub predicted: Vec<f64>,
+    /// Per density, the chance that a held grasp has a higher predicted chance than a
+    /// failed one (ties half; None without both; empty unless validated and predicted).
+    #[serde(default)]
+    pub predicted_auc: Vec<Option<f64>>,
     /// This variant against the baseline planned on the same view, per density (empty for
     /// the baseline itself, without validation or without a baseline; absent before
     /// schema 4).
@@ -243,6 +257,10 @@ pub struct Summary {
     /// The protocol of these tables (absent from files written before several protocols).
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub protocol: Option<String>,
+    /// Where the predicted success's model came from, one line; empty when no shipped or
+    /// given model matches the protocol's settings.
+    #[serde(default)]
+    pub prediction: String,
     /// The same run's tables under each further protocol (`pipeline run --protocol a,b`),
     /// in the order asked for; empty for a run of one protocol.
     #[serde(default, skip_serializing_if = "Vec::is_empty")]

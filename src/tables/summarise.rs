@@ -6,7 +6,7 @@ use std::collections::BTreeMap;
 use super::compare::{compare, grasps_needed as needed};
 use super::{paper_label, ClosureMuRow, GateRow, ObjectRow, QualityRow, Rate, Spread, Summary, VariantSummary, SCHEMA};
 use crate::energy::{EnergyBreakdown, Variant};
-use crate::estimate::{Estimate, EstimateThresholds};
+use crate::estimate::{features, Calibration, Estimate, EstimateThresholds};
 use crate::experiment::{CellState, PlannedOn, RunDir, RunSpec};
 use crate::optimize::OptimizeResult;
 use crate::validate::{ObjectValidation, ValidationConfig};
@@ -161,20 +161,28 @@ pub fn read_run(dir: &RunDir) -> anyhow::Result<(RunSpec, Vec<VariantData>, Vec<
     Ok((spec, data, pending))
 }
 
-/// Builds the tables: the run's first protocol, and each further one in `protocols`.
+/// Builds the tables: the run's first protocol, and each further one in `protocols`, with
+/// the shipped calibration's predictions.
 pub fn summarise(spec: &RunSpec, data: &[VariantData], pending: Vec<String>) -> Summary {
-    let mut summary = summarise_one(spec, data, pending.clone());
+    summarise_with(spec, data, pending, Calibration::shipped())
+}
+
+/// [`summarise`] with the predictions of `cal`.
+pub fn summarise_with(spec: &RunSpec, data: &[VariantData], pending: Vec<String>, cal: &Calibration) -> Summary {
+    let mut summary = summarise_one(spec, data, pending.clone(), cal);
     for (k, config) in spec.more_validations.iter().enumerate() {
         let other = RunSpec { validation: config.clone(), more_validations: Vec::new(), ..spec.clone() };
         let other_data: Vec<VariantData> = data.iter().map(|vd| vd.under(k + 1)).collect();
-        summary.protocols.push(summarise_one(&other, &other_data, pending.clone()));
+        summary.protocols.push(summarise_one(&other, &other_data, pending.clone(), cal));
     }
     summary
 }
 
 /// The tables of one protocol.
-fn summarise_one(spec: &RunSpec, data: &[VariantData], pending: Vec<String>) -> Summary {
+fn summarise_one(spec: &RunSpec, data: &[VariantData], pending: Vec<String>, cal: &Calibration) -> Summary {
     let nd = spec.densities.len();
+    let model = cal.model_for(&spec.validation);
+    let masses = object_masses(data);
     let thresholds = &spec.validation.penetration.thresholds;
     let hand_thresholds = &spec.validation.penetration.hand_thresholds;
     let est_t = EstimateThresholds::default();
@@ -207,8 +215,16 @@ fn summarise_one(spec: &RunSpec, data: &[VariantData], pending: Vec<String>) -> 
             quality: Vec::new(),
             mean_energy: BTreeMap::new(),
             estimated: Rate::default(),
+            predicted: vec![0.0; if model.is_some() { nd } else { 0 }],
+            predicted_auc: Vec::new(),
             versus_baseline: Vec::new(),
         };
+        let one_hand = matches!(vd.variant, Variant::Left | Variant::Right);
+        // Per density: (predicted chance, held) of the validated grasps, in object then
+        // grasp order.
+        let mut predictions: Vec<Vec<(f64, bool)>> = vec![Vec::new(); nd];
+        // Grasps predicted per density (those of objects with a recorded mass).
+        let mut predicted_grasps = vec![0usize; nd];
         let mut energy_sum = [0.0; EnergyBreakdown::NAMES.len()];
         // Per density: (E_fc, held) of the measured grasps, the unrecorded count, and the
         // missing values by reason; in object then grasp order, so the sums are reproducible.
@@ -222,7 +238,7 @@ fn summarise_one(spec: &RunSpec, data: &[VariantData], pending: Vec<String>) -> 
                 Ok(c) => c,
                 Err(msg) => {
                     failed.push(format!("{}/{name}: {msg}", vd.seen.folder(vd.variant)));
-                    s.objects.push(ObjectRow { object: name.clone(), status: format!("failed: {msg}"), grasps: 0, success: Vec::new(), estimated: Rate::default() });
+                    s.objects.push(ObjectRow { object: name.clone(), status: format!("failed: {msg}"), grasps: 0, success: Vec::new(), estimated: Rate::default(), predicted: Vec::new() });
                     continue;
                 }
             };
@@ -234,6 +250,27 @@ fn summarise_one(spec: &RunSpec, data: &[VariantData], pending: Vec<String>) -> 
             for g in &opt.grasps {
                 for (acc, v) in energy_sum.iter_mut().zip(g.energy.values()) {
                     *acc += v;
+                }
+            }
+            // The predicted chance of each grasp at each density, summed into expected counts.
+            let mut predicted = Vec::new();
+            let object_mass = |density: f64| masses.get(name.as_str()).and_then(|m| m.iter().find(|(d, _)| *d == density)).map(|(_, m)| *m);
+            if let Some(m) = model.filter(|_| spec.densities.iter().all(|&d| object_mass(d).is_some())) {
+                for (k, &density) in spec.densities.iter().enumerate() {
+                    let mass = object_mass(density).expect("checked");
+                    let mut expected = 0.0;
+                    predicted_grasps[k] += opt.grasps.len();
+                    for g in &opt.grasps {
+                        let p = m.probability(&features(&g.energy, one_hand, density, mass));
+                        expected += p;
+                        if let Some(out) = val.as_ref().and_then(|v| v.grasps.iter().find(|o| o.index == g.index)) {
+                            if let Some(d) = out.densities.get(k) {
+                                predictions[k].push((p, d.success));
+                            }
+                        }
+                    }
+                    s.predicted[k] += expected;
+                    predicted.push(if opt.grasps.is_empty() { 0.0 } else { 100.0 * expected / opt.grasps.len() as f64 });
                 }
             }
             let mut success = Vec::new();
@@ -311,13 +348,30 @@ fn summarise_one(spec: &RunSpec, data: &[VariantData], pending: Vec<String>) -> 
                     }
                 }
             }
-            s.objects.push(ObjectRow { object: name.clone(), status: "ok".into(), grasps: opt.grasps.len(), success, estimated });
+            s.objects.push(ObjectRow { object: name.clone(), status: "ok".into(), grasps: opt.grasps.len(), success, estimated, predicted });
         }
         if spec.validate {
             s.quality = (0..nd)
                 .map(|k| QualityRow {
                     closure_mu: (!closure[k].is_empty()).then(|| closure_mu_row(&closure[k])),
                     ..QualityRow::of(&fc_values[k], fc_unrecorded[k], std::mem::take(&mut fc_missing[k]))
+                })
+                .collect();
+        }
+        // Expected counts to percent of the grasps.
+        if predicted_grasps.iter().all(|&n| n == 0) {
+            s.predicted.clear();
+        }
+        for (p, n) in s.predicted.iter_mut().zip(&predicted_grasps) {
+            *p = if *n > 0 { 100.0 * *p / *n as f64 } else { 0.0 };
+        }
+        if model.is_some() && spec.validate {
+            // Higher chance should mean held: scored as −p against a lower-is-held AUC.
+            s.predicted_auc = predictions
+                .iter()
+                .map(|rows| {
+                    let pick = |held: bool| -> Vec<f64> { rows.iter().filter(|r| r.1 == held).map(|r| -r.0).collect() };
+                    roc_auc(&pick(true), &pick(false))
                 })
                 .collect();
         }
@@ -392,12 +446,40 @@ fn summarise_one(spec: &RunSpec, data: &[VariantData], pending: Vec<String>) -> 
         quality_settings,
         hand_gate_note,
         protocol: spec.validate.then(|| spec.validation.protocol.to_string()),
+        prediction: match model {
+            Some(m) => format!(
+                "the `{}` model, fitted by `pipeline calibrate` on {} ({} grasps × {} densities, {} held; seed {})",
+                m.validation.protocol,
+                m.fitted_on.runs.join(", "),
+                m.fitted_on.grasps,
+                m.fitted_on.densities.len(),
+                m.fitted_on.held,
+                m.fitted_on.seeds.iter().map(|s| s.to_string()).collect::<Vec<_>>().join(", ")
+            ),
+            None => String::new(),
+        },
         protocols: Vec::new(),
         variants,
         failed,
         pending,
         grasps_needed,
     }
+}
+
+/// Each object's simulated mass per density, (density, kg), from the first validation of
+/// it in `data` that recorded masses: the same for every variant and protocol (the
+/// density times the volume of the convex pieces MuJoCo simulates).
+pub(super) fn object_masses(data: &[VariantData]) -> BTreeMap<&str, Vec<(f64, f64)>> {
+    let mut out: BTreeMap<&str, Vec<(f64, f64)>> = BTreeMap::new();
+    for vd in data {
+        let firsts = vd.objects.iter().map(|(name, cell)| (name.as_str(), cell.as_ref().ok().and_then(|c| c.1.as_ref())));
+        let others = vd.more.iter().flat_map(|per| vd.objects.iter().zip(per).map(|((name, _), v)| (name.as_str(), v.as_ref())));
+        for (name, v) in firsts.chain(others) {
+            let Some(v) = v.filter(|v| !v.masses.is_empty() && v.masses.len() == v.densities.len()) else { continue };
+            out.entry(name).or_insert_with(|| v.densities.iter().copied().zip(v.masses.iter().copied()).collect());
+        }
+    }
+    out
 }
 
 /// Whether any grasp of `variants` has a record of the grasp-quality metric (a value or a

@@ -110,8 +110,9 @@ fn outcomes_from_tests_csv(path: &std::path::Path, object: &str, densities: &[f6
 
 /// A setting run read for the sweep: per variant, its grasps and per validation of the
 /// spec the outcomes, from `validation*.json` or, where those were left out, `tests*.csv`.
-/// A cell with neither is unfinished, and the sweep refuses the run.
-fn read_setting(dir: &RunDir, name: &str) -> anyhow::Result<(RunSpec, Vec<VariantData>)> {
+/// A cell with neither is unfinished, and the sweep refuses the run (`who` names the
+/// command in the error).
+pub(crate) fn read_lean_run(dir: &RunDir, name: &str, who: &str) -> anyhow::Result<(RunSpec, Vec<VariantData>)> {
     let spec = dir.read_spec()?;
     let validations = spec.validations();
     let mut data = Vec::new();
@@ -126,7 +127,7 @@ fn read_setting(dir: &RunDir, name: &str) -> anyhow::Result<(RunSpec, Vec<Varian
                 continue;
             }
             if !dir.grasps_path(&key, &o.name).is_file() {
-                anyhow::bail!("sweep: {name} is not finished ({key}/{} has no grasps.json); resume it with its `pipeline run … --resume` first", o.name);
+                anyhow::bail!("{who}: {name} is not finished ({key}/{} has no grasps.json); resume it with its `pipeline run … --resume` first", o.name);
             }
             let (opt, _) = dir.read_cell(&key, &o.name)?;
             let mut per = Vec::with_capacity(validations.len());
@@ -136,7 +137,7 @@ fn read_setting(dir: &RunDir, name: &str) -> anyhow::Result<(RunSpec, Vec<Varian
                     None => {
                         let tests = dir.tests_path_of(&key, &o.name, k, config);
                         if !tests.is_file() {
-                            anyhow::bail!("sweep: {name} is not finished ({key}/{} has no {} validation); resume it with its `pipeline run … --resume` first", o.name, config.protocol);
+                            anyhow::bail!("{who}: {name} is not finished ({key}/{} has no {} validation); resume it with its `pipeline run … --resume` first", o.name, config.protocol);
                         }
                         outcomes_from_tests_csv(&tests, &o.name, &spec.densities)?
                     }
@@ -249,7 +250,7 @@ pub fn sweep(base: &RunDir, base_label: &str, runs: &[RunDir]) -> anyhow::Result
         // A base kept lean like the committed settings (tests*.csv without validation*.json)
         // reads as a setting does; one with cells really missing is refused there.
         let name = base.root.display().to_string();
-        read_setting(base, &name).map_err(|e| anyhow::anyhow!("sweep: the base run {name} is not finished ({} cells pending; {e}); resume it first", pending.len()))?
+        read_lean_run(base, &name, "sweep").map_err(|e| anyhow::anyhow!("sweep: the base run {name} is not finished ({} cells pending; {e}); resume it first", pending.len()))?
     };
     if !spec.validate {
         anyhow::bail!("sweep: the base run {} was not validated; a sweep compares simulated success", base.root.display());
@@ -268,7 +269,7 @@ pub fn sweep(base: &RunDir, base_label: &str, runs: &[RunDir]) -> anyhow::Result
         let name = dir.root.file_name().map(|n| n.to_string_lossy().into_owned()).unwrap_or_else(|| dir.root.display().to_string());
         let rspec = dir.read_spec().with_context(|| format!("sweep: cannot read {}", dir.root.display()))?;
         check_comparable(&spec, &rspec, &name)?;
-        let (rspec, rdata) = read_setting(dir, &name)?;
+        let (rspec, rdata) = read_lean_run(dir, &name, "sweep")?;
         read.push((name, rspec, rdata));
     }
     // The protocols every run shares with the base, each with the base's exact config.

@@ -13,6 +13,7 @@ pub(super) fn summary_of(objects: &[(&str, usize, usize)]) -> Summary {
             grasps: total,
             success: vec![Rate { count, total }],
             estimated: Rate { count: 0, total },
+            predicted: Vec::new(),
         })
         .collect();
     let all = Rate { count: objects.iter().map(|o| o.1).sum(), total: objects.iter().map(|o| o.2).sum() };
@@ -36,6 +37,8 @@ pub(super) fn summary_of(objects: &[(&str, usize, usize)]) -> Summary {
         quality: Vec::new(),
         mean_energy: BTreeMap::new(),
         estimated: Rate { count: 0, total: all.total },
+        predicted: Vec::new(),
+        predicted_auc: Vec::new(),
         versus_baseline: Vec::new(),
     };
     Summary {
@@ -48,6 +51,7 @@ pub(super) fn summary_of(objects: &[(&str, usize, usize)]) -> Summary {
         quality_settings: String::new(),
         hand_gate_note: String::new(),
         protocol: Some("gravity6".into()),
+        prediction: String::new(),
         protocols: Vec::new(),
         variants: vec![variant],
         failed: Vec::new(),

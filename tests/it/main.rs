@@ -14,3 +14,4 @@ mod slurm;
 mod sweep;
 mod validate;
 mod cli;
+mod calibrate;
