@@ -55,14 +55,13 @@ pub fn calibrate(runs: &[RunDir], ridge: f64) -> anyhow::Result<Calibration> {
                 let one_hand = matches!(vd.variant, Variant::Left | Variant::Right);
                 for (i, (object, cell)) in vd.objects.iter().enumerate() {
                     let Ok((opt, first)) = cell else { continue };
-                    let mass_at = |density: f64| masses.get(object.as_str()).and_then(|m| m.iter().find(|(d, _)| *d == density)).map(|(_, m)| *m);
                     let outcome = if k == 0 { first.as_ref() } else { vd.more[k - 1][i].as_ref() };
                     let Some(outcome) = outcome else { continue };
                     for g in &outcome.grasps {
                         let Some(rec) = opt.grasps.iter().find(|r| r.index == g.index) else { continue };
                         pool.grasps += 1;
                         for d in &g.densities {
-                            let mass = mass_at(d.density).ok_or_else(|| {
+                            let mass = super::summarise::mass_at(&masses, object, d.density).ok_or_else(|| {
                                 anyhow::anyhow!("calibrate: {name} records no mass for {object} (no validation*.json of it is kept, only tests*.csv); keep one, e.g. its baseline's validation.json, or rerun the run with --resume")
                             })?;
                             let litres = mass / d.density * 1000.0;

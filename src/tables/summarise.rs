@@ -254,19 +254,18 @@ fn summarise_one(spec: &RunSpec, data: &[VariantData], pending: Vec<String>, cal
             }
             // The predicted chance of each grasp at each density, summed into expected counts.
             let mut predicted = Vec::new();
-            let object_mass = |density: f64| masses.get(name.as_str()).and_then(|m| m.iter().find(|(d, _)| *d == density)).map(|(_, m)| *m);
-            if let Some(m) = model.filter(|_| spec.densities.iter().all(|&d| object_mass(d).is_some())) {
+            if let Some(m) = model.filter(|_| spec.densities.iter().all(|&d| mass_at(&masses, name, d).is_some())) {
+                // Each grasp's simulated outcome, looked up once for all densities.
+                let outcomes: Vec<_> = opt.grasps.iter().map(|g| val.as_ref().and_then(|v| v.grasps.iter().find(|o| o.index == g.index))).collect();
                 for (k, &density) in spec.densities.iter().enumerate() {
-                    let mass = object_mass(density).expect("checked");
+                    let mass = mass_at(&masses, name, density).expect("checked");
                     let mut expected = 0.0;
                     predicted_grasps[k] += opt.grasps.len();
-                    for g in &opt.grasps {
+                    for (g, out) in opt.grasps.iter().zip(&outcomes) {
                         let p = m.probability(&features(&g.energy, one_hand, density, mass));
                         expected += p;
-                        if let Some(out) = val.as_ref().and_then(|v| v.grasps.iter().find(|o| o.index == g.index)) {
-                            if let Some(d) = out.densities.get(k) {
-                                predictions[k].push((p, d.success));
-                            }
+                        if let Some(d) = out.and_then(|o| o.densities.get(k)) {
+                            predictions[k].push((p, d.success));
                         }
                     }
                     s.predicted[k] += expected;
@@ -480,6 +479,11 @@ pub(super) fn object_masses(data: &[VariantData]) -> BTreeMap<&str, Vec<(f64, f6
         }
     }
     out
+}
+
+/// `object`'s simulated mass at `density` in `masses` ([`object_masses`]), if recorded.
+pub(super) fn mass_at(masses: &BTreeMap<&str, Vec<(f64, f64)>>, object: &str, density: f64) -> Option<f64> {
+    masses.get(object).and_then(|m| m.iter().find(|(d, _)| *d == density)).map(|(_, m)| *m)
 }
 
 /// Whether any grasp of `variants` has a record of the grasp-quality metric (a value or a
