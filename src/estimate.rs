@@ -1,4 +1,4 @@
-//! Energy-estimated success: the share of optimised grasps whose energy terms are below
+//! The energy gate: the share of optimised grasps whose energy terms are below
 //! thresholds, as DexGraspNet logs during synthesis. Reported next to the simulated
 //! success so users see how well the energy predicts the simulator; and the calibrated
 //! prediction ([`HoldModel`]): the chance a grasp holds under a protocol, fitted to

@@ -4,7 +4,7 @@
 //! convex pieces, the field the energy reads, the object as planned on), [`hand`] (models,
 //! kinematics, collision primitives, the pair of hands), [`energy`] (the grasp energy),
 //! [`optimize`] (initialisation, the annealer, and [`optimize::record`], the grasp record
-//! and its files), [`estimate`] (energy-estimated success), [`partial`] (point clouds,
+//! and its files), [`estimate`] (the energy gate and the calibrated hold models), [`partial`] (point clouds,
 //! the GPIS fitted to them, planning on it), [`scene`] (MuJoCo scenes), [`validate`]
 //! (MuJoCo validation), [`experiment`] (the run folder), [`run_config`] (the `--config`
 //! file), [`stats`] (intervals and tests for the tables), [`tables`] (the run's tables),

@@ -7,7 +7,9 @@
 //!   contacts, every energy term, initial energy, acceptance) and settings, written by
 //!   `OptimizeResult::write` (no timings: they go to the terminal);
 //! - `<object>/history.csv`: the batch-mean energy per term over iterations;
-//! - `summary.csv`: one row per object: status, energy-estimated success, grasps/s.
+//! - `summary.csv`: one row per object: status, the energy gate's pass count (`est_success`:
+//!   grasps whose terms are all below [`EstimateThresholds`]; not a prediction, see
+//!   `pipeline report`), grasps/s.
 //!
 //! Every file is written atomically; an object that cannot be loaded is reported in
 //! `summary.csv` and on the terminal, and the run goes on (exit code 1 at the end).

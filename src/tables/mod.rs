@@ -86,7 +86,7 @@ pub struct ObjectRow {
     pub grasps: usize,
     /// Simulated success per density (empty without validation).
     pub success: Vec<Rate>,
-    /// Energy-estimated success.
+    /// The energy gate's pass rate (every term below its threshold).
     pub estimated: Rate,
     /// Predicted success per density, percent (the mean of the calibrated chances; empty
     /// without a model for the run's validation).
@@ -218,7 +218,7 @@ pub struct VariantSummary {
     pub quality: Vec<QualityRow>,
     /// Mean of each energy term over the grasps (names of [`EnergyBreakdown::NAMES`](crate::energy::EnergyBreakdown::NAMES)).
     pub mean_energy: BTreeMap<String, f64>,
-    /// Energy-estimated success over the grasps.
+    /// The energy gate's pass rate over the grasps (every term below its threshold).
     pub estimated: Rate,
     /// Predicted success per density, percent: the mean over the grasps of the chance the
     /// calibrated model gives each (empty without a model for the run's validation).
