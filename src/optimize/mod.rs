@@ -43,7 +43,7 @@ use crate::object::{ObjectField, ObjectModel, SdfGrid};
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields, default)]
 pub struct OptimizeSettings {
-    /// Annealing iterations (default 20000; the schedule is stretched over them, see
+    /// Annealing iterations (default 40000; the schedule is stretched over them, see
     /// [`Schedule::over`]).
     pub iters: u32,
     /// Grasps per object (default 64).
@@ -63,7 +63,7 @@ pub struct OptimizeSettings {
 
 impl Default for OptimizeSettings {
     fn default() -> Self {
-        OptimizeSettings { iters: 20000, batch: 64, seed: 0, threads: 0, contact_redraw: ContactRedraw::default(), record_every: 50, schedule: Schedule::default() }
+        OptimizeSettings { iters: 40000, batch: 64, seed: 0, threads: 0, contact_redraw: ContactRedraw::default(), record_every: 50, schedule: Schedule::default() }
     }
 }
 
