@@ -11,10 +11,12 @@
 #   scripts/sweep_seed_terms.sh dexycb64   # the two settings that point to a gain, at 64 grasps
 #                                          # an object, with --fail-fast (success is all the
 #                                          # sweep reads)
+#   scripts/sweep_seed_terms.sh dexycb40000  # vertical stability alone against results/ycb_dexycb
+#                                            # at the default 40000 iterations
 #
-# Every sweep runs 5000 iterations (`--iters 5000`: the seed's per-iteration schedule, the
-# default until session 9) against a base run of its own in the sweep's folder, made here
-# first when it is missing: dexycb's `ycb_dexycb_5000/` and embedded's `embedded_5000/` are
+# Every sweep but dexycb40000 runs 5000 iterations (`--iters 5000`: the seed's per-iteration
+# schedule, the default until session 9) against a base run of its own in the sweep's
+# folder, made here first when it is missing: dexycb's `ycb_dexycb_5000/` and embedded's `embedded_5000/` are
 # the baseline, sep, gravity and all variants of `results/ycb_dexycb` and
 # `results/embedded` as they were at 5000 iterations (grasp for grasp the same as that
 # command makes), dexycb64's `base/` a baseline run at 64 grasps an object.
@@ -49,6 +51,16 @@ case "$which" in
     run_options=(--objects .cache/dexycb --batch 64 --iters 5000 --scaling normalized --scale 0.16 --protocol bimangrasp,force6 --fail-fast)
     base_options=("${run_options[@]}" --variants baseline)
     ;;
+  dexycb40000)
+    # Against the committed default run itself (40000 iterations, seed 0, three protocols):
+    # the base is results/ycb_dexycb, never remade here.
+    [ -d .cache/dexycb ] || pipeline fetch-ycb .cache/dexycb --dexycb
+    base=results/ycb_dexycb
+    out=results/sweeps/dexycb40000
+    settings="vs_w20"
+    run_options=(--objects .cache/dexycb --batch 16 --iters 40000 --scaling normalized --scale 0.16 --protocol bimangrasp,gravity6,force6 --fail-fast)
+    base_options=("${run_options[@]}")
+    ;;
   embedded)
     out=results/sweeps/embedded
     base=$out/embedded_5000
@@ -56,7 +68,7 @@ case "$which" in
     run_options=(--batch 16 --iters 5000)
     base_options=(--batch 16 --iters 5000 --variants baseline,sep,gravity,all)
     ;;
-  *) echo "usage: $0 dexycb|embedded|dexycb64" >&2; exit 2 ;;
+  *) echo "usage: $0 dexycb|embedded|dexycb64|dexycb40000" >&2; exit 2 ;;
 esac
 
 mkdir -p "$out"
