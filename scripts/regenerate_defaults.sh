@@ -15,8 +15,8 @@
 #
 # The runs go to WORK_DIR first (whole, resumable: run the script again after an
 # interruption and finished runs are skipped, unfinished ones resumed), and only a finished
-# run replaces its results/ folder. On the 2-core AMD VM of sessions 6–10, at the
-# 20000-iteration default: about 35 + 8 + 40 + 15 minutes.
+# run replaces its results/ folder. On the 2-core AMD VM of sessions 6–11, at the
+# 40000-iteration default: about 57 + 8.5 + 50 + 15.5 minutes (session 11, partly shared).
 #
 # PIPELINE: a built binary to use instead of `cargo run --release` (copy one aside so that
 # a rebuild during the hours this takes does not change it halfway).
