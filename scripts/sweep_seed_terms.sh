@@ -53,7 +53,7 @@ case "$which" in
     ;;
   dexycb40000)
     # Against the committed default run itself (40000 iterations, seed 0, three protocols):
-    # the base is results/ycb_dexycb, never remade here.
+    # the base is results/ycb_dexycb, remade here (by its own command) only if it is missing.
     [ -d .cache/dexycb ] || pipeline fetch-ycb .cache/dexycb --dexycb
     base=results/ycb_dexycb
     out=results/sweeps/dexycb40000

@@ -43,7 +43,7 @@ use crate::object::{ObjectField, ObjectModel, SdfGrid};
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields, default)]
 pub struct OptimizeSettings {
-    /// Annealing iterations (default 40000; the schedule is stretched over them, see
+    /// Annealing iterations (default [`DEFAULT_ITERS`]; the schedule is stretched over them, see
     /// [`Schedule::over`]).
     pub iters: u32,
     /// Grasps per object (default 64).
@@ -61,9 +61,14 @@ pub struct OptimizeSettings {
     pub schedule: Schedule,
 }
 
+/// The default annealing length: the seed's cooling (written for 5000 iterations) spread
+/// eight times slower, which holds more grasps in simulation and keeps the contacts on the
+/// surface (README: Results). The CLI's `--iters` default is this constant too.
+pub const DEFAULT_ITERS: u32 = 40000;
+
 impl Default for OptimizeSettings {
     fn default() -> Self {
-        OptimizeSettings { iters: 40000, batch: 64, seed: 0, threads: 0, contact_redraw: ContactRedraw::default(), record_every: 50, schedule: Schedule::default() }
+        OptimizeSettings { iters: DEFAULT_ITERS, batch: 64, seed: 0, threads: 0, contact_redraw: ContactRedraw::default(), record_every: 50, schedule: Schedule::default() }
     }
 }
 
