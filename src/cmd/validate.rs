@@ -8,7 +8,8 @@
 //!   convex force-closure metric at the post-squeeze state;
 //! - `<object>/tests.csv` and `tests.csv` (all objects): one row per grasp × density × test;
 //! - `summary.csv`: success rate per object × density with failure-pattern counts and the
-//!   mean force-closure metric of the held and the failed grasps.
+//!   mean force-closure metric of the held and the failed grasps;
+//! - with `--motion`, `<object>/motion.csv`: the object's motion through every hold test.
 use std::path::{Path, PathBuf};
 use std::process::ExitCode;
 use std::time::Instant;
@@ -18,7 +19,7 @@ use dualgrasp::files::{csv_text, write_atomically};
 use dualgrasp::optimize::record::grasp_files;
 use dualgrasp::optimize::OptimizeResult;
 use dualgrasp::validate::{
-    tests_csv, validate_result, FailurePattern, ObjectValidation, Protocol, ValidationConfig,
+    motion_csv, tests_csv, validate_result, validate_result_recording, FailurePattern, MotionSample, ObjectValidation, Protocol, ValidationConfig,
     TESTS_CSV_HEADER,
 };
 
@@ -51,6 +52,11 @@ pub struct Args {
     /// --fail-fast`): the same successes; the per-test pass rates become lower bounds.
     #[arg(long)]
     pub fail_fast: bool,
+    /// Also write `<object>/motion.csv`: the object's displacement, rotation, speeds and
+    /// hand contacts every 10 steps of every hold test and at its end (what the pass
+    /// criteria see, over time; `scripts/hold_motion.py` reads it). Outcomes are the same.
+    #[arg(long)]
+    pub motion: bool,
     /// Output folder.
     #[arg(long, default_value = "runs/validate")]
     pub out: PathBuf,
@@ -77,9 +83,12 @@ pub fn run(args: Args) -> anyhow::Result<ExitCode> {
     let mut lines = Vec::new();
     for file in &files {
         match validate_file(file, &args, &config) {
-            Ok(v) => {
+            Ok((v, motion)) => {
                 let dir = args.out.join(&v.object);
                 std::fs::create_dir_all(&dir).with_context(|| format!("cannot create {}", dir.display()))?;
+                if args.motion {
+                    write_atomically(&dir.join("motion.csv"), motion_csv(&v.object, &motion).as_bytes())?;
+                }
                 write_atomically(&dir.join("validation.json"), serde_json::to_string_pretty(&v)?.as_bytes())?;
                 let csv = tests_csv(&v.object, &v.grasps, true);
                 write_atomically(&dir.join("tests.csv"), csv.as_bytes())?;
@@ -127,7 +136,7 @@ pub fn run(args: Args) -> anyhow::Result<ExitCode> {
     Ok(ExitCode::SUCCESS)
 }
 
-fn validate_file(file: &Path, args: &Args, config: &ValidationConfig) -> anyhow::Result<ObjectValidation> {
+fn validate_file(file: &Path, args: &Args, config: &ValidationConfig) -> anyhow::Result<(ObjectValidation, Vec<MotionSample>)> {
     let mut result = OptimizeResult::read(file)?;
     let (_, convex) = args.object.load_recorded(&result)?;
     if let Some(n) = args.limit {
@@ -136,7 +145,11 @@ fn validate_file(file: &Path, args: &Args, config: &ValidationConfig) -> anyhow:
     let bar = progress_bar(args.quiet, result.grasps.len() as u64, "validate {msg:20} [{bar:30}] {pos}/{len} grasps {elapsed_precise} ETA {eta}");
     bar.set_message(result.object.clone());
     let progress = |n: usize| bar.set_position(n as u64);
-    let v = validate_result(&result, &convex.pieces, &args.rho, config, args.threads, Some(&progress))?;
+    let v = if args.motion {
+        validate_result_recording(&result, &convex.pieces, &args.rho, config, args.threads, Some(&progress))?
+    } else {
+        (validate_result(&result, &convex.pieces, &args.rho, config, args.threads, Some(&progress))?, Vec::new())
+    };
     bar.finish_and_clear();
     Ok(v)
 }

@@ -2,7 +2,7 @@
 use rayon::prelude::*;
 
 use super::outcome::GraspOutcome;
-use super::sim::{GraspPoses, ValidateError, Validator};
+use super::sim::{GraspPoses, MotionSample, ValidateError, Validator};
 
 /// Called after each validated grasp with the number done so far.
 pub type BatchProgress<'a> = &'a (dyn Fn(usize) + Sync);
@@ -15,15 +15,36 @@ pub fn validate_batch(
     threads: usize,
     progress: Option<BatchProgress>,
 ) -> Result<Vec<GraspOutcome>, ValidateError> {
+    Ok(run_batch(validator, grasps, threads, progress, false)?.into_iter().map(|(o, _)| o).collect())
+}
+
+/// [`validate_batch`], also recording every hold test's object motion: per grasp, its
+/// outcome (the same as without recording) and its samples.
+pub fn validate_batch_recording(
+    validator: &Validator,
+    grasps: &[GraspPoses],
+    threads: usize,
+    progress: Option<BatchProgress>,
+) -> Result<Vec<(GraspOutcome, Vec<MotionSample>)>, ValidateError> {
+    run_batch(validator, grasps, threads, progress, true)
+}
+
+fn run_batch(
+    validator: &Validator,
+    grasps: &[GraspPoses],
+    threads: usize,
+    progress: Option<BatchProgress>,
+    record: bool,
+) -> Result<Vec<(GraspOutcome, Vec<MotionSample>)>, ValidateError> {
     let pool = rayon::ThreadPoolBuilder::new().num_threads(threads).build().expect("a thread pool");
     let done = std::sync::atomic::AtomicUsize::new(0);
     pool.install(|| {
         grasps
             .par_iter()
             .map_init(
-                || validator.workspace(),
+                || if record { validator.recording_workspace() } else { validator.workspace() },
                 |ws, g| {
-                    let r = validator.validate(g, ws);
+                    let r = validator.validate(g, ws).map(|o| (o, ws.take_motion()));
                     let n = done.fetch_add(1, std::sync::atomic::Ordering::Relaxed) + 1;
                     if let Some(p) = progress {
                         p(n);
@@ -45,16 +66,41 @@ pub fn validate_result(
     threads: usize,
     progress: Option<BatchProgress>,
 ) -> Result<super::ObjectValidation, ValidateError> {
+    Ok(validate_result_inner(result, pieces, densities, config, threads, progress, false)?.0)
+}
+
+/// [`validate_result`], also returning every hold test's object motion, in grasp order.
+pub fn validate_result_recording(
+    result: &crate::optimize::OptimizeResult,
+    pieces: &[crate::object::Mesh],
+    densities: &[f64],
+    config: &super::ValidationConfig,
+    threads: usize,
+    progress: Option<BatchProgress>,
+) -> Result<(super::ObjectValidation, Vec<MotionSample>), ValidateError> {
+    validate_result_inner(result, pieces, densities, config, threads, progress, true)
+}
+
+fn validate_result_inner(
+    result: &crate::optimize::OptimizeResult,
+    pieces: &[crate::object::Mesh],
+    densities: &[f64],
+    config: &super::ValidationConfig,
+    threads: usize,
+    progress: Option<BatchProgress>,
+    record: bool,
+) -> Result<(super::ObjectValidation, Vec<MotionSample>), ValidateError> {
     let t0 = std::time::Instant::now();
     let (sides, poses) = super::poses_from_records(&result.grasps)?;
     let validator = Validator::new(&result.object, pieces, &sides, densities, config)?;
-    let grasps = validate_batch(&validator, &poses, threads, progress)?;
-    Ok(super::ObjectValidation {
+    let (grasps, motion): (Vec<GraspOutcome>, Vec<Vec<MotionSample>>) = run_batch(&validator, &poses, threads, progress, record)?.into_iter().unzip();
+    let validation = super::ObjectValidation {
         object: result.object.clone(),
         densities: validator.densities(),
         masses: validator.masses(),
         tests: validator.tests().iter().map(|t| t.name.to_string()).collect(),
         grasps,
         seconds: t0.elapsed().as_secs_f64(),
-    })
+    };
+    Ok((validation, motion.concat()))
 }

@@ -312,6 +312,30 @@ pub fn tests_csv(object: &str, outcomes: &[GraspOutcome], with_header: bool) -> 
     crate::files::csv_text(records)
 }
 
+/// Header of [`motion_csv`].
+pub const MOTION_CSV_HEADER: &str = "object,grasp,density,test,seconds,displacement_m,rotation_deg,speed_m_s,angular_speed_deg_s,contacts";
+
+/// One row per motion sample (`pipeline validate --motion`): the object's displacement,
+/// rotation, speeds and hand contacts every 10 steps of every hold test and at its end.
+pub fn motion_csv(object: &str, samples: &[super::MotionSample]) -> String {
+    let mut records: Vec<Vec<String>> = vec![MOTION_CSV_HEADER.split(',').map(String::from).collect()];
+    for m in samples {
+        records.push(vec![
+            object.to_string(),
+            m.grasp.to_string(),
+            m.density.to_string(),
+            m.test.to_string(),
+            format!("{:.3}", m.seconds),
+            format!("{:.6}", m.displacement),
+            format!("{:.3}", m.rotation_deg),
+            format!("{:.6}", m.speed),
+            format!("{:.3}", m.angular_speed_deg),
+            m.contacts.to_string(),
+        ]);
+    }
+    crate::files::csv_text(records)
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;

@@ -99,6 +99,28 @@ pub struct Workspace<'v> {
     data: Vec<MjData<&'v MjModel>>,
     saved: Vec<f64>,
     fc: FcScratch,
+    /// The hold tests' object motion of the last grasp, when recording
+    /// ([`Validator::recording_workspace`]).
+    motion: Option<Vec<MotionSample>>,
+}
+
+/// The object's motion at one moment of a hold test (recorded every [`CHECK_EVERY`] steps
+/// and at the end, by `pipeline validate --motion`): what the pass criteria see, over time.
+#[derive(Debug, Clone, PartialEq)]
+pub struct MotionSample {
+    pub grasp: usize,
+    pub density: f64,
+    pub test: &'static str,
+    /// Time into the hold, s.
+    pub seconds: f64,
+    /// Displacement (m) and rotation (degrees) from the planned pose.
+    pub displacement: f64,
+    pub rotation_deg: f64,
+    /// Speed (m/s) and angular speed (degrees/s), from the free joint's `qvel`.
+    pub speed: f64,
+    pub angular_speed_deg: f64,
+    /// Hand–object contacts.
+    pub contacts: usize,
 }
 
 /// The force-closure metric's buffers, reused across grasps, and its time spent.
@@ -143,6 +165,11 @@ impl Workspace<'_> {
     /// never part of an outcome.
     pub fn convex_fc_timing(&self) -> (usize, f64) {
         (self.fc.solves, self.fc.seconds)
+    }
+
+    /// The motion recorded for the last grasp validated, taken (empty unless recording).
+    pub fn take_motion(&mut self) -> Vec<MotionSample> {
+        self.motion.as_mut().map(std::mem::take).unwrap_or_default()
     }
 }
 
@@ -264,13 +291,23 @@ impl Validator {
     /// Simulation state for one worker.
     pub fn workspace(&self) -> Workspace<'_> {
         let state_size = self.models[0].model.state_size(STATE);
-        Workspace { data: self.models.iter().map(|m| MjData::new(&m.model)).collect(), saved: vec![0.0; state_size], fc: FcScratch::default() }
+        Workspace { data: self.models.iter().map(|m| MjData::new(&m.model)).collect(), saved: vec![0.0; state_size], fc: FcScratch::default(), motion: None }
+    }
+
+    /// A workspace that also records every hold test's object motion (see
+    /// [`MotionSample`]; [`Workspace::take_motion`] after each grasp). Outcomes are the
+    /// same: recording only reads the state.
+    pub fn recording_workspace(&self) -> Workspace<'_> {
+        Workspace { motion: Some(Vec::new()), ..self.workspace() }
     }
 
     /// Validates one grasp at every density. Never panics on bad physics: a divergence is a
     /// failure with a reason.
     pub fn validate(&self, grasp: &GraspPoses, ws: &mut Workspace) -> Result<GraspOutcome, ValidateError> {
         self.check_grasp(grasp)?;
+        if let Some(m) = ws.motion.as_mut() {
+            m.clear();
+        }
         let joints: Vec<[f64; NUM_JOINTS]> = grasp.hands.iter().map(|h| h.joints).collect();
         let penetration = self.penetration(grasp, &joints, &mut ws.data[0]);
         let gate = self.gate(&penetration);
@@ -291,7 +328,7 @@ impl Validator {
                     convex_fc: self.config.convex_fc.enabled.then(|| ConvexFcOutcome::missing(FcMissing::Gated)),
                 }
             } else {
-                self.simulate(grasp, &joints, &squeeze, dm, &penetration, &mut ws.data[k], &mut ws.saved, &mut ws.fc)
+                self.simulate(grasp, &joints, &squeeze, dm, &penetration, &mut ws.data[k], &mut ws.saved, &mut ws.fc, ws.motion.as_mut())
             };
             densities.push(outcome);
         }
@@ -624,6 +661,7 @@ impl Validator {
         data: &mut MjData<&MjModel>,
         saved: &mut [f64],
         fc: &mut FcScratch,
+        mut motion: Option<&mut Vec<MotionSample>>,
     ) -> DensityOutcome {
         let cfg = &self.config;
         let mut out = DensityOutcome {
@@ -673,8 +711,13 @@ impl Validator {
                     result.seconds = i as f64 * dt;
                     break;
                 }
+                if let Some(m) = motion.as_deref_mut() {
+                    if i % CHECK_EVERY == 0 || i == hold_steps {
+                        m.push(self.motion_sample(grasp.index, dm.density, test.name, i as f64 * dt, data));
+                    }
+                }
                 // Checked every 10 steps: the object moves at most a few mm in between.
-                if i % 10 == 0 && i < hold_steps && self.object_motion(data).0 > lost {
+                if i % CHECK_EVERY == 0 && i < hold_steps && self.object_motion(data).0 > lost {
                     result.stopped_early = true;
                     result.seconds = i as f64 * dt;
                     break;
@@ -838,6 +881,22 @@ impl Validator {
         (disp, (2.0 * w.acos()).to_degrees())
     }
 
+    fn motion_sample(&self, grasp: usize, density: f64, test: &'static str, seconds: f64, data: &MjData<&MjModel>) -> MotionSample {
+        let (displacement, rotation_deg) = self.object_motion(data);
+        let v = &data.qvel()[self.object_dof..self.object_dof + 6];
+        MotionSample {
+            grasp,
+            density,
+            test,
+            seconds,
+            displacement,
+            rotation_deg,
+            speed: Vector3::new(v[0], v[1], v[2]).norm(),
+            angular_speed_deg: Vector3::new(v[3], v[4], v[5]).norm().to_degrees(),
+            contacts: self.hand_object_contacts(data),
+        }
+    }
+
     fn hand_object_contacts(&self, data: &MjData<&MjModel>) -> usize {
         data.contact()
             .iter()
@@ -866,6 +925,9 @@ impl Validator {
         None
     }
 }
+
+/// Steps between the hold tests' checks of the object (and motion samples).
+const CHECK_EVERY: usize = 10;
 
 fn body_id(model: &MjModel, name: &str) -> Result<usize, ValidateError> {
     model.name_to_id(MjtObjBase::mjOBJ_BODY, name).ok_or_else(|| missing("body", name))

@@ -233,6 +233,7 @@ fn optimize_and_validate_csv_files_survive_commas_and_quotes_in_object_names() {
     let val = dir.join("val");
     let o = pipeline(&["validate", "--grasps", opt.to_str().unwrap(), "--rho", "500", "--out", val.to_str().unwrap()]);
     assert!(o.status.code() == Some(0), "{}", text(&o));
+    assert!(!val.join("a,b").join("motion.csv").exists(), "motion.csv only with --motion");
     let read = |p: std::path::PathBuf| -> Vec<csv::StringRecord> {
         let mut r = csv::ReaderBuilder::new().has_headers(false).from_path(&p).unwrap_or_else(|e| panic!("{}: {e}", p.display()));
         r.records().map(|x| x.unwrap()).collect()
@@ -276,7 +277,7 @@ fn validate_and_replay_work_on_optimiser_output() {
     let o = pipeline(&["optimize", "--objects", "ball", "--batch", "3", "--iters", "300", "--out", opt.to_str().unwrap()]);
     assert!(o.status.success(), "{}", text(&o));
     let val = dir.join("val");
-    let o = pipeline(&["validate", "--grasps", opt.to_str().unwrap(), "--rho", "5000,500", "--out", val.to_str().unwrap()]);
+    let o = pipeline(&["validate", "--grasps", opt.to_str().unwrap(), "--rho", "5000,500", "--motion", "--out", val.to_str().unwrap()]);
     assert!(o.status.success(), "{}", text(&o));
     assert!(text(&o).contains("ρ=5000") && text(&o).contains("ball"), "{}", text(&o));
     let summary = std::fs::read_to_string(val.join("summary.csv")).unwrap();
@@ -287,6 +288,14 @@ fn validate_and_replay_work_on_optimiser_output() {
     assert!(summary.lines().all(|l| l.split(',').count() == header.split(',').count()), "{summary}");
     let tests = std::fs::read_to_string(val.join("ball/tests.csv")).unwrap();
     assert!(tests.starts_with(dualgrasp::validate::TESTS_CSV_HEADER));
+    // --motion: every simulated test has its samples, the last one at the test's end.
+    let motion = std::fs::read_to_string(val.join("ball/motion.csv")).unwrap();
+    assert!(motion.starts_with(dualgrasp::validate::MOTION_CSV_HEADER), "{}", &motion[..200.min(motion.len())]);
+    let mut tests_csv = csv::Reader::from_reader(tests.as_bytes());
+    for t in tests_csv.records().map(Result::unwrap).filter(|t| &t[3] != "-") {
+        let prefix = format!("ball,{},{},{},{},", &t[1], &t[2], &t[3], &t[8]);
+        assert!(motion.lines().any(|l| l.starts_with(&prefix)), "no sample {prefix}");
+    }
     let v: serde_json::Value = serde_json::from_str(&std::fs::read_to_string(val.join("ball/validation.json")).unwrap()).unwrap();
     assert_eq!(v["grasps"].as_array().unwrap().len(), 3);
     for g in v["grasps"].as_array().unwrap() {

@@ -5,7 +5,7 @@ use dualgrasp::object::{decompose, Mesh, ObjectInput, PreparedMesh, Scaling, Uni
 use dualgrasp::optimize::{optimize_variant, OptimizeSettings};
 use dualgrasp::validate::{
     ClosureMu,
-    poses_from_records, tests_csv, validate_batch, FailurePattern, FcMissing, GraspPoses, ObjectValidation, Protocol, ValidationConfig,
+    poses_from_records, tests_csv, validate_batch, validate_batch_recording, FailurePattern, MotionSample, FcMissing, GraspPoses, ObjectValidation, Protocol, ValidationConfig,
     Validator,
 };
 use nalgebra::Vector3;
@@ -577,4 +577,33 @@ fn fail_fast_keeps_every_success_and_runs_a_prefix_of_the_tests() {
     assert!(!written.contains("stop_at_first_failure"));
     let back: ValidationConfig = serde_json::from_str(&serde_json::to_string(&fast_config).unwrap()).unwrap();
     assert!(back.criteria.stop_at_first_failure);
+}
+
+/// Recording the object's motion (`pipeline validate --motion`) changes no outcome, and
+/// every hold's last sample is its outcome's end: the same time, displacement, rotation and
+/// contacts; samples come every 10 steps, in time order, for every test run.
+#[test]
+fn recording_the_motion_changes_no_outcome_and_ends_where_each_test_did() {
+    let v = validator(&[100.0, 2000.0], Protocol::Gravity6);
+    let grasps = [clamp(0.002, 0.0), clamp(0.002, 0.03)];
+    let plain = validate_batch(&v, &grasps, 2, None).unwrap();
+    let recorded = validate_batch_recording(&v, &grasps, 2, None).unwrap();
+    let dt = v.config().physics.timestep;
+    let mut early = 0;
+    for (a, (b, samples)) in plain.iter().zip(&recorded) {
+        assert_eq!(a, b, "recording changed an outcome");
+        for d in &b.densities {
+            for t in &d.tests {
+                let own: Vec<&MotionSample> = samples.iter().filter(|s| s.density == d.density && s.test == t.test).collect();
+                assert!(own.iter().all(|s| s.grasp == b.index));
+                assert!(own.windows(2).all(|w| ((w[1].seconds - w[0].seconds) / dt - 10.0).abs() < 1e-6), "every 10 steps");
+                let last = own.last().expect("a sample per test");
+                assert!((last.seconds - t.seconds).abs() < 1e-9, "{} s against {} s", last.seconds, t.seconds);
+                assert_eq!((last.displacement, last.rotation_deg, last.contacts), (t.displacement, t.rotation_deg, t.contacts));
+                early += t.stopped_early as usize;
+            }
+        }
+    }
+    assert!(early > 0, "a test that stopped early is among them");
+    assert!(validate_batch(&v, &grasps, 1, None).unwrap() == plain);
 }
