@@ -7,9 +7,9 @@
 //!   contacts, every energy term, initial energy, acceptance) and settings, written by
 //!   `OptimizeResult::write` (no timings: they go to the terminal);
 //! - `<object>/history.csv`: the batch-mean energy per term over iterations;
-//! - `summary.csv`: one row per object: status, the energy gate's pass count (`est_success`:
+//! - `summary.csv`: one row per object: status, the energy gate's pass count (`gate_pass`:
 //!   grasps whose terms are all below [`EstimateThresholds`]; not a prediction, see
-//!   `pipeline report`), grasps/s.
+//!   `pipeline report`; `est_success` before session 12), grasps/s.
 //!
 //! Every file is written atomically; an object that cannot be loaded is reported in
 //! `summary.csv` and on the terminal, and the run goes on (exit code 1 at the end).
@@ -180,7 +180,7 @@ fn mean(result: &OptimizeResult, f: impl Fn(&dualgrasp::optimize::GraspRecord) -
 
 fn summary_csv(rows: &[ObjectRow]) -> String {
     const HEADER: [&str; 12] =
-        ["object", "status", "grasps", "est_success", "est_success_pct", "dis_ok", "pen_ok", "fc_ok", "mean_dis", "mean_pen", "mean_total", "grasps_per_second"];
+        ["object", "status", "grasps", "gate_pass", "gate_pass_pct", "dis_ok", "pen_ok", "fc_ok", "mean_dis", "mean_pen", "mean_total", "grasps_per_second"];
     let records = rows.iter().map(|r| {
         let e = &r.estimate;
         vec![
@@ -206,7 +206,7 @@ fn print_summary(args: &Args, rows: &[ObjectRow], seconds: f64) {
         "optimize: variant {}, {} grasps × {} iterations per object, seed {}, {:.1} s",
         args.variant, args.optimizer.batch, args.optimizer.iters, args.optimizer.seed, seconds
     );
-    println!("{:<24} {:>8} {:>12} {:>10} {:>10} {:>9}", "object", "grasps", "est. success", "mean E_dis", "mean E_pen", "grasps/s");
+    println!("{:<24} {:>8} {:>12} {:>10} {:>10} {:>9}", "object", "grasps", "energy gate", "mean E_dis", "mean E_pen", "grasps/s");
     for r in rows {
         if r.status == "ok" {
             println!(
@@ -224,7 +224,7 @@ fn print_summary(args: &Args, rows: &[ObjectRow], seconds: f64) {
     }
     let t = EstimateThresholds::default();
     println!(
-        "est. success: E_dis < {} m, E_pen < {} m, E_fc < {} (energy only; simulation decides). Results in {}",
+        "energy gate: E_dis < {} m, E_pen < {} m, E_fc < {} (energy only, not a prediction: `pipeline validate` decides). Results in {}",
         t.dis,
         t.pen,
         t.fc,
