@@ -43,8 +43,12 @@ impl RunConfig {
     pub fn is_run_config(path: &Path) -> anyhow::Result<bool> {
         let text = std::fs::read_to_string(path).with_context(|| format!("cannot read {}", path.display()))?;
         let value: serde_json::Value = serde_json::from_str(&text).with_context(|| format!("{} is not JSON", path.display()))?;
-        Ok(value.as_object().is_some_and(|o| ["energy", "validation", "partial", "schedule"].iter().any(|k| o.contains_key(*k))))
+        Ok(value.as_object().is_some_and(|o| Self::KEYS.iter().any(|k| o.contains_key(*k))))
     }
+
+    /// The top-level keys of the format, the fields of [`RunConfig`] (a test checks the two
+    /// agree).
+    pub const KEYS: [&'static str; 4] = ["energy", "validation", "partial", "schedule"];
 
     /// The energy config of each of `variants`, in order: the file's, else the variant's
     /// own; each checked. Refuses a key that names none of `variants`, and a bad value,
@@ -89,5 +93,19 @@ impl RunConfig {
             }
         }
         Ok(())
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::RunConfig;
+
+    /// `KEYS` (what `is_run_config` looks for) names exactly the struct's fields: serde's
+    /// refusal of an unknown key lists the fields it expected.
+    #[test]
+    fn the_listed_keys_are_the_fields() {
+        let err = serde_json::from_str::<RunConfig>(r#"{"no_such_key": 1}"#).unwrap_err().to_string();
+        let listed: Vec<&str> = err.split('`').skip(3).step_by(2).collect();
+        assert_eq!(listed, RunConfig::KEYS, "{err}");
     }
 }
