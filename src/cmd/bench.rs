@@ -569,6 +569,21 @@ fn bench_validate(args: &Args) -> anyhow::Result<()> {
             bare * 1e6,
             if same { "where the validator did" } else { "ELSEWHERE: report this" }
         );
+        // The ceiling at MuJoCo's own cost: the protocol's steps a grasp, each at a bare
+        // mj_step's time, on every thread (an upper bound: two threads on a shared machine
+        // step slower than one alone).
+        let simulated = outcomes.iter().filter(|g| !g.gated).count().max(1) as f64;
+        let hold_steps = (config.stages.hold_seconds / dt).round();
+        let full = densities.len() as f64 * (stage_steps + validator.tests().len() as f64 * hold_steps);
+        let threads = args.threads.max(1) as f64;
+        println!(
+            "validate: {:.0} steps a simulated grasp here ({:.0} when every test holds to its end); at a bare mj_step's cost {} threads could validate at most {:.2} grasps/s here ({:.2} with every hold full)",
+            steps / simulated,
+            full,
+            args.threads.max(1),
+            threads / (steps / simulated * bare),
+            threads / (full * bare)
+        );
         // Where MuJoCo's step goes, from its own timers (installed for this replay only).
         unsafe extern "C" fn now_ms() -> f64 {
             static START: std::sync::OnceLock<Instant> = std::sync::OnceLock::new();
