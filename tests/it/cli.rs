@@ -331,3 +331,46 @@ fn validate_names_a_missing_grasps_path_and_the_way_out() {
     assert_eq!(o.status.code(), Some(2), "{}", text(&o));
     assert!(text(&o).contains("gravity6"), "{}", text(&o));
 }
+
+/// `scripts/hold_motion.py` reads a `validate --motion` folder: judged at the full hold it
+/// counts the validator's own successes, and it refuses a `--fail-fast` folder (whose
+/// tests stop early). Skipped, saying so, without python3.
+#[test]
+fn hold_motion_script_reads_the_motion_and_counts_the_validators_successes() {
+    if std::process::Command::new("python3").arg("--version").output().is_err() {
+        eprintln!("SKIPPED: no python3 on this machine");
+        return;
+    }
+    let dir = crate::common::temp_dir("cli_hold_motion");
+    let opt = dir.join("opt");
+    let o = pipeline(&["optimize", "--objects", "can", "--batch", "4", "--iters", "2000", "--out", opt.to_str().unwrap()]);
+    assert!(o.status.success(), "{}", text(&o));
+    let script = crate::common::repo_root().join("scripts/hold_motion.py");
+    let run = |out: &std::path::Path, extra: &[&str]| {
+        let mut args = vec!["validate", "--grasps", opt.to_str().unwrap(), "--rho", "5000,500", "--motion", "--out", out.to_str().unwrap()];
+        args.extend_from_slice(extra);
+        let o = pipeline(&args);
+        assert!(o.status.success(), "{}", text(&o));
+        std::process::Command::new("python3").arg(&script).arg(out).output().unwrap()
+    };
+    let full = dir.join("full");
+    let o = run(&full, &[]);
+    let printed = text(&o);
+    assert!(o.status.success(), "{printed}");
+    let tests = std::fs::read_to_string(full.join("can/tests.csv")).unwrap();
+    let mut reader = csv::Reader::from_reader(tests.as_bytes());
+    let mut held = std::collections::BTreeSet::new();
+    for r in reader.records().map(Result::unwrap) {
+        if &r[3] != "-" && &r[11] == "true" {
+            held.insert((r[1].to_string(), r[2].to_string()));
+        }
+    }
+    assert!(!held.is_empty(), "a grasp held, so the count means something: {printed}");
+    for t in ["0.5", "1.0", "1.5"] {
+        let line = printed.lines().find(|l| l.starts_with(&format!("hold judged at {t} s"))).unwrap_or_else(|| panic!("{printed}"));
+        assert!(line.contains(&format!("held {} -> ", held.len())), "{line}: the validator held {}", held.len());
+    }
+    assert!(printed.contains("creep at 1 s") && printed.contains("early pass by extrapolated creep, k = 5"), "{printed}");
+    let o = run(&dir.join("fast"), &["--fail-fast"]);
+    assert!(!o.status.success() && text(&o).contains("--fail-fast"), "{}", text(&o));
+}
