@@ -413,7 +413,7 @@ fn run_cell(dir: &RunDir, spec: &RunSpec, job: &CellJob, hands: &(HandModel, Han
             }
             bars.stage(&format!("validate {} / {key} / {}", object.name, config.protocol), result.grasps.len() as u64);
             let progress = |n: usize| bars.step.set_position(n as u64);
-            let mut v = validate_result(&result, &convex.pieces, &spec.densities, config, args.optimizer.threads, Some(&progress))?;
+            let (mut v, _) = validate_result(&result, &convex.pieces, &spec.densities, config, args.optimizer.threads, Some(&progress), false)?;
             v.seconds = 0.0;
             write_atomically(&dir.tests_path_of(key, &object.name, k, config), tests_csv(&object.name, &v.grasps, true).as_bytes())?;
             write_atomically(&dir.validation_path_of(key, &object.name, k, config), serde_json::to_string(&v)?.as_bytes())?;

@@ -19,7 +19,7 @@ use dualgrasp::files::{csv_text, write_atomically};
 use dualgrasp::optimize::record::grasp_files;
 use dualgrasp::optimize::OptimizeResult;
 use dualgrasp::validate::{
-    motion_csv, tests_csv, validate_result, validate_result_recording, FailurePattern, MotionSample, ObjectValidation, Protocol, ValidationConfig,
+    motion_csv, tests_csv, validate_result, FailurePattern, MotionSample, ObjectValidation, Protocol, ValidationConfig,
     TESTS_CSV_HEADER,
 };
 
@@ -145,11 +145,7 @@ fn validate_file(file: &Path, args: &Args, config: &ValidationConfig) -> anyhow:
     let bar = progress_bar(args.quiet, result.grasps.len() as u64, "validate {msg:20} [{bar:30}] {pos}/{len} grasps {elapsed_precise} ETA {eta}");
     bar.set_message(result.object.clone());
     let progress = |n: usize| bar.set_position(n as u64);
-    let v = if args.motion {
-        validate_result_recording(&result, &convex.pieces, &args.rho, config, args.threads, Some(&progress))?
-    } else {
-        (validate_result(&result, &convex.pieces, &args.rho, config, args.threads, Some(&progress))?, Vec::new())
-    };
+    let v = validate_result(&result, &convex.pieces, &args.rho, config, args.threads, Some(&progress), args.motion)?;
     bar.finish_and_clear();
     Ok(v)
 }

@@ -57,7 +57,8 @@ fn run_batch(
 }
 
 /// Validates every grasp of one optimiser result on the object's convex `pieces`: the
-/// hands are those of the records (one for single-hand variants).
+/// hands are those of the records (one for single-hand variants). With `record_motion`,
+/// also every hold test's object motion, in grasp order (else none).
 pub fn validate_result(
     result: &crate::optimize::OptimizeResult,
     pieces: &[crate::object::Mesh],
@@ -65,35 +66,13 @@ pub fn validate_result(
     config: &super::ValidationConfig,
     threads: usize,
     progress: Option<BatchProgress>,
-) -> Result<super::ObjectValidation, ValidateError> {
-    Ok(validate_result_inner(result, pieces, densities, config, threads, progress, false)?.0)
-}
-
-/// [`validate_result`], also returning every hold test's object motion, in grasp order.
-pub fn validate_result_recording(
-    result: &crate::optimize::OptimizeResult,
-    pieces: &[crate::object::Mesh],
-    densities: &[f64],
-    config: &super::ValidationConfig,
-    threads: usize,
-    progress: Option<BatchProgress>,
-) -> Result<(super::ObjectValidation, Vec<MotionSample>), ValidateError> {
-    validate_result_inner(result, pieces, densities, config, threads, progress, true)
-}
-
-fn validate_result_inner(
-    result: &crate::optimize::OptimizeResult,
-    pieces: &[crate::object::Mesh],
-    densities: &[f64],
-    config: &super::ValidationConfig,
-    threads: usize,
-    progress: Option<BatchProgress>,
-    record: bool,
+    record_motion: bool,
 ) -> Result<(super::ObjectValidation, Vec<MotionSample>), ValidateError> {
     let t0 = std::time::Instant::now();
     let (sides, poses) = super::poses_from_records(&result.grasps)?;
     let validator = Validator::new(&result.object, pieces, &sides, densities, config)?;
-    let (grasps, motion): (Vec<GraspOutcome>, Vec<Vec<MotionSample>>) = run_batch(&validator, &poses, threads, progress, record)?.into_iter().unzip();
+    let (grasps, motion): (Vec<GraspOutcome>, Vec<Vec<MotionSample>>) =
+        run_batch(&validator, &poses, threads, progress, record_motion)?.into_iter().unzip();
     let validation = super::ObjectValidation {
         object: result.object.clone(),
         densities: validator.densities(),
