@@ -106,6 +106,7 @@ pub struct Workspace<'v> {
 
 /// The object's motion at one moment of a hold test (recorded every [`CHECK_EVERY`] steps
 /// and at the end, by `pipeline validate --motion`): what the pass criteria see, over time.
+/// A test that diverged has no sample at its end (its state is not finite there).
 #[derive(Debug, Clone, PartialEq)]
 pub struct MotionSample {
     pub grasp: usize,
