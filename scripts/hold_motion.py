@@ -18,6 +18,13 @@ OUT/<object>/motion.csv (the object every 10 steps of every hold), and prints:
    and 5, the holds it would pass that fail at the end, and the hold time it would save.
    Protocols without pose limits (bimangrasp) are tried with the 5 cm / 15 degree limits.
 
+    scripts/hold_motion.py OUT... --svg FILE
+
+also draws, per folder, the object's displacement through the holds: the 10th, 50th and
+90th percentile over the holds that pass, and every hold that is still within the limits
+at 1 s but fails by the end (at most 60 of them, the first in file order), against the
+displacement limit.
+
 Only the standard library; the validation must be run without --fail-fast (every test to
 its end), else the comparison would be biased, and the script refuses.
 """
@@ -63,14 +70,91 @@ def quantiles(values, ps=(0.1, 0.5, 0.9)):
 
 
 def main():
-    if len(sys.argv) != 2:
+    args = sys.argv[1:]
+    svg = None
+    if "--svg" in args:
+        i = args.index("--svg")
+        if i + 1 >= len(args):
+            sys.exit("--svg needs a file name")
+        svg = args[i + 1]
+        del args[i : i + 2]
+    if not args:
         sys.exit(__doc__)
-    config, holds = load(sys.argv[1])
+    panels = []
+    for out in args:
+        config, holds = load(out)
+        report(out, config, holds)
+        panels.append((out, config, holds))
+    if svg:
+        with open(svg, "w") as f:
+            f.write(draw(panels))
+        print(f"wrote {svg}")
+
+
+def passes_at(config, sample):
+    """Whether the pass criteria hold at this sample (as at the end of a hold)."""
+    crit = config["criteria"]
+    _, d, r, _, _, c = sample
+    within = (d < crit["max_displacement"] and r < crit["max_rotation_deg"]) if crit["pose_limits"] else d < LOST_WITHOUT_LIMITS
+    return within and (c > 0 or not crit["require_contact"])
+
+
+def draw(panels):
+    """An SVG with one panel per folder: displacement (mm) against time in the hold (s)."""
+    w, h, left, top, bottom = 500, 300, 56, 34, 44
+    plot_w, plot_h = w - left - 16, h - top - bottom
+    parts = [f'<svg xmlns="http://www.w3.org/2000/svg" width="{w * len(panels)}" height="{h}" font-family="sans-serif" font-size="11">',
+             f'<rect width="{w * len(panels)}" height="{h}" fill="white"/>']
+    for k, (out, config, holds) in enumerate(panels):
+        x0 = k * w + left
+        hold = config["stages"]["hold_seconds"]
+        limit_mm = config["criteria"]["max_displacement"] * 1e3
+        y_max = 1.2 * limit_mm
+        X = lambda t: x0 + plot_w * t / hold
+        Y = lambda mm: top + plot_h * (1 - min(mm, y_max) / y_max)
+        passing = [hd for hd in holds if hd[4] and hd[6]]
+        late = [hd for hd in holds if not hd[4] and hd[5] > 1.0 and any(abs(s[0] - 1.0) < 1e-6 and passes_at(config, s) for s in hd[6])]
+        # Percentile curves over the passing holds, at each sample time they share.
+        times = sorted({s[0] for hd in passing for s in hd[6]})
+        by_time = defaultdict(list)
+        for hd in passing:
+            for s in hd[6]:
+                by_time[s[0]].append(s[1] * 1e3)
+        curves = {p: [(t, quantiles(by_time[t], (p,))[0]) for t in times] for p in (0.1, 0.5, 0.9)}
+        line = lambda pts: " ".join(f"{X(t):.1f},{Y(v):.1f}" for t, v in pts)
+        parts.append(f'<text x="{x0}" y="16" font-size="12" font-weight="bold">{config["protocol"]}: {len(passing)} holds pass; {len(late)} that met the criteria at 1 s fail by {hold:g} s</text>')
+        # Axes, grid and the limit.
+        for mm in range(0, int(y_max) + 1, 10):
+            parts.append(f'<line x1="{x0}" y1="{Y(mm):.1f}" x2="{x0 + plot_w}" y2="{Y(mm):.1f}" stroke="#eee"/>')
+            parts.append(f'<text x="{x0 - 6}" y="{Y(mm) + 4:.1f}" text-anchor="end">{mm}</text>')
+        for i in range(0, int(hold / 0.5) + 1):
+            t = 0.5 * i
+            parts.append(f'<text x="{X(t):.1f}" y="{top + plot_h + 16}" text-anchor="middle">{t:g}</text>')
+        parts.append(f'<rect x="{x0}" y="{top}" width="{plot_w}" height="{plot_h}" fill="none" stroke="#888"/>')
+        parts.append(f'<text x="{x0 + plot_w / 2}" y="{h - 8}" text-anchor="middle">time into the hold (s)</text>')
+        parts.append(f'<text transform="translate({x0 - 40},{top + plot_h / 2}) rotate(-90)" text-anchor="middle">object displacement (mm)</text>')
+        if config["criteria"]["pose_limits"]:
+            parts.append(f'<line x1="{x0}" y1="{Y(limit_mm):.1f}" x2="{x0 + plot_w}" y2="{Y(limit_mm):.1f}" stroke="#444" stroke-dasharray="5,3"/>')
+            parts.append(f'<text x="{x0 + plot_w - 4}" y="{Y(limit_mm) - 4:.1f}" text-anchor="end">limit {limit_mm:g} mm</text>')
+        for hd in late[:60]:
+            parts.append(f'<polyline points="{line([(s[0], s[1] * 1e3) for s in hd[6]])}" fill="none" stroke="#d62728" stroke-opacity="0.45" stroke-width="1"/>')
+        band = curves[0.1] + list(reversed(curves[0.9]))
+        if band:
+            parts.append(f'<polygon points="{line(band)}" fill="#2ca02c" fill-opacity="0.25" stroke="none"/>')
+            parts.append(f'<polyline points="{line(curves[0.5])}" fill="none" stroke="#1a7f1a" stroke-width="2"/>')
+        legend_y = top + 14
+        parts.append(f'<rect x="{x0 + 4}" y="{legend_y - 12}" width="250" height="32" fill="white" fill-opacity="0.85" stroke="#ccc"/>')
+        parts.append(f'<rect x="{x0 + 8}" y="{legend_y - 9}" width="14" height="9" fill="#2ca02c" fill-opacity="0.25"/><text x="{x0 + 26}" y="{legend_y}">holds that pass: 10th-90th percentile, median</text>')
+        parts.append(f'<line x1="{x0 + 8}" y1="{legend_y + 11}" x2="{x0 + 22}" y2="{legend_y + 11}" stroke="#d62728"/><text x="{x0 + 26}" y="{legend_y + 15}">met the criteria at 1 s, failed by the end ({min(len(late), 60)} drawn)</text>')
+    parts.append("</svg>")
+    return "\n".join(parts) + "\n"
+
+
+def report(out, config, holds):
     crit, hold = config["criteria"], config["stages"]["hold_seconds"]
-    limits = crit["pose_limits"]
     max_d, max_r = crit["max_displacement"], crit["max_rotation_deg"]
     need_contact = crit["require_contact"]
-    print(f"{sys.argv[1]}: protocol {config['protocol']}, {len(holds)} simulated holds of {hold} s, {sum(h[4] for h in holds)} passed")
+    print(f"{out}: protocol {config['protocol']}, {len(holds)} simulated holds of {hold} s, {sum(h[4] for h in holds)} passed")
 
     at_one = [s for h in holds if h[4] for s in h[6] if abs(s[0] - 1.0) < 1e-6]
     v = quantiles([s[3] * 1e3 for s in at_one])
@@ -79,9 +163,7 @@ def main():
           f"angular {w[0]:.2f} / {w[1]:.2f} / {w[2]:.2f} deg/s (10th / 50th / 90th percentile)")
 
     def passes(s):
-        _, d, r, _, _, c = s
-        within = (d < max_d and r < max_r) if limits else d < LOST_WITHOUT_LIMITS
-        return within and (c > 0 or not need_contact)
+        return passes_at(config, s)
 
     total = sum(h[5] for h in holds)
     full = defaultdict(lambda: True)

@@ -359,11 +359,12 @@ fn hold_motion_script_reads_the_motion_and_counts_the_validators_successes() {
     assert!(o.status.success(), "{printed}");
     let tests = std::fs::read_to_string(full.join("can/tests.csv")).unwrap();
     let mut reader = csv::Reader::from_reader(tests.as_bytes());
-    let mut held = std::collections::BTreeSet::new();
+    let (mut held, mut passed) = (std::collections::BTreeSet::new(), 0);
     for r in reader.records().map(Result::unwrap) {
         if &r[3] != "-" && &r[11] == "true" {
             held.insert((r[1].to_string(), r[2].to_string()));
         }
+        passed += (&r[4] == "true") as usize;
     }
     assert!(!held.is_empty(), "a grasp held, so the count means something: {printed}");
     for t in ["0.5", "1.0", "1.5"] {
@@ -371,6 +372,11 @@ fn hold_motion_script_reads_the_motion_and_counts_the_validators_successes() {
         assert!(line.contains(&format!("held {} -> ", held.len())), "{line}: the validator held {}", held.len());
     }
     assert!(printed.contains("creep at 1 s") && printed.contains("early pass by extrapolated creep, k = 5"), "{printed}");
+    let svg = dir.join("motion.svg");
+    let o = std::process::Command::new("python3").arg(&script).arg(&full).arg("--svg").arg(&svg).output().unwrap();
+    assert!(o.status.success(), "{}", text(&o));
+    let drawn = std::fs::read_to_string(&svg).unwrap();
+    assert!(drawn.starts_with("<svg") && drawn.trim_end().ends_with("</svg>") && drawn.contains(&format!("gravity6: {passed} holds pass")), "{}", &drawn[..300.min(drawn.len())]);
     let o = run(&dir.join("fast"), &["--fail-fast"]);
     assert!(!o.status.success() && text(&o).contains("--fail-fast"), "{}", text(&o));
 }
