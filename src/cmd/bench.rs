@@ -39,7 +39,9 @@ pub struct Args {
     pub threads: usize,
     /// A run config (`pipeline run --config`'s format): the optimiser benchmark uses its
     /// `energy.baseline` instead of the default baseline energy (for instance
-    /// results/bimangrasp_released.json, BimanGrasp's released penetration terms).
+    /// results/bimangrasp_released.json, BimanGrasp's released penetration terms), the
+    /// validator benchmark its `validation` instead of `--protocol`'s defaults (on the same
+    /// grasps: to measure a protocol change, e.g. a longer timestep).
     #[arg(long, value_name = "FILE")]
     pub config: Option<std::path::PathBuf>,
     /// Protocol of the validator benchmark.
@@ -471,7 +473,21 @@ fn bench_validate(args: &Args) -> anyhow::Result<()> {
     let variant = Variant::Baseline;
     let result = optimize_variant(&object, Bimanual::new(&left, &right), variant, &variant.config(), &settings, &mut ())?;
     let (sides, grasps) = poses_from_records(&result.grasps)?;
-    let mut config = ValidationConfig::for_protocol(args.protocol);
+    let from_file = match &args.config {
+        Some(path) => dualgrasp::run_config::RunConfig::load(path)?.validation,
+        None => None,
+    };
+    let source = match (&from_file, &args.config) {
+        (Some(_), Some(path)) => format!(", validation of {}", path.display()),
+        _ => String::new(),
+    };
+    let mut config = match from_file {
+        Some(c) => {
+            c.check().map_err(|e| anyhow::anyhow!("run config {}: validation: {e}", args.config.as_ref().expect("a file").display()))?;
+            c
+        }
+        None => ValidationConfig::for_protocol(args.protocol),
+    };
     config.penetration.inter_hand_gate = None;
     config.penetration.self_gate = None;
     let densities = [5000.0, 2500.0, 500.0];
@@ -495,10 +511,11 @@ fn bench_validate(args: &Args) -> anyhow::Result<()> {
     let gated = outcomes.iter().filter(|g| g.gated).count();
     let ok: Vec<usize> = (0..densities.len()).map(|k| outcomes.iter().filter(|g| g.densities[k].success).count()).collect();
     println!(
-        "validate: {} ({} grasps, {} protocol, hand–hand gates off, ρ = 5000/2500/500, dt {:.6} s, {} threads): {:.2} grasps/s (scene setup {:.2} s)",
+        "validate: {} ({} grasps, {} protocol{}, hand–hand gates off, ρ = 5000/2500/500, dt {:.6} s, {} threads): {:.2} grasps/s (scene setup {:.2} s)",
         object.name,
         grasps.len(),
         config.protocol,
+        source,
         dt,
         args.threads,
         grasps.len() as f64 / seconds,
