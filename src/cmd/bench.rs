@@ -457,22 +457,7 @@ fn bench_validate(args: &Args) -> anyhow::Result<()> {
     use dualgrasp::optimize::{optimize_variant, OptimizeSettings};
     use dualgrasp::validate::{poses_from_records, validate_batch, ValidationConfig, Validator};
 
-    let left = HandModel::load(Side::Left).context("cannot load the left hand model")?;
-    let right = HandModel::load(Side::Right).context("cannot load the right hand model")?;
-    let object = args.object.load(&args.opt_object)?;
-    // The schedule per iteration (length 0): the same 16 grasps as before the schedule
-    // stretched over the run, so validation figures stay comparable across sessions.
-    let settings = OptimizeSettings {
-        iters: 2000,
-        batch: 16,
-        threads: args.threads,
-        record_every: 2000,
-        schedule: dualgrasp::optimize::Schedule { length: 0, ..Default::default() },
-        ..Default::default()
-    };
-    let variant = Variant::Baseline;
-    let result = optimize_variant(&object, Bimanual::new(&left, &right), variant, &variant.config(), &settings, &mut ())?;
-    let (sides, grasps) = poses_from_records(&result.grasps)?;
+    // The config first: a bad file is refused before any work.
     let from_file = match &args.config {
         Some(path) => dualgrasp::run_config::RunConfig::load(path)?.validation,
         None => None,
@@ -490,6 +475,22 @@ fn bench_validate(args: &Args) -> anyhow::Result<()> {
     };
     config.penetration.inter_hand_gate = None;
     config.penetration.self_gate = None;
+    let left = HandModel::load(Side::Left).context("cannot load the left hand model")?;
+    let right = HandModel::load(Side::Right).context("cannot load the right hand model")?;
+    let object = args.object.load(&args.opt_object)?;
+    // The schedule per iteration (length 0): the same 16 grasps as before the schedule
+    // stretched over the run, so validation figures stay comparable across sessions.
+    let settings = OptimizeSettings {
+        iters: 2000,
+        batch: 16,
+        threads: args.threads,
+        record_every: 2000,
+        schedule: dualgrasp::optimize::Schedule { length: 0, ..Default::default() },
+        ..Default::default()
+    };
+    let variant = Variant::Baseline;
+    let result = optimize_variant(&object, Bimanual::new(&left, &right), variant, &variant.config(), &settings, &mut ())?;
+    let (sides, grasps) = poses_from_records(&result.grasps)?;
     let densities = [5000.0, 2500.0, 500.0];
     let t0 = Instant::now();
     let validator = Validator::new(&object.name, &object.convex()?.pieces, &sides, &densities, &config)?;

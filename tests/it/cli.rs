@@ -380,3 +380,17 @@ fn hold_motion_script_reads_the_motion_and_counts_the_validators_successes() {
     let o = run(&dir.join("fast"), &["--fail-fast"]);
     assert!(!o.status.success() && text(&o).contains("--fail-fast"), "{}", text(&o));
 }
+
+/// `bench validate --config` takes a run config's validation; a bad one is refused before
+/// any work, naming the key.
+#[test]
+fn bench_validate_refuses_a_bad_validation_config_naming_the_key() {
+    let dir = crate::common::temp_dir("cli_bench_config");
+    let mut validation = serde_json::to_value(dualgrasp::validate::ValidationConfig::default()).unwrap();
+    validation["physics"]["timestep"] = serde_json::json!(-1.0);
+    let file = dir.join("run.json");
+    std::fs::write(&file, serde_json::json!({ "validation": validation }).to_string()).unwrap();
+    let o = pipeline(&["bench", "validate", "--config", file.to_str().unwrap()]);
+    assert_eq!(o.status.code(), Some(2), "{}", text(&o));
+    assert!(text(&o).contains("physics.timestep must be a positive number"), "{}", text(&o));
+}
