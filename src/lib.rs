@@ -9,7 +9,7 @@
 //! (MuJoCo validation), [`experiment`] (the run folder), [`run_config`] (the `--config`
 //! file), [`stats`] (intervals and tests for the tables), [`tables`] (the run's tables),
 //! [`report`] (pictures and the report page), [`files`] (atomic writes, CSV, error
-//! records), [`mujoco_log`] (MuJoCo's messages), [`ycb`] (installing the YCB scans).
+//! records), [`mujoco_log`] (MuJoCo's messages), [`progress`] (how long work reports how far it is), [`ycb`] (installing the YCB scans).
 /// A 3-vector in f64 (positions, directions, gradients: the crate's geometry is f64).
 pub type V3 = nalgebra::Vector3<f64>;
 
@@ -22,6 +22,7 @@ pub mod mujoco_log;
 pub mod object;
 pub mod optimize;
 pub mod partial;
+pub mod progress;
 pub mod report;
 pub mod run_config;
 pub mod scene;

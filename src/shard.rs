@@ -18,6 +18,7 @@ use std::str::FromStr;
 use serde::{Deserialize, Serialize};
 
 use crate::energy::Variant;
+pub use crate::experiment::{cells, Cell};
 use crate::experiment::{CellState, PlannedOn, RunDir, RunSpec};
 
 /// One share of a run: the `index`-th (1-based) of `count`.
@@ -51,42 +52,6 @@ impl Shard {
     pub fn stem(&self) -> String {
         format!("{}-of-{}", self.index, self.count)
     }
-}
-
-/// One cell of a run: an object under one variant and one planning condition.
-#[derive(Debug, Clone, PartialEq)]
-pub struct Cell {
-    pub seen: PlannedOn,
-    /// Index of the variant in the spec's `variants` (and `energy`).
-    pub variant_index: usize,
-    pub variant: Variant,
-    pub object: String,
-}
-
-impl Cell {
-    /// The cell's folder under the run folder's root ([`PlannedOn::folder`]).
-    pub fn folder(&self) -> String {
-        self.seen.folder(self.variant)
-    }
-
-    /// `<folder>/<object>`, as the tables and the terminal name a cell.
-    pub fn name(&self) -> String {
-        format!("{}/{}", self.folder(), self.object)
-    }
-}
-
-/// Every cell of a run in the order `pipeline run` works: per object, per condition, per
-/// variant.
-pub fn cells(spec: &RunSpec) -> Vec<Cell> {
-    let mut out = Vec::new();
-    for o in &spec.objects {
-        for seen in spec.conditions() {
-            for (k, &v) in spec.variants.iter().enumerate() {
-                out.push(Cell { seen, variant_index: k, variant: v, object: o.name.clone() });
-            }
-        }
-    }
-    out
 }
 
 /// What validating one grasp at one density under one protocol costs, in single-hand
@@ -218,13 +183,9 @@ pub struct CellStatus {
 }
 
 impl CellStatus {
-    /// Finished: validated (or optimised, in a run without validation) or failed.
+    /// Finished: complete or failed ([`CellState::is_finished`]).
     pub fn finished(&self, spec: &RunSpec) -> bool {
-        match &self.state {
-            CellState::Pending => false,
-            CellState::Optimized => !spec.validate,
-            CellState::Validated | CellState::Failed(_) => true,
-        }
+        self.state.is_finished(spec.validate)
     }
 
     /// `shard 2/4`, `shard 2/4 (not started)`, several joined by ` or `.
@@ -260,7 +221,7 @@ pub fn status(dir: &RunDir, spec: &RunSpec, assignments: &[Assignment]) -> Vec<C
                     }
                 }
             }
-            CellStatus { cell: name, state: dir.state_of(spec, &c.folder(), &c.object), owners }
+            CellStatus { cell: name, state: dir.cell_state(spec, c), owners }
         })
         .collect()
 }

@@ -59,12 +59,7 @@ impl ObjectArgs {
 
     /// How `spec` is recorded in result files so it can be loaded again.
     pub fn object_ref(&self, spec: &str) -> ObjectRef {
-        let input = match ObjectInput::parse(spec) {
-            ObjectInput::Embedded(n) => format!("embedded:{n}"),
-            // As given (relative to the working directory), so result files stay portable.
-            _ => spec.to_string(),
-        };
-        ObjectRef { input, scaling: self.scaling(), units: self.options().units }
+        ObjectRef::of(spec, self.scaling(), self.options().units)
     }
 
     /// Loads one object given as a path or an embedded name, with its signed distance
@@ -145,23 +140,6 @@ pub fn object_list(objects: &str) -> anyhow::Result<Vec<(String, String)>> {
         format!("--objects {objects}: give a mesh file, a folder of meshes, `embedded` or one of {}", dualgrasp::object::EMBEDDED_NAMES.join(", "))
     })?;
     Ok(found.into_iter().map(|o| (o.name, o.path.display().to_string())).collect())
-}
-
-/// A progress bar with `template` (indicatif syntax), or a hidden one when asked to be
-/// quiet or when standard error is not a terminal (logs and pipes stay clean).
-pub fn progress_bar(quiet: bool, total: u64, template: &str) -> indicatif::ProgressBar {
-    if !show_progress(quiet) {
-        return indicatif::ProgressBar::hidden();
-    }
-    let bar = indicatif::ProgressBar::new(total);
-    bar.set_style(bar_style(template));
-    bar
-}
-
-/// Whether progress bars are drawn.
-pub fn show_progress(quiet: bool) -> bool {
-    use std::io::IsTerminal as _;
-    !quiet && std::io::stderr().is_terminal()
 }
 
 /// The project's bar style with `template`.

@@ -9,6 +9,7 @@ mod common;
 mod fetch_ycb;
 mod observe;
 mod optimize;
+mod progress;
 mod replay;
 mod report;
 mod run;

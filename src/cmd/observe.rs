@@ -25,7 +25,9 @@ use dualgrasp::partial::{GpisQuality, PartialObject, PartialSettings, PROBE_MARG
 use dualgrasp::report::{escape, Page, Scene, ViewOptions};
 use serde::Serialize;
 
-use super::common::{object_list, progress_bar, ObjectArgs};
+use super::common::{object_list, ObjectArgs};
+use super::progress::Terminal;
+use dualgrasp::progress::{Progress as _, Stage, Update};
 
 #[derive(Debug, clap::Args)]
 pub struct Args {
@@ -112,20 +114,23 @@ pub fn run(args: Args) -> anyhow::Result<ExitCode> {
     let objects = object_list(&args.objects)?;
     std::fs::create_dir_all(&args.out).with_context(|| format!("cannot create {}", args.out.display()))?;
 
-    let bar = progress_bar(args.quiet, (objects.len() * views.len()) as u64, "observe {msg:28} [{bar:30}] {pos}/{len} object×views ETA {eta}");
+    let terminal = Terminal::new(args.quiet, "object×views");
+    let total = (objects.len() * views.len()) as u64;
     let mut rows: Vec<(String, Result<Vec<Observation>, String>)> = Vec::new();
     for (k, (name, spec)) in objects.iter().enumerate() {
-        bar.set_message(format!("{name} ({}/{})", k + 1, objects.len()));
+        let done = (k * views.len()) as u64;
+        let report = |n: usize| terminal.update(&Update { stage: Stage::Run, done: done + n as u64, total, message: name });
+        report(0);
         let dir = args.out.join(name);
-        let result = observe_object(name, spec, &views, &settings, &args, &dir, &bar).map_err(|e| format!("{e:#}"));
+        let result = observe_object(name, spec, &views, &settings, &args, &dir, &report).map_err(|e| format!("{e:#}"));
         if let Err(msg) = &result {
-            bar.suspend(|| eprintln!("observe: {name}: error: {msg}"));
+            terminal.println(&format!("observe: {name}: error: {msg}"));
             record_failure(&dir, msg)?;
         }
-        bar.set_position(((k + 1) * views.len()) as u64);
+        report(views.len());
         rows.push((name.clone(), result));
     }
-    bar.finish_and_clear();
+    terminal.finish();
     print_table(&settings, &rows, &args.out);
     let failed = rows.iter().filter(|(_, r)| r.is_err()).count();
     if failed > 0 {
@@ -193,7 +198,7 @@ fn observe_object(
     settings: &PartialSettings,
     args: &Args,
     dir: &Path,
-    bar: &indicatif::ProgressBar,
+    views_done: &dyn Fn(usize),
 ) -> anyhow::Result<Vec<Observation>> {
     let mut object = args.object.load(spec)?;
     object.name = name.to_string();
@@ -202,7 +207,7 @@ fn observe_object(
         // Its message already holds the cause (which it also names as its source).
         let partial = PartialObject::observe(name, &object.mesh, k, settings).map_err(|e| anyhow::anyhow!("{e}"))?;
         observed.push(partial);
-        bar.inc(1);
+        views_done(observed.len());
     }
     std::fs::create_dir_all(dir).with_context(|| format!("cannot create {}", dir.display()))?;
     let _ = std::fs::remove_file(dir.join("error.txt"));

@@ -22,12 +22,13 @@ use dualgrasp::energy::{EnergyConfig, Variant};
 use dualgrasp::estimate::{Estimate, EstimateThresholds};
 use dualgrasp::files::{csv_text, write_atomically};
 use dualgrasp::hand::{Bimanual, HandModel, Side};
-use dualgrasp::optimize::{optimize_variant, OptimizeResult, OptimizeSettings, Progress};
+use dualgrasp::optimize::{optimize_variant, OptimizeResult, OptimizeSettings, ReportIterations};
+use dualgrasp::progress::{Progress, Stage, Update};
 use dualgrasp::run_config::RunConfig;
-use indicatif::ProgressBar;
 use serde::Serialize;
 
-use super::common::{object_list, progress_bar, ObjectArgs, OptimizerArgs};
+use super::common::{object_list, ObjectArgs, OptimizerArgs};
+use super::progress::Terminal;
 
 #[derive(Debug, clap::Args)]
 pub struct Args {
@@ -110,13 +111,12 @@ pub fn run(args: Args) -> anyhow::Result<ExitCode> {
     write_atomically(&args.out.join("config.json"), serde_json::to_string_pretty(&config)?.as_bytes())?;
 
     let hands = (HandModel::load(Side::Left)?, HandModel::load(Side::Right)?);
-    let bar = progress_bar(args.quiet, objects.len() as u64 * settings.iters as u64, "optimize {msg:28} [{bar:30}] {percent:>3}% {elapsed_precise} ETA {eta}");
+    let terminal = Terminal::new(args.quiet, "objects");
     let started = Instant::now();
     let mut rows = Vec::new();
     for (k, (name, spec)) in objects.iter().enumerate() {
-        bar.set_message(format!("{name} ({}/{})", k + 1, objects.len()));
-        let done_before = k as u64 * settings.iters as u64;
-        let row = match optimize_one(name, spec, &args, &energy, &settings, &hands, &bar, done_before) {
+        terminal.update(&Update { stage: Stage::Run, done: k as u64, total: objects.len() as u64, message: name });
+        let row = match optimize_one(name, spec, &args, &energy, &settings, &hands, &terminal) {
             Ok((result, estimate)) => ObjectRow {
                 name: name.clone(),
                 status: "ok".into(),
@@ -127,7 +127,7 @@ pub fn run(args: Args) -> anyhow::Result<ExitCode> {
                 mean_total: mean(&result, |g| g.energy.total),
             },
             Err(err) => {
-                bar.suspend(|| eprintln!("optimize: {name}: error: {err:#}"));
+                terminal.println(&format!("optimize: {name}: error: {err:#}"));
                 ObjectRow {
                     name: name.clone(),
                     // The reason as one plain field: no comma, line break or quote.
@@ -140,10 +140,10 @@ pub fn run(args: Args) -> anyhow::Result<ExitCode> {
                 }
             }
         };
-        bar.set_position(done_before + settings.iters as u64);
+        terminal.update(&Update { stage: Stage::Run, done: k as u64 + 1, total: objects.len() as u64, message: name });
         rows.push(row);
     }
-    bar.finish_and_clear();
+    terminal.finish();
     write_atomically(&args.out.join("summary.csv"), summary_csv(&rows).as_bytes())?;
     print_summary(&args, &rows, started.elapsed().as_secs_f64());
     let failed = rows.iter().filter(|r| r.status != "ok").count();
@@ -158,14 +158,11 @@ fn optimize_one(
     energy: &EnergyConfig,
     settings: &OptimizeSettings,
     hands: &(HandModel, HandModel),
-    bar: &ProgressBar,
-    done_before: u64,
+    progress: &dyn Progress,
 ) -> anyhow::Result<(OptimizeResult, Estimate)> {
     let mut object = args.object.load(spec)?;
     object.name = name.to_string();
-    // uni2bim reports its two runs as one of 2·iters iterations: scale to this object's span.
-    let span = settings.iters as u64;
-    let mut observer = |p: &Progress| bar.set_position(done_before + p.iteration as u64 * span / p.iters.max(1) as u64);
+    let mut observer = ReportIterations { progress, message: name };
     let mut result = optimize_variant(&object, Bimanual::new(&hands.0, &hands.1), args.variant, energy, settings, &mut observer)
         .with_context(|| format!("optimising {name}"))?;
     result.source = Some(args.object.object_ref(spec));

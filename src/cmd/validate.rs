@@ -23,7 +23,9 @@ use dualgrasp::validate::{
     TESTS_CSV_HEADER,
 };
 
-use super::common::{progress_bar, ObjectArgs};
+use super::common::ObjectArgs;
+use super::progress::Terminal;
+use dualgrasp::progress::{Progress, Stage, Update};
 
 #[derive(Debug, clap::Args)]
 pub struct Args {
@@ -81,8 +83,10 @@ pub fn run(args: Args) -> anyhow::Result<ExitCode> {
     let mut all_tests = format!("{TESTS_CSV_HEADER}\n");
     let mut failed = 0;
     let mut lines = Vec::new();
-    for file in &files {
-        match validate_file(file, &args, &config) {
+    let terminal = Terminal::new(args.quiet, "files");
+    for (k, file) in files.iter().enumerate() {
+        terminal.update(&Update { stage: Stage::Run, done: k as u64, total: files.len() as u64, message: &file.display().to_string() });
+        match validate_file(file, &args, &config, &terminal) {
             Ok((v, motion)) => {
                 let dir = args.out.join(&v.object);
                 std::fs::create_dir_all(&dir).with_context(|| format!("cannot create {}", dir.display()))?;
@@ -98,7 +102,7 @@ pub fn run(args: Args) -> anyhow::Result<ExitCode> {
             }
             Err(err) => {
                 failed += 1;
-                eprintln!("validate: {}: error: {err:#}", file.display());
+                terminal.println(&format!("validate: {}: error: {err:#}", file.display()));
                 let name = file.parent().and_then(|p| p.file_name()).map(|s| s.to_string_lossy().into_owned()).unwrap_or_default();
                 // As many fields as the header: the reason in `status`, the rest empty.
                 let mut row = vec![String::new(); SUMMARY_HEADER.len()];
@@ -110,6 +114,7 @@ pub fn run(args: Args) -> anyhow::Result<ExitCode> {
             }
         }
     }
+    terminal.finish();
     write_atomically(&args.out.join("tests.csv"), all_tests.as_bytes())?;
     write_atomically(&args.out.join("summary.csv"), csv_text(summary).as_bytes())?;
     println!(
@@ -136,17 +141,13 @@ pub fn run(args: Args) -> anyhow::Result<ExitCode> {
     Ok(ExitCode::SUCCESS)
 }
 
-fn validate_file(file: &Path, args: &Args, config: &ValidationConfig) -> anyhow::Result<(ObjectValidation, Vec<MotionSample>)> {
+fn validate_file(file: &Path, args: &Args, config: &ValidationConfig, progress: &dyn Progress) -> anyhow::Result<(ObjectValidation, Vec<MotionSample>)> {
     let mut result = OptimizeResult::read(file)?;
     let (_, convex) = args.object.load_recorded(&result)?;
     if let Some(n) = args.limit {
         result.grasps.truncate(n);
     }
-    let bar = progress_bar(args.quiet, result.grasps.len() as u64, "validate {msg:20} [{bar:30}] {pos}/{len} grasps {elapsed_precise} ETA {eta}");
-    bar.set_message(result.object.clone());
-    let progress = |n: usize| bar.set_position(n as u64);
-    let v = validate_result(&result, &convex.pieces, &args.rho, config, args.threads, Some(&progress), args.motion)?;
-    bar.finish_and_clear();
+    let v = validate_result(&result, &convex.pieces, &args.rho, config, args.threads, Some((progress, &result.object)), args.motion)?;
     Ok(v)
 }
 

@@ -34,6 +34,20 @@ pub struct ObjectRef {
     pub units: Units,
 }
 
+impl ObjectRef {
+    /// How an object given as `input` (a path, an embedded name or `embedded:<name>`) is
+    /// recorded in result files so it can be loaded again: embedded objects as
+    /// `embedded:<name>`, paths as given (relative to the working directory, so result files
+    /// stay portable).
+    pub fn of(input: &str, scaling: Scaling, units: Units) -> Self {
+        let input = match ObjectInput::parse(input) {
+            ObjectInput::Embedded(n) => format!("embedded:{n}"),
+            _ => input.to_string(),
+        };
+        ObjectRef { input, scaling, units }
+    }
+}
+
 /// What to load: a file, an embedded object, or a mesh already in memory.
 #[derive(Debug, Clone)]
 pub enum ObjectInput {

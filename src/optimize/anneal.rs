@@ -362,6 +362,20 @@ pub trait Observer {
 
 impl Observer for () {}
 
+/// An observer that reports the anneal's iterations to a [`Progress`](crate::progress::Progress)
+/// as its optimise stage, on what `message` names.
+pub struct ReportIterations<'a> {
+    pub progress: &'a dyn crate::progress::Progress,
+    pub message: &'a str,
+}
+
+impl Observer for ReportIterations<'_> {
+    fn observe(&mut self, p: &Progress) {
+        use crate::progress::{Stage, Update};
+        self.progress.update(&Update { stage: Stage::Optimize, done: p.iteration as u64, total: p.iters as u64, message: self.message });
+    }
+}
+
 impl<F: FnMut(&Progress)> Observer for F {
     fn observe(&mut self, progress: &Progress) {
         self(progress)

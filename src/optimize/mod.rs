@@ -21,7 +21,7 @@ mod anneal;
 mod init;
 pub mod record;
 
-pub use anneal::{accept_or_reject, mean_breakdown, rejection_limit, run, Annealer, Candidate, Chain, ContactRedraw, GraspProblem, HistoryRow, Observer, Progress, Schedule};
+pub use anneal::{accept_or_reject, mean_breakdown, rejection_limit, run, Annealer, Candidate, Chain, ContactRedraw, GraspProblem, HistoryRow, Observer, Progress, ReportIterations, Schedule};
 pub use record::{GraspRecord, OptimizeResult, OptimizeTimings};
 /// The object as the optimiser plans on it, re-exported from [`crate::object`] where it lives.
 pub use crate::object::PlanningObject;

@@ -7,7 +7,7 @@ use super::compare::{compare, grasps_needed as needed};
 use super::{paper_label, ClosureMuRow, GateRow, ObjectRow, QualityRow, Rate, Spread, Summary, VariantSummary, SCHEMA};
 use crate::energy::{EnergyBreakdown, Variant};
 use crate::estimate::{features, Calibration, Estimate, EstimateThresholds};
-use crate::experiment::{CellState, PlannedOn, RunDir, RunSpec};
+use crate::experiment::{Cell, CellState, PlannedOn, RunDir, RunSpec};
 use crate::optimize::OptimizeResult;
 use crate::validate::{ObjectValidation, ValidationConfig};
 
@@ -136,15 +136,14 @@ pub fn read_run(dir: &RunDir) -> anyhow::Result<(RunSpec, Vec<VariantData>, Vec<
     let mut data = Vec::new();
     let mut pending = Vec::new();
     for seen in spec.conditions() {
-        for &variant in &spec.variants {
+        for (variant_index, &variant) in spec.variants.iter().enumerate() {
             let key = seen.folder(variant);
             let mut objects = Vec::new();
             for o in &spec.objects {
                 match dir.state_of(&spec, &key, &o.name) {
-                    CellState::Pending => pending.push(format!("{key}/{}", o.name)),
-                    CellState::Optimized if spec.validate => pending.push(format!("{key}/{}", o.name)),
                     CellState::Failed(msg) => objects.push((o.name.clone(), Err(msg))),
-                    CellState::Optimized | CellState::Validated => objects.push((o.name.clone(), Ok(dir.read_cell(&key, &o.name)?))),
+                    state if state.is_complete(spec.validate) => objects.push((o.name.clone(), Ok(dir.read_cell(&key, &o.name)?))),
+                    _ => pending.push(Cell { seen, variant_index, variant, object: o.name.clone() }.name()),
                 }
             }
             let mut more = Vec::with_capacity(spec.more_validations.len());

@@ -2,10 +2,12 @@
 use rayon::prelude::*;
 
 use super::outcome::GraspOutcome;
+use crate::progress::{Progress, Stage, Update};
 use super::sim::{GraspPoses, MotionSample, ValidateError, Validator};
 
-/// Called after each validated grasp with the number done so far.
-pub type BatchProgress<'a> = &'a (dyn Fn(usize) + Sync);
+/// Where a batch reports each validated grasp (as the [`Stage::Validate`] stage), and what
+/// the batch is called there.
+pub type BatchProgress<'a> = (&'a dyn Progress, &'a str);
 
 /// Validates `grasps` on `threads` workers (0: one per core). Outcomes come back in input
 /// order and do not depend on the thread count.
@@ -46,8 +48,8 @@ fn run_batch(
                 |ws, g| {
                     let r = validator.validate(g, ws).map(|o| (o, ws.take_motion()));
                     let n = done.fetch_add(1, std::sync::atomic::Ordering::Relaxed) + 1;
-                    if let Some(p) = progress {
-                        p(n);
+                    if let Some((p, message)) = progress {
+                        p.update(&Update { stage: Stage::Validate, done: n as u64, total: grasps.len() as u64, message });
                     }
                     r
                 },

@@ -1,5 +1,7 @@
-//! The run folder of `pipeline run`: what was asked for, where each result lives, what is
-//! finished, and reading it all back for the tables.
+//! The experiment of `pipeline run`: what was asked for ([`RunSpec`]), its cells and what
+//! each still needs ([`Cell`], [`CellState`]), running it ([`run`]: resumable, shardable),
+//! where each result lives in the run folder ([`RunDir`]), and reading it back for the
+//! tables.
 //!
 //! Layout of a run folder:
 //! - `run.json`: the [`RunSpec`] (objects, variants, densities, optimiser settings, energy
@@ -25,6 +27,12 @@ use crate::optimize::record::GRASPS_FILE;
 use crate::optimize::{OptimizeResult, OptimizeSettings};
 use crate::partial::PartialSettings;
 use crate::validate::{ObjectValidation, ValidationConfig};
+
+mod cell;
+mod runner;
+
+pub use cell::{cells, cells_named, Cell, CellState};
+pub use runner::{join_shared_run, run, RunOptions, RunOutcome};
 
 /// One object of a run: its name in tables and how to load it.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
@@ -115,19 +123,6 @@ impl RunSpec {
 #[derive(Debug, Clone)]
 pub struct RunDir {
     pub root: PathBuf,
-}
-
-/// The state of one object × variant on disk.
-#[derive(Debug, Clone, PartialEq)]
-pub enum CellState {
-    /// Nothing usable yet.
-    Pending,
-    /// Optimised, not (yet) validated.
-    Optimized,
-    /// Optimised and validated.
-    Validated,
-    /// Failed with this message.
-    Failed(String),
 }
 
 impl RunDir {
