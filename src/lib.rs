@@ -9,10 +9,11 @@
 //! (MuJoCo validation), [`experiment`] (the run folder), [`run_config`] (the `--config`
 //! file), [`stats`] (intervals and tests for the tables), [`tables`] (the run's tables),
 //! [`report`] (pictures and the report page), [`files`] (atomic writes, CSV, error
-//! records), [`mujoco_log`] (MuJoCo's messages), [`progress`] (how long work reports how far it is), [`ycb`] (installing the YCB scans).
+//! records), [`mujoco_log`] (MuJoCo's messages), [`progress`] (how long work reports how far it is), [`ycb`] (installing the YCB scans), [`bench`] (the measurements of `pipeline bench`).
 /// A 3-vector in f64 (positions, directions, gradients: the crate's geometry is f64).
 pub type V3 = nalgebra::Vector3<f64>;
 
+pub mod bench;
 pub mod energy;
 pub mod estimate;
 pub mod experiment;
