@@ -4,9 +4,9 @@
 use std::collections::BTreeMap;
 
 use super::compare::{compare, grasps_needed as needed};
-use super::{paper_label, ClosureMuRow, GateRow, ObjectRow, QualityRow, Rate, Spread, Summary, VariantSummary, SCHEMA};
+use super::{paper_label, ClosureMuRow, GateRow, GraspsNeeded, ObjectRow, QualityRow, Rate, Spread, Summary, VariantSummary, SCHEMA};
 use crate::energy::{EnergyBreakdown, Variant};
-use crate::estimate::{features, Calibration, Estimate, EstimateThresholds};
+use crate::estimate::{features, Calibration, Estimate, EstimateThresholds, HoldModel};
 use crate::experiment::{Cell, CellState, PlannedOn, RunDir, RunSpec};
 use crate::optimize::OptimizeResult;
 use crate::validate::{ObjectValidation, ValidationConfig};
@@ -179,193 +179,306 @@ pub fn summarise_with(spec: &RunSpec, data: &[VariantData], pending: Vec<String>
 
 /// The tables of one protocol.
 fn summarise_one(spec: &RunSpec, data: &[VariantData], pending: Vec<String>, cal: &Calibration) -> Summary {
-    let nd = spec.densities.len();
     let model = cal.model_for(&spec.validation);
     let masses = object_masses(data);
-    let thresholds = &spec.validation.penetration.thresholds;
-    let hand_thresholds = &spec.validation.penetration.hand_thresholds;
-    let est_t = EstimateThresholds::default();
     let mut failed = Vec::new();
     let mut variants = Vec::new();
     // The friction coefficients the metric's values were computed with.
     let mut fc_mu: Vec<f64> = Vec::new();
     for vd in data {
-        let label = match vd.seen {
-            PlannedOn::Full => paper_label(vd.variant).to_string(),
-            seen => format!("{}, planned on {}", paper_label(vd.variant), seen.label()),
-        };
-        let mut s = VariantSummary {
-            variant: vd.variant.to_string(),
-            key: vd.seen.folder(vd.variant),
-            seen: vd.seen.label(),
-            label,
-            grasps: 0,
-            success: vec![Rate::default(); if spec.validate { nd } else { 0 }],
-            object_success: vec![Rate::default(); if spec.validate { nd } else { 0 }],
-            objects: Vec::new(),
-            gates: thresholds.iter().map(|&t| GateRow { threshold: t, success: vec![Rate::default(); if spec.validate { nd } else { 0 }] }).collect(),
-            hand_gates: hand_thresholds.iter().map(|&t| GateRow { threshold: t, success: vec![Rate::default(); if spec.validate { nd } else { 0 }] }).collect(),
-            per_test: Vec::new(),
-            epen_filtered: vec![Rate::default(); if spec.validate { nd } else { 0 }],
-            estimate_precision: vec![Rate::default(); if spec.validate { nd } else { 0 }],
-            estimate_recall: vec![Rate::default(); if spec.validate { nd } else { 0 }],
-            failures: vec![BTreeMap::new(); if spec.validate { nd } else { 0 }],
-            partial: vec![Rate::default(); if spec.validate { nd } else { 0 }],
-            quality: Vec::new(),
-            mean_energy: BTreeMap::new(),
-            estimated: Rate::default(),
-            predicted: vec![0.0; if model.is_some() { nd } else { 0 }],
-            predicted_auc: Vec::new(),
-            versus_baseline: Vec::new(),
-        };
-        let one_hand = matches!(vd.variant, Variant::Left | Variant::Right);
-        // Per density: (predicted chance, held) of the validated grasps, in object then
-        // grasp order.
-        let mut predictions: Vec<Vec<(f64, bool)>> = vec![Vec::new(); nd];
-        // Grasps predicted per density (those of objects with a recorded mass).
-        let mut predicted_grasps = vec![0usize; nd];
-        let mut energy_sum = [0.0; EnergyBreakdown::NAMES.len()];
-        // Per density: (E_fc, held) of the measured grasps, the unrecorded count, and the
-        // missing values by reason; in object then grasp order, so the sums are reproducible.
-        let mut fc_values: Vec<Vec<(f64, bool)>> = vec![Vec::new(); nd];
-        let mut fc_unrecorded = vec![0usize; nd];
-        let mut fc_missing: Vec<BTreeMap<String, usize>> = vec![BTreeMap::new(); nd];
-        // (least μ reaching closure, held) of the grasps that recorded it, per density.
-        let mut closure: Vec<Vec<(f64, bool)>> = vec![Vec::new(); nd];
+        let mut s = empty_variant(spec, vd, model.is_some());
+        let mut tally = Tally::new(spec.densities.len());
         for (name, cell) in &vd.objects {
-            let (opt, val) = match cell {
-                Ok(c) => c,
+            match cell {
+                Ok((opt, val)) => {
+                    let row = tally.add_object(spec, &mut s, vd.variant, name, opt, val.as_ref(), model, &masses, &mut fc_mu);
+                    s.objects.push(row);
+                }
                 Err(msg) => {
                     failed.push(format!("{}/{name}: {msg}", vd.seen.folder(vd.variant)));
                     s.objects.push(ObjectRow { object: name.clone(), status: format!("failed: {msg}"), grasps: 0, success: Vec::new(), estimated: Rate::default(), predicted: Vec::new() });
-                    continue;
-                }
-            };
-            let est = Estimate::of(opt.grasps.iter().map(|g| &g.energy), &est_t);
-            let estimated = Rate { count: est.success, total: est.grasps };
-            s.estimated.count += estimated.count;
-            s.estimated.total += estimated.total;
-            s.grasps += opt.grasps.len();
-            for g in &opt.grasps {
-                for (acc, v) in energy_sum.iter_mut().zip(g.energy.values()) {
-                    *acc += v;
                 }
             }
-            // The predicted chance of each grasp at each density, summed into expected counts.
-            let mut predicted = Vec::new();
-            if let Some(m) = model.filter(|_| spec.densities.iter().all(|&d| mass_at(&masses, name, d).is_some())) {
-                // Each grasp's simulated outcome, looked up once for all densities.
-                let outcomes: Vec<_> = opt.grasps.iter().map(|g| val.as_ref().and_then(|v| v.grasps.iter().find(|o| o.index == g.index))).collect();
-                for (k, &density) in spec.densities.iter().enumerate() {
-                    let mass = mass_at(&masses, name, density).expect("checked");
-                    let mut expected = 0.0;
-                    predicted_grasps[k] += opt.grasps.len();
-                    for (g, out) in opt.grasps.iter().zip(&outcomes) {
-                        let p = m.probability(&features(&g.energy, one_hand, density, mass));
-                        expected += p;
-                        if let Some(d) = out.and_then(|o| o.densities.get(k)) {
-                            predictions[k].push((p, d.success));
-                        }
-                    }
-                    s.predicted[k] += expected;
-                    predicted.push(if opt.grasps.is_empty() { 0.0 } else { 100.0 * expected / opt.grasps.len() as f64 });
-                }
-            }
-            let mut success = Vec::new();
-            if let Some(v) = val {
-                for k in 0..nd.min(v.densities.len()) {
-                    let ok = v.grasps.iter().filter(|g| g.densities[k].success).count();
-                    let r = Rate { count: ok, total: v.grasps.len() };
-                    success.push(r);
-                    s.success[k].count += ok;
-                    s.success[k].total += r.total;
-                    s.object_success[k].total += 1;
-                    s.object_success[k].count += (ok > 0) as usize;
-                    for (gate, &t) in s.gates.iter_mut().zip(thresholds) {
-                        gate.success[k].total += v.grasps.len();
-                        gate.success[k].count +=
-                            v.grasps.iter().filter(|g| g.densities[k].success && g.penetration.hand_object <= t).count();
-                    }
-                    for (gate, &t) in s.hand_gates.iter_mut().zip(hand_thresholds) {
-                        gate.success[k].total += v.grasps.len();
-                        gate.success[k].count += v
-                            .grasps
-                            .iter()
-                            .filter(|g| g.densities[k].success && g.penetration.self_collision.max(g.penetration.inter_hand) <= t)
-                            .count();
-                    }
-                    for (i, name) in v.tests.iter().enumerate() {
-                        if s.per_test.len() <= i {
-                            s.per_test.push((name.clone(), vec![Rate::default(); nd]));
-                        }
-                        let r = &mut s.per_test[i].1[k];
-                        r.total += v.grasps.len();
-                        r.count += v.grasps.iter().filter(|g| g.densities[k].tests.iter().any(|t| t.test == *name && t.passed)).count();
-                    }
-                    for g in &v.grasps {
-                        if let Some(rec) = opt.grasps.iter().find(|r| r.index == g.index) {
-                            let held = g.densities[k].success;
-                            if rec.energy.pen < 0.001 {
-                                s.epen_filtered[k].total += 1;
-                                s.epen_filtered[k].count += held as usize;
-                            }
-                            let passed = est_t.passes(&rec.energy);
-                            if passed {
-                                s.estimate_precision[k].total += 1;
-                                s.estimate_precision[k].count += held as usize;
-                            }
-                            if held {
-                                s.estimate_recall[k].total += 1;
-                                s.estimate_recall[k].count += passed as usize;
-                            }
-                        }
-                    }
-                    for g in &v.grasps {
-                        let d = &g.densities[k];
-                        if let Some(f) = &d.failure {
-                            *s.failures[k].entry(f.name().to_string()).or_default() += 1;
-                        }
-                        s.partial[k].total += 1;
-                        s.partial[k].count += (!d.success && d.tests.iter().any(|t| t.passed)) as usize;
-                        match &d.convex_fc {
-                            None => fc_unrecorded[k] += 1,
-                            Some(fc) => match (fc.value, &fc.missing) {
-                                (Some(v), _) if fc.closure_mu.is_some() => {
-                                    fc_values[k].push((v, d.success));
-                                    fc_mu.push(fc.mu);
-                                    closure[k].push((fc.closure_mu.expect("checked").score(), d.success));
-                                }
-                                (Some(v), _) => {
-                                    fc_values[k].push((v, d.success));
-                                    fc_mu.push(fc.mu);
-                                }
-                                (None, Some(m)) => *fc_missing[k].entry(m.name().to_string()).or_default() += 1,
-                                (None, None) => fc_unrecorded[k] += 1,
-                            },
-                        }
-                    }
-                }
-            }
-            s.objects.push(ObjectRow { object: name.clone(), status: "ok".into(), grasps: opt.grasps.len(), success, estimated, predicted });
         }
+        tally.finish(spec, &mut s, model.is_some());
+        variants.push(s);
+    }
+    let recorded = quality_recorded(&variants);
+    let quality_settings = match (spec.validate, recorded) {
+        (false, _) => String::new(),
+        (true, false) => "not recorded".into(),
+        (true, true) => {
+            fc_mu.sort_by(f64::total_cmp);
+            fc_mu.dedup();
+            quality_settings(&spec.validation, &fc_mu)
+        }
+    };
+    let grasps_needed = if spec.validate { compare_with_baseline(spec, data, &mut variants) } else { Vec::new() };
+    Summary {
+        schema: SCHEMA,
+        program: spec.program.clone(),
+        settings: settings_text(spec),
+        densities: spec.densities.clone(),
+        validated: spec.validate,
+        pass_rule: pass_rule(&spec.validation.criteria),
+        quality_settings,
+        hand_gate_note: hand_gate_note(spec),
+        protocol: spec.validate.then(|| spec.validation.protocol.to_string()),
+        prediction: model.map(prediction_text).unwrap_or_default(),
+        protocols: Vec::new(),
+        variants,
+        failed,
+        pending,
+        grasps_needed,
+    }
+}
+
+/// A variant's summary before any object is counted: every rate at zero, one per density
+/// when the run validates.
+fn empty_variant(spec: &RunSpec, vd: &VariantData, predicts: bool) -> VariantSummary {
+    let nd = spec.densities.len();
+    let thresholds = &spec.validation.penetration.thresholds;
+    let hand_thresholds = &spec.validation.penetration.hand_thresholds;
+    let label = match vd.seen {
+        PlannedOn::Full => paper_label(vd.variant).to_string(),
+        seen => format!("{}, planned on {}", paper_label(vd.variant), seen.label()),
+    };
+    VariantSummary {
+        variant: vd.variant.to_string(),
+        key: vd.seen.folder(vd.variant),
+        seen: vd.seen.label(),
+        label,
+        grasps: 0,
+        success: vec![Rate::default(); if spec.validate { nd } else { 0 }],
+        object_success: vec![Rate::default(); if spec.validate { nd } else { 0 }],
+        objects: Vec::new(),
+        gates: thresholds.iter().map(|&t| GateRow { threshold: t, success: vec![Rate::default(); if spec.validate { nd } else { 0 }] }).collect(),
+        hand_gates: hand_thresholds.iter().map(|&t| GateRow { threshold: t, success: vec![Rate::default(); if spec.validate { nd } else { 0 }] }).collect(),
+        per_test: Vec::new(),
+        epen_filtered: vec![Rate::default(); if spec.validate { nd } else { 0 }],
+        estimate_precision: vec![Rate::default(); if spec.validate { nd } else { 0 }],
+        estimate_recall: vec![Rate::default(); if spec.validate { nd } else { 0 }],
+        failures: vec![BTreeMap::new(); if spec.validate { nd } else { 0 }],
+        partial: vec![Rate::default(); if spec.validate { nd } else { 0 }],
+        quality: Vec::new(),
+        mean_energy: BTreeMap::new(),
+        estimated: Rate::default(),
+        predicted: vec![0.0; if predicts { nd } else { 0 }],
+        predicted_auc: Vec::new(),
+        versus_baseline: Vec::new(),
+    }
+}
+
+/// What is summed over a variant's objects before it becomes rates, per density: the
+/// predicted chances with the outcomes, the convex force-closure values and the least
+/// friction closing the grasps; and the energy terms.
+struct Tally {
+    nd: usize,
+    /// Per density: (predicted chance, held) of the validated grasps, in object then grasp
+    /// order.
+    predictions: Vec<Vec<(f64, bool)>>,
+    /// Grasps predicted per density (those of objects with a recorded mass).
+    predicted_grasps: Vec<usize>,
+    energy_sum: [f64; EnergyBreakdown::NAMES.len()],
+    /// Per density: (E_fc, held) of the measured grasps, the unrecorded count, and the
+    /// missing values by reason; in object then grasp order, so the sums are reproducible.
+    fc_values: Vec<Vec<(f64, bool)>>,
+    fc_unrecorded: Vec<usize>,
+    fc_missing: Vec<BTreeMap<String, usize>>,
+    /// (least μ reaching closure, held) of the grasps that recorded it, per density.
+    closure: Vec<Vec<(f64, bool)>>,
+}
+
+impl Tally {
+    fn new(nd: usize) -> Self {
+        Tally {
+            nd,
+            predictions: vec![Vec::new(); nd],
+            predicted_grasps: vec![0usize; nd],
+            energy_sum: [0.0; EnergyBreakdown::NAMES.len()],
+            fc_values: vec![Vec::new(); nd],
+            fc_unrecorded: vec![0usize; nd],
+            fc_missing: vec![BTreeMap::new(); nd],
+            closure: vec![Vec::new(); nd],
+        }
+    }
+
+    /// Counts one object's grasps (and validation, if any) into `s` and the tally; returns
+    /// its row of the per-object table.
+    #[allow(clippy::too_many_arguments)]
+    fn add_object(
+        &mut self,
+        spec: &RunSpec,
+        s: &mut VariantSummary,
+        variant: Variant,
+        name: &str,
+        opt: &OptimizeResult,
+        val: Option<&ObjectValidation>,
+        model: Option<&HoldModel>,
+        masses: &BTreeMap<&str, Vec<(f64, f64)>>,
+        fc_mu: &mut Vec<f64>,
+    ) -> ObjectRow {
+        let est_t = EstimateThresholds::default();
+        let est = Estimate::of(opt.grasps.iter().map(|g| &g.energy), &est_t);
+        let estimated = Rate { count: est.success, total: est.grasps };
+        s.estimated.count += estimated.count;
+        s.estimated.total += estimated.total;
+        s.grasps += opt.grasps.len();
+        for g in &opt.grasps {
+            for (acc, v) in self.energy_sum.iter_mut().zip(g.energy.values()) {
+                *acc += v;
+            }
+        }
+        let predicted = self.predict(spec, s, variant, name, opt, val, model, masses);
+        let mut success = Vec::new();
+        if let Some(v) = val {
+            for k in 0..self.nd.min(v.densities.len()) {
+                success.push(self.count_density(spec, s, k, opt, v, fc_mu));
+            }
+        }
+        ObjectRow { object: name.to_string(), status: "ok".into(), grasps: opt.grasps.len(), success, estimated, predicted }
+    }
+
+    /// The predicted chance of each grasp at each density, summed into expected counts;
+    /// returns the object's predicted success per density, percent (none without a model
+    /// or a recorded mass).
+    #[allow(clippy::too_many_arguments)]
+    fn predict(
+        &mut self,
+        spec: &RunSpec,
+        s: &mut VariantSummary,
+        variant: Variant,
+        name: &str,
+        opt: &OptimizeResult,
+        val: Option<&ObjectValidation>,
+        model: Option<&HoldModel>,
+        masses: &BTreeMap<&str, Vec<(f64, f64)>>,
+    ) -> Vec<f64> {
+        let one_hand = matches!(variant, Variant::Left | Variant::Right);
+        let mut predicted = Vec::new();
+        if let Some(m) = model.filter(|_| spec.densities.iter().all(|&d| mass_at(masses, name, d).is_some())) {
+            // Each grasp's simulated outcome, looked up once for all densities.
+            let outcomes: Vec<_> = opt.grasps.iter().map(|g| val.and_then(|v| v.grasps.iter().find(|o| o.index == g.index))).collect();
+            for (k, &density) in spec.densities.iter().enumerate() {
+                let mass = mass_at(masses, name, density).expect("checked");
+                let mut expected = 0.0;
+                self.predicted_grasps[k] += opt.grasps.len();
+                for (g, out) in opt.grasps.iter().zip(&outcomes) {
+                    let p = m.probability(&features(&g.energy, one_hand, density, mass));
+                    expected += p;
+                    if let Some(d) = out.and_then(|o| o.densities.get(k)) {
+                        self.predictions[k].push((p, d.success));
+                    }
+                }
+                s.predicted[k] += expected;
+                predicted.push(if opt.grasps.is_empty() { 0.0 } else { 100.0 * expected / opt.grasps.len() as f64 });
+            }
+        }
+        predicted
+    }
+
+    /// Counts one object's validation at density `k` into `s` (success, gates, per-test
+    /// rates, DexGraspNet's filter, the energy gate's precision and recall, failure
+    /// patterns) and the tally's quality values; returns the object's success there.
+    fn count_density(&mut self, spec: &RunSpec, s: &mut VariantSummary, k: usize, opt: &OptimizeResult, v: &ObjectValidation, fc_mu: &mut Vec<f64>) -> Rate {
+        let nd = self.nd;
+        let thresholds = &spec.validation.penetration.thresholds;
+        let hand_thresholds = &spec.validation.penetration.hand_thresholds;
+        let est_t = EstimateThresholds::default();
+        let ok = v.grasps.iter().filter(|g| g.densities[k].success).count();
+        let r = Rate { count: ok, total: v.grasps.len() };
+        s.success[k].count += ok;
+        s.success[k].total += r.total;
+        s.object_success[k].total += 1;
+        s.object_success[k].count += (ok > 0) as usize;
+        for (gate, &t) in s.gates.iter_mut().zip(thresholds) {
+            gate.success[k].total += v.grasps.len();
+            gate.success[k].count +=
+                v.grasps.iter().filter(|g| g.densities[k].success && g.penetration.hand_object <= t).count();
+        }
+        for (gate, &t) in s.hand_gates.iter_mut().zip(hand_thresholds) {
+            gate.success[k].total += v.grasps.len();
+            gate.success[k].count += v
+                .grasps
+                .iter()
+                .filter(|g| g.densities[k].success && g.penetration.self_collision.max(g.penetration.inter_hand) <= t)
+                .count();
+        }
+        for (i, name) in v.tests.iter().enumerate() {
+            if s.per_test.len() <= i {
+                s.per_test.push((name.clone(), vec![Rate::default(); nd]));
+            }
+            let r = &mut s.per_test[i].1[k];
+            r.total += v.grasps.len();
+            r.count += v.grasps.iter().filter(|g| g.densities[k].tests.iter().any(|t| t.test == *name && t.passed)).count();
+        }
+        for g in &v.grasps {
+            if let Some(rec) = opt.grasps.iter().find(|r| r.index == g.index) {
+                let held = g.densities[k].success;
+                if rec.energy.pen < 0.001 {
+                    s.epen_filtered[k].total += 1;
+                    s.epen_filtered[k].count += held as usize;
+                }
+                let passed = est_t.passes(&rec.energy);
+                if passed {
+                    s.estimate_precision[k].total += 1;
+                    s.estimate_precision[k].count += held as usize;
+                }
+                if held {
+                    s.estimate_recall[k].total += 1;
+                    s.estimate_recall[k].count += passed as usize;
+                }
+            }
+        }
+        for g in &v.grasps {
+            let d = &g.densities[k];
+            if let Some(f) = &d.failure {
+                *s.failures[k].entry(f.name().to_string()).or_default() += 1;
+            }
+            s.partial[k].total += 1;
+            s.partial[k].count += (!d.success && d.tests.iter().any(|t| t.passed)) as usize;
+            match &d.convex_fc {
+                None => self.fc_unrecorded[k] += 1,
+                Some(fc) => match (fc.value, &fc.missing) {
+                    (Some(v), _) if fc.closure_mu.is_some() => {
+                        self.fc_values[k].push((v, d.success));
+                        fc_mu.push(fc.mu);
+                        self.closure[k].push((fc.closure_mu.expect("checked").score(), d.success));
+                    }
+                    (Some(v), _) => {
+                        self.fc_values[k].push((v, d.success));
+                        fc_mu.push(fc.mu);
+                    }
+                    (None, Some(m)) => *self.fc_missing[k].entry(m.name().to_string()).or_default() += 1,
+                    (None, None) => self.fc_unrecorded[k] += 1,
+                },
+            }
+        }
+        r
+    }
+
+    /// Turns the tally into `s`'s quality rows, predicted success (percent), its AUC and
+    /// the mean energy terms.
+    fn finish(mut self, spec: &RunSpec, s: &mut VariantSummary, predicts: bool) {
+        let nd = self.nd;
         if spec.validate {
             s.quality = (0..nd)
                 .map(|k| QualityRow {
-                    closure_mu: (!closure[k].is_empty()).then(|| closure_mu_row(&closure[k])),
-                    ..QualityRow::of(&fc_values[k], fc_unrecorded[k], std::mem::take(&mut fc_missing[k]))
+                    closure_mu: (!self.closure[k].is_empty()).then(|| closure_mu_row(&self.closure[k])),
+                    ..QualityRow::of(&self.fc_values[k], self.fc_unrecorded[k], std::mem::take(&mut self.fc_missing[k]))
                 })
                 .collect();
         }
         // Expected counts to percent of the grasps.
-        if predicted_grasps.iter().all(|&n| n == 0) {
+        if self.predicted_grasps.iter().all(|&n| n == 0) {
             s.predicted.clear();
         }
-        for (p, n) in s.predicted.iter_mut().zip(&predicted_grasps) {
+        for (p, n) in s.predicted.iter_mut().zip(&self.predicted_grasps) {
             *p = if *n > 0 { 100.0 * *p / *n as f64 } else { 0.0 };
         }
-        if model.is_some() && spec.validate {
+        if predicts && spec.validate {
             // Higher chance should mean held: scored as −p against a lower-is-held AUC.
-            s.predicted_auc = predictions
+            s.predicted_auc = self.predictions
                 .iter()
                 .map(|rows| {
                     let pick = |held: bool| -> Vec<f64> { rows.iter().filter(|r| r.1 == held).map(|r| -r.0).collect() };
@@ -373,13 +486,16 @@ fn summarise_one(spec: &RunSpec, data: &[VariantData], pending: Vec<String>, cal
                 })
                 .collect();
         }
-        for (name, sum) in EnergyBreakdown::NAMES.iter().zip(energy_sum) {
+        for (name, sum) in EnergyBreakdown::NAMES.iter().zip(self.energy_sum) {
             s.mean_energy.insert(name.to_string(), if s.grasps > 0 { sum / s.grasps as f64 } else { 0.0 });
         }
-        variants.push(s);
     }
+}
+
+/// The run's settings line.
+fn settings_text(spec: &RunSpec) -> String {
     let o = &spec.optimize;
-    let settings = format!(
+    format!(
         "objects {} ({}), {} grasps × {} iterations per object and variant, seed {}{}",
         spec.objects_arg,
         spec.objects.len(),
@@ -403,65 +519,47 @@ fn summarise_one(spec: &RunSpec, data: &[VariantData], pending: Vec<String>, cal
         } else {
             ", not validated".into()
         }
-    );
-    let recorded = quality_recorded(&variants);
-    let quality_settings = match (spec.validate, recorded) {
-        (false, _) => String::new(),
-        (true, false) => "not recorded".into(),
-        (true, true) => {
-            fc_mu.sort_by(f64::total_cmp);
-            fc_mu.dedup();
-            quality_settings(&spec.validation, &fc_mu)
-        }
-    };
-    let mut grasps_needed = Vec::new();
-    if spec.validate {
-        // Each variant against the baseline planned on the same view.
-        for (vd, s) in data.iter().zip(variants.iter_mut()) {
-            let base = data.iter().position(|b| b.variant == Variant::Baseline && b.seen == vd.seen);
-            if let Some(b) = base.filter(|_| vd.variant != Variant::Baseline) {
-                s.versus_baseline = compare(vd, &data[b], &data[b].seen.folder(Variant::Baseline), &spec.densities);
-            }
-        }
-        if let Some(b) = data.iter().position(|b| b.variant == Variant::Baseline && b.seen == PlannedOn::Full) {
-            let objects = variants[b].object_success.first().map_or(0, |r| r.total);
-            grasps_needed = needed(&spec.densities, &variants[b].success, objects);
+    )
+}
+
+/// Each variant against the baseline planned on the same view (into `variants`), and the
+/// grasps needed to resolve a difference at the full-mesh baseline's rates.
+fn compare_with_baseline(spec: &RunSpec, data: &[VariantData], variants: &mut [VariantSummary]) -> Vec<GraspsNeeded> {
+    // Each variant against the baseline planned on the same view.
+    for (vd, s) in data.iter().zip(variants.iter_mut()) {
+        let base = data.iter().position(|b| b.variant == Variant::Baseline && b.seen == vd.seen);
+        if let Some(b) = base.filter(|_| vd.variant != Variant::Baseline) {
+            s.versus_baseline = compare(vd, &data[b], &data[b].seen.folder(Variant::Baseline), &spec.densities);
         }
     }
+    if let Some(b) = data.iter().position(|b| b.variant == Variant::Baseline && b.seen == PlannedOn::Full) {
+        let objects = variants[b].object_success.first().map_or(0, |r| r.total);
+        return needed(&spec.densities, &variants[b].success, objects);
+    }
+    Vec::new()
+}
+
+/// What the run's hand–hand gates did.
+fn hand_gate_note(spec: &RunSpec) -> String {
     let pen = &spec.validation.penetration;
     let mm = |t: Option<f64>| t.map_or("none".to_string(), |t| format!("{} mm", t * 1000.0));
-    let hand_gate_note = match (pen.inter_hand_gate, pen.self_gate) {
+    match (pen.inter_hand_gate, pen.self_gate) {
         (None, None) => "This run's validation had no hand–hand gate: such grasps were simulated and could count as held.".to_string(),
         (i, s) => format!("This run's validation rejected grasps deeper than {} inter-hand or {} self-penetration without simulating them.", mm(i), mm(s)),
-    };
-    Summary {
-        schema: SCHEMA,
-        program: spec.program.clone(),
-        settings,
-        densities: spec.densities.clone(),
-        validated: spec.validate,
-        pass_rule: pass_rule(&spec.validation.criteria),
-        quality_settings,
-        hand_gate_note,
-        protocol: spec.validate.then(|| spec.validation.protocol.to_string()),
-        prediction: match model {
-            Some(m) => format!(
-                "the `{}` model, fitted by `pipeline calibrate` on {} ({} grasps × {} densities, {} held; seed {})",
-                m.validation.protocol,
-                m.fitted_on.runs.join(", "),
-                m.fitted_on.grasps,
-                m.fitted_on.densities.len(),
-                m.fitted_on.held,
-                m.fitted_on.seeds.iter().map(|s| s.to_string()).collect::<Vec<_>>().join(", ")
-            ),
-            None => String::new(),
-        },
-        protocols: Vec::new(),
-        variants,
-        failed,
-        pending,
-        grasps_needed,
     }
+}
+
+/// Where the prediction's model came from.
+fn prediction_text(m: &HoldModel) -> String {
+    format!(
+        "the `{}` model, fitted by `pipeline calibrate` on {} ({} grasps × {} densities, {} held; seed {})",
+        m.validation.protocol,
+        m.fitted_on.runs.join(", "),
+        m.fitted_on.grasps,
+        m.fitted_on.densities.len(),
+        m.fitted_on.held,
+        m.fitted_on.seeds.iter().map(|s| s.to_string()).collect::<Vec<_>>().join(", ")
+    )
 }
 
 /// Each object's simulated mass per density, (density, kg), from the first validation of
