@@ -15,8 +15,8 @@
 #
 # The runs go to WORK_DIR first (whole, resumable: run the script again after an
 # interruption and finished runs are skipped, unfinished ones resumed), and only a finished
-# run replaces its results/ folder. On the 2-core AMD VM of sessions 6–11, at the
-# 40000-iteration default: about 57 + 8.5 + 50 + 15.5 minutes (session 11, partly shared).
+# run replaces its results/ folder. On a 2-core AMD EPYC VM at the 40000-iteration
+# default: about 57 + 8.5 + 50 + 15.5 minutes (measured 2026-12-18, partly shared).
 #
 # PIPELINE: a built binary to use instead of `cargo run --release` (copy one aside so that
 # a rebuild during the hours this takes does not change it halfway).

@@ -14,7 +14,8 @@ fn scene_writes_a_standalone_mjcf_that_mujoco_loads() {
     assert_eq!(model.ffi().nu, 44);
 }
 
-/// Issue 11: `scene --out X.xml` with several objects made a folder named `X.xml`.
+/// `scene --out X.xml` with several objects is refused (exit 2) naming the way out, rather
+/// than making a folder named `X.xml`.
 #[test]
 fn scene_refuses_one_xml_file_for_several_objects_and_names_the_way_out() {
     let dir = crate::common::temp_dir("cli_scene_xml_many");
@@ -99,8 +100,8 @@ fn optimize_gives_the_same_grasps_with_one_or_two_threads() {
     assert_eq!(run("1"), run("2"));
 }
 
-/// Issue 11: `optimize` wrote wall-clock timings (and the thread count) into grasps.json,
-/// so two runs with the same seed gave different files; the record's one writer zeroes them.
+/// `optimize` writes no wall-clock timings or thread count into grasps.json (the record's
+/// one writer zeroes them), so two runs with the same seed give the same bytes.
 #[test]
 fn optimize_files_are_the_same_bytes_with_one_or_two_threads() {
     let dir = crate::common::temp_dir("cli_optimize_bytes");
@@ -193,8 +194,8 @@ fn optimize_takes_an_energy_config_and_refuses_unknown_keys() {
     assert!(text(&o).contains("w_sepp") && text(&o).contains("bad.json"), "{}", text(&o));
 }
 
-/// Issue 11: `optimize --config` took only a bare energy config while `run --config` takes
-/// `{"energy": {"<variant>": ...}}`; it now takes both.
+/// `optimize --config` takes `run --config`'s format (`{"energy": {"<variant>": ...}}`) as
+/// well as a bare energy config.
 #[test]
 fn optimize_takes_the_run_config_format_too() {
     let dir = crate::common::temp_dir("cli_optimize_run_config");
@@ -216,8 +217,8 @@ fn optimize_takes_the_run_config_format_too() {
     assert!(text(&o).contains("energy.sep") && text(&o).contains("uncertain_margin"), "{}", text(&o));
 }
 
-/// Issue 11: the CSV files were built with `format!`, so an object named like `a,b.stl` or
-/// with a quote broke them; they are written with the csv crate now.
+/// The CSV files stay well-formed for an object named like `a,b.stl` or with a quote (they
+/// are written with the csv crate: such a name is one quoted field).
 #[test]
 fn optimize_and_validate_csv_files_survive_commas_and_quotes_in_object_names() {
     let dir = crate::common::temp_dir("cli_csv_names");

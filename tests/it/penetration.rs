@@ -48,7 +48,7 @@ fn as_poses(index: usize, s: &GraspState) -> GraspPoses {
     GraspPoses { index, hands: vec![s.poses.left, s.poses.right] }
 }
 
-/// Largest disagreement allowed, metres: 0.5 mm, the bound and the 1 mm grid's
+/// Largest disagreement allowed, metres: 0.5 mm, the 1 mm grid's
 /// stated interpolation error near the surface.
 const TOLERANCE: f64 = 5e-4;
 

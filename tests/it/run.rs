@@ -279,8 +279,8 @@ fn a_run_can_also_plan_from_partial_views_and_tabulates_them_against_the_full_me
     assert!(text(&o).contains("--observe"), "{}", text(&o));
 }
 
-/// Issue 11: a bad energy value in `run --config` was found inside each cell (every cell
-/// failed, exit 1); it is now a usage error (exit 2) naming the key, before any work.
+/// A bad energy value in `run --config` is a usage error (exit 2) naming the key, found
+/// before any work (not inside each cell, which would fail every cell with exit 1).
 #[test]
 fn a_bad_energy_value_in_the_run_config_is_a_usage_error_before_any_work() {
     let dir = crate::common::temp_dir("run_bad_energy_config");

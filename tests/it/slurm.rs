@@ -1,4 +1,4 @@
-//! Issue 15: `pipeline run --shard K/N` (several processes sharing one run folder) and
+//! `pipeline run --shard K/N` (several processes sharing one run folder) and
 //! `pipeline report` merging them, first as plain processes, then on a real single-node
 //! Slurm cluster the test starts on localhost with `scripts/slurm/submit.sh`.
 use std::path::{Path, PathBuf};
@@ -480,7 +480,7 @@ impl Drop for Cluster {
     }
 }
 
-/// Issue 15, part 4: the job array of `scripts/slurm/submit.sh` on a real Slurm (a
+/// The job array of `scripts/slurm/submit.sh` on a real Slurm (a
 /// single-node cluster started here), its merged tables against one process's; then again
 /// with one array task cancelled midway and resubmitted.
 #[test]
