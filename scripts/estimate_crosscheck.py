@@ -1,7 +1,7 @@
 #!/usr/bin/env python3
-"""An independent check of the energy estimate's hold models (README: "The energy's
-estimate"), written apart from the Rust code with numpy: the same inputs and fit,
-judged on held-out runs, optionally also holding out objects.
+"""An independent check of the energy estimate's hold models (docs/estimate.md), written
+apart from the Rust code with numpy: the same inputs and fit, judged on held-out runs,
+optionally also holding out objects.
 
     pip install numpy
     python3 scripts/estimate_crosscheck.py --train results/calibration/dexycb_seed1 \

@@ -71,4 +71,4 @@ if [ -z "${PIPELINE:-}" ]; then
 else
   echo "regenerate: models refitted; rebuild, then: pipeline report results/ycb_dexycb; pipeline report results/embedded"
 fi
-echo "regenerate: done; results/README.md and README.md want the new figures"
+echo "regenerate: done; README.md, docs/ and results/README.md want the new figures (cargo test --release --test it docs checks README's tables)"

@@ -103,7 +103,7 @@ fn calibrate_fits_a_model_per_protocol_and_the_tables_predict_with_it() {
 /// grasps above failed ones, and come nearer the simulator than the energy gate, pooled
 /// over the variants, under every protocol: the mean distance over the densities (the gate
 /// is one figure for all densities, so at one density it can be right by chance). The
-/// README's figures for the estimate are these.
+/// docs/estimate.md's figures for the estimate are these.
 #[test]
 fn the_shipped_prediction_is_nearer_the_simulator_than_the_energy_gate_on_the_committed_runs() {
     for run in ["results/ycb_dexycb", "results/embedded"] {
