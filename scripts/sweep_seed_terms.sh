@@ -15,7 +15,7 @@
 #                                            # at the default 40000 iterations
 #
 # Every sweep but dexycb40000 runs 5000 iterations (`--iters 5000`: the seed's per-iteration
-# schedule, the default before 2026-12-17) against a base run of its own in the sweep's
+# schedule, the default until 2026-12-17) against a base run of its own in the sweep's
 # folder, made here first when it is missing: dexycb's `ycb_dexycb_5000/` and embedded's `embedded_5000/` are
 # the baseline, sep, gravity and all variants of `results/ycb_dexycb` and
 # `results/embedded` as they were at 5000 iterations (grasp for grasp the same as that
