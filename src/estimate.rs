@@ -255,7 +255,7 @@ pub struct Calibration {
 }
 
 /// The calibration that ships with the program: fitted by `pipeline calibrate` on a run
-/// with a seed other than the committed runs' (README: "The energy's estimate").
+/// with a seed other than the committed runs' (docs/estimate.md).
 const SHIPPED: &str = include_str!("../models/estimate_calibration.json");
 
 impl Calibration {
@@ -377,7 +377,7 @@ mod tests {
     }
 
     /// Fails when a protocol's defaults change without the shipped models being fitted again
-    /// (README: "The energy's estimate" has the commands).
+    /// (docs/estimate.md has the commands).
     #[test]
     fn the_shipped_calibration_covers_every_protocols_defaults() {
         let cal = Calibration::shipped();

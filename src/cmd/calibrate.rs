@@ -1,8 +1,7 @@
 //! `pipeline calibrate RUN...`: fit the estimate's hold models (the chance a grasp holds,
 //! from its energy terms) to validated runs, one model per validation config, and write
 //! them as JSON. `pipeline report --calibration FILE` predicts with them; the shipped
-//! `models/estimate_calibration.json` was made this way (README: "The energy's
-//! estimate").
+//! `models/estimate_calibration.json` was made this way (docs/estimate.md).
 use std::path::PathBuf;
 use std::process::ExitCode;
 

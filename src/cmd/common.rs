@@ -97,7 +97,7 @@ pub struct OptimizerArgs {
     /// Annealing iterations. The schedule cools over the whole run (its periods are written
     /// for 5000 iterations and stretched by iters/5000): 5000 is the seed's per-iteration
     /// schedule exactly, the default 40000 the same cooling eight times slower, which holds more
-    /// grasps in simulation and keeps the contacts on the surface (README: Results).
+    /// grasps in simulation and keeps the contacts on the surface (docs/results.md).
     #[arg(long, default_value_t = dualgrasp::optimize::DEFAULT_ITERS)]
     pub iters: u32,
     /// Random seed (with the object name and grasp index it fixes every random draw).

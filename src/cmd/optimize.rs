@@ -9,7 +9,7 @@
 //! - `<object>/history.csv`: the batch-mean energy per term over iterations;
 //! - `summary.csv`: one row per object: status, the energy gate's pass count (`gate_pass`:
 //!   grasps whose terms are all below [`EstimateThresholds`]; not a prediction, see
-//!   `pipeline report`; `est_success` before session 12), grasps/s.
+//!   `pipeline report`), grasps/s.
 //!
 //! Every file is written atomically; an object that cannot be loaded is reported in
 //! `summary.csv` and on the terminal, and the run goes on (exit code 1 at the end).

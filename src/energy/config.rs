@@ -96,7 +96,7 @@ pub enum FcForm {
     /// cones pushing at least F_min ([`crate::energy::terms::convex_fc`], settings in
     /// [`EnergyConfig::convex_fc`]), gradient from the conic program's dual variables.
     /// A second-order cone program per evaluation, several times the cost of the rest of
-    /// the energy (README's measured figures).
+    /// the energy (docs/performance.md).
     Convex,
 }
 
@@ -226,7 +226,7 @@ pub struct EnergyConfig {
     /// needs `hand_in_object` = true (refused otherwise rather than switched on silently).
     /// It reads σ at every hand point near the object: practical on a
     /// [`crate::gpis::GpisGrid`] (an interpolation), slow on the exact GPIS (two triangular
-    /// solves a point; README's measured figures).
+    /// solves a point; docs/performance.md).
     #[serde(default, skip_serializing_if = "is_zero")]
     pub uncertain_margin: f64,
     /// μ and F_min of the convex force-closure form ([`FcForm::Convex`]).
@@ -369,7 +369,7 @@ impl EnergyConfig {
     }
 }
 
-/// Named presets any run can select (issue 3, item 4).
+/// Named presets any run can select.
 ///
 /// The four energy variants differ only in weights. `Left`, `Right` and `Uni2bim` are
 /// optimiser modes (the paper's single-hand rows) with the baseline weights; what they
@@ -409,7 +409,7 @@ pub enum Variant {
 pub const SPRING_WEIGHT: f64 = 1.0;
 
 /// w_uncer of the `uncer` variant. Of the weights swept on the DexYCB views runs (100, 500,
-/// 5000; README, results/) none raised success; 500 is the largest at which E_uncer does not
+/// 5000; docs/partial_views.md, results/) none raised success; 500 is the largest at which E_uncer does not
 /// dominate the energy (at 5000 it pulls the contacts off the fitted surface).
 pub const UNCER_WEIGHT: f64 = 500.0;
 

@@ -16,7 +16,7 @@
 //! E_vew's form matters for the search: with the seed's slide form (det GGᵀ)^(−1/2)
 //! (`vew_form: inverse_sqrt_det`) the annealer rejects almost every proposal while the
 //! hands are far and they never reach the object; the release's (Πσ)^(−1/10), the default,
-//! does (README, "Measured figures").
+//! does (docs/performance.md).
 mod anneal;
 mod init;
 pub mod record;
@@ -63,7 +63,7 @@ pub struct OptimizeSettings {
 
 /// The default annealing length: the seed's cooling (written for 5000 iterations) spread
 /// eight times slower, which holds more grasps in simulation and keeps the contacts on the
-/// surface (README: Results). The CLI's `--iters` default is this constant too.
+/// surface (docs/results.md). The CLI's `--iters` default is this constant too.
 pub const DEFAULT_ITERS: u32 = 40000;
 
 impl Default for OptimizeSettings {

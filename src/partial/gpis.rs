@@ -448,7 +448,7 @@ impl ObjectField for Gpis {
         Some(Gpis::variance_gradient(self, &Point3::from(*p)))
     }
 
-    /// Two triangular solves per point (README's measured figures): affordable at 8 contacts, not at every
+    /// Two triangular solves per point (docs/performance.md): affordable at 8 contacts, not at every
     /// hand point; plan on a [`GpisGrid`] for the uncertain margin.
     fn distance_std_gradient(&self, p: &V3) -> Option<(f64, V3)> {
         Some(Gpis::distance_std_gradient(self, &Point3::from(*p)))

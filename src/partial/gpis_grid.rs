@@ -98,7 +98,7 @@ impl GpisGrid {
             observed_std: ObjectField::observed_std(gpis),
             // The GPIS's own margin plus the interpolation error, bounded as for a mesh grid
             // by two voxels (the distance is about 1-Lipschitz; measured errors near the
-            // surface are far smaller, see README / `bench gpis`).
+            // surface are far smaller, see docs/performance.md / `bench gpis`).
             margin: gpis.cull_margin() + 2.0 * voxel,
         })
     }

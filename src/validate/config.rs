@@ -253,7 +253,7 @@ pub struct ConvexFcSettings {
     /// At most this many contacts enter the conic program (default 24), after merging to one
     /// contact per hand geom; the deepest are kept. The hands have 27 collision geoms each,
     /// and the optimised embedded-object grasps touch with 13 on average after the squeeze
-    /// (at most 23), so the cap rarely bites; it bounds the solve time (README's measured
+    /// (at most 23), so the cap rarely bites; it bounds the solve time (docs/performance.md's measured
     /// figures) and keeps a grasp pressing with every link from scoring
     /// large merely for that (a set that is not in force closure scores about its unbalanced
     /// pushes, which grow with the number of contacts).

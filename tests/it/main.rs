@@ -16,3 +16,4 @@ mod validate;
 mod cli;
 mod calibrate;
 mod docs;
+mod experiment;

@@ -382,3 +382,31 @@ fn the_run_config_sets_the_annealing_schedule() {
     assert_eq!(o.status.code(), Some(2), "{}", text(&o));
     assert!(text(&o).contains("annealing_periodd"), "{}", text(&o));
 }
+
+/// When standard error is not a terminal (a Slurm log, `nohup`), `run` reports its progress
+/// as plain lines (every `DUALGRASP_PROGRESS_SECONDS`, 30 by default): the cells done with
+/// the time left, and the stage at work; `--quiet` prints none.
+#[test]
+fn a_run_logged_to_a_file_prints_plain_progress_lines() {
+    let dir = crate::common::temp_dir("run_progress_lines");
+    let objects = objects_dir(&dir, &["ball"]);
+    let run = |out: &str, quiet: bool| {
+        let mut args = vec!["run", "--objects", objects.to_str().unwrap(), "--variants", "baseline", "--batch", "1", "--iters", "40"];
+        let out = dir.join(out);
+        args.extend(["--out", out.to_str().unwrap()]);
+        if quiet {
+            args.push("--quiet");
+        }
+        Command::new(env!("CARGO_BIN_EXE_pipeline")).args(&args).env("DUALGRASP_PROGRESS_SECONDS", "0").current_dir(crate::common::repo_root()).output().unwrap()
+    };
+    let o = run("logged", false);
+    assert!(o.status.success(), "{}", text(&o));
+    let err = String::from_utf8_lossy(&o.stderr);
+    let lines: Vec<&str> = err.lines().filter(|l| l.starts_with("progress: ")).collect();
+    assert!(lines.iter().any(|l| l.starts_with("progress: run 0/1 (0 %)")), "{err}");
+    assert!(lines.iter().any(|l| l.contains("; optimize ") && l.contains("(ball / baseline)")), "{err}");
+    assert!(lines.iter().any(|l| l.starts_with("progress: run 1/1 (100 %)")), "{err}");
+    let q = run("quiet", true);
+    assert!(q.status.success(), "{}", text(&q));
+    assert!(!String::from_utf8_lossy(&q.stderr).contains("progress: "), "{}", text(&q));
+}
