@@ -365,14 +365,16 @@ impl Scene {
     }
 
     /// Sets every actuator's position gain to `kp` (gain and bias terms, no velocity
-    /// term), its force limit to ±`force_limit` (None: unlimited), and every hinge joint's
-    /// armature and damping; then recompiles. The validator's `fingers` drive (`bimangrasp`).
-    pub fn set_finger_drive(&mut self, kp: f64, force_limit: Option<f64>, armature: f64, damping: f64) -> Result<(), SceneError> {
+    /// term), its force limit to ±`force_limit` (None: unlimited; the distal J1 actuators
+    /// ±`distal_force_limit` where given), and every hinge joint's armature and damping; then
+    /// recompiles. The validator's `fingers` drive (`bimangrasp`).
+    pub fn set_finger_drive(&mut self, kp: f64, force_limit: Option<f64>, distal_force_limit: Option<f64>, armature: f64, damping: f64) -> Result<(), SceneError> {
         for a in self.spec.actuator_iter_mut() {
             a.gainprm_mut()[0] = kp;
             a.biasprm_mut()[1] = -kp;
             a.biasprm_mut()[2] = 0.0;
-            match force_limit {
+            let distal = a.name().ends_with("J1");
+            match if distal { distal_force_limit.or(force_limit) } else { force_limit } {
                 Some(l) => {
                     a.set_forcelimited(mujoco_rs::wrappers::mj_editing::MjtLimited::mjLIMITED_TRUE);
                     *a.forcerange_mut() = [-l, l];

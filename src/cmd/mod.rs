@@ -7,6 +7,7 @@ mod bench;
 mod calibrate;
 mod common;
 mod fetch_ycb;
+mod friction;
 mod observe;
 mod optimize;
 mod progress;
@@ -45,6 +46,9 @@ pub enum Command {
     /// Fit the energy estimate's hold models (the chance a grasp holds under a protocol,
     /// from its energy terms) to validated runs; `report --calibration` predicts with them.
     Calibrate(calibrate::Args),
+    /// Validate a run's grasps again at several friction coefficients (the paper's sweep:
+    /// both hands, ρ = 2500, μ 0.5 to 3): friction/friction.md, .csv, .json.
+    Friction(friction::Args),
     /// Write one grasp as a MuJoCo scene with keyframes pregrasp, grasp, squeeze.
     Replay(replay::Args),
     /// Write standalone MuJoCo scenes: two hands in the open pose around an object.
@@ -65,6 +69,7 @@ pub fn run(cli: Cli) -> anyhow::Result<ExitCode> {
         Command::Observe(args) => observe::run(args),
         Command::Sweep(args) => sweep::run(args),
         Command::Calibrate(args) => calibrate::run(args),
+        Command::Friction(args) => friction::run(args),
         Command::Replay(args) => replay::run(args),
         Command::Scene(args) => scene::run(args),
         Command::FetchYcb(args) => fetch_ycb::run(args),

@@ -80,7 +80,7 @@ pub fn run(args: Args) -> anyhow::Result<ExitCode> {
     let mut scene = Scene::build(&placements, Some(&so), &physics, &keys)?;
     scene.scale_actuators(config.finger_kp_scale, config.finger_force_scale)?;
     if let Some(f) = &config.fingers {
-        scene.set_finger_drive(f.kp, f.force_limit, f.armature, f.damping)?;
+        scene.set_finger_drive(f.kp, f.force_limit, f.distal_force_limit, f.armature, f.damping)?;
     }
     let xml = scene.to_xml()?;
     write_atomically(&args.out, xml.as_bytes()).with_context(|| format!("cannot write {}", args.out.display()))?;

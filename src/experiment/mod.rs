@@ -29,6 +29,7 @@ use crate::partial::PartialSettings;
 use crate::validate::{ObjectValidation, ValidationConfig};
 
 mod cell;
+pub mod friction;
 mod runner;
 
 pub use cell::{cells, cells_named, Cell, CellState};

@@ -168,6 +168,17 @@ pub struct Criteria {
     /// written to the config file only when on.
     #[serde(default, skip_serializing_if = "std::ops::Not::not")]
     pub stop_at_first_failure: bool,
+    /// A hand counts as touching the object at a test's end when one of its geoms is less
+    /// than this far from the object's pieces, m (`mj_geomDistance`), besides MuJoCo's own
+    /// contacts. 0 (default): contacts only. PhysX reports contacts up to its contact offset
+    /// apart (the Isaac validators: 0.01 m), so "a hand still touches" there counts a hand
+    /// that is near; this follows that for the pass rule only, the physics unchanged.
+    #[serde(default, skip_serializing_if = "is_zero")]
+    pub contact_distance: f64,
+}
+
+fn is_zero(x: &f64) -> bool {
+    *x == 0.0
 }
 
 fn yes() -> bool {
@@ -182,7 +193,7 @@ pub const LOST_WITHOUT_LIMITS: f64 = 1.0;
 
 impl Default for Criteria {
     fn default() -> Self {
-        Criteria { max_displacement: 0.05, max_rotation_deg: 15.0, require_contact: true, pose_limits: true, early_stop_factor: 3.0, stop_at_first_failure: false }
+        Criteria { max_displacement: 0.05, max_rotation_deg: 15.0, require_contact: true, pose_limits: true, early_stop_factor: 3.0, stop_at_first_failure: false, contact_distance: 0.0 }
     }
 }
 
@@ -280,8 +291,12 @@ pub struct FingerDrive {
     /// Position gain of every finger actuator, N·m/rad (Isaac validators: stiffness 1000).
     pub kp: f64,
     /// Force limit of every finger actuator, N·m; None: unlimited (the Isaac validators set
-    /// no effort limit).
+    /// no effort limit of their own).
     pub force_limit: Option<f64>,
+    /// Force limit of the distal J1 actuators, N·m, where it differs from `force_limit`
+    /// (BimanGrasp's hand files: ±0.9 N·m on the fingers, ±0.7245 on J1). None: `force_limit`.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub distal_force_limit: Option<f64>,
     /// Armature of every finger joint, kg·m². MuJoCo's implicitfast integrates actuator
     /// stiffness explicitly, so kp 1000 needs ω·dt = √(kp/armature)·dt well below 2: with
     /// the hand files' 0.001 (or 0.01) it diverges at dt 1/120 on every grasp tried, with 0.1
@@ -355,7 +370,7 @@ impl ValidationConfig {
                 ..Stages::default()
             };
             cfg.criteria.pose_limits = false;
-            cfg.fingers = Some(FingerDrive { kp: 1000.0, force_limit: None, armature: 0.1, damping: 0.0 });
+            cfg.fingers = Some(FingerDrive { kp: 1000.0, force_limit: None, distal_force_limit: None, armature: 0.1, damping: 0.0 });
         }
         cfg
     }
@@ -413,9 +428,11 @@ impl ValidationConfig {
             if !(f.armature >= 0.0 && f.armature.is_finite()) || !(f.damping >= 0.0 && f.damping.is_finite()) {
                 return Err(format!("fingers.armature and fingers.damping must be zero or positive, got {} and {}", f.armature, f.damping));
             }
-            if let Some(l) = f.force_limit {
-                if !(l > 0.0 && l.is_finite()) {
-                    return Err(format!("fingers.force_limit must be a positive number (or null for none), got {l}"));
+            for (name, limit) in [("fingers.force_limit", f.force_limit), ("fingers.distal_force_limit", f.distal_force_limit)] {
+                if let Some(l) = limit {
+                    if !(l > 0.0 && l.is_finite()) {
+                        return Err(format!("{name} must be a positive number (or null for none), got {l}"));
+                    }
                 }
             }
             if self.finger_kp_scale != 1.0 || self.finger_force_scale != 1.0 {
@@ -435,6 +452,9 @@ impl ValidationConfig {
             if !(mu >= 0.0 && mu.is_finite()) {
                 return Err(format!("convex_fc.mu must be zero or positive (or null for MuJoCo's contact friction), got {mu}"));
             }
+        }
+        if !(self.criteria.contact_distance >= 0.0 && self.criteria.contact_distance.is_finite()) {
+            return Err(format!("criteria.contact_distance must be zero or positive, got {}", self.criteria.contact_distance));
         }
         if self.criteria.early_stop_factor.is_nan() || self.criteria.early_stop_factor < 1.0 {
             return Err(format!("criteria.early_stop_factor must be at least 1, got {}", self.criteria.early_stop_factor));

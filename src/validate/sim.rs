@@ -208,7 +208,7 @@ impl Validator {
             let mut scene = Scene::build_mocap(sides, Some(&so), &physics)?;
             scene.scale_actuators(config.finger_kp_scale, config.finger_force_scale)?;
             if let Some(f) = &config.fingers {
-                scene.set_finger_drive(f.kp, f.force_limit, f.armature, f.damping)?;
+                scene.set_finger_drive(f.kp, f.force_limit, f.distal_force_limit, f.armature, f.damping)?;
             }
             let model = scene.model;
             let body_mass = model.body_mass().to_vec();

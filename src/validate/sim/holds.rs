@@ -134,7 +134,7 @@ impl Validator {
             result.passed = result.unstable.is_none()
                 && !result.stopped_early
                 && within
-                && (!cfg.criteria.require_contact || result.contacts > 0);
+                && (!cfg.criteria.require_contact || self.hand_touches(result.contacts, data));
             let failed = !result.passed;
             out.tests.push(result);
             if failed && cfg.criteria.stop_at_first_failure {

@@ -216,6 +216,16 @@ impl Validator {
         }
     }
 
+    /// Whether a hand touches the object: one of MuJoCo's `contacts` between them, or, with
+    /// `criteria.contact_distance` > 0, a hand geom nearer than that to an object piece.
+    pub(super) fn hand_touches(&self, contacts: usize, data: &mut MjData<&MjModel>) -> bool {
+        let reach = self.config.criteria.contact_distance;
+        if contacts > 0 || reach <= 0.0 {
+            return contacts > 0;
+        }
+        self.hand_geoms.iter().flatten().any(|&g| self.object_geoms.iter().any(|&o| data.geom_distance(o, g, reach, None) < reach))
+    }
+
     pub(super) fn hand_object_contacts(&self, data: &MjData<&MjModel>) -> usize {
         data.contact()
             .iter()
