@@ -79,6 +79,22 @@ pub struct PhysicsOptions {
     /// with the hand files' friction.
     #[serde(default)]
     pub friction_everywhere: bool,
+    /// Iterations of MuJoCo's noslip solver after the main one (`noslip_iterations`): it
+    /// removes the slip MuJoCo's soft friction allows under a sustained load, as a rigid
+    /// contact solver's friction (PhysX's) has none. 0 (default): off.
+    #[serde(default, skip_serializing_if = "is_zero_u32")]
+    pub noslip_iterations: u32,
+    /// The hand geoms' contact `solref` and `solimp` (MuJoCo mixes them with the object's
+    /// per contact); None (default): MuJoCo's defaults (0.02 1 and 0.9 0.95 0.001).
+    /// DexGraspBench's hands: 0.005 1 and 0.5 0.99 0.0001, stiffer contacts.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub hand_solref: Option<[f64; 2]>,
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub hand_solimp: Option<[f64; 3]>,
+}
+
+fn is_zero_u32(x: &u32) -> bool {
+    *x == 0
 }
 
 impl PhysicsOptions {
@@ -106,6 +122,9 @@ impl PhysicsOptions {
             gravity: [0.0, 0.0, -9.81],
             iterations: 100,
             friction_everywhere: false,
+            noslip_iterations: 0,
+            hand_solref: None,
+            hand_solimp: None,
         }
     }
 
@@ -127,6 +146,9 @@ impl PhysicsOptions {
             gravity: [0.0, 0.0, -9.81],
             iterations: 100,
             friction_everywhere: true,
+            noslip_iterations: 0,
+            hand_solref: None,
+            hand_solimp: None,
         }
     }
 
@@ -143,6 +165,9 @@ impl PhysicsOptions {
             gravity: [0.0, 0.0, -9.81],
             iterations: 100,
             friction_everywhere: false,
+            noslip_iterations: 0,
+            hand_solref: None,
+            hand_solimp: None,
         }
     }
 }
@@ -321,6 +346,24 @@ impl Scene {
                 }
             }
         }
+        if physics.hand_solref.is_some() || physics.hand_solimp.is_some() {
+            for g in spec.geom_iter_mut() {
+                if !(g.name().starts_with("rh_") || g.name().starts_with("lh_")) {
+                    continue;
+                }
+                if let Some(r) = physics.hand_solref {
+                    let sr = g.solref_mut();
+                    sr[0] = r[0];
+                    sr[1] = r[1];
+                }
+                if let Some(i) = physics.hand_solimp {
+                    let si = g.solimp_mut();
+                    si[0] = i[0];
+                    si[1] = i[1];
+                    si[2] = i[2];
+                }
+            }
+        }
         let model = spec.compile().map_err(mujoco_err("scene"))?;
         let sides: Vec<Side> = hands.iter().map(|h| h.side).collect();
         if keyframes.is_empty() {
@@ -389,6 +432,29 @@ impl Scene {
             }
         }
         self.model = self.spec.compile().map_err(mujoco_err("scene with set finger drives"))?;
+        Ok(())
+    }
+
+    /// BimanDexGraspBench's finger drives, per joint ([`crate::validate::FingerGains::dexgraspbench`]:
+    /// position gain and force limit by joint, no velocity term) and its finger joints'
+    /// damping 0.05, armature 0.0002 and frictionloss 0.01; then recompiles.
+    pub fn set_dexgraspbench_fingers(&mut self) -> Result<(), SceneError> {
+        for a in self.spec.actuator_iter_mut() {
+            let (kp, limit) = crate::validate::FingerGains::dexgraspbench(a.name());
+            a.gainprm_mut()[0] = kp;
+            a.biasprm_mut()[1] = -kp;
+            a.biasprm_mut()[2] = 0.0;
+            a.set_forcelimited(mujoco_rs::wrappers::mj_editing::MjtLimited::mjLIMITED_TRUE);
+            *a.forcerange_mut() = [-limit, limit];
+        }
+        for j in self.spec.joint_iter_mut() {
+            if j.type_() == MjtJoint::mjJNT_HINGE {
+                j.set_armature(0.0002);
+                j.damping_mut()[0] = 0.05;
+                j.set_frictionloss(0.01);
+            }
+        }
+        self.model = self.spec.compile().map_err(mujoco_err("scene with DexGraspBench's finger drives"))?;
         Ok(())
     }
 
@@ -514,7 +580,7 @@ fn root_xml(object: Option<&SceneObject>, physics: &PhysicsOptions) -> Result<St
         xml,
         r#"<mujoco model="dualgrasp_scene">
   <compiler angle="radian" autolimits="true"/>
-  <option timestep="{}" integrator="{}" cone="{cone}" impratio="{}" iterations="{}" gravity="{} {} {}"/>
+  <option timestep="{}" integrator="{}" cone="{cone}" impratio="{}" iterations="{}" noslip_iterations="{}" gravity="{} {} {}"/>
   <visual><global offwidth="1280" offheight="960"/></visual>
   <statistic center="0 0 0" extent="0.4"/>
 "#,
@@ -522,6 +588,7 @@ fn root_xml(object: Option<&SceneObject>, physics: &PhysicsOptions) -> Result<St
         p.integrator.mjcf(),
         p.impratio,
         p.iterations,
+        p.noslip_iterations,
         p.gravity[0],
         p.gravity[1],
         p.gravity[2],

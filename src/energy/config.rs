@@ -386,6 +386,9 @@ pub enum Variant {
     Gravity,
     /// `sep` and `gravity` together.
     All,
+    /// Baseline + w_vertical_stability 20 alone (no gravity support): the term the seed
+    /// team's sweeps found to help under the paper's protocol (results/sweeps/).
+    Stability,
     /// Only the left hand is optimised and validated (baseline weights).
     Left,
     /// Only the right hand is optimised and validated (baseline weights).
@@ -415,11 +418,12 @@ pub const UNCER_WEIGHT: f64 = 500.0;
 
 impl Variant {
     /// Every variant, in declaration order.
-    pub const ALL: [Variant; 10] = [
+    pub const ALL: [Variant; 11] = [
         Variant::Baseline,
         Variant::Sep,
         Variant::Gravity,
         Variant::All,
+        Variant::Stability,
         Variant::Left,
         Variant::Right,
         Variant::Uni2bim,
@@ -428,8 +432,8 @@ impl Variant {
         Variant::Uncer,
     ];
 
-    /// The rows of the BimanGrasp tables (what `pipeline run` runs by default).
-    pub const PAPER: [Variant; 7] = [Variant::Baseline, Variant::Sep, Variant::Gravity, Variant::All, Variant::Left, Variant::Right, Variant::Uni2bim];
+    /// The rows of the BimanGrasp tables and ours (what `pipeline run` runs by default).
+    pub const PAPER: [Variant; 8] = [Variant::Baseline, Variant::Sep, Variant::Gravity, Variant::All, Variant::Stability, Variant::Left, Variant::Right, Variant::Uni2bim];
 
     /// The lowercase name (`baseline`, `sep`, …).
     pub fn name(self) -> &'static str {
@@ -438,6 +442,7 @@ impl Variant {
             Variant::Sep => "sep",
             Variant::Gravity => "gravity",
             Variant::All => "all",
+            Variant::Stability => "stability",
             Variant::Left => "left",
             Variant::Right => "right",
             Variant::Uni2bim => "uni2bim",
@@ -456,6 +461,9 @@ impl Variant {
         }
         if matches!(self, Variant::Gravity | Variant::All) {
             w.w_gravity_support = 10.0;
+            w.w_vertical_stability = 20.0;
+        }
+        if self == Variant::Stability {
             w.w_vertical_stability = 20.0;
         }
         match self {

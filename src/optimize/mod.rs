@@ -205,7 +205,7 @@ pub fn optimize_variant_on<F: ObjectField>(
     let pool = check_and_pool(energy_config, settings)?;
     let single = |side: Side, observer: &mut dyn Observer| run_batch(object, hands, energy_config, settings, Active::only(side), &pool, observer);
     match variant {
-        Variant::Baseline | Variant::Sep | Variant::Gravity | Variant::All | Variant::Convex | Variant::Spring | Variant::Uncer => {
+        Variant::Baseline | Variant::Sep | Variant::Gravity | Variant::All | Variant::Stability | Variant::Convex | Variant::Spring | Variant::Uncer => {
             let run = run_batch(object, hands, energy_config, settings, Active::Both, &pool, observer)?;
             Ok(run.into_result(object.name, Some(variant), settings))
         }

@@ -334,6 +334,7 @@ pub fn paper_label(v: Variant) -> &'static str {
         Variant::Sep => "Both Hands + contact separation",
         Variant::Gravity => "Both Hands + gravity support + vertical stability",
         Variant::All => "Both Hands + all new terms",
+        Variant::Stability => "Both Hands + vertical stability",
         Variant::Left => "Left Hand Only",
         Variant::Right => "Right Hand Only",
         Variant::Uni2bim => "Uni2Bim",

@@ -81,6 +81,85 @@ impl Protocol {
     }
 }
 
+/// The loads of the hold tests.
+#[derive(Debug, Clone, Copy, Default, PartialEq, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum Loads {
+    /// The protocol's own (see [`Protocol::tests`]).
+    #[default]
+    Protocol,
+    /// DexGraspBench's: no gravity in any phase, and a force of `newtons` on the object
+    /// along −x, +x, −y, +y, −z, +z in turn (its `10 · obj_mass` with its 0.1 kg: 1 N).
+    ForceOnly { newtons: f64 },
+}
+
+impl Loads {
+    fn is_protocol(&self) -> bool {
+        *self == Loads::Protocol
+    }
+}
+
+/// DexGraspBench's six force directions, in its order.
+const FORCE_ONLY: [(&str, [f64; 3]); 6] = [
+    ("-x", [-1.0, 0.0, 0.0]),
+    ("+x", [1.0, 0.0, 0.0]),
+    ("-y", [0.0, -1.0, 0.0]),
+    ("+y", [0.0, 1.0, 0.0]),
+    ("-z", [0.0, 0.0, -1.0]),
+    ("+z", [0.0, 0.0, 1.0]),
+];
+
+/// Where the penetration gates measure the grasp.
+#[derive(Debug, Clone, Copy, Default, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum GatePose {
+    /// The grasp's joint angles (what the energy optimised).
+    #[default]
+    Grasp,
+    /// The pregrasp's (`stages.pregrasp_scale` × the grasp's), as DexGraspBench gates.
+    Pregrasp,
+}
+
+impl GatePose {
+    fn is_grasp(&self) -> bool {
+        *self == GatePose::Grasp
+    }
+}
+
+/// Finger drive gains.
+#[derive(Debug, Clone, Copy, Default, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum FingerGains {
+    /// The hand files' (kp 4 / 2 N·m/rad, ±2 / ±1 N·m), scaled by `finger_kp_scale` and
+    /// `finger_force_scale`.
+    #[default]
+    HandFile,
+    /// BimanDexGraspBench's bimanual Shadow hand, per joint: kp 0.4 (THJ5), 1 (THJ4, THJ1,
+    /// LFJ5, J4, J3), 0.5 (THJ3, J2, J1), 1.5 (THJ2); force ±3 (THJ5), ±2 (THJ4), ±1 the
+    /// rest; joint damping 0.05, armature 0.0002, frictionloss 0.01.
+    DexGraspBench,
+}
+
+impl FingerGains {
+    fn is_hand_file(&self) -> bool {
+        *self == FingerGains::HandFile
+    }
+
+    /// DexGraspBench's (kp N·m/rad, force limit N·m) of a finger joint by name (`rh_FFJ2`).
+    pub fn dexgraspbench(joint: &str) -> (f64, f64) {
+        let j = joint.rsplit('_').next().unwrap_or(joint);
+        match j {
+            "THJ5" => (0.4, 3.0),
+            "THJ4" => (1.0, 2.0),
+            "THJ3" => (0.5, 1.0),
+            "THJ2" => (1.5, 1.0),
+            "THJ1" => (1.0, 1.0),
+            _ if j.ends_with("J2") || j.ends_with("J1") => (0.5, 1.0),
+            _ => (1.0, 1.0),
+        }
+    }
+}
+
 /// How the squeeze targets (the joint targets of the hold tests) are made from the grasp.
 #[derive(Debug, Clone, Copy, Default, PartialEq, Eq, Serialize, Deserialize, clap::ValueEnum)]
 #[serde(rename_all = "snake_case")]
@@ -126,6 +205,11 @@ pub struct Stages {
     /// `contact_normal`: how far inside the object each link's target lies, m (1 mm).
     #[serde(default = "default_contact_mm")]
     pub contact_push: f64,
+    /// The stages' targets move in this many equal steps, each held for its share of the
+    /// stage (DexGraspBench: 25 targets of 10 steps each); None (default): a new target every
+    /// simulation step.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub target_levels: Option<usize>,
 }
 
 impl Default for Stages {
@@ -139,6 +223,7 @@ impl Default for Stages {
             squeeze: Squeeze::Scale,
             contact_reach: 0.001,
             contact_push: 0.001,
+            target_levels: None,
         }
     }
 }
@@ -175,6 +260,10 @@ pub struct Criteria {
     /// that is near; this follows that for the pass rule only, the physics unchanged.
     #[serde(default, skip_serializing_if = "is_zero")]
     pub contact_distance: f64,
+    /// Check the pose limits every this many seconds during a hold and fail the test at the
+    /// first check beyond them (DexGraspBench: every 0.2 s); None (default): at its end only.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub check_every: Option<f64>,
 }
 
 fn is_zero(x: &f64) -> bool {
@@ -193,7 +282,7 @@ pub const LOST_WITHOUT_LIMITS: f64 = 1.0;
 
 impl Default for Criteria {
     fn default() -> Self {
-        Criteria { max_displacement: 0.05, max_rotation_deg: 15.0, require_contact: true, pose_limits: true, early_stop_factor: 3.0, stop_at_first_failure: false, contact_distance: 0.0 }
+        Criteria { max_displacement: 0.05, max_rotation_deg: 15.0, require_contact: true, pose_limits: true, early_stop_factor: 3.0, stop_at_first_failure: false, contact_distance: 0.0, check_every: None }
     }
 }
 
@@ -228,6 +317,10 @@ pub struct Penetration {
     /// penetrations is at most each of these, m (what a gate at that depth would give).
     #[serde(default = "default_hand_thresholds")]
     pub hand_thresholds: Vec<f64>,
+    /// Where the gates measure (default the grasp pose; DexGraspBench: the pregrasp). The
+    /// depths the tables report are the grasp pose's either way.
+    #[serde(default, skip_serializing_if = "GatePose::is_grasp")]
+    pub gate_at: GatePose,
 }
 
 fn default_hand_thresholds() -> Vec<f64> {
@@ -243,6 +336,7 @@ impl Default for Penetration {
             pattern_depth: 0.002,
             thresholds: vec![0.0005, 0.001, 0.0015, 0.002, 0.005],
             hand_thresholds: default_hand_thresholds(),
+            gate_at: GatePose::Grasp,
         }
     }
 }
@@ -332,6 +426,27 @@ pub struct ValidationConfig {
     /// must be 1.
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub fingers: Option<FingerDrive>,
+    /// The finger drives' gains (default the hand files'). With `dexgraspbench` the scales
+    /// must be 1 and `fingers` unset.
+    #[serde(default, skip_serializing_if = "FingerGains::is_hand_file")]
+    pub finger_gains: FingerGains,
+    /// The hold tests' loads (default the protocol's).
+    #[serde(default, skip_serializing_if = "Loads::is_protocol")]
+    pub loads: Loads,
+    /// The object's mass, kg, whatever the density (DexGraspBench: 0.1); None (default):
+    /// density × the volume of its pieces.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub object_mass: Option<f64>,
+}
+
+impl ValidationConfig {
+    /// The hold tests in the order they are run and reported.
+    pub fn tests(&self) -> Vec<LoadTest> {
+        match self.loads {
+            Loads::Protocol => self.protocol.tests(),
+            Loads::ForceOnly { .. } => FORCE_ONLY.iter().map(|&(name, d)| LoadTest { name, gravity_dir: [0.0; 3], force_dir: d }).collect(),
+        }
+    }
 }
 
 impl ValidationConfig {
@@ -359,6 +474,9 @@ impl ValidationConfig {
             force_scale: 1.0,
             convex_fc: ConvexFcSettings::default(),
             fingers: None,
+            finger_gains: FingerGains::HandFile,
+            loads: Loads::Protocol,
+            object_mass: None,
         };
         if protocol == Protocol::Bimangrasp {
             cfg.stages = Stages {
@@ -452,6 +570,29 @@ impl ValidationConfig {
             if !(mu >= 0.0 && mu.is_finite()) {
                 return Err(format!("convex_fc.mu must be zero or positive (or null for MuJoCo's contact friction), got {mu}"));
             }
+        }
+        if let Some(t) = self.criteria.check_every {
+            if !(t > 0.0 && t.is_finite()) {
+                return Err(format!("criteria.check_every must be a positive number of seconds (or null for the end only), got {t}"));
+            }
+        }
+        if let Some(n) = self.stages.target_levels {
+            if n == 0 {
+                return Err("stages.target_levels must be at least 1 (or null for a new target every step)".into());
+            }
+        }
+        if let Some(m) = self.object_mass {
+            if !(m > 0.0 && m.is_finite()) {
+                return Err(format!("object_mass must be a positive number of kilograms (or null for density × volume), got {m}"));
+            }
+        }
+        if let Loads::ForceOnly { newtons } = self.loads {
+            if !(newtons >= 0.0 && newtons.is_finite()) {
+                return Err(format!("loads.force_only.newtons must be zero or positive, got {newtons}"));
+            }
+        }
+        if self.finger_gains == FingerGains::DexGraspBench && (self.fingers.is_some() || self.finger_kp_scale != 1.0 || self.finger_force_scale != 1.0) {
+            return Err("finger_gains dexgraspbench sets every finger drive: leave fingers unset and finger_kp_scale, finger_force_scale at 1".into());
         }
         if !(self.criteria.contact_distance >= 0.0 && self.criteria.contact_distance.is_finite()) {
             return Err(format!("criteria.contact_distance must be zero or positive, got {}", self.criteria.contact_distance));

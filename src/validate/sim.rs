@@ -203,12 +203,28 @@ impl Validator {
         // Gravity is applied per test; the compiled model has none.
         let physics = PhysicsOptions { gravity: [0.0; 3], ..config.physics.clone() };
         let mut models = Vec::with_capacity(densities.len());
-        for &density in densities {
+        let build = |density: f64| -> Result<Scene, ValidateError> {
             let so = SceneObject { name: object_name, pieces, density, position: [0.0; 3] };
             let mut scene = Scene::build_mocap(sides, Some(&so), &physics)?;
             scene.scale_actuators(config.finger_kp_scale, config.finger_force_scale)?;
             if let Some(f) = &config.fingers {
                 scene.set_finger_drive(f.kp, f.force_limit, f.distal_force_limit, f.armature, f.damping)?;
+            }
+            if config.finger_gains == super::FingerGains::DexGraspBench {
+                scene.set_dexgraspbench_fingers()?;
+            }
+            Ok(scene)
+        };
+        for &density in densities {
+            let mut scene = build(density)?;
+            if let Some(mass) = config.object_mass {
+                // A fixed mass: the density that gives it with these pieces (MuJoCo's mass is
+                // density × volume), the column's density kept as its label.
+                let body = body_id(&scene.model, OBJECT_BODY)?;
+                let at = scene.model.body_mass()[body];
+                if at > 0.0 {
+                    scene = build(density * mass / at)?;
+                }
             }
             let model = scene.model;
             let body_mass = model.body_mass().to_vec();
@@ -255,7 +271,7 @@ impl Validator {
         Ok(Validator {
             config: config.clone(),
             sides: sides.to_vec(),
-            tests: config.protocol.tests(),
+            tests: config.tests(),
             models,
             layout,
             object_body,
@@ -317,7 +333,14 @@ impl Validator {
         }
         let joints: Vec<[f64; NUM_JOINTS]> = grasp.hands.iter().map(|h| h.joints).collect();
         let penetration = self.penetration(grasp, &joints, &mut ws.data[0]);
-        let gate = self.gate(&penetration);
+        let gate = match self.config.penetration.gate_at {
+            super::GatePose::Grasp => self.gate(&penetration),
+            super::GatePose::Pregrasp => {
+                let pregrasp: Vec<[f64; NUM_JOINTS]> = joints.iter().map(|js| js.map(|q| q * self.config.stages.pregrasp_scale)).collect();
+                let at_pregrasp = self.penetration(grasp, &pregrasp, &mut ws.data[0]);
+                self.gate(&at_pregrasp)
+            }
+        };
         let gated = gate.is_some();
         // The squeeze targets, from the grasp pose (the same at every density).
         let squeeze = if gated { Vec::new() } else { self.squeeze_targets(grasp, &joints, &mut ws.data[0]) };
@@ -334,6 +357,9 @@ impl Validator {
                     tests: Vec::new(),
                     convex_fc: self.config.convex_fc.enabled.then(|| ConvexFcOutcome::missing(FcMissing::Gated)),
                 }
+            } else if let (Some(_), Some(first)) = (self.config.object_mass, densities.first()) {
+                // A fixed mass makes every density's model the same: simulated once.
+                DensityOutcome { density: dm.density, ..Clone::clone(first) }
             } else {
                 self.simulate(grasp, &joints, &squeeze, dm, &penetration, &mut ws.data[k], &mut ws.saved, &mut ws.fc, ws.motion.as_mut())
             };

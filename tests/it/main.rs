@@ -17,3 +17,4 @@ mod cli;
 mod calibrate;
 mod docs;
 mod experiment;
+mod protocols;

@@ -92,6 +92,7 @@ impl Validator {
         }
 
         let hold_steps = (cfg.stages.hold_seconds / dt).round().max(1.0) as usize;
+        let check_steps = cfg.criteria.check_every.map(|t| ((t / dt).round() as usize).max(1));
         let lost = if cfg.criteria.pose_limits { cfg.criteria.max_displacement * cfg.criteria.early_stop_factor } else { LOST_WITHOUT_LIMITS };
         for test in &self.tests {
             data.set_state(saved, STATE).expect("a state read from the same model");
@@ -124,6 +125,15 @@ impl Validator {
                     result.seconds = i as f64 * dt;
                     break;
                 }
+                // DexGraspBench's checks during the hold: the first beyond the limits fails.
+                if check_steps.is_some_and(|n| i % n == 0 && i < hold_steps) {
+                    let (disp, rot) = self.object_motion(data);
+                    if cfg.criteria.pose_limits && !(disp < cfg.criteria.max_displacement && rot < cfg.criteria.max_rotation_deg) {
+                        result.stopped_early = true;
+                        result.seconds = i as f64 * dt;
+                        break;
+                    }
+                }
                 result.seconds = i as f64 * dt;
             }
             let (disp, rot) = self.object_motion(data);
@@ -152,7 +162,11 @@ impl Validator {
     /// object, as Cartesian forces at the bodies' centres of mass.
     pub(super) fn apply_load(&self, test: &LoadTest, masses: &[f64], data: &mut MjData<&MjModel>) {
         let g = Vector3::from(test.gravity_dir) * self.gravity;
-        let extra = Vector3::from(test.force_dir) * (self.config.force_scale * masses[self.object_body] * self.gravity);
+        let magnitude = match self.config.loads {
+            super::super::Loads::Protocol => self.config.force_scale * masses[self.object_body] * self.gravity,
+            super::super::Loads::ForceOnly { newtons } => newtons,
+        };
+        let extra = Vector3::from(test.force_dir) * magnitude;
         let xfrc = data.xfrc_applied_mut();
         for (b, m) in masses.iter().enumerate() {
             let mut f = g * *m;

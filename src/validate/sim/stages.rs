@@ -167,7 +167,12 @@ impl Validator {
         for (from, to, seconds) in [(&pregrasp[..], joints, cfg.stages.grasp_seconds), (joints, squeeze, cfg.stages.squeeze_seconds)] {
             let steps = (seconds / dt).round() as usize;
             for i in 1..=steps {
-                let t = i as f64 / steps as f64;
+                // A new target every step, or (`target_levels`) a staircase of equal steps,
+                // each level held for its share of the stage.
+                let t = match cfg.stages.target_levels {
+                    None => i as f64 / steps as f64,
+                    Some(n) => ((i * n).div_ceil(steps)) as f64 / n as f64,
+                };
                 for ((out_h, a), b) in target.iter_mut().zip(from).zip(to) {
                     *out_h = std::array::from_fn(|k| a[k] + t * (b[k] - a[k]));
                 }
