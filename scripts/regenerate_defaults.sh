@@ -37,9 +37,65 @@ run() {
   pipeline run "$@" --quiet --out "$out" "${resume[@]}" || [ $? -eq 1 ]
   [ -f "$out/summary.json" ] || { echo "regenerate: $name did not finish" >&2; exit 1; }
 }
+# SEED=1: a new run folder starts with the committed run's optimised grasps (grasps.json of
+# every cell, the `stability` cells' from the sweep that ran that energy,
+# results/sweeps/dexycb40000/vs_w20, with the variant named) and with the files of the
+# protocols named in KEEP (e.g. KEEP=gravity6: validation*.json / tests*.csv under that
+# protocol), so only what changed is computed. The optimiser and the validator are
+# deterministic, so the run ends with the files a run from scratch writes; `check_kept`
+# below refuses a kept protocol whose settings changed.
+seed() {
+  local name=$1 from=$2 out=$work/$1
+  [ "${SEED:-0}" = 1 ] && [ ! -d "$out" ] && [ -d "$from" ] || return 0
+  echo "regenerate: $name: seeded with the grasps of $from (kept protocols: ${KEEP:-none})"
+  for cell in "$from"/*/*/; do
+    local rel=${cell#"$from"/}
+    [ -f "$cell"grasps.json ] || continue
+    mkdir -p "$out/$rel"
+    cp "$cell"grasps.json "$out/$rel"
+    [ -f "$cell"history.csv ] && cp "$cell"history.csv "$out/$rel"
+    for p in ${KEEP:-}; do
+      local first; first=$(python3 -c "import json,sys; print(json.load(open(sys.argv[1]))['validation']['protocol'])" "$from/run.json")
+      if [ "$p" = "$first" ]; then
+        [ -f "$cell"validation.json ] && cp "$cell"validation.json "$cell"tests.csv "$out/$rel"
+      else
+        [ -f "$cell"validation.$p.json ] && cp "$cell"validation.$p.json "$cell"tests.$p.csv "$out/$rel"
+      fi
+    done
+  done
+  local vs=results/sweeps/dexycb40000/vs_w20/gravity
+  if [ "$name" = ycb_dexycb ] && [ -d "$vs" ]; then
+    for cell in "$vs"/*/; do
+      local obj; obj=$(basename "$cell")
+      mkdir -p "$out/stability/$obj"
+      python3 -c "import json,sys; d=json.load(open(sys.argv[1])); d['variant']='stability'; open(sys.argv[2],'w').write(json.dumps(d,separators=(',',':')))" "$cell"grasps.json "$out/stability/$obj/grasps.json"
+    done
+  fi
+}
+# A kept protocol's settings in the new run must be those of the run it came from.
+check_kept() {
+  local name=$1 from=$2
+  [ "${SEED:-0}" = 1 ] || return 0
+  for p in ${KEEP:-}; do
+    python3 - "$from/run.json" "$work/$name/run.json" "$p" <<'PY' || { echo "regenerate: $name: protocol $p changed settings; rerun without KEEP=$p" >&2; exit 1; }
+import json, sys
+def config(path, p):
+    s = json.load(open(path))
+    for v in [s['validation']] + s.get('more_validations', []):
+        if v['protocol'] == p:
+            v = dict(v); v['criteria'] = {k: x for k, x in v['criteria'].items() if k != 'stop_at_first_failure'}
+            return v
+sys.exit(0 if config(sys.argv[1], sys.argv[3]) == config(sys.argv[2], sys.argv[3]) else 1)
+PY
+  done
+}
 ycb=(--objects .cache/dexycb --validate --batch 16 --scaling normalized --scale 0.16 --protocol bimangrasp,gravity6,force6 --fail-fast)
+seed ycb_dexycb results/ycb_dexycb
 run ycb_dexycb "${ycb[@]}"
+check_kept ycb_dexycb results/ycb_dexycb
+seed embedded results/embedded
 run embedded --validate --batch 16
+check_kept embedded results/embedded
 run dexycb_seed1 "${ycb[@]}" --seed 1
 run embedded_seed1 --validate --batch 16 --seed 1 --protocol gravity6,force6,bimangrasp --fail-fast
 

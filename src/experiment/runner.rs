@@ -243,7 +243,14 @@ fn run_cell(dir: &RunDir, spec: &RunSpec, job: &CellJob, hands: &(HandModel, Han
     std::fs::create_dir_all(&cell).with_context(|| format!("cannot create {}", cell.display()))?;
     let _ = std::fs::remove_file(dir.error_path(&key, &object.name));
     let result: OptimizeResult = if dir.grasps_path(&key, &object.name).is_file() {
-        dir.read_cell(&key, &object.name)?.0
+        let result = dir.read_cell(&key, &object.name)?.0;
+        // A cell kept lean (grasps.json alone) gets its history back: the same bytes the
+        // optimiser wrote, both files coming from the one record.
+        let history = cell.join(crate::optimize::record::HISTORY_FILE);
+        if !history.is_file() {
+            write_atomically(&history, result.history_csv().as_bytes())?;
+        }
+        result
     } else {
         let settings = OptimizeSettings { threads: options.threads, ..spec.optimize.clone() };
         let message = format!("{} / {key}", object.name);

@@ -605,10 +605,19 @@ fn quality_settings(v: &ValidationConfig, mus: &[f64]) -> String {
 /// When a hold test passes, as the tables say it.
 fn pass_rule(c: &crate::validate::Criteria) -> String {
     let contact = if c.require_contact { " and still touches a hand" } else { "" };
+    let near = if c.contact_distance > 0.0 { format!(" (or one is within {} cm of it)", c.contact_distance * 100.0) } else { String::new() };
     if c.pose_limits {
-        format!("the object ends within {} cm and {}° of its planned pose{contact}", c.max_displacement * 100.0, c.max_rotation_deg)
+        match c.check_every {
+            None => format!("the object ends within {} cm and {}° of its planned pose{contact}{near}", c.max_displacement * 100.0, c.max_rotation_deg),
+            Some(t) => format!(
+                "the object stays within {} cm and {}° of its planned pose at every check ({} s apart) and at its end{contact}{near}",
+                c.max_displacement * 100.0,
+                c.max_rotation_deg,
+                short_number(t)
+            ),
+        }
     } else if c.require_contact {
-        "a hand still touches the object at its end (no displacement or rotation limit)".into()
+        format!("a hand still touches the object at its end{near} (no displacement or rotation limit)")
     } else {
         "the simulation stays stable".into()
     }

@@ -6,23 +6,45 @@ use serde::{Deserialize, Serialize};
 
 use crate::scene::PhysicsOptions;
 
-/// Which load tests follow the grasp stages, with which physics and pass criteria.
+/// Which load tests follow the grasp stages, with which physics and pass criteria. Each
+/// protocol's settings are in [`ValidationConfig::for_protocol`]; docs/validation.md maps
+/// them, setting by setting, to the validator they follow.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, PartialOrd, Ord, Serialize, Deserialize, clap::ValueEnum)]
-#[serde(rename_all = "lowercase")]
 pub enum Protocol {
     /// Strict six-direction gravity test: gravity along −z, +z, +x, −x, +y, −y of the
     /// object (grasp) frame in turn (the directions of the Isaac Gym validators), with
     /// DexGraspBench's pass limits (5 cm, 15°, contact) and stages. Not the Isaac validator:
     /// that one is `bimangrasp`.
+    #[serde(rename = "gravity6")]
+    #[value(name = "gravity6")]
     Gravity6,
-    /// DexGraspBench: gravity stays along −z; a gravity-only test, then six tests adding an
-    /// external force of `force_scale`·m·g on the object along ±x, ±y, ±z; friction 0.6 at
-    /// every contact.
+    /// BimanDexGraspBench's `fc` test, setting by setting where MuJoCo allows: its finger
+    /// gains, no gravity, 1 N along −x, +x, −y, +y, −z, +z on a 0.1 kg object, 1 s stages
+    /// of 25 targets, the pose checked every 0.2 s (5 cm, 15°, no contact needed), gated at
+    /// the pregrasp (1 cm), its contact softness and noslip. The hands stay mocap (its
+    /// PD-held arms are not reproduced).
+    #[serde(rename = "force6")]
+    #[value(name = "force6")]
     Force6,
-    /// BimanGrasp's (DexGraspNet's) Isaac Gym validator mapped onto MuJoCo: friction 3, finger
-    /// kp 1000 without force limit, the contact-normal squeeze, gravity along the six axes
-    /// for 2 s each from the grasp pose, success = a hand still touches the object.
+    /// BimanGrasp's (DexGraspNet's) Isaac Gym validator mapped onto MuJoCo: friction 3,
+    /// finger kp 1000 with the authors' hand files' force limits (±0.9 N·m, ±0.7245 on J1),
+    /// elliptic friction cones with impratio 10 (stiff against slip, as PhysX's rigid
+    /// friction), the contact-normal squeeze, gravity along the six axes for 2 s each from the grasp
+    /// pose, success = a hand still touches the object (within PhysX's 1 cm contact offset).
+    #[serde(rename = "bimangrasp")]
+    #[value(name = "bimangrasp")]
     Bimangrasp,
+    /// `force6` as it was until 2026-12-20: gravity −z and m·g side forces, the hand files'
+    /// finger gains, 0.4 s stages once, the pose checked at the end with contact required,
+    /// gated at the grasp pose (1 cm, hand–hand 2 mm).
+    #[serde(rename = "force6-v1")]
+    #[value(name = "force6-v1")]
+    Force6V1,
+    /// `bimangrasp` as it was until 2026-12-20: fingers without a force limit, pyramidal
+    /// cones at impratio 1, MuJoCo's own contacts only.
+    #[serde(rename = "bimangrasp-v1")]
+    #[value(name = "bimangrasp-v1")]
+    BimangraspV1,
 }
 
 impl std::fmt::Display for Protocol {
@@ -31,6 +53,8 @@ impl std::fmt::Display for Protocol {
             Protocol::Gravity6 => "gravity6",
             Protocol::Force6 => "force6",
             Protocol::Bimangrasp => "bimangrasp",
+            Protocol::Force6V1 => "force6-v1",
+            Protocol::BimangraspV1 => "bimangrasp-v1",
         })
     }
 }
@@ -59,10 +83,10 @@ impl Protocol {
     /// The hold tests in the order they are run and reported.
     pub fn tests(self) -> Vec<LoadTest> {
         match self {
-            Protocol::Gravity6 | Protocol::Bimangrasp => {
+            Protocol::Gravity6 | Protocol::Bimangrasp | Protocol::BimangraspV1 => {
                 AXES.iter().map(|&(name, d)| LoadTest { name, gravity_dir: d, force_dir: [0.0; 3] }).collect()
             }
-            Protocol::Force6 => {
+            Protocol::Force6 | Protocol::Force6V1 => {
                 let down = [0.0, 0.0, -1.0];
                 let mut v = vec![LoadTest { name: "gravity", gravity_dir: down, force_dir: [0.0; 3] }];
                 v.extend(AXES.iter().map(|&(name, d)| LoadTest { name, gravity_dir: down, force_dir: d }));
@@ -75,8 +99,20 @@ impl Protocol {
     pub fn physics(self) -> PhysicsOptions {
         match self {
             Protocol::Gravity6 => PhysicsOptions { friction_everywhere: true, ..PhysicsOptions::isaac_like() },
-            Protocol::Force6 => PhysicsOptions { friction_everywhere: true, ..PhysicsOptions::dexgraspbench() },
-            Protocol::Bimangrasp => PhysicsOptions::bimangrasp(),
+            Protocol::Force6V1 => PhysicsOptions { friction_everywhere: true, ..PhysicsOptions::dexgraspbench() },
+            // DexGraspBench's hand geoms' contact softness and its two noslip iterations.
+            Protocol::Force6 => PhysicsOptions {
+                friction_everywhere: true,
+                noslip_iterations: 2,
+                hand_solref: Some([0.005, 1.0]),
+                hand_solimp: Some([0.5, 0.99, 0.0001]),
+                ..PhysicsOptions::dexgraspbench()
+            },
+            // PhysX's friction is rigid, MuJoCo's soft: elliptic cones with impratio 10 make
+            // friction stiff against slip, as MuJoCo recommends for grasping (and
+            // DexGraspBench uses); docs/validation.md has the measurements.
+            Protocol::Bimangrasp => PhysicsOptions { cone: crate::scene::Cone::Elliptic, impratio: 10.0, ..PhysicsOptions::bimangrasp() },
+            Protocol::BimangraspV1 => PhysicsOptions::bimangrasp(),
         }
     }
 }
@@ -452,16 +488,18 @@ impl ValidationConfig {
 impl ValidationConfig {
     /// The defaults of a protocol: its physics preset, the stages and criteria above.
     ///
-    /// `gravity6` stiffens the fingers (kp ×5, force limit ×2) for a firmer hold;
-    /// `force6` keeps the hand files' gains, like DexGraspBench's hand. `bimangrasp` is the
-    /// Isaac validator: fingers at kp 1000 without force limit (armature 0.1, damping 0, see
-    /// [`FingerDrive`]), no pregrasp or squeeze stage (the hold tests start at the grasp pose
+    /// `gravity6` stiffens the fingers (kp ×5, force limit ×2) for a firmer hold. `force6`
+    /// is BimanDexGraspBench's `fc` test (see [`Protocol::Force6`]); `force6-v1` keeps the
+    /// hand files' gains. `bimangrasp` is the Isaac validator: fingers at kp 1000 (armature
+    /// 0.1, damping 0, see [`FingerDrive`]) limited to the authors' hand files' ±0.9 N·m
+    /// (±0.7245 on J1), no pregrasp or squeeze stage (the hold tests start at the grasp pose
     /// with the squeezed targets, gravity on from the first step), the contact-normal
-    /// squeeze, pass on contact alone.
+    /// squeeze, elliptic cones at impratio 10, pass on a hand within PhysX's 1 cm contact
+    /// offset; `bimangrasp-v1` without the force limit, the stiff friction and the offset.
     pub fn for_protocol(protocol: Protocol) -> Self {
         let (kp, force) = match protocol {
             Protocol::Gravity6 => (5.0, 2.0),
-            Protocol::Force6 | Protocol::Bimangrasp => (1.0, 1.0),
+            _ => (1.0, 1.0),
         };
         let mut cfg = ValidationConfig {
             protocol,
@@ -478,7 +516,7 @@ impl ValidationConfig {
             loads: Loads::Protocol,
             object_mass: None,
         };
-        if protocol == Protocol::Bimangrasp {
+        if matches!(protocol, Protocol::Bimangrasp | Protocol::BimangraspV1) {
             cfg.stages = Stages {
                 pregrasp_scale: 1.0,
                 squeeze_scale: 1.0,
@@ -489,6 +527,23 @@ impl ValidationConfig {
             };
             cfg.criteria.pose_limits = false;
             cfg.fingers = Some(FingerDrive { kp: 1000.0, force_limit: None, distal_force_limit: None, armature: 0.1, damping: 0.0 });
+        }
+        if protocol == Protocol::Bimangrasp {
+            cfg.fingers = Some(FingerDrive { kp: 1000.0, force_limit: Some(0.9), distal_force_limit: Some(0.7245), armature: 0.1, damping: 0.0 });
+            cfg.criteria.contact_distance = 0.01;
+        }
+        if protocol == Protocol::Force6 {
+            cfg.finger_gains = FingerGains::DexGraspBench;
+            cfg.loads = Loads::ForceOnly { newtons: 1.0 };
+            cfg.object_mass = Some(0.1);
+            cfg.stages.grasp_seconds = 1.0;
+            cfg.stages.squeeze_seconds = 1.0;
+            cfg.stages.target_levels = Some(25);
+            cfg.criteria.check_every = Some(0.2);
+            cfg.criteria.require_contact = false;
+            cfg.penetration.gate_at = GatePose::Pregrasp;
+            cfg.penetration.inter_hand_gate = Some(0.01);
+            cfg.penetration.self_gate = Some(0.01);
         }
         cfg
     }
