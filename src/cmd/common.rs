@@ -10,10 +10,13 @@ use dualgrasp::tables::Summary;
 #[derive(Debug, Clone, clap::Args)]
 pub struct ObjectArgs {
     /// Object sizing: `metric` keeps the file's size (YCB scans are in metres);
-    /// `normalized` scales the largest radius to SCALE/1.03 m, as BimanGrasp.
+    /// `normalized` scales the largest radius to SCALE/1.03 m, as BimanGrasp; `factor`
+    /// multiplies the file's coordinates by SCALE, as BimanGrasp and DexGraspNet load their
+    /// processed (already normalised) objects (`coacd/coacd.urdf` folders).
     #[arg(long, value_enum, default_value_t = ScalingArg::Metric)]
     pub scaling: ScalingArg,
-    /// Scale factor for `--scaling normalized` (BimanGrasp's large objects: 0.15–0.17).
+    /// Scale factor for `--scaling normalized` and `--scaling factor` (BimanGrasp's large
+    /// objects: 0.15–0.17; DexGraspNet 0.06–0.15).
     #[arg(long, default_value_t = 0.16)]
     pub scale: f64,
     /// Unit of the mesh files' coordinates.
@@ -28,6 +31,7 @@ pub struct ObjectArgs {
 pub enum ScalingArg {
     Metric,
     Normalized,
+    Factor,
 }
 
 #[derive(Debug, Clone, Copy, PartialEq, Eq, clap::ValueEnum)]
@@ -42,6 +46,7 @@ impl ObjectArgs {
         match self.scaling {
             ScalingArg::Metric => Scaling::Metric,
             ScalingArg::Normalized => Scaling::Normalized { scale: self.scale },
+            ScalingArg::Factor => Scaling::Factor { scale: self.scale },
         }
     }
 

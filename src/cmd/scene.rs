@@ -4,7 +4,7 @@ use std::process::ExitCode;
 
 use anyhow::Context as _;
 use dualgrasp::hand;
-use dualgrasp::object::{decompose, EMBEDDED_NAMES};
+use dualgrasp::object::EMBEDDED_NAMES;
 use dualgrasp::scene::{HandPlacement, Keyframe, PhysicsOptions, Scene, SceneObject};
 
 use super::common::ObjectArgs;
@@ -86,7 +86,8 @@ fn write_scene(spec: &str, name: &str, out: &Path, args: &Args, physics: &Physic
     // A scene needs the convex pieces only, not the optimiser's signed distance grid.
     let prepared = args.object.load_mesh(spec)?;
     let options = args.object.options();
-    let convex = decompose(&prepared.mesh, name, &options.convex, options.cache_dir.as_deref())
+    let convex = prepared
+        .convex(name, &options.convex, options.cache_dir.as_deref())
         .with_context(|| format!("cannot decompose `{spec}`"))?;
     let radius = prepared.mesh.bounds().extent().norm() / 2.0;
     let hands = HandPlacement::facing_pair(radius);

@@ -35,6 +35,34 @@ pub struct ConvexDecomposition {
     pub from_cache: bool,
     /// Pieces dropped as slivers.
     pub dropped: usize,
+    /// Where the pieces come from.
+    pub source: PieceSource,
+}
+
+/// Where an object's convex pieces come from (the run's tables say which each object used).
+#[derive(Debug, Clone, PartialEq, Eq, Default, serde::Serialize, serde::Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum PieceSource {
+    /// Our decomposition of the mesh (parry3d's VHACD).
+    #[default]
+    Vhacd,
+    /// The collision meshes an object URDF lists (DexGraspNet/BimanGrasp's CoACD pieces).
+    Urdf {
+        /// The URDF file.
+        urdf: String,
+        /// The piece files as the URDF names them, in its order.
+        files: Vec<String>,
+    },
+}
+
+impl PieceSource {
+    /// One line for the tables: `VHACD (N pieces)` or `coacd.urdf: a.obj, b.obj`.
+    pub fn describe(&self, count: usize) -> String {
+        match self {
+            PieceSource::Vhacd => format!("VHACD of the mesh ({count} pieces)"),
+            PieceSource::Urdf { urdf, files } => format!("{urdf}: {} pieces ({})", files.len(), files.join(", ")),
+        }
+    }
 }
 
 const MAGIC: &[u8; 8] = b"DGCVX001";
@@ -44,14 +72,14 @@ pub fn decompose(mesh: &Mesh, name: &str, params: &ConvexParams, cache_dir: Opti
     let path = cache_dir.map(|dir| cache::path(dir, "convex", &cache::key(&[MAGIC, &cache::mesh_bytes(mesh), &serde_json::to_vec(params).expect("plain data")])));
     if let Some(path) = &path {
         if let Some(pieces) = cache::read(path).and_then(|b| decode(&b)) {
-            return Ok(ConvexDecomposition { pieces, from_cache: true, dropped: 0 });
+            return Ok(ConvexDecomposition { pieces, from_cache: true, dropped: 0, source: PieceSource::Vhacd });
         }
     }
     let (pieces, dropped) = compute(mesh, name, params)?;
     if let Some(path) = &path {
         cache::write(path, &encode(&pieces))?;
     }
-    Ok(ConvexDecomposition { pieces, from_cache: false, dropped })
+    Ok(ConvexDecomposition { pieces, from_cache: false, dropped, source: PieceSource::Vhacd })
 }
 
 fn compute(mesh: &Mesh, name: &str, params: &ConvexParams) -> Result<(Vec<Mesh>, usize), ObjectError> {

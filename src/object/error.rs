@@ -37,7 +37,7 @@ pub enum ObjectError {
     Degenerate { file: String, degenerate: usize, faces: usize, left: usize },
 
     /// The mesh is far larger than a graspable object: most likely not in metres.
-    #[error("{file}: bounding-box diagonal is {diagonal:.3} (over 1 m): the mesh looks like it is in millimetres; say so with Units::Millimetres (CLI: --units mm) or normalise it with Scaling::Normalized")]
+    #[error("{file}: bounding-box diagonal is {diagonal:.3} (over 1 m): the mesh looks like it is in millimetres; say so with Units::Millimetres (CLI: --units mm) or normalise it with Scaling::Normalized (CLI: --scaling normalized)")]
     LooksLikeMillimetres { file: String, diagonal: f64 },
 
     /// An option value is out of range.
@@ -47,6 +47,15 @@ pub enum ObjectError {
     /// The convex decomposition failed.
     #[error("object {name:?}: convex decomposition failed: {reason}")]
     Decomposition { name: String, reason: String },
+
+    /// An object URDF (DexGraspNet/BimanGrasp layout) cannot be used: it does not parse,
+    /// a piece is missing or unreadable, or no mesh is beside it.
+    #[error("{file}: cannot use this object URDF: {reason}")]
+    Urdf { file: String, reason: String },
+
+    /// A collision piece listed in an object URDF is not convex.
+    #[error("{file}: collision piece of {urdf} is not convex: a vertex lies {excess:.3e} outside one of its face planes (tolerance {tol:.1e}, file units); the simulator collides each piece's convex hull, so a concave piece would be filled in. Fix: decompose the mesh again (CoACD) or split this piece into convex ones and list them in the URDF")]
+    NonConvexPiece { file: String, urdf: String, excess: f64, tol: f64 },
 
     /// A cache file could not be written (a corrupt cache file is rebuilt, not an error).
     #[error("{}: cannot write object cache ({reason}); check that the cache directory is writable or choose another", path.display())]

@@ -1,6 +1,7 @@
 //! Objects: meshes (OBJ/STL/PLY) validated with clear errors, centred and scaled; a signed
 //! distance grid (positive outside, gradient = outward normal) robust to open scans; evenly
-//! spread surface samples; convex pieces for MuJoCo; embedded default objects. Grids and
+//! spread surface samples; convex pieces for MuJoCo (decomposed, or read from an object URDF
+//! of the DexGraspNet/BimanGrasp layout, [`urdf`]); embedded default objects. Grids and
 //! decompositions are cached on disk.
 mod cache;
 mod convex;
@@ -18,10 +19,11 @@ mod pseudo_normal;
 mod sampling;
 mod sdf;
 mod sdf_cache;
+pub mod urdf;
 mod validate;
 mod winding;
 
-pub use convex::{decompose, ConvexDecomposition, ConvexParams};
+pub use convex::{decompose, ConvexDecomposition, ConvexParams, PieceSource};
 pub use discover::{discover, FoundObject};
 pub use embedded::{embedded, embedded_objects, EMBEDDED_NAMES};
 pub use error::ObjectError;

@@ -1,6 +1,6 @@
 //! The object model: a prepared mesh with its signed distance grid, surface samples and
 //! (on first use) convex pieces.
-use super::convex::{decompose, ConvexDecomposition, ConvexParams};
+use super::convex::{decompose, ConvexDecomposition, ConvexParams, PieceSource};
 use super::embedded::{embedded, EMBEDDED_NAMES};
 use super::error::ObjectError;
 use super::io::load_mesh_with_report;
@@ -9,6 +9,7 @@ use super::placement::{place, Placement, Scaling, Units};
 use super::sampling::{sample_surface, SurfacePoint, DEFAULT_SURFACE_POINTS};
 use super::sdf::{SdfGrid, SdfParams};
 use super::sdf_cache::{convex_sdf_cached, sdf_cached};
+use super::urdf;
 use super::validate::{validate_mesh, LoadReport};
 use std::path::PathBuf;
 use std::sync::OnceLock;
@@ -22,13 +23,17 @@ pub enum ObjectSource {
     Embedded(String),
     /// A mesh handed over in memory.
     Memory,
+    /// An object URDF of the DexGraspNet/BimanGrasp layout (`coacd/coacd.urdf`): its mesh
+    /// for the grid, its collision pieces instead of a decomposition.
+    Urdf(PathBuf),
 }
 
 /// Where an object came from and how it was sized: enough to load the same object again.
 #[derive(Debug, Clone, PartialEq, serde::Serialize, serde::Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct ObjectRef {
-    /// A mesh path or `embedded:<name>` (as [`ObjectInput::parse`] reads it).
+    /// A mesh path, an object URDF (`…/coacd/coacd.urdf`) or `embedded:<name>` (as
+    /// [`ObjectInput::parse`] reads it).
     pub input: String,
     pub scaling: Scaling,
     pub units: Units,
@@ -43,17 +48,29 @@ pub enum ObjectInput {
     Embedded(String),
     /// A mesh in memory (validated like a file).
     Mesh(Mesh),
+    /// An object URDF of the DexGraspNet/BimanGrasp layout ([`super::urdf`]).
+    Urdf(PathBuf),
 }
 
 impl ObjectInput {
-    /// `embedded:<name>` or a bare embedded name selects an embedded object; anything else is a path.
+    /// `embedded:<name>` or a bare embedded name selects an embedded object; a `.urdf` file
+    /// or a folder holding `coacd/coacd.urdf` (or `urdf/coacd.urdf`) an object of the
+    /// DexGraspNet/BimanGrasp layout; anything else is a mesh path.
     pub fn parse(s: &str) -> ObjectInput {
         let name = s.strip_prefix("embedded:").unwrap_or(s);
         if EMBEDDED_NAMES.contains(&name) {
-            ObjectInput::Embedded(name.into())
-        } else {
-            ObjectInput::File(s.into())
+            return ObjectInput::Embedded(name.into());
         }
+        let path = std::path::Path::new(s);
+        if path.extension().is_some_and(|e| e.eq_ignore_ascii_case("urdf")) {
+            return ObjectInput::Urdf(path.into());
+        }
+        if path.is_dir() {
+            if let Some(u) = urdf::find_urdf(path) {
+                return ObjectInput::Urdf(u);
+            }
+        }
+        ObjectInput::File(s.into())
     }
 }
 
@@ -64,6 +81,7 @@ impl ObjectInput {
             ObjectInput::Embedded(n) => n.clone(),
             ObjectInput::File(p) => p.file_stem().map(|s| s.to_string_lossy().into_owned()).unwrap_or_else(|| p.display().to_string()),
             ObjectInput::Mesh(_) => "mesh".into(),
+            ObjectInput::Urdf(p) => urdf::object_name(p),
         }
     }
 }
@@ -156,13 +174,34 @@ pub struct PreparedMesh {
     pub report: LoadReport,
     /// File coordinates → object frame.
     pub placement: Placement,
+    /// The collision pieces an object URDF lists, placed like the mesh (`None`: the mesh is
+    /// decomposed, [`PreparedMesh::convex`]).
+    pub collision: Option<ConvexDecomposition>,
 }
 
 impl PreparedMesh {
     /// Reads and validates the mesh of `input` (named `name` when in memory), then centres
     /// and scales it.
     pub fn load(input: impl Into<ObjectInput>, name: &str, scaling: Scaling, units: Units) -> Result<PreparedMesh, ObjectError> {
+        let mut pieces = None;
         let (source, file, mesh, report) = match input.into() {
+            ObjectInput::Urdf(path) => {
+                let u = urdf::read(&path)?;
+                let (mesh, report) = load_mesh_with_report(&u.mesh_file)?;
+                let file = path.display().to_string();
+                let diagonal = mesh.bounds().diagonal() * units.to_metres();
+                if scaling == Scaling::Metric && diagonal > super::placement::MAX_METRIC_DIAGONAL {
+                    return Err(ObjectError::InvalidOption {
+                        file,
+                        reason: format!(
+                            "its mesh {} spans {diagonal:.3} m: DexGraspNet/BimanGrasp meshes are normalised, give the scale as their loaders do: --scaling factor --scale 0.16 (BimanGrasp's large objects 0.15–0.17, DexGraspNet 0.06–0.15)",
+                            u.mesh_file.display()
+                        ),
+                    });
+                }
+                pieces = Some(u.pieces);
+                (ObjectSource::Urdf(path), file, mesh, report)
+            }
             ObjectInput::File(path) => {
                 let (mesh, report) = load_mesh_with_report(&path)?;
                 let file = path.display().to_string();
@@ -182,7 +221,27 @@ impl PreparedMesh {
         };
         let mut mesh = mesh;
         let placement = place(&file, &mut mesh, units, scaling)?;
-        Ok(PreparedMesh { source, file, mesh, report, placement })
+        let collision = pieces.map(|pieces| {
+            let files = pieces.iter().map(|(f, _)| f.clone()).collect();
+            let pieces = pieces
+                .into_iter()
+                .map(|(_, mut m)| {
+                    m.transform(placement.scale, &placement.offset);
+                    m
+                })
+                .collect();
+            ConvexDecomposition { pieces, from_cache: false, dropped: 0, source: PieceSource::Urdf { urdf: file.clone(), files } }
+        });
+        Ok(PreparedMesh { source, file, mesh, report, placement, collision })
+    }
+
+    /// The convex pieces the simulator and the energy collide: the URDF's pieces for an object
+    /// URDF, else the mesh's decomposition ([`decompose`], cached in `cache_dir`).
+    pub fn convex(&self, name: &str, params: &ConvexParams, cache_dir: Option<&std::path::Path>) -> Result<ConvexDecomposition, ObjectError> {
+        match &self.collision {
+            Some(c) => Ok(c.clone()),
+            None => decompose(&self.mesh, name, params, cache_dir),
+        }
     }
 }
 
@@ -190,7 +249,7 @@ impl ObjectModel {
     /// Loads, validates, centres and scales the mesh, then builds (or reads from the cache)
     /// its signed distance grid and samples its surface.
     pub fn load(input: impl Into<ObjectInput>, name: &str, scaling: Scaling, options: &ObjectOptions) -> Result<ObjectModel, ObjectError> {
-        let PreparedMesh { source, file, mesh, report, placement } = PreparedMesh::load(input, name, scaling, options.units)?;
+        let PreparedMesh { source, file, mesh, report, placement, collision } = PreparedMesh::load(input, name, scaling, options.units)?;
         if options.n_surface == 0 {
             return Err(ObjectError::InvalidOption { file, reason: "n_surface must be at least 1".into() });
         }
@@ -218,13 +277,14 @@ impl ObjectModel {
             surface,
             convex_params: options.convex,
             cache_dir: options.cache_dir.clone(),
-            convex: OnceLock::new(),
+            convex: collision.map(OnceLock::from).unwrap_or_default(),
             collision_sdf: OnceLock::new(),
             sdf_params: options.sdf,
         })
     }
 
-    /// The convex pieces, decomposed (or read from the cache) on the first call.
+    /// The convex pieces: an object URDF's own pieces, or the mesh decomposed (or read from
+    /// the cache) on the first call.
     pub fn convex(&self) -> Result<&ConvexDecomposition, ObjectError> {
         if let Some(c) = self.convex.get() {
             return Ok(c);

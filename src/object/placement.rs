@@ -37,6 +37,13 @@ pub enum Scaling {
         /// The scale factor applied to the normalised mesh.
         scale: f64,
     },
+    /// As the processed objects of DexGraspNet and BimanGrasp, whose meshes are normalised
+    /// already: the file's coordinates times `scale` (their loaders multiply by it; BimanGrasp's
+    /// large objects 0.15–0.17, DexGraspNet 0.06–0.15), centred like the others.
+    Factor {
+        /// The factor applied to the file's coordinates.
+        scale: f64,
+    },
 }
 
 /// Diagonal above which a metric mesh is taken for millimetres, metres.
@@ -72,6 +79,12 @@ pub fn place(file: &str, mesh: &mut Mesh, units: Units, scaling: Scaling) -> Res
                 return Err(ObjectError::LooksLikeMillimetres { file: file.into(), diagonal });
             }
             unit
+        }
+        Scaling::Factor { scale } => {
+            if !(scale > 0.0 && scale.is_finite()) {
+                return Err(ObjectError::InvalidOption { file: file.into(), reason: format!("scale factor must be positive and finite, got {scale}") });
+            }
+            scale * unit
         }
         Scaling::Normalized { scale } => {
             if !(scale > 0.0 && scale.is_finite()) {

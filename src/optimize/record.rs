@@ -14,7 +14,7 @@ use crate::energy::terms::NUM_CONTACTS;
 use crate::energy::{EnergyBreakdown, GraspState, Variant, CONTACTS_PER_HAND};
 use crate::files::write_atomically;
 use crate::hand::{Active, Bimanual, HandPose};
-use crate::object::{decompose, ConvexDecomposition, ObjectInput, ObjectOptions, ObjectRef, PreparedMesh, Scaling, Units};
+use crate::object::{ConvexDecomposition, ObjectInput, ObjectOptions, ObjectRef, PreparedMesh, Scaling, Units};
 
 /// The grasps file of an object's folder.
 pub const GRASPS_FILE: &str = "grasps.json";
@@ -140,7 +140,8 @@ impl OptimizeResult {
         };
         let prepared = PreparedMesh::load(ObjectInput::parse(&input), &self.object, scaling, units)
             .with_context(|| format!("cannot load the object `{input}` of these grasps (paths are relative to the folder `pipeline optimize` ran in)"))?;
-        let convex = decompose(&prepared.mesh, &self.object, &options.convex, options.cache_dir.as_deref())
+        let convex = prepared
+            .convex(&self.object, &options.convex, options.cache_dir.as_deref())
             .with_context(|| format!("cannot decompose `{input}` into convex pieces"))?;
         Ok((prepared, convex))
     }

@@ -20,12 +20,47 @@ pub fn write_report(dir: &RunDir, cal: &Calibration) -> anyhow::Result<Summary> 
     let (spec, data, pending) = read_run(dir)?;
     let summary = summarise_with(&spec, &data, pending, cal);
     let root = &dir.root;
-    write_atomically(&root.join("summary.md"), summary.to_markdown().as_bytes())?;
+    let markdown = summary.to_markdown() + &collision_note(dir, &spec);
+    write_atomically(&root.join("summary.md"), markdown.as_bytes())?;
     write_atomically(&root.join("summary.csv"), summary.to_csv().as_bytes())?;
     write_atomically(&root.join("summary.json"), summary.to_json().as_bytes())?;
     let html = report_html(&spec, &data, &summary).context("cannot draw the report")?;
     write_atomically(&root.join("report.html"), html.as_bytes())?;
     Ok(summary)
+}
+
+/// The section of `summary.md` that says which collision pieces each object used, when some
+/// object of the run is an object URDF (DexGraspNet/BimanGrasp layout: its CoACD pieces are
+/// the simulator's and the energy's collision geometry); empty otherwise, so runs on meshes
+/// alone keep their tables unchanged.
+fn collision_note(dir: &RunDir, spec: &RunSpec) -> String {
+    use crate::object::{urdf, ObjectInput};
+    let urdfs: Vec<(&str, std::path::PathBuf)> = spec
+        .objects
+        .iter()
+        .filter_map(|o| match ObjectInput::parse(&o.input) {
+            ObjectInput::Urdf(p) => Some((o.name.as_str(), p)),
+            _ => None,
+        })
+        .collect();
+    if urdfs.is_empty() {
+        return String::new();
+    }
+    let mut s = String::from("\n## Collision geometry\n\nThe convex pieces the simulator and the energy collided, per object:\n\n");
+    for (name, path) in &urdfs {
+        let ran = spec.conditions().iter().any(|c| spec.variants.iter().any(|&v| dir.grasps_path(&c.folder(v), name).is_file()));
+        let line = match urdf::piece_files(path) {
+            Ok(_) if !ran => format!("- `{name}`: none yet, `{}` could not be used (see the failed objects above)", path.display()),
+            Ok(files) => format!("- `{name}`: the {} pieces of `{}`: {}", files.len(), path.display(), files.iter().map(|f| format!("`{f}`")).collect::<Vec<_>>().join(", ")),
+            Err(e) => format!("- `{name}`: `{}` (unreadable now: {e})", path.display()),
+        };
+        s.push_str(&line);
+        s.push('\n');
+    }
+    if urdfs.len() < spec.objects.len() {
+        s.push_str("- every other object: our VHACD decomposition of its mesh\n");
+    }
+    s
 }
 
 /// How many viewers draw with WebGL before the rest fall back to a 2D canvas (browsers

@@ -15,3 +15,4 @@ mod sweep;
 mod validate;
 mod cli;
 mod calibrate;
+mod formats;

@@ -1,0 +1,192 @@
+//! Objects in the processed layout of DexGraspNet and BimanGrasp: `<object>/coacd/` holding
+//! `decomposed.obj` (the mesh), its CoACD convex pieces `coacd_convex_piece_K.obj` and
+//! `coacd.urdf`, whose `<collision>` meshes are those pieces (the authors' validators
+//! collide exactly them). DexGraspBench's layout, `<object>/urdf/coacd.urdf` with the pieces
+//! in `urdf/meshes/` and the mesh in `<object>/mesh/simplified.obj`, is read the same way.
+//!
+//! The URDF is parsed with `urdf-rs`; every collision mesh of every link is a piece (with its
+//! `<origin>` and `scale`), checked to exist, to parse and to be convex. The pieces are then
+//! hulled (parry3d) so they are closed outward meshes, as [`super::decompose`]'s are.
+use std::path::{Path, PathBuf};
+
+use nalgebra::{Point3, Rotation3, Vector3};
+
+use super::error::ObjectError;
+use super::io::load_mesh_with_report;
+use super::mesh::Mesh;
+
+/// The URDF file name of the layout.
+pub const URDF_FILE: &str = "coacd.urdf";
+
+/// Where the object's mesh is looked for, relative to the URDF's folder, in this order:
+/// DexGraspNet/BimanGrasp's `decomposed.obj` beside it, DexGraspBench's `../mesh/simplified.obj`.
+pub const MESH_CANDIDATES: [&str; 2] = ["decomposed.obj", "../mesh/simplified.obj"];
+
+/// Relative tolerance of the convexity check: a piece is convex when no vertex lies more than
+/// this fraction of its bounding-box diagonal outside the plane of any of its faces.
+pub const CONVEX_TOLERANCE: f64 = 1e-4;
+
+/// A layout object read from its URDF, in file coordinates (before centring and scaling).
+#[derive(Debug, Clone)]
+pub struct UrdfObject {
+    /// The URDF file.
+    pub urdf: PathBuf,
+    /// The mesh file used for the signed distance grid and the surface samples.
+    pub mesh_file: PathBuf,
+    /// The collision pieces, in the URDF's order: the file each came from (as written in
+    /// the URDF) and its convex hull in file coordinates.
+    pub pieces: Vec<(String, Mesh)>,
+}
+
+/// The URDF of the layout object in folder `dir`, if there is one (`coacd/coacd.urdf`,
+/// `urdf/coacd.urdf`, or `coacd.urdf` in `dir` itself).
+pub fn find_urdf(dir: &Path) -> Option<PathBuf> {
+    ["coacd", "urdf", "."].iter().map(|sub| dir.join(sub).join(URDF_FILE)).find(|p| p.is_file()).map(|p| clean(&p))
+}
+
+fn clean(p: &Path) -> PathBuf {
+    p.components().filter(|c| !matches!(c, std::path::Component::CurDir)).collect()
+}
+
+/// The name of a layout object whose URDF is `urdf`: the object's folder (the one above
+/// `coacd/` or `urdf/`), else the URDF's own folder, else its file stem.
+pub fn object_name(urdf: &Path) -> String {
+    let dir = urdf.parent().filter(|d| !d.as_os_str().is_empty());
+    let dir_name = |d: &Path| d.file_name().map(|n| n.to_string_lossy().into_owned());
+    match dir {
+        Some(d) if matches!(dir_name(d).as_deref(), Some("coacd") | Some("urdf")) => d.parent().and_then(dir_name).or_else(|| dir_name(d)),
+        Some(d) => dir_name(d),
+        None => None,
+    }
+    .unwrap_or_else(|| urdf.file_stem().map(|s| s.to_string_lossy().into_owned()).unwrap_or_default())
+}
+
+/// Reads `urdf`, its mesh and its collision pieces (see the module doc). Errors name the file
+/// at fault and the fix.
+pub fn read(urdf: &Path) -> Result<UrdfObject, ObjectError> {
+    let file = urdf.display().to_string();
+    let fail = |reason: String| ObjectError::Urdf { file: file.clone(), reason };
+    if !urdf.is_file() {
+        return Err(ObjectError::NotFound { file });
+    }
+    let robot = urdf_rs::read_file(urdf).map_err(|e| {
+        fail(format!("does not parse as URDF ({e}); fix the XML (a <robot> with <link>s whose <collision> elements hold <mesh filename=…>)"))
+    })?;
+    if let Some(j) = robot.joints.iter().find(|j| !matches!(j.joint_type, urdf_rs::JointType::Fixed) || !is_identity(&j.origin)) {
+        return Err(fail(format!(
+            "joint `{}` moves or offsets a link; an object URDF here is rigid: one link, or links joined by fixed joints at the identity (merge the links' collision meshes into one link)",
+            j.name
+        )));
+    }
+    let dir = urdf.parent().unwrap_or(Path::new(""));
+    let mut pieces = Vec::new();
+    for link in &robot.links {
+        for c in &link.collision {
+            let urdf_rs::Geometry::Mesh { filename, scale } = &c.geometry else {
+                return Err(fail(format!(
+                    "link `{}` has a collision primitive ({:?}); only mesh pieces are read (export the piece as an OBJ and list it with <mesh filename=…>)",
+                    link.name, c.geometry
+                )));
+            };
+            let path = resolve(dir, filename);
+            if !path.is_file() {
+                return Err(fail(format!(
+                    "collision piece `{filename}` of link `{}` is missing: {} does not exist (restore the file, or remove or correct its <collision> entry)",
+                    link.name,
+                    path.display()
+                )));
+            }
+            let (mut mesh, _) = load_mesh_with_report(&path).map_err(|e| fail(format!("collision piece `{filename}`: {e}")))?;
+            let s = scale.as_ref().map(|v| v.0).unwrap_or([1.0; 3]);
+            let rot = Rotation3::from_euler_angles(c.origin.rpy[0], c.origin.rpy[1], c.origin.rpy[2]);
+            let t = Vector3::from(c.origin.xyz.0);
+            for v in &mut mesh.vertices {
+                *v = Point3::from(rot * Vector3::new(v.x * s[0], v.y * s[1], v.z * s[2]) + t);
+            }
+            check_convex(&mesh).map_err(|(excess, tol)| ObjectError::NonConvexPiece {
+                file: path.display().to_string(),
+                urdf: file.clone(),
+                excess,
+                tol,
+            })?;
+            let (v, f) = parry3d_f64::transformation::convex_hull(&mesh.vertices);
+            if v.len() < 4 || f.is_empty() {
+                return Err(fail(format!("collision piece `{filename}` is flat or empty ({} hull vertices); remove it from the URDF", v.len())));
+            }
+            pieces.push((filename.clone(), Mesh::new(v, f)));
+        }
+    }
+    if pieces.is_empty() {
+        return Err(fail("lists no collision mesh; the layout's URDF names its convex pieces in <collision><geometry><mesh filename=…>".into()));
+    }
+    let mesh_file = MESH_CANDIDATES.iter().map(|c| clean(&dir.join(c))).find(|p| p.is_file()).ok_or_else(|| {
+        fail(format!(
+            "no object mesh beside it: looked for {} (put the object's mesh there)",
+            MESH_CANDIDATES.iter().map(|c| clean(&dir.join(c)).display().to_string()).collect::<Vec<_>>().join(" and ")
+        ))
+    })?;
+    Ok(UrdfObject { urdf: urdf.to_path_buf(), mesh_file, pieces })
+}
+
+/// A URDF mesh filename relative to the URDF's folder (`package://` and `file://` prefixes
+/// dropped: the layout keeps its pieces beside the URDF).
+fn resolve(dir: &Path, filename: &str) -> PathBuf {
+    let name = filename.strip_prefix("file://").unwrap_or(filename);
+    let name = match name.strip_prefix("package://") {
+        Some(rest) => rest.split_once('/').map(|(_, r)| r).unwrap_or(rest),
+        None => name,
+    };
+    let p = Path::new(name);
+    if p.is_absolute() {
+        p.to_path_buf()
+    } else {
+        clean(&dir.join(p))
+    }
+}
+
+fn is_identity(p: &urdf_rs::Pose) -> bool {
+    p.xyz.iter().chain(p.rpy.iter()).all(|&x| x == 0.0)
+}
+
+/// Checks that no vertex of `mesh` lies outside the plane of any of its faces by more than
+/// [`CONVEX_TOLERANCE`] of its diagonal (faces oriented outward first: a mesh of negative
+/// volume is taken as inward-facing). Err: (largest excess, tolerance), file units.
+pub fn check_convex(mesh: &Mesh) -> Result<(), (f64, f64)> {
+    let diag = mesh.bounds().diagonal();
+    let tol = CONVEX_TOLERANCE * diag;
+    let sign = if mesh.signed_volume() < 0.0 { -1.0 } else { 1.0 };
+    let mut worst = 0.0f64;
+    for f in &mesh.faces {
+        let [a, b, c] = f.map(|i| mesh.vertices[i as usize]);
+        let n = (b - a).cross(&(c - a));
+        let len = n.norm();
+        // Slivers have no reliable plane.
+        if len <= 1e-9 * diag * diag {
+            continue;
+        }
+        let n = n * (sign / len);
+        for v in &mesh.vertices {
+            worst = worst.max(n.dot(&(v - a)));
+        }
+    }
+    if worst > tol {
+        Err((worst, tol))
+    } else {
+        Ok(())
+    }
+}
+
+/// The collision mesh files `urdf` lists, as written in it, without reading them (for the
+/// tables' note of which pieces each object used).
+pub fn piece_files(urdf: &Path) -> Result<Vec<String>, ObjectError> {
+    let robot = urdf_rs::read_file(urdf).map_err(|e| ObjectError::Urdf { file: urdf.display().to_string(), reason: format!("does not parse as URDF ({e})") })?;
+    Ok(robot
+        .links
+        .iter()
+        .flat_map(|l| &l.collision)
+        .filter_map(|c| match &c.geometry {
+            urdf_rs::Geometry::Mesh { filename, .. } => Some(filename.clone()),
+            _ => None,
+        })
+        .collect())
+}
