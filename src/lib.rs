@@ -9,13 +9,14 @@
 //! (MuJoCo validation), [`experiment`] (the run folder), [`run_config`] (the `--config`
 //! file), [`stats`] (intervals and tests for the tables), [`tables`] (the run's tables),
 //! [`report`] (pictures and the report page), [`files`] (atomic writes, CSV, error
-//! records), [`mujoco_log`] (MuJoCo's messages), [`ycb`] (installing the YCB scans).
+//! records), [`export`] (grasps out to BimanGrasp's and DexGraspBench's files), [`mujoco_log`] (MuJoCo's messages), [`ycb`] (installing the YCB scans).
 /// A 3-vector in f64 (positions, directions, gradients: the crate's geometry is f64).
 pub type V3 = nalgebra::Vector3<f64>;
 
 pub mod energy;
 pub mod estimate;
 pub mod experiment;
+pub mod export;
 pub mod files;
 pub mod hand;
 pub mod mujoco_log;

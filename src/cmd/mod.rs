@@ -6,6 +6,7 @@ use clap::{Parser, Subcommand};
 mod bench;
 mod calibrate;
 mod common;
+mod export;
 mod fetch_ycb;
 mod observe;
 mod optimize;
@@ -44,6 +45,9 @@ pub enum Command {
     /// Fit the energy estimate's hold models (the chance a grasp holds under a protocol,
     /// from its energy terms) to validated runs; `report --calibration` predicts with them.
     Calibrate(calibrate::Args),
+    /// Write a run's grasps as BimanGrasp's or DexGraspBench's files (NumPy .npy), with
+    /// their objects in those projects' layouts.
+    Export(export::Args),
     /// Write one grasp as a MuJoCo scene with keyframes pregrasp, grasp, squeeze.
     Replay(replay::Args),
     /// Write standalone MuJoCo scenes: two hands in the open pose around an object.
@@ -64,6 +68,7 @@ pub fn run(cli: Cli) -> anyhow::Result<ExitCode> {
         Command::Observe(args) => observe::run(args),
         Command::Sweep(args) => sweep::run(args),
         Command::Calibrate(args) => calibrate::run(args),
+        Command::Export(args) => export::run(args),
         Command::Replay(args) => replay::run(args),
         Command::Scene(args) => scene::run(args),
         Command::FetchYcb(args) => fetch_ycb::run(args),

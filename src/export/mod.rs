@@ -1,0 +1,181 @@
+//! Grasps out to the field's files, and back: `pipeline export RUN_DIR --format F --out DIR`.
+//!
+//! - [`bimangrasp`]: BimanGrasp-Dataset's per-object files, a list of dicts with `qpos_left`,
+//!   `qpos_right` (WRJTx/y/z, WRJRx/y/z, the 22 `robot0:` joints) and `scale`;
+//! - [`dexgraspbench`]: one file per grasp as DexGraspBench / BimanDexGraspBench read them,
+//!   for its `dual_dummy_arm_shadow` hand (Menagerie's E3M5 hands on 6-DoF dummy arms).
+//!
+//! Both are `.npy` files of pickled objects ([`npy`]). Each exported object is written once,
+//! to `DIR/objects/<object>/`, in the layouts those loaders read (`coacd/` for BimanGrasp and
+//! DexGraspNet, `urdf/`, `mesh/` and `info/` for DexGraspBench), so the grasps and the
+//! object they were planned on travel together.
+//!
+//! ## Frames
+//! Our object frame is the mesh's bounding-box centre, `p = s·p_file + offset`
+//! ([`crate::object::Placement`]). Theirs is the file's own origin times the scale their
+//! loaders multiply by: `p' = s·p_file`. So an exported object is the mesh (and its pieces)
+//! in file coordinates with scale `s`, and every pose moves by `−offset`: `p' = p − offset`,
+//! rotations unchanged. For an object read from their layout (`--scaling factor`), the file
+//! coordinates are exactly theirs; for any other mesh the exported file is our mesh divided
+//! by `s`, so `s·p_file` is still where our hands were planned.
+use std::path::{Path, PathBuf};
+
+use anyhow::Context as _;
+use nalgebra::{Matrix3, Vector3};
+
+use crate::experiment::RunDir;
+use crate::hand::HandPose;
+use crate::object::{ConvexDecomposition, ObjectOptions, PreparedMesh};
+use crate::optimize::OptimizeResult;
+
+pub mod bimangrasp;
+pub mod dexgraspbench;
+pub mod npy;
+
+/// An export format.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Format {
+    /// BimanGrasp-Dataset's per-object files ([`bimangrasp`]).
+    Bimangrasp,
+    /// DexGraspBench / BimanDexGraspBench's per-grasp files ([`dexgraspbench`]).
+    Dexgraspbench,
+}
+
+/// An object as exported: its folder and the transform from our object frame to theirs.
+#[derive(Debug, Clone)]
+pub struct ExportedObject {
+    /// `DIR/objects/<object>`.
+    pub folder: PathBuf,
+    /// The scale their loaders multiply the exported files by (our placement's scale).
+    pub scale: f64,
+    /// Our placement's offset: a point of ours is at `p − offset` in their frame.
+    pub offset: Vector3<f64>,
+}
+
+impl ExportedObject {
+    /// A hand pose of ours as (palm rotation, palm position) in their object frame.
+    pub fn to_theirs(&self, pose: &HandPose) -> (Matrix3<f64>, Vector3<f64>) {
+        (pose.rotation(), pose.translation - self.offset)
+    }
+
+    /// A palm rotation and position in their frame, with our joint angles, as our pose.
+    pub fn to_ours(&self, rotation: &Matrix3<f64>, position: &Vector3<f64>, joints: [f64; crate::hand::NUM_JOINTS]) -> HandPose {
+        HandPose::from_rotation(position + self.offset, rotation, joints)
+    }
+}
+
+/// The object frame of a prepared object as exported to `folder`.
+pub fn object_frame(prepared: &PreparedMesh, folder: PathBuf) -> ExportedObject {
+    ExportedObject { folder, scale: prepared.placement.scale, offset: prepared.placement.offset }
+}
+
+/// The mesh in the exported file's coordinates: `(p − offset) / scale`.
+pub(crate) fn file_coordinates(mesh: &crate::object::Mesh, frame: &ExportedObject) -> crate::object::Mesh {
+    let mut m = mesh.clone();
+    for v in &mut m.vertices {
+        v.coords = (v.coords - frame.offset) / frame.scale;
+    }
+    m
+}
+
+/// What one export wrote.
+#[derive(Debug, Clone, Default)]
+pub struct ExportSummary {
+    /// Grasp files written.
+    pub files: usize,
+    /// Grasps written.
+    pub grasps: usize,
+    /// Objects written.
+    pub objects: usize,
+    /// Cells that could not be exported, with the reason.
+    pub failed: Vec<String>,
+}
+
+/// Exports every optimised cell of the run at `run` in `format` into `out`: grasp files under
+/// `out/<cell folder>/`, objects under `out/objects/`. A cell whose object cannot be loaded
+/// is reported in [`ExportSummary::failed`] and the export goes on.
+pub fn export_run(run: &Path, format: Format, out: &Path, options: &ObjectOptions) -> anyhow::Result<ExportSummary> {
+    let dir = RunDir::new(run);
+    let spec = dir.read_spec()?;
+    let mut summary = ExportSummary::default();
+    let mut objects: Vec<(String, Option<(PreparedMesh, ConvexDecomposition, ExportedObject)>)> = Vec::new();
+    for seen in spec.conditions() {
+        for &variant in &spec.variants {
+            let key = seen.folder(variant);
+            for o in &spec.objects {
+                let path = dir.grasps_path(&key, &o.name);
+                if !path.is_file() {
+                    continue;
+                }
+                let result = OptimizeResult::read(&path)?;
+                if !objects.iter().any(|(n, _)| n == &o.name) {
+                    let loaded = result.load_object(spec.scaling, spec.units, options).and_then(|(prepared, convex)| {
+                        let frame = object_frame(&prepared, out.join("objects").join(&o.name));
+                        write_object(&prepared, &convex, &frame, format, &o.name)?;
+                        Ok((prepared, convex, frame))
+                    });
+                    match loaded {
+                        Ok(l) => {
+                            summary.objects += 1;
+                            objects.push((o.name.clone(), Some(l)));
+                        }
+                        Err(e) => {
+                            summary.failed.push(format!("{}: {e:#}", o.name));
+                            objects.push((o.name.clone(), None));
+                        }
+                    }
+                }
+                let Some((_, _, frame)) = &objects.iter().find(|(n, _)| n == &o.name).expect("just added").1 else {
+                    continue;
+                };
+                let written = match format {
+                    Format::Bimangrasp => bimangrasp::write(&out.join(&key).join(format!("{}.npy", o.name)), &result, frame).map(|n| (1, n)),
+                    Format::Dexgraspbench => dexgraspbench::write_all(&out.join(&key).join(&o.name), &result, frame, &spec.validation.stages),
+                };
+                match written {
+                    Ok((files, grasps)) => {
+                        summary.files += files;
+                        summary.grasps += grasps;
+                    }
+                    Err(e) => summary.failed.push(format!("{key}/{}: {e:#}", o.name)),
+                }
+            }
+        }
+    }
+    if summary.files == 0 && summary.failed.is_empty() {
+        anyhow::bail!("{}: no optimised cells (no <variant>/<object>/grasps.json) to export", run.display());
+    }
+    Ok(summary)
+}
+
+/// Writes the object's files for `format` into `frame.folder`.
+fn write_object(prepared: &PreparedMesh, convex: &ConvexDecomposition, frame: &ExportedObject, format: Format, name: &str) -> anyhow::Result<()> {
+    let mesh = file_coordinates(&prepared.mesh, frame);
+    let pieces: Vec<crate::object::Mesh> = convex.pieces.iter().map(|p| file_coordinates(p, frame)).collect();
+    match format {
+        Format::Bimangrasp => bimangrasp::write_object(&frame.folder, name, &mesh, &pieces),
+        Format::Dexgraspbench => dexgraspbench::write_object(&frame.folder, name, &mesh, &pieces),
+    }
+    .with_context(|| format!("cannot write the object {}", frame.folder.display()))
+}
+
+/// A URDF listing `pieces` (file names relative to it) as the collision meshes of one link,
+/// and `visual` as its visual mesh.
+pub(crate) fn object_urdf(name: &str, visual: &str, pieces: &[String]) -> String {
+    let mut s = format!("<?xml version=\"1.0\"?>\n<robot name=\"{name}\">\n  <link name=\"base_link\">\n");
+    s.push_str(&format!("    <visual>\n      <origin xyz=\"0 0 0\" rpy=\"0 0 0\"/>\n      <geometry><mesh filename=\"{visual}\" scale=\"1 1 1\"/></geometry>\n    </visual>\n"));
+    for p in pieces {
+        s.push_str(&format!("    <collision>\n      <origin xyz=\"0 0 0\" rpy=\"0 0 0\"/>\n      <geometry><mesh filename=\"{p}\" scale=\"1 1 1\"/></geometry>\n    </collision>\n"));
+    }
+    s.push_str("  </link>\n</robot>\n");
+    s
+}
+
+/// `both`, `left` or `right`, as the grasp record names the hands of a grasp.
+pub(crate) fn hands_name(a: crate::hand::Active) -> &'static str {
+    match a {
+        crate::hand::Active::Both => "both",
+        crate::hand::Active::Left => "left",
+        crate::hand::Active::Right => "right",
+    }
+}
