@@ -17,7 +17,11 @@
 //! in file coordinates with scale `s`, and every pose moves by `−offset`: `p' = p − offset`,
 //! rotations unchanged. For an object read from their layout (`--scaling factor`), the file
 //! coordinates are exactly theirs; for any other mesh the exported file is our mesh divided
-//! by `s`, so `s·p_file` is still where our hands were planned.
+//! by `s`, so `s·p_file` is still where our hands were planned. `s` and `offset` are also
+//! written to `objects/<object>/dualgrasp_frame.json` ([`ExportedObject::read`]), which the
+//! readers ([`bimangrasp::read`], [`dexgraspbench::read`]) take to give back our poses
+//! exactly (loading the exported mesh again would do within the OBJ reader's precision:
+//! tobj reads coordinates as f32).
 use std::path::{Path, PathBuf};
 
 use anyhow::Context as _;
@@ -41,6 +45,9 @@ pub enum Format {
     Dexgraspbench,
 }
 
+/// The file beside an exported object that records its frame ([`ExportedObject::read`]).
+pub const FRAME_FILE: &str = "dualgrasp_frame.json";
+
 /// An object as exported: its folder and the transform from our object frame to theirs.
 #[derive(Debug, Clone)]
 pub struct ExportedObject {
@@ -52,7 +59,31 @@ pub struct ExportedObject {
     pub offset: Vector3<f64>,
 }
 
+#[derive(serde::Serialize, serde::Deserialize)]
+#[serde(deny_unknown_fields)]
+struct FrameRecord {
+    scale: f64,
+    offset: [f64; 3],
+}
+
 impl ExportedObject {
+    /// Writes [`FRAME_FILE`] into the folder: the scale and offset, exactly (the meshes are
+    /// text, and an OBJ reader may keep fewer digits than were written).
+    pub fn write(&self) -> anyhow::Result<()> {
+        let record = FrameRecord { scale: self.scale, offset: [self.offset.x, self.offset.y, self.offset.z] };
+        std::fs::create_dir_all(&self.folder).with_context(|| format!("cannot create {}", self.folder.display()))?;
+        let path = self.folder.join(FRAME_FILE);
+        crate::files::write_atomically(&path, serde_json::to_string_pretty(&record)?.as_bytes()).with_context(|| format!("cannot write {}", path.display()))
+    }
+
+    /// Reads the frame of an object exported to `folder`.
+    pub fn read(folder: &Path) -> anyhow::Result<ExportedObject> {
+        let path = folder.join(FRAME_FILE);
+        let text = std::fs::read_to_string(&path).with_context(|| format!("cannot read {} (is {} an object written by `pipeline export`?)", path.display(), folder.display()))?;
+        let r: FrameRecord = serde_json::from_str(&text).with_context(|| format!("{}: not a frame record written by `pipeline export`", path.display()))?;
+        Ok(ExportedObject { folder: folder.to_path_buf(), scale: r.scale, offset: Vector3::from(r.offset) })
+    }
+
     /// A hand pose of ours as (palm rotation, palm position) in their object frame.
     pub fn to_theirs(&self, pose: &HandPose) -> (Matrix3<f64>, Vector3<f64>) {
         (pose.rotation(), pose.translation - self.offset)
@@ -112,6 +143,7 @@ pub fn export_run(run: &Path, format: Format, out: &Path, options: &ObjectOption
                     let loaded = result.load_object(spec.scaling, spec.units, options).and_then(|(prepared, convex)| {
                         let frame = object_frame(&prepared, out.join("objects").join(&o.name));
                         write_object(&prepared, &convex, &frame, format, &o.name)?;
+                        frame.write()?;
                         Ok((prepared, convex, frame))
                     });
                     match loaded {
@@ -151,7 +183,16 @@ pub fn export_run(run: &Path, format: Format, out: &Path, options: &ObjectOption
 /// Writes the object's files for `format` into `frame.folder`.
 fn write_object(prepared: &PreparedMesh, convex: &ConvexDecomposition, frame: &ExportedObject, format: Format, name: &str) -> anyhow::Result<()> {
     let mesh = file_coordinates(&prepared.mesh, frame);
-    let pieces: Vec<crate::object::Mesh> = convex.pieces.iter().map(|p| file_coordinates(p, frame)).collect();
+    // Each piece as the convex hull of its vertices: what MuJoCo collides, and what the
+    // layouts promise (a convex mesh per piece).
+    let pieces: Vec<crate::object::Mesh> = convex
+        .pieces
+        .iter()
+        .map(|p| {
+            let m = file_coordinates(p, frame);
+            crate::object::urdf::convex_hull_mesh(&m.vertices).unwrap_or(m)
+        })
+        .collect();
     match format {
         Format::Bimangrasp => bimangrasp::write_object(&frame.folder, name, &mesh, &pieces),
         Format::Dexgraspbench => dexgraspbench::write_object(&frame.folder, name, &mesh, &pieces),

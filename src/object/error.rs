@@ -54,7 +54,7 @@ pub enum ObjectError {
     Urdf { file: String, reason: String },
 
     /// A collision piece listed in an object URDF is not convex.
-    #[error("{file}: collision piece of {urdf} is not convex: a vertex lies {excess:.3e} outside one of its face planes (tolerance {tol:.1e}, file units); the simulator collides each piece's convex hull, so a concave piece would be filled in. Fix: decompose the mesh again (CoACD) or split this piece into convex ones and list them in the URDF")]
+    #[error("{file}: collision piece of {urdf} is not convex: vertices lie up to {excess:.3e} on both sides of one of its face planes (tolerance {tol:.1e}, file units); the simulator collides each piece's convex hull, so a concave piece would be filled in. Fix: decompose the mesh again (CoACD) or split this piece into convex ones and list them in the URDF")]
     NonConvexPiece { file: String, urdf: String, excess: f64, tol: f64 },
 
     /// A cache file could not be written (a corrupt cache file is rebuilt, not an error).

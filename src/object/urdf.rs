@@ -109,11 +109,10 @@ pub fn read(urdf: &Path) -> Result<UrdfObject, ObjectError> {
                 excess,
                 tol,
             })?;
-            let (v, f) = parry3d_f64::transformation::convex_hull(&mesh.vertices);
-            if v.len() < 4 || f.is_empty() {
-                return Err(fail(format!("collision piece `{filename}` is flat or empty ({} hull vertices); remove it from the URDF", v.len())));
-            }
-            pieces.push((filename.clone(), Mesh::new(v, f)));
+            let Some(hull) = convex_hull_mesh(&mesh.vertices) else {
+                return Err(fail(format!("collision piece `{filename}` is flat or empty (its vertices span no volume); remove it from the URDF")));
+            };
+            pieces.push((filename.clone(), hull));
         }
     }
     if pieces.is_empty() {
@@ -148,26 +147,33 @@ fn is_identity(p: &urdf_rs::Pose) -> bool {
     p.xyz.iter().chain(p.rpy.iter()).all(|&x| x == 0.0)
 }
 
-/// Checks that no vertex of `mesh` lies outside the plane of any of its faces by more than
-/// [`CONVEX_TOLERANCE`] of its diagonal (faces oriented outward first: a mesh of negative
-/// volume is taken as inward-facing). Err: (largest excess, tolerance), file units.
+/// Checks that `mesh` is convex: the vertices lie on one side of the plane of each of its
+/// faces, up to [`CONVEX_TOLERANCE`] of its diagonal. The side is not assumed, so faces that
+/// are not consistently oriented (as some hull writers leave them) do not matter; a concave
+/// piece has a face with vertices beyond its plane on both sides. Err: (the smaller of the
+/// two overhangs at the worst face, tolerance), file units.
 pub fn check_convex(mesh: &Mesh) -> Result<(), (f64, f64)> {
     let diag = mesh.bounds().diagonal();
     let tol = CONVEX_TOLERANCE * diag;
-    let sign = if mesh.signed_volume() < 0.0 { -1.0 } else { 1.0 };
     let mut worst = 0.0f64;
     for f in &mesh.faces {
         let [a, b, c] = f.map(|i| mesh.vertices[i as usize]);
         let n = (b - a).cross(&(c - a));
         let len = n.norm();
-        // Slivers have no reliable plane.
-        if len <= 1e-9 * diag * diag {
+        // A sliver's plane is not defined by its vertices to within the tolerance: skip faces
+        // whose height (twice the area over the longest edge) is below it.
+        let longest = (b - a).norm().max((c - b).norm()).max((a - c).norm());
+        if len <= tol * longest {
             continue;
         }
-        let n = n * (sign / len);
+        let n = n / len;
+        let (mut above, mut below) = (0.0f64, 0.0f64);
         for v in &mesh.vertices {
-            worst = worst.max(n.dot(&(v - a)));
+            let d = n.dot(&(v - a));
+            above = above.max(d);
+            below = below.max(-d);
         }
+        worst = worst.max(above.min(below));
     }
     if worst > tol {
         Err((worst, tol))
@@ -189,4 +195,37 @@ pub fn piece_files(urdf: &Path) -> Result<Vec<String>, ObjectError> {
             _ => None,
         })
         .collect())
+}
+
+/// The convex hull of `points` as a closed mesh that passes [`check_convex`]. parry3d's
+/// hull can fold on inputs with many coplanar points (the rings of a decomposed cylinder);
+/// then it is retried on the points moved by a deterministic jitter of 1e-10, 1e-9, 1e-8
+/// of their extent, which breaks the ties and moves no vertex further than that. `None`
+/// when the points span no volume.
+pub fn convex_hull_mesh(points: &[Point3<f64>]) -> Option<Mesh> {
+    let hull = |p: &[Point3<f64>]| {
+        let (v, f) = parry3d_f64::transformation::convex_hull(p);
+        (v.len() >= 4 && !f.is_empty()).then(|| Mesh::new(v, f))
+    };
+    let first = hull(points)?;
+    if check_convex(&first).is_ok() {
+        return Some(first);
+    }
+    let diag = first.bounds().diagonal();
+    for scale in [1e-10, 1e-9, 1e-8] {
+        // A fixed low-discrepancy jitter per point index (no random state).
+        let jittered: Vec<Point3<f64>> = points
+            .iter()
+            .enumerate()
+            .map(|(i, p)| {
+                let k = i as f64 + 1.0;
+                let j = |a: f64| ((k * a).fract() - 0.5) * scale * diag;
+                Point3::new(p.x + j(0.618_033_988_749_895), p.y + j(0.754_877_666_246_693), p.z + j(0.569_840_290_998_053))
+            })
+            .collect();
+        if let Some(m) = hull(&jittered).filter(|m| check_convex(m).is_ok()) {
+            return Some(m);
+        }
+    }
+    Some(first)
 }

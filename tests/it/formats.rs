@@ -166,3 +166,137 @@ fn formats_a_folder_of_layout_objects_runs_end_to_end_and_goes_on_past_a_bad_one
     assert!(o.status.code().is_some_and(|c| c <= 1), "{}", text(&o));
     assert_eq!(std::fs::read_to_string(out.join("summary.md")).unwrap(), summary);
 }
+
+// ---- Grasps out: export a committed run, read it back ----
+
+use dualgrasp::export::{bimangrasp, dexgraspbench, npy, ExportedObject};
+use dualgrasp::hand::{HandPose, Side};
+use dualgrasp::optimize::OptimizeResult;
+
+/// The committed run the export tests read (5 embedded objects, 7 variants, 16 grasps each).
+fn committed_run() -> PathBuf {
+    crate::common::repo_root().join("results").join("embedded")
+}
+
+/// Exports the committed run in `format` into a fresh folder (once per format and test binary).
+fn exported(format: &str) -> PathBuf {
+    static DONE: std::sync::Mutex<Vec<String>> = std::sync::Mutex::new(Vec::new());
+    let out = crate::common::repo_root().join("target").join("test-tmp").join(format!("formats-export-{format}"));
+    let mut done = DONE.lock().unwrap();
+    if !done.iter().any(|f| f == format) {
+        let _ = std::fs::remove_dir_all(&out);
+        let o = pipeline(&["export", committed_run().to_str().unwrap(), "--format", format, "--out", out.to_str().unwrap()]);
+        assert_eq!(o.status.code(), Some(0), "{}", text(&o));
+        assert!(text(&o).contains("560 grasps"), "{}", text(&o));
+        done.push(format.into());
+    }
+    out
+}
+
+/// The frame of an exported object, from its folder alone; checked against the object's
+/// files: the exported URDF object loaded with `--scaling factor` at the file's scale lands
+/// where the frame says, within tobj's f32 reading of OBJ coordinates.
+fn frame_of_exported(out: &Path, object: &str, scale: f64) -> ExportedObject {
+    let folder = out.join("objects").join(object);
+    let frame = ExportedObject::read(&folder).unwrap();
+    assert_eq!(frame.scale, scale);
+    let urdf = urdf::find_urdf(&folder).unwrap_or_else(|| panic!("no URDF in {}", folder.display()));
+    let p = PreparedMesh::load(ObjectInput::Urdf(urdf), object, Scaling::Factor { scale }, Units::Metres).unwrap();
+    let moved = (p.placement.offset - frame.offset).abs().max();
+    assert!(moved < 1e-6 * scale, "{object}: the exported object loads {moved} m from its recorded frame");
+    frame
+}
+
+/// The committed run's cells: (cell folder, object, grasps).
+fn committed_cells() -> Vec<(String, String, OptimizeResult)> {
+    let run = dualgrasp::experiment::RunDir::new(committed_run());
+    let spec = run.read_spec().unwrap();
+    let mut cells = Vec::new();
+    for v in &spec.variants {
+        for o in &spec.objects {
+            let key = v.to_string();
+            cells.push((key.clone(), o.name.clone(), OptimizeResult::read(&run.grasps_path(&key, &o.name)).unwrap()));
+        }
+    }
+    cells
+}
+
+/// Largest difference between two poses as the hand is placed: palm rotation matrix, palm
+/// position, joint angles.
+fn pose_error(a: &HandPose, b: &HandPose) -> f64 {
+    let r = (a.rotation() - b.rotation()).abs().max();
+    let t = (a.translation - b.translation).abs().max();
+    let j = a.joints.iter().zip(&b.joints).map(|(x, y)| (x - y).abs()).fold(0.0, f64::max);
+    r.max(t).max(j)
+}
+
+#[test]
+fn formats_bimangrasp_export_then_import_gives_back_every_pose() {
+    let out = exported("bimangrasp");
+    let (mut worst, mut n) = (0.0f64, 0);
+    for (key, object, result) in committed_cells() {
+        let file = out.join(&key).join(format!("{object}.npy"));
+        let (_, raw) = npy::read(&file).unwrap();
+        let scale = npy::as_f64(npy::get(match &raw { serde_pickle::Value::List(l) => &l[0], _ => panic!("a list") }, "scale").unwrap()).unwrap();
+        let frame = frame_of_exported(&out, &object, scale);
+        let back = bimangrasp::read(&file, &frame).unwrap();
+        assert_eq!(back.len(), result.grasps.len(), "{key}/{object}");
+        for (g, b) in result.grasps.iter().zip(&back) {
+            let p = g.poses();
+            worst = worst.max(pose_error(&p.left, &b.left)).max(pose_error(&p.right, &b.right));
+            n += 1;
+        }
+    }
+    eprintln!("bimangrasp: {n} grasps exported and read back, largest difference {worst:.1e}");
+    assert_eq!(n, 560);
+    assert!(worst < 1e-9, "{worst}");
+}
+
+#[test]
+fn formats_dexgraspbench_export_then_import_gives_back_every_pose() {
+    let out = exported("dexgraspbench");
+    let (mut worst, mut n) = (0.0f64, 0);
+    for (key, object, result) in committed_cells() {
+        for g in &result.grasps {
+            let file = out.join(&key).join(&object).join(format!("{}.npy", g.index));
+            let (_, raw) = npy::read(&file).unwrap();
+            let scale = npy::as_f64(npy::get(&raw, "obj_scale").unwrap()).unwrap();
+            let frame = frame_of_exported(&out, &object, scale);
+            let back = dexgraspbench::read(&file, &frame).unwrap();
+            assert_eq!(back.joint_names, dexgraspbench::joint_names());
+            assert!(Path::new(&back.obj_path).join("info").join("simplified.json").is_file(), "{}", back.obj_path);
+            let p = g.poses();
+            worst = worst.max(pose_error(&p.left, &back.poses.left)).max(pose_error(&p.right, &back.poses.right));
+            n += 1;
+        }
+    }
+    eprintln!("dexgraspbench: {n} grasps exported and read back, largest difference {worst:.1e}");
+    assert_eq!(n, 560);
+    assert!(worst < 1e-9, "{worst}");
+}
+
+#[test]
+fn formats_euler_conventions_invert_and_differ() {
+    let a = [0.3, -1.1, 2.5];
+    let r = bimangrasp::from_euler_sxyz(&a);
+    let b = bimangrasp::euler_sxyz(&r);
+    assert!(a.iter().zip(b).all(|(x, y)| (x - y).abs() < 1e-12));
+    // Static x-y-z: R = Rz·Ry·Rx; intrinsic x-y-z: R = Rx·Ry·Rz (the dummy arm's nesting).
+    let (rx, ry, rz) = (
+        nalgebra::Rotation3::from_axis_angle(&nalgebra::Vector3::x_axis(), a[0]),
+        nalgebra::Rotation3::from_axis_angle(&nalgebra::Vector3::y_axis(), a[1]),
+        nalgebra::Rotation3::from_axis_angle(&nalgebra::Vector3::z_axis(), a[2]),
+    );
+    assert!((r - (rz * ry * rx).into_inner()).norm() < 1e-12);
+    let i = dexgraspbench::from_euler_intrinsic_xyz(&a);
+    assert!((i - (rx * ry * rz).into_inner()).norm() < 1e-12);
+    assert!((i - r).norm() > 0.1, "the two conventions are different rotations");
+    let c = dexgraspbench::euler_intrinsic_xyz(&i);
+    assert!(a.iter().zip(c).all(|(x, y)| (x - y).abs() < 1e-12));
+    // The arm: joints → palm → joints.
+    for side in [Side::Left, Side::Right] {
+        let q = dexgraspbench::arm_qpos(side, &i, &nalgebra::Vector3::new(0.05, -0.02, 0.2));
+        let (r2, p2) = dexgraspbench::palm_of_arm(side, &q);
+        assert!((r2 - i).norm() < 1e-12 && (p2 - nalgebra::Vector3::new(0.05, -0.02, 0.2)).norm() < 1e-12);
+    }
+}
