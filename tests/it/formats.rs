@@ -300,3 +300,95 @@ fn formats_euler_conventions_invert_and_differ() {
         assert!((r2 - i).norm() < 1e-12 && (p2 - nalgebra::Vector3::new(0.05, -0.02, 0.2)).norm() < 1e-12);
     }
 }
+
+/// Two Menagerie Shadow E3M5 hands on 6-DoF dummy arms as in BimanDexGraspBench's
+/// `dual_dummy_arm_shadow.xml`: per arm a base at (0, ∓0.1, 0), slides along x, y, z and
+/// hinges about x, y, z, each body inside the last, and the Menagerie hand's palm (with its
+/// fingers) attached to the last body, where the Menagerie file has it (0.034 m along z);
+/// the attached names get `mr_` / `ml_` in front (the two files share mesh names).
+fn menagerie_dual_arm_mjcf(menagerie: &Path) -> String {
+    // The benchmark's dummy links' inertia (MuJoCo wants a mass on every moving body).
+    const INERTIAL: &str = "<inertial pos=\"0 0 0\" mass=\"0.001\" diaginertia=\"0.0001 0.0001 0.0001\"/>";
+    let arm = |p: &str, y: f64, model: &str, palm: &str, prefix: &str| {
+        let slides = ["X", "Y", "Z"].iter().zip(["1 0 0", "0 1 0", "0 0 1"]);
+        let mut open = format!("<body name=\"{p}base\" pos=\"0 {y} 0\">");
+        for (axis, dir) in slides.clone() {
+            open.push_str(&format!("<body name=\"{p}Trans{axis}B\"><joint name=\"{p}Trans{axis}J\" type=\"slide\" axis=\"{dir}\"/>{INERTIAL}"));
+        }
+        for (axis, dir) in slides {
+            open.push_str(&format!("<body name=\"{p}Rot{axis}B\"><joint name=\"{p}Rot{axis}J\" type=\"hinge\" axis=\"{dir}\"/>{INERTIAL}"));
+        }
+        open.push_str(&format!("<attach model=\"{model}\" body=\"{palm}\" prefix=\"{prefix}\"/>"));
+        open + &"</body>".repeat(7)
+    };
+    format!(
+        "<mujoco model=\"dual_dummy_arm_menagerie\"><compiler angle=\"radian\"/><asset><model name=\"right\" file=\"{}\"/><model name=\"left\" file=\"{}\"/></asset><worldbody>{}{}</worldbody></mujoco>",
+        menagerie.join("right_hand.xml").display(),
+        menagerie.join("left_hand.xml").display(),
+        arm("ra_", -0.1, "right", "rh_palm", "mr_"),
+        arm("la_", 0.1, "left", "lh_palm", "ml_"),
+    )
+}
+
+#[test]
+fn formats_dexgraspbench_qpos_puts_every_menagerie_link_where_ours_is() {
+    use dualgrasp::hand::{LinkFrames, LINK_NAMES};
+    use mujoco_rs::prelude::*;
+    let Some(assets) = crate::common::shared_assets() else { return };
+    let menagerie = assets.join("shadow_hand_menagerie");
+    if !menagerie.join("right_hand.xml").is_file() {
+        eprintln!("skipped: {} has no Menagerie Shadow hand", menagerie.display());
+        return;
+    }
+    let dir = temp_dir("formats-menagerie-fk");
+    let xml = dir.join("dual_dummy_arm_menagerie.xml");
+    std::fs::write(&xml, menagerie_dual_arm_mjcf(&menagerie)).unwrap();
+    let model = MjModel::from_xml(&xml).unwrap_or_else(|e| panic!("{}: {e}", xml.display()));
+    let mut data = MjData::new(&model);
+    let out = exported("dexgraspbench");
+    let hands = crate::common::hands();
+    let (mut worst, mut links) = (0.0f64, 0);
+    for (key, object, result) in committed_cells().into_iter().filter(|(k, _, _)| k == "baseline" || k == "sep") {
+        let frame = ExportedObject::read(&out.join("objects").join(&object)).unwrap();
+        for g in result.grasps.iter().take(4) {
+            // The file as the benchmark reads it: its qpos by its joint names.
+            let (_, raw) = npy::read(&out.join(&key).join(&object).join(format!("{}.npy", g.index))).unwrap();
+            let names: Vec<String> = match npy::get(&raw, "joint_names").unwrap() {
+                serde_pickle::Value::List(l) => l.iter().map(|v| match v { serde_pickle::Value::String(s) => s.clone(), _ => panic!() }).collect(),
+                _ => panic!("a list"),
+            };
+            let q = npy::as_floats(npy::get(&raw, "grasp_qpos").unwrap()).unwrap();
+            for (name, value) in names.iter().zip(&q) {
+                // Arm joints as named; finger joints carry the attached hand's prefix.
+                let mj = if name.starts_with("ra_") || name.starts_with("la_") {
+                    name.clone()
+                } else if name.starts_with("rh_") {
+                    format!("mr_{name}")
+                } else {
+                    format!("ml_{name}")
+                };
+                let id = model.name_to_id(MjtObjBase::mjOBJ_JOINT, &mj).unwrap_or_else(|| panic!("no joint {mj}"));
+                data.qpos_mut()[model.jnt_qposadr()[id] as usize] = *value;
+            }
+            data.kinematics();
+            let poses = g.poses();
+            for side in [Side::Left, Side::Right] {
+                let hand = *hands.get(side);
+                let mut frames = LinkFrames::new(hand);
+                hand.forward(poses.get(side), &mut frames);
+                for (l, link) in LINK_NAMES.iter().enumerate() {
+                    let b = model.name_to_id(MjtObjBase::mjOBJ_BODY, &format!("{}{}{link}", if side == Side::Right { "mr_" } else { "ml_" }, side.prefix())).unwrap();
+                    let x = data.xpos()[b];
+                    let theirs = nalgebra::Vector3::new(x[0], x[1], x[2]);
+                    // Ours, moved into the exported object frame (the benchmark's world).
+                    let ours = frames.translation(l) - frame.offset;
+                    worst = worst.max((theirs - ours).norm());
+                    links += 1;
+                }
+            }
+        }
+    }
+    eprintln!("dexgraspbench: {links} links of Menagerie hands on dummy arms vs ours, largest distance {worst:.1e} m");
+    assert!(links >= 2 * 5 * 4 * 2 * 23);
+    assert!(worst < 1e-9, "{worst} m");
+}
