@@ -392,3 +392,68 @@ fn formats_dexgraspbench_qpos_puts_every_menagerie_link_where_ours_is() {
     assert!(links >= 2 * 5 * 4 * 2 * 23);
     assert!(worst < 1e-9, "{worst} m");
 }
+
+#[test]
+fn formats_a_python_reader_with_numpy_loads_both_formats_and_finds_our_palms() {
+    let python = std::process::Command::new("python3").args(["-c", "import numpy"]).output();
+    if !python.as_ref().is_ok_and(|o| o.status.success()) {
+        eprintln!("skipped: python3 with numpy not found (pip install numpy)");
+        return;
+    }
+    let (b, d) = (exported("bimangrasp"), exported("dexgraspbench"));
+    let script = crate::common::repo_root().join("tests").join("python").join("read_exports.py");
+    let cells = committed_cells();
+    let mut checked = 0;
+    for (key, object, result) in cells.iter().filter(|(k, o, _)| k == "baseline" && (o == "can" || o == "mug")) {
+        let o = std::process::Command::new("python3").arg(&script).args([b.to_str().unwrap(), d.to_str().unwrap(), key, object]).output().unwrap();
+        assert!(o.status.success(), "{}", text(&o));
+        let v: serde_json::Value = serde_json::from_slice(&o.stdout).unwrap();
+        for format in ["bimangrasp", "dexgraspbench"] {
+            let grasps = v[format].as_array().unwrap();
+            assert_eq!(grasps.len(), result.grasps.len());
+            for (g, theirs) in result.grasps.iter().zip(grasps) {
+                let poses = g.poses();
+                for side in [Side::Left, Side::Right] {
+                    let p = poses.get(side);
+                    let t = &theirs[if side == Side::Left { "left" } else { "right" }];
+                    let r = p.rotation();
+                    for i in 0..3 {
+                        assert!((t["translation"][i].as_f64().unwrap() - p.translation[i]).abs() < 1e-9, "{format} {key}/{object} #{} {side:?} translation", g.index);
+                        for j in 0..3 {
+                            assert!((t["rotation"][i][j].as_f64().unwrap() - r[(i, j)]).abs() < 1e-9, "{format} {key}/{object} #{} {side:?} rotation", g.index);
+                        }
+                    }
+                }
+                assert_eq!(theirs["scale"].as_f64().unwrap(), 1.0, "embedded objects are metric");
+                checked += 1;
+            }
+        }
+    }
+    assert_eq!(checked, 2 * 2 * 16);
+}
+
+#[test]
+fn formats_bimangrasp_joint_signs_turn_their_axes_into_ours() {
+    use dualgrasp::hand::{LinkFrames, JOINT_NAMES};
+    // The joint axes of BimanGrasp's right_shadow_hand_wrist_free.xml at the zero pose, in
+    // its palm frame (the frame of ours): their bodies are unrotated but for the thumb base,
+    // a 45° turn about y, which carries the thumb's axes.
+    let s = std::f64::consts::FRAC_1_SQRT_2;
+    let y = [0.0, 1.0, 0.0];
+    let x = [1.0, 0.0, 0.0];
+    let theirs: [[f64; 3]; 22] = [
+        y, x, x, x, // FFJ3..FFJ0
+        y, x, x, x, // MFJ3..MFJ0
+        y, x, x, x, // RFJ3..RFJ0
+        [0.570977, 0.0, 0.820966], y, x, x, x, // LFJ4..LFJ0
+        [-s, 0.0, -s], [s, 0.0, -s], [s, 0.0, -s], y, y, // THJ4..THJ0
+    ];
+    let hand = *crate::common::hands().get(Side::Right);
+    let mut frames = LinkFrames::new(hand);
+    hand.forward(&HandPose::default(), &mut frames);
+    for (j, (name, sign)) in bimangrasp::JOINTS.iter().enumerate() {
+        let b = nalgebra::Vector3::from(theirs[j]) * *sign;
+        let ours = frames.joint_axis(j);
+        assert!(b.normalize().dot(ours) > 0.999, "{name} × {sign} vs our {}: {b:?} vs {ours:?}", JOINT_NAMES[j]);
+    }
+}
