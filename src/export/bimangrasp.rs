@@ -12,8 +12,15 @@
 //! palm pose moved into their object frame ([`super::ExportedObject`]). Their joints are the
 //! older Shadow model's: named one lower (their FFJ3 is the E3M5 FFJ4, …, their THJ0 our
 //! THJ1) and, where their MJCF's axis is the opposite of ours, of opposite sign
-//! ([`JOINTS`]). Both of their hand files share the right hand's axes, so the same signs
-//! hold for the left hand (ours is the mirror image of the right, joint for joint).
+//! ([`JOINTS`]). Their left hand file has the right hand's kinematics and their hand model
+//! negates its joint ranges: their left hand is the right one with every joint negated,
+//! which mirrors the fingers' flexion through the palm's y = 0 plane (palm towards +y, thumb
+//! still towards +x), where ours is the mirror through x = 0. So the left hand's joints are
+//! exported negated ([`joint_sign`]) and its palm frame turned half a turn about z
+//! ([`palm_frame`]): the same palm, fingers at the same places for the flexion joints. For
+//! the joints about the palm's y axis (the abductions, their THJ1 and THJ0) a negation is
+//! not a mirror through y = 0, so their left hand spreads those the other way from a true
+//! mirror image; that is their convention, kept as it is.
 use std::path::Path;
 
 use anyhow::Context as _;
@@ -22,7 +29,7 @@ use serde_pickle::Value;
 
 use super::npy;
 use super::ExportedObject;
-use crate::hand::{HandPose, NUM_JOINTS};
+use crate::hand::{HandPose, Side, NUM_JOINTS};
 use crate::optimize::OptimizeResult;
 
 /// Their name and sign for each of our joints, in [`crate::hand::JOINT_NAMES`] order:
@@ -54,25 +61,46 @@ pub fn from_euler_sxyz(a: &[f64; 3]) -> Matrix3<f64> {
     Rotation3::from_euler_angles(a[0], a[1], a[2]).into_inner()
 }
 
+/// Their palm frame of our `side` hand's palm rotation `r`: the right hand's is ours; their
+/// left hand is the right hand's file with every joint negated, i.e. mirrored through the
+/// palm's y = 0 plane where ours is mirrored through x = 0, so their left palm frame is ours
+/// turned half a turn about z: `r·Rz(π)`.
+pub fn palm_frame(side: Side, r: &Matrix3<f64>) -> Matrix3<f64> {
+    match side {
+        Side::Right => *r,
+        Side::Left => r * Matrix3::from_diagonal(&Vector3::new(-1.0, -1.0, 1.0)),
+    }
+}
+
+/// Their value of our joint `j` of the `side` hand: sign × ours for the right hand, the
+/// opposite for the left (their loader negates the left hand's joint ranges).
+pub fn joint_sign(side: Side, j: usize) -> f64 {
+    match side {
+        Side::Right => JOINTS[j].1,
+        Side::Left => -JOINTS[j].1,
+    }
+}
+
 /// One hand's `qpos` dict.
-pub fn qpos(pose: &HandPose, frame: &ExportedObject) -> Value {
+pub fn qpos(side: Side, pose: &HandPose, frame: &ExportedObject) -> Value {
     let (r, t) = frame.to_theirs(pose);
-    let e = euler_sxyz(&r);
+    let e = euler_sxyz(&palm_frame(side, &r));
     let mut entries: Vec<(String, Value)> = Vec::new();
     entries.extend(TRANSLATION.iter().zip(t.iter()).map(|(k, v)| (k.to_string(), Value::F64(*v))));
     entries.extend(ROTATION.iter().zip(e).map(|(k, v)| (k.to_string(), Value::F64(v))));
-    entries.extend(JOINTS.iter().zip(pose.joints).map(|((k, sign), q)| (k.to_string(), Value::F64(sign * q))));
+    entries.extend(JOINTS.iter().zip(pose.joints).enumerate().map(|(j, ((k, _), q))| (k.to_string(), Value::F64(joint_sign(side, j) * q))));
     npy::dict(entries)
 }
 
 /// Our pose of a `qpos` dict read back.
-pub fn pose_of(qpos: &Value, frame: &ExportedObject) -> anyhow::Result<HandPose> {
+pub fn pose_of(side: Side, qpos: &Value, frame: &ExportedObject) -> anyhow::Result<HandPose> {
     let f = |k: &str| npy::get(qpos, k).and_then(npy::as_f64);
     let t = Vector3::new(f(TRANSLATION[0])?, f(TRANSLATION[1])?, f(TRANSLATION[2])?);
-    let r = from_euler_sxyz(&[f(ROTATION[0])?, f(ROTATION[1])?, f(ROTATION[2])?]);
+    // The half turn about z is its own inverse.
+    let r = palm_frame(side, &from_euler_sxyz(&[f(ROTATION[0])?, f(ROTATION[1])?, f(ROTATION[2])?]));
     let mut joints = [0.0; NUM_JOINTS];
-    for (j, (k, sign)) in JOINTS.iter().enumerate() {
-        joints[j] = sign * f(k)?;
+    for (j, (k, _)) in JOINTS.iter().enumerate() {
+        joints[j] = joint_sign(side, j) * f(k)?;
     }
     Ok(frame.to_ours(&r, &t, joints))
 }
@@ -85,8 +113,8 @@ pub fn write(path: &Path, result: &OptimizeResult, frame: &ExportedObject) -> an
         .map(|g| {
             let poses = g.poses();
             npy::dict([
-                ("qpos_left".to_string(), qpos(&poses.left, frame)),
-                ("qpos_right".to_string(), qpos(&poses.right, frame)),
+                ("qpos_left".to_string(), qpos(Side::Left, &poses.left, frame)),
+                ("qpos_right".to_string(), qpos(Side::Right, &poses.right, frame)),
                 ("scale".to_string(), Value::F64(frame.scale)),
                 ("energy".to_string(), Value::F64(g.energy.total)),
                 ("hands".to_string(), Value::String(super::hands_name(g.hands).into())),
@@ -119,8 +147,8 @@ pub fn read(path: &Path, frame: &ExportedObject) -> anyhow::Result<Vec<ImportedG
         .map(|(i, e)| {
             let grasp = || -> anyhow::Result<ImportedGrasp> {
                 Ok(ImportedGrasp {
-                    left: pose_of(npy::get(e, "qpos_left")?, frame)?,
-                    right: pose_of(npy::get(e, "qpos_right")?, frame)?,
+                    left: pose_of(Side::Left, npy::get(e, "qpos_left")?, frame)?,
+                    right: pose_of(Side::Right, npy::get(e, "qpos_right")?, frame)?,
                     scale: npy::as_f64(npy::get(e, "scale")?)?,
                 })
             };

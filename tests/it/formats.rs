@@ -241,6 +241,14 @@ fn formats_bimangrasp_export_then_import_gives_back_every_pose() {
         let frame = frame_of_exported(&out, &object, scale);
         let back = bimangrasp::read(&file, &frame).unwrap();
         assert_eq!(back.len(), result.grasps.len(), "{key}/{object}");
+        // Their convention: the left hand's joint ranges are the right's negated, so a flexion
+        // (their FFJ1, our FFJ2, range 0..1.571) is positive on the right, negative on the left.
+        if let serde_pickle::Value::List(entries) = &raw {
+            for e in entries {
+                let flex = |hand: &str| npy::as_f64(npy::get(npy::get(e, hand).unwrap(), "robot0:FFJ1").unwrap()).unwrap();
+                assert!(flex("qpos_right") >= -1e-12 && flex("qpos_left") <= 1e-12, "{key}/{object}: {} {}", flex("qpos_right"), flex("qpos_left"));
+            }
+        }
         for (g, b) in result.grasps.iter().zip(&back) {
             let p = g.poses();
             worst = worst.max(pose_error(&p.left, &b.left)).max(pose_error(&p.right, &b.right));
@@ -322,7 +330,7 @@ fn menagerie_dual_arm_mjcf(menagerie: &Path) -> String {
         open + &"</body>".repeat(7)
     };
     format!(
-        "<mujoco model=\"dual_dummy_arm_menagerie\"><compiler angle=\"radian\"/><asset><model name=\"right\" file=\"{}\"/><model name=\"left\" file=\"{}\"/></asset><worldbody>{}{}</worldbody></mujoco>",
+        "<mujoco model=\"dual_dummy_arm_menagerie\"><compiler angle=\"radian\"/><option impratio=\"10\" cone=\"elliptic\"/><asset><model name=\"right\" file=\"{}\"/><model name=\"left\" file=\"{}\"/></asset><worldbody>{}{}</worldbody></mujoco>",
         menagerie.join("right_hand.xml").display(),
         menagerie.join("left_hand.xml").display(),
         arm("ra_", -0.1, "right", "rh_palm", "mr_"),

@@ -5,7 +5,7 @@ usage: read_exports.py BIMANGRASP_DIR DEXGRASPBENCH_DIR CELL OBJECT
 
 The rotations are rebuilt here from the documented conventions, independently of the Rust
 code: BimanGrasp's WRJR are transforms3d's default static x-y-z Euler angles,
-R = Rz(z) Ry(y) Rx(x); DexGraspBench's dummy arm nests hinges about x, y, z, R = Rx Ry Rz,
+R = Rz(z) Ry(y) Rx(x) (their left palm frame is ours turned half a turn about z); DexGraspBench's dummy arm nests hinges about x, y, z, R = Rx Ry Rz,
 and its palm sits 0.034 m along the last frame's z from base + (tx, ty, tz).
 """
 import json
@@ -46,6 +46,9 @@ def bimangrasp(out, cell, obj):
             q = entry["qpos_" + side]
             assert len([k for k in q if k.startswith("robot0:")]) == 22
             r = rz(q["WRJRz"]) @ ry(q["WRJRy"]) @ rx(q["WRJRx"])
+            if side == "left":
+                # Their left palm frame is dualgrasp's turned half a turn about z.
+                r = r @ np.diag([-1.0, -1.0, 1.0])
             t = np.array([q["WRJTx"], q["WRJTy"], q["WRJTz"]]) + off
             hands[side] = {"rotation": r.tolist(), "translation": t.tolist()}
         hands["scale"] = float(entry["scale"])
