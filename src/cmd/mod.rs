@@ -6,6 +6,7 @@ use clap::{Parser, Subcommand};
 mod bench;
 mod calibrate;
 mod common;
+mod export;
 mod fetch_ycb;
 mod friction;
 mod observe;
@@ -46,6 +47,9 @@ pub enum Command {
     /// Fit the energy estimate's hold models (the chance a grasp holds under a protocol,
     /// from its energy terms) to validated runs; `report --calibration` predicts with them.
     Calibrate(calibrate::Args),
+    /// Write a run's grasps as BimanGrasp's or DexGraspBench's files (NumPy .npy), with
+    /// their objects in those projects' layouts.
+    Export(export::Args),
     /// Validate a run's grasps again at several friction coefficients (the paper's sweep:
     /// both hands, ρ = 2500, μ 0.5 to 3): friction/friction.md, .csv, .json.
     Friction(friction::Args),
@@ -69,6 +73,7 @@ pub fn run(cli: Cli) -> anyhow::Result<ExitCode> {
         Command::Observe(args) => observe::run(args),
         Command::Sweep(args) => sweep::run(args),
         Command::Calibrate(args) => calibrate::run(args),
+        Command::Export(args) => export::run(args),
         Command::Friction(args) => friction::run(args),
         Command::Replay(args) => replay::run(args),
         Command::Scene(args) => scene::run(args),

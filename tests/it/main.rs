@@ -18,3 +18,4 @@ mod calibrate;
 mod docs;
 mod experiment;
 mod protocols;
+mod formats;
