@@ -96,8 +96,17 @@ check_kept ycb_dexycb results/ycb_dexycb
 seed embedded results/embedded
 run embedded --validate --batch 16
 check_kept embedded results/embedded
-run dexycb_seed1 "${ycb[@]}" --seed 1
-run embedded_seed1 --validate --batch 16 --seed 1 --protocol gravity6,force6,bimangrasp --fail-fast
+# The calibration runs: CAL_PROTOCOLS (default all three) on the seven paper variants. With
+# CAL_PROTOCOLS=bimangrasp,force6 and CAL_SUFFIX=_new_protocols, a protocol change refits
+# only those protocols' models: the new runs go beside the committed ones, which keep
+# giving the gravity6 model, and `pipeline calibrate` reads all four.
+cal_protocols=${CAL_PROTOCOLS:-bimangrasp,gravity6,force6}
+cal_suffix=${CAL_SUFFIX:-}
+seven=(--variants baseline,sep,gravity,all,left,right,uni2bim)
+KEEP= seed dexycb_seed1$cal_suffix results/calibration/dexycb_seed1
+run dexycb_seed1$cal_suffix "${ycb[@]/bimangrasp,gravity6,force6/$cal_protocols}" --seed 1 "${seven[@]}"
+KEEP= seed embedded_seed1$cal_suffix results/calibration/embedded_seed1
+run embedded_seed1$cal_suffix --validate --batch 16 --seed 1 --protocol "$cal_protocols" --fail-fast "${seven[@]}"
 
 # A finished run in the place of a committed one: whole for the seed-0 runs, lean for the
 # calibration runs.
@@ -116,9 +125,11 @@ replace_lean() {
 }
 replace_whole ycb_dexycb ycb_dexycb
 replace_whole embedded embedded
-replace_lean dexycb_seed1
-replace_lean embedded_seed1
-pipeline calibrate results/calibration/dexycb_seed1 results/calibration/embedded_seed1 --out models/estimate_calibration.json
+replace_lean dexycb_seed1$cal_suffix
+replace_lean embedded_seed1$cal_suffix
+cal_runs=(results/calibration/dexycb_seed1 results/calibration/embedded_seed1)
+[ -n "$cal_suffix" ] && cal_runs+=(results/calibration/dexycb_seed1$cal_suffix results/calibration/embedded_seed1$cal_suffix)
+pipeline calibrate "${cal_runs[@]}" --out models/estimate_calibration.json
 # The binary embeds the models: the reports below must be written by one that has the new
 # file, so rebuild unless a binary was given (then rerun the two reports by hand).
 if [ -z "${PIPELINE:-}" ]; then

@@ -307,7 +307,7 @@ fn a_run_validates_the_same_grasps_under_several_protocols_side_by_side_and_resu
         }
         let first: dualgrasp::validate::ObjectValidation = serde_json::from_str(&read(&cell.join("validation.json"))).unwrap();
         let second: dualgrasp::validate::ObjectValidation = serde_json::from_str(&read(&cell.join("validation.bimangrasp.json"))).unwrap();
-        assert_eq!(first.tests.len(), 7, "force6: gravity + six forces");
+        assert_eq!(first.tests.len(), 6, "force6: DexGraspBench's six forces");
         assert_eq!(second.tests, ["-z", "+z", "+x", "-x", "+y", "-y"]);
         assert_eq!(first.grasps.len(), second.grasps.len());
     }

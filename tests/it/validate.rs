@@ -249,11 +249,14 @@ fn success_does_not_rise_with_density_and_outcomes_do_not_depend_on_threads() {
 fn the_stiffest_settings_do_not_blow_up() {
     // Both protocols' presets and the stiffest gains this project uses (gravity6: kp ×5,
     // force ×2), on real optimised grasps closing on the object: no divergence anywhere.
+    // `force6` has DexGraspBench's own gains, set per joint (no scales).
     let grasps = can_grasps(4);
-    for protocol in [Protocol::Gravity6, Protocol::Force6] {
+    for protocol in [Protocol::Gravity6, Protocol::Force6V1, Protocol::Force6, Protocol::Bimangrasp] {
         let mut cfg = without_hand_gates(ValidationConfig::for_protocol(protocol));
-        cfg.finger_kp_scale = cfg.finger_kp_scale.max(5.0);
-        cfg.finger_force_scale = cfg.finger_force_scale.max(2.0);
+        if matches!(protocol, Protocol::Gravity6 | Protocol::Force6V1) {
+            cfg.finger_kp_scale = cfg.finger_kp_scale.max(5.0);
+            cfg.finger_force_scale = cfg.finger_force_scale.max(2.0);
+        }
         let v = can_validator(&[500.0, 5000.0], &cfg);
         for g in validate_batch(&v, &grasps, 2, None).unwrap() {
             for d in &g.densities {
