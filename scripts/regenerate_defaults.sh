@@ -90,12 +90,15 @@ PY
   done
 }
 ycb=(--objects .cache/dexycb --validate --batch 16 --scaling normalized --scale 0.16 --protocol bimangrasp,gravity6,force6 --fail-fast)
+# CAL_ONLY=1: only the calibration runs and the refit (the seed-0 runs stay as committed).
+if [ "${CAL_ONLY:-0}" != 1 ]; then
 seed ycb_dexycb results/ycb_dexycb
 run ycb_dexycb "${ycb[@]}"
 check_kept ycb_dexycb results/ycb_dexycb
 seed embedded results/embedded
 run embedded --validate --batch 16
 check_kept embedded results/embedded
+fi
 # The calibration runs: CAL_PROTOCOLS (default all three) on the seven paper variants. With
 # CAL_PROTOCOLS=bimangrasp,force6 and CAL_SUFFIX=_new_protocols, a protocol change refits
 # only those protocols' models: the new runs go beside the committed ones, which keep
@@ -103,10 +106,18 @@ check_kept embedded results/embedded
 cal_protocols=${CAL_PROTOCOLS:-bimangrasp,gravity6,force6}
 cal_suffix=${CAL_SUFFIX:-}
 seven=(--variants baseline,sep,gravity,all,left,right,uni2bim)
-KEEP= seed dexycb_seed1$cal_suffix results/calibration/dexycb_seed1
-run dexycb_seed1$cal_suffix "${ycb[@]/bimangrasp,gravity6,force6/$cal_protocols}" --seed 1 "${seven[@]}"
-KEEP= seed embedded_seed1$cal_suffix results/calibration/embedded_seed1
-run embedded_seed1$cal_suffix --validate --batch 16 --seed 1 --protocol "$cal_protocols" --fail-fast "${seven[@]}"
+# CAL_RUNS: which calibration runs to make (default both; "embedded_seed1" alone is the
+# quick one, about 10 minutes for two protocols). The models of 2026-12-20 came from
+#   CAL_PROTOCOLS=bimangrasp,force6 CAL_SUFFIX=_new_protocols CAL_RUNS=embedded_seed1
+#   CAL_PROTOCOLS=force6 CAL_SUFFIX=_force6 CAL_RUNS=dexycb_seed1
+cal_runs_made=${CAL_RUNS:-embedded_seed1 dexycb_seed1}
+for c in $cal_runs_made; do
+  KEEP= seed "$c$cal_suffix" "results/calibration/$c"
+  case $c in
+    embedded_seed1) run "$c$cal_suffix" --validate --batch 16 --seed 1 --protocol "$cal_protocols" --fail-fast "${seven[@]}" ;;
+    dexycb_seed1) run "$c$cal_suffix" "${ycb[@]/bimangrasp,gravity6,force6/$cal_protocols}" --seed 1 "${seven[@]}" ;;
+  esac
+done
 
 # A finished run in the place of a committed one: whole for the seed-0 runs, lean for the
 # calibration runs.
@@ -123,12 +134,17 @@ replace_lean() {
     case "$rel" in baseline/*) cp "$cell"validation.json "$dst/$rel" ;; esac
   done
 }
-replace_whole ycb_dexycb ycb_dexycb
-replace_whole embedded embedded
-replace_lean dexycb_seed1$cal_suffix
-replace_lean embedded_seed1$cal_suffix
-cal_runs=(results/calibration/dexycb_seed1 results/calibration/embedded_seed1)
-[ -n "$cal_suffix" ] && cal_runs+=(results/calibration/dexycb_seed1$cal_suffix results/calibration/embedded_seed1$cal_suffix)
+if [ "${CAL_ONLY:-0}" != 1 ]; then
+  replace_whole ycb_dexycb ycb_dexycb
+  replace_whole embedded embedded
+fi
+for c in $cal_runs_made; do
+  replace_lean "$c$cal_suffix"
+done
+# Every committed calibration run, in name order: each protocol's model learns from every
+# run validated with its settings.
+cal_runs=()
+for d in results/calibration/*; do [ -d "$d" ] && cal_runs+=("$d"); done
 pipeline calibrate "${cal_runs[@]}" --out models/estimate_calibration.json
 # The binary embeds the models: the reports below must be written by one that has the new
 # file, so rebuild unless a binary was given (then rerun the two reports by hand).

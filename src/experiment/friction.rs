@@ -1,8 +1,9 @@
 //! A friction sweep on a run's grasps: the same grasps validated again with every contact's
 //! sliding friction set to each μ, at one density (the BimanGrasp paper's sweep: both hands,
 //! ρ = 2500, μ = 0.5 … 3), under one of the run's protocols. Written into `<run>/friction/`
-//! as each cell and μ finishes (an interrupted sweep continues where it stopped), then its
-//! table, `friction.md` / `.csv` / `.json`, with the paper's column beside ours.
+//! as each cell and μ finishes (an interrupted sweep continues where it stopped; each μ's
+//! config in `friction/validation.mu<μ>.json`), then its table, `friction.md` / `.csv` /
+//! `.json`, with the paper's column beside ours.
 use std::path::PathBuf;
 
 use anyhow::Context as _;
@@ -110,6 +111,10 @@ pub fn sweep(dir: &RunDir, settings: &FrictionSettings, threads: usize, cache_di
     let configs: Vec<ValidationConfig> = settings.mus.iter().map(|&mu| config_at(&spec, settings.protocol, mu)).collect::<anyhow::Result<_>>()?;
     let root = friction_dir(dir);
     std::fs::create_dir_all(&root).with_context(|| format!("cannot create {}", root.display()))?;
+    // Each μ's validation config beside the results, so the folder says what it holds.
+    for (mu, config) in settings.mus.iter().zip(&configs) {
+        write_atomically(&root.join(format!("validation.mu{}.json", mu_text(*mu))), (serde_json::to_string_pretty(config)? + "\n").as_bytes())?;
+    }
     let options = ObjectOptions { cache_dir, units: spec.units, ..ObjectOptions::default() };
     let cells: Vec<Cell> = super::cells(&spec).into_iter().filter(|c| c.seen == super::PlannedOn::Full && settings.variants.contains(&c.variant)).collect();
     let total = (cells.len() * configs.len()) as u64;

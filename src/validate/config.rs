@@ -173,6 +173,7 @@ pub enum FingerGains {
     /// BimanDexGraspBench's bimanual Shadow hand, per joint: kp 0.4 (THJ5), 1 (THJ4, THJ1,
     /// LFJ5, J4, J3), 0.5 (THJ3, J2, J1), 1.5 (THJ2); force ±3 (THJ5), ±2 (THJ4), ±1 the
     /// rest; joint damping 0.05, armature 0.0002, frictionloss 0.01.
+    #[serde(rename = "dexgraspbench")]
     DexGraspBench,
 }
 

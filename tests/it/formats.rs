@@ -173,9 +173,14 @@ use dualgrasp::export::{bimangrasp, dexgraspbench, npy, ExportedObject};
 use dualgrasp::hand::{HandPose, Side};
 use dualgrasp::optimize::OptimizeResult;
 
-/// The committed run the export tests read (5 embedded objects, 7 variants, 16 grasps each).
+/// The committed run the export tests read (5 embedded objects, 8 variants, 16 grasps each).
 fn committed_run() -> PathBuf {
     crate::common::repo_root().join("results").join("embedded")
+}
+
+/// The grasps of the committed run: every cell's, as its files hold them.
+fn committed_grasps() -> usize {
+    committed_cells().iter().map(|(_, _, r)| r.grasps.len()).sum()
 }
 
 /// Exports the committed run in `format` into a fresh folder (once per format and test binary).
@@ -187,7 +192,7 @@ fn exported(format: &str) -> PathBuf {
         let _ = std::fs::remove_dir_all(&out);
         let o = pipeline(&["export", committed_run().to_str().unwrap(), "--format", format, "--out", out.to_str().unwrap()]);
         assert_eq!(o.status.code(), Some(0), "{}", text(&o));
-        assert!(text(&o).contains("560 grasps"), "{}", text(&o));
+        assert!(text(&o).contains(&format!("{} grasps", committed_grasps())), "{}", text(&o));
         done.push(format.into());
     }
     out
@@ -256,7 +261,7 @@ fn formats_bimangrasp_export_then_import_gives_back_every_pose() {
         }
     }
     eprintln!("bimangrasp: {n} grasps exported and read back, largest difference {worst:.1e}");
-    assert_eq!(n, 560);
+    assert_eq!(n, committed_grasps());
     assert!(worst < 1e-9, "{worst}");
 }
 
@@ -279,7 +284,7 @@ fn formats_dexgraspbench_export_then_import_gives_back_every_pose() {
         }
     }
     eprintln!("dexgraspbench: {n} grasps exported and read back, largest difference {worst:.1e}");
-    assert_eq!(n, 560);
+    assert_eq!(n, committed_grasps());
     assert!(worst < 1e-9, "{worst}");
 }
 

@@ -19,3 +19,4 @@ mod docs;
 mod experiment;
 mod protocols;
 mod formats;
+mod friction;
