@@ -115,28 +115,33 @@ fn the_shipped_prediction_is_nearer_the_simulator_than_the_energy_gate_on_the_co
         assert_eq!(summary, committed, "{run}: summary.json is not what this code makes of the run: `pipeline report {run}`");
         for s in std::iter::once(&summary).chain(&summary.protocols) {
             let protocol = s.protocol.clone().unwrap();
-            let (mut grasps, mut gate) = (0.0, 0.0);
-            for v in &s.variants {
-                grasps += v.grasps as f64;
-                gate += v.estimated.count as f64;
-            }
-            let gate = 100.0 * gate / grasps;
-            let (mut predicted_off, mut gate_off) = (0.0, 0.0);
+            let grasps: f64 = s.variants.iter().map(|v| v.grasps as f64).sum();
+            // Per variant and density: the gate's one pass rate per variant cannot follow a
+            // protocol's density or a variant's hands, the prediction must. Pooled over the
+            // variants the prediction stays within 10 points of the simulator (a pooled rate
+            // alone does not tell the two apart: under `force6` 42.6 % of all grasps pass the
+            // gate and 41.4 % hold, while the baseline holds 41 % with 77 % passing it and
+            // `gravity` 44 % with 10 %).
+            let (mut predicted_off, mut gate_off, mut cells) = (0.0, 0.0, 0.0);
             for (k, density) in s.densities.iter().enumerate() {
                 let (mut predicted, mut held) = (0.0, 0.0);
                 for v in &s.variants {
                     assert_eq!(v.predicted.len(), s.densities.len(), "{run} {protocol} {}: no prediction", v.key);
                     predicted += v.predicted[k] / 100.0 * v.grasps as f64;
                     held += v.success[k].count as f64;
+                    let rate = 100.0 * v.success[k].count as f64 / v.success[k].total as f64;
+                    predicted_off += (v.predicted[k] - rate).abs();
+                    gate_off += (100.0 * v.estimated.count as f64 / v.estimated.total as f64 - rate).abs();
+                    cells += 1.0;
                 }
                 let (predicted, held) = (100.0 * predicted / grasps, 100.0 * held / grasps);
-                predicted_off += (predicted - held).abs() / s.densities.len() as f64;
-                gate_off += (gate - held).abs() / s.densities.len() as f64;
+                assert!((predicted - held).abs() < 10.0, "{run} {protocol} ρ {density}: predicted {predicted:.1} % against {held:.1} % held, pooled");
                 let baseline = s.variants.iter().find(|v| v.variant == "baseline").unwrap();
                 let auc = baseline.predicted_auc[k].unwrap();
                 assert!(auc > 0.7, "{run} {protocol} ρ {density}: the baseline's AUC is {auc:.2}");
             }
-            assert!(predicted_off < gate_off, "{run} {protocol}: the prediction is {predicted_off:.1} points from the simulator on average, the energy gate {gate_off:.1}");
+            let (predicted_off, gate_off) = (predicted_off / cells, gate_off / cells);
+            assert!(predicted_off < gate_off, "{run} {protocol}: the prediction is {predicted_off:.1} points from the simulator per variant and density on average, the energy gate {gate_off:.1}");
         }
     }
 }
