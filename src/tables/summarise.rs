@@ -188,10 +188,12 @@ fn summarise_one(spec: &RunSpec, data: &[VariantData], pending: Vec<String>, cal
     for vd in data {
         let mut s = empty_variant(spec, vd, model.is_some());
         let mut tally = Tally::new(spec.densities.len());
+        let counting = Counting { spec, model, masses: &masses };
         for (name, cell) in &vd.objects {
             match cell {
                 Ok((opt, val)) => {
-                    let row = tally.add_object(spec, &mut s, vd.variant, name, opt, val.as_ref(), model, &masses, &mut fc_mu);
+                    let cell = ObjectCell { variant: vd.variant, name, opt, val: val.as_ref() };
+                    let row = tally.add_object(&counting, &mut s, &cell, &mut fc_mu);
                     s.objects.push(row);
                 }
                 Err(msg) => {
@@ -269,6 +271,22 @@ fn empty_variant(spec: &RunSpec, vd: &VariantData, predicts: bool) -> VariantSum
     }
 }
 
+/// What every object of a protocol's tables is counted against: the run, the hold model
+/// (if one matches) and the objects' simulated masses.
+struct Counting<'a> {
+    spec: &'a RunSpec,
+    model: Option<&'a HoldModel>,
+    masses: &'a BTreeMap<&'a str, Vec<(f64, f64)>>,
+}
+
+/// One object's stored results under one variant.
+struct ObjectCell<'a> {
+    variant: Variant,
+    name: &'a str,
+    opt: &'a OptimizeResult,
+    val: Option<&'a ObjectValidation>,
+}
+
 /// What is summed over a variant's objects before it becomes rates, per density: the
 /// predicted chances with the outcomes, the convex force-closure values and the least
 /// friction closing the grasps; and the energy terms.
@@ -305,19 +323,8 @@ impl Tally {
 
     /// Counts one object's grasps (and validation, if any) into `s` and the tally; returns
     /// its row of the per-object table.
-    #[allow(clippy::too_many_arguments)]
-    fn add_object(
-        &mut self,
-        spec: &RunSpec,
-        s: &mut VariantSummary,
-        variant: Variant,
-        name: &str,
-        opt: &OptimizeResult,
-        val: Option<&ObjectValidation>,
-        model: Option<&HoldModel>,
-        masses: &BTreeMap<&str, Vec<(f64, f64)>>,
-        fc_mu: &mut Vec<f64>,
-    ) -> ObjectRow {
+    fn add_object(&mut self, c: &Counting, s: &mut VariantSummary, cell: &ObjectCell, fc_mu: &mut Vec<f64>) -> ObjectRow {
+        let ObjectCell { name, opt, val, .. } = *cell;
         let est_t = EstimateThresholds::default();
         let est = Estimate::of(opt.grasps.iter().map(|g| &g.energy), &est_t);
         let estimated = Rate { count: est.success, total: est.grasps };
@@ -329,11 +336,11 @@ impl Tally {
                 *acc += v;
             }
         }
-        let predicted = self.predict(spec, s, variant, name, opt, val, model, masses);
+        let predicted = self.predict(c, s, cell);
         let mut success = Vec::new();
         if let Some(v) = val {
             for k in 0..self.nd.min(v.densities.len()) {
-                success.push(self.count_density(spec, s, k, opt, v, fc_mu));
+                success.push(self.count_density(c.spec, s, k, opt, v, fc_mu));
             }
         }
         ObjectRow { object: name.to_string(), status: "ok".into(), grasps: opt.grasps.len(), success, estimated, predicted }
@@ -342,21 +349,12 @@ impl Tally {
     /// The predicted chance of each grasp at each density, summed into expected counts;
     /// returns the object's predicted success per density, percent (none without a model
     /// or a recorded mass).
-    #[allow(clippy::too_many_arguments)]
-    fn predict(
-        &mut self,
-        spec: &RunSpec,
-        s: &mut VariantSummary,
-        variant: Variant,
-        name: &str,
-        opt: &OptimizeResult,
-        val: Option<&ObjectValidation>,
-        model: Option<&HoldModel>,
-        masses: &BTreeMap<&str, Vec<(f64, f64)>>,
-    ) -> Vec<f64> {
+    fn predict(&mut self, c: &Counting, s: &mut VariantSummary, cell: &ObjectCell) -> Vec<f64> {
+        let ObjectCell { variant, name, opt, val } = *cell;
+        let (spec, masses) = (c.spec, c.masses);
         let one_hand = matches!(variant, Variant::Left | Variant::Right);
         let mut predicted = Vec::new();
-        if let Some(m) = model.filter(|_| spec.densities.iter().all(|&d| mass_at(masses, name, d).is_some())) {
+        if let Some(m) = c.model.filter(|_| spec.densities.iter().all(|&d| mass_at(masses, name, d).is_some())) {
             // Each grasp's simulated outcome, looked up once for all densities.
             let outcomes: Vec<_> = opt.grasps.iter().map(|g| val.and_then(|v| v.grasps.iter().find(|o| o.index == g.index))).collect();
             for (k, &density) in spec.densities.iter().enumerate() {
