@@ -140,9 +140,11 @@ pub fn validate(object: &ObjectModel, config: &ValidationConfig, threads: usize)
     let seconds = t0.elapsed().as_secs_f64();
     let dt = config.physics.timestep;
     let stage_steps = ((config.stages.grasp_seconds + config.stages.squeeze_seconds) / dt).round();
+    // A fixed mass simulates one density for all (the others are copies of its outcome).
+    let simulated_densities = if config.object_mass.is_some() { 1 } else { DENSITIES.len() };
     let mut steps = 0.0;
     for g in &outcomes {
-        for d in &g.densities {
+        for d in g.densities.iter().take(simulated_densities) {
             if !g.gated {
                 steps += stage_steps;
             }
@@ -175,7 +177,7 @@ pub fn validate(object: &ObjectModel, config: &ValidationConfig, threads: usize)
 
     let simulated = outcomes.iter().filter(|g| !g.gated).count().max(1) as f64;
     let hold_steps = (config.stages.hold_seconds / dt).round();
-    let full = DENSITIES.len() as f64 * (stage_steps + validator.tests().len() as f64 * hold_steps);
+    let full = simulated_densities as f64 * (stage_steps + validator.tests().len() as f64 * hold_steps);
     let bare = bare_step_cost(&validator, &grasps, &outcomes, steps / simulated, full)?;
 
     // The metric's cost: the same batch without it, then its own time, read from one

@@ -21,6 +21,10 @@ impl Validator {
         let dt = self.config.physics.timestep;
         let (mut steps, mut seconds, mut same, mut contacts) = (0usize, 0.0f64, true, 0usize);
         for (k, dm) in self.models.iter().enumerate() {
+            // A fixed mass simulates the first density only (the others are its copies).
+            if k > 0 && self.config.object_mass.is_some() {
+                break;
+            }
             let data = &mut ws.data[k];
             let mut timed = |data: &mut MjData<&MjModel>| {
                 let t0 = std::time::Instant::now();
