@@ -48,6 +48,7 @@ seed() {
   local name=$1 from=$2 out=$work/$1
   [ "${SEED:-0}" = 1 ] && [ ! -d "$out" ] && [ -d "$from" ] || return 0
   echo "regenerate: $name: seeded with the grasps of $from (kept protocols: ${KEEP:-none})"
+  local first; first=$(python3 -c "import json,sys; print(json.load(open(sys.argv[1]))['validation']['protocol'])" "$from/run.json")
   for cell in "$from"/*/*/; do
     local rel=${cell#"$from"/}
     [ -f "$cell"grasps.json ] || continue
@@ -55,7 +56,6 @@ seed() {
     cp "$cell"grasps.json "$out/$rel"
     [ -f "$cell"history.csv ] && cp "$cell"history.csv "$out/$rel"
     for p in ${KEEP:-}; do
-      local first; first=$(python3 -c "import json,sys; print(json.load(open(sys.argv[1]))['validation']['protocol'])" "$from/run.json")
       if [ "$p" = "$first" ]; then
         [ -f "$cell"validation.json ] && cp "$cell"validation.json "$cell"tests.csv "$out/$rel"
       else

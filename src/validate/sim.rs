@@ -336,8 +336,7 @@ impl Validator {
         let gate = match self.config.penetration.gate_at {
             super::GatePose::Grasp => self.gate(&penetration),
             super::GatePose::Pregrasp => {
-                let pregrasp: Vec<[f64; NUM_JOINTS]> = joints.iter().map(|js| js.map(|q| q * self.config.stages.pregrasp_scale)).collect();
-                let at_pregrasp = self.penetration(grasp, &pregrasp, &mut ws.data[0]);
+                let at_pregrasp = self.penetration(grasp, &self.pregrasp_joints(&joints), &mut ws.data[0]);
                 self.gate(&at_pregrasp)
             }
         };

@@ -123,6 +123,13 @@ impl Validator {
         Ok(self.contact_normal_targets(grasp, &mut ws.data[0]))
     }
 
+    /// The pregrasp's joint angles: `stages.pregrasp_scale` × the grasp's (the stages start
+    /// there, and `penetration.gate_at: pregrasp` gates there).
+    pub(super) fn pregrasp_joints(&self, joints: &[[f64; NUM_JOINTS]]) -> Vec<[f64; NUM_JOINTS]> {
+        let s = self.config.stages.pregrasp_scale;
+        joints.iter().map(|js| js.map(|q| q * s)).collect()
+    }
+
     /// Puts the scene at the start of a simulation: fresh reset, wrists at the grasp poses,
     /// finger joints and targets at `joints`, object at its planned pose, at rest.
     pub(super) fn place(&self, grasp: &GraspPoses, joints: &[[f64; NUM_JOINTS]], data: &mut MjData<&MjModel>) {
@@ -158,8 +165,7 @@ impl Validator {
         step: &mut impl FnMut(&mut MjData<&MjModel>) -> Result<(), String>,
     ) -> Result<(), String> {
         let cfg = &self.config;
-        let scaled = |s: f64| -> Vec<[f64; NUM_JOINTS]> { joints.iter().map(|js| js.map(|q| q * s)).collect() };
-        let pregrasp = scaled(cfg.stages.pregrasp_scale);
+        let pregrasp = self.pregrasp_joints(joints);
         self.place(grasp, &pregrasp, data);
         let dt = cfg.physics.timestep;
         let mut target = pregrasp.clone();
