@@ -14,6 +14,7 @@
 pub type V3 = nalgebra::Vector3<f64>;
 
 pub mod bench;
+pub mod diffusion;
 pub mod energy;
 pub mod estimate;
 pub mod experiment;

@@ -12,6 +12,7 @@ pub enum Stage {
     Run,
     Optimize,
     Validate,
+    Train,
 }
 
 impl Stage {
@@ -20,6 +21,7 @@ impl Stage {
             Stage::Run => "run",
             Stage::Optimize => "optimize",
             Stage::Validate => "validate",
+            Stage::Train => "train",
         }
     }
 

@@ -16,10 +16,12 @@ use crate::energy::EnergyProfile;
 use crate::hand::{Bimanual, HandModel, HandPose, LinkFrames, Side, POSE_DIM};
 use crate::object::ObjectModel;
 
+mod diffusion;
 mod gpis;
 mod optimize;
 mod validate;
 
+pub use diffusion::{diffusion, DiffusionBench};
 pub use gpis::{gpis, GpisFit, GpisGridFit};
 pub use optimize::{optimize, optimize_rate, OptimizeBench};
 pub use validate::{validate, BareStepCost, ConvexFcCost, FailFastCompare, ValidateBench};

@@ -38,6 +38,15 @@ pub struct Args {
     /// grasps: to measure a protocol change, e.g. a longer timestep).
     #[arg(long, value_name = "FILE")]
     pub config: Option<std::path::PathBuf>,
+    /// The diffusion model of the diffusion benchmark.
+    #[arg(long, default_value = dualgrasp::diffusion::DEFAULT_MODEL)]
+    pub diffusion_model: String,
+    /// Polish iterations of the diffusion benchmark.
+    #[arg(long, default_value_t = dualgrasp::diffusion::DEFAULT_POLISH)]
+    pub polish: u32,
+    /// DDIM steps of the diffusion benchmark.
+    #[arg(long, default_value_t = dualgrasp::diffusion::DEFAULT_STEPS)]
+    pub diffusion_steps: usize,
     /// Protocol of the validator benchmark.
     #[arg(long, value_enum, default_value_t = dualgrasp::validate::Protocol::Gravity6)]
     pub protocol: dualgrasp::validate::Protocol,
@@ -57,6 +66,9 @@ pub enum Target {
     Optimize,
     /// The MuJoCo validator: validated grasps per second (--protocol, three densities).
     Validate,
+    /// The diffusion sampler (sampling and polish) against the optimiser at its default
+    /// length, on --opt-object, --batch grasps.
+    Diffusion,
     /// Partial views: observing, fitting a GPIS and querying it, at 1, 2 and 3 views.
     Gpis,
     /// Everything.
@@ -86,6 +98,9 @@ pub fn run(args: Args) -> anyhow::Result<ExitCode> {
     }
     if matches!(args.target, Target::Gpis | Target::All) {
         bench_gpis(&args)?;
+    }
+    if matches!(args.target, Target::Diffusion | Target::All) {
+        bench_diffusion(&args)?;
     }
     if let Some(m) = super::common::peak_memory_mib() {
         println!("bench: peak memory {m:.0} MiB");
@@ -322,4 +337,19 @@ fn print_shares(label: &str, p: &EnergyProfile) {
     println!(
         "{label}: kinematics {kinematics:.0}%, contact terms (E_dis, E_fc, E_vew, E_sep, E_div, gravity) {contacts:.0}%, E_pen {pen:.0}%, E_spen {spen:.0}%, E_bimpen {bimpen:.0}%, E_joint {joints:.0}%"
     );
+}
+
+fn bench_diffusion(args: &Args) -> anyhow::Result<()> {
+    let model = dualgrasp::diffusion::DiffusionModel::load(&dualgrasp::diffusion::resolve_model_path(&args.diffusion_model))?;
+    let object = args.object.load(&args.opt_object)?;
+    let optimise_iters = dualgrasp::optimize::DEFAULT_ITERS;
+    let b = bench::diffusion(&object, &model, &Variant::Baseline.config(), args.batch, args.diffusion_steps, args.polish, optimise_iters, args.threads)?;
+    let per = |s: f64| s / b.batch as f64 * 1e3;
+    println!("diffusion: {} ({} grasps, {} threads, model {} parameters)", object.name, b.batch, args.threads, model.manifest.parameters);
+    println!("  sample ({} DDIM steps)        {:>9.1} grasps/s  ({:.2} ms each)", b.steps, b.batch as f64 / b.sample_seconds, per(b.sample_seconds));
+    println!("  polish ({} iterations)        {:>9.1} grasps/s  ({:.2} ms each)", b.polish_iters, b.batch as f64 / b.polish_seconds, per(b.polish_seconds));
+    println!("  sample + polish               {:>9.1} grasps/s  ({:.2} ms each)", b.diffusion_rate(), per(b.sample_seconds + b.polish_seconds));
+    println!("  optimiser ({} iterations)  {:>9.2} grasps/s  ({:.1} ms each)", b.optimise_iters, b.optimiser_rate(), per(b.optimise_seconds));
+    println!("  diffusion: {:.0}x the optimiser", b.diffusion_rate() / b.optimiser_rate());
+    Ok(())
 }

@@ -73,6 +73,15 @@ pub struct Args {
     /// finish writes the tables; `pipeline report` says which cells are missing before.
     #[arg(long, value_name = "K/N")]
     pub shard: Option<Shard>,
+    /// The diffusion model folder the `diffusion` variant samples from (`pipeline train`).
+    #[arg(long, default_value = dualgrasp::diffusion::DEFAULT_MODEL)]
+    pub diffusion_model: String,
+    /// Annealer iterations that polish each diffusion sample.
+    #[arg(long, default_value_t = dualgrasp::diffusion::DEFAULT_POLISH)]
+    pub polish: u32,
+    /// DDIM denoising steps of each diffusion sample.
+    #[arg(long, default_value_t = dualgrasp::diffusion::DEFAULT_STEPS)]
+    pub diffusion_steps: usize,
     #[command(flatten)]
     pub object: ObjectArgs,
 }
@@ -174,5 +183,11 @@ fn build_spec(args: &Args, mut optimize: OptimizeSettings) -> anyhow::Result<Run
         more_validations: validations,
         observe: args.observe.clone(),
         partial: PartialSettings { seed, ..file.partial.clone().unwrap_or_default() },
+        diffusion: args.variants.contains(&Variant::Diffusion).then(|| {
+            let model = dualgrasp::diffusion::resolve_model_path(&args.diffusion_model);
+            // A missing model fails the diffusion cells with the way out; the rest runs.
+            let weights_sha256 = dualgrasp::diffusion::DiffusionModel::load(&model).map(|m| m.manifest.weights_sha256).unwrap_or_default();
+            dualgrasp::diffusion::DiffusionSettings { model: args.diffusion_model.clone(), weights_sha256, steps: args.diffusion_steps, polish_iters: args.polish }
+        }),
     })
 }

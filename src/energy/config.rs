@@ -404,6 +404,9 @@ pub enum Variant {
     /// Baseline + E_uncer (w_uncer [`UNCER_WEIGHT`]): prefer contacts where the shape was
     /// seen. Only differs from `baseline` on shapes with a variance (`run --observe`).
     Uncer,
+    /// Both hands sampled by the diffusion model (`crate::diffusion`) and polished by a
+    /// few iterations of the annealer under the baseline energy.
+    Diffusion,
 }
 
 /// w_spring of the `spring` variant: E_sp's 16 contact-state terms span about −2 (every
@@ -418,7 +421,7 @@ pub const UNCER_WEIGHT: f64 = 500.0;
 
 impl Variant {
     /// Every variant, in declaration order.
-    pub const ALL: [Variant; 11] = [
+    pub const ALL: [Variant; 12] = [
         Variant::Baseline,
         Variant::Sep,
         Variant::Gravity,
@@ -430,10 +433,11 @@ impl Variant {
         Variant::Convex,
         Variant::Spring,
         Variant::Uncer,
+        Variant::Diffusion,
     ];
 
     /// The rows of the BimanGrasp tables and ours (what `pipeline run` runs by default).
-    pub const PAPER: [Variant; 8] = [Variant::Baseline, Variant::Sep, Variant::Gravity, Variant::All, Variant::Stability, Variant::Left, Variant::Right, Variant::Uni2bim];
+    pub const PAPER: [Variant; 9] = [Variant::Baseline, Variant::Sep, Variant::Gravity, Variant::All, Variant::Stability, Variant::Left, Variant::Right, Variant::Uni2bim, Variant::Diffusion];
 
     /// The lowercase name (`baseline`, `sep`, …).
     pub fn name(self) -> &'static str {
@@ -449,6 +453,7 @@ impl Variant {
             Variant::Convex => "convex",
             Variant::Spring => "spring",
             Variant::Uncer => "uncer",
+            Variant::Diffusion => "diffusion",
         }
     }
 

@@ -76,6 +76,9 @@ pub struct RunSpec {
     /// Sensor and GPIS settings of those observations.
     #[serde(default)]
     pub partial: PartialSettings,
+    /// How the `diffusion` variant samples (absent when it is not run).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub diffusion: Option<crate::diffusion::DiffusionSettings>,
 }
 
 /// What the planner saw of the object: the grasps of a cell were planned on this.

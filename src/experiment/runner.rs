@@ -12,7 +12,8 @@ use std::path::PathBuf;
 use anyhow::Context as _;
 
 use super::{cells, cells_named, spec_difference, Cell, PlannedOn, RunDir, RunObject, RunSpec};
-use crate::energy::Bimanual;
+use crate::diffusion::{DiffusionModel, DiffusionSettings};
+use crate::energy::{Bimanual, Variant};
 use crate::files::write_atomically;
 use crate::hand::{HandModel, Side};
 use crate::object::{ObjectInput, ObjectModel, ObjectOptions, ObjectRef};
@@ -67,6 +68,7 @@ pub fn run(dir: &RunDir, spec: &RunSpec, options: &RunOptions, progress: &dyn Pr
         }
     };
     let hands = (HandModel::load(Side::Left)?, HandModel::load(Side::Right)?);
+    let sampler = spec.diffusion.as_ref().filter(|_| spec.variants.contains(&Variant::Diffusion)).map(load_sampler);
     // Progress counts this process's cells (all of them without a shard).
     let total = mine.len() as u64;
     let mut done = 0u64;
@@ -115,7 +117,7 @@ pub fn run(dir: &RunDir, spec: &RunSpec, options: &RunOptions, progress: &dyn Pr
                 }
             };
             let job = CellJob { cell: c, source: o, object: &object, planned };
-            if let Err(err) = run_cell(dir, spec, &job, &hands, options, progress) {
+            if let Err(err) = run_cell(dir, spec, &job, &hands, sampler.as_ref(), options, progress) {
                 progress.println(&format!("run: {} / {key}: error: {err:#}", o.name));
                 record_failure(dir, c, &format!("{err:#}"))?;
             }
@@ -236,7 +238,23 @@ struct CellJob<'a> {
 
 /// Optimises the cell's grasps (unless its `grasps.json` is there), then validates them
 /// under every protocol whose files are missing.
-fn run_cell(dir: &RunDir, spec: &RunSpec, job: &CellJob, hands: &(HandModel, HandModel), options: &RunOptions, progress: &dyn Progress) -> anyhow::Result<()> {
+/// The run's diffusion model, checked against the weights its spec names; the error (the
+/// way out included) fails the diffusion cells only.
+fn load_sampler(settings: &DiffusionSettings) -> Result<DiffusionModel, String> {
+    let path = crate::diffusion::resolve_model_path(&settings.model);
+    let model = DiffusionModel::load(&path).map_err(|e| e.to_string())?;
+    if model.manifest.weights_sha256 != settings.weights_sha256 {
+        return Err(format!(
+            "the diffusion model at {} is not the one this run was started with (weights {} against {} in run.json). Fix: start a new run, or put that model back",
+            path.display(),
+            &model.manifest.weights_sha256[..12.min(model.manifest.weights_sha256.len())],
+            if settings.weights_sha256.is_empty() { "none" } else { &settings.weights_sha256[..12.min(settings.weights_sha256.len())] }
+        ));
+    }
+    Ok(model)
+}
+
+fn run_cell(dir: &RunDir, spec: &RunSpec, job: &CellJob, hands: &(HandModel, HandModel), sampler: Option<&Result<DiffusionModel, String>>, options: &RunOptions, progress: &dyn Progress) -> anyhow::Result<()> {
     let CellJob { cell: c, source, object, planned } = *job;
     let key = c.folder();
     let cell = dir.cell(&key, &object.name);
@@ -258,6 +276,12 @@ fn run_cell(dir: &RunDir, spec: &RunSpec, job: &CellJob, hands: &(HandModel, Han
         let both = Bimanual::new(&hands.0, &hands.1);
         let energy = &spec.energy[c.variant_index];
         let mut result = match planned {
+            Planned::Mesh if c.variant == Variant::Diffusion => {
+                let (Some(d), Some(sampler)) = (&spec.diffusion, sampler) else { anyhow::bail!("run.json has no diffusion settings for the diffusion variant") };
+                let model = sampler.as_ref().map_err(|e| anyhow::anyhow!("{e}"))?;
+                crate::diffusion::sample_and_polish(object, both, model, energy, &settings, d.steps, d.polish_iters, &mut observer)
+            }
+            Planned::Partial(_) if c.variant == Variant::Diffusion => anyhow::bail!("the diffusion variant samples on the full mesh only"),
             Planned::Mesh => optimize_variant(object, both, c.variant, energy, &settings, &mut observer),
             Planned::Partial(p) => optimize_variant_on(&p.planning(&object.name), both, c.variant, energy, &settings, &mut observer),
         }

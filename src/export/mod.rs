@@ -35,6 +35,7 @@ use crate::optimize::OptimizeResult;
 pub mod bimangrasp;
 pub mod dexgraspbench;
 pub mod npy;
+pub use npy::write_obj;
 
 /// An export format.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]

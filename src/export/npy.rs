@@ -102,7 +102,7 @@ pub fn as_floats(value: &Value) -> anyhow::Result<Vec<f64>> {
 
 /// Writes a mesh as Wavefront OBJ with every coordinate at full precision (Rust's shortest
 /// round-trip decimal), so a reader gets the same numbers back.
-pub(crate) fn write_obj(path: &Path, mesh: &crate::object::Mesh) -> anyhow::Result<()> {
+pub fn write_obj(path: &Path, mesh: &crate::object::Mesh) -> anyhow::Result<()> {
     let mut s = String::with_capacity(mesh.vertices.len() * 60 + mesh.faces.len() * 24);
     for v in &mesh.vertices {
         s.push_str(&format!("v {:?} {:?} {:?}\n", v.x, v.y, v.z));

@@ -34,7 +34,7 @@ pub fn embedded(name: &str) -> Option<Mesh> {
     })
 }
 
-fn cuboid(x: f64, y: f64, z: f64) -> Mesh {
+pub(super) fn cuboid(x: f64, y: f64, z: f64) -> Mesh {
     let vertices = (0..8).map(|i| Point3::new(if i & 1 == 0 { -x / 2.0 } else { x / 2.0 }, if i & 2 == 0 { -y / 2.0 } else { y / 2.0 }, if i & 4 == 0 { 0.0 } else { z })).collect();
     // Two triangles per side, counter-clockwise seen from outside.
     let quads = [[0, 2, 3, 1], [4, 5, 7, 6], [0, 1, 5, 4], [2, 6, 7, 3], [0, 4, 6, 2], [1, 3, 7, 5]];
@@ -42,7 +42,7 @@ fn cuboid(x: f64, y: f64, z: f64) -> Mesh {
     Mesh::new(vertices, faces)
 }
 
-fn icosphere(radius: f64, subdivisions: usize) -> Mesh {
+pub(super) fn icosphere(radius: f64, subdivisions: usize) -> Mesh {
     let t = (1.0 + 5f64.sqrt()) / 2.0;
     let mut v: Vec<Point3<f64>> = [[-1.0, t, 0.0], [1.0, t, 0.0], [-1.0, -t, 0.0], [1.0, -t, 0.0], [0.0, -1.0, t], [0.0, 1.0, t], [0.0, -1.0, -t], [0.0, 1.0, -t], [t, 0.0, -1.0], [t, 0.0, 1.0], [-t, 0.0, -1.0], [-t, 0.0, 1.0]]
         .iter()
@@ -76,7 +76,7 @@ fn icosphere(radius: f64, subdivisions: usize) -> Mesh {
 /// axis (radius 0), so the result is closed. Column k spans angles ((k + ½)·Δ, (k + 1½)·Δ);
 /// `skip(j, k)` drops the quad between profile points j, j+1 in column k. Returns the mesh
 /// and, per profile point, the index of its first ring vertex (None on the axis).
-fn lathe(profile: &[(f64, f64)], segments: usize, skip: impl Fn(usize, usize) -> bool) -> (Mesh, Vec<Option<u32>>) {
+pub(super) fn lathe(profile: &[(f64, f64)], segments: usize, skip: impl Fn(usize, usize) -> bool) -> (Mesh, Vec<Option<u32>>) {
     let mut vertices = Vec::new();
     let mut ring = Vec::new();
     for &(r, z) in profile {
@@ -136,8 +136,15 @@ fn profile_area(profile: &[(f64, f64)]) -> f64 {
 /// A hollow cup (5 mm wall, 6 mm bottom) with a D-shaped handle welded to one flat facet of
 /// the outer wall, so the whole is one closed manifold.
 fn mug() -> Mesh {
-    let (r, h, wall, floor) = (0.04, 0.09, 0.005, 0.006);
-    let (z1, z2, z3, z4) = (0.062, 0.070, 0.020, 0.028);
+    cup_with_handle(0.04, 0.09, 0.005, 0.006, 0.012)
+}
+
+/// A hollow cup of radius `r` and height `h` (wall `wall`, bottom `floor`) with a D-shaped
+/// handle reaching `arm` out from the wall, welded to one flat facet, one closed manifold.
+/// The handle's attachment heights scale with `h` (the mug's at h = 0.09).
+pub(super) fn cup_with_handle(r: f64, h: f64, wall: f64, floor: f64, arm: f64) -> Mesh {
+    let f = h / 0.09;
+    let (z1, z2, z3, z4) = (0.062 * f, 0.070 * f, 0.020 * f, 0.028 * f);
     let segments = 32;
     let profile = [(0.0, 0.0), (r, 0.0), (r, z3), (r, z4), (r, z1), (r, z2), (r, h), (r - wall, h), (r - wall, floor), (0.0, floor)];
     // The facet centred on +x lies between columns segments-1 and 0, i.e. column segments-1.
@@ -149,7 +156,7 @@ fn mug() -> Mesh {
     let (xf, yp, ym) = (corner(upper, 0).x, corner(upper, 0).y, corner(upper, segments - 1).y);
     let thick = z2 - z1;
     let (zu, zl) = ((z1 + z2) / 2.0, (z3 + z4) / 2.0);
-    let (arm, rho) = (0.012, (zu - zl) / 2.0);
+    let rho = (zu - zl) / 2.0;
     let zc = (zu + zl) / 2.0;
     // Centreline samples as (x, z, outward offset direction) in the xz-plane.
     let mut path: Vec<(f64, f64, f64, f64)> = vec![(xf, zu, 0.0, 1.0)];

@@ -22,7 +22,7 @@ mod init;
 pub mod record;
 
 pub use anneal::{accept_or_reject, mean_breakdown, rejection_limit, run, Annealer, Candidate, Chain, ContactRedraw, GraspProblem, HistoryRow, Observer, Progress, ReportIterations, Schedule};
-pub use record::{GraspRecord, OptimizeResult, OptimizeTimings};
+pub use record::{GraspRecord, OptimizeResult, OptimizeTimings, SampledBy};
 /// The object as the optimiser plans on it, re-exported from [`crate::object`] where it lives.
 pub use crate::object::PlanningObject;
 pub use init::{InitError, Initializer, CONE_HALF_ANGLE, HULL_INFLATION, JOINT_JITTER, SIDE_MARGIN, WRIST_DISTANCE};
@@ -209,6 +209,7 @@ pub fn optimize_variant_on<F: ObjectField>(
             let run = run_batch(object, hands, energy_config, settings, Active::Both, &pool, observer)?;
             Ok(run.into_result(object.name, Some(variant), settings))
         }
+        Variant::Diffusion => Err(OptimizeError::Settings("the diffusion variant samples from a trained model: run it with `pipeline run --variants diffusion` (its model: --diffusion-model)".into())),
         Variant::Left => Ok(single(Side::Left, observer)?.into_result(object.name, Some(variant), settings)),
         Variant::Right => Ok(single(Side::Right, observer)?.into_result(object.name, Some(variant), settings)),
         Variant::Uni2bim => {
@@ -262,6 +263,7 @@ pub fn optimize_variant_on<F: ObjectField>(
                 grasps,
                 history,
                 timings: OptimizeTimings { setup_seconds, anneal_seconds, grasps_per_second: settings.batch as f64 / anneal_seconds.max(1e-12) },
+                sampled: None,
             })
         }
     }
@@ -330,7 +332,7 @@ impl BatchRun {
                 log_gains: c.current.state.log_gains,
             })
             .collect();
-        OptimizeResult { object: object.to_string(), source: None, variant, settings: settings.clone(), grasps, history: self.history, timings: self.timings }
+        OptimizeResult { object: object.to_string(), source: None, variant, settings: settings.clone(), grasps, history: self.history, timings: self.timings, sampled: None }
     }
 }
 
@@ -375,4 +377,79 @@ fn run_batch<F: ObjectField>(
     let anneal_seconds = t1.elapsed().as_secs_f64();
     let timings = OptimizeTimings { setup_seconds, anneal_seconds, grasps_per_second: settings.batch as f64 / anneal_seconds.max(1e-12) };
     Ok(BatchRun { active, chains, initial, history, timings })
+}
+
+/// The schedule of a polish: the second half of the default cooling (from the temperature
+/// and step the default schedule reaches at 48 % of its length, about T = 0.3 and
+/// s = 4·10⁻⁴, down to its end), compressed into the polish's iterations. A sampled grasp
+/// starts near a good one, so it needs the fine steps, not the search.
+pub fn polish_schedule() -> Schedule {
+    let base = Schedule::default();
+    let start = (base.length as f64 * 0.48) as u32;
+    Schedule { starting_temperature: base.temperature(start), step_size: base.step(start), length: base.length - start, ..base }
+}
+
+/// The contact candidates of `pose` nearest the object (by |signed distance|), distinct:
+/// where a grasp that was not optimised here (a sampled one) touches.
+pub fn nearest_contacts<F: ObjectField>(hand: &HandModel, pose: &HandPose, field: &F) -> [usize; CONTACTS_PER_HAND] {
+    let mut frames = crate::hand::LinkFrames::new(hand);
+    hand.forward(pose, &mut frames);
+    let mut d: Vec<(f64, usize)> = hand.contact_candidates().iter().enumerate().map(|(i, c)| (field.distance(&frames.point(c.link, &c.position)).abs(), i)).collect();
+    d.sort_by(|a, b| a.0.total_cmp(&b.0).then(a.1.cmp(&b.1)));
+    let mut out = [0usize; CONTACTS_PER_HAND];
+    for (o, (_, i)) in out.iter_mut().zip(d) {
+        *o = i;
+    }
+    out
+}
+
+/// Polishes grasps that start at `starts` (both hands, e.g. sampled by the diffusion
+/// model) with `settings.iters` iterations of the annealer under `energy_config` on
+/// [`polish_schedule`]; contacts start at [`nearest_contacts`]. Grasp `i` draws from its
+/// own stream (tag `dualgrasp/polish`, the seed, the object, `i`), so the result does not
+/// depend on the thread count. 0 iterations keeps the starts, evaluated.
+pub fn polish<F: ObjectField>(
+    object: &PlanningObject<F>,
+    hands: Bimanual<&HandModel>,
+    variant: Variant,
+    energy_config: &EnergyConfig,
+    settings: &OptimizeSettings,
+    starts: &[Bimanual<HandPose>],
+    observer: &mut dyn Observer,
+) -> Result<OptimizeResult, OptimizeError> {
+    let settings = OptimizeSettings { batch: starts.len(), schedule: polish_schedule(), ..settings.clone() };
+    let pool = check_and_pool(energy_config, &settings)?;
+    let t0 = Instant::now();
+    let energy = BimanualEnergy::new(hands, object.field, &object.surface, Point3::origin(), energy_config.clone()).with_pieces(&object.pieces);
+    let annealer = Annealer { schedule: settings.schedule.over(settings.iters), contact_redraw: settings.contact_redraw };
+    let (mut chains, initial): (Vec<Chain>, Vec<GraspState>) = {
+        use rayon::prelude::*;
+        pool.install(|| {
+            starts
+                .par_iter()
+                .enumerate()
+                .map_init(
+                    || GraspProblem::scratch(&energy),
+                    |scratch, (i, poses)| {
+                        let mut h = Sha256::new();
+                        h.update(b"dualgrasp/polish");
+                        h.update(settings.seed.to_le_bytes());
+                        h.update((object.name.len() as u64).to_le_bytes());
+                        h.update(object.name.as_bytes());
+                        h.update((i as u64).to_le_bytes());
+                        let rng = ChaCha8Rng::from_seed(h.finalize().into());
+                        let contacts = Bimanual::new(nearest_contacts(hands.left, &poses.left, object.field), nearest_contacts(hands.right, &poses.right, object.field));
+                        let state = GraspState::new(*poses, contacts);
+                        (Chain::new(&energy, state, rng, scratch), state)
+                    },
+                )
+                .unzip()
+        })
+    };
+    let setup_seconds = t0.elapsed().as_secs_f64();
+    let t1 = Instant::now();
+    let history = run(&energy, &annealer, &mut chains, settings.iters, settings.record_every, &pool, observer);
+    let anneal_seconds = t1.elapsed().as_secs_f64();
+    let timings = OptimizeTimings { setup_seconds, anneal_seconds, grasps_per_second: settings.batch as f64 / anneal_seconds.max(1e-12) };
+    Ok(BatchRun { active: Active::Both, chains, initial, history, timings }.into_result(object.name, Some(variant), &settings))
 }

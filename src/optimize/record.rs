@@ -97,6 +97,22 @@ pub struct OptimizeResult {
     pub history: Vec<HistoryRow>,
     /// Timings.
     pub timings: OptimizeTimings,
+    /// For grasps sampled by the diffusion model: which model, and whether it was trained
+    /// on this object.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub sampled: Option<SampledBy>,
+}
+
+/// The diffusion model that sampled a cell's grasps.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct SampledBy {
+    /// SHA-256 of the model's weights.
+    pub weights_sha256: String,
+    /// DDIM steps per sample.
+    pub steps: usize,
+    /// The object's mesh is in the model's training manifest.
+    pub seen_in_training: bool,
 }
 
 impl OptimizeResult {

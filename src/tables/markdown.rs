@@ -625,7 +625,8 @@ impl Summary {
                 }
                 let cells: Vec<String> = o.success.iter().map(Rate::cell).collect();
                 let predicted = if o.predicted.is_empty() { "–".to_string() } else { o.predicted.iter().map(|p| format!("{p:.0}")).collect::<Vec<_>>().join(" / ") + " %" };
-                row(s, &[&o.object, &o.grasps.to_string(), &o.estimated.percent(), &predicted, &cells.join(" | ")]);
+                let name = if o.seen_in_training { format!("{} (seen in training)", o.object) } else { o.object.clone() };
+                row(s, &[&name, &o.grasps.to_string(), &o.estimated.percent(), &predicted, &cells.join(" | ")]);
             }
             s.push('\n');
         }

@@ -92,6 +92,9 @@ pub struct ObjectRow {
     /// without a model for the run's validation).
     #[serde(default)]
     pub predicted: Vec<f64>,
+    /// Sampled by a diffusion model that was trained on this object.
+    #[serde(default, skip_serializing_if = "std::ops::Not::not")]
+    pub seen_in_training: bool,
 }
 
 /// Success among all grasps when a grasp must also have its hand–object penetration at
@@ -341,6 +344,7 @@ pub fn paper_label(v: Variant) -> &'static str {
         Variant::Convex => "Both Hands + convex force closure (SpringGrasp)",
         Variant::Spring => "Both Hands + spring equilibrium E_sp (SpringGrasp)",
         Variant::Uncer => "Both Hands + shape uncertainty E_uncer (SpringGrasp)",
+        Variant::Diffusion => "Both Hands (Diffusion)",
     }
 }
 

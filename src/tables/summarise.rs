@@ -198,7 +198,7 @@ fn summarise_one(spec: &RunSpec, data: &[VariantData], pending: Vec<String>, cal
                 }
                 Err(msg) => {
                     failed.push(format!("{}/{name}: {msg}", vd.seen.folder(vd.variant)));
-                    s.objects.push(ObjectRow { object: name.clone(), status: format!("failed: {msg}"), grasps: 0, success: Vec::new(), estimated: Rate::default(), predicted: Vec::new() });
+                    s.objects.push(ObjectRow { object: name.clone(), status: format!("failed: {msg}"), grasps: 0, success: Vec::new(), estimated: Rate::default(), predicted: Vec::new(), seen_in_training: false });
                 }
             }
         }
@@ -343,7 +343,8 @@ impl Tally {
                 success.push(self.count_density(c.spec, s, k, opt, v, fc_mu));
             }
         }
-        ObjectRow { object: name.to_string(), status: "ok".into(), grasps: opt.grasps.len(), success, estimated, predicted }
+        let seen_in_training = opt.sampled.as_ref().is_some_and(|d| d.seen_in_training);
+        ObjectRow { object: name.to_string(), status: "ok".into(), grasps: opt.grasps.len(), success, estimated, predicted, seen_in_training }
     }
 
     /// The predicted chance of each grasp at each density, summed into expected counts;

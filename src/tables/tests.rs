@@ -14,6 +14,7 @@ pub(super) fn summary_of(objects: &[(&str, usize, usize)]) -> Summary {
             success: vec![Rate { count, total }],
             estimated: Rate { count: 0, total },
             predicted: Vec::new(),
+            seen_in_training: false,
         })
         .collect();
     let all = Rate { count: objects.iter().map(|o| o.1).sum(), total: objects.iter().map(|o| o.2).sum() };

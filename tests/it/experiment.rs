@@ -32,6 +32,7 @@ fn small_spec() -> RunSpec {
         more_validations: Vec::new(),
         observe: Vec::new(),
         partial: Default::default(),
+        diffusion: None,
     }
 }
 

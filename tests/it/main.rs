@@ -20,3 +20,4 @@ mod experiment;
 mod protocols;
 mod formats;
 mod friction;
+mod diffusion;

@@ -81,6 +81,7 @@ fn spec(objects: usize, variants: &str, observe: Vec<usize>, validate: bool) -> 
         more_validations: Vec::new(),
         observe,
         partial: Default::default(),
+        diffusion: None,
     }
 }
 

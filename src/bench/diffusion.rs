@@ -1,0 +1,53 @@
+//! The diffusion sampler against the optimiser on one object: sampling, polishing, and
+//! the optimiser at its default length, each timed over the same batch.
+use std::time::Instant;
+
+use crate::diffusion::DiffusionModel;
+use crate::energy::{Bimanual, EnergyConfig, Variant};
+use crate::hand::{HandModel, Side};
+use crate::object::{ObjectModel, PlanningObject};
+use crate::optimize::{optimize_variant, polish, OptimizeSettings};
+
+/// What [`diffusion`] measured (seconds for the whole batch).
+#[derive(Clone, Debug)]
+pub struct DiffusionBench {
+    pub batch: usize,
+    pub steps: usize,
+    pub polish_iters: u32,
+    pub optimise_iters: u32,
+    pub sample_seconds: f64,
+    pub polish_seconds: f64,
+    pub optimise_seconds: f64,
+}
+
+impl DiffusionBench {
+    /// Sampled-and-polished grasps per second.
+    pub fn diffusion_rate(&self) -> f64 {
+        self.batch as f64 / (self.sample_seconds + self.polish_seconds).max(1e-12)
+    }
+    /// Optimised grasps per second.
+    pub fn optimiser_rate(&self) -> f64 {
+        self.batch as f64 / self.optimise_seconds.max(1e-12)
+    }
+}
+
+/// Samples `batch` grasps of `object` with `steps` DDIM steps, polishes them with
+/// `polish_iters` iterations, and optimises `batch` grasps with `optimise_iters`, all on
+/// `threads` threads (the optimiser's pool; candle's own threads for the network).
+pub fn diffusion(object: &ObjectModel, model: &DiffusionModel, config: &EnergyConfig, batch: usize, steps: usize, polish_iters: u32, optimise_iters: u32, threads: usize) -> anyhow::Result<DiffusionBench> {
+    let (left, right) = (HandModel::load(Side::Left)?, HandModel::load(Side::Right)?);
+    let hands = Bimanual::new(&left, &right);
+    let settings = OptimizeSettings { iters: polish_iters, batch, seed: 0, threads, record_every: 0, ..OptimizeSettings::default() };
+    let planning = PlanningObject::from_model(object, config)?;
+    let t0 = Instant::now();
+    let feature = model.feature(&object.sdf, &nalgebra::Matrix3::identity());
+    let starts = model.sample(&feature, &object.name, 0, batch, steps, hands)?;
+    let sample_seconds = t0.elapsed().as_secs_f64();
+    let t1 = Instant::now();
+    polish(&planning, hands, Variant::Diffusion, config, &settings, &starts, &mut ())?;
+    let polish_seconds = t1.elapsed().as_secs_f64();
+    let t2 = Instant::now();
+    optimize_variant(object, hands, Variant::Baseline, config, &OptimizeSettings { iters: optimise_iters, ..settings.clone() }, &mut ())?;
+    let optimise_seconds = t2.elapsed().as_secs_f64();
+    Ok(DiffusionBench { batch, steps, polish_iters, optimise_iters, sample_seconds, polish_seconds, optimise_seconds })
+}

@@ -1,0 +1,191 @@
+//! The training set: the verified grasps of ordinary run folders (`pipeline run
+//! --validate`), those that passed a named protocol at a named density and no penetration
+//! gate, with each object's feature under a set of rotations.
+use std::path::PathBuf;
+
+use anyhow::Context as _;
+use nalgebra::{Matrix3, Quaternion, Rotation3, UnitQuaternion};
+use rand::SeedableRng;
+use rand_chacha::ChaCha8Rng;
+use sha2::{Digest, Sha256};
+
+use super::features::{basis_points, encode};
+use super::model::{hex, DataSpec, TrainedObject, GRASP_DIM};
+use super::net::normal;
+use crate::energy::Variant;
+use crate::experiment::{PlannedOn, RunDir};
+use crate::hand::{HandPose, POSE_DIM};
+use crate::object::{ObjectInput, ObjectModel, ObjectOptions, ObjectSource};
+
+/// What to read.
+#[derive(Clone, Debug)]
+pub struct DataOptions {
+    pub runs: Vec<PathBuf>,
+    pub variants: Vec<Variant>,
+    pub protocol: String,
+    pub rho: f64,
+    /// Rotated copies per object, the identity first.
+    pub rotations: usize,
+    /// Fraction of the objects held back (chosen by a hash of the name).
+    pub held_out_fraction: f64,
+    pub basis_seed: u64,
+    pub basis_points: usize,
+    pub basis_radius: f64,
+    pub cache_dir: Option<PathBuf>,
+}
+
+/// One object of the set.
+pub struct SetObject {
+    pub info: TrainedObject,
+    /// The rotations (object frame → training frame), the identity first.
+    pub rotations: Vec<Matrix3<f64>>,
+    /// The feature under each rotation.
+    pub features: Vec<Vec<f32>>,
+    /// The verified grasps, in the object frame.
+    pub grasps: Vec<[f64; GRASP_DIM]>,
+}
+
+/// The whole set.
+pub struct TrainingSet {
+    pub objects: Vec<SetObject>,
+    pub spec: DataSpec,
+    /// Objects read but left out, and why (no verified grasp, not validated, …).
+    pub skipped: Vec<String>,
+}
+
+/// SHA-256 of the object's mesh file (an URDF's visual mesh through the URDF file), or of
+/// the numbers of a mesh without a file: what "seen in training" is decided by.
+pub fn mesh_sha256(object: &ObjectModel) -> anyhow::Result<String> {
+    match &object.source {
+        ObjectSource::File(p) | ObjectSource::Urdf(p) => Ok(hex(&Sha256::digest(std::fs::read(p).with_context(|| format!("cannot read {}", p.display()))?))),
+        ObjectSource::Embedded(_) | ObjectSource::Memory => {
+            let mut h = Sha256::new();
+            for v in &object.mesh.vertices {
+                for c in [v.x, v.y, v.z] {
+                    h.update(c.to_le_bytes());
+                }
+            }
+            Ok(hex(&h.finalize()))
+        }
+    }
+}
+
+/// Whether `name` is among the held-back objects: the first byte of
+/// SHA-256("dualgrasp/held-out" ‖ name) below fraction · 256.
+pub fn is_held_out(name: &str, fraction: f64) -> bool {
+    let d = Sha256::digest([b"dualgrasp/held-out".as_slice(), name.as_bytes()].concat());
+    (d[0] as f64) < fraction * 256.0
+}
+
+/// `n` rotations for object `name`: the identity, then uniform random ones.
+pub fn rotations(name: &str, n: usize) -> Vec<Matrix3<f64>> {
+    let mut rng = ChaCha8Rng::from_seed(Sha256::digest([b"dualgrasp/rotations".as_slice(), name.as_bytes()].concat()).into());
+    let mut out = vec![Matrix3::identity()];
+    while out.len() < n {
+        let q = Quaternion::new(normal(&mut rng), normal(&mut rng), normal(&mut rng), normal(&mut rng));
+        let r: Rotation3<f64> = UnitQuaternion::from_quaternion(q).to_rotation_matrix();
+        out.push(*r.matrix());
+    }
+    out
+}
+
+/// A grasp seen in a frame rotated by `r`: both wrists rotated about the object's centre,
+/// the joints unchanged.
+pub fn rotate_grasp(g: &[f64; GRASP_DIM], r: &Matrix3<f64>) -> [f64; GRASP_DIM] {
+    let mut out = [0.0; GRASP_DIM];
+    for h in 0..2 {
+        let p = HandPose::from_slice(&g[h * POSE_DIM..(h + 1) * POSE_DIM]).expect("31 numbers");
+        HandPose::from_rotation(r * p.translation, &(r * p.rotation()), p.joints).write_to(&mut out[h * POSE_DIM..]);
+    }
+    out
+}
+
+/// Reads the set from `options.runs`.
+pub fn build(options: &DataOptions, progress: &dyn crate::progress::Progress) -> anyhow::Result<TrainingSet> {
+    let basis = basis_points(options.basis_seed, options.basis_points, options.basis_radius);
+    let mut objects: Vec<SetObject> = Vec::new();
+    let mut skipped = Vec::new();
+    let (mut candidates, mut total) = (0usize, 0usize);
+    let mut names = std::collections::BTreeSet::new();
+    for run in &options.runs {
+        let dir = RunDir::new(run);
+        let spec = dir.read_spec()?;
+        let validations = spec.validations();
+        let Some(k) = validations.iter().position(|v| v.protocol.to_string() == options.protocol) else {
+            anyhow::bail!("{}: no validation under `{}` (it has {}). Fix: validate it with --protocol {} or train with --protocol {}", run.display(), options.protocol, validations.iter().map(|v| v.protocol.to_string()).collect::<Vec<_>>().join(", "), options.protocol, validations[0].protocol);
+        };
+        if !spec.densities.contains(&options.rho) {
+            anyhow::bail!("{}: validated at ρ = {:?}, not at {}. Fix: pass --rho with one of those", run.display(), spec.densities, options.rho);
+        }
+        for (n, o) in spec.objects.iter().enumerate() {
+            progress.update(&crate::progress::Update { stage: crate::progress::Stage::Train, done: n as u64, total: spec.objects.len() as u64, message: &format!("reading {}", o.name) });
+            let mut grasps = Vec::new();
+            let mut read_any = false;
+            for &variant in options.variants.iter().filter(|v| spec.variants.contains(v)) {
+                let folder = PlannedOn::Full.folder(variant);
+                if !dir.grasps_path(&folder, &o.name).is_file() {
+                    skipped.push(format!("{} / {folder}: not optimised", o.name));
+                    continue;
+                }
+                let Some(validation) = dir.read_validation(&folder, &o.name, k, validations[k])? else {
+                    skipped.push(format!("{} / {folder}: not validated under {}", o.name, options.protocol));
+                    continue;
+                };
+                read_any = true;
+                let (result, _) = dir.read_cell(&folder, &o.name)?;
+                candidates += result.grasps.len();
+                for outcome in &validation.grasps {
+                    let ok = !outcome.gated && outcome.at(options.rho).is_some_and(|d| d.success);
+                    if let (true, Some(g)) = (ok, result.grasps.get(outcome.index)) {
+                        let mut x = [0.0; GRASP_DIM];
+                        x[..POSE_DIM].copy_from_slice(&g.left);
+                        x[POSE_DIM..].copy_from_slice(&g.right);
+                        grasps.push(x);
+                    }
+                }
+            }
+            if grasps.is_empty() {
+                if read_any {
+                    skipped.push(format!("{}: no verified grasp", o.name));
+                }
+                continue;
+            }
+            if !names.insert(o.name.clone()) {
+                anyhow::bail!("object `{}` is in two of the runs; train on runs of different objects", o.name);
+            }
+            let input = ObjectInput::parse(&o.input);
+            let object_options = ObjectOptions { cache_dir: options.cache_dir.clone(), units: spec.units, ..ObjectOptions::default() };
+            let model = ObjectModel::load(input, &o.name, spec.scaling, &object_options).with_context(|| format!("cannot load object `{}` of {}", o.input, run.display()))?;
+            let rots = rotations(&o.name, options.rotations);
+            let features = rots.iter().map(|r| encode(&model.sdf, &basis, options.basis_radius, r)).collect();
+            total += grasps.len();
+            objects.push(SetObject {
+                info: TrainedObject { name: o.name.clone(), mesh_sha256: mesh_sha256(&model)?, grasps: grasps.len(), held_out: is_held_out(&o.name, options.held_out_fraction) },
+                rotations: rots,
+                features,
+                grasps,
+            });
+        }
+    }
+    objects.sort_by(|a, b| a.info.name.cmp(&b.info.name));
+    if objects.iter().filter(|o| !o.info.held_out).count() == 0 {
+        anyhow::bail!("no verified grasp to train on in {} (protocol {}, ρ = {}). Fix: validate the runs (`pipeline run --validate`) or lower --rho", options.runs.iter().map(|p| p.display().to_string()).collect::<Vec<_>>().join(", "), options.protocol, options.rho);
+    }
+    let spec = DataSpec {
+        runs: options.runs.iter().map(|p| p.display().to_string()).collect(),
+        variants: options.variants.iter().map(|v| v.to_string()).collect(),
+        protocol: options.protocol.clone(),
+        rho: options.rho,
+        rotations: options.rotations,
+        grasps: total,
+        candidates,
+    };
+    Ok(TrainingSet { objects, spec, skipped })
+}
+
+impl TrainingSet {
+    /// (object, grasp) pairs of the training objects, or of the held-out ones.
+    pub fn pairs(&self, held_out: bool) -> Vec<(usize, usize)> {
+        self.objects.iter().enumerate().filter(|(_, o)| o.info.held_out == held_out).flat_map(|(i, o)| (0..o.grasps.len()).map(move |g| (i, g))).collect()
+    }
+}

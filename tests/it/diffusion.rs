@@ -1,0 +1,212 @@
+//! The diffusion sampler: training on a tiny set (the loss falls; the same seed gives the
+//! same weights file; a resumed training equals an uninterrupted one), deterministic
+//! sampling, the errors of a missing or mismatched model, and a run of the `diffusion`
+//! variant that marks the objects the model was trained on.
+use std::path::Path;
+
+use dualgrasp::diffusion::data::{rotations, SetObject};
+use dualgrasp::diffusion::features::{basis_points, encode};
+use dualgrasp::diffusion::model::{BasisSpec, DataSpec, TrainSettings, TrainedObject, MANIFEST_FILE, WEIGHTS_FILE};
+use dualgrasp::diffusion::net::Architecture;
+use dualgrasp::diffusion::{mesh_sha256, train, train_until, DiffusionError, DiffusionModel, DiffusionSettings, TrainingSet, GRASP_DIM};
+use dualgrasp::energy::Variant;
+use dualgrasp::experiment::{self, RunDir, RunObject, RunOptions, RunSpec};
+use dualgrasp::hand::{Bimanual, HandModel, HandPose, Side};
+use dualgrasp::object::{ObjectField, ObjectInput, ObjectModel, ObjectOptions, Scaling, SphereField};
+use dualgrasp::optimize::OptimizeSettings;
+use dualgrasp::progress::Silent;
+use nalgebra::{Matrix3, Vector3};
+
+const BASIS: BasisSpec = BasisSpec { seed: 0, points: 64, radius: 0.22 };
+
+fn tiny_arch() -> Architecture {
+    Architecture { grasp_dim: GRASP_DIM, feature_dim: BASIS.points, time_dim: 16, cond_dim: 32, hidden: 64, blocks: 1 }
+}
+
+fn settings(steps: u64, seed: u64) -> TrainSettings {
+    TrainSettings { seed, steps, batch: 64, learning_rate: 3e-3, warmup_steps: 10, eval_every: 50, checkpoint_every: 100 }
+}
+
+/// Two hands on either side of the object along x, palms facing it, fingers a little bent.
+fn grasp_around(half_width: f64, bend: f64) -> [f64; GRASP_DIM] {
+    let mut g = [0.0; GRASP_DIM];
+    // Palm y along ±x so that −y faces the object, fingers (z) up, x = y × z.
+    let face = |s: f64| Matrix3::from_columns(&[Vector3::new(0.0, -s, 0.0), Vector3::new(s, 0.0, 0.0), Vector3::new(0.0, 0.0, 1.0)]);
+    HandPose::from_rotation(Vector3::new(-half_width - 0.08, 0.0, 0.0), &face(-1.0), [bend; 22]).write_to(&mut g[..31]);
+    HandPose::from_rotation(Vector3::new(half_width + 0.08, 0.0, 0.0), &face(1.0), [bend; 22]).write_to(&mut g[31..]);
+    g
+}
+
+/// Spheres of three sizes, eight grasps each; the last one held out. `ball_hash`, when
+/// given, is the first object's mesh hash (so a run on that mesh counts as seen).
+fn tiny_set(ball_hash: Option<String>) -> TrainingSet {
+    let basis = basis_points(BASIS.seed, BASIS.points, BASIS.radius);
+    let objects = [0.05, 0.08, 0.11]
+        .iter()
+        .enumerate()
+        .map(|(i, &r)| {
+            let name = format!("sphere{i}");
+            let field = SphereField { centre: Vector3::zeros(), radius: r };
+            let rots = rotations(&name, 4);
+            let features = rots.iter().map(|m| encode(&field as &dyn ObjectField, &basis, BASIS.radius, m)).collect();
+            let grasps: Vec<[f64; GRASP_DIM]> = (0..8).map(|k| grasp_around(r, 0.1 + 0.05 * k as f64)).collect();
+            let hash = if i == 0 { ball_hash.clone().unwrap_or_else(|| format!("hash{i}")) } else { format!("hash{i}") };
+            SetObject { info: TrainedObject { name, mesh_sha256: hash, grasps: grasps.len(), held_out: i == 2 }, rotations: rots, features, grasps }
+        })
+        .collect();
+    TrainingSet {
+        objects,
+        spec: DataSpec { runs: vec!["synthetic".into()], variants: vec!["baseline".into()], protocol: "bimangrasp".into(), rho: 2500.0, rotations: 4, grasps: 24, candidates: 24 },
+        skipped: Vec::new(),
+    }
+}
+
+fn hands() -> (HandModel, HandModel) {
+    (HandModel::load(Side::Left).unwrap(), HandModel::load(Side::Right).unwrap())
+}
+
+#[test]
+fn training_on_a_tiny_set_lowers_the_loss_and_the_same_seed_gives_the_same_file() {
+    let dir = tempfile_dir("diffusion_train");
+    let set = tiny_set(None);
+    let t0 = std::time::Instant::now();
+    let manifest = train(&set, tiny_arch(), BASIS, &settings(300, 7), &dir.join("a"), false, &Silent).unwrap();
+    assert!(t0.elapsed().as_secs_f64() < 60.0, "a tiny training takes seconds");
+    let (first, last) = (manifest.losses.first().unwrap(), manifest.losses.last().unwrap());
+    assert!(last.train < 0.8 * first.train, "the loss falls: {} then {}", first.train, last.train);
+    assert!(last.validation.is_some(), "the held-out object gives a validation loss");
+    assert_eq!(manifest.objects.iter().filter(|o| o.held_out).count(), 1);
+    train(&set, tiny_arch(), BASIS, &settings(300, 7), &dir.join("b"), false, &Silent).unwrap();
+    let bytes = |d: &str| std::fs::read(dir.join(d).join(WEIGHTS_FILE)).unwrap();
+    assert_eq!(bytes("a"), bytes("b"), "the same seed gives the same weights file");
+    assert_eq!(std::fs::read(dir.join("a").join(MANIFEST_FILE)).unwrap(), std::fs::read(dir.join("b").join(MANIFEST_FILE)).unwrap());
+    train(&set, tiny_arch(), BASIS, &settings(300, 8), &dir.join("c"), false, &Silent).unwrap();
+    assert_ne!(bytes("a"), bytes("c"), "another seed gives other weights");
+}
+
+#[test]
+fn a_resumed_training_equals_an_uninterrupted_one() {
+    let dir = tempfile_dir("diffusion_resume");
+    let set = tiny_set(None);
+    let s = settings(240, 3);
+    train(&set, tiny_arch(), BASIS, &s, &dir.join("whole"), false, &Silent).unwrap();
+    let stopped = train_until(&set, tiny_arch(), BASIS, &s, &dir.join("parts"), false, Some(130), &Silent).unwrap();
+    assert!(stopped.is_none(), "stopped before the end");
+    assert!(!dir.join("parts").join(WEIGHTS_FILE).exists(), "an interrupted training writes no model");
+    let err = train(&set, tiny_arch(), BASIS, &s, &dir.join("parts"), false, &Silent).unwrap_err().to_string();
+    assert!(err.contains("--resume"), "{err}");
+    let other = train(&set, tiny_arch(), BASIS, &settings(240, 4), &dir.join("parts"), true, &Silent).unwrap_err().to_string();
+    assert!(other.contains("other data or settings"), "{other}");
+    train(&set, tiny_arch(), BASIS, &s, &dir.join("parts"), true, &Silent).unwrap();
+    assert_eq!(std::fs::read(dir.join("whole").join(WEIGHTS_FILE)).unwrap(), std::fs::read(dir.join("parts").join(WEIGHTS_FILE)).unwrap());
+    assert!(!dir.join("parts").join(".checkpoint").exists(), "the checkpoint is removed at the end");
+}
+
+#[test]
+fn sampling_is_deterministic_and_a_bad_model_says_how_to_make_one() {
+    let dir = tempfile_dir("diffusion_sample");
+    train(&tiny_set(None), tiny_arch(), BASIS, &settings(100, 1), &dir.join("m"), false, &Silent).unwrap();
+    let model = DiffusionModel::load(&dir.join("m")).unwrap();
+    let (l, r) = hands();
+    let h = Bimanual::new(&l, &r);
+    let field = SphereField { centre: Vector3::zeros(), radius: 0.07 };
+    let feature = model.feature(&field, &Matrix3::identity());
+    let a = model.sample(&feature, "ball", 5, 4, 10, h).unwrap();
+    let b = model.sample(&feature, "ball", 5, 4, 10, h).unwrap();
+    assert_eq!(a, b, "the same seed gives the same grasps");
+    let c = model.sample(&feature, "ball", 6, 4, 10, h).unwrap();
+    assert_ne!(a, c);
+    let one = model.sample(&feature, "ball", 5, 1, 10, h).unwrap();
+    for (x, y) in one[0].left.to_array().iter().zip(a[0].left.to_array()) {
+        assert!((x - y).abs() < 1e-5, "grasp 0 does not depend on the batch: {x} against {y}");
+    }
+    for g in &a {
+        for (q, rg) in g.right.joints.iter().zip(r.joint_ranges()) {
+            assert!(*q >= rg[0] && *q <= rg[1], "joints in range");
+        }
+    }
+
+    let missing = DiffusionModel::load(&dir.join("nothing")).err().unwrap().to_string();
+    assert!(missing.contains("no diffusion model") && missing.contains("pipeline train"), "{missing}");
+    // Another hand fingerprint: the model does not fit.
+    let bad = dir.join("bad");
+    copy_dir(&dir.join("m"), &bad);
+    let text = std::fs::read_to_string(bad.join(MANIFEST_FILE)).unwrap();
+    let mut m: serde_json::Value = serde_json::from_str(&text).unwrap();
+    m["hands_sha256"] = "0".repeat(64).into();
+    std::fs::write(bad.join(MANIFEST_FILE), m.to_string()).unwrap();
+    let e = DiffusionModel::load(&bad).err().unwrap();
+    assert!(matches!(e, DiffusionError::Mismatch { .. }), "{e}");
+    assert!(e.to_string().contains("other hand models") && e.to_string().contains("pipeline train"), "{e}");
+    // Weights that are not the manifest's.
+    let damaged = dir.join("damaged");
+    copy_dir(&dir.join("m"), &damaged);
+    std::fs::write(damaged.join(WEIGHTS_FILE), b"not a model").unwrap();
+    assert!(matches!(DiffusionModel::load(&damaged), Err(DiffusionError::Damaged { .. })));
+}
+
+#[test]
+fn a_run_of_the_diffusion_variant_marks_the_objects_seen_in_training() {
+    let dir = tempfile_dir("diffusion_run");
+    let options = ObjectOptions::default();
+    let ball = ObjectModel::load(ObjectInput::parse("embedded:ball"), "ball", Scaling::Metric, &options).unwrap();
+    let model_dir = dir.join("model");
+    let manifest = train(&tiny_set(Some(mesh_sha256(&ball).unwrap())), tiny_arch(), BASIS, &settings(60, 2), &model_dir, false, &Silent).unwrap();
+    let spec = RunSpec {
+        program: "dualgrasp test".into(),
+        objects_arg: "ball,box".into(),
+        objects: ["ball", "box"].iter().map(|n| RunObject { name: n.to_string(), input: format!("embedded:{n}") }).collect(),
+        scaling: Scaling::Metric,
+        units: dualgrasp::object::Units::Metres,
+        energy: vec![Variant::Diffusion.config()],
+        variants: vec![Variant::Diffusion],
+        optimize: OptimizeSettings { iters: 60, batch: 3, seed: 1, threads: 0, record_every: 0, ..OptimizeSettings::default() },
+        validate: false,
+        densities: vec![500.0],
+        validation: dualgrasp::validate::ValidationConfig::default(),
+        more_validations: Vec::new(),
+        observe: Vec::new(),
+        partial: Default::default(),
+        diffusion: Some(DiffusionSettings { model: model_dir.display().to_string(), weights_sha256: manifest.weights_sha256.clone(), steps: 5, polish_iters: 20 }),
+    };
+    let run_dir = RunDir::new(dir.join("run"));
+    experiment::run(&run_dir, &spec, &RunOptions::default(), &Silent).unwrap();
+    for (name, seen) in [("ball", true), ("box", false)] {
+        let (result, _) = run_dir.read_cell("diffusion", name).unwrap();
+        assert_eq!(result.grasps.len(), 3);
+        assert_eq!(result.settings.iters, 20, "the polish's iterations are recorded");
+        let s = result.sampled.expect("the sampling model is recorded");
+        assert_eq!(s.seen_in_training, seen, "{name}");
+        assert_eq!(s.weights_sha256, manifest.weights_sha256);
+    }
+    let md = std::fs::read_to_string(dir.join("run").join("summary.md")).unwrap();
+    assert!(md.contains("ball (seen in training)") && !md.contains("box (seen in training)"), "{md}");
+    // The same spec and seed give the same grasps.
+    let again = RunDir::new(dir.join("again"));
+    experiment::run(&again, &spec, &RunOptions { threads: 1, ..RunOptions::default() }, &Silent).unwrap();
+    assert_eq!(std::fs::read(run_dir.grasps_path("diffusion", "ball")).unwrap(), std::fs::read(again.grasps_path("diffusion", "ball")).unwrap());
+
+    // Another model than the one the run was started with: its cells fail with the way out.
+    let other = RunSpec { diffusion: Some(DiffusionSettings { weights_sha256: "f".repeat(64), ..spec.diffusion.clone().unwrap() }), ..spec.clone() };
+    let bad = RunDir::new(dir.join("bad"));
+    let _ = experiment::run(&bad, &other, &RunOptions::default(), &Silent);
+    let error = std::fs::read_to_string(bad.cell("diffusion", "ball").join("error.txt")).unwrap();
+    assert!(error.contains("not the one this run was started with"), "{error}");
+}
+
+fn tempfile_dir(name: &str) -> std::path::PathBuf {
+    let d = std::env::temp_dir().join(format!("dualgrasp_it_{name}_{}", std::process::id()));
+    let _ = std::fs::remove_dir_all(&d);
+    std::fs::create_dir_all(&d).unwrap();
+    d
+}
+
+fn copy_dir(from: &Path, to: &Path) {
+    std::fs::create_dir_all(to).unwrap();
+    for e in std::fs::read_dir(from).unwrap() {
+        let e = e.unwrap();
+        if e.path().is_file() {
+            std::fs::copy(e.path(), to.join(e.file_name())).unwrap();
+        }
+    }
+}
