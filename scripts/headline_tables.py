@@ -4,7 +4,7 @@ docs/ use for their marked tables (tests/it/docs.rs checks those against summary
 
     scripts/headline_tables.py results/ycb_dexycb bimangrasp [--paper]
 
---paper adds the BimanGrasp paper's columns and its diffusion row.
+--paper adds the BimanGrasp paper's columns (and its diffusion row when the run has none).
 """
 import json
 import sys
@@ -14,8 +14,8 @@ PAPER = {
     "uni2bim": [32.87, 45.26, 56.69],
     "left": [23.38, 41.48, 68.42],
     "right": [21.85, 41.95, 68.48],
+    "diffusion": [42.39, 54.06, 69.87],
 }
-DIFFUSION = [42.39, 54.06, 69.87]
 LABELS = {
     "baseline": "Both Hands",
     "sep": "Both Hands + contact separation",
@@ -25,8 +25,9 @@ LABELS = {
     "uni2bim": "Uni2Bim",
     "left": "Left Hand Only",
     "right": "Right Hand Only",
+    "diffusion": "Both Hands (Diffusion)",
 }
-ORDER = ["baseline", "sep", "gravity", "all", "stability", "uni2bim", "left", "right"]
+ORDER = ["baseline", "sep", "gravity", "all", "stability", "uni2bim", "left", "right", "diffusion"]
 
 
 def cell(rate):
@@ -64,8 +65,8 @@ def main():
             row += [f"{p:.2f}" for p in PAPER[key]] if key in PAPER else ["—"] * len(dens)
         row += [cell(r) for r in v["success"]]
         print("| " + " | ".join(row) + " |")
-    if paper:
-        print("| Both Hands (Diffusion) | " + " | ".join(f"{p:.2f}" for p in DIFFUSION) + " | " + " | ".join(["—"] * len(dens)) + " |")
+    if paper and "diffusion" not in variants:
+        print("| Both Hands (Diffusion) | " + " | ".join(f"{p:.2f}" for p in PAPER["diffusion"]) + " | " + " | ".join(["—"] * len(dens)) + " |")
 
 
 if __name__ == "__main__":

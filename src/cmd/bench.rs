@@ -41,9 +41,10 @@ pub struct Args {
     /// The diffusion model of the diffusion benchmark.
     #[arg(long, default_value = dualgrasp::diffusion::DEFAULT_MODEL)]
     pub diffusion_model: String,
-    /// Polish iterations of the diffusion benchmark.
-    #[arg(long, default_value_t = dualgrasp::diffusion::DEFAULT_POLISH)]
-    pub polish: u32,
+    /// Polish iterations of the diffusion benchmark, comma-separated (each measured on the
+    /// same samples; default: the run's default).
+    #[arg(long, value_delimiter = ',')]
+    pub polish: Vec<u32>,
     /// DDIM steps of the diffusion benchmark.
     #[arg(long, default_value_t = dualgrasp::diffusion::DEFAULT_STEPS)]
     pub diffusion_steps: usize,
@@ -343,13 +344,20 @@ fn bench_diffusion(args: &Args) -> anyhow::Result<()> {
     let model = dualgrasp::diffusion::DiffusionModel::load(&dualgrasp::diffusion::resolve_model_path(&args.diffusion_model))?;
     let object = args.object.load(&args.opt_object)?;
     let optimise_iters = dualgrasp::optimize::DEFAULT_ITERS;
-    let b = bench::diffusion(&object, &model, &Variant::Baseline.config(), args.batch, args.diffusion_steps, args.polish, optimise_iters, args.threads)?;
+    let polish = if args.polish.is_empty() { vec![dualgrasp::diffusion::DEFAULT_POLISH] } else { args.polish.clone() };
+    let b = bench::diffusion(&object, &model, &Variant::Baseline.config(), args.batch, args.diffusion_steps, &polish, optimise_iters, args.threads)?;
     let per = |s: f64| s / b.batch as f64 * 1e3;
     println!("diffusion: {} ({} grasps, {} threads, model {} parameters)", object.name, b.batch, args.threads, model.manifest.parameters);
-    println!("  sample ({} DDIM steps)        {:>9.1} grasps/s  ({:.2} ms each)", b.steps, b.batch as f64 / b.sample_seconds, per(b.sample_seconds));
-    println!("  polish ({} iterations)        {:>9.1} grasps/s  ({:.2} ms each)", b.polish_iters, b.batch as f64 / b.polish_seconds, per(b.polish_seconds));
-    println!("  sample + polish               {:>9.1} grasps/s  ({:.2} ms each)", b.diffusion_rate(), per(b.sample_seconds + b.polish_seconds));
-    println!("  optimiser ({} iterations)  {:>9.2} grasps/s  ({:.1} ms each)", b.optimise_iters, b.optimiser_rate(), per(b.optimise_seconds));
-    println!("  diffusion: {:.0}x the optimiser", b.diffusion_rate() / b.optimiser_rate());
+    println!("  sample ({} DDIM steps)            {:>9.1} grasps/s  ({:.2} ms each)", b.steps, b.batch as f64 / b.sample_seconds, per(b.sample_seconds));
+    println!("  optimiser ({} iterations)      {:>9.2} grasps/s  ({:.1} ms each)", b.optimise_iters, b.optimiser_rate(), per(b.optimise_seconds));
+    for (k, &(iters, seconds)) in b.polish_seconds.iter().enumerate() {
+        println!(
+            "  sample + polish ({iters:>4} iterations) {:>9.1} grasps/s  ({:.2} ms each; polish {:.2} ms): {:.0}x the optimiser",
+            b.diffusion_rate(k),
+            per(b.sample_seconds + seconds),
+            per(seconds),
+            b.diffusion_rate(k) / b.optimiser_rate()
+        );
+    }
     Ok(())
 }

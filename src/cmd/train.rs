@@ -30,7 +30,7 @@ pub struct Args {
     #[arg(long, value_delimiter = ',', default_value = "baseline")]
     pub variants: Vec<Variant>,
     /// Gradient steps.
-    #[arg(long, default_value_t = 8000)]
+    #[arg(long, default_value_t = 5000)]
     pub steps: u64,
     /// Samples a step.
     #[arg(long, default_value_t = 256)]
@@ -43,7 +43,7 @@ pub struct Args {
     #[arg(long, default_value_t = 0)]
     pub seed: u64,
     /// Rotated copies of each object the training draws from (the identity first).
-    #[arg(long, default_value_t = 32)]
+    #[arg(long, default_value_t = 8)]
     pub rotations: usize,
     /// Fraction of the objects held back for the validation loss (by a hash of the name).
     #[arg(long, default_value_t = 0.1)]

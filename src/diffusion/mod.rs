@@ -33,7 +33,7 @@ pub const DEFAULT_MODEL: &str = "models/diffusion";
 pub const DEFAULT_STEPS: usize = 25;
 
 /// Annealer iterations that polish each sample.
-pub const DEFAULT_POLISH: u32 = 200;
+pub const DEFAULT_POLISH: u32 = 1000;
 
 /// How a run samples the `diffusion` variant (`run.json`).
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]

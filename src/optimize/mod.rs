@@ -379,14 +379,13 @@ fn run_batch<F: ObjectField>(
     Ok(BatchRun { active, chains, initial, history, timings })
 }
 
-/// The schedule of a polish: the second half of the default cooling (from the temperature
-/// and step the default schedule reaches at 48 % of its length, about T = 0.3 and
-/// s = 4·10⁻⁴, down to its end), compressed into the polish's iterations. A sampled grasp
-/// starts near a good one, so it needs the fine steps, not the search.
+/// The schedule of a polish: the optimiser's whole cooling (the default schedule)
+/// compressed into the polish's iterations. Measured on sampled grasps: starting colder
+/// (from where the default schedule is at 20 % or 48 % of its length) leaves 0.2–9 % of
+/// the proposals accepted and the hands where the sample put them; the whole cooling
+/// brings the contacts onto the surface in 1000 iterations.
 pub fn polish_schedule() -> Schedule {
-    let base = Schedule::default();
-    let start = (base.length as f64 * 0.48) as u32;
-    Schedule { starting_temperature: base.temperature(start), step_size: base.step(start), length: base.length - start, ..base }
+    Schedule::default()
 }
 
 /// The contact candidates of `pose` nearest the object (by |signed distance|), distinct:

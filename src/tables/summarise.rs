@@ -495,11 +495,21 @@ impl Tally {
 fn settings_text(spec: &RunSpec) -> String {
     let o = &spec.optimize;
     format!(
-        "objects {} ({}), {} grasps × {} iterations per object and variant, seed {}{}",
+        "objects {} ({}), {} grasps × {} iterations per object and variant{}, seed {}{}",
         spec.objects_arg,
         spec.objects.len(),
         o.batch,
         o.iters,
+        match &spec.diffusion {
+            Some(d) if spec.variants.contains(&Variant::Diffusion) => format!(
+                " (diffusion: sampled by {} (weights {}) in {} DDIM steps, then {} polish iterations)",
+                d.model,
+                d.weights_sha256.get(..12).unwrap_or("none"),
+                d.steps,
+                d.polish_iters
+            ),
+            _ => String::new(),
+        },
         o.seed,
         if spec.validate {
             format!(

@@ -20,13 +20,13 @@ use serde_json::Value;
 use crate::common::repo_root;
 
 /// BimanGrasp's published success rates (percent) at ρ = 5000 / 2500 / 500, keyed by the
-/// variant of ours that corresponds to each row ("Diffusion": no counterpart here).
+/// variant of ours that corresponds to each row.
 const PAPER: [(&str, [f64; 3]); 5] = [
     ("baseline", [41.02, 54.03, 71.42]),
     ("uni2bim", [32.87, 45.26, 56.69]),
     ("left", [23.38, 41.48, 68.42]),
     ("right", [21.85, 41.95, 68.48]),
-    ("Diffusion", [42.39, 54.06, 69.87]),
+    ("diffusion", [42.39, 54.06, 69.87]),
 ];
 const PAPER_DENSITIES: [f64; 3] = [5000.0, 2500.0, 500.0];
 
@@ -224,7 +224,7 @@ fn check(table: &Table) -> Vec<String> {
                 errors.push(format!("{place}: variant {key} appears twice"));
             }
         }
-        let paper_id = key.or(first.contains("Diffusion").then_some("Diffusion"));
+        let paper_id = key.or(first.contains("Diffusion").then_some("diffusion"));
         for &(col, density) in &paper {
             let got = numbers(row.get(col).map_or("", |c| c.as_str()));
             let published = paper_id.and_then(|id| PAPER.iter().find(|(k, _)| *k == id));
