@@ -38,7 +38,7 @@ python3 scripts/polish_curve.py results/diffusion_polish/held_out results/diffus
 for k in $KS; do
   "${P[@]}" run --objects .cache/dexycb "${common[@]}" --polish "$k" --out "results/diffusion_polish/k$k" $(resume "results/diffusion_polish/k$k")
 done
-python3 scripts/polish_curve.py results/diffusion_polish docs/diffusion_polish.svg "DexYCB test objects (unseen), bimangrasp"
+python3 scripts/polish_curve.py results/diffusion_polish docs/diffusion_polish.svg "DexYCB test objects (unseen), bimangrasp" --reference results/ycb_dexycb:baseline
 out=results/ycb_dexycb_diffusion
 args=(--objects .cache/dexycb --scaling normalized --scale 0.16 --variants baseline,diffusion --batch 16 --validate --protocol bimangrasp,gravity6,force6 --fail-fast --diffusion-model "$MODEL" --out "$out")
 if [ ! -f "$out/run.json" ]; then

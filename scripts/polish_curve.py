@@ -3,7 +3,10 @@
 (`<dir>/k<K>/`, each `pipeline run --variants diffusion --polish K`), its summary.json's
 diffusion row per density. Prints a markdown table and writes an SVG plot.
 
-    scripts/polish_curve.py CURVE_DIR OUT.svg [TITLE]
+    scripts/polish_curve.py CURVE_DIR OUT.svg [TITLE] [--reference RUN_DIR:VARIANT]
+
+--reference draws that run's variant as dashed lines, one per density (e.g. the
+optimiser's baseline at its default length).
 """
 import json
 import os
@@ -26,7 +29,15 @@ def rows(curve):
     return sorted(out)
 
 
-def svg(data, title):
+def reference(spec):
+    run, variant = spec.rsplit(":", 1)
+    with open(os.path.join(run, "summary.json")) as f:
+        s = json.load(f)
+    v = next(v for v in s["variants"] if v["variant"] == variant)
+    return (variant, os.path.basename(run.rstrip("/"))), [100 * r["count"] / r["total"] for r in v["success"]]
+
+
+def svg(data, title, ref=None):
     w, h, l, r, t, b = 560, 320, 60, 130, 36, 46
     ks = [d[0] for d in data]
     xs = {k: l + (w - l - r) * i / max(len(ks) - 1, 1) for i, k in enumerate(ks)}
@@ -50,19 +61,33 @@ def svg(data, title):
         for k, _, rates, _ in data:
             parts.append(f'<circle cx="{xs[k]:.1f}" cy="{y(rates[j]):.1f}" r="3" fill="{c}"/>')
         parts.append(f'<text x="{w - r + 10}" y="{t + 16 * j + 10}" fill="{c}">ρ = {rho:g}</text>')
+    if ref:
+        label, rates = ref
+        for j, p in enumerate(rates):
+            c = colours[j % len(colours)]
+            parts.append(f'<line x1="{l}" x2="{w - r}" y1="{y(p):.1f}" y2="{y(p):.1f}" stroke="{c}" stroke-dasharray="5,4"/>')
+        parts.append(f'<text x="{w - r + 10}" y="{t + 16 * len(densities) + 18}" font-size="11">dashed:</text>')
+        for i, line in enumerate(label):
+            parts.append(f'<text x="{w - r + 10}" y="{t + 16 * len(densities) + 32 + 14 * i}" font-size="11">{line}</text>')
     parts.append("</svg>")
     return "\n".join(parts) + "\n"
 
 
 def main():
-    if len(sys.argv) < 3:
+    argv = sys.argv[1:]
+    ref = None
+    if "--reference" in argv:
+        i = argv.index("--reference")
+        ref = reference(argv[i + 1])
+        del argv[i:i + 2]
+    if len(argv) < 2:
         sys.exit(__doc__)
-    data = rows(sys.argv[1])
+    data = rows(argv[0])
     if not data:
-        sys.exit(f"no k<K>/summary.json in {sys.argv[1]}")
-    title = sys.argv[3] if len(sys.argv) > 3 else "diffusion: success against polish length"
-    with open(sys.argv[2], "w") as f:
-        f.write(svg(data, title))
+        sys.exit(f"no k<K>/summary.json in {argv[0]}")
+    title = argv[2] if len(argv) > 2 else "diffusion: success against polish length"
+    with open(argv[1], "w") as f:
+        f.write(svg(data, title, ref))
     print("| K | " + " | ".join(f"ρ = {r:g}" for r in data[0][1]) + " |")
     print("|---|" + "---|" * len(data[0][1]))
     for k, _, rates, raw in data:
