@@ -210,3 +210,21 @@ fn copy_dir(from: &Path, to: &Path) {
         }
     }
 }
+
+/// From the command line: a run whose diffusion model is missing fails only that variant's
+/// cells, says which command makes a model, and still writes the other variants' tables.
+#[test]
+fn a_missing_model_fails_the_diffusion_cells_with_the_way_out() {
+    use crate::common::{pipeline, temp_dir, text};
+    let dir = temp_dir("diffusion_missing");
+    let out = dir.join("run");
+    let o = pipeline(&[
+        "run", "--objects", "ball", "--variants", "baseline,diffusion", "--batch", "1", "--iters", "20", "--quiet",
+        "--diffusion-model", dir.join("no_model").to_str().unwrap(), "--out", out.to_str().unwrap(),
+    ]);
+    assert_eq!(o.status.code(), Some(1), "{}", text(&o));
+    let error = std::fs::read_to_string(out.join("diffusion").join("ball").join("error.txt")).unwrap();
+    assert!(error.contains("no diffusion model") && error.contains("pipeline train"), "{error}");
+    assert!(out.join("baseline").join("ball").join("grasps.json").is_file());
+    assert!(std::fs::read_to_string(out.join("summary.md")).unwrap().contains("failed"));
+}
