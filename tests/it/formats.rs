@@ -173,7 +173,7 @@ use dualgrasp::export::{bimangrasp, dexgraspbench, npy, ExportedObject};
 use dualgrasp::hand::{HandPose, Side};
 use dualgrasp::optimize::OptimizeResult;
 
-/// The committed run the export tests read (5 embedded objects, 8 variants, 16 grasps each).
+/// The committed run the export tests read (5 embedded objects, 9 variants, 16 grasps each).
 fn committed_run() -> PathBuf {
     crate::common::repo_root().join("results").join("embedded")
 }
