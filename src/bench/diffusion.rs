@@ -4,7 +4,6 @@ use std::time::Instant;
 
 use crate::diffusion::DiffusionModel;
 use crate::energy::{Bimanual, EnergyConfig, Variant};
-use crate::hand::{HandModel, Side};
 use crate::object::{ObjectModel, PlanningObject};
 use crate::optimize::{optimize_variant, polish, OptimizeSettings};
 
@@ -35,7 +34,7 @@ impl DiffusionBench {
 /// of `polish_iters` iterations, and optimises `batch` grasps with `optimise_iters`, all on
 /// `threads` threads (the optimiser's pool; candle's own threads for the network).
 pub fn diffusion(object: &ObjectModel, model: &DiffusionModel, config: &EnergyConfig, batch: usize, steps: usize, polish_iters: &[u32], optimise_iters: u32, threads: usize) -> anyhow::Result<DiffusionBench> {
-    let (left, right) = (HandModel::load(Side::Left)?, HandModel::load(Side::Right)?);
+    let (left, right) = super::hands()?;
     let hands = Bimanual::new(&left, &right);
     let settings = OptimizeSettings { iters: 0, batch, seed: 0, threads, record_every: 0, ..OptimizeSettings::default() };
     let planning = PlanningObject::from_model(object, config)?;

@@ -84,9 +84,7 @@ pub fn run(args: Args) -> anyhow::Result<ExitCode> {
         rho: args.rho,
         rotations: args.rotations,
         held_out_fraction: args.held_out,
-        basis_seed: basis.seed,
-        basis_points: basis.points,
-        basis_radius: basis.radius,
+        basis: basis.clone(),
         cache_dir: Some(args.cache_dir.clone()),
     };
     let terminal = Terminal::new(args.quiet, "steps");

@@ -10,7 +10,7 @@ use rand_chacha::ChaCha8Rng;
 use sha2::{Digest, Sha256};
 
 use super::features::{basis_points, encode};
-use super::model::{hex, DataSpec, TrainedObject, GRASP_DIM};
+use super::model::{hex, BasisSpec, DataSpec, TrainedObject, GRASP_DIM};
 use super::net::normal;
 use crate::energy::Variant;
 use crate::experiment::{PlannedOn, RunDir};
@@ -28,9 +28,8 @@ pub struct DataOptions {
     pub rotations: usize,
     /// Fraction of the objects held back (chosen by a hash of the name).
     pub held_out_fraction: f64,
-    pub basis_seed: u64,
-    pub basis_points: usize,
-    pub basis_radius: f64,
+    /// The object feature's basis points.
+    pub basis: BasisSpec,
     pub cache_dir: Option<PathBuf>,
 }
 
@@ -58,15 +57,7 @@ pub struct TrainingSet {
 pub fn mesh_sha256(object: &ObjectModel) -> anyhow::Result<String> {
     match &object.source {
         ObjectSource::File(p) | ObjectSource::Urdf(p) => Ok(hex(&Sha256::digest(std::fs::read(p).with_context(|| format!("cannot read {}", p.display()))?))),
-        ObjectSource::Embedded(_) | ObjectSource::Memory => {
-            let mut h = Sha256::new();
-            for v in &object.mesh.vertices {
-                for c in [v.x, v.y, v.z] {
-                    h.update(c.to_le_bytes());
-                }
-            }
-            Ok(hex(&h.finalize()))
-        }
+        ObjectSource::Embedded(_) | ObjectSource::Memory => Ok(hex(&Sha256::digest(crate::object::mesh_bytes(&object.mesh)))),
     }
 }
 
@@ -102,7 +93,7 @@ pub fn rotate_grasp(g: &[f64; GRASP_DIM], r: &Matrix3<f64>) -> [f64; GRASP_DIM] 
 
 /// Reads the set from `options.runs`.
 pub fn build(options: &DataOptions, progress: &dyn crate::progress::Progress) -> anyhow::Result<TrainingSet> {
-    let basis = basis_points(options.basis_seed, options.basis_points, options.basis_radius);
+    let basis = basis_points(options.basis.seed, options.basis.points, options.basis.radius);
     let mut objects: Vec<SetObject> = Vec::new();
     let mut skipped = Vec::new();
     let (mut candidates, mut total) = (0usize, 0usize);
@@ -132,7 +123,7 @@ pub fn build(options: &DataOptions, progress: &dyn crate::progress::Progress) ->
                     continue;
                 };
                 read_any = true;
-                let (result, _) = dir.read_cell(&folder, &o.name)?;
+                let result = crate::optimize::OptimizeResult::read(&dir.grasps_path(&folder, &o.name))?;
                 candidates += result.grasps.len();
                 for outcome in &validation.grasps {
                     let ok = !outcome.gated && outcome.at(options.rho).is_some_and(|d| d.success);
@@ -157,7 +148,7 @@ pub fn build(options: &DataOptions, progress: &dyn crate::progress::Progress) ->
             let object_options = ObjectOptions { cache_dir: options.cache_dir.clone(), units: spec.units, ..ObjectOptions::default() };
             let model = ObjectModel::load(input, &o.name, spec.scaling, &object_options).with_context(|| format!("cannot load object `{}` of {}", o.input, run.display()))?;
             let rots = rotations(&o.name, options.rotations);
-            let features = rots.iter().map(|r| encode(&model.sdf, &basis, options.basis_radius, r)).collect();
+            let features = rots.iter().map(|r| encode(&model.sdf, &basis, options.basis.radius, r)).collect();
             total += grasps.len();
             objects.push(SetObject {
                 info: TrainedObject { name: o.name.clone(), mesh_sha256: mesh_sha256(&model)?, grasps: grasps.len(), held_out: is_held_out(&o.name, options.held_out_fraction) },

@@ -4,7 +4,6 @@ use std::path::{Path, PathBuf};
 
 use candle_core::{Device, Tensor};
 use nalgebra::{Matrix3, Vector3};
-use rand::SeedableRng;
 use rand_chacha::ChaCha8Rng;
 use serde::{Deserialize, Serialize};
 use sha2::{Digest, Sha256};
@@ -256,23 +255,25 @@ impl DiffusionModel {
     pub fn write(dir: &Path, manifest: &mut Manifest, weights: &Weights) -> anyhow::Result<()> {
         use anyhow::Context as _;
         std::fs::create_dir_all(dir).with_context(|| format!("cannot create {}", dir.display()))?;
-        let tmp = dir.join(format!(".{WEIGHTS_FILE}.tmp"));
-        let map: std::collections::HashMap<String, Tensor> = weights.iter().map(|(k, v)| (k.clone(), v.clone())).collect();
-        candle_core::safetensors::save(&map, &tmp).with_context(|| format!("cannot write {}", tmp.display()))?;
-        let bytes = std::fs::read(&tmp)?;
-        manifest.weights_sha256 = hex(&Sha256::digest(&bytes));
-        std::fs::rename(&tmp, dir.join(WEIGHTS_FILE))?;
+        let map = weights.iter().map(|(k, v)| (k.clone(), v.clone())).collect();
+        manifest.weights_sha256 = hex(&Sha256::digest(save_tensors(&map, &dir.join(WEIGHTS_FILE))?));
         crate::files::write_atomically(&dir.join(MANIFEST_FILE), (serde_json::to_string_pretty(manifest)? + "\n").as_bytes())?;
         Ok(())
     }
 }
 
+/// Writes `tensors` as safetensors to `path` through a temporary file renamed into place
+/// (an interrupted write leaves no partial file); returns the bytes written.
+pub(crate) fn save_tensors(tensors: &std::collections::HashMap<String, Tensor>, path: &Path) -> anyhow::Result<Vec<u8>> {
+    use anyhow::Context as _;
+    let name = path.file_name().map(|n| n.to_string_lossy().into_owned()).unwrap_or_default();
+    let tmp = path.with_file_name(format!(".{name}.tmp"));
+    candle_core::safetensors::save(tensors, &tmp).with_context(|| format!("cannot write {}", tmp.display()))?;
+    let bytes = std::fs::read(&tmp)?;
+    std::fs::rename(&tmp, path).with_context(|| format!("cannot write {}", path.display()))?;
+    Ok(bytes)
+}
+
 fn noise_rng(seed: u64, object: &str, index: usize) -> ChaCha8Rng {
-    let mut h = Sha256::new();
-    h.update(b"dualgrasp/diffusion");
-    h.update(seed.to_le_bytes());
-    h.update((object.len() as u64).to_le_bytes());
-    h.update(object.as_bytes());
-    h.update((index as u64).to_le_bytes());
-    ChaCha8Rng::from_seed(h.finalize().into())
+    crate::optimize::tagged_rng(b"dualgrasp/diffusion", seed, object, index)
 }

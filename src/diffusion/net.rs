@@ -81,16 +81,11 @@ pub fn initial_weights(arch: &Architecture, seed: u64) -> candle_core::Result<We
 /// The sinusoidal embedding of diffusion times, `[n, dim]`.
 pub fn time_embedding(times: &[f64], dim: usize) -> candle_core::Result<Tensor> {
     let half = dim / 2;
+    let freq: Vec<f64> = (0..half).map(|j| (-(10000f64.ln()) * j as f64 / half as f64).exp()).collect();
     let mut v = Vec::with_capacity(times.len() * dim);
     for &t in times {
-        for j in 0..half {
-            let f = (-(10000f64.ln()) * j as f64 / half as f64).exp();
-            v.push((t * f).sin() as f32);
-        }
-        for j in 0..half {
-            let f = (-(10000f64.ln()) * j as f64 / half as f64).exp();
-            v.push((t * f).cos() as f32);
-        }
+        v.extend(freq.iter().map(|f| (t * f).sin() as f32));
+        v.extend(freq.iter().map(|f| (t * f).cos() as f32));
     }
     Tensor::from_vec(v, (times.len(), dim), &Device::Cpu)
 }

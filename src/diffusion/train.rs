@@ -180,9 +180,7 @@ pub fn train_until(set: &TrainingSet, arch: Architecture, basis: BasisSpec, sett
         for (k, v) in &adam.v {
             map.insert(format!("v/{k}"), v.clone());
         }
-        let tmp = ckpt.join(".checkpoint.safetensors.tmp");
-        candle_core::safetensors::save(&map, &tmp)?;
-        std::fs::rename(&tmp, ckpt.join("checkpoint.safetensors"))?;
+        super::model::save_tensors(&map, &ckpt.join("checkpoint.safetensors"))?;
         let info = CheckpointInfo { step: adam.step, fingerprint: fingerprint.clone(), losses: losses.to_vec() };
         Ok(crate::files::write_atomically(&ckpt.join("checkpoint.json"), serde_json::to_string(&info)?.as_bytes())?)
     };

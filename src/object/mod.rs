@@ -24,6 +24,7 @@ pub mod urdf;
 mod validate;
 mod winding;
 
+pub(crate) use cache::mesh_bytes;
 pub use convex::{decompose, ConvexDecomposition, ConvexParams, PieceSource};
 pub use discover::{discover, FoundObject};
 pub use embedded::{embedded, embedded_objects, EMBEDDED_NAMES};

@@ -100,6 +100,14 @@ pub fn grasp_rng(seed: u64, object: &str, index: usize, active: Active) -> ChaCh
         Active::Left => b"dualgrasp/optimize/left",
         Active::Right => b"dualgrasp/optimize/right",
     };
+    tagged_rng(tag, seed, object, index)
+}
+
+/// The stream of item `index` of `object` under `seed` for the purpose named by `tag`:
+/// ChaCha8 seeded with SHA-256(tag ‖ seed ‖ len(object) ‖ object ‖ index), integers
+/// little-endian. [`grasp_rng`], the polish and the diffusion sampler's noise each use
+/// their own tag.
+pub fn tagged_rng(tag: &[u8], seed: u64, object: &str, index: usize) -> ChaCha8Rng {
     let mut h = Sha256::new();
     h.update(tag);
     h.update(seed.to_le_bytes());
@@ -348,24 +356,43 @@ fn run_batch<F: ObjectField>(
     let t0 = Instant::now();
     let init = Initializer::new(object.hull, object.name, hands)?;
     let energy = BimanualEnergy::new(hands, object.field, &object.surface, Point3::origin(), energy_config.clone()).with_active(active).with_pieces(&object.pieces);
-    let annealer = Annealer { schedule: settings.schedule.over(settings.iters), contact_redraw: settings.contact_redraw };
     let parked = hands.map(parked_pose);
+    let start = |i: usize| {
+        let mut rng = grasp_rng(settings.seed, object.name, i, active);
+        let mut state = init.sample(&mut rng);
+        for side in Side::BOTH {
+            if !active.includes(side) {
+                state.poses[side] = parked[side];
+            }
+        }
+        (state, rng)
+    };
+    Ok(anneal_batch(&energy, settings, active, pool, observer, t0, start))
+}
+
+/// Anneals `settings.batch` chains, chain `i` starting at `start(i)` (its state and the
+/// stream it draws from afterwards), on `settings.schedule` stretched over `settings.iters`;
+/// `t0` is when the setup began (for the timings).
+fn anneal_batch<P: GraspProblem>(
+    energy: &P,
+    settings: &OptimizeSettings,
+    active: Active,
+    pool: &rayon::ThreadPool,
+    observer: &mut dyn Observer,
+    t0: Instant,
+    start: impl Fn(usize) -> (GraspState, ChaCha8Rng) + Sync,
+) -> BatchRun {
+    let annealer = Annealer { schedule: settings.schedule.over(settings.iters), contact_redraw: settings.contact_redraw };
     let (mut chains, initial): (Vec<Chain>, Vec<GraspState>) = {
         use rayon::prelude::*;
         pool.install(|| {
             (0..settings.batch)
                 .into_par_iter()
                 .map_init(
-                    || GraspProblem::scratch(&energy),
+                    || energy.scratch(),
                     |scratch, i| {
-                        let mut rng = grasp_rng(settings.seed, object.name, i, active);
-                        let mut state = init.sample(&mut rng);
-                        for side in Side::BOTH {
-                            if !active.includes(side) {
-                                state.poses[side] = parked[side];
-                            }
-                        }
-                        (Chain::new(&energy, state, rng, scratch), state)
+                        let (state, rng) = start(i);
+                        (Chain::new(energy, state, rng, scratch), state)
                     },
                 )
                 .unzip()
@@ -373,10 +400,10 @@ fn run_batch<F: ObjectField>(
     };
     let setup_seconds = t0.elapsed().as_secs_f64();
     let t1 = Instant::now();
-    let history = run(&energy, &annealer, &mut chains, settings.iters, settings.record_every, pool, observer);
+    let history = run(energy, &annealer, &mut chains, settings.iters, settings.record_every, pool, observer);
     let anneal_seconds = t1.elapsed().as_secs_f64();
     let timings = OptimizeTimings { setup_seconds, anneal_seconds, grasps_per_second: settings.batch as f64 / anneal_seconds.max(1e-12) };
-    Ok(BatchRun { active, chains, initial, history, timings })
+    BatchRun { active, chains, initial, history, timings }
 }
 
 /// The schedule of a polish: the optimiser's whole cooling (the default schedule)
@@ -420,35 +447,10 @@ pub fn polish<F: ObjectField>(
     let pool = check_and_pool(energy_config, &settings)?;
     let t0 = Instant::now();
     let energy = BimanualEnergy::new(hands, object.field, &object.surface, Point3::origin(), energy_config.clone()).with_pieces(&object.pieces);
-    let annealer = Annealer { schedule: settings.schedule.over(settings.iters), contact_redraw: settings.contact_redraw };
-    let (mut chains, initial): (Vec<Chain>, Vec<GraspState>) = {
-        use rayon::prelude::*;
-        pool.install(|| {
-            starts
-                .par_iter()
-                .enumerate()
-                .map_init(
-                    || GraspProblem::scratch(&energy),
-                    |scratch, (i, poses)| {
-                        let mut h = Sha256::new();
-                        h.update(b"dualgrasp/polish");
-                        h.update(settings.seed.to_le_bytes());
-                        h.update((object.name.len() as u64).to_le_bytes());
-                        h.update(object.name.as_bytes());
-                        h.update((i as u64).to_le_bytes());
-                        let rng = ChaCha8Rng::from_seed(h.finalize().into());
-                        let contacts = Bimanual::new(nearest_contacts(hands.left, &poses.left, object.field), nearest_contacts(hands.right, &poses.right, object.field));
-                        let state = GraspState::new(*poses, contacts);
-                        (Chain::new(&energy, state, rng, scratch), state)
-                    },
-                )
-                .unzip()
-        })
+    let start = |i: usize| {
+        let poses = starts[i];
+        let contacts = Bimanual::new(nearest_contacts(hands.left, &poses.left, object.field), nearest_contacts(hands.right, &poses.right, object.field));
+        (GraspState::new(poses, contacts), tagged_rng(b"dualgrasp/polish", settings.seed, object.name, i))
     };
-    let setup_seconds = t0.elapsed().as_secs_f64();
-    let t1 = Instant::now();
-    let history = run(&energy, &annealer, &mut chains, settings.iters, settings.record_every, &pool, observer);
-    let anneal_seconds = t1.elapsed().as_secs_f64();
-    let timings = OptimizeTimings { setup_seconds, anneal_seconds, grasps_per_second: settings.batch as f64 / anneal_seconds.max(1e-12) };
-    Ok(BatchRun { active: Active::Both, chains, initial, history, timings }.into_result(object.name, Some(variant), &settings))
+    Ok(anneal_batch(&energy, &settings, Active::Both, &pool, observer, t0, start).into_result(object.name, Some(variant), &settings))
 }
