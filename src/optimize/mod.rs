@@ -429,11 +429,78 @@ pub fn nearest_contacts<F: ObjectField>(hand: &HandModel, pose: &HandPose, field
     out
 }
 
+/// Farthest [`retreat`] moves a hand, metres (beyond it the hand is left where it was).
+pub const RETREAT_MAX: f64 = 0.2;
+/// Smallest move of a [`retreat`] step, metres.
+const RETREAT_STEP: f64 = 0.002;
+/// Steps along the way out before [`retreat`] tries straight away from the centre.
+const RETREAT_TRIES: usize = 50;
+
+/// `starts` with each hand that is inside the object moved out of it, the joints kept:
+/// step by step along the way out of its geoms ([`BimanualEnergy::way_out`]) by the
+/// deepest depth, to the first place where none of its geoms is inside; if that does not
+/// clear it within [`RETREAT_MAX`], straight away from the object's centre instead. The
+/// hands of a sampled grasp start a mean 2.6 cm deep; from outside, the annealer's E_dis
+/// brings the contacts onto the surface as it does from the hull initialisation, instead
+/// of having to pull a hand out through the object. A hand that neither way clears is left
+/// as sampled.
+pub fn retreat<F: ObjectField>(object: &PlanningObject<F>, hands: Bimanual<&HandModel>, energy_config: &EnergyConfig, starts: &[Bimanual<HandPose>]) -> Vec<Bimanual<HandPose>> {
+    let one = |active| BimanualEnergy::new(hands, object.field, &object.surface, Point3::origin(), energy_config.clone()).with_pieces(&object.pieces).with_active(active);
+    let energies = Bimanual::new(one(Active::Left), one(Active::Right));
+    let mut scratch = energies.left.scratch();
+    let contacts = Bimanual::new([0; CONTACTS_PER_HAND], [0; CONTACTS_PER_HAND]);
+    starts
+        .iter()
+        .map(|start| {
+            let mut out = *start;
+            for side in Side::BOTH {
+                let energy = &energies[side];
+                let mut state = GraspState::new(*start, contacts);
+                let mut depth_at = |pose: HandPose, scratch: &mut crate::energy::EnergyScratch| {
+                    state.poses[side] = pose;
+                    (energy.deepest_penetrations(&state, scratch).hand_object, state)
+                };
+                let sampled = start[side];
+                let mut pose = sampled;
+                let mut cleared = None;
+                // Bounded: a way out that turns back and forth must not loop for ever.
+                for _ in 0..RETREAT_TRIES {
+                    if (pose.translation - sampled.translation).norm() > RETREAT_MAX {
+                        break;
+                    }
+                    let (depth, at) = depth_at(pose, &mut scratch);
+                    if depth <= 0.0 {
+                        cleared = Some(pose);
+                        break;
+                    }
+                    let Some(way) = energy.way_out(&at, &mut scratch)[side].try_normalize(1e-12) else { break };
+                    pose.translation += way * depth.max(RETREAT_STEP);
+                }
+                if cleared.is_none() {
+                    let away = sampled.translation.try_normalize(1e-9).unwrap_or_else(nalgebra::Vector3::z);
+                    let steps = (RETREAT_MAX / RETREAT_STEP).round() as usize;
+                    for k in 0..=steps {
+                        let mut p = sampled;
+                        p.translation += away * (k as f64 * RETREAT_STEP);
+                        if depth_at(p, &mut scratch).0 <= 0.0 {
+                            cleared = Some(p);
+                            break;
+                        }
+                    }
+                }
+                out[side] = cleared.unwrap_or(sampled);
+            }
+            out
+        })
+        .collect()
+}
+
 /// Polishes grasps that start at `starts` (both hands, e.g. sampled by the diffusion
-/// model) with `settings.iters` iterations of the annealer under `energy_config` on
-/// [`polish_schedule`]; contacts start at [`nearest_contacts`]. Grasp `i` draws from its
+/// model), moved out of the object by [`retreat`], with `settings.iters` iterations of the
+/// annealer under `energy_config` on [`polish_schedule`]; contacts start at
+/// [`nearest_contacts`]. Grasp `i` draws from its
 /// own stream (tag `dualgrasp/polish`, the seed, the object, `i`), so the result does not
-/// depend on the thread count. 0 iterations keeps the starts, evaluated.
+/// depend on the thread count. 0 iterations keeps the retreated starts, evaluated.
 pub fn polish<F: ObjectField>(
     object: &PlanningObject<F>,
     hands: Bimanual<&HandModel>,
@@ -447,6 +514,7 @@ pub fn polish<F: ObjectField>(
     let pool = check_and_pool(energy_config, &settings)?;
     let t0 = Instant::now();
     let energy = BimanualEnergy::new(hands, object.field, &object.surface, Point3::origin(), energy_config.clone()).with_pieces(&object.pieces);
+    let starts = retreat(object, hands, energy_config, starts);
     let start = |i: usize| {
         let poses = starts[i];
         let contacts = Bimanual::new(nearest_contacts(hands.left, &poses.left, object.field), nearest_contacts(hands.right, &poses.right, object.field));

@@ -228,3 +228,32 @@ fn a_missing_model_fails_the_diffusion_cells_with_the_way_out() {
     assert!(out.join("baseline").join("ball").join("grasps.json").is_file());
     assert!(std::fs::read_to_string(out.join("summary.md")).unwrap().contains("failed"));
 }
+
+#[test]
+fn retreat_takes_a_sunken_hand_out_of_the_object_and_leaves_a_clear_one_alone() {
+    use dualgrasp::energy::{BimanualEnergy, GraspState};
+    use dualgrasp::optimize::{retreat, PlanningObject, RETREAT_MAX};
+    let (l, r) = hands();
+    let hands = Bimanual::new(&l, &r);
+    let ball = ObjectModel::load(ObjectInput::parse("embedded:ball"), "ball", Scaling::Metric, &ObjectOptions::default()).unwrap();
+    let config = Variant::Diffusion.config();
+    let planning = PlanningObject::from_model(&ball, &config).unwrap();
+    // The left palm at the ball's centre; the right one 0.5 m away.
+    let g = grasp_around(0.0, 0.2);
+    let mut start = Bimanual::new(HandPose::from_slice(&g[..31]).unwrap(), HandPose::from_slice(&g[31..]).unwrap());
+    start.left.translation = Vector3::zeros();
+    start.right.translation.x += 0.5;
+    let energy = BimanualEnergy::new(hands, planning.field, &planning.surface, nalgebra::Point3::origin(), config.clone()).with_pieces(&planning.pieces);
+    let mut s = energy.scratch();
+    let depth = |poses: Bimanual<HandPose>, s: &mut _| energy.deepest_penetrations(&GraspState::new(poses, Bimanual::new([0; 4], [0; 4])), s).hand_object;
+    assert!(depth(start, &mut s) > 0.01, "the test's left hand starts inside the ball");
+    let out = retreat(&planning, hands, &config, &[start]);
+    assert_eq!(out.len(), 1);
+    assert_eq!(depth(out[0], &mut s), 0.0, "no geom is left inside");
+    assert_eq!(out[0].right, start.right, "a hand that was clear is not moved");
+    assert_eq!(out[0].left.joints, start.left.joints, "the joints are kept");
+    assert_eq!(out[0].left.rot6d, start.left.rot6d, "the orientation is kept");
+    let moved = (out[0].left.translation - start.left.translation).norm();
+    assert!(moved > 0.0 && moved <= RETREAT_MAX, "moved {moved} m");
+    assert_eq!(retreat(&planning, hands, &config, &[start]), out, "deterministic");
+}

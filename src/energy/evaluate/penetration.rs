@@ -2,7 +2,7 @@
 //! BimanGrasp's released point form): E_pen's search for each geom's depth in the object,
 //! E_spen's and E_bimpen's geom pairs, and the deepest depths the validator compares with.
 use super::{BimanualEnergy, EnergyScratch, GraspState, CULL_EPS};
-use crate::hand::{field_depth, pair_distance, pieces_depth, Active, GeomShape, Side, NUM_LINKS};
+use crate::hand::{field_depth, pair_distance, pieces_depth, Active, Bimanual, GeomShape, Side, NUM_LINKS, POSE_DIM};
 use crate::object::ObjectField;
 use crate::V3;
 
@@ -21,6 +21,19 @@ impl<F: ObjectField> BimanualEnergy<'_, F> {
             self.inter_hand_overlap(s, 0.0, false, Some(&mut out.inter_hand));
         }
         out
+    }
+
+    /// For each active hand, −∂E_pen/∂(wrist translation) on the primitives at weight 1:
+    /// the sum of the object's outward normals at its geoms' deepest points, the direction
+    /// that takes the hand out of the object fastest (zero when it is outside).
+    pub fn way_out(&self, state: &GraspState, s: &mut EnergyScratch) -> Bimanual<V3> {
+        self.place_hands(state, s);
+        for (_, side) in self.sides() {
+            s.grad[side] = [0.0; POSE_DIM];
+        }
+        self.object_depths(s, 1.0, true, None, f64::INFINITY);
+        let push = |side: Side| if self.active.includes(side) { -V3::new(s.grad[side][0], s.grad[side][1], s.grad[side][2]) } else { V3::zeros() };
+        Bimanual::new(push(Side::Left), push(Side::Right))
     }
 
     /// E_pen on the primitives: Σ over the geoms of both hands of their depth in the object
