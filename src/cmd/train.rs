@@ -4,7 +4,7 @@ use std::path::PathBuf;
 use std::process::ExitCode;
 use std::time::Instant;
 
-use dualgrasp::diffusion::{self, features, model::{BasisSpec, TrainSettings}, net::Architecture, DataOptions};
+use dualgrasp::diffusion::{self, features, model::{BasisSpec, Keep, TrainSettings}, net::Architecture, DataOptions};
 use dualgrasp::energy::Variant;
 
 use dualgrasp::progress::Progress as _;
@@ -54,6 +54,10 @@ pub struct Args {
     /// Residual blocks (the shipped model: 3).
     #[arg(long, default_value_t = 3)]
     pub blocks: usize,
+    /// Which weights the model keeps: `best`, those of the evaluation (every 40th of the
+    /// steps) with the lowest held-out loss; `last`, the final ones.
+    #[arg(long, value_enum, default_value = "best")]
+    pub keep: Keep,
     /// Continue the training checkpointed in --out.
     #[arg(long)]
     pub resume: bool,
@@ -110,6 +114,7 @@ pub fn run(args: Args) -> anyhow::Result<ExitCode> {
         warmup_steps: (args.steps / 20).max(1),
         eval_every: (args.steps / 40).max(1),
         checkpoint_every: (args.steps / 10).max(1),
+        keep: args.keep,
     };
     terminal.println(&format!("train: {} parameters, {} steps of {} samples", arch.parameters(), settings.steps, settings.batch));
     let t0 = Instant::now();

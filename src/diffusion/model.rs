@@ -102,6 +102,22 @@ pub struct TrainSettings {
     pub eval_every: u64,
     /// Checkpoint every this many steps.
     pub checkpoint_every: u64,
+    /// Which weights the model keeps (models trained before the choice kept the last).
+    #[serde(default)]
+    pub keep: Keep,
+}
+
+/// Which of a training's weights the model file holds.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Serialize, Deserialize, clap::ValueEnum)]
+#[serde(rename_all = "snake_case")]
+pub enum Keep {
+    /// The weights at the end of the training.
+    #[default]
+    Last,
+    /// The weights at the evaluation with the lowest held-out loss (the last ones when no
+    /// object is held out): a denoiser that starts to learn its training objects' grasps by
+    /// heart stops generalising long before the end.
+    Best,
 }
 
 /// One row of the loss curve.
@@ -131,6 +147,9 @@ pub struct Manifest {
     pub objects: Vec<TrainedObject>,
     pub training: TrainSettings,
     pub losses: Vec<LossRow>,
+    /// The step whose weights the file holds, when not the last ([`Keep::Best`]).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub kept_step: Option<u64>,
     /// SHA-256 of `denoiser.safetensors`.
     pub weights_sha256: String,
 }

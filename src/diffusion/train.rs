@@ -14,7 +14,7 @@ use serde::{Deserialize, Serialize};
 use sha2::{Digest, Sha256};
 
 use super::data::{rotate_grasp, TrainingSet};
-use super::model::{hands_sha256, hex, BasisSpec, DiffusionModel, LossRow, Manifest, Normalisation, TrainSettings, GRASP_DIM};
+use super::model::{hands_sha256, hex, BasisSpec, DiffusionModel, Keep, LossRow, Manifest, Normalisation, TrainSettings, GRASP_DIM};
 use super::net::{initial_weights, normal, predict_noise, time_embedding, AdamW, Architecture, NoiseSchedule, Weights};
 use crate::progress::{Progress, Stage, Update};
 
@@ -27,6 +27,9 @@ struct CheckpointInfo {
     step: u64,
     fingerprint: String,
     losses: Vec<LossRow>,
+    /// The step and held-out loss of the best weights so far (kept under `b/`).
+    #[serde(default)]
+    best: Option<(u64, f64)>,
 }
 
 /// The folder a training keeps its checkpoint in, inside the output folder.
@@ -143,7 +146,7 @@ pub fn train_until(set: &TrainingSet, arch: Architecture, basis: BasisSpec, sett
         hex(&h.finalize())
     };
     let ckpt = out.join(CHECKPOINT_DIR);
-    let (mut adam, mut losses, start) = if ckpt.join("checkpoint.json").is_file() {
+    let (mut adam, mut losses, start, mut best): (_, _, _, Option<(u64, f64, Weights)>) = if ckpt.join("checkpoint.json").is_file() {
         if !resume {
             anyhow::bail!("{} holds an unfinished training. Fix: pass --resume to continue it, or delete {} to start again", out.display(), ckpt.display());
         }
@@ -157,9 +160,10 @@ pub fn train_until(set: &TrainingSet, arch: Architecture, basis: BasisSpec, sett
         adam.m = pick("m/");
         adam.v = pick("v/");
         adam.step = info.step;
-        (adam, info.losses, info.step)
+        let best = info.best.map(|(step, loss)| (step, loss, pick("b/")));
+        (adam, info.losses, info.step, best)
     } else {
-        (AdamW::new(&initial_weights(&arch, settings.seed)?)?, Vec::new(), 0)
+        (AdamW::new(&initial_weights(&arch, settings.seed)?)?, Vec::new(), 0, None)
     };
     // The held-out draws are the same at every evaluation.
     let validation = if held_pairs.is_empty() {
@@ -168,7 +172,7 @@ pub fn train_until(set: &TrainingSet, arch: Architecture, basis: BasisSpec, sett
         let mut rng = step_rng(settings.seed, b"dualgrasp/train/validation", 0);
         Some(draw_batch(set, &held_pairs, &norm, &alpha_bar, &arch, VALIDATION_DRAWS, &mut rng)?)
     };
-    let save_checkpoint = |adam: &AdamW, losses: &[LossRow]| -> anyhow::Result<()> {
+    let save_checkpoint = |adam: &AdamW, losses: &[LossRow], best: &Option<(u64, f64, Weights)>| -> anyhow::Result<()> {
         std::fs::create_dir_all(&ckpt)?;
         let mut map = std::collections::HashMap::new();
         for (k, v) in adam.values()? {
@@ -180,8 +184,13 @@ pub fn train_until(set: &TrainingSet, arch: Architecture, basis: BasisSpec, sett
         for (k, v) in &adam.v {
             map.insert(format!("v/{k}"), v.clone());
         }
+        if let Some((_, _, w)) = best {
+            for (k, v) in w {
+                map.insert(format!("b/{k}"), v.clone());
+            }
+        }
         super::model::save_tensors(&map, &ckpt.join("checkpoint.safetensors"))?;
-        let info = CheckpointInfo { step: adam.step, fingerprint: fingerprint.clone(), losses: losses.to_vec() };
+        let info = CheckpointInfo { step: adam.step, fingerprint: fingerprint.clone(), losses: losses.to_vec(), best: best.as_ref().map(|(s, l, _)| (*s, *l)) };
         Ok(crate::files::write_atomically(&ckpt.join("checkpoint.json"), serde_json::to_string(&info)?.as_bytes())?)
     };
     let (mut running, mut count) = (0.0f64, 0u64);
@@ -202,15 +211,20 @@ pub fn train_until(set: &TrainingSet, arch: Architecture, basis: BasisSpec, sett
                 Some(b) => Some(loss(&arch, &adam.values()?, b)?.to_scalar::<f32>()? as f64),
                 None => None,
             };
+            if let (Keep::Best, Some(v)) = (settings.keep, v) {
+                if best.as_ref().is_none_or(|(_, b, _)| v < *b) {
+                    best = Some((done, v, adam.values()?));
+                }
+            }
             losses.push(LossRow { step: done, train: running / count as f64, validation: v });
             running = 0.0;
             count = 0;
         }
         if done % settings.checkpoint_every == 0 && done < settings.steps {
-            save_checkpoint(&adam, &losses)?;
+            save_checkpoint(&adam, &losses, &best)?;
         }
         if stop.is_some_and(|k| done >= k) && done < settings.steps {
-            save_checkpoint(&adam, &losses)?;
+            save_checkpoint(&adam, &losses, &best)?;
             return Ok(None);
         }
         let last = losses.last();
@@ -221,7 +235,11 @@ pub fn train_until(set: &TrainingSet, arch: Architecture, basis: BasisSpec, sett
         };
         progress.update(&Update { stage: Stage::Train, done, total: settings.steps, message: &message });
     }
-    let weights = adam.values()?;
+    let last = adam.values()?;
+    let (weights, kept_step) = match best {
+        Some((step, _, w)) if step < settings.steps => (w, Some(step)),
+        _ => (last, None),
+    };
     let mut manifest = Manifest {
         program: format!("dualgrasp {}", env!("CARGO_PKG_VERSION")),
         architecture: arch,
@@ -234,6 +252,7 @@ pub fn train_until(set: &TrainingSet, arch: Architecture, basis: BasisSpec, sett
         objects: set.objects.iter().map(|o| o.info.clone()).collect(),
         training: settings.clone(),
         losses,
+        kept_step,
         weights_sha256: String::new(),
     };
     DiffusionModel::write(out, &mut manifest, &weights)?;

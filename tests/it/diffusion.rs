@@ -6,7 +6,7 @@ use std::path::Path;
 
 use dualgrasp::diffusion::data::{rotations, SetObject};
 use dualgrasp::diffusion::features::{basis_points, encode};
-use dualgrasp::diffusion::model::{BasisSpec, DataSpec, TrainSettings, TrainedObject, MANIFEST_FILE, WEIGHTS_FILE};
+use dualgrasp::diffusion::model::{BasisSpec, DataSpec, Keep, TrainSettings, TrainedObject, MANIFEST_FILE, WEIGHTS_FILE};
 use dualgrasp::diffusion::net::Architecture;
 use dualgrasp::diffusion::{mesh_sha256, train, train_until, DiffusionError, DiffusionModel, DiffusionSettings, TrainingSet, GRASP_DIM};
 use dualgrasp::energy::Variant;
@@ -24,7 +24,7 @@ fn tiny_arch() -> Architecture {
 }
 
 fn settings(steps: u64, seed: u64) -> TrainSettings {
-    TrainSettings { seed, steps, batch: 64, learning_rate: 3e-3, warmup_steps: 10, eval_every: 50, checkpoint_every: 100 }
+    TrainSettings { seed, steps, batch: 64, learning_rate: 3e-3, warmup_steps: 10, eval_every: 50, checkpoint_every: 100, keep: Keep::Last }
 }
 
 /// Two hands on either side of the object along x, palms facing it, fingers a little bent.
@@ -85,17 +85,33 @@ fn training_on_a_tiny_set_lowers_the_loss_and_the_same_seed_gives_the_same_file(
 }
 
 #[test]
-fn a_resumed_training_equals_an_uninterrupted_one() {
+fn a_resumed_training_equals_an_uninterrupted_one_and_keeps_the_best_held_out_weights() {
     let dir = tempfile_dir("diffusion_resume");
-    let set = tiny_set(None);
-    let s = settings(240, 3);
-    train(&set, tiny_arch(), BASIS, &s, &dir.join("whole"), false, &Silent).unwrap();
+    let mut set = tiny_set(None);
+    // The held-out sphere's grasps unlike any training grasp (the hands above and below,
+    // the fingers clenched): the closer the denoiser fits the training grasps, the worse
+    // it does on these, so the held-out loss is lowest before the end.
+    let held = set.objects.iter_mut().find(|o| o.info.held_out).unwrap();
+    for (k, g) in held.grasps.iter_mut().enumerate() {
+        for (j, v) in g.iter_mut().enumerate() {
+            *v = if j % 31 < 3 { 0.3 * (((j + k) % 3) as f64 - 1.0) } else { 1.4 - 0.1 * (j % 7) as f64 };
+        }
+    }
+    let s = TrainSettings { eval_every: 10, learning_rate: 1e-2, keep: Keep::Best, ..settings(240, 3) };
+    let whole = train(&set, tiny_arch(), BASIS, &s, &dir.join("whole"), false, &Silent).unwrap();
+    let best = whole.losses.iter().min_by(|a, b| a.validation.unwrap().total_cmp(&b.validation.unwrap())).unwrap();
+    // Before the stop at 130 below, so the resumed training reads the best weights back.
+    assert!(best.step < 130, "the test needs a best step before the stop: {:?}", whole.losses);
+    assert_eq!(whole.kept_step, Some(best.step), "the model keeps the weights of the lowest held-out loss");
+    let last = train(&set, tiny_arch(), BASIS, &TrainSettings { keep: Keep::Last, ..s.clone() }, &dir.join("last"), false, &Silent).unwrap();
+    assert_eq!(last.kept_step, None);
+    assert_ne!(std::fs::read(dir.join("whole").join(WEIGHTS_FILE)).unwrap(), std::fs::read(dir.join("last").join(WEIGHTS_FILE)).unwrap(), "the best weights are not the last");
     let stopped = train_until(&set, tiny_arch(), BASIS, &s, &dir.join("parts"), false, Some(130), &Silent).unwrap();
     assert!(stopped.is_none(), "stopped before the end");
     assert!(!dir.join("parts").join(WEIGHTS_FILE).exists(), "an interrupted training writes no model");
     let err = train(&set, tiny_arch(), BASIS, &s, &dir.join("parts"), false, &Silent).unwrap_err().to_string();
     assert!(err.contains("--resume"), "{err}");
-    let other = train(&set, tiny_arch(), BASIS, &settings(240, 4), &dir.join("parts"), true, &Silent).unwrap_err().to_string();
+    let other = train(&set, tiny_arch(), BASIS, &TrainSettings { seed: 4, ..s.clone() }, &dir.join("parts"), true, &Silent).unwrap_err().to_string();
     assert!(other.contains("other data or settings"), "{other}");
     train(&set, tiny_arch(), BASIS, &s, &dir.join("parts"), true, &Silent).unwrap();
     assert_eq!(std::fs::read(dir.join("whole").join(WEIGHTS_FILE)).unwrap(), std::fs::read(dir.join("parts").join(WEIGHTS_FILE)).unwrap());
