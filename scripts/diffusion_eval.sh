@@ -11,7 +11,7 @@
 set -euo pipefail
 cd "$(dirname "$0")/.."
 P=(cargo run --release --quiet --)
-KS=${KS:-0 50 100 200 500 1000}
+KS=${KS:-0 50 100 200 500 1000 2000}
 MODEL=${MODEL:-models/diffusion}
 common=(--scaling normalized --scale 0.16 --variants diffusion --batch 16 --validate --protocol bimangrasp --fail-fast --diffusion-model "$MODEL")
 held=.cache/train/held_out

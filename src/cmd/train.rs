@@ -54,9 +54,9 @@ pub struct Args {
     /// Residual blocks (the shipped model: 3).
     #[arg(long, default_value_t = 3)]
     pub blocks: usize,
-    /// Which weights the model keeps: `best`, those of the evaluation (every 40th of the
-    /// steps) with the lowest held-out loss; `last`, the final ones.
-    #[arg(long, value_enum, default_value = "best")]
+    /// Which weights the model keeps: `last`, the final ones (the shipped model); `best`,
+    /// those of the evaluation (every 40th of the steps) with the lowest held-out loss.
+    #[arg(long, value_enum, default_value = "last")]
     pub keep: Keep,
     /// Continue the training checkpointed in --out.
     #[arg(long)]
