@@ -429,6 +429,11 @@ pub fn nearest_contacts<F: ObjectField>(hand: &HandModel, pose: &HandPose, field
     out
 }
 
+/// Hands deeper than this in the object are moved out by [`retreat`], metres; shallower
+/// ones the polish brings out itself, and they hold better for it. Chosen on held-out
+/// objects (docs/diffusion.md): moving out every hand with a geom inside lost 10 of the
+/// 23 grasps that held at ρ = 5000; moving none left 9 % gated for penetration.
+pub const RETREAT_ABOVE: f64 = 0.02;
 /// Farthest [`retreat`] moves a hand, metres (beyond it the hand is left where it was).
 pub const RETREAT_MAX: f64 = 0.2;
 /// Smallest move of a [`retreat`] step, metres.
@@ -436,7 +441,8 @@ const RETREAT_STEP: f64 = 0.002;
 /// Steps along the way out before [`retreat`] tries straight away from the centre.
 const RETREAT_TRIES: usize = 50;
 
-/// `starts` with each hand that is inside the object moved out of it, the joints kept:
+/// `starts` with each hand that is more than [`RETREAT_ABOVE`] inside the object moved out
+/// of it, the orientation and joints kept:
 /// step by step along the way out of its geoms ([`BimanualEnergy::way_out`]) by the
 /// deepest depth, to the first place where none of its geoms is inside; if that does not
 /// clear it within [`RETREAT_MAX`], straight away from the object's centre instead. The
@@ -461,6 +467,9 @@ pub fn retreat<F: ObjectField>(object: &PlanningObject<F>, hands: Bimanual<&Hand
                     (energy.deepest_penetrations(&state, scratch).hand_object, state)
                 };
                 let sampled = start[side];
+                if depth_at(sampled, &mut scratch).0 <= RETREAT_ABOVE {
+                    continue;
+                }
                 let mut pose = sampled;
                 let mut cleared = None;
                 // Bounded: a way out that turns back and forth must not loop for ever.

@@ -248,7 +248,7 @@ fn a_missing_model_fails_the_diffusion_cells_with_the_way_out() {
 #[test]
 fn retreat_takes_a_sunken_hand_out_of_the_object_and_leaves_a_clear_one_alone() {
     use dualgrasp::energy::{BimanualEnergy, GraspState};
-    use dualgrasp::optimize::{retreat, PlanningObject, RETREAT_MAX};
+    use dualgrasp::optimize::{retreat, PlanningObject, RETREAT_ABOVE, RETREAT_MAX};
     let (l, r) = hands();
     let hands = Bimanual::new(&l, &r);
     let ball = ObjectModel::load(ObjectInput::parse("embedded:ball"), "ball", Scaling::Metric, &ObjectOptions::default()).unwrap();
@@ -262,7 +262,7 @@ fn retreat_takes_a_sunken_hand_out_of_the_object_and_leaves_a_clear_one_alone() 
     let energy = BimanualEnergy::new(hands, planning.field, &planning.surface, nalgebra::Point3::origin(), config.clone()).with_pieces(&planning.pieces);
     let mut s = energy.scratch();
     let depth = |poses: Bimanual<HandPose>, s: &mut _| energy.deepest_penetrations(&GraspState::new(poses, Bimanual::new([0; 4], [0; 4])), s).hand_object;
-    assert!(depth(start, &mut s) > 0.01, "the test's left hand starts inside the ball");
+    assert!(depth(start, &mut s) > RETREAT_ABOVE, "the test's left hand starts deep inside the ball");
     let out = retreat(&planning, hands, &config, &[start]);
     assert_eq!(out.len(), 1);
     assert_eq!(depth(out[0], &mut s), 0.0, "no geom is left inside");
@@ -272,4 +272,13 @@ fn retreat_takes_a_sunken_hand_out_of_the_object_and_leaves_a_clear_one_alone() 
     let moved = (out[0].left.translation - start.left.translation).norm();
     assert!(moved > 0.0 && moved <= RETREAT_MAX, "moved {moved} m");
     assert_eq!(retreat(&planning, hands, &config, &[start]), out, "deterministic");
+    // A hand only a little inside is left for the polish to bring out.
+    let mut shallow = out[0];
+    let way = (out[0].left.translation - start.left.translation).normalize();
+    while depth(shallow, &mut s) <= 0.0 {
+        shallow.left.translation -= way * 0.001;
+    }
+    let d = depth(shallow, &mut s);
+    assert!(d > 0.0 && d <= RETREAT_ABOVE, "{d}");
+    assert_eq!(retreat(&planning, hands, &config, &[shallow])[0], shallow);
 }
