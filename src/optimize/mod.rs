@@ -462,12 +462,14 @@ pub fn retreat<F: ObjectField>(object: &PlanningObject<F>, hands: Bimanual<&Hand
             for side in Side::BOTH {
                 let energy = &energies[side];
                 let mut state = GraspState::new(*start, contacts);
-                let mut depth_at = |pose: HandPose, scratch: &mut crate::energy::EnergyScratch| {
-                    state.poses[side] = pose;
-                    (energy.deepest_penetrations(&state, scratch).hand_object, state)
-                };
                 let sampled = start[side];
-                if depth_at(sampled, &mut scratch).0 <= RETREAT_ABOVE {
+                // The hand's deepest depth at `pose` and its way out, in one pass.
+                let mut probe = |pose: HandPose| {
+                    state.poses[side] = pose;
+                    let (depth, way) = energy.way_out(&state, &mut scratch);
+                    (depth, way[side])
+                };
+                if probe(sampled).0 <= RETREAT_ABOVE {
                     continue;
                 }
                 let mut pose = sampled;
@@ -477,12 +479,12 @@ pub fn retreat<F: ObjectField>(object: &PlanningObject<F>, hands: Bimanual<&Hand
                     if (pose.translation - sampled.translation).norm() > RETREAT_MAX {
                         break;
                     }
-                    let (depth, at) = depth_at(pose, &mut scratch);
+                    let (depth, way) = probe(pose);
                     if depth <= 0.0 {
                         cleared = Some(pose);
                         break;
                     }
-                    let Some(way) = energy.way_out(&at, &mut scratch)[side].try_normalize(1e-12) else { break };
+                    let Some(way) = way.try_normalize(1e-12) else { break };
                     pose.translation += way * depth.max(RETREAT_STEP);
                 }
                 if cleared.is_none() {
@@ -491,7 +493,7 @@ pub fn retreat<F: ObjectField>(object: &PlanningObject<F>, hands: Bimanual<&Hand
                     for k in 0..=steps {
                         let mut p = sampled;
                         p.translation += away * (k as f64 * RETREAT_STEP);
-                        if depth_at(p, &mut scratch).0 <= 0.0 {
+                        if probe(p).0 <= 0.0 {
                             cleared = Some(p);
                             break;
                         }

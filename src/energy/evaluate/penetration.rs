@@ -23,17 +23,20 @@ impl<F: ObjectField> BimanualEnergy<'_, F> {
         out
     }
 
-    /// For each active hand, −∂E_pen/∂(wrist translation) on the primitives at weight 1:
-    /// the sum of the object's outward normals at its geoms' deepest points, the direction
-    /// that takes the hand out of the object fastest (zero when it is outside).
-    pub fn way_out(&self, state: &GraspState, s: &mut EnergyScratch) -> Bimanual<V3> {
+    /// The deepest hand–object depth of `state` on the primitives (as
+    /// [`Self::deepest_penetrations`] measures it) and, for each active hand,
+    /// −∂E_pen/∂(wrist translation) at weight 1: the sum of the object's outward normals at
+    /// its geoms' deepest points, the direction that takes the hand out of the object
+    /// fastest (zero when it is outside). One pass over the geoms gives both.
+    pub fn way_out(&self, state: &GraspState, s: &mut EnergyScratch) -> (f64, Bimanual<V3>) {
         self.place_hands(state, s);
         for (_, side) in self.sides() {
             s.grad[side] = [0.0; POSE_DIM];
         }
-        self.object_depths(s, 1.0, true, None, f64::INFINITY);
+        let mut deepest = 0.0;
+        self.object_depths(s, 1.0, true, Some(&mut deepest), f64::INFINITY);
         let push = |side: Side| if self.active.includes(side) { -V3::new(s.grad[side][0], s.grad[side][1], s.grad[side][2]) } else { V3::zeros() };
-        Bimanual::new(push(Side::Left), push(Side::Right))
+        (deepest, Bimanual::new(push(Side::Left), push(Side::Right)))
     }
 
     /// E_pen on the primitives: Σ over the geoms of both hands of their depth in the object
