@@ -49,6 +49,35 @@ pub enum Cone {
     Elliptic,
 }
 
+/// How a hand–object contact's sliding friction comes from the hand's and the object's
+/// values.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize)]
+#[serde(rename_all = "lowercase")]
+pub enum FrictionCombine {
+    /// The larger of the two (MuJoCo's rule for geoms of equal priority).
+    #[default]
+    Max,
+    /// Their mean, (a + b) / 2: PhysX's default (`PxCombineMode::eAVERAGE`), which Isaac Gym
+    /// leaves in place, so an Isaac validator with hand friction 3 and object friction μ
+    /// runs its hand–object contacts at (3 + μ) / 2.
+    Average,
+}
+
+impl FrictionCombine {
+    fn is_max(&self) -> bool {
+        *self == FrictionCombine::Max
+    }
+
+    /// The sliding friction of a contact between a hand geom at `hand` and an object geom
+    /// at `object`.
+    pub fn combine(&self, hand: f64, object: f64) -> f64 {
+        match self {
+            FrictionCombine::Max => hand.max(object),
+            FrictionCombine::Average => 0.5 * (hand + object),
+        }
+    }
+}
+
 /// Physics settings of a scene. Three documented presets: [`PhysicsOptions::gravity6`]
 /// (friction 3 of the Isaac Gym validators on DexGraspBench's MuJoCo step, for the strict
 /// `gravity6` protocol), [`PhysicsOptions::dexgraspbench`] (the stricter MuJoCo protocol)
@@ -91,6 +120,18 @@ pub struct PhysicsOptions {
     pub hand_solref: Option<[f64; 2]>,
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub hand_solimp: Option<[f64; 3]>,
+    /// With `friction_everywhere`: the hand geoms' own sliding friction, when it is not the
+    /// object's (`friction[0]`). Isaac Gym's validators set the hand's and the object's
+    /// apart (DexGraspNet's `IsaacValidator(hand_friction, obj_friction)`). None (default):
+    /// the object's.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub hand_friction: Option<f64>,
+    /// With `hand_friction`: how a hand–object contact's sliding friction comes from the
+    /// two (`max`, MuJoCo's, the default; `average`, PhysX's). The object's geoms are given
+    /// the combined value and a higher contact priority, so hand–object contacts run at it
+    /// and hand–hand contacts at the hands' own.
+    #[serde(default, skip_serializing_if = "FrictionCombine::is_max")]
+    pub friction_combine: FrictionCombine,
 }
 
 fn is_zero_u32(x: &u32) -> bool {
@@ -125,6 +166,8 @@ impl PhysicsOptions {
             noslip_iterations: 0,
             hand_solref: None,
             hand_solimp: None,
+            hand_friction: None,
+            friction_combine: FrictionCombine::Max,
         }
     }
 
@@ -149,6 +192,8 @@ impl PhysicsOptions {
             noslip_iterations: 0,
             hand_solref: None,
             hand_solimp: None,
+            hand_friction: None,
+            friction_combine: FrictionCombine::Max,
         }
     }
 
@@ -168,6 +213,8 @@ impl PhysicsOptions {
             noslip_iterations: 0,
             hand_solref: None,
             hand_solimp: None,
+            hand_friction: None,
+            friction_combine: FrictionCombine::Max,
         }
     }
 }
@@ -339,10 +386,20 @@ impl Scene {
             frame.attach_by_deep_copy(&mut hand_spec, "", "").map_err(mujoco_err("hand attachment"))?;
         }
         if physics.friction_everywhere {
+            let hand = physics.hand_friction.unwrap_or(physics.friction[0]);
+            let contact = physics.friction_combine.combine(hand, physics.friction[0]);
             for g in spec.geom_iter_mut() {
-                *g.friction_mut() = physics.friction;
+                let is_object = g.name().starts_with("object_geom");
+                let mut friction = physics.friction;
+                friction[0] = if is_object { contact } else { hand };
+                *g.friction_mut() = friction;
                 if physics.condim == 3 {
                     g.set_condim(3);
+                }
+                // The object's value must decide its contacts with a hand, whichever is
+                // larger: MuJoCo takes a higher-priority geom's friction as it is.
+                if physics.hand_friction.is_some() && is_object {
+                    g.set_priority(1);
                 }
             }
         }

@@ -4,7 +4,7 @@ use std::path::PathBuf;
 use std::process::ExitCode;
 
 use dualgrasp::energy::Variant;
-use dualgrasp::experiment::friction::{self, FrictionSettings};
+use dualgrasp::experiment::friction::{self, FrictionSettings, FrictionVary};
 use dualgrasp::experiment::RunDir;
 use dualgrasp::validate::Protocol;
 
@@ -17,6 +17,12 @@ pub struct Args {
     /// Sliding friction coefficients, comma-separated (the paper's sweep: 0.5 to 3).
     #[arg(long, value_delimiter = ',', default_value = "0.5,1,1.5,2,2.5,3")]
     pub mu: Vec<f64>,
+    /// What μ is the friction of: `object` (the object's; the hands keep the protocol's,
+    /// and each hand–object contact runs at the mean of the two, PhysX's default rule, as in
+    /// the paper's Isaac validator; written to RUN/friction/) or `contacts` (every contact
+    /// at μ; RUN/friction_contacts/).
+    #[arg(long, value_enum, default_value_t = FrictionVary::Object)]
+    pub vary: FrictionVary,
     /// The density of the sweep, kg/m³ (the paper's: 2500).
     #[arg(long, default_value_t = friction::PAPER_SWEEP_DENSITY)]
     pub rho: f64,
@@ -39,13 +45,13 @@ pub struct Args {
 
 pub fn run(args: Args) -> anyhow::Result<ExitCode> {
     let dir = RunDir::new(&args.run);
-    let settings = FrictionSettings { mus: args.mu.clone(), density: args.rho, variants: args.variants.clone(), protocol: args.protocol };
+    let settings = FrictionSettings { vary: args.vary, mus: args.mu.clone(), density: args.rho, variants: args.variants.clone(), protocol: args.protocol };
     let terminal = Terminal::new(args.quiet, "cell×μ");
     let table = friction::sweep(&dir, &settings, args.threads, Some(args.cache_dir.clone()), &terminal);
     terminal.finish();
     let table = table?;
     print!("{}", table.to_markdown());
-    println!("Written to {}", friction::friction_dir(&dir).display());
+    println!("Written to {}", friction::friction_dir(&dir, args.vary).display());
     let missing = table.rows.iter().any(|r| !r.missing.is_empty());
     Ok(if missing { ExitCode::from(1) } else { ExitCode::SUCCESS })
 }

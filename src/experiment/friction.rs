@@ -1,7 +1,9 @@
-//! A friction sweep on a run's grasps: the same grasps validated again with every contact's
-//! sliding friction set to each μ, at one density (the BimanGrasp paper's sweep: both hands,
-//! ρ = 2500, μ = 0.5 … 3), under one of the run's protocols. Written into `<run>/friction/`
-//! as each cell and μ finishes (an interrupted sweep continues where it stopped; each μ's
+//! A friction sweep on a run's grasps: the same grasps validated again at each friction
+//! coefficient μ, at one density (the BimanGrasp paper's sweep: both hands, ρ = 2500,
+//! μ = 0.5 … 3), under one of the run's protocols. Two readings of "friction μ"
+//! ([`FrictionVary`]): the object's friction, the hands keeping the protocol's, combined as
+//! PhysX does (the default, `<run>/friction/`), or every contact at μ
+//! (`<run>/friction_contacts/`). Written as each cell and μ finishes (an interrupted sweep continues where it stopped; each μ's
 //! config in `friction/validation.mu<μ>.json`), then its table, `friction.md` / `.csv` /
 //! `.json`, with the paper's column beside ours.
 use std::path::PathBuf;
@@ -22,9 +24,44 @@ pub const PAPER_SWEEP: [(f64, f64); 6] = [(0.5, 45.40), (1.0, 47.04), (1.5, 49.3
 /// The density of the paper's sweep, kg/m³.
 pub const PAPER_SWEEP_DENSITY: f64 = 2500.0;
 
+/// What μ is the friction of.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize, clap::ValueEnum)]
+#[serde(rename_all = "lowercase")]
+pub enum FrictionVary {
+    /// The object's friction is μ; the hands keep the protocol's (3 under `bimangrasp`), and
+    /// a hand–object contact runs at their mean, (3 + μ) / 2, PhysX's default combine rule
+    /// (`PxCombineMode::eAVERAGE`). DexGraspNet's Isaac validator, which BimanGrasp's
+    /// derives from, sets the hand's and the object's friction apart
+    /// (`IsaacValidator(hand_friction=3., obj_friction=3.)`).
+    #[default]
+    Object,
+    /// Every contact at μ: hands and object alike.
+    Contacts,
+}
+
+impl FrictionVary {
+    /// Older `friction.json` files swept every contact.
+    fn older() -> Self {
+        FrictionVary::Contacts
+    }
+
+    /// What the table's text says μ is.
+    fn describe(&self, hand: Option<f64>) -> String {
+        match self {
+            FrictionVary::Object => format!(
+                "the object's sliding friction set to μ, the hands' kept at {}, and each hand–object contact at their mean (PhysX's default combine rule, as in the Isaac validator)",
+                hand.map_or("the protocol's".to_string(), |h| mu_text(h))
+            ),
+            FrictionVary::Contacts => "every contact's sliding friction set to μ".to_string(),
+        }
+    }
+}
+
 /// What to sweep.
 #[derive(Debug, Clone)]
 pub struct FrictionSettings {
+    /// What μ is the friction of.
+    pub vary: FrictionVary,
     /// Sliding friction coefficients, in order.
     pub mus: Vec<f64>,
     /// The density of every validation, kg/m³.
@@ -50,6 +87,12 @@ pub struct FrictionRow {
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct FrictionSweep {
     pub protocol: String,
+    /// What μ was the friction of.
+    #[serde(default = "FrictionVary::older")]
+    pub vary: FrictionVary,
+    /// The hands' friction while the object's was swept ([`FrictionVary::Object`]).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub hand_friction: Option<f64>,
     pub density: f64,
     pub mus: Vec<f64>,
     pub rows: Vec<FrictionRow>,
@@ -57,9 +100,12 @@ pub struct FrictionSweep {
     pub paper: Vec<(f64, f64)>,
 }
 
-/// `<run>/friction/`.
-pub fn friction_dir(dir: &RunDir) -> PathBuf {
-    dir.root.join("friction")
+/// `<run>/friction/` (the object's μ) or `<run>/friction_contacts/` (every contact's).
+pub fn friction_dir(dir: &RunDir, vary: FrictionVary) -> PathBuf {
+    dir.root.join(match vary {
+        FrictionVary::Object => "friction",
+        FrictionVary::Contacts => "friction_contacts",
+    })
 }
 
 /// `1`, `0.5`, `2.5`: μ as written in file names.
@@ -68,9 +114,9 @@ fn mu_text(mu: f64) -> String {
     s.trim_end_matches(".0").to_string()
 }
 
-/// The run's validation config of `protocol` (its first without one), with every contact at
-/// sliding friction `mu` and only `density` validated.
-pub fn config_at(spec: &RunSpec, protocol: Option<Protocol>, mu: f64) -> anyhow::Result<ValidationConfig> {
+/// The run's validation config of `protocol` (its first without one), with the friction
+/// `vary` names at `mu`.
+pub fn config_at(spec: &RunSpec, protocol: Option<Protocol>, vary: FrictionVary, mu: f64) -> anyhow::Result<ValidationConfig> {
     let base = match protocol {
         None => spec.validation.clone(),
         Some(p) => spec.validations().into_iter().find(|v| v.protocol == p).cloned().ok_or_else(|| {
@@ -79,9 +125,15 @@ pub fn config_at(spec: &RunSpec, protocol: Option<Protocol>, mu: f64) -> anyhow:
         })?,
     };
     let mut config = base;
+    if vary == FrictionVary::Object {
+        config.physics.hand_friction = Some(config.physics.hand_friction.unwrap_or(config.physics.friction[0]));
+        config.physics.friction_combine = crate::scene::FrictionCombine::Average;
+    } else {
+        config.physics.hand_friction = None;
+    }
     config.physics.friction[0] = mu;
-    // Every geom at the object's friction, so every contact runs at μ (the hand files'
-    // own 1.0 would win over a lower μ otherwise).
+    // Every geom at the protocol's friction (the hand files' own 1.0 would win over a lower
+    // μ otherwise).
     config.physics.friction_everywhere = true;
     config.check().map_err(|e| anyhow::anyhow!("friction {mu}: {e}"))?;
     Ok(config)
@@ -108,8 +160,8 @@ pub fn sweep(dir: &RunDir, settings: &FrictionSettings, threads: usize, cache_di
     if let Some(v) = settings.variants.iter().find(|v| !spec.variants.contains(v)) {
         anyhow::bail!("the run has no variant {v} (its variants: {})", spec.variants.iter().map(|v| v.name()).collect::<Vec<_>>().join(", "));
     }
-    let configs: Vec<ValidationConfig> = settings.mus.iter().map(|&mu| config_at(&spec, settings.protocol, mu)).collect::<anyhow::Result<_>>()?;
-    let root = friction_dir(dir);
+    let configs: Vec<ValidationConfig> = settings.mus.iter().map(|&mu| config_at(&spec, settings.protocol, settings.vary, mu)).collect::<anyhow::Result<_>>()?;
+    let root = friction_dir(dir, settings.vary);
     std::fs::create_dir_all(&root).with_context(|| format!("cannot create {}", root.display()))?;
     // Each μ's validation config beside the results, so the folder says what it holds.
     for (mu, config) in settings.mus.iter().zip(&configs) {
@@ -143,6 +195,8 @@ pub fn sweep(dir: &RunDir, settings: &FrictionSettings, threads: usize, cache_di
     progress.update(&Update { stage: Stage::Run, done: total, total, message: "" });
     let table = FrictionSweep {
         protocol: configs[0].protocol.to_string(),
+        vary: settings.vary,
+        hand_friction: configs[0].physics.hand_friction,
         density: settings.density,
         mus: settings.mus.clone(),
         rows,
@@ -208,8 +262,15 @@ impl FrictionSweep {
     /// `friction.md`: success per μ, the paper's column first.
     pub fn to_markdown(&self) -> String {
         let mut s = format!(
-            "# Friction sweep\n\nThe same grasps validated under `{}` at ρ = {} kg/m³ with every contact's sliding friction set to μ (`pipeline friction`). Success % (successes/grasps) [95 % Wilson interval]. The paper's column: BimanGrasp, Both Hands, ρ = {} (its objects, Isaac Gym).\n\n",
-            self.protocol, self.density, PAPER_SWEEP_DENSITY
+            "# Friction sweep\n\nThe same grasps validated under `{}` at ρ = {} kg/m³ with {} (`pipeline friction --vary {}`). Success % (successes/grasps) [95 % Wilson interval]. The paper's column: BimanGrasp, Both Hands, ρ = {} (its objects, Isaac Gym).\n\n",
+            self.protocol,
+            self.density,
+            self.vary.describe(self.hand_friction),
+            match self.vary {
+                FrictionVary::Object => "object",
+                FrictionVary::Contacts => "contacts",
+            },
+            PAPER_SWEEP_DENSITY
         );
         s += "| μ | paper, Both Hands |";
         for r in &self.rows {
@@ -282,6 +343,8 @@ mod tests {
     fn the_table_puts_the_papers_column_beside_ours_and_says_the_rise() {
         let t = FrictionSweep {
             protocol: "bimangrasp".into(),
+            vary: FrictionVary::Contacts,
+            hand_friction: None,
             density: 2500.0,
             mus: vec![0.5, 3.0],
             rows: vec![FrictionRow { variant: "baseline".into(), label: "Both Hands".into(), success: vec![Rate { count: 10, total: 40 }, Rate { count: 20, total: 40 }], missing: Vec::new() }],

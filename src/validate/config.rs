@@ -595,6 +595,17 @@ impl ValidationConfig {
                 }
             }
         }
+        if let Some(h) = self.physics.hand_friction {
+            if !(h >= 0.0 && h.is_finite()) {
+                return Err(format!("physics.hand_friction must be zero or positive (or null for the object's), got {h}"));
+            }
+            if !self.physics.friction_everywhere {
+                return Err("physics.hand_friction needs physics.friction_everywhere true (without it the hand files' own friction applies)".into());
+            }
+            if self.physics.hand_solref.is_some() || self.physics.hand_solimp.is_some() {
+                return Err("physics.hand_friction cannot go with physics.hand_solref / hand_solimp: the object's geoms take priority in their contacts with a hand, so the hands' contact softness would be ignored".into());
+            }
+        }
         if let Some(f) = &self.fingers {
             if !(f.kp > 0.0 && f.kp.is_finite()) {
                 return Err(format!("fingers.kp must be a positive number, got {}", f.kp));

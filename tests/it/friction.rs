@@ -28,12 +28,23 @@ fn a_friction_sweep_validates_the_runs_grasps_at_each_mu_resumes_and_refuses_wha
     assert_eq!(v["densities"], serde_json::json!([500.0]));
     let config: serde_json::Value = serde_json::from_str(&std::fs::read_to_string(root.join("validation.mu0.5.json")).unwrap()).unwrap();
     assert_eq!(config["physics"]["friction"][0], 0.5, "validated at μ 0.5");
+    assert_eq!(config["physics"]["hand_friction"], 3.0, "the hands keep bimangrasp's friction");
+    assert_eq!(config["physics"]["friction_combine"], "average", "PhysX's rule");
+    assert!(md.contains("the hands' kept at 3"), "{md}");
+    assert_eq!(table["vary"], "object");
     // Again: the validations on disk are read back, not redone, and give the same table.
     let before = std::fs::metadata(&file).unwrap().modified().unwrap();
     let o = sweep(&["--mu", "0.5,3"]);
     assert!(o.status.success(), "{}", text(&o));
     assert_eq!(std::fs::metadata(&file).unwrap().modified().unwrap(), before);
     assert_eq!(std::fs::read_to_string(root.join("friction.md")).unwrap(), md);
+    // Every contact at μ: its own folder, the hands at μ too.
+    let o = sweep(&["--mu", "0.5", "--vary", "contacts"]);
+    assert!(o.status.success(), "{}", text(&o));
+    let contacts = run.join("friction_contacts");
+    let config: serde_json::Value = serde_json::from_str(&std::fs::read_to_string(contacts.join("validation.mu0.5.json")).unwrap()).unwrap();
+    assert!(config["physics"].get("hand_friction").is_none() && config["physics"].get("friction_combine").is_none(), "{config}");
+    assert!(std::fs::read_to_string(contacts.join("friction.md")).unwrap().contains("every contact's sliding friction set to μ"));
     // A protocol the run was not validated under, a variant it does not have, a bad μ.
     for (args, says) in [
         (vec!["--protocol", "force6"], "not validated under force6"),

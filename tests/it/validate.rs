@@ -8,6 +8,7 @@ use dualgrasp::validate::{
     poses_from_records, tests_csv, validate_batch, validate_batch_recording, FailurePattern, MotionSample, FcMissing, GraspPoses, ObjectValidation, Protocol, ValidationConfig,
     Validator,
 };
+use dualgrasp::scene::FrictionCombine;
 use nalgebra::Vector3;
 
 const BOTH: [Side; 2] = [Side::Left, Side::Right];
@@ -413,6 +414,22 @@ fn every_contact_runs_at_the_protocols_friction() {
     let v = Validator::new("box", &box_pieces(), &BOTH, &[100.0], &cfg).unwrap();
     let fc = v.validate(&clamp(0.002, 0.0), &mut v.workspace()).unwrap().densities[0].convex_fc.clone().unwrap();
     assert_eq!(fc.mu, 1.0, "{fc:?}");
+    // Hands and object apart: PhysX's mean for a hand–object contact, and MuJoCo's larger
+    // one, whichever geom holds it.
+    for (combine, object, want) in [(FrictionCombine::Average, 0.5, 1.75), (FrictionCombine::Max, 0.5, 3.0), (FrictionCombine::Average, 5.0, 4.0)] {
+        let mut cfg = ValidationConfig::for_protocol(Protocol::Bimangrasp);
+        cfg.physics.hand_friction = Some(3.0);
+        cfg.physics.friction_combine = combine;
+        cfg.physics.friction[0] = object;
+        cfg.check().unwrap();
+        let v = Validator::new("box", &box_pieces(), &BOTH, &[100.0], &cfg).unwrap();
+        let fc = v.validate(&clamp(0.002, 0.0), &mut v.workspace()).unwrap().densities[0].convex_fc.clone().unwrap();
+        assert!(fc.contacts > 0, "{fc:?}");
+        assert!((fc.mu - want).abs() < 1e-12, "{combine:?}, object {object}: contacts at μ {}, want {want}", fc.mu);
+    }
+    let mut cfg = ValidationConfig::for_protocol(Protocol::Force6);
+    cfg.physics.hand_friction = Some(3.0);
+    assert!(cfg.check().unwrap_err().contains("hand_solref"), "force6's hand softness and a separate hand friction do not go together");
 }
 
 #[test]
