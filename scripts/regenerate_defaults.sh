@@ -2,7 +2,7 @@
 # The committed runs that follow the program's defaults, made again after a change that
 # moves grasps or outcomes, and the estimate's models fitted again to them:
 #
-#   1. results/ycb_dexycb       the 21 normalised DexYCB objects, seven variants, three
+#   1. results/ycb_dexycb       the 21 normalised DexYCB objects, eight variants, three
 #                               protocols, --fail-fast (seed 0)
 #   2. results/embedded         the README's main job (seed 0)
 #   3. results/calibration/     the same two with --seed 1 (the embedded one under three
@@ -89,11 +89,13 @@ sys.exit(0 if config(sys.argv[1], sys.argv[3]) == config(sys.argv[2], sys.argv[3
 PY
   done
 }
+# The diffusion variant's YCB run is results/ycb_dexycb_diffusion (scripts/diffusion_eval.sh).
+eight=(--variants baseline,sep,gravity,all,stability,left,right,uni2bim)
 ycb=(--objects .cache/dexycb --validate --batch 16 --scaling normalized --scale 0.16 --protocol bimangrasp,gravity6,force6 --fail-fast)
 # CAL_ONLY=1: only the calibration runs and the refit (the seed-0 runs stay as committed).
 if [ "${CAL_ONLY:-0}" != 1 ]; then
 seed ycb_dexycb results/ycb_dexycb
-run ycb_dexycb "${ycb[@]}"
+run ycb_dexycb "${ycb[@]}" "${eight[@]}"
 check_kept ycb_dexycb results/ycb_dexycb
 seed embedded results/embedded
 run embedded --validate --batch 16

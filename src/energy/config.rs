@@ -372,7 +372,8 @@ impl EnergyConfig {
 /// Named presets any run can select.
 ///
 /// The four energy variants differ only in weights. `Left`, `Right` and `Uni2bim` are
-/// optimiser modes (the paper's single-hand rows) with the baseline weights; what they
+/// optimiser modes (the paper's single-hand rows) with the baseline weights but E_vew
+/// (w_vew 0: it is not defined for one hand's four contacts); what they
 /// optimise is `crate::optimize::optimize_variant`'s (one hand under
 /// [`crate::energy::BimanualEnergy::with_active`], or two single-hand runs joined).
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Hash, Serialize, Deserialize)]
@@ -389,12 +390,12 @@ pub enum Variant {
     /// Baseline + w_vertical_stability 20 alone (no gravity support): the term the seed
     /// team's sweeps found to help under the paper's protocol (results/sweeps/).
     Stability,
-    /// Only the left hand is optimised and validated (baseline weights).
+    /// Only the left hand is optimised and validated (baseline weights, w_vew 0).
     Left,
-    /// Only the right hand is optimised and validated (baseline weights).
+    /// Only the right hand is optimised and validated (baseline weights, w_vew 0).
     Right,
     /// Two independently optimised single-hand grasps put together, then
-    /// checked as one bimanual grasp (baseline weights).
+    /// checked as one bimanual grasp (baseline weights, w_vew 0).
     Uni2bim,
     /// SpringGrasp's convex force-closure metric in place of the DexGraspNet E_fc
     /// ([`FcForm::Convex`], w_fc 1).
@@ -470,6 +471,13 @@ impl Variant {
         }
         if self == Variant::Stability {
             w.w_vertical_stability = 20.0;
+        }
+        if matches!(self, Variant::Left | Variant::Right | Variant::Uni2bim) {
+            // One hand's 4 contacts give a 6×4 grasp matrix: det GGᵀ is 0, so E_vew is only
+            // its regularisation constant, and its gradient pulled the annealer away from
+            // force closure (left at ρ = 500 under bimangrasp: 15.8 → 23.2 %, median E_fc
+            // 2.26 → 1.10; docs/results.md). DexGraspNet's one-hand energy has no E_vew.
+            w.w_vew = 0.0;
         }
         match self {
             Variant::Convex => c.fc_form = FcForm::Convex,

@@ -18,8 +18,9 @@
 //!   Hand Only rows ([`Active`]): one hand's 4 contacts (G is 6×4), its E_pen, E_spen,
 //!   E_joint, no cross-hand terms; the other hand's pose is ignored and its 31 gradient
 //!   entries are 0. With 4 contacts GGᵀ has rank ≤ 4, so E_vew's value carries a
-//!   constant set by `gram_regularization` (≈ 8 at ε = 1e-9 with the default form);
-//!   its gradient still spreads the 4 non-zero singular values.
+//!   constant set by `gram_regularization` (≈ 8 at ε = 1e-9 with the default form) and
+//!   its gradient only spreads the 4 non-zero singular values; the single-hand variants
+//!   therefore run at w_vew 0 ([`Variant::config`]).
 //!
 //! Conventions: world = object frame, metres, z up (gravity −z). Contact normals are the
 //! object's *outward* normals; a contact pushes the object along −n. Contact positions

@@ -395,3 +395,30 @@ fn bench_validate_refuses_a_bad_validation_config_naming_the_key() {
     assert_eq!(o.status.code(), Some(2), "{}", text(&o));
     assert!(text(&o).contains("physics.timestep must be a positive number"), "{}", text(&o));
 }
+
+#[test]
+fn one_hand_script_counts_what_the_run_held() {
+    if std::process::Command::new("python3").arg("--version").output().is_err() {
+        eprintln!("SKIPPED: no python3 on this machine");
+        return;
+    }
+    let dir = crate::common::temp_dir("cli_one_hand");
+    let run = dir.join("run");
+    let o = pipeline(&[
+        "run", "--objects", "ball", "--validate", "--variants", "left", "--batch", "4", "--iters", "2000", "--rho", "2000,500", "--protocol", "bimangrasp", "--quiet", "--out",
+        run.to_str().unwrap(),
+    ]);
+    assert!(o.status.code().is_some_and(|c| c <= 1), "{}", text(&o));
+    let script = crate::common::repo_root().join("scripts/one_hand.py");
+    let o = std::process::Command::new("python3").arg(&script).arg(&run).arg("--variants").arg("left").output().unwrap();
+    let printed = text(&o);
+    assert!(o.status.success(), "{printed}");
+    let summary: serde_json::Value = serde_json::from_str(&std::fs::read_to_string(run.join("summary.json")).unwrap()).unwrap();
+    let left = summary["variants"].as_array().unwrap().iter().find(|v| v["key"] == "left").unwrap();
+    let held: Vec<String> = left["success"].as_array().unwrap().iter().map(|r| r["count"].to_string()).collect();
+    let line = format!("held at ρ = 2000 / 500: {} of 4", held.join(" / "));
+    assert!(printed.contains(&line), "want {line:?} in {printed}");
+    assert!(printed.contains("| E_fc at the grasp | grasps |") && printed.contains("| ball | – |"), "{printed}");
+    let o = std::process::Command::new("python3").arg(&script).arg(&run).arg("--variants").arg("right").output().unwrap();
+    assert!(!o.status.success() && text(&o).contains("has no variant right"), "{}", text(&o));
+}

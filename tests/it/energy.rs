@@ -760,8 +760,12 @@ fn variants_have_the_documented_weights() {
     let grav = Variant::Gravity.config().weights;
     assert_eq!(grav, EnergyWeights { w_gravity_support: 10.0, w_vertical_stability: 20.0, ..w });
     assert_eq!(Variant::All.config().weights, EnergyWeights { w_contact_sep: 5.0, w_gravity_support: 10.0, w_vertical_stability: 20.0, ..w });
+    // One hand's 4 contacts leave E_vew undefined (det GGᵀ = 0): the single-hand variants
+    // run without it, and are the baseline otherwise.
     for v in [Variant::Left, Variant::Right, Variant::Uni2bim] {
-        assert_eq!(v.config(), d, "{v} uses the baseline weights");
+        let c = v.config();
+        assert_eq!(c.weights, EnergyWeights { w_vew: 0.0, ..w }, "{v} uses the baseline weights but E_vew");
+        assert_eq!(EnergyConfig { weights: d.weights, ..c }, d, "{v}: every other setting the baseline's");
     }
     for v in Variant::ALL {
         assert_eq!(v.name().parse::<Variant>().unwrap(), v);
