@@ -42,7 +42,8 @@ run() {
 # results/sweeps/dexycb40000/vs_w20, with the variant named) and with the files of the
 # protocols named in KEEP (e.g. KEEP=gravity6: validation*.json / tests*.csv under that
 # protocol), so only what changed is computed. The optimiser and the validator are
-# deterministic, so the run ends with the files a run from scratch writes; `check_kept`
+# deterministic, so the run ends with the files a run from scratch writes (SEED_SKIP="left
+# right uni2bim" leaves those variants' cells out, to be optimised again); `check_kept`
 # below refuses a kept protocol whose settings changed.
 seed() {
   local name=$1 from=$2 out=$work/$1
@@ -52,6 +53,8 @@ seed() {
   for cell in "$from"/*/*/; do
     local rel=${cell#"$from"/}
     [ -f "$cell"grasps.json ] || continue
+    # SEED_SKIP: variants whose energy changed, made anew rather than seeded.
+    case " ${SEED_SKIP:-} " in *" ${rel%%/*} "*) continue ;; esac
     mkdir -p "$out/$rel"
     cp "$cell"grasps.json "$out/$rel"
     [ -f "$cell"history.csv ] && cp "$cell"history.csv "$out/$rel"
@@ -112,6 +115,8 @@ seven=(--variants baseline,sep,gravity,all,left,right,uni2bim)
 # quick one, about 10 minutes for two protocols). The models of 2026-12-20 came from
 #   CAL_PROTOCOLS=bimangrasp,force6 CAL_SUFFIX=_new_protocols CAL_RUNS=embedded_seed1
 #   CAL_PROTOCOLS=force6 CAL_SUFFIX=_force6 CAL_RUNS=dexycb_seed1
+# and the `bimangrasp` YCB run of 2026-12-24 (its single-hand cells optimised without E_vew):
+#   SEED=1 SEED_SKIP="left right uni2bim" CAL_ONLY=1 CAL_PROTOCOLS=bimangrasp CAL_SUFFIX=_bimangrasp CAL_RUNS=dexycb_seed1
 cal_runs_made=${CAL_RUNS:-embedded_seed1 dexycb_seed1}
 for c in $cal_runs_made; do
   KEEP= seed "$c$cal_suffix" "results/calibration/$c"
