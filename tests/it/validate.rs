@@ -627,3 +627,27 @@ fn recording_the_motion_changes_no_outcome_and_ends_where_each_test_did() {
     assert!(early > 0, "a test that stopped early is among them");
     assert!(validate_batch(&v, &grasps, 1, None).unwrap() == plain);
 }
+
+#[test]
+fn an_average_combine_gives_the_object_the_mean_and_the_priority_and_the_hands_their_own() {
+    use dualgrasp::scene::{HandPlacement, PhysicsOptions, Scene, SceneObject, OBJECT_BODY};
+    use mujoco_rs::prelude::*;
+    let pieces = box_pieces();
+    let so = SceneObject { name: "box", pieces: &pieces, density: 500.0, position: [0.0; 3] };
+    let physics = PhysicsOptions { friction: [0.5, 0.0, 0.0], hand_friction: Some(3.0), friction_combine: FrictionCombine::Average, ..PhysicsOptions::bimangrasp() };
+    let scene = Scene::build(&HandPlacement::facing_pair(0.1), Some(&so), &physics, &[]).unwrap();
+    let m = &scene.model;
+    let object = m.name_to_id(MjtObjBase::mjOBJ_BODY, OBJECT_BODY).unwrap() as i32;
+    let (friction, priority, body) = (m.geom_friction(), m.geom_priority(), m.geom_bodyid());
+    let (mut objects, mut hands) = (0, 0);
+    for g in 0..friction.len() {
+        if body[g] == object {
+            objects += 1;
+            assert_eq!((friction[g][0], priority[g]), (1.75, 1), "object geom {g}: (3 + 0.5) / 2, deciding its contacts");
+        } else if body[g] != 0 {
+            hands += 1;
+            assert_eq!((friction[g][0], priority[g]), (3.0, 0), "hand geom {g}: its own 3, so hand–hand contacts run at it");
+        }
+    }
+    assert!(objects > 0 && hands > 40, "{objects} object geoms, {hands} hand geoms");
+}
