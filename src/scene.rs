@@ -19,6 +19,8 @@ use crate::object::Mesh;
 pub const OBJECT_BODY: &str = "object";
 /// Name of the object's free joint.
 pub const OBJECT_JOINT: &str = "object_root";
+/// Prefix of the names of the object's geoms (`object_geom0`, one per convex piece).
+const OBJECT_GEOM: &str = "object_geom";
 
 /// MuJoCo's integrator choice.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
@@ -389,7 +391,7 @@ impl Scene {
             let hand = physics.hand_friction.unwrap_or(physics.friction[0]);
             let contact = physics.friction_combine.combine(hand, physics.friction[0]);
             for g in spec.geom_iter_mut() {
-                let is_object = g.name().starts_with("object_geom");
+                let is_object = g.name().starts_with(OBJECT_GEOM);
                 let mut friction = physics.friction;
                 friction[0] = if is_object { contact } else { hand };
                 *g.friction_mut() = friction;
@@ -677,7 +679,7 @@ fn root_xml(object: Option<&SceneObject>, physics: &PhysicsOptions) -> Result<St
         for i in 0..obj.pieces.len() {
             let _ = writeln!(
                 xml,
-                r#"      <geom name="object_geom{i}" type="mesh" mesh="object_piece{i}" density="{}" friction="{} {} {}" condim="{}" rgba="0.85 0.55 0.2 1"/>"#,
+                r#"      <geom name="{OBJECT_GEOM}{i}" type="mesh" mesh="object_piece{i}" density="{}" friction="{} {} {}" condim="{}" rgba="0.85 0.55 0.2 1"/>"#,
                 obj.density, p.friction[0], p.friction[1], p.friction[2], p.condim
             );
         }

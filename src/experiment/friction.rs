@@ -40,6 +40,14 @@ pub enum FrictionVary {
 }
 
 impl FrictionVary {
+    /// The option's value on the command line (and in `friction.json`).
+    fn name(&self) -> &'static str {
+        match self {
+            FrictionVary::Object => "object",
+            FrictionVary::Contacts => "contacts",
+        }
+    }
+
     /// Older `friction.json` files swept every contact.
     fn older() -> Self {
         FrictionVary::Contacts
@@ -50,7 +58,7 @@ impl FrictionVary {
         match self {
             FrictionVary::Object => format!(
                 "the object's sliding friction set to μ, the hands' kept at {}, and each hand–object contact at their mean (PhysX's default combine rule, as in the Isaac validator)",
-                hand.map_or("the protocol's".to_string(), |h| mu_text(h))
+                hand.map_or("the protocol's".to_string(), mu_text)
             ),
             FrictionVary::Contacts => "every contact's sliding friction set to μ".to_string(),
         }
@@ -266,10 +274,7 @@ impl FrictionSweep {
             self.protocol,
             self.density,
             self.vary.describe(self.hand_friction),
-            match self.vary {
-                FrictionVary::Object => "object",
-                FrictionVary::Contacts => "contacts",
-            },
+            self.vary.name(),
             PAPER_SWEEP_DENSITY
         );
         s += "| μ | paper, Both Hands |";

@@ -338,8 +338,7 @@ fn validate_names_a_missing_grasps_path_and_the_way_out() {
 /// tests stop early). Skipped, saying so, without python3.
 #[test]
 fn hold_motion_script_reads_the_motion_and_counts_the_validators_successes() {
-    if std::process::Command::new("python3").arg("--version").output().is_err() {
-        eprintln!("SKIPPED: no python3 on this machine");
+    if !crate::common::python3() {
         return;
     }
     let dir = crate::common::temp_dir("cli_hold_motion");
@@ -398,8 +397,7 @@ fn bench_validate_refuses_a_bad_validation_config_naming_the_key() {
 
 #[test]
 fn one_hand_script_counts_what_the_run_held() {
-    if std::process::Command::new("python3").arg("--version").output().is_err() {
-        eprintln!("SKIPPED: no python3 on this machine");
+    if !crate::common::python3() {
         return;
     }
     let dir = crate::common::temp_dir("cli_one_hand");

@@ -88,3 +88,12 @@ pub fn write_obj(path: &std::path::Path, mesh: &dualgrasp::object::Mesh) {
     }
     std::fs::write(path, s).unwrap();
 }
+
+/// Whether python3 runs here; says `SKIPPED` when it does not (the tests of the scripts).
+pub fn python3() -> bool {
+    let there = std::process::Command::new("python3").arg("--version").output().is_ok();
+    if !there {
+        eprintln!("SKIPPED: no python3 on this machine");
+    }
+    there
+}
