@@ -131,18 +131,39 @@ impl OptimizerArgs {
     }
 }
 
-/// The objects named by an `--objects` value, as (name, spec for [`ObjectArgs::load`]):
-/// `embedded` for every embedded object, one embedded name, a mesh file, or a folder of
-/// meshes (or of one folder per object).
+/// The objects of `--objects`: `embedded`, an embedded name, a mesh or object file, a folder
+/// of them, or a comma-separated list of any of these (`box,can`, `a.stl,objs/`). A path that
+/// exists is taken whole even when its name holds a comma. Two objects of one name are refused.
 pub fn object_list(objects: &str) -> anyhow::Result<Vec<(String, String)>> {
-    if objects == "embedded" {
+    let items: Vec<&str> = if Path::new(objects).exists() { vec![objects] } else { objects.split(',').map(str::trim).collect() };
+    if items.iter().any(|i| i.is_empty()) {
+        anyhow::bail!("--objects {objects}: an empty item in the list; separate objects by single commas (`box,can`)");
+    }
+    let mut list: Vec<(String, String)> = Vec::new();
+    for item in items {
+        for (name, input) in object_item(item)? {
+            if let Some((_, first)) = list.iter().find(|(n, _)| *n == name) {
+                anyhow::bail!("--objects {objects}: two objects are named `{name}` ({first} and {input}); a run names its folders by object, so rename one");
+            }
+            list.push((name, input));
+        }
+    }
+    Ok(list)
+}
+
+/// The objects one `--objects` item names.
+fn object_item(item: &str) -> anyhow::Result<Vec<(String, String)>> {
+    if item == "embedded" {
         return Ok(dualgrasp::object::EMBEDDED_NAMES.iter().map(|n| (n.to_string(), format!("embedded:{n}"))).collect());
     }
-    if let ObjectInput::Embedded(n) = ObjectInput::parse(objects) {
+    if let ObjectInput::Embedded(n) = ObjectInput::parse(item) {
         return Ok(vec![(n.clone(), format!("embedded:{n}"))]);
     }
-    let found = dualgrasp::object::discover(std::path::Path::new(objects)).with_context(|| {
-        format!("--objects {objects}: give a mesh file, a folder of meshes, `embedded` or one of {}", dualgrasp::object::EMBEDDED_NAMES.join(", "))
+    let found = dualgrasp::object::discover(Path::new(item)).with_context(|| {
+        format!(
+            "--objects {item}: give a mesh file, a folder of meshes, `embedded`, one of {}, or a comma-separated list of these",
+            dualgrasp::object::EMBEDDED_NAMES.join(", ")
+        )
     })?;
     Ok(found.into_iter().map(|o| (o.name, o.path.display().to_string())).collect())
 }

@@ -4,12 +4,15 @@
 //! collide exactly them). DexGraspBench's layout, `<object>/urdf/coacd.urdf` with the pieces
 //! in `urdf/meshes/` and the mesh in `<object>/mesh/simplified.obj`, is read the same way.
 //!
-//! The URDF is parsed with `urdf-rs`; every collision mesh of every link is a piece (with its
-//! `<origin>` and `scale`), checked to exist, to parse and to be convex. The pieces are then
+//! The URDF is read for its collision meshes only ([`collision_meshes`] says which elements
+//! count; the rest, `<inertial>` and `<visual>` among them, is ignored, so the files CoACD's
+//! exporters write load as they are). Every collision mesh of every link is a piece (with its
+//! link's fixed-joint pose, its `<origin>` and `scale`), checked to exist, to parse and to be
+//! convex. The pieces are then
 //! hulled (parry3d) so they are closed outward meshes, as [`super::decompose`]'s are.
 use std::path::{Path, PathBuf};
 
-use nalgebra::{Point3, Rotation3, Vector3};
+use nalgebra::{Isometry3, Point3, Translation3, UnitQuaternion};
 
 use super::error::ObjectError;
 use super::io::load_mesh_with_report;
@@ -66,57 +69,33 @@ pub fn object_name(urdf: &Path) -> String {
 pub fn read(urdf: &Path) -> Result<UrdfObject, ObjectError> {
     let file = urdf.display().to_string();
     let fail = |reason: String| ObjectError::Urdf { file: file.clone(), reason };
-    if !urdf.is_file() {
-        return Err(ObjectError::NotFound { file });
-    }
-    let robot = urdf_rs::read_file(urdf).map_err(|e| {
-        fail(format!("does not parse as URDF ({e}); fix the XML (a <robot> with <link>s whose <collision> elements hold <mesh filename=…>)"))
-    })?;
-    if let Some(j) = robot.joints.iter().find(|j| !matches!(j.joint_type, urdf_rs::JointType::Fixed) || !is_identity(&j.origin)) {
-        return Err(fail(format!(
-            "joint `{}` moves or offsets a link; an object URDF here is rigid: one link, or links joined by fixed joints at the identity (merge the links' collision meshes into one link)",
-            j.name
-        )));
-    }
     let dir = urdf.parent().unwrap_or(Path::new(""));
     let mut pieces = Vec::new();
-    for link in &robot.links {
-        for c in &link.collision {
-            let urdf_rs::Geometry::Mesh { filename, scale } = &c.geometry else {
-                return Err(fail(format!(
-                    "link `{}` has a collision primitive ({:?}); only mesh pieces are read (export the piece as an OBJ and list it with <mesh filename=…>)",
-                    link.name, c.geometry
-                )));
-            };
-            let path = resolve(dir, filename);
-            if !path.is_file() {
-                return Err(fail(format!(
-                    "collision piece `{filename}` of link `{}` is missing: {} does not exist (restore the file, or remove or correct its <collision> entry)",
-                    link.name,
-                    path.display()
-                )));
-            }
-            let (mut mesh, _) = load_mesh_with_report(&path).map_err(|e| fail(format!("collision piece `{filename}`: {e}")))?;
-            let s = scale.as_ref().map(|v| v.0).unwrap_or([1.0; 3]);
-            let rot = Rotation3::from_euler_angles(c.origin.rpy[0], c.origin.rpy[1], c.origin.rpy[2]);
-            let t = Vector3::from(c.origin.xyz.0);
-            for v in &mut mesh.vertices {
-                *v = Point3::from(rot * Vector3::new(v.x * s[0], v.y * s[1], v.z * s[2]) + t);
-            }
-            check_convex(&mesh).map_err(|(excess, tol)| ObjectError::NonConvexPiece {
-                file: path.display().to_string(),
-                urdf: file.clone(),
-                excess,
-                tol,
-            })?;
-            let Some(hull) = convex_hull_mesh(&mesh.vertices) else {
-                return Err(fail(format!("collision piece `{filename}` is flat or empty (its vertices span no volume); remove it from the URDF")));
-            };
-            pieces.push((filename.clone(), hull));
+    for c in collision_meshes(urdf)? {
+        let path = resolve(dir, &c.filename);
+        if !path.is_file() {
+            return Err(fail(format!(
+                "collision piece `{}` of link `{}` is missing: {} does not exist (restore the file, or remove or correct its <collision> entry)",
+                c.filename,
+                c.link,
+                path.display()
+            )));
         }
-    }
-    if pieces.is_empty() {
-        return Err(fail("lists no collision mesh; the layout's URDF names its convex pieces in <collision><geometry><mesh filename=…>".into()));
+        let (mut mesh, _) = load_mesh_with_report(&path).map_err(|e| fail(format!("collision piece `{}`: {e}", c.filename)))?;
+        let s = c.scale;
+        for v in &mut mesh.vertices {
+            *v = c.pose * Point3::new(v.x * s[0], v.y * s[1], v.z * s[2]);
+        }
+        check_convex(&mesh).map_err(|(excess, tol)| ObjectError::NonConvexPiece {
+            file: path.display().to_string(),
+            urdf: file.clone(),
+            excess,
+            tol,
+        })?;
+        let Some(hull) = convex_hull_mesh(&mesh.vertices) else {
+            return Err(fail(format!("collision piece `{}` is flat or empty (its vertices span no volume); remove it from the URDF", c.filename)));
+        };
+        pieces.push((c.filename, hull));
     }
     let mesh_file = MESH_CANDIDATES.iter().map(|c| clean(&dir.join(c))).find(|p| p.is_file()).ok_or_else(|| {
         fail(format!(
@@ -125,6 +104,127 @@ pub fn read(urdf: &Path) -> Result<UrdfObject, ObjectError> {
         ))
     })?;
     Ok(UrdfObject { urdf: urdf.to_path_buf(), mesh_file, pieces })
+}
+
+/// One `<collision>` mesh of an object URDF, placed in the object frame.
+#[derive(Debug, Clone, PartialEq)]
+pub struct CollisionMesh {
+    /// The link that holds it.
+    pub link: String,
+    /// Its `filename`, as written in the URDF.
+    pub filename: String,
+    /// The link's pose (through its fixed joints) composed with the collision's `<origin>`.
+    pub pose: Isometry3<f64>,
+    /// Its `scale` (x, y, z; one number is all three; 1 when absent).
+    pub scale: [f64; 3],
+}
+
+/// The collision meshes `urdf` lists, in document order, read as CoACD's exporters and
+/// hand-written object files write them. Read: `<robot>`, its `<link>`s and their
+/// `<collision>` elements (`<origin xyz rpy>`, `<geometry><mesh filename scale>`), and its
+/// `<joint>`s (which must be `fixed`; their `<parent>`, `<child>` and `<origin>` place the
+/// links). Everything else — `<inertial>` whole or partial, `<visual>`, `<material>`,
+/// `<gazebo>`, unknown elements and attributes — is ignored: the object's mass comes from
+/// the run's density, its looks from nothing.
+pub fn collision_meshes(urdf: &Path) -> Result<Vec<CollisionMesh>, ObjectError> {
+    let file = urdf.display().to_string();
+    let fail = |reason: String| ObjectError::Urdf { file: file.clone(), reason };
+    if !urdf.is_file() {
+        return Err(ObjectError::NotFound { file });
+    }
+    let text = std::fs::read_to_string(urdf).map_err(|e| ObjectError::Unreadable { file: file.clone(), reason: e.to_string() })?;
+    let doc = roxmltree::Document::parse(&text)
+        .map_err(|e| fail(format!("does not parse as URDF ({e}); fix the XML (a <robot> with <link>s whose <collision> elements hold <mesh filename=…>)")))?;
+    let robot = doc.root_element();
+    if robot.tag_name().name() != "robot" {
+        return Err(fail(format!("its root element is <{}>, not <robot>; fix the XML (a <robot> with <link>s)", robot.tag_name().name())));
+    }
+    let pose_of = |origin: Option<roxmltree::Node<'_, '_>>, what: &str| -> Result<Isometry3<f64>, ObjectError> {
+        let Some(o) = origin else { return Ok(Isometry3::identity()) };
+        let xyz = numbers(o.attribute("xyz"), 3, 0.0).map_err(|v| fail(format!("{what}: <origin xyz=\"{v}\"> is not three numbers")))?;
+        let rpy = numbers(o.attribute("rpy"), 3, 0.0).map_err(|v| fail(format!("{what}: <origin rpy=\"{v}\"> is not three numbers")))?;
+        Ok(Isometry3::from_parts(Translation3::new(xyz[0], xyz[1], xyz[2]), UnitQuaternion::from_euler_angles(rpy[0], rpy[1], rpy[2])))
+    };
+
+    // Each link's pose: the composition of the fixed joints from a root link down to it.
+    let mut parent_of: Vec<(String, String, Isometry3<f64>)> = Vec::new(); // (child, parent, origin)
+    for j in children(robot, "joint") {
+        let name = j.attribute("name").unwrap_or("");
+        let kind = j.attribute("type").unwrap_or("");
+        if kind != "fixed" {
+            return Err(fail(format!(
+                "joint `{name}` is `{kind}`, not fixed; an object URDF here is rigid: one link, or links joined by fixed joints (merge the links' collision meshes into one link)"
+            )));
+        }
+        let link = |tag| children(j, tag).next().and_then(|n| n.attribute("link")).map(str::to_string);
+        let (Some(parent), Some(child)) = (link("parent"), link("child")) else {
+            return Err(fail(format!("joint `{name}` lacks <parent link=…> or <child link=…>; name both links it joins")));
+        };
+        parent_of.push((child, parent, pose_of(children(j, "origin").next(), &format!("joint `{name}`"))?));
+    }
+    let link_pose = |link: &str| -> Result<Isometry3<f64>, ObjectError> {
+        let mut pose = Isometry3::identity();
+        let mut at = link;
+        for _ in 0..=parent_of.len() {
+            match parent_of.iter().find(|(c, _, _)| c == at) {
+                Some((_, parent, origin)) => {
+                    pose = origin * pose;
+                    at = parent;
+                }
+                None => return Ok(pose),
+            }
+        }
+        Err(fail(format!("the fixed joints above link `{link}` form a loop; a URDF's joints form a tree")))
+    };
+
+    let mut meshes = Vec::new();
+    for link in children(robot, "link") {
+        let name = link.attribute("name").unwrap_or("").to_string();
+        for c in children(link, "collision") {
+            let what = format!("a <collision> of link `{name}`");
+            let geometry = children(c, "geometry").next().and_then(|g| g.children().find(|n| n.is_element()));
+            let Some(geometry) = geometry else {
+                return Err(fail(format!("{what} has no <geometry>; give it <geometry><mesh filename=…/></geometry> or remove it")));
+            };
+            if geometry.tag_name().name() != "mesh" {
+                return Err(fail(format!(
+                    "link `{name}` has a collision primitive (<{}>); only mesh pieces are read (export the piece as an OBJ and list it with <mesh filename=…>)",
+                    geometry.tag_name().name()
+                )));
+            }
+            let Some(filename) = geometry.attribute("filename").filter(|f| !f.trim().is_empty()) else {
+                return Err(fail(format!("{what} has a <mesh> without a filename; name the piece's file")));
+            };
+            let scale = match geometry.attribute("scale").map(|s| numbers(Some(s), 3, 1.0).or_else(|_| numbers(Some(s), 1, 1.0).map(|v| vec![v[0]; 3]))) {
+                None => [1.0; 3],
+                Some(Ok(v)) if v.iter().all(|&x| x != 0.0) => [v[0], v[1], v[2]],
+                Some(_) => return Err(fail(format!("{what}: <mesh scale=\"{}\"> is not one or three non-zero numbers", geometry.attribute("scale").unwrap_or("")))),
+            };
+            let pose = link_pose(&name)? * pose_of(children(c, "origin").next(), &what)?;
+            meshes.push(CollisionMesh { link: name.clone(), filename: filename.trim().to_string(), pose, scale });
+        }
+    }
+    if meshes.is_empty() {
+        return Err(fail("lists no collision mesh; the layout's URDF names its convex pieces in <collision><geometry><mesh filename=…>".into()));
+    }
+    Ok(meshes)
+}
+
+/// The child elements of `n` named `tag`.
+fn children<'a, 'input>(n: roxmltree::Node<'a, 'input>, tag: &'static str) -> impl Iterator<Item = roxmltree::Node<'a, 'input>> {
+    n.children().filter(move |c| c.is_element() && c.tag_name().name() == tag)
+}
+
+/// `n` finite numbers from an attribute's whitespace-separated text (`default` each when the
+/// attribute is absent). Err: the text as written.
+fn numbers(attr: Option<&str>, n: usize, default: f64) -> Result<Vec<f64>, String> {
+    let Some(text) = attr else { return Ok(vec![default; n]) };
+    let v: Vec<f64> = text.split_whitespace().map(str::parse::<f64>).collect::<Result<_, _>>().map_err(|_| text.to_string())?;
+    if v.len() == n && v.iter().all(|x| x.is_finite()) {
+        Ok(v)
+    } else {
+        Err(text.to_string())
+    }
 }
 
 /// A URDF mesh filename relative to the URDF's folder (`package://` and `file://` prefixes
@@ -141,10 +241,6 @@ fn resolve(dir: &Path, filename: &str) -> PathBuf {
     } else {
         clean(&dir.join(p))
     }
-}
-
-fn is_identity(p: &urdf_rs::Pose) -> bool {
-    p.xyz.iter().chain(p.rpy.iter()).all(|&x| x == 0.0)
 }
 
 /// Checks that `mesh` is convex: the vertices lie on one side of the plane of each of its
@@ -185,16 +281,7 @@ pub fn check_convex(mesh: &Mesh) -> Result<(), (f64, f64)> {
 /// The collision mesh files `urdf` lists, as written in it, without reading them (for the
 /// tables' note of which pieces each object used).
 pub fn piece_files(urdf: &Path) -> Result<Vec<String>, ObjectError> {
-    let robot = urdf_rs::read_file(urdf).map_err(|e| ObjectError::Urdf { file: urdf.display().to_string(), reason: format!("does not parse as URDF ({e})") })?;
-    Ok(robot
-        .links
-        .iter()
-        .flat_map(|l| &l.collision)
-        .filter_map(|c| match &c.geometry {
-            urdf_rs::Geometry::Mesh { filename, .. } => Some(filename.clone()),
-            _ => None,
-        })
-        .collect())
+    Ok(collision_meshes(urdf)?.into_iter().map(|c| c.filename).collect())
 }
 
 /// The convex hull of `points` as a closed mesh that passes [`check_convex`]. parry3d's

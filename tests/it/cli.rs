@@ -58,6 +58,26 @@ fn unknown_options_and_bad_values_are_usage_errors() {
 }
 
 
+#[test]
+fn objects_take_a_comma_separated_list_and_refuse_two_of_one_name() {
+    let dir = crate::common::temp_dir("cli_object_list");
+    let out = dir.join("opt");
+    let o = pipeline(&["optimize", "--objects", "box,mug", "--batch", "1", "--iters", "5", "--out", out.to_str().unwrap()]);
+    assert_eq!(o.status.code(), Some(0), "{}", text(&o));
+    for name in ["box", "mug"] {
+        assert!(grasps_of(&out, name).as_array().is_some_and(|g| g.len() == 1), "{name}: {}", text(&o));
+    }
+    assert!(!out.join("can").exists(), "only the listed objects");
+    let o = pipeline(&["optimize", "--objects", "box,box", "--out", out.to_str().unwrap()]);
+    assert_eq!(o.status.code(), Some(2), "a usage error: {}", text(&o));
+    assert!(text(&o).contains("two objects are named `box`"), "{}", text(&o));
+    let o = pipeline(&["optimize", "--objects", "box,,mug", "--out", out.to_str().unwrap()]);
+    assert!(text(&o).contains("an empty item"), "{}", text(&o));
+    let o = pipeline(&["optimize", "--objects", "box,no/such/mesh.stl", "--out", out.to_str().unwrap()]);
+    assert_ne!(o.status.code(), Some(0), "{}", text(&o));
+    assert!(text(&o).contains("no/such/mesh.stl") && text(&o).contains("comma-separated list"), "{}", text(&o));
+}
+
 fn grasps_of(dir: &std::path::Path, object: &str) -> serde_json::Value {
     let text = std::fs::read_to_string(dir.join(object).join("grasps.json")).unwrap();
     serde_json::from_str::<serde_json::Value>(&text).unwrap()["grasps"].clone()

@@ -167,6 +167,97 @@ fn formats_a_folder_of_layout_objects_runs_end_to_end_and_goes_on_past_a_bad_one
     assert_eq!(std::fs::read_to_string(out.join("summary.md")).unwrap(), summary);
 }
 
+/// The committed fixtures in the field's two layouts: one L-shaped object (a 2 × 1 × 1 bar and
+/// a unit block on its right end, normalised units) as BimanGrasp/DexGraspNet's CoACD export
+/// writes it (`coacd/`: pieces beside the URDF, one link a piece, no joints, `<inertial>` with an
+/// `<inertia>` only, `<visual>` with `<material name="">`, scales as `1.0000E+00`) and as
+/// DexGraspBench's (`urdf/coacd.urdf`, pieces in `urdf/meshes/`, `<inertial>` with an `<origin>`
+/// only, the block's file centred on its own origin and put in place by a fixed joint).
+fn field_fixture(layout: &str) -> PathBuf {
+    crate::common::repo_root().join("tests").join("fixtures").join("field_objects").join(layout)
+}
+
+#[test]
+fn formats_the_fields_object_urdfs_load_as_they_are_with_their_pieces_in_place() {
+    let bg = field_fixture("bimangrasp_layout").join("lshape").join("coacd").join("coacd.urdf");
+    let dgb = field_fixture("dexgraspbench_layout").join("lshape_dgb").join("urdf").join("coacd.urdf");
+    let pieces = |u: &Path| {
+        let model = ObjectModel::load(ObjectInput::parse(u.to_str().unwrap()), "l", Scaling::Factor { scale: 0.1 }, &options()).unwrap();
+        let mut b: Vec<([f64; 3], [f64; 3])> = model.convex().unwrap().pieces.iter().map(|p| (p.bounds().min.into(), p.bounds().max.into())).collect();
+        b.sort_by(|x, y| x.0[0].total_cmp(&y.0[0]));
+        (model.bounds.extent(), b)
+    };
+    let (extent, bg_pieces) = pieces(&bg);
+    assert!((extent.x - 0.2).abs() < 1e-12 && (extent.y - 0.1).abs() < 1e-12 && (extent.z - 0.2).abs() < 1e-12, "{extent:?}");
+    let (_, dgb_pieces) = pieces(&dgb);
+    assert_eq!(bg_pieces.len(), 2);
+    // The same L in both layouts: the fixed joint's origin put the block where the other layout's file has it.
+    for (a, b) in bg_pieces.iter().zip(&dgb_pieces) {
+        for k in 0..3 {
+            assert!((a.0[k] - b.0[k]).abs() < 1e-12 && (a.1[k] - b.1[k]).abs() < 1e-12, "{bg_pieces:?} against {dgb_pieces:?}");
+        }
+    }
+    // The block stands on the bar's top, flush with its right end.
+    let (bar, block) = (bg_pieces[0], bg_pieces[1]);
+    assert!((block.0[2] - bar.1[2]).abs() < 1e-12 && (block.1[0] - bar.1[0]).abs() < 1e-12, "{bg_pieces:?}");
+    assert_eq!(urdf::piece_files(&dgb).unwrap(), ["meshes/convex_piece_000.obj", "meshes/convex_piece_001.obj"]);
+}
+
+#[test]
+fn formats_urdf_elements_other_than_collision_meshes_are_ignored_and_real_faults_are_named() {
+    let dir = temp_dir("formats-urdf-reader");
+    write_obj(&dir.join("p.obj"), &cuboid([-0.5; 3], [0.5; 3]));
+    let read = |body: &str| {
+        let u = dir.join("o.urdf");
+        std::fs::write(&u, format!("<?xml version=\"1.0\"?>\n<robot name=\"r\">{body}</robot>")).unwrap();
+        urdf::collision_meshes(&u)
+    };
+    let piece = |extra: &str| format!(r#"<collision>{extra}<geometry><mesh filename="p.obj" scale="2.0000E+00 1.0000E+00 5e-1"/></geometry></collision>"#);
+    // Partial inertials, visuals with empty materials, unknown elements: read past.
+    let ok = read(&format!(
+        r#"<link name="a"><inertial><origin xyz="0 0 0"/></inertial><visual><geometry><mesh filename="p.obj"/></geometry><material name=""/></visual>{}</link>
+           <link name="b"><inertial><inertia ixx="1"/></inertial><gazebo reference="b"/><collision><origin xyz="1 0 0" rpy="0 0 1.5707963267948966"/><geometry><mesh filename="p.obj" scale="3"/></geometry></collision></link>
+           <joint name="j" type="fixed"><origin xyz="0 2 0"/><parent link="a"/><child link="b"/></joint>"#,
+        piece("")
+    ))
+    .unwrap();
+    assert_eq!(ok.len(), 2);
+    assert_eq!(ok[0].scale, [2.0, 1.0, 0.5]);
+    assert_eq!(ok[1].scale, [3.0; 3]);
+    // Link b: the joint's offset, then the collision's own origin and turn.
+    let p = ok[1].pose * Point3::new(1.0, 0.0, 0.0);
+    assert!((p - Point3::new(1.0, 3.0, 0.0)).norm() < 1e-12, "{p}");
+    // What the program cannot do without, named.
+    let err = |body: &str| read(body).unwrap_err().to_string();
+    assert!(err(r#"<link name="a"><inertial><mass value="1"/></inertial><visual><geometry><mesh filename="p.obj"/></geometry></visual></link>"#).contains("lists no collision mesh"));
+    assert!(err(r#"<link name="a"><collision><geometry><box size="1 1 1"/></geometry></collision></link>"#).contains("collision primitive (<box>)"));
+    assert!(err(r#"<link name="a">PIECE</link><link name="b"/><joint name="hinge" type="revolute"><parent link="a"/><child link="b"/></joint>"#.replace("PIECE", &piece("")).as_str()).contains("joint `hinge` is `revolute`"));
+    assert!(err(&piece(r#"<origin xyz="0 0"/>"#).replace("<collision>", r#"<link name="a"><collision>"#).replace("</collision>", "</collision></link>")).contains(r#"<origin xyz="0 0"> is not three numbers"#));
+    let looped = format!(
+        r#"<link name="a">{}</link><link name="b"/><joint name="x" type="fixed"><parent link="a"/><child link="b"/></joint><joint name="y" type="fixed"><parent link="b"/><child link="a"/></joint>"#,
+        piece("")
+    );
+    assert!(err(&looped).contains("form a loop"), "{}", err(&looped));
+}
+
+#[test]
+fn formats_the_fields_two_layouts_run_end_to_end_from_one_comma_separated_list() {
+    let dir = temp_dir("formats-run-field-layouts");
+    let list = format!("{},{}", field_fixture("bimangrasp_layout").display(), field_fixture("dexgraspbench_layout").join("lshape_dgb").display());
+    let out = dir.join("run");
+    let o = pipeline(&[
+        "run", "--objects", &list, "--batch", "2", "--iters", "200", "--variants", "baseline", "--validate", "--scaling", "factor", "--scale", "0.08", "--out",
+        out.to_str().unwrap(), "--quiet",
+    ]);
+    assert_eq!(o.status.code(), Some(0), "{}", text(&o));
+    for name in ["lshape", "lshape_dgb"] {
+        assert!(out.join("baseline").join(name).join("validation.json").is_file(), "{name} was validated: {}", text(&o));
+    }
+    let summary = std::fs::read_to_string(out.join("summary.md")).unwrap();
+    assert!(summary.contains("- `lshape`: the 2 pieces of") && summary.contains("`coacd_convex_piece_0.obj`, `coacd_convex_piece_1.obj`"), "{summary}");
+    assert!(summary.contains("- `lshape_dgb`: the 2 pieces of") && summary.contains("`meshes/convex_piece_000.obj`, `meshes/convex_piece_001.obj`"), "{summary}");
+}
+
 // ---- Grasps out: export a committed run, read it back ----
 
 use dualgrasp::export::{bimangrasp, dexgraspbench, npy, ExportedObject};
