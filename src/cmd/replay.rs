@@ -8,10 +8,9 @@ use std::process::ExitCode;
 
 use anyhow::Context as _;
 use dualgrasp::files::write_atomically;
-use dualgrasp::hand::NUM_JOINTS;
 use dualgrasp::optimize::OptimizeResult;
 use dualgrasp::scene::{HandPlacement, Keyframe, PhysicsOptions, Scene, SceneObject};
-use dualgrasp::validate::{poses_from_records, Protocol, Squeeze, ValidationConfig, Validator};
+use dualgrasp::validate::{poses_from_records, Protocol, ValidationConfig, Validator};
 
 use super::common::ObjectArgs;
 
@@ -60,20 +59,14 @@ pub fn run(args: Args) -> anyhow::Result<ExitCode> {
     let (_, convex) = args.object.load_recorded(&result)?;
     let grasp = &poses[0];
     let placements: Vec<HandPlacement> = sides.iter().zip(&grasp.hands).map(|(&side, pose)| HandPlacement::from_pose(side, pose)).collect();
-    let stage = |name: &str, scale: f64| Keyframe {
-        name: name.into(),
-        joints: grasp.hands.iter().map(|h| -> [f64; NUM_JOINTS] { h.joints.map(|q| q * scale) }).collect(),
-    };
-    let squeeze = match config.stages.squeeze {
-        Squeeze::Scale => stage("squeeze", config.stages.squeeze_scale),
-        Squeeze::ContactNormal => {
-            // The validator's own targets for this grasp.
-            let v = Validator::new(&result.object, &convex.pieces, &sides, &[args.rho], &config)?;
-            let (joints, _) = v.contact_normal_squeeze(grasp, &mut v.workspace())?;
-            Keyframe { name: "squeeze".into(), joints }
-        }
-    };
-    let keys = [stage("pregrasp", config.stages.pregrasp_scale), stage("grasp", 1.0), squeeze];
+    // The validator's own pregrasp and squeeze for this grasp.
+    let v = Validator::new(&result.object, &convex.pieces, &sides, &[args.rho], &config)?;
+    let (pregrasp, squeeze) = v.closing_targets(grasp, &mut v.workspace())?;
+    let keys = [
+        Keyframe { name: "pregrasp".into(), joints: pregrasp },
+        Keyframe { name: "grasp".into(), joints: grasp.hands.iter().map(|h| h.joints).collect() },
+        Keyframe { name: "squeeze".into(), joints: squeeze },
+    ];
     let g = config.physics.gravity;
     let physics = PhysicsOptions { gravity: [0.0, 0.0, -(g[0] * g[0] + g[1] * g[1] + g[2] * g[2]).sqrt()], ..config.physics.clone() };
     let so = SceneObject { name: &result.object, pieces: &convex.pieces, density: args.rho, position: [0.0; 3] };

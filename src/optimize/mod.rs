@@ -18,6 +18,7 @@
 //! hands are far and they never reach the object; the release's (Πσ)^(−1/10), the default,
 //! does (docs/performance.md).
 mod anneal;
+pub mod closing;
 mod init;
 pub mod record;
 
@@ -168,8 +169,9 @@ pub fn optimize_object(
     observer: &mut dyn Observer,
 ) -> Result<OptimizeResult, OptimizeError> {
     let pool = check_and_pool(energy_config, settings)?;
-    let run = run_batch(&PlanningObject::from_model(object, energy_config)?, hands, energy_config, settings, Active::Both, &pool, observer)?;
-    Ok(run.into_result(&object.name, None, settings))
+    let planning = PlanningObject::from_model(object, energy_config)?;
+    let run = run_batch(&planning, hands, energy_config, settings, Active::Both, &pool, observer)?;
+    Ok(with_closing(run.into_result(&object.name, None, settings), &planning, hands))
 }
 
 /// Optimises `settings.batch` grasps of `object` for `variant`, with the weights of
@@ -203,6 +205,29 @@ pub fn optimize_variant(
 
 /// [`optimize_variant`] on any object field (e.g. a shape fitted to a partial view).
 pub fn optimize_variant_on<F: ObjectField>(
+    object: &PlanningObject<F>,
+    hands: Bimanual<&HandModel>,
+    variant: Variant,
+    energy_config: &EnergyConfig,
+    settings: &OptimizeSettings,
+    observer: &mut dyn Observer,
+) -> Result<OptimizeResult, OptimizeError> {
+    Ok(with_closing(anneal_variant(object, hands, variant, energy_config, settings, observer)?, object, hands))
+}
+
+/// Every grasp of `result` with its own pregrasp and squeeze ([`closing::design`]), against
+/// the field the optimiser planned on.
+pub fn with_closing<F: ObjectField>(mut result: OptimizeResult, object: &PlanningObject<F>, hands: Bimanual<&HandModel>) -> OptimizeResult {
+    for g in &mut result.grasps {
+        if let Ok(poses) = g.checked_poses() {
+            g.closing = Some(closing::design(hands, &poses, &g.contacts, g.hands, object.field, closing::CLOSING_DEPTH));
+        }
+    }
+    result
+}
+
+/// The grasps of [`optimize_variant_on`] before their pregrasp and squeeze are designed.
+fn anneal_variant<F: ObjectField>(
     object: &PlanningObject<F>,
     hands: Bimanual<&HandModel>,
     variant: Variant,
@@ -247,6 +272,7 @@ pub fn optimize_variant_on<F: ObjectField>(
                     acceptance: 0.5 * (acceptance(lc, iters) + acceptance(rc, iters)),
                     hands: Active::Both,
                     log_gains: state.log_gains,
+                    closing: None,
                 });
             }
             let history = left
@@ -338,6 +364,7 @@ impl BatchRun {
                 acceptance: acceptance(c, settings.iters),
                 hands: self.active,
                 log_gains: c.current.state.log_gains,
+                closing: None,
             })
             .collect();
         OptimizeResult { object: object.to_string(), source: None, variant, settings: settings.clone(), grasps, history: self.history, timings: self.timings, sampled: None }
@@ -531,5 +558,5 @@ pub fn polish<F: ObjectField>(
         let contacts = Bimanual::new(nearest_contacts(hands.left, &poses.left, object.field), nearest_contacts(hands.right, &poses.right, object.field));
         (GraspState::new(poses, contacts), tagged_rng(b"dualgrasp/polish", settings.seed, object.name, i))
     };
-    Ok(anneal_batch(&energy, &settings, Active::Both, &pool, observer, t0, start).into_result(object.name, Some(variant), &settings))
+    Ok(with_closing(anneal_batch(&energy, &settings, Active::Both, &pool, observer, t0, start).into_result(object.name, Some(variant), &settings), object, hands))
 }

@@ -9,6 +9,7 @@ use std::path::{Path, PathBuf};
 use anyhow::Context as _;
 use serde::{Deserialize, Serialize};
 
+use super::closing::Closing;
 use super::{HistoryRow, OptimizeSettings};
 use crate::energy::terms::NUM_CONTACTS;
 use crate::energy::{EnergyBreakdown, GraspState, Variant, CONTACTS_PER_HAND};
@@ -47,6 +48,11 @@ pub struct GraspRecord {
     /// as in `contacts`, left then right). Written only when one is non-zero (E_sp was on).
     #[serde(default, skip_serializing_if = "all_zero")]
     pub log_gains: [f64; NUM_CONTACTS],
+    /// The grasp's own pregrasp and squeeze finger angles ([`super::closing`]), what the
+    /// protocols with a closing stage and both exports use. Missing in files written before
+    /// they were designed: those grasps close by the stages' 0.9 / 1.1 scaling.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub closing: Option<Closing>,
 }
 
 fn all_zero(x: &[f64; NUM_CONTACTS]) -> bool {
@@ -57,6 +63,11 @@ impl GraspRecord {
     /// The two poses.
     pub fn poses(&self) -> Bimanual<HandPose> {
         Bimanual::new(HandPose::from_slice(&self.left).expect("31 numbers"), HandPose::from_slice(&self.right).expect("31 numbers"))
+    }
+
+    /// The two poses, or why they are not poses (a stored file with the wrong count of numbers).
+    pub fn checked_poses(&self) -> Result<Bimanual<HandPose>, crate::hand::HandError> {
+        Ok(Bimanual::new(HandPose::from_slice(&self.left)?, HandPose::from_slice(&self.right)?))
     }
 
     /// The optimiser state this record holds (poses, contacts, log-gains).

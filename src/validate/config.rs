@@ -197,13 +197,19 @@ impl FingerGains {
     }
 }
 
-/// How the squeeze targets (the joint targets of the hold tests) are made from the grasp.
+/// How the pregrasp and the squeeze targets (the joint targets of the hold tests) are made
+/// from the grasp.
 #[derive(Debug, Clone, Copy, Default, PartialEq, Eq, Serialize, Deserialize, clap::ValueEnum)]
 #[serde(rename_all = "snake_case")]
 pub enum Squeeze {
-    /// `squeeze_scale` × the grasp's joint angles (DexGraspBench's static grasps: 1.1).
+    /// `squeeze_scale` × the grasp's joint angles (DexGraspBench's static grasps: 1.1), the
+    /// pregrasp `pregrasp_scale` × (0.9).
     #[default]
     Scale,
+    /// The grasp's own pregrasp and squeeze, designed from its contacts and stored in its
+    /// record (BODex's: each contact 1 cm out, and `2·q − q_pre`; `crate::optimize::closing`).
+    /// A record written before grasps carried them closes by `scale`.
+    Designed,
     /// DexGraspNet's: every hand link whose closest point is within `contact_reach` of the
     /// object gets a target `contact_push` inside the object along its outward normal, and
     /// the joint angles take one gradient step on Σ‖p − target‖² (exact line search on the
@@ -532,6 +538,9 @@ impl ValidationConfig {
         if protocol == Protocol::Bimangrasp {
             cfg.fingers = Some(FingerDrive { kp: 1000.0, force_limit: Some(0.9), distal_force_limit: Some(0.7245), armature: 0.1, damping: 0.0 });
             cfg.criteria.contact_distance = 0.01;
+        }
+        if matches!(protocol, Protocol::Force6 | Protocol::Gravity6) {
+            cfg.stages.squeeze = Squeeze::Designed;
         }
         if protocol == Protocol::Force6 {
             cfg.finger_gains = FingerGains::DexGraspBench;

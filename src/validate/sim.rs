@@ -28,6 +28,9 @@ mod stages;
 pub struct GraspPoses {
     pub index: usize,
     pub hands: Vec<HandPose>,
+    /// The grasp's own (pregrasp, squeeze) finger angles per hand, in the same order, when
+    /// its record has them ([`crate::optimize::closing`]); [`Squeeze::Designed`] closes on them.
+    pub closing: Option<Vec<([f64; NUM_JOINTS], [f64; NUM_JOINTS])>>,
 }
 
 /// Errors setting up validation.
@@ -336,7 +339,7 @@ impl Validator {
         let gate = match self.config.penetration.gate_at {
             super::GatePose::Grasp => self.gate(&penetration),
             super::GatePose::Pregrasp => {
-                let at_pregrasp = self.penetration(grasp, &self.pregrasp_joints(&joints), &mut ws.data[0]);
+                let at_pregrasp = self.penetration(grasp, &self.pregrasp_joints(grasp, &joints), &mut ws.data[0]);
                 self.gate(&at_pregrasp)
             }
         };
@@ -416,7 +419,8 @@ pub fn poses_from_records(records: &[crate::optimize::GraspRecord]) -> Result<(V
             let pose = HandPose::from_slice(x).map_err(|e| ValidateError::BadGrasp { index: r.index, message: format!("{} hand: {e}", side.name()) })?;
             hands.push(pose);
         }
-        out.push(GraspPoses { index: r.index, hands });
+        let closing = r.closing.map(|c| sides.iter().map(|&side| (c.pregrasp[side], c.squeeze[side])).collect());
+        out.push(GraspPoses { index: r.index, hands, closing });
     }
     Ok((sides, out))
 }

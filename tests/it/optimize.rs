@@ -454,3 +454,52 @@ fn rejection_limit_is_on_the_safe_side_of_the_metropolis_test() {
     assert_eq!(rejection_limit(1.0, 0.0, 0.5), f64::INFINITY);
     assert_eq!(rejection_limit(f64::NAN, 0.5, 0.5), f64::INFINITY);
 }
+
+/// Each grasp's own pregrasp opens the fingers until every contact a finger moves sits 1 cm
+/// out along the object's normal (the contacts reach it to 1 mm where the joint ranges allow),
+/// and its squeeze is `2·q − q_pre` within the joint ranges; the record carries both.
+#[test]
+fn every_grasp_carries_its_own_pregrasp_and_squeeze_one_centimetre_out_and_in() {
+    use dualgrasp::optimize::closing::{design_hand, CLOSING_DEPTH};
+    let object = can();
+    let r = optimize_object(object, hands(), &EnergyConfig::default(), &settings(6, 1500, 3, 2), &mut |_: &Progress| {}).unwrap();
+    let field = object.collision_sdf().unwrap();
+    let (mut reached, mut moving) = (0, 0);
+    for g in &r.grasps {
+        let closing = g.closing.expect("optimize_object designs the closing");
+        let poses = g.poses();
+        for side in Side::BOTH {
+            let hand = hands()[side];
+            let (pre, sq) = design_hand(hand, &poses[side], &g.contacts[side], field, CLOSING_DEPTH);
+            assert_eq!((pre, sq), (closing.pregrasp[side], closing.squeeze[side]), "the record holds the design");
+            let ranges = hand.joint_ranges();
+            for k in 0..NUM_JOINTS {
+                let expect = (2.0 * poses[side].joints[k] - pre[k]).clamp(ranges[k][0], ranges[k][1]);
+                assert_eq!(sq[k], expect);
+                assert!(pre[k] >= ranges[k][0] && pre[k] <= ranges[k][1]);
+            }
+            let mut frames = LinkFrames::new(hand);
+            let mut open = poses[side];
+            open.joints = pre;
+            hand.forward(&open, &mut frames);
+            let mut grasp_frames = LinkFrames::new(hand);
+            hand.forward(&poses[side], &mut grasp_frames);
+            for &c in &g.contacts[side] {
+                let cp = &hand.contact_candidates()[c];
+                if hand.chain(cp.link).is_empty() {
+                    continue;
+                }
+                moving += 1;
+                let at_grasp = grasp_frames.point(cp.link, &cp.position);
+                let n = field.distance_gradient(&at_grasp).1.normalize();
+                let out = (frames.point(cp.link, &cp.position) - at_grasp).dot(&n);
+                reached += usize::from((out - CLOSING_DEPTH).abs() < 1e-3);
+            }
+        }
+        // Depth 0 gives the grasp back.
+        let (pre, sq) = design_hand(hands().left, &poses.left, &g.contacts.left, field, 0.0);
+        assert_eq!((pre, sq), (poses.left.joints, poses.left.joints));
+    }
+    eprintln!("closing: {reached} of {moving} finger contacts 1 cm out (±1 mm) at the pregrasp");
+    assert!(moving > 0 && reached * 10 >= moving * 8, "{reached} of {moving}");
+}

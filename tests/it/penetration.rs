@@ -45,7 +45,7 @@ fn near_poses(object: &ObjectModel, n: usize, seed: u64) -> Vec<GraspState> {
 }
 
 fn as_poses(index: usize, s: &GraspState) -> GraspPoses {
-    GraspPoses { index, hands: vec![s.poses.left, s.poses.right] }
+    GraspPoses { index, hands: vec![s.poses.left, s.poses.right], closing: None }
 }
 
 /// Largest disagreement allowed, metres: 0.5 mm, the 1 mm grid's

@@ -123,6 +123,7 @@ fn hand_placed_grasp(hands_active: Active) -> GraspRecord {
         acceptance: 0.0,
         hands: hands_active,
         log_gains: [0.0; 8],
+        closing: None,
     }
 }
 

@@ -32,7 +32,7 @@ fn clamp(press: f64, gap: f64) -> GraspPoses {
     let rz = |a: f64| *nalgebra::Rotation3::from_axis_angle(&Vector3::z_axis(), a).matrix();
     let right = HandPose::from_rotation(Vector3::new(0.0, y, -0.04), &rz(0.12), flat);
     let left = HandPose::from_rotation(Vector3::new(0.0, -y, -0.04), &(rz(std::f64::consts::PI) * rz(-0.12)), flat);
-    GraspPoses { index: 0, hands: vec![left, right] }
+    GraspPoses { index: 0, hands: vec![left, right], closing: None }
 }
 
 fn validator(densities: &[f64], protocol: Protocol) -> Validator {

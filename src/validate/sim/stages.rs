@@ -1,5 +1,5 @@
 //! The grasp stages without load: placing the hands at the grasp, the squeeze targets
-//! (scaled joints, or DexGraspNet's contact-normal step) and closing the fingers onto them.
+//! (the grasp's own, scaled joints, or DexGraspNet's contact-normal step) and closing the fingers onto them.
 use mujoco_rs::prelude::*;
 
 use super::*;
@@ -7,9 +7,10 @@ use super::*;
 impl Validator {
     /// The squeeze targets of the config's [`Squeeze`] mode.
     pub(super) fn squeeze_targets(&self, grasp: &GraspPoses, joints: &[[f64; NUM_JOINTS]], data: &mut MjData<&MjModel>) -> Vec<[f64; NUM_JOINTS]> {
-        match self.config.stages.squeeze {
-            Squeeze::Scale => joints.iter().map(|js| js.map(|q| q * self.config.stages.squeeze_scale)).collect(),
-            Squeeze::ContactNormal => self.contact_normal_targets(grasp, data).0,
+        match (self.config.stages.squeeze, &grasp.closing) {
+            (Squeeze::Designed, Some(closing)) => closing.iter().map(|c| c.1).collect(),
+            (Squeeze::Scale | Squeeze::Designed, _) => joints.iter().map(|js| js.map(|q| q * self.config.stages.squeeze_scale)).collect(),
+            (Squeeze::ContactNormal, _) => self.contact_normal_targets(grasp, data).0,
         }
     }
 
@@ -123,9 +124,21 @@ impl Validator {
         Ok(self.contact_normal_targets(grasp, &mut ws.data[0]))
     }
 
-    /// The pregrasp's joint angles: `stages.pregrasp_scale` × the grasp's (the stages start
-    /// there, and `penetration.gate_at: pregrasp` gates there).
-    pub(super) fn pregrasp_joints(&self, joints: &[[f64; NUM_JOINTS]]) -> Vec<[f64; NUM_JOINTS]> {
+    /// The pregrasp joint angles and the squeeze targets the validator closes `grasp` with,
+    /// per hand in the validator's side order (the replay's keyframes).
+    pub fn closing_targets(&self, grasp: &GraspPoses, ws: &mut Workspace) -> Result<(Vec<[f64; NUM_JOINTS]>, Vec<[f64; NUM_JOINTS]>), ValidateError> {
+        self.check_grasp(grasp)?;
+        let joints: Vec<[f64; NUM_JOINTS]> = grasp.hands.iter().map(|h| h.joints).collect();
+        Ok((self.pregrasp_joints(grasp, &joints), self.squeeze_targets(grasp, &joints, &mut ws.data[0])))
+    }
+
+    /// The pregrasp's joint angles (the stages start there, and `penetration.gate_at:
+    /// pregrasp` gates there): the grasp's own under [`Squeeze::Designed`] when it has one,
+    /// else `stages.pregrasp_scale` × the grasp's.
+    pub(super) fn pregrasp_joints(&self, grasp: &GraspPoses, joints: &[[f64; NUM_JOINTS]]) -> Vec<[f64; NUM_JOINTS]> {
+        if let (Squeeze::Designed, Some(closing)) = (self.config.stages.squeeze, &grasp.closing) {
+            return closing.iter().map(|c| c.0).collect();
+        }
         let s = self.config.stages.pregrasp_scale;
         joints.iter().map(|js| js.map(|q| q * s)).collect()
     }
@@ -165,7 +178,7 @@ impl Validator {
         step: &mut impl FnMut(&mut MjData<&MjModel>) -> Result<(), String>,
     ) -> Result<(), String> {
         let cfg = &self.config;
-        let pregrasp = self.pregrasp_joints(joints);
+        let pregrasp = self.pregrasp_joints(grasp, joints);
         self.place(grasp, &pregrasp, data);
         let dt = cfg.physics.timestep;
         let mut target = pregrasp.clone();
