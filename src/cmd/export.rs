@@ -43,5 +43,11 @@ pub fn run(args: Args) -> anyhow::Result<ExitCode> {
         summary.objects,
         args.out.display()
     );
+    if summary.scaled > 0 {
+        println!(
+            "export: {} grasps carry no pregrasp and squeeze of their own (their files predate them): exported with 0.9 × and 1.1 × their finger angles; run the cells again to design theirs",
+            summary.scaled
+        );
+    }
     Ok(if summary.failed.is_empty() { ExitCode::SUCCESS } else { ExitCode::from(1) })
 }

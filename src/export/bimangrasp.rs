@@ -5,6 +5,10 @@
 //!   Euler angles, static axes x-y-z: R = Rz(WRJRz)·Ry(WRJRy)·Rx(WRJRx)) and the 22 joints
 //!   `robot0:FFJ3` … `robot0:THJ0`;
 //! - `scale`: the factor the object's `coacd/decomposed.obj` is multiplied by;
+//! - `pregrasp_qpos_left`, `pregrasp_qpos_right`, `squeeze_qpos_left`, `squeeze_qpos_right`:
+//!   the same dicts at the grasp's own pregrasp and squeeze finger angles
+//!   ([`crate::optimize::closing`]; 0.9 × and 1.1 × the grasp's for a record written before
+//!   grasps carried them), for validators that close the hand;
 //! - beside them (ignored by their loader): `energy` (our final total energy), `hands`
 //!   (`both`, `left`, `right`) and `index` (the grasp's index in our batch).
 //!
@@ -106,25 +110,34 @@ pub fn pose_of(side: Side, qpos: &Value, frame: &ExportedObject) -> anyhow::Resu
 }
 
 /// Writes the grasps of `result` to `path`; returns the number of grasps.
-pub fn write(path: &Path, result: &OptimizeResult, frame: &ExportedObject) -> anyhow::Result<usize> {
-    let entries: Vec<Value> = result
-        .grasps
-        .iter()
-        .map(|g| {
-            let poses = g.poses();
-            npy::dict([
-                ("qpos_left".to_string(), qpos(Side::Left, &poses.left, frame)),
-                ("qpos_right".to_string(), qpos(Side::Right, &poses.right, frame)),
-                ("scale".to_string(), Value::F64(frame.scale)),
-                ("energy".to_string(), Value::F64(g.energy.total)),
-                ("hands".to_string(), Value::String(super::hands_name(g.hands).into())),
-                ("index".to_string(), Value::I64(g.index as i64)),
-            ])
-        })
-        .collect();
+pub fn write(path: &Path, result: &OptimizeResult, frame: &ExportedObject) -> anyhow::Result<(usize, usize)> {
+    let mut scaled = 0;
+    let mut entries = Vec::with_capacity(result.grasps.len());
+    for g in &result.grasps {
+        let poses = g.checked_poses().with_context(|| format!("grasp {}", g.index))?;
+        let (closing, own) = g.closing_or_scaled().with_context(|| format!("grasp {}", g.index))?;
+        scaled += usize::from(!own);
+        let at = |side: Side, joints: &[f64; NUM_JOINTS]| {
+            let mut p = poses[side];
+            p.joints = *joints;
+            qpos(side, &p, frame)
+        };
+        entries.push(npy::dict([
+            ("qpos_left".to_string(), qpos(Side::Left, &poses.left, frame)),
+            ("qpos_right".to_string(), qpos(Side::Right, &poses.right, frame)),
+            ("pregrasp_qpos_left".to_string(), at(Side::Left, &closing.pregrasp.left)),
+            ("pregrasp_qpos_right".to_string(), at(Side::Right, &closing.pregrasp.right)),
+            ("squeeze_qpos_left".to_string(), at(Side::Left, &closing.squeeze.left)),
+            ("squeeze_qpos_right".to_string(), at(Side::Right, &closing.squeeze.right)),
+            ("scale".to_string(), Value::F64(frame.scale)),
+            ("energy".to_string(), Value::F64(g.energy.total)),
+            ("hands".to_string(), Value::String(super::hands_name(g.hands).into())),
+            ("index".to_string(), Value::I64(g.index as i64)),
+        ]));
+    }
     let n = entries.len();
     npy::write(path, &[n as u64], &Value::List(entries))?;
-    Ok(n)
+    Ok((n, scaled))
 }
 
 /// One grasp read back: our left and right poses and the scale.

@@ -21,9 +21,10 @@
 //! `(tx, ty, tz) = p − base − R·(0, 0, 0.034)`; the finger joints are ours as they are (same
 //! names, axes and signs; the left hands of both are the right's mirror image).
 //!
-//! `pregrasp_qpos` and `squeeze_qpos` scale the finger joints by the run's validation stages
-//! (`pregrasp_scale`, `squeeze_scale`: DexGraspBench's static grasps use 0.9 and 1.1), the
-//! arms as in the grasp.
+//! `pregrasp_qpos` and `squeeze_qpos` hold the grasp's own pregrasp and squeeze finger angles
+//! ([`crate::optimize::closing`]), whatever protocols the run validated with, the arms as in
+//! the grasp; a record written before grasps carried them gets DexGraspBench's 0.9 × and
+//! 1.1 × the finger angles, and the export counts it.
 use std::path::Path;
 
 use anyhow::Context as _;
@@ -34,7 +35,6 @@ use super::npy;
 use super::ExportedObject;
 use crate::hand::{Bimanual, HandPose, Side, JOINT_NAMES, NUM_JOINTS};
 use crate::optimize::OptimizeResult;
-use crate::validate::Stages;
 
 /// The palm's offset along the arm's last frame's z, metres (`rh_palm pos="0 0 0.034"`).
 pub const PALM_OFFSET: f64 = 0.034;
@@ -102,15 +102,15 @@ pub fn palm_of_arm(side: Side, q: &[f64]) -> (Matrix3<f64>, Vector3<f64>) {
     (r, p)
 }
 
-/// The qpos of both hands' poses (finger joints scaled by `finger_scale`), [`joint_names`] order.
-pub fn qpos(poses: &Bimanual<HandPose>, frame: &ExportedObject, finger_scale: f64) -> Vec<f64> {
+/// The qpos of both hands' wrist poses with the finger angles `fingers`, [`joint_names`] order.
+pub fn qpos(poses: &Bimanual<HandPose>, frame: &ExportedObject, fingers: &Bimanual<[f64; NUM_JOINTS]>) -> Vec<f64> {
     let mut q = Vec::with_capacity(56);
     for side in [Side::Right, Side::Left] {
         let (r, p) = frame.to_theirs(poses.get(side));
         q.extend(arm_qpos(side, &r, &p));
     }
     for side in [Side::Right, Side::Left] {
-        q.extend(poses.get(side).joints.iter().map(|j| j * finger_scale));
+        q.extend(fingers.get(side));
     }
     q
 }
@@ -127,26 +127,30 @@ pub fn poses_of(q: &[f64], frame: &ExportedObject) -> anyhow::Result<Bimanual<Ha
     Ok(Bimanual::new(pose(Side::Left, &q[6..12], &q[12 + NUM_JOINTS..]), pose(Side::Right, &q[0..6], &q[12..12 + NUM_JOINTS])))
 }
 
-/// Writes one file per grasp of `result` into `dir` (`<index>.npy`); returns (files, grasps).
-pub fn write_all(dir: &Path, result: &OptimizeResult, frame: &ExportedObject, stages: &Stages) -> anyhow::Result<(usize, usize)> {
+/// Writes one file per grasp of `result` into `dir` (`<index>.npy`); returns (files, grasps,
+/// grasps closed by the 0.9 / 1.1 scaling for want of their own).
+pub fn write_all(dir: &Path, result: &OptimizeResult, frame: &ExportedObject) -> anyhow::Result<(usize, usize, usize)> {
     let obj_path = std::path::absolute(&frame.folder).unwrap_or_else(|_| frame.folder.clone());
     let names = Value::List(joint_names().into_iter().map(Value::String).collect());
+    let mut scaled = 0;
     for g in &result.grasps {
-        let poses = g.poses();
+        let poses = g.checked_poses().with_context(|| format!("grasp {}", g.index))?;
+        let (closing, own) = g.closing_or_scaled().with_context(|| format!("grasp {}", g.index))?;
+        scaled += usize::from(!own);
         let value = npy::dict([
             ("obj_path".to_string(), Value::String(obj_path.display().to_string())),
             ("obj_scale".to_string(), Value::F64(frame.scale)),
             ("obj_pose".to_string(), npy::floats(&[0.0, 0.0, 0.0, 1.0, 0.0, 0.0, 0.0])),
             ("joint_names".to_string(), names.clone()),
-            ("pregrasp_qpos".to_string(), npy::floats(&qpos(&poses, frame, stages.pregrasp_scale))),
-            ("grasp_qpos".to_string(), npy::floats(&qpos(&poses, frame, 1.0))),
-            ("squeeze_qpos".to_string(), npy::floats(&qpos(&poses, frame, stages.squeeze_scale))),
+            ("pregrasp_qpos".to_string(), npy::floats(&qpos(&poses, frame, &closing.pregrasp))),
+            ("grasp_qpos".to_string(), npy::floats(&qpos(&poses, frame, &poses.map(|p| p.joints)))),
+            ("squeeze_qpos".to_string(), npy::floats(&qpos(&poses, frame, &closing.squeeze))),
             ("hands".to_string(), Value::String(super::hands_name(g.hands).into())),
             ("energy".to_string(), Value::F64(g.energy.total)),
         ]);
         npy::write(&dir.join(format!("{}.npy", g.index)), &[], &value)?;
     }
-    Ok((result.grasps.len(), result.grasps.len()))
+    Ok((result.grasps.len(), result.grasps.len(), scaled))
 }
 
 /// One grasp file read back: our poses from `grasp_qpos`, and the file's object path and scale.

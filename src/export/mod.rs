@@ -119,6 +119,9 @@ pub struct ExportSummary {
     pub grasps: usize,
     /// Objects written.
     pub objects: usize,
+    /// Grasps whose records carry no pregrasp and squeeze of their own (written before grasps
+    /// had them): exported with the 0.9 / 1.1 scaling of the finger angles.
+    pub scaled: usize,
     /// Cells that could not be exported, with the reason.
     pub failed: Vec<String>,
 }
@@ -162,13 +165,14 @@ pub fn export_run(run: &Path, format: Format, out: &Path, options: &ObjectOption
                     continue;
                 };
                 let written = match format {
-                    Format::Bimangrasp => bimangrasp::write(&out.join(&key).join(format!("{}.npy", o.name)), &result, frame).map(|n| (1, n)),
-                    Format::Dexgraspbench => dexgraspbench::write_all(&out.join(&key).join(&o.name), &result, frame, &spec.validation.stages),
+                    Format::Bimangrasp => bimangrasp::write(&out.join(&key).join(format!("{}.npy", o.name)), &result, frame).map(|(n, scaled)| (1, n, scaled)),
+                    Format::Dexgraspbench => dexgraspbench::write_all(&out.join(&key).join(&o.name), &result, frame),
                 };
                 match written {
-                    Ok((files, grasps)) => {
+                    Ok((files, grasps, scaled)) => {
                         summary.files += files;
                         summary.grasps += grasps;
+                        summary.scaled += scaled;
                     }
                     Err(e) => summary.failed.push(format!("{key}/{}: {e:#}", o.name)),
                 }

@@ -9,20 +9,34 @@
 use nalgebra::{DMatrix, DVector, Vector3};
 use serde::{Deserialize, Serialize};
 
-use crate::energy::CONTACTS_PER_HAND;
+use crate::energy::{BimanualEnergy, Depths, EnergyScratch, GraspState, CONTACTS_PER_HAND};
 use crate::hand::{Active, Bimanual, HandModel, HandPose, LinkFrames, Side, JOINT_OFFSET, NUM_JOINTS};
 use crate::object::ObjectField;
 
 /// How far out (pregrasp) and in (squeeze) each contact is commanded, metres (BODex: 1 cm).
 pub const CLOSING_DEPTH: f64 = 0.01;
+/// The closing of a grasp without its own (a record written before grasps carried one):
+/// DexGraspBench's recipe for static grasps, the finger angles × 0.9 (pregrasp) and × 1.1
+/// (squeeze).
+pub const SCALED_PREGRASP: f64 = 0.9;
+/// See [`SCALED_PREGRASP`].
+pub const SCALED_SQUEEZE: f64 = 1.1;
+
 /// Gauss–Newton steps towards the pregrasp's contact targets (each a damped least-squares
-/// solve on the finger joints); 3–4 reach them to a tenth of a millimetre.
-const STEPS: usize = 8;
+/// solve on the finger joints, at most [`MAX_STEP`] per joint).
+const STEPS: usize = 12;
+/// The largest change of one joint in one step, rad: a trust region, so that the
+/// linearisation holds over the step.
+const MAX_STEP: f64 = 0.1;
+/// A contact whose fingers move it along its normal by less than this per radian (its row
+/// of the Jacobian, m/rad) is left where it is: the fingers cannot open it (a side contact,
+/// a finger at its limit), and solving for it would swing the joints by radians.
+const MIN_LEVER: f64 = 0.005;
 /// The steps stop once every contact is this close to its target, metres.
 const REACHED: f64 = 1e-5;
-/// Damping of the least-squares solve, metres: a contact whose fingers cannot move it
-/// (a joint at its limit, a singular finger) takes small joint steps instead of huge ones.
-const DAMPING: f64 = 1e-3;
+/// Damping of the least-squares solve, m/rad: keeps the step small where the rows are
+/// nearly dependent (two contacts on one finger asking for different motions).
+const DAMPING: f64 = 0.005;
 
 /// A grasp's designed finger joint angles before (pregrasp) and past (squeeze) its grasp, per
 /// hand; the wrist poses are the grasp's.
@@ -33,6 +47,55 @@ pub struct Closing {
     pub pregrasp: Bimanual<[f64; NUM_JOINTS]>,
     /// `2·q_grasp − q_pre`, clamped to the joint ranges.
     pub squeeze: Bimanual<[f64; NUM_JOINTS]>,
+}
+
+impl Closing {
+    /// The [`SCALED_PREGRASP`] / [`SCALED_SQUEEZE`] closing of `poses`.
+    pub fn scaled(poses: &Bimanual<HandPose>) -> Closing {
+        Closing { pregrasp: poses.map(|p| p.joints.map(|q| q * SCALED_PREGRASP)), squeeze: poses.map(|p| p.joints.map(|q| q * SCALED_SQUEEZE)) }
+    }
+}
+
+/// How deep the opened fingers may overlap the object, each other or the other hand,
+/// metres, where the grasp itself overlaps less: half the benchmark's 1 cm pregrasp gate,
+/// a margin for the difference between our collision primitives and its meshes.
+pub const PREGRASP_CLEARANCE: f64 = 0.005;
+/// The fractions of the designed opening tried in turn until the pregrasp is clear
+/// ([`PREGRASP_CLEARANCE`]); 0 is the grasp itself.
+const OPENING_FRACTIONS: [f64; 5] = [1.0, 0.5, 0.25, 0.125, 0.0];
+
+/// [`design`], with the opening cut back where it would drive a finger into the object, into
+/// another finger or into the other hand: opening a finger whose contact is at its tip can
+/// swing its middle link inwards, or an abduction into its neighbour. The largest fraction
+/// of the opening in [`OPENING_FRACTIONS`] whose pregrasp overlaps nothing deeper than
+/// `max(grasp's own depth, PREGRASP_CLEARANCE)` (on the collision primitives, as
+/// [`BimanualEnergy::deepest_penetrations`] measures them) is kept; the squeeze is then
+/// `2·q − q_pre` of that pregrasp, so it presses as deep as the fingers opened.
+pub fn design_clear<F: ObjectField>(energy: &BimanualEnergy<'_, F>, field: &F, state: &GraspState, active: Active, scratch: &mut EnergyScratch) -> Closing {
+    let hands = energy.hands();
+    let full = design(hands, &state.poses, &state.contacts, active, field, CLOSING_DEPTH);
+    let at_grasp = energy.deepest_penetrations(state, scratch);
+    let limit = |grasp: f64| grasp.max(PREGRASP_CLEARANCE);
+    let clear = |d: &Depths| d.hand_object <= limit(at_grasp.hand_object) && d.self_collision <= limit(at_grasp.self_collision) && d.inter_hand <= limit(at_grasp.inter_hand);
+    let ranges = hands.map(|h| h.joint_ranges());
+    let mut open = *state;
+    for fraction in OPENING_FRACTIONS {
+        let pregrasp = Bimanual::from_fn(|side| -> [f64; NUM_JOINTS] {
+            let q = state.poses[side].joints;
+            std::array::from_fn(|k| q[k] + fraction * (full.pregrasp[side][k] - q[k]))
+        });
+        for side in Side::BOTH {
+            open.poses[side].joints = pregrasp[side];
+        }
+        if fraction == 0.0 || clear(&energy.deepest_penetrations(&open, scratch)) {
+            let squeeze = Bimanual::from_fn(|side| -> [f64; NUM_JOINTS] {
+                let (q, r) = (state.poses[side].joints, ranges[side]);
+                std::array::from_fn(|k| if fraction == 0.0 { q[k] } else { (2.0 * q[k] - pregrasp[side][k]).clamp(r[k][0], r[k][1]) })
+            });
+            return Closing { pregrasp, squeeze };
+        }
+    }
+    unreachable!("the last fraction is 0, which is always taken")
 }
 
 /// The pregrasp and squeeze of one hand at `pose` whose contacts are the contact candidates
@@ -64,26 +127,30 @@ pub fn design_hand<F: ObjectField>(hand: &HandModel, pose: &HandPose, contacts: 
     if depth == 0.0 || targets.is_empty() {
         return (pose.joints, pose.joints);
     }
-    // One row a contact: its motion along its normal (sideways motion is free, so the
-    // smallest joint step that opens every contact by `depth` is taken).
-    let m = targets.len();
     let mut q = pose.joints;
     let mut at = *pose;
+    let mut rows: Vec<[f64; NUM_JOINTS]> = Vec::with_capacity(targets.len());
+    let mut misses: Vec<f64> = Vec::with_capacity(targets.len());
     for _ in 0..STEPS {
         at.joints = q;
         hand.forward(&at, &mut frames);
-        let mut a = DMatrix::<f64>::zeros(m, NUM_JOINTS);
-        let mut r = DVector::<f64>::zeros(m);
-        for (i, (link, local, p0, n)) in targets.iter().enumerate() {
+        rows.clear();
+        misses.clear();
+        // One row a contact: its motion along its normal (sideways motion is free).
+        for (link, local, p0, n) in &targets {
             let j = hand.point_jacobian(&frames, *link, local);
-            r[i] = depth - n.dot(&(frames.point(*link, local) - p0));
-            for k in 0..NUM_JOINTS {
-                a[(i, k)] = (0..3).map(|row| n[row] * j[(row, JOINT_OFFSET + k)]).sum();
+            let row: [f64; NUM_JOINTS] = std::array::from_fn(|k| (0..3).map(|r| n[r] * j[(r, JOINT_OFFSET + k)]).sum());
+            if row.iter().map(|x| x * x).sum::<f64>().sqrt() >= MIN_LEVER {
+                rows.push(row);
+                misses.push(depth - n.dot(&(frames.point(*link, local) - p0)));
             }
         }
-        if r.amax() < REACHED {
+        if misses.iter().all(|r| r.abs() < REACHED) {
             break;
         }
+        let m = rows.len();
+        let a = DMatrix::<f64>::from_fn(m, NUM_JOINTS, |i, k| rows[i][k]);
+        let r = DVector::<f64>::from_column_slice(&misses);
         // Δq = Aᵀ (A Aᵀ + λ² I)⁻¹ r: the smallest joint step that moves the contacts by r.
         let mut gram = &a * a.transpose();
         for d in 0..m {
@@ -91,7 +158,8 @@ pub fn design_hand<F: ObjectField>(hand: &HandModel, pose: &HandPose, contacts: 
         }
         let Some(y) = gram.cholesky().map(|c| c.solve(&r)) else { break };
         let dq = a.transpose() * y;
-        q = clamp(std::array::from_fn(|k| q[k] + dq[k]));
+        let shrink = (MAX_STEP / dq.amax()).min(1.0);
+        q = clamp(std::array::from_fn(|k| q[k] + shrink * dq[k]));
     }
     let squeeze = clamp(std::array::from_fn(|k| 2.0 * pose.joints[k] - q[k]));
     (q, squeeze)

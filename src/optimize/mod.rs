@@ -215,13 +215,19 @@ pub fn optimize_variant_on<F: ObjectField>(
     Ok(with_closing(anneal_variant(object, hands, variant, energy_config, settings, observer)?, object, hands))
 }
 
-/// Every grasp of `result` with its own pregrasp and squeeze ([`closing::design`]), against
-/// the field the optimiser planned on.
+/// Every grasp of `result` with its own pregrasp and squeeze ([`closing::design_clear`]),
+/// against the field and pieces the optimiser planned on.
 pub fn with_closing<F: ObjectField>(mut result: OptimizeResult, object: &PlanningObject<F>, hands: Bimanual<&HandModel>) -> OptimizeResult {
+    let energy = |active| BimanualEnergy::new(hands, object.field, &object.surface, Point3::origin(), EnergyConfig::default()).with_pieces(&object.pieces).with_active(active);
+    let mut energies: Vec<(Active, BimanualEnergy<'_, F>)> = Vec::new();
     for g in &mut result.grasps {
-        if let Ok(poses) = g.checked_poses() {
-            g.closing = Some(closing::design(hands, &poses, &g.contacts, g.hands, object.field, closing::CLOSING_DEPTH));
+        let Ok(poses) = g.checked_poses() else { continue };
+        if !energies.iter().any(|(a, _)| *a == g.hands) {
+            energies.push((g.hands, energy(g.hands)));
         }
+        let e = &energies.iter().find(|(a, _)| *a == g.hands).expect("just added").1;
+        let mut scratch = e.scratch();
+        g.closing = Some(closing::design_clear(e, object.field, &GraspState::new(poses, g.contacts), g.hands, &mut scratch));
     }
     result
 }

@@ -70,6 +70,15 @@ impl GraspRecord {
         Ok(Bimanual::new(HandPose::from_slice(&self.left)?, HandPose::from_slice(&self.right)?))
     }
 
+    /// The grasp's pregrasp and squeeze: its own, or, for a record written before grasps
+    /// carried one, [`Closing::scaled`]; `true` when it is its own.
+    pub fn closing_or_scaled(&self) -> Result<(Closing, bool), crate::hand::HandError> {
+        match self.closing {
+            Some(c) => Ok((c, true)),
+            None => Ok((Closing::scaled(&self.checked_poses()?), false)),
+        }
+    }
+
     /// The optimiser state this record holds (poses, contacts, log-gains).
     pub fn state(&self) -> GraspState {
         GraspState { poses: self.poses(), contacts: self.contacts, log_gains: self.log_gains }

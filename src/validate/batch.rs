@@ -72,6 +72,16 @@ pub fn validate_result(
 ) -> Result<(super::ObjectValidation, Vec<MotionSample>), ValidateError> {
     let t0 = std::time::Instant::now();
     let (sides, poses) = super::poses_from_records(&result.grasps)?;
+    let unclosed = poses.iter().filter(|p| p.closing.is_none()).count();
+    if config.stages.squeeze == super::Squeeze::Designed && unclosed > 0 {
+        log::warn!(
+            "{}: {unclosed} of {} grasps carry no pregrasp and squeeze of their own (written before grasps had them); they close by {} × and {} × their finger angles",
+            result.object,
+            poses.len(),
+            config.stages.pregrasp_scale,
+            config.stages.squeeze_scale
+        );
+    }
     let validator = Validator::new(&result.object, pieces, &sides, densities, config)?;
     let (grasps, motion): (Vec<GraspOutcome>, Vec<Vec<MotionSample>>) =
         run_batch(&validator, &poses, threads, progress, record_motion)?.into_iter().unzip();

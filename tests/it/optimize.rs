@@ -457,30 +457,40 @@ fn rejection_limit_is_on_the_safe_side_of_the_metropolis_test() {
 
 /// Each grasp's own pregrasp opens the fingers until every contact a finger moves sits 1 cm
 /// out along the object's normal (the contacts reach it to 1 mm where the joint ranges allow),
-/// and its squeeze is `2·q − q_pre` within the joint ranges; the record carries both.
+/// cut back to a fraction of that opening where it would overlap the object, a finger or the
+/// other hand by more than 5 mm; its squeeze is `2·q − q_pre` within the joint ranges; the
+/// record carries both.
 #[test]
 fn every_grasp_carries_its_own_pregrasp_and_squeeze_one_centimetre_out_and_in() {
-    use dualgrasp::optimize::closing::{design_hand, CLOSING_DEPTH};
+    use dualgrasp::optimize::closing::{design_hand, CLOSING_DEPTH, PREGRASP_CLEARANCE};
     let object = can();
     let r = optimize_object(object, hands(), &EnergyConfig::default(), &settings(6, 1500, 3, 2), &mut |_: &Progress| {}).unwrap();
     let field = object.collision_sdf().unwrap();
-    let (mut reached, mut moving) = (0, 0);
+    let pieces: Vec<ConvexPiece> = object.convex().unwrap().pieces.iter().filter_map(|m| ConvexPiece::new(&m.vertices)).collect();
+    let surface: Vec<_> = object.surface.iter().map(|s| s.position).collect();
+    let energy = BimanualEnergy::new(hands(), field, &surface, Point3::origin(), EnergyConfig::default()).with_pieces(&pieces);
+    let mut scratch = energy.scratch();
+    let (mut reached, mut moving, mut full_openings) = (0, 0, 0);
     for g in &r.grasps {
         let closing = g.closing.expect("optimize_object designs the closing");
         let poses = g.poses();
+        let mut fractions = Vec::new();
         for side in Side::BOTH {
             let hand = hands()[side];
-            let (pre, sq) = design_hand(hand, &poses[side], &g.contacts[side], field, CLOSING_DEPTH);
-            assert_eq!((pre, sq), (closing.pregrasp[side], closing.squeeze[side]), "the record holds the design");
+            let q = poses[side].joints;
+            let (full, _) = design_hand(hand, &poses[side], &g.contacts[side], field, CLOSING_DEPTH);
+            let pre = closing.pregrasp[side];
+            let fraction = [1.0, 0.5, 0.25, 0.125, 0.0].into_iter().find(|f| (0..NUM_JOINTS).all(|k| pre[k] == q[k] + f * (full[k] - q[k])));
+            fractions.push(fraction.expect("the pregrasp is a fraction of the designed opening"));
             let ranges = hand.joint_ranges();
             for k in 0..NUM_JOINTS {
-                let expect = (2.0 * poses[side].joints[k] - pre[k]).clamp(ranges[k][0], ranges[k][1]);
-                assert_eq!(sq[k], expect);
-                assert!(pre[k] >= ranges[k][0] && pre[k] <= ranges[k][1]);
+                let expect = if pre == q { q[k] } else { (2.0 * q[k] - pre[k]).clamp(ranges[k][0], ranges[k][1]) };
+                assert_eq!(closing.squeeze[side][k], expect);
+                assert!(full[k] >= ranges[k][0] && full[k] <= ranges[k][1]);
             }
             let mut frames = LinkFrames::new(hand);
             let mut open = poses[side];
-            open.joints = pre;
+            open.joints = full;
             hand.forward(&open, &mut frames);
             let mut grasp_frames = LinkFrames::new(hand);
             hand.forward(&poses[side], &mut grasp_frames);
@@ -496,10 +506,21 @@ fn every_grasp_carries_its_own_pregrasp_and_squeeze_one_centimetre_out_and_in() 
                 reached += usize::from((out - CLOSING_DEPTH).abs() < 1e-3);
             }
         }
+        assert_eq!(fractions[0], fractions[1], "both hands open by one fraction");
+        full_openings += usize::from(fractions[0] == 1.0);
+        // The pregrasp overlaps nothing deeper than the grasp does, or than the clearance.
+        let grasp = GraspState::new(poses, g.contacts);
+        let mut open = grasp;
+        open.poses.left.joints = closing.pregrasp.left;
+        open.poses.right.joints = closing.pregrasp.right;
+        let (d0, d) = (energy.deepest_penetrations(&grasp, &mut scratch), energy.deepest_penetrations(&open, &mut scratch));
+        for (at_pre, at_grasp) in [(d.hand_object, d0.hand_object), (d.self_collision, d0.self_collision), (d.inter_hand, d0.inter_hand)] {
+            assert!(at_pre <= at_grasp.max(PREGRASP_CLEARANCE), "{d:?} at the pregrasp, {d0:?} at the grasp");
+        }
         // Depth 0 gives the grasp back.
         let (pre, sq) = design_hand(hands().left, &poses.left, &g.contacts.left, field, 0.0);
         assert_eq!((pre, sq), (poses.left.joints, poses.left.joints));
     }
-    eprintln!("closing: {reached} of {moving} finger contacts 1 cm out (±1 mm) at the pregrasp");
+    eprintln!("closing: {reached} of {moving} finger contacts 1 cm out (±1 mm) at the designed opening; {full_openings} of {} grasps open fully", r.grasps.len());
     assert!(moving > 0 && reached * 10 >= moving * 8, "{reached} of {moving}");
 }
