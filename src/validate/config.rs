@@ -539,10 +539,11 @@ impl ValidationConfig {
             cfg.fingers = Some(FingerDrive { kp: 1000.0, force_limit: Some(0.9), distal_force_limit: Some(0.7245), armature: 0.1, damping: 0.0 });
             cfg.criteria.contact_distance = 0.01;
         }
-        if matches!(protocol, Protocol::Force6 | Protocol::Gravity6) {
-            cfg.stages.squeeze = Squeeze::Designed;
-        }
         if protocol == Protocol::Force6 {
+            // Each grasp's own closing (BimanDexGraspBench reads the file's). `gravity6` keeps
+            // the 0.9 / 1.1 scaling: with its stiff fingers (kp ×5) the 1 cm squeeze held
+            // fewer grasps of the embedded objects (docs/validation.md).
+            cfg.stages.squeeze = Squeeze::Designed;
             cfg.finger_gains = FingerGains::DexGraspBench;
             cfg.loads = Loads::ForceOnly { newtons: 1.0 };
             cfg.object_mass = Some(0.1);

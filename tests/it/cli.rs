@@ -440,3 +440,49 @@ fn one_hand_script_counts_what_the_run_held() {
     let o = std::process::Command::new("python3").arg(&script).arg(&run).arg("--variants").arg("right").output().unwrap();
     assert!(!o.status.success() && text(&o).contains("has no variant right"), "{}", text(&o));
 }
+
+/// `scripts/bench_agreement.py` joins a run's `force6` outcomes with the benchmark's verdicts
+/// grasp by grasp: here the verdicts are ours but for grasp 0 (flipped) and grasp 1 (gated
+/// by the benchmark at its pregrasp), so the table must count exactly those.
+#[test]
+fn bench_agreement_script_counts_the_grasps_each_verdict_holds() {
+    if !crate::common::python3() {
+        return;
+    }
+    let dir = crate::common::temp_dir("cli_bench_agreement");
+    let run = dir.join("run");
+    let o = pipeline(&[
+        "run", "--objects", "ball", "--validate", "--variants", "baseline", "--batch", "4", "--iters", "2000", "--protocol", "force6", "--rho", "500", "--quiet", "--out",
+        run.to_str().unwrap(),
+    ]);
+    assert!(o.status.code().is_some_and(|c| c <= 1), "{}", text(&o));
+    let tests = std::fs::read_to_string(run.join("baseline/ball/tests.csv")).unwrap();
+    let mut ours = [false; 4];
+    for line in tests.lines().skip(1) {
+        let f: Vec<&str> = line.split(',').collect();
+        ours[f[1].parse::<usize>().unwrap()] = f[11] == "true";
+    }
+    std::fs::create_dir_all(run.join("benchmark")).unwrap();
+    let mut csv = String::from("object,grasp,bench,bench_delta_pos_m,bench_delta_angle_deg,bench_ho_pene_m,bench_contact_num\n");
+    for (g, &held) in ours.iter().enumerate() {
+        let (bench, motion) = match g {
+            0 => (!held, if held { 0.2 } else { 0.001 }),
+            1 => (false, 100.0),
+            _ => (held, if held { 0.001 } else { 0.2 }),
+        };
+        csv.push_str(&format!("ball,{g},{},{motion},{motion},0.002,8\n", if bench { "True" } else { "False" }));
+    }
+    std::fs::write(run.join("benchmark/baseline.csv"), csv).unwrap();
+    let o = std::process::Command::new("python3").arg(crate::common::repo_root().join("scripts/bench_agreement.py")).arg(&run).output().unwrap();
+    let printed = text(&o);
+    assert!(o.status.success(), "{printed}");
+    let agree = 2 + usize::from(!ours[1]);
+    let row = printed.lines().find(|l| l.starts_with("| `baseline` |")).unwrap_or_else(|| panic!("{printed}"));
+    let cells: Vec<&str> = row.split('|').map(str::trim).collect();
+    let held = ours.iter().filter(|h| **h).count();
+    assert_eq!(cells[2], "4");
+    assert_eq!(cells[4], format!("{held} ({:.1} %)", 25.0 * held as f64));
+    assert_eq!(cells[9], format!("{agree} ({:.1} %)", 25.0 * agree as f64), "{printed}");
+    assert_eq!(cells[10], "2.00 mm");
+    assert_eq!(cells[11], "1 (25.0 %)");
+}

@@ -304,8 +304,14 @@ fn a_replayed_grasp_moves_as_the_validator_reported() {
     assert_eq!(expected.test, "-z");
 
     let placements: Vec<HandPlacement> = BOTH.iter().zip(&g.hands).map(|(&side, p)| HandPlacement::from_pose(side, p)).collect();
-    let key = |name: &str, s: f64| Keyframe { name: name.into(), joints: g.hands.iter().map(|h| h.joints.map(|q| q * s)).collect() };
-    let keys = [key("pregrasp", cfg.stages.pregrasp_scale), key("grasp", 1.0), key("squeeze", cfg.stages.squeeze_scale)];
+    // The stages' targets as the validator makes them (each grasp's own, under this protocol).
+    let (pregrasp, squeeze) = v.closing_targets(g, &mut v.workspace()).unwrap();
+    assert!(g.closing.is_some() && pregrasp != squeeze, "the grasp carries its own closing and the validator uses it");
+    let keys = [
+        Keyframe { name: "pregrasp".into(), joints: pregrasp },
+        Keyframe { name: "grasp".into(), joints: g.hands.iter().map(|h| h.joints).collect() },
+        Keyframe { name: "squeeze".into(), joints: squeeze },
+    ];
     let pieces = &crate::common::can().convex().unwrap().pieces;
     let so = SceneObject { name: "can", pieces, density: 1000.0, position: [0.0; 3] };
     let scene = |gravity: [f64; 3]| {
