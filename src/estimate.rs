@@ -30,14 +30,24 @@ pub struct EstimateThresholds {
 
 impl Default for EstimateThresholds {
     fn default() -> Self {
-        EstimateThresholds { dis: 0.02, pen: 0.001, fc: 0.5, spen: 0.002, bimpen: 0.002 }
+        EstimateThresholds {
+            dis: 0.02,
+            pen: 0.001,
+            fc: 0.5,
+            spen: 0.002,
+            bimpen: 0.002,
+        }
     }
 }
 
 impl EstimateThresholds {
     /// Whether one grasp's energy meets every threshold (an estimated success).
     pub fn passes(&self, b: &EnergyBreakdown) -> bool {
-        b.dis < self.dis && b.pen < self.pen && b.fc < self.fc && b.spen < self.spen && b.bimpen < self.bimpen
+        b.dis < self.dis
+            && b.pen < self.pen
+            && b.fc < self.fc
+            && b.spen < self.spen
+            && b.bimpen < self.bimpen
     }
 }
 
@@ -58,7 +68,10 @@ pub struct Estimate {
 
 impl Estimate {
     /// Counts `energies` against `t`.
-    pub fn of<'a>(energies: impl IntoIterator<Item = &'a EnergyBreakdown>, t: &EstimateThresholds) -> Estimate {
+    pub fn of<'a>(
+        energies: impl IntoIterator<Item = &'a EnergyBreakdown>,
+        t: &EstimateThresholds,
+    ) -> Estimate {
         let mut e = Estimate::default();
         for b in energies {
             let (dis, pen, fc) = (b.dis < t.dis, b.pen < t.pen, b.fc < t.fc);
@@ -182,8 +195,17 @@ impl HoldModel {
 
     /// Fits the model to `rows` (inputs, held) by Newton's method on the ridge-penalised
     /// log-likelihood. Deterministic: the same rows in the same order give the same bits.
-    pub fn fit(validation: crate::validate::ValidationConfig, rows: &[([f64; NF], bool)], ridge: f64, fitted_on: FitInfo) -> anyhow::Result<HoldModel> {
-        anyhow::ensure!(!rows.is_empty(), "calibrate: no validated grasps under {} to fit", validation.protocol);
+    pub fn fit(
+        validation: crate::validate::ValidationConfig,
+        rows: &[([f64; NF], bool)],
+        ridge: f64,
+        fitted_on: FitInfo,
+    ) -> anyhow::Result<HoldModel> {
+        anyhow::ensure!(
+            !rows.is_empty(),
+            "calibrate: no validated grasps under {} to fit",
+            validation.protocol
+        );
         let n = rows.len() as f64;
         let mut mean = [0.0; NF];
         for (x, _) in rows {
@@ -224,13 +246,25 @@ impl HoldModel {
                 grad[i] += ridge * beta[i];
                 hess[(i, i)] += ridge;
             }
-            let step = hess.cholesky().ok_or_else(|| anyhow::anyhow!("calibrate: the fit under {} is singular (every grasp the same?)", validation.protocol))?.solve(&grad);
+            let step = hess
+                .cholesky()
+                .ok_or_else(|| {
+                    anyhow::anyhow!(
+                        "calibrate: the fit under {} is singular (every grasp the same?)",
+                        validation.protocol
+                    )
+                })?
+                .solve(&grad);
             beta -= step;
             if step.amax() < 1e-10 {
                 break;
             }
         }
-        anyhow::ensure!(beta.iter().all(|b| b.is_finite()), "calibrate: the fit under {} diverged", validation.protocol);
+        anyhow::ensure!(
+            beta.iter().all(|b| b.is_finite()),
+            "calibrate: the fit under {} diverged",
+            validation.protocol
+        );
         Ok(HoldModel {
             validation,
             features: FEATURES.iter().map(|s| s.to_string()).collect(),
@@ -262,14 +296,22 @@ impl Calibration {
     /// The shipped calibration.
     pub fn shipped() -> &'static Calibration {
         static CAL: std::sync::OnceLock<Calibration> = std::sync::OnceLock::new();
-        CAL.get_or_init(|| serde_json::from_str(SHIPPED).expect("models/estimate_calibration.json is valid (tested)"))
+        CAL.get_or_init(|| {
+            serde_json::from_str(SHIPPED)
+                .expect("models/estimate_calibration.json is valid (tested)")
+        })
     }
 
     /// Reads a calibration written by `pipeline calibrate`.
     pub fn read(path: &std::path::Path) -> anyhow::Result<Calibration> {
-        let text = std::fs::read_to_string(path).map_err(|e| anyhow::anyhow!("cannot read the calibration {}: {e}", path.display()))?;
-        let cal: Calibration = serde_json::from_str(&text)
-            .map_err(|e| anyhow::anyhow!("{} is not a calibration written by `pipeline calibrate`: {e}", path.display()))?;
+        let text = std::fs::read_to_string(path)
+            .map_err(|e| anyhow::anyhow!("cannot read the calibration {}: {e}", path.display()))?;
+        let cal: Calibration = serde_json::from_str(&text).map_err(|e| {
+            anyhow::anyhow!(
+                "{} is not a calibration written by `pipeline calibrate`: {e}",
+                path.display()
+            )
+        })?;
         for m in &cal.models {
             anyhow::ensure!(
                 m.features.iter().map(String::as_str).eq(FEATURES) && m.mean.len() == NF && m.scale.len() == NF && m.coef.len() == NF + 1,
@@ -286,14 +328,18 @@ impl Calibration {
     /// compared.
     pub fn model_for(&self, validation: &crate::validate::ValidationConfig) -> Option<&HoldModel> {
         let v = outcome_settings(validation);
-        self.models.iter().find(|m| outcome_settings(&m.validation) == v)
+        self.models
+            .iter()
+            .find(|m| outcome_settings(&m.validation) == v)
     }
 }
 
 /// `v` with the settings that change no grasp's success set to their defaults: stopping a
 /// grasp's tests at its first failure decides the same success, and the grasp-quality
 /// metric is only reported.
-pub fn outcome_settings(v: &crate::validate::ValidationConfig) -> crate::validate::ValidationConfig {
+pub fn outcome_settings(
+    v: &crate::validate::ValidationConfig,
+) -> crate::validate::ValidationConfig {
     let mut v = v.clone();
     v.criteria.stop_at_first_failure = false;
     v.convex_fc = Default::default();
@@ -307,7 +353,9 @@ mod tests {
 
     /// A deterministic stream in [0, 1).
     fn uniform(state: &mut u64) -> f64 {
-        *state = state.wrapping_mul(6364136223846793005).wrapping_add(1442695040888963407);
+        *state = state
+            .wrapping_mul(6364136223846793005)
+            .wrapping_add(1442695040888963407);
         (*state >> 11) as f64 / (1u64 << 53) as f64
     }
 
@@ -328,35 +376,83 @@ mod tests {
     }
 
     fn info() -> FitInfo {
-        FitInfo { runs: vec!["synthetic".into()], seeds: vec![1], densities: vec![500.0], mass_range: [1.0, 1.0], volume_range: [1.0, 1.0], grasps: 0, rows: 0, held: 0, ridge: 0.0 }
+        FitInfo {
+            runs: vec!["synthetic".into()],
+            seeds: vec![1],
+            densities: vec![500.0],
+            mass_range: [1.0, 1.0],
+            volume_range: [1.0, 1.0],
+            grasps: 0,
+            rows: 0,
+            held: 0,
+            ridge: 0.0,
+        }
     }
 
     #[test]
     fn the_fit_recovers_a_known_model_and_matches_the_base_rate_on_its_rows() {
-        let truth = [-0.5, 1.5, -2.0, 0.0, 0.7, -1.0, 0.8, 0.3, -0.4, 0.0, 0.6, -0.9, 0.2, 0.5];
+        let truth = [
+            -0.5, 1.5, -2.0, 0.0, 0.7, -1.0, 0.8, 0.3, -0.4, 0.0, 0.6, -0.9, 0.2, 0.5,
+        ];
         let rows = synthetic(40_000, &truth);
-        let m = HoldModel::fit(ValidationConfig::for_protocol(Protocol::Gravity6), &rows, 1.0, info()).unwrap();
+        let m = HoldModel::fit(
+            ValidationConfig::for_protocol(Protocol::Gravity6),
+            &rows,
+            1.0,
+            info(),
+        )
+        .unwrap();
         // Back from standardised to raw coefficients: c_i / scale_i.
         for i in 0..NF {
             let raw = m.coef[i + 1] / m.scale[i];
-            assert!((raw - truth[i + 1]).abs() < 0.12, "feature {} ({}): fitted {raw}, true {}", i, FEATURES[i], truth[i + 1]);
+            assert!(
+                (raw - truth[i + 1]).abs() < 0.12,
+                "feature {} ({}): fitted {raw}, true {}",
+                i,
+                FEATURES[i],
+                truth[i + 1]
+            );
         }
         // The intercept is not penalised, so the mean chance on the rows is their held rate.
         let held = rows.iter().filter(|r| r.1).count() as f64 / rows.len() as f64;
         let mean = rows.iter().map(|r| m.probability(&r.0)).sum::<f64>() / rows.len() as f64;
-        assert!((mean - held).abs() < 1e-9, "mean chance {mean}, held rate {held}");
+        assert!(
+            (mean - held).abs() < 1e-9,
+            "mean chance {mean}, held rate {held}"
+        );
         // The same rows give the same bits.
-        let again = HoldModel::fit(ValidationConfig::for_protocol(Protocol::Gravity6), &rows, 1.0, info()).unwrap();
+        let again = HoldModel::fit(
+            ValidationConfig::for_protocol(Protocol::Gravity6),
+            &rows,
+            1.0,
+            info(),
+        )
+        .unwrap();
         assert_eq!(m, again);
     }
 
     #[test]
     fn rows_that_all_fail_give_a_finite_model_that_predicts_failure() {
-        let rows: Vec<([f64; NF], bool)> = synthetic(500, &[0.0; NF + 1]).into_iter().map(|(x, _)| (x, false)).collect();
-        let m = HoldModel::fit(ValidationConfig::for_protocol(Protocol::Force6), &rows, 1.0, info()).unwrap();
+        let rows: Vec<([f64; NF], bool)> = synthetic(500, &[0.0; NF + 1])
+            .into_iter()
+            .map(|(x, _)| (x, false))
+            .collect();
+        let m = HoldModel::fit(
+            ValidationConfig::for_protocol(Protocol::Force6),
+            &rows,
+            1.0,
+            info(),
+        )
+        .unwrap();
         assert!(m.coef.iter().all(|c| c.is_finite()));
         assert!(rows.iter().all(|r| m.probability(&r.0) < 1e-6));
-        assert!(HoldModel::fit(ValidationConfig::for_protocol(Protocol::Force6), &[], 1.0, info()).is_err());
+        assert!(HoldModel::fit(
+            ValidationConfig::for_protocol(Protocol::Force6),
+            &[],
+            1.0,
+            info()
+        )
+        .is_err());
     }
 
     #[test]
@@ -365,15 +461,25 @@ mod tests {
         truth[1] = 1.0;
         let rows = synthetic(2000, &truth);
         let base = ValidationConfig::for_protocol(Protocol::Bimangrasp);
-        let cal = Calibration { models: vec![HoldModel::fit(base.clone(), &rows, 1.0, info()).unwrap()] };
+        let cal = Calibration {
+            models: vec![HoldModel::fit(base.clone(), &rows, 1.0, info()).unwrap()],
+        };
         assert!(cal.model_for(&base).is_some());
         let mut fail_fast = base.clone();
         fail_fast.criteria.stop_at_first_failure = !fail_fast.criteria.stop_at_first_failure;
-        assert!(cal.model_for(&fail_fast).is_some(), "--fail-fast decides the same successes");
+        assert!(
+            cal.model_for(&fail_fast).is_some(),
+            "--fail-fast decides the same successes"
+        );
         let mut friction = base.clone();
         friction.physics.friction[0] *= 0.5;
-        assert!(cal.model_for(&friction).is_none(), "other friction, other outcomes");
-        assert!(cal.model_for(&ValidationConfig::for_protocol(Protocol::Gravity6)).is_none());
+        assert!(
+            cal.model_for(&friction).is_none(),
+            "other friction, other outcomes"
+        );
+        assert!(cal
+            .model_for(&ValidationConfig::for_protocol(Protocol::Gravity6))
+            .is_none());
     }
 
     /// Fails when a protocol's defaults change without the shipped models being fitted again
@@ -382,10 +488,20 @@ mod tests {
     fn the_shipped_calibration_covers_every_protocols_defaults() {
         let cal = Calibration::shipped();
         for p in [Protocol::Gravity6, Protocol::Force6, Protocol::Bimangrasp] {
-            let m = cal.model_for(&ValidationConfig::for_protocol(p)).unwrap_or_else(|| panic!("no shipped model for the defaults of {p}: run `pipeline calibrate`"));
+            let m = cal
+                .model_for(&ValidationConfig::for_protocol(p))
+                .unwrap_or_else(|| {
+                    panic!("no shipped model for the defaults of {p}: run `pipeline calibrate`")
+                });
             assert!(m.features.iter().map(String::as_str).eq(FEATURES));
-            assert_eq!((m.mean.len(), m.scale.len(), m.coef.len()), (NF, NF, NF + 1));
-            assert!(!m.fitted_on.seeds.contains(&0), "the committed runs use seed 0: the shipped models must learn from another");
+            assert_eq!(
+                (m.mean.len(), m.scale.len(), m.coef.len()),
+                (NF, NF, NF + 1)
+            );
+            assert!(
+                !m.fitted_on.seeds.contains(&0),
+                "the committed runs use seed 0: the shipped models must learn from another"
+            );
             assert!(m.fitted_on.held > 0 && m.fitted_on.held < m.fitted_on.rows);
         }
     }

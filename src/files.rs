@@ -22,9 +22,16 @@ pub fn write_atomically(path: &Path, bytes: &[u8]) -> std::io::Result<()> {
 pub fn temp_path(path: &Path, suffix: &str) -> std::path::PathBuf {
     use std::sync::atomic::{AtomicU64, Ordering};
     static COUNTER: AtomicU64 = AtomicU64::new(0);
-    let name = path.file_name().map(|n| n.to_string_lossy().into_owned()).unwrap_or_default();
+    let name = path
+        .file_name()
+        .map(|n| n.to_string_lossy().into_owned())
+        .unwrap_or_default();
     let n = COUNTER.fetch_add(1, Ordering::Relaxed);
-    path.with_file_name(format!(".{name}.{}.{}.{n}.{suffix}", host_name(), std::process::id()))
+    path.with_file_name(format!(
+        ".{name}.{}.{}.{n}.{suffix}",
+        host_name(),
+        std::process::id()
+    ))
 }
 
 /// This machine's host name (`host` if it cannot be read).
@@ -69,7 +76,10 @@ pub const ERROR_FILE: &str = "error.txt";
 pub fn record_failure(dir: &Path, message: &str) -> anyhow::Result<()> {
     use anyhow::Context as _;
     std::fs::create_dir_all(dir).with_context(|| format!("cannot create {}", dir.display()))?;
-    write_atomically(&dir.join(ERROR_FILE), format!("{}\n", message.replace('\n', " ")).as_bytes())?;
+    write_atomically(
+        &dir.join(ERROR_FILE),
+        format!("{}\n", message.replace('\n', " ")).as_bytes(),
+    )?;
     Ok(())
 }
 
@@ -80,9 +90,12 @@ where
     R: IntoIterator<Item = F>,
     F: AsRef<[u8]>,
 {
-    let mut w = csv::WriterBuilder::new().flexible(true).from_writer(Vec::new());
+    let mut w = csv::WriterBuilder::new()
+        .flexible(true)
+        .from_writer(Vec::new());
     for r in records {
         w.write_record(r).expect("writing CSV to memory");
     }
-    String::from_utf8(w.into_inner().expect("writing CSV to memory")).expect("UTF-8 fields give UTF-8 CSV")
+    String::from_utf8(w.into_inner().expect("writing CSV to memory"))
+        .expect("UTF-8 fields give UTF-8 CSV")
 }

@@ -23,7 +23,11 @@ impl Log for StderrLogger {
         if text.contains(DROPPED) {
             return;
         }
-        let level = if record.level() == Level::Error { "error" } else { "warning" };
+        let level = if record.level() == Level::Error {
+            "error"
+        } else {
+            "warning"
+        };
         eprintln!("{}: {level}: {}", record.target(), text.trim());
     }
 

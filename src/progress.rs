@@ -92,7 +92,16 @@ impl LogLines<fn(&str)> {
 
 impl<F: Fn(&str) + Sync> LogLines<F> {
     pub fn new(every: Duration, sink: F) -> Self {
-        LogLines { every, sink, state: Mutex::new(LogState { started: Instant::now(), last: None, outer: None, inner: None }) }
+        LogLines {
+            every,
+            sink,
+            state: Mutex::new(LogState {
+                started: Instant::now(),
+                last: None,
+                outer: None,
+                inner: None,
+            }),
+        }
     }
 
     /// The line describing `state` now.
@@ -100,13 +109,35 @@ impl<F: Fn(&str) + Sync> LogLines<F> {
         let elapsed = now.duration_since(state.started).as_secs_f64();
         let mut parts = Vec::new();
         if let Some((done, total, message)) = &state.outer {
-            let f = if *total == 0 { 1.0 } else { *done as f64 / *total as f64 };
-            let eta = if f > 0.0 && f < 1.0 { format!(", about {} left", duration_text(elapsed * (1.0 - f) / f)) } else { String::new() };
-            parts.push(format!("run {done}/{total} ({:.0} %){eta}, {} elapsed{}", 100.0 * f, duration_text(elapsed), suffix(message)));
+            let f = if *total == 0 {
+                1.0
+            } else {
+                *done as f64 / *total as f64
+            };
+            let eta = if f > 0.0 && f < 1.0 {
+                format!(", about {} left", duration_text(elapsed * (1.0 - f) / f))
+            } else {
+                String::new()
+            };
+            parts.push(format!(
+                "run {done}/{total} ({:.0} %){eta}, {} elapsed{}",
+                100.0 * f,
+                duration_text(elapsed),
+                suffix(message)
+            ));
         }
         if let Some((stage, done, total, message)) = &state.inner {
-            let f = if *total == 0 { 1.0 } else { *done as f64 / *total as f64 };
-            parts.push(format!("{} {:.0} %{}", stage.name(), 100.0 * f, suffix(message)));
+            let f = if *total == 0 {
+                1.0
+            } else {
+                *done as f64 / *total as f64
+            };
+            parts.push(format!(
+                "{} {:.0} %{}",
+                stage.name(),
+                100.0 * f,
+                suffix(message)
+            ));
         }
         if parts.is_empty() {
             format!("progress: {} elapsed", duration_text(elapsed))
@@ -145,7 +176,9 @@ impl<F: Fn(&str) + Sync> Progress for LogLines<F> {
             state.inner = Some((u.stage, u.done, u.total, u.message.to_string()));
         }
         let now = Instant::now();
-        let due = state.last.is_none_or(|last| now.duration_since(last) >= self.every);
+        let due = state
+            .last
+            .is_none_or(|last| now.duration_since(last) >= self.every);
         if due {
             state.last = Some(now);
             let line = Self::line(&state, now);
@@ -163,34 +196,74 @@ impl<F: Fn(&str) + Sync> Progress for LogLines<F> {
 mod tests {
     use super::*;
 
-    fn collect(every: Duration) -> (LogLines<impl Fn(&str) + Sync>, std::sync::Arc<Mutex<Vec<String>>>) {
+    fn collect(
+        every: Duration,
+    ) -> (
+        LogLines<impl Fn(&str) + Sync>,
+        std::sync::Arc<Mutex<Vec<String>>>,
+    ) {
         let lines = std::sync::Arc::new(Mutex::new(Vec::new()));
         let sink = lines.clone();
-        (LogLines::new(every, move |l: &str| sink.lock().unwrap().push(l.to_string())), lines)
+        (
+            LogLines::new(every, move |l: &str| {
+                sink.lock().unwrap().push(l.to_string())
+            }),
+            lines,
+        )
     }
 
     #[test]
     fn log_lines_give_the_outer_fraction_the_inner_stage_and_the_time_left() {
         let (log, lines) = collect(Duration::ZERO);
-        log.update(&Update { stage: Stage::Run, done: 1, total: 4, message: "can / baseline" });
-        log.update(&Update { stage: Stage::Optimize, done: 50, total: 200, message: "can / baseline" });
+        log.update(&Update {
+            stage: Stage::Run,
+            done: 1,
+            total: 4,
+            message: "can / baseline",
+        });
+        log.update(&Update {
+            stage: Stage::Optimize,
+            done: 50,
+            total: 200,
+            message: "can / baseline",
+        });
         let lines = lines.lock().unwrap();
         assert_eq!(lines.len(), 2);
-        assert!(lines[0].starts_with("progress: run 1/4 (25 %), about "), "{}", lines[0]);
-        assert!(lines[0].contains("left") && lines[0].contains("(can / baseline)"), "{}", lines[0]);
-        assert!(lines[1].contains("; optimize 25 % (can / baseline)"), "{}", lines[1]);
+        assert!(
+            lines[0].starts_with("progress: run 1/4 (25 %), about "),
+            "{}",
+            lines[0]
+        );
+        assert!(
+            lines[0].contains("left") && lines[0].contains("(can / baseline)"),
+            "{}",
+            lines[0]
+        );
+        assert!(
+            lines[1].contains("; optimize 25 % (can / baseline)"),
+            "{}",
+            lines[1]
+        );
     }
 
     #[test]
     fn log_lines_are_spaced_by_the_interval() {
         let (log, lines) = collect(Duration::from_secs(3600));
         for k in 0..100 {
-            log.update(&Update { stage: Stage::Validate, done: k, total: 100, message: "" });
+            log.update(&Update {
+                stage: Stage::Validate,
+                done: k,
+                total: 100,
+                message: "",
+            });
         }
         log.println("run: box: error: bad mesh");
         let lines = lines.lock().unwrap();
         // The first report, then nothing for an hour; the note always gets through.
-        assert_eq!(lines.as_slice(), ["progress: validate 0 %", "run: box: error: bad mesh"]);
+        assert_eq!(
+            lines.as_slice(),
+            ["progress: validate 0 %", "run: box: error: bad mesh"]
+        );
     }
 
     #[test]
@@ -198,6 +271,15 @@ mod tests {
         assert_eq!(duration_text(42.4), "42 s");
         assert_eq!(duration_text(185.0), "3 min 5 s");
         assert_eq!(duration_text(7800.0), "2 h 10 min");
-        assert_eq!(Update { stage: Stage::Run, done: 0, total: 0, message: "" }.fraction(), 1.0);
+        assert_eq!(
+            Update {
+                stage: Stage::Run,
+                done: 0,
+                total: 0,
+                message: ""
+            }
+            .fraction(),
+            1.0
+        );
     }
 }

@@ -240,7 +240,12 @@ pub struct HandPlacement {
 impl HandPlacement {
     /// A hand held at `pose` (palm frame and finger joints, as the optimiser writes them).
     pub fn from_pose(side: Side, pose: &crate::hand::HandPose) -> Self {
-        HandPlacement { side, position: pose.translation, rotation: UnitQuaternion::from_matrix(&pose.rotation()), joints: pose.joints }
+        HandPlacement {
+            side,
+            position: pose.translation,
+            rotation: UnitQuaternion::from_matrix(&pose.rotation()),
+            joints: pose.joints,
+        }
     }
 
     /// The two hands on either side of an object of bounding radius `radius` centred at the
@@ -301,11 +306,18 @@ pub enum SceneError {
     #[error("a scene holds at most one hand of each side (got two {0:?} hands)")]
     DuplicateSide(Side),
     #[error("keyframe `{name}` has {got} joint vectors for {want} hands")]
-    KeyframeHands { name: String, got: usize, want: usize },
+    KeyframeHands {
+        name: String,
+        got: usize,
+        want: usize,
+    },
 }
 
 fn mujoco_err(what: &str) -> impl Fn(MjEditError) -> SceneError + '_ {
-    move |e| SceneError::Mujoco { what: what.to_string(), message: e.to_string() }
+    move |e| SceneError::Mujoco {
+        what: what.to_string(),
+        message: e.to_string(),
+    }
 }
 
 /// A built scene: the MjSpec (for saving) and its compiled model.
@@ -333,10 +345,19 @@ impl Scene {
     /// every grasp of an object and each simulation sets the wrist poses in its own MjData
     /// (`mocap_pos` / `mocap_quat`, in the order of `sides`). The hands start at the world
     /// origin in the open pose.
-    pub fn build_mocap(sides: &[Side], object: Option<&SceneObject>, physics: &PhysicsOptions) -> Result<Scene, SceneError> {
+    pub fn build_mocap(
+        sides: &[Side],
+        object: Option<&SceneObject>,
+        physics: &PhysicsOptions,
+    ) -> Result<Scene, SceneError> {
         let hands: Vec<HandPlacement> = sides
             .iter()
-            .map(|&side| HandPlacement { side, position: Vector3::zeros(), rotation: UnitQuaternion::identity(), joints: hand::OPEN_POSE })
+            .map(|&side| HandPlacement {
+                side,
+                position: Vector3::zeros(),
+                rotation: UnitQuaternion::identity(),
+                joints: hand::OPEN_POSE,
+            })
             .collect();
         Self::build_with(&hands, object, physics, &[], true)
     }
@@ -370,13 +391,18 @@ impl Scene {
             let palm = format!("{}palm", h.side.prefix());
             let children = palm_children(&mut hand_spec, &palm)?;
             for child in &children {
-                hand_spec.add_exclude().with_bodyname1(&palm).with_bodyname2(child);
+                hand_spec
+                    .add_exclude()
+                    .with_bodyname1(&palm)
+                    .with_bodyname2(child);
             }
             if mocap_palms {
-                let body = hand_spec.body_mut(&palm).ok_or_else(|| SceneError::Mujoco {
-                    what: "hand model".into(),
-                    message: format!("no body named {palm}"),
-                })?;
+                let body = hand_spec
+                    .body_mut(&palm)
+                    .ok_or_else(|| SceneError::Mujoco {
+                        what: "hand model".into(),
+                        message: format!("no body named {palm}"),
+                    })?;
                 body.set_mocap(true);
             }
             let q = h.rotation.quaternion();
@@ -385,7 +411,9 @@ impl Scene {
                 .add_frame()
                 .with_pos([h.position.x, h.position.y, h.position.z])
                 .with_quat([q.w, q.i, q.j, q.k]);
-            frame.attach_by_deep_copy(&mut hand_spec, "", "").map_err(mujoco_err("hand attachment"))?;
+            frame
+                .attach_by_deep_copy(&mut hand_spec, "", "")
+                .map_err(mujoco_err("hand attachment"))?;
         }
         if physics.friction_everywhere {
             let hand = physics.hand_friction.unwrap_or(physics.friction[0]);
@@ -462,7 +490,10 @@ impl Scene {
             f[0] *= force_scale;
             f[1] *= force_scale;
         }
-        self.model = self.spec.compile().map_err(mujoco_err("scene with scaled actuators"))?;
+        self.model = self
+            .spec
+            .compile()
+            .map_err(mujoco_err("scene with scaled actuators"))?;
         Ok(())
     }
 
@@ -470,18 +501,31 @@ impl Scene {
     /// term), its force limit to ±`force_limit` (None: unlimited; the distal J1 actuators
     /// ±`distal_force_limit` where given), and every hinge joint's armature and damping; then
     /// recompiles. The validator's `fingers` drive (`bimangrasp`).
-    pub fn set_finger_drive(&mut self, kp: f64, force_limit: Option<f64>, distal_force_limit: Option<f64>, armature: f64, damping: f64) -> Result<(), SceneError> {
+    pub fn set_finger_drive(
+        &mut self,
+        kp: f64,
+        force_limit: Option<f64>,
+        distal_force_limit: Option<f64>,
+        armature: f64,
+        damping: f64,
+    ) -> Result<(), SceneError> {
         for a in self.spec.actuator_iter_mut() {
             a.gainprm_mut()[0] = kp;
             a.biasprm_mut()[1] = -kp;
             a.biasprm_mut()[2] = 0.0;
             let distal = a.name().ends_with("J1");
-            match if distal { distal_force_limit.or(force_limit) } else { force_limit } {
+            match if distal {
+                distal_force_limit.or(force_limit)
+            } else {
+                force_limit
+            } {
                 Some(l) => {
                     a.set_forcelimited(mujoco_rs::wrappers::mj_editing::MjtLimited::mjLIMITED_TRUE);
                     *a.forcerange_mut() = [-l, l];
                 }
-                None => a.set_forcelimited(mujoco_rs::wrappers::mj_editing::MjtLimited::mjLIMITED_FALSE),
+                None => {
+                    a.set_forcelimited(mujoco_rs::wrappers::mj_editing::MjtLimited::mjLIMITED_FALSE)
+                }
             }
         }
         for j in self.spec.joint_iter_mut() {
@@ -490,7 +534,10 @@ impl Scene {
                 j.damping_mut()[0] = damping;
             }
         }
-        self.model = self.spec.compile().map_err(mujoco_err("scene with set finger drives"))?;
+        self.model = self
+            .spec
+            .compile()
+            .map_err(mujoco_err("scene with set finger drives"))?;
         Ok(())
     }
 
@@ -513,13 +560,19 @@ impl Scene {
                 j.set_frictionloss(0.01);
             }
         }
-        self.model = self.spec.compile().map_err(mujoco_err("scene with DexGraspBench's finger drives"))?;
+        self.model = self
+            .spec
+            .compile()
+            .map_err(mujoco_err("scene with DexGraspBench's finger drives"))?;
         Ok(())
     }
 
     /// The scene as one standalone MJCF document (opens in `python -m mujoco.viewer`).
     pub fn to_xml(&self) -> Result<String, SceneError> {
-        let xml = self.spec.save_xml_string(1 << 24).map_err(mujoco_err("scene export"))?;
+        let xml = self
+            .spec
+            .save_xml_string(1 << 24)
+            .map_err(mujoco_err("scene export"))?;
         Ok(name_attached_defaults(&xml))
     }
 }
@@ -527,13 +580,19 @@ impl Scene {
 /// Names of the bodies whose parent is `palm` in a hand spec.
 fn palm_children(hand_spec: &mut MjSpec, palm: &str) -> Result<Vec<String>, SceneError> {
     let model = hand_spec.compile().map_err(mujoco_err("hand model"))?;
-    let palm_id = model.name_to_id(MjtObjBase::mjOBJ_BODY, palm).ok_or_else(|| SceneError::Mujoco {
-        what: "hand model".into(),
-        message: format!("no body named {palm}"),
-    })?;
+    let palm_id = model
+        .name_to_id(MjtObjBase::mjOBJ_BODY, palm)
+        .ok_or_else(|| SceneError::Mujoco {
+            what: "hand model".into(),
+            message: format!("no body named {palm}"),
+        })?;
     Ok((0..model.ffi().nbody as usize)
         .filter(|&b| b != palm_id && model.body_parentid()[b] as usize == palm_id)
-        .filter_map(|b| model.id_to_name(MjtObjBase::mjOBJ_BODY, b).map(str::to_string))
+        .filter_map(|b| {
+            model
+                .id_to_name(MjtObjBase::mjOBJ_BODY, b)
+                .map(str::to_string)
+        })
         .collect())
 }
 
@@ -582,9 +641,12 @@ impl JointLayout {
             let mut a = [None; 22];
             for (k, name) in JOINT_NAMES.iter().enumerate() {
                 let full = format!("{}{}", side.prefix(), name);
-                let id = model.name_to_id(MjtObjBase::mjOBJ_JOINT, &full).ok_or_else(|| {
-                    SceneError::Mujoco { what: "hand model".into(), message: format!("no joint named {full}") }
-                })?;
+                let id = model
+                    .name_to_id(MjtObjBase::mjOBJ_JOINT, &full)
+                    .ok_or_else(|| SceneError::Mujoco {
+                        what: "hand model".into(),
+                        message: format!("no joint named {full}"),
+                    })?;
                 q[k] = adr[id] as usize;
                 a[k] = (0..trnid.len()).find(|&u| {
                     model.actuator_trntype()[u] == MjtTrn::mjTRN_JOINT && trnid[u][0] as usize == id
@@ -594,7 +656,11 @@ impl JointLayout {
             qpos.push(q);
             actuator.push(a);
         }
-        Ok(JointLayout { qpos, actuator, range })
+        Ok(JointLayout {
+            qpos,
+            actuator,
+            range,
+        })
     }
 
     /// Writes the hands' joint angles, clamped to [`JointLayout::range`], into `qpos` and,

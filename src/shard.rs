@@ -31,9 +31,14 @@ pub struct Shard {
 impl FromStr for Shard {
     type Err = String;
     fn from_str(s: &str) -> Result<Self, String> {
-        let usage = || format!("expected K/N with whole numbers 1 ≤ K ≤ N (shard K of N, e.g. 2/8), got `{s}`");
+        let usage = || {
+            format!("expected K/N with whole numbers 1 ≤ K ≤ N (shard K of N, e.g. 2/8), got `{s}`")
+        };
         let (k, n) = s.split_once('/').ok_or_else(usage)?;
-        let (index, count): (usize, usize) = (k.trim().parse().map_err(|_| usage())?, n.trim().parse().map_err(|_| usage())?);
+        let (index, count): (usize, usize) = (
+            k.trim().parse().map_err(|_| usage())?,
+            n.trim().parse().map_err(|_| usage())?,
+        );
         if count == 0 || index == 0 || index > count {
             return Err(usage());
         }
@@ -79,7 +84,11 @@ pub fn cell_cost(spec: &RunSpec, cell: &Cell) -> u64 {
     };
     let batch = spec.optimize.batch as u64;
     let optimise = batch * spec.optimize.iters as u64 * hands;
-    let validate = if spec.validate { batch * spec.densities.len() as u64 * spec.validations().len() as u64 * VALIDATION_COST } else { 0 };
+    let validate = if spec.validate {
+        batch * spec.densities.len() as u64 * spec.validations().len() as u64 * VALIDATION_COST
+    } else {
+        0
+    };
     optimise + setup + validate
 }
 
@@ -159,12 +168,21 @@ pub fn read_assignments(dir: &RunDir) -> anyhow::Result<Vec<Assignment>> {
     let mut out = Vec::new();
     for e in entries {
         let path = e?.path();
-        let is_assignment = path.extension().is_some_and(|x| x == "json") && !path.file_name().is_some_and(|n| n.to_string_lossy().starts_with('.'));
+        let is_assignment = path.extension().is_some_and(|x| x == "json")
+            && !path
+                .file_name()
+                .is_some_and(|n| n.to_string_lossy().starts_with('.'));
         if !is_assignment {
             continue;
         }
-        let text = std::fs::read_to_string(&path).map_err(|e| anyhow::anyhow!("cannot read {}: {e}", path.display()))?;
-        let a: Assignment = serde_json::from_str(&text).map_err(|e| anyhow::anyhow!("{} is not a shard assignment written by `pipeline run --shard` ({e})", path.display()))?;
+        let text = std::fs::read_to_string(&path)
+            .map_err(|e| anyhow::anyhow!("cannot read {}: {e}", path.display()))?;
+        let a: Assignment = serde_json::from_str(&text).map_err(|e| {
+            anyhow::anyhow!(
+                "{} is not a shard assignment written by `pipeline run --shard` ({e})",
+                path.display()
+            )
+        })?;
         out.push(a);
     }
     out.sort_by_key(|a| (a.count, a.index));
@@ -190,8 +208,17 @@ impl CellStatus {
 
     /// `shard 2/4`, `shard 2/4 (not started)`, several joined by ` or `.
     pub fn owners_text(&self) -> String {
-        let names: Vec<String> =
-            self.owners.iter().map(|(s, started)| if *started { format!("shard {s}") } else { format!("shard {s} (not started)") }).collect();
+        let names: Vec<String> = self
+            .owners
+            .iter()
+            .map(|(s, started)| {
+                if *started {
+                    format!("shard {s}")
+                } else {
+                    format!("shard {s} (not started)")
+                }
+            })
+            .collect();
         names.join(" or ")
     }
 }
@@ -203,25 +230,34 @@ pub fn status(dir: &RunDir, spec: &RunSpec, assignments: &[Assignment]) -> Vec<C
     let all = cells(spec);
     let mut counts: Vec<usize> = assignments.iter().map(|a| a.count).collect();
     counts.dedup();
-    let splits: Vec<(usize, Vec<Vec<usize>>)> = counts.iter().map(|&n| (n, assign(spec, n))).collect();
+    let splits: Vec<(usize, Vec<Vec<usize>>)> =
+        counts.iter().map(|&n| (n, assign(spec, n))).collect();
     all.iter()
         .enumerate()
         .map(|(i, c)| {
             let name = c.name();
             let mut owners = Vec::new();
             for (n, split) in &splits {
-                let recorded = assignments.iter().find(|a| a.count == *n && a.cells.contains(&name));
+                let recorded = assignments
+                    .iter()
+                    .find(|a| a.count == *n && a.cells.contains(&name));
                 match recorded {
                     Some(a) => owners.push((a.shard.clone(), true)),
                     None => {
                         if let Some(k) = split.iter().position(|s| s.contains(&i)) {
-                            let started = assignments.iter().any(|a| a.count == *n && a.index == k + 1);
+                            let started = assignments
+                                .iter()
+                                .any(|a| a.count == *n && a.index == k + 1);
                             owners.push((format!("{}/{n}", k + 1), started));
                         }
                     }
                 }
             }
-            CellStatus { cell: name, state: dir.cell_state(spec, c), owners }
+            CellStatus {
+                cell: name,
+                state: dir.cell_state(spec, c),
+                owners,
+            }
         })
         .collect()
 }

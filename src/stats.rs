@@ -28,8 +28,16 @@ pub fn wilson(count: usize, total: usize, z: f64) -> Option<(f64, f64)> {
     let centre = (p + z2 / (2.0 * n)) / denom;
     let half = z / denom * (p * (1.0 - p) / n + z2 / (4.0 * n * n)).sqrt();
     // At 0 or n successes one end is exactly 0 or 1; clamp the rounding.
-    let lo = if count == 0 { 0.0 } else { (centre - half).max(0.0) };
-    let hi = if count == total { 1.0 } else { (centre + half).min(1.0) };
+    let lo = if count == 0 {
+        0.0
+    } else {
+        (centre - half).max(0.0)
+    };
+    let hi = if count == total {
+        1.0
+    } else {
+        (centre + half).min(1.0)
+    };
     Some((lo, hi))
 }
 
@@ -97,12 +105,24 @@ pub const BOOTSTRAP_SEED: u64 = 16;
 /// many objects as there are with replacement, each keeping all its grasps under both
 /// (grasps are nested in objects, and the two arms of one object stay together), and take
 /// the difference of the pooled rates. Fractions, not percent. `None` without grasps.
-pub fn bootstrap_difference(clusters: &[PairedCluster], resamples: usize, level: f64, seed: u64) -> Option<(f64, (f64, f64))> {
+pub fn bootstrap_difference(
+    clusters: &[PairedCluster],
+    resamples: usize,
+    level: f64,
+    seed: u64,
+) -> Option<(f64, (f64, f64))> {
     let diff = |held: usize, grasps: usize, rh: usize, rg: usize| -> Option<f64> {
         (grasps > 0 && rg > 0).then(|| held as f64 / grasps as f64 - rh as f64 / rg as f64)
     };
     let sum = |it: &mut dyn Iterator<Item = &PairedCluster>| {
-        it.fold((0, 0, 0, 0), |a, c| (a.0 + c.held, a.1 + c.grasps, a.2 + c.reference_held, a.3 + c.reference_grasps))
+        it.fold((0, 0, 0, 0), |a, c| {
+            (
+                a.0 + c.held,
+                a.1 + c.grasps,
+                a.2 + c.reference_held,
+                a.3 + c.reference_grasps,
+            )
+        })
     };
     let all = sum(&mut clusters.iter());
     let point = diff(all.0, all.1, all.2, all.3)?;
@@ -118,7 +138,10 @@ pub fn bootstrap_difference(clusters: &[PairedCluster], resamples: usize, level:
     }
     draws.sort_by(f64::total_cmp);
     let tail = (1.0 - level) / 2.0;
-    Some((point, (quantile(&draws, tail), quantile(&draws, 1.0 - tail))))
+    Some((
+        point,
+        (quantile(&draws, tail), quantile(&draws, 1.0 - tail)),
+    ))
 }
 
 /// The `q`-quantile of sorted `values` by linear interpolation between order statistics
@@ -169,14 +192,20 @@ mod tests {
         assert_eq!(lo, 0.0);
         assert!(close(hi, 0.27753, 1e-4), "{hi}");
         let (lo, hi) = wilson(5, 10, Z95).unwrap();
-        assert!(close(lo, 0.23659, 1e-4) && close(hi, 0.76341, 1e-4), "{lo} {hi}");
+        assert!(
+            close(lo, 0.23659, 1e-4) && close(hi, 0.76341, 1e-4),
+            "{lo} {hi}"
+        );
         assert!(close(lo + hi, 1.0, 1e-12), "symmetric at one half");
         let (lo, hi) = wilson(10, 10, Z95).unwrap();
         assert!(close(lo, 0.72247, 1e-4), "{lo}");
         assert_eq!(hi, 1.0);
         // 16/80: [0.1270, 0.3005].
         let (lo, hi) = wilson(16, 80, Z95).unwrap();
-        assert!(close(lo, 0.12703, 1e-4) && close(hi, 0.30046, 1e-4), "{lo} {hi}");
+        assert!(
+            close(lo, 0.12703, 1e-4) && close(hi, 0.30046, 1e-4),
+            "{lo} {hi}"
+        );
         assert_eq!(wilson(0, 0, Z95), None);
     }
 
@@ -205,16 +234,36 @@ mod tests {
     }
 
     fn clusters() -> Vec<PairedCluster> {
-        [(3, 16, 1, 16), (0, 16, 0, 16), (8, 16, 5, 16), (2, 16, 4, 16), (5, 16, 1, 16)]
-            .map(|(held, grasps, reference_held, reference_grasps)| PairedCluster { held, grasps, reference_held, reference_grasps })
-            .to_vec()
+        [
+            (3, 16, 1, 16),
+            (0, 16, 0, 16),
+            (8, 16, 5, 16),
+            (2, 16, 4, 16),
+            (5, 16, 1, 16),
+        ]
+        .map(
+            |(held, grasps, reference_held, reference_grasps)| PairedCluster {
+                held,
+                grasps,
+                reference_held,
+                reference_grasps,
+            },
+        )
+        .to_vec()
     }
 
     #[test]
     fn a_variant_against_itself_differs_by_exactly_zero() {
-        let same: Vec<PairedCluster> =
-            clusters().iter().map(|c| PairedCluster { reference_held: c.held, reference_grasps: c.grasps, ..*c }).collect();
-        let (d, (lo, hi)) = bootstrap_difference(&same, BOOTSTRAP_RESAMPLES, 0.95, BOOTSTRAP_SEED).unwrap();
+        let same: Vec<PairedCluster> = clusters()
+            .iter()
+            .map(|c| PairedCluster {
+                reference_held: c.held,
+                reference_grasps: c.grasps,
+                ..*c
+            })
+            .collect();
+        let (d, (lo, hi)) =
+            bootstrap_difference(&same, BOOTSTRAP_RESAMPLES, 0.95, BOOTSTRAP_SEED).unwrap();
         assert_eq!((d, lo, hi), (0.0, 0.0, 0.0));
         assert_eq!(mcnemar_exact(0, 0), 1.0);
     }
@@ -222,15 +271,21 @@ mod tests {
     #[test]
     fn the_bootstrap_interval_holds_the_difference_and_is_reproducible() {
         let c = clusters();
-        let (d, (lo, hi)) = bootstrap_difference(&c, BOOTSTRAP_RESAMPLES, 0.95, BOOTSTRAP_SEED).unwrap();
+        let (d, (lo, hi)) =
+            bootstrap_difference(&c, BOOTSTRAP_RESAMPLES, 0.95, BOOTSTRAP_SEED).unwrap();
         // Pooled: 18/80 − 11/80.
         assert!(close(d, 7.0 / 80.0, 1e-15), "{d}");
         assert!(lo < d && d < hi, "{lo} {d} {hi}");
         // Object 4 goes the other way, so a resample can show no gain; the largest possible
         // gain is object 5's 4/16 alone.
         assert!(lo > -2.0 / 16.0 && hi <= 4.0 / 16.0, "{lo} {hi}");
-        assert_eq!(bootstrap_difference(&c, BOOTSTRAP_RESAMPLES, 0.95, BOOTSTRAP_SEED), Some((d, (lo, hi))), "same seed, same interval");
-        let (_, other) = bootstrap_difference(&c, BOOTSTRAP_RESAMPLES, 0.95, BOOTSTRAP_SEED + 1).unwrap();
+        assert_eq!(
+            bootstrap_difference(&c, BOOTSTRAP_RESAMPLES, 0.95, BOOTSTRAP_SEED),
+            Some((d, (lo, hi))),
+            "same seed, same interval"
+        );
+        let (_, other) =
+            bootstrap_difference(&c, BOOTSTRAP_RESAMPLES, 0.95, BOOTSTRAP_SEED + 1).unwrap();
         assert_ne!(other, (lo, hi), "the interval does come from the draws");
         assert_eq!(bootstrap_difference(&[], 10, 0.95, 0), None);
     }

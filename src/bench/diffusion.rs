@@ -33,10 +33,26 @@ impl DiffusionBench {
 /// Samples `batch` grasps of `object` with `steps` DDIM steps, polishes them with each
 /// of `polish_iters` iterations, and optimises `batch` grasps with `optimise_iters`, all on
 /// `threads` threads (the optimiser's pool; candle's own threads for the network).
-pub fn diffusion(object: &ObjectModel, model: &DiffusionModel, config: &EnergyConfig, batch: usize, steps: usize, polish_iters: &[u32], optimise_iters: u32, threads: usize) -> anyhow::Result<DiffusionBench> {
+pub fn diffusion(
+    object: &ObjectModel,
+    model: &DiffusionModel,
+    config: &EnergyConfig,
+    batch: usize,
+    steps: usize,
+    polish_iters: &[u32],
+    optimise_iters: u32,
+    threads: usize,
+) -> anyhow::Result<DiffusionBench> {
     let (left, right) = super::hands()?;
     let hands = Bimanual::new(&left, &right);
-    let settings = OptimizeSettings { iters: 0, batch, seed: 0, threads, record_every: 0, ..OptimizeSettings::default() };
+    let settings = OptimizeSettings {
+        iters: 0,
+        batch,
+        seed: 0,
+        threads,
+        record_every: 0,
+        ..OptimizeSettings::default()
+    };
     let planning = PlanningObject::from_model(object, config)?;
     let t0 = Instant::now();
     let feature = model.feature(&object.sdf, &nalgebra::Matrix3::identity());
@@ -45,11 +61,39 @@ pub fn diffusion(object: &ObjectModel, model: &DiffusionModel, config: &EnergyCo
     let mut polish_seconds = Vec::new();
     for &k in polish_iters {
         let t1 = Instant::now();
-        polish(&planning, hands, Variant::Diffusion, config, &OptimizeSettings { iters: k, ..settings.clone() }, &starts, &mut ())?;
+        polish(
+            &planning,
+            hands,
+            Variant::Diffusion,
+            config,
+            &OptimizeSettings {
+                iters: k,
+                ..settings.clone()
+            },
+            &starts,
+            &mut (),
+        )?;
         polish_seconds.push((k, t1.elapsed().as_secs_f64()));
     }
     let t2 = Instant::now();
-    optimize_variant(object, hands, Variant::Baseline, config, &OptimizeSettings { iters: optimise_iters, ..settings.clone() }, &mut ())?;
+    optimize_variant(
+        object,
+        hands,
+        Variant::Baseline,
+        config,
+        &OptimizeSettings {
+            iters: optimise_iters,
+            ..settings.clone()
+        },
+        &mut (),
+    )?;
     let optimise_seconds = t2.elapsed().as_secs_f64();
-    Ok(DiffusionBench { batch, steps, optimise_iters, sample_seconds, polish_seconds, optimise_seconds })
+    Ok(DiffusionBench {
+        batch,
+        steps,
+        optimise_iters,
+        sample_seconds,
+        polish_seconds,
+        optimise_seconds,
+    })
 }

@@ -49,14 +49,18 @@ pub fn gpis(name: &str, mesh: &Mesh) -> anyhow::Result<Vec<GpisFit>> {
     let settings = PartialSettings::default();
     let extent = mesh.bounds().extent();
     let mut rng = ChaCha8Rng::seed_from_u64(5);
-    let points: Vec<Vector3<f64>> = (0..20_000).map(|_| Vector3::from_fn(|i, _| rng.random_range(-0.6..0.6) * extent[i])).collect();
+    let points: Vec<Vector3<f64>> = (0..20_000)
+        .map(|_| Vector3::from_fn(|i, _| rng.random_range(-0.6..0.6) * extent[i]))
+        .collect();
     let mut out = Vec::new();
     for views in 1..=3 {
         let reps = 5;
         let t0 = Instant::now();
         let mut fitted = None;
         for _ in 0..reps {
-            fitted = Some(black_box(PartialObject::observe(name, mesh, views, &settings)?));
+            fitted = Some(black_box(PartialObject::observe(
+                name, mesh, views, &settings,
+            )?));
         }
         let fit_seconds = t0.elapsed().as_secs_f64() / reps as f64;
         let p = fitted.expect("reps > 0");

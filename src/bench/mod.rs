@@ -40,8 +40,17 @@ impl Rate {
     /// `label   N unit/s  (t µs each)`.
     pub fn line(&self) -> String {
         let per = self.seconds / self.count;
-        let (scaled, suffix) = if per < 1e-6 { (per * 1e9, "ns") } else { (per * 1e6, "µs") };
-        format!("{:<44} {:>12.0} {}/s  ({scaled:.1} {suffix} each)", self.label, self.count / self.seconds, self.unit)
+        let (scaled, suffix) = if per < 1e-6 {
+            (per * 1e9, "ns")
+        } else {
+            (per * 1e6, "µs")
+        };
+        format!(
+            "{:<44} {:>12.0} {}/s  ({scaled:.1} {suffix} each)",
+            self.label,
+            self.count / self.seconds,
+            self.unit
+        )
     }
 }
 
@@ -68,9 +77,17 @@ pub fn random_poses(hand: &HandModel, n: usize, seed: u64) -> Vec<HandPose> {
     let ranges = hand.joint_ranges();
     (0..n)
         .map(|_| {
-            let axis = Vector3::new(rng.random::<f64>() - 0.5, rng.random::<f64>() - 0.5, rng.random::<f64>() - 0.5);
+            let axis = Vector3::new(
+                rng.random::<f64>() - 0.5,
+                rng.random::<f64>() - 0.5,
+                rng.random::<f64>() - 0.5,
+            );
             let r: Matrix3<f64> = Rotation3::new(axis * 4.0).into_inner();
-            let t = Vector3::new(rng.random::<f64>() - 0.5, rng.random::<f64>() - 0.5, rng.random::<f64>()) * 0.3;
+            let t = Vector3::new(
+                rng.random::<f64>() - 0.5,
+                rng.random::<f64>() - 0.5,
+                rng.random::<f64>(),
+            ) * 0.3;
             let mut q = [0.0; 22];
             for (k, qk) in q.iter_mut().enumerate() {
                 *qk = ranges[k][0] + rng.random::<f64>() * (ranges[k][1] - ranges[k][0]);
@@ -101,11 +118,24 @@ pub fn kinematics() -> anyhow::Result<Vec<Rate>> {
         }
         black_box(&frames);
     });
-    out.push(Rate { label: "kinematics: forward, 1 thread".into(), count: poses.len() as f64, seconds: s, unit: "poses" });
+    out.push(Rate {
+        label: "kinematics: forward, 1 thread".into(),
+        count: poses.len() as f64,
+        seconds: s,
+        unit: "poses",
+    });
 
     let mut batch = vec![LinkFrames::new(&hand); poses.len()];
     let s = time(20, || hand.forward_batch(black_box(&poses), &mut batch));
-    out.push(Rate { label: format!("kinematics: forward_batch, {} threads", rayon::current_num_threads()), count: poses.len() as f64, seconds: s, unit: "poses" });
+    out.push(Rate {
+        label: format!(
+            "kinematics: forward_batch, {} threads",
+            rayon::current_num_threads()
+        ),
+        count: poses.len() as f64,
+        seconds: s,
+        unit: "poses",
+    });
 
     // The optimiser's per-contact cost: a contact point and its gradient chained to 31 numbers.
     let candidates = hand.contact_candidates();
@@ -114,18 +144,36 @@ pub fn kinematics() -> anyhow::Result<Vec<Rate>> {
     let s = time(200, || {
         for c in candidates {
             let p = frames.point(c.link, &c.position);
-            hand.accumulate_point_gradient(&frames, c.link, &p, &Vector3::new(0.1, -0.2, 0.3), &mut grad);
+            hand.accumulate_point_gradient(
+                &frames,
+                c.link,
+                &p,
+                &Vector3::new(0.1, -0.2, 0.3),
+                &mut grad,
+            );
         }
         black_box(&grad);
     });
-    out.push(Rate { label: "kinematics: contact point + gradient".into(), count: candidates.len() as f64, seconds: s, unit: "points" });
+    out.push(Rate {
+        label: "kinematics: contact point + gradient".into(),
+        count: candidates.len() as f64,
+        seconds: s,
+        unit: "points",
+    });
 
     // Object points against the hand's collision primitives (E_pen's inner query).
     hand.forward_with_geoms(&poses[0], &mut frames);
     let mut rng = ChaCha8Rng::seed_from_u64(3);
     let origin = *frames.translation(0);
     let queries: Vec<Vector3<f64>> = (0..2000)
-        .map(|_| origin + Vector3::new(rng.random::<f64>() - 0.5, rng.random::<f64>() - 0.5, rng.random::<f64>()) * 0.2)
+        .map(|_| {
+            origin
+                + Vector3::new(
+                    rng.random::<f64>() - 0.5,
+                    rng.random::<f64>() - 0.5,
+                    rng.random::<f64>(),
+                ) * 0.2
+        })
         .collect();
     let s = time(50, || {
         let mut acc = 0.0;
@@ -134,7 +182,12 @@ pub fn kinematics() -> anyhow::Result<Vec<Rate>> {
         }
         black_box(acc);
     });
-    out.push(Rate { label: "kinematics: hand signed distance (all geoms)".into(), count: queries.len() as f64, seconds: s, unit: "queries" });
+    out.push(Rate {
+        label: "kinematics: hand signed distance (all geoms)".into(),
+        count: queries.len() as f64,
+        seconds: s,
+        unit: "queries",
+    });
     Ok(out)
 }
 
@@ -160,8 +213,22 @@ pub fn sdf(object: &ObjectModel) -> Vec<Rate> {
         black_box(acc);
     });
     vec![
-        Rate { label: format!("sdf: query + gradient, 1 thread ({})", object.name), count: points.len() as f64, seconds: one, unit: "queries" },
-        Rate { label: format!("sdf: query + gradient, {} threads ({})", rayon::current_num_threads(), object.name), count: points.len() as f64, seconds: all, unit: "queries" },
+        Rate {
+            label: format!("sdf: query + gradient, 1 thread ({})", object.name),
+            count: points.len() as f64,
+            seconds: one,
+            unit: "queries",
+        },
+        Rate {
+            label: format!(
+                "sdf: query + gradient, {} threads ({})",
+                rayon::current_num_threads(),
+                object.name
+            ),
+            count: points.len() as f64,
+            seconds: all,
+            unit: "queries",
+        },
     ]
 }
 
@@ -176,19 +243,37 @@ pub fn energy(object: &ObjectModel) -> anyhow::Result<(Vec<Rate>, EnergyProfile)
     let (left, right) = hands()?;
     // What the optimiser reads by default: the grid of the convex pieces, and the pieces.
     let planning = crate::optimize::PlanningObject::from_model(object, &Variant::All.config())?;
-    let energy = BimanualEnergy::new(Bimanual::new(&left, &right), planning.field, &planning.surface, Point3::origin(), Variant::All.config()).with_pieces(&planning.pieces);
+    let energy = BimanualEnergy::new(
+        Bimanual::new(&left, &right),
+        planning.field,
+        &planning.surface,
+        Point3::origin(),
+        Variant::All.config(),
+    )
+    .with_pieces(&planning.pieces);
     let placements = HandPlacement::facing_pair(0.04);
     let mut rng = ChaCha8Rng::seed_from_u64(5);
     let states: Vec<GraspState> = (0..64)
         .map(|_| {
             let mut pose = |p: &HandPlacement, hand: &HandModel| {
                 let ranges = hand.joint_ranges();
-                let q = std::array::from_fn(|j| (FLEXED_POSE[j] + (rng.random::<f64>() - 0.5) * 0.4).clamp(ranges[j][0], ranges[j][1]));
-                let t = p.position + Vector3::new(rng.random::<f64>() - 0.5, rng.random::<f64>() - 0.5, rng.random::<f64>() - 0.5) * 0.02;
+                let q = std::array::from_fn(|j| {
+                    (FLEXED_POSE[j] + (rng.random::<f64>() - 0.5) * 0.4)
+                        .clamp(ranges[j][0], ranges[j][1])
+                });
+                let t = p.position
+                    + Vector3::new(
+                        rng.random::<f64>() - 0.5,
+                        rng.random::<f64>() - 0.5,
+                        rng.random::<f64>() - 0.5,
+                    ) * 0.02;
                 HandPose::from_rotation(t, p.rotation.to_rotation_matrix().matrix(), q)
             };
             let poses = Bimanual::new(pose(&placements[0], &left), pose(&placements[1], &right));
-            let contacts = Bimanual::new(std::array::from_fn(|_| rng.random_range(0..140)), std::array::from_fn(|_| rng.random_range(0..140)));
+            let contacts = Bimanual::new(
+                std::array::from_fn(|_| rng.random_range(0..140)),
+                std::array::from_fn(|_| rng.random_range(0..140)),
+            );
             GraspState::new(poses, contacts)
         })
         .collect();
@@ -201,7 +286,15 @@ pub fn energy(object: &ObjectModel) -> anyhow::Result<(Vec<Rate>, EnergyProfile)
             black_box(energy.evaluate(&states[i % states.len()], &mut scratch, Some(&mut grad)));
         }
     });
-    rates.push(Rate { label: format!("energy: evaluation + gradient (variant all, {})", object.name), count: n as f64, seconds: s, unit: "grasps" });
+    rates.push(Rate {
+        label: format!(
+            "energy: evaluation + gradient (variant all, {})",
+            object.name
+        ),
+        count: n as f64,
+        seconds: s,
+        unit: "grasps",
+    });
     scratch.profile = true;
     for i in 0..n {
         energy.evaluate(&states[i % states.len()], &mut scratch, Some(&mut grad));
@@ -209,15 +302,34 @@ pub fn energy(object: &ObjectModel) -> anyhow::Result<(Vec<Rate>, EnergyProfile)
     let profile = scratch.timings;
     // SpringGrasp's terms: the convex E_fc is a conic program per evaluation.
     for v in [Variant::Convex, Variant::Spring] {
-        let energy = BimanualEnergy::new(Bimanual::new(&left, &right), planning.field, &planning.surface, Point3::origin(), v.config()).with_pieces(&planning.pieces);
+        let energy = BimanualEnergy::new(
+            Bimanual::new(&left, &right),
+            planning.field,
+            &planning.surface,
+            Point3::origin(),
+            v.config(),
+        )
+        .with_pieces(&planning.pieces);
         let mut scratch = energy.scratch();
         let n = if v == Variant::Convex { 300 } else { 3000 };
         let s = time(3, || {
             for i in 0..n {
-                black_box(energy.evaluate(&states[i % states.len()], &mut scratch, Some(&mut grad)));
+                black_box(energy.evaluate(
+                    &states[i % states.len()],
+                    &mut scratch,
+                    Some(&mut grad),
+                ));
             }
         });
-        rates.push(Rate { label: format!("energy: evaluation + gradient (variant {v}, {})", object.name), count: n as f64, seconds: s, unit: "grasps" });
+        rates.push(Rate {
+            label: format!(
+                "energy: evaluation + gradient (variant {v}, {})",
+                object.name
+            ),
+            count: n as f64,
+            seconds: s,
+            unit: "grasps",
+        });
     }
     Ok((rates, profile))
 }
@@ -228,10 +340,23 @@ mod tests {
 
     #[test]
     fn a_rate_reads_as_units_per_second_and_time_each() {
-        let r = Rate { label: "sdf: query".into(), count: 1000.0, seconds: 0.002, unit: "queries" };
+        let r = Rate {
+            label: "sdf: query".into(),
+            count: 1000.0,
+            seconds: 0.002,
+            unit: "queries",
+        };
         let line = r.line();
-        assert!(line.contains("500000 queries/s") && line.ends_with("(2.0 µs each)"), "{line}");
-        let fast = Rate { label: "x".into(), count: 1e6, seconds: 0.1, unit: "poses" };
+        assert!(
+            line.contains("500000 queries/s") && line.ends_with("(2.0 µs each)"),
+            "{line}"
+        );
+        let fast = Rate {
+            label: "x".into(),
+            count: 1e6,
+            seconds: 0.1,
+            unit: "poses",
+        };
         assert!(fast.line().ends_with("(100.0 ns each)"), "{}", fast.line());
     }
 }

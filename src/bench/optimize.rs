@@ -30,19 +30,45 @@ pub struct OptimizeBench {
 
 /// The settings of the benchmark: `batch` grasps × `iters` iterations on `threads`.
 fn settings(batch: usize, iters: u32, threads: usize) -> OptimizeSettings {
-    OptimizeSettings { iters, batch, threads, record_every: iters, ..Default::default() }
+    OptimizeSettings {
+        iters,
+        batch,
+        threads,
+        record_every: iters,
+        ..Default::default()
+    }
 }
 
 /// Optimises `batch` baseline grasps of `object` (energy `config`) and profiles the energy at
 /// the optimised grasps.
-pub fn optimize(object: &ObjectModel, config: &EnergyConfig, batch: usize, iters: u32, threads: usize) -> anyhow::Result<OptimizeBench> {
+pub fn optimize(
+    object: &ObjectModel,
+    config: &EnergyConfig,
+    batch: usize,
+    iters: u32,
+    threads: usize,
+) -> anyhow::Result<OptimizeBench> {
     let (left, right) = hands()?;
-    let result = optimize_variant(object, Bimanual::new(&left, &right), Variant::Baseline, config, &settings(batch, iters, threads), &mut ())?;
+    let result = optimize_variant(
+        object,
+        Bimanual::new(&left, &right),
+        Variant::Baseline,
+        config,
+        &settings(batch, iters, threads),
+        &mut (),
+    )?;
     let t = result.timings;
     // Where the time goes, on what the optimiser reads: the grid of the convex pieces, and
     // the pieces.
     let planning = PlanningObject::from_model(object, config)?;
-    let energy = BimanualEnergy::new(Bimanual::new(&left, &right), planning.field, &planning.surface, Point3::origin(), config.clone()).with_pieces(&planning.pieces);
+    let energy = BimanualEnergy::new(
+        Bimanual::new(&left, &right),
+        planning.field,
+        &planning.surface,
+        Point3::origin(),
+        config.clone(),
+    )
+    .with_pieces(&planning.pieces);
     let states: Vec<GraspState> = result.grasps.iter().map(|g| g.state()).collect();
     let mut scratch = energy.scratch();
     scratch.profile = true;
@@ -60,8 +86,11 @@ pub fn optimize(object: &ObjectModel, config: &EnergyConfig, batch: usize, iters
         grasps_per_second: t.grasps_per_second,
         anneal_seconds: t.anneal_seconds,
         setup_seconds: t.setup_seconds,
-        seconds_per_grasp_iteration: t.anneal_seconds * threads.max(1) as f64 / (batch as f64 * iters as f64),
-        seconds_per_evaluation: (p.kinematics + p.contacts + p.pen + p.spen + p.bimpen + p.joints) / evaluations as f64 * 1e-9,
+        seconds_per_grasp_iteration: t.anneal_seconds * threads.max(1) as f64
+            / (batch as f64 * iters as f64),
+        seconds_per_evaluation: (p.kinematics + p.contacts + p.pen + p.spen + p.bimpen + p.joints)
+            / evaluations as f64
+            * 1e-9,
         profile: p,
         evaluations,
     })
@@ -69,9 +98,22 @@ pub fn optimize(object: &ObjectModel, config: &EnergyConfig, batch: usize, iters
 
 /// The optimised grasps per second on `object` alone (its grid and pieces built or read
 /// from the cache first, outside the timing): for a folder of objects, one at a time.
-pub fn optimize_rate(object: &ObjectModel, config: &EnergyConfig, batch: usize, iters: u32, threads: usize) -> anyhow::Result<f64> {
+pub fn optimize_rate(
+    object: &ObjectModel,
+    config: &EnergyConfig,
+    batch: usize,
+    iters: u32,
+    threads: usize,
+) -> anyhow::Result<f64> {
     let (left, right) = hands()?;
     PlanningObject::from_model(object, config)?;
-    let result = optimize_variant(object, Bimanual::new(&left, &right), Variant::Baseline, config, &settings(batch, iters, threads), &mut ())?;
+    let result = optimize_variant(
+        object,
+        Bimanual::new(&left, &right),
+        Variant::Baseline,
+        config,
+        &settings(batch, iters, threads),
+        &mut (),
+    )?;
     Ok(result.timings.grasps_per_second)
 }

@@ -9,7 +9,9 @@ use crate::energy::Variant;
 use crate::hand::Bimanual;
 use crate::object::ObjectModel;
 use crate::optimize::{optimize_variant, OptimizeSettings, Schedule};
-use crate::validate::{poses_from_records, validate_batch, GraspOutcome, ValidationConfig, Validator};
+use crate::validate::{
+    poses_from_records, validate_batch, GraspOutcome, ValidationConfig, Validator,
+};
 
 /// The densities the benchmark validates at, kg/m³.
 pub const DENSITIES: [f64; 3] = [5000.0, 2500.0, 500.0];
@@ -91,7 +93,11 @@ impl BareStepCost {
     /// The most grasps per second `threads` threads could validate at a bare step's cost,
     /// with this batch's steps a grasp (`full`: every hold to its end).
     pub fn ceiling(&self, threads: usize, full: bool) -> f64 {
-        let steps = if full { self.steps_per_grasp_full } else { self.steps_per_grasp };
+        let steps = if full {
+            self.steps_per_grasp_full
+        } else {
+            self.steps_per_grasp
+        };
         threads.max(1) as f64 / (steps * self.bare_step)
     }
 }
@@ -115,7 +121,11 @@ pub struct ConvexFcCost {
 /// schedule, seed 0, so the figures stay comparable over time) under `config` at
 /// [`DENSITIES`], with the self and inter-hand gates off so that every grasp is simulated;
 /// then the comparisons of [`ValidateBench`].
-pub fn validate(object: &ObjectModel, config: &ValidationConfig, threads: usize) -> anyhow::Result<ValidateBench> {
+pub fn validate(
+    object: &ObjectModel,
+    config: &ValidationConfig,
+    threads: usize,
+) -> anyhow::Result<ValidateBench> {
     let mut config = config.clone();
     config.penetration.inter_hand_gate = None;
     config.penetration.self_gate = None;
@@ -125,11 +135,21 @@ pub fn validate(object: &ObjectModel, config: &ValidationConfig, threads: usize)
         batch: 16,
         threads,
         record_every: 2000,
-        schedule: Schedule { length: 0, ..Default::default() },
+        schedule: Schedule {
+            length: 0,
+            ..Default::default()
+        },
         ..Default::default()
     };
     let variant = Variant::Baseline;
-    let result = optimize_variant(object, Bimanual::new(&left, &right), variant, &variant.config(), &settings, &mut ())?;
+    let result = optimize_variant(
+        object,
+        Bimanual::new(&left, &right),
+        variant,
+        &variant.config(),
+        &settings,
+        &mut (),
+    )?;
     let (sides, grasps) = poses_from_records(&result.grasps)?;
     let pieces = &object.convex()?.pieces;
     let t0 = Instant::now();
@@ -141,49 +161,73 @@ pub fn validate(object: &ObjectModel, config: &ValidationConfig, threads: usize)
     let dt = config.physics.timestep;
     let stage_steps = ((config.stages.grasp_seconds + config.stages.squeeze_seconds) / dt).round();
     // A fixed mass simulates one density for all (the others are copies of its outcome).
-    let simulated_densities = if config.object_mass.is_some() { 1 } else { DENSITIES.len() };
+    let simulated_densities = if config.object_mass.is_some() {
+        1
+    } else {
+        DENSITIES.len()
+    };
     let mut steps = 0.0;
     for g in &outcomes {
         for d in g.densities.iter().take(simulated_densities) {
             if !g.gated {
                 steps += stage_steps;
             }
-            steps += d.tests.iter().map(|t| (t.seconds / dt).round()).sum::<f64>();
+            steps += d
+                .tests
+                .iter()
+                .map(|t| (t.seconds / dt).round())
+                .sum::<f64>();
         }
     }
     let gated = outcomes.iter().filter(|g| g.gated).count();
-    let successes = (0..DENSITIES.len()).map(|k| outcomes.iter().filter(|g| g.densities[k].success).count()).collect();
+    let successes = (0..DENSITIES.len())
+        .map(|k| outcomes.iter().filter(|g| g.densities[k].success).count())
+        .collect();
 
     // The batch validated again under a changed config: its outcomes and wall time.
-    let again = |change: &dyn Fn(&mut ValidationConfig)| -> anyhow::Result<(Vec<GraspOutcome>, f64)> {
-        let mut changed = config.clone();
-        change(&mut changed);
-        let validator = Validator::new(&object.name, pieces, &sides, &DENSITIES, &changed)?;
-        let t0 = Instant::now();
-        let outcomes = validate_batch(&validator, &grasps, threads, None)?;
-        Ok((outcomes, t0.elapsed().as_secs_f64()))
-    };
+    let again =
+        |change: &dyn Fn(&mut ValidationConfig)| -> anyhow::Result<(Vec<GraspOutcome>, f64)> {
+            let mut changed = config.clone();
+            change(&mut changed);
+            let validator = Validator::new(&object.name, pieces, &sides, &DENSITIES, &changed)?;
+            let t0 = Instant::now();
+            let outcomes = validate_batch(&validator, &grasps, threads, None)?;
+            Ok((outcomes, t0.elapsed().as_secs_f64()))
+        };
     let (fast, fast_seconds) = again(&|c| c.criteria.stop_at_first_failure = true)?;
     let fail_fast = FailFastCompare {
         seconds: fast_seconds,
-        same_success: outcomes.iter().zip(&fast).all(|(a, b)| a.densities.iter().zip(&b.densities).all(|(x, y)| x.success == y.success)),
+        same_success: outcomes.iter().zip(&fast).all(|(a, b)| {
+            a.densities
+                .iter()
+                .zip(&b.densities)
+                .all(|(x, y)| x.success == y.success)
+        }),
         other_pattern: outcomes
             .iter()
             .zip(&fast)
             .flat_map(|(a, b)| a.densities.iter().zip(&b.densities))
-            .filter(|(x, y)| x.failure.as_ref().map(|f| f.name()) != y.failure.as_ref().map(|f| f.name()))
+            .filter(|(x, y)| {
+                x.failure.as_ref().map(|f| f.name()) != y.failure.as_ref().map(|f| f.name())
+            })
             .count(),
     };
 
     let simulated = outcomes.iter().filter(|g| !g.gated).count().max(1) as f64;
     let hold_steps = (config.stages.hold_seconds / dt).round();
-    let full = simulated_densities as f64 * (stage_steps + validator.tests().len() as f64 * hold_steps);
+    let full =
+        simulated_densities as f64 * (stage_steps + validator.tests().len() as f64 * hold_steps);
     let bare = bare_step_cost(&validator, &grasps, &outcomes, steps / simulated, full)?;
 
     // The metric's cost: the same batch without it, then its own time, read from one
     // worker's timers over the stages (the holds come after it and do not change it).
     let (outcomes_off, seconds_without) = again(&|c| c.convex_fc.enabled = false)?;
-    let same_without = outcomes.iter().zip(&outcomes_off).all(|(a, b)| a.densities.iter().zip(&b.densities).all(|(x, y)| x.success == y.success && x.tests == y.tests));
+    let same_without = outcomes.iter().zip(&outcomes_off).all(|(a, b)| {
+        a.densities
+            .iter()
+            .zip(&b.densities)
+            .all(|(x, y)| x.success == y.success && x.tests == y.tests)
+    });
     let mut stages_only = config.clone();
     stages_only.stages.hold_seconds = dt;
     let timer = Validator::new(&object.name, pieces, &sides, &DENSITIES, &stages_only)?;
@@ -192,7 +236,13 @@ pub fn validate(object: &ObjectModel, config: &ValidationConfig, threads: usize)
         timer.validate(g, &mut ws)?;
     }
     let (solves, solve_seconds) = ws.convex_fc_timing();
-    let used: Vec<usize> = outcomes.iter().flat_map(|g| &g.densities).filter_map(|d| d.convex_fc.as_ref()).filter(|f| f.value.is_some()).map(|f| f.used).collect();
+    let used: Vec<usize> = outcomes
+        .iter()
+        .flat_map(|g| &g.densities)
+        .filter_map(|d| d.convex_fc.as_ref())
+        .filter(|f| f.value.is_some())
+        .map(|f| f.used)
+        .collect();
     let core_seconds = seconds * threads.max(1) as f64;
     let convex_fc = ConvexFcCost {
         solves,
@@ -204,15 +254,37 @@ pub fn validate(object: &ObjectModel, config: &ValidationConfig, threads: usize)
         seconds_without,
         same_without,
     };
-    Ok(ValidateBench { object: object.name.clone(), grasps: grasps.len(), config, threads, seconds, setup_seconds, steps, gated, successes, fail_fast, bare, convex_fc })
+    Ok(ValidateBench {
+        object: object.name.clone(),
+        grasps: grasps.len(),
+        config,
+        threads,
+        seconds,
+        setup_seconds,
+        steps,
+        gated,
+        successes,
+        fail_fast,
+        bare,
+        convex_fc,
+    })
 }
 
 /// The validator against MuJoCo alone, on one thread, back to back on the same grasps: its
 /// wall time per simulated step over that of bare `mj_step` calls replaying the same stages
 /// and the same number of steps per test from the same states; then where `mj_step`'s time
 /// goes, from MuJoCo's own timers.
-fn bare_step_cost(validator: &Validator, grasps: &[crate::validate::GraspPoses], outcomes: &[GraspOutcome], steps_per_grasp: f64, steps_per_grasp_full: f64) -> anyhow::Result<Option<BareStepCost>> {
-    let sample: Vec<usize> = (0..grasps.len()).filter(|&i| !outcomes[i].gated).take(4).collect();
+fn bare_step_cost(
+    validator: &Validator,
+    grasps: &[crate::validate::GraspPoses],
+    outcomes: &[GraspOutcome],
+    steps_per_grasp: f64,
+    steps_per_grasp_full: f64,
+) -> anyhow::Result<Option<BareStepCost>> {
+    let sample: Vec<usize> = (0..grasps.len())
+        .filter(|&i| !outcomes[i].gated)
+        .take(4)
+        .collect();
     let mut ws = validator.workspace();
     let t0 = Instant::now();
     let mut check = Vec::with_capacity(sample.len());

@@ -134,7 +134,11 @@ fn bench_sdf(args: &Args) -> anyhow::Result<()> {
             dims[2],
             object.sdf.voxel() * 1e3,
             load,
-            if object.sdf_from_cache { "grid from cache" } else { "grid built" }
+            if object.sdf_from_cache {
+                "grid from cache"
+            } else {
+                "grid built"
+            }
         );
         print_rates(&bench::sdf(&object));
     }
@@ -153,7 +157,9 @@ fn bench_energy(args: &Args) -> anyhow::Result<()> {
 /// The baseline energy of `--config`, or the default one.
 fn baseline_energy(args: &Args) -> anyhow::Result<dualgrasp::energy::EnergyConfig> {
     Ok(match &args.config {
-        Some(path) => dualgrasp::run_config::RunConfig::load(path)?.energies(&[Variant::Baseline])?.remove(0),
+        Some(path) => dualgrasp::run_config::RunConfig::load(path)?
+            .energies(&[Variant::Baseline])?
+            .remove(0),
         None => Variant::Baseline.config(),
     })
 }
@@ -166,7 +172,8 @@ fn bench_optimize(args: &Args) -> anyhow::Result<()> {
         let mut rates = Vec::with_capacity(objects.len());
         for (name, spec) in &objects {
             let object = args.object.load(spec)?;
-            let rate = bench::optimize_rate(&object, &config, args.batch, args.iters, args.threads)?;
+            let rate =
+                bench::optimize_rate(&object, &config, args.batch, args.iters, args.threads)?;
             println!("optimize: {name}: {rate:.2} grasps/s");
             rates.push(rate);
         }
@@ -200,7 +207,10 @@ fn bench_optimize(args: &Args) -> anyhow::Result<()> {
         b.seconds_per_grasp_iteration * 1e6,
         b.seconds_per_evaluation * 1e6
     );
-    print_shares("optimize: energy time shares at the optimised grasps", &b.profile);
+    print_shares(
+        "optimize: energy time shares at the optimised grasps",
+        &b.profile,
+    );
     let per = |x: u64| x as f64 / b.evaluations as f64;
     println!(
         "optimize: E_pen per evaluation at the optimised grasps: {:.1} geoms within reach ({:.1} boxes against the convex pieces), {:.0} field queries",
@@ -260,7 +270,12 @@ fn bench_validate(args: &Args) -> anyhow::Result<()> {
     };
     let config = match from_file {
         Some(c) => {
-            c.check().map_err(|e| anyhow::anyhow!("run config {}: validation: {e}", args.config.as_ref().expect("a file").display()))?;
+            c.check().map_err(|e| {
+                anyhow::anyhow!(
+                    "run config {}: validation: {e}",
+                    args.config.as_ref().expect("a file").display()
+                )
+            })?;
             c
         }
         None => ValidationConfig::for_protocol(args.protocol),
@@ -341,15 +356,43 @@ fn print_shares(label: &str, p: &EnergyProfile) {
 }
 
 fn bench_diffusion(args: &Args) -> anyhow::Result<()> {
-    let model = dualgrasp::diffusion::DiffusionModel::load(&dualgrasp::diffusion::resolve_model_path(&args.diffusion_model))?;
+    let model = dualgrasp::diffusion::DiffusionModel::load(
+        &dualgrasp::diffusion::resolve_model_path(&args.diffusion_model),
+    )?;
     let object = args.object.load(&args.opt_object)?;
     let optimise_iters = dualgrasp::optimize::DEFAULT_ITERS;
-    let polish = if args.polish.is_empty() { vec![dualgrasp::diffusion::DEFAULT_POLISH] } else { args.polish.clone() };
-    let b = bench::diffusion(&object, &model, &Variant::Baseline.config(), args.batch, args.diffusion_steps, &polish, optimise_iters, args.threads)?;
+    let polish = if args.polish.is_empty() {
+        vec![dualgrasp::diffusion::DEFAULT_POLISH]
+    } else {
+        args.polish.clone()
+    };
+    let b = bench::diffusion(
+        &object,
+        &model,
+        &Variant::Baseline.config(),
+        args.batch,
+        args.diffusion_steps,
+        &polish,
+        optimise_iters,
+        args.threads,
+    )?;
     let per = |s: f64| s / b.batch as f64 * 1e3;
-    println!("diffusion: {} ({} grasps, {} threads, model {} parameters)", object.name, b.batch, args.threads, model.manifest.parameters);
-    println!("  sample ({} DDIM steps)            {:>9.1} grasps/s  ({:.2} ms each)", b.steps, b.batch as f64 / b.sample_seconds, per(b.sample_seconds));
-    println!("  optimiser ({} iterations)      {:>9.2} grasps/s  ({:.1} ms each)", b.optimise_iters, b.optimiser_rate(), per(b.optimise_seconds));
+    println!(
+        "diffusion: {} ({} grasps, {} threads, model {} parameters)",
+        object.name, b.batch, args.threads, model.manifest.parameters
+    );
+    println!(
+        "  sample ({} DDIM steps)            {:>9.1} grasps/s  ({:.2} ms each)",
+        b.steps,
+        b.batch as f64 / b.sample_seconds,
+        per(b.sample_seconds)
+    );
+    println!(
+        "  optimiser ({} iterations)      {:>9.2} grasps/s  ({:.1} ms each)",
+        b.optimise_iters,
+        b.optimiser_rate(),
+        per(b.optimise_seconds)
+    );
     for (k, &(iters, seconds)) in b.polish_seconds.iter().enumerate() {
         println!(
             "  sample + polish ({iters:>4} iterations) {:>9.1} grasps/s  ({:.2} ms each; polish {:.2} ms): {:.0}x the optimiser",

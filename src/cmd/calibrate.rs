@@ -25,7 +25,11 @@ pub struct Args {
 }
 
 pub fn run(args: Args) -> anyhow::Result<ExitCode> {
-    anyhow::ensure!(args.ridge.is_finite() && args.ridge >= 0.0, "calibrate: --ridge must be a finite number ≥ 0, not {}", args.ridge);
+    anyhow::ensure!(
+        args.ridge.is_finite() && args.ridge >= 0.0,
+        "calibrate: --ridge must be a finite number ≥ 0, not {}",
+        args.ridge
+    );
     let runs: Vec<RunDir> = args.runs.iter().map(RunDir::new).collect();
     let cal = calibrate(&runs, args.ridge)?;
     let json = serde_json::to_string_pretty(&cal).context("cannot write the calibration")? + "\n";
@@ -43,6 +47,10 @@ pub fn run(args: Args) -> anyhow::Result<ExitCode> {
             m.features.iter().zip(&m.coef[1..]).map(|(n, c)| format!("{n} {c:+.2}")).collect::<Vec<_>>().join(", ")
         );
     }
-    println!("calibrate: {} models written to {}", cal.models.len(), args.out.display());
+    println!(
+        "calibrate: {} models written to {}",
+        cal.models.len(),
+        args.out.display()
+    );
     Ok(ExitCode::SUCCESS)
 }

@@ -2,7 +2,10 @@
 use std::path::{Path, PathBuf};
 
 use anyhow::Context as _;
-use dualgrasp::object::{ConvexDecomposition, ObjectInput, ObjectModel, ObjectOptions, ObjectRef, PreparedMesh, Scaling, Units};
+use dualgrasp::object::{
+    ConvexDecomposition, ObjectInput, ObjectModel, ObjectOptions, ObjectRef, PreparedMesh, Scaling,
+    Units,
+};
 use dualgrasp::optimize::{OptimizeResult, OptimizeSettings};
 use dualgrasp::tables::Summary;
 
@@ -78,7 +81,10 @@ impl ObjectArgs {
 
     /// The object of a grasps file and its convex pieces ([`OptimizeResult::load_object`]),
     /// these options' sizing for an older file that does not record its own.
-    pub fn load_recorded(&self, result: &OptimizeResult) -> anyhow::Result<(PreparedMesh, ConvexDecomposition)> {
+    pub fn load_recorded(
+        &self,
+        result: &OptimizeResult,
+    ) -> anyhow::Result<(PreparedMesh, ConvexDecomposition)> {
         let options = self.options();
         result.load_object(self.scaling(), options.units, &options)
     }
@@ -135,7 +141,11 @@ impl OptimizerArgs {
 /// of them, or a comma-separated list of any of these (`box,can`, `a.stl,objs/`). A path that
 /// exists is taken whole even when its name holds a comma. Two objects of one name are refused.
 pub fn object_list(objects: &str) -> anyhow::Result<Vec<(String, String)>> {
-    let items: Vec<&str> = if Path::new(objects).exists() { vec![objects] } else { objects.split(',').map(str::trim).collect() };
+    let items: Vec<&str> = if Path::new(objects).exists() {
+        vec![objects]
+    } else {
+        objects.split(',').map(str::trim).collect()
+    };
     if items.iter().any(|i| i.is_empty()) {
         anyhow::bail!("--objects {objects}: an empty item in the list; separate objects by single commas (`box,can`)");
     }
@@ -154,7 +164,10 @@ pub fn object_list(objects: &str) -> anyhow::Result<Vec<(String, String)>> {
 /// The objects one `--objects` item names.
 fn object_item(item: &str) -> anyhow::Result<Vec<(String, String)>> {
     if item == "embedded" {
-        return Ok(dualgrasp::object::EMBEDDED_NAMES.iter().map(|n| (n.to_string(), format!("embedded:{n}"))).collect());
+        return Ok(dualgrasp::object::EMBEDDED_NAMES
+            .iter()
+            .map(|n| (n.to_string(), format!("embedded:{n}")))
+            .collect());
     }
     if let ObjectInput::Embedded(n) = ObjectInput::parse(item) {
         return Ok(vec![(n.clone(), format!("embedded:{n}"))]);
@@ -165,12 +178,17 @@ fn object_item(item: &str) -> anyhow::Result<Vec<(String, String)>> {
             dualgrasp::object::EMBEDDED_NAMES.join(", ")
         )
     })?;
-    Ok(found.into_iter().map(|o| (o.name, o.path.display().to_string())).collect())
+    Ok(found
+        .into_iter()
+        .map(|o| (o.name, o.path.display().to_string()))
+        .collect())
 }
 
 /// The project's bar style with `template`.
 pub fn bar_style(template: &str) -> indicatif::ProgressStyle {
-    indicatif::ProgressStyle::with_template(template).expect("a valid template").progress_chars("=> ")
+    indicatif::ProgressStyle::with_template(template)
+        .expect("a valid template")
+        .progress_chars("=> ")
 }
 
 /// The one-screen summary at the end of a run.
@@ -179,24 +197,41 @@ pub fn print_summary(summary: &Summary, dir: &Path) {
     if summary.validated {
         print!("{}", summary.paper_table());
     } else {
-        let densities = summary.densities.iter().map(|d| d.to_string()).collect::<Vec<_>>().join(" / ");
+        let densities = summary
+            .densities
+            .iter()
+            .map(|d| d.to_string())
+            .collect::<Vec<_>>()
+            .join(" / ");
         for v in &summary.variants {
             let predicted = if v.predicted.is_empty() {
                 String::new()
             } else {
                 format!(
                     "; predicted success at ρ = {densities}: {} %",
-                    v.predicted.iter().map(|p| format!("{p:.1}")).collect::<Vec<_>>().join(" / ")
+                    v.predicted
+                        .iter()
+                        .map(|p| format!("{p:.1}"))
+                        .collect::<Vec<_>>()
+                        .join(" / ")
                 )
             };
-            println!("{:<10} {:>6} grasps, energy gate passed {:.1} %{predicted}", v.variant, v.grasps, v.estimated.pct());
+            println!(
+                "{:<10} {:>6} grasps, energy gate passed {:.1} %{predicted}",
+                v.variant,
+                v.grasps,
+                v.estimated.pct()
+            );
         }
     }
     for f in &summary.failed {
         println!("failed: {f}");
     }
     if !summary.pending.is_empty() {
-        println!("not finished: {} (continue with --resume)", summary.pending.join(", "));
+        println!(
+            "not finished: {} (continue with --resume)",
+            summary.pending.join(", ")
+        );
     }
     println!(
         "tables: {0}/summary.md (also .csv, .json); pictures: {0}/report.html",
@@ -208,6 +243,12 @@ pub fn print_summary(summary: &Summary, dir: &Path) {
 pub fn peak_memory_mib() -> Option<f64> {
     let status = std::fs::read_to_string("/proc/self/status").ok()?;
     let line = status.lines().find(|l| l.starts_with("VmHWM:"))?;
-    let kib: f64 = line.trim_start_matches("VmHWM:").trim().trim_end_matches("kB").trim().parse().ok()?;
+    let kib: f64 = line
+        .trim_start_matches("VmHWM:")
+        .trim()
+        .trim_end_matches("kB")
+        .trim()
+        .parse()
+        .ok()?;
     Some(kib / 1024.0)
 }

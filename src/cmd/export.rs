@@ -49,5 +49,9 @@ pub fn run(args: Args) -> anyhow::Result<ExitCode> {
             summary.scaled
         );
     }
-    Ok(if summary.failed.is_empty() { ExitCode::SUCCESS } else { ExitCode::from(1) })
+    Ok(if summary.failed.is_empty() {
+        ExitCode::SUCCESS
+    } else {
+        ExitCode::from(1)
+    })
 }

@@ -45,13 +45,32 @@ pub struct Args {
 
 pub fn run(args: Args) -> anyhow::Result<ExitCode> {
     let dir = RunDir::new(&args.run);
-    let settings = FrictionSettings { vary: args.vary, mus: args.mu.clone(), density: args.rho, variants: args.variants.clone(), protocol: args.protocol };
+    let settings = FrictionSettings {
+        vary: args.vary,
+        mus: args.mu.clone(),
+        density: args.rho,
+        variants: args.variants.clone(),
+        protocol: args.protocol,
+    };
     let terminal = Terminal::new(args.quiet, "cell×μ");
-    let table = friction::sweep(&dir, &settings, args.threads, Some(args.cache_dir.clone()), &terminal);
+    let table = friction::sweep(
+        &dir,
+        &settings,
+        args.threads,
+        Some(args.cache_dir.clone()),
+        &terminal,
+    );
     terminal.finish();
     let table = table?;
     print!("{}", table.to_markdown());
-    println!("Written to {}", friction::friction_dir(&dir, args.vary).display());
+    println!(
+        "Written to {}",
+        friction::friction_dir(&dir, args.vary).display()
+    );
     let missing = table.rows.iter().any(|r| !r.missing.is_empty());
-    Ok(if missing { ExitCode::from(1) } else { ExitCode::SUCCESS })
+    Ok(if missing {
+        ExitCode::from(1)
+    } else {
+        ExitCode::SUCCESS
+    })
 }

@@ -21,7 +21,10 @@ use anyhow::Context as _;
 use dualgrasp::files::write_atomically;
 use dualgrasp::object::{point_cloud_ply, ObjectModel, ObjectRef};
 use dualgrasp::partial::observe::{default_views, Projection, Sensor, MAX_DEFAULT_VIEWS};
-use dualgrasp::partial::{GpisQuality, PartialObject, PartialSettings, PROBE_MARGIN, PROBE_OFFSET, QUALITY_POINTS, SEEN_RADIUS};
+use dualgrasp::partial::{
+    GpisQuality, PartialObject, PartialSettings, PROBE_MARGIN, PROBE_OFFSET, QUALITY_POINTS,
+    SEEN_RADIUS,
+};
 use dualgrasp::report::{escape, Page, Scene, ViewOptions};
 use serde::Serialize;
 
@@ -112,17 +115,26 @@ pub fn run(args: Args) -> anyhow::Result<ExitCode> {
     views.sort_unstable();
     views.dedup();
     let objects = object_list(&args.objects)?;
-    std::fs::create_dir_all(&args.out).with_context(|| format!("cannot create {}", args.out.display()))?;
+    std::fs::create_dir_all(&args.out)
+        .with_context(|| format!("cannot create {}", args.out.display()))?;
 
     let terminal = Terminal::new(args.quiet, "object×views");
     let total = (objects.len() * views.len()) as u64;
     let mut rows: Vec<(String, Result<Vec<Observation>, String>)> = Vec::new();
     for (k, (name, spec)) in objects.iter().enumerate() {
         let done = (k * views.len()) as u64;
-        let report = |n: usize| terminal.update(&Update { stage: Stage::Run, done: done + n as u64, total, message: name });
+        let report = |n: usize| {
+            terminal.update(&Update {
+                stage: Stage::Run,
+                done: done + n as u64,
+                total,
+                message: name,
+            })
+        };
         report(0);
         let dir = args.out.join(name);
-        let result = observe_object(name, spec, &views, &settings, &args, &dir, &report).map_err(|e| format!("{e:#}"));
+        let result = observe_object(name, spec, &views, &settings, &args, &dir, &report)
+            .map_err(|e| format!("{e:#}"));
         if let Err(msg) = &result {
             terminal.println(&format!("observe: {name}: error: {msg}"));
             record_failure(&dir, msg)?;
@@ -143,7 +155,11 @@ pub fn run(args: Args) -> anyhow::Result<ExitCode> {
 /// The partial-view settings: the config file's (or the defaults), then the options given.
 /// Bad values are refused here, before any work, naming the option or file that set them.
 fn settings(args: &Args) -> anyhow::Result<PartialSettings> {
-    if let Some(bad) = args.views.iter().find(|k| !(1..=MAX_DEFAULT_VIEWS).contains(*k)) {
+    if let Some(bad) = args
+        .views
+        .iter()
+        .find(|k| !(1..=MAX_DEFAULT_VIEWS).contains(*k))
+    {
         anyhow::bail!(
             "--views takes numbers of views from 1 to {MAX_DEFAULT_VIEWS} (the default viewpoints, 120° apart around the object), got {bad}; e.g. --views 1,2,3"
         );
@@ -168,11 +184,14 @@ fn settings(args: &Args) -> anyhow::Result<PartialSettings> {
     }
     let mut s = match &args.config {
         Some(path) => {
-            let text = std::fs::read_to_string(path).with_context(|| format!("cannot read --config {}", path.display()))?;
+            let text = std::fs::read_to_string(path)
+                .with_context(|| format!("cannot read --config {}", path.display()))?;
             let s: PartialSettings = serde_json::from_str(&text).with_context(|| {
                 format!("--config {}: not partial-view settings (keys: sensor {{resolution, distance, noise, projection}}, gpis {{...}}, seed)", path.display())
             })?;
-            let named = |e: &dyn std::fmt::Display| anyhow::anyhow!("--config {}: {e}; fix the file", path.display());
+            let named = |e: &dyn std::fmt::Display| {
+                anyhow::anyhow!("--config {}: {e}; fix the file", path.display())
+            };
             s.sensor.check().map_err(|e| named(&e))?;
             s.gpis.check().map_err(|e| named(&e))?;
             s
@@ -205,7 +224,8 @@ fn observe_object(
     let mut observed = Vec::new();
     for &k in views {
         // Its message already holds the cause (which it also names as its source).
-        let partial = PartialObject::observe(name, &object.mesh, k, settings).map_err(|e| anyhow::anyhow!("{e}"))?;
+        let partial = PartialObject::observe(name, &object.mesh, k, settings)
+            .map_err(|e| anyhow::anyhow!("{e}"))?;
         observed.push(partial);
         views_done(observed.len());
     }
@@ -216,14 +236,26 @@ fn observe_object(
         let file = format!("cloud_{}views.ply", p.views);
         let points: Vec<_> = p.cloud.iter().map(|c| c.point).collect();
         let comments = [
-            format!("dualgrasp {}: {name} seen from {} view(s), object frame, metres", env!("CARGO_PKG_VERSION"), p.views),
+            format!(
+                "dualgrasp {}: {name} seen from {} view(s), object frame, metres",
+                env!("CARGO_PKG_VERSION"),
+                p.views
+            ),
             format!("sensor {}", serde_json::to_string(&settings.sensor)?),
             format!("seed {}", settings.seed),
         ];
         let comments: Vec<&str> = comments.iter().map(String::as_str).collect();
-        write_atomically(&dir.join(&file), point_cloud_ply(&points, &comments).as_bytes())?;
-        let directions = default_views(p.views)?.iter().map(|d| [d.x, d.y, d.z]).collect();
-        let points_per_view = (0..p.views).map(|v| p.cloud.iter().filter(|c| c.view == v).count()).collect();
+        write_atomically(
+            &dir.join(&file),
+            point_cloud_ply(&points, &comments).as_bytes(),
+        )?;
+        let directions = default_views(p.views)?
+            .iter()
+            .map(|d| [d.x, d.y, d.z])
+            .collect();
+        let points_per_view = (0..p.views)
+            .map(|v| p.cloud.iter().filter(|c| c.view == v).count())
+            .collect();
         observations.push(Observation {
             views: p.views,
             directions,
@@ -249,8 +281,14 @@ fn observe_object(
         },
         observations,
     };
-    write_atomically(&dir.join("observe.json"), (serde_json::to_string_pretty(&summary)? + "\n").as_bytes())?;
-    write_atomically(&dir.join("observe.html"), page(&object, &summary, &observed).as_bytes())?;
+    write_atomically(
+        &dir.join("observe.json"),
+        (serde_json::to_string_pretty(&summary)? + "\n").as_bytes(),
+    )?;
+    write_atomically(
+        &dir.join("observe.html"),
+        page(&object, &summary, &observed).as_bytes(),
+    )?;
     Ok(summary.observations)
 }
 
@@ -277,7 +315,10 @@ fn variance(v: Option<f64>) -> String {
 
 /// Azimuth and elevation of a viewing direction, degrees.
 fn angles(d: &[f64; 3]) -> (f64, f64) {
-    (d[1].atan2(d[0]).to_degrees().rem_euclid(360.0), d[2].atan2(d[0].hypot(d[1])).to_degrees())
+    (
+        d[1].atan2(d[0]).to_degrees().rem_euclid(360.0),
+        d[2].atan2(d[0].hypot(d[1])).to_degrees(),
+    )
 }
 
 fn sensor_text(s: &PartialSettings) -> String {
@@ -286,7 +327,12 @@ fn sensor_text(s: &PartialSettings) -> String {
         Projection::Pinhole => "pinhole",
         Projection::Orthographic => "orthographic",
     };
-    format!("{r}×{r} rays {projection} at {} m, depth noise σ = {} mm, seed {}", s.sensor.distance, s.sensor.noise * 1000.0, s.seed)
+    format!(
+        "{r}×{r} rays {projection} at {} m, depth noise σ = {} mm, seed {}",
+        s.sensor.distance,
+        s.sensor.noise * 1000.0,
+        s.seed
+    )
 }
 
 /// `observe.html`: the figures, then one viewer per view count (true mesh, cloud by view).
@@ -345,7 +391,8 @@ fn page(object: &ObjectModel, summary: &ObserveFile, observed: &[PartialObject])
         max_object_faces: 6000,
         // About a third of the rays' spacing on the object (the image spans its bounding
         // sphere plus 10 %), so dots neither vanish on a large object nor merge on a small one.
-        point_radius: 0.35 * 2.2 * (0.5 * object.mesh.bounds().diagonal()) / summary.settings.sensor.resolution as f64,
+        point_radius: 0.35 * 2.2 * (0.5 * object.mesh.bounds().diagonal())
+            / summary.settings.sensor.resolution as f64,
         // Noisy points lie up to a few σ under the surface; points facing away are not drawn,
         // so the lift can exceed a thin wall.
         point_lift: 0.002 + 3.0 * summary.settings.sensor.noise,
@@ -355,9 +402,18 @@ fn page(object: &ObjectModel, summary: &ObserveFile, observed: &[PartialObject])
     for (o, p) in summary.observations.iter().zip(observed) {
         let mut scene = Scene::object_only(&object.mesh, &options);
         for (v, color) in VIEW_COLORS.iter().enumerate().take(p.views) {
-            let points: Vec<_> = p.cloud.iter().filter(|c| c.view == v).map(|c| c.point).collect();
+            let points: Vec<_> = p
+                .cloud
+                .iter()
+                .filter(|c| c.view == v)
+                .map(|c| c.point)
+                .collect();
             let (az, el) = angles(&o.directions[v]);
-            scene.add_surface_points(format!("view {} ({az:.0}°, {el:.0}°): {}", v + 1, points.len()), &points, *color);
+            scene.add_surface_points(
+                format!("view {} ({az:.0}°, {el:.0}°): {}", v + 1, points.len()),
+                &points,
+                *color,
+            );
         }
         figures.push_str(&format!(
             "<figure style=\"display:inline-block;width:{}px;margin:0 4px 10px 0;vertical-align:top\"><figcaption style=\"font-weight:600\">{}</figcaption>{}</figure>",
@@ -372,12 +428,29 @@ fn page(object: &ObjectModel, summary: &ObserveFile, observed: &[PartialObject])
 }
 
 /// The one-screen table on the terminal.
-fn print_table(settings: &PartialSettings, rows: &[(String, Result<Vec<Observation>, String>)], out: &Path) {
+fn print_table(
+    settings: &PartialSettings,
+    rows: &[(String, Result<Vec<Observation>, String>)],
+    out: &Path,
+) {
     println!("observe: {}", sensor_text(settings));
-    let w = rows.iter().map(|(name, _)| name.chars().count()).max().unwrap_or(0).max(6);
+    let w = rows
+        .iter()
+        .map(|(name, _)| name.chars().count())
+        .max()
+        .unwrap_or(0)
+        .max(6);
     println!(
         "{:<w$} {:>5} {:>7} {:>7} {:>10} {:>10} {:>7} {:>10} {:>10}",
-        "object", "views", "points", "seen %", "mean |d|", "max |d|", "sign %", "var seen", "var unseen"
+        "object",
+        "views",
+        "points",
+        "seen %",
+        "mean |d|",
+        "max |d|",
+        "sign %",
+        "var seen",
+        "var unseen"
     );
     for (name, result) in rows {
         match result {
@@ -398,7 +471,10 @@ fn print_table(settings: &PartialSettings, rows: &[(String, Result<Vec<Observati
                     );
                 }
             }
-            Err(_) => println!("{name:<w$} failed (see {})", out.join(name).join("error.txt").display()),
+            Err(_) => println!(
+                "{name:<w$} failed (see {})",
+                out.join(name).join("error.txt").display()
+            ),
         }
     }
     println!(

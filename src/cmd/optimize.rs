@@ -95,27 +95,39 @@ pub fn run(args: Args) -> anyhow::Result<ExitCode> {
         None => args.variant.config(),
     };
     let objects = object_list(&args.objects)?;
-    std::fs::create_dir_all(&args.out).with_context(|| format!("cannot create {}", args.out.display()))?;
+    std::fs::create_dir_all(&args.out)
+        .with_context(|| format!("cannot create {}", args.out.display()))?;
     let thresholds = EstimateThresholds::default();
     let config = ConfigJson {
         program: format!("dualgrasp {}", env!("CARGO_PKG_VERSION")),
         variant: args.variant,
         energy: &energy,
         // As in grasps.json: the thread count does not decide the result.
-        optimize: &OptimizeSettings { threads: 0, ..settings.clone() },
+        optimize: &OptimizeSettings {
+            threads: 0,
+            ..settings.clone()
+        },
         objects: &args.objects,
         scaling: format!("{:?}", args.object.scaling()),
         units: format!("{:?}", args.object.units),
         estimate: thresholds,
     };
-    write_atomically(&args.out.join("config.json"), serde_json::to_string_pretty(&config)?.as_bytes())?;
+    write_atomically(
+        &args.out.join("config.json"),
+        serde_json::to_string_pretty(&config)?.as_bytes(),
+    )?;
 
     let hands = (HandModel::load(Side::Left)?, HandModel::load(Side::Right)?);
     let terminal = Terminal::new(args.quiet, "objects");
     let started = Instant::now();
     let mut rows = Vec::new();
     for (k, (name, spec)) in objects.iter().enumerate() {
-        terminal.update(&Update { stage: Stage::Run, done: k as u64, total: objects.len() as u64, message: name });
+        terminal.update(&Update {
+            stage: Stage::Run,
+            done: k as u64,
+            total: objects.len() as u64,
+            message: name,
+        });
         let row = match optimize_one(name, spec, &args, &energy, &settings, &hands, &terminal) {
             Ok((result, estimate)) => ObjectRow {
                 name: name.clone(),
@@ -131,7 +143,12 @@ pub fn run(args: Args) -> anyhow::Result<ExitCode> {
                 ObjectRow {
                     name: name.clone(),
                     // The reason as one plain field: no comma, line break or quote.
-                    status: format!("failed: {}", format!("{err:#}").replace(['\n', ','], " ").replace('"', "'")),
+                    status: format!(
+                        "failed: {}",
+                        format!("{err:#}")
+                            .replace(['\n', ','], " ")
+                            .replace('"', "'")
+                    ),
                     estimate: Estimate::default(),
                     grasps_per_second: 0.0,
                     mean_dis: f64::NAN,
@@ -140,14 +157,23 @@ pub fn run(args: Args) -> anyhow::Result<ExitCode> {
                 }
             }
         };
-        terminal.update(&Update { stage: Stage::Run, done: k as u64 + 1, total: objects.len() as u64, message: name });
+        terminal.update(&Update {
+            stage: Stage::Run,
+            done: k as u64 + 1,
+            total: objects.len() as u64,
+            message: name,
+        });
         rows.push(row);
     }
     terminal.finish();
     write_atomically(&args.out.join("summary.csv"), summary_csv(&rows).as_bytes())?;
     print_summary(&args, &rows, started.elapsed().as_secs_f64());
     let failed = rows.iter().filter(|r| r.status != "ok").count();
-    Ok(if failed > 0 { ExitCode::from(1) } else { ExitCode::SUCCESS })
+    Ok(if failed > 0 {
+        ExitCode::from(1)
+    } else {
+        ExitCode::SUCCESS
+    })
 }
 
 #[allow(clippy::too_many_arguments)]
@@ -162,11 +188,24 @@ fn optimize_one(
 ) -> anyhow::Result<(OptimizeResult, Estimate)> {
     let mut object = args.object.load(spec)?;
     object.name = name.to_string();
-    let mut observer = ReportIterations { progress, message: name };
-    let mut result = optimize_variant(&object, Bimanual::new(&hands.0, &hands.1), args.variant, energy, settings, &mut observer)
-        .with_context(|| format!("optimising {name}"))?;
+    let mut observer = ReportIterations {
+        progress,
+        message: name,
+    };
+    let mut result = optimize_variant(
+        &object,
+        Bimanual::new(&hands.0, &hands.1),
+        args.variant,
+        energy,
+        settings,
+        &mut observer,
+    )
+    .with_context(|| format!("optimising {name}"))?;
     result.source = Some(args.object.object_ref(spec));
-    let estimate = Estimate::of(result.grasps.iter().map(|g| &g.energy), &EstimateThresholds::default());
+    let estimate = Estimate::of(
+        result.grasps.iter().map(|g| &g.energy),
+        &EstimateThresholds::default(),
+    );
     result.write(&args.out.join(name))?;
     Ok((result, estimate))
 }
@@ -176,8 +215,20 @@ fn mean(result: &OptimizeResult, f: impl Fn(&dualgrasp::optimize::GraspRecord) -
 }
 
 fn summary_csv(rows: &[ObjectRow]) -> String {
-    const HEADER: [&str; 12] =
-        ["object", "status", "grasps", "gate_pass", "gate_pass_pct", "dis_ok", "pen_ok", "fc_ok", "mean_dis", "mean_pen", "mean_total", "grasps_per_second"];
+    const HEADER: [&str; 12] = [
+        "object",
+        "status",
+        "grasps",
+        "gate_pass",
+        "gate_pass_pct",
+        "dis_ok",
+        "pen_ok",
+        "fc_ok",
+        "mean_dis",
+        "mean_pen",
+        "mean_total",
+        "grasps_per_second",
+    ];
     let records = rows.iter().map(|r| {
         let e = &r.estimate;
         vec![
@@ -203,7 +254,10 @@ fn print_summary(args: &Args, rows: &[ObjectRow], seconds: f64) {
         "optimize: variant {}, {} grasps × {} iterations per object, seed {}, {:.1} s",
         args.variant, args.optimizer.batch, args.optimizer.iters, args.optimizer.seed, seconds
     );
-    println!("{:<24} {:>8} {:>12} {:>10} {:>10} {:>9}", "object", "grasps", "energy gate", "mean E_dis", "mean E_pen", "grasps/s");
+    println!(
+        "{:<24} {:>8} {:>12} {:>10} {:>10} {:>9}",
+        "object", "grasps", "energy gate", "mean E_dis", "mean E_pen", "grasps/s"
+    );
     for r in rows {
         if r.status == "ok" {
             println!(

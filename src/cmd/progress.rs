@@ -16,7 +16,12 @@ pub const INTERVAL_VARIABLE: &str = "DUALGRASP_PROGRESS_SECONDS";
 /// How a command shows its progress.
 pub enum Terminal {
     /// Two bars: the outer stage (cells, objects, files) and the current inner one.
-    Bars { multi: MultiProgress, outer: ProgressBar, inner: ProgressBar, current: Mutex<String> },
+    Bars {
+        multi: MultiProgress,
+        outer: ProgressBar,
+        inner: ProgressBar,
+        current: Mutex<String>,
+    },
     /// Plain lines, for logs.
     Lines(LogLines<fn(&str)>),
     /// Nothing but the lines a command prints itself.
@@ -32,15 +37,27 @@ impl Terminal {
             return Terminal::Quiet;
         }
         if !std::io::stderr().is_terminal() {
-            let seconds = std::env::var(INTERVAL_VARIABLE).ok().and_then(|s| s.parse::<f64>().ok()).filter(|s| *s >= 0.0).unwrap_or(30.0);
+            let seconds = std::env::var(INTERVAL_VARIABLE)
+                .ok()
+                .and_then(|s| s.parse::<f64>().ok())
+                .filter(|s| *s >= 0.0)
+                .unwrap_or(30.0);
             return Terminal::Lines(LogLines::stderr(Duration::from_secs_f64(seconds)));
         }
         let multi = MultiProgress::new();
         let outer = multi.add(ProgressBar::new(1).with_style(bar_style(&format!(
             "run      {{msg:32}} [{{bar:30}}] {{pos}}/{{len}} {outer}  {{elapsed_precise}} ETA {{eta}}"
         ))));
-        let inner = multi.add(ProgressBar::new(1).with_style(bar_style("  {msg:39} [{bar:30}] {percent:>3}%  ETA {eta}")));
-        Terminal::Bars { multi, outer, inner, current: Mutex::new(String::new()) }
+        let inner = multi.add(
+            ProgressBar::new(1)
+                .with_style(bar_style("  {msg:39} [{bar:30}] {percent:>3}%  ETA {eta}")),
+        );
+        Terminal::Bars {
+            multi,
+            outer,
+            inner,
+            current: Mutex::new(String::new()),
+        }
     }
 
     /// Clears the bars.
@@ -55,7 +72,12 @@ impl Terminal {
 impl Progress for Terminal {
     fn update(&self, u: &Update<'_>) {
         match self {
-            Terminal::Bars { outer, inner, current, .. } => {
+            Terminal::Bars {
+                outer,
+                inner,
+                current,
+                ..
+            } => {
                 if u.stage.is_outer() {
                     outer.set_length(u.total);
                     outer.set_position(u.done);

@@ -40,7 +40,10 @@ pub struct Args {
 
 pub fn run(args: Args) -> anyhow::Result<ExitCode> {
     if !(args.rho > 0.0 && args.rho.is_finite()) {
-        anyhow::bail!("--rho must be a positive density in kg/m³, got {}", args.rho);
+        anyhow::bail!(
+            "--rho must be a positive density in kg/m³, got {}",
+            args.rho
+        );
     }
     let config = match &args.config {
         Some(path) => ValidationConfig::load(path)?,
@@ -58,25 +61,53 @@ pub fn run(args: Args) -> anyhow::Result<ExitCode> {
     let (sides, poses) = poses_from_records(&result.grasps[k..=k])?;
     let (_, convex) = args.object.load_recorded(&result)?;
     let grasp = &poses[0];
-    let placements: Vec<HandPlacement> = sides.iter().zip(&grasp.hands).map(|(&side, pose)| HandPlacement::from_pose(side, pose)).collect();
+    let placements: Vec<HandPlacement> = sides
+        .iter()
+        .zip(&grasp.hands)
+        .map(|(&side, pose)| HandPlacement::from_pose(side, pose))
+        .collect();
     // The validator's own pregrasp and squeeze for this grasp.
     let v = Validator::new(&result.object, &convex.pieces, &sides, &[args.rho], &config)?;
     let (pregrasp, squeeze) = v.closing_targets(grasp, &mut v.workspace())?;
     let keys = [
-        Keyframe { name: "pregrasp".into(), joints: pregrasp },
-        Keyframe { name: "grasp".into(), joints: grasp.hands.iter().map(|h| h.joints).collect() },
-        Keyframe { name: "squeeze".into(), joints: squeeze },
+        Keyframe {
+            name: "pregrasp".into(),
+            joints: pregrasp,
+        },
+        Keyframe {
+            name: "grasp".into(),
+            joints: grasp.hands.iter().map(|h| h.joints).collect(),
+        },
+        Keyframe {
+            name: "squeeze".into(),
+            joints: squeeze,
+        },
     ];
     let g = config.physics.gravity;
-    let physics = PhysicsOptions { gravity: [0.0, 0.0, -(g[0] * g[0] + g[1] * g[1] + g[2] * g[2]).sqrt()], ..config.physics.clone() };
-    let so = SceneObject { name: &result.object, pieces: &convex.pieces, density: args.rho, position: [0.0; 3] };
+    let physics = PhysicsOptions {
+        gravity: [0.0, 0.0, -(g[0] * g[0] + g[1] * g[1] + g[2] * g[2]).sqrt()],
+        ..config.physics.clone()
+    };
+    let so = SceneObject {
+        name: &result.object,
+        pieces: &convex.pieces,
+        density: args.rho,
+        position: [0.0; 3],
+    };
     let mut scene = Scene::build(&placements, Some(&so), &physics, &keys)?;
     scene.scale_actuators(config.finger_kp_scale, config.finger_force_scale)?;
     if let Some(f) = &config.fingers {
-        scene.set_finger_drive(f.kp, f.force_limit, f.distal_force_limit, f.armature, f.damping)?;
+        scene.set_finger_drive(
+            f.kp,
+            f.force_limit,
+            f.distal_force_limit,
+            f.armature,
+            f.damping,
+        )?;
     }
     let xml = scene.to_xml()?;
-    write_atomically(&args.out, xml.as_bytes()).with_context(|| format!("cannot write {}", args.out.display()))?;
+    write_atomically(&args.out, xml.as_bytes())
+        .with_context(|| format!("cannot write {}", args.out.display()))?;
     println!(
         "replay: {} grasp {} at ρ = {} kg/m³ -> {} (keyframes pregrasp, grasp, squeeze)",
         result.object,
@@ -84,6 +115,9 @@ pub fn run(args: Args) -> anyhow::Result<ExitCode> {
         args.rho,
         args.out.display()
     );
-    println!("watch it: python -m mujoco.viewer --mjcf {}  (load keyframe 'squeeze', then run)", args.out.display());
+    println!(
+        "watch it: python -m mujoco.viewer --mjcf {}  (load keyframe 'squeeze', then run)",
+        args.out.display()
+    );
     Ok(ExitCode::SUCCESS)
 }

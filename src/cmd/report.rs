@@ -30,12 +30,21 @@ pub fn run(args: Args) -> anyhow::Result<ExitCode> {
     if !assignments.is_empty() {
         let spec = dir.read_spec()?;
         let status = shard::status(&dir, &spec, &assignments);
-        let failed: Vec<&shard::CellStatus> = status.iter().filter(|c| matches!(c.state, CellState::Failed(_))).collect();
-        let missing: Vec<&shard::CellStatus> = status.iter().filter(|c| !c.finished(&spec)).collect();
+        let failed: Vec<&shard::CellStatus> = status
+            .iter()
+            .filter(|c| matches!(c.state, CellState::Failed(_)))
+            .collect();
+        let missing: Vec<&shard::CellStatus> =
+            status.iter().filter(|c| !c.finished(&spec)).collect();
         if !failed.is_empty() {
-            println!("report: {} failed cells (error.txt; a --resume of their shard retries them):", failed.len());
+            println!(
+                "report: {} failed cells (error.txt; a --resume of their shard retries them):",
+                failed.len()
+            );
             for c in &failed {
-                let CellState::Failed(msg) = &c.state else { unreachable!() };
+                let CellState::Failed(msg) = &c.state else {
+                    unreachable!()
+                };
                 println!("  {} ({}): {msg}", c.cell, c.owners_text());
             }
         }
@@ -49,7 +58,16 @@ pub fn run(args: Args) -> anyhow::Result<ExitCode> {
             // Grouped by owner, in shard order.
             let mut groups: Vec<(String, Vec<String>)> = Vec::new();
             let mut sorted = missing.clone();
-            sorted.sort_by_key(|c| c.owners.iter().map(|(s, _)| s.parse::<shard::Shard>().map(|s| (s.count, s.index)).unwrap_or_default()).collect::<Vec<_>>());
+            sorted.sort_by_key(|c| {
+                c.owners
+                    .iter()
+                    .map(|(s, _)| {
+                        s.parse::<shard::Shard>()
+                            .map(|s| (s.count, s.index))
+                            .unwrap_or_default()
+                    })
+                    .collect::<Vec<_>>()
+            });
             for c in sorted {
                 let what = match c.state {
                     CellState::Optimized => format!("{} (optimised, not validated)", c.cell),

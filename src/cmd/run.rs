@@ -17,7 +17,8 @@ use super::common::{object_list, print_summary, ObjectArgs, OptimizerArgs};
 use super::progress::Terminal;
 
 /// The default `--variants`: the rows of the BimanGrasp tables, comma-separated.
-static PAPER_VARIANTS: std::sync::LazyLock<String> = std::sync::LazyLock::new(|| Variant::PAPER.map(Variant::name).join(","));
+static PAPER_VARIANTS: std::sync::LazyLock<String> =
+    std::sync::LazyLock::new(|| Variant::PAPER.map(Variant::name).join(","));
 
 #[derive(Debug, clap::Args)]
 #[command(mut_arg("batch", |a| a.default_value("32").help("Grasps per object and variant")))]
@@ -88,9 +89,15 @@ pub struct Args {
 
 pub fn run(args: Args) -> anyhow::Result<ExitCode> {
     // Threads are not part of the spec: results do not depend on them.
-    let optimize = OptimizeSettings { threads: 0, ..args.optimizer.settings()? };
+    let optimize = OptimizeSettings {
+        threads: 0,
+        ..args.optimizer.settings()?
+    };
     if args.variants.is_empty() {
-        anyhow::bail!("--variants is empty (known: {})", Variant::ALL.map(|v| v.name()).join(", "));
+        anyhow::bail!(
+            "--variants is empty (known: {})",
+            Variant::ALL.map(|v| v.name()).join(", ")
+        );
     }
     if let Some(bad) = args.observe.iter().find(|k| !(1..=3).contains(*k)) {
         anyhow::bail!("--observe takes numbers of views from 1 to 3, got {bad}");
@@ -100,19 +107,33 @@ pub fn run(args: Args) -> anyhow::Result<ExitCode> {
     }
     let spec = build_spec(&args, optimize)?;
     let dir = RunDir::new(&args.out);
-    let options = RunOptions { threads: args.optimizer.threads, resume: args.resume, shard: args.shard, cache_dir: args.object.options().cache_dir };
+    let options = RunOptions {
+        threads: args.optimizer.threads,
+        resume: args.resume,
+        shard: args.shard,
+        cache_dir: args.object.options().cache_dir,
+    };
     let started = Instant::now();
     let terminal = Terminal::new(args.quiet, "object×variant");
     let outcome = experiment::run(&dir, &spec, &options, &terminal);
     terminal.finish();
     match outcome? {
-        RunOutcome::ShardDone { shard, cells, failed, left } => {
+        RunOutcome::ShardDone {
+            shard,
+            cells,
+            failed,
+            left,
+        } => {
             println!(
                 "run: shard {shard}: its {cells} cells done in {:.1} s ({failed} failed); {left} cells of the run are left to other shards; `pipeline report {}` builds the tables once they are in",
                 started.elapsed().as_secs_f64(),
                 args.out.display()
             );
-            Ok(if failed == 0 { ExitCode::SUCCESS } else { ExitCode::from(1) })
+            Ok(if failed == 0 {
+                ExitCode::SUCCESS
+            } else {
+                ExitCode::from(1)
+            })
         }
         RunOutcome::Complete(summary) => {
             if let Some(s) = args.shard {
@@ -124,10 +145,16 @@ pub fn run(args: Args) -> anyhow::Result<ExitCode> {
                 spec.variants.len(),
                 spec.conditions().len(),
                 started.elapsed().as_secs_f64(),
-                super::common::peak_memory_mib().map(|m| format!(", peak memory {m:.0} MiB")).unwrap_or_default()
+                super::common::peak_memory_mib()
+                    .map(|m| format!(", peak memory {m:.0} MiB"))
+                    .unwrap_or_default()
             );
             print_summary(&summary, &args.out);
-            Ok(if summary.failed.is_empty() { ExitCode::SUCCESS } else { ExitCode::from(1) })
+            Ok(if summary.failed.is_empty() {
+                ExitCode::SUCCESS
+            } else {
+                ExitCode::from(1)
+            })
         }
     }
 }
@@ -149,7 +176,8 @@ fn build_spec(args: &Args, mut optimize: OptimizeSettings) -> anyhow::Result<Run
         }
     }
     if let Some(v) = &file.validation {
-        v.check().map_err(|e| anyhow::anyhow!("run config: validation: {e}"))?;
+        v.check()
+            .map_err(|e| anyhow::anyhow!("run config: validation: {e}"))?;
         if !args.protocol.contains(&v.protocol) {
             anyhow::bail!("run config: the validation config is for protocol {}, which is not among --protocol", v.protocol);
         }
@@ -166,7 +194,10 @@ fn build_spec(args: &Args, mut optimize: OptimizeSettings) -> anyhow::Result<Run
         v.criteria.stop_at_first_failure |= args.fail_fast;
     }
     let validation = validations.remove(0);
-    let objects: Vec<RunObject> = object_list(&args.objects)?.into_iter().map(|(name, input)| RunObject { name, input }).collect();
+    let objects: Vec<RunObject> = object_list(&args.objects)?
+        .into_iter()
+        .map(|(name, input)| RunObject { name, input })
+        .collect();
     let seed = optimize.seed;
     Ok(RunSpec {
         program: format!("dualgrasp {}", env!("CARGO_PKG_VERSION")),
@@ -182,12 +213,22 @@ fn build_spec(args: &Args, mut optimize: OptimizeSettings) -> anyhow::Result<Run
         validation,
         more_validations: validations,
         observe: args.observe.clone(),
-        partial: PartialSettings { seed, ..file.partial.clone().unwrap_or_default() },
+        partial: PartialSettings {
+            seed,
+            ..file.partial.clone().unwrap_or_default()
+        },
         diffusion: args.variants.contains(&Variant::Diffusion).then(|| {
             let model = dualgrasp::diffusion::resolve_model_path(&args.diffusion_model);
             // A missing model fails the diffusion cells with the way out; the rest runs.
-            let weights_sha256 = dualgrasp::diffusion::DiffusionModel::load(&model).map(|m| m.manifest.weights_sha256).unwrap_or_default();
-            dualgrasp::diffusion::DiffusionSettings { model: args.diffusion_model.clone(), weights_sha256, steps: args.diffusion_steps, polish_iters: args.polish }
+            let weights_sha256 = dualgrasp::diffusion::DiffusionModel::load(&model)
+                .map(|m| m.manifest.weights_sha256)
+                .unwrap_or_default();
+            dualgrasp::diffusion::DiffusionSettings {
+                model: args.diffusion_model.clone(),
+                weights_sha256,
+                steps: args.diffusion_steps,
+                polish_iters: args.polish,
+            }
         }),
     })
 }

@@ -38,7 +38,10 @@ pub enum PhysicsArg {
 
 pub fn run(args: Args) -> anyhow::Result<ExitCode> {
     if !(args.rho > 0.0 && args.rho.is_finite()) {
-        anyhow::bail!("--rho must be a positive density in kg/m³, got {}", args.rho);
+        anyhow::bail!(
+            "--rho must be a positive density in kg/m³, got {}",
+            args.rho
+        );
     }
     let objects: Vec<String> = if args.objects.is_empty() {
         EMBEDDED_NAMES.iter().map(|s| s.to_string()).collect()
@@ -65,7 +68,11 @@ pub fn run(args: Args) -> anyhow::Result<ExitCode> {
     let mut failed = 0;
     for spec in &objects {
         let name = dualgrasp::object::ObjectInput::parse(spec).default_name();
-        let out = if single_file { args.out.clone() } else { args.out.join(format!("{name}.xml")) };
+        let out = if single_file {
+            args.out.clone()
+        } else {
+            args.out.join(format!("{name}.xml"))
+        };
         match write_scene(spec, &name, &out, &args, &physics) {
             Ok(summary) => println!("scene: {summary} -> {}", out.display()),
             Err(err) => {
@@ -75,14 +82,30 @@ pub fn run(args: Args) -> anyhow::Result<ExitCode> {
         }
     }
     if failed > 0 {
-        eprintln!("scene: {failed} of {} objects failed (see above); the others were written", objects.len());
+        eprintln!(
+            "scene: {failed} of {} objects failed (see above); the others were written",
+            objects.len()
+        );
         return Ok(ExitCode::from(1));
     }
-    println!("open one with: python -m mujoco.viewer --mjcf {}", if single_file { args.out.display().to_string() } else { args.out.join("<name>.xml").display().to_string() });
+    println!(
+        "open one with: python -m mujoco.viewer --mjcf {}",
+        if single_file {
+            args.out.display().to_string()
+        } else {
+            args.out.join("<name>.xml").display().to_string()
+        }
+    );
     Ok(ExitCode::SUCCESS)
 }
 
-fn write_scene(spec: &str, name: &str, out: &Path, args: &Args, physics: &PhysicsOptions) -> anyhow::Result<String> {
+fn write_scene(
+    spec: &str,
+    name: &str,
+    out: &Path,
+    args: &Args,
+    physics: &PhysicsOptions,
+) -> anyhow::Result<String> {
     // A scene needs the convex pieces only, not the optimiser's signed distance grid.
     let prepared = args.object.load_mesh(spec)?;
     let options = args.object.options();
@@ -91,14 +114,27 @@ fn write_scene(spec: &str, name: &str, out: &Path, args: &Args, physics: &Physic
         .with_context(|| format!("cannot decompose `{spec}`"))?;
     let radius = prepared.mesh.bounds().extent().norm() / 2.0;
     let hands = HandPlacement::facing_pair(radius);
-    let scene_object = SceneObject { name, pieces: &convex.pieces, density: args.rho, position: [0.0, 0.0, 0.0] };
-    let open = Keyframe { name: "open".into(), joints: vec![hand::OPEN_POSE; hands.len()] };
+    let scene_object = SceneObject {
+        name,
+        pieces: &convex.pieces,
+        density: args.rho,
+        position: [0.0, 0.0, 0.0],
+    };
+    let open = Keyframe {
+        name: "open".into(),
+        joints: vec![hand::OPEN_POSE; hands.len()],
+    };
     let scene = Scene::build(&hands, Some(&scene_object), physics, &[open])?;
     let xml = scene.to_xml()?;
     dualgrasp::files::write_atomically(out, xml.as_bytes())
         .with_context(|| format!("cannot write {}", out.display()))?;
     let mass = object_mass(&scene);
-    Ok(format!("{name}: {} convex pieces, mass {:.3} kg at ρ = {}", convex.pieces.len(), mass, args.rho))
+    Ok(format!(
+        "{name}: {} convex pieces, mass {:.3} kg at ρ = {}",
+        convex.pieces.len(),
+        mass,
+        args.rho
+    ))
 }
 
 /// Mass of the object body in a compiled scene.
@@ -110,4 +146,3 @@ pub fn object_mass(scene: &Scene) -> f64 {
         .map(|b| scene.model.body_mass()[b])
         .unwrap_or(0.0)
 }
-

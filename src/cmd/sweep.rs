@@ -27,15 +27,25 @@ pub struct Args {
 
 pub fn run(args: Args) -> anyhow::Result<ExitCode> {
     let runs: Vec<RunDir> = args.runs.iter().map(RunDir::new).collect();
-    let label = args.base.file_name().map(|n| n.to_string_lossy().into_owned()).unwrap_or_else(|| args.base.display().to_string());
+    let label = args
+        .base
+        .file_name()
+        .map(|n| n.to_string_lossy().into_owned())
+        .unwrap_or_else(|| args.base.display().to_string());
     let table = sweep(&RunDir::new(&args.base), &label, &runs)?;
-    std::fs::create_dir_all(&args.out).with_context(|| format!("cannot create {}", args.out.display()))?;
+    std::fs::create_dir_all(&args.out)
+        .with_context(|| format!("cannot create {}", args.out.display()))?;
     let md = table.to_markdown();
     write_atomically(&args.out.join("sweep.md"), md.as_bytes())?;
     write_atomically(&args.out.join("sweep.csv"), table.to_csv().as_bytes())?;
     write_atomically(&args.out.join("sweep.json"), table.to_json().as_bytes())?;
     write_atomically(&args.out.join("sweep.svg"), table.to_svg().as_bytes())?;
     println!("{md}");
-    println!("sweep: {} settings against {}'s baseline; tables in {}", table.rows.len(), args.base.display(), args.out.display());
+    println!(
+        "sweep: {} settings against {}'s baseline; tables in {}",
+        table.rows.len(),
+        args.base.display(),
+        args.out.display()
+    );
     Ok(ExitCode::SUCCESS)
 }

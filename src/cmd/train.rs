@@ -4,7 +4,12 @@ use std::path::PathBuf;
 use std::process::ExitCode;
 use std::time::Instant;
 
-use dualgrasp::diffusion::{self, features, model::{BasisSpec, Keep, TrainSettings}, net::Architecture, DataOptions};
+use dualgrasp::diffusion::{
+    self, features,
+    model::{BasisSpec, Keep, TrainSettings},
+    net::Architecture,
+    DataOptions,
+};
 use dualgrasp::energy::Variant;
 
 use dualgrasp::progress::Progress as _;
@@ -80,7 +85,11 @@ pub fn run(args: Args) -> anyhow::Result<ExitCode> {
         anyhow::bail!("--rotations must be at least 1 (the identity)");
     }
     let started = Instant::now();
-    let basis = BasisSpec { seed: 0, points: features::BASIS_POINTS, radius: features::BASIS_RADIUS };
+    let basis = BasisSpec {
+        seed: 0,
+        points: features::BASIS_POINTS,
+        radius: features::BASIS_RADIUS,
+    };
     let options = DataOptions {
         runs: args.data.clone(),
         variants: args.variants.clone(),
@@ -94,7 +103,12 @@ pub fn run(args: Args) -> anyhow::Result<ExitCode> {
     let terminal = Terminal::new(args.quiet, "steps");
     let set = diffusion::build_training_set(&options, &terminal)?;
     let held = set.objects.iter().filter(|o| o.info.held_out).count();
-    let held_grasps: usize = set.objects.iter().filter(|o| o.info.held_out).map(|o| o.grasps.len()).sum();
+    let held_grasps: usize = set
+        .objects
+        .iter()
+        .filter(|o| o.info.held_out)
+        .map(|o| o.grasps.len())
+        .sum();
     terminal.println(&format!(
         "train: {} verified grasps (of {} in the runs) of {} objects; {} objects ({} grasps) held out; {} left out: {}",
         set.spec.grasps,
@@ -105,7 +119,11 @@ pub fn run(args: Args) -> anyhow::Result<ExitCode> {
         set.skipped.len(),
         if set.skipped.is_empty() { "none".to_string() } else { set.skipped.iter().take(5).cloned().collect::<Vec<_>>().join("; ") + if set.skipped.len() > 5 { "; …" } else { "" } }
     ));
-    let arch = Architecture { hidden: args.hidden, blocks: args.blocks, ..Architecture::standard(diffusion::GRASP_DIM, basis.points) };
+    let arch = Architecture {
+        hidden: args.hidden,
+        blocks: args.blocks,
+        ..Architecture::standard(diffusion::GRASP_DIM, basis.points)
+    };
     let settings = TrainSettings {
         seed: args.seed,
         steps: args.steps,
@@ -116,9 +134,22 @@ pub fn run(args: Args) -> anyhow::Result<ExitCode> {
         checkpoint_every: (args.steps / 10).max(1),
         keep: args.keep,
     };
-    terminal.println(&format!("train: {} parameters, {} steps of {} samples", arch.parameters(), settings.steps, settings.batch));
+    terminal.println(&format!(
+        "train: {} parameters, {} steps of {} samples",
+        arch.parameters(),
+        settings.steps,
+        settings.batch
+    ));
     let t0 = Instant::now();
-    let manifest = diffusion::train(&set, arch, basis, &settings, &args.out, args.resume, &terminal)?;
+    let manifest = diffusion::train(
+        &set,
+        arch,
+        basis,
+        &settings,
+        &args.out,
+        args.resume,
+        &terminal,
+    )?;
     terminal.finish();
     let seconds = t0.elapsed().as_secs_f64();
     let last = manifest.losses.last();
@@ -128,9 +159,13 @@ pub fn run(args: Args) -> anyhow::Result<ExitCode> {
         seconds,
         (settings.steps as f64 * settings.batch as f64) / seconds.max(1e-9),
         started.elapsed().as_secs_f64(),
-        super::common::peak_memory_mib().map(|m| format!(", peak memory {m:.0} MiB")).unwrap_or_default(),
+        super::common::peak_memory_mib()
+            .map(|m| format!(", peak memory {m:.0} MiB"))
+            .unwrap_or_default(),
         last.map(|l| l.train).unwrap_or(f64::NAN),
-        last.and_then(|l| l.validation).map(|v| format!("{v:.4}")).unwrap_or_else(|| "none".into())
+        last.and_then(|l| l.validation)
+            .map(|v| format!("{v:.4}"))
+            .unwrap_or_else(|| "none".into())
     );
     Ok(ExitCode::SUCCESS)
 }

@@ -19,8 +19,8 @@ use dualgrasp::files::{csv_text, write_atomically};
 use dualgrasp::optimize::record::grasp_files;
 use dualgrasp::optimize::OptimizeResult;
 use dualgrasp::validate::{
-    motion_csv, tests_csv, validate_result, FailurePattern, MotionSample, ObjectValidation, Protocol, ValidationConfig,
-    TESTS_CSV_HEADER,
+    motion_csv, tests_csv, validate_result, FailurePattern, MotionSample, ObjectValidation,
+    Protocol, ValidationConfig, TESTS_CSV_HEADER,
 };
 
 use super::common::ObjectArgs;
@@ -76,8 +76,12 @@ pub fn run(args: Args) -> anyhow::Result<ExitCode> {
     };
     config.criteria.stop_at_first_failure |= args.fail_fast;
     let files = grasp_files(&args.grasps)?;
-    std::fs::create_dir_all(&args.out).with_context(|| format!("cannot create {}", args.out.display()))?;
-    write_atomically(&args.out.join("validation.json"), serde_json::to_string_pretty(&config)?.as_bytes())?;
+    std::fs::create_dir_all(&args.out)
+        .with_context(|| format!("cannot create {}", args.out.display()))?;
+    write_atomically(
+        &args.out.join("validation.json"),
+        serde_json::to_string_pretty(&config)?.as_bytes(),
+    )?;
     let started = Instant::now();
     let mut summary: Vec<Vec<String>> = vec![SUMMARY_HEADER.map(String::from).to_vec()];
     let mut all_tests = format!("{TESTS_CSV_HEADER}\n");
@@ -85,15 +89,27 @@ pub fn run(args: Args) -> anyhow::Result<ExitCode> {
     let mut lines = Vec::new();
     let terminal = Terminal::new(args.quiet, "files");
     for (k, file) in files.iter().enumerate() {
-        terminal.update(&Update { stage: Stage::Run, done: k as u64, total: files.len() as u64, message: &file.display().to_string() });
+        terminal.update(&Update {
+            stage: Stage::Run,
+            done: k as u64,
+            total: files.len() as u64,
+            message: &file.display().to_string(),
+        });
         match validate_file(file, &args, &config, &terminal) {
             Ok((v, motion)) => {
                 let dir = args.out.join(&v.object);
-                std::fs::create_dir_all(&dir).with_context(|| format!("cannot create {}", dir.display()))?;
+                std::fs::create_dir_all(&dir)
+                    .with_context(|| format!("cannot create {}", dir.display()))?;
                 if args.motion {
-                    write_atomically(&dir.join("motion.csv"), motion_csv(&v.object, &motion).as_bytes())?;
+                    write_atomically(
+                        &dir.join("motion.csv"),
+                        motion_csv(&v.object, &motion).as_bytes(),
+                    )?;
                 }
-                write_atomically(&dir.join("validation.json"), serde_json::to_string_pretty(&v)?.as_bytes())?;
+                write_atomically(
+                    &dir.join("validation.json"),
+                    serde_json::to_string_pretty(&v)?.as_bytes(),
+                )?;
                 let csv = tests_csv(&v.object, &v.grasps, true);
                 write_atomically(&dir.join("tests.csv"), csv.as_bytes())?;
                 all_tests.push_str(&tests_csv(&v.object, &v.grasps, false));
@@ -103,12 +119,21 @@ pub fn run(args: Args) -> anyhow::Result<ExitCode> {
             Err(err) => {
                 failed += 1;
                 terminal.println(&format!("validate: {}: error: {err:#}", file.display()));
-                let name = file.parent().and_then(|p| p.file_name()).map(|s| s.to_string_lossy().into_owned()).unwrap_or_default();
+                let name = file
+                    .parent()
+                    .and_then(|p| p.file_name())
+                    .map(|s| s.to_string_lossy().into_owned())
+                    .unwrap_or_default();
                 // As many fields as the header: the reason in `status`, the rest empty.
                 let mut row = vec![String::new(); SUMMARY_HEADER.len()];
                 row[0] = name.clone();
                 // The reason as one plain field: no comma, line break or quote.
-                row[1] = format!("failed: {}", format!("{err:#}").replace([',', '\n'], " ").replace('"', "'"));
+                row[1] = format!(
+                    "failed: {}",
+                    format!("{err:#}")
+                        .replace([',', '\n'], " ")
+                        .replace('"', "'")
+                );
                 summary.push(row);
                 lines.push(format!("{name:<24} failed: {err:#}"));
             }
@@ -125,35 +150,76 @@ pub fn run(args: Args) -> anyhow::Result<ExitCode> {
         started.elapsed().as_secs_f64()
     );
     let header: Vec<String> = args.rho.iter().map(|r| format!("ρ={r}")).collect();
-    println!("{:<24} {:>7} {}", "object", "grasps", header.iter().map(|h| format!("{h:>10}")).collect::<String>());
+    println!(
+        "{:<24} {:>7} {}",
+        "object",
+        "grasps",
+        header
+            .iter()
+            .map(|h| format!("{h:>10}"))
+            .collect::<String>()
+    );
     for l in &lines {
         println!("{l}");
     }
     if config.criteria.pose_limits {
         println!("success = the object stays within {} m and {}° in every test and still touches a hand. Results in {}", config.criteria.max_displacement, config.criteria.max_rotation_deg, args.out.display());
     } else {
-        println!("success = the object still touches a hand at the end of every test. Results in {}", args.out.display());
+        println!(
+            "success = the object still touches a hand at the end of every test. Results in {}",
+            args.out.display()
+        );
     }
     if failed > 0 {
-        eprintln!("validate: {failed} of {} files failed (see above); the others were validated", files.len());
+        eprintln!(
+            "validate: {failed} of {} files failed (see above); the others were validated",
+            files.len()
+        );
         return Ok(ExitCode::from(1));
     }
     Ok(ExitCode::SUCCESS)
 }
 
-fn validate_file(file: &Path, args: &Args, config: &ValidationConfig, progress: &dyn Progress) -> anyhow::Result<(ObjectValidation, Vec<MotionSample>)> {
+fn validate_file(
+    file: &Path,
+    args: &Args,
+    config: &ValidationConfig,
+    progress: &dyn Progress,
+) -> anyhow::Result<(ObjectValidation, Vec<MotionSample>)> {
     let mut result = OptimizeResult::read(file)?;
     let (_, convex) = args.object.load_recorded(&result)?;
     if let Some(n) = args.limit {
         result.grasps.truncate(n);
     }
-    let v = validate_result(&result, &convex.pieces, &args.rho, config, args.threads, Some((progress, &result.object)), args.motion)?;
+    let v = validate_result(
+        &result,
+        &convex.pieces,
+        &args.rho,
+        config,
+        args.threads,
+        Some((progress, &result.object)),
+        args.motion,
+    )?;
     Ok(v)
 }
 
 const SUMMARY_HEADER: [&str; 16] = [
-    "object", "status", "density", "mass_kg", "grasps", "success", "success_pct", "penetration", "self_penetration", "inter_hand_penetration", "no_contact",
-    "slipped", "unstable", "convex_fc_measured", "convex_fc_held_mean", "convex_fc_failed_mean",
+    "object",
+    "status",
+    "density",
+    "mass_kg",
+    "grasps",
+    "success",
+    "success_pct",
+    "penetration",
+    "self_penetration",
+    "inter_hand_penetration",
+    "no_contact",
+    "slipped",
+    "unstable",
+    "convex_fc_measured",
+    "convex_fc_held_mean",
+    "convex_fc_failed_mean",
 ];
 
 /// The `summary.csv` rows of one object, one per density.
@@ -162,14 +228,29 @@ fn summary_rows(v: &ObjectValidation) -> Vec<Vec<String>> {
     for (k, &rho) in v.densities.iter().enumerate() {
         let outcomes: Vec<_> = v.grasps.iter().filter_map(|g| g.densities.get(k)).collect();
         let success = outcomes.iter().filter(|d| d.success).count();
-        let count = |name: &str| outcomes.iter().filter(|d| d.failure.as_ref().map(FailurePattern::name) == Some(name)).count();
-        let patterns: Vec<String> = FailurePattern::NAMES.iter().map(|n| count(n).to_string()).collect();
+        let count = |name: &str| {
+            outcomes
+                .iter()
+                .filter(|d| d.failure.as_ref().map(FailurePattern::name) == Some(name))
+                .count()
+        };
+        let patterns: Vec<String> = FailurePattern::NAMES
+            .iter()
+            .map(|n| count(n).to_string())
+            .collect();
         // The metric's mean over the grasps with a value, held and failed apart (empty
         // when there is none).
-        let fc: Vec<(f64, bool)> = outcomes.iter().filter_map(|d| Some((d.convex_fc.as_ref()?.value?, d.success))).collect();
+        let fc: Vec<(f64, bool)> = outcomes
+            .iter()
+            .filter_map(|d| Some((d.convex_fc.as_ref()?.value?, d.success)))
+            .collect();
         let mean = |held: bool| {
             let v: Vec<f64> = fc.iter().filter(|x| x.1 == held).map(|x| x.0).collect();
-            if v.is_empty() { String::new() } else { format!("{:.6}", v.iter().sum::<f64>() / v.len() as f64) }
+            if v.is_empty() {
+                String::new()
+            } else {
+                format!("{:.6}", v.iter().sum::<f64>() / v.len() as f64)
+            }
         };
         let mut row = vec![
             v.object.clone(),
@@ -178,7 +259,10 @@ fn summary_rows(v: &ObjectValidation) -> Vec<Vec<String>> {
             format!("{:.4}", v.masses[k]),
             outcomes.len().to_string(),
             success.to_string(),
-            format!("{:.2}", 100.0 * success as f64 / outcomes.len().max(1) as f64),
+            format!(
+                "{:.2}",
+                100.0 * success as f64 / outcomes.len().max(1) as f64
+            ),
         ];
         row.extend(patterns);
         row.extend([fc.len().to_string(), mean(true), mean(false)]);
@@ -195,5 +279,9 @@ fn summary_line(v: &ObjectValidation) -> String {
             format!("{:>9.1}%", 100.0 * ok as f64 / n.max(1) as f64)
         })
         .collect();
-    format!("{:<24} {n:>7} {rates}   ({:.1} grasps/s)", v.object, n as f64 / v.seconds.max(1e-9))
+    format!(
+        "{:<24} {n:>7} {rates}   ({:.1} grasps/s)",
+        v.object,
+        n as f64 / v.seconds.max(1e-9)
+    )
 }

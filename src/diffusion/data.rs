@@ -56,8 +56,12 @@ pub struct TrainingSet {
 /// the numbers of a mesh without a file: what "seen in training" is decided by.
 pub fn mesh_sha256(object: &ObjectModel) -> anyhow::Result<String> {
     match &object.source {
-        ObjectSource::File(p) | ObjectSource::Urdf(p) => Ok(hex(&Sha256::digest(std::fs::read(p).with_context(|| format!("cannot read {}", p.display()))?))),
-        ObjectSource::Embedded(_) | ObjectSource::Memory => Ok(hex(&Sha256::digest(crate::object::mesh_bytes(&object.mesh)))),
+        ObjectSource::File(p) | ObjectSource::Urdf(p) => Ok(hex(&Sha256::digest(
+            std::fs::read(p).with_context(|| format!("cannot read {}", p.display()))?,
+        ))),
+        ObjectSource::Embedded(_) | ObjectSource::Memory => Ok(hex(&Sha256::digest(
+            crate::object::mesh_bytes(&object.mesh),
+        ))),
     }
 }
 
@@ -70,10 +74,17 @@ pub fn is_held_out(name: &str, fraction: f64) -> bool {
 
 /// `n` rotations for object `name`: the identity, then uniform random ones.
 pub fn rotations(name: &str, n: usize) -> Vec<Matrix3<f64>> {
-    let mut rng = ChaCha8Rng::from_seed(Sha256::digest([b"dualgrasp/rotations".as_slice(), name.as_bytes()].concat()).into());
+    let mut rng = ChaCha8Rng::from_seed(
+        Sha256::digest([b"dualgrasp/rotations".as_slice(), name.as_bytes()].concat()).into(),
+    );
     let mut out = vec![Matrix3::identity()];
     while out.len() < n {
-        let q = Quaternion::new(normal(&mut rng), normal(&mut rng), normal(&mut rng), normal(&mut rng));
+        let q = Quaternion::new(
+            normal(&mut rng),
+            normal(&mut rng),
+            normal(&mut rng),
+            normal(&mut rng),
+        );
         let r: Rotation3<f64> = UnitQuaternion::from_quaternion(q).to_rotation_matrix();
         out.push(*r.matrix());
     }
@@ -86,14 +97,22 @@ pub fn rotate_grasp(g: &[f64; GRASP_DIM], r: &Matrix3<f64>) -> [f64; GRASP_DIM] 
     let mut out = [0.0; GRASP_DIM];
     for h in 0..2 {
         let p = HandPose::from_slice(&g[h * POSE_DIM..(h + 1) * POSE_DIM]).expect("31 numbers");
-        HandPose::from_rotation(r * p.translation, &(r * p.rotation()), p.joints).write_to(&mut out[h * POSE_DIM..]);
+        HandPose::from_rotation(r * p.translation, &(r * p.rotation()), p.joints)
+            .write_to(&mut out[h * POSE_DIM..]);
     }
     out
 }
 
 /// Reads the set from `options.runs`.
-pub fn build(options: &DataOptions, progress: &dyn crate::progress::Progress) -> anyhow::Result<TrainingSet> {
-    let basis = basis_points(options.basis.seed, options.basis.points, options.basis.radius);
+pub fn build(
+    options: &DataOptions,
+    progress: &dyn crate::progress::Progress,
+) -> anyhow::Result<TrainingSet> {
+    let basis = basis_points(
+        options.basis.seed,
+        options.basis.points,
+        options.basis.radius,
+    );
     let mut objects: Vec<SetObject> = Vec::new();
     let mut skipped = Vec::new();
     let (mut candidates, mut total) = (0usize, 0usize);
@@ -102,28 +121,50 @@ pub fn build(options: &DataOptions, progress: &dyn crate::progress::Progress) ->
         let dir = RunDir::new(run);
         let spec = dir.read_spec()?;
         let validations = spec.validations();
-        let Some(k) = validations.iter().position(|v| v.protocol.to_string() == options.protocol) else {
+        let Some(k) = validations
+            .iter()
+            .position(|v| v.protocol.to_string() == options.protocol)
+        else {
             anyhow::bail!("{}: no validation under `{}` (it has {}). Fix: validate it with --protocol {} or train with --protocol {}", run.display(), options.protocol, validations.iter().map(|v| v.protocol.to_string()).collect::<Vec<_>>().join(", "), options.protocol, validations[0].protocol);
         };
         if !spec.densities.contains(&options.rho) {
-            anyhow::bail!("{}: validated at ρ = {:?}, not at {}. Fix: pass --rho with one of those", run.display(), spec.densities, options.rho);
+            anyhow::bail!(
+                "{}: validated at ρ = {:?}, not at {}. Fix: pass --rho with one of those",
+                run.display(),
+                spec.densities,
+                options.rho
+            );
         }
         for (n, o) in spec.objects.iter().enumerate() {
-            progress.update(&crate::progress::Update { stage: crate::progress::Stage::Train, done: n as u64, total: spec.objects.len() as u64, message: &format!("reading {}", o.name) });
+            progress.update(&crate::progress::Update {
+                stage: crate::progress::Stage::Train,
+                done: n as u64,
+                total: spec.objects.len() as u64,
+                message: &format!("reading {}", o.name),
+            });
             let mut grasps = Vec::new();
             let mut read_any = false;
-            for &variant in options.variants.iter().filter(|v| spec.variants.contains(v)) {
+            for &variant in options
+                .variants
+                .iter()
+                .filter(|v| spec.variants.contains(v))
+            {
                 let folder = PlannedOn::Full.folder(variant);
                 if !dir.grasps_path(&folder, &o.name).is_file() {
                     skipped.push(format!("{} / {folder}: not optimised", o.name));
                     continue;
                 }
-                let Some(validation) = dir.read_validation(&folder, &o.name, k, validations[k])? else {
-                    skipped.push(format!("{} / {folder}: not validated under {}", o.name, options.protocol));
+                let Some(validation) = dir.read_validation(&folder, &o.name, k, validations[k])?
+                else {
+                    skipped.push(format!(
+                        "{} / {folder}: not validated under {}",
+                        o.name, options.protocol
+                    ));
                     continue;
                 };
                 read_any = true;
-                let result = crate::optimize::OptimizeResult::read(&dir.grasps_path(&folder, &o.name))?;
+                let result =
+                    crate::optimize::OptimizeResult::read(&dir.grasps_path(&folder, &o.name))?;
                 candidates += result.grasps.len();
                 for outcome in &validation.grasps {
                     let ok = !outcome.gated && outcome.at(options.rho).is_some_and(|d| d.success);
@@ -142,16 +183,34 @@ pub fn build(options: &DataOptions, progress: &dyn crate::progress::Progress) ->
                 continue;
             }
             if !names.insert(o.name.clone()) {
-                anyhow::bail!("object `{}` is in two of the runs; train on runs of different objects", o.name);
+                anyhow::bail!(
+                    "object `{}` is in two of the runs; train on runs of different objects",
+                    o.name
+                );
             }
             let input = ObjectInput::parse(&o.input);
-            let object_options = ObjectOptions { cache_dir: options.cache_dir.clone(), units: spec.units, ..ObjectOptions::default() };
-            let model = ObjectModel::load(input, &o.name, spec.scaling, &object_options).with_context(|| format!("cannot load object `{}` of {}", o.input, run.display()))?;
+            let object_options = ObjectOptions {
+                cache_dir: options.cache_dir.clone(),
+                units: spec.units,
+                ..ObjectOptions::default()
+            };
+            let model = ObjectModel::load(input, &o.name, spec.scaling, &object_options)
+                .with_context(|| {
+                    format!("cannot load object `{}` of {}", o.input, run.display())
+                })?;
             let rots = rotations(&o.name, options.rotations);
-            let features = rots.iter().map(|r| encode(&model.sdf, &basis, options.basis.radius, r)).collect();
+            let features = rots
+                .iter()
+                .map(|r| encode(&model.sdf, &basis, options.basis.radius, r))
+                .collect();
             total += grasps.len();
             objects.push(SetObject {
-                info: TrainedObject { name: o.name.clone(), mesh_sha256: mesh_sha256(&model)?, grasps: grasps.len(), held_out: is_held_out(&o.name, options.held_out_fraction) },
+                info: TrainedObject {
+                    name: o.name.clone(),
+                    mesh_sha256: mesh_sha256(&model)?,
+                    grasps: grasps.len(),
+                    held_out: is_held_out(&o.name, options.held_out_fraction),
+                },
                 rotations: rots,
                 features,
                 grasps,
@@ -163,7 +222,11 @@ pub fn build(options: &DataOptions, progress: &dyn crate::progress::Progress) ->
         anyhow::bail!("no verified grasp to train on in {} (protocol {}, ρ = {}). Fix: validate the runs (`pipeline run --validate`) or lower --rho", options.runs.iter().map(|p| p.display().to_string()).collect::<Vec<_>>().join(", "), options.protocol, options.rho);
     }
     let spec = DataSpec {
-        runs: options.runs.iter().map(|p| p.display().to_string()).collect(),
+        runs: options
+            .runs
+            .iter()
+            .map(|p| p.display().to_string())
+            .collect(),
         variants: options.variants.iter().map(|v| v.to_string()).collect(),
         protocol: options.protocol.clone(),
         rho: options.rho,
@@ -171,12 +234,21 @@ pub fn build(options: &DataOptions, progress: &dyn crate::progress::Progress) ->
         grasps: total,
         candidates,
     };
-    Ok(TrainingSet { objects, spec, skipped })
+    Ok(TrainingSet {
+        objects,
+        spec,
+        skipped,
+    })
 }
 
 impl TrainingSet {
     /// (object, grasp) pairs of the training objects, or of the held-out ones.
     pub fn pairs(&self, held_out: bool) -> Vec<(usize, usize)> {
-        self.objects.iter().enumerate().filter(|(_, o)| o.info.held_out == held_out).flat_map(|(i, o)| (0..o.grasps.len()).map(move |g| (i, g))).collect()
+        self.objects
+            .iter()
+            .enumerate()
+            .filter(|(_, o)| o.info.held_out == held_out)
+            .flat_map(|(i, o)| (0..o.grasps.len()).map(move |g| (i, g)))
+            .collect()
     }
 }

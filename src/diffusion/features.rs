@@ -24,7 +24,11 @@ pub fn basis_points(seed: u64, n: usize, radius: f64) -> Vec<Vector3<f64>> {
     let mut rng = ChaCha8Rng::seed_from_u64(seed);
     let mut points = Vec::with_capacity(n);
     while points.len() < n {
-        let p = Vector3::new(rng.random::<f64>() * 2.0 - 1.0, rng.random::<f64>() * 2.0 - 1.0, rng.random::<f64>() * 2.0 - 1.0);
+        let p = Vector3::new(
+            rng.random::<f64>() * 2.0 - 1.0,
+            rng.random::<f64>() * 2.0 - 1.0,
+            rng.random::<f64>() * 2.0 - 1.0,
+        );
         if p.norm_squared() <= 1.0 {
             points.push(p * radius);
         }
@@ -34,9 +38,17 @@ pub fn basis_points(seed: u64, n: usize, radius: f64) -> Vec<Vector3<f64>> {
 
 /// The feature of `field` seen rotated by `rotation` (object frame → the frame the grasp
 /// is expressed in): the distance at Rᵀ·b for every basis point b, over `radius`, clipped.
-pub fn encode(field: &dyn ObjectField, basis: &[Vector3<f64>], radius: f64, rotation: &Matrix3<f64>) -> Vec<f32> {
+pub fn encode(
+    field: &dyn ObjectField,
+    basis: &[Vector3<f64>],
+    radius: f64,
+    rotation: &Matrix3<f64>,
+) -> Vec<f32> {
     let back = rotation.transpose();
-    basis.iter().map(|b| (field.distance(&(back * b)) / radius).clamp(-1.0, 1.0) as f32).collect()
+    basis
+        .iter()
+        .map(|b| (field.distance(&(back * b)) / radius).clamp(-1.0, 1.0) as f32)
+        .collect()
 }
 
 #[cfg(test)]
@@ -48,7 +60,10 @@ mod tests {
     fn sphere_features_are_the_exact_distances() {
         let basis = basis_points(1, 64, 0.2);
         assert!(basis.iter().all(|b| b.norm() <= 0.2));
-        let sphere = SphereField { centre: Vector3::zeros(), radius: 0.1 };
+        let sphere = SphereField {
+            centre: Vector3::zeros(),
+            radius: 0.1,
+        };
         let f = encode(&sphere, &basis, 0.2, &Matrix3::identity());
         for (b, v) in basis.iter().zip(&f) {
             assert!((*v as f64 - (b.norm() - 0.1) / 0.2).abs() < 1e-6);

@@ -24,7 +24,9 @@ use serde::{Deserialize, Serialize};
 use crate::energy::{EnergyConfig, Variant};
 use crate::hand::{Bimanual, HandModel};
 use crate::object::{ObjectModel, PlanningObject};
-use crate::optimize::{polish, Observer, OptimizeError, OptimizeResult, OptimizeSettings, SampledBy};
+use crate::optimize::{
+    polish, Observer, OptimizeError, OptimizeResult, OptimizeSettings, SampledBy,
+};
 
 /// The default model folder, relative to the working directory (then to the source tree).
 pub const DEFAULT_MODEL: &str = "models/diffusion";
@@ -77,10 +79,36 @@ pub fn sample_and_polish(
     observer: &mut dyn Observer,
 ) -> Result<OptimizeResult, OptimizeError> {
     let feature = model.feature(&object.sdf, &nalgebra::Matrix3::identity());
-    let starts = model.sample(&feature, &object.name, settings.seed, settings.batch, steps, hands).map_err(|e| OptimizeError::Settings(e.to_string()))?;
+    let starts = model
+        .sample(
+            &feature,
+            &object.name,
+            settings.seed,
+            settings.batch,
+            steps,
+            hands,
+        )
+        .map_err(|e| OptimizeError::Settings(e.to_string()))?;
     let planning = PlanningObject::from_model(object, energy_config)?;
-    let mut result = polish(&planning, hands, Variant::Diffusion, energy_config, &OptimizeSettings { iters: polish_iters, ..settings.clone() }, &starts, observer)?;
-    let seen = mesh_sha256(object).map(|h| model.seen(&h).is_some()).map_err(|e| OptimizeError::Settings(format!("{e:#}")))?;
-    result.sampled = Some(SampledBy { weights_sha256: model.manifest.weights_sha256.clone(), steps, seen_in_training: seen });
+    let mut result = polish(
+        &planning,
+        hands,
+        Variant::Diffusion,
+        energy_config,
+        &OptimizeSettings {
+            iters: polish_iters,
+            ..settings.clone()
+        },
+        &starts,
+        observer,
+    )?;
+    let seen = mesh_sha256(object)
+        .map(|h| model.seen(&h).is_some())
+        .map_err(|e| OptimizeError::Settings(format!("{e:#}")))?;
+    result.sampled = Some(SampledBy {
+        weights_sha256: model.manifest.weights_sha256.clone(),
+        steps,
+        seen_in_training: seen,
+    });
     Ok(result)
 }

@@ -184,23 +184,48 @@ impl DiffusionModel {
         if !wf.is_file() || !mf.is_file() {
             return Err(DiffusionError::Missing { path });
         }
-        let damaged = |reason: String| DiffusionError::Damaged { path: path.clone(), reason };
-        let manifest: Manifest = serde_json::from_slice(&std::fs::read(&mf).map_err(|e| damaged(e.to_string()))?).map_err(|e| damaged(format!("{}: {e}", mf.display())))?;
+        let damaged = |reason: String| DiffusionError::Damaged {
+            path: path.clone(),
+            reason,
+        };
+        let manifest: Manifest =
+            serde_json::from_slice(&std::fs::read(&mf).map_err(|e| damaged(e.to_string()))?)
+                .map_err(|e| damaged(format!("{}: {e}", mf.display())))?;
         let bytes = std::fs::read(&wf).map_err(|e| damaged(e.to_string()))?;
         if hex(&Sha256::digest(&bytes)) != manifest.weights_sha256 {
-            return Err(damaged(format!("{WEIGHTS_FILE} does not match the manifest's weights_sha256")));
+            return Err(damaged(format!(
+                "{WEIGHTS_FILE} does not match the manifest's weights_sha256"
+            )));
         }
         if manifest.hands_sha256 != hands_sha256() {
-            return Err(DiffusionError::Mismatch { path, reason: "it was trained for other hand models (hands_sha256 differs)".into() });
+            return Err(DiffusionError::Mismatch {
+                path,
+                reason: "it was trained for other hand models (hands_sha256 differs)".into(),
+            });
         }
         if manifest.architecture.grasp_dim != GRASP_DIM {
-            return Err(DiffusionError::Mismatch { path, reason: format!("its grasps have {} numbers, these hands {GRASP_DIM}", manifest.architecture.grasp_dim) });
+            return Err(DiffusionError::Mismatch {
+                path,
+                reason: format!(
+                    "its grasps have {} numbers, these hands {GRASP_DIM}",
+                    manifest.architecture.grasp_dim
+                ),
+            });
         }
-        let weights: Weights = candle_core::safetensors::load_buffer(&bytes, &Device::Cpu)?.into_iter().collect();
+        let weights: Weights = candle_core::safetensors::load_buffer(&bytes, &Device::Cpu)?
+            .into_iter()
+            .collect();
         for (name, inputs, outputs) in manifest.architecture.layers() {
-            let ok = weights.get(&format!("{name}.weight")).is_some_and(|t| t.dims() == [outputs, inputs]) && weights.get(&format!("{name}.bias")).is_some_and(|t| t.dims() == [outputs]);
+            let ok = weights
+                .get(&format!("{name}.weight"))
+                .is_some_and(|t| t.dims() == [outputs, inputs])
+                && weights
+                    .get(&format!("{name}.bias"))
+                    .is_some_and(|t| t.dims() == [outputs]);
             if !ok {
-                return Err(damaged(format!("layer {name} is missing or has the wrong shape")));
+                return Err(damaged(format!(
+                    "layer {name} is missing or has the wrong shape"
+                )));
             }
         }
         Ok(Self::from_parts(manifest, weights, dir.to_path_buf()))
@@ -208,14 +233,27 @@ impl DiffusionModel {
 
     /// A model from a manifest and weights in memory.
     pub fn from_parts(manifest: Manifest, weights: Weights, path: PathBuf) -> DiffusionModel {
-        let basis = basis_points(manifest.basis.seed, manifest.basis.points, manifest.basis.radius);
+        let basis = basis_points(
+            manifest.basis.seed,
+            manifest.basis.points,
+            manifest.basis.radius,
+        );
         let alpha_bar = manifest.noise.alpha_bar();
-        DiffusionModel { manifest, path, weights, basis, alpha_bar }
+        DiffusionModel {
+            manifest,
+            path,
+            weights,
+            basis,
+            alpha_bar,
+        }
     }
 
     /// The training object with this mesh hash, if the model saw it.
     pub fn seen(&self, mesh_sha256: &str) -> Option<&TrainedObject> {
-        self.manifest.objects.iter().find(|o| o.mesh_sha256 == mesh_sha256)
+        self.manifest
+            .objects
+            .iter()
+            .find(|o| o.mesh_sha256 == mesh_sha256)
     }
 
     /// The object feature of `field` as the model reads it (rotated by `rotation`).
@@ -227,7 +265,15 @@ impl DiffusionModel {
     /// from noise drawn for grasp i from its own stream (tag `dualgrasp/diffusion`, `seed`,
     /// `object`, i): the same seed gives the same grasps. Joints are clamped into the
     /// hands' ranges.
-    pub fn sample(&self, feature: &[f32], object: &str, seed: u64, n: usize, steps: usize, hands: Bimanual<&HandModel>) -> Result<Vec<Bimanual<HandPose>>, DiffusionError> {
+    pub fn sample(
+        &self,
+        feature: &[f32],
+        object: &str,
+        seed: u64,
+        n: usize,
+        steps: usize,
+        hands: Bimanual<&HandModel>,
+    ) -> Result<Vec<Bimanual<HandPose>>, DiffusionError> {
         let arch = &self.manifest.architecture;
         let dim = arch.grasp_dim;
         let mut x = Vec::with_capacity(n * dim);
@@ -235,16 +281,37 @@ impl DiffusionModel {
             let mut rng = noise_rng(seed, object, i);
             x.extend((0..dim).map(|_| normal(&mut rng)));
         }
-        let features = Tensor::from_vec(feature.iter().copied().cycle().take(n * feature.len()).collect::<Vec<f32>>(), (n, feature.len()), &Device::Cpu)?;
+        let features = Tensor::from_vec(
+            feature
+                .iter()
+                .copied()
+                .cycle()
+                .take(n * feature.len())
+                .collect::<Vec<f32>>(),
+            (n, feature.len()),
+            &Device::Cpu,
+        )?;
         let t_max = self.alpha_bar.len();
         let steps = steps.clamp(1, t_max);
-        let times: Vec<usize> = (0..steps).map(|i| (steps - i) * t_max / steps - 1).collect();
+        let times: Vec<usize> = (0..steps)
+            .map(|i| (steps - i) * t_max / steps - 1)
+            .collect();
         for (k, &t) in times.iter().enumerate() {
             let ab = self.alpha_bar[t];
-            let ab_prev = if k + 1 < times.len() { self.alpha_bar[times[k + 1]] } else { 1.0 };
-            let xt = Tensor::from_vec(x.iter().map(|&v| v as f32).collect::<Vec<f32>>(), (n, dim), &Device::Cpu)?;
+            let ab_prev = if k + 1 < times.len() {
+                self.alpha_bar[times[k + 1]]
+            } else {
+                1.0
+            };
+            let xt = Tensor::from_vec(
+                x.iter().map(|&v| v as f32).collect::<Vec<f32>>(),
+                (n, dim),
+                &Device::Cpu,
+            )?;
             let temb = time_embedding(&vec![t as f64; n], arch.time_dim)?;
-            let eps: Vec<f32> = predict_noise(arch, &self.weights, &xt, &temb, &features)?.flatten_all()?.to_vec1()?;
+            let eps: Vec<f32> = predict_noise(arch, &self.weights, &xt, &temb, &features)?
+                .flatten_all()?
+                .to_vec1()?;
             for (xi, &e) in x.iter_mut().zip(&eps) {
                 let e = e as f64;
                 let x0 = ((*xi - (1.0 - ab).sqrt() * e) / ab.sqrt()).clamp(-5.0, 5.0);
@@ -255,7 +322,11 @@ impl DiffusionModel {
         let ranges = hands.map(|h| h.joint_ranges());
         Ok(x.chunks(dim)
             .map(|g| {
-                let v: Vec<f64> = g.iter().enumerate().map(|(j, z)| z * norm.std[j] + norm.mean[j]).collect();
+                let v: Vec<f64> = g
+                    .iter()
+                    .enumerate()
+                    .map(|(j, z)| z * norm.std[j] + norm.mean[j])
+                    .collect();
                 let pose = |side: Side, off: usize| {
                     let mut p = HandPose::from_slice(&v[off..off + POSE_DIM]).expect("31 numbers");
                     for (q, r) in p.joints.iter_mut().zip(&ranges[side]).take(NUM_JOINTS) {
@@ -274,20 +345,36 @@ impl DiffusionModel {
     pub fn write(dir: &Path, manifest: &mut Manifest, weights: &Weights) -> anyhow::Result<()> {
         use anyhow::Context as _;
         std::fs::create_dir_all(dir).with_context(|| format!("cannot create {}", dir.display()))?;
-        let map = weights.iter().map(|(k, v)| (k.clone(), v.clone())).collect();
-        manifest.weights_sha256 = hex(&Sha256::digest(save_tensors(&map, &dir.join(WEIGHTS_FILE))?));
-        crate::files::write_atomically(&dir.join(MANIFEST_FILE), (serde_json::to_string_pretty(manifest)? + "\n").as_bytes())?;
+        let map = weights
+            .iter()
+            .map(|(k, v)| (k.clone(), v.clone()))
+            .collect();
+        manifest.weights_sha256 = hex(&Sha256::digest(save_tensors(
+            &map,
+            &dir.join(WEIGHTS_FILE),
+        )?));
+        crate::files::write_atomically(
+            &dir.join(MANIFEST_FILE),
+            (serde_json::to_string_pretty(manifest)? + "\n").as_bytes(),
+        )?;
         Ok(())
     }
 }
 
 /// Writes `tensors` as safetensors to `path` through a temporary file renamed into place
 /// (an interrupted write leaves no partial file); returns the bytes written.
-pub(crate) fn save_tensors(tensors: &std::collections::HashMap<String, Tensor>, path: &Path) -> anyhow::Result<Vec<u8>> {
+pub(crate) fn save_tensors(
+    tensors: &std::collections::HashMap<String, Tensor>,
+    path: &Path,
+) -> anyhow::Result<Vec<u8>> {
     use anyhow::Context as _;
-    let name = path.file_name().map(|n| n.to_string_lossy().into_owned()).unwrap_or_default();
+    let name = path
+        .file_name()
+        .map(|n| n.to_string_lossy().into_owned())
+        .unwrap_or_default();
     let tmp = path.with_file_name(format!(".{name}.tmp"));
-    candle_core::safetensors::save(tensors, &tmp).with_context(|| format!("cannot write {}", tmp.display()))?;
+    candle_core::safetensors::save(tensors, &tmp)
+        .with_context(|| format!("cannot write {}", tmp.display()))?;
     let bytes = std::fs::read(&tmp)?;
     std::fs::rename(&tmp, path).with_context(|| format!("cannot write {}", path.display()))?;
     Ok(bytes)

@@ -34,7 +34,14 @@ pub struct Architecture {
 impl Architecture {
     /// The shipped size: about 2.5 M parameters.
     pub fn standard(grasp_dim: usize, feature_dim: usize) -> Architecture {
-        Architecture { grasp_dim, feature_dim, time_dim: 128, cond_dim: 256, hidden: 512, blocks: 3 }
+        Architecture {
+            grasp_dim,
+            feature_dim,
+            time_dim: 128,
+            cond_dim: 256,
+            hidden: 512,
+            blocks: 3,
+        }
     }
 
     /// Every layer as (name, inputs, outputs), sorted by name.
@@ -42,7 +49,11 @@ impl Architecture {
         let mut l = vec![
             ("cond".to_string(), self.feature_dim, self.cond_dim),
             ("time".to_string(), self.time_dim, self.cond_dim),
-            ("input".to_string(), self.grasp_dim + self.cond_dim, self.hidden),
+            (
+                "input".to_string(),
+                self.grasp_dim + self.cond_dim,
+                self.hidden,
+            ),
             ("output".to_string(), self.hidden, self.grasp_dim),
         ];
         for b in 0..self.blocks {
@@ -71,9 +82,17 @@ pub fn initial_weights(arch: &Architecture, seed: u64) -> candle_core::Result<We
     let mut w = Weights::new();
     for (name, inputs, outputs) in arch.layers() {
         let bound = 1.0 / (inputs as f64).sqrt() * if name == "output" { 0.1 } else { 1.0 };
-        let values: Vec<f32> = (0..inputs * outputs).map(|_| ((rng.random::<f64>() * 2.0 - 1.0) * bound) as f32).collect();
-        w.insert(format!("{name}.weight"), Tensor::from_vec(values, (outputs, inputs), &Device::Cpu)?);
-        w.insert(format!("{name}.bias"), Tensor::zeros(outputs, DType::F32, &Device::Cpu)?);
+        let values: Vec<f32> = (0..inputs * outputs)
+            .map(|_| ((rng.random::<f64>() * 2.0 - 1.0) * bound) as f32)
+            .collect();
+        w.insert(
+            format!("{name}.weight"),
+            Tensor::from_vec(values, (outputs, inputs), &Device::Cpu)?,
+        );
+        w.insert(
+            format!("{name}.bias"),
+            Tensor::zeros(outputs, DType::F32, &Device::Cpu)?,
+        );
     }
     Ok(w)
 }
@@ -81,7 +100,9 @@ pub fn initial_weights(arch: &Architecture, seed: u64) -> candle_core::Result<We
 /// The sinusoidal embedding of diffusion times, `[n, dim]`.
 pub fn time_embedding(times: &[f64], dim: usize) -> candle_core::Result<Tensor> {
     let half = dim / 2;
-    let freq: Vec<f64> = (0..half).map(|j| (-(10000f64.ln()) * j as f64 / half as f64).exp()).collect();
+    let freq: Vec<f64> = (0..half)
+        .map(|j| (-(10000f64.ln()) * j as f64 / half as f64).exp())
+        .collect();
     let mut v = Vec::with_capacity(times.len() * dim);
     for &t in times {
         v.extend(freq.iter().map(|f| (t * f).sin() as f32));
@@ -98,7 +119,13 @@ fn linear(w: &Weights, name: &str, x: &Tensor) -> candle_core::Result<Tensor> {
 
 /// ε̂(x_t, t, feature): `x` `[n, grasp_dim]`, `time` `[n, time_dim]`, `feature`
 /// `[n, feature_dim]`.
-pub fn predict_noise(arch: &Architecture, w: &Weights, x: &Tensor, time: &Tensor, feature: &Tensor) -> candle_core::Result<Tensor> {
+pub fn predict_noise(
+    arch: &Architecture,
+    w: &Weights,
+    x: &Tensor,
+    time: &Tensor,
+    feature: &Tensor,
+) -> candle_core::Result<Tensor> {
     let cond = (linear(w, "cond", feature)? + linear(w, "time", time)?)?.silu()?;
     let mut h = linear(w, "input", &Tensor::cat(&[x, &cond], 1)?)?;
     for b in 0..arch.blocks {
@@ -121,7 +148,11 @@ pub struct NoiseSchedule {
 impl NoiseSchedule {
     /// ᾱ_t, clipped so that β_t ≤ 0.999.
     pub fn alpha_bar(&self) -> Vec<f64> {
-        let f = |t: f64| ((t / self.steps as f64 + 0.008) / 1.008 * std::f64::consts::PI / 2.0).cos().powi(2);
+        let f = |t: f64| {
+            ((t / self.steps as f64 + 0.008) / 1.008 * std::f64::consts::PI / 2.0)
+                .cos()
+                .powi(2)
+        };
         let mut out = Vec::with_capacity(self.steps);
         let mut prod = 1.0;
         for t in 0..self.steps {
@@ -167,17 +198,31 @@ impl AdamW {
             m.insert(name.clone(), t.zeros_like()?);
             v.insert(name.clone(), t.zeros_like()?);
         }
-        Ok(AdamW { vars, m, v, step: 0, betas: (0.9, 0.999), eps: 1e-8, weight_decay: 1e-4 })
+        Ok(AdamW {
+            vars,
+            m,
+            v,
+            step: 0,
+            betas: (0.9, 0.999),
+            eps: 1e-8,
+            weight_decay: 1e-4,
+        })
     }
 
     /// The variables as tensors the forward pass reads (tracked for the gradient).
     pub fn weights(&self) -> Weights {
-        self.vars.iter().map(|(k, v)| (k.clone(), v.as_tensor().clone())).collect()
+        self.vars
+            .iter()
+            .map(|(k, v)| (k.clone(), v.as_tensor().clone()))
+            .collect()
     }
 
     /// The variables' current values, detached.
     pub fn values(&self) -> candle_core::Result<Weights> {
-        self.vars.iter().map(|(k, v)| Ok((k.clone(), v.as_tensor().detach().copy()?))).collect()
+        self.vars
+            .iter()
+            .map(|(k, v)| Ok((k.clone(), v.as_tensor().detach().copy()?)))
+            .collect()
     }
 
     /// One step on `loss` at learning rate `lr`.
@@ -188,7 +233,9 @@ impl AdamW {
         let c1 = 1.0 - b1.powi(self.step as i32);
         let c2 = 1.0 - b2.powi(self.step as i32);
         for (name, var) in &self.vars {
-            let Some(g) = grads.get(var.as_tensor()) else { continue };
+            let Some(g) = grads.get(var.as_tensor()) else {
+                continue;
+            };
             let m = ((&self.m[name] * b1)? + (g * (1.0 - b1))?)?;
             let v = ((&self.v[name] * b2)? + (g.sqr()? * (1.0 - b2))?)?;
             let update = ((&m / c1)? / ((&v / c2)?.sqrt()? + self.eps)?)?;

@@ -14,8 +14,14 @@ use serde::{Deserialize, Serialize};
 use sha2::{Digest, Sha256};
 
 use super::data::{rotate_grasp, TrainingSet};
-use super::model::{hands_sha256, hex, BasisSpec, DiffusionModel, Keep, LossRow, Manifest, Normalisation, TrainSettings, GRASP_DIM};
-use super::net::{initial_weights, normal, predict_noise, time_embedding, AdamW, Architecture, NoiseSchedule, Weights};
+use super::model::{
+    hands_sha256, hex, BasisSpec, DiffusionModel, Keep, LossRow, Manifest, Normalisation,
+    TrainSettings, GRASP_DIM,
+};
+use super::net::{
+    initial_weights, normal, predict_noise, time_embedding, AdamW, Architecture, NoiseSchedule,
+    Weights,
+};
 use crate::progress::{Progress, Stage, Update};
 
 /// Held-out draws the validation loss is measured on.
@@ -54,7 +60,11 @@ pub fn normalisation(set: &TrainingSet) -> Normalisation {
         }
     }
     let mean: Vec<f64> = sum.iter().map(|s| s / n).collect();
-    let std = sq.iter().zip(&mean).map(|(q, m)| (q / n - m * m).max(0.0).sqrt().max(1e-3)).collect();
+    let std = sq
+        .iter()
+        .zip(&mean)
+        .map(|(q, m)| (q / n - m * m).max(0.0).sqrt().max(1e-3))
+        .collect();
     Normalisation { mean, std }
 }
 
@@ -74,8 +84,21 @@ struct Batch {
     noise: Tensor,
 }
 
-fn draw_batch(set: &TrainingSet, pairs: &[(usize, usize)], norm: &Normalisation, alpha_bar: &[f64], arch: &Architecture, n: usize, rng: &mut ChaCha8Rng) -> candle_core::Result<Batch> {
-    let (mut x, mut noise, mut feature, mut times) = (Vec::with_capacity(n * GRASP_DIM), Vec::with_capacity(n * GRASP_DIM), Vec::with_capacity(n * arch.feature_dim), Vec::with_capacity(n));
+fn draw_batch(
+    set: &TrainingSet,
+    pairs: &[(usize, usize)],
+    norm: &Normalisation,
+    alpha_bar: &[f64],
+    arch: &Architecture,
+    n: usize,
+    rng: &mut ChaCha8Rng,
+) -> candle_core::Result<Batch> {
+    let (mut x, mut noise, mut feature, mut times) = (
+        Vec::with_capacity(n * GRASP_DIM),
+        Vec::with_capacity(n * GRASP_DIM),
+        Vec::with_capacity(n * arch.feature_dim),
+        Vec::with_capacity(n),
+    );
     for _ in 0..n {
         let (o, g) = pairs[rng.random_range(0..pairs.len())];
         let object = &set.objects[o];
@@ -102,7 +125,9 @@ fn draw_batch(set: &TrainingSet, pairs: &[(usize, usize)], norm: &Normalisation,
 }
 
 fn loss(arch: &Architecture, w: &Weights, b: &Batch) -> candle_core::Result<Tensor> {
-    (predict_noise(arch, w, &b.x, &b.time, &b.feature)? - &b.noise)?.sqr()?.mean_all()
+    (predict_noise(arch, w, &b.x, &b.time, &b.feature)? - &b.noise)?
+        .sqr()?
+        .mean_all()
 }
 
 /// The learning rate of step `s`: linear warm-up, then a cosine down to 1 % at the end.
@@ -120,14 +145,34 @@ pub fn learning_rate(settings: &TrainSettings, s: u64) -> f64 {
 /// `manifest.json`); checkpoints into `out/.checkpoint/` every `checkpoint_every` steps,
 /// which `resume` continues (refused when the data or settings differ). Returns the
 /// manifest written.
-pub fn train(set: &TrainingSet, arch: Architecture, basis: BasisSpec, settings: &TrainSettings, out: &Path, resume: bool, progress: &dyn Progress) -> anyhow::Result<Manifest> {
-    Ok(train_until(set, arch, basis, settings, out, resume, None, progress)?.expect("a training without a stop runs to its end"))
+pub fn train(
+    set: &TrainingSet,
+    arch: Architecture,
+    basis: BasisSpec,
+    settings: &TrainSettings,
+    out: &Path,
+    resume: bool,
+    progress: &dyn Progress,
+) -> anyhow::Result<Manifest> {
+    Ok(
+        train_until(set, arch, basis, settings, out, resume, None, progress)?
+            .expect("a training without a stop runs to its end"),
+    )
 }
 
 /// [`train`], stopping after `stop` steps (if given and before the end) with the
 /// checkpoint written, as an interrupted training would leave it: `None` then.
 #[allow(clippy::too_many_arguments)]
-pub fn train_until(set: &TrainingSet, arch: Architecture, basis: BasisSpec, settings: &TrainSettings, out: &Path, resume: bool, stop: Option<u64>, progress: &dyn Progress) -> anyhow::Result<Option<Manifest>> {
+pub fn train_until(
+    set: &TrainingSet,
+    arch: Architecture,
+    basis: BasisSpec,
+    settings: &TrainSettings,
+    out: &Path,
+    resume: bool,
+    stop: Option<u64>,
+    progress: &dyn Progress,
+) -> anyhow::Result<Option<Manifest>> {
     let noise = NoiseSchedule { steps: 1000 };
     let alpha_bar = noise.alpha_bar();
     let norm = normalisation(set);
@@ -135,7 +180,16 @@ pub fn train_until(set: &TrainingSet, arch: Architecture, basis: BasisSpec, sett
     let held_pairs = set.pairs(true);
     let fingerprint = {
         let mut h = Sha256::new();
-        h.update(serde_json::to_string(&(&arch, &basis, settings, &set.spec, set.objects.iter().map(|o| &o.info).collect::<Vec<_>>()))?.as_bytes());
+        h.update(
+            serde_json::to_string(&(
+                &arch,
+                &basis,
+                settings,
+                &set.spec,
+                set.objects.iter().map(|o| &o.info).collect::<Vec<_>>(),
+            ))?
+            .as_bytes(),
+        );
         for o in &set.objects {
             for g in &o.grasps {
                 for v in g {
@@ -146,16 +200,27 @@ pub fn train_until(set: &TrainingSet, arch: Architecture, basis: BasisSpec, sett
         hex(&h.finalize())
     };
     let ckpt = out.join(CHECKPOINT_DIR);
-    let (mut adam, mut losses, start, mut best): (_, _, _, Option<(u64, f64, Weights)>) = if ckpt.join("checkpoint.json").is_file() {
+    let (mut adam, mut losses, start, mut best): (_, _, _, Option<(u64, f64, Weights)>) = if ckpt
+        .join("checkpoint.json")
+        .is_file()
+    {
         if !resume {
             anyhow::bail!("{} holds an unfinished training. Fix: pass --resume to continue it, or delete {} to start again", out.display(), ckpt.display());
         }
-        let info: CheckpointInfo = serde_json::from_str(&std::fs::read_to_string(ckpt.join("checkpoint.json"))?).context("the checkpoint is damaged; delete it to start again")?;
+        let info: CheckpointInfo =
+            serde_json::from_str(&std::fs::read_to_string(ckpt.join("checkpoint.json"))?)
+                .context("the checkpoint is damaged; delete it to start again")?;
         if info.fingerprint != fingerprint {
             anyhow::bail!("the checkpoint in {} was made with other data or settings. Fix: train with the same options, or delete it to start again", ckpt.display());
         }
-        let tensors = candle_core::safetensors::load(ckpt.join("checkpoint.safetensors"), &Device::Cpu)?;
-        let pick = |prefix: &str| -> Weights { tensors.iter().filter_map(|(k, v)| k.strip_prefix(prefix).map(|n| (n.to_string(), v.clone()))).collect() };
+        let tensors =
+            candle_core::safetensors::load(ckpt.join("checkpoint.safetensors"), &Device::Cpu)?;
+        let pick = |prefix: &str| -> Weights {
+            tensors
+                .iter()
+                .filter_map(|(k, v)| k.strip_prefix(prefix).map(|n| (n.to_string(), v.clone())))
+                .collect()
+        };
         let mut adam = AdamW::new(&pick("w/"))?;
         adam.m = pick("m/");
         adam.v = pick("v/");
@@ -163,16 +228,32 @@ pub fn train_until(set: &TrainingSet, arch: Architecture, basis: BasisSpec, sett
         let best = info.best.map(|(step, loss)| (step, loss, pick("b/")));
         (adam, info.losses, info.step, best)
     } else {
-        (AdamW::new(&initial_weights(&arch, settings.seed)?)?, Vec::new(), 0, None)
+        (
+            AdamW::new(&initial_weights(&arch, settings.seed)?)?,
+            Vec::new(),
+            0,
+            None,
+        )
     };
     // The held-out draws are the same at every evaluation.
     let validation = if held_pairs.is_empty() {
         None
     } else {
         let mut rng = step_rng(settings.seed, b"dualgrasp/train/validation", 0);
-        Some(draw_batch(set, &held_pairs, &norm, &alpha_bar, &arch, VALIDATION_DRAWS, &mut rng)?)
+        Some(draw_batch(
+            set,
+            &held_pairs,
+            &norm,
+            &alpha_bar,
+            &arch,
+            VALIDATION_DRAWS,
+            &mut rng,
+        )?)
     };
-    let save_checkpoint = |adam: &AdamW, losses: &[LossRow], best: &Option<(u64, f64, Weights)>| -> anyhow::Result<()> {
+    let save_checkpoint = |adam: &AdamW,
+                           losses: &[LossRow],
+                           best: &Option<(u64, f64, Weights)>|
+     -> anyhow::Result<()> {
         std::fs::create_dir_all(&ckpt)?;
         let mut map = std::collections::HashMap::new();
         for (k, v) in adam.values()? {
@@ -190,17 +271,35 @@ pub fn train_until(set: &TrainingSet, arch: Architecture, basis: BasisSpec, sett
             }
         }
         super::model::save_tensors(&map, &ckpt.join("checkpoint.safetensors"))?;
-        let info = CheckpointInfo { step: adam.step, fingerprint: fingerprint.clone(), losses: losses.to_vec(), best: best.as_ref().map(|(s, l, _)| (*s, *l)) };
-        Ok(crate::files::write_atomically(&ckpt.join("checkpoint.json"), serde_json::to_string(&info)?.as_bytes())?)
+        let info = CheckpointInfo {
+            step: adam.step,
+            fingerprint: fingerprint.clone(),
+            losses: losses.to_vec(),
+            best: best.as_ref().map(|(s, l, _)| (*s, *l)),
+        };
+        Ok(crate::files::write_atomically(
+            &ckpt.join("checkpoint.json"),
+            serde_json::to_string(&info)?.as_bytes(),
+        )?)
     };
     let (mut running, mut count) = (0.0f64, 0u64);
     for s in start..settings.steps {
         let mut rng = step_rng(settings.seed, b"dualgrasp/train", s);
-        let batch = draw_batch(set, &train_pairs, &norm, &alpha_bar, &arch, settings.batch, &mut rng)?;
+        let batch = draw_batch(
+            set,
+            &train_pairs,
+            &norm,
+            &alpha_bar,
+            &arch,
+            settings.batch,
+            &mut rng,
+        )?;
         let l = loss(&arch, &adam.weights(), &batch)?;
         let value = l.to_scalar::<f32>()? as f64;
         if !value.is_finite() {
-            anyhow::bail!("the training loss became {value} at step {s}. Fix: lower --learning-rate");
+            anyhow::bail!(
+                "the training loss became {value} at step {s}. Fix: lower --learning-rate"
+            );
         }
         adam.step(&l, learning_rate(settings, s))?;
         running += value;
@@ -216,7 +315,11 @@ pub fn train_until(set: &TrainingSet, arch: Architecture, basis: BasisSpec, sett
                     best = Some((done, v, adam.values()?));
                 }
             }
-            losses.push(LossRow { step: done, train: running / count as f64, validation: v });
+            losses.push(LossRow {
+                step: done,
+                train: running / count as f64,
+                validation: v,
+            });
             running = 0.0;
             count = 0;
         }
@@ -229,11 +332,20 @@ pub fn train_until(set: &TrainingSet, arch: Architecture, basis: BasisSpec, sett
         }
         let last = losses.last();
         let message = match last {
-            Some(LossRow { train, validation: Some(v), .. }) => format!("loss {train:.4}, held-out {v:.4}"),
+            Some(LossRow {
+                train,
+                validation: Some(v),
+                ..
+            }) => format!("loss {train:.4}, held-out {v:.4}"),
             Some(LossRow { train, .. }) => format!("loss {train:.4}"),
             None => format!("loss {value:.4}"),
         };
-        progress.update(&Update { stage: Stage::Train, done, total: settings.steps, message: &message });
+        progress.update(&Update {
+            stage: Stage::Train,
+            done,
+            total: settings.steps,
+            message: &message,
+        });
     }
     let last = adam.values()?;
     let (weights, kept_step) = match best {
@@ -257,7 +369,8 @@ pub fn train_until(set: &TrainingSet, arch: Architecture, basis: BasisSpec, sett
     };
     DiffusionModel::write(out, &mut manifest, &weights)?;
     if ckpt.is_dir() {
-        std::fs::remove_dir_all(&ckpt).with_context(|| format!("cannot remove {}", ckpt.display()))?;
+        std::fs::remove_dir_all(&ckpt)
+            .with_context(|| format!("cannot remove {}", ckpt.display()))?;
     }
     Ok(Some(manifest))
 }

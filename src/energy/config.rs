@@ -123,7 +123,12 @@ pub struct SpringSettings {
 
 impl Default for SpringSettings {
     fn default() -> Self {
-        SpringSettings { mu: 0.6, squeeze_depth: 0.02, base_gain: 100.0, max_log_gain: 3.0 }
+        SpringSettings {
+            mu: 0.6,
+            squeeze_depth: 0.02,
+            base_gain: 100.0,
+            max_log_gain: 3.0,
+        }
     }
 }
 
@@ -293,15 +298,24 @@ impl EnergyConfig {
     /// Parses a JSON configuration; missing keys take their defaults, unknown keys are
     /// an error naming the key. `file` is only used in messages.
     pub fn from_json_str(text: &str, file: &str) -> Result<EnergyConfig, ConfigError> {
-        let c: EnergyConfig = serde_json::from_str(text).map_err(|e| ConfigError::Parse { file: file.into(), message: e.to_string() })?;
-        c.validate().map_err(|message| ConfigError::Invalid { file: file.into(), message })?;
+        let c: EnergyConfig = serde_json::from_str(text).map_err(|e| ConfigError::Parse {
+            file: file.into(),
+            message: e.to_string(),
+        })?;
+        c.validate().map_err(|message| ConfigError::Invalid {
+            file: file.into(),
+            message,
+        })?;
         Ok(c)
     }
 
     /// Reads a JSON configuration file (see [`EnergyConfig::from_json_str`]).
     pub fn load(path: &Path) -> Result<EnergyConfig, ConfigError> {
         let file = path.display().to_string();
-        let text = std::fs::read_to_string(path).map_err(|source| ConfigError::Read { file: file.clone(), source })?;
+        let text = std::fs::read_to_string(path).map_err(|source| ConfigError::Read {
+            file: file.clone(),
+            source,
+        })?;
         EnergyConfig::from_json_str(&text, &file)
     }
 
@@ -336,13 +350,20 @@ impl EnergyConfig {
                 return Err(format!("{name} must be finite, got {v}"));
             }
         }
-        for (name, v) in [("separation_threshold", self.separation_threshold), ("gram_regularization", self.gram_regularization), ("bimpen_margin", self.bimpen_margin)] {
+        for (name, v) in [
+            ("separation_threshold", self.separation_threshold),
+            ("gram_regularization", self.gram_regularization),
+            ("bimpen_margin", self.bimpen_margin),
+        ] {
             if !(v.is_finite() && v >= 0.0) {
                 return Err(format!("{name} must be finite and non-negative, got {v}"));
             }
         }
         if !(self.uncertain_margin.is_finite() && self.uncertain_margin >= 0.0) {
-            return Err(format!("uncertain_margin must be a finite number of standard deviations ≥ 0, got {}", self.uncertain_margin));
+            return Err(format!(
+                "uncertain_margin must be a finite number of standard deviations ≥ 0, got {}",
+                self.uncertain_margin
+            ));
         }
         if self.uncertain_margin > 0.0 && !self.hand_in_object {
             return Err(format!(
@@ -352,15 +373,28 @@ impl EnergyConfig {
         }
         let (fc, sp) = (&self.convex_fc, &self.spring);
         if !(fc.mu.is_finite() && fc.mu >= 0.0) {
-            return Err(format!("convex_fc.mu must be a finite friction coefficient ≥ 0, got {}", fc.mu));
+            return Err(format!(
+                "convex_fc.mu must be a finite friction coefficient ≥ 0, got {}",
+                fc.mu
+            ));
         }
         if !(fc.f_min.is_finite() && fc.f_min > 0.0) {
-            return Err(format!("convex_fc.f_min must be a positive force in newtons, got {}", fc.f_min));
+            return Err(format!(
+                "convex_fc.f_min must be a positive force in newtons, got {}",
+                fc.f_min
+            ));
         }
         if !(sp.mu.is_finite() && sp.mu >= 0.0) {
-            return Err(format!("spring.mu must be a finite friction coefficient ≥ 0, got {}", sp.mu));
+            return Err(format!(
+                "spring.mu must be a finite friction coefficient ≥ 0, got {}",
+                sp.mu
+            ));
         }
-        for (name, v) in [("spring.squeeze_depth", sp.squeeze_depth), ("spring.base_gain", sp.base_gain), ("spring.max_log_gain", sp.max_log_gain)] {
+        for (name, v) in [
+            ("spring.squeeze_depth", sp.squeeze_depth),
+            ("spring.base_gain", sp.base_gain),
+            ("spring.max_log_gain", sp.max_log_gain),
+        ] {
             if !(v.is_finite() && v > 0.0) {
                 return Err(format!("{name} must be finite and positive, got {v}"));
             }
@@ -438,7 +472,17 @@ impl Variant {
     ];
 
     /// The rows of the BimanGrasp tables and ours (what `pipeline run` runs by default).
-    pub const PAPER: [Variant; 9] = [Variant::Baseline, Variant::Sep, Variant::Gravity, Variant::All, Variant::Stability, Variant::Left, Variant::Right, Variant::Uni2bim, Variant::Diffusion];
+    pub const PAPER: [Variant; 9] = [
+        Variant::Baseline,
+        Variant::Sep,
+        Variant::Gravity,
+        Variant::All,
+        Variant::Stability,
+        Variant::Left,
+        Variant::Right,
+        Variant::Uni2bim,
+        Variant::Diffusion,
+    ];
 
     /// The lowercase name (`baseline`, `sep`, …).
     pub fn name(self) -> &'static str {
@@ -501,7 +545,12 @@ impl std::str::FromStr for Variant {
         Variant::ALL
             .into_iter()
             .find(|v| v.name() == s)
-            .ok_or_else(|| format!("unknown variant {s:?} (expected one of {})", Variant::ALL.map(|v| v.name()).join(", ")))
+            .ok_or_else(|| {
+                format!(
+                    "unknown variant {s:?} (expected one of {})",
+                    Variant::ALL.map(|v| v.name()).join(", ")
+                )
+            })
     }
 }
 

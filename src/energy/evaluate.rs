@@ -8,7 +8,10 @@ use super::config::{EnergyConfig, FcForm, PenetrationModel, VewForm};
 use super::point_grid::PointGrid;
 use super::terms::contact::{self, ALL_SPAN, LEFT_SPAN, RIGHT_SPAN};
 use super::terms::{self, joints, ContactGrad, Contacts, Span, NUM_CONTACTS};
-use crate::hand::{Active, Bimanual, ConvexPiece, HandModel, HandPoint, LinkFrames, Side, JOINT_OFFSET, NUM_JOINTS, POSE_DIM};
+use crate::hand::{
+    Active, Bimanual, ConvexPiece, HandModel, HandPoint, LinkFrames, Side, JOINT_OFFSET,
+    NUM_JOINTS, POSE_DIM,
+};
 use crate::object::ObjectField;
 
 use crate::V3;
@@ -103,10 +106,27 @@ impl<'a, F: ObjectField> BimanualEnergy<'a, F> {
     /// `surface` (for E_pen), object centre `centre` (for E_fc, E_vew,
     /// E_vertical_stability), both hands (`hands.left` must be the left hand) and
     /// `config`. Panics if a hand has the wrong side or the config is invalid.
-    pub fn new(hands: Bimanual<&'a HandModel>, field: &'a F, surface: &[Point3<f64>], centre: Point3<f64>, config: EnergyConfig) -> Self {
-        assert_eq!(hands.left.side(), Side::Left, "hands.left must be the left hand");
-        assert_eq!(hands.right.side(), Side::Right, "hands.right must be the right hand");
-        assert!(hands.left.geoms().len() <= 64 && hands.right.geoms().len() <= 64, "E_bimpen's geom masks hold at most 64 geoms per hand");
+    pub fn new(
+        hands: Bimanual<&'a HandModel>,
+        field: &'a F,
+        surface: &[Point3<f64>],
+        centre: Point3<f64>,
+        config: EnergyConfig,
+    ) -> Self {
+        assert_eq!(
+            hands.left.side(),
+            Side::Left,
+            "hands.left must be the left hand"
+        );
+        assert_eq!(
+            hands.right.side(),
+            Side::Right,
+            "hands.right must be the right hand"
+        );
+        assert!(
+            hands.left.geoms().len() <= 64 && hands.right.geoms().len() <= 64,
+            "E_bimpen's geom masks hold at most 64 geoms per hand"
+        );
         if let Err(e) = config.validate() {
             panic!("invalid energy config: {e}");
         }
@@ -117,7 +137,13 @@ impl<'a, F: ObjectField> BimanualEnergy<'a, F> {
             field,
             centre: centre.coords,
             object_points,
-            hand_points: hands.map(|h| if n > 0 { h.surface_points(n) } else { Vec::new() }),
+            hand_points: hands.map(|h| {
+                if n > 0 {
+                    h.surface_points(n)
+                } else {
+                    Vec::new()
+                }
+            }),
             ranges: hands.map(|h| h.joint_ranges()),
             config,
             active: Active::Both,
@@ -162,7 +188,10 @@ impl<'a, F: ObjectField> BimanualEnergy<'a, F> {
 
     /// The sides in the energy, in order.
     fn sides(&self) -> impl Iterator<Item = (usize, Side)> + '_ {
-        Side::BOTH.into_iter().enumerate().filter(move |(_, side)| self.active.includes(*side))
+        Side::BOTH
+            .into_iter()
+            .enumerate()
+            .filter(move |(_, side)| self.active.includes(*side))
     }
 
     /// The configuration.
@@ -179,7 +208,9 @@ impl<'a, F: ObjectField> BimanualEnergy<'a, F> {
     pub fn scratch(&self) -> EnergyScratch {
         EnergyScratch {
             frames: self.hands.map(LinkFrames::new),
-            geom_sphere: self.hands.map(|h| vec![(V3::zeros(), 0.0); h.geoms().len()]),
+            geom_sphere: self
+                .hands
+                .map(|h| vec![(V3::zeros(), 0.0); h.geoms().len()]),
             geom_dobj: self.hands.map(|h| vec![0.0; h.geoms().len()]),
             geom_gobj: self.hands.map(|h| vec![V3::zeros(); h.geoms().len()]),
             hand_sphere: Bimanual::default(),
@@ -202,8 +233,14 @@ impl<'a, F: ObjectField> BimanualEnergy<'a, F> {
     /// then right pose) into it (overwriting). No allocation, except in SpringGrasp's terms when
     /// they are on (the convex E_fc's conic program, E_sp's per-contact buffers). Panics if a contact index
     /// is out of range.
-    pub fn evaluate(&self, state: &GraspState, s: &mut EnergyScratch, grad: Option<&mut [f64; GRASP_DIM]>) -> EnergyBreakdown {
-        self.evaluate_below(state, s, grad, f64::INFINITY).expect("no limit")
+    pub fn evaluate(
+        &self,
+        state: &GraspState,
+        s: &mut EnergyScratch,
+        grad: Option<&mut [f64; GRASP_DIM]>,
+    ) -> EnergyBreakdown {
+        self.evaluate_below(state, s, grad, f64::INFINITY)
+            .expect("no limit")
     }
 
     /// [`BimanualEnergy::evaluate`], except that it gives up (returns `None`, `grad` and the
@@ -215,7 +252,13 @@ impl<'a, F: ObjectField> BimanualEnergy<'a, F> {
     /// Metropolis test rejects most proposals on the contact terms, so it passes its
     /// acceptance threshold here and skips their penetration terms, the larger part of an
     /// evaluation. A finished evaluation is exactly [`BimanualEnergy::evaluate`]'s.
-    pub fn evaluate_below(&self, state: &GraspState, s: &mut EnergyScratch, grad: Option<&mut [f64; GRASP_DIM]>, limit: f64) -> Option<EnergyBreakdown> {
+    pub fn evaluate_below(
+        &self,
+        state: &GraspState,
+        s: &mut EnergyScratch,
+        grad: Option<&mut [f64; GRASP_DIM]>,
+        limit: f64,
+    ) -> Option<EnergyBreakdown> {
         let want = grad.is_some();
         let w = self.config.weights;
         let mut b = EnergyBreakdown::default();
@@ -234,14 +277,32 @@ impl<'a, F: ObjectField> BimanualEnergy<'a, F> {
         self.read_contacts(state, s);
         s.contact_grad.clear();
         let c = &s.contacts;
-        let mut g = if want { Some(&mut s.contact_grad) } else { None };
+        let mut g = if want {
+            Some(&mut s.contact_grad)
+        } else {
+            None
+        };
         let eps = self.config.gram_regularization;
         let span = self.span();
         b.dis = contact::distance_over(c, span.clone(), w.w_dis, g.as_deref_mut());
         b.fc = match self.config.fc_form {
-            FcForm::DexGraspNet => contact::force_closure_dexgraspnet_over(c, span.clone(), w.w_fc, g.as_deref_mut()),
-            FcForm::LogCondition => contact::force_closure_log_condition_over(c, span.clone(), eps, w.w_fc, g.as_deref_mut()),
-            FcForm::Convex => terms::convex_fc::convex_force_closure_energy(c, span.clone(), &self.config.convex_fc, w.w_fc, g.as_deref_mut()),
+            FcForm::DexGraspNet => {
+                contact::force_closure_dexgraspnet_over(c, span.clone(), w.w_fc, g.as_deref_mut())
+            }
+            FcForm::LogCondition => contact::force_closure_log_condition_over(
+                c,
+                span.clone(),
+                eps,
+                w.w_fc,
+                g.as_deref_mut(),
+            ),
+            FcForm::Convex => terms::convex_fc::convex_force_closure_energy(
+                c,
+                span.clone(),
+                &self.config.convex_fc,
+                w.w_fc,
+                g.as_deref_mut(),
+            ),
         };
         let p = match self.config.vew_form {
             VewForm::InverseSqrtDet => 0.5,
@@ -249,24 +310,66 @@ impl<'a, F: ObjectField> BimanualEnergy<'a, F> {
         };
         b.vew = contact::wrench_volume_over(c, span.clone(), p, eps, w.w_vew, g.as_deref_mut());
         if self.active == Active::Both {
-            b.sep = contact::separation(c, self.config.separation_threshold, w.w_contact_sep, g.as_deref_mut());
-            b.div = contact::diversity(c, self.config.div_alpha, self.config.div_beta, w.w_div, g.as_deref_mut());
+            b.sep = contact::separation(
+                c,
+                self.config.separation_threshold,
+                w.w_contact_sep,
+                g.as_deref_mut(),
+            );
+            b.div = contact::diversity(
+                c,
+                self.config.div_alpha,
+                self.config.div_beta,
+                w.w_div,
+                g.as_deref_mut(),
+            );
         } else {
-            b.div = contact::diversity_single(c, span.clone(), self.config.div_beta, w.w_div, g.as_deref_mut());
+            b.div = contact::diversity_single(
+                c,
+                span.clone(),
+                self.config.div_beta,
+                w.w_div,
+                g.as_deref_mut(),
+            );
         }
-        b.gravity_support = contact::gravity_support_over(c, span.clone(), self.config.gravity_threshold, w.w_gravity_support, g.as_deref_mut());
+        b.gravity_support = contact::gravity_support_over(
+            c,
+            span.clone(),
+            self.config.gravity_threshold,
+            w.w_gravity_support,
+            g.as_deref_mut(),
+        );
         if w.w_uncer > 0.0 {
-            b.uncer = terms::uncertainty::uncertainty_over(c, span.clone(), &self.centre, self.field, w.w_uncer, g.as_deref_mut());
+            b.uncer = terms::uncertainty::uncertainty_over(
+                c,
+                span.clone(),
+                &self.centre,
+                self.field,
+                w.w_uncer,
+                g.as_deref_mut(),
+            );
         }
         s.gain_grad = [0.0; NUM_CONTACTS];
         if w.w_spring > 0.0 {
             let gg = if want { Some(&mut s.gain_grad) } else { None };
-            b.spring = terms::spring::spring_energy_over(c, span.clone(), &state.log_gains, &self.config.spring, w.w_spring, g.as_deref_mut(), gg);
+            b.spring = terms::spring::spring_energy_over(
+                c,
+                span.clone(),
+                &state.log_gains,
+                &self.config.spring,
+                w.w_spring,
+                g.as_deref_mut(),
+                gg,
+            );
         }
         b.vertical_stability = contact::vertical_stability_over(c, span, w.w_vertical_stability, g);
         // What the terms computed so far add up to, when the terms still to come cannot
         // lower the total (None: the evaluation runs to the end).
-        let stoppable = limit < f64::INFINITY && w.w_pen >= 0.0 && w.w_spen >= 0.0 && w.w_bimpen >= 0.0 && w.w_joints >= 0.0;
+        let stoppable = limit < f64::INFINITY
+            && w.w_pen >= 0.0
+            && w.w_spen >= 0.0
+            && w.w_bimpen >= 0.0
+            && w.w_joints >= 0.0;
         let contact_terms = stoppable.then(|| {
             w.w_dis * b.dis
                 + w.w_fc * b.fc
@@ -324,7 +427,8 @@ impl<'a, F: ObjectField> BimanualEnergy<'a, F> {
                 continue;
             }
             let mut tmp = [0.0; POSE_DIM];
-            b.spen += self.hands[side].self_penetration(&s.frames[side], if want { Some(&mut tmp) } else { None });
+            b.spen += self.hands[side]
+                .self_penetration(&s.frames[side], if want { Some(&mut tmp) } else { None });
             if want {
                 for (a, t) in s.grad[side].iter_mut().zip(&tmp) {
                     *a += w.w_spen * t;
@@ -338,13 +442,22 @@ impl<'a, F: ObjectField> BimanualEnergy<'a, F> {
         }
 
         if self.active == Active::Both {
-            b.bimpen = if primitives { self.inter_hand_overlap(s, w.w_bimpen, want, None) } else { self.inter_hand(s, w.w_bimpen, want) };
+            b.bimpen = if primitives {
+                self.inter_hand_overlap(s, w.w_bimpen, want, None)
+            } else {
+                self.inter_hand(s, w.w_bimpen, want)
+            };
         }
         s.timings.bimpen += clock.lap();
 
         for (_, side) in self.sides() {
-            let g = if want { Some(&mut s.grad[side][JOINT_OFFSET..]) } else { None };
-            b.joints += joints::joint_limits(&state.poses[side].joints, &self.ranges[side], w.w_joints, g);
+            let g = if want {
+                Some(&mut s.grad[side][JOINT_OFFSET..])
+            } else {
+                None
+            };
+            b.joints +=
+                joints::joint_limits(&state.poses[side].joints, &self.ranges[side], w.w_joints, g);
         }
         s.timings.joints += clock.lap();
         if s.profile {
@@ -387,7 +500,9 @@ impl<'a, F: ObjectField> BimanualEnergy<'a, F> {
         // Every reader of geom_dobj skips a geom farther than its radius plus this from
         // the object (E_pen's cull, the object-points form's, hand_in_object's): where the
         // field's cheap lower bound already shows that, it stands in for the query.
-        let far = self.field.cull_margin() + CULL_EPS + self.config.uncertain_margin.max(0.0) * self.field.distance_std_bound();
+        let far = self.field.cull_margin()
+            + CULL_EPS
+            + self.config.uncertain_margin.max(0.0) * self.field.distance_std_bound();
         let mut mean = V3::zeros();
         for (k, geom) in hand.geoms().iter().enumerate() {
             // Where the primitive is placed (the centre the penetration search starts from).
@@ -409,7 +524,10 @@ impl<'a, F: ObjectField> BimanualEnergy<'a, F> {
             }
         }
         mean /= spheres.len() as f64;
-        let r = spheres.iter().map(|(c, r)| (c - mean).norm() + r).fold(0.0, f64::max);
+        let r = spheres
+            .iter()
+            .map(|(c, r)| (c - mean).norm() + r)
+            .fold(0.0, f64::max);
         s.hand_sphere[side] = (mean, r);
     }
 
@@ -446,13 +564,17 @@ impl<'a, F: ObjectField> BimanualEnergy<'a, F> {
                         gx += j.transpose() * gn;
                     }
                 }
-                hand.accumulate_point_gradient(&s.frames[side], cands[idx].link, &world, &gx, &mut s.grad[side]);
+                hand.accumulate_point_gradient(
+                    &s.frames[side],
+                    cands[idx].link,
+                    &world,
+                    &gx,
+                    &mut s.grad[side],
+                );
             }
         }
     }
-
 }
-
 
 /// Lap timer that does nothing when off.
 struct Stopwatch(Option<Instant>);

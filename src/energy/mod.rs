@@ -41,8 +41,14 @@ pub mod terms;
 
 /// The pair type and the active hands, re-exported from [`crate::hand`] where they live.
 pub use crate::hand::{Active, Bimanual};
-pub use config::{ConfigError, ConvexFcParams, EnergyConfig, EnergyWeights, FcForm, ObjectGeometry, PenetrationModel, SpringSettings, Variant, VewForm, SPRING_WEIGHT, UNCER_WEIGHT};
-pub use evaluate::{BimanualEnergy, Depths, EnergyBreakdown, EnergyProfile, EnergyScratch, GraspState, CONTACTS_PER_HAND, GRASP_DIM, STATE_DIM};
 /// The object field, re-exported from [`crate::object`] where it lives.
 pub use crate::object::{FieldSample, ObjectField, SphereField};
+pub use config::{
+    ConfigError, ConvexFcParams, EnergyConfig, EnergyWeights, FcForm, ObjectGeometry,
+    PenetrationModel, SpringSettings, Variant, VewForm, SPRING_WEIGHT, UNCER_WEIGHT,
+};
+pub use evaluate::{
+    BimanualEnergy, Depths, EnergyBreakdown, EnergyProfile, EnergyScratch, GraspState,
+    CONTACTS_PER_HAND, GRASP_DIM, STATE_DIM,
+};
 pub use point_grid::PointGrid;

@@ -17,7 +17,10 @@ impl PointGrid {
     /// Bins `points` into cells of side `cell` metres (> 0).
     pub fn new(points: Vec<Vector3<f64>>, cell: f64) -> Self {
         assert!(cell > 0.0 && cell.is_finite(), "cell size must be positive");
-        let (mut lo, mut hi) = (Vector3::repeat(f64::INFINITY), Vector3::repeat(f64::NEG_INFINITY));
+        let (mut lo, mut hi) = (
+            Vector3::repeat(f64::INFINITY),
+            Vector3::repeat(f64::NEG_INFINITY),
+        );
         for p in &points {
             lo = lo.inf(p);
             hi = hi.sup(p);
@@ -27,7 +30,14 @@ impl PointGrid {
             hi = Vector3::zeros();
         }
         let dims = [0, 1, 2].map(|a| (((hi[a] - lo[a]) / cell).floor() as usize + 1).max(1));
-        let mut grid = PointGrid { points, origin: lo, cell, dims, start: vec![0; dims[0] * dims[1] * dims[2] + 1], order: Vec::new() };
+        let mut grid = PointGrid {
+            points,
+            origin: lo,
+            cell,
+            dims,
+            start: vec![0; dims[0] * dims[1] * dims[2] + 1],
+            order: Vec::new(),
+        };
         let cells: Vec<usize> = grid.points.iter().map(|p| grid.cell_of(p)).collect();
         for &c in &cells {
             grid.start[c + 1] += 1;
@@ -45,7 +55,9 @@ impl PointGrid {
     }
 
     fn cell_of(&self, p: &Vector3<f64>) -> usize {
-        let i = [0, 1, 2].map(|a| (((p[a] - self.origin[a]) / self.cell).floor().max(0.0) as usize).min(self.dims[a] - 1));
+        let i = [0, 1, 2].map(|a| {
+            (((p[a] - self.origin[a]) / self.cell).floor().max(0.0) as usize).min(self.dims[a] - 1)
+        });
         i[0] + self.dims[0] * (i[1] + self.dims[1] * i[2])
     }
 
@@ -57,7 +69,12 @@ impl PointGrid {
     /// Calls `f(index, point)` for every point of the cells overlapping the box
     /// `[lo, hi]` (a superset of the points inside it).
     #[inline]
-    pub fn for_each_in_box(&self, lo: &Vector3<f64>, hi: &Vector3<f64>, mut f: impl FnMut(usize, &Vector3<f64>)) {
+    pub fn for_each_in_box(
+        &self,
+        lo: &Vector3<f64>,
+        hi: &Vector3<f64>,
+        mut f: impl FnMut(usize, &Vector3<f64>),
+    ) {
         let mut a0 = [0usize; 3];
         let mut a1 = [0usize; 3];
         for a in 0..3 {
@@ -72,7 +89,10 @@ impl PointGrid {
         for k in a0[2]..=a1[2] {
             for j in a0[1]..=a1[1] {
                 let row = self.dims[0] * (j + self.dims[1] * k);
-                let (s, e) = (self.start[row + a0[0]] as usize, self.start[row + a1[0] + 1] as usize);
+                let (s, e) = (
+                    self.start[row + a0[0]] as usize,
+                    self.start[row + a1[0] + 1] as usize,
+                );
                 for &i in &self.order[s..e] {
                     f(i as usize, &self.points[i as usize]);
                 }

@@ -32,7 +32,12 @@ pub fn cells(spec: &RunSpec) -> Vec<Cell> {
     for o in &spec.objects {
         for seen in spec.conditions() {
             for (k, &v) in spec.variants.iter().enumerate() {
-                out.push(Cell { seen, variant_index: k, variant: v, object: o.name.clone() });
+                out.push(Cell {
+                    seen,
+                    variant_index: k,
+                    variant: v,
+                    object: o.name.clone(),
+                });
             }
         }
     }
@@ -43,7 +48,10 @@ pub fn cells(spec: &RunSpec) -> Vec<Cell> {
 /// name that is no cell of the spec is left out.
 pub fn cells_named(spec: &RunSpec, names: &[String]) -> Vec<Cell> {
     let wanted: std::collections::HashSet<&str> = names.iter().map(String::as_str).collect();
-    cells(spec).into_iter().filter(|c| wanted.contains(c.name().as_str())).collect()
+    cells(spec)
+        .into_iter()
+        .filter(|c| wanted.contains(c.name().as_str()))
+        .collect()
 }
 
 /// The state of one cell on disk.

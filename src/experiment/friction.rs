@@ -20,7 +20,14 @@ use crate::tables::{paper_label, Rate};
 use crate::validate::{tests_csv, validate_result, ObjectValidation, Protocol, ValidationConfig};
 
 /// The paper's sweep (BimanGrasp, both hands, ρ = 2500): (μ, success %).
-pub const PAPER_SWEEP: [(f64, f64); 6] = [(0.5, 45.40), (1.0, 47.04), (1.5, 49.32), (2.0, 51.14), (2.5, 52.44), (3.0, 54.03)];
+pub const PAPER_SWEEP: [(f64, f64); 6] = [
+    (0.5, 45.40),
+    (1.0, 47.04),
+    (1.5, 49.32),
+    (2.0, 51.14),
+    (2.5, 52.44),
+    (3.0, 54.03),
+];
 /// The density of the paper's sweep, kg/m³.
 pub const PAPER_SWEEP_DENSITY: f64 = 2500.0;
 
@@ -124,7 +131,12 @@ fn mu_text(mu: f64) -> String {
 
 /// The run's validation config of `protocol` (its first without one), with the friction
 /// `vary` names at `mu`.
-pub fn config_at(spec: &RunSpec, protocol: Option<Protocol>, vary: FrictionVary, mu: f64) -> anyhow::Result<ValidationConfig> {
+pub fn config_at(
+    spec: &RunSpec,
+    protocol: Option<Protocol>,
+    vary: FrictionVary,
+    mu: f64,
+) -> anyhow::Result<ValidationConfig> {
     let base = match protocol {
         None => spec.validation.clone(),
         Some(p) => spec.validations().into_iter().find(|v| v.protocol == p).cloned().ok_or_else(|| {
@@ -134,7 +146,12 @@ pub fn config_at(spec: &RunSpec, protocol: Option<Protocol>, vary: FrictionVary,
     };
     let mut config = base;
     if vary == FrictionVary::Object {
-        config.physics.hand_friction = Some(config.physics.hand_friction.unwrap_or(config.physics.friction[0]));
+        config.physics.hand_friction = Some(
+            config
+                .physics
+                .hand_friction
+                .unwrap_or(config.physics.friction[0]),
+        );
         config.physics.friction_combine = crate::scene::FrictionCombine::Average;
     } else {
         config.physics.hand_friction = None;
@@ -143,7 +160,9 @@ pub fn config_at(spec: &RunSpec, protocol: Option<Protocol>, vary: FrictionVary,
     // Every geom at the protocol's friction (the hand files' own 1.0 would win over a lower
     // μ otherwise).
     config.physics.friction_everywhere = true;
-    config.check().map_err(|e| anyhow::anyhow!("friction {mu}: {e}"))?;
+    config
+        .check()
+        .map_err(|e| anyhow::anyhow!("friction {mu}: {e}"))?;
     Ok(config)
 }
 
@@ -151,7 +170,13 @@ pub fn config_at(spec: &RunSpec, protocol: Option<Protocol>, vary: FrictionVary,
 /// cell's stored grasps (skipping a μ whose file is there), then writes the table. A cell
 /// without grasps, or whose object cannot be loaded, is listed as missing and the sweep
 /// goes on.
-pub fn sweep(dir: &RunDir, settings: &FrictionSettings, threads: usize, cache_dir: Option<PathBuf>, progress: &dyn Progress) -> anyhow::Result<FrictionSweep> {
+pub fn sweep(
+    dir: &RunDir,
+    settings: &FrictionSettings,
+    threads: usize,
+    cache_dir: Option<PathBuf>,
+    progress: &dyn Progress,
+) -> anyhow::Result<FrictionSweep> {
     let spec = dir.read_spec()?;
     if !spec.validate {
         anyhow::bail!("{} was not validated: a friction sweep validates a validated run's grasps again (run it with --validate)", dir.root.display());
@@ -163,34 +188,78 @@ pub fn sweep(dir: &RunDir, settings: &FrictionSettings, threads: usize, cache_di
         anyhow::bail!("--mu takes friction coefficients of zero or more, got {bad}");
     }
     if !(settings.density > 0.0 && settings.density.is_finite()) {
-        anyhow::bail!("--rho must be a positive density in kg/m³, got {}", settings.density);
+        anyhow::bail!(
+            "--rho must be a positive density in kg/m³, got {}",
+            settings.density
+        );
     }
-    if let Some(v) = settings.variants.iter().find(|v| !spec.variants.contains(v)) {
-        anyhow::bail!("the run has no variant {v} (its variants: {})", spec.variants.iter().map(|v| v.name()).collect::<Vec<_>>().join(", "));
+    if let Some(v) = settings
+        .variants
+        .iter()
+        .find(|v| !spec.variants.contains(v))
+    {
+        anyhow::bail!(
+            "the run has no variant {v} (its variants: {})",
+            spec.variants
+                .iter()
+                .map(|v| v.name())
+                .collect::<Vec<_>>()
+                .join(", ")
+        );
     }
-    let configs: Vec<ValidationConfig> = settings.mus.iter().map(|&mu| config_at(&spec, settings.protocol, settings.vary, mu)).collect::<anyhow::Result<_>>()?;
+    let configs: Vec<ValidationConfig> = settings
+        .mus
+        .iter()
+        .map(|&mu| config_at(&spec, settings.protocol, settings.vary, mu))
+        .collect::<anyhow::Result<_>>()?;
     let root = friction_dir(dir, settings.vary);
     std::fs::create_dir_all(&root).with_context(|| format!("cannot create {}", root.display()))?;
     // Each μ's validation config beside the results, so the folder says what it holds.
     for (mu, config) in settings.mus.iter().zip(&configs) {
-        write_atomically(&root.join(format!("validation.mu{}.json", mu_text(*mu))), (serde_json::to_string_pretty(config)? + "\n").as_bytes())?;
+        write_atomically(
+            &root.join(format!("validation.mu{}.json", mu_text(*mu))),
+            (serde_json::to_string_pretty(config)? + "\n").as_bytes(),
+        )?;
     }
-    let options = ObjectOptions { cache_dir, units: spec.units, ..ObjectOptions::default() };
-    let cells: Vec<Cell> = super::cells(&spec).into_iter().filter(|c| c.seen == super::PlannedOn::Full && settings.variants.contains(&c.variant)).collect();
+    let options = ObjectOptions {
+        cache_dir,
+        units: spec.units,
+        ..ObjectOptions::default()
+    };
+    let cells: Vec<Cell> = super::cells(&spec)
+        .into_iter()
+        .filter(|c| c.seen == super::PlannedOn::Full && settings.variants.contains(&c.variant))
+        .collect();
     let total = (cells.len() * configs.len()) as u64;
     let mut rows: Vec<FrictionRow> = settings
         .variants
         .iter()
-        .map(|v| FrictionRow { variant: v.to_string(), label: paper_label(*v).to_string(), success: vec![Rate::default(); configs.len()], missing: Vec::new() })
+        .map(|v| FrictionRow {
+            variant: v.to_string(),
+            label: paper_label(*v).to_string(),
+            success: vec![Rate::default(); configs.len()],
+            missing: Vec::new(),
+        })
         .collect();
     for (n, cell) in cells.iter().enumerate() {
-        let row = rows.iter_mut().find(|r| r.variant == cell.variant.to_string()).expect("a row per variant");
+        let row = rows
+            .iter_mut()
+            .find(|r| r.variant == cell.variant.to_string())
+            .expect("a row per variant");
         let folder = root.join(cell.folder()).join(&cell.object);
-        progress.update(&Update { stage: Stage::Run, done: (n * configs.len()) as u64, total, message: &cell.name() });
-        match sweep_cell(dir, &spec, cell, &folder, settings, &configs, threads, &options, progress) {
+        progress.update(&Update {
+            stage: Stage::Run,
+            done: (n * configs.len()) as u64,
+            total,
+            message: &cell.name(),
+        });
+        match sweep_cell(
+            dir, &spec, cell, &folder, settings, &configs, threads, &options, progress,
+        ) {
             Ok(outcomes) => {
                 for (k, v) in outcomes.iter().enumerate() {
-                    row.success[k].count += v.grasps.iter().filter(|g| g.densities[0].success).count();
+                    row.success[k].count +=
+                        v.grasps.iter().filter(|g| g.densities[0].success).count();
                     row.success[k].total += v.grasps.len();
                 }
             }
@@ -200,7 +269,12 @@ pub fn sweep(dir: &RunDir, settings: &FrictionSettings, threads: usize, cache_di
             }
         }
     }
-    progress.update(&Update { stage: Stage::Run, done: total, total, message: "" });
+    progress.update(&Update {
+        stage: Stage::Run,
+        done: total,
+        total,
+        message: "",
+    });
     let table = FrictionSweep {
         protocol: configs[0].protocol.to_string(),
         vary: settings.vary,
@@ -210,7 +284,10 @@ pub fn sweep(dir: &RunDir, settings: &FrictionSettings, threads: usize, cache_di
         rows,
         paper: PAPER_SWEEP.to_vec(),
     };
-    write_atomically(&root.join("friction.json"), (serde_json::to_string_pretty(&table)? + "\n").as_bytes())?;
+    write_atomically(
+        &root.join("friction.json"),
+        (serde_json::to_string_pretty(&table)? + "\n").as_bytes(),
+    )?;
     write_atomically(&root.join("friction.csv"), table.to_csv().as_bytes())?;
     write_atomically(&root.join("friction.md"), table.to_markdown().as_bytes())?;
     Ok(table)
@@ -243,18 +320,36 @@ fn sweep_cell(
     for (mu, config) in settings.mus.iter().zip(configs) {
         let path = folder.join(format!("validation.mu{}.json", mu_text(*mu)));
         if path.is_file() {
-            let text = std::fs::read_to_string(&path).with_context(|| format!("cannot read {}", path.display()))?;
-            out.push(serde_json::from_str(&text).with_context(|| format!("{} is damaged; delete it and run the sweep again", path.display()))?);
+            let text = std::fs::read_to_string(&path)
+                .with_context(|| format!("cannot read {}", path.display()))?;
+            out.push(serde_json::from_str(&text).with_context(|| {
+                format!(
+                    "{} is damaged; delete it and run the sweep again",
+                    path.display()
+                )
+            })?);
             continue;
         }
         if pieces.is_none() {
             pieces = Some(result.load_object(spec.scaling, spec.units, options)?.1);
         }
         let message = format!("{} / μ {}", cell.name(), mu_text(*mu));
-        let (mut v, _) = validate_result(&result, &pieces.as_ref().expect("loaded").pieces, &[settings.density], config, threads, Some((progress, &message)), false)?;
+        let (mut v, _) = validate_result(
+            &result,
+            &pieces.as_ref().expect("loaded").pieces,
+            &[settings.density],
+            config,
+            threads,
+            Some((progress, &message)),
+            false,
+        )?;
         v.seconds = 0.0;
-        std::fs::create_dir_all(folder).with_context(|| format!("cannot create {}", folder.display()))?;
-        write_atomically(&folder.join(format!("tests.mu{}.csv", mu_text(*mu))), tests_csv(&cell.object, &v.grasps, true).as_bytes())?;
+        std::fs::create_dir_all(folder)
+            .with_context(|| format!("cannot create {}", folder.display()))?;
+        write_atomically(
+            &folder.join(format!("tests.mu{}.csv", mu_text(*mu))),
+            tests_csv(&cell.object, &v.grasps, true).as_bytes(),
+        )?;
         write_atomically(&path, serde_json::to_string(&v)?.as_bytes())?;
         out.push(v);
     }
@@ -264,7 +359,10 @@ fn sweep_cell(
 impl FrictionSweep {
     /// The paper's figure at `mu`, if it has one.
     fn paper_at(&self, mu: f64) -> Option<f64> {
-        self.paper.iter().find(|(m, _)| (m - mu).abs() < 1e-9).map(|p| p.1)
+        self.paper
+            .iter()
+            .find(|(m, _)| (m - mu).abs() < 1e-9)
+            .map(|p| p.1)
     }
 
     /// `friction.md`: success per μ, the paper's column first.
@@ -285,12 +383,22 @@ impl FrictionSweep {
         s += &"---|".repeat(self.rows.len());
         s += "\n";
         for (k, mu) in self.mus.iter().enumerate() {
-            s += &format!("| {} | {} |", mu_text(*mu), self.paper_at(*mu).map_or("–".to_string(), |p| format!("{p:.2}")));
+            s += &format!(
+                "| {} | {} |",
+                mu_text(*mu),
+                self.paper_at(*mu)
+                    .map_or("–".to_string(), |p| format!("{p:.2}"))
+            );
             for r in &self.rows {
                 let rate = r.success[k];
                 s += &match rate.ci95() {
                     None => " – |".to_string(),
-                    Some((lo, hi)) => format!(" {:.1} % ({}/{}) [{lo:.1}, {hi:.1}] |", rate.pct(), rate.count, rate.total),
+                    Some((lo, hi)) => format!(
+                        " {:.1} % ({}/{}) [{lo:.1}, {hi:.1}] |",
+                        rate.pct(),
+                        rate.count,
+                        rate.total
+                    ),
                 };
             }
             s += "\n";
@@ -299,13 +407,25 @@ impl FrictionSweep {
             let rise: Vec<String> = self
                 .rows
                 .iter()
-                .map(|r| format!("{} {:+.1}", r.variant, r.success.last().map_or(0.0, Rate::pct) - r.success.first().map_or(0.0, Rate::pct)))
+                .map(|r| {
+                    format!(
+                        "{} {:+.1}",
+                        r.variant,
+                        r.success.last().map_or(0.0, Rate::pct)
+                            - r.success.first().map_or(0.0, Rate::pct)
+                    )
+                })
                 .collect();
             let paper = match (self.paper_at(*first), self.paper_at(*last)) {
                 (Some(a), Some(b)) => format!("; the paper's {:+.2}", b - a),
                 _ => String::new(),
             };
-            s += &format!("\nRise from μ = {} to {}: {}{paper} points.\n", mu_text(*first), mu_text(*last), rise.join(", "));
+            s += &format!(
+                "\nRise from μ = {} to {}: {}{paper} points.\n",
+                mu_text(*first),
+                mu_text(*last),
+                rise.join(", ")
+            );
         }
         for r in &self.rows {
             if !r.missing.is_empty() {
@@ -318,15 +438,33 @@ impl FrictionSweep {
     /// `friction.csv`: `variant,mu,count,total,value` (value in percent), then the paper's
     /// rows as variant `paper`.
     pub fn to_csv(&self) -> String {
-        let mut rows = vec![vec!["variant".to_string(), "mu".into(), "count".into(), "total".into(), "value".into()]];
+        let mut rows = vec![vec![
+            "variant".to_string(),
+            "mu".into(),
+            "count".into(),
+            "total".into(),
+            "value".into(),
+        ]];
         for r in &self.rows {
             for (k, mu) in self.mus.iter().enumerate() {
                 let rate = r.success[k];
-                rows.push(vec![r.variant.clone(), mu_text(*mu), rate.count.to_string(), rate.total.to_string(), format!("{:.4}", rate.pct())]);
+                rows.push(vec![
+                    r.variant.clone(),
+                    mu_text(*mu),
+                    rate.count.to_string(),
+                    rate.total.to_string(),
+                    format!("{:.4}", rate.pct()),
+                ]);
             }
         }
         for (mu, p) in &self.paper {
-            rows.push(vec!["paper".into(), mu_text(*mu), String::new(), String::new(), format!("{p:.2}")]);
+            rows.push(vec![
+                "paper".into(),
+                mu_text(*mu),
+                String::new(),
+                String::new(),
+                format!("{p:.2}"),
+            ]);
         }
         csv_text(rows)
     }
@@ -352,15 +490,35 @@ mod tests {
             hand_friction: None,
             density: 2500.0,
             mus: vec![0.5, 3.0],
-            rows: vec![FrictionRow { variant: "baseline".into(), label: "Both Hands".into(), success: vec![Rate { count: 10, total: 40 }, Rate { count: 20, total: 40 }], missing: Vec::new() }],
+            rows: vec![FrictionRow {
+                variant: "baseline".into(),
+                label: "Both Hands".into(),
+                success: vec![
+                    Rate {
+                        count: 10,
+                        total: 40,
+                    },
+                    Rate {
+                        count: 20,
+                        total: 40,
+                    },
+                ],
+                missing: Vec::new(),
+            }],
             paper: PAPER_SWEEP.to_vec(),
         };
         let md = t.to_markdown();
         assert!(md.contains("| 0.5 | 45.40 | 25.0 % (10/40) ["), "{md}");
         assert!(md.contains("| 3 | 54.03 | 50.0 % (20/40) ["), "{md}");
-        assert!(md.contains("baseline +25.0; the paper's +8.63 points"), "{md}");
+        assert!(
+            md.contains("baseline +25.0; the paper's +8.63 points"),
+            "{md}"
+        );
         let csv = t.to_csv();
-        assert!(csv.starts_with("variant,mu,count,total,value\nbaseline,0.5,10,40,25.0000\n"), "{csv}");
+        assert!(
+            csv.starts_with("variant,mu,count,total,value\nbaseline,0.5,10,40,25.0000\n"),
+            "{csv}"
+        );
         assert!(csv.contains("paper,3,,,54.03"), "{csv}");
     }
 }

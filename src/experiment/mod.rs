@@ -114,12 +114,16 @@ impl PlannedOn {
 impl RunSpec {
     /// Every validation of the run: `validation`, then `more_validations`.
     pub fn validations(&self) -> Vec<&ValidationConfig> {
-        std::iter::once(&self.validation).chain(&self.more_validations).collect()
+        std::iter::once(&self.validation)
+            .chain(&self.more_validations)
+            .collect()
     }
 
     /// The full mesh, then each number of views asked for.
     pub fn conditions(&self) -> Vec<PlannedOn> {
-        std::iter::once(PlannedOn::Full).chain(self.observe.iter().map(|&k| PlannedOn::Views(k))).collect()
+        std::iter::once(PlannedOn::Full)
+            .chain(self.observe.iter().map(|&k| PlannedOn::Views(k)))
+            .collect()
     }
 }
 
@@ -154,21 +158,35 @@ impl RunDir {
 
     /// The validation file of the run's `k`-th validation (0: `validation.json`, then
     /// `validation.<protocol>.json`).
-    pub fn validation_path_of(&self, key: &str, object: &str, k: usize, config: &ValidationConfig) -> PathBuf {
+    pub fn validation_path_of(
+        &self,
+        key: &str,
+        object: &str,
+        k: usize,
+        config: &ValidationConfig,
+    ) -> PathBuf {
         if k == 0 {
             self.validation_path(key, object)
         } else {
-            self.cell(key, object).join(format!("validation.{}.json", config.protocol))
+            self.cell(key, object)
+                .join(format!("validation.{}.json", config.protocol))
         }
     }
 
     /// The per-test CSV of the run's `k`-th validation (0: `tests.csv`, then
     /// `tests.<protocol>.csv`).
-    pub fn tests_path_of(&self, key: &str, object: &str, k: usize, config: &ValidationConfig) -> PathBuf {
+    pub fn tests_path_of(
+        &self,
+        key: &str,
+        object: &str,
+        k: usize,
+        config: &ValidationConfig,
+    ) -> PathBuf {
         if k == 0 {
             self.cell(key, object).join("tests.csv")
         } else {
-            self.cell(key, object).join(format!("tests.{}.csv", config.protocol))
+            self.cell(key, object)
+                .join(format!("tests.{}.csv", config.protocol))
         }
     }
 
@@ -177,7 +195,11 @@ impl RunDir {
     pub fn state_of(&self, spec: &RunSpec, key: &str, object: &str) -> CellState {
         match self.state(key, object) {
             CellState::Validated => {
-                let all = spec.validations().iter().enumerate().all(|(k, c)| self.validation_path_of(key, object, k, c).is_file());
+                let all = spec
+                    .validations()
+                    .iter()
+                    .enumerate()
+                    .all(|(k, c)| self.validation_path_of(key, object, k, c).is_file());
                 if all {
                     CellState::Validated
                 } else {
@@ -189,13 +211,25 @@ impl RunDir {
     }
 
     /// Reads the `k`-th validation of a cell, if it is on disk.
-    pub fn read_validation(&self, key: &str, object: &str, k: usize, config: &ValidationConfig) -> anyhow::Result<Option<ObjectValidation>> {
+    pub fn read_validation(
+        &self,
+        key: &str,
+        object: &str,
+        k: usize,
+        config: &ValidationConfig,
+    ) -> anyhow::Result<Option<ObjectValidation>> {
         let vp = self.validation_path_of(key, object, k, config);
         if !vp.is_file() {
             return Ok(None);
         }
-        let text = std::fs::read_to_string(&vp).map_err(|e| anyhow::anyhow!("cannot read {}: {e}", vp.display()))?;
-        Ok(Some(serde_json::from_str(&text).map_err(|e| anyhow::anyhow!("{} is damaged ({e}); delete it and rerun with --resume", vp.display()))?))
+        let text = std::fs::read_to_string(&vp)
+            .map_err(|e| anyhow::anyhow!("cannot read {}: {e}", vp.display()))?;
+        Ok(Some(serde_json::from_str(&text).map_err(|e| {
+            anyhow::anyhow!(
+                "{} is damaged ({e}); delete it and rerun with --resume",
+                vp.display()
+            )
+        })?))
     }
 
     pub fn error_path(&self, folder: &str, object: &str) -> PathBuf {
@@ -205,9 +239,19 @@ impl RunDir {
     /// Reads `run.json`.
     pub fn read_spec(&self) -> anyhow::Result<RunSpec> {
         let path = self.spec_path();
-        let text = std::fs::read_to_string(&path)
-            .map_err(|e| anyhow::anyhow!("{} is not a run folder: cannot read {}: {e}", self.root.display(), path.display()))?;
-        serde_json::from_str(&text).map_err(|e| anyhow::anyhow!("{}: not a run spec written by `pipeline run`: {e}", path.display()))
+        let text = std::fs::read_to_string(&path).map_err(|e| {
+            anyhow::anyhow!(
+                "{} is not a run folder: cannot read {}: {e}",
+                self.root.display(),
+                path.display()
+            )
+        })?;
+        serde_json::from_str(&text).map_err(|e| {
+            anyhow::anyhow!(
+                "{}: not a run spec written by `pipeline run`: {e}",
+                path.display()
+            )
+        })
     }
 
     /// What is on disk for one object × variant.
@@ -225,13 +269,24 @@ impl RunDir {
     }
 
     /// Reads one cell's results.
-    pub fn read_cell(&self, folder: &str, object: &str) -> anyhow::Result<(OptimizeResult, Option<ObjectValidation>)> {
-        let damaged = |e: anyhow::Error| anyhow::anyhow!("{e:#}; delete it and rerun with --resume");
+    pub fn read_cell(
+        &self,
+        folder: &str,
+        object: &str,
+    ) -> anyhow::Result<(OptimizeResult, Option<ObjectValidation>)> {
+        let damaged =
+            |e: anyhow::Error| anyhow::anyhow!("{e:#}; delete it and rerun with --resume");
         let grasps = OptimizeResult::read(&self.grasps_path(folder, object)).map_err(damaged)?;
         let vp = self.validation_path(folder, object);
         let validation = if vp.is_file() {
-            let text = std::fs::read_to_string(&vp).map_err(|e| anyhow::anyhow!("cannot read {}: {e}", vp.display()))?;
-            Some(serde_json::from_str(&text).map_err(|e| anyhow::anyhow!("{} is damaged ({e}); delete it and rerun with --resume", vp.display()))?)
+            let text = std::fs::read_to_string(&vp)
+                .map_err(|e| anyhow::anyhow!("cannot read {}: {e}", vp.display()))?;
+            Some(serde_json::from_str(&text).map_err(|e| {
+                anyhow::anyhow!(
+                    "{} is damaged ({e}); delete it and rerun with --resume",
+                    vp.display()
+                )
+            })?)
         } else {
             None
         };
@@ -250,7 +305,11 @@ fn first_difference(path: &str, a: &serde_json::Value, b: &serde_json::Value) ->
     match (a, b) {
         (Value::Object(x), Value::Object(y)) => {
             for (k, v) in x {
-                let p = if path.is_empty() { k.clone() } else { format!("{path}.{k}") };
+                let p = if path.is_empty() {
+                    k.clone()
+                } else {
+                    format!("{path}.{k}")
+                };
                 match y.get(k) {
                     Some(w) => {
                         if let Some(d) = first_difference(&p, v, w) {
@@ -260,12 +319,24 @@ fn first_difference(path: &str, a: &serde_json::Value, b: &serde_json::Value) ->
                     None => return Some(p),
                 }
             }
-            y.keys().find(|k| !x.contains_key(*k)).map(|k| if path.is_empty() { k.clone() } else { format!("{path}.{k}") })
+            y.keys().find(|k| !x.contains_key(*k)).map(|k| {
+                if path.is_empty() {
+                    k.clone()
+                } else {
+                    format!("{path}.{k}")
+                }
+            })
         }
-        (Value::Array(x), Value::Array(y)) if x.len() == y.len() => {
-            x.iter().zip(y).enumerate().find_map(|(i, (v, w))| first_difference(&format!("{path}[{i}]"), v, w))
-        }
+        (Value::Array(x), Value::Array(y)) if x.len() == y.len() => x
+            .iter()
+            .zip(y)
+            .enumerate()
+            .find_map(|(i, (v, w))| first_difference(&format!("{path}[{i}]"), v, w)),
         _ if a == b => None,
-        _ => Some(if path.is_empty() { "(root)".into() } else { path.to_string() }),
+        _ => Some(if path.is_empty() {
+            "(root)".into()
+        } else {
+            path.to_string()
+        }),
     }
 }

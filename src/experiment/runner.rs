@@ -17,7 +17,9 @@ use crate::energy::{Bimanual, Variant};
 use crate::files::write_atomically;
 use crate::hand::{HandModel, Side};
 use crate::object::{ObjectInput, ObjectModel, ObjectOptions, ObjectRef};
-use crate::optimize::{optimize_variant, optimize_variant_on, OptimizeResult, OptimizeSettings, ReportIterations};
+use crate::optimize::{
+    optimize_variant, optimize_variant_on, OptimizeResult, OptimizeSettings, ReportIterations,
+};
 use crate::partial::PartialObject;
 use crate::progress::{Progress, Stage, Update};
 use crate::report::write_report;
@@ -45,7 +47,12 @@ pub enum RunOutcome {
     Complete(Box<Summary>),
     /// This shard's cells are done (`failed` of them failed) and `left` cells of the run
     /// are still to be done by other shards: the tables wait for them.
-    ShardDone { shard: Shard, cells: usize, failed: usize, left: usize },
+    ShardDone {
+        shard: Shard,
+        cells: usize,
+        failed: usize,
+        left: usize,
+    },
 }
 
 /// Runs `spec` into `dir`: creates the folder and its `run.json` (or, with `resume`, checks
@@ -53,7 +60,12 @@ pub enum RunOutcome {
 /// process owns that still need work, object by object, and writes the tables once every
 /// cell of the run is finished. An object that cannot be loaded, or a cell that fails,
 /// is recorded in its cell's `error.txt`, said through `progress`, and the run goes on.
-pub fn run(dir: &RunDir, spec: &RunSpec, options: &RunOptions, progress: &dyn Progress) -> anyhow::Result<RunOutcome> {
+pub fn run(
+    dir: &RunDir,
+    spec: &RunSpec,
+    options: &RunOptions,
+    progress: &dyn Progress,
+) -> anyhow::Result<RunOutcome> {
     // Held while this shard runs, so the same shard never runs twice at once.
     let mut _lock = None;
     let mine: Vec<Cell> = match options.shard {
@@ -68,14 +80,29 @@ pub fn run(dir: &RunDir, spec: &RunSpec, options: &RunOptions, progress: &dyn Pr
         }
     };
     let hands = (HandModel::load(Side::Left)?, HandModel::load(Side::Right)?);
-    let sampler = spec.diffusion.as_ref().filter(|_| spec.variants.contains(&Variant::Diffusion)).map(load_sampler);
+    let sampler = spec
+        .diffusion
+        .as_ref()
+        .filter(|_| spec.variants.contains(&Variant::Diffusion))
+        .map(load_sampler);
     // Progress counts this process's cells (all of them without a shard).
     let total = mine.len() as u64;
     let mut done = 0u64;
-    let report = |done: u64, message: &str| progress.update(&Update { stage: Stage::Run, done, total, message });
+    let report = |done: u64, message: &str| {
+        progress.update(&Update {
+            stage: Stage::Run,
+            done,
+            total,
+            message,
+        })
+    };
     for o in &spec.objects {
         let own: Vec<&Cell> = mine.iter().filter(|c| c.object == o.name).collect();
-        let todo: Vec<&Cell> = own.iter().copied().filter(|c| dir.cell_state(spec, c).needs_work(spec.validate)).collect();
+        let todo: Vec<&Cell> = own
+            .iter()
+            .copied()
+            .filter(|c| dir.cell_state(spec, c).needs_work(spec.validate))
+            .collect();
         if todo.is_empty() {
             done += own.len() as u64;
             report(done, &o.name);
@@ -102,7 +129,8 @@ pub fn run(dir: &RunDir, spec: &RunSpec, options: &RunOptions, progress: &dyn Pr
                 PlannedOn::Full => Planned::Mesh,
                 PlannedOn::Views(n) => {
                     if !partials.iter().any(|(m, _)| *m == n) {
-                        let p = PartialObject::observe(&o.name, &object.mesh, n, &spec.partial).map_err(|e| e.to_string());
+                        let p = PartialObject::observe(&o.name, &object.mesh, n, &spec.partial)
+                            .map_err(|e| e.to_string());
                         partials.push((n, p));
                     }
                     match &partials.iter().find(|(m, _)| *m == n).expect("just made").1 {
@@ -116,8 +144,14 @@ pub fn run(dir: &RunDir, spec: &RunSpec, options: &RunOptions, progress: &dyn Pr
                     }
                 }
             };
-            let job = CellJob { cell: c, source: o, object: &object, planned };
-            if let Err(err) = run_cell(dir, spec, &job, &hands, sampler.as_ref(), options, progress) {
+            let job = CellJob {
+                cell: c,
+                source: o,
+                object: &object,
+                planned,
+            };
+            if let Err(err) = run_cell(dir, spec, &job, &hands, sampler.as_ref(), options, progress)
+            {
                 progress.println(&format!("run: {} / {key}: error: {err:#}", o.name));
                 record_failure(dir, c, &format!("{err:#}"))?;
             }
@@ -126,13 +160,27 @@ pub fn run(dir: &RunDir, spec: &RunSpec, options: &RunOptions, progress: &dyn Pr
         report(done, &o.name);
     }
     if let Some(s) = options.shard {
-        let left = cells(spec).iter().filter(|c| !dir.cell_state(spec, c).is_finished(spec.validate)).count();
+        let left = cells(spec)
+            .iter()
+            .filter(|c| !dir.cell_state(spec, c).is_finished(spec.validate))
+            .count();
         if left > 0 {
-            let failed = mine.iter().filter(|c| matches!(dir.cell_state(spec, c), super::CellState::Failed(_))).count();
-            return Ok(RunOutcome::ShardDone { shard: s, cells: mine.len(), failed, left });
+            let failed = mine
+                .iter()
+                .filter(|c| matches!(dir.cell_state(spec, c), super::CellState::Failed(_)))
+                .count();
+            return Ok(RunOutcome::ShardDone {
+                shard: s,
+                cells: mine.len(),
+                failed,
+                left,
+            });
         }
     }
-    Ok(RunOutcome::Complete(Box::new(write_report(dir, crate::estimate::Calibration::shipped())?)))
+    Ok(RunOutcome::Complete(Box::new(write_report(
+        dir,
+        crate::estimate::Calibration::shipped(),
+    )?)))
 }
 
 /// Starts the run folder of a single process: refuses a folder that holds a run unless
@@ -149,7 +197,10 @@ fn open_run(dir: &RunDir, spec: &RunSpec, resume: bool) -> anyhow::Result<()> {
         }
     }
     std::fs::create_dir_all(&dir.root).with_context(|| format!("cannot create {out}"))?;
-    write_atomically(&dir.spec_path(), serde_json::to_string_pretty(spec)?.as_bytes())?;
+    write_atomically(
+        &dir.spec_path(),
+        serde_json::to_string_pretty(spec)?.as_bytes(),
+    )?;
     Ok(())
 }
 
@@ -157,11 +208,17 @@ fn open_run(dir: &RunDir, spec: &RunSpec, resume: bool) -> anyhow::Result<()> {
 /// shard has yet (exclusively, so concurrent shards never replace each other's), or checks
 /// that it holds these settings; refuses another shard count than the folder's; takes the
 /// shard's lock; records its assignment in `shards/K-of-N.json`.
-pub fn join_shared_run(dir: &RunDir, spec: &RunSpec, s: Shard, resume: bool) -> anyhow::Result<(Assignment, std::fs::File)> {
+pub fn join_shared_run(
+    dir: &RunDir,
+    spec: &RunSpec,
+    s: Shard,
+    resume: bool,
+) -> anyhow::Result<(Assignment, std::fs::File)> {
     let out = dir.root.display();
     std::fs::create_dir_all(&dir.root).with_context(|| format!("cannot create {out}"))?;
     let text = serde_json::to_string_pretty(spec)?;
-    let created = crate::files::create_once(&dir.spec_path(), text.as_bytes()).with_context(|| format!("cannot write {}", dir.spec_path().display()))?;
+    let created = crate::files::create_once(&dir.spec_path(), text.as_bytes())
+        .with_context(|| format!("cannot write {}", dir.spec_path().display()))?;
     if !created {
         let old = dir.read_spec()?;
         if let Some(field) = spec_difference(&old, spec) {
@@ -169,8 +226,12 @@ pub fn join_shared_run(dir: &RunDir, spec: &RunSpec, s: Shard, resume: bool) -> 
         }
     }
     let folder = shard::shards_dir(dir);
-    std::fs::create_dir_all(&folder).with_context(|| format!("cannot create {}", folder.display()))?;
-    if let Some(other) = shard::read_assignments(dir)?.iter().find(|a| a.count != s.count) {
+    std::fs::create_dir_all(&folder)
+        .with_context(|| format!("cannot create {}", folder.display()))?;
+    if let Some(other) = shard::read_assignments(dir)?
+        .iter()
+        .find(|a| a.count != s.count)
+    {
         anyhow::bail!(
             "{out} is split into {} shards (shards/{}-of-{}.json), not {}: give --shard K/{}, so that no two shards share a cell",
             other.count,
@@ -181,27 +242,45 @@ pub fn join_shared_run(dir: &RunDir, spec: &RunSpec, s: Shard, resume: bool) -> 
         );
     }
     let lock_path = folder.join(format!("{}.lock", s.stem()));
-    let lock = std::fs::OpenOptions::new().create(true).truncate(false).write(true).open(&lock_path).with_context(|| format!("cannot open {}", lock_path.display()))?;
+    let lock = std::fs::OpenOptions::new()
+        .create(true)
+        .truncate(false)
+        .write(true)
+        .open(&lock_path)
+        .with_context(|| format!("cannot open {}", lock_path.display()))?;
     match lock.try_lock() {
         Ok(()) => {}
         Err(std::fs::TryLockError::WouldBlock) => {
             let holder = std::fs::read_to_string(&lock_path).unwrap_or_default();
             anyhow::bail!("shard {s} of {out} is being run by another process ({}); wait for it to end or stop it", holder.trim());
         }
-        Err(std::fs::TryLockError::Error(e)) => anyhow::bail!("cannot lock {}: {e}", lock_path.display()),
+        Err(std::fs::TryLockError::Error(e)) => {
+            anyhow::bail!("cannot lock {}: {e}", lock_path.display())
+        }
     }
     {
         use std::io::Write as _;
         let mut l = &lock;
         let _ = l.set_len(0);
-        let _ = writeln!(l, "process {} on {}", std::process::id(), crate::files::host_name());
+        let _ = writeln!(
+            l,
+            "process {} on {}",
+            std::process::id(),
+            crate::files::host_name()
+        );
     }
     let assignment = Assignment::of(spec, s);
     let path = shard::assignment_path(dir, s);
     if path.is_file() && !resume {
-        anyhow::bail!("shard {s} of {out} has already started ({}); continue it with --resume (same options)", path.display());
+        anyhow::bail!(
+            "shard {s} of {out} has already started ({}); continue it with --resume (same options)",
+            path.display()
+        );
     }
-    write_atomically(&path, (serde_json::to_string_pretty(&assignment)? + "\n").as_bytes())?;
+    write_atomically(
+        &path,
+        (serde_json::to_string_pretty(&assignment)? + "\n").as_bytes(),
+    )?;
     Ok((assignment, lock))
 }
 
@@ -209,8 +288,13 @@ pub fn join_shared_run(dir: &RunDir, spec: &RunSpec, s: Shard, resume: bool) -> 
 fn load_object(o: &RunObject, spec: &RunSpec, options: &RunOptions) -> anyhow::Result<ObjectModel> {
     let input = ObjectInput::parse(&o.input);
     let name = input.default_name();
-    let object_options = ObjectOptions { cache_dir: options.cache_dir.clone(), units: spec.units, ..ObjectOptions::default() };
-    let mut object = ObjectModel::load(input, &name, spec.scaling, &object_options).with_context(|| format!("cannot prepare object `{}`", o.input))?;
+    let object_options = ObjectOptions {
+        cache_dir: options.cache_dir.clone(),
+        units: spec.units,
+        ..ObjectOptions::default()
+    };
+    let mut object = ObjectModel::load(input, &name, spec.scaling, &object_options)
+        .with_context(|| format!("cannot prepare object `{}`", o.input))?;
     object.name = o.name.clone();
     Ok(object)
 }
@@ -254,8 +338,21 @@ fn load_sampler(settings: &DiffusionSettings) -> Result<DiffusionModel, String> 
     Ok(model)
 }
 
-fn run_cell(dir: &RunDir, spec: &RunSpec, job: &CellJob, hands: &(HandModel, HandModel), sampler: Option<&Result<DiffusionModel, String>>, options: &RunOptions, progress: &dyn Progress) -> anyhow::Result<()> {
-    let CellJob { cell: c, source, object, planned } = *job;
+fn run_cell(
+    dir: &RunDir,
+    spec: &RunSpec,
+    job: &CellJob,
+    hands: &(HandModel, HandModel),
+    sampler: Option<&Result<DiffusionModel, String>>,
+    options: &RunOptions,
+    progress: &dyn Progress,
+) -> anyhow::Result<()> {
+    let CellJob {
+        cell: c,
+        source,
+        object,
+        planned,
+    } = *job;
     let key = c.folder();
     let cell = dir.cell(&key, &object.name);
     std::fs::create_dir_all(&cell).with_context(|| format!("cannot create {}", cell.display()))?;
@@ -270,20 +367,48 @@ fn run_cell(dir: &RunDir, spec: &RunSpec, job: &CellJob, hands: &(HandModel, Han
         }
         result
     } else {
-        let settings = OptimizeSettings { threads: options.threads, ..spec.optimize.clone() };
+        let settings = OptimizeSettings {
+            threads: options.threads,
+            ..spec.optimize.clone()
+        };
         let message = format!("{} / {key}", object.name);
-        let mut observer = ReportIterations { progress, message: &message };
+        let mut observer = ReportIterations {
+            progress,
+            message: &message,
+        };
         let both = Bimanual::new(&hands.0, &hands.1);
         let energy = &spec.energy[c.variant_index];
         let mut result = match planned {
             Planned::Mesh if c.variant == Variant::Diffusion => {
-                let (Some(d), Some(sampler)) = (&spec.diffusion, sampler) else { anyhow::bail!("run.json has no diffusion settings for the diffusion variant") };
+                let (Some(d), Some(sampler)) = (&spec.diffusion, sampler) else {
+                    anyhow::bail!("run.json has no diffusion settings for the diffusion variant")
+                };
                 let model = sampler.as_ref().map_err(|e| anyhow::anyhow!("{e}"))?;
-                crate::diffusion::sample_and_polish(object, both, model, energy, &settings, d.steps, d.polish_iters, &mut observer)
+                crate::diffusion::sample_and_polish(
+                    object,
+                    both,
+                    model,
+                    energy,
+                    &settings,
+                    d.steps,
+                    d.polish_iters,
+                    &mut observer,
+                )
             }
-            Planned::Partial(_) if c.variant == Variant::Diffusion => anyhow::bail!("the diffusion variant samples on the full mesh only"),
-            Planned::Mesh => optimize_variant(object, both, c.variant, energy, &settings, &mut observer),
-            Planned::Partial(p) => optimize_variant_on(&p.planning(&object.name), both, c.variant, energy, &settings, &mut observer),
+            Planned::Partial(_) if c.variant == Variant::Diffusion => {
+                anyhow::bail!("the diffusion variant samples on the full mesh only")
+            }
+            Planned::Mesh => {
+                optimize_variant(object, both, c.variant, energy, &settings, &mut observer)
+            }
+            Planned::Partial(p) => optimize_variant_on(
+                &p.planning(&object.name),
+                both,
+                c.variant,
+                energy,
+                &settings,
+                &mut observer,
+            ),
         }
         .with_context(|| format!("optimising {}", object.name))?;
         result.source = Some(ObjectRef::of(&source.input, spec.scaling, spec.units));
@@ -291,21 +416,40 @@ fn run_cell(dir: &RunDir, spec: &RunSpec, job: &CellJob, hands: &(HandModel, Han
         result
     };
     if spec.validate {
-        let convex = object.convex().with_context(|| format!("cannot decompose {} into convex pieces", object.name))?;
+        let convex = object
+            .convex()
+            .with_context(|| format!("cannot decompose {} into convex pieces", object.name))?;
         // The further protocols first: `validation.json`, written last, marks the cell
         // finished for runs of one protocol (and `pipeline report` of older code).
         let validations = spec.validations();
         let order = (1..validations.len()).chain(std::iter::once(0));
         for k in order {
             let config = validations[k];
-            if dir.validation_path_of(&key, &object.name, k, config).is_file() {
+            if dir
+                .validation_path_of(&key, &object.name, k, config)
+                .is_file()
+            {
                 continue;
             }
             let message = format!("{} / {key} / {}", object.name, config.protocol);
-            let (mut v, _) = validate_result(&result, &convex.pieces, &spec.densities, config, options.threads, Some((progress, &message)), false)?;
+            let (mut v, _) = validate_result(
+                &result,
+                &convex.pieces,
+                &spec.densities,
+                config,
+                options.threads,
+                Some((progress, &message)),
+                false,
+            )?;
             v.seconds = 0.0;
-            write_atomically(&dir.tests_path_of(&key, &object.name, k, config), tests_csv(&object.name, &v.grasps, true).as_bytes())?;
-            write_atomically(&dir.validation_path_of(&key, &object.name, k, config), serde_json::to_string(&v)?.as_bytes())?;
+            write_atomically(
+                &dir.tests_path_of(&key, &object.name, k, config),
+                tests_csv(&object.name, &v.grasps, true).as_bytes(),
+            )?;
+            write_atomically(
+                &dir.validation_path_of(&key, &object.name, k, config),
+                serde_json::to_string(&v)?.as_bytes(),
+            )?;
         }
     }
     Ok(())

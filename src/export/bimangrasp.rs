@@ -42,11 +42,28 @@ use crate::optimize::OptimizeResult;
 /// finger's abduction (their axis +y, ours −y) and the thumb's two distal joints (their +y,
 /// ours −y) are flipped.
 pub const JOINTS: [(&str, f64); NUM_JOINTS] = [
-    ("robot0:FFJ3", -1.0), ("robot0:FFJ2", 1.0), ("robot0:FFJ1", 1.0), ("robot0:FFJ0", 1.0),
-    ("robot0:MFJ3", -1.0), ("robot0:MFJ2", 1.0), ("robot0:MFJ1", 1.0), ("robot0:MFJ0", 1.0),
-    ("robot0:RFJ3", 1.0), ("robot0:RFJ2", 1.0), ("robot0:RFJ1", 1.0), ("robot0:RFJ0", 1.0),
-    ("robot0:LFJ4", 1.0), ("robot0:LFJ3", 1.0), ("robot0:LFJ2", 1.0), ("robot0:LFJ1", 1.0), ("robot0:LFJ0", 1.0),
-    ("robot0:THJ4", 1.0), ("robot0:THJ3", 1.0), ("robot0:THJ2", 1.0), ("robot0:THJ1", -1.0), ("robot0:THJ0", -1.0),
+    ("robot0:FFJ3", -1.0),
+    ("robot0:FFJ2", 1.0),
+    ("robot0:FFJ1", 1.0),
+    ("robot0:FFJ0", 1.0),
+    ("robot0:MFJ3", -1.0),
+    ("robot0:MFJ2", 1.0),
+    ("robot0:MFJ1", 1.0),
+    ("robot0:MFJ0", 1.0),
+    ("robot0:RFJ3", 1.0),
+    ("robot0:RFJ2", 1.0),
+    ("robot0:RFJ1", 1.0),
+    ("robot0:RFJ0", 1.0),
+    ("robot0:LFJ4", 1.0),
+    ("robot0:LFJ3", 1.0),
+    ("robot0:LFJ2", 1.0),
+    ("robot0:LFJ1", 1.0),
+    ("robot0:LFJ0", 1.0),
+    ("robot0:THJ4", 1.0),
+    ("robot0:THJ3", 1.0),
+    ("robot0:THJ2", 1.0),
+    ("robot0:THJ1", -1.0),
+    ("robot0:THJ0", -1.0),
 ];
 
 /// The translation keys.
@@ -90,9 +107,25 @@ pub fn qpos(side: Side, pose: &HandPose, frame: &ExportedObject) -> Value {
     let (r, t) = frame.to_theirs(pose);
     let e = euler_sxyz(&palm_frame(side, &r));
     let mut entries: Vec<(String, Value)> = Vec::new();
-    entries.extend(TRANSLATION.iter().zip(t.iter()).map(|(k, v)| (k.to_string(), Value::F64(*v))));
-    entries.extend(ROTATION.iter().zip(e).map(|(k, v)| (k.to_string(), Value::F64(v))));
-    entries.extend(JOINTS.iter().zip(pose.joints).enumerate().map(|(j, ((k, _), q))| (k.to_string(), Value::F64(joint_sign(side, j) * q))));
+    entries.extend(
+        TRANSLATION
+            .iter()
+            .zip(t.iter())
+            .map(|(k, v)| (k.to_string(), Value::F64(*v))),
+    );
+    entries.extend(
+        ROTATION
+            .iter()
+            .zip(e)
+            .map(|(k, v)| (k.to_string(), Value::F64(v))),
+    );
+    entries.extend(
+        JOINTS
+            .iter()
+            .zip(pose.joints)
+            .enumerate()
+            .map(|(j, ((k, _), q))| (k.to_string(), Value::F64(joint_sign(side, j) * q))),
+    );
     npy::dict(entries)
 }
 
@@ -101,7 +134,10 @@ pub fn pose_of(side: Side, qpos: &Value, frame: &ExportedObject) -> anyhow::Resu
     let f = |k: &str| npy::get(qpos, k).and_then(npy::as_f64);
     let t = Vector3::new(f(TRANSLATION[0])?, f(TRANSLATION[1])?, f(TRANSLATION[2])?);
     // The half turn about z is its own inverse.
-    let r = palm_frame(side, &from_euler_sxyz(&[f(ROTATION[0])?, f(ROTATION[1])?, f(ROTATION[2])?]));
+    let r = palm_frame(
+        side,
+        &from_euler_sxyz(&[f(ROTATION[0])?, f(ROTATION[1])?, f(ROTATION[2])?]),
+    );
     let mut joints = [0.0; NUM_JOINTS];
     for (j, (k, _)) in JOINTS.iter().enumerate() {
         joints[j] = joint_sign(side, j) * f(k)?;
@@ -110,12 +146,20 @@ pub fn pose_of(side: Side, qpos: &Value, frame: &ExportedObject) -> anyhow::Resu
 }
 
 /// Writes the grasps of `result` to `path`; returns the number of grasps.
-pub fn write(path: &Path, result: &OptimizeResult, frame: &ExportedObject) -> anyhow::Result<(usize, usize)> {
+pub fn write(
+    path: &Path,
+    result: &OptimizeResult,
+    frame: &ExportedObject,
+) -> anyhow::Result<(usize, usize)> {
     let mut scaled = 0;
     let mut entries = Vec::with_capacity(result.grasps.len());
     for g in &result.grasps {
-        let poses = g.checked_poses().with_context(|| format!("grasp {}", g.index))?;
-        let (closing, own) = g.closing_or_scaled().with_context(|| format!("grasp {}", g.index))?;
+        let poses = g
+            .checked_poses()
+            .with_context(|| format!("grasp {}", g.index))?;
+        let (closing, own) = g
+            .closing_or_scaled()
+            .with_context(|| format!("grasp {}", g.index))?;
         scaled += usize::from(!own);
         let at = |side: Side, joints: &[f64; NUM_JOINTS]| {
             let mut p = poses[side];
@@ -123,15 +167,36 @@ pub fn write(path: &Path, result: &OptimizeResult, frame: &ExportedObject) -> an
             qpos(side, &p, frame)
         };
         entries.push(npy::dict([
-            ("qpos_left".to_string(), qpos(Side::Left, &poses.left, frame)),
-            ("qpos_right".to_string(), qpos(Side::Right, &poses.right, frame)),
-            ("pregrasp_qpos_left".to_string(), at(Side::Left, &closing.pregrasp.left)),
-            ("pregrasp_qpos_right".to_string(), at(Side::Right, &closing.pregrasp.right)),
-            ("squeeze_qpos_left".to_string(), at(Side::Left, &closing.squeeze.left)),
-            ("squeeze_qpos_right".to_string(), at(Side::Right, &closing.squeeze.right)),
+            (
+                "qpos_left".to_string(),
+                qpos(Side::Left, &poses.left, frame),
+            ),
+            (
+                "qpos_right".to_string(),
+                qpos(Side::Right, &poses.right, frame),
+            ),
+            (
+                "pregrasp_qpos_left".to_string(),
+                at(Side::Left, &closing.pregrasp.left),
+            ),
+            (
+                "pregrasp_qpos_right".to_string(),
+                at(Side::Right, &closing.pregrasp.right),
+            ),
+            (
+                "squeeze_qpos_left".to_string(),
+                at(Side::Left, &closing.squeeze.left),
+            ),
+            (
+                "squeeze_qpos_right".to_string(),
+                at(Side::Right, &closing.squeeze.right),
+            ),
             ("scale".to_string(), Value::F64(frame.scale)),
             ("energy".to_string(), Value::F64(g.energy.total)),
-            ("hands".to_string(), Value::String(super::hands_name(g.hands).into())),
+            (
+                "hands".to_string(),
+                Value::String(super::hands_name(g.hands).into()),
+            ),
             ("index".to_string(), Value::I64(g.index as i64)),
         ]));
     }
@@ -173,13 +238,23 @@ pub fn read(path: &Path, frame: &ExportedObject) -> anyhow::Result<Vec<ImportedG
 /// Writes the object in BimanGrasp's and DexGraspNet's layout: `coacd/decomposed.obj`, its
 /// pieces `coacd/coacd_convex_piece_K.obj` and `coacd/coacd.urdf` listing them, all in file
 /// coordinates (the grasp files' `scale` multiplies them).
-pub fn write_object(folder: &Path, name: &str, mesh: &crate::object::Mesh, pieces: &[crate::object::Mesh]) -> anyhow::Result<()> {
+pub fn write_object(
+    folder: &Path,
+    name: &str,
+    mesh: &crate::object::Mesh,
+    pieces: &[crate::object::Mesh],
+) -> anyhow::Result<()> {
     let coacd = folder.join("coacd");
     npy::write_obj(&coacd.join("decomposed.obj"), mesh)?;
-    let files: Vec<String> = (0..pieces.len()).map(|k| format!("coacd_convex_piece_{k}.obj")).collect();
+    let files: Vec<String> = (0..pieces.len())
+        .map(|k| format!("coacd_convex_piece_{k}.obj"))
+        .collect();
     for (p, f) in pieces.iter().zip(&files) {
         npy::write_obj(&coacd.join(f), p)?;
     }
-    crate::files::write_atomically(&coacd.join(crate::object::urdf::URDF_FILE), super::object_urdf(name, "decomposed.obj", &files).as_bytes())?;
+    crate::files::write_atomically(
+        &coacd.join(crate::object::urdf::URDF_FILE),
+        super::object_urdf(name, "decomposed.obj", &files).as_bytes(),
+    )?;
     Ok(())
 }

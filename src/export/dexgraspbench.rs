@@ -68,10 +68,18 @@ pub const ARM_JOINTS: [&str; 6] = ["TransXJ", "TransYJ", "TransZJ", "RotXJ", "Ro
 pub fn joint_names() -> Vec<String> {
     let mut names = Vec::new();
     for side in [Side::Right, Side::Left] {
-        names.extend(ARM_JOINTS.iter().map(|j| format!("{}{j}", arm_prefix(side))));
+        names.extend(
+            ARM_JOINTS
+                .iter()
+                .map(|j| format!("{}{j}", arm_prefix(side))),
+        );
     }
     for side in [Side::Right, Side::Left] {
-        names.extend(JOINT_NAMES.iter().map(|j| format!("{}{j}", hand_prefix(side))));
+        names.extend(
+            JOINT_NAMES
+                .iter()
+                .map(|j| format!("{}{j}", hand_prefix(side))),
+        );
     }
     names
 }
@@ -85,7 +93,10 @@ pub fn euler_intrinsic_xyz(r: &Matrix3<f64>) -> [f64; 3] {
 
 /// The rotation of intrinsic x-y-z Euler angles, `Rx(a)·Ry(b)·Rz(c)`.
 pub fn from_euler_intrinsic_xyz(a: &[f64; 3]) -> Matrix3<f64> {
-    (Rotation3::from_axis_angle(&Vector3::x_axis(), a[0]) * Rotation3::from_axis_angle(&Vector3::y_axis(), a[1]) * Rotation3::from_axis_angle(&Vector3::z_axis(), a[2])).into_inner()
+    (Rotation3::from_axis_angle(&Vector3::x_axis(), a[0])
+        * Rotation3::from_axis_angle(&Vector3::y_axis(), a[1])
+        * Rotation3::from_axis_angle(&Vector3::z_axis(), a[2]))
+    .into_inner()
 }
 
 /// The six arm joint values that put the palm at rotation `r`, position `p` (benchmark world).
@@ -98,12 +109,17 @@ pub fn arm_qpos(side: Side, r: &Matrix3<f64>, p: &Vector3<f64>) -> [f64; 6] {
 /// The palm rotation and position of six arm joint values.
 pub fn palm_of_arm(side: Side, q: &[f64]) -> (Matrix3<f64>, Vector3<f64>) {
     let r = from_euler_intrinsic_xyz(&[q[3], q[4], q[5]]);
-    let p = arm_base(side) + Vector3::new(q[0], q[1], q[2]) + r * Vector3::new(0.0, 0.0, PALM_OFFSET);
+    let p =
+        arm_base(side) + Vector3::new(q[0], q[1], q[2]) + r * Vector3::new(0.0, 0.0, PALM_OFFSET);
     (r, p)
 }
 
 /// The qpos of both hands' wrist poses with the finger angles `fingers`, [`joint_names`] order.
-pub fn qpos(poses: &Bimanual<HandPose>, frame: &ExportedObject, fingers: &Bimanual<[f64; NUM_JOINTS]>) -> Vec<f64> {
+pub fn qpos(
+    poses: &Bimanual<HandPose>,
+    frame: &ExportedObject,
+    fingers: &Bimanual<[f64; NUM_JOINTS]>,
+) -> Vec<f64> {
     let mut q = Vec::with_capacity(56);
     for side in [Side::Right, Side::Left] {
         let (r, p) = frame.to_theirs(poses.get(side));
@@ -118,34 +134,67 @@ pub fn qpos(poses: &Bimanual<HandPose>, frame: &ExportedObject, fingers: &Bimanu
 /// Our poses of a `grasp_qpos` in [`joint_names`] order.
 pub fn poses_of(q: &[f64], frame: &ExportedObject) -> anyhow::Result<Bimanual<HandPose>> {
     if q.len() != 12 + 2 * NUM_JOINTS {
-        anyhow::bail!("a dual_dummy_arm_shadow qpos has {} numbers, got {}", 12 + 2 * NUM_JOINTS, q.len());
+        anyhow::bail!(
+            "a dual_dummy_arm_shadow qpos has {} numbers, got {}",
+            12 + 2 * NUM_JOINTS,
+            q.len()
+        );
     }
     let pose = |side: Side, arm: &[f64], fingers: &[f64]| {
         let (r, p) = palm_of_arm(side, arm);
         frame.to_ours(&r, &p, fingers.try_into().expect("22 joints"))
     };
-    Ok(Bimanual::new(pose(Side::Left, &q[6..12], &q[12 + NUM_JOINTS..]), pose(Side::Right, &q[0..6], &q[12..12 + NUM_JOINTS])))
+    Ok(Bimanual::new(
+        pose(Side::Left, &q[6..12], &q[12 + NUM_JOINTS..]),
+        pose(Side::Right, &q[0..6], &q[12..12 + NUM_JOINTS]),
+    ))
 }
 
 /// Writes one file per grasp of `result` into `dir` (`<index>.npy`); returns (files, grasps,
 /// grasps closed by the 0.9 / 1.1 scaling for want of their own).
-pub fn write_all(dir: &Path, result: &OptimizeResult, frame: &ExportedObject) -> anyhow::Result<(usize, usize, usize)> {
+pub fn write_all(
+    dir: &Path,
+    result: &OptimizeResult,
+    frame: &ExportedObject,
+) -> anyhow::Result<(usize, usize, usize)> {
     let obj_path = std::path::absolute(&frame.folder).unwrap_or_else(|_| frame.folder.clone());
     let names = Value::List(joint_names().into_iter().map(Value::String).collect());
     let mut scaled = 0;
     for g in &result.grasps {
-        let poses = g.checked_poses().with_context(|| format!("grasp {}", g.index))?;
-        let (closing, own) = g.closing_or_scaled().with_context(|| format!("grasp {}", g.index))?;
+        let poses = g
+            .checked_poses()
+            .with_context(|| format!("grasp {}", g.index))?;
+        let (closing, own) = g
+            .closing_or_scaled()
+            .with_context(|| format!("grasp {}", g.index))?;
         scaled += usize::from(!own);
         let value = npy::dict([
-            ("obj_path".to_string(), Value::String(obj_path.display().to_string())),
+            (
+                "obj_path".to_string(),
+                Value::String(obj_path.display().to_string()),
+            ),
             ("obj_scale".to_string(), Value::F64(frame.scale)),
-            ("obj_pose".to_string(), npy::floats(&[0.0, 0.0, 0.0, 1.0, 0.0, 0.0, 0.0])),
+            (
+                "obj_pose".to_string(),
+                npy::floats(&[0.0, 0.0, 0.0, 1.0, 0.0, 0.0, 0.0]),
+            ),
             ("joint_names".to_string(), names.clone()),
-            ("pregrasp_qpos".to_string(), npy::floats(&qpos(&poses, frame, &closing.pregrasp))),
-            ("grasp_qpos".to_string(), npy::floats(&qpos(&poses, frame, &poses.map(|p| p.joints)))),
-            ("squeeze_qpos".to_string(), npy::floats(&qpos(&poses, frame, &closing.squeeze))),
-            ("hands".to_string(), Value::String(super::hands_name(g.hands).into())),
+            (
+                "pregrasp_qpos".to_string(),
+                npy::floats(&qpos(&poses, frame, &closing.pregrasp)),
+            ),
+            (
+                "grasp_qpos".to_string(),
+                npy::floats(&qpos(&poses, frame, &poses.map(|p| p.joints))),
+            ),
+            (
+                "squeeze_qpos".to_string(),
+                npy::floats(&qpos(&poses, frame, &closing.squeeze)),
+            ),
+            (
+                "hands".to_string(),
+                Value::String(super::hands_name(g.hands).into()),
+            ),
             ("energy".to_string(), Value::F64(g.energy.total)),
         ]);
         npy::write(&dir.join(format!("{}.npy", g.index)), &[], &value)?;
@@ -168,10 +217,13 @@ pub fn read(path: &Path, frame: &ExportedObject) -> anyhow::Result<ImportedGrasp
     let read = || -> anyhow::Result<ImportedGrasp> {
         let (_, value) = npy::read(path)?;
         let names: Vec<String> = match npy::get(&value, "joint_names")? {
-            Value::List(items) => items.iter().map(|v| match v {
-                Value::String(s) => Ok(s.clone()),
-                other => anyhow::bail!("joint name {other:?} is not a string"),
-            }).collect::<anyhow::Result<_>>()?,
+            Value::List(items) => items
+                .iter()
+                .map(|v| match v {
+                    Value::String(s) => Ok(s.clone()),
+                    other => anyhow::bail!("joint name {other:?} is not a string"),
+                })
+                .collect::<anyhow::Result<_>>()?,
             other => anyhow::bail!("joint_names is not a list: {other:?}"),
         };
         let q = npy::as_floats(npy::get(&value, "grasp_qpos")?)?;
@@ -179,27 +231,53 @@ pub fn read(path: &Path, frame: &ExportedObject) -> anyhow::Result<ImportedGrasp
         let ours = joint_names();
         let q: Vec<f64> = ours
             .iter()
-            .map(|n| names.iter().position(|m| m == n).and_then(|i| q.get(i).copied()).with_context(|| format!("no joint {n} in the file")))
+            .map(|n| {
+                names
+                    .iter()
+                    .position(|m| m == n)
+                    .and_then(|i| q.get(i).copied())
+                    .with_context(|| format!("no joint {n} in the file"))
+            })
             .collect::<anyhow::Result<_>>()?;
         let obj_path = match npy::get(&value, "obj_path")? {
             Value::String(s) => s.clone(),
             other => anyhow::bail!("obj_path is not a string: {other:?}"),
         };
-        Ok(ImportedGrasp { poses: poses_of(&q, frame)?, obj_path, obj_scale: npy::as_f64(npy::get(&value, "obj_scale")?)?, joint_names: names })
+        Ok(ImportedGrasp {
+            poses: poses_of(&q, frame)?,
+            obj_path,
+            obj_scale: npy::as_f64(npy::get(&value, "obj_scale")?)?,
+            joint_names: names,
+        })
     };
-    read().with_context(|| format!("{}: not a dexgraspbench grasp file as dualgrasp writes them", path.display()))
+    read().with_context(|| {
+        format!(
+            "{}: not a dexgraspbench grasp file as dualgrasp writes them",
+            path.display()
+        )
+    })
 }
 
 /// Writes the object in DexGraspBench's layout: `urdf/meshes/<k>.obj` (the convex pieces),
 /// `urdf/coacd.urdf` listing them, `mesh/simplified.obj` (the mesh) and
 /// `info/simplified.json` (`density` 1000 kg/m³, `scale` 1 and the `mass` of the file-unit
 /// mesh at that density, so `mass / (density · scale³)` is its volume, as the benchmark reads it).
-pub fn write_object(folder: &Path, name: &str, mesh: &crate::object::Mesh, pieces: &[crate::object::Mesh]) -> anyhow::Result<()> {
-    let files: Vec<String> = (0..pieces.len()).map(|k| format!("meshes/{k}.obj")).collect();
+pub fn write_object(
+    folder: &Path,
+    name: &str,
+    mesh: &crate::object::Mesh,
+    pieces: &[crate::object::Mesh],
+) -> anyhow::Result<()> {
+    let files: Vec<String> = (0..pieces.len())
+        .map(|k| format!("meshes/{k}.obj"))
+        .collect();
     for (p, f) in pieces.iter().zip(&files) {
         npy::write_obj(&folder.join("urdf").join(f), p)?;
     }
-    crate::files::write_atomically(&folder.join("urdf").join(crate::object::urdf::URDF_FILE), super::object_urdf(name, "../mesh/simplified.obj", &files).as_bytes())?;
+    crate::files::write_atomically(
+        &folder.join("urdf").join(crate::object::urdf::URDF_FILE),
+        super::object_urdf(name, "../mesh/simplified.obj", &files).as_bytes(),
+    )?;
     npy::write_obj(&folder.join("mesh").join("simplified.obj"), mesh)?;
     // An open scan has no volume of its own: the pieces' then.
     let volume = match mesh.signed_volume() {
@@ -209,6 +287,9 @@ pub fn write_object(folder: &Path, name: &str, mesh: &crate::object::Mesh, piece
     let density = 1000.0;
     let info = serde_json::json!({ "mass": density * volume, "density": density, "scale": 1.0 });
     std::fs::create_dir_all(folder.join("info"))?;
-    crate::files::write_atomically(&folder.join("info").join("simplified.json"), serde_json::to_string_pretty(&info)?.as_bytes())?;
+    crate::files::write_atomically(
+        &folder.join("info").join("simplified.json"),
+        serde_json::to_string_pretty(&info)?.as_bytes(),
+    )?;
     Ok(())
 }

@@ -71,18 +71,38 @@ impl ExportedObject {
     /// Writes [`FRAME_FILE`] into the folder: the scale and offset, exactly (the meshes are
     /// text, and an OBJ reader may keep fewer digits than were written).
     pub fn write(&self) -> anyhow::Result<()> {
-        let record = FrameRecord { scale: self.scale, offset: [self.offset.x, self.offset.y, self.offset.z] };
-        std::fs::create_dir_all(&self.folder).with_context(|| format!("cannot create {}", self.folder.display()))?;
+        let record = FrameRecord {
+            scale: self.scale,
+            offset: [self.offset.x, self.offset.y, self.offset.z],
+        };
+        std::fs::create_dir_all(&self.folder)
+            .with_context(|| format!("cannot create {}", self.folder.display()))?;
         let path = self.folder.join(FRAME_FILE);
-        crate::files::write_atomically(&path, serde_json::to_string_pretty(&record)?.as_bytes()).with_context(|| format!("cannot write {}", path.display()))
+        crate::files::write_atomically(&path, serde_json::to_string_pretty(&record)?.as_bytes())
+            .with_context(|| format!("cannot write {}", path.display()))
     }
 
     /// Reads the frame of an object exported to `folder`.
     pub fn read(folder: &Path) -> anyhow::Result<ExportedObject> {
         let path = folder.join(FRAME_FILE);
-        let text = std::fs::read_to_string(&path).with_context(|| format!("cannot read {} (is {} an object written by `pipeline export`?)", path.display(), folder.display()))?;
-        let r: FrameRecord = serde_json::from_str(&text).with_context(|| format!("{}: not a frame record written by `pipeline export`", path.display()))?;
-        Ok(ExportedObject { folder: folder.to_path_buf(), scale: r.scale, offset: Vector3::from(r.offset) })
+        let text = std::fs::read_to_string(&path).with_context(|| {
+            format!(
+                "cannot read {} (is {} an object written by `pipeline export`?)",
+                path.display(),
+                folder.display()
+            )
+        })?;
+        let r: FrameRecord = serde_json::from_str(&text).with_context(|| {
+            format!(
+                "{}: not a frame record written by `pipeline export`",
+                path.display()
+            )
+        })?;
+        Ok(ExportedObject {
+            folder: folder.to_path_buf(),
+            scale: r.scale,
+            offset: Vector3::from(r.offset),
+        })
     }
 
     /// A hand pose of ours as (palm rotation, palm position) in their object frame.
@@ -91,18 +111,30 @@ impl ExportedObject {
     }
 
     /// A palm rotation and position in their frame, with our joint angles, as our pose.
-    pub fn to_ours(&self, rotation: &Matrix3<f64>, position: &Vector3<f64>, joints: [f64; crate::hand::NUM_JOINTS]) -> HandPose {
+    pub fn to_ours(
+        &self,
+        rotation: &Matrix3<f64>,
+        position: &Vector3<f64>,
+        joints: [f64; crate::hand::NUM_JOINTS],
+    ) -> HandPose {
         HandPose::from_rotation(position + self.offset, rotation, joints)
     }
 }
 
 /// The object frame of a prepared object as exported to `folder`.
 pub fn object_frame(prepared: &PreparedMesh, folder: PathBuf) -> ExportedObject {
-    ExportedObject { folder, scale: prepared.placement.scale, offset: prepared.placement.offset }
+    ExportedObject {
+        folder,
+        scale: prepared.placement.scale,
+        offset: prepared.placement.offset,
+    }
 }
 
 /// The mesh in the exported file's coordinates: `(p − offset) / scale`.
-pub(crate) fn file_coordinates(mesh: &crate::object::Mesh, frame: &ExportedObject) -> crate::object::Mesh {
+pub(crate) fn file_coordinates(
+    mesh: &crate::object::Mesh,
+    frame: &ExportedObject,
+) -> crate::object::Mesh {
     let mut m = mesh.clone();
     for v in &mut m.vertices {
         v.coords = (v.coords - frame.offset) / frame.scale;
@@ -129,11 +161,19 @@ pub struct ExportSummary {
 /// Exports every optimised cell of the run at `run` in `format` into `out`: grasp files under
 /// `out/<cell folder>/`, objects under `out/objects/`. A cell whose object cannot be loaded
 /// is reported in [`ExportSummary::failed`] and the export goes on.
-pub fn export_run(run: &Path, format: Format, out: &Path, options: &ObjectOptions) -> anyhow::Result<ExportSummary> {
+pub fn export_run(
+    run: &Path,
+    format: Format,
+    out: &Path,
+    options: &ObjectOptions,
+) -> anyhow::Result<ExportSummary> {
     let dir = RunDir::new(run);
     let spec = dir.read_spec()?;
     let mut summary = ExportSummary::default();
-    let mut objects: Vec<(String, Option<(PreparedMesh, ConvexDecomposition, ExportedObject)>)> = Vec::new();
+    let mut objects: Vec<(
+        String,
+        Option<(PreparedMesh, ConvexDecomposition, ExportedObject)>,
+    )> = Vec::new();
     for seen in spec.conditions() {
         for &variant in &spec.variants {
             let key = seen.folder(variant);
@@ -144,12 +184,14 @@ pub fn export_run(run: &Path, format: Format, out: &Path, options: &ObjectOption
                 }
                 let result = OptimizeResult::read(&path)?;
                 if !objects.iter().any(|(n, _)| n == &o.name) {
-                    let loaded = result.load_object(spec.scaling, spec.units, options).and_then(|(prepared, convex)| {
-                        let frame = object_frame(&prepared, out.join("objects").join(&o.name));
-                        write_object(&prepared, &convex, &frame, format, &o.name)?;
-                        frame.write()?;
-                        Ok((prepared, convex, frame))
-                    });
+                    let loaded = result
+                        .load_object(spec.scaling, spec.units, options)
+                        .and_then(|(prepared, convex)| {
+                            let frame = object_frame(&prepared, out.join("objects").join(&o.name));
+                            write_object(&prepared, &convex, &frame, format, &o.name)?;
+                            frame.write()?;
+                            Ok((prepared, convex, frame))
+                        });
                     match loaded {
                         Ok(l) => {
                             summary.objects += 1;
@@ -161,12 +203,24 @@ pub fn export_run(run: &Path, format: Format, out: &Path, options: &ObjectOption
                         }
                     }
                 }
-                let Some((_, _, frame)) = &objects.iter().find(|(n, _)| n == &o.name).expect("just added").1 else {
+                let Some((_, _, frame)) = &objects
+                    .iter()
+                    .find(|(n, _)| n == &o.name)
+                    .expect("just added")
+                    .1
+                else {
                     continue;
                 };
                 let written = match format {
-                    Format::Bimangrasp => bimangrasp::write(&out.join(&key).join(format!("{}.npy", o.name)), &result, frame).map(|(n, scaled)| (1, n, scaled)),
-                    Format::Dexgraspbench => dexgraspbench::write_all(&out.join(&key).join(&o.name), &result, frame),
+                    Format::Bimangrasp => bimangrasp::write(
+                        &out.join(&key).join(format!("{}.npy", o.name)),
+                        &result,
+                        frame,
+                    )
+                    .map(|(n, scaled)| (1, n, scaled)),
+                    Format::Dexgraspbench => {
+                        dexgraspbench::write_all(&out.join(&key).join(&o.name), &result, frame)
+                    }
                 };
                 match written {
                     Ok((files, grasps, scaled)) => {
@@ -180,13 +234,22 @@ pub fn export_run(run: &Path, format: Format, out: &Path, options: &ObjectOption
         }
     }
     if summary.files == 0 && summary.failed.is_empty() {
-        anyhow::bail!("{}: no optimised cells (no <variant>/<object>/grasps.json) to export", run.display());
+        anyhow::bail!(
+            "{}: no optimised cells (no <variant>/<object>/grasps.json) to export",
+            run.display()
+        );
     }
     Ok(summary)
 }
 
 /// Writes the object's files for `format` into `frame.folder`.
-fn write_object(prepared: &PreparedMesh, convex: &ConvexDecomposition, frame: &ExportedObject, format: Format, name: &str) -> anyhow::Result<()> {
+fn write_object(
+    prepared: &PreparedMesh,
+    convex: &ConvexDecomposition,
+    frame: &ExportedObject,
+    format: Format,
+    name: &str,
+) -> anyhow::Result<()> {
     let mesh = file_coordinates(&prepared.mesh, frame);
     // Each piece as the convex hull of its vertices: what MuJoCo collides, and what the
     // layouts promise (a convex mesh per piece).
@@ -208,7 +271,8 @@ fn write_object(prepared: &PreparedMesh, convex: &ConvexDecomposition, frame: &E
 /// A URDF listing `pieces` (file names relative to it) as the collision meshes of one link,
 /// and `visual` as its visual mesh.
 pub(crate) fn object_urdf(name: &str, visual: &str, pieces: &[String]) -> String {
-    let mut s = format!("<?xml version=\"1.0\"?>\n<robot name=\"{name}\">\n  <link name=\"base_link\">\n");
+    let mut s =
+        format!("<?xml version=\"1.0\"?>\n<robot name=\"{name}\">\n  <link name=\"base_link\">\n");
     s.push_str(&format!("    <visual>\n      <origin xyz=\"0 0 0\" rpy=\"0 0 0\"/>\n      <geometry><mesh filename=\"{visual}\" scale=\"1 1 1\"/></geometry>\n    </visual>\n"));
     for p in pieces {
         s.push_str(&format!("    <collision>\n      <origin xyz=\"0 0 0\" rpy=\"0 0 0\"/>\n      <geometry><mesh filename=\"{p}\" scale=\"1 1 1\"/></geometry>\n    </collision>\n"));

@@ -28,7 +28,11 @@ pub fn write(path: &Path, shape: &[u64], value: &Value) -> anyhow::Result<()> {
     use npyz::WriterBuilder as _;
     let mut out = Vec::new();
     let dtype = npyz::DType::new_scalar("|O".parse().expect("a valid type string"));
-    npyz::WriteOptions::new_header_only().dtype(dtype).shape(shape).writer(&mut out).write_header_only()?;
+    npyz::WriteOptions::new_header_only()
+        .dtype(dtype)
+        .shape(shape)
+        .writer(&mut out)
+        .write_header_only()?;
     let pickled = serde_pickle::value_to_vec(value, serde_pickle::SerOptions::new())?;
     // serde-pickle's stream is PROTO 3, the object, STOP: keep the object, call numpy.array on it.
     let body = pickled
@@ -42,22 +46,29 @@ pub fn write(path: &Path, shape: &[u64], value: &Value) -> anyhow::Result<()> {
     if let Some(dir) = path.parent() {
         std::fs::create_dir_all(dir).with_context(|| format!("cannot create {}", dir.display()))?;
     }
-    crate::files::write_atomically(path, &out).with_context(|| format!("cannot write {}", path.display()))
+    crate::files::write_atomically(path, &out)
+        .with_context(|| format!("cannot write {}", path.display()))
 }
 
 /// Reads an `.npy` object array written by [`write`]: its shape and the pickled object.
 pub fn read(path: &Path) -> anyhow::Result<(Vec<u64>, Value)> {
     let bytes = std::fs::read(path).with_context(|| format!("cannot read {}", path.display()))?;
     let mut reader = bytes.as_slice();
-    let header = npyz::NpyHeader::from_reader(&mut reader).with_context(|| format!("{}: not a NumPy .npy file", path.display()))?;
+    let header = npyz::NpyHeader::from_reader(&mut reader)
+        .with_context(|| format!("{}: not a NumPy .npy file", path.display()))?;
     if !header.uses_pickled_array() {
-        anyhow::bail!("{}: holds a plain array ({}), not pickled objects", path.display(), header.dtype().descr());
+        anyhow::bail!(
+            "{}: holds a plain array ({}), not pickled objects",
+            path.display(),
+            header.dtype().descr()
+        );
     }
     let mut rest = Vec::new();
     reader.read_to_end(&mut rest)?;
     // `keep_restore_state`: the reduce of numpy.array(obj) is kept as the tuple (obj,).
     let options = serde_pickle::DeOptions::new().keep_restore_state();
-    let value = serde_pickle::value_from_slice(&rest, options).with_context(|| format!("{}: the pickled objects do not unpickle", path.display()))?;
+    let value = serde_pickle::value_from_slice(&rest, options)
+        .with_context(|| format!("{}: the pickled objects do not unpickle", path.display()))?;
     let value = match value {
         Value::Tuple(mut items) if items.len() == 1 => items.pop().expect("one item"),
         other => anyhow::bail!("{}: not written by dualgrasp's exporter (a numpy.array(…) call was expected, got {other:?})", path.display()),
@@ -67,7 +78,12 @@ pub fn read(path: &Path) -> anyhow::Result<(Vec<u64>, Value)> {
 
 /// A Python dict with string keys, in the given order.
 pub fn dict(entries: impl IntoIterator<Item = (String, Value)>) -> Value {
-    Value::Dict(entries.into_iter().map(|(k, v)| (serde_pickle::HashableValue::String(k), v)).collect())
+    Value::Dict(
+        entries
+            .into_iter()
+            .map(|(k, v)| (serde_pickle::HashableValue::String(k), v))
+            .collect(),
+    )
 }
 
 /// A list of floats.
@@ -78,7 +94,9 @@ pub fn floats(x: &[f64]) -> Value {
 /// `value[key]` of a dict read back.
 pub fn get<'a>(value: &'a Value, key: &str) -> anyhow::Result<&'a Value> {
     match value {
-        Value::Dict(d) => d.get(&serde_pickle::HashableValue::String(key.into())).with_context(|| format!("no key {key:?}")),
+        Value::Dict(d) => d
+            .get(&serde_pickle::HashableValue::String(key.into()))
+            .with_context(|| format!("no key {key:?}")),
         other => anyhow::bail!("expected a dict with {key:?}, got {other:?}"),
     }
 }
@@ -113,5 +131,6 @@ pub fn write_obj(path: &Path, mesh: &crate::object::Mesh) -> anyhow::Result<()> 
     if let Some(dir) = path.parent() {
         std::fs::create_dir_all(dir).with_context(|| format!("cannot create {}", dir.display()))?;
     }
-    crate::files::write_atomically(path, s.as_bytes()).with_context(|| format!("cannot write {}", path.display()))
+    crate::files::write_atomically(path, s.as_bytes())
+        .with_context(|| format!("cannot write {}", path.display()))
 }

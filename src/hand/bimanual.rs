@@ -21,7 +21,10 @@ impl<T> Bimanual<T> {
 
     /// A pair from a function of the side.
     pub fn from_fn(mut f: impl FnMut(Side) -> T) -> Self {
-        Bimanual { left: f(Side::Left), right: f(Side::Right) }
+        Bimanual {
+            left: f(Side::Left),
+            right: f(Side::Right),
+        }
     }
 
     /// The value of `side`.
@@ -42,17 +45,26 @@ impl<T> Bimanual<T> {
 
     /// Applies `f` to both values.
     pub fn map<U>(self, mut f: impl FnMut(T) -> U) -> Bimanual<U> {
-        Bimanual { left: f(self.left), right: f(self.right) }
+        Bimanual {
+            left: f(self.left),
+            right: f(self.right),
+        }
     }
 
     /// Pairs two pairs.
     pub fn zip<U>(self, other: Bimanual<U>) -> Bimanual<(T, U)> {
-        Bimanual { left: (self.left, other.left), right: (self.right, other.right) }
+        Bimanual {
+            left: (self.left, other.left),
+            right: (self.right, other.right),
+        }
     }
 
     /// References to both values.
     pub fn as_ref(&self) -> Bimanual<&T> {
-        Bimanual { left: &self.left, right: &self.right }
+        Bimanual {
+            left: &self.left,
+            right: &self.right,
+        }
     }
 
     /// `[(Left, left), (Right, right)]`.
@@ -118,7 +130,10 @@ impl Active {
     /// The sides that take part, left first (the hands of a grasp record, in scene
     /// order).
     pub fn sides(self) -> Vec<Side> {
-        Side::BOTH.into_iter().filter(|&s| self.includes(s)).collect()
+        Side::BOTH
+            .into_iter()
+            .filter(|&s| self.includes(s))
+            .collect()
     }
 
     /// Both flags as a pair.

@@ -54,9 +54,16 @@ pub struct FieldDepth {
 impl HandModel {
     /// Geom `g` placed for the frames of the last [`HandModel::forward_with_geoms`].
     pub fn placed_geom<'a>(&'a self, frames: &LinkFrames, g: usize) -> PlacedGeom<'a> {
-        assert!(frames.geoms.valid, "place_geoms must be called after forward before collision queries");
+        assert!(
+            frames.geoms.valid,
+            "place_geoms must be called after forward before collision queries"
+        );
         let s = frames.geoms.sphere[g];
-        PlacedGeom { shape: &self.geoms[g].shape, centre: V3::new(s[0], s[1], s[2]), rot: frames.geoms.rot[g] }
+        PlacedGeom {
+            shape: &self.geoms[g].shape,
+            centre: V3::new(s[0], s[1], s[2]),
+            rot: frames.geoms.rot[g],
+        }
     }
 
     /// The pairs of this hand's geoms (indices into [`HandModel::geoms`], first < second)
@@ -86,7 +93,11 @@ fn segment_segment(p0: &V3, d0: &V3, p1: &V3, d1: &V3) -> (f64, f64) {
     }
     let b = d0.dot(d1);
     let denom = a * e - b * b;
-    let mut s = if denom > EPS * a * e { ((b * f - c * e) / denom).clamp(0.0, 1.0) } else { 0.0 };
+    let mut s = if denom > EPS * a * e {
+        ((b * f - c * e) / denom).clamp(0.0, 1.0)
+    } else {
+        0.0
+    };
     let mut t = (b * s + f) / e;
     if t < 0.0 {
         t = 0.0;
@@ -102,7 +113,10 @@ fn segment_segment(p0: &V3, d0: &V3, p1: &V3, d1: &V3) -> (f64, f64) {
 fn core_segment(g: &PlacedGeom) -> Option<(V3, V3, f64)> {
     match *g.shape {
         GeomShape::Sphere { radius } => Some((g.centre, V3::zeros(), radius)),
-        GeomShape::Capsule { radius, half_length } => {
+        GeomShape::Capsule {
+            radius,
+            half_length,
+        } => {
             let u: V3 = g.rot.column(2).into_owned();
             Some((g.centre - u * half_length, u * (2.0 * half_length), radius))
         }
@@ -137,13 +151,24 @@ pub fn pair_distance(a: &PlacedGeom, b: &PlacedGeom, cutoff: f64) -> Option<Pair
         if distance >= cutoff {
             return None;
         }
-        let normal = if len > 1e-12 { w / len } else { perpendicular(&if d0 != V3::zeros() { d0 } else { d1 }) };
-        return Some(PairDistance { distance, point_a: ca + normal * r0, point_b: cb - normal * r1, normal });
+        let normal = if len > 1e-12 {
+            w / len
+        } else {
+            perpendicular(&if d0 != V3::zeros() { d0 } else { d1 })
+        };
+        return Some(PairDistance {
+            distance,
+            point_a: ca + normal * r0,
+            point_b: cb - normal * r1,
+            normal,
+        });
     }
     // A box against a sphere or capsule: its signed distance at the other's bounding
     // sphere centre bounds the pair's distance from below (cheap cull).
     for (bx, other) in [(a, b), (b, a)] {
-        if matches!(bx.shape, GeomShape::Box { .. }) && !matches!(other.shape, GeomShape::Box { .. }) {
+        if matches!(bx.shape, GeomShape::Box { .. })
+            && !matches!(other.shape, GeomShape::Box { .. })
+        {
             let d = super::distance::shape_distance(bx.shape, &bx.rot, &(other.centre - bx.centre));
             if d - other.shape.bounding_radius() >= cutoff {
                 return None;
@@ -151,11 +176,22 @@ pub fn pair_distance(a: &PlacedGeom, b: &PlacedGeom, cutoff: f64) -> Option<Pair
         }
     }
     let (ia, ib) = (isometry(a), isometry(b));
-    let c = with_parry_shape(a.shape, |sa| with_parry_shape(b.shape, |sb| parry3d_f64::query::contact(&ia, sa, &ib, sb, cutoff).ok().flatten()))?;
+    let c = with_parry_shape(a.shape, |sa| {
+        with_parry_shape(b.shape, |sb| {
+            parry3d_f64::query::contact(&ia, sa, &ib, sb, cutoff)
+                .ok()
+                .flatten()
+        })
+    })?;
     if c.dist >= cutoff {
         return None;
     }
-    Some(PairDistance { distance: c.dist, point_a: c.point1.coords, point_b: c.point2.coords, normal: c.normal1.into_inner() })
+    Some(PairDistance {
+        distance: c.dist,
+        point_a: c.point1.coords,
+        point_b: c.point2.coords,
+        normal: c.normal1.into_inner(),
+    })
 }
 
 fn isometry(g: &PlacedGeom) -> Isometry3<f64> {
@@ -167,7 +203,10 @@ fn isometry(g: &PlacedGeom) -> Isometry3<f64> {
 fn with_parry_shape<R>(s: &GeomShape, f: impl FnOnce(&dyn Shape) -> R) -> R {
     match *s {
         GeomShape::Sphere { radius } => f(&Ball::new(radius)),
-        GeomShape::Capsule { radius, half_length } => f(&Capsule::new_z(half_length, radius)),
+        GeomShape::Capsule {
+            radius,
+            half_length,
+        } => f(&Capsule::new_z(half_length, radius)),
         GeomShape::Box { half } => f(&Cuboid::new(half)),
     }
 }
@@ -203,14 +242,27 @@ const SEGMENT_CLEAR_STEPS: usize = 6;
 /// start with the step halved on every non-improving step. With a 1 mm grid the result
 /// is within the grid's own error of the exact deepest point for the shapes of a hand
 /// against an object (checked against MuJoCo in the tests).
-pub fn field_depth(g: &PlacedGeom, centre: (f64, V3), field: &impl Fn(&V3) -> (f64, V3), cutoff: f64, slack: f64) -> Option<FieldDepth> {
+pub fn field_depth(
+    g: &PlacedGeom,
+    centre: (f64, V3),
+    field: &impl Fn(&V3) -> (f64, V3),
+    cutoff: f64,
+    slack: f64,
+) -> Option<FieldDepth> {
     let (dc, gc) = centre;
     let (r, ext) = match *g.shape {
         GeomShape::Sphere { radius } => {
             let depth = radius - dc;
-            return (depth > -cutoff).then_some(FieldDepth { depth, point: g.centre, gradient: gc });
+            return (depth > -cutoff).then_some(FieldDepth {
+                depth,
+                point: g.centre,
+                gradient: gc,
+            });
         }
-        GeomShape::Capsule { radius, half_length } => return segment_search(g, radius, half_length, centre, field, cutoff, slack),
+        GeomShape::Capsule {
+            radius,
+            half_length,
+        } => return segment_search(g, radius, half_length, centre, field, cutoff, slack),
         GeomShape::Box { half } => (0.0, half),
     };
     let reach = ext.norm();
@@ -238,11 +290,20 @@ pub fn field_depth(g: &PlacedGeom, centre: (f64, V3), field: &impl Fn(&V3) -> (f
     if best.0 - reach - r - slack >= cutoff {
         return None;
     }
-    let mut search = Descent { d: best.0, l: best.1, grad: best.2, step: 0.5 * spacing };
+    let mut search = Descent {
+        d: best.0,
+        l: best.1,
+        grad: best.2,
+        step: 0.5 * spacing,
+    };
     search.descend_and_polish(g, &ext, field, r);
     let Descent { d, l, grad, .. } = search;
     let depth = r - d;
-    (depth > -cutoff).then_some(FieldDepth { depth, point: at(&l), gradient: grad })
+    (depth > -cutoff).then_some(FieldDepth {
+        depth,
+        point: at(&l),
+        gradient: grad,
+    })
 }
 
 /// [`field_depth`] of a capsule: d along its core segment `c + z·u`, `z ∈ [−h, h]`, at
@@ -255,7 +316,15 @@ pub fn field_depth(g: &PlacedGeom, centre: (f64, V3), field: &impl Fn(&V3) -> (f
 /// field stops as soon as the bracket's Lipschitz bound shows it cannot reach (or after a
 /// few queries). Where the best seed has no sign change beside it (d not unimodal there),
 /// projected descent takes over, as for a box.
-fn segment_search(g: &PlacedGeom, r: f64, h: f64, centre: (f64, V3), field: &impl Fn(&V3) -> (f64, V3), cutoff: f64, slack: f64) -> Option<FieldDepth> {
+fn segment_search(
+    g: &PlacedGeom,
+    r: f64,
+    h: f64,
+    centre: (f64, V3),
+    field: &impl Fn(&V3) -> (f64, V3),
+    cutoff: f64,
+    slack: f64,
+) -> Option<FieldDepth> {
     let (dc, gc) = centre;
     if dc - h - r - slack >= cutoff {
         return None;
@@ -263,7 +332,8 @@ fn segment_search(g: &PlacedGeom, r: f64, h: f64, centre: (f64, V3), field: &imp
     let u: V3 = g.rot.column(2).into_owned();
     let at = |z: f64| g.centre + u * z;
     // An even number of intervals, so that the centre is the middle seed.
-    let n = ((((2.0 * h / SEGMENT_SEED_SPACING).ceil() as usize).max(2) + 1) & !1).min(MAX_SEGMENT_SEEDS);
+    let n = ((((2.0 * h / SEGMENT_SEED_SPACING).ceil() as usize).max(2) + 1) & !1)
+        .min(MAX_SEGMENT_SEEDS);
     let spacing = 2.0 * h / n as f64;
     let z_of = |k: usize| -h + spacing * k as f64;
     // The seeds coarse to fine: an interval between two queried seeds is split at its
@@ -272,7 +342,11 @@ fn segment_search(g: &PlacedGeom, r: f64, h: f64, centre: (f64, V3), field: &imp
     let mut seeds = [(0.0f64, 0.0f64, V3::zeros()); MAX_SEGMENT_SEEDS + 1];
     let mut queried = [false; MAX_SEGMENT_SEEDS + 1];
     for k in [0, n / 2, n] {
-        let (d, grad) = if k == n / 2 { (dc, gc) } else { field(&at(z_of(k))) };
+        let (d, grad) = if k == n / 2 {
+            (dc, gc)
+        } else {
+            field(&at(z_of(k)))
+        };
         seeds[k] = (d, u.dot(&grad), grad);
         queried[k] = true;
     }
@@ -285,7 +359,9 @@ fn segment_search(g: &PlacedGeom, r: f64, h: f64, centre: (f64, V3), field: &imp
     while depth > 0 {
         depth -= 1;
         let (i, j) = stack[depth];
-        if j - i < 2 || 0.5 * (seeds[i].0 + seeds[j].0 - spacing * (j - i) as f64) - r - slack >= cutoff {
+        if j - i < 2
+            || 0.5 * (seeds[i].0 + seeds[j].0 - spacing * (j - i) as f64) - r - slack >= cutoff
+        {
             continue;
         }
         let m = (i + j) / 2;
@@ -325,7 +401,12 @@ fn segment_search(g: &PlacedGeom, r: f64, h: f64, centre: (f64, V3), field: &imp
         if !(ga <= 0.0 && gb >= 0.0) {
             // No sign change: d is not unimodal between the seeds; descend instead.
             let ext = V3::new(0.0, 0.0, h);
-            let mut search = Descent { d: best.0, l: V3::new(0.0, 0.0, best.1), grad: best.2, step: 0.5 * spacing };
+            let mut search = Descent {
+                d: best.0,
+                l: V3::new(0.0, 0.0, best.1),
+                grad: best.2,
+                step: 0.5 * spacing,
+            };
             search.descend_and_polish(g, &ext, field, r);
             best = (search.d, search.l.z, search.grad);
         } else {
@@ -370,7 +451,11 @@ fn segment_search(g: &PlacedGeom, r: f64, h: f64, centre: (f64, V3), field: &imp
     }
     let (d, z, grad) = best;
     let depth = r - d;
-    (depth > -cutoff).then_some(FieldDepth { depth, point: at(z), gradient: grad })
+    (depth > -cutoff).then_some(FieldDepth {
+        depth,
+        point: at(z),
+        gradient: grad,
+    })
 }
 
 /// Projected descent on d over a geom's core box `[−ext, ext]` (geom frame): the point
@@ -387,7 +472,13 @@ impl Descent {
     /// until the step is below 1e-9 m, so that the depth is stationary in the search
     /// variable and its pose gradient (taken with the point fixed on the link) is the true
     /// one.
-    fn descend_and_polish(&mut self, g: &PlacedGeom, ext: &V3, field: &impl Fn(&V3) -> (f64, V3), r: f64) {
+    fn descend_and_polish(
+        &mut self,
+        g: &PlacedGeom,
+        ext: &V3,
+        field: &impl Fn(&V3) -> (f64, V3),
+        r: f64,
+    ) {
         self.run(g, ext, field, DESCENT_STEPS, 1e-5, 1e-14, 1.5);
         if r - self.d > 0.0 {
             self.run(g, ext, field, 60, 1e-9, 1e-20, 1.0);
@@ -398,7 +489,16 @@ impl Descent {
     /// lowers d, the step then growing by `grow`, else halved; stops once the step is below
     /// `min_step`, the move below √`min_move2`, or ∇d vanishes.
     #[allow(clippy::too_many_arguments)]
-    fn run(&mut self, g: &PlacedGeom, ext: &V3, field: &impl Fn(&V3) -> (f64, V3), steps: usize, min_step: f64, min_move2: f64, grow: f64) {
+    fn run(
+        &mut self,
+        g: &PlacedGeom,
+        ext: &V3,
+        field: &impl Fn(&V3) -> (f64, V3),
+        steps: usize,
+        min_step: f64,
+        min_move2: f64,
+        grow: f64,
+    ) {
         for _ in 0..steps {
             let local_grad = g.rot.tr_mul(&self.grad);
             let n = local_grad.norm();
@@ -436,8 +536,15 @@ impl ConvexPiece {
         let shape = ConvexPolyhedron::from_convex_hull(vertices)?;
         let n = vertices.len() as f64;
         let centre = vertices.iter().map(|p| p.coords).sum::<V3>() / n;
-        let radius = vertices.iter().map(|p| (p.coords - centre).norm()).fold(0.0, f64::max);
-        Some(ConvexPiece { shape, centre, radius })
+        let radius = vertices
+            .iter()
+            .map(|p| (p.coords - centre).norm())
+            .fold(0.0, f64::max);
+        Some(ConvexPiece {
+            shape,
+            centre,
+            radius,
+        })
     }
 }
 
@@ -457,18 +564,31 @@ pub fn pieces_depth(g: &PlacedGeom, pieces: &[ConvexPiece]) -> Option<FieldDepth
                 continue;
             }
             // Tighter for a box: its own signed distance at the piece's bounding centre.
-            if matches!(g.shape, GeomShape::Box { .. }) && super::distance::shape_distance(g.shape, &g.rot, &(p.centre - g.centre)) >= p.radius {
+            if matches!(g.shape, GeomShape::Box { .. })
+                && super::distance::shape_distance(g.shape, &g.rot, &(p.centre - g.centre))
+                    >= p.radius
+            {
                 continue;
             }
             // Most pairs near a grasp only touch or are apart: the boolean GJK test exits
             // at the first separating direction, the penetration depth is computed only
             // for overlapping pairs.
-            if !parry3d_f64::query::intersection_test(&iso, shape, &Isometry3::identity(), &p.shape).unwrap_or(true) {
+            if !parry3d_f64::query::intersection_test(&iso, shape, &Isometry3::identity(), &p.shape)
+                .unwrap_or(true)
+            {
                 continue;
             }
-            let Ok(Some(c)) = parry3d_f64::query::contact(&iso, shape, &Isometry3::identity(), &p.shape, 0.0) else { continue };
+            let Ok(Some(c)) =
+                parry3d_f64::query::contact(&iso, shape, &Isometry3::identity(), &p.shape, 0.0)
+            else {
+                continue;
+            };
             if c.dist < 0.0 && best.is_none_or(|b| -c.dist > b.depth) {
-                best = Some(FieldDepth { depth: -c.dist, point: c.point1.coords, gradient: -c.normal1.into_inner() });
+                best = Some(FieldDepth {
+                    depth: -c.dist,
+                    point: c.point1.coords,
+                    gradient: -c.normal1.into_inner(),
+                });
             }
         }
         best

@@ -22,7 +22,11 @@ pub(crate) struct GeomFrames {
 impl GeomFrames {
     pub fn new(hand: &HandModel) -> Self {
         let n = hand.geoms.len();
-        GeomFrames { sphere: vec![[0.0; 4]; n], rot: vec![Matrix3::identity(); n], valid: false }
+        GeomFrames {
+            sphere: vec![[0.0; 4]; n],
+            rot: vec![Matrix3::identity(); n],
+            valid: false,
+        }
     }
 }
 
@@ -46,7 +50,10 @@ pub struct HandDistance {
 pub(crate) fn shape_distance(shape: &GeomShape, rot: &Matrix3<f64>, v: &Vector3<f64>) -> f64 {
     match *shape {
         GeomShape::Sphere { radius } => v.norm() - radius,
-        GeomShape::Capsule { radius, half_length } => {
+        GeomShape::Capsule {
+            radius,
+            half_length,
+        } => {
             let u = rot.column(2);
             let t = u.dot(v).clamp(-half_length, half_length);
             (v - u * t).norm() - radius
@@ -65,19 +72,30 @@ pub(crate) fn shape_distance(shape: &GeomShape, rot: &Matrix3<f64>, v: &Vector3<
 /// arbitrary unit direction perpendicular to the capsule axis (or +z for a sphere) is
 /// returned there.
 #[inline]
-pub(crate) fn shape_distance_grad(shape: &GeomShape, rot: &Matrix3<f64>, v: &Vector3<f64>) -> (f64, Vector3<f64>) {
+pub(crate) fn shape_distance_grad(
+    shape: &GeomShape,
+    rot: &Matrix3<f64>,
+    v: &Vector3<f64>,
+) -> (f64, Vector3<f64>) {
     match *shape {
         GeomShape::Sphere { radius } => {
             let n = v.norm();
             let g = if n > 1e-15 { v / n } else { Vector3::z() };
             (n - radius, g)
         }
-        GeomShape::Capsule { radius, half_length } => {
+        GeomShape::Capsule {
+            radius,
+            half_length,
+        } => {
             let u: Vector3<f64> = rot.column(2).into_owned();
             let t = u.dot(v).clamp(-half_length, half_length);
             let w = v - u * t;
             let n = w.norm();
-            let g = if n > 1e-15 { w / n } else { rot.column(0).into_owned() };
+            let g = if n > 1e-15 {
+                w / n
+            } else {
+                rot.column(0).into_owned()
+            };
             (n - radius, g)
         }
         GeomShape::Box { half } => {
@@ -85,7 +103,11 @@ pub(crate) fn shape_distance_grad(shape: &GeomShape, rot: &Matrix3<f64>, v: &Vec
             let q = l.abs() - half;
             let sign = |x: f64| if x < 0.0 { -1.0 } else { 1.0 };
             if q.x > 0.0 || q.y > 0.0 || q.z > 0.0 {
-                let o = Vector3::new(q.x.max(0.0) * sign(l.x), q.y.max(0.0) * sign(l.y), q.z.max(0.0) * sign(l.z));
+                let o = Vector3::new(
+                    q.x.max(0.0) * sign(l.x),
+                    q.y.max(0.0) * sign(l.y),
+                    q.z.max(0.0) * sign(l.z),
+                );
                 let n = o.norm();
                 (n, rot * (o / n))
             } else {
@@ -125,8 +147,16 @@ impl HandModel {
     /// Like [`HandModel::signed_distance`], but only looks for distances `< cutoff` and
     /// returns `None` if the hand is at least `cutoff` away. With `cutoff = 0` this finds
     /// exactly the points inside the hand (penetration), culling almost every geom.
-    pub fn signed_distance_below(&self, frames: &LinkFrames, p: &Vector3<f64>, cutoff: f64) -> Option<HandDistance> {
-        assert!(frames.geoms.valid, "place_geoms must be called after forward before distance queries");
+    pub fn signed_distance_below(
+        &self,
+        frames: &LinkFrames,
+        p: &Vector3<f64>,
+        cutoff: f64,
+    ) -> Option<HandDistance> {
+        assert!(
+            frames.geoms.valid,
+            "place_geoms must be called after forward before distance queries"
+        );
         let mut best = cutoff;
         let mut best_g = usize::MAX;
         for (g, s) in frames.geoms.sphere.iter().enumerate() {
@@ -147,13 +177,27 @@ impl HandModel {
         }
         let s = frames.geoms.sphere[best_g];
         let v = Vector3::new(p.x - s[0], p.y - s[1], p.z - s[2]);
-        let (distance, gradient) = shape_distance_grad(&self.geoms[best_g].shape, &frames.geoms.rot[best_g], &v);
-        Some(HandDistance { distance, gradient, geom: best_g, link: self.geoms[best_g].link })
+        let (distance, gradient) =
+            shape_distance_grad(&self.geoms[best_g].shape, &frames.geoms.rot[best_g], &v);
+        Some(HandDistance {
+            distance,
+            gradient,
+            geom: best_g,
+            link: self.geoms[best_g].link,
+        })
     }
 
     /// Signed distance from `p` to one geom `g` with its world gradient, without culling.
-    pub fn geom_signed_distance(&self, frames: &LinkFrames, g: usize, p: &Vector3<f64>) -> (f64, Vector3<f64>) {
-        assert!(frames.geoms.valid, "place_geoms must be called after forward before distance queries");
+    pub fn geom_signed_distance(
+        &self,
+        frames: &LinkFrames,
+        g: usize,
+        p: &Vector3<f64>,
+    ) -> (f64, Vector3<f64>) {
+        assert!(
+            frames.geoms.valid,
+            "place_geoms must be called after forward before distance queries"
+        );
         let s = frames.geoms.sphere[g];
         let v = Vector3::new(p.x - s[0], p.y - s[1], p.z - s[2]);
         shape_distance_grad(&self.geoms[g].shape, &frames.geoms.rot[g], &v)

@@ -124,7 +124,9 @@ impl HandModel {
         frames.geoms.valid = false;
         for (i, link) in self.links.iter().enumerate().skip(1) {
             // Invariant from load: every non-root link has a parent and a joint.
-            let (Some(p), Some(j)) = (link.parent, link.joint) else { continue };
+            let (Some(p), Some(j)) = (link.parent, link.joint) else {
+                continue;
+            };
             let joint = &self.joints[j];
             let (s, c) = (pose.joints[j] - joint.qpos0).sin_cos();
             let rp = frames.rot[p];
@@ -144,7 +146,11 @@ impl HandModel {
             };
             frames.axis[j] = axis;
             frames.anchor[j] = anchor;
-            frames.pos[i] = if link.anchor_at_origin { anchor } else { anchor - r * joint.anchor };
+            frames.pos[i] = if link.anchor_at_origin {
+                anchor
+            } else {
+                anchor - r * joint.anchor
+            };
             frames.rot[i] = r;
         }
     }
@@ -158,8 +164,15 @@ impl HandModel {
     /// Forward kinematics of many poses in parallel (rayon): `frames[i]` ← `poses[i]`.
     /// Panics if the lengths differ.
     pub fn forward_batch(&self, poses: &[HandPose], frames: &mut [LinkFrames]) {
-        assert_eq!(poses.len(), frames.len(), "forward_batch: one LinkFrames per pose");
-        poses.par_iter().zip(frames.par_iter_mut()).for_each(|(pose, f)| self.forward(pose, f));
+        assert_eq!(
+            poses.len(),
+            frames.len(),
+            "forward_batch: one LinkFrames per pose"
+        );
+        poses
+            .par_iter()
+            .zip(frames.par_iter_mut())
+            .for_each(|(pose, f)| self.forward(pose, f));
     }
 
     /// Adds `∂E/∂x` to `grad` (31, pose-vector layout) for a point fixed on `link` that
@@ -204,7 +217,13 @@ impl HandModel {
     }
 
     /// Rot6d part: `v = R · local`, so `∂E/∂b_k = g · local_k`.
-    fn accumulate_rotation(&self, frames: &LinkFrames, local: &Vector3<f64>, g: &Vector3<f64>, grad: &mut [f64; POSE_DIM]) {
+    fn accumulate_rotation(
+        &self,
+        frames: &LinkFrames,
+        local: &Vector3<f64>,
+        g: &Vector3<f64>,
+        grad: &mut [f64; POSE_DIM],
+    ) {
         let d = frames.gs.vjp(g * local.x, g * local.y, g * local.z);
         for k in 0..6 {
             grad[ROT6D_OFFSET + k] += d[k];
@@ -213,13 +232,23 @@ impl HandModel {
 
     /// The 3×31 Jacobian of the world position of a point fixed on `link` (given in the
     /// link frame) with respect to the pose vector, at the pose of `frames`.
-    pub fn point_jacobian(&self, frames: &LinkFrames, link: usize, local_point: &Vector3<f64>) -> SMatrix<f64, 3, POSE_DIM> {
+    pub fn point_jacobian(
+        &self,
+        frames: &LinkFrames,
+        link: usize,
+        local_point: &Vector3<f64>,
+    ) -> SMatrix<f64, 3, POSE_DIM> {
         let p = frames.point(link, local_point);
         jacobian_rows(|row, g| self.accumulate_point_gradient(frames, link, &p, &row, g))
     }
 
     /// The 3×31 Jacobian of a direction fixed on `link` (given in the link frame).
-    pub fn direction_jacobian(&self, frames: &LinkFrames, link: usize, local_dir: &Vector3<f64>) -> SMatrix<f64, 3, POSE_DIM> {
+    pub fn direction_jacobian(
+        &self,
+        frames: &LinkFrames,
+        link: usize,
+        local_dir: &Vector3<f64>,
+    ) -> SMatrix<f64, 3, POSE_DIM> {
         let n = frames.direction(link, local_dir);
         jacobian_rows(|row, g| self.accumulate_direction_gradient(frames, link, &n, &row, g))
     }
@@ -227,7 +256,9 @@ impl HandModel {
 
 /// Builds a 3×31 Jacobian row by row from a gradient accumulator: row i is the gradient
 /// of the i-th world coordinate (accumulated with the unit vector e_i as dE/dx).
-fn jacobian_rows(mut accumulate: impl FnMut(Vector3<f64>, &mut [f64; POSE_DIM])) -> SMatrix<f64, 3, POSE_DIM> {
+fn jacobian_rows(
+    mut accumulate: impl FnMut(Vector3<f64>, &mut [f64; POSE_DIM]),
+) -> SMatrix<f64, 3, POSE_DIM> {
     let mut jac = SMatrix::<f64, 3, POSE_DIM>::zeros();
     for row in 0..3 {
         let mut g = [0.0; POSE_DIM];

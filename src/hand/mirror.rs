@@ -69,10 +69,14 @@ pub fn mirror_mjcf(right: &str) -> Result<String, String> {
     let mut rest = text.as_str();
     while let Some(eq) = rest.find("=\"") {
         // The attribute name is the identifier just before `="`.
-        let name_start = rest[..eq].rfind(|c: char| !(c.is_ascii_alphanumeric() || c == '_')).map_or(0, |i| i + 1);
+        let name_start = rest[..eq]
+            .rfind(|c: char| !(c.is_ascii_alphanumeric() || c == '_'))
+            .map_or(0, |i| i + 1);
         let attr = &rest[name_start..eq];
         let value_start = eq + 2;
-        let value_len = rest[value_start..].find('"').ok_or("unterminated attribute value")?;
+        let value_len = rest[value_start..]
+            .find('"')
+            .ok_or("unterminated attribute value")?;
         let value = &rest[value_start..value_start + value_len];
         out.push_str(&rest[..value_start]);
         match negated_components(attr) {
@@ -81,7 +85,13 @@ pub fn mirror_mjcf(right: &str) -> Result<String, String> {
                 let mirrored: Vec<String> = tokens
                     .iter()
                     .enumerate()
-                    .map(|(k, t)| if neg.contains(&k) { negate(t) } else { t.to_string() })
+                    .map(|(k, t)| {
+                        if neg.contains(&k) {
+                            negate(t)
+                        } else {
+                            t.to_string()
+                        }
+                    })
                     .collect();
                 out.push_str(&mirrored.join(" "));
             }

@@ -29,7 +29,9 @@ mod pose;
 mod rotation;
 
 pub use bimanual::{Active, Bimanual};
-pub use collide::{field_depth, pair_distance, pieces_depth, ConvexPiece, FieldDepth, PairDistance, PlacedGeom};
+pub use collide::{
+    field_depth, pair_distance, pieces_depth, ConvexPiece, FieldDepth, PairDistance, PlacedGeom,
+};
 pub use distance::HandDistance;
 pub use error::HandError;
 pub use kinematics::LinkFrames;
@@ -115,11 +117,28 @@ pub const JOINT_NAMES: [&str; NUM_JOINTS] = [
 /// first, then every link after its parent.
 pub const LINK_NAMES: [&str; 23] = [
     "palm", //
-    "ffknuckle", "ffproximal", "ffmiddle", "ffdistal", //
-    "mfknuckle", "mfproximal", "mfmiddle", "mfdistal", //
-    "rfknuckle", "rfproximal", "rfmiddle", "rfdistal", //
-    "lfmetacarpal", "lfknuckle", "lfproximal", "lfmiddle", "lfdistal", //
-    "thbase", "thproximal", "thhub", "thmiddle", "thdistal",
+    "ffknuckle",
+    "ffproximal",
+    "ffmiddle",
+    "ffdistal", //
+    "mfknuckle",
+    "mfproximal",
+    "mfmiddle",
+    "mfdistal", //
+    "rfknuckle",
+    "rfproximal",
+    "rfmiddle",
+    "rfdistal", //
+    "lfmetacarpal",
+    "lfknuckle",
+    "lfproximal",
+    "lfmiddle",
+    "lfdistal", //
+    "thbase",
+    "thproximal",
+    "thhub",
+    "thmiddle",
+    "thdistal",
 ];
 
 /// Name of the free joint of the palm (the floating wrist), unprefixed.

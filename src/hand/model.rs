@@ -81,7 +81,10 @@ impl GeomShape {
     pub fn bounding_radius(&self) -> f64 {
         match *self {
             GeomShape::Sphere { radius } => radius,
-            GeomShape::Capsule { radius, half_length } => radius + half_length,
+            GeomShape::Capsule {
+                radius,
+                half_length,
+            } => radius + half_length,
             GeomShape::Box { half } => half.norm(),
         }
     }
@@ -91,9 +94,10 @@ impl GeomShape {
         use std::f64::consts::PI;
         match *self {
             GeomShape::Sphere { radius } => 4.0 * PI * radius * radius,
-            GeomShape::Capsule { radius, half_length } => {
-                4.0 * PI * radius * radius + 4.0 * PI * radius * half_length
-            }
+            GeomShape::Capsule {
+                radius,
+                half_length,
+            } => 4.0 * PI * radius * radius + 4.0 * PI * radius * half_length,
             GeomShape::Box { half } => 8.0 * (half.x * half.y + half.y * half.z + half.z * half.x),
         }
     }
@@ -182,8 +186,10 @@ impl HandModel {
     /// [`super::JOINT_NAMES`] is missing, the palm has no free joint, a non-root link is
     /// not moved by exactly one hinge, or a collision geom is not a sphere, capsule or box.
     pub fn load(side: Side) -> Result<HandModel, HandError> {
-        let model = MjModel::from_xml_string(mjcf(side))
-            .map_err(|e| HandError::Compile { side, message: e.to_string() })?;
+        let model = MjModel::from_xml_string(mjcf(side)).map_err(|e| HandError::Compile {
+            side,
+            message: e.to_string(),
+        })?;
         Self::from_mujoco(side, &model)
     }
 
@@ -201,7 +207,11 @@ impl HandModel {
             let full = format!("{prefix}{name}");
             let id = model
                 .name_to_id(MjtObjBase::mjOBJ_BODY, &full)
-                .ok_or(HandError::Missing { side, kind: "body", name: full })?;
+                .ok_or(HandError::Missing {
+                    side,
+                    kind: "body",
+                    name: full,
+                })?;
             body_of_link.push(id);
             link_of_body[id] = Some(i);
         }
@@ -209,17 +219,25 @@ impl HandModel {
         // The root: a child of the world with one free joint.
         let root_body = body_of_link[0];
         if model.body_parentid()[root_body] != 0 {
-            return Err(invalid(format!("{prefix}palm must be a child of the world body")));
+            return Err(invalid(format!(
+                "{prefix}palm must be a child of the world body"
+            )));
         }
         let root_name = format!("{prefix}{ROOT_JOINT}");
         let root_joint = model
             .name_to_id(MjtObjBase::mjOBJ_JOINT, &root_name)
-            .ok_or(HandError::Missing { side, kind: "joint", name: root_name.clone() })?;
+            .ok_or(HandError::Missing {
+                side,
+                kind: "joint",
+                name: root_name.clone(),
+            })?;
         if model.jnt_type()[root_joint] != MjtJoint::mjJNT_FREE
             || model.jnt_bodyid()[root_joint] as usize != root_body
             || model.body_jntnum()[root_body] != 1
         {
-            return Err(invalid(format!("{root_name} must be the only joint of {prefix}palm, a free joint")));
+            return Err(invalid(format!(
+                "{root_name} must be the only joint of {prefix}palm, a free joint"
+            )));
         }
 
         // Joints, by name.
@@ -227,25 +245,44 @@ impl HandModel {
         let mut joint_of_link = vec![None; LINK_NAMES.len()];
         for (j, name) in JOINT_NAMES.iter().enumerate() {
             let full = format!("{prefix}{name}");
-            let id = model
-                .name_to_id(MjtObjBase::mjOBJ_JOINT, &full)
-                .ok_or(HandError::Missing { side, kind: "joint", name: full.clone() })?;
+            let id =
+                model
+                    .name_to_id(MjtObjBase::mjOBJ_JOINT, &full)
+                    .ok_or(HandError::Missing {
+                        side,
+                        kind: "joint",
+                        name: full.clone(),
+                    })?;
             if model.jnt_type()[id] != MjtJoint::mjJNT_HINGE {
                 return Err(invalid(format!("{full} must be a hinge")));
             }
             let body = model.jnt_bodyid()[id] as usize;
-            let link = link_of_body[body].ok_or_else(|| invalid(format!("{full} is on a body that is not a hand link")))?;
+            let link = link_of_body[body]
+                .ok_or_else(|| invalid(format!("{full} is on a body that is not a hand link")))?;
             if model.body_jntnum()[body] != 1 {
-                return Err(invalid(format!("{prefix}{} must have exactly one joint", LINK_NAMES[link])));
+                return Err(invalid(format!(
+                    "{prefix}{} must have exactly one joint",
+                    LINK_NAMES[link]
+                )));
             }
             if joint_of_link[link].is_some() {
-                return Err(invalid(format!("two joints on {prefix}{}", LINK_NAMES[link])));
+                return Err(invalid(format!(
+                    "two joints on {prefix}{}",
+                    LINK_NAMES[link]
+                )));
             }
             joint_of_link[link] = Some(j);
             let axis = vec3(&model.jnt_axis()[id]).normalize();
             let range = model.jnt_range()[id];
             let qpos0 = model.qpos0()[model.jnt_qposadr()[id] as usize];
-            joints.push(Joint { name, link, axis, anchor: vec3(&model.jnt_pos()[id]), range, qpos0 });
+            joints.push(Joint {
+                name,
+                link,
+                axis,
+                anchor: vec3(&model.jnt_pos()[id]),
+                range,
+                qpos0,
+            });
         }
 
         // Links.
@@ -258,16 +295,28 @@ impl HandModel {
                 (None, None)
             } else {
                 let parent_body = model.body_parentid()[body] as usize;
-                let parent = link_of_body[parent_body]
-                    .ok_or_else(|| invalid(format!("{prefix}{name} hangs from a body that is not a hand link")))?;
+                let parent = link_of_body[parent_body].ok_or_else(|| {
+                    invalid(format!(
+                        "{prefix}{name} hangs from a body that is not a hand link"
+                    ))
+                })?;
                 if parent >= i {
-                    return Err(invalid(format!("{prefix}{name} comes before its parent in LINK_NAMES")));
+                    return Err(invalid(format!(
+                        "{prefix}{name} comes before its parent in LINK_NAMES"
+                    )));
                 }
-                let joint = joint_of_link[i].ok_or_else(|| invalid(format!("{prefix}{name} has no finger joint")))?;
+                let joint = joint_of_link[i]
+                    .ok_or_else(|| invalid(format!("{prefix}{name} has no finger joint")))?;
                 (Some(parent), Some(joint))
             };
             let (k0, k1, k2, anchor_in_parent, chain) = match joint {
-                None => (rot, Matrix3::zeros(), Matrix3::zeros(), Vector3::zeros(), Vec::new()),
+                None => (
+                    rot,
+                    Matrix3::zeros(),
+                    Matrix3::zeros(),
+                    Vector3::zeros(),
+                    Vec::new(),
+                ),
                 Some(j) => {
                     let a = joints[j].axis;
                     let aat = a * a.transpose();
@@ -282,14 +331,32 @@ impl HandModel {
             let fast_axis = joint.and_then(|j| {
                 let a = joints[j].axis;
                 let k = a.iamax();
-                let exact = (a[k].abs() - 1.0).abs() < 1e-15 && (a.norm_squared() - 1.0).abs() < 1e-15;
+                let exact =
+                    (a[k].abs() - 1.0).abs() < 1e-15 && (a.norm_squared() - 1.0).abs() < 1e-15;
                 (exact && rot == Matrix3::identity()).then(|| (k, a[k].signum()))
             });
             let anchor_at_origin = joint.is_none_or(|j| joints[j].anchor == Vector3::zeros());
-            links.push(Link { name, parent, pos, rot, joint, k0, k1, k2, anchor_in_parent, chain, fast_axis, anchor_at_origin });
+            links.push(Link {
+                name,
+                parent,
+                pos,
+                rot,
+                joint,
+                k0,
+                k1,
+                k2,
+                anchor_in_parent,
+                chain,
+                fast_axis,
+                anchor_at_origin,
+            });
         }
         if nbody != LINK_NAMES.len() + 1 {
-            return Err(invalid(format!("expected {} bodies besides the world, found {}", LINK_NAMES.len(), nbody - 1)));
+            return Err(invalid(format!(
+                "expected {} bodies besides the world, found {}",
+                LINK_NAMES.len(),
+                nbody - 1
+            )));
         }
 
         // Collision geoms: every geom that can collide.
@@ -300,13 +367,15 @@ impl HandModel {
             if model.geom_contype()[g] == 0 && model.geom_conaffinity()[g] == 0 {
                 continue;
             }
-            let name = model.id_to_name(MjtObjBase::mjOBJ_GEOM, g).unwrap_or("").to_string();
+            let name = model
+                .id_to_name(MjtObjBase::mjOBJ_GEOM, g)
+                .unwrap_or("")
+                .to_string();
             let body = model.geom_bodyid()[g] as usize;
-            let link = link_of_body
-                .get(body)
-                .copied()
-                .flatten()
-                .ok_or_else(|| invalid(format!("collision geom `{name}` is not on a hand link")))?;
+            let link =
+                link_of_body.get(body).copied().flatten().ok_or_else(|| {
+                    invalid(format!("collision geom `{name}` is not on a hand link"))
+                })?;
             let size = model.geom_size()[g];
             let shape = match model.geom_type()[g] {
                 MjtGeomBase::mjGEOM_SPHERE => GeomShape::Sphere { radius: size[0] },
@@ -328,7 +397,15 @@ impl HandModel {
         }
 
         let self_pairs = colliding_pairs(model, &mj_geom);
-        let mut hand = HandModel { side, links, joints, geoms, contact_candidates: Vec::new(), keypoints: Vec::new(), self_pairs };
+        let mut hand = HandModel {
+            side,
+            links,
+            joints,
+            geoms,
+            contact_candidates: Vec::new(),
+            keypoints: Vec::new(),
+            self_pairs,
+        };
         hand.contact_candidates = points::build_contact_candidates(&hand).map_err(invalid)?;
         hand.keypoints = points::build_keypoints(&hand).map_err(invalid)?;
         Ok(hand)

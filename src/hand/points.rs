@@ -37,11 +37,20 @@ pub const SELF_PENETRATION_RADIUS: f64 = 0.01;
 /// Links that carry contact candidates: the proximal, middle and distal phalanges of
 /// the four fingers and the thumb's middle and distal phalanges (14 links).
 const CONTACT_LINKS: [&str; 14] = [
-    "ffproximal", "ffmiddle", "ffdistal", //
-    "mfproximal", "mfmiddle", "mfdistal", //
-    "rfproximal", "rfmiddle", "rfdistal", //
-    "lfproximal", "lfmiddle", "lfdistal", //
-    "thmiddle", "thdistal",
+    "ffproximal",
+    "ffmiddle",
+    "ffdistal", //
+    "mfproximal",
+    "mfmiddle",
+    "mfdistal", //
+    "rfproximal",
+    "rfmiddle",
+    "rfdistal", //
+    "lfproximal",
+    "lfmiddle",
+    "lfdistal", //
+    "thmiddle",
+    "thdistal",
 ];
 
 /// Half-angle (rad) of the palmar strip on which contact candidates lie, either side of
@@ -85,7 +94,9 @@ pub(crate) fn build_contact_candidates(hand: &HandModel) -> Result<Vec<HandPoint
     let mut out = Vec::with_capacity(CONTACT_LINKS.len() * 10);
     for name in CONTACT_LINKS {
         let l = link(name)?;
-        let j = hand.links[l].joint.ok_or_else(|| format!("{name} has no joint"))?;
+        let j = hand.links[l]
+            .joint
+            .ok_or_else(|| format!("{name} has no joint"))?;
         let a = hand.joints[j].axis;
         let d = a.cross(&Vector3::z());
         if d.norm() < 1e-6 {
@@ -98,9 +109,18 @@ pub(crate) fn build_contact_candidates(hand: &HandModel) -> Result<Vec<HandPoint
             .filter(|g| g.link == l && matches!(g.shape, GeomShape::Capsule { .. }))
             .collect();
         let [geom] = capsules.as_slice() else {
-            return Err(format!("{name} must have exactly one capsule geom, has {}", capsules.len()));
+            return Err(format!(
+                "{name} must have exactly one capsule geom, has {}",
+                capsules.len()
+            ));
         };
-        let GeomShape::Capsule { radius, half_length } = geom.shape else { unreachable!() };
+        let GeomShape::Capsule {
+            radius,
+            half_length,
+        } = geom.shape
+        else {
+            unreachable!()
+        };
         // Capsule axis, oriented toward the fingertip (the link's +z); MuJoCo may point
         // the geom frame's z either way along the segment.
         let mut u: Vector3<f64> = geom.rot.column(2).into_owned();
@@ -111,7 +131,11 @@ pub(crate) fn build_contact_candidates(hand: &HandModel) -> Result<Vec<HandPoint
         let d = (d - u * u.dot(&d)).normalize();
         // Lateral direction; flipped on the left hand so that its candidate k is the
         // mirror image of the right hand's candidate k.
-        let e = if hand.side == Side::Left { d.cross(&u) } else { u.cross(&d) };
+        let e = if hand.side == Side::Left {
+            d.cross(&u)
+        } else {
+            u.cross(&d)
+        };
         let fingertip = !hand.links.iter().any(|k| k.parent == Some(l));
         let heights = [0.1, 0.3, 0.5, 0.7, 0.9];
         for (row, h) in heights.iter().enumerate() {
@@ -124,7 +148,11 @@ pub(crate) fn build_contact_candidates(hand: &HandModel) -> Result<Vec<HandPoint
                 } else {
                     (geom.pos + u * ((2.0 * h - 1.0) * half_length), radial)
                 };
-                out.push(HandPoint { link: l, position: centre + normal * radius, normal });
+                out.push(HandPoint {
+                    link: l,
+                    position: centre + normal * radius,
+                    normal,
+                });
             }
         }
     }
@@ -137,7 +165,11 @@ pub(crate) fn build_keypoints(hand: &HandModel) -> Result<Vec<Keypoint>, String>
         .iter()
         .map(|(name, p)| {
             let x = if mirror { -p[0] } else { p[0] };
-            Ok(Keypoint { link: link(name)?, position: Vector3::new(x, p[1], p[2]), radius: SELF_PENETRATION_RADIUS })
+            Ok(Keypoint {
+                link: link(name)?,
+                position: Vector3::new(x, p[1], p[2]),
+                radius: SELF_PENETRATION_RADIUS,
+            })
         })
         .collect()
 }
@@ -156,7 +188,10 @@ fn sample_shape(shape: &GeomShape, rng: &mut ChaCha8Rng) -> (Vector3<f64>, Vecto
             let n = unit_vector(rng);
             (n * radius, n)
         }
-        GeomShape::Capsule { radius, half_length } => {
+        GeomShape::Capsule {
+            radius,
+            half_length,
+        } => {
             let side = 4.0 * half_length;
             let caps = 4.0 * radius;
             if rng.random_range(0.0..side + caps) < side {
@@ -166,7 +201,11 @@ fn sample_shape(shape: &GeomShape, rng: &mut ChaCha8Rng) -> (Vector3<f64>, Vecto
                 (n * radius + Vector3::z() * z, n)
             } else {
                 let n = unit_vector(rng);
-                let c = if n.z >= 0.0 { half_length } else { -half_length };
+                let c = if n.z >= 0.0 {
+                    half_length
+                } else {
+                    -half_length
+                };
                 (n * radius + Vector3::z() * c, n)
             }
         }
@@ -184,7 +223,11 @@ fn sample_shape(shape: &GeomShape, rng: &mut ChaCha8Rng) -> (Vector3<f64>, Vecto
             let sign = if rng.random_bool(0.5) { 1.0 } else { -1.0 };
             let mut p = Vector3::zeros();
             for k in 0..3 {
-                p[k] = if k == axis { sign * half[k] } else { rng.random_range(-half[k]..half[k]) };
+                p[k] = if k == axis {
+                    sign * half[k]
+                } else {
+                    rng.random_range(-half[k]..half[k])
+                };
             }
             let mut n = Vector3::zeros();
             n[axis] = sign;
@@ -240,10 +283,16 @@ impl HandModel {
             let (p, nrm) = sample_shape(&geom.shape, &mut rng);
             let position = geom.rot * p + geom.pos;
             let buried = self.geoms.iter().enumerate().any(|(k, other)| {
-                k != g && other.link == geom.link && shape_distance(&other.shape, &other.rot, &(position - other.pos)) < -1e-9
+                k != g
+                    && other.link == geom.link
+                    && shape_distance(&other.shape, &other.rot, &(position - other.pos)) < -1e-9
             });
             if !buried {
-                out.push(HandPoint { link: geom.link, position, normal: geom.rot * nrm });
+                out.push(HandPoint {
+                    link: geom.link,
+                    position,
+                    normal: geom.rot * nrm,
+                });
             }
         }
         out
@@ -252,7 +301,11 @@ impl HandModel {
     /// BimanGrasp's self-penetration energy Σ max(0, r_i + r_j − ‖k_i − k_j‖) over pairs
     /// of keypoints on different links, in metres, for the pose of `frames`. If `grad`
     /// is given, `∂E/∂x` (31) is added to it.
-    pub fn self_penetration(&self, frames: &LinkFrames, mut grad: Option<&mut [f64; POSE_DIM]>) -> f64 {
+    pub fn self_penetration(
+        &self,
+        frames: &LinkFrames,
+        mut grad: Option<&mut [f64; POSE_DIM]>,
+    ) -> f64 {
         let kp = &self.keypoints;
         let mut world = [Vector3::zeros(); KEYPOINTS_RIGHT.len()];
         for (w, k) in world.iter_mut().zip(kp) {

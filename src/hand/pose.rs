@@ -30,8 +30,16 @@ impl Default for HandPose {
 impl HandPose {
     /// A pose from a palm translation, a palm-to-world rotation matrix (orthonormal) and
     /// joint angles.
-    pub fn from_rotation(translation: Vector3<f64>, rotation: &Matrix3<f64>, joints: [f64; NUM_JOINTS]) -> Self {
-        HandPose { translation, rot6d: matrix_to_rot6d(rotation), joints }
+    pub fn from_rotation(
+        translation: Vector3<f64>,
+        rotation: &Matrix3<f64>,
+        joints: [f64; NUM_JOINTS],
+    ) -> Self {
+        HandPose {
+            translation,
+            rot6d: matrix_to_rot6d(rotation),
+            joints,
+        }
     }
 
     /// The palm-to-world rotation (Gram–Schmidt of [`HandPose::rot6d`]).
@@ -63,12 +71,19 @@ impl HandPose {
     /// Reads a 31-vector `[translation, rot6d, joints]`; any other length is an error.
     pub fn from_slice(x: &[f64]) -> Result<Self, HandError> {
         if x.len() != POSE_DIM {
-            return Err(HandError::PoseLength { expected: POSE_DIM, got: x.len() });
+            return Err(HandError::PoseLength {
+                expected: POSE_DIM,
+                got: x.len(),
+            });
         }
         let mut rot6d = [0.0; 6];
         rot6d.copy_from_slice(&x[ROT6D_OFFSET..JOINT_OFFSET]);
         let mut joints = [0.0; NUM_JOINTS];
         joints.copy_from_slice(&x[JOINT_OFFSET..POSE_DIM]);
-        Ok(HandPose { translation: Vector3::new(x[0], x[1], x[2]), rot6d, joints })
+        Ok(HandPose {
+            translation: Vector3::new(x[0], x[1], x[2]),
+            rot6d,
+            joints,
+        })
     }
 }

@@ -15,7 +15,14 @@ pub fn rot6d_to_matrix(r: &[f64; 6]) -> Matrix3<f64> {
 
 /// The rot6d value of a rotation matrix: its first two columns `[R00 R10 R20 R01 R11 R21]`.
 pub fn matrix_to_rot6d(m: &Matrix3<f64>) -> [f64; 6] {
-    [m[(0, 0)], m[(1, 0)], m[(2, 0)], m[(0, 1)], m[(1, 1)], m[(2, 1)]]
+    [
+        m[(0, 0)],
+        m[(1, 0)],
+        m[(2, 0)],
+        m[(0, 1)],
+        m[(1, 1)],
+        m[(2, 1)],
+    ]
 }
 
 /// Rotation matrix of a quaternion in MuJoCo order `[w, x, y, z]` (normalised first).
@@ -60,7 +67,15 @@ impl GramSchmidt {
         let n2 = u2.norm();
         let b2 = u2 / n2;
         let b3 = b1.cross(&b2);
-        GramSchmidt { b1, b2, b3, n1, n2, s, a2 }
+        GramSchmidt {
+            b1,
+            b2,
+            b3,
+            n1,
+            n2,
+            s,
+            a2,
+        }
     }
 
     /// Chain rule through the map: given `g_k = ∂E/∂b_k` (the gradient of some E with
@@ -79,4 +94,3 @@ impl GramSchmidt {
         [ga1.x, ga1.y, ga1.z, ga2.x, ga2.y, ga2.z]
     }
 }
-

@@ -49,11 +49,17 @@ pub(crate) fn read(path: &Path) -> Option<Vec<u8>> {
 
 /// Writes `payload` and its checksum atomically (temporary file in the same folder, then rename).
 pub(crate) fn write(path: &Path, payload: &[u8]) -> Result<(), ObjectError> {
-    let fail = |e: std::io::Error| ObjectError::Cache { path: path.to_path_buf(), reason: e.to_string() };
+    let fail = |e: std::io::Error| ObjectError::Cache {
+        path: path.to_path_buf(),
+        reason: e.to_string(),
+    };
     if let Some(dir) = path.parent() {
         std::fs::create_dir_all(dir).map_err(fail)?;
     }
-    let nonce = std::time::SystemTime::now().duration_since(std::time::UNIX_EPOCH).map(|d| d.subsec_nanos()).unwrap_or(0);
+    let nonce = std::time::SystemTime::now()
+        .duration_since(std::time::UNIX_EPOCH)
+        .map(|d| d.subsec_nanos())
+        .unwrap_or(0);
     let tmp = path.with_extension(format!("tmp.{}.{nonce}", std::process::id()));
     let mut data = payload.to_vec();
     data.extend_from_slice(&Sha256::digest(payload));

@@ -22,7 +22,12 @@ pub struct ConvexParams {
 
 impl Default for ConvexParams {
     fn default() -> Self {
-        ConvexParams { resolution: 64, max_pieces: 48, max_hull_vertices: 200, min_volume_fraction: 1e-3 }
+        ConvexParams {
+            resolution: 64,
+            max_pieces: 48,
+            max_hull_vertices: 200,
+            min_volume_fraction: 1e-3,
+        }
     }
 }
 
@@ -60,7 +65,9 @@ impl PieceSource {
     pub fn describe(&self, count: usize) -> String {
         match self {
             PieceSource::Vhacd => format!("VHACD of the mesh ({count} pieces)"),
-            PieceSource::Urdf { urdf, files } => format!("{urdf}: {} pieces ({})", files.len(), files.join(", ")),
+            PieceSource::Urdf { urdf, files } => {
+                format!("{urdf}: {} pieces ({})", files.len(), files.join(", "))
+            }
         }
     }
 }
@@ -68,26 +75,64 @@ impl PieceSource {
 const MAGIC: &[u8; 8] = b"DGCVX001";
 
 /// Decomposes `mesh` (named `name` in errors), reading and writing `cache_dir` when given.
-pub fn decompose(mesh: &Mesh, name: &str, params: &ConvexParams, cache_dir: Option<&Path>) -> Result<ConvexDecomposition, ObjectError> {
-    let path = cache_dir.map(|dir| cache::path(dir, "convex", &cache::key(&[MAGIC, &cache::mesh_bytes(mesh), &serde_json::to_vec(params).expect("plain data")])));
+pub fn decompose(
+    mesh: &Mesh,
+    name: &str,
+    params: &ConvexParams,
+    cache_dir: Option<&Path>,
+) -> Result<ConvexDecomposition, ObjectError> {
+    let path = cache_dir.map(|dir| {
+        cache::path(
+            dir,
+            "convex",
+            &cache::key(&[
+                MAGIC,
+                &cache::mesh_bytes(mesh),
+                &serde_json::to_vec(params).expect("plain data"),
+            ]),
+        )
+    });
     if let Some(path) = &path {
         if let Some(pieces) = cache::read(path).and_then(|b| decode(&b)) {
-            return Ok(ConvexDecomposition { pieces, from_cache: true, dropped: 0, source: PieceSource::Vhacd });
+            return Ok(ConvexDecomposition {
+                pieces,
+                from_cache: true,
+                dropped: 0,
+                source: PieceSource::Vhacd,
+            });
         }
     }
     let (pieces, dropped) = compute(mesh, name, params)?;
     if let Some(path) = &path {
         cache::write(path, &encode(&pieces))?;
     }
-    Ok(ConvexDecomposition { pieces, from_cache: false, dropped, source: PieceSource::Vhacd })
+    Ok(ConvexDecomposition {
+        pieces,
+        from_cache: false,
+        dropped,
+        source: PieceSource::Vhacd,
+    })
 }
 
-fn compute(mesh: &Mesh, name: &str, params: &ConvexParams) -> Result<(Vec<Mesh>, usize), ObjectError> {
-    let fail = |reason: String| ObjectError::Decomposition { name: name.into(), reason };
+fn compute(
+    mesh: &Mesh,
+    name: &str,
+    params: &ConvexParams,
+) -> Result<(Vec<Mesh>, usize), ObjectError> {
+    let fail = |reason: String| ObjectError::Decomposition {
+        name: name.into(),
+        reason,
+    };
     if params.resolution < 8 || params.max_pieces == 0 || params.max_hull_vertices < 4 {
-        return Err(fail(format!("invalid parameters {params:?} (resolution ≥ 8, max_pieces ≥ 1, max_hull_vertices ≥ 4)")));
+        return Err(fail(format!(
+            "invalid parameters {params:?} (resolution ≥ 8, max_pieces ≥ 1, max_hull_vertices ≥ 4)"
+        )));
     }
-    let vhacd_params = VHACDParameters { resolution: params.resolution, max_convex_hulls: params.max_pieces, ..Default::default() };
+    let vhacd_params = VHACDParameters {
+        resolution: params.resolution,
+        max_convex_hulls: params.max_pieces,
+        ..Default::default()
+    };
     let hulls = std::panic::catch_unwind(|| {
         let d = VHACD::decompose(&vhacd_params, &mesh.vertices, &mesh.faces, true);
         d.compute_exact_convex_hulls(&mesh.vertices, &mesh.faces)
@@ -107,7 +152,9 @@ fn compute(mesh: &Mesh, name: &str, params: &ConvexParams) -> Result<(Vec<Mesh>,
     pieces.retain(|(_, v)| v.abs() > params.min_volume_fraction * total && v.abs() > 0.0);
     let dropped = before - pieces.len();
     if pieces.is_empty() {
-        return Err(fail("no convex piece with a positive volume (is the mesh flat or open everywhere?)".into()));
+        return Err(fail(
+            "no convex piece with a positive volume (is the mesh flat or open everywhere?)".into(),
+        ));
     }
     Ok((
         pieces
@@ -128,7 +175,10 @@ fn cap_vertices(hull: Mesh, max: usize) -> Mesh {
     if hull.vertices.len() <= max {
         return hull;
     }
-    let keep: Vec<Point3<f64>> = super::sampling::farthest_point_indices(&hull.vertices, max).into_iter().map(|i| hull.vertices[i]).collect();
+    let keep: Vec<Point3<f64>> = super::sampling::farthest_point_indices(&hull.vertices, max)
+        .into_iter()
+        .map(|i| hull.vertices[i])
+        .collect();
     let (v, f) = parry3d_f64::transformation::convex_hull(&keep);
     Mesh::new(v, f)
 }
@@ -141,8 +191,14 @@ fn encode(pieces: &[Mesh]) -> Vec<u8> {
     for m in pieces {
         out.extend((m.vertices.len() as u64).to_le_bytes());
         out.extend((m.faces.len() as u64).to_le_bytes());
-        m.vertices.iter().flat_map(|p| p.iter().copied()).for_each(|c| out.extend(c.to_le_bytes()));
-        m.faces.iter().flatten().for_each(|i| out.extend(i.to_le_bytes()));
+        m.vertices
+            .iter()
+            .flat_map(|p| p.iter().copied())
+            .for_each(|c| out.extend(c.to_le_bytes()));
+        m.faces
+            .iter()
+            .flatten()
+            .for_each(|i| out.extend(i.to_le_bytes()));
     }
     out
 }
@@ -164,8 +220,20 @@ fn decode(b: &[u8]) -> Option<Vec<Mesh>> {
         let (nv, nf) = (count(take(8)?), count(take(8)?));
         let v = take(nv.checked_mul(24)?)?;
         let f = take(nf.checked_mul(12)?)?;
-        let vertices = v.chunks_exact(24).map(|c| Point3::from(std::array::from_fn(|k| f64::from_le_bytes(c[8 * k..8 * k + 8].try_into().unwrap())))).collect();
-        let faces = f.chunks_exact(12).map(|c| std::array::from_fn(|k| u32::from_le_bytes(c[4 * k..4 * k + 4].try_into().unwrap()))).collect();
+        let vertices = v
+            .chunks_exact(24)
+            .map(|c| {
+                Point3::from(std::array::from_fn(|k| {
+                    f64::from_le_bytes(c[8 * k..8 * k + 8].try_into().unwrap())
+                }))
+            })
+            .collect();
+        let faces = f
+            .chunks_exact(12)
+            .map(|c| {
+                std::array::from_fn(|k| u32::from_le_bytes(c[4 * k..4 * k + 4].try_into().unwrap()))
+            })
+            .collect();
         out.push(Mesh::new(vertices, faces));
     }
     Some(out)

@@ -17,9 +17,11 @@ pub struct FoundObject {
 
 fn is_mesh(p: &Path) -> bool {
     p.is_file()
-        && p.extension()
-            .and_then(|e| e.to_str())
-            .is_some_and(|e| SUPPORTED_EXTENSIONS.iter().any(|s| s.eq_ignore_ascii_case(e)))
+        && p.extension().and_then(|e| e.to_str()).is_some_and(|e| {
+            SUPPORTED_EXTENSIONS
+                .iter()
+                .any(|s| s.eq_ignore_ascii_case(e))
+        })
 }
 
 /// The objects at `path`, sorted by name:
@@ -38,24 +40,47 @@ pub fn discover(path: &Path) -> Result<Vec<FoundObject>, ObjectError> {
     if !path.exists() {
         return Err(ObjectError::NotFound { file });
     }
-    if path.is_file() && path.extension().is_some_and(|e| e.eq_ignore_ascii_case("urdf")) {
-        return Ok(vec![FoundObject { name: super::urdf::object_name(path), path: path.to_path_buf() }]);
+    if path.is_file()
+        && path
+            .extension()
+            .is_some_and(|e| e.eq_ignore_ascii_case("urdf"))
+    {
+        return Ok(vec![FoundObject {
+            name: super::urdf::object_name(path),
+            path: path.to_path_buf(),
+        }]);
     }
     if path.is_dir() && (path.join("coacd").is_dir() || path.join("urdf").is_dir()) {
         if let Some(urdf) = super::urdf::find_urdf(path) {
-            let name = path.canonicalize().ok().and_then(|p| p.file_name().map(|n| n.to_string_lossy().into_owned())).unwrap_or_else(|| file.clone());
+            let name = path
+                .canonicalize()
+                .ok()
+                .and_then(|p| p.file_name().map(|n| n.to_string_lossy().into_owned()))
+                .unwrap_or_else(|| file.clone());
             return Ok(vec![FoundObject { name, path: urdf }]);
         }
     }
     if path.is_file() {
-        let name = path.file_stem().map(|s| s.to_string_lossy().into_owned()).unwrap_or_else(|| file.clone());
-        return Ok(vec![FoundObject { name, path: path.to_path_buf() }]);
+        let name = path
+            .file_stem()
+            .map(|s| s.to_string_lossy().into_owned())
+            .unwrap_or_else(|| file.clone());
+        return Ok(vec![FoundObject {
+            name,
+            path: path.to_path_buf(),
+        }]);
     }
     let read = |dir: &Path| -> Result<Vec<PathBuf>, ObjectError> {
         let mut entries: Vec<PathBuf> = std::fs::read_dir(dir)
-            .map_err(|e| ObjectError::Unreadable { file: dir.display().to_string(), reason: e.to_string() })?
+            .map_err(|e| ObjectError::Unreadable {
+                file: dir.display().to_string(),
+                reason: e.to_string(),
+            })?
             .filter_map(|e| e.ok().map(|e| e.path()))
-            .filter(|p| !p.file_name().is_some_and(|n| n.to_string_lossy().starts_with('.')))
+            .filter(|p| {
+                !p.file_name()
+                    .is_some_and(|n| n.to_string_lossy().starts_with('.'))
+            })
             .collect();
         entries.sort();
         Ok(entries)
@@ -63,17 +88,36 @@ pub fn discover(path: &Path) -> Result<Vec<FoundObject>, ObjectError> {
     let mut found = Vec::new();
     for entry in read(path)? {
         if is_mesh(&entry) {
-            let name = entry.file_stem().map(|s| s.to_string_lossy().into_owned()).unwrap_or_default();
+            let name = entry
+                .file_stem()
+                .map(|s| s.to_string_lossy().into_owned())
+                .unwrap_or_default();
             found.push(FoundObject { name, path: entry });
-        } else if let Some(urdf) = entry.is_dir().then(|| super::urdf::find_urdf(&entry)).flatten() {
-            let name = entry.file_name().map(|s| s.to_string_lossy().into_owned()).unwrap_or_default();
+        } else if let Some(urdf) = entry
+            .is_dir()
+            .then(|| super::urdf::find_urdf(&entry))
+            .flatten()
+        {
+            let name = entry
+                .file_name()
+                .map(|s| s.to_string_lossy().into_owned())
+                .unwrap_or_default();
             found.push(FoundObject { name, path: urdf });
         } else if entry.is_dir() {
             let meshes: Vec<PathBuf> = read(&entry)?.into_iter().filter(|p| is_mesh(p)).collect();
-            let chosen = meshes.iter().find(|p| p.file_name().is_some_and(|n| n == "textured.obj")).or(meshes.first());
+            let chosen = meshes
+                .iter()
+                .find(|p| p.file_name().is_some_and(|n| n == "textured.obj"))
+                .or(meshes.first());
             if let Some(mesh) = chosen {
-                let name = entry.file_name().map(|s| s.to_string_lossy().into_owned()).unwrap_or_default();
-                found.push(FoundObject { name, path: mesh.clone() });
+                let name = entry
+                    .file_name()
+                    .map(|s| s.to_string_lossy().into_owned())
+                    .unwrap_or_default();
+                found.push(FoundObject {
+                    name,
+                    path: mesh.clone(),
+                });
             }
         }
     }

@@ -119,7 +119,12 @@ impl ObjectField for SdfGrid {
     #[inline]
     fn sample(&self, p: &Vector3<f64>) -> FieldSample {
         let (distance, gradient) = self.query(&Point3::from(*p));
-        FieldSample { distance, gradient, normal: unit_or_zero(&gradient), normal_jacobian: None }
+        FieldSample {
+            distance,
+            gradient,
+            normal: unit_or_zero(&gradient),
+            normal_jacobian: None,
+        }
     }
 
     fn cull_margin(&self) -> f64 {
@@ -149,8 +154,17 @@ impl ObjectField for SphereField {
         let v = p - self.centre;
         let r = v.norm();
         let n = unit_or_zero(&v);
-        let jac = if r > 1e-12 { Some((Matrix3::identity() - n * n.transpose()) / r) } else { None };
-        FieldSample { distance: r - self.radius, gradient: n, normal: n, normal_jacobian: jac }
+        let jac = if r > 1e-12 {
+            Some((Matrix3::identity() - n * n.transpose()) / r)
+        } else {
+            None
+        };
+        FieldSample {
+            distance: r - self.radius,
+            gradient: n,
+            normal: n,
+            normal_jacobian: jac,
+        }
     }
 
     fn cull_margin(&self) -> f64 {

@@ -19,18 +19,28 @@ pub fn load_mesh(path: impl AsRef<Path>) -> Result<Mesh, ObjectError> {
 pub fn load_mesh_with_report(path: impl AsRef<Path>) -> Result<(Mesh, LoadReport), ObjectError> {
     let path = path.as_ref();
     let file = path.display().to_string();
-    let ext = path.extension().and_then(|e| e.to_str()).unwrap_or("").to_ascii_lowercase();
+    let ext = path
+        .extension()
+        .and_then(|e| e.to_str())
+        .unwrap_or("")
+        .to_ascii_lowercase();
     if !SUPPORTED_EXTENSIONS.contains(&ext.as_str()) {
         return Err(ObjectError::UnsupportedExtension { file, ext });
     }
     if !path.exists() {
         return Err(ObjectError::NotFound { file });
     }
-    let bytes = std::fs::read(path).map_err(|e| ObjectError::Unreadable { file: file.clone(), reason: e.to_string() })?;
+    let bytes = std::fs::read(path).map_err(|e| ObjectError::Unreadable {
+        file: file.clone(),
+        reason: e.to_string(),
+    })?;
     let (vertices, faces) = match ext.as_str() {
         "obj" => read_obj(&file, &bytes)?,
         "stl" => read_stl(&file, &bytes)?,
-        _ => ply::read_ply(&bytes).map_err(|reason| ObjectError::Unreadable { file: file.clone(), reason })?,
+        _ => ply::read_ply(&bytes).map_err(|reason| ObjectError::Unreadable {
+            file: file.clone(),
+            reason,
+        })?,
     };
     validate_raw(&file, vertices, faces)
 }
@@ -38,25 +48,55 @@ pub fn load_mesh_with_report(path: impl AsRef<Path>) -> Result<(Mesh, LoadReport
 type Raw = (Vec<Point3<f64>>, Vec<[i64; 3]>);
 
 fn read_obj(file: &str, bytes: &[u8]) -> Result<Raw, ObjectError> {
-    let options = tobj::LoadOptions { triangulate: true, single_index: false, ignore_points: true, ignore_lines: true };
+    let options = tobj::LoadOptions {
+        triangulate: true,
+        single_index: false,
+        ignore_points: true,
+        ignore_lines: true,
+    };
     let mut reader = std::io::Cursor::new(bytes);
     // Materials are irrelevant here: never open .mtl files.
-    let (models, _) = match tobj::load_obj_buf(&mut reader, &options, |_| Err(tobj::LoadError::OpenFileFailed)) {
+    let (models, _) = match tobj::load_obj_buf(&mut reader, &options, |_| {
+        Err(tobj::LoadError::OpenFileFailed)
+    }) {
         Ok(r) => r,
         Err(tobj::LoadError::FaceVertexOutOfBounds) => {
             if let Some((face, index, vertices)) = obj_bad_index(bytes) {
-                return Err(ObjectError::FaceIndexOutOfRange { file: file.into(), face, index, vertices });
+                return Err(ObjectError::FaceIndexOutOfRange {
+                    file: file.into(),
+                    face,
+                    index,
+                    vertices,
+                });
             }
-            return Err(ObjectError::Unreadable { file: file.into(), reason: "a face vertex index is out of bounds".into() });
+            return Err(ObjectError::Unreadable {
+                file: file.into(),
+                reason: "a face vertex index is out of bounds".into(),
+            });
         }
-        Err(e) => return Err(ObjectError::Unreadable { file: file.into(), reason: format!("invalid OBJ: {e}") }),
+        Err(e) => {
+            return Err(ObjectError::Unreadable {
+                file: file.into(),
+                reason: format!("invalid OBJ: {e}"),
+            })
+        }
     };
     let mut vertices = Vec::new();
     let mut faces = Vec::new();
     for m in &models {
         let base = vertices.len() as i64;
-        vertices.extend(m.mesh.positions.chunks_exact(3).map(|p| Point3::new(p[0] as f64, p[1] as f64, p[2] as f64)));
-        faces.extend(m.mesh.indices.chunks_exact(3).map(|f| [f[0] as i64 + base, f[1] as i64 + base, f[2] as i64 + base]));
+        vertices.extend(
+            m.mesh
+                .positions
+                .chunks_exact(3)
+                .map(|p| Point3::new(p[0] as f64, p[1] as f64, p[2] as f64)),
+        );
+        faces.extend(
+            m.mesh
+                .indices
+                .chunks_exact(3)
+                .map(|f| [f[0] as i64 + base, f[1] as i64 + base, f[2] as i64 + base]),
+        );
     }
     Ok((vertices, faces))
 }
@@ -66,7 +106,10 @@ fn read_obj(file: &str, bytes: &[u8]) -> Result<Raw, ObjectError> {
 fn obj_bad_index(bytes: &[u8]) -> Option<(usize, i64, usize)> {
     let text = String::from_utf8_lossy(bytes);
     let (mut nv, mut face) = (0usize, 0usize);
-    let total = text.lines().filter(|l| l.trim_start().starts_with("v ")).count();
+    let total = text
+        .lines()
+        .filter(|l| l.trim_start().starts_with("v "))
+        .count();
     for line in text.lines() {
         let mut tok = line.split_whitespace();
         match tok.next() {
@@ -88,12 +131,20 @@ fn obj_bad_index(bytes: &[u8]) -> Option<(usize, i64, usize)> {
 }
 
 fn read_stl(file: &str, bytes: &[u8]) -> Result<Raw, ObjectError> {
-    let unreadable = |reason: String| ObjectError::Unreadable { file: file.into(), reason };
+    let unreadable = |reason: String| ObjectError::Unreadable {
+        file: file.into(),
+        reason,
+    };
     // stl_io takes any file it cannot parse as ASCII for binary: check the binary size first.
-    let looks_ascii = bytes.len() >= 5 && bytes[..5].eq_ignore_ascii_case(b"solid") && std::str::from_utf8(&bytes[..bytes.len().min(512)]).is_ok();
+    let looks_ascii = bytes.len() >= 5
+        && bytes[..5].eq_ignore_ascii_case(b"solid")
+        && std::str::from_utf8(&bytes[..bytes.len().min(512)]).is_ok();
     if !looks_ascii {
         if bytes.len() < 84 {
-            return Err(unreadable(format!("binary STL too short: {} bytes, the header alone is 84", bytes.len())));
+            return Err(unreadable(format!(
+                "binary STL too short: {} bytes, the header alone is 84",
+                bytes.len()
+            )));
         }
         let n = u32::from_le_bytes(bytes[80..84].try_into().unwrap()) as usize;
         let expected = 84 + 50 * n;
@@ -102,8 +153,17 @@ fn read_stl(file: &str, bytes: &[u8]) -> Result<Raw, ObjectError> {
         }
     }
     let mut cursor = std::io::Cursor::new(bytes);
-    let mesh = stl_io::read_stl(&mut cursor).map_err(|e| unreadable(format!("invalid STL: {e}")))?;
-    let vertices = mesh.vertices.iter().map(|v| Point3::new(v.0[0] as f64, v.0[1] as f64, v.0[2] as f64)).collect();
-    let faces = mesh.faces.iter().map(|f| f.vertices.map(|i| i as i64)).collect();
+    let mesh =
+        stl_io::read_stl(&mut cursor).map_err(|e| unreadable(format!("invalid STL: {e}")))?;
+    let vertices = mesh
+        .vertices
+        .iter()
+        .map(|v| Point3::new(v.0[0] as f64, v.0[1] as f64, v.0[2] as f64))
+        .collect();
+    let faces = mesh
+        .faces
+        .iter()
+        .map(|f| f.vertices.map(|i| i as i64))
+        .collect();
     Ok((vertices, faces))
 }

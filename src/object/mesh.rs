@@ -76,7 +76,11 @@ impl Mesh {
     /// The three corners of face `f`.
     pub fn triangle(&self, f: usize) -> [Point3<f64>; 3] {
         let [a, b, c] = self.faces[f];
-        [self.vertices[a as usize], self.vertices[b as usize], self.vertices[c as usize]]
+        [
+            self.vertices[a as usize],
+            self.vertices[b as usize],
+            self.vertices[c as usize],
+        ]
     }
 
     /// Cross product of the edges of face `f` (length = twice the area, direction = normal).
@@ -87,7 +91,9 @@ impl Mesh {
 
     /// Total surface area.
     pub fn area(&self) -> f64 {
-        (0..self.faces.len()).map(|f| 0.5 * self.face_cross(f).norm()).sum()
+        (0..self.faces.len())
+            .map(|f| 0.5 * self.face_cross(f).norm())
+            .sum()
     }
 
     /// Signed enclosed volume (positive for a closed, outward-oriented mesh).
@@ -118,7 +124,8 @@ impl Mesh {
     pub fn append(&mut self, other: &Mesh) {
         let base = self.vertices.len() as u32;
         self.vertices.extend_from_slice(&other.vertices);
-        self.faces.extend(other.faces.iter().map(|f| f.map(|i| i + base)));
+        self.faces
+            .extend(other.faces.iter().map(|f| f.map(|i| i + base)));
     }
 
     /// Merges vertices at exactly the same position (STL files and generated meshes repeat
@@ -144,7 +151,11 @@ impl Mesh {
                 (vertices.len() - 1) as u32
             });
         }
-        let faces = self.faces.iter().map(|f| f.map(|i| remap[i as usize])).collect();
+        let faces = self
+            .faces
+            .iter()
+            .map(|f| f.map(|i| remap[i as usize]))
+            .collect();
         Mesh { vertices, faces }
     }
 

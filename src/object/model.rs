@@ -49,7 +49,11 @@ impl ObjectRef {
             ObjectInput::Embedded(n) => format!("embedded:{n}"),
             _ => input.to_string(),
         };
-        ObjectRef { input, scaling, units }
+        ObjectRef {
+            input,
+            scaling,
+            units,
+        }
     }
 }
 
@@ -76,7 +80,10 @@ impl ObjectInput {
             return ObjectInput::Embedded(name.into());
         }
         let path = std::path::Path::new(s);
-        if path.extension().is_some_and(|e| e.eq_ignore_ascii_case("urdf")) {
+        if path
+            .extension()
+            .is_some_and(|e| e.eq_ignore_ascii_case("urdf"))
+        {
             return ObjectInput::Urdf(path.into());
         }
         if path.is_dir() {
@@ -93,7 +100,10 @@ impl ObjectInput {
     pub fn default_name(&self) -> String {
         match self {
             ObjectInput::Embedded(n) => n.clone(),
-            ObjectInput::File(p) => p.file_stem().map(|s| s.to_string_lossy().into_owned()).unwrap_or_else(|| p.display().to_string()),
+            ObjectInput::File(p) => p
+                .file_stem()
+                .map(|s| s.to_string_lossy().into_owned())
+                .unwrap_or_else(|| p.display().to_string()),
             ObjectInput::Mesh(_) => "mesh".into(),
             ObjectInput::Urdf(p) => urdf::object_name(p),
         }
@@ -137,7 +147,15 @@ pub struct ObjectOptions {
 
 impl Default for ObjectOptions {
     fn default() -> Self {
-        ObjectOptions { cache_dir: None, units: Units::Metres, sdf: SdfParams::default(), n_surface: DEFAULT_SURFACE_POINTS, oversample: 10, seed: 0, convex: ConvexParams::default() }
+        ObjectOptions {
+            cache_dir: None,
+            units: Units::Metres,
+            sdf: SdfParams::default(),
+            n_surface: DEFAULT_SURFACE_POINTS,
+            oversample: 10,
+            seed: 0,
+            convex: ConvexParams::default(),
+        }
     }
 }
 
@@ -196,7 +214,12 @@ pub struct PreparedMesh {
 impl PreparedMesh {
     /// Reads and validates the mesh of `input` (named `name` when in memory), then centres
     /// and scales it.
-    pub fn load(input: impl Into<ObjectInput>, name: &str, scaling: Scaling, units: Units) -> Result<PreparedMesh, ObjectError> {
+    pub fn load(
+        input: impl Into<ObjectInput>,
+        name: &str,
+        scaling: Scaling,
+        units: Units,
+    ) -> Result<PreparedMesh, ObjectError> {
         let mut pieces = None;
         let (source, file, mesh, report) = match input.into() {
             ObjectInput::Urdf(path) => {
@@ -223,7 +246,9 @@ impl PreparedMesh {
             }
             ObjectInput::Embedded(n) => {
                 let file = format!("embedded:{n}");
-                let mesh = embedded(&n).ok_or_else(|| ObjectError::NotFound { file: format!("{file} (embedded objects: {})", EMBEDDED_NAMES.join(", ")) })?;
+                let mesh = embedded(&n).ok_or_else(|| ObjectError::NotFound {
+                    file: format!("{file} (embedded objects: {})", EMBEDDED_NAMES.join(", ")),
+                })?;
                 let (mesh, report) = validate_mesh(&file, mesh)?;
                 (ObjectSource::Embedded(n), file, mesh, report)
             }
@@ -244,14 +269,34 @@ impl PreparedMesh {
                     m
                 })
                 .collect();
-            ConvexDecomposition { pieces, from_cache: false, dropped: 0, source: PieceSource::Urdf { urdf: file.clone(), files } }
+            ConvexDecomposition {
+                pieces,
+                from_cache: false,
+                dropped: 0,
+                source: PieceSource::Urdf {
+                    urdf: file.clone(),
+                    files,
+                },
+            }
         });
-        Ok(PreparedMesh { source, file, mesh, report, placement, collision })
+        Ok(PreparedMesh {
+            source,
+            file,
+            mesh,
+            report,
+            placement,
+            collision,
+        })
     }
 
     /// The convex pieces the simulator and the energy collide: the URDF's pieces for an object
     /// URDF, else the mesh's decomposition ([`decompose`], cached in `cache_dir`).
-    pub fn convex(&self, name: &str, params: &ConvexParams, cache_dir: Option<&std::path::Path>) -> Result<ConvexDecomposition, ObjectError> {
+    pub fn convex(
+        &self,
+        name: &str,
+        params: &ConvexParams,
+        cache_dir: Option<&std::path::Path>,
+    ) -> Result<ConvexDecomposition, ObjectError> {
         match &self.collision {
             Some(c) => Ok(c.clone()),
             None => decompose(&self.mesh, name, params, cache_dir),
@@ -262,16 +307,35 @@ impl PreparedMesh {
 impl ObjectModel {
     /// Loads, validates, centres and scales the mesh, then builds (or reads from the cache)
     /// its signed distance grid and samples its surface.
-    pub fn load(input: impl Into<ObjectInput>, name: &str, scaling: Scaling, options: &ObjectOptions) -> Result<ObjectModel, ObjectError> {
-        let PreparedMesh { source, file, mesh, report, placement, collision } = PreparedMesh::load(input, name, scaling, options.units)?;
+    pub fn load(
+        input: impl Into<ObjectInput>,
+        name: &str,
+        scaling: Scaling,
+        options: &ObjectOptions,
+    ) -> Result<ObjectModel, ObjectError> {
+        let PreparedMesh {
+            source,
+            file,
+            mesh,
+            report,
+            placement,
+            collision,
+        } = PreparedMesh::load(input, name, scaling, options.units)?;
         if options.n_surface == 0 {
-            return Err(ObjectError::InvalidOption { file, reason: "n_surface must be at least 1".into() });
+            return Err(ObjectError::InvalidOption {
+                file,
+                reason: "n_surface must be at least 1".into(),
+            });
         }
         if !(options.sdf.voxel > 0.0 && options.sdf.voxel.is_finite()) {
-            return Err(ObjectError::InvalidOption { file, reason: format!("grid voxel must be positive, got {}", options.sdf.voxel) });
+            return Err(ObjectError::InvalidOption {
+                file,
+                reason: format!("grid voxel must be positive, got {}", options.sdf.voxel),
+            });
         }
         let (sdf, sdf_from_cache) = sdf_cached(&mesh, &options.sdf, options.cache_dir.as_deref())?;
-        let mut surface = sample_surface(&mesh, options.n_surface, options.oversample, options.seed);
+        let mut surface =
+            sample_surface(&mesh, options.n_surface, options.oversample, options.seed);
         // Trust the grid's sign over the face orientation of a scan.
         for s in &mut surface {
             if sdf.query(&s.position).1.dot(&s.normal) < 0.0 {
@@ -303,7 +367,12 @@ impl ObjectModel {
         if let Some(c) = self.convex.get() {
             return Ok(c);
         }
-        let c = decompose(&self.mesh, &self.name, &self.convex_params, self.cache_dir.as_deref())?;
+        let c = decompose(
+            &self.mesh,
+            &self.name,
+            &self.convex_params,
+            self.cache_dir.as_deref(),
+        )?;
         Ok(self.convex.get_or_init(|| c))
     }
 

@@ -68,7 +68,12 @@ impl Placement {
 /// Centres `mesh` at its bounding-box centre and scales it in place; returns the transform.
 /// A metric mesh in [`Units::Metres`] with a diagonal over 1 m is refused as probably
 /// millimetres.
-pub fn place(file: &str, mesh: &mut Mesh, units: Units, scaling: Scaling) -> Result<Placement, ObjectError> {
+pub fn place(
+    file: &str,
+    mesh: &mut Mesh,
+    units: Units,
+    scaling: Scaling,
+) -> Result<Placement, ObjectError> {
     let unit = units.to_metres();
     let bounds = mesh.bounds();
     let center = bounds.center().coords;
@@ -76,25 +81,41 @@ pub fn place(file: &str, mesh: &mut Mesh, units: Units, scaling: Scaling) -> Res
         Scaling::Metric => {
             let diagonal = bounds.diagonal() * unit;
             if units == Units::Metres && diagonal > MAX_METRIC_DIAGONAL {
-                return Err(ObjectError::LooksLikeMillimetres { file: file.into(), diagonal });
+                return Err(ObjectError::LooksLikeMillimetres {
+                    file: file.into(),
+                    diagonal,
+                });
             }
             unit
         }
         Scaling::Factor { scale } => {
             if !(scale > 0.0 && scale.is_finite()) {
-                return Err(ObjectError::InvalidOption { file: file.into(), reason: format!("scale factor must be positive and finite, got {scale}") });
+                return Err(ObjectError::InvalidOption {
+                    file: file.into(),
+                    reason: format!("scale factor must be positive and finite, got {scale}"),
+                });
             }
             scale * unit
         }
         Scaling::Normalized { scale } => {
             if !(scale > 0.0 && scale.is_finite()) {
-                return Err(ObjectError::InvalidOption { file: file.into(), reason: format!("normalised scale must be positive and finite, got {scale}") });
+                return Err(ObjectError::InvalidOption {
+                    file: file.into(),
+                    reason: format!("normalised scale must be positive and finite, got {scale}"),
+                });
             }
-            let radius = mesh.vertices.iter().map(|v| (v.coords - center).norm()).fold(0.0, f64::max);
+            let radius = mesh
+                .vertices
+                .iter()
+                .map(|v| (v.coords - center).norm())
+                .fold(0.0, f64::max);
             scale / (1.03 * radius)
         }
     };
-    let placement = Placement { scale, offset: -center * scale };
+    let placement = Placement {
+        scale,
+        offset: -center * scale,
+    };
     mesh.transform(placement.scale, &placement.offset);
     Ok(placement)
 }

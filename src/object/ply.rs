@@ -79,12 +79,19 @@ impl Body<'_> {
             if start == self.pos {
                 return Err("unexpected end of file in the PLY body".into());
             }
-            let tok = std::str::from_utf8(&self.bytes[start..self.pos]).map_err(|_| "non-text bytes in an ascii PLY body".to_string())?;
-            return tok.parse::<f64>().map_err(|_| format!("bad number {tok:?} in the PLY body"));
+            let tok = std::str::from_utf8(&self.bytes[start..self.pos])
+                .map_err(|_| "non-text bytes in an ascii PLY body".to_string())?;
+            return tok
+                .parse::<f64>()
+                .map_err(|_| format!("bad number {tok:?} in the PLY body"));
         }
         let n = t.size();
         if self.pos + n > self.bytes.len() {
-            return Err(format!("PLY body truncated at byte {} (file has {} bytes)", self.pos, self.bytes.len()));
+            return Err(format!(
+                "PLY body truncated at byte {} (file has {} bytes)",
+                self.pos,
+                self.bytes.len()
+            ));
         }
         let mut b = [0u8; 8];
         b[..n].copy_from_slice(&self.bytes[self.pos..self.pos + n]);
@@ -134,22 +141,41 @@ fn parse_header(bytes: &[u8]) -> Result<(Encoding, Vec<Element>, usize), String>
                 })
             }
             ["element", name, count] => {
-                let count = count.parse().map_err(|_| format!("bad element count {count:?}"))?;
-                elements.push(Element { name: name.to_string(), count, properties: Vec::new() });
+                let count = count
+                    .parse()
+                    .map_err(|_| format!("bad element count {count:?}"))?;
+                elements.push(Element {
+                    name: name.to_string(),
+                    count,
+                    properties: Vec::new(),
+                });
             }
             ["property", "list", c, t, name] => {
-                let e = elements.last_mut().ok_or("PLY property before any element")?;
-                e.properties.push(Property::List(Scalar::parse(c)?, Scalar::parse(t)?, name.to_string()));
+                let e = elements
+                    .last_mut()
+                    .ok_or("PLY property before any element")?;
+                e.properties.push(Property::List(
+                    Scalar::parse(c)?,
+                    Scalar::parse(t)?,
+                    name.to_string(),
+                ));
             }
             ["property", t, name] => {
-                let e = elements.last_mut().ok_or("PLY property before any element")?;
-                e.properties.push(Property::Value(Scalar::parse(t)?, name.to_string()));
+                let e = elements
+                    .last_mut()
+                    .ok_or("PLY property before any element")?;
+                e.properties
+                    .push(Property::Value(Scalar::parse(t)?, name.to_string()));
             }
             [] | ["comment", ..] | ["obj_info", ..] => {}
             _ => return Err(format!("unrecognised PLY header line {line:?}")),
         }
     }
-    Ok((encoding.ok_or("PLY header has no format line")?, elements, body))
+    Ok((
+        encoding.ok_or("PLY header has no format line")?,
+        elements,
+        body,
+    ))
 }
 
 fn find(hay: &[u8], needle: &[u8]) -> Option<usize> {
@@ -159,7 +185,11 @@ fn find(hay: &[u8], needle: &[u8]) -> Option<usize> {
 /// Reads vertices and fan-triangulated faces (indices as in the file, not yet checked).
 pub(crate) fn read_ply(bytes: &[u8]) -> Result<(Vec<Point3<f64>>, Vec<[i64; 3]>), String> {
     let (encoding, elements, start) = parse_header(bytes)?;
-    let mut body = Body { bytes, pos: start, encoding };
+    let mut body = Body {
+        bytes,
+        pos: start,
+        encoding,
+    };
     let mut vertices = Vec::new();
     let mut faces = Vec::new();
     for e in &elements {
@@ -194,7 +224,8 @@ pub(crate) fn read_ply(bytes: &[u8]) -> Result<(Vec<Point3<f64>>, Vec<[i64; 3]>)
                         for _ in 0..n as usize {
                             polygon.push(body.next(*it)? as i64);
                         }
-                        let is_face = e.name == "face" && (name == "vertex_indices" || name == "vertex_index");
+                        let is_face = e.name == "face"
+                            && (name == "vertex_indices" || name == "vertex_index");
                         if is_face {
                             for k in 1..polygon.len().saturating_sub(1) {
                                 faces.push([polygon[0], polygon[k], polygon[k + 1]]);
@@ -232,7 +263,11 @@ pub fn point_cloud_ply(points: &[super::SurfacePoint], comments: &[&str]) -> Str
     );
     for p in points {
         let (x, n) = (p.position, p.normal);
-        let _ = writeln!(s, "{} {} {} {:.6} {:.6} {:.6}", x.x, x.y, x.z, n.x, n.y, n.z);
+        let _ = writeln!(
+            s,
+            "{} {} {} {:.6} {:.6} {:.6}",
+            x.x, x.y, x.z, n.x, n.y, n.z
+        );
     }
     s
 }

@@ -15,7 +15,16 @@ use super::embedded::{cuboid, cup_with_handle, icosphere, lathe};
 use super::mesh::Mesh;
 
 /// The kinds of the family, in the order shape `i` cycles through (`i mod 8`).
-pub const SHAPE_KINDS: [&str; 8] = ["box", "cylinder", "capsule", "ellipsoid", "superquadric", "hull", "ring", "cup"];
+pub const SHAPE_KINDS: [&str; 8] = [
+    "box",
+    "cylinder",
+    "capsule",
+    "ellipsoid",
+    "superquadric",
+    "hull",
+    "ring",
+    "cup",
+];
 
 /// Shape `index` of the family under `seed`: its name (`shape_<index>_<kind>`) and mesh, in
 /// metres (about 0.1–0.3 m across). The same seed and index give the same mesh.
@@ -50,7 +59,10 @@ pub fn procedural_shape(seed: u64, index: usize) -> (String, Mesh) {
             profile.push((0.0, l));
             lathe(&profile, 32, |_, _| false).0
         }
-        "ellipsoid" => scaled_sphere(Vector3::new(l * u(0.15, 0.5), l * u(0.15, 0.5), l / 2.0), 2.0),
+        "ellipsoid" => scaled_sphere(
+            Vector3::new(l * u(0.15, 0.5), l * u(0.15, 0.5), l / 2.0),
+            2.0,
+        ),
         "superquadric" => {
             let p = u(1.3, 6.0);
             scaled_sphere(Vector3::new(l * u(0.15, 0.5), l * u(0.15, 0.5), l / 2.0), p)
@@ -58,8 +70,17 @@ pub fn procedural_shape(seed: u64, index: usize) -> (String, Mesh) {
         "hull" => {
             let n = 10 + (u(0.0, 1.0) * 30.0) as usize;
             let half = Vector3::new(l * u(0.15, 0.5), l * u(0.15, 0.5), l / 2.0);
-            let points: Vec<Point3<f64>> = (0..n).map(|_| Point3::new(half.x * u(-1.0, 1.0), half.y * u(-1.0, 1.0), half.z * u(-1.0, 1.0))).collect();
-            super::urdf::convex_hull_mesh(&points).unwrap_or_else(|| cuboid(2.0 * half.x, 2.0 * half.y, 2.0 * half.z))
+            let points: Vec<Point3<f64>> = (0..n)
+                .map(|_| {
+                    Point3::new(
+                        half.x * u(-1.0, 1.0),
+                        half.y * u(-1.0, 1.0),
+                        half.z * u(-1.0, 1.0),
+                    )
+                })
+                .collect();
+            super::urdf::convex_hull_mesh(&points)
+                .unwrap_or_else(|| cuboid(2.0 * half.x, 2.0 * half.y, 2.0 * half.z))
         }
         "ring" => {
             let major = l / 2.0;
@@ -81,7 +102,10 @@ fn scaled_sphere(half: Vector3<f64>, p: f64) -> Mesh {
     let mut mesh = icosphere(1.0, 3);
     for v in &mut mesh.vertices {
         let d = v.coords;
-        let s = ((d.x / half.x).abs().powf(p) + (d.y / half.y).abs().powf(p) + (d.z / half.z).abs().powf(p)).powf(-1.0 / p);
+        let s = ((d.x / half.x).abs().powf(p)
+            + (d.y / half.y).abs().powf(p)
+            + (d.z / half.z).abs().powf(p))
+        .powf(-1.0 / p);
         *v = Point3::from(d * s);
     }
     mesh
@@ -131,6 +155,9 @@ mod tests {
             assert!(d > 0.05 && d < 0.6, "{name}: diagonal {d}");
             assert_eq!(procedural_shape(3, i).1.vertices, mesh.vertices);
         }
-        assert_ne!(procedural_shape(3, 0).1.vertices, procedural_shape(4, 0).1.vertices);
+        assert_ne!(
+            procedural_shape(3, 0).1.vertices,
+            procedural_shape(4, 0).1.vertices
+        );
     }
 }

@@ -31,14 +31,22 @@ pub fn sample_surface(mesh: &Mesh, n: usize, oversample: usize, seed: u64) -> Ve
     let candidates: Vec<SurfacePoint> = (0..m)
         .map(|_| {
             let r = rng.random::<f64>() * total;
-            let f = cumulative.partition_point(|&c| c < r).min(mesh.faces.len() - 1);
+            let f = cumulative
+                .partition_point(|&c| c < r)
+                .min(mesh.faces.len() - 1);
             let [a, b, c] = mesh.triangle(f);
             let (mut u, mut v): (f64, f64) = (rng.random(), rng.random());
             if u + v > 1.0 {
                 (u, v) = (1.0 - u, 1.0 - v);
             }
-            let normal = mesh.face_cross(f).try_normalize(0.0).unwrap_or_else(Vector3::z);
-            SurfacePoint { position: a + (b - a) * u + (c - a) * v, normal }
+            let normal = mesh
+                .face_cross(f)
+                .try_normalize(0.0)
+                .unwrap_or_else(Vector3::z);
+            SurfacePoint {
+                position: a + (b - a) * u + (c - a) * v,
+                normal,
+            }
         })
         .collect();
     farthest_points(&candidates, n)
@@ -47,7 +55,10 @@ pub fn sample_surface(mesh: &Mesh, n: usize, oversample: usize, seed: u64) -> Ve
 /// Greedy farthest-point subset of `n` points, starting from the first.
 fn farthest_points(points: &[SurfacePoint], n: usize) -> Vec<SurfacePoint> {
     let positions: Vec<Point3<f64>> = points.iter().map(|p| p.position).collect();
-    farthest_point_indices(&positions, n).into_iter().map(|i| points[i]).collect()
+    farthest_point_indices(&positions, n)
+        .into_iter()
+        .map(|i| points[i])
+        .collect()
 }
 
 /// Indices of a greedy farthest-point subset of at most `n` of `points`, starting from the

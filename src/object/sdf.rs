@@ -33,7 +33,11 @@ pub struct SdfParams {
 
 impl Default for SdfParams {
     fn default() -> Self {
-        SdfParams { voxel: 0.001, padding: 0.02, max_nodes: 1 << 24 }
+        SdfParams {
+            voxel: 0.001,
+            padding: 0.02,
+            max_nodes: 1 << 24,
+        }
     }
 }
 
@@ -85,8 +89,15 @@ struct Blocks {
 impl Blocks {
     /// `values` of a grid with `dims` nodes, x fastest.
     fn new(dims: [usize; 3], values: &[f32]) -> Blocks {
-        let nb = [dims[0].div_ceil(4), dims[1].div_ceil(2), dims[2].div_ceil(2)];
-        let mut b = Blocks { blocks: vec![Block([0.0; 16]); nb[0] * nb[1] * nb[2]], stride: [nb[0], nb[0] * nb[1]] };
+        let nb = [
+            dims[0].div_ceil(4),
+            dims[1].div_ceil(2),
+            dims[2].div_ceil(2),
+        ];
+        let mut b = Blocks {
+            blocks: vec![Block([0.0; 16]); nb[0] * nb[1] * nb[2]],
+            stride: [nb[0], nb[0] * nb[1]],
+        };
         for ([i, j, k], &v) in nodes(dims).zip(values) {
             let at = b.index(i, j, k);
             b.data_mut()[at] = v;
@@ -97,7 +108,8 @@ impl Blocks {
     /// The flat position of node (i, j, k) in [`Blocks::data`].
     #[inline]
     fn index(&self, i: usize, j: usize, k: usize) -> usize {
-        16 * ((i >> 2) + self.stride[0] * (j >> 1) + self.stride[1] * (k >> 1)) + ((i & 3) | (j & 1) << 2 | (k & 1) << 3)
+        16 * ((i >> 2) + self.stride[0] * (j >> 1) + self.stride[1] * (k >> 1))
+            + ((i & 3) | (j & 1) << 2 | (k & 1) << 3)
     }
 
     /// The eight node values of cell `c` (its nodes c + (x, y, z), x, y, z ∈ {0, 1}), in
@@ -112,26 +124,52 @@ impl Blocks {
         let x0 = ((i >> 2) << 4) | (i & 3);
         let x1 = x0 + if i & 3 == 3 { 13 } else { 1 };
         let y0 = 16 * self.stride[0] * (j >> 1) + ((j & 1) << 2);
-        let y1 = y0 + if j & 1 == 1 { 16 * self.stride[0] - 4 } else { 4 };
+        let y1 = y0
+            + if j & 1 == 1 {
+                16 * self.stride[0] - 4
+            } else {
+                4
+            };
         let z0 = 16 * self.stride[1] * (k >> 1) + ((k & 1) << 3);
-        let z1 = z0 + if k & 1 == 1 { 16 * self.stride[1] - 8 } else { 8 };
+        let z1 = z0
+            + if k & 1 == 1 {
+                16 * self.stride[1] - 8
+            } else {
+                8
+            };
         // Every step is positive, so x1 + y1 + z1 is the largest of the eight positions:
         // one bounds check for all of them.
         assert!(x1 + y1 + z1 < v.len(), "cell {c:?} outside the grid");
         // SAFETY: each position is at most x1 + y1 + z1, checked above.
         let at = |x: usize, y: usize, z: usize| unsafe { *v.get_unchecked(x + y + z) } as f64;
-        [at(x0, y0, z0), at(x1, y0, z0), at(x0, y1, z0), at(x1, y1, z0), at(x0, y0, z1), at(x1, y0, z1), at(x0, y1, z1), at(x1, y1, z1)]
+        [
+            at(x0, y0, z0),
+            at(x1, y0, z0),
+            at(x0, y1, z0),
+            at(x1, y1, z0),
+            at(x0, y0, z1),
+            at(x1, y0, z1),
+            at(x0, y1, z1),
+            at(x1, y1, z1),
+        ]
     }
 
     #[inline]
     fn data(&self) -> &[f32] {
         // SAFETY: a Block is 16 f32 with no padding (repr(C), 64 bytes, align 64).
-        unsafe { std::slice::from_raw_parts(self.blocks.as_ptr().cast::<f32>(), 16 * self.blocks.len()) }
+        unsafe {
+            std::slice::from_raw_parts(self.blocks.as_ptr().cast::<f32>(), 16 * self.blocks.len())
+        }
     }
 
     fn data_mut(&mut self) -> &mut [f32] {
         // SAFETY: as in `data`.
-        unsafe { std::slice::from_raw_parts_mut(self.blocks.as_mut_ptr().cast::<f32>(), 16 * self.blocks.len()) }
+        unsafe {
+            std::slice::from_raw_parts_mut(
+                self.blocks.as_mut_ptr().cast::<f32>(),
+                16 * self.blocks.len(),
+            )
+        }
     }
 }
 
@@ -169,7 +207,10 @@ impl CoarseMin {
                 }
             }
         }
-        CoarseMin { min, dims: [nb[0], nb[1]] }
+        CoarseMin {
+            min,
+            dims: [nb[0], nb[1]],
+        }
     }
 
     /// The bound for the cell whose lowest node is `c`.
@@ -183,14 +224,19 @@ impl CoarseMin {
 /// The node indices of a grid with `dims` nodes, x fastest, then y, then z (the order of
 /// [`SdfGrid::values`] and of the cache file).
 fn nodes(dims: [usize; 3]) -> impl Iterator<Item = [usize; 3]> {
-    (0..dims[2]).flat_map(move |k| (0..dims[1]).flat_map(move |j| (0..dims[0]).map(move |i| [i, j, k])))
+    (0..dims[2])
+        .flat_map(move |k| (0..dims[1]).flat_map(move |j| (0..dims[0]).map(move |i| [i, j, k])))
 }
 
 /// The blocks whose cells have node `i` (of `nodes` along an axis) as a corner: those of
 /// cells i − 1 and i, where they exist.
 fn blocks_of(i: usize, nodes: usize) -> std::ops::RangeInclusive<usize> {
     let first = if i > 0 { (i - 1) >> COARSE_SHIFT } else { 0 };
-    let last = if i + 1 < nodes { i >> COARSE_SHIFT } else { (i - 1) >> COARSE_SHIFT };
+    let last = if i + 1 < nodes {
+        i >> COARSE_SHIFT
+    } else {
+        (i - 1) >> COARSE_SHIFT
+    };
     first..=last
 }
 
@@ -213,7 +259,9 @@ impl SdfGrid {
     /// The node values (x fastest, then y, then z).
     pub fn values(&self) -> Vec<f32> {
         let data = self.values.data();
-        nodes(self.dims).map(|[i, j, k]| data[self.values.index(i, j, k)]).collect()
+        nodes(self.dims)
+            .map(|[i, j, k]| data[self.values.index(i, j, k)])
+            .collect()
     }
     /// Largest corner of the grid box.
     pub fn max_corner(&self) -> Point3<f64> {
@@ -221,13 +269,36 @@ impl SdfGrid {
     }
 
     /// Assembles a grid from its parts (used by the cache reader).
-    pub(crate) fn from_parts(origin: Point3<f64>, voxel: f64, dims: [usize; 3], values: Vec<f32>, stats: SignStats) -> Option<Self> {
-        let ok = voxel > 0.0 && voxel.is_finite() && dims.iter().all(|&n| n >= 2) && values.len() == dims.iter().product::<usize>();
+    pub(crate) fn from_parts(
+        origin: Point3<f64>,
+        voxel: f64,
+        dims: [usize; 3],
+        values: Vec<f32>,
+        stats: SignStats,
+    ) -> Option<Self> {
+        let ok = voxel > 0.0
+            && voxel.is_finite()
+            && dims.iter().all(|&n| n >= 2)
+            && values.len() == dims.iter().product::<usize>();
         ok.then(|| SdfGrid::assemble(origin, voxel, dims, &values, stats))
     }
 
-    fn assemble(origin: Point3<f64>, voxel: f64, dims: [usize; 3], values: &[f32], stats: SignStats) -> SdfGrid {
-        SdfGrid { origin, voxel, inv_voxel: 1.0 / voxel, dims, values: Blocks::new(dims, values), coarse: CoarseMin::new(dims, values), stats }
+    fn assemble(
+        origin: Point3<f64>,
+        voxel: f64,
+        dims: [usize; 3],
+        values: &[f32],
+        stats: SignStats,
+    ) -> SdfGrid {
+        SdfGrid {
+            origin,
+            voxel,
+            inv_voxel: 1.0 / voxel,
+            dims,
+            values: Blocks::new(dims, values),
+            coarse: CoarseMin::new(dims, values),
+            stats,
+        }
     }
 
     /// The cell of `p` clamped into the grid box (its lowest node) and the distance from
@@ -284,7 +355,10 @@ impl SdfGrid {
     /// shared core of [`SdfGrid::query`] and of fields that continue differently past the
     /// box (the GPIS grid's standard deviation stays constant there).
     #[inline]
-    pub(crate) fn interpolate(&self, p: &Point3<f64>) -> (f64, Vector3<f64>, [bool; 3], Vector3<f64>) {
+    pub(crate) fn interpolate(
+        &self,
+        p: &Point3<f64>,
+    ) -> (f64, Vector3<f64>, [bool; 3], Vector3<f64>) {
         let (cell, t, clamped, outside) = self.locate(p);
         let [c000, c100, c010, c110, c001, c101, c011, c111] = self.values.cell(cell);
         let [tx, ty, tz] = t;
@@ -301,7 +375,12 @@ impl SdfGrid {
         let gx = dx0 + tz * (dx1 - dx0);
         let gy = (c10 - c00) + tz * ((c11 - c01) - (c10 - c00));
         let gz = c1 - c0;
-        (value, Vector3::new(gx, gy, gz) * self.inv_voxel, clamped, outside)
+        (
+            value,
+            Vector3::new(gx, gy, gz) * self.inv_voxel,
+            clamped,
+            outside,
+        )
     }
 
     /// Signed distance only (see [`SdfGrid::query`]).
@@ -321,28 +400,46 @@ impl SdfGrid {
         let total = dims.iter().product::<usize>();
         let mut dist = vec![0.0f64; total];
         let mut sign = vec![0i8; total];
-        dist.par_chunks_mut(dims[0]).zip(sign.par_chunks_mut(dims[0])).enumerate().for_each(|(row, (d, s))| {
-            let mut bound = f64::MAX;
-            for x in 0..dims[0] {
-                let p = node(row * dims[0] + x);
-                // The previous node is one voxel away: the distance grows by at most h.
-                let found = trimesh
-                    .project_local_point_and_get_location_with_max_dist(&p, false, bound)
-                    .or_else(|| trimesh.project_local_point_and_get_location_with_max_dist(&p, false, f64::MAX));
-                let (proj, (f, loc)) = found.expect("a mesh with faces has a closest point");
-                d[x] = (proj.point - p).norm();
-                s[x] = normals.sign(mesh, &p, &proj.point, f, &loc);
-                bound = d[x] + h * 1.001 + 1e-12;
-            }
-        });
+        dist.par_chunks_mut(dims[0])
+            .zip(sign.par_chunks_mut(dims[0]))
+            .enumerate()
+            .for_each(|(row, (d, s))| {
+                let mut bound = f64::MAX;
+                for x in 0..dims[0] {
+                    let p = node(row * dims[0] + x);
+                    // The previous node is one voxel away: the distance grows by at most h.
+                    let found = trimesh
+                        .project_local_point_and_get_location_with_max_dist(&p, false, bound)
+                        .or_else(|| {
+                            trimesh.project_local_point_and_get_location_with_max_dist(
+                                &p,
+                                false,
+                                f64::MAX,
+                            )
+                        });
+                    let (proj, (f, loc)) = found.expect("a mesh with faces has a closest point");
+                    d[x] = (proj.point - p).norm();
+                    s[x] = normals.sign(mesh, &p, &proj.point, f, &loc);
+                    bound = d[x] + h * 1.001 + 1e-12;
+                }
+            });
 
         // 2. Flood "outside" from the border through nodes far from the surface.
         let far = FAR_VOXELS * h;
         let mut flooded = vec![false; total];
         let mut queue = VecDeque::new();
         for i in 0..total {
-            let (x, y, z) = (i % dims[0], (i / dims[0]) % dims[1], i / (dims[0] * dims[1]));
-            let border = x == 0 || y == 0 || z == 0 || x + 1 == dims[0] || y + 1 == dims[1] || z + 1 == dims[2];
+            let (x, y, z) = (
+                i % dims[0],
+                (i / dims[0]) % dims[1],
+                i / (dims[0] * dims[1]),
+            );
+            let border = x == 0
+                || y == 0
+                || z == 0
+                || x + 1 == dims[0]
+                || y + 1 == dims[1]
+                || z + 1 == dims[2];
             if border && dist[i] > far {
                 flooded[i] = true;
                 queue.push_back(i);
@@ -350,7 +447,11 @@ impl SdfGrid {
         }
         let strides = [1isize, dims[0] as isize, (dims[0] * dims[1]) as isize];
         let neighbours = |i: usize| {
-            let c = [i % dims[0], (i / dims[0]) % dims[1], i / (dims[0] * dims[1])];
+            let c = [
+                i % dims[0],
+                (i / dims[0]) % dims[1],
+                i / (dims[0] * dims[1]),
+            ];
             let mut out = [usize::MAX; 6];
             for a in 0..3 {
                 if c[a] > 0 {
@@ -380,16 +481,35 @@ impl SdfGrid {
                 if dist[i] > far && (flooded[i] != (sign[i] > 0)) {
                     return true;
                 }
-                neighbours(i).iter().any(|&j| j != usize::MAX && sign[j] != sign[i] && dist[i] + dist[j] > h * 1.0001)
+                neighbours(i).iter().any(|&j| {
+                    j != usize::MAX && sign[j] != sign[i] && dist[i] + dist[j] > h * 1.0001
+                })
             })
             .collect();
         let tree = WindingTree::new(mesh);
-        let settled: Vec<i8> = suspect.par_iter().map(|&i| if tree.winding_number(&node(i)) > 0.5 { -1 } else { 1 }).collect();
+        let settled: Vec<i8> = suspect
+            .par_iter()
+            .map(|&i| {
+                if tree.winding_number(&node(i)) > 0.5 {
+                    -1
+                } else {
+                    1
+                }
+            })
+            .collect();
         for (&i, &s) in suspect.iter().zip(&settled) {
             sign[i] = s;
         }
-        let stats = SignStats { by_normal: total - suspect.len(), by_winding: suspect.len(), flooded: flooded.iter().filter(|&&f| f).count() };
-        let values: Vec<f32> = dist.iter().zip(&sign).map(|(&d, &s)| (d * s as f64) as f32).collect();
+        let stats = SignStats {
+            by_normal: total - suspect.len(),
+            by_winding: suspect.len(),
+            flooded: flooded.iter().filter(|&&f| f).count(),
+        };
+        let values: Vec<f32> = dist
+            .iter()
+            .zip(&sign)
+            .map(|(&d, &s)| (d * s as f64) as f32)
+            .collect();
         SdfGrid::assemble(origin, h, dims, &values, stats)
     }
 }
@@ -399,7 +519,10 @@ impl SdfGrid {
 fn layout(b: &super::mesh::Bounds, params: &SdfParams) -> (Point3<f64>, f64, [usize; 3]) {
     let pad_of = |h: f64| params.padding.max(3.0 * h);
     let mut h = params.voxel;
-    let count = |h: f64| b.extent().map(|e| ((e + 2.0 * pad_of(h)) / h).ceil() as usize + 1);
+    let count = |h: f64| {
+        b.extent()
+            .map(|e| ((e + 2.0 * pad_of(h)) / h).ceil() as usize + 1)
+    };
     while count(h).iter().product::<usize>() > params.max_nodes {
         h *= 1.05;
     }
@@ -412,7 +535,11 @@ fn layout(b: &super::mesh::Bounds, params: &SdfParams) -> (Point3<f64>, f64, [us
 /// Position of node `i` (x fastest) of a grid laid out by [`layout`].
 #[inline]
 fn node_position(origin: Point3<f64>, h: f64, dims: [usize; 3], i: usize) -> Point3<f64> {
-    let (x, y, z) = (i % dims[0], (i / dims[0]) % dims[1], i / (dims[0] * dims[1]));
+    let (x, y, z) = (
+        i % dims[0],
+        (i / dims[0]) % dims[1],
+        i / (dims[0] * dims[1]),
+    );
     origin + Vector3::new(x as f64, y as f64, z as f64) * h
 }
 
@@ -450,32 +577,38 @@ impl SdfGrid {
         let trimesh = all.to_trimesh();
         let total = dims.iter().product::<usize>();
         let mut values = vec![0.0f32; total];
-        values.par_chunks_mut(dims[0]).enumerate().for_each(|(row, out)| {
-            // The previous node is one voxel away: its distance bounds this one's search.
-            let mut bound = f64::MAX;
-            for (x, v) in out.iter_mut().enumerate() {
-                let p = node_position(origin, h, dims, row * dims[0] + x);
-                let mut depth = 0.0f64;
-                for (b, pl) in &planes {
-                    if (0..3).any(|a| p[a] < b.min[a] || p[a] > b.max[a]) {
-                        continue;
+        values
+            .par_chunks_mut(dims[0])
+            .enumerate()
+            .for_each(|(row, out)| {
+                // The previous node is one voxel away: its distance bounds this one's search.
+                let mut bound = f64::MAX;
+                for (x, v) in out.iter_mut().enumerate() {
+                    let p = node_position(origin, h, dims, row * dims[0] + x);
+                    let mut depth = 0.0f64;
+                    for (b, pl) in &planes {
+                        if (0..3).any(|a| p[a] < b.min[a] || p[a] > b.max[a]) {
+                            continue;
+                        }
+                        let s = pl
+                            .iter()
+                            .map(|(n, c)| n.dot(&p.coords) - c)
+                            .fold(f64::NEG_INFINITY, f64::max);
+                        depth = depth.max(-s);
                     }
-                    let s = pl.iter().map(|(n, c)| n.dot(&p.coords) - c).fold(f64::NEG_INFINITY, f64::max);
-                    depth = depth.max(-s);
+                    *v = if depth > 0.0 {
+                        bound = f64::MAX;
+                        -depth as f32
+                    } else {
+                        let proj = trimesh
+                            .project_local_point_with_max_dist(&p, false, bound)
+                            .unwrap_or_else(|| trimesh.project_local_point(&p, false));
+                        let d = (proj.point - p).norm();
+                        bound = d + h * 1.001 + 1e-12;
+                        d as f32
+                    };
                 }
-                *v = if depth > 0.0 {
-                    bound = f64::MAX;
-                    -depth as f32
-                } else {
-                    let proj = trimesh
-                        .project_local_point_with_max_dist(&p, false, bound)
-                        .unwrap_or_else(|| trimesh.project_local_point(&p, false));
-                    let d = (proj.point - p).norm();
-                    bound = d + h * 1.001 + 1e-12;
-                    d as f32
-                };
-            }
-        });
+            });
         SdfGrid::assemble(origin, h, dims, &values, SignStats::default())
     }
 }
@@ -485,7 +618,12 @@ impl SdfGrid {
 /// the direction away from the box. So the field stays positive and grows away from the
 /// object wherever it is queried (the grid and the GPIS alike).
 #[inline]
-pub(crate) fn extend_past_box(value: f64, mut grad: Vector3<f64>, clamped: [bool; 3], outside: &Vector3<f64>) -> (f64, Vector3<f64>) {
+pub(crate) fn extend_past_box(
+    value: f64,
+    mut grad: Vector3<f64>,
+    clamped: [bool; 3],
+    outside: &Vector3<f64>,
+) -> (f64, Vector3<f64>) {
     if !(clamped[0] || clamped[1] || clamped[2]) {
         return (value, grad);
     }
@@ -508,21 +646,43 @@ mod tests {
     #[test]
     fn blocks_hold_the_nodes_they_were_given() {
         let dims = [7, 5, 3];
-        let linear: Vec<f32> = (0..dims.iter().product::<usize>()).map(|n| n as f32 * 0.5 - 20.0).collect();
+        let linear: Vec<f32> = (0..dims.iter().product::<usize>())
+            .map(|n| n as f32 * 0.5 - 20.0)
+            .collect();
         let b = Blocks::new(dims, &linear);
         let at = |i: usize, j: usize, k: usize| linear[i + dims[0] * (j + dims[1] * k)] as f64;
         for k in 0..dims[2] {
             for j in 0..dims[1] {
                 for i in 0..dims[0] {
-                    assert_eq!(b.data()[b.index(i, j, k)] as f64, at(i, j, k), "node ({i}, {j}, {k})");
+                    assert_eq!(
+                        b.data()[b.index(i, j, k)] as f64,
+                        at(i, j, k),
+                        "node ({i}, {j}, {k})"
+                    );
                     if i + 1 < dims[0] && j + 1 < dims[1] && k + 1 < dims[2] {
-                        let want = [at(i, j, k), at(i + 1, j, k), at(i, j + 1, k), at(i + 1, j + 1, k), at(i, j, k + 1), at(i + 1, j, k + 1), at(i, j + 1, k + 1), at(i + 1, j + 1, k + 1)];
+                        let want = [
+                            at(i, j, k),
+                            at(i + 1, j, k),
+                            at(i, j + 1, k),
+                            at(i + 1, j + 1, k),
+                            at(i, j, k + 1),
+                            at(i + 1, j, k + 1),
+                            at(i, j + 1, k + 1),
+                            at(i + 1, j + 1, k + 1),
+                        ];
                         assert_eq!(b.cell([i, j, k]), want, "cell ({i}, {j}, {k})");
                     }
                 }
             }
         }
-        let g = SdfGrid::from_parts(Point3::origin(), 0.001, dims, linear.clone(), SignStats::default()).unwrap();
+        let g = SdfGrid::from_parts(
+            Point3::origin(),
+            0.001,
+            dims,
+            linear.clone(),
+            SignStats::default(),
+        )
+        .unwrap();
         assert_eq!(g.values(), linear);
         assert_eq!(std::mem::align_of::<Block>(), 64);
         assert_eq!(std::mem::size_of::<Block>(), 64);
@@ -545,7 +705,8 @@ mod tests {
                 }
             }
         }
-        let g = SdfGrid::from_parts(Point3::origin(), voxel, dims, linear, SignStats::default()).unwrap();
+        let g = SdfGrid::from_parts(Point3::origin(), voxel, dims, linear, SignStats::default())
+            .unwrap();
         let mut x = 0x2545_f491_4f6c_dd1du64;
         let mut uniform = || {
             x ^= x << 13;
@@ -555,10 +716,17 @@ mod tests {
         };
         let diagonal = 8.0 * voxel * 3f64.sqrt();
         for _ in 0..20_000 {
-            let p = Point3::new(uniform() * 0.07 - 0.009, uniform() * 0.05 - 0.007, uniform() * 0.04 - 0.008);
+            let p = Point3::new(
+                uniform() * 0.07 - 0.009,
+                uniform() * 0.05 - 0.007,
+                uniform() * 0.04 - 0.008,
+            );
             let (d, bound) = (g.distance(&p), g.distance_lower_bound(&p));
             assert!(bound <= d, "bound {bound} above the query {d} at {p}");
-            assert!(d - bound < diagonal + 1e-5, "bound {bound} too loose for {d} at {p}");
+            assert!(
+                d - bound < diagonal + 1e-5,
+                "bound {bound} too loose for {d} at {p}"
+            );
         }
     }
 }

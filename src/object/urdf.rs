@@ -44,11 +44,17 @@ pub struct UrdfObject {
 /// The URDF of the layout object in folder `dir`, if there is one (`coacd/coacd.urdf`,
 /// `urdf/coacd.urdf`, or `coacd.urdf` in `dir` itself).
 pub fn find_urdf(dir: &Path) -> Option<PathBuf> {
-    ["coacd", "urdf", "."].iter().map(|sub| dir.join(sub).join(URDF_FILE)).find(|p| p.is_file()).map(|p| clean(&p))
+    ["coacd", "urdf", "."]
+        .iter()
+        .map(|sub| dir.join(sub).join(URDF_FILE))
+        .find(|p| p.is_file())
+        .map(|p| clean(&p))
 }
 
 fn clean(p: &Path) -> PathBuf {
-    p.components().filter(|c| !matches!(c, std::path::Component::CurDir)).collect()
+    p.components()
+        .filter(|c| !matches!(c, std::path::Component::CurDir))
+        .collect()
 }
 
 /// The name of a layout object whose URDF is `urdf`: the object's folder (the one above
@@ -57,18 +63,27 @@ pub fn object_name(urdf: &Path) -> String {
     let dir = urdf.parent().filter(|d| !d.as_os_str().is_empty());
     let dir_name = |d: &Path| d.file_name().map(|n| n.to_string_lossy().into_owned());
     match dir {
-        Some(d) if matches!(dir_name(d).as_deref(), Some("coacd") | Some("urdf")) => d.parent().and_then(dir_name).or_else(|| dir_name(d)),
+        Some(d) if matches!(dir_name(d).as_deref(), Some("coacd") | Some("urdf")) => {
+            d.parent().and_then(dir_name).or_else(|| dir_name(d))
+        }
         Some(d) => dir_name(d),
         None => None,
     }
-    .unwrap_or_else(|| urdf.file_stem().map(|s| s.to_string_lossy().into_owned()).unwrap_or_default())
+    .unwrap_or_else(|| {
+        urdf.file_stem()
+            .map(|s| s.to_string_lossy().into_owned())
+            .unwrap_or_default()
+    })
 }
 
 /// Reads `urdf`, its mesh and its collision pieces (see the module doc). Errors name the file
 /// at fault and the fix.
 pub fn read(urdf: &Path) -> Result<UrdfObject, ObjectError> {
     let file = urdf.display().to_string();
-    let fail = |reason: String| ObjectError::Urdf { file: file.clone(), reason };
+    let fail = |reason: String| ObjectError::Urdf {
+        file: file.clone(),
+        reason,
+    };
     let dir = urdf.parent().unwrap_or(Path::new(""));
     let mut pieces = Vec::new();
     for c in collision_meshes(urdf)? {
@@ -81,7 +96,8 @@ pub fn read(urdf: &Path) -> Result<UrdfObject, ObjectError> {
                 path.display()
             )));
         }
-        let (mut mesh, _) = load_mesh_with_report(&path).map_err(|e| fail(format!("collision piece `{}`: {e}", c.filename)))?;
+        let (mut mesh, _) = load_mesh_with_report(&path)
+            .map_err(|e| fail(format!("collision piece `{}`: {e}", c.filename)))?;
         let s = c.scale;
         for v in &mut mesh.vertices {
             *v = c.pose * Point3::new(v.x * s[0], v.y * s[1], v.z * s[2]);
@@ -97,13 +113,25 @@ pub fn read(urdf: &Path) -> Result<UrdfObject, ObjectError> {
         };
         pieces.push((c.filename, hull));
     }
-    let mesh_file = MESH_CANDIDATES.iter().map(|c| clean(&dir.join(c))).find(|p| p.is_file()).ok_or_else(|| {
-        fail(format!(
-            "no object mesh beside it: looked for {} (put the object's mesh there)",
-            MESH_CANDIDATES.iter().map(|c| clean(&dir.join(c)).display().to_string()).collect::<Vec<_>>().join(" and ")
-        ))
-    })?;
-    Ok(UrdfObject { urdf: urdf.to_path_buf(), mesh_file, pieces })
+    let mesh_file = MESH_CANDIDATES
+        .iter()
+        .map(|c| clean(&dir.join(c)))
+        .find(|p| p.is_file())
+        .ok_or_else(|| {
+            fail(format!(
+                "no object mesh beside it: looked for {} (put the object's mesh there)",
+                MESH_CANDIDATES
+                    .iter()
+                    .map(|c| clean(&dir.join(c)).display().to_string())
+                    .collect::<Vec<_>>()
+                    .join(" and ")
+            ))
+        })?;
+    Ok(UrdfObject {
+        urdf: urdf.to_path_buf(),
+        mesh_file,
+        pieces,
+    })
 }
 
 /// One `<collision>` mesh of an object URDF, placed in the object frame.
@@ -128,22 +156,40 @@ pub struct CollisionMesh {
 /// the run's density, its looks from nothing.
 pub fn collision_meshes(urdf: &Path) -> Result<Vec<CollisionMesh>, ObjectError> {
     let file = urdf.display().to_string();
-    let fail = |reason: String| ObjectError::Urdf { file: file.clone(), reason };
+    let fail = |reason: String| ObjectError::Urdf {
+        file: file.clone(),
+        reason,
+    };
     if !urdf.is_file() {
         return Err(ObjectError::NotFound { file });
     }
-    let text = std::fs::read_to_string(urdf).map_err(|e| ObjectError::Unreadable { file: file.clone(), reason: e.to_string() })?;
+    let text = std::fs::read_to_string(urdf).map_err(|e| ObjectError::Unreadable {
+        file: file.clone(),
+        reason: e.to_string(),
+    })?;
     let doc = roxmltree::Document::parse(&text)
         .map_err(|e| fail(format!("does not parse as URDF ({e}); fix the XML (a <robot> with <link>s whose <collision> elements hold <mesh filename=…>)")))?;
     let robot = doc.root_element();
     if robot.tag_name().name() != "robot" {
-        return Err(fail(format!("its root element is <{}>, not <robot>; fix the XML (a <robot> with <link>s)", robot.tag_name().name())));
+        return Err(fail(format!(
+            "its root element is <{}>, not <robot>; fix the XML (a <robot> with <link>s)",
+            robot.tag_name().name()
+        )));
     }
-    let pose_of = |origin: Option<roxmltree::Node<'_, '_>>, what: &str| -> Result<Isometry3<f64>, ObjectError> {
-        let Some(o) = origin else { return Ok(Isometry3::identity()) };
-        let xyz = numbers(o.attribute("xyz"), 3, 0.0).map_err(|v| fail(format!("{what}: <origin xyz=\"{v}\"> is not three numbers")))?;
-        let rpy = numbers(o.attribute("rpy"), 3, 0.0).map_err(|v| fail(format!("{what}: <origin rpy=\"{v}\"> is not three numbers")))?;
-        Ok(Isometry3::from_parts(Translation3::new(xyz[0], xyz[1], xyz[2]), UnitQuaternion::from_euler_angles(rpy[0], rpy[1], rpy[2])))
+    let pose_of = |origin: Option<roxmltree::Node<'_, '_>>,
+                   what: &str|
+     -> Result<Isometry3<f64>, ObjectError> {
+        let Some(o) = origin else {
+            return Ok(Isometry3::identity());
+        };
+        let xyz = numbers(o.attribute("xyz"), 3, 0.0)
+            .map_err(|v| fail(format!("{what}: <origin xyz=\"{v}\"> is not three numbers")))?;
+        let rpy = numbers(o.attribute("rpy"), 3, 0.0)
+            .map_err(|v| fail(format!("{what}: <origin rpy=\"{v}\"> is not three numbers")))?;
+        Ok(Isometry3::from_parts(
+            Translation3::new(xyz[0], xyz[1], xyz[2]),
+            UnitQuaternion::from_euler_angles(rpy[0], rpy[1], rpy[2]),
+        ))
     };
 
     // Each link's pose: the composition of the fixed joints from a root link down to it.
@@ -156,11 +202,22 @@ pub fn collision_meshes(urdf: &Path) -> Result<Vec<CollisionMesh>, ObjectError> 
                 "joint `{name}` is `{kind}`, not fixed; an object URDF here is rigid: one link, or links joined by fixed joints (merge the links' collision meshes into one link)"
             )));
         }
-        let link = |tag| children(j, tag).next().and_then(|n| n.attribute("link")).map(str::to_string);
-        let (Some(parent), Some(child)) = (link("parent"), link("child")) else {
-            return Err(fail(format!("joint `{name}` lacks <parent link=…> or <child link=…>; name both links it joins")));
+        let link = |tag| {
+            children(j, tag)
+                .next()
+                .and_then(|n| n.attribute("link"))
+                .map(str::to_string)
         };
-        parent_of.push((child, parent, pose_of(children(j, "origin").next(), &format!("joint `{name}`"))?));
+        let (Some(parent), Some(child)) = (link("parent"), link("child")) else {
+            return Err(fail(format!(
+                "joint `{name}` lacks <parent link=…> or <child link=…>; name both links it joins"
+            )));
+        };
+        parent_of.push((
+            child,
+            parent,
+            pose_of(children(j, "origin").next(), &format!("joint `{name}`"))?,
+        ));
     }
     let link_pose = |link: &str| -> Result<Isometry3<f64>, ObjectError> {
         let mut pose = Isometry3::identity();
@@ -174,7 +231,9 @@ pub fn collision_meshes(urdf: &Path) -> Result<Vec<CollisionMesh>, ObjectError> 
                 None => return Ok(pose),
             }
         }
-        Err(fail(format!("the fixed joints above link `{link}` form a loop; a URDF's joints form a tree")))
+        Err(fail(format!(
+            "the fixed joints above link `{link}` form a loop; a URDF's joints form a tree"
+        )))
     };
 
     let mut meshes = Vec::new();
@@ -182,7 +241,9 @@ pub fn collision_meshes(urdf: &Path) -> Result<Vec<CollisionMesh>, ObjectError> 
         let name = link.attribute("name").unwrap_or("").to_string();
         for c in children(link, "collision") {
             let what = format!("a <collision> of link `{name}`");
-            let geometry = children(c, "geometry").next().and_then(|g| g.children().find(|n| n.is_element()));
+            let geometry = children(c, "geometry")
+                .next()
+                .and_then(|g| g.children().find(|n| n.is_element()));
             let Some(geometry) = geometry else {
                 return Err(fail(format!("{what} has no <geometry>; give it <geometry><mesh filename=…/></geometry> or remove it")));
             };
@@ -192,16 +253,34 @@ pub fn collision_meshes(urdf: &Path) -> Result<Vec<CollisionMesh>, ObjectError> 
                     geometry.tag_name().name()
                 )));
             }
-            let Some(filename) = geometry.attribute("filename").filter(|f| !f.trim().is_empty()) else {
-                return Err(fail(format!("{what} has a <mesh> without a filename; name the piece's file")));
+            let Some(filename) = geometry
+                .attribute("filename")
+                .filter(|f| !f.trim().is_empty())
+            else {
+                return Err(fail(format!(
+                    "{what} has a <mesh> without a filename; name the piece's file"
+                )));
             };
-            let scale = match geometry.attribute("scale").map(|s| numbers(Some(s), 3, 1.0).or_else(|_| numbers(Some(s), 1, 1.0).map(|v| vec![v[0]; 3]))) {
+            let scale = match geometry.attribute("scale").map(|s| {
+                numbers(Some(s), 3, 1.0)
+                    .or_else(|_| numbers(Some(s), 1, 1.0).map(|v| vec![v[0]; 3]))
+            }) {
                 None => [1.0; 3],
                 Some(Ok(v)) if v.iter().all(|&x| x != 0.0) => [v[0], v[1], v[2]],
-                Some(_) => return Err(fail(format!("{what}: <mesh scale=\"{}\"> is not one or three non-zero numbers", geometry.attribute("scale").unwrap_or("")))),
+                Some(_) => {
+                    return Err(fail(format!(
+                        "{what}: <mesh scale=\"{}\"> is not one or three non-zero numbers",
+                        geometry.attribute("scale").unwrap_or("")
+                    )))
+                }
             };
             let pose = link_pose(&name)? * pose_of(children(c, "origin").next(), &what)?;
-            meshes.push(CollisionMesh { link: name.clone(), filename: filename.trim().to_string(), pose, scale });
+            meshes.push(CollisionMesh {
+                link: name.clone(),
+                filename: filename.trim().to_string(),
+                pose,
+                scale,
+            });
         }
     }
     if meshes.is_empty() {
@@ -211,15 +290,25 @@ pub fn collision_meshes(urdf: &Path) -> Result<Vec<CollisionMesh>, ObjectError> 
 }
 
 /// The child elements of `n` named `tag`.
-fn children<'a, 'input>(n: roxmltree::Node<'a, 'input>, tag: &'static str) -> impl Iterator<Item = roxmltree::Node<'a, 'input>> {
-    n.children().filter(move |c| c.is_element() && c.tag_name().name() == tag)
+fn children<'a, 'input>(
+    n: roxmltree::Node<'a, 'input>,
+    tag: &'static str,
+) -> impl Iterator<Item = roxmltree::Node<'a, 'input>> {
+    n.children()
+        .filter(move |c| c.is_element() && c.tag_name().name() == tag)
 }
 
 /// `n` finite numbers from an attribute's whitespace-separated text (`default` each when the
 /// attribute is absent). Err: the text as written.
 fn numbers(attr: Option<&str>, n: usize, default: f64) -> Result<Vec<f64>, String> {
-    let Some(text) = attr else { return Ok(vec![default; n]) };
-    let v: Vec<f64> = text.split_whitespace().map(str::parse::<f64>).collect::<Result<_, _>>().map_err(|_| text.to_string())?;
+    let Some(text) = attr else {
+        return Ok(vec![default; n]);
+    };
+    let v: Vec<f64> = text
+        .split_whitespace()
+        .map(str::parse::<f64>)
+        .collect::<Result<_, _>>()
+        .map_err(|_| text.to_string())?;
     if v.len() == n && v.iter().all(|x| x.is_finite()) {
         Ok(v)
     } else {
@@ -281,7 +370,10 @@ pub fn check_convex(mesh: &Mesh) -> Result<(), (f64, f64)> {
 /// The collision mesh files `urdf` lists, as written in it, without reading them (for the
 /// tables' note of which pieces each object used).
 pub fn piece_files(urdf: &Path) -> Result<Vec<String>, ObjectError> {
-    Ok(collision_meshes(urdf)?.into_iter().map(|c| c.filename).collect())
+    Ok(collision_meshes(urdf)?
+        .into_iter()
+        .map(|c| c.filename)
+        .collect())
 }
 
 /// The convex hull of `points` as a closed mesh that passes [`check_convex`]. parry3d's
@@ -307,7 +399,11 @@ pub fn convex_hull_mesh(points: &[Point3<f64>]) -> Option<Mesh> {
             .map(|(i, p)| {
                 let k = i as f64 + 1.0;
                 let j = |a: f64| ((k * a).fract() - 0.5) * scale * diag;
-                Point3::new(p.x + j(0.618_033_988_749_895), p.y + j(0.754_877_666_246_693), p.z + j(0.569_840_290_998_053))
+                Point3::new(
+                    p.x + j(0.618_033_988_749_895),
+                    p.y + j(0.754_877_666_246_693),
+                    p.z + j(0.569_840_290_998_053),
+                )
             })
             .collect();
         if let Some(m) = hull(&jittered).filter(|m| check_convex(m).is_ok()) {

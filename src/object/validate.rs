@@ -32,12 +32,19 @@ pub fn is_degenerate(mesh: &Mesh, f: usize) -> bool {
         return true;
     }
     let [pa, pb, pc] = mesh.triangle(f);
-    let longest = (pb - pa).norm_squared().max((pc - pb).norm_squared()).max((pa - pc).norm_squared());
+    let longest = (pb - pa)
+        .norm_squared()
+        .max((pc - pb).norm_squared())
+        .max((pa - pc).norm_squared());
     mesh.face_cross(f).norm() <= DEGENERATE_SINE * longest
 }
 
 /// Validates raw loader output (indices still signed, as files may hold anything).
-pub fn validate_raw(file: &str, vertices: Vec<Point3<f64>>, faces: Vec<[i64; 3]>) -> Result<(Mesh, LoadReport), ObjectError> {
+pub fn validate_raw(
+    file: &str,
+    vertices: Vec<Point3<f64>>,
+    faces: Vec<[i64; 3]>,
+) -> Result<(Mesh, LoadReport), ObjectError> {
     let n = vertices.len();
     let mut out = Vec::with_capacity(faces.len());
     for (fi, f) in faces.iter().enumerate() {
@@ -46,7 +53,12 @@ pub fn validate_raw(file: &str, vertices: Vec<Point3<f64>>, faces: Vec<[i64; 3]>
                 if n == 0 {
                     break;
                 }
-                return Err(ObjectError::FaceIndexOutOfRange { file: file.into(), face: fi, index: i, vertices: n });
+                return Err(ObjectError::FaceIndexOutOfRange {
+                    file: file.into(),
+                    face: fi,
+                    index: i,
+                    vertices: n,
+                });
             }
         }
         out.push(f.map(|i| i as u32));
@@ -59,23 +71,56 @@ pub fn validate_raw(file: &str, vertices: Vec<Point3<f64>>, faces: Vec<[i64; 3]>
 pub fn validate_mesh(file: &str, mesh: Mesh) -> Result<(Mesh, LoadReport), ObjectError> {
     let (nv, nf) = (mesh.vertices.len(), mesh.faces.len());
     if nv == 0 || nf == 0 {
-        return Err(ObjectError::Empty { file: file.into(), vertices: nv, faces: nf });
+        return Err(ObjectError::Empty {
+            file: file.into(),
+            vertices: nv,
+            faces: nf,
+        });
     }
-    if let Some((index, v)) = mesh.vertices.iter().enumerate().find(|(_, v)| !v.coords.iter().all(|c| c.is_finite())) {
-        return Err(ObjectError::NonFiniteVertex { file: file.into(), index, x: v.x, y: v.y, z: v.z });
+    if let Some((index, v)) = mesh
+        .vertices
+        .iter()
+        .enumerate()
+        .find(|(_, v)| !v.coords.iter().all(|c| c.is_finite()))
+    {
+        return Err(ObjectError::NonFiniteVertex {
+            file: file.into(),
+            index,
+            x: v.x,
+            y: v.y,
+            z: v.z,
+        });
     }
     for (fi, f) in mesh.faces.iter().enumerate() {
         if let Some(&i) = f.iter().find(|&&i| i as usize >= nv) {
-            return Err(ObjectError::FaceIndexOutOfRange { file: file.into(), face: fi, index: i as i64, vertices: nv });
+            return Err(ObjectError::FaceIndexOutOfRange {
+                file: file.into(),
+                face: fi,
+                index: i as i64,
+                vertices: nv,
+            });
         }
     }
     let welded = mesh.welded();
-    let keep: Vec<[u32; 3]> = (0..welded.faces.len()).filter(|&f| !is_degenerate(&welded, f)).map(|f| welded.faces[f]).collect();
+    let keep: Vec<[u32; 3]> = (0..welded.faces.len())
+        .filter(|&f| !is_degenerate(&welded, f))
+        .map(|f| welded.faces[f])
+        .collect();
     let degenerate = nf - keep.len();
     if keep.is_empty() || degenerate as f64 > MAX_DEGENERATE_FRACTION * nf as f64 {
-        return Err(ObjectError::Degenerate { file: file.into(), degenerate, faces: nf, left: keep.len() });
+        return Err(ObjectError::Degenerate {
+            file: file.into(),
+            degenerate,
+            faces: nf,
+            left: keep.len(),
+        });
     }
     let mesh = Mesh::new(welded.vertices, keep).welded();
-    let report = LoadReport { vertices: mesh.vertices.len(), faces: mesh.faces.len(), degenerate_dropped: degenerate, topology: mesh.topology() };
+    let report = LoadReport {
+        vertices: mesh.vertices.len(),
+        faces: mesh.faces.len(),
+        degenerate_dropped: degenerate,
+        topology: mesh.topology(),
+    };
     Ok((mesh, report))
 }

@@ -58,7 +58,11 @@ const LEAF: usize = 8;
 
 impl<'a> WindingTree<'a> {
     pub(crate) fn new(mesh: &'a Mesh) -> Self {
-        let mut tree = WindingTree { mesh, order: (0..mesh.faces.len() as u32).collect(), nodes: Vec::new() };
+        let mut tree = WindingTree {
+            mesh,
+            order: (0..mesh.faces.len() as u32).collect(),
+            nodes: Vec::new(),
+        };
         let centroids: Vec<Point3<f64>> = (0..mesh.faces.len())
             .map(|f| {
                 let [a, b, c] = mesh.triangle(f);
@@ -80,12 +84,28 @@ impl<'a> WindingTree<'a> {
             area += n.norm();
             weighted += n.norm() * centroids[f as usize].coords;
         }
-        let center = if area > 0.0 { Point3::from(weighted / area) } else { centroids[faces[0] as usize] };
-        let radius = faces.iter().flat_map(|&f| self.mesh.triangle(f as usize)).map(|v| (v - center).norm()).fold(0.0, f64::max);
+        let center = if area > 0.0 {
+            Point3::from(weighted / area)
+        } else {
+            centroids[faces[0] as usize]
+        };
+        let radius = faces
+            .iter()
+            .flat_map(|&f| self.mesh.triangle(f as usize))
+            .map(|v| (v - center).norm())
+            .fold(0.0, f64::max);
         let id = self.nodes.len() as u32;
-        self.nodes.push(Node { center, radius, normal, kind: Kind::Leaf(lo as u32, hi as u32) });
+        self.nodes.push(Node {
+            center,
+            radius,
+            normal,
+            kind: Kind::Leaf(lo as u32, hi as u32),
+        });
         if hi - lo > LEAF {
-            let (mut min, mut max) = (Point3::from([f64::INFINITY; 3]), Point3::from([f64::NEG_INFINITY; 3]));
+            let (mut min, mut max) = (
+                Point3::from([f64::INFINITY; 3]),
+                Point3::from([f64::NEG_INFINITY; 3]),
+            );
             for &f in &self.order[lo..hi] {
                 let c = centroids[f as usize];
                 min = min.inf(&c);
@@ -93,7 +113,9 @@ impl<'a> WindingTree<'a> {
             }
             let axis = (max - min).imax();
             let mid = (lo + hi) / 2;
-            self.order[lo..hi].select_nth_unstable_by(mid - lo, |&a, &b| centroids[a as usize][axis].total_cmp(&centroids[b as usize][axis]));
+            self.order[lo..hi].select_nth_unstable_by(mid - lo, |&a, &b| {
+                centroids[a as usize][axis].total_cmp(&centroids[b as usize][axis])
+            });
             let left = self.build(lo, mid, centroids);
             let right = self.build(mid, hi, centroids);
             self.nodes[id as usize].kind = Kind::Inner(left, right);

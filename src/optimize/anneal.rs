@@ -31,7 +31,10 @@ use rayon::prelude::*;
 use serde::{Deserialize, Serialize};
 
 use super::init::draw_distinct;
-use crate::energy::{BimanualEnergy, EnergyBreakdown, EnergyScratch, GraspState, CONTACTS_PER_HAND, GRASP_DIM, STATE_DIM};
+use crate::energy::{
+    BimanualEnergy, EnergyBreakdown, EnergyScratch, GraspState, CONTACTS_PER_HAND, GRASP_DIM,
+    STATE_DIM,
+};
 use crate::hand::{Active, Bimanual, Side, POSE_DIM};
 use crate::object::ObjectField;
 
@@ -44,10 +47,21 @@ pub trait GraspProblem: Sync {
     fn scratch(&self) -> Self::Scratch;
     /// Energy of `state`, its gradient written into `grad`: 62 pose entries, then the 8
     /// log-gains' ([`STATE_DIM`]).
-    fn evaluate(&self, state: &GraspState, scratch: &mut Self::Scratch, grad: &mut [f64; STATE_DIM]) -> EnergyBreakdown;
+    fn evaluate(
+        &self,
+        state: &GraspState,
+        scratch: &mut Self::Scratch,
+        grad: &mut [f64; STATE_DIM],
+    ) -> EnergyBreakdown;
     /// [`GraspProblem::evaluate`], or `None` once the energy is shown to exceed `limit`
     /// (then `grad` is unspecified). The default never gives up.
-    fn evaluate_below(&self, state: &GraspState, scratch: &mut Self::Scratch, grad: &mut [f64; STATE_DIM], _limit: f64) -> Option<EnergyBreakdown> {
+    fn evaluate_below(
+        &self,
+        state: &GraspState,
+        scratch: &mut Self::Scratch,
+        grad: &mut [f64; STATE_DIM],
+        _limit: f64,
+    ) -> Option<EnergyBreakdown> {
         Some(self.evaluate(state, scratch, grad))
     }
     /// Number of contact candidates per hand.
@@ -65,15 +79,37 @@ impl<F: ObjectField + Sync> GraspProblem for BimanualEnergy<'_, F> {
     fn scratch(&self) -> EnergyScratch {
         BimanualEnergy::scratch(self)
     }
-    fn evaluate(&self, state: &GraspState, scratch: &mut EnergyScratch, grad: &mut [f64; STATE_DIM]) -> EnergyBreakdown {
+    fn evaluate(
+        &self,
+        state: &GraspState,
+        scratch: &mut EnergyScratch,
+        grad: &mut [f64; STATE_DIM],
+    ) -> EnergyBreakdown {
         let (pose, gains) = grad.split_at_mut(GRASP_DIM);
-        let e = BimanualEnergy::evaluate(self, state, scratch, Some(pose.try_into().expect("62 pose entries")));
+        let e = BimanualEnergy::evaluate(
+            self,
+            state,
+            scratch,
+            Some(pose.try_into().expect("62 pose entries")),
+        );
         gains.copy_from_slice(scratch.gain_gradient());
         e
     }
-    fn evaluate_below(&self, state: &GraspState, scratch: &mut EnergyScratch, grad: &mut [f64; STATE_DIM], limit: f64) -> Option<EnergyBreakdown> {
+    fn evaluate_below(
+        &self,
+        state: &GraspState,
+        scratch: &mut EnergyScratch,
+        grad: &mut [f64; STATE_DIM],
+        limit: f64,
+    ) -> Option<EnergyBreakdown> {
         let (pose, gains) = grad.split_at_mut(GRASP_DIM);
-        let e = BimanualEnergy::evaluate_below(self, state, scratch, Some(pose.try_into().expect("62 pose entries")), limit)?;
+        let e = BimanualEnergy::evaluate_below(
+            self,
+            state,
+            scratch,
+            Some(pose.try_into().expect("62 pose entries")),
+            limit,
+        )?;
         gains.copy_from_slice(scratch.gain_gradient());
         Some(e)
     }
@@ -139,21 +175,38 @@ impl Default for Schedule {
 impl Schedule {
     /// Checks ranges; the message names the field.
     pub fn check(&self) -> Result<(), String> {
-        let positive = [("starting_temperature", self.starting_temperature), ("step_size", self.step_size), ("epsilon", self.epsilon)];
+        let positive = [
+            ("starting_temperature", self.starting_temperature),
+            ("step_size", self.step_size),
+            ("epsilon", self.epsilon),
+        ];
         for (name, v) in positive {
             if !(v > 0.0 && v.is_finite()) {
-                return Err(format!("schedule.{name} must be a positive number, got {v}"));
+                return Err(format!(
+                    "schedule.{name} must be a positive number, got {v}"
+                ));
             }
         }
-        for (name, v) in [("temperature_decay", self.temperature_decay), ("step_size_decay", self.step_size_decay)] {
+        for (name, v) in [
+            ("temperature_decay", self.temperature_decay),
+            ("step_size_decay", self.step_size_decay),
+        ] {
             if !(v > 0.0 && v <= 1.0) {
-                return Err(format!("schedule.{name} must be in (0, 1] (a factor per period), got {v}"));
+                return Err(format!(
+                    "schedule.{name} must be in (0, 1] (a factor per period), got {v}"
+                ));
             }
         }
         if !(self.mu >= 0.0 && self.mu < 1.0) {
-            return Err(format!("schedule.mu must be in [0, 1) (RMSProp's averaging factor), got {}", self.mu));
+            return Err(format!(
+                "schedule.mu must be in [0, 1) (RMSProp's averaging factor), got {}",
+                self.mu
+            ));
         }
-        for (name, v) in [("annealing_period", self.annealing_period), ("step_size_period", self.step_size_period)] {
+        for (name, v) in [
+            ("annealing_period", self.annealing_period),
+            ("step_size_period", self.step_size_period),
+        ] {
             if v == 0 {
                 return Err(format!("schedule.{name} must be at least 1 iteration"));
             }
@@ -168,18 +221,31 @@ impl Schedule {
         if self.length == 0 || iters == self.length {
             return *self;
         }
-        let stretch = |period: u32| ((period as f64 * iters as f64 / self.length as f64).round() as u32).max(1);
-        Schedule { annealing_period: stretch(self.annealing_period), step_size_period: stretch(self.step_size_period), length: iters, ..*self }
+        let stretch = |period: u32| {
+            ((period as f64 * iters as f64 / self.length as f64).round() as u32).max(1)
+        };
+        Schedule {
+            annealing_period: stretch(self.annealing_period),
+            step_size_period: stretch(self.step_size_period),
+            length: iters,
+            ..*self
+        }
     }
 
     /// T_k.
     pub fn temperature(&self, k: u32) -> f64 {
-        self.starting_temperature * self.temperature_decay.powi((k / self.annealing_period.max(1)) as i32)
+        self.starting_temperature
+            * self
+                .temperature_decay
+                .powi((k / self.annealing_period.max(1)) as i32)
     }
 
     /// s_k.
     pub fn step(&self, k: u32) -> f64 {
-        self.step_size * self.step_size_decay.powi((k / self.step_size_period.max(1)) as i32)
+        self.step_size
+            * self
+                .step_size_decay
+                .powi((k / self.step_size_period.max(1)) as i32)
     }
 }
 
@@ -223,7 +289,12 @@ pub struct Candidate {
 /// The Metropolis decision: with `u` uniform in [0, 1), accepts `proposal` (copies it into
 /// `current`) if u < exp((E_current − E_proposal)/T); otherwise `current` is left
 /// untouched. A NaN proposal energy is always rejected. Returns whether it accepted.
-pub fn accept_or_reject(current: &mut Candidate, proposal: &Candidate, temperature: f64, u: f64) -> bool {
+pub fn accept_or_reject(
+    current: &mut Candidate,
+    proposal: &Candidate,
+    temperature: f64,
+    u: f64,
+) -> bool {
     let alpha = ((current.energy.total - proposal.energy.total) / temperature).exp();
     if u < alpha {
         *current = *proposal;
@@ -262,11 +333,27 @@ pub struct Chain {
 
 impl Chain {
     /// A chain starting at `state` (evaluated here), drawing from `rng` afterwards.
-    pub fn new<P: GraspProblem>(problem: &P, state: GraspState, rng: ChaCha8Rng, scratch: &mut P::Scratch) -> Chain {
+    pub fn new<P: GraspProblem>(
+        problem: &P,
+        state: GraspState,
+        rng: ChaCha8Rng,
+        scratch: &mut P::Scratch,
+    ) -> Chain {
         let mut grad = [0.0; STATE_DIM];
         let energy = problem.evaluate(&state, scratch, &mut grad);
-        let current = Candidate { state, energy, grad };
-        Chain { current, proposal: current, ema: [0.0; STATE_DIM], rng, initial: energy, accepted: 0 }
+        let current = Candidate {
+            state,
+            energy,
+            grad,
+        };
+        Chain {
+            current,
+            proposal: current,
+            ema: [0.0; STATE_DIM],
+            rng,
+            initial: energy,
+            accepted: 0,
+        }
     }
 }
 
@@ -282,7 +369,13 @@ pub struct Annealer {
 impl Annealer {
     /// Iteration `k` (0-based) of one chain: propose, evaluate, accept or reject.
     /// Returns whether the proposal was accepted.
-    pub fn step<P: GraspProblem>(&self, problem: &P, chain: &mut Chain, k: u32, scratch: &mut P::Scratch) -> bool {
+    pub fn step<P: GraspProblem>(
+        &self,
+        problem: &P,
+        chain: &mut Chain,
+        k: u32,
+        scratch: &mut P::Scratch,
+    ) -> bool {
         let sch = &self.schedule;
         let t = sch.temperature(k);
         let s = sch.step(k);
@@ -372,7 +465,12 @@ pub struct ReportIterations<'a> {
 impl Observer for ReportIterations<'_> {
     fn observe(&mut self, p: &Progress) {
         use crate::progress::{Stage, Update};
-        self.progress.update(&Update { stage: Stage::Optimize, done: p.iteration as u64, total: p.iters as u64, message: self.message });
+        self.progress.update(&Update {
+            stage: Stage::Optimize,
+            done: p.iteration as u64,
+            total: p.iters as u64,
+            message: self.message,
+        });
     }
 }
 
@@ -431,13 +529,38 @@ pub fn run<P: GraspProblem>(
     let block = if block == 0 { iters.max(1) } else { block };
     let sch = annealer.schedule;
     let mut history = Vec::new();
-    let record = |chains: &[Chain], iteration: u32, acceptance: f64, history: &mut Vec<HistoryRow>, observer: &mut dyn Observer| {
+    let record = |chains: &[Chain],
+                  iteration: u32,
+                  acceptance: f64,
+                  history: &mut Vec<HistoryRow>,
+                  observer: &mut dyn Observer| {
         let last = iteration.saturating_sub(1);
-        let (temperature, step) = if iteration == 0 { (sch.temperature(0), sch.step(0)) } else { (sch.temperature(last), sch.step(last)) };
+        let (temperature, step) = if iteration == 0 {
+            (sch.temperature(0), sch.step(0))
+        } else {
+            (sch.temperature(last), sch.step(last))
+        };
         let mean = mean_breakdown(chains.iter().map(|c| &c.current.energy));
-        let best_total = chains.iter().map(|c| c.current.energy.total).fold(f64::INFINITY, f64::min);
-        history.push(HistoryRow { iteration, temperature, step, acceptance, best_total, mean });
-        observer.observe(&Progress { iteration, iters, temperature, mean_total: mean.total, best_total, acceptance });
+        let best_total = chains
+            .iter()
+            .map(|c| c.current.energy.total)
+            .fold(f64::INFINITY, f64::min);
+        history.push(HistoryRow {
+            iteration,
+            temperature,
+            step,
+            acceptance,
+            best_total,
+            mean,
+        });
+        observer.observe(&Progress {
+            iteration,
+            iters,
+            temperature,
+            mean_total: mean.total,
+            best_total,
+            acceptance,
+        });
     };
     record(chains, 0, 0.0, &mut history, observer);
     let mut k0 = 0u32;
@@ -456,7 +579,13 @@ pub fn run<P: GraspProblem>(
         });
         let after: u64 = chains.iter().map(|c| c.accepted).sum();
         let proposals = (k1 - k0) as f64 * chains.len().max(1) as f64;
-        record(chains, k1, (after - before) as f64 / proposals, &mut history, observer);
+        record(
+            chains,
+            k1,
+            (after - before) as f64 / proposals,
+            &mut history,
+            observer,
+        );
         k0 = k1;
     }
     history

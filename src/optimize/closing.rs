@@ -10,7 +10,9 @@ use nalgebra::{DMatrix, DVector, Vector3};
 use serde::{Deserialize, Serialize};
 
 use crate::energy::{BimanualEnergy, Depths, EnergyScratch, GraspState, CONTACTS_PER_HAND};
-use crate::hand::{Active, Bimanual, HandModel, HandPose, LinkFrames, Side, JOINT_OFFSET, NUM_JOINTS};
+use crate::hand::{
+    Active, Bimanual, HandModel, HandPose, LinkFrames, Side, JOINT_OFFSET, NUM_JOINTS,
+};
 use crate::object::ObjectField;
 
 /// How far out (pregrasp) and in (squeeze) each contact is commanded, metres (BODex: 1 cm).
@@ -52,7 +54,10 @@ pub struct Closing {
 impl Closing {
     /// The [`SCALED_PREGRASP`] / [`SCALED_SQUEEZE`] closing of `poses`.
     pub fn scaled(poses: &Bimanual<HandPose>) -> Closing {
-        Closing { pregrasp: poses.map(|p| p.joints.map(|q| q * SCALED_PREGRASP)), squeeze: poses.map(|p| p.joints.map(|q| q * SCALED_SQUEEZE)) }
+        Closing {
+            pregrasp: poses.map(|p| p.joints.map(|q| q * SCALED_PREGRASP)),
+            squeeze: poses.map(|p| p.joints.map(|q| q * SCALED_SQUEEZE)),
+        }
     }
 }
 
@@ -71,12 +76,29 @@ const OPENING_FRACTIONS: [f64; 5] = [1.0, 0.5, 0.25, 0.125, 0.0];
 /// `max(grasp's own depth, PREGRASP_CLEARANCE)` (on the collision primitives, as
 /// [`BimanualEnergy::deepest_penetrations`] measures them) is kept; the squeeze is then
 /// `2·q − q_pre` of that pregrasp, so it presses as deep as the fingers opened.
-pub fn design_clear<F: ObjectField>(energy: &BimanualEnergy<'_, F>, field: &F, state: &GraspState, active: Active, scratch: &mut EnergyScratch) -> Closing {
+pub fn design_clear<F: ObjectField>(
+    energy: &BimanualEnergy<'_, F>,
+    field: &F,
+    state: &GraspState,
+    active: Active,
+    scratch: &mut EnergyScratch,
+) -> Closing {
     let hands = energy.hands();
-    let full = design(hands, &state.poses, &state.contacts, active, field, CLOSING_DEPTH);
+    let full = design(
+        hands,
+        &state.poses,
+        &state.contacts,
+        active,
+        field,
+        CLOSING_DEPTH,
+    );
     let at_grasp = energy.deepest_penetrations(state, scratch);
     let limit = |grasp: f64| grasp.max(PREGRASP_CLEARANCE);
-    let clear = |d: &Depths| d.hand_object <= limit(at_grasp.hand_object) && d.self_collision <= limit(at_grasp.self_collision) && d.inter_hand <= limit(at_grasp.inter_hand);
+    let clear = |d: &Depths| {
+        d.hand_object <= limit(at_grasp.hand_object)
+            && d.self_collision <= limit(at_grasp.self_collision)
+            && d.inter_hand <= limit(at_grasp.inter_hand)
+    };
     let ranges = hands.map(|h| h.joint_ranges());
     let mut open = *state;
     for fraction in OPENING_FRACTIONS {
@@ -90,7 +112,13 @@ pub fn design_clear<F: ObjectField>(energy: &BimanualEnergy<'_, F>, field: &F, s
         if fraction == 0.0 || clear(&energy.deepest_penetrations(&open, scratch)) {
             let squeeze = Bimanual::from_fn(|side| -> [f64; NUM_JOINTS] {
                 let (q, r) = (state.poses[side].joints, ranges[side]);
-                std::array::from_fn(|k| if fraction == 0.0 { q[k] } else { (2.0 * q[k] - pregrasp[side][k]).clamp(r[k][0], r[k][1]) })
+                std::array::from_fn(|k| {
+                    if fraction == 0.0 {
+                        q[k]
+                    } else {
+                        (2.0 * q[k] - pregrasp[side][k]).clamp(r[k][0], r[k][1])
+                    }
+                })
             });
             return Closing { pregrasp, squeeze };
         }
@@ -106,9 +134,17 @@ pub fn design_clear<F: ObjectField>(energy: &BimanualEnergy<'_, F>, field: &F, s
 /// depth)² (the wrist stays), each the smallest such step, clamped to the joint ranges. Contacts on
 /// the palm, which no finger joint moves, drop out; so do fingers without a contact, which
 /// keep their angles. `depth` 0 gives the grasp's joints back.
-pub fn design_hand<F: ObjectField>(hand: &HandModel, pose: &HandPose, contacts: &[usize; CONTACTS_PER_HAND], field: &F, depth: f64) -> ([f64; NUM_JOINTS], [f64; NUM_JOINTS]) {
+pub fn design_hand<F: ObjectField>(
+    hand: &HandModel,
+    pose: &HandPose,
+    contacts: &[usize; CONTACTS_PER_HAND],
+    field: &F,
+    depth: f64,
+) -> ([f64; NUM_JOINTS], [f64; NUM_JOINTS]) {
     let ranges = hand.joint_ranges();
-    let clamp = |q: [f64; NUM_JOINTS]| -> [f64; NUM_JOINTS] { std::array::from_fn(|k| q[k].clamp(ranges[k][0], ranges[k][1])) };
+    let clamp = |q: [f64; NUM_JOINTS]| -> [f64; NUM_JOINTS] {
+        std::array::from_fn(|k| q[k].clamp(ranges[k][0], ranges[k][1]))
+    };
     let mut frames = LinkFrames::new(hand);
     hand.forward(pose, &mut frames);
     let candidates = hand.contact_candidates();
@@ -139,7 +175,8 @@ pub fn design_hand<F: ObjectField>(hand: &HandModel, pose: &HandPose, contacts: 
         // One row a contact: its motion along its normal (sideways motion is free).
         for (link, local, p0, n) in &targets {
             let j = hand.point_jacobian(&frames, *link, local);
-            let row: [f64; NUM_JOINTS] = std::array::from_fn(|k| (0..3).map(|r| n[r] * j[(r, JOINT_OFFSET + k)]).sum());
+            let row: [f64; NUM_JOINTS] =
+                std::array::from_fn(|k| (0..3).map(|r| n[r] * j[(r, JOINT_OFFSET + k)]).sum());
             if row.iter().map(|x| x * x).sum::<f64>().sqrt() >= MIN_LEVER {
                 rows.push(row);
                 misses.push(depth - n.dot(&(frames.point(*link, local) - p0)));
@@ -156,7 +193,9 @@ pub fn design_hand<F: ObjectField>(hand: &HandModel, pose: &HandPose, contacts: 
         for d in 0..m {
             gram[(d, d)] += DAMPING * DAMPING;
         }
-        let Some(y) = gram.cholesky().map(|c| c.solve(&r)) else { break };
+        let Some(y) = gram.cholesky().map(|c| c.solve(&r)) else {
+            break;
+        };
         let dq = a.transpose() * y;
         let shrink = (MAX_STEP / dq.amax()).min(1.0);
         q = clamp(std::array::from_fn(|k| q[k] + shrink * dq[k]));
@@ -183,5 +222,8 @@ pub fn design<F: ObjectField>(
         }
     };
     let (l, r) = (one(Side::Left), one(Side::Right));
-    Closing { pregrasp: Bimanual::new(l.0, r.0), squeeze: Bimanual::new(l.1, r.1) }
+    Closing {
+        pregrasp: Bimanual::new(l.0, r.0),
+        squeeze: Bimanual::new(l.1, r.1),
+    }
 }

@@ -68,8 +68,15 @@ pub struct Initializer {
 
 impl Initializer {
     /// The initialiser for `mesh` (object frame, centred) and both hands.
-    pub fn new(mesh: &Mesh, name: &str, hands: Bimanual<&HandModel>) -> Result<Initializer, InitError> {
-        let err = |reason: String| InitError::Hull { object: name.to_string(), reason };
+    pub fn new(
+        mesh: &Mesh,
+        name: &str,
+        hands: Bimanual<&HandModel>,
+    ) -> Result<Initializer, InitError> {
+        let err = |reason: String| InitError::Hull {
+            object: name.to_string(),
+            reason,
+        };
         if mesh.vertices.len() < 4 {
             return Err(err(format!("{} vertices", mesh.vertices.len())));
         }
@@ -115,7 +122,10 @@ impl Initializer {
     fn sample_inflated(&self, rng: &mut impl Rng) -> Point3<f64> {
         let total = *self.cumulative_area.last().expect("non-empty");
         let x = rng.random::<f64>() * total;
-        let f = self.cumulative_area.partition_point(|&c| c <= x).min(self.inflated.len() - 1);
+        let f = self
+            .cumulative_area
+            .partition_point(|&c| c <= x)
+            .min(self.inflated.len() - 1);
         let [a, b, c] = self.inflated[f];
         let (mut u, mut v): (f64, f64) = (rng.random(), rng.random());
         if u + v > 1.0 {
@@ -187,7 +197,11 @@ impl Initializer {
         for _ in 0..MAX_PLACEMENT_TRIES {
             let p = self.sample_inflated(rng);
             let mirrored = Point3::new(-p.x, -p.y, p.z);
-            let (pl, pr) = if p.x <= 0.0 { (p, mirrored) } else { (mirrored, p) };
+            let (pl, pr) = if p.x <= 0.0 {
+                (p, mirrored)
+            } else {
+                (mirrored, p)
+            };
             wrists = [self.place_palm(pl, rng), self.place_palm(pr, rng)];
             if wrists[0].0.x <= -SIDE_MARGIN && wrists[1].0.x >= SIDE_MARGIN {
                 break;
@@ -207,7 +221,11 @@ impl Initializer {
 
 /// Two unit vectors completing `n` to an orthonormal basis.
 fn perpendicular_basis(n: &Vector3<f64>) -> (Vector3<f64>, Vector3<f64>) {
-    let helper = if n.z.abs() < 0.9 { Vector3::z() } else { Vector3::x() };
+    let helper = if n.z.abs() < 0.9 {
+        Vector3::z()
+    } else {
+        Vector3::x()
+    };
     let e1 = n.cross(&helper).normalize();
     let e2 = n.cross(&e1);
     (e1, e2)
@@ -222,7 +240,11 @@ pub(crate) fn standard_normal(rng: &mut impl Rng) -> f64 {
 
 /// A uniform index in `0..n` not in `taken` (`n` must exceed `taken.len()`).
 pub(crate) fn draw_distinct(n: usize, taken: &[usize], rng: &mut impl Rng) -> usize {
-    assert!(n > taken.len(), "{n} candidates cannot give {} distinct contacts", taken.len() + 1);
+    assert!(
+        n > taken.len(),
+        "{n} candidates cannot give {} distinct contacts",
+        taken.len() + 1
+    );
     loop {
         let i = rng.random_range(0..n);
         if !taken.contains(&i) {

@@ -22,11 +22,17 @@ pub mod closing;
 mod init;
 pub mod record;
 
-pub use anneal::{accept_or_reject, mean_breakdown, rejection_limit, run, Annealer, Candidate, Chain, ContactRedraw, GraspProblem, HistoryRow, Observer, Progress, ReportIterations, Schedule};
-pub use record::{GraspRecord, OptimizeResult, OptimizeTimings, SampledBy};
 /// The object as the optimiser plans on it, re-exported from [`crate::object`] where it lives.
 pub use crate::object::PlanningObject;
-pub use init::{InitError, Initializer, CONE_HALF_ANGLE, HULL_INFLATION, JOINT_JITTER, SIDE_MARGIN, WRIST_DISTANCE};
+pub use anneal::{
+    accept_or_reject, mean_breakdown, rejection_limit, run, Annealer, Candidate, Chain,
+    ContactRedraw, GraspProblem, HistoryRow, Observer, Progress, ReportIterations, Schedule,
+};
+pub use init::{
+    InitError, Initializer, CONE_HALF_ANGLE, HULL_INFLATION, JOINT_JITTER, SIDE_MARGIN,
+    WRIST_DISTANCE,
+};
+pub use record::{GraspRecord, OptimizeResult, OptimizeTimings, SampledBy};
 
 use std::time::Instant;
 
@@ -36,7 +42,9 @@ use rand_chacha::ChaCha8Rng;
 use serde::{Deserialize, Serialize};
 use sha2::{Digest, Sha256};
 
-use crate::energy::{BimanualEnergy, EnergyConfig, GraspState, ObjectGeometry, Variant, CONTACTS_PER_HAND};
+use crate::energy::{
+    BimanualEnergy, EnergyConfig, GraspState, ObjectGeometry, Variant, CONTACTS_PER_HAND,
+};
 use crate::hand::{Active, Bimanual, ConvexPiece, HandModel, HandPose, Side, NUM_JOINTS};
 use crate::object::{ObjectField, ObjectModel, SdfGrid};
 
@@ -69,7 +77,15 @@ pub const DEFAULT_ITERS: u32 = 40000;
 
 impl Default for OptimizeSettings {
     fn default() -> Self {
-        OptimizeSettings { iters: DEFAULT_ITERS, batch: 64, seed: 0, threads: 0, contact_redraw: ContactRedraw::default(), record_every: 50, schedule: Schedule::default() }
+        OptimizeSettings {
+            iters: DEFAULT_ITERS,
+            batch: 64,
+            seed: 0,
+            threads: 0,
+            contact_redraw: ContactRedraw::default(),
+            record_every: 50,
+            schedule: Schedule::default(),
+        }
     }
 }
 
@@ -135,7 +151,11 @@ pub fn parked_pose(hand: &HandModel) -> HandPose {
     for (q, r) in joints.iter_mut().zip(ranges) {
         *q = q.clamp(r[0], r[1]);
     }
-    HandPose::from_rotation(nalgebra::Vector3::new(x, 0.0, 0.0), &nalgebra::Matrix3::identity(), joints)
+    HandPose::from_rotation(
+        nalgebra::Vector3::new(x, 0.0, 0.0),
+        &nalgebra::Matrix3::identity(),
+        joints,
+    )
 }
 
 /// [`PlanningObject`] from a mesh model: here rather than in [`crate::object`] because it
@@ -144,16 +164,30 @@ impl<'a> PlanningObject<'a, SdfGrid> {
     /// The mesh model's hull and surface samples, and the grid `config` asks for
     /// ([`EnergyConfig::object_geometry`]): the union of the convex pieces the simulator
     /// collides (built on first use), or the mesh's own grid.
-    pub fn from_model(object: &'a ObjectModel, config: &EnergyConfig) -> Result<Self, OptimizeError> {
+    pub fn from_model(
+        object: &'a ObjectModel,
+        config: &EnergyConfig,
+    ) -> Result<Self, OptimizeError> {
         let (field, pieces) = match config.object_geometry {
             ObjectGeometry::ConvexPieces => {
-                let pieces = object.convex()?.pieces.iter().filter_map(|m| ConvexPiece::new(&m.vertices)).collect();
+                let pieces = object
+                    .convex()?
+                    .pieces
+                    .iter()
+                    .filter_map(|m| ConvexPiece::new(&m.vertices))
+                    .collect();
                 (object.collision_sdf()?, pieces)
             }
             ObjectGeometry::Mesh => (&object.sdf, Vec::new()),
         };
         let surface = object.surface.iter().map(|s| s.position).collect();
-        Ok(PlanningObject { name: &object.name, hull: &object.mesh, field, surface, pieces })
+        Ok(PlanningObject {
+            name: &object.name,
+            hull: &object.mesh,
+            field,
+            surface,
+            pieces,
+        })
     }
 }
 
@@ -170,8 +204,20 @@ pub fn optimize_object(
 ) -> Result<OptimizeResult, OptimizeError> {
     let pool = check_and_pool(energy_config, settings)?;
     let planning = PlanningObject::from_model(object, energy_config)?;
-    let run = run_batch(&planning, hands, energy_config, settings, Active::Both, &pool, observer)?;
-    Ok(with_closing(run.into_result(&object.name, None, settings), &planning, hands))
+    let run = run_batch(
+        &planning,
+        hands,
+        energy_config,
+        settings,
+        Active::Both,
+        &pool,
+        observer,
+    )?;
+    Ok(with_closing(
+        run.into_result(&object.name, None, settings),
+        &planning,
+        hands,
+    ))
 }
 
 /// Optimises `settings.batch` grasps of `object` for `variant`, with the weights of
@@ -200,7 +246,14 @@ pub fn optimize_variant(
     settings: &OptimizeSettings,
     observer: &mut dyn Observer,
 ) -> Result<OptimizeResult, OptimizeError> {
-    optimize_variant_on(&PlanningObject::from_model(object, energy_config)?, hands, variant, energy_config, settings, observer)
+    optimize_variant_on(
+        &PlanningObject::from_model(object, energy_config)?,
+        hands,
+        variant,
+        energy_config,
+        settings,
+        observer,
+    )
 }
 
 /// [`optimize_variant`] on any object field (e.g. a shape fitted to a partial view).
@@ -212,22 +265,52 @@ pub fn optimize_variant_on<F: ObjectField>(
     settings: &OptimizeSettings,
     observer: &mut dyn Observer,
 ) -> Result<OptimizeResult, OptimizeError> {
-    Ok(with_closing(anneal_variant(object, hands, variant, energy_config, settings, observer)?, object, hands))
+    Ok(with_closing(
+        anneal_variant(object, hands, variant, energy_config, settings, observer)?,
+        object,
+        hands,
+    ))
 }
 
 /// Every grasp of `result` with its own pregrasp and squeeze ([`closing::design_clear`]),
 /// against the field and pieces the optimiser planned on.
-pub fn with_closing<F: ObjectField>(mut result: OptimizeResult, object: &PlanningObject<F>, hands: Bimanual<&HandModel>) -> OptimizeResult {
-    let energy = |active| BimanualEnergy::new(hands, object.field, &object.surface, Point3::origin(), EnergyConfig::default()).with_pieces(&object.pieces).with_active(active);
+pub fn with_closing<F: ObjectField>(
+    mut result: OptimizeResult,
+    object: &PlanningObject<F>,
+    hands: Bimanual<&HandModel>,
+) -> OptimizeResult {
+    let energy = |active| {
+        BimanualEnergy::new(
+            hands,
+            object.field,
+            &object.surface,
+            Point3::origin(),
+            EnergyConfig::default(),
+        )
+        .with_pieces(&object.pieces)
+        .with_active(active)
+    };
     let mut energies: Vec<(Active, BimanualEnergy<'_, F>)> = Vec::new();
     for g in &mut result.grasps {
-        let Ok(poses) = g.checked_poses() else { continue };
+        let Ok(poses) = g.checked_poses() else {
+            continue;
+        };
         if !energies.iter().any(|(a, _)| *a == g.hands) {
             energies.push((g.hands, energy(g.hands)));
         }
-        let e = &energies.iter().find(|(a, _)| *a == g.hands).expect("just added").1;
+        let e = &energies
+            .iter()
+            .find(|(a, _)| *a == g.hands)
+            .expect("just added")
+            .1;
         let mut scratch = e.scratch();
-        g.closing = Some(closing::design_clear(e, object.field, &GraspState::new(poses, g.contacts), g.hands, &mut scratch));
+        g.closing = Some(closing::design_clear(
+            e,
+            object.field,
+            &GraspState::new(poses, g.contacts),
+            g.hands,
+            &mut scratch,
+        ));
     }
     result
 }
@@ -242,7 +325,17 @@ fn anneal_variant<F: ObjectField>(
     observer: &mut dyn Observer,
 ) -> Result<OptimizeResult, OptimizeError> {
     let pool = check_and_pool(energy_config, settings)?;
-    let single = |side: Side, observer: &mut dyn Observer| run_batch(object, hands, energy_config, settings, Active::only(side), &pool, observer);
+    let single = |side: Side, observer: &mut dyn Observer| {
+        run_batch(
+            object,
+            hands,
+            energy_config,
+            settings,
+            Active::only(side),
+            &pool,
+            observer,
+        )
+    };
     match variant {
         Variant::Baseline | Variant::Sep | Variant::Gravity | Variant::All | Variant::Stability | Variant::Convex | Variant::Spring | Variant::Uncer => {
             let run = run_batch(object, hands, energy_config, settings, Active::Both, &pool, observer)?;
@@ -318,7 +411,11 @@ struct Offset<'a> {
 
 impl Observer for Offset<'_> {
     fn observe(&mut self, p: &Progress) {
-        self.inner.observe(&Progress { iteration: p.iteration + self.offset, iters: 2 * self.iters, ..*p });
+        self.inner.observe(&Progress {
+            iteration: p.iteration + self.offset,
+            iters: 2 * self.iters,
+            ..*p
+        });
     }
 }
 
@@ -331,7 +428,10 @@ fn acceptance(c: &Chain, iters: u32) -> f64 {
 }
 
 /// Checks the settings and the config, builds the pool.
-fn check_and_pool(energy_config: &EnergyConfig, settings: &OptimizeSettings) -> Result<rayon::ThreadPool, OptimizeError> {
+fn check_and_pool(
+    energy_config: &EnergyConfig,
+    settings: &OptimizeSettings,
+) -> Result<rayon::ThreadPool, OptimizeError> {
     if settings.batch == 0 {
         return Err(OptimizeError::Settings("batch must be at least 1".into()));
     }
@@ -355,7 +455,12 @@ struct BatchRun {
 }
 
 impl BatchRun {
-    fn into_result(self, object: &str, variant: Option<Variant>, settings: &OptimizeSettings) -> OptimizeResult {
+    fn into_result(
+        self,
+        object: &str,
+        variant: Option<Variant>,
+        settings: &OptimizeSettings,
+    ) -> OptimizeResult {
         let grasps = self
             .chains
             .iter()
@@ -373,7 +478,16 @@ impl BatchRun {
                 closing: None,
             })
             .collect();
-        OptimizeResult { object: object.to_string(), source: None, variant, settings: settings.clone(), grasps, history: self.history, timings: self.timings, sampled: None }
+        OptimizeResult {
+            object: object.to_string(),
+            source: None,
+            variant,
+            settings: settings.clone(),
+            grasps,
+            history: self.history,
+            timings: self.timings,
+            sampled: None,
+        }
     }
 }
 
@@ -388,7 +502,15 @@ fn run_batch<F: ObjectField>(
 ) -> Result<BatchRun, OptimizeError> {
     let t0 = Instant::now();
     let init = Initializer::new(object.hull, object.name, hands)?;
-    let energy = BimanualEnergy::new(hands, object.field, &object.surface, Point3::origin(), energy_config.clone()).with_active(active).with_pieces(&object.pieces);
+    let energy = BimanualEnergy::new(
+        hands,
+        object.field,
+        &object.surface,
+        Point3::origin(),
+        energy_config.clone(),
+    )
+    .with_active(active)
+    .with_pieces(&object.pieces);
     let parked = hands.map(parked_pose);
     let start = |i: usize| {
         let mut rng = grasp_rng(settings.seed, object.name, i, active);
@@ -400,7 +522,9 @@ fn run_batch<F: ObjectField>(
         }
         (state, rng)
     };
-    Ok(anneal_batch(&energy, settings, active, pool, observer, t0, start))
+    Ok(anneal_batch(
+        &energy, settings, active, pool, observer, t0, start,
+    ))
 }
 
 /// Anneals `settings.batch` chains, chain `i` starting at `start(i)` (its state and the
@@ -415,7 +539,10 @@ fn anneal_batch<P: GraspProblem>(
     t0: Instant,
     start: impl Fn(usize) -> (GraspState, ChaCha8Rng) + Sync,
 ) -> BatchRun {
-    let annealer = Annealer { schedule: settings.schedule.over(settings.iters), contact_redraw: settings.contact_redraw };
+    let annealer = Annealer {
+        schedule: settings.schedule.over(settings.iters),
+        contact_redraw: settings.contact_redraw,
+    };
     let (mut chains, initial): (Vec<Chain>, Vec<GraspState>) = {
         use rayon::prelude::*;
         pool.install(|| {
@@ -433,10 +560,28 @@ fn anneal_batch<P: GraspProblem>(
     };
     let setup_seconds = t0.elapsed().as_secs_f64();
     let t1 = Instant::now();
-    let history = run(energy, &annealer, &mut chains, settings.iters, settings.record_every, pool, observer);
+    let history = run(
+        energy,
+        &annealer,
+        &mut chains,
+        settings.iters,
+        settings.record_every,
+        pool,
+        observer,
+    );
     let anneal_seconds = t1.elapsed().as_secs_f64();
-    let timings = OptimizeTimings { setup_seconds, anneal_seconds, grasps_per_second: settings.batch as f64 / anneal_seconds.max(1e-12) };
-    BatchRun { active, chains, initial, history, timings }
+    let timings = OptimizeTimings {
+        setup_seconds,
+        anneal_seconds,
+        grasps_per_second: settings.batch as f64 / anneal_seconds.max(1e-12),
+    };
+    BatchRun {
+        active,
+        chains,
+        initial,
+        history,
+        timings,
+    }
 }
 
 /// The schedule of a polish: the optimiser's whole cooling (the default schedule)
@@ -450,10 +595,19 @@ pub fn polish_schedule() -> Schedule {
 
 /// The contact candidates of `pose` nearest the object (by |signed distance|), distinct:
 /// where a grasp that was not optimised here (a sampled one) touches.
-pub fn nearest_contacts<F: ObjectField>(hand: &HandModel, pose: &HandPose, field: &F) -> [usize; CONTACTS_PER_HAND] {
+pub fn nearest_contacts<F: ObjectField>(
+    hand: &HandModel,
+    pose: &HandPose,
+    field: &F,
+) -> [usize; CONTACTS_PER_HAND] {
     let mut frames = crate::hand::LinkFrames::new(hand);
     hand.forward(pose, &mut frames);
-    let mut d: Vec<(f64, usize)> = hand.contact_candidates().iter().enumerate().map(|(i, c)| (field.distance(&frames.point(c.link, &c.position)).abs(), i)).collect();
+    let mut d: Vec<(f64, usize)> = hand
+        .contact_candidates()
+        .iter()
+        .enumerate()
+        .map(|(i, c)| (field.distance(&frames.point(c.link, &c.position)).abs(), i))
+        .collect();
     d.sort_by(|a, b| a.0.total_cmp(&b.0).then(a.1.cmp(&b.1)));
     let mut out = [0usize; CONTACTS_PER_HAND];
     for (o, (_, i)) in out.iter_mut().zip(d) {
@@ -483,8 +637,23 @@ const RETREAT_TRIES: usize = 50;
 /// brings the contacts onto the surface as it does from the hull initialisation, instead
 /// of having to pull a hand out through the object. A hand that neither way clears is left
 /// as sampled.
-pub fn retreat<F: ObjectField>(object: &PlanningObject<F>, hands: Bimanual<&HandModel>, energy_config: &EnergyConfig, starts: &[Bimanual<HandPose>]) -> Vec<Bimanual<HandPose>> {
-    let one = |active| BimanualEnergy::new(hands, object.field, &object.surface, Point3::origin(), energy_config.clone()).with_pieces(&object.pieces).with_active(active);
+pub fn retreat<F: ObjectField>(
+    object: &PlanningObject<F>,
+    hands: Bimanual<&HandModel>,
+    energy_config: &EnergyConfig,
+    starts: &[Bimanual<HandPose>],
+) -> Vec<Bimanual<HandPose>> {
+    let one = |active| {
+        BimanualEnergy::new(
+            hands,
+            object.field,
+            &object.surface,
+            Point3::origin(),
+            energy_config.clone(),
+        )
+        .with_pieces(&object.pieces)
+        .with_active(active)
+    };
     let energies = Bimanual::new(one(Active::Left), one(Active::Right));
     let mut scratch = energies.left.scratch();
     let contacts = Bimanual::new([0; CONTACTS_PER_HAND], [0; CONTACTS_PER_HAND]);
@@ -517,11 +686,16 @@ pub fn retreat<F: ObjectField>(object: &PlanningObject<F>, hands: Bimanual<&Hand
                         cleared = Some(pose);
                         break;
                     }
-                    let Some(way) = way.try_normalize(1e-12) else { break };
+                    let Some(way) = way.try_normalize(1e-12) else {
+                        break;
+                    };
                     pose.translation += way * depth.max(RETREAT_STEP);
                 }
                 if cleared.is_none() {
-                    let away = sampled.translation.try_normalize(1e-9).unwrap_or_else(nalgebra::Vector3::z);
+                    let away = sampled
+                        .translation
+                        .try_normalize(1e-9)
+                        .unwrap_or_else(nalgebra::Vector3::z);
                     let steps = (RETREAT_MAX / RETREAT_STEP).round() as usize;
                     for k in 0..=steps {
                         let mut p = sampled;
@@ -554,15 +728,40 @@ pub fn polish<F: ObjectField>(
     starts: &[Bimanual<HandPose>],
     observer: &mut dyn Observer,
 ) -> Result<OptimizeResult, OptimizeError> {
-    let settings = OptimizeSettings { batch: starts.len(), schedule: polish_schedule(), ..settings.clone() };
+    let settings = OptimizeSettings {
+        batch: starts.len(),
+        schedule: polish_schedule(),
+        ..settings.clone()
+    };
     let pool = check_and_pool(energy_config, &settings)?;
     let t0 = Instant::now();
-    let energy = BimanualEnergy::new(hands, object.field, &object.surface, Point3::origin(), energy_config.clone()).with_pieces(&object.pieces);
+    let energy = BimanualEnergy::new(
+        hands,
+        object.field,
+        &object.surface,
+        Point3::origin(),
+        energy_config.clone(),
+    )
+    .with_pieces(&object.pieces);
     let starts = retreat(object, hands, energy_config, starts);
     let start = |i: usize| {
         let poses = starts[i];
-        let contacts = Bimanual::new(nearest_contacts(hands.left, &poses.left, object.field), nearest_contacts(hands.right, &poses.right, object.field));
-        (GraspState::new(poses, contacts), tagged_rng(b"dualgrasp/polish", settings.seed, object.name, i))
+        let contacts = Bimanual::new(
+            nearest_contacts(hands.left, &poses.left, object.field),
+            nearest_contacts(hands.right, &poses.right, object.field),
+        );
+        (
+            GraspState::new(poses, contacts),
+            tagged_rng(b"dualgrasp/polish", settings.seed, object.name, i),
+        )
     };
-    Ok(with_closing(anneal_batch(&energy, &settings, Active::Both, &pool, observer, t0, start).into_result(object.name, Some(variant), &settings), object, hands))
+    Ok(with_closing(
+        anneal_batch(&energy, &settings, Active::Both, &pool, observer, t0, start).into_result(
+            object.name,
+            Some(variant),
+            &settings,
+        ),
+        object,
+        hands,
+    ))
 }

@@ -15,7 +15,9 @@ use crate::energy::terms::NUM_CONTACTS;
 use crate::energy::{EnergyBreakdown, GraspState, Variant, CONTACTS_PER_HAND};
 use crate::files::write_atomically;
 use crate::hand::{Active, Bimanual, HandPose};
-use crate::object::{ConvexDecomposition, ObjectInput, ObjectOptions, ObjectRef, PreparedMesh, Scaling, Units};
+use crate::object::{
+    ConvexDecomposition, ObjectInput, ObjectOptions, ObjectRef, PreparedMesh, Scaling, Units,
+};
 
 /// The grasps file of an object's folder.
 pub const GRASPS_FILE: &str = "grasps.json";
@@ -62,12 +64,18 @@ fn all_zero(x: &[f64; NUM_CONTACTS]) -> bool {
 impl GraspRecord {
     /// The two poses.
     pub fn poses(&self) -> Bimanual<HandPose> {
-        Bimanual::new(HandPose::from_slice(&self.left).expect("31 numbers"), HandPose::from_slice(&self.right).expect("31 numbers"))
+        Bimanual::new(
+            HandPose::from_slice(&self.left).expect("31 numbers"),
+            HandPose::from_slice(&self.right).expect("31 numbers"),
+        )
     }
 
     /// The two poses, or why they are not poses (a stored file with the wrong count of numbers).
     pub fn checked_poses(&self) -> Result<Bimanual<HandPose>, crate::hand::HandError> {
-        Ok(Bimanual::new(HandPose::from_slice(&self.left)?, HandPose::from_slice(&self.right)?))
+        Ok(Bimanual::new(
+            HandPose::from_slice(&self.left)?,
+            HandPose::from_slice(&self.right)?,
+        ))
     }
 
     /// The grasp's pregrasp and squeeze: its own, or, for a record written before grasps
@@ -81,7 +89,11 @@ impl GraspRecord {
 
     /// The optimiser state this record holds (poses, contacts, log-gains).
     pub fn state(&self) -> GraspState {
-        GraspState { poses: self.poses(), contacts: self.contacts, log_gains: self.log_gains }
+        GraspState {
+            poses: self.poses(),
+            contacts: self.contacts,
+            log_gains: self.log_gains,
+        }
     }
 }
 
@@ -139,10 +151,28 @@ impl OptimizeResult {
     /// The history as CSV: `iteration,temperature,step,acceptance,best_total,` then the
     /// mean of every term.
     pub fn history_csv(&self) -> String {
-        let header: Vec<String> = ["iteration", "temperature", "step", "acceptance", "best_total"].into_iter().chain(EnergyBreakdown::NAMES).map(String::from).collect();
+        let header: Vec<String> = [
+            "iteration",
+            "temperature",
+            "step",
+            "acceptance",
+            "best_total",
+        ]
+        .into_iter()
+        .chain(EnergyBreakdown::NAMES)
+        .map(String::from)
+        .collect();
         let rows = self.history.iter().map(|r| {
-            let head = [r.iteration.to_string(), r.temperature.to_string(), r.step.to_string(), r.acceptance.to_string(), r.best_total.to_string()];
-            head.into_iter().chain(r.mean.values().into_iter().map(|v| v.to_string())).collect::<Vec<_>>()
+            let head = [
+                r.iteration.to_string(),
+                r.temperature.to_string(),
+                r.step.to_string(),
+                r.acceptance.to_string(),
+                r.best_total.to_string(),
+            ];
+            head.into_iter()
+                .chain(r.mean.values().into_iter().map(|v| v.to_string()))
+                .collect::<Vec<_>>()
         });
         crate::files::csv_text(std::iter::once(header).chain(rows))
     }
@@ -156,20 +186,34 @@ impl OptimizeResult {
         let mut r = self.clone();
         r.timings = OptimizeTimings::default();
         r.settings.threads = 0;
-        write_atomically(&dir.join(GRASPS_FILE), serde_json::to_string(&r)?.as_bytes())?;
+        write_atomically(
+            &dir.join(GRASPS_FILE),
+            serde_json::to_string(&r)?.as_bytes(),
+        )?;
         Ok(())
     }
 
     /// Reads a `grasps.json` file.
     pub fn read(file: &Path) -> anyhow::Result<Self> {
-        let text = std::fs::read_to_string(file).with_context(|| format!("cannot read {}", file.display()))?;
-        serde_json::from_str(&text).with_context(|| format!("{} is not a grasps file written by dualgrasp", file.display()))
+        let text = std::fs::read_to_string(file)
+            .with_context(|| format!("cannot read {}", file.display()))?;
+        serde_json::from_str(&text).with_context(|| {
+            format!(
+                "{} is not a grasps file written by dualgrasp",
+                file.display()
+            )
+        })
     }
 
     /// The object of these grasps and its convex pieces: loaded from the recorded
     /// [`source`](Self::source), or, for an older file without one, from the object name
     /// with `scaling` and `units`; decomposed with `options` (pieces and cache folder).
-    pub fn load_object(&self, scaling: Scaling, units: Units, options: &ObjectOptions) -> anyhow::Result<(PreparedMesh, ConvexDecomposition)> {
+    pub fn load_object(
+        &self,
+        scaling: Scaling,
+        units: Units,
+        options: &ObjectOptions,
+    ) -> anyhow::Result<(PreparedMesh, ConvexDecomposition)> {
         let (input, scaling, units) = match &self.source {
             Some(s) => (s.input.clone(), s.scaling, s.units),
             None => (self.object.clone(), scaling, units),
@@ -200,7 +244,11 @@ pub fn grasp_files(path: &Path) -> anyhow::Result<Vec<PathBuf>> {
         .collect();
     files.sort();
     if files.is_empty() {
-        anyhow::bail!("no <object>/grasps.json under {} (run `pipeline optimize --out {}` first)", path.display(), path.display());
+        anyhow::bail!(
+            "no <object>/grasps.json under {} (run `pipeline optimize --out {}` first)",
+            path.display(),
+            path.display()
+        );
     }
     Ok(files)
 }

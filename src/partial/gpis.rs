@@ -105,7 +105,12 @@ pub enum GpisError {
     EmptyCloud,
     /// A cloud point is NaN or infinite.
     #[error("point {index} of the cloud is not finite ({x}, {y}, {z}); drop invalid depth pixels before fitting")]
-    NonFinitePoint { index: usize, x: f64, y: f64, z: f64 },
+    NonFinitePoint {
+        index: usize,
+        x: f64,
+        y: f64,
+        z: f64,
+    },
     /// The cloud spans no volume to speak of.
     #[error("the cloud's bounding box is degenerate (longest edge {longest:.2e} m): a GPIS needs points spread over an object, not a single spot")]
     Degenerate { longest: f64 },
@@ -166,7 +171,10 @@ fn kernel(r: f64, big_r: f64, r3: f64) -> (f64, f64) {
     if r >= big_r {
         (0.0, 0.0)
     } else {
-        (2.0 * r * r * r - 3.0 * big_r * r * r + r3, 6.0 * (r - big_r))
+        (
+            2.0 * r * r * r - 3.0 * big_r * r * r + r3,
+            6.0 * (r - big_r),
+        )
     }
 }
 
@@ -177,12 +185,23 @@ impl Gpis {
         if cloud.is_empty() {
             return Err(GpisError::EmptyCloud);
         }
-        if let Some(index) = cloud.iter().position(|p| !p.coords.iter().all(|c| c.is_finite())) {
+        if let Some(index) = cloud
+            .iter()
+            .position(|p| !p.coords.iter().all(|c| c.is_finite()))
+        {
             let p = cloud[index];
-            return Err(GpisError::NonFinitePoint { index, x: p.x, y: p.y, z: p.z });
+            return Err(GpisError::NonFinitePoint {
+                index,
+                x: p.x,
+                y: p.y,
+                z: p.z,
+            });
         }
         let surface: Vec<Point3<f64>> =
-            crate::object::farthest_point_indices(cloud, params.max_surface_points).into_iter().map(|i| cloud[i]).collect();
+            crate::object::farthest_point_indices(cloud, params.max_surface_points)
+                .into_iter()
+                .map(|i| cloud[i])
+                .collect();
 
         // The scaled bounding box of the surface points.
         let mut lo = Point3::from([f64::INFINITY; 3]);
@@ -201,9 +220,20 @@ impl Gpis {
         }
         let (box_min, box_max) = (centre - half, centre + half);
 
-        let mut training: Vec<TrainingPoint> = surface.iter().map(|&position| TrainingPoint { position, value: 0.0, noise: params.surface_noise }).collect();
+        let mut training: Vec<TrainingPoint> = surface
+            .iter()
+            .map(|&position| TrainingPoint {
+                position,
+                value: 0.0,
+                noise: params.surface_noise,
+            })
+            .collect();
         for e in exterior_offsets(params.exterior) {
-            training.push(TrainingPoint { position: centre + half.component_mul(&e), value: 0.5 * longest, noise: params.exterior_noise });
+            training.push(TrainingPoint {
+                position: centre + half.component_mul(&e),
+                value: 0.5 * longest,
+                noise: params.exterior_noise,
+            });
         }
         let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(params.seed);
         let mut logits = vec![0.0; surface.len()];
@@ -218,7 +248,11 @@ impl Gpis {
                 sum += w;
                 acc += p.coords * w;
             }
-            training.push(TrainingPoint { position: Point3::from(acc / sum), value: -0.25 * longest, noise: params.interior_noise });
+            training.push(TrainingPoint {
+                position: Point3::from(acc / sum),
+                value: -0.25 * longest,
+                noise: params.interior_noise,
+            });
         }
 
         let xs: Vec<V3> = training.iter().map(|t| t.position.coords).collect();
@@ -241,7 +275,19 @@ impl Gpis {
             return Err(GpisError::Singular { points: n });
         }
         let l = chol.unpack();
-        let mut g = Gpis { training, xs, alpha, l, r, r3, n_surface: surface.len(), box_min, box_max, distance_scale: 1.0, observed_std: std::sync::OnceLock::new() };
+        let mut g = Gpis {
+            training,
+            xs,
+            alpha,
+            l,
+            r,
+            r3,
+            n_surface: surface.len(),
+            box_min,
+            box_max,
+            distance_scale: 1.0,
+            observed_std: std::sync::OnceLock::new(),
+        };
         g.distance_scale = g.lipschitz_estimate().recip();
         Ok(g)
     }
@@ -250,7 +296,11 @@ impl Gpis {
     pub fn query(&self, p: &Point3<f64>) -> GpisQuery {
         let (mean, gradient) = self.mean_gradient(p);
         let variance = self.variance_gradient_impl(p, false).0;
-        GpisQuery { mean, gradient, variance }
+        GpisQuery {
+            mean,
+            gradient,
+            variance,
+        }
     }
 
     /// Posterior mean and its gradient at `p` (O(n), no allocation).
@@ -348,7 +398,11 @@ impl Gpis {
     pub fn distance_std_gradient(&self, p: &Point3<f64>) -> (f64, V3) {
         let (v, g) = self.variance_gradient(p);
         let root = v.sqrt();
-        let grad = if v > 1e-18 { g * (self.distance_scale / (2.0 * root)) } else { V3::zeros() };
+        let grad = if v > 1e-18 {
+            g * (self.distance_scale / (2.0 * root))
+        } else {
+            V3::zeros()
+        };
         (self.distance_scale * root, grad)
     }
 
@@ -430,12 +484,22 @@ impl ObjectField for Gpis {
             }
         }
         let (m, g) = self.mean_gradient(&Point3::from(q));
-        extend_past_box(m * self.distance_scale, g * self.distance_scale, clamped, &outside)
+        extend_past_box(
+            m * self.distance_scale,
+            g * self.distance_scale,
+            clamped,
+            &outside,
+        )
     }
 
     fn sample(&self, p: &V3) -> FieldSample {
         let (distance, gradient) = self.distance_gradient(p);
-        FieldSample { distance, gradient, normal: unit_or_zero(&gradient), normal_jacobian: None }
+        FieldSample {
+            distance,
+            gradient,
+            normal: unit_or_zero(&gradient),
+            normal_jacobian: None,
+        }
     }
 
     /// The surface points are fitted with 5 mm noise: the zero level set can sit that far
@@ -461,7 +525,10 @@ impl ObjectField for Gpis {
 
     fn observed_std(&self) -> f64 {
         *self.observed_std.get_or_init(|| {
-            let mut seen: Vec<f64> = self.training[..self.n_surface].iter().map(|t| self.distance_std_gradient(&t.position).0).collect();
+            let mut seen: Vec<f64> = self.training[..self.n_surface]
+                .iter()
+                .map(|t| self.distance_std_gradient(&t.position).0)
+                .collect();
             seen.sort_by(f64::total_cmp);
             seen[seen.len() / 2]
         })
@@ -479,18 +546,33 @@ impl GpisParams {
 fn check_params(p: &GpisParams) -> Result<(), GpisError> {
     let bad = |reason: String| Err(GpisError::BadParams { reason });
     if p.max_surface_points == 0 || p.max_surface_points > 5000 {
-        return bad(format!("max_surface_points must be 1 to 5000 (the fit is cubic in it), got {}", p.max_surface_points));
+        return bad(format!(
+            "max_surface_points must be 1 to 5000 (the fit is cubic in it), got {}",
+            p.max_surface_points
+        ));
     }
-    for (name, v) in [("surface_noise", p.surface_noise), ("exterior_noise", p.exterior_noise), ("interior_noise", p.interior_noise)] {
+    for (name, v) in [
+        ("surface_noise", p.surface_noise),
+        ("exterior_noise", p.exterior_noise),
+        ("interior_noise", p.interior_noise),
+    ] {
         if !(v > 0.0 && v.is_finite()) {
-            return bad(format!("{name} must be a positive standard deviation in metres, got {v}"));
+            return bad(format!(
+                "{name} must be a positive standard deviation in metres, got {v}"
+            ));
         }
     }
     if !(p.box_scale >= 1.0 && p.box_scale.is_finite()) {
-        return bad(format!("box_scale must be at least 1 (the exterior points must lie outside the cloud), got {}", p.box_scale));
+        return bad(format!(
+            "box_scale must be at least 1 (the exterior points must lie outside the cloud), got {}",
+            p.box_scale
+        ));
     }
     if !(p.interior_temperature >= 0.0 && p.interior_temperature.is_finite()) {
-        return bad(format!("interior_temperature must be finite and ≥ 0, got {}", p.interior_temperature));
+        return bad(format!(
+            "interior_temperature must be finite and ≥ 0, got {}",
+            p.interior_temperature
+        ));
     }
     Ok(())
 }
@@ -499,7 +581,11 @@ fn check_params(p: &GpisParams) -> Result<(), GpisError> {
 fn exterior_offsets(layout: ExteriorLayout) -> Vec<V3> {
     let mut out = Vec::new();
     for i in 0..8 {
-        out.push(V3::new(if i & 1 == 0 { -1.0 } else { 1.0 }, if i & 2 == 0 { -1.0 } else { 1.0 }, if i & 4 == 0 { -1.0 } else { 1.0 }));
+        out.push(V3::new(
+            if i & 1 == 0 { -1.0 } else { 1.0 },
+            if i & 2 == 0 { -1.0 } else { 1.0 },
+            if i & 4 == 0 { -1.0 } else { 1.0 },
+        ));
     }
     match layout {
         ExteriorLayout::CornersAndFaceCentres => {
@@ -528,4 +614,3 @@ fn exterior_offsets(layout: ExteriorLayout) -> Vec<V3> {
     }
     out
 }
-

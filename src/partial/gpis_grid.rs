@@ -65,21 +65,34 @@ impl GpisGrid {
         let pad = GRID_PADDING.max(3.0 * voxel);
         let extent = hi - lo;
         let dims = [0, 1, 2].map(|a| ((extent[a] + 2.0 * pad) / voxel).ceil() as usize + 1);
-        let total = dims.iter().try_fold(1usize, |acc, &n| acc.checked_mul(n)).unwrap_or(usize::MAX);
+        let total = dims
+            .iter()
+            .try_fold(1usize, |acc, &n| acc.checked_mul(n))
+            .unwrap_or(usize::MAX);
         if total > MAX_GRID_NODES {
             return Err(GpisError::BadParams {
                 reason: format!("grid_voxel {voxel} m over a {:.3} × {:.3} × {:.3} m box needs {total} nodes, more than {MAX_GRID_NODES}; use a coarser voxel", extent.x, extent.y, extent.z),
             });
         }
-        let origin = nalgebra::center(&lo, &hi) - V3::from(dims.map(|n| (n - 1) as f64)) * (0.5 * voxel);
+        let origin =
+            nalgebra::center(&lo, &hi) - V3::from(dims.map(|n| (n - 1) as f64)) * (0.5 * voxel);
         let rows = dims[1] * dims[2];
         let filled: Vec<(Vec<f32>, Vec<f32>)> = (0..rows)
             .into_par_iter()
             .map(|row| {
                 let (y, z) = (row % dims[1], row / dims[1]);
-                let points: Vec<V3> = (0..dims[0]).map(|x| origin.coords + V3::new(x as f64, y as f64, z as f64) * voxel).collect();
-                let distance = points.iter().map(|p| ObjectField::distance(gpis, p) as f32).collect();
-                let std = gpis.variances(&points).into_iter().map(|v| (gpis.distance_scale() * v.sqrt()) as f32).collect();
+                let points: Vec<V3> = (0..dims[0])
+                    .map(|x| origin.coords + V3::new(x as f64, y as f64, z as f64) * voxel)
+                    .collect();
+                let distance = points
+                    .iter()
+                    .map(|p| ObjectField::distance(gpis, p) as f32)
+                    .collect();
+                let std = gpis
+                    .variances(&points)
+                    .into_iter()
+                    .map(|v| (gpis.distance_scale() * v.sqrt()) as f32)
+                    .collect();
                 (distance, std)
             })
             .collect();
@@ -89,7 +102,10 @@ impl GpisGrid {
             std.extend(s);
         }
         let max_std = std.iter().cloned().fold(0.0f32, f32::max) as f64;
-        let grid = |values| SdfGrid::from_parts(origin, voxel, dims, values, SignStats::default()).expect("dims ≥ 2 and one value per node");
+        let grid = |values| {
+            SdfGrid::from_parts(origin, voxel, dims, values, SignStats::default())
+                .expect("dims ≥ 2 and one value per node")
+        };
         Ok(GpisGrid {
             distance: grid(distance),
             std: grid(std),
@@ -144,8 +160,11 @@ impl GpisGrid {
         let errors: Vec<(f64, f64)> = points
             .par_iter()
             .map(|p| {
-                let d = (self.distance.distance(&Point3::from(*p)) - ObjectField::distance(gpis, p)).abs();
-                let s = (self.std_gradient(p).0 - gpis.distance_std_gradient(&Point3::from(*p)).0).abs();
+                let d = (self.distance.distance(&Point3::from(*p))
+                    - ObjectField::distance(gpis, p))
+                .abs();
+                let s = (self.std_gradient(p).0 - gpis.distance_std_gradient(&Point3::from(*p)).0)
+                    .abs();
                 (d, s)
             })
             .collect();
@@ -187,7 +206,12 @@ impl ObjectField for GpisGrid {
     #[inline]
     fn sample(&self, p: &V3) -> FieldSample {
         let (distance, gradient) = self.distance_gradient(p);
-        FieldSample { distance, gradient, normal: unit_or_zero(&gradient), normal_jacobian: None }
+        FieldSample {
+            distance,
+            gradient,
+            normal: unit_or_zero(&gradient),
+            normal_jacobian: None,
+        }
     }
 
     /// The GPIS's margin (its fit noise) plus two voxels of interpolation error.

@@ -10,8 +10,8 @@ pub mod observe;
 
 use nalgebra::{Point3, Vector3};
 
-use gpis::{Gpis, GpisError, GpisGrid, GpisParams};
 use crate::object::{FieldSample, Mesh, ObjectField, ObjectModel, PlanningObject};
+use gpis::{Gpis, GpisError, GpisGrid, GpisParams};
 use observe::{default_views, observe, ObserveError, ObservedPoint, Sensor};
 
 /// At most this many observed points go into E_pen (the mesh model uses 2000 samples);
@@ -40,13 +40,32 @@ pub struct PartialSettings {
 #[derive(Debug, thiserror::Error)]
 pub enum PartialError {
     #[error("observing `{object}` from {views} view(s): {source}")]
-    Observe { object: String, views: usize, source: ObserveError },
-    #[error("fitting a GPIS to the {points} points of `{object}` seen from {views} view(s): {source}")]
-    Fit { object: String, views: usize, points: usize, source: GpisError },
+    Observe {
+        object: String,
+        views: usize,
+        source: ObserveError,
+    },
+    #[error(
+        "fitting a GPIS to the {points} points of `{object}` seen from {views} view(s): {source}"
+    )]
+    Fit {
+        object: String,
+        views: usize,
+        points: usize,
+        source: GpisError,
+    },
     #[error("`{object}` seen from {views} view(s) gives only {points} points; the optimiser needs at least 4 (move the sensor closer or raise its resolution)")]
-    TooFewPoints { object: String, views: usize, points: usize },
+    TooFewPoints {
+        object: String,
+        views: usize,
+        points: usize,
+    },
     #[error("gridding the GPIS of `{object}` seen from {views} view(s): {source}")]
-    Grid { object: String, views: usize, source: GpisError },
+    Grid {
+        object: String,
+        views: usize,
+        source: GpisError,
+    },
 }
 
 /// An object seen from `views` viewpoints and the GPIS fitted to it.
@@ -64,22 +83,61 @@ pub struct PartialObject {
 impl PartialObject {
     /// Observes `mesh` (object frame, centred) from the first `views` default viewpoints
     /// and fits the GPIS.
-    pub fn observe(name: &str, mesh: &Mesh, views: usize, settings: &PartialSettings) -> Result<Self, PartialError> {
-        let dirs = default_views(views).map_err(|source| PartialError::Observe { object: name.into(), views, source })?;
-        let cloud = observe(mesh, &dirs, &settings.sensor, settings.seed)
-            .map_err(|source| PartialError::Observe { object: name.into(), views, source })?;
+    pub fn observe(
+        name: &str,
+        mesh: &Mesh,
+        views: usize,
+        settings: &PartialSettings,
+    ) -> Result<Self, PartialError> {
+        let dirs = default_views(views).map_err(|source| PartialError::Observe {
+            object: name.into(),
+            views,
+            source,
+        })?;
+        let cloud = observe(mesh, &dirs, &settings.sensor, settings.seed).map_err(|source| {
+            PartialError::Observe {
+                object: name.into(),
+                views,
+                source,
+            }
+        })?;
         if cloud.len() < 4 {
-            return Err(PartialError::TooFewPoints { object: name.into(), views, points: cloud.len() });
+            return Err(PartialError::TooFewPoints {
+                object: name.into(),
+                views,
+                points: cloud.len(),
+            });
         }
         let points: Vec<Point3<f64>> = cloud.iter().map(|c| c.point.position).collect();
-        let gpis = Gpis::fit(&points, &settings.gpis)
-            .map_err(|source| PartialError::Fit { object: name.into(), views, points: points.len(), source })?;
+        let gpis = Gpis::fit(&points, &settings.gpis).map_err(|source| PartialError::Fit {
+            object: name.into(),
+            views,
+            points: points.len(),
+            source,
+        })?;
         let grid = match settings.grid_voxel {
-            Some(voxel) => Some(GpisGrid::build(&gpis, voxel).map_err(|source| PartialError::Grid { object: name.into(), views, source })?),
+            Some(voxel) => {
+                Some(
+                    GpisGrid::build(&gpis, voxel).map_err(|source| PartialError::Grid {
+                        object: name.into(),
+                        views,
+                        source,
+                    })?,
+                )
+            }
             None => None,
         };
-        let hull = Mesh { vertices: points, faces: Vec::new() };
-        Ok(PartialObject { views, cloud, gpis, grid, hull })
+        let hull = Mesh {
+            vertices: points,
+            faces: Vec::new(),
+        };
+        Ok(PartialObject {
+            views,
+            cloud,
+            gpis,
+            grid,
+            hull,
+        })
     }
 
     /// What the optimiser plans on: this object as the field (the grid if one was built,
@@ -88,8 +146,19 @@ impl PartialObject {
     pub fn planning<'a>(&'a self, name: &'a str) -> PlanningObject<'a, PartialObject> {
         let n = self.cloud.len();
         let step = n.div_ceil(MAX_PEN_POINTS).max(1);
-        let surface = self.cloud.iter().step_by(step).map(|c| c.point.position).collect();
-        PlanningObject { name, hull: &self.hull, field: self, surface, pieces: Vec::new() }
+        let surface = self
+            .cloud
+            .iter()
+            .step_by(step)
+            .map(|c| c.point.position)
+            .collect();
+        PlanningObject {
+            name,
+            hull: &self.hull,
+            field: self,
+            surface,
+            pieces: Vec::new(),
+        }
     }
 }
 
@@ -225,7 +294,8 @@ impl PartialObject {
                 }
             }
         }
-        let fraction = |(right, n): (usize, usize)| if n == 0 { 0.0 } else { right as f64 / n as f64 };
+        let fraction =
+            |(right, n): (usize, usize)| if n == 0 { 0.0 } else { right as f64 / n as f64 };
 
         let r2 = SEEN_RADIUS * SEEN_RADIUS;
         let (mut seen, mut unseen) = (Vec::new(), Vec::new());

@@ -60,7 +60,12 @@ pub struct Sensor {
 
 impl Default for Sensor {
     fn default() -> Self {
-        Sensor { resolution: 64, distance: 0.5, noise: 0.001, projection: Projection::Pinhole }
+        Sensor {
+            resolution: 64,
+            distance: 0.5,
+            noise: 0.001,
+            projection: Projection::Pinhole,
+        }
     }
 }
 
@@ -70,13 +75,28 @@ impl Sensor {
     /// command can refuse bad settings before any work.
     pub fn check(&self) -> Result<(), ObserveError> {
         if !(1..=4096).contains(&self.resolution) {
-            return Err(ObserveError::BadSensor { reason: format!("resolution must be 1 to 4096 rays per side, got {}", self.resolution) });
+            return Err(ObserveError::BadSensor {
+                reason: format!(
+                    "resolution must be 1 to 4096 rays per side, got {}",
+                    self.resolution
+                ),
+            });
         }
         if !(self.noise >= 0.0 && self.noise.is_finite()) {
-            return Err(ObserveError::BadSensor { reason: format!("noise must be a finite standard deviation ≥ 0 m, got {}", self.noise) });
+            return Err(ObserveError::BadSensor {
+                reason: format!(
+                    "noise must be a finite standard deviation ≥ 0 m, got {}",
+                    self.noise
+                ),
+            });
         }
         if !(self.distance > 0.0 && self.distance.is_finite()) {
-            return Err(ObserveError::BadSensor { reason: format!("camera distance must be a positive number of metres, got {}", self.distance) });
+            return Err(ObserveError::BadSensor {
+                reason: format!(
+                    "camera distance must be a positive number of metres, got {}",
+                    self.distance
+                ),
+            });
         }
         Ok(())
     }
@@ -104,7 +124,9 @@ pub enum ObserveError {
     #[error("invalid sensor setting: {reason}")]
     BadSensor { reason: String },
     /// The mesh has no faces or a non-finite vertex.
-    #[error("cannot observe the mesh: {reason} (load it through ObjectModel / validate_mesh first)")]
+    #[error(
+        "cannot observe the mesh: {reason} (load it through ObjectModel / validate_mesh first)"
+    )]
     BadMesh { reason: String },
 }
 
@@ -125,15 +147,28 @@ pub fn default_views(count: usize) -> Result<Vec<Vector3<f64>>, ObserveError> {
 
 /// The point cloud of `mesh` seen from each direction in `views` (from the object centre
 /// toward the camera; normalised here) by `sensor`, noise drawn from `seed`.
-pub fn observe(mesh: &Mesh, views: &[Vector3<f64>], sensor: &Sensor, seed: u64) -> Result<Vec<ObservedPoint>, ObserveError> {
+pub fn observe(
+    mesh: &Mesh,
+    views: &[Vector3<f64>],
+    sensor: &Sensor,
+    seed: u64,
+) -> Result<Vec<ObservedPoint>, ObserveError> {
     if views.is_empty() {
         return Err(ObserveError::ViewCount { count: 0 });
     }
     if mesh.faces.is_empty() {
-        return Err(ObserveError::BadMesh { reason: "it has no faces".into() });
+        return Err(ObserveError::BadMesh {
+            reason: "it has no faces".into(),
+        });
     }
-    if let Some(i) = mesh.vertices.iter().position(|v| !v.coords.iter().all(|c| c.is_finite())) {
-        return Err(ObserveError::BadMesh { reason: format!("vertex {i} is not finite") });
+    if let Some(i) = mesh
+        .vertices
+        .iter()
+        .position(|v| !v.coords.iter().all(|c| c.is_finite()))
+    {
+        return Err(ObserveError::BadMesh {
+            reason: format!("vertex {i} is not finite"),
+        });
     }
     sensor.check()?;
     let bounds = mesh.bounds();
@@ -148,7 +183,12 @@ pub fn observe(mesh: &Mesh, views: &[Vector3<f64>], sensor: &Sensor, seed: u64) 
     for (index, v) in views.iter().enumerate() {
         match v.try_normalize(1e-12) {
             Some(d) if d.iter().all(|c| c.is_finite()) => dirs.push(d),
-            _ => return Err(ObserveError::BadView { index, direction: [v.x, v.y, v.z] }),
+            _ => {
+                return Err(ObserveError::BadView {
+                    index,
+                    direction: [v.x, v.y, v.z],
+                })
+            }
         }
     }
 
@@ -168,7 +208,11 @@ pub fn observe(mesh: &Mesh, views: &[Vector3<f64>], sensor: &Sensor, seed: u64) 
         let eye = centre + d * sensor.distance;
         let forward = -d;
         // Image axes: `right` horizontal, `up` as close to +z as the view allows.
-        let helper = if forward.z.abs() > 0.99 { Vector3::x() } else { Vector3::z() };
+        let helper = if forward.z.abs() > 0.99 {
+            Vector3::x()
+        } else {
+            Vector3::z()
+        };
         let right = forward.cross(&helper).normalize();
         let up = right.cross(&forward);
         for row in 0..res {
@@ -182,16 +226,24 @@ pub fn observe(mesh: &Mesh, views: &[Vector3<f64>], sensor: &Sensor, seed: u64) 
                 // One noise draw per ray (hit or not), so rays do not shift each other's draws.
                 let noise = gaussian(&mut rng) * sensor.noise;
                 let ray = Ray::new(origin, dir);
-                let Some(hit) = trimesh.cast_local_ray_and_get_normal(&ray, max_toi, false) else { continue };
+                let Some(hit) = trimesh.cast_local_ray_and_get_normal(&ray, max_toi, false) else {
+                    continue;
+                };
                 let mut normal = match hit.feature {
-                    FeatureId::Face(f) => mesh.face_cross((f % n_faces) as usize).try_normalize(0.0).unwrap_or(hit.normal),
+                    FeatureId::Face(f) => mesh
+                        .face_cross((f % n_faces) as usize)
+                        .try_normalize(0.0)
+                        .unwrap_or(hit.normal),
                     _ => hit.normal,
                 };
                 if normal.dot(&dir) > 0.0 {
                     normal = -normal;
                 }
                 let position: Point3<f64> = origin + dir * (hit.time_of_impact + noise);
-                out.push(ObservedPoint { point: SurfacePoint { position, normal }, view });
+                out.push(ObservedPoint {
+                    point: SurfacePoint { position, normal },
+                    view,
+                });
             }
         }
     }

@@ -27,14 +27,21 @@ pub struct Page {
 impl Page {
     /// An empty page titled `title` (shown as its `<h1>`).
     pub fn new(title: impl Into<String>) -> Self {
-        Page { title: title.into(), ..Default::default() }
+        Page {
+            title: title.into(),
+            ..Default::default()
+        }
     }
 
     /// Starts a new section headed `heading` (closing the previous one).
     pub fn section(&mut self, heading: &str) -> &mut Self {
         self.close();
         let id = format!("s{}-{}", self.sections.len() + 1, slug(heading));
-        let _ = writeln!(self.body, "<section id=\"{id}\"><h2>{}</h2>", escape(heading));
+        let _ = writeln!(
+            self.body,
+            "<section id=\"{id}\"><h2>{}</h2>",
+            escape(heading)
+        );
         self.sections.push((id, heading.to_string()));
         self.open = true;
         self
@@ -48,7 +55,11 @@ impl Page {
 
     /// A table; cells are plain text (escaped), numbers right-aligned. Rows shorter than
     /// the header are padded with empty cells.
-    pub fn table<H: AsRef<str>, C: AsRef<str>>(&mut self, headers: &[H], rows: &[Vec<C>]) -> &mut Self {
+    pub fn table<H: AsRef<str>, C: AsRef<str>>(
+        &mut self,
+        headers: &[H],
+        rows: &[Vec<C>],
+    ) -> &mut Self {
         self.body.push_str("<table><thead><tr>");
         for h in headers {
             let _ = write!(self.body, "<th>{}</th>", escape(h.as_ref()));
@@ -59,7 +70,11 @@ impl Page {
             let n = row.len().max(headers.len());
             for k in 0..n {
                 let cell = row.get(k).map_or("", |c| c.as_ref());
-                let class = if looks_numeric(cell) { " class=\"num\"" } else { "" };
+                let class = if looks_numeric(cell) {
+                    " class=\"num\""
+                } else {
+                    ""
+                };
                 let _ = write!(self.body, "<td{class}>{}</td>", escape(cell));
             }
             self.body.push_str("</tr>\n");

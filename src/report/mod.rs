@@ -10,8 +10,8 @@ pub mod tessellate;
 pub mod view3d;
 
 pub use html::Page;
-pub use run_page::write_report;
 pub use plot::{energy_history_plot, energy_history_series, line_plot, Series};
+pub use run_page::write_report;
 pub use view3d::{grasp_view3d, grasps_view3d, view3d, Frame, PointSet, Scene, ViewOptions};
 
 /// `text` with the five XML/HTML special characters escaped, safe in element text and

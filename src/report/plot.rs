@@ -19,7 +19,10 @@ pub struct Series {
 impl Series {
     /// A series from its name and points.
     pub fn new(name: impl Into<String>, points: Vec<(f64, f64)>) -> Self {
-        Series { name: name.into(), points }
+        Series {
+            name: name.into(),
+            points,
+        }
     }
 }
 
@@ -32,13 +35,19 @@ const BOTTOM: f64 = HEIGHT - 52.0;
 
 /// Distinguishable line colours (Tableau 10, then two more), reused cyclically.
 const PALETTE: [&str; 12] = [
-    "#1f77b4", "#ff7f0e", "#2ca02c", "#d62728", "#9467bd", "#8c564b", "#e377c2", "#7f7f7f", "#bcbd22", "#17becf",
-    "#000000", "#b8860b",
+    "#1f77b4", "#ff7f0e", "#2ca02c", "#d62728", "#9467bd", "#8c564b", "#e377c2", "#7f7f7f",
+    "#bcbd22", "#17becf", "#000000", "#b8860b",
 ];
 
 /// A line plot of `series` as a standalone `<svg>` element (680 × 380), with `log_y` a
 /// base-10 y axis (non-positive values are left out and counted in a note).
-pub fn line_plot(title: &str, x_label: &str, y_label: &str, series: &[Series], log_y: bool) -> String {
+pub fn line_plot(
+    title: &str,
+    x_label: &str,
+    y_label: &str,
+    series: &[Series],
+    log_y: bool,
+) -> String {
     let mut dropped = 0usize;
     let drawable: Vec<Vec<(f64, f64)>> = series
         .iter()
@@ -62,11 +71,17 @@ pub fn line_plot(title: &str, x_label: &str, y_label: &str, series: &[Series], l
         .collect();
     let all = drawable.iter().flatten();
     let range = |f: fn(&(f64, f64)) -> f64| {
-        all.clone().map(f).fold(None, |r: Option<(f64, f64)>, v| Some(r.map_or((v, v), |(a, b)| (a.min(v), b.max(v)))))
+        all.clone().map(f).fold(None, |r: Option<(f64, f64)>, v| {
+            Some(r.map_or((v, v), |(a, b)| (a.min(v), b.max(v))))
+        })
     };
     let (xr, yr) = (range(|p| p.0), range(|p| p.1));
     let x_axis = linear_axis(xr.unwrap_or((0.0, 1.0)));
-    let y_axis = if log_y { log_axis(yr.unwrap_or((0.0, 1.0))) } else { linear_axis(yr.unwrap_or((0.0, 1.0))) };
+    let y_axis = if log_y {
+        log_axis(yr.unwrap_or((0.0, 1.0)))
+    } else {
+        linear_axis(yr.unwrap_or((0.0, 1.0)))
+    };
     let sx = |x: f64| LEFT + (x - x_axis.lo) / (x_axis.hi - x_axis.lo) * (RIGHT - LEFT);
     let sy = |y: f64| BOTTOM - (y - y_axis.lo) / (y_axis.hi - y_axis.lo) * (BOTTOM - TOP);
 
@@ -95,7 +110,11 @@ pub fn line_plot(title: &str, x_label: &str, y_label: &str, series: &[Series], l
     }
     for t in &y_axis.ticks {
         let y = sy(t.value);
-        let (grid, len) = if t.label.is_empty() { ("#f2f2f2", 3.0) } else { ("#e4e4e4", 5.0) };
+        let (grid, len) = if t.label.is_empty() {
+            ("#f2f2f2", 3.0)
+        } else {
+            ("#e4e4e4", 5.0)
+        };
         let _ = write!(
             s,
             "<line x1=\"{LEFT}\" y1=\"{y:.1}\" x2=\"{RIGHT}\" y2=\"{y:.1}\" stroke=\"{grid}\"/>\
@@ -103,7 +122,13 @@ pub fn line_plot(title: &str, x_label: &str, y_label: &str, series: &[Series], l
             LEFT - len
         );
         if !t.label.is_empty() {
-            let _ = write!(s, "<text x=\"{}\" y=\"{:.1}\" text-anchor=\"end\">{}</text>", LEFT - 8.0, y + 4.0, t.label);
+            let _ = write!(
+                s,
+                "<text x=\"{}\" y=\"{:.1}\" text-anchor=\"end\">{}</text>",
+                LEFT - 8.0,
+                y + 4.0,
+                t.label
+            );
         }
     }
     let _ = write!(
@@ -123,18 +148,30 @@ pub fn line_plot(title: &str, x_label: &str, y_label: &str, series: &[Series], l
     for (k, (series, points)) in series.iter().zip(&drawable).enumerate() {
         let color = PALETTE[k % PALETTE.len()];
         if !points.is_empty() {
-            let coords: Vec<String> = points.iter().map(|&(x, y)| format!("{:.1},{:.1}", sx(x), sy(y))).collect();
+            let coords: Vec<String> = points
+                .iter()
+                .map(|&(x, y)| format!("{:.1},{:.1}", sx(x), sy(y)))
+                .collect();
             let _ = write!(
                 s,
                 "<polyline fill=\"none\" stroke=\"{color}\" stroke-width=\"1.6\" points=\"{}\"/>",
                 coords.join(" ")
             );
             if let [(x, y)] = points[..] {
-                let _ = write!(s, "<circle cx=\"{:.1}\" cy=\"{:.1}\" r=\"2.5\" fill=\"{color}\"/>", sx(x), sy(y));
+                let _ = write!(
+                    s,
+                    "<circle cx=\"{:.1}\" cy=\"{:.1}\" r=\"2.5\" fill=\"{color}\"/>",
+                    sx(x),
+                    sy(y)
+                );
             }
         }
         let y = TOP + 8.0 + 18.0 * k as f64;
-        let name = if points.is_empty() { format!("{} (no data)", series.name) } else { series.name.clone() };
+        let name = if points.is_empty() {
+            format!("{} (no data)", series.name)
+        } else {
+            series.name.clone()
+        };
         let _ = write!(
             s,
             "<line x1=\"{}\" y1=\"{y}\" x2=\"{}\" y2=\"{y}\" stroke=\"{color}\" stroke-width=\"2\"/>\
@@ -155,7 +192,11 @@ pub fn line_plot(title: &str, x_label: &str, y_label: &str, series: &[Series], l
         );
     }
     if dropped > 0 {
-        let why = if log_y { "not finite or ≤ 0 on the log scale" } else { "not finite" };
+        let why = if log_y {
+            "not finite or ≤ 0 on the log scale"
+        } else {
+            "not finite"
+        };
         let _ = write!(
             s,
             "<text x=\"{}\" y=\"{}\" text-anchor=\"end\" fill=\"#888\">{dropped} point(s) left out ({why})</text>",
@@ -175,16 +216,32 @@ pub fn energy_history_series(history: &[HistoryRow]) -> Vec<Series> {
         .iter()
         .enumerate()
         .filter_map(|(k, name)| {
-            let points: Vec<(f64, f64)> = history.iter().map(|r| (r.iteration as f64, r.mean.values()[k])).collect();
-            let name = if *name == "total" { "total (weighted)".to_string() } else { format!("E_{name}") };
-            points.iter().any(|p| p.1 != 0.0).then(|| Series::new(name, points))
+            let points: Vec<(f64, f64)> = history
+                .iter()
+                .map(|r| (r.iteration as f64, r.mean.values()[k]))
+                .collect();
+            let name = if *name == "total" {
+                "total (weighted)".to_string()
+            } else {
+                format!("E_{name}")
+            };
+            points
+                .iter()
+                .any(|p| p.1 != 0.0)
+                .then(|| Series::new(name, points))
         })
         .collect()
 }
 
 /// [`energy_history_series`] as a log-scale plot.
 pub fn energy_history_plot(title: &str, history: &[HistoryRow]) -> String {
-    line_plot(title, "iteration", "batch mean (log)", &energy_history_series(history), true)
+    line_plot(
+        title,
+        "iteration",
+        "batch mean (log)",
+        &energy_history_series(history),
+        true,
+    )
 }
 
 struct Tick {
@@ -202,13 +259,21 @@ struct Axis {
 fn linear_axis((min, max): (f64, f64)) -> Axis {
     let (mut min, mut max) = (min, max);
     if max - min <= 1e-12 * max.abs().max(min.abs()) {
-        let pad = if min.abs() > 0.0 { 0.1 * min.abs() } else { 1.0 };
+        let pad = if min.abs() > 0.0 {
+            0.1 * min.abs()
+        } else {
+            1.0
+        };
         min -= pad;
         max += pad;
     }
     let raw = (max - min) / 5.0;
     let mag = 10f64.powf(raw.log10().floor());
-    let step = [1.0, 2.0, 5.0, 10.0].iter().map(|m| m * mag).find(|s| *s >= raw).unwrap_or(10.0 * mag);
+    let step = [1.0, 2.0, 5.0, 10.0]
+        .iter()
+        .map(|m| m * mag)
+        .find(|s| *s >= raw)
+        .unwrap_or(10.0 * mag);
     let lo = (min / step).floor() * step;
     let hi = (max / step).ceil() * step;
     let n = ((hi - lo) / step).round() as usize;
@@ -240,12 +305,18 @@ fn log_axis((min, max): (f64, f64)) -> Axis {
     let mut ticks = Vec::new();
     for d in (0..=decades).step_by(stride) {
         let k = lo as i64 + d as i64;
-        ticks.push(Tick { value: k as f64, label: format!("10<tspan dy=\"-5\" font-size=\"8\">{k}</tspan>") });
+        ticks.push(Tick {
+            value: k as f64,
+            label: format!("10<tspan dy=\"-5\" font-size=\"8\">{k}</tspan>"),
+        });
     }
     if decades <= 3 {
         for d in 0..decades {
             for m in 2..10 {
-                ticks.push(Tick { value: lo + d as f64 + (m as f64).log10(), label: String::new() });
+                ticks.push(Tick {
+                    value: lo + d as f64 + (m as f64).log10(),
+                    label: String::new(),
+                });
             }
         }
     }

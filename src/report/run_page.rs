@@ -5,12 +5,12 @@ use anyhow::Context as _;
 
 use super::{energy_history_plot, escape, Page, Scene, ViewOptions};
 use crate::energy::EnergyBreakdown;
+use crate::estimate::Calibration;
 use crate::experiment::{RunDir, RunSpec};
 use crate::files::write_atomically;
 use crate::hand::{Bimanual, HandModel, Side};
 use crate::object::{ObjectInput, PreparedMesh};
 use crate::optimize::{GraspRecord, HistoryRow, OptimizeResult};
-use crate::estimate::Calibration;
 use crate::tables::{read_run, summarise_with, Summary, VariantData};
 use crate::validate::ObjectValidation;
 
@@ -48,10 +48,26 @@ fn collision_note(dir: &RunDir, spec: &RunSpec) -> String {
     }
     let mut s = String::from("\n## Collision geometry\n\nThe convex pieces the simulator and the energy collided, per object:\n\n");
     for (name, path) in &urdfs {
-        let ran = spec.conditions().iter().any(|c| spec.variants.iter().any(|&v| dir.grasps_path(&c.folder(v), name).is_file()));
+        let ran = spec.conditions().iter().any(|c| {
+            spec.variants
+                .iter()
+                .any(|&v| dir.grasps_path(&c.folder(v), name).is_file())
+        });
         let line = match urdf::piece_files(path) {
-            Ok(_) if !ran => format!("- `{name}`: none yet, `{}` could not be used (see the failed objects above)", path.display()),
-            Ok(files) => format!("- `{name}`: the {} pieces of `{}`: {}", files.len(), path.display(), files.iter().map(|f| format!("`{f}`")).collect::<Vec<_>>().join(", ")),
+            Ok(_) if !ran => format!(
+                "- `{name}`: none yet, `{}` could not be used (see the failed objects above)",
+                path.display()
+            ),
+            Ok(files) => format!(
+                "- `{name}`: the {} pieces of `{}`: {}",
+                files.len(),
+                path.display(),
+                files
+                    .iter()
+                    .map(|f| format!("`{f}`"))
+                    .collect::<Vec<_>>()
+                    .join(", ")
+            ),
             Err(e) => format!("- `{name}`: `{}` (unreadable now: {e})", path.display()),
         };
         s.push_str(&line);
@@ -123,16 +139,32 @@ fn report_html(spec: &RunSpec, data: &[VariantData], summary: &Summary) -> anyho
     for (k, o) in spec.objects.iter().enumerate() {
         let mut frames: Vec<(String, &GraspRecord)> = Vec::new();
         for vd in data {
-            let Some((_, Ok((opt, val)))) = vd.objects.iter().find(|(n, _)| *n == o.name) else { continue };
+            let Some((_, Ok((opt, val)))) = vd.objects.iter().find(|(n, _)| *n == o.name) else {
+                continue;
+            };
             for r in best_grasps(opt, val.as_ref(), SHOWN_PER_VARIANT) {
                 let g = r.grasp;
-                frames.push((format!("{} · grasp {} · E = {:.3} · {}", vd.seen.folder(vd.variant), g.index, g.energy.total, r.note), g));
+                frames.push((
+                    format!(
+                        "{} · grasp {} · E = {:.3} · {}",
+                        vd.seen.folder(vd.variant),
+                        g.index,
+                        g.energy.total,
+                        r.note
+                    ),
+                    g,
+                ));
             }
         }
         if frames.is_empty() {
             continue;
         }
-        let mesh = match PreparedMesh::load(ObjectInput::parse(&o.input), &o.name, spec.scaling, spec.units) {
+        let mesh = match PreparedMesh::load(
+            ObjectInput::parse(&o.input),
+            &o.name,
+            spec.scaling,
+            spec.units,
+        ) {
             Ok(p) => p.mesh,
             Err(err) => {
                 // The tables stand without the pictures (e.g. a committed run read where the
@@ -142,7 +174,11 @@ fn report_html(spec: &RunSpec, data: &[VariantData], summary: &Summary) -> anyho
                 continue;
             }
         };
-        let options = ViewOptions { force_2d: k + 1 >= WEBGL_VIEWERS, max_object_faces: REPORT_OBJECT_FACES, ..ViewOptions::default() };
+        let options = ViewOptions {
+            force_2d: k + 1 >= WEBGL_VIEWERS,
+            max_object_faces: REPORT_OBJECT_FACES,
+            ..ViewOptions::default()
+        };
         let mut scene = Scene::new(Bimanual::new(&hands.0, &hands.1), &mesh, &options);
         for (label, g) in &frames {
             scene.add_poses(label.clone(), &g.poses(), g.hands);
@@ -154,10 +190,17 @@ fn report_html(spec: &RunSpec, data: &[VariantData], summary: &Summary) -> anyho
     page.section("Energy over iterations");
     page.paragraph("Batch mean of each energy term (unweighted, log scale), averaged over the objects of each variant.");
     for vd in data {
-        let histories: Vec<&[HistoryRow]> =
-            vd.objects.iter().filter_map(|(_, c)| c.as_ref().ok()).map(|(opt, _)| opt.history.as_slice()).collect();
+        let histories: Vec<&[HistoryRow]> = vd
+            .objects
+            .iter()
+            .filter_map(|(_, c)| c.as_ref().ok())
+            .map(|(opt, _)| opt.history.as_slice())
+            .collect();
         if let Some(mean) = mean_history(&histories) {
-            page.raw(&energy_history_plot(&format!("{} — energy terms", vd.seen.folder(vd.variant)), &mean));
+            page.raw(&energy_history_plot(
+                &format!("{} — energy terms", vd.seen.folder(vd.variant)),
+                &mean,
+            ));
         }
     }
     Ok(page.finish())
@@ -168,7 +211,10 @@ fn report_html(spec: &RunSpec, data: &[VariantData], summary: &Summary) -> anyho
 /// prediction is exact.
 fn prediction_plots(page: &mut Page, summary: &Summary) {
     let all: Vec<&Summary> = std::iter::once(summary).chain(&summary.protocols).collect();
-    let shown: Vec<&&Summary> = all.iter().filter(|s| s.validated && s.variants.iter().any(|v| !v.predicted.is_empty())).collect();
+    let shown: Vec<&&Summary> = all
+        .iter()
+        .filter(|s| s.validated && s.variants.iter().any(|v| !v.predicted.is_empty()))
+        .collect();
     if shown.is_empty() {
         return;
     }
@@ -177,21 +223,44 @@ fn prediction_plots(page: &mut Page, summary: &Summary) {
         "Each line is a variant through the run's densities, at (simulated, predicted) success; on the line `exact` the prediction equals the simulator, and points above it flatter the grasps.",
     );
     for s in shown {
-        let mut series = vec![super::plot::Series::new("exact", vec![(0.0, 0.0), (100.0, 100.0)])];
+        let mut series = vec![super::plot::Series::new(
+            "exact",
+            vec![(0.0, 0.0), (100.0, 100.0)],
+        )];
         for v in &s.variants {
             if v.predicted.is_empty() {
                 continue;
             }
-            series.push(super::plot::Series::new(v.key.clone(), v.success.iter().zip(&v.predicted).map(|(r, p)| (r.pct(), *p)).collect()));
+            series.push(super::plot::Series::new(
+                v.key.clone(),
+                v.success
+                    .iter()
+                    .zip(&v.predicted)
+                    .map(|(r, p)| (r.pct(), *p))
+                    .collect(),
+            ));
         }
-        let title = format!("{}: predicted against simulated success", s.protocol.as_deref().unwrap_or("?"));
-        page.raw(&super::plot::line_plot(&title, "simulated success, %", "predicted success, %", &series, false));
+        let title = format!(
+            "{}: predicted against simulated success",
+            s.protocol.as_deref().unwrap_or("?")
+        );
+        page.raw(&super::plot::line_plot(
+            &title,
+            "simulated success, %",
+            "predicted success, %",
+            &series,
+            false,
+        ));
     }
 }
 
 /// A viewer of the run's best grasp: most densities held, then lowest energy, over every
 /// variant and object (`None` when nothing finished).
-fn best_of_run(spec: &RunSpec, data: &[VariantData], hands: &(HandModel, HandModel)) -> anyhow::Result<Option<String>> {
+fn best_of_run(
+    spec: &RunSpec,
+    data: &[VariantData],
+    hands: &(HandModel, HandModel),
+) -> anyhow::Result<Option<String>> {
     let mut best: Option<(usize, f64, String, &GraspRecord, &str)> = None;
     for vd in data {
         for (name, cell) in &vd.objects {
@@ -203,19 +272,36 @@ fn best_of_run(spec: &RunSpec, data: &[VariantData], hands: &(HandModel, HandMod
                     Some((h, e, ..)) => r.held > *h || (r.held == *h && g.energy.total < *e),
                 };
                 if better {
-                    let label = format!("best grasp of the run: {name} · {} · grasp {} · {}", vd.seen.folder(vd.variant), g.index, r.note);
+                    let label = format!(
+                        "best grasp of the run: {name} · {} · grasp {} · {}",
+                        vd.seen.folder(vd.variant),
+                        g.index,
+                        r.note
+                    );
                     best = Some((r.held, g.energy.total, label, g, name.as_str()));
                 }
             }
         }
     }
-    let Some((_, _, label, g, name)) = best else { return Ok(None) };
-    let Some(o) = spec.objects.iter().find(|o| o.name == name) else { return Ok(None) };
-    let Ok(prepared) = PreparedMesh::load(ObjectInput::parse(&o.input), &o.name, spec.scaling, spec.units) else {
+    let Some((_, _, label, g, name)) = best else {
+        return Ok(None);
+    };
+    let Some(o) = spec.objects.iter().find(|o| o.name == name) else {
+        return Ok(None);
+    };
+    let Ok(prepared) = PreparedMesh::load(
+        ObjectInput::parse(&o.input),
+        &o.name,
+        spec.scaling,
+        spec.units,
+    ) else {
         return Ok(None);
     };
     let mesh = prepared.mesh;
-    let options = ViewOptions { max_object_faces: REPORT_OBJECT_FACES, ..ViewOptions::default() };
+    let options = ViewOptions {
+        max_object_faces: REPORT_OBJECT_FACES,
+        ..ViewOptions::default()
+    };
     let mut scene = Scene::new(Bimanual::new(&hands.0, &hands.1), &mesh, &options);
     scene.add_poses(label, &g.poses(), g.hands);
     Ok(Some(scene.to_html()))
@@ -229,25 +315,54 @@ struct Ranked<'a> {
 }
 
 /// The best `n` grasps of one object: most densities held, then lowest total energy.
-fn best_grasps<'a>(opt: &'a OptimizeResult, val: Option<&ObjectValidation>, n: usize) -> Vec<Ranked<'a>> {
+fn best_grasps<'a>(
+    opt: &'a OptimizeResult,
+    val: Option<&ObjectValidation>,
+    n: usize,
+) -> Vec<Ranked<'a>> {
     let mut ranked: Vec<Ranked> = opt
         .grasps
         .iter()
-        .map(|grasp| match val.and_then(|v| v.grasps.iter().find(|o| o.index == grasp.index)) {
-            Some(o) => {
-                let ok: Vec<String> = o.densities.iter().filter(|d| d.success).map(|d| d.density.to_string()).collect();
-                let note = if ok.is_empty() {
-                    format!("fails ({})", o.densities.first().and_then(|d| d.failure.as_ref()).map(|f| f.label()).unwrap_or_default())
-                } else {
-                    format!("holds at ρ = {}", ok.join(", "))
-                };
-                Ranked { grasp, held: ok.len(), note }
-            }
-            None => Ranked { grasp, held: 0, note: "not validated".into() },
-        })
+        .map(
+            |grasp| match val.and_then(|v| v.grasps.iter().find(|o| o.index == grasp.index)) {
+                Some(o) => {
+                    let ok: Vec<String> = o
+                        .densities
+                        .iter()
+                        .filter(|d| d.success)
+                        .map(|d| d.density.to_string())
+                        .collect();
+                    let note = if ok.is_empty() {
+                        format!(
+                            "fails ({})",
+                            o.densities
+                                .first()
+                                .and_then(|d| d.failure.as_ref())
+                                .map(|f| f.label())
+                                .unwrap_or_default()
+                        )
+                    } else {
+                        format!("holds at ρ = {}", ok.join(", "))
+                    };
+                    Ranked {
+                        grasp,
+                        held: ok.len(),
+                        note,
+                    }
+                }
+                None => Ranked {
+                    grasp,
+                    held: 0,
+                    note: "not validated".into(),
+                },
+            },
+        )
         .collect();
     ranked.sort_by(|a, b| {
-        b.held.cmp(&a.held).then(a.grasp.energy.total.total_cmp(&b.grasp.energy.total)).then(a.grasp.index.cmp(&b.grasp.index))
+        b.held
+            .cmp(&a.held)
+            .then(a.grasp.energy.total.total_cmp(&b.grasp.energy.total))
+            .then(a.grasp.index.cmp(&b.grasp.index))
     });
     ranked.truncate(n);
     ranked

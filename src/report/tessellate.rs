@@ -21,7 +21,10 @@ pub struct Tessellation {
 impl Default for Tessellation {
     /// 8 bands × 12 segments: round enough at a finger's size, ≈ 90 vertices a geom.
     fn default() -> Self {
-        Tessellation { rings: 8, segments: 12 }
+        Tessellation {
+            rings: 8,
+            segments: 12,
+        }
     }
 }
 
@@ -50,11 +53,20 @@ fn revolve(profile: &[(f64, f64)], segments: usize) -> Mesh {
     for j in 0..segments {
         faces.push([0, ring(0, j), ring(0, j + 1)]);
         for i in 0..inner.len() - 1 {
-            let (a, b, c, d) = (ring(i, j), ring(i + 1, j), ring(i + 1, j + 1), ring(i, j + 1));
+            let (a, b, c, d) = (
+                ring(i, j),
+                ring(i + 1, j),
+                ring(i + 1, j + 1),
+                ring(i, j + 1),
+            );
             faces.push([a, b, c]);
             faces.push([a, c, d]);
         }
-        faces.push([ring(inner.len() - 1, j), bottom, ring(inner.len() - 1, j + 1)]);
+        faces.push([
+            ring(inner.len() - 1, j),
+            bottom,
+            ring(inner.len() - 1, j + 1),
+        ]);
     }
     Mesh::new(vertices, faces)
 }
@@ -80,8 +92,10 @@ pub fn capsule(radius: f64, half_length: f64, t: Tessellation) -> Mesh {
         let (s, c) = (std::f64::consts::PI * i as f64 / rings as f64).sin_cos();
         (radius * s, z0 + radius * c)
     };
-    let profile: Vec<(f64, f64)> =
-        (0..=half).map(|i| cap(i, half_length)).chain((half..=rings).map(|i| cap(i, -half_length))).collect();
+    let profile: Vec<(f64, f64)> = (0..=half)
+        .map(|i| cap(i, half_length))
+        .chain((half..=rings).map(|i| cap(i, -half_length)))
+        .collect();
     revolve(&profile, segments)
 }
 
@@ -94,8 +108,18 @@ pub fn cuboid(half: &Vector3<f64>) -> Mesh {
         })
         .collect();
     // Corners of each side, counter-clockwise seen from outside.
-    let quads: [[u32; 4]; 6] = [[0, 2, 3, 1], [4, 5, 7, 6], [0, 1, 5, 4], [2, 6, 7, 3], [0, 4, 6, 2], [1, 3, 7, 5]];
-    let faces = quads.iter().flat_map(|q| [[q[0], q[1], q[2]], [q[0], q[2], q[3]]]).collect();
+    let quads: [[u32; 4]; 6] = [
+        [0, 2, 3, 1],
+        [4, 5, 7, 6],
+        [0, 1, 5, 4],
+        [2, 6, 7, 3],
+        [0, 4, 6, 2],
+        [1, 3, 7, 5],
+    ];
+    let faces = quads
+        .iter()
+        .flat_map(|q| [[q[0], q[1], q[2]], [q[0], q[2], q[3]]])
+        .collect();
     Mesh::new(vertices, faces)
 }
 
@@ -103,7 +127,10 @@ pub fn cuboid(half: &Vector3<f64>) -> Mesh {
 pub fn shape_mesh(shape: &GeomShape, t: Tessellation) -> Mesh {
     match *shape {
         GeomShape::Sphere { radius } => sphere(radius, t),
-        GeomShape::Capsule { radius, half_length } => capsule(radius, half_length, t),
+        GeomShape::Capsule {
+            radius,
+            half_length,
+        } => capsule(radius, half_length, t),
         GeomShape::Box { half } => cuboid(&half),
     }
 }
@@ -139,7 +166,9 @@ pub fn decimate(mesh: &Mesh, max_faces: usize) -> Mesh {
     let bounds = mesh.bounds();
     // A surface of area A cut into cells of size h holds about 2·A/h² triangles.
     let area = mesh.area().max(1e-12);
-    let mut cell = (2.0 * area / max_faces.max(1) as f64).sqrt().max(bounds.diagonal() * 1e-6);
+    let mut cell = (2.0 * area / max_faces.max(1) as f64)
+        .sqrt()
+        .max(bounds.diagonal() * 1e-6);
     loop {
         let m = cluster(mesh, &bounds.min, cell);
         if m.faces.len() <= max_faces {

@@ -117,9 +117,20 @@ impl<'a> Scene<'a> {
     /// A scene of `object` (object frame = world frame), decimated to
     /// `options.max_object_faces` triangles, with no grasp yet.
     pub fn new(hands: Bimanual<&'a HandModel>, object: &Mesh, options: &ViewOptions) -> Self {
-        assert_eq!(hands.left.side(), Side::Left, "hands.left must be the left hand");
-        assert_eq!(hands.right.side(), Side::Right, "hands.right must be the right hand");
-        Scene { hands: Some(hands), ..Scene::object_only(object, options) }
+        assert_eq!(
+            hands.left.side(),
+            Side::Left,
+            "hands.left must be the left hand"
+        );
+        assert_eq!(
+            hands.right.side(),
+            Side::Right,
+            "hands.right must be the right hand"
+        );
+        Scene {
+            hands: Some(hands),
+            ..Scene::object_only(object, options)
+        }
     }
 
     /// A scene of `object` alone (no hand models, so no grasps: [`Scene::add_poses`] and
@@ -137,24 +148,53 @@ impl<'a> Scene<'a> {
     /// Adds a grasp: the hands in `active` at `poses` (the others are not drawn).
     ///
     /// Panics on a scene made by [`Scene::object_only`].
-    pub fn add_poses(&mut self, label: impl Into<String>, poses: &Bimanual<HandPose>, active: Active) -> &mut Self {
+    pub fn add_poses(
+        &mut self,
+        label: impl Into<String>,
+        poses: &Bimanual<HandPose>,
+        active: Active,
+    ) -> &mut Self {
         let t = self.options.tessellation;
-        let models = self.hands.expect("grasps need a scene made with hand models (Scene::new, not Scene::object_only)");
-        let hands = Bimanual::from_fn(|side| active.includes(side).then(|| hand_mesh(models[side], &poses[side], t)));
-        self.frames.push(Frame { label: label.into(), hands });
+        let models = self.hands.expect(
+            "grasps need a scene made with hand models (Scene::new, not Scene::object_only)",
+        );
+        let hands = Bimanual::from_fn(|side| {
+            active
+                .includes(side)
+                .then(|| hand_mesh(models[side], &poses[side], t))
+        });
+        self.frames.push(Frame {
+            label: label.into(),
+            hands,
+        });
         self
     }
 
     /// Adds a set of points (object frame) drawn in `color` over every frame, named
     /// `label` in the legend.
-    pub fn add_points(&mut self, label: impl Into<String>, points: &[Point3<f64>], color: [u8; 3]) -> &mut Self {
-        self.points.push(PointSet { label: label.into(), points: points.to_vec(), normals: None, color });
+    pub fn add_points(
+        &mut self,
+        label: impl Into<String>,
+        points: &[Point3<f64>],
+        color: [u8; 3],
+    ) -> &mut Self {
+        self.points.push(PointSet {
+            label: label.into(),
+            points: points.to_vec(),
+            normals: None,
+            color,
+        });
         self
     }
 
     /// Adds surface points with their outward normals (an observed cloud), drawn in `color`
     /// over every frame while they face the camera, named `label` in the legend.
-    pub fn add_surface_points(&mut self, label: impl Into<String>, points: &[SurfacePoint], color: [u8; 3]) -> &mut Self {
+    pub fn add_surface_points(
+        &mut self,
+        label: impl Into<String>,
+        points: &[SurfacePoint],
+        color: [u8; 3],
+    ) -> &mut Self {
         self.points.push(PointSet {
             label: label.into(),
             points: points.iter().map(|p| p.position).collect(),
@@ -171,7 +211,10 @@ impl<'a> Scene<'a> {
             Active::Left => "left hand",
             Active::Right => "right hand",
         };
-        let label = format!("grasp {} · {hands} · E = {:.4}", grasp.index, grasp.energy.total);
+        let label = format!(
+            "grasp {} · {hands} · E = {:.4}",
+            grasp.index, grasp.energy.total
+        );
         self.add_poses(label, &grasp.poses(), grasp.hands)
     }
 
@@ -196,9 +239,16 @@ impl<'a> Scene<'a> {
     pub fn to_html(&self) -> String {
         static NEXT: AtomicU64 = AtomicU64::new(0);
         let data = self.data().to_string().replace("</", "<\\/");
-        let id = format!("dgv-{}-{:08x}", NEXT.fetch_add(1, Ordering::Relaxed), fnv1a(data.as_bytes()) as u32);
+        let id = format!(
+            "dgv-{}-{:08x}",
+            NEXT.fetch_add(1, Ordering::Relaxed),
+            fnv1a(data.as_bytes()) as u32
+        );
         let o = &self.options;
-        let mut legend = format!("<span><i style=\"background:{}\"></i>object</span>", css(o.object_color));
+        let mut legend = format!(
+            "<span><i style=\"background:{}\"></i>object</span>",
+            css(o.object_color)
+        );
         for side in Side::BOTH {
             if self.frames.iter().any(|f| f.hands[side].is_some()) {
                 legend.push_str(&format!(
@@ -258,12 +308,25 @@ impl<'a> Scene<'a> {
             json!({ "centre": [c.x, c.y, c.z], "radius": r })
         };
         let coords = |points: &[Point3<f64>]| {
-            let q: Vec<i64> = points.iter().flat_map(|v| v.iter().map(|x| (x / quantum).round() as i64)).collect();
+            let q: Vec<i64> = points
+                .iter()
+                .flat_map(|v| v.iter().map(|x| (x / quantum).round() as i64))
+                .collect();
             pack(&q, 3)
         };
         let vertices = |m: &Mesh| coords(&m.vertices);
-        let indices = |m: &Mesh| pack(&m.faces.iter().flatten().map(|&i| i as i64).collect::<Vec<_>>(), 1);
-        let part = |m: &Mesh, color: [u8; 3]| json!({ "v": vertices(m), "i": indices(m), "color": color });
+        let indices = |m: &Mesh| {
+            pack(
+                &m.faces
+                    .iter()
+                    .flatten()
+                    .map(|&i| i as i64)
+                    .collect::<Vec<_>>(),
+                1,
+            )
+        };
+        let part =
+            |m: &Mesh, color: [u8; 3]| json!({ "v": vertices(m), "i": indices(m), "color": color });
         // A hand's faces are the same in every frame (same model, same tessellation).
         let hands: Vec<Value> = Side::BOTH
             .iter()
@@ -301,13 +364,17 @@ impl<'a> Scene<'a> {
                     let mut v = json!({ "v": coords(&set.points), "color": set.color });
                     if let Some(normals) = &set.normals {
                         // Unit vectors to 1e-3 (about 0.06°), as differences like the positions.
-                        let q: Vec<i64> = normals.iter().flat_map(|n| n.iter().map(|x| (x * 1000.0).round() as i64)).collect();
+                        let q: Vec<i64> = normals
+                            .iter()
+                            .flat_map(|n| n.iter().map(|x| (x * 1000.0).round() as i64))
+                            .collect();
                         v["n"] = pack(&q, 3).into();
                     }
                     v
                 })
                 .collect();
-            data["points"] = json!({ "sets": sets, "radius": o.point_radius, "lift": o.point_lift });
+            data["points"] =
+                json!({ "sets": sets, "radius": o.point_radius, "lift": o.point_lift });
         }
         data
     }
@@ -327,7 +394,12 @@ pub fn view3d(
 }
 
 /// One optimised grasp as a viewer (its parked hand, if any, not drawn).
-pub fn grasp_view3d(hands: Bimanual<&HandModel>, object: &Mesh, grasp: &GraspRecord, options: &ViewOptions) -> String {
+pub fn grasp_view3d(
+    hands: Bimanual<&HandModel>,
+    object: &Mesh,
+    grasp: &GraspRecord,
+    options: &ViewOptions,
+) -> String {
     let mut scene = Scene::new(hands, object, options);
     scene.add_grasp(grasp);
     scene.to_html()
@@ -391,7 +463,9 @@ fn css(c: [u8; 3]) -> String {
 }
 
 fn fnv1a(bytes: &[u8]) -> u64 {
-    bytes.iter().fold(0xcbf29ce484222325u64, |h, &b| (h ^ b as u64).wrapping_mul(0x100000001b3))
+    bytes.iter().fold(0xcbf29ce484222325u64, |h, &b| {
+        (h ^ b as u64).wrapping_mul(0x100000001b3)
+    })
 }
 
 /// Standard base64 with padding (what `atob` reads).
@@ -399,7 +473,11 @@ pub(crate) fn base64(bytes: &[u8]) -> String {
     const ABC: &[u8; 64] = b"ABCDEFGHIJKLMNOPQRSTUVWXYZabcdefghijklmnopqrstuvwxyz0123456789+/";
     let mut out = String::with_capacity(bytes.len().div_ceil(3) * 4);
     for chunk in bytes.chunks(3) {
-        let b = [chunk[0], *chunk.get(1).unwrap_or(&0), *chunk.get(2).unwrap_or(&0)];
+        let b = [
+            chunk[0],
+            *chunk.get(1).unwrap_or(&0),
+            *chunk.get(2).unwrap_or(&0),
+        ];
         let n = (b[0] as u32) << 16 | (b[1] as u32) << 8 | b[2] as u32;
         for k in 0..4 {
             if k <= chunk.len() {

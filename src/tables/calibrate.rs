@@ -28,7 +28,9 @@ pub fn calibrate(runs: &[RunDir], ridge: f64) -> anyhow::Result<Calibration> {
     let mut pools: Vec<Pool> = Vec::new();
     for dir in runs {
         let name = dir.root.display().to_string();
-        let spec = dir.read_spec().map_err(|e| anyhow::anyhow!("calibrate: cannot read the run {name}: {e}"))?;
+        let spec = dir
+            .read_spec()
+            .map_err(|e| anyhow::anyhow!("calibrate: cannot read the run {name}: {e}"))?;
         anyhow::ensure!(spec.validate, "calibrate: {name} was not validated; the models learn from simulated outcomes (run it with --validate)");
         let (spec, data) = super::sweep::read_lean_run(dir, &name, "calibrate")?;
         let masses = super::summarise::object_masses(&data);
@@ -37,7 +39,16 @@ pub fn calibrate(runs: &[RunDir], ridge: f64) -> anyhow::Result<Calibration> {
             let at = match pools.iter().position(|p| p.validation == settings) {
                 Some(i) => i,
                 None => {
-                    pools.push(Pool { validation: settings, rows: Vec::new(), runs: Vec::new(), seeds: Vec::new(), densities: Vec::new(), masses: [f64::INFINITY, 0.0], volumes: [f64::INFINITY, 0.0], grasps: 0 });
+                    pools.push(Pool {
+                        validation: settings,
+                        rows: Vec::new(),
+                        runs: Vec::new(),
+                        seeds: Vec::new(),
+                        densities: Vec::new(),
+                        masses: [f64::INFINITY, 0.0],
+                        volumes: [f64::INFINITY, 0.0],
+                        grasps: 0,
+                    });
                     pools.len() - 1
                 }
             };
@@ -55,10 +66,16 @@ pub fn calibrate(runs: &[RunDir], ridge: f64) -> anyhow::Result<Calibration> {
                 let one_hand = matches!(vd.variant, Variant::Left | Variant::Right);
                 for (i, (object, cell)) in vd.objects.iter().enumerate() {
                     let Ok((opt, first)) = cell else { continue };
-                    let outcome = if k == 0 { first.as_ref() } else { vd.more[k - 1][i].as_ref() };
+                    let outcome = if k == 0 {
+                        first.as_ref()
+                    } else {
+                        vd.more[k - 1][i].as_ref()
+                    };
                     let Some(outcome) = outcome else { continue };
                     for g in &outcome.grasps {
-                        let Some(rec) = opt.grasps.iter().find(|r| r.index == g.index) else { continue };
+                        let Some(rec) = opt.grasps.iter().find(|r| r.index == g.index) else {
+                            continue;
+                        };
                         pool.grasps += 1;
                         for d in &g.densities {
                             let mass = super::summarise::mass_at(&masses, object, d.density).ok_or_else(|| {
@@ -66,8 +83,12 @@ pub fn calibrate(runs: &[RunDir], ridge: f64) -> anyhow::Result<Calibration> {
                             })?;
                             let litres = mass / d.density * 1000.0;
                             pool.masses = [pool.masses[0].min(mass), pool.masses[1].max(mass)];
-                            pool.volumes = [pool.volumes[0].min(litres), pool.volumes[1].max(litres)];
-                            pool.rows.push((features(&rec.energy, one_hand, d.density, mass), d.success));
+                            pool.volumes =
+                                [pool.volumes[0].min(litres), pool.volumes[1].max(litres)];
+                            pool.rows.push((
+                                features(&rec.energy, one_hand, d.density, mass),
+                                d.success,
+                            ));
                         }
                     }
                 }

@@ -12,7 +12,13 @@ impl Rate {
     pub(super) fn cell(&self) -> String {
         match self.ci95() {
             None => "–".into(),
-            Some(ci) => format!("{:.1} % ({}/{}) {}", self.pct(), self.count, self.total, interval(ci)),
+            Some(ci) => format!(
+                "{:.1} % ({}/{}) {}",
+                self.pct(),
+                self.count,
+                self.total,
+                interval(ci)
+            ),
         }
     }
 
@@ -55,7 +61,8 @@ mod text {
         "every rate below carries its interval in brackets.",
     ];
     /// The pass rule of files written before it was recorded (every protocol then had it).
-    pub const OLD_RULE: &str = "the object stays within the displacement and rotation limits and still touches a hand";
+    pub const OLD_RULE: &str =
+        "the object stays within the displacement and rotation limits and still touches a hand";
     pub const VERSUS: &[&str] = &[
         "Each variant against `baseline` planned on the same view, on the objects both finished.",
         "The difference is in percentage points, with a 95 % percentile bootstrap interval over objects",
@@ -68,7 +75,8 @@ mod text {
         "A difference is resolved when its interval excludes 0 and, where McNemar applies, p < 0.05.",
     ];
     pub const NO_BASELINE: &str = "No `baseline` in this run: nothing to compare with.";
-    pub const ONLY_BASELINE: &str = "No variant besides `baseline` on the same view and objects: nothing to compare.";
+    pub const ONLY_BASELINE: &str =
+        "No variant besides `baseline` on the same view and objects: nothing to compare.";
     pub const NEEDED: &[&str] = &[
         "Grasps per variant to resolve a difference of {points} percentage points from this run's baseline",
         "rate (two-sided test at 5 %, power 80 %), by the normal approximation for two independent",
@@ -201,7 +209,11 @@ impl Summary {
 
     /// The densities as a table cell's key, `5000 / 2500 / 500`.
     fn density_list(&self) -> String {
-        self.densities.iter().map(|d| d.to_string()).collect::<Vec<_>>().join(" / ")
+        self.densities
+            .iter()
+            .map(|d| d.to_string())
+            .collect::<Vec<_>>()
+            .join(" / ")
     }
 
     /// `pieces` joined, with `{densities}` replaced by [`Summary::density_list`].
@@ -216,7 +228,10 @@ impl Summary {
         rule(&mut s, self.densities.len());
         for v in &self.variants {
             let cells: Vec<String> = v.success.iter().map(Rate::cell).collect();
-            row(&mut s, &[&format!("{} ({})", v.label, v.key), &cells.join(" | ")]);
+            row(
+                &mut s,
+                &[&format!("{} ({})", v.label, v.key), &cells.join(" | ")],
+            );
         }
         s
     }
@@ -237,9 +252,20 @@ impl Summary {
         heading(&mut s, "Success by what the planner saw");
         paragraph(&mut s, &self.prose_with_densities(text::VIEWS));
         for name in variants {
-            let rows: Vec<&VariantSummary> = self.variants.iter().filter(|v| v.variant == name).collect();
+            let rows: Vec<&VariantSummary> =
+                self.variants.iter().filter(|v| v.variant == name).collect();
             let _ = writeln!(s, "### {name}\n");
-            row(&mut s, &["object", &rows.iter().map(|r| r.seen.clone()).collect::<Vec<_>>().join(" | ")]);
+            row(
+                &mut s,
+                &[
+                    "object",
+                    &rows
+                        .iter()
+                        .map(|r| r.seen.clone())
+                        .collect::<Vec<_>>()
+                        .join(" | "),
+                ],
+            );
             rule(&mut s, rows.len());
             let objects: Vec<&str> = rows[0].objects.iter().map(|o| o.object.as_str()).collect();
             for o in objects {
@@ -253,10 +279,19 @@ impl Summary {
                     .collect();
                 row(&mut s, &[o, &cells.join(" | ")]);
             }
-            let all: Vec<String> = rows.iter().map(|r| per_density(&r.success, Rate::short)).collect();
+            let all: Vec<String> = rows
+                .iter()
+                .map(|r| per_density(&r.success, Rate::short))
+                .collect();
             row(&mut s, &["**all objects**", &all.join(" | ")]);
-            let partial: Vec<String> = rows.iter().map(|r| per_density(&r.partial, |p| p.count.to_string())).collect();
-            row(&mut s, &["partial successes (grasps)", &partial.join(" | ")]);
+            let partial: Vec<String> = rows
+                .iter()
+                .map(|r| per_density(&r.partial, |p| p.count.to_string()))
+                .collect();
+            row(
+                &mut s,
+                &["partial successes (grasps)", &partial.join(" | ")],
+            );
             s.push('\n');
         }
         s
@@ -266,7 +301,10 @@ impl Summary {
     /// grasps, and success below and above the median E_fc, per variant × density.
     pub fn quality_table(&self) -> String {
         let mut s = String::new();
-        heading(&mut s, "Grasp quality: convex force closure in the simulator");
+        heading(
+            &mut s,
+            "Grasp quality: convex force closure in the simulator",
+        );
         paragraph(&mut s, &prose(text::QUALITY));
         if !quality_recorded(&self.variants) {
             let _ = writeln!(s, "{}", prose(text::QUALITY_NOT_RECORDED));
@@ -289,8 +327,14 @@ impl Summary {
         rule(&mut s, heads.len() - 1);
         for v in &self.variants {
             for (q, d) in v.quality.iter().zip(&self.densities) {
-                let median = q.median.map(|m| format!("{m:.3}")).unwrap_or_else(|| "–".into());
-                let missing: Vec<String> = FcMissing::NAMES.iter().map(|n| q.missing.get(*n).copied().unwrap_or(0).to_string()).collect();
+                let median = q
+                    .median
+                    .map(|m| format!("{m:.3}"))
+                    .unwrap_or_else(|| "–".into());
+                let missing: Vec<String> = FcMissing::NAMES
+                    .iter()
+                    .map(|n| q.missing.get(*n).copied().unwrap_or(0).to_string())
+                    .collect();
                 let cells = [
                     v.key.clone(),
                     d.to_string(),
@@ -299,17 +343,36 @@ impl Summary {
                     median,
                     q.lower.cell(),
                     q.upper.cell(),
-                    q.auc.map(|a| format!("{a:.2}")).unwrap_or_else(|| "–".into()),
+                    q.auc
+                        .map(|a| format!("{a:.2}"))
+                        .unwrap_or_else(|| "–".into()),
                     missing.join(" / "),
                     q.not_recorded.to_string(),
                 ];
-                row(&mut s, &cells.iter().map(String::as_str).collect::<Vec<_>>());
+                row(
+                    &mut s,
+                    &cells.iter().map(String::as_str).collect::<Vec<_>>(),
+                );
             }
         }
-        if self.variants.iter().flat_map(|v| &v.quality).any(|q| q.closure_mu.is_some()) {
+        if self
+            .variants
+            .iter()
+            .flat_map(|v| &v.quality)
+            .any(|q| q.closure_mu.is_some())
+        {
             s.push('\n');
             paragraph(&mut s, &prose(text::CLOSURE_MU));
-            let heads = ["method", "ρ", "μ held", "μ failed", "no closure at μ: held", "no closure at μ: failed", "ROC AUC", "recorded"];
+            let heads = [
+                "method",
+                "ρ",
+                "μ held",
+                "μ failed",
+                "no closure at μ: held",
+                "no closure at μ: failed",
+                "ROC AUC",
+                "recorded",
+            ];
             row(&mut s, &heads);
             rule(&mut s, heads.len() - 1);
             for v in &self.variants {
@@ -322,10 +385,15 @@ impl Summary {
                         c.failed.cell(),
                         c.held_open.cell(),
                         c.failed_open.cell(),
-                        c.auc.map(|a| format!("{a:.2}")).unwrap_or_else(|| "–".into()),
+                        c.auc
+                            .map(|a| format!("{a:.2}"))
+                            .unwrap_or_else(|| "–".into()),
                         c.recorded.to_string(),
                     ];
-                    row(&mut s, &cells.iter().map(String::as_str).collect::<Vec<_>>());
+                    row(
+                        &mut s,
+                        &cells.iter().map(String::as_str).collect::<Vec<_>>(),
+                    );
                 }
             }
         }
@@ -343,11 +411,27 @@ impl Summary {
         let name = |x: &Summary| x.protocol.clone().unwrap_or_else(|| "?".into());
         heading(&mut s, "Protocols side by side");
         paragraph(&mut s, &self.prose_with_densities(text::PROTOCOLS));
-        row(&mut s, &["method", &all.iter().map(|x| format!("`{}`", name(x))).collect::<Vec<_>>().join(" | ")]);
+        row(
+            &mut s,
+            &[
+                "method",
+                &all.iter()
+                    .map(|x| format!("`{}`", name(x)))
+                    .collect::<Vec<_>>()
+                    .join(" | "),
+            ],
+        );
         rule(&mut s, all.len());
         for (i, v) in self.variants.iter().enumerate() {
-            let cells: Vec<String> =
-                all.iter().map(|x| x.variants.get(i).map(|w| per_density(&w.success, Rate::short)).unwrap_or_else(|| "–".into())).collect();
+            let cells: Vec<String> = all
+                .iter()
+                .map(|x| {
+                    x.variants
+                        .get(i)
+                        .map(|w| per_density(&w.success, Rate::short))
+                        .unwrap_or_else(|| "–".into())
+                })
+                .collect();
             row(&mut s, &[&v.key, &cells.join(" | ")]);
         }
         s
@@ -357,7 +441,11 @@ impl Summary {
     pub fn to_markdown(&self) -> String {
         let mut s = self.to_markdown_one();
         for p in &self.protocols {
-            let _ = writeln!(s, "\n# Protocol `{}`\n", p.protocol.as_deref().unwrap_or("?"));
+            let _ = writeln!(
+                s,
+                "\n# Protocol `{}`\n",
+                p.protocol.as_deref().unwrap_or("?")
+            );
             // Its own tables one heading level down, without the title line.
             for line in p.to_markdown_one().lines().skip(1) {
                 if line.starts_with('#') {
@@ -382,11 +470,24 @@ impl Summary {
             s.push('\n');
         }
         if !self.pending.is_empty() {
-            paragraph(&mut s, &format!("**Not finished** (resume with `pipeline run --resume`): {}", self.pending.join(", ")));
+            paragraph(
+                &mut s,
+                &format!(
+                    "**Not finished** (resume with `pipeline run --resume`): {}",
+                    self.pending.join(", ")
+                ),
+            );
         }
         if self.validated {
-            paragraph(&mut s, "## Simulated success rate per object density ρ (kg/m³)");
-            let rule = if self.pass_rule.is_empty() { text::OLD_RULE } else { &self.pass_rule };
+            paragraph(
+                &mut s,
+                "## Simulated success rate per object density ρ (kg/m³)",
+            );
+            let rule = if self.pass_rule.is_empty() {
+                text::OLD_RULE
+            } else {
+                &self.pass_rule
+            };
             paragraph(&mut s, &prose(text::SUCCESS).replace("{rule}", rule));
             s.push_str(&self.paper_table());
             self.versus_table(&mut s);
@@ -417,7 +518,9 @@ impl Summary {
             paragraph(s, text::ONLY_BASELINE);
             return;
         }
-        let intro = prose(text::VERSUS).replace("{resamples}", &BOOTSTRAP_RESAMPLES.to_string()).replace("{seed}", &BOOTSTRAP_SEED.to_string());
+        let intro = prose(text::VERSUS)
+            .replace("{resamples}", &BOOTSTRAP_RESAMPLES.to_string())
+            .replace("{seed}", &BOOTSTRAP_SEED.to_string());
         paragraph(s, &intro);
         let heads = [
             "method",
@@ -435,7 +538,14 @@ impl Summary {
             for c in &v.versus_baseline {
                 let [lo, hi] = c.ci95_pp;
                 let difference = format!("{:+.1} [{lo:+.1}, {hi:+.1}]", c.difference_pp);
-                let mcnemar = c.mcnemar.map_or("–".to_string(), |m| format!("{} / {}, p {}", m.only_variant, m.only_baseline, p_text(m.p)));
+                let mcnemar = c.mcnemar.map_or("–".to_string(), |m| {
+                    format!(
+                        "{} / {}, p {}",
+                        m.only_variant,
+                        m.only_baseline,
+                        p_text(m.p)
+                    )
+                });
                 let verdict = if c.resolved {
                     "yes"
                 } else if lo <= 0.0 && hi >= 0.0 {
@@ -460,20 +570,46 @@ impl Summary {
 
     /// Grasps needed to resolve a 5-point difference.
     fn needed_table(&self, s: &mut String) {
-        let Some(first) = self.grasps_needed.first() else { return };
+        let Some(first) = self.grasps_needed.first() else {
+            return;
+        };
         heading(s, "Grasps needed to resolve a difference");
-        paragraph(s, &prose(text::NEEDED).replace("{points}", &first.difference_pp.to_string()));
+        paragraph(
+            s,
+            &prose(text::NEEDED).replace("{points}", &first.difference_pp.to_string()),
+        );
         let per_object = format!("grasps per object ({} objects)", first.objects);
-        row(s, &["ρ", "baseline", "grasps per variant", &per_object, "this run, per object"]);
+        row(
+            s,
+            &[
+                "ρ",
+                "baseline",
+                "grasps per variant",
+                &per_object,
+                "this run, per object",
+            ],
+        );
         rule(s, 4);
         for n in &self.grasps_needed {
             let this_run = format!("{:.0}", n.baseline.total as f64 / n.objects as f64);
-            row(s, &[&n.density.to_string(), &n.baseline.cell(), &n.per_variant.to_string(), &n.per_object.to_string(), &this_run]);
+            row(
+                s,
+                &[
+                    &n.density.to_string(),
+                    &n.baseline.cell(),
+                    &n.per_variant.to_string(),
+                    &n.per_object.to_string(),
+                    &this_run,
+                ],
+            );
         }
     }
 
     fn object_success_table(&self, s: &mut String) {
-        heading(s, "Object success rate (objects with at least one successful grasp)");
+        heading(
+            s,
+            "Object success rate (objects with at least one successful grasp)",
+        );
         row(s, &["method", &self.density_headers().join(" | ")]);
         rule(s, self.densities.len());
         for v in &self.variants {
@@ -488,17 +624,32 @@ impl Summary {
         paragraph(s, &self.prose_with_densities(text::GATE));
         self.gate_table(s, |v| &v.gates);
         heading(s, "Success with a hand–hand penetration gate");
-        paragraph(s, &format!("{} {}", self.prose_with_densities(text::HAND_GATE), self.hand_gate_note));
+        paragraph(
+            s,
+            &format!(
+                "{} {}",
+                self.prose_with_densities(text::HAND_GATE),
+                self.hand_gate_note
+            ),
+        );
         self.gate_table(s, |v| &v.hand_gates);
     }
 
     fn gate_table(&self, s: &mut String, gates: impl Fn(&VariantSummary) -> &[GateRow]) {
-        let Some(first) = self.variants.first() else { return };
-        let heads: Vec<String> = gates(first).iter().map(|g| format!("≤ {} mm", g.threshold * 1000.0)).collect();
+        let Some(first) = self.variants.first() else {
+            return;
+        };
+        let heads: Vec<String> = gates(first)
+            .iter()
+            .map(|g| format!("≤ {} mm", g.threshold * 1000.0))
+            .collect();
         row(s, &["method", &heads.join(" | ")]);
         rule(s, heads.len());
         for v in &self.variants {
-            let cells: Vec<String> = gates(v).iter().map(|g| per_density(&g.success, Rate::short)).collect();
+            let cells: Vec<String> = gates(v)
+                .iter()
+                .map(|g| per_density(&g.success, Rate::short))
+                .collect();
             row(s, &[&v.key, &cells.join(" | ")]);
         }
     }
@@ -506,12 +657,22 @@ impl Summary {
     fn per_test_table(&self, s: &mut String) {
         heading(s, "Pass rate per hold test, and DexGraspNet's E_pen filter");
         paragraph(s, &self.prose_with_densities(text::PER_TEST));
-        let Some(first) = self.variants.iter().find(|v| !v.per_test.is_empty()) else { return };
-        let heads: Vec<String> = first.per_test.iter().map(|t| format!("`{}`", t.0)).collect();
+        let Some(first) = self.variants.iter().find(|v| !v.per_test.is_empty()) else {
+            return;
+        };
+        let heads: Vec<String> = first
+            .per_test
+            .iter()
+            .map(|t| format!("`{}`", t.0))
+            .collect();
         row(s, &["method", &heads.join(" | "), "success, E_pen < 0.001"]);
         rule(s, heads.len() + 1);
         for v in &self.variants {
-            let cells: Vec<String> = v.per_test.iter().map(|t| per_density(&t.1, Rate::short)).collect();
+            let cells: Vec<String> = v
+                .per_test
+                .iter()
+                .map(|t| per_density(&t.1, Rate::short))
+                .collect();
             let filtered = per_density(&v.epen_filtered, |r| match r.ci95() {
                 None => "–".into(),
                 Some(ci) => format!("{:.1} ({}/{}) {}", r.pct(), r.count, r.total, interval(ci)),
@@ -523,12 +684,25 @@ impl Summary {
     fn failure_table(&self, s: &mut String) {
         heading(s, "Failure patterns");
         paragraph(s, &self.prose_with_densities(text::FAILURES));
-        row(s, &["method", &FailurePattern::NAMES.join(" | "), "partial (failed, some tests held)"]);
+        row(
+            s,
+            &[
+                "method",
+                &FailurePattern::NAMES.join(" | "),
+                "partial (failed, some tests held)",
+            ],
+        );
         rule(s, FailurePattern::NAMES.len() + 1);
         for v in &self.variants {
             let cells: Vec<String> = FailurePattern::NAMES
                 .iter()
-                .map(|p| v.failures.iter().map(|f| f.get(*p).copied().unwrap_or(0).to_string()).collect::<Vec<_>>().join(" / "))
+                .map(|p| {
+                    v.failures
+                        .iter()
+                        .map(|f| f.get(*p).copied().unwrap_or(0).to_string())
+                        .collect::<Vec<_>>()
+                        .join(" / ")
+                })
                 .collect();
             let partial = per_density(&v.partial, |r| r.count.to_string());
             row(s, &[&v.key, &cells.join(" | "), &partial]);
@@ -539,28 +713,64 @@ impl Summary {
         heading(s, "Energy and the simulator");
         paragraph(s, &prose(text::ENERGY));
         // SpringGrasp's terms only where some variant used them (0 otherwise).
-        let used = |t: &str| self.variants.iter().any(|v| v.mean_energy.get(t).is_some_and(|m| *m != 0.0));
-        let all_terms = ["dis", "fc", "pen", "spen", "bimpen", "sep", "uncer", "spring", "total"];
-        let terms: Vec<&str> = all_terms.into_iter().filter(|t| !matches!(*t, "uncer" | "spring") || used(t)).collect();
-        let energy_heads = terms.iter().map(|t| format!("E_{t}")).collect::<Vec<_>>().join(" | ");
+        let used = |t: &str| {
+            self.variants
+                .iter()
+                .any(|v| v.mean_energy.get(t).is_some_and(|m| *m != 0.0))
+        };
+        let all_terms = [
+            "dis", "fc", "pen", "spen", "bimpen", "sep", "uncer", "spring", "total",
+        ];
+        let terms: Vec<&str> = all_terms
+            .into_iter()
+            .filter(|t| !matches!(*t, "uncer" | "spring") || used(t))
+            .collect();
+        let energy_heads = terms
+            .iter()
+            .map(|t| format!("E_{t}"))
+            .collect::<Vec<_>>()
+            .join(" | ");
         let predicted = self.variants.iter().any(|v| !v.predicted.is_empty());
-        let mut heads = vec!["method".to_string(), energy_heads, "energy gate".to_string()];
+        let mut heads = vec![
+            "method".to_string(),
+            energy_heads,
+            "energy gate".to_string(),
+        ];
         if predicted {
-            heads.extend(self.density_headers().iter().map(|h| format!("predicted {h}")));
+            heads.extend(
+                self.density_headers()
+                    .iter()
+                    .map(|h| format!("predicted {h}")),
+            );
         }
         if self.validated {
-            heads.extend(self.density_headers().iter().map(|h| format!("simulated {h}")));
+            heads.extend(
+                self.density_headers()
+                    .iter()
+                    .map(|h| format!("simulated {h}")),
+            );
         }
         let heads: Vec<&str> = heads.iter().map(String::as_str).collect();
         row(s, &heads);
         let nd = self.densities.len();
-        rule(s, terms.len() + 1 + if predicted { nd } else { 0 } + if self.validated { nd } else { 0 });
+        rule(
+            s,
+            terms.len() + 1 + if predicted { nd } else { 0 } + if self.validated { nd } else { 0 },
+        );
         for v in &self.variants {
             let mut cells = vec![v.key.clone()];
-            cells.extend(terms.iter().map(|t| format!("{:.4}", v.mean_energy.get(*t).copied().unwrap_or(0.0))));
+            cells.extend(
+                terms
+                    .iter()
+                    .map(|t| format!("{:.4}", v.mean_energy.get(*t).copied().unwrap_or(0.0))),
+            );
             cells.push(v.estimated.percent());
             if predicted {
-                cells.extend((0..self.densities.len()).map(|k| v.predicted.get(k).map_or("–".to_string(), |p| format!("{p:.1} %"))));
+                cells.extend((0..self.densities.len()).map(|k| {
+                    v.predicted
+                        .get(k)
+                        .map_or("–".to_string(), |p| format!("{p:.1} %"))
+                }));
             }
             cells.extend(v.success.iter().map(Rate::percent));
             let cells: Vec<&str> = cells.iter().map(String::as_str).collect();
@@ -572,14 +782,35 @@ impl Summary {
     fn prediction_table(&self, s: &mut String) {
         if !self.variants.iter().any(|v| !v.predicted.is_empty()) {
             heading(s, "Predicted success against the simulator");
-            paragraph(s, &prose(if self.validated { text::NOT_PREDICTED } else { text::NEEDS_MASSES }));
+            paragraph(
+                s,
+                &prose(if self.validated {
+                    text::NOT_PREDICTED
+                } else {
+                    text::NEEDS_MASSES
+                }),
+            );
             return;
         }
         heading(s, "Predicted success against the simulator");
-        paragraph(s, &self.prose_with_densities(text::PREDICTED).replace("{source}", &self.prediction));
+        paragraph(
+            s,
+            &self
+                .prose_with_densities(text::PREDICTED)
+                .replace("{source}", &self.prediction),
+        );
         let pct = |p: &f64| format!("{p:.1} %");
         if self.validated {
-            row(s, &["method", "predicted", "simulated", "predicted − simulated (points)", "AUC"]);
+            row(
+                s,
+                &[
+                    "method",
+                    "predicted",
+                    "simulated",
+                    "predicted − simulated (points)",
+                    "AUC",
+                ],
+            );
             rule(s, 4);
         } else {
             row(s, &["method", "predicted"]);
@@ -591,24 +822,57 @@ impl Summary {
                 row(s, &[&v.key, &predicted]);
                 continue;
             }
-            let simulated = v.success.iter().map(|r| format!("{:.1} %", r.pct())).collect::<Vec<_>>().join(" / ");
-            let gap = v.predicted.iter().zip(&v.success).map(|(p, r)| format!("{:+.1}", p - r.pct())).collect::<Vec<_>>().join(" / ");
-            let auc = v.predicted_auc.iter().map(|a| a.map_or("–".to_string(), |a| format!("{a:.2}"))).collect::<Vec<_>>().join(" / ");
+            let simulated = v
+                .success
+                .iter()
+                .map(|r| format!("{:.1} %", r.pct()))
+                .collect::<Vec<_>>()
+                .join(" / ");
+            let gap = v
+                .predicted
+                .iter()
+                .zip(&v.success)
+                .map(|(p, r)| format!("{:+.1}", p - r.pct()))
+                .collect::<Vec<_>>()
+                .join(" / ");
+            let auc = v
+                .predicted_auc
+                .iter()
+                .map(|a| a.map_or("–".to_string(), |a| format!("{a:.2}")))
+                .collect::<Vec<_>>()
+                .join(" / ");
             row(s, &[&v.key, &predicted, &simulated, &gap, &auc]);
         }
     }
 
     fn estimate_table(&self, s: &mut String) {
-        if self.variants.iter().all(|v| v.estimate_precision.is_empty()) {
+        if self
+            .variants
+            .iter()
+            .all(|v| v.estimate_precision.is_empty())
+        {
             return;
         }
         heading(s, "Energy gate against the simulator");
         paragraph(s, &self.prose_with_densities(text::ESTIMATE));
         row(s, &["method", "precision", "recall"]);
         rule(s, 2);
-        let cell = |r: &Rate| if r.total == 0 { "–".to_string() } else { format!("{:.0} % ({}/{})", r.pct(), r.count, r.total) };
+        let cell = |r: &Rate| {
+            if r.total == 0 {
+                "–".to_string()
+            } else {
+                format!("{:.0} % ({}/{})", r.pct(), r.count, r.total)
+            }
+        };
         for v in &self.variants {
-            row(s, &[&v.key, &per_density(&v.estimate_precision, cell), &per_density(&v.estimate_recall, cell)]);
+            row(
+                s,
+                &[
+                    &v.key,
+                    &per_density(&v.estimate_precision, cell),
+                    &per_density(&v.estimate_recall, cell),
+                ],
+            );
         }
     }
 
@@ -616,7 +880,16 @@ impl Summary {
         heading(s, "Per object");
         for v in &self.variants {
             let _ = writeln!(s, "### {} ({})\n", v.label, v.key);
-            row(s, &["object", "grasps", "energy gate", "predicted", &self.density_headers().join(" | ")]);
+            row(
+                s,
+                &[
+                    "object",
+                    "grasps",
+                    "energy gate",
+                    "predicted",
+                    &self.density_headers().join(" | "),
+                ],
+            );
             rule(s, 3 + self.densities.len());
             for o in &v.objects {
                 if o.status != "ok" {
@@ -624,9 +897,31 @@ impl Summary {
                     continue;
                 }
                 let cells: Vec<String> = o.success.iter().map(Rate::cell).collect();
-                let predicted = if o.predicted.is_empty() { "–".to_string() } else { o.predicted.iter().map(|p| format!("{p:.0}")).collect::<Vec<_>>().join(" / ") + " %" };
-                let name = if o.seen_in_training { format!("{} (seen in training)", o.object) } else { o.object.clone() };
-                row(s, &[&name, &o.grasps.to_string(), &o.estimated.percent(), &predicted, &cells.join(" | ")]);
+                let predicted = if o.predicted.is_empty() {
+                    "–".to_string()
+                } else {
+                    o.predicted
+                        .iter()
+                        .map(|p| format!("{p:.0}"))
+                        .collect::<Vec<_>>()
+                        .join(" / ")
+                        + " %"
+                };
+                let name = if o.seen_in_training {
+                    format!("{} (seen in training)", o.object)
+                } else {
+                    o.object.clone()
+                };
+                row(
+                    s,
+                    &[
+                        &name,
+                        &o.grasps.to_string(),
+                        &o.estimated.percent(),
+                        &predicted,
+                        &cells.join(" | "),
+                    ],
+                );
             }
             s.push('\n');
         }

@@ -56,7 +56,12 @@ impl Serialize for Rate {
             #[serde(skip_serializing_if = "Option::is_none")]
             ci95_pct: Option<[f64; 2]>,
         }
-        Written { count: self.count, total: self.total, ci95_pct: self.ci95().map(|(lo, hi)| [lo, hi]) }.serialize(serializer)
+        Written {
+            count: self.count,
+            total: self.total,
+            ci95_pct: self.ci95().map(|(lo, hi)| [lo, hi]),
+        }
+        .serialize(serializer)
     }
 }
 
@@ -75,7 +80,6 @@ impl Rate {
         crate::stats::wilson95_pct(self.count, self.total)
     }
 }
-
 
 /// One object of one variant.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
@@ -113,8 +117,6 @@ pub struct Spread {
     pub mean: Option<f64>,
     pub median: Option<f64>,
 }
-
-
 
 /// Does the simulator's grasp quality predict its outcome? The convex force-closure metric
 /// E_fc of every grasp at one density (from MuJoCo's contacts after the squeeze, see
@@ -169,8 +171,6 @@ pub struct ClosureMuRow {
     /// failed grasps: the chance that a held grasp needs less friction, ties half.
     pub auc: Option<f64>,
 }
-
-
 
 /// Everything about one variant.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]

@@ -4,7 +4,10 @@
 use std::collections::BTreeMap;
 
 use super::compare::{compare, grasps_needed as needed};
-use super::{paper_label, ClosureMuRow, GateRow, GraspsNeeded, ObjectRow, QualityRow, Rate, Spread, Summary, VariantSummary, SCHEMA};
+use super::{
+    paper_label, ClosureMuRow, GateRow, GraspsNeeded, ObjectRow, QualityRow, Rate, Spread, Summary,
+    VariantSummary, SCHEMA,
+};
 use crate::energy::{EnergyBreakdown, Variant};
 use crate::estimate::{features, Calibration, Estimate, EstimateThresholds, HoldModel};
 use crate::experiment::{Cell, CellState, PlannedOn, RunDir, RunSpec};
@@ -15,11 +18,13 @@ impl Spread {
     /// Of `values`, sorted in place (the median needs them in order).
     pub(super) fn of(values: &mut [f64]) -> Self {
         values.sort_by(f64::total_cmp);
-        Spread { count: values.len(), mean: mean(values), median: median(values) }
+        Spread {
+            count: values.len(),
+            mean: mean(values),
+            median: median(values),
+        }
     }
-
 }
-
 
 fn mean(values: &[f64]) -> Option<f64> {
     (!values.is_empty()).then(|| values.iter().sum::<f64>() / values.len() as f64)
@@ -37,8 +42,14 @@ fn median(sorted: &[f64]) -> Option<f64> {
 
 impl QualityRow {
     /// From (E_fc, held) of the measured grasps, in a fixed order.
-    pub(super) fn of(values: &[(f64, bool)], not_recorded: usize, missing: BTreeMap<String, usize>) -> Self {
-        let pick = |held: bool| -> Vec<f64> { values.iter().filter(|v| v.1 == held).map(|v| v.0).collect() };
+    pub(super) fn of(
+        values: &[(f64, bool)],
+        not_recorded: usize,
+        missing: BTreeMap<String, usize>,
+    ) -> Self {
+        let pick = |held: bool| -> Vec<f64> {
+            values.iter().filter(|v| v.1 == held).map(|v| v.0).collect()
+        };
         let mut all: Vec<f64> = values.iter().map(|v| v.0).collect();
         all.sort_by(f64::total_cmp);
         let median = median(&all);
@@ -66,7 +77,6 @@ impl QualityRow {
     }
 }
 
-
 /// The chance that a `held` score is lower than a `failed` one, ties half (None without
 /// both).
 fn roc_auc(held: &[f64], failed: &[f64]) -> Option<f64> {
@@ -74,7 +84,13 @@ fn roc_auc(held: &[f64], failed: &[f64]) -> Option<f64> {
         let mut score = 0.0;
         for h in held {
             for f in failed {
-                score += if h < f { 1.0 } else if h == f { 0.5 } else { 0.0 };
+                score += if h < f {
+                    1.0
+                } else if h == f {
+                    0.5
+                } else {
+                    0.0
+                };
             }
         }
         score / (held.len() * failed.len()) as f64
@@ -85,9 +101,23 @@ fn roc_auc(held: &[f64], failed: &[f64]) -> Option<f64> {
 /// order ([`crate::validate::ClosureMu::score`]: infinite without closure).
 pub(super) fn closure_mu_row(values: &[(f64, bool)]) -> ClosureMuRow {
     {
-        let finite = |held: bool| -> Vec<f64> { values.iter().filter(|v| v.1 == held && v.0.is_finite()).map(|v| v.0).collect() };
-        let open = |held: bool| Rate { count: values.iter().filter(|v| v.1 == held && !v.0.is_finite()).count(), total: values.iter().filter(|v| v.1 == held).count() };
-        let scores = |held: bool| -> Vec<f64> { values.iter().filter(|v| v.1 == held).map(|v| v.0).collect() };
+        let finite = |held: bool| -> Vec<f64> {
+            values
+                .iter()
+                .filter(|v| v.1 == held && v.0.is_finite())
+                .map(|v| v.0)
+                .collect()
+        };
+        let open = |held: bool| Rate {
+            count: values
+                .iter()
+                .filter(|v| v.1 == held && !v.0.is_finite())
+                .count(),
+            total: values.iter().filter(|v| v.1 == held).count(),
+        };
+        let scores = |held: bool| -> Vec<f64> {
+            values.iter().filter(|v| v.1 == held).map(|v| v.0).collect()
+        };
         ClosureMuRow {
             recorded: values.len(),
             held: Spread::of(&mut finite(true)),
@@ -123,10 +153,22 @@ impl VariantData {
             self.objects
                 .iter()
                 .zip(&self.more[k - 1])
-                .map(|((name, cell), v)| (name.clone(), cell.as_ref().map(|(opt, _)| (opt.clone(), v.clone())).map_err(|e| e.clone())))
+                .map(|((name, cell), v)| {
+                    (
+                        name.clone(),
+                        cell.as_ref()
+                            .map(|(opt, _)| (opt.clone(), v.clone()))
+                            .map_err(|e| e.clone()),
+                    )
+                })
                 .collect()
         };
-        VariantData { variant: self.variant, seen: self.seen, objects, more: Vec::new() }
+        VariantData {
+            variant: self.variant,
+            seen: self.seen,
+            objects,
+            more: Vec::new(),
+        }
     }
 }
 
@@ -142,19 +184,38 @@ pub fn read_run(dir: &RunDir) -> anyhow::Result<(RunSpec, Vec<VariantData>, Vec<
             for o in &spec.objects {
                 match dir.state_of(&spec, &key, &o.name) {
                     CellState::Failed(msg) => objects.push((o.name.clone(), Err(msg))),
-                    state if state.is_complete(spec.validate) => objects.push((o.name.clone(), Ok(dir.read_cell(&key, &o.name)?))),
-                    _ => pending.push(Cell { seen, variant_index, variant, object: o.name.clone() }.name()),
+                    state if state.is_complete(spec.validate) => {
+                        objects.push((o.name.clone(), Ok(dir.read_cell(&key, &o.name)?)))
+                    }
+                    _ => pending.push(
+                        Cell {
+                            seen,
+                            variant_index,
+                            variant,
+                            object: o.name.clone(),
+                        }
+                        .name(),
+                    ),
                 }
             }
             let mut more = Vec::with_capacity(spec.more_validations.len());
             for (k, config) in spec.more_validations.iter().enumerate() {
                 let mut per_object = Vec::with_capacity(objects.len());
                 for (name, cell) in &objects {
-                    per_object.push(if cell.is_ok() { dir.read_validation(&key, name, k + 1, config)? } else { None });
+                    per_object.push(if cell.is_ok() {
+                        dir.read_validation(&key, name, k + 1, config)?
+                    } else {
+                        None
+                    });
                 }
                 more.push(per_object);
             }
-            data.push(VariantData { variant, seen, objects, more });
+            data.push(VariantData {
+                variant,
+                seen,
+                objects,
+                more,
+            });
         }
     }
     Ok((spec, data, pending))
@@ -167,18 +228,34 @@ pub fn summarise(spec: &RunSpec, data: &[VariantData], pending: Vec<String>) -> 
 }
 
 /// [`summarise`] with the predictions of `cal`.
-pub fn summarise_with(spec: &RunSpec, data: &[VariantData], pending: Vec<String>, cal: &Calibration) -> Summary {
+pub fn summarise_with(
+    spec: &RunSpec,
+    data: &[VariantData],
+    pending: Vec<String>,
+    cal: &Calibration,
+) -> Summary {
     let mut summary = summarise_one(spec, data, pending.clone(), cal);
     for (k, config) in spec.more_validations.iter().enumerate() {
-        let other = RunSpec { validation: config.clone(), more_validations: Vec::new(), ..spec.clone() };
+        let other = RunSpec {
+            validation: config.clone(),
+            more_validations: Vec::new(),
+            ..spec.clone()
+        };
         let other_data: Vec<VariantData> = data.iter().map(|vd| vd.under(k + 1)).collect();
-        summary.protocols.push(summarise_one(&other, &other_data, pending.clone(), cal));
+        summary
+            .protocols
+            .push(summarise_one(&other, &other_data, pending.clone(), cal));
     }
     summary
 }
 
 /// The tables of one protocol.
-fn summarise_one(spec: &RunSpec, data: &[VariantData], pending: Vec<String>, cal: &Calibration) -> Summary {
+fn summarise_one(
+    spec: &RunSpec,
+    data: &[VariantData],
+    pending: Vec<String>,
+    cal: &Calibration,
+) -> Summary {
     let model = cal.model_for(&spec.validation);
     let masses = object_masses(data);
     let mut failed = Vec::new();
@@ -188,17 +265,34 @@ fn summarise_one(spec: &RunSpec, data: &[VariantData], pending: Vec<String>, cal
     for vd in data {
         let mut s = empty_variant(spec, vd, model.is_some());
         let mut tally = Tally::new(spec.densities.len());
-        let counting = Counting { spec, model, masses: &masses };
+        let counting = Counting {
+            spec,
+            model,
+            masses: &masses,
+        };
         for (name, cell) in &vd.objects {
             match cell {
                 Ok((opt, val)) => {
-                    let cell = ObjectCell { variant: vd.variant, name, opt, val: val.as_ref() };
+                    let cell = ObjectCell {
+                        variant: vd.variant,
+                        name,
+                        opt,
+                        val: val.as_ref(),
+                    };
                     let row = tally.add_object(&counting, &mut s, &cell, &mut fc_mu);
                     s.objects.push(row);
                 }
                 Err(msg) => {
                     failed.push(format!("{}/{name}: {msg}", vd.seen.folder(vd.variant)));
-                    s.objects.push(ObjectRow { object: name.clone(), status: format!("failed: {msg}"), grasps: 0, success: Vec::new(), estimated: Rate::default(), predicted: Vec::new(), seen_in_training: false });
+                    s.objects.push(ObjectRow {
+                        object: name.clone(),
+                        status: format!("failed: {msg}"),
+                        grasps: 0,
+                        success: Vec::new(),
+                        estimated: Rate::default(),
+                        predicted: Vec::new(),
+                        seen_in_training: false,
+                    });
                 }
             }
         }
@@ -215,7 +309,11 @@ fn summarise_one(spec: &RunSpec, data: &[VariantData], pending: Vec<String>, cal
             quality_settings(&spec.validation, &fc_mu)
         }
     };
-    let grasps_needed = if spec.validate { compare_with_baseline(spec, data, &mut variants) } else { Vec::new() };
+    let grasps_needed = if spec.validate {
+        compare_with_baseline(spec, data, &mut variants)
+    } else {
+        Vec::new()
+    };
     Summary {
         schema: SCHEMA,
         program: spec.program.clone(),
@@ -254,8 +352,20 @@ fn empty_variant(spec: &RunSpec, vd: &VariantData, predicts: bool) -> VariantSum
         success: vec![Rate::default(); if spec.validate { nd } else { 0 }],
         object_success: vec![Rate::default(); if spec.validate { nd } else { 0 }],
         objects: Vec::new(),
-        gates: thresholds.iter().map(|&t| GateRow { threshold: t, success: vec![Rate::default(); if spec.validate { nd } else { 0 }] }).collect(),
-        hand_gates: hand_thresholds.iter().map(|&t| GateRow { threshold: t, success: vec![Rate::default(); if spec.validate { nd } else { 0 }] }).collect(),
+        gates: thresholds
+            .iter()
+            .map(|&t| GateRow {
+                threshold: t,
+                success: vec![Rate::default(); if spec.validate { nd } else { 0 }],
+            })
+            .collect(),
+        hand_gates: hand_thresholds
+            .iter()
+            .map(|&t| GateRow {
+                threshold: t,
+                success: vec![Rate::default(); if spec.validate { nd } else { 0 }],
+            })
+            .collect(),
         per_test: Vec::new(),
         epen_filtered: vec![Rate::default(); if spec.validate { nd } else { 0 }],
         estimate_precision: vec![Rate::default(); if spec.validate { nd } else { 0 }],
@@ -323,11 +433,20 @@ impl Tally {
 
     /// Counts one object's grasps (and validation, if any) into `s` and the tally; returns
     /// its row of the per-object table.
-    fn add_object(&mut self, c: &Counting, s: &mut VariantSummary, cell: &ObjectCell, fc_mu: &mut Vec<f64>) -> ObjectRow {
+    fn add_object(
+        &mut self,
+        c: &Counting,
+        s: &mut VariantSummary,
+        cell: &ObjectCell,
+        fc_mu: &mut Vec<f64>,
+    ) -> ObjectRow {
         let ObjectCell { name, opt, val, .. } = *cell;
         let est_t = EstimateThresholds::default();
         let est = Estimate::of(opt.grasps.iter().map(|g| &g.energy), &est_t);
-        let estimated = Rate { count: est.success, total: est.grasps };
+        let estimated = Rate {
+            count: est.success,
+            total: est.grasps,
+        };
         s.estimated.count += estimated.count;
         s.estimated.total += estimated.total;
         s.grasps += opt.grasps.len();
@@ -344,20 +463,41 @@ impl Tally {
             }
         }
         let seen_in_training = opt.sampled.as_ref().is_some_and(|d| d.seen_in_training);
-        ObjectRow { object: name.to_string(), status: "ok".into(), grasps: opt.grasps.len(), success, estimated, predicted, seen_in_training }
+        ObjectRow {
+            object: name.to_string(),
+            status: "ok".into(),
+            grasps: opt.grasps.len(),
+            success,
+            estimated,
+            predicted,
+            seen_in_training,
+        }
     }
 
     /// The predicted chance of each grasp at each density, summed into expected counts;
     /// returns the object's predicted success per density, percent (none without a model
     /// or a recorded mass).
     fn predict(&mut self, c: &Counting, s: &mut VariantSummary, cell: &ObjectCell) -> Vec<f64> {
-        let ObjectCell { variant, name, opt, val } = *cell;
+        let ObjectCell {
+            variant,
+            name,
+            opt,
+            val,
+        } = *cell;
         let (spec, masses) = (c.spec, c.masses);
         let one_hand = matches!(variant, Variant::Left | Variant::Right);
         let mut predicted = Vec::new();
-        if let Some(m) = c.model.filter(|_| spec.densities.iter().all(|&d| mass_at(masses, name, d).is_some())) {
+        if let Some(m) = c.model.filter(|_| {
+            spec.densities
+                .iter()
+                .all(|&d| mass_at(masses, name, d).is_some())
+        }) {
             // Each grasp's simulated outcome, looked up once for all densities.
-            let outcomes: Vec<_> = opt.grasps.iter().map(|g| val.and_then(|v| v.grasps.iter().find(|o| o.index == g.index))).collect();
+            let outcomes: Vec<_> = opt
+                .grasps
+                .iter()
+                .map(|g| val.and_then(|v| v.grasps.iter().find(|o| o.index == g.index)))
+                .collect();
             for (k, &density) in spec.densities.iter().enumerate() {
                 let mass = mass_at(masses, name, density).expect("checked");
                 let mut expected = 0.0;
@@ -370,7 +510,11 @@ impl Tally {
                     }
                 }
                 s.predicted[k] += expected;
-                predicted.push(if opt.grasps.is_empty() { 0.0 } else { 100.0 * expected / opt.grasps.len() as f64 });
+                predicted.push(if opt.grasps.is_empty() {
+                    0.0
+                } else {
+                    100.0 * expected / opt.grasps.len() as f64
+                });
             }
         }
         predicted
@@ -379,28 +523,45 @@ impl Tally {
     /// Counts one object's validation at density `k` into `s` (success, gates, per-test
     /// rates, DexGraspNet's filter, the energy gate's precision and recall, failure
     /// patterns) and the tally's quality values; returns the object's success there.
-    fn count_density(&mut self, spec: &RunSpec, s: &mut VariantSummary, k: usize, opt: &OptimizeResult, v: &ObjectValidation, fc_mu: &mut Vec<f64>) -> Rate {
+    fn count_density(
+        &mut self,
+        spec: &RunSpec,
+        s: &mut VariantSummary,
+        k: usize,
+        opt: &OptimizeResult,
+        v: &ObjectValidation,
+        fc_mu: &mut Vec<f64>,
+    ) -> Rate {
         let nd = self.nd;
         let thresholds = &spec.validation.penetration.thresholds;
         let hand_thresholds = &spec.validation.penetration.hand_thresholds;
         let est_t = EstimateThresholds::default();
         let ok = v.grasps.iter().filter(|g| g.densities[k].success).count();
-        let r = Rate { count: ok, total: v.grasps.len() };
+        let r = Rate {
+            count: ok,
+            total: v.grasps.len(),
+        };
         s.success[k].count += ok;
         s.success[k].total += r.total;
         s.object_success[k].total += 1;
         s.object_success[k].count += (ok > 0) as usize;
         for (gate, &t) in s.gates.iter_mut().zip(thresholds) {
             gate.success[k].total += v.grasps.len();
-            gate.success[k].count +=
-                v.grasps.iter().filter(|g| g.densities[k].success && g.penetration.hand_object <= t).count();
+            gate.success[k].count += v
+                .grasps
+                .iter()
+                .filter(|g| g.densities[k].success && g.penetration.hand_object <= t)
+                .count();
         }
         for (gate, &t) in s.hand_gates.iter_mut().zip(hand_thresholds) {
             gate.success[k].total += v.grasps.len();
             gate.success[k].count += v
                 .grasps
                 .iter()
-                .filter(|g| g.densities[k].success && g.penetration.self_collision.max(g.penetration.inter_hand) <= t)
+                .filter(|g| {
+                    g.densities[k].success
+                        && g.penetration.self_collision.max(g.penetration.inter_hand) <= t
+                })
                 .count();
         }
         for (i, name) in v.tests.iter().enumerate() {
@@ -409,7 +570,16 @@ impl Tally {
             }
             let r = &mut s.per_test[i].1[k];
             r.total += v.grasps.len();
-            r.count += v.grasps.iter().filter(|g| g.densities[k].tests.iter().any(|t| t.test == *name && t.passed)).count();
+            r.count += v
+                .grasps
+                .iter()
+                .filter(|g| {
+                    g.densities[k]
+                        .tests
+                        .iter()
+                        .any(|t| t.test == *name && t.passed)
+                })
+                .count();
         }
         for g in &v.grasps {
             if let Some(rec) = opt.grasps.iter().find(|r| r.index == g.index) {
@@ -448,7 +618,9 @@ impl Tally {
                         self.fc_values[k].push((v, d.success));
                         fc_mu.push(fc.mu);
                     }
-                    (None, Some(m)) => *self.fc_missing[k].entry(m.name().to_string()).or_default() += 1,
+                    (None, Some(m)) => {
+                        *self.fc_missing[k].entry(m.name().to_string()).or_default() += 1
+                    }
                     (None, None) => self.fc_unrecorded[k] += 1,
                 },
             }
@@ -463,8 +635,13 @@ impl Tally {
         if spec.validate {
             s.quality = (0..nd)
                 .map(|k| QualityRow {
-                    closure_mu: (!self.closure[k].is_empty()).then(|| closure_mu_row(&self.closure[k])),
-                    ..QualityRow::of(&self.fc_values[k], self.fc_unrecorded[k], std::mem::take(&mut self.fc_missing[k]))
+                    closure_mu: (!self.closure[k].is_empty())
+                        .then(|| closure_mu_row(&self.closure[k])),
+                    ..QualityRow::of(
+                        &self.fc_values[k],
+                        self.fc_unrecorded[k],
+                        std::mem::take(&mut self.fc_missing[k]),
+                    )
                 })
                 .collect();
         }
@@ -477,16 +654,26 @@ impl Tally {
         }
         if predicts && spec.validate {
             // Higher chance should mean held: scored as −p against a lower-is-held AUC.
-            s.predicted_auc = self.predictions
+            s.predicted_auc = self
+                .predictions
                 .iter()
                 .map(|rows| {
-                    let pick = |held: bool| -> Vec<f64> { rows.iter().filter(|r| r.1 == held).map(|r| -r.0).collect() };
+                    let pick = |held: bool| -> Vec<f64> {
+                        rows.iter().filter(|r| r.1 == held).map(|r| -r.0).collect()
+                    };
                     roc_auc(&pick(true), &pick(false))
                 })
                 .collect();
         }
         for (name, sum) in EnergyBreakdown::NAMES.iter().zip(self.energy_sum) {
-            s.mean_energy.insert(name.to_string(), if s.grasps > 0 { sum / s.grasps as f64 } else { 0.0 });
+            s.mean_energy.insert(
+                name.to_string(),
+                if s.grasps > 0 {
+                    sum / s.grasps as f64
+                } else {
+                    0.0
+                },
+            );
         }
     }
 }
@@ -533,15 +720,29 @@ fn settings_text(spec: &RunSpec) -> String {
 
 /// Each variant against the baseline planned on the same view (into `variants`), and the
 /// grasps needed to resolve a difference at the full-mesh baseline's rates.
-fn compare_with_baseline(spec: &RunSpec, data: &[VariantData], variants: &mut [VariantSummary]) -> Vec<GraspsNeeded> {
+fn compare_with_baseline(
+    spec: &RunSpec,
+    data: &[VariantData],
+    variants: &mut [VariantSummary],
+) -> Vec<GraspsNeeded> {
     // Each variant against the baseline planned on the same view.
     for (vd, s) in data.iter().zip(variants.iter_mut()) {
-        let base = data.iter().position(|b| b.variant == Variant::Baseline && b.seen == vd.seen);
+        let base = data
+            .iter()
+            .position(|b| b.variant == Variant::Baseline && b.seen == vd.seen);
         if let Some(b) = base.filter(|_| vd.variant != Variant::Baseline) {
-            s.versus_baseline = compare(vd, &data[b], &data[b].seen.folder(Variant::Baseline), &spec.densities);
+            s.versus_baseline = compare(
+                vd,
+                &data[b],
+                &data[b].seen.folder(Variant::Baseline),
+                &spec.densities,
+            );
         }
     }
-    if let Some(b) = data.iter().position(|b| b.variant == Variant::Baseline && b.seen == PlannedOn::Full) {
+    if let Some(b) = data
+        .iter()
+        .position(|b| b.variant == Variant::Baseline && b.seen == PlannedOn::Full)
+    {
         let objects = variants[b].object_success.first().map_or(0, |r| r.total);
         return needed(&spec.densities, &variants[b].success, objects);
     }
@@ -577,44 +778,89 @@ fn prediction_text(m: &HoldModel) -> String {
 pub(super) fn object_masses(data: &[VariantData]) -> BTreeMap<&str, Vec<(f64, f64)>> {
     let mut out: BTreeMap<&str, Vec<(f64, f64)>> = BTreeMap::new();
     for vd in data {
-        let firsts = vd.objects.iter().map(|(name, cell)| (name.as_str(), cell.as_ref().ok().and_then(|c| c.1.as_ref())));
-        let others = vd.more.iter().flat_map(|per| vd.objects.iter().zip(per).map(|((name, _), v)| (name.as_str(), v.as_ref())));
+        let firsts = vd
+            .objects
+            .iter()
+            .map(|(name, cell)| (name.as_str(), cell.as_ref().ok().and_then(|c| c.1.as_ref())));
+        let others = vd.more.iter().flat_map(|per| {
+            vd.objects
+                .iter()
+                .zip(per)
+                .map(|((name, _), v)| (name.as_str(), v.as_ref()))
+        });
         for (name, v) in firsts.chain(others) {
-            let Some(v) = v.filter(|v| !v.masses.is_empty() && v.masses.len() == v.densities.len()) else { continue };
-            out.entry(name).or_insert_with(|| v.densities.iter().copied().zip(v.masses.iter().copied()).collect());
+            let Some(v) = v.filter(|v| !v.masses.is_empty() && v.masses.len() == v.densities.len())
+            else {
+                continue;
+            };
+            out.entry(name).or_insert_with(|| {
+                v.densities
+                    .iter()
+                    .copied()
+                    .zip(v.masses.iter().copied())
+                    .collect()
+            });
         }
     }
     out
 }
 
 /// `object`'s simulated mass at `density` in `masses` ([`object_masses`]), if recorded.
-pub(super) fn mass_at(masses: &BTreeMap<&str, Vec<(f64, f64)>>, object: &str, density: f64) -> Option<f64> {
-    masses.get(object).and_then(|m| m.iter().find(|(d, _)| *d == density)).map(|(_, m)| *m)
+pub(super) fn mass_at(
+    masses: &BTreeMap<&str, Vec<(f64, f64)>>,
+    object: &str,
+    density: f64,
+) -> Option<f64> {
+    masses
+        .get(object)
+        .and_then(|m| m.iter().find(|(d, _)| *d == density))
+        .map(|(_, m)| *m)
 }
 
 /// Whether any grasp of `variants` has a record of the grasp-quality metric (a value or a
 /// reason for none).
 pub(super) fn quality_recorded(variants: &[VariantSummary]) -> bool {
-    variants.iter().flat_map(|v| &v.quality).any(|q| q.measured > 0 || !q.missing.is_empty())
+    variants
+        .iter()
+        .flat_map(|v| &v.quality)
+        .any(|q| q.measured > 0 || !q.missing.is_empty())
 }
 
 /// The metric's settings in words, for the tables: F_min and the contact cap from the
 /// run's config, μ as the outcomes recorded it (`mus`, sorted, distinct).
 fn quality_settings(v: &ValidationConfig, mus: &[f64]) -> String {
     let c = &v.convex_fc;
-    let list = mus.iter().map(|m| m.to_string()).collect::<Vec<_>>().join(", ");
+    let list = mus
+        .iter()
+        .map(|m| m.to_string())
+        .collect::<Vec<_>>()
+        .join(", ");
     let why = match c.mu {
         Some(_) => "set by convex_fc.mu in the validation config; the simulation keeps its own friction".to_string(),
         None if v.physics.friction_everywhere => format!("the sliding friction MuJoCo applies at the contacts: {} on every geom", v.physics.friction[0]),
         None => format!("the sliding friction MuJoCo applies at the contacts: the larger of the hand geoms' 1 and the object's {}", v.physics.friction[0]),
     };
-    format!("F_min = {} N, μ = {list} ({why}), one contact per hand geom, at most {} contacts", c.f_min, c.max_contacts)
+    format!(
+        "F_min = {} N, μ = {list} ({why}), one contact per hand geom, at most {} contacts",
+        c.f_min, c.max_contacts
+    )
 }
 
 /// When a hold test passes, as the tables say it.
 fn pass_rule(c: &crate::validate::Criteria) -> String {
-    let contact = if c.require_contact { " and still touches a hand" } else { "" };
-    let near = if c.contact_distance > 0.0 { format!(" (or one is within {} cm of it)", c.contact_distance * 100.0) } else { String::new() };
+    let contact = if c.require_contact {
+        " and still touches a hand"
+    } else {
+        ""
+    };
+    let near = if c.contact_distance > 0.0 {
+        format!(
+            " (or one is within {} cm of it)",
+            c.contact_distance * 100.0
+        )
+    } else {
+        String::new()
+    };
     if c.pose_limits {
         match c.check_every {
             None => format!("the object ends within {} cm and {}° of its planned pose{contact}{near}", c.max_displacement * 100.0, c.max_rotation_deg),
@@ -626,7 +872,9 @@ fn pass_rule(c: &crate::validate::Criteria) -> String {
             ),
         }
     } else if c.require_contact {
-        format!("a hand still touches the object at its end{near} (no displacement or rotation limit)")
+        format!(
+            "a hand still touches the object at its end{near} (no displacement or rotation limit)"
+        )
     } else {
         "the simulation stays stable".into()
     }

@@ -2,8 +2,8 @@
 use rayon::prelude::*;
 
 use super::outcome::GraspOutcome;
-use crate::progress::{Progress, Stage, Update};
 use super::sim::{GraspPoses, MotionSample, ValidateError, Validator};
+use crate::progress::{Progress, Stage, Update};
 
 /// Where a batch reports each validated grasp (as the [`Stage::Validate`] stage), and what
 /// the batch is called there.
@@ -17,7 +17,10 @@ pub fn validate_batch(
     threads: usize,
     progress: Option<BatchProgress>,
 ) -> Result<Vec<GraspOutcome>, ValidateError> {
-    Ok(run_batch(validator, grasps, threads, progress, false)?.into_iter().map(|(o, _)| o).collect())
+    Ok(run_batch(validator, grasps, threads, progress, false)?
+        .into_iter()
+        .map(|(o, _)| o)
+        .collect())
 }
 
 /// [`validate_batch`], also recording every hold test's object motion: per grasp, its
@@ -38,18 +41,32 @@ fn run_batch(
     progress: Option<BatchProgress>,
     record: bool,
 ) -> Result<Vec<(GraspOutcome, Vec<MotionSample>)>, ValidateError> {
-    let pool = rayon::ThreadPoolBuilder::new().num_threads(threads).build().expect("a thread pool");
+    let pool = rayon::ThreadPoolBuilder::new()
+        .num_threads(threads)
+        .build()
+        .expect("a thread pool");
     let done = std::sync::atomic::AtomicUsize::new(0);
     pool.install(|| {
         grasps
             .par_iter()
             .map_init(
-                || if record { validator.recording_workspace() } else { validator.workspace() },
+                || {
+                    if record {
+                        validator.recording_workspace()
+                    } else {
+                        validator.workspace()
+                    }
+                },
                 |ws, g| {
                     let r = validator.validate(g, ws).map(|o| (o, ws.take_motion()));
                     let n = done.fetch_add(1, std::sync::atomic::Ordering::Relaxed) + 1;
                     if let Some((p, message)) = progress {
-                        p.update(&Update { stage: Stage::Validate, done: n as u64, total: grasps.len() as u64, message });
+                        p.update(&Update {
+                            stage: Stage::Validate,
+                            done: n as u64,
+                            total: grasps.len() as u64,
+                            message,
+                        });
                     }
                     r
                 },
@@ -84,12 +101,18 @@ pub fn validate_result(
     }
     let validator = Validator::new(&result.object, pieces, &sides, densities, config)?;
     let (grasps, motion): (Vec<GraspOutcome>, Vec<Vec<MotionSample>>) =
-        run_batch(&validator, &poses, threads, progress, record_motion)?.into_iter().unzip();
+        run_batch(&validator, &poses, threads, progress, record_motion)?
+            .into_iter()
+            .unzip();
     let validation = super::ObjectValidation {
         object: result.object.clone(),
         densities: validator.densities(),
         masses: validator.masses(),
-        tests: validator.tests().iter().map(|t| t.name.to_string()).collect(),
+        tests: validator
+            .tests()
+            .iter()
+            .map(|t| t.name.to_string())
+            .collect(),
         grasps,
         seconds: t0.elapsed().as_secs_f64(),
     };

@@ -9,7 +9,9 @@ use crate::scene::PhysicsOptions;
 /// Which load tests follow the grasp stages, with which physics and pass criteria. Each
 /// protocol's settings are in [`ValidationConfig::for_protocol`]; docs/validation.md maps
 /// them, setting by setting, to the validator they follow.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, PartialOrd, Ord, Serialize, Deserialize, clap::ValueEnum)]
+#[derive(
+    Debug, Clone, Copy, PartialEq, Eq, PartialOrd, Ord, Serialize, Deserialize, clap::ValueEnum,
+)]
 pub enum Protocol {
     /// Strict six-direction gravity test: gravity along −z, +z, +x, −x, +y, −y of the
     /// object (grasp) frame in turn (the directions of the Isaac Gym validators), with
@@ -83,13 +85,26 @@ impl Protocol {
     /// The hold tests in the order they are run and reported.
     pub fn tests(self) -> Vec<LoadTest> {
         match self {
-            Protocol::Gravity6 | Protocol::Bimangrasp | Protocol::BimangraspV1 => {
-                AXES.iter().map(|&(name, d)| LoadTest { name, gravity_dir: d, force_dir: [0.0; 3] }).collect()
-            }
+            Protocol::Gravity6 | Protocol::Bimangrasp | Protocol::BimangraspV1 => AXES
+                .iter()
+                .map(|&(name, d)| LoadTest {
+                    name,
+                    gravity_dir: d,
+                    force_dir: [0.0; 3],
+                })
+                .collect(),
             Protocol::Force6 | Protocol::Force6V1 => {
                 let down = [0.0, 0.0, -1.0];
-                let mut v = vec![LoadTest { name: "gravity", gravity_dir: down, force_dir: [0.0; 3] }];
-                v.extend(AXES.iter().map(|&(name, d)| LoadTest { name, gravity_dir: down, force_dir: d }));
+                let mut v = vec![LoadTest {
+                    name: "gravity",
+                    gravity_dir: down,
+                    force_dir: [0.0; 3],
+                }];
+                v.extend(AXES.iter().map(|&(name, d)| LoadTest {
+                    name,
+                    gravity_dir: down,
+                    force_dir: d,
+                }));
                 v
             }
         }
@@ -98,8 +113,14 @@ impl Protocol {
     /// The physics each protocol is defined with.
     pub fn physics(self) -> PhysicsOptions {
         match self {
-            Protocol::Gravity6 => PhysicsOptions { friction_everywhere: true, ..PhysicsOptions::isaac_like() },
-            Protocol::Force6V1 => PhysicsOptions { friction_everywhere: true, ..PhysicsOptions::dexgraspbench() },
+            Protocol::Gravity6 => PhysicsOptions {
+                friction_everywhere: true,
+                ..PhysicsOptions::isaac_like()
+            },
+            Protocol::Force6V1 => PhysicsOptions {
+                friction_everywhere: true,
+                ..PhysicsOptions::dexgraspbench()
+            },
             // DexGraspBench's hand geoms' contact softness and its two noslip iterations.
             Protocol::Force6 => PhysicsOptions {
                 friction_everywhere: true,
@@ -111,7 +132,11 @@ impl Protocol {
             // PhysX's friction is rigid, MuJoCo's soft: elliptic cones with impratio 10 make
             // friction stiff against slip, as MuJoCo recommends for grasping (and
             // DexGraspBench uses); docs/validation.md has the measurements.
-            Protocol::Bimangrasp => PhysicsOptions { cone: crate::scene::Cone::Elliptic, impratio: 10.0, ..PhysicsOptions::bimangrasp() },
+            Protocol::Bimangrasp => PhysicsOptions {
+                cone: crate::scene::Cone::Elliptic,
+                impratio: 10.0,
+                ..PhysicsOptions::bimangrasp()
+            },
             Protocol::BimangraspV1 => PhysicsOptions::bimangrasp(),
         }
     }
@@ -325,7 +350,16 @@ pub const LOST_WITHOUT_LIMITS: f64 = 1.0;
 
 impl Default for Criteria {
     fn default() -> Self {
-        Criteria { max_displacement: 0.05, max_rotation_deg: 15.0, require_contact: true, pose_limits: true, early_stop_factor: 3.0, stop_at_first_failure: false, contact_distance: 0.0, check_every: None }
+        Criteria {
+            max_displacement: 0.05,
+            max_rotation_deg: 15.0,
+            require_contact: true,
+            pose_limits: true,
+            early_stop_factor: 3.0,
+            stop_at_first_failure: false,
+            contact_distance: 0.0,
+            check_every: None,
+        }
     }
 }
 
@@ -416,7 +450,12 @@ pub struct ConvexFcSettings {
 
 impl Default for ConvexFcSettings {
     fn default() -> Self {
-        ConvexFcSettings { enabled: true, f_min: 1.0, max_contacts: 24, mu: None }
+        ConvexFcSettings {
+            enabled: true,
+            f_min: 1.0,
+            max_contacts: 24,
+            mu: None,
+        }
     }
 }
 
@@ -487,7 +526,14 @@ impl ValidationConfig {
     pub fn tests(&self) -> Vec<LoadTest> {
         match self.loads {
             Loads::Protocol => self.protocol.tests(),
-            Loads::ForceOnly { .. } => FORCE_ONLY.iter().map(|&(name, d)| LoadTest { name, gravity_dir: [0.0; 3], force_dir: d }).collect(),
+            Loads::ForceOnly { .. } => FORCE_ONLY
+                .iter()
+                .map(|&(name, d)| LoadTest {
+                    name,
+                    gravity_dir: [0.0; 3],
+                    force_dir: d,
+                })
+                .collect(),
         }
     }
 }
@@ -533,10 +579,22 @@ impl ValidationConfig {
                 ..Stages::default()
             };
             cfg.criteria.pose_limits = false;
-            cfg.fingers = Some(FingerDrive { kp: 1000.0, force_limit: None, distal_force_limit: None, armature: 0.1, damping: 0.0 });
+            cfg.fingers = Some(FingerDrive {
+                kp: 1000.0,
+                force_limit: None,
+                distal_force_limit: None,
+                armature: 0.1,
+                damping: 0.0,
+            });
         }
         if protocol == Protocol::Bimangrasp {
-            cfg.fingers = Some(FingerDrive { kp: 1000.0, force_limit: Some(0.9), distal_force_limit: Some(0.7245), armature: 0.1, damping: 0.0 });
+            cfg.fingers = Some(FingerDrive {
+                kp: 1000.0,
+                force_limit: Some(0.9),
+                distal_force_limit: Some(0.7245),
+                armature: 0.1,
+                damping: 0.0,
+            });
             cfg.criteria.contact_distance = 0.01;
         }
         if protocol == Protocol::Force6 {
@@ -561,10 +619,19 @@ impl ValidationConfig {
 
     /// Reads a config from JSON; unknown keys are refused, naming the key and the file.
     pub fn load(path: &Path) -> Result<Self, ConfigError> {
-        let text = std::fs::read_to_string(path).map_err(|e| ConfigError::Read { file: path.display().to_string(), source: e })?;
+        let text = std::fs::read_to_string(path).map_err(|e| ConfigError::Read {
+            file: path.display().to_string(),
+            source: e,
+        })?;
         let cfg: ValidationConfig =
-            serde_json::from_str(&text).map_err(|e| ConfigError::Parse { file: path.display().to_string(), message: e.to_string() })?;
-        cfg.check().map_err(|message| ConfigError::Invalid { file: path.display().to_string(), message })?;
+            serde_json::from_str(&text).map_err(|e| ConfigError::Parse {
+                file: path.display().to_string(),
+                message: e.to_string(),
+            })?;
+        cfg.check().map_err(|message| ConfigError::Invalid {
+            file: path.display().to_string(),
+            message,
+        })?;
         Ok(cfg)
     }
 
@@ -598,10 +665,18 @@ impl ValidationConfig {
                 return Err(format!("{name} must be zero or positive, got {v}"));
             }
         }
-        for (name, v) in [("penetration.inter_hand_gate", self.penetration.inter_hand_gate), ("penetration.self_gate", self.penetration.self_gate)] {
+        for (name, v) in [
+            (
+                "penetration.inter_hand_gate",
+                self.penetration.inter_hand_gate,
+            ),
+            ("penetration.self_gate", self.penetration.self_gate),
+        ] {
             if let Some(v) = v {
                 if !(v >= 0.0 && v.is_finite()) {
-                    return Err(format!("{name} must be zero or positive (or null for no gate), got {v}"));
+                    return Err(format!(
+                        "{name} must be zero or positive (or null for no gate), got {v}"
+                    ));
                 }
             }
         }
@@ -618,15 +693,28 @@ impl ValidationConfig {
         }
         if let Some(f) = &self.fingers {
             if !(f.kp > 0.0 && f.kp.is_finite()) {
-                return Err(format!("fingers.kp must be a positive number, got {}", f.kp));
+                return Err(format!(
+                    "fingers.kp must be a positive number, got {}",
+                    f.kp
+                ));
             }
-            if !(f.armature >= 0.0 && f.armature.is_finite()) || !(f.damping >= 0.0 && f.damping.is_finite()) {
-                return Err(format!("fingers.armature and fingers.damping must be zero or positive, got {} and {}", f.armature, f.damping));
+            if !(f.armature >= 0.0 && f.armature.is_finite())
+                || !(f.damping >= 0.0 && f.damping.is_finite())
+            {
+                return Err(format!(
+                    "fingers.armature and fingers.damping must be zero or positive, got {} and {}",
+                    f.armature, f.damping
+                ));
             }
-            for (name, limit) in [("fingers.force_limit", f.force_limit), ("fingers.distal_force_limit", f.distal_force_limit)] {
+            for (name, limit) in [
+                ("fingers.force_limit", f.force_limit),
+                ("fingers.distal_force_limit", f.distal_force_limit),
+            ] {
                 if let Some(l) = limit {
                     if !(l > 0.0 && l.is_finite()) {
-                        return Err(format!("{name} must be a positive number (or null for none), got {l}"));
+                        return Err(format!(
+                            "{name} must be a positive number (or null for none), got {l}"
+                        ));
                     }
                 }
             }
@@ -655,7 +743,10 @@ impl ValidationConfig {
         }
         if let Some(n) = self.stages.target_levels {
             if n == 0 {
-                return Err("stages.target_levels must be at least 1 (or null for a new target every step)".into());
+                return Err(
+                    "stages.target_levels must be at least 1 (or null for a new target every step)"
+                        .into(),
+                );
             }
         }
         if let Some(m) = self.object_mass {
@@ -665,17 +756,29 @@ impl ValidationConfig {
         }
         if let Loads::ForceOnly { newtons } = self.loads {
             if !(newtons >= 0.0 && newtons.is_finite()) {
-                return Err(format!("loads.force_only.newtons must be zero or positive, got {newtons}"));
+                return Err(format!(
+                    "loads.force_only.newtons must be zero or positive, got {newtons}"
+                ));
             }
         }
-        if self.finger_gains == FingerGains::DexGraspBench && (self.fingers.is_some() || self.finger_kp_scale != 1.0 || self.finger_force_scale != 1.0) {
+        if self.finger_gains == FingerGains::DexGraspBench
+            && (self.fingers.is_some()
+                || self.finger_kp_scale != 1.0
+                || self.finger_force_scale != 1.0)
+        {
             return Err("finger_gains dexgraspbench sets every finger drive: leave fingers unset and finger_kp_scale, finger_force_scale at 1".into());
         }
         if !(self.criteria.contact_distance >= 0.0 && self.criteria.contact_distance.is_finite()) {
-            return Err(format!("criteria.contact_distance must be zero or positive, got {}", self.criteria.contact_distance));
+            return Err(format!(
+                "criteria.contact_distance must be zero or positive, got {}",
+                self.criteria.contact_distance
+            ));
         }
         if self.criteria.early_stop_factor.is_nan() || self.criteria.early_stop_factor < 1.0 {
-            return Err(format!("criteria.early_stop_factor must be at least 1, got {}", self.criteria.early_stop_factor));
+            return Err(format!(
+                "criteria.early_stop_factor must be at least 1, got {}",
+                self.criteria.early_stop_factor
+            ));
         }
         Ok(())
     }
@@ -691,7 +794,10 @@ impl Default for ValidationConfig {
 #[derive(Debug, thiserror::Error)]
 pub enum ConfigError {
     #[error("cannot read validation config {file}: {source}")]
-    Read { file: String, source: std::io::Error },
+    Read {
+        file: String,
+        source: std::io::Error,
+    },
     #[error("validation config {file}: {message} (see `pipeline validate --help` and a run's validation.json)")]
     Parse { file: String, message: String },
     #[error("validation config {file}: {message}")]

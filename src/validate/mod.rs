@@ -17,6 +17,16 @@ mod outcome;
 mod sim;
 
 pub use batch::{validate_batch, validate_batch_recording, validate_result, BatchProgress};
-pub use config::{ConfigError, ConvexFcSettings, Criteria, FingerDrive, FingerGains, GatePose, LoadTest, Loads, Penetration, Protocol, Squeeze, Stages, ValidationConfig, LOST_WITHOUT_LIMITS};
-pub use outcome::{motion_csv, tests_csv, ClosureMu, ConvexFcOutcome, DensityOutcome, FailurePattern, FcMissing, Gate, GraspOutcome, ObjectValidation, PenetrationDepths, TestOutcome, MOTION_CSV_HEADER, TESTS_CSV_HEADER};
-pub use sim::{poses_from_records, BareReplay, GraspPoses, MotionSample, SqueezeContact, ValidateError, Validator, Workspace};
+pub use config::{
+    ConfigError, ConvexFcSettings, Criteria, FingerDrive, FingerGains, GatePose, LoadTest, Loads,
+    Penetration, Protocol, Squeeze, Stages, ValidationConfig, LOST_WITHOUT_LIMITS,
+};
+pub use outcome::{
+    motion_csv, tests_csv, ClosureMu, ConvexFcOutcome, DensityOutcome, FailurePattern, FcMissing,
+    Gate, GraspOutcome, ObjectValidation, PenetrationDepths, TestOutcome, MOTION_CSV_HEADER,
+    TESTS_CSV_HEADER,
+};
+pub use sim::{
+    poses_from_records, BareReplay, GraspPoses, MotionSample, SqueezeContact, ValidateError,
+    Validator, Workspace,
+};

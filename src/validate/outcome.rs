@@ -25,8 +25,14 @@ pub enum FailurePattern {
 
 impl FailurePattern {
     /// Every pattern's name, in report order.
-    pub const NAMES: [&'static str; 6] =
-        ["penetration", "self_penetration", "inter_hand_penetration", "no_contact", "slipped", "unstable"];
+    pub const NAMES: [&'static str; 6] = [
+        "penetration",
+        "self_penetration",
+        "inter_hand_penetration",
+        "no_contact",
+        "slipped",
+        "unstable",
+    ];
 
     /// The pattern's name (one of [`FailurePattern::NAMES`]).
     pub fn name(&self) -> &'static str {
@@ -43,7 +49,9 @@ impl FailurePattern {
     /// Name plus detail, e.g. `slipped:-z`, for one CSV cell.
     pub fn label(&self) -> String {
         match self {
-            FailurePattern::Slipped(d) | FailurePattern::Unstable(d) => format!("{}:{d}", self.name()),
+            FailurePattern::Slipped(d) | FailurePattern::Unstable(d) => {
+                format!("{}:{d}", self.name())
+            }
             _ => self.name().to_string(),
         }
     }
@@ -166,7 +174,14 @@ impl ClosureMu {
 impl ConvexFcOutcome {
     /// No value, for `reason`.
     pub fn missing(reason: FcMissing) -> Self {
-        ConvexFcOutcome { value: None, missing: Some(reason), contacts: 0, used: 0, mu: 0.0, closure_mu: None }
+        ConvexFcOutcome {
+            value: None,
+            missing: Some(reason),
+            contacts: 0,
+            used: 0,
+            mu: 0.0,
+            closure_mu: None,
+        }
     }
 }
 
@@ -273,10 +288,17 @@ pub fn tests_csv(object: &str, outcomes: &[GraspOutcome], with_header: bool) -> 
         let p = &g.penetration;
         for d in &g.densities {
             // Failure labels and instability notes stay one plain field (`;` for `,`), as before.
-            let failure = d.failure.as_ref().map(|f| f.label()).unwrap_or_default().replace(',', ";");
+            let failure = d
+                .failure
+                .as_ref()
+                .map(|f| f.label())
+                .unwrap_or_default()
+                .replace(',', ";");
             let (fc, fc_missing) = match &d.convex_fc {
                 Some(ConvexFcOutcome { value: Some(v), .. }) => (format!("{v:.6}"), ""),
-                Some(ConvexFcOutcome { missing: Some(m), .. }) => (String::new(), m.name()),
+                Some(ConvexFcOutcome {
+                    missing: Some(m), ..
+                }) => (String::new(), m.name()),
                 Some(_) => (String::new(), ""),
                 None => (String::new(), "not_recorded"),
             };
@@ -289,10 +311,20 @@ pub fn tests_csv(object: &str, outcomes: &[GraspOutcome], with_header: bool) -> 
                 fc,
                 fc_missing.to_string(),
             ];
-            let head = [object.to_string(), g.index.to_string(), d.density.to_string()];
+            let head = [
+                object.to_string(),
+                g.index.to_string(),
+                d.density.to_string(),
+            ];
             if d.tests.is_empty() {
                 let untested = ["-", "false", "", "", "", "", "", ""].map(String::from);
-                records.push(head.iter().cloned().chain(untested).chain(tail.iter().cloned()).collect());
+                records.push(
+                    head.iter()
+                        .cloned()
+                        .chain(untested)
+                        .chain(tail.iter().cloned())
+                        .collect(),
+                );
             }
             for t in &d.tests {
                 let test = [
@@ -305,7 +337,13 @@ pub fn tests_csv(object: &str, outcomes: &[GraspOutcome], with_header: bool) -> 
                     t.stopped_early.to_string(),
                     t.unstable.as_deref().unwrap_or("").replace(',', ";"),
                 ];
-                records.push(head.iter().cloned().chain(test).chain(tail.iter().cloned()).collect());
+                records.push(
+                    head.iter()
+                        .cloned()
+                        .chain(test)
+                        .chain(tail.iter().cloned())
+                        .collect(),
+                );
             }
         }
     }
@@ -318,7 +356,8 @@ pub const MOTION_CSV_HEADER: &str = "object,grasp,density,test,seconds,displacem
 /// One row per motion sample (`pipeline validate --motion`): the object's displacement,
 /// rotation, speeds and hand contacts every 10 steps of every hold test and at its end.
 pub fn motion_csv(object: &str, samples: &[super::MotionSample]) -> String {
-    let mut records: Vec<Vec<String>> = vec![MOTION_CSV_HEADER.split(',').map(String::from).collect()];
+    let mut records: Vec<Vec<String>> =
+        vec![MOTION_CSV_HEADER.split(',').map(String::from).collect()];
     for m in samples {
         records.push(vec![
             object.to_string(),
@@ -361,21 +400,38 @@ mod tests {
             tests: vec![test],
             convex_fc: None,
         };
-        GraspOutcome { index: 4, penetration: PenetrationDepths::default(), gated: false, gate: None, densities: vec![density] }
+        GraspOutcome {
+            index: 4,
+            penetration: PenetrationDepths::default(),
+            gated: false,
+            gate: None,
+            densities: vec![density],
+        }
     }
 
     #[test]
     fn tests_csv_quotes_an_object_name_with_a_comma_or_a_quote_and_reads_back() {
         let plain = tests_csv("box", &[outcome()], true);
         let expected_row = "box,4,500,+x,false,0.070000,3.000,2,2.000,true,nan; qacc,false,slipped:+x; -z,0.000000,0.000000,0.000000,,not_recorded";
-        assert_eq!(plain, format!("{TESTS_CSV_HEADER}\n{expected_row}\n"), "an ordinary name is written as before");
+        assert_eq!(
+            plain,
+            format!("{TESTS_CSV_HEADER}\n{expected_row}\n"),
+            "an ordinary name is written as before"
+        );
         for name in ["a,b", "say \"cheese\"", "two\nlines"] {
             let text = tests_csv(name, &[outcome()], true);
-            assert!(text.contains(&format!("\"{}\",4,", name.replace('"', "\"\""))), "{name} is one quoted field:\n{text}");
+            assert!(
+                text.contains(&format!("\"{}\",4,", name.replace('"', "\"\""))),
+                "{name} is one quoted field:\n{text}"
+            );
             let mut reader = csv::Reader::from_reader(text.as_bytes());
             let rows: Vec<csv::StringRecord> = reader.records().map(Result::unwrap).collect();
             assert_eq!(rows.len(), 1);
-            assert_eq!(rows[0].len(), TESTS_CSV_HEADER.split(',').count(), "as many fields as the header");
+            assert_eq!(
+                rows[0].len(),
+                TESTS_CSV_HEADER.split(',').count(),
+                "as many fields as the header"
+            );
             assert_eq!(&rows[0][0], name);
             assert_eq!(&rows[0][12], "slipped:+x; -z");
         }

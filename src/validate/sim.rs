@@ -13,11 +13,16 @@ use mujoco_rs::wrappers::mj_model::MjtObjBase;
 use nalgebra::{UnitQuaternion, Vector3};
 
 use super::config::{LoadTest, Squeeze, ValidationConfig, LOST_WITHOUT_LIMITS};
-use super::outcome::{ClosureMu, ConvexFcOutcome, DensityOutcome, FailurePattern, FcMissing, Gate, GraspOutcome, PenetrationDepths, TestOutcome};
+use super::outcome::{
+    ClosureMu, ConvexFcOutcome, DensityOutcome, FailurePattern, FcMissing, Gate, GraspOutcome,
+    PenetrationDepths, TestOutcome,
+};
 use crate::energy::terms::convex_fc::{convex_force_closure, ConvexFcParams};
 use crate::hand::{HandPose, Side, NUM_JOINTS};
 use crate::object::Mesh;
-use crate::scene::{JointLayout, PhysicsOptions, Scene, SceneError, SceneObject, OBJECT_BODY, OBJECT_JOINT};
+use crate::scene::{
+    JointLayout, PhysicsOptions, Scene, SceneError, SceneObject, OBJECT_BODY, OBJECT_JOINT,
+};
 
 mod holds;
 mod measure;
@@ -195,7 +200,13 @@ const STATE: u32 = MjtState::mjSTATE_INTEGRATION as u32;
 impl Validator {
     /// Compiles one scene per density with the object's convex `pieces` and the hands of
     /// `sides`; checks the config.
-    pub fn new(object_name: &str, pieces: &[Mesh], sides: &[Side], densities: &[f64], config: &ValidationConfig) -> Result<Self, ValidateError> {
+    pub fn new(
+        object_name: &str,
+        pieces: &[Mesh],
+        sides: &[Side],
+        densities: &[f64],
+        config: &ValidationConfig,
+    ) -> Result<Self, ValidateError> {
         config.check().map_err(ValidateError::Config)?;
         if densities.is_empty() {
             return Err(ValidateError::NoDensities);
@@ -204,14 +215,28 @@ impl Validator {
             return Err(ValidateError::BadDensity(bad));
         }
         // Gravity is applied per test; the compiled model has none.
-        let physics = PhysicsOptions { gravity: [0.0; 3], ..config.physics.clone() };
+        let physics = PhysicsOptions {
+            gravity: [0.0; 3],
+            ..config.physics.clone()
+        };
         let mut models = Vec::with_capacity(densities.len());
         let build = |density: f64| -> Result<Scene, ValidateError> {
-            let so = SceneObject { name: object_name, pieces, density, position: [0.0; 3] };
+            let so = SceneObject {
+                name: object_name,
+                pieces,
+                density,
+                position: [0.0; 3],
+            };
             let mut scene = Scene::build_mocap(sides, Some(&so), &physics)?;
             scene.scale_actuators(config.finger_kp_scale, config.finger_force_scale)?;
             if let Some(f) = &config.fingers {
-                scene.set_finger_drive(f.kp, f.force_limit, f.distal_force_limit, f.armature, f.damping)?;
+                scene.set_finger_drive(
+                    f.kp,
+                    f.force_limit,
+                    f.distal_force_limit,
+                    f.armature,
+                    f.damping,
+                )?;
             }
             if config.finger_gains == super::FingerGains::DexGraspBench {
                 scene.set_dexgraspbench_fingers()?;
@@ -231,17 +256,28 @@ impl Validator {
             }
             let model = scene.model;
             let body_mass = model.body_mass().to_vec();
-            models.push(DensityModel { density, model, body_mass });
+            models.push(DensityModel {
+                density,
+                model,
+                body_mass,
+            });
         }
         let model = &models[0].model;
         let layout = JointLayout::new(model, sides)?;
         let object_body = body_id(model, OBJECT_BODY)?;
-        let joint = model.name_to_id(MjtObjBase::mjOBJ_JOINT, OBJECT_JOINT).ok_or_else(|| missing("joint", OBJECT_JOINT))?;
+        let joint = model
+            .name_to_id(MjtObjBase::mjOBJ_JOINT, OBJECT_JOINT)
+            .ok_or_else(|| missing("joint", OBJECT_JOINT))?;
         let object_qpos = model.jnt_qposadr()[joint] as usize;
         let object_dof = model.jnt_dofadr()[joint] as usize;
-        let palms: Vec<usize> =
-            sides.iter().map(|s| body_id(model, &format!("{}palm", s.prefix()))).collect::<Result<_, _>>()?;
-        let mocap: Vec<usize> = palms.iter().map(|&p| model.body_mocapid()[p] as usize).collect();
+        let palms: Vec<usize> = sides
+            .iter()
+            .map(|s| body_id(model, &format!("{}palm", s.prefix())))
+            .collect::<Result<_, _>>()?;
+        let mocap: Vec<usize> = palms
+            .iter()
+            .map(|&p| model.body_mocapid()[p] as usize)
+            .collect();
         let rootid = model.body_rootid();
         let owner: Vec<Owner> = model
             .geom_bodyid()
@@ -257,14 +293,24 @@ impl Validator {
                 }
             })
             .collect();
-        let hand_geoms = (0..sides.len()).map(|h| (0..owner.len()).filter(|&g| owner[g] == Owner::Hand(h)).collect()).collect();
-        let object_geoms = (0..owner.len()).filter(|&g| owner[g] == Owner::Object).collect();
+        let hand_geoms = (0..sides.len())
+            .map(|h| {
+                (0..owner.len())
+                    .filter(|&g| owner[g] == Owner::Hand(h))
+                    .collect()
+            })
+            .collect();
+        let object_geoms = (0..owner.len())
+            .filter(|&g| owner[g] == Owner::Object)
+            .collect();
         let mut dofs = Vec::with_capacity(sides.len());
         for side in sides {
             let mut d = [0usize; NUM_JOINTS];
             for (k, name) in crate::hand::JOINT_NAMES.iter().enumerate() {
                 let full = format!("{}{}", side.prefix(), name);
-                let id = model.name_to_id(MjtObjBase::mjOBJ_JOINT, &full).ok_or_else(|| missing("joint", &full))?;
+                let id = model
+                    .name_to_id(MjtObjBase::mjOBJ_JOINT, &full)
+                    .ok_or_else(|| missing("joint", &full))?;
                 d[k] = model.jnt_dofadr()[id] as usize;
             }
             dofs.push(d);
@@ -301,7 +347,10 @@ impl Validator {
 
     /// The object's mass at each density, kg.
     pub fn masses(&self) -> Vec<f64> {
-        self.models.iter().map(|m| m.body_mass[self.object_body]).collect()
+        self.models
+            .iter()
+            .map(|m| m.body_mass[self.object_body])
+            .collect()
     }
 
     /// The config in use.
@@ -317,19 +366,31 @@ impl Validator {
     /// Simulation state for one worker.
     pub fn workspace(&self) -> Workspace<'_> {
         let state_size = self.models[0].model.state_size(STATE);
-        Workspace { data: self.models.iter().map(|m| MjData::new(&m.model)).collect(), saved: vec![0.0; state_size], fc: FcScratch::default(), motion: None }
+        Workspace {
+            data: self.models.iter().map(|m| MjData::new(&m.model)).collect(),
+            saved: vec![0.0; state_size],
+            fc: FcScratch::default(),
+            motion: None,
+        }
     }
 
     /// A workspace that also records every hold test's object motion (see
     /// [`MotionSample`]; [`Workspace::take_motion`] after each grasp). Outcomes are the
     /// same: recording only reads the state.
     pub fn recording_workspace(&self) -> Workspace<'_> {
-        Workspace { motion: Some(Vec::new()), ..self.workspace() }
+        Workspace {
+            motion: Some(Vec::new()),
+            ..self.workspace()
+        }
     }
 
     /// Validates one grasp at every density. Never panics on bad physics: a divergence is a
     /// failure with a reason.
-    pub fn validate(&self, grasp: &GraspPoses, ws: &mut Workspace) -> Result<GraspOutcome, ValidateError> {
+    pub fn validate(
+        &self,
+        grasp: &GraspPoses,
+        ws: &mut Workspace,
+    ) -> Result<GraspOutcome, ValidateError> {
         self.check_grasp(grasp)?;
         if let Some(m) = ws.motion.as_mut() {
             m.clear();
@@ -339,13 +400,21 @@ impl Validator {
         let gate = match self.config.penetration.gate_at {
             super::GatePose::Grasp => self.gate(&penetration),
             super::GatePose::Pregrasp => {
-                let at_pregrasp = self.penetration(grasp, &self.pregrasp_joints(grasp, &joints), &mut ws.data[0]);
+                let at_pregrasp = self.penetration(
+                    grasp,
+                    &self.pregrasp_joints(grasp, &joints),
+                    &mut ws.data[0],
+                );
                 self.gate(&at_pregrasp)
             }
         };
         let gated = gate.is_some();
         // The squeeze targets, from the grasp pose (the same at every density).
-        let squeeze = if gated { Vec::new() } else { self.squeeze_targets(grasp, &joints, &mut ws.data[0]) };
+        let squeeze = if gated {
+            Vec::new()
+        } else {
+            self.squeeze_targets(grasp, &joints, &mut ws.data[0])
+        };
         let mut densities = Vec::with_capacity(self.models.len());
         for (k, dm) in self.models.iter().enumerate() {
             let outcome = if let Some(gate) = gate {
@@ -357,17 +426,40 @@ impl Validator {
                     stage_displacement: 0.0,
                     stage_contacts: penetration.contacts,
                     tests: Vec::new(),
-                    convex_fc: self.config.convex_fc.enabled.then(|| ConvexFcOutcome::missing(FcMissing::Gated)),
+                    convex_fc: self
+                        .config
+                        .convex_fc
+                        .enabled
+                        .then(|| ConvexFcOutcome::missing(FcMissing::Gated)),
                 }
             } else if let (Some(_), Some(first)) = (self.config.object_mass, densities.first()) {
                 // A fixed mass makes every density's model the same: simulated once.
-                DensityOutcome { density: dm.density, ..Clone::clone(first) }
+                DensityOutcome {
+                    density: dm.density,
+                    ..Clone::clone(first)
+                }
             } else {
-                self.simulate(grasp, &joints, &squeeze, dm, &penetration, &mut ws.data[k], &mut ws.saved, &mut ws.fc, ws.motion.as_mut())
+                self.simulate(
+                    grasp,
+                    &joints,
+                    &squeeze,
+                    dm,
+                    &penetration,
+                    &mut ws.data[k],
+                    &mut ws.saved,
+                    &mut ws.fc,
+                    ws.motion.as_mut(),
+                )
             };
             densities.push(outcome);
         }
-        Ok(GraspOutcome { index: grasp.index, penetration, gated, gate, densities })
+        Ok(GraspOutcome {
+            index: grasp.index,
+            penetration,
+            gated,
+            gate,
+            densities,
+        })
     }
 
     /// A grasp this validator can simulate: one pose per hand, all finite.
@@ -375,34 +467,51 @@ impl Validator {
         if grasp.hands.len() != self.sides.len() {
             return Err(ValidateError::BadGrasp {
                 index: grasp.index,
-                message: format!("{} hand poses for a validator of {} hands", grasp.hands.len(), self.sides.len()),
+                message: format!(
+                    "{} hand poses for a validator of {} hands",
+                    grasp.hands.len(),
+                    self.sides.len()
+                ),
             });
         }
         let finite = grasp.hands.iter().all(|h| {
-            h.translation.iter().chain(h.rot6d.iter()).chain(h.joints.iter()).all(|v| v.is_finite())
+            h.translation
+                .iter()
+                .chain(h.rot6d.iter())
+                .chain(h.joints.iter())
+                .all(|v| v.is_finite())
         });
         if !finite {
-            return Err(ValidateError::BadGrasp { index: grasp.index, message: "a hand pose holds NaN or infinity".into() });
+            return Err(ValidateError::BadGrasp {
+                index: grasp.index,
+                message: "a hand pose holds NaN or infinity".into(),
+            });
         }
         Ok(())
     }
-
 }
 
 /// Steps between the hold tests' checks of the object (and motion samples).
 const CHECK_EVERY: usize = 10;
 
 fn body_id(model: &MjModel, name: &str) -> Result<usize, ValidateError> {
-    model.name_to_id(MjtObjBase::mjOBJ_BODY, name).ok_or_else(|| missing("body", name))
+    model
+        .name_to_id(MjtObjBase::mjOBJ_BODY, name)
+        .ok_or_else(|| missing("body", name))
 }
 
 fn missing(kind: &str, name: &str) -> ValidateError {
-    ValidateError::Scene(SceneError::Mujoco { what: "validation scene".into(), message: format!("no {kind} named {name}") })
+    ValidateError::Scene(SceneError::Mujoco {
+        what: "validation scene".into(),
+        message: format!("no {kind} named {name}"),
+    })
 }
 
 /// The validator's hands and the active-hand poses of every record. All records of one
 /// file must use the same hands (one optimiser variant).
-pub fn poses_from_records(records: &[crate::optimize::GraspRecord]) -> Result<(Vec<Side>, Vec<GraspPoses>), ValidateError> {
+pub fn poses_from_records(
+    records: &[crate::optimize::GraspRecord],
+) -> Result<(Vec<Side>, Vec<GraspPoses>), ValidateError> {
     let active = records.first().map(|r| r.hands).unwrap_or_default();
     let sides = active.sides();
     let mut out = Vec::with_capacity(records.len());
@@ -415,12 +524,28 @@ pub fn poses_from_records(records: &[crate::optimize::GraspRecord]) -> Result<(V
         }
         let mut hands = Vec::with_capacity(sides.len());
         for side in &sides {
-            let x = if *side == Side::Left { &r.left } else { &r.right };
-            let pose = HandPose::from_slice(x).map_err(|e| ValidateError::BadGrasp { index: r.index, message: format!("{} hand: {e}", side.name()) })?;
+            let x = if *side == Side::Left {
+                &r.left
+            } else {
+                &r.right
+            };
+            let pose = HandPose::from_slice(x).map_err(|e| ValidateError::BadGrasp {
+                index: r.index,
+                message: format!("{} hand: {e}", side.name()),
+            })?;
             hands.push(pose);
         }
-        let closing = r.closing.map(|c| sides.iter().map(|&side| (c.pregrasp[side], c.squeeze[side])).collect());
-        out.push(GraspPoses { index: r.index, hands, closing });
+        let closing = r.closing.map(|c| {
+            sides
+                .iter()
+                .map(|&side| (c.pregrasp[side], c.squeeze[side]))
+                .collect()
+        });
+        out.push(GraspPoses {
+            index: r.index,
+            hands,
+            closing,
+        });
     }
     Ok((sides, out))
 }

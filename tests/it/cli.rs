@@ -7,7 +7,15 @@ use crate::common::{pipeline, text, write_obj};
 fn scene_writes_a_standalone_mjcf_that_mujoco_loads() {
     let dir = crate::common::temp_dir("cli_scene");
     let file = dir.join("bottle.xml");
-    let out = pipeline(&["scene", "--object", "bottle", "--rho", "500", "--out", file.to_str().unwrap()]);
+    let out = pipeline(&[
+        "scene",
+        "--object",
+        "bottle",
+        "--rho",
+        "500",
+        "--out",
+        file.to_str().unwrap(),
+    ]);
     assert!(out.status.success(), "{}", text(&out));
     assert!(text(&out).contains("bottle"), "{}", text(&out));
     let model = MjModel::from_xml(&file).expect("the scene loads");
@@ -20,16 +28,34 @@ fn scene_writes_a_standalone_mjcf_that_mujoco_loads() {
 fn scene_refuses_one_xml_file_for_several_objects_and_names_the_way_out() {
     let dir = crate::common::temp_dir("cli_scene_xml_many");
     let out = dir.join("two.xml");
-    let o = pipeline(&["scene", "--object", "ball", "--object", "box", "--out", out.to_str().unwrap()]);
+    let o = pipeline(&[
+        "scene",
+        "--object",
+        "ball",
+        "--object",
+        "box",
+        "--out",
+        out.to_str().unwrap(),
+    ]);
     assert_eq!(o.status.code(), Some(2), "{}", text(&o));
-    assert!(text(&o).contains("one --object") && text(&o).contains("folder"), "{}", text(&o));
+    assert!(
+        text(&o).contains("one --object") && text(&o).contains("folder"),
+        "{}",
+        text(&o)
+    );
     assert!(!out.exists(), "nothing written");
 }
 
 #[test]
 fn a_missing_mesh_is_named_and_the_exit_code_says_so() {
     let dir = crate::common::temp_dir("cli_missing");
-    let out = pipeline(&["scene", "--object", "no/such/mesh.stl", "--out", dir.to_str().unwrap()]);
+    let out = pipeline(&[
+        "scene",
+        "--object",
+        "no/such/mesh.stl",
+        "--out",
+        dir.to_str().unwrap(),
+    ]);
     assert_eq!(out.status.code(), Some(1), "{}", text(&out));
     assert!(text(&out).contains("no/such/mesh.stl"), "{}", text(&out));
 }
@@ -40,9 +66,20 @@ fn one_bad_object_does_not_stop_the_others() {
     let bad = dir.join("broken.obj");
     std::fs::write(&bad, "v 0 0 0\nv nan 0 0\nv 0 1 0\nf 1 2 3\n").unwrap();
     let out_dir = dir.join("scenes");
-    let out = pipeline(&["scene", "--object", bad.to_str().unwrap(), "--object", "ball", "--out", out_dir.to_str().unwrap()]);
+    let out = pipeline(&[
+        "scene",
+        "--object",
+        bad.to_str().unwrap(),
+        "--object",
+        "ball",
+        "--out",
+        out_dir.to_str().unwrap(),
+    ]);
     assert_eq!(out.status.code(), Some(1), "{}", text(&out));
-    assert!(out_dir.join("ball.xml").is_file(), "the good object's scene is written");
+    assert!(
+        out_dir.join("ball.xml").is_file(),
+        "the good object's scene is written"
+    );
     assert!(!out_dir.join("broken.xml").exists());
     assert!(text(&out).contains("broken.obj"), "{}", text(&out));
 }
@@ -57,25 +94,66 @@ fn unknown_options_and_bad_values_are_usage_errors() {
     assert!(text(&out).contains("--rho"), "{}", text(&out));
 }
 
-
 #[test]
 fn objects_take_a_comma_separated_list_and_refuse_two_of_one_name() {
     let dir = crate::common::temp_dir("cli_object_list");
     let out = dir.join("opt");
-    let o = pipeline(&["optimize", "--objects", "box,mug", "--batch", "1", "--iters", "5", "--out", out.to_str().unwrap()]);
+    let o = pipeline(&[
+        "optimize",
+        "--objects",
+        "box,mug",
+        "--batch",
+        "1",
+        "--iters",
+        "5",
+        "--out",
+        out.to_str().unwrap(),
+    ]);
     assert_eq!(o.status.code(), Some(0), "{}", text(&o));
     for name in ["box", "mug"] {
-        assert!(grasps_of(&out, name).as_array().is_some_and(|g| g.len() == 1), "{name}: {}", text(&o));
+        assert!(
+            grasps_of(&out, name)
+                .as_array()
+                .is_some_and(|g| g.len() == 1),
+            "{name}: {}",
+            text(&o)
+        );
     }
     assert!(!out.join("can").exists(), "only the listed objects");
-    let o = pipeline(&["optimize", "--objects", "box,box", "--out", out.to_str().unwrap()]);
+    let o = pipeline(&[
+        "optimize",
+        "--objects",
+        "box,box",
+        "--out",
+        out.to_str().unwrap(),
+    ]);
     assert_eq!(o.status.code(), Some(2), "a usage error: {}", text(&o));
-    assert!(text(&o).contains("two objects are named `box`"), "{}", text(&o));
-    let o = pipeline(&["optimize", "--objects", "box,,mug", "--out", out.to_str().unwrap()]);
+    assert!(
+        text(&o).contains("two objects are named `box`"),
+        "{}",
+        text(&o)
+    );
+    let o = pipeline(&[
+        "optimize",
+        "--objects",
+        "box,,mug",
+        "--out",
+        out.to_str().unwrap(),
+    ]);
     assert!(text(&o).contains("an empty item"), "{}", text(&o));
-    let o = pipeline(&["optimize", "--objects", "box,no/such/mesh.stl", "--out", out.to_str().unwrap()]);
+    let o = pipeline(&[
+        "optimize",
+        "--objects",
+        "box,no/such/mesh.stl",
+        "--out",
+        out.to_str().unwrap(),
+    ]);
     assert_ne!(o.status.code(), Some(0), "{}", text(&o));
-    assert!(text(&o).contains("no/such/mesh.stl") && text(&o).contains("comma-separated list"), "{}", text(&o));
+    assert!(
+        text(&o).contains("no/such/mesh.stl") && text(&o).contains("comma-separated list"),
+        "{}",
+        text(&o)
+    );
 }
 
 fn grasps_of(dir: &std::path::Path, object: &str) -> serde_json::Value {
@@ -88,24 +166,47 @@ fn optimize_writes_grasps_history_config_and_summary() {
     let dir = crate::common::temp_dir("cli_optimize");
     let objects = dir.join("objects");
     std::fs::create_dir_all(&objects).unwrap();
-    write_obj(&objects.join("ball.obj"), &dualgrasp::object::embedded("ball").unwrap());
+    write_obj(
+        &objects.join("ball.obj"),
+        &dualgrasp::object::embedded("ball").unwrap(),
+    );
     let out = dir.join("run");
-    let o = pipeline(&["optimize", "--objects", objects.to_str().unwrap(), "--batch", "4", "--iters", "60", "--out", out.to_str().unwrap()]);
+    let o = pipeline(&[
+        "optimize",
+        "--objects",
+        objects.to_str().unwrap(),
+        "--batch",
+        "4",
+        "--iters",
+        "60",
+        "--out",
+        out.to_str().unwrap(),
+    ]);
     assert!(o.status.success(), "{}", text(&o));
     let grasps = grasps_of(&out, "ball");
     assert_eq!(grasps.as_array().unwrap().len(), 4);
     assert_eq!(grasps[0]["left"].as_array().unwrap().len(), 31);
     assert_eq!(grasps[0]["right"].as_array().unwrap().len(), 31);
     for term in dualgrasp::energy::EnergyBreakdown::NAMES {
-        assert!(grasps[0]["energy"][term].is_number(), "energy term {term} missing");
+        assert!(
+            grasps[0]["energy"][term].is_number(),
+            "energy term {term} missing"
+        );
     }
     let history = std::fs::read_to_string(out.join("ball/history.csv")).unwrap();
-    assert!(history.starts_with("iteration,") && history.lines().count() > 2, "{history}");
-    let config: serde_json::Value = serde_json::from_str(&std::fs::read_to_string(out.join("config.json")).unwrap()).unwrap();
+    assert!(
+        history.starts_with("iteration,") && history.lines().count() > 2,
+        "{history}"
+    );
+    let config: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(out.join("config.json")).unwrap()).unwrap();
     assert_eq!(config["variant"], "baseline");
     assert_eq!(config["optimize"]["iters"], 60);
     let summary = std::fs::read_to_string(out.join("summary.csv")).unwrap();
-    assert!(summary.lines().nth(1).unwrap().starts_with("ball,ok,4,"), "{summary}");
+    assert!(
+        summary.lines().nth(1).unwrap().starts_with("ball,ok,4,"),
+        "{summary}"
+    );
 }
 
 #[test]
@@ -113,7 +214,19 @@ fn optimize_gives_the_same_grasps_with_one_or_two_threads() {
     let dir = crate::common::temp_dir("cli_optimize_threads");
     let run = |threads: &str| {
         let out = dir.join(format!("t{threads}"));
-        let o = pipeline(&["optimize", "--objects", "embedded", "--batch", "3", "--iters", "40", "--threads", threads, "--out", out.to_str().unwrap()]);
+        let o = pipeline(&[
+            "optimize",
+            "--objects",
+            "embedded",
+            "--batch",
+            "3",
+            "--iters",
+            "40",
+            "--threads",
+            threads,
+            "--out",
+            out.to_str().unwrap(),
+        ]);
         assert!(o.status.success(), "{}", text(&o));
         grasps_of(&out, "mug")
     };
@@ -127,9 +240,22 @@ fn optimize_files_are_the_same_bytes_with_one_or_two_threads() {
     let dir = crate::common::temp_dir("cli_optimize_bytes");
     let run = |threads: &str| {
         let out = dir.join(format!("t{threads}"));
-        let o = pipeline(&["optimize", "--objects", "ball", "--batch", "2", "--iters", "20", "--threads", threads, "--out", out.to_str().unwrap()]);
+        let o = pipeline(&[
+            "optimize",
+            "--objects",
+            "ball",
+            "--batch",
+            "2",
+            "--iters",
+            "20",
+            "--threads",
+            threads,
+            "--out",
+            out.to_str().unwrap(),
+        ]);
         assert!(o.status.success(), "{}", text(&o));
-        ["config.json", "ball/grasps.json", "ball/history.csv"].map(|f| std::fs::read(out.join(f)).unwrap())
+        ["config.json", "ball/grasps.json", "ball/history.csv"]
+            .map(|f| std::fs::read(out.join(f)).unwrap())
     };
     let (one, two) = (run("1"), run("2"));
     assert!(one == two, "files differ between --threads 1 and 2");
@@ -143,10 +269,27 @@ fn optimize_reports_a_broken_mesh_and_goes_on() {
     let dir = crate::common::temp_dir("cli_optimize_broken");
     let objects = dir.join("objects");
     std::fs::create_dir_all(&objects).unwrap();
-    write_obj(&objects.join("can.obj"), &dualgrasp::object::embedded("can").unwrap());
-    std::fs::write(objects.join("broken.stl"), b"solid x\nfacet normal 0 0 1\nendsolid\n").unwrap();
+    write_obj(
+        &objects.join("can.obj"),
+        &dualgrasp::object::embedded("can").unwrap(),
+    );
+    std::fs::write(
+        objects.join("broken.stl"),
+        b"solid x\nfacet normal 0 0 1\nendsolid\n",
+    )
+    .unwrap();
     let out = dir.join("run");
-    let o = pipeline(&["optimize", "--objects", objects.to_str().unwrap(), "--batch", "2", "--iters", "20", "--out", out.to_str().unwrap()]);
+    let o = pipeline(&[
+        "optimize",
+        "--objects",
+        objects.to_str().unwrap(),
+        "--batch",
+        "2",
+        "--iters",
+        "20",
+        "--out",
+        out.to_str().unwrap(),
+    ]);
     assert_eq!(o.status.code(), Some(1), "{}", text(&o));
     assert!(text(&o).contains("broken"), "{}", text(&o));
     let summary = std::fs::read_to_string(out.join("summary.csv")).unwrap();
@@ -166,10 +309,27 @@ fn optimize_refuses_an_unknown_variant_naming_the_known_ones() {
 fn optimize_left_only_records_which_hand_is_active() {
     let dir = crate::common::temp_dir("cli_optimize_left");
     let out = dir.join("run");
-    let o = pipeline(&["optimize", "--variant", "left", "--batch", "2", "--iters", "30", "--out", out.to_str().unwrap()]);
+    let o = pipeline(&[
+        "optimize",
+        "--variant",
+        "left",
+        "--batch",
+        "2",
+        "--iters",
+        "30",
+        "--out",
+        out.to_str().unwrap(),
+    ]);
     assert!(o.status.success(), "{}", text(&o));
     let grasps = grasps_of(&out, "can");
-    assert!(grasps.as_array().unwrap().iter().all(|g| g["hands"] == "left"), "{grasps}");
+    assert!(
+        grasps
+            .as_array()
+            .unwrap()
+            .iter()
+            .all(|g| g["hands"] == "left"),
+        "{grasps}"
+    );
 }
 
 /// SpringGrasp's variants from the command line: `spring` records its optimised gains,
@@ -178,7 +338,19 @@ fn optimize_left_only_records_which_hand_is_active() {
 fn optimize_runs_the_springgrasp_variants() {
     let dir = crate::common::temp_dir("cli_optimize_springgrasp");
     let out = dir.join("spring");
-    let o = pipeline(&["optimize", "--objects", "can", "--variant", "spring", "--batch", "2", "--iters", "40", "--out", out.to_str().unwrap()]);
+    let o = pipeline(&[
+        "optimize",
+        "--objects",
+        "can",
+        "--variant",
+        "spring",
+        "--batch",
+        "2",
+        "--iters",
+        "40",
+        "--out",
+        out.to_str().unwrap(),
+    ]);
     assert!(o.status.success(), "{}", text(&o));
     let grasps = grasps_of(&out, "can");
     for g in grasps.as_array().unwrap() {
@@ -186,13 +358,36 @@ fn optimize_runs_the_springgrasp_variants() {
         assert!(g["energy"]["spring"].as_f64().unwrap() != 0.0, "{g}");
     }
     let out = dir.join("convex");
-    let o = pipeline(&["optimize", "--objects", "can", "--variant", "convex", "--batch", "1", "--iters", "20", "--out", out.to_str().unwrap()]);
+    let o = pipeline(&[
+        "optimize",
+        "--objects",
+        "can",
+        "--variant",
+        "convex",
+        "--batch",
+        "1",
+        "--iters",
+        "20",
+        "--out",
+        out.to_str().unwrap(),
+    ]);
     assert!(o.status.success(), "{}", text(&o));
-    let config: serde_json::Value = serde_json::from_str(&std::fs::read_to_string(out.join("config.json")).unwrap()).unwrap();
+    let config: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(out.join("config.json")).unwrap()).unwrap();
     assert_eq!(config["energy"]["fc_form"], "convex", "{config}");
     let bad = dir.join("bad.json");
-    std::fs::write(&bad, r#"{"weights": {"w_spring": 1}, "spring": {"squeeze_depth": -0.01}}"#).unwrap();
-    let o = pipeline(&["optimize", "--config", bad.to_str().unwrap(), "--out", dir.join("bad").to_str().unwrap()]);
+    std::fs::write(
+        &bad,
+        r#"{"weights": {"w_spring": 1}, "spring": {"squeeze_depth": -0.01}}"#,
+    )
+    .unwrap();
+    let o = pipeline(&[
+        "optimize",
+        "--config",
+        bad.to_str().unwrap(),
+        "--out",
+        dir.join("bad").to_str().unwrap(),
+    ]);
     assert_eq!(o.status.code(), Some(2), "{}", text(&o));
     assert!(text(&o).contains("spring.squeeze_depth"), "{}", text(&o));
 }
@@ -203,15 +398,36 @@ fn optimize_takes_an_energy_config_and_refuses_unknown_keys() {
     let good = dir.join("energy.json");
     std::fs::write(&good, r#"{"weights": {"w_contact_sep": 7.5}}"#).unwrap();
     let out = dir.join("run");
-    let o = pipeline(&["optimize", "--config", good.to_str().unwrap(), "--batch", "1", "--iters", "5", "--out", out.to_str().unwrap()]);
+    let o = pipeline(&[
+        "optimize",
+        "--config",
+        good.to_str().unwrap(),
+        "--batch",
+        "1",
+        "--iters",
+        "5",
+        "--out",
+        out.to_str().unwrap(),
+    ]);
     assert!(o.status.success(), "{}", text(&o));
-    let config: serde_json::Value = serde_json::from_str(&std::fs::read_to_string(out.join("config.json")).unwrap()).unwrap();
+    let config: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(out.join("config.json")).unwrap()).unwrap();
     assert_eq!(config["energy"]["weights"]["w_contact_sep"], 7.5);
     let bad = dir.join("bad.json");
     std::fs::write(&bad, r#"{"weights": {"w_sepp": 1}}"#).unwrap();
-    let o = pipeline(&["optimize", "--config", bad.to_str().unwrap(), "--out", out.to_str().unwrap()]);
+    let o = pipeline(&[
+        "optimize",
+        "--config",
+        bad.to_str().unwrap(),
+        "--out",
+        out.to_str().unwrap(),
+    ]);
     assert_eq!(o.status.code(), Some(2), "{}", text(&o));
-    assert!(text(&o).contains("w_sepp") && text(&o).contains("bad.json"), "{}", text(&o));
+    assert!(
+        text(&o).contains("w_sepp") && text(&o).contains("bad.json"),
+        "{}",
+        text(&o)
+    );
 }
 
 /// `optimize --config` takes `run --config`'s format (`{"energy": {"<variant>": ...}}`) as
@@ -220,21 +436,64 @@ fn optimize_takes_an_energy_config_and_refuses_unknown_keys() {
 fn optimize_takes_the_run_config_format_too() {
     let dir = crate::common::temp_dir("cli_optimize_run_config");
     let config = dir.join("run_config.json");
-    std::fs::write(&config, r#"{"energy": {"sep": {"weights": {"w_contact_sep": 7.5}}}}"#).unwrap();
+    std::fs::write(
+        &config,
+        r#"{"energy": {"sep": {"weights": {"w_contact_sep": 7.5}}}}"#,
+    )
+    .unwrap();
     let out = dir.join("run");
-    let o = pipeline(&["optimize", "--objects", "ball", "--variant", "sep", "--config", config.to_str().unwrap(), "--batch", "1", "--iters", "5", "--out", out.to_str().unwrap()]);
+    let o = pipeline(&[
+        "optimize",
+        "--objects",
+        "ball",
+        "--variant",
+        "sep",
+        "--config",
+        config.to_str().unwrap(),
+        "--batch",
+        "1",
+        "--iters",
+        "5",
+        "--out",
+        out.to_str().unwrap(),
+    ]);
     assert!(o.status.success(), "{}", text(&o));
-    let written: serde_json::Value = serde_json::from_str(&std::fs::read_to_string(out.join("config.json")).unwrap()).unwrap();
+    let written: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(out.join("config.json")).unwrap()).unwrap();
     assert_eq!(written["energy"]["weights"]["w_contact_sep"], 7.5);
     // An energy for another variant than the one run is refused, naming it.
-    let o = pipeline(&["optimize", "--objects", "ball", "--variant", "baseline", "--config", config.to_str().unwrap(), "--out", out.to_str().unwrap()]);
+    let o = pipeline(&[
+        "optimize",
+        "--objects",
+        "ball",
+        "--variant",
+        "baseline",
+        "--config",
+        config.to_str().unwrap(),
+        "--out",
+        out.to_str().unwrap(),
+    ]);
     assert_eq!(o.status.code(), Some(2), "{}", text(&o));
     assert!(text(&o).contains("`sep`"), "{}", text(&o));
     // A bad value is a usage error naming its key.
     std::fs::write(&config, r#"{"energy": {"sep": {"uncertain_margin": -1}}}"#).unwrap();
-    let o = pipeline(&["optimize", "--objects", "ball", "--variant", "sep", "--config", config.to_str().unwrap(), "--out", out.to_str().unwrap()]);
+    let o = pipeline(&[
+        "optimize",
+        "--objects",
+        "ball",
+        "--variant",
+        "sep",
+        "--config",
+        config.to_str().unwrap(),
+        "--out",
+        out.to_str().unwrap(),
+    ]);
     assert_eq!(o.status.code(), Some(2), "{}", text(&o));
-    assert!(text(&o).contains("energy.sep") && text(&o).contains("uncertain_margin"), "{}", text(&o));
+    assert!(
+        text(&o).contains("energy.sep") && text(&o).contains("uncertain_margin"),
+        "{}",
+        text(&o)
+    );
 }
 
 /// The CSV files stay well-formed for an object named like `a,b.stl` or with a quote (they
@@ -246,27 +505,62 @@ fn optimize_and_validate_csv_files_survive_commas_and_quotes_in_object_names() {
     std::fs::create_dir_all(&objects).unwrap();
     let names = ["a,b", "say \"hi\""];
     for n in names {
-        write_obj(&objects.join(format!("{n}.obj")), &dualgrasp::object::embedded("ball").unwrap());
+        write_obj(
+            &objects.join(format!("{n}.obj")),
+            &dualgrasp::object::embedded("ball").unwrap(),
+        );
     }
     let opt = dir.join("opt");
-    let o = pipeline(&["optimize", "--objects", objects.to_str().unwrap(), "--batch", "1", "--iters", "10", "--out", opt.to_str().unwrap()]);
+    let o = pipeline(&[
+        "optimize",
+        "--objects",
+        objects.to_str().unwrap(),
+        "--batch",
+        "1",
+        "--iters",
+        "10",
+        "--out",
+        opt.to_str().unwrap(),
+    ]);
     assert!(o.status.success(), "{}", text(&o));
     let val = dir.join("val");
-    let o = pipeline(&["validate", "--grasps", opt.to_str().unwrap(), "--rho", "500", "--out", val.to_str().unwrap()]);
+    let o = pipeline(&[
+        "validate",
+        "--grasps",
+        opt.to_str().unwrap(),
+        "--rho",
+        "500",
+        "--out",
+        val.to_str().unwrap(),
+    ]);
     assert!(o.status.code() == Some(0), "{}", text(&o));
-    assert!(!val.join("a,b").join("motion.csv").exists(), "motion.csv only with --motion");
+    assert!(
+        !val.join("a,b").join("motion.csv").exists(),
+        "motion.csv only with --motion"
+    );
     let read = |p: std::path::PathBuf| -> Vec<csv::StringRecord> {
-        let mut r = csv::ReaderBuilder::new().has_headers(false).from_path(&p).unwrap_or_else(|e| panic!("{}: {e}", p.display()));
+        let mut r = csv::ReaderBuilder::new()
+            .has_headers(false)
+            .from_path(&p)
+            .unwrap_or_else(|e| panic!("{}: {e}", p.display()));
         r.records().map(|x| x.unwrap()).collect()
     };
     for file in [opt.join("summary.csv"), val.join("summary.csv")] {
         let rows = read(file.clone());
         assert_eq!(rows.len(), 3, "{}", file.display());
-        assert!(rows.iter().all(|r| r.len() == rows[0].len()), "{}: ragged rows", file.display());
+        assert!(
+            rows.iter().all(|r| r.len() == rows[0].len()),
+            "{}: ragged rows",
+            file.display()
+        );
         let mut got: Vec<&str> = rows[1..].iter().map(|r| &r[0]).collect();
         got.sort();
         assert_eq!(got, names, "{}", file.display());
-        assert!(rows[1..].iter().all(|r| &r[1] == "ok"), "{}", file.display());
+        assert!(
+            rows[1..].iter().all(|r| &r[1] == "ok"),
+            "{}",
+            file.display()
+        );
     }
     let history = read(opt.join("a,b").join("history.csv"));
     assert!(history.len() > 2 && history.iter().all(|r| r.len() == history[0].len()));
@@ -281,64 +575,149 @@ fn validate_reports_an_unreadable_grasps_file_in_a_well_formed_row() {
     std::fs::create_dir_all(opt.join("broken")).unwrap();
     std::fs::write(opt.join("broken/grasps.json"), "{not json").unwrap();
     let val = dir.join("val");
-    let o = pipeline(&["validate", "--grasps", opt.to_str().unwrap(), "--out", val.to_str().unwrap()]);
+    let o = pipeline(&[
+        "validate",
+        "--grasps",
+        opt.to_str().unwrap(),
+        "--out",
+        val.to_str().unwrap(),
+    ]);
     assert_eq!(o.status.code(), Some(1), "{}", text(&o));
     let summary = std::fs::read_to_string(val.join("summary.csv")).unwrap();
     let mut lines = summary.lines();
     let header = lines.next().unwrap();
     let row = lines.next().unwrap();
     assert!(row.starts_with("broken,failed: "), "{summary}");
-    assert_eq!(row.split(',').count(), header.split(',').count(), "{summary}");
+    assert_eq!(
+        row.split(',').count(),
+        header.split(',').count(),
+        "{summary}"
+    );
 }
 
 #[test]
 fn validate_and_replay_work_on_optimiser_output() {
     let dir = crate::common::temp_dir("cli_validate");
     let opt = dir.join("opt");
-    let o = pipeline(&["optimize", "--objects", "ball", "--batch", "3", "--iters", "300", "--out", opt.to_str().unwrap()]);
+    let o = pipeline(&[
+        "optimize",
+        "--objects",
+        "ball",
+        "--batch",
+        "3",
+        "--iters",
+        "300",
+        "--out",
+        opt.to_str().unwrap(),
+    ]);
     assert!(o.status.success(), "{}", text(&o));
     let val = dir.join("val");
-    let o = pipeline(&["validate", "--grasps", opt.to_str().unwrap(), "--rho", "5000,500", "--motion", "--out", val.to_str().unwrap()]);
+    let o = pipeline(&[
+        "validate",
+        "--grasps",
+        opt.to_str().unwrap(),
+        "--rho",
+        "5000,500",
+        "--motion",
+        "--out",
+        val.to_str().unwrap(),
+    ]);
     assert!(o.status.success(), "{}", text(&o));
-    assert!(text(&o).contains("ρ=5000") && text(&o).contains("ball"), "{}", text(&o));
+    assert!(
+        text(&o).contains("ρ=5000") && text(&o).contains("ball"),
+        "{}",
+        text(&o)
+    );
     let summary = std::fs::read_to_string(val.join("summary.csv")).unwrap();
     assert!(summary.starts_with("object,status,density,"), "{summary}");
-    assert!(summary.contains("ball,ok,5000,") && summary.contains("ball,ok,500,"), "{summary}");
+    assert!(
+        summary.contains("ball,ok,5000,") && summary.contains("ball,ok,500,"),
+        "{summary}"
+    );
     let header = summary.lines().next().unwrap();
-    assert!(header.ends_with(",convex_fc_measured,convex_fc_held_mean,convex_fc_failed_mean"), "{header}");
-    assert!(summary.lines().all(|l| l.split(',').count() == header.split(',').count()), "{summary}");
+    assert!(
+        header.ends_with(",convex_fc_measured,convex_fc_held_mean,convex_fc_failed_mean"),
+        "{header}"
+    );
+    assert!(
+        summary
+            .lines()
+            .all(|l| l.split(',').count() == header.split(',').count()),
+        "{summary}"
+    );
     let tests = std::fs::read_to_string(val.join("ball/tests.csv")).unwrap();
     assert!(tests.starts_with(dualgrasp::validate::TESTS_CSV_HEADER));
     // --motion: every simulated test has its samples, the last one at the test's end.
     let motion = std::fs::read_to_string(val.join("ball/motion.csv")).unwrap();
-    assert!(motion.starts_with(dualgrasp::validate::MOTION_CSV_HEADER), "{}", &motion[..200.min(motion.len())]);
+    assert!(
+        motion.starts_with(dualgrasp::validate::MOTION_CSV_HEADER),
+        "{}",
+        &motion[..200.min(motion.len())]
+    );
     let mut tests_csv = csv::Reader::from_reader(tests.as_bytes());
-    for t in tests_csv.records().map(Result::unwrap).filter(|t| &t[3] != "-") {
+    for t in tests_csv
+        .records()
+        .map(Result::unwrap)
+        .filter(|t| &t[3] != "-")
+    {
         let prefix = format!("ball,{},{},{},{},", &t[1], &t[2], &t[3], &t[8]);
-        assert!(motion.lines().any(|l| l.starts_with(&prefix)), "no sample {prefix}");
+        assert!(
+            motion.lines().any(|l| l.starts_with(&prefix)),
+            "no sample {prefix}"
+        );
     }
-    let v: serde_json::Value = serde_json::from_str(&std::fs::read_to_string(val.join("ball/validation.json")).unwrap()).unwrap();
+    let v: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(val.join("ball/validation.json")).unwrap())
+            .unwrap();
     assert_eq!(v["grasps"].as_array().unwrap().len(), 3);
     for g in v["grasps"].as_array().unwrap() {
         for d in g["densities"].as_array().unwrap() {
             let fc = &d["convex_fc"];
-            assert!(fc["value"].is_number() != fc["missing"].is_object(), "a value or a reason: {fc}");
+            assert!(
+                fc["value"].is_number() != fc["missing"].is_object(),
+                "a value or a reason: {fc}"
+            );
         }
     }
     assert_eq!(v["tests"].as_array().unwrap().len(), 6);
-    let cfg: serde_json::Value = serde_json::from_str(&std::fs::read_to_string(val.join("validation.json")).unwrap()).unwrap();
+    let cfg: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(val.join("validation.json")).unwrap())
+            .unwrap();
     assert_eq!(cfg["protocol"], "gravity6");
 
     let xml = dir.join("replay.xml");
     let grasps = opt.join("ball/grasps.json");
-    let o = pipeline(&["replay", "--grasps", grasps.to_str().unwrap(), "--index", "1", "--rho", "800", "--out", xml.to_str().unwrap()]);
+    let o = pipeline(&[
+        "replay",
+        "--grasps",
+        grasps.to_str().unwrap(),
+        "--index",
+        "1",
+        "--rho",
+        "800",
+        "--out",
+        xml.to_str().unwrap(),
+    ]);
     assert!(o.status.success(), "{}", text(&o));
     let model = MjModel::from_xml(&xml).expect("the replay scene loads");
     assert_eq!(model.ffi().nkey, 3);
     for key in ["pregrasp", "grasp", "squeeze"] {
-        assert!(model.name_to_id(mujoco_rs::wrappers::mj_model::MjtObjBase::mjOBJ_KEY, key).is_some(), "keyframe {key}");
+        assert!(
+            model
+                .name_to_id(mujoco_rs::wrappers::mj_model::MjtObjBase::mjOBJ_KEY, key)
+                .is_some(),
+            "keyframe {key}"
+        );
     }
-    let o = pipeline(&["replay", "--grasps", grasps.to_str().unwrap(), "--index", "9", "--out", xml.to_str().unwrap()]);
+    let o = pipeline(&[
+        "replay",
+        "--grasps",
+        grasps.to_str().unwrap(),
+        "--index",
+        "9",
+        "--out",
+        xml.to_str().unwrap(),
+    ]);
     assert_eq!(o.status.code(), Some(2), "{}", text(&o));
     assert!(text(&o).contains("index 9"), "{}", text(&o));
 }
@@ -347,7 +726,11 @@ fn validate_and_replay_work_on_optimiser_output() {
 fn validate_names_a_missing_grasps_path_and_the_way_out() {
     let o = pipeline(&["validate", "--grasps", "no/such/run"]);
     assert_eq!(o.status.code(), Some(2), "{}", text(&o));
-    assert!(text(&o).contains("no/such/run") && text(&o).contains("pipeline optimize"), "{}", text(&o));
+    assert!(
+        text(&o).contains("no/such/run") && text(&o).contains("pipeline optimize"),
+        "{}",
+        text(&o)
+    );
     let o = pipeline(&["validate", "--grasps", "x", "--protocol", "isaac"]);
     assert_eq!(o.status.code(), Some(2), "{}", text(&o));
     assert!(text(&o).contains("gravity6"), "{}", text(&o));
@@ -363,15 +746,38 @@ fn hold_motion_script_reads_the_motion_and_counts_the_validators_successes() {
     }
     let dir = crate::common::temp_dir("cli_hold_motion");
     let opt = dir.join("opt");
-    let o = pipeline(&["optimize", "--objects", "can", "--batch", "4", "--iters", "2000", "--out", opt.to_str().unwrap()]);
+    let o = pipeline(&[
+        "optimize",
+        "--objects",
+        "can",
+        "--batch",
+        "4",
+        "--iters",
+        "2000",
+        "--out",
+        opt.to_str().unwrap(),
+    ]);
     assert!(o.status.success(), "{}", text(&o));
     let script = crate::common::repo_root().join("scripts/hold_motion.py");
     let run = |out: &std::path::Path, extra: &[&str]| {
-        let mut args = vec!["validate", "--grasps", opt.to_str().unwrap(), "--rho", "5000,500", "--motion", "--out", out.to_str().unwrap()];
+        let mut args = vec![
+            "validate",
+            "--grasps",
+            opt.to_str().unwrap(),
+            "--rho",
+            "5000,500",
+            "--motion",
+            "--out",
+            out.to_str().unwrap(),
+        ];
         args.extend_from_slice(extra);
         let o = pipeline(&args);
         assert!(o.status.success(), "{}", text(&o));
-        std::process::Command::new("python3").arg(&script).arg(out).output().unwrap()
+        std::process::Command::new("python3")
+            .arg(&script)
+            .arg(out)
+            .output()
+            .unwrap()
     };
     let full = dir.join("full");
     let o = run(&full, &[]);
@@ -386,19 +792,49 @@ fn hold_motion_script_reads_the_motion_and_counts_the_validators_successes() {
         }
         passed += (&r[4] == "true") as usize;
     }
-    assert!(!held.is_empty(), "a grasp held, so the count means something: {printed}");
+    assert!(
+        !held.is_empty(),
+        "a grasp held, so the count means something: {printed}"
+    );
     for t in ["0.5", "1.0", "1.5"] {
-        let line = printed.lines().find(|l| l.starts_with(&format!("hold judged at {t} s"))).unwrap_or_else(|| panic!("{printed}"));
-        assert!(line.contains(&format!("held {} -> ", held.len())), "{line}: the validator held {}", held.len());
+        let line = printed
+            .lines()
+            .find(|l| l.starts_with(&format!("hold judged at {t} s")))
+            .unwrap_or_else(|| panic!("{printed}"));
+        assert!(
+            line.contains(&format!("held {} -> ", held.len())),
+            "{line}: the validator held {}",
+            held.len()
+        );
     }
-    assert!(printed.contains("creep at 1 s") && printed.contains("early pass by extrapolated creep, k = 5"), "{printed}");
+    assert!(
+        printed.contains("creep at 1 s")
+            && printed.contains("early pass by extrapolated creep, k = 5"),
+        "{printed}"
+    );
     let svg = dir.join("motion.svg");
-    let o = std::process::Command::new("python3").arg(&script).arg(&full).arg("--svg").arg(&svg).output().unwrap();
+    let o = std::process::Command::new("python3")
+        .arg(&script)
+        .arg(&full)
+        .arg("--svg")
+        .arg(&svg)
+        .output()
+        .unwrap();
     assert!(o.status.success(), "{}", text(&o));
     let drawn = std::fs::read_to_string(&svg).unwrap();
-    assert!(drawn.starts_with("<svg") && drawn.trim_end().ends_with("</svg>") && drawn.contains(&format!("gravity6: {passed} holds pass")), "{}", &drawn[..300.min(drawn.len())]);
+    assert!(
+        drawn.starts_with("<svg")
+            && drawn.trim_end().ends_with("</svg>")
+            && drawn.contains(&format!("gravity6: {passed} holds pass")),
+        "{}",
+        &drawn[..300.min(drawn.len())]
+    );
     let o = run(&dir.join("fast"), &["--fail-fast"]);
-    assert!(!o.status.success() && text(&o).contains("--fail-fast"), "{}", text(&o));
+    assert!(
+        !o.status.success() && text(&o).contains("--fail-fast"),
+        "{}",
+        text(&o)
+    );
 }
 
 /// `bench validate --config` takes a run config's validation; a bad one is refused before
@@ -406,13 +842,22 @@ fn hold_motion_script_reads_the_motion_and_counts_the_validators_successes() {
 #[test]
 fn bench_validate_refuses_a_bad_validation_config_naming_the_key() {
     let dir = crate::common::temp_dir("cli_bench_config");
-    let mut validation = serde_json::to_value(dualgrasp::validate::ValidationConfig::default()).unwrap();
+    let mut validation =
+        serde_json::to_value(dualgrasp::validate::ValidationConfig::default()).unwrap();
     validation["physics"]["timestep"] = serde_json::json!(-1.0);
     let file = dir.join("run.json");
-    std::fs::write(&file, serde_json::json!({ "validation": validation }).to_string()).unwrap();
+    std::fs::write(
+        &file,
+        serde_json::json!({ "validation": validation }).to_string(),
+    )
+    .unwrap();
     let o = pipeline(&["bench", "validate", "--config", file.to_str().unwrap()]);
     assert_eq!(o.status.code(), Some(2), "{}", text(&o));
-    assert!(text(&o).contains("physics.timestep must be a positive number"), "{}", text(&o));
+    assert!(
+        text(&o).contains("physics.timestep must be a positive number"),
+        "{}",
+        text(&o)
+    );
 }
 
 #[test]
@@ -423,22 +868,67 @@ fn one_hand_script_counts_what_the_run_held() {
     let dir = crate::common::temp_dir("cli_one_hand");
     let run = dir.join("run");
     let o = pipeline(&[
-        "run", "--objects", "ball", "--validate", "--variants", "left", "--batch", "4", "--iters", "2000", "--rho", "2000,500", "--protocol", "bimangrasp", "--quiet", "--out",
+        "run",
+        "--objects",
+        "ball",
+        "--validate",
+        "--variants",
+        "left",
+        "--batch",
+        "4",
+        "--iters",
+        "2000",
+        "--rho",
+        "2000,500",
+        "--protocol",
+        "bimangrasp",
+        "--quiet",
+        "--out",
         run.to_str().unwrap(),
     ]);
     assert!(o.status.code().is_some_and(|c| c <= 1), "{}", text(&o));
     let script = crate::common::repo_root().join("scripts/one_hand.py");
-    let o = std::process::Command::new("python3").arg(&script).arg(&run).arg("--variants").arg("left").output().unwrap();
+    let o = std::process::Command::new("python3")
+        .arg(&script)
+        .arg(&run)
+        .arg("--variants")
+        .arg("left")
+        .output()
+        .unwrap();
     let printed = text(&o);
     assert!(o.status.success(), "{printed}");
-    let summary: serde_json::Value = serde_json::from_str(&std::fs::read_to_string(run.join("summary.json")).unwrap()).unwrap();
-    let left = summary["variants"].as_array().unwrap().iter().find(|v| v["key"] == "left").unwrap();
-    let held: Vec<String> = left["success"].as_array().unwrap().iter().map(|r| r["count"].to_string()).collect();
+    let summary: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(run.join("summary.json")).unwrap()).unwrap();
+    let left = summary["variants"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .find(|v| v["key"] == "left")
+        .unwrap();
+    let held: Vec<String> = left["success"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .map(|r| r["count"].to_string())
+        .collect();
     let line = format!("held at ρ = 2000 / 500: {} of 4", held.join(" / "));
     assert!(printed.contains(&line), "want {line:?} in {printed}");
-    assert!(printed.contains("| E_fc at the grasp | grasps |") && printed.contains("| ball | – |"), "{printed}");
-    let o = std::process::Command::new("python3").arg(&script).arg(&run).arg("--variants").arg("right").output().unwrap();
-    assert!(!o.status.success() && text(&o).contains("has no variant right"), "{}", text(&o));
+    assert!(
+        printed.contains("| E_fc at the grasp | grasps |") && printed.contains("| ball | – |"),
+        "{printed}"
+    );
+    let o = std::process::Command::new("python3")
+        .arg(&script)
+        .arg(&run)
+        .arg("--variants")
+        .arg("right")
+        .output()
+        .unwrap();
+    assert!(
+        !o.status.success() && text(&o).contains("has no variant right"),
+        "{}",
+        text(&o)
+    );
 }
 
 /// `scripts/bench_agreement.py` joins a run's `force6` outcomes with the benchmark's verdicts
@@ -452,7 +942,22 @@ fn bench_agreement_script_counts_the_grasps_each_verdict_holds() {
     let dir = crate::common::temp_dir("cli_bench_agreement");
     let run = dir.join("run");
     let o = pipeline(&[
-        "run", "--objects", "ball", "--validate", "--variants", "baseline", "--batch", "4", "--iters", "2000", "--protocol", "force6", "--rho", "500", "--quiet", "--out",
+        "run",
+        "--objects",
+        "ball",
+        "--validate",
+        "--variants",
+        "baseline",
+        "--batch",
+        "4",
+        "--iters",
+        "2000",
+        "--protocol",
+        "force6",
+        "--rho",
+        "500",
+        "--quiet",
+        "--out",
         run.to_str().unwrap(),
     ]);
     assert!(o.status.code().is_some_and(|c| c <= 1), "{}", text(&o));
@@ -470,19 +975,33 @@ fn bench_agreement_script_counts_the_grasps_each_verdict_holds() {
             1 => (false, 100.0),
             _ => (held, if held { 0.001 } else { 0.2 }),
         };
-        csv.push_str(&format!("ball,{g},{},{motion},{motion},0.002,8\n", if bench { "True" } else { "False" }));
+        csv.push_str(&format!(
+            "ball,{g},{},{motion},{motion},0.002,8\n",
+            if bench { "True" } else { "False" }
+        ));
     }
     std::fs::write(run.join("benchmark/baseline.csv"), csv).unwrap();
-    let o = std::process::Command::new("python3").arg(crate::common::repo_root().join("scripts/bench_agreement.py")).arg(&run).output().unwrap();
+    let o = std::process::Command::new("python3")
+        .arg(crate::common::repo_root().join("scripts/bench_agreement.py"))
+        .arg(&run)
+        .output()
+        .unwrap();
     let printed = text(&o);
     assert!(o.status.success(), "{printed}");
     let agree = 2 + usize::from(!ours[1]);
-    let row = printed.lines().find(|l| l.starts_with("| `baseline` |")).unwrap_or_else(|| panic!("{printed}"));
+    let row = printed
+        .lines()
+        .find(|l| l.starts_with("| `baseline` |"))
+        .unwrap_or_else(|| panic!("{printed}"));
     let cells: Vec<&str> = row.split('|').map(str::trim).collect();
     let held = ours.iter().filter(|h| **h).count();
     assert_eq!(cells[2], "4");
     assert_eq!(cells[4], format!("{held} ({:.1} %)", 25.0 * held as f64));
-    assert_eq!(cells[9], format!("{agree} ({:.1} %)", 25.0 * agree as f64), "{printed}");
+    assert_eq!(
+        cells[9],
+        format!("{agree} ({:.1} %)", 25.0 * agree as f64),
+        "{printed}"
+    );
     assert_eq!(cells[10], "2.00 mm");
     assert_eq!(cells[11], "1 (25.0 %)");
 }

@@ -17,7 +17,10 @@ pub fn shared_assets() -> Option<PathBuf> {
     if dir.is_dir() {
         Some(dir)
     } else {
-        eprintln!("skipped: reference assets not found at {} (set DUALGRASP_ASSETS)", dir.display());
+        eprintln!(
+            "skipped: reference assets not found at {} (set DUALGRASP_ASSETS)",
+            dir.display()
+        );
         None
     }
 }
@@ -31,7 +34,10 @@ pub fn ycb_dir() -> Option<PathBuf> {
     if dir.join("025_mug.stl").is_file() {
         Some(dir)
     } else {
-        eprintln!("skipped: YCB meshes not found in {} (run `scripts/setup.sh --with-ycb`)", dir.display());
+        eprintln!(
+            "skipped: YCB meshes not found in {} (run `scripts/setup.sh --with-ycb`)",
+            dir.display()
+        );
         None
     }
 }
@@ -48,7 +54,12 @@ pub fn temp_dir(name: &str) -> PathBuf {
 pub fn hands() -> dualgrasp::energy::Bimanual<&'static dualgrasp::hand::HandModel> {
     use dualgrasp::hand::{HandModel, Side};
     static H: std::sync::OnceLock<(HandModel, HandModel)> = std::sync::OnceLock::new();
-    let (l, r) = H.get_or_init(|| (HandModel::load(Side::Left).unwrap(), HandModel::load(Side::Right).unwrap()));
+    let (l, r) = H.get_or_init(|| {
+        (
+            HandModel::load(Side::Left).unwrap(),
+            HandModel::load(Side::Right).unwrap(),
+        )
+    });
     dualgrasp::energy::Bimanual::new(l, r)
 }
 
@@ -58,8 +69,20 @@ pub fn can() -> &'static dualgrasp::object::ObjectModel {
     use dualgrasp::object::{ObjectInput, ObjectModel, ObjectOptions, Scaling, SdfParams};
     static O: std::sync::OnceLock<ObjectModel> = std::sync::OnceLock::new();
     O.get_or_init(|| {
-        let options = ObjectOptions { sdf: SdfParams { voxel: 0.002, ..Default::default() }, ..Default::default() };
-        ObjectModel::load(ObjectInput::parse("embedded:can"), "can", Scaling::Metric, &options).unwrap()
+        let options = ObjectOptions {
+            sdf: SdfParams {
+                voxel: 0.002,
+                ..Default::default()
+            },
+            ..Default::default()
+        };
+        ObjectModel::load(
+            ObjectInput::parse("embedded:can"),
+            "can",
+            Scaling::Metric,
+            &options,
+        )
+        .unwrap()
     })
 }
 
@@ -74,7 +97,11 @@ pub fn pipeline(args: &[&str]) -> std::process::Output {
 
 /// Standard output and error of a finished command, for assertion messages.
 pub fn text(out: &std::process::Output) -> String {
-    format!("{}{}", String::from_utf8_lossy(&out.stdout), String::from_utf8_lossy(&out.stderr))
+    format!(
+        "{}{}",
+        String::from_utf8_lossy(&out.stdout),
+        String::from_utf8_lossy(&out.stderr)
+    )
 }
 
 /// Writes `mesh` as a Wavefront OBJ file.
@@ -91,7 +118,10 @@ pub fn write_obj(path: &std::path::Path, mesh: &dualgrasp::object::Mesh) {
 
 /// Whether python3 runs here; says `SKIPPED` when it does not (the tests of the scripts).
 pub fn python3() -> bool {
-    let there = std::process::Command::new("python3").arg("--version").output().is_ok();
+    let there = std::process::Command::new("python3")
+        .arg("--version")
+        .output()
+        .is_ok();
     if !there {
         eprintln!("SKIPPED: no python3 on this machine");
     }

@@ -31,7 +31,10 @@ const PAPER: [(&str, [f64; 3]); 5] = [
 const PAPER_DENSITIES: [f64; 3] = [5000.0, 2500.0, 500.0];
 
 /// README's tables that must be there.
-const HEADLINES: [(&str, &str); 2] = [("results/ycb_dexycb", "bimangrasp"), ("results/embedded", "gravity6")];
+const HEADLINES: [(&str, &str); 2] = [
+    ("results/ycb_dexycb", "bimangrasp"),
+    ("results/embedded", "gravity6"),
+];
 
 /// README's length limit, lines.
 const README_MAX_LINES: usize = 320;
@@ -87,15 +90,25 @@ fn marked_tables(file: &Path) -> Vec<Table> {
         };
         let place = format!("{}:{}", file.display(), i + 1);
         let words: Vec<&str> = rest.trim_end_matches("-->").split_whitespace().collect();
-        assert_eq!(words.len(), 2, "{place}: a table marker names a results folder and a protocol: {line}");
+        assert_eq!(
+            words.len(),
+            2,
+            "{place}: a table marker names a results folder and a protocol: {line}"
+        );
         let body: Vec<&str> = lines[i + 1..]
             .iter()
             .skip_while(|l| l.trim().is_empty())
             .take_while(|l| l.trim_start().starts_with('|'))
             .copied()
             .collect();
-        assert!(body.len() >= 3, "{place}: no table (header, separator, rows) after the marker");
-        assert!(body[1].contains("---"), "{place}: the table's second line is not a separator");
+        assert!(
+            body.len() >= 3,
+            "{place}: no table (header, separator, rows) after the marker"
+        );
+        assert!(
+            body[1].contains("---"),
+            "{place}: the table's second line is not a separator"
+        );
         tables.push(Table {
             place,
             headline,
@@ -112,7 +125,8 @@ fn marked_tables(file: &Path) -> Vec<Table> {
 /// its protocol, else the entry of `protocols[]` that is.
 fn summary_under(folder: &str, protocol: &str) -> Value {
     let path = repo_root().join(folder).join("summary.json");
-    let top: Value = serde_json::from_str(&read(&path)).unwrap_or_else(|e| panic!("{}: {e}", path.display()));
+    let top: Value =
+        serde_json::from_str(&read(&path)).unwrap_or_else(|e| panic!("{}: {e}", path.display()));
     if top["protocol"] == protocol {
         return top;
     }
@@ -136,7 +150,11 @@ fn numbers(cell: &str) -> Vec<(f64, usize)> {
         let t = token.trim_end_matches('.');
         if t.chars().any(|c| c.is_ascii_digit()) {
             let decimals = t.split_once('.').map_or(0, |(_, d)| d.len());
-            out.push((t.parse::<f64>().unwrap_or_else(|e| panic!("{t:?} in {cell:?}: {e}")), decimals));
+            out.push((
+                t.parse::<f64>()
+                    .unwrap_or_else(|e| panic!("{t:?} in {cell:?}: {e}")),
+                decimals,
+            ));
         }
         token.clear();
     }
@@ -169,7 +187,12 @@ fn row_key(first: &str) -> Option<&str> {
 /// Every failure of one table against its summary, as messages.
 fn check(table: &Table) -> Vec<String> {
     let summary = summary_under(&table.folder, &table.protocol);
-    let densities: Vec<f64> = summary["densities"].as_array().unwrap().iter().map(|d| d.as_f64().unwrap()).collect();
+    let densities: Vec<f64> = summary["densities"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .map(|d| d.as_f64().unwrap())
+        .collect();
     let variants = summary["variants"].as_array().unwrap();
     let ours = density_columns(&table.header, "ours");
     let paper = density_columns(&table.header, "paper");
@@ -195,11 +218,17 @@ fn check(table: &Table) -> Vec<String> {
                 continue;
             };
             let Some(variant) = variants.iter().find(|v| v["key"] == key) else {
-                errors.push(format!("{place}: {}/summary.json has no variant {key}", table.folder));
+                errors.push(format!(
+                    "{place}: {}/summary.json has no variant {key}",
+                    table.folder
+                ));
                 continue;
             };
             let Some(k) = densities.iter().position(|&d| d == density) else {
-                errors.push(format!("{place}: {} has no density {density}", table.folder));
+                errors.push(format!(
+                    "{place}: {} has no density {density}",
+                    table.folder
+                ));
                 continue;
             };
             let s = &variant["success"][k];
@@ -209,7 +238,9 @@ fn check(table: &Table) -> Vec<String> {
             let high = s["ci95_pct"][1].as_f64().unwrap();
             let ok = match got.as_slice() {
                 [(r, d)] => agrees(*r, *d, rate),
-                [(r, d), (l, dl), (h, dh)] => agrees(*r, *d, rate) && agrees(*l, *dl, low) && agrees(*h, *dh, high),
+                [(r, d), (l, dl), (h, dh)] => {
+                    agrees(*r, *d, rate) && agrees(*l, *dl, low) && agrees(*h, *dh, high)
+                }
                 _ => false,
             };
             if !ok {
@@ -237,9 +268,15 @@ fn check(table: &Table) -> Vec<String> {
         }
     }
     if table.headline {
-        let all: BTreeSet<String> = variants.iter().map(|v| v["key"].as_str().unwrap().to_string()).collect();
+        let all: BTreeSet<String> = variants
+            .iter()
+            .map(|v| v["key"].as_str().unwrap().to_string())
+            .collect();
         if seen != all {
-            errors.push(format!("{place}: the table lists {seen:?}; {}/summary.json has {all:?}", table.folder));
+            errors.push(format!(
+                "{place}: the table lists {seen:?}; {}/summary.json has {all:?}",
+                table.folder
+            ));
         }
     }
     errors
@@ -251,8 +288,11 @@ fn check(table: &Table) -> Vec<String> {
 #[test]
 fn the_docs_tables_are_the_committed_summaries() {
     let readme = repo_root().join("README.md");
-    let headlines: Vec<(String, String)> =
-        marked_tables(&readme).into_iter().filter(|t| t.headline).map(|t| (t.folder, t.protocol)).collect();
+    let headlines: Vec<(String, String)> = marked_tables(&readme)
+        .into_iter()
+        .filter(|t| t.headline)
+        .map(|t| (t.folder, t.protocol))
+        .collect();
     for (folder, protocol) in HEADLINES {
         assert!(
             headlines.iter().any(|(f, p)| f == folder && p == protocol),
@@ -263,12 +303,21 @@ fn the_docs_tables_are_the_committed_summaries() {
     let mut checked = 0;
     for file in doc_files() {
         for table in marked_tables(&file) {
-            assert!(table.headline == (file == readme), "{}: `headline` marks README's tables, `checked` the others'", table.place);
+            assert!(
+                table.headline == (file == readme),
+                "{}: `headline` marks README's tables, `checked` the others'",
+                table.place
+            );
             errors.extend(check(&table));
             checked += 1;
         }
     }
-    assert!(errors.is_empty(), "{} disagreements between the docs' tables and the committed runs:\n{}", errors.len(), errors.join("\n"));
+    assert!(
+        errors.is_empty(),
+        "{} disagreements between the docs' tables and the committed runs:\n{}",
+        errors.len(),
+        errors.join("\n")
+    );
     eprintln!("docs: {checked} marked tables agree with the committed summaries");
 }
 
@@ -278,10 +327,20 @@ fn the_docs_tables_are_the_committed_summaries() {
 fn the_table_check_finds_a_changed_number() {
     let dir = crate::common::temp_dir("docs_changed_number");
     let summary = summary_under("results/embedded", "gravity6");
-    let baseline = summary["variants"].as_array().unwrap().iter().find(|v| v["key"] == "baseline").unwrap();
+    let baseline = summary["variants"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .find(|v| v["key"] == "baseline")
+        .unwrap();
     let s = &baseline["success"][0];
     let rate = 100.0 * s["count"].as_f64().unwrap() / s["total"].as_f64().unwrap();
-    for (printed, ok) in [(format!("{rate:.1}"), true), (format!("{:.1}", rate + 0.1), false), (format!("{rate:.0}"), true), (format!("{:.0}", rate + 1.0), false)] {
+    for (printed, ok) in [
+        (format!("{rate:.1}"), true),
+        (format!("{:.1}", rate + 0.1), false),
+        (format!("{rate:.0}"), true),
+        (format!("{:.0}", rate + 1.0), false),
+    ] {
         let file = dir.join("t.md");
         std::fs::write(&file, format!("<!-- checked: results/embedded gravity6 -->\n| method | ours ρ = 5000 |\n|---|---|\n| Both Hands (`baseline`) | {printed} |\n")).unwrap();
         let tables = marked_tables(&file);
@@ -296,10 +355,18 @@ fn the_table_check_finds_a_changed_number() {
 fn readme_is_a_short_guide() {
     let text = read(&repo_root().join("README.md"));
     let lines = text.lines().count();
-    assert!(lines <= README_MAX_LINES, "README.md has {lines} lines; the depth belongs in docs/ (at most {README_MAX_LINES})");
-    let first_table = text.find("<!-- headline:").expect("README.md has a headline table");
+    assert!(
+        lines <= README_MAX_LINES,
+        "README.md has {lines} lines; the depth belongs in docs/ (at most {README_MAX_LINES})"
+    );
+    let first_table = text
+        .find("<!-- headline:")
+        .expect("README.md has a headline table");
     let first_screen = text[..first_table].lines().count();
-    assert!(first_screen <= 40, "README.md's headline table starts at line {first_screen}: keep it on the first screen");
+    assert!(
+        first_screen <= 40,
+        "README.md's headline table starts at line {first_screen}: keep it on the first screen"
+    );
 }
 
 /// The docs, scripts and tests carry no development history: no numbered rounds or issue
@@ -310,7 +377,11 @@ fn no_development_history_in_the_docs() {
     let root = repo_root();
     let mut files = doc_files();
     for dir in ["scripts", "scripts/slurm", "tests/it"] {
-        let mut more: Vec<PathBuf> = std::fs::read_dir(root.join(dir)).unwrap().map(|e| e.unwrap().path()).filter(|p| p.is_file()).collect();
+        let mut more: Vec<PathBuf> = std::fs::read_dir(root.join(dir))
+            .unwrap()
+            .map(|e| e.unwrap().path())
+            .filter(|p| p.is_file())
+            .collect();
         more.sort();
         files.extend(more);
     }
@@ -320,17 +391,30 @@ fn no_development_history_in_the_docs() {
             let lower = line.to_lowercase();
             let numbered = ["session", "issue"].iter().any(|word| {
                 lower.match_indices(word).any(|(at, _)| {
-                    let after = lower[at + word.len()..].trim_start_matches('s').trim_start_matches([' ', '#', '-']);
+                    let after = lower[at + word.len()..]
+                        .trim_start_matches('s')
+                        .trim_start_matches([' ', '#', '-']);
                     after.starts_with(|c: char| c.is_ascii_digit())
                 })
             });
-            let phrase = [concat!("this", " round"), concat!("this", " session")].iter().any(|p| lower.contains(p));
+            let phrase = [concat!("this", " round"), concat!("this", " session")]
+                .iter()
+                .any(|p| lower.contains(p));
             if numbered || phrase {
-                found.push(format!("{}:{}: {}", file.strip_prefix(&root).unwrap().display(), n + 1, line.trim()));
+                found.push(format!(
+                    "{}:{}: {}",
+                    file.strip_prefix(&root).unwrap().display(),
+                    n + 1,
+                    line.trim()
+                ));
             }
         }
     }
-    assert!(found.is_empty(), "development history in the product (use dates):\n{}", found.join("\n"));
+    assert!(
+        found.is_empty(),
+        "development history in the product (use dates):\n{}",
+        found.join("\n")
+    );
 }
 
 /// GitHub's anchor of a heading: lower case, punctuation dropped, spaces as hyphens.
@@ -371,18 +455,30 @@ fn the_docs_links_resolve() {
             if target.is_empty() || target.contains("://") || target.starts_with("mailto:") {
                 continue;
             }
-            let (path, heading) = target.split_once('#').map_or((target, None), |(p, h)| (p, Some(h)));
-            let linked = if path.is_empty() { file.clone() } else { dir.join(path) };
+            let (path, heading) = target
+                .split_once('#')
+                .map_or((target, None), |(p, h)| (p, Some(h)));
+            let linked = if path.is_empty() {
+                file.clone()
+            } else {
+                dir.join(path)
+            };
             if !linked.exists() {
                 broken.push(format!("{}: {target}", file.display()));
             } else if let Some(heading) = heading {
-                if linked.extension().is_some_and(|e| e == "md") && !anchors(&linked).contains(heading) {
+                if linked.extension().is_some_and(|e| e == "md")
+                    && !anchors(&linked).contains(heading)
+                {
                     broken.push(format!("{}: {target} (no such heading)", file.display()));
                 }
             }
         }
     }
-    assert!(broken.is_empty(), "links to nothing:\n{}", broken.join("\n"));
+    assert!(
+        broken.is_empty(),
+        "links to nothing:\n{}",
+        broken.join("\n")
+    );
 }
 
 /// The anchor rule on the kinds of heading the docs use.
@@ -390,5 +486,8 @@ fn the_docs_links_resolve() {
 fn anchors_follow_githubs_rule() {
     assert_eq!(anchor(" The paper's table"), "the-papers-table");
     assert_eq!(anchor(" `pipeline observe`"), "pipeline-observe");
-    assert_eq!(anchor(" Do the seed's new terms beat the baseline?"), "do-the-seeds-new-terms-beat-the-baseline");
+    assert_eq!(
+        anchor(" Do the seed's new terms beat the baseline?"),
+        "do-the-seeds-new-terms-beat-the-baseline"
+    );
 }

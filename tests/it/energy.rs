@@ -1,15 +1,13 @@
 //! Tests of the energy module: every term's gradient against central finite
 //! differences, zeros where a term should vanish, configs and variants, a timing.
 
-use dualgrasp::energy::terms::{contact, Contacts, ContactGrad};
 use crate::common::{can, hands};
+use dualgrasp::energy::terms::{contact, ContactGrad, Contacts};
 use dualgrasp::energy::*;
 use dualgrasp::hand::*;
 use nalgebra::{Matrix3, Point3, Rotation3, Vector3};
 use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
-
-
 
 /// Fibonacci points on a sphere.
 fn sphere_points(s: &SphereField, n: usize) -> Vec<Point3<f64>> {
@@ -68,7 +66,11 @@ fn term_value(b: &EnergyBreakdown, term: &str) -> f64 {
 }
 
 fn small_rotation(rng: &mut ChaCha8Rng, angle: f64) -> Matrix3<f64> {
-    let axis = Vector3::new(rng.random_range(-1.0..1.0), rng.random_range(-1.0..1.0), rng.random_range(-1.0..1.0));
+    let axis = Vector3::new(
+        rng.random_range(-1.0..1.0),
+        rng.random_range(-1.0..1.0),
+        rng.random_range(-1.0..1.0),
+    );
     Rotation3::new(axis.normalize() * rng.random_range(-angle..angle)).into_inner()
 }
 
@@ -85,9 +87,12 @@ fn random_state(rng: &mut ChaCha8Rng, gap: f64, z: f64) -> GraspState {
     let pose = |side: Side, rng: &mut ChaCha8Rng| {
         let sign = if side == Side::Left { -1.0 } else { 1.0 };
         let r = small_rotation(rng, 0.3) * base[side];
-        let t = Vector3::new(sign * gap, 0.0, z) + Vector3::from_fn(|_, _| rng.random_range(-0.01..0.01));
+        let t = Vector3::new(sign * gap, 0.0, z)
+            + Vector3::from_fn(|_, _| rng.random_range(-0.01..0.01));
         let ranges = h[side].joint_ranges();
-        let q = std::array::from_fn(|j| (FLEXED_POSE[j] + rng.random_range(-0.2..0.2)).clamp(ranges[j][0], ranges[j][1]));
+        let q = std::array::from_fn(|j| {
+            (FLEXED_POSE[j] + rng.random_range(-0.2..0.2)).clamp(ranges[j][0], ranges[j][1])
+        });
         let mut p = HandPose::from_rotation(t, &r, q);
         let k = rng.random_range(-0.5..0.5);
         let s = rng.random_range(0.7..1.5);
@@ -98,7 +103,10 @@ fn random_state(rng: &mut ChaCha8Rng, gap: f64, z: f64) -> GraspState {
         p
     };
     let contacts = |rng: &mut ChaCha8Rng| std::array::from_fn(|_| rng.random_range(0..140));
-    GraspState::new(Bimanual::new(pose(Side::Left, rng), pose(Side::Right, rng)), Bimanual::new(contacts(rng), contacts(rng)))
+    GraspState::new(
+        Bimanual::new(pose(Side::Left, rng), pose(Side::Right, rng)),
+        Bimanual::new(contacts(rng), contacts(rng)),
+    )
 }
 
 /// Central finite differences of the total energy against the analytic gradient;
@@ -125,9 +133,18 @@ fn gradient_error<F: ObjectField>(energy: &BimanualEnergy<F>, state: &GraspState
         (ep - em) / (2.0 * h)
     };
     for (k, f) in fd.iter_mut().enumerate() {
-        *f = if smooth { (4.0 * central(k, 0.5e-5, &mut st) - central(k, 1e-5, &mut st)) / 3.0 } else { central(k, 1e-6, &mut st) };
+        *f = if smooth {
+            (4.0 * central(k, 0.5e-5, &mut st) - central(k, 1e-5, &mut st)) / 3.0
+        } else {
+            central(k, 1e-6, &mut st)
+        };
     }
-    let diff: f64 = g.iter().zip(&fd).map(|(a, b)| (a - b) * (a - b)).sum::<f64>().sqrt();
+    let diff: f64 = g
+        .iter()
+        .zip(&fd)
+        .map(|(a, b)| (a - b) * (a - b))
+        .sum::<f64>()
+        .sqrt();
     let norm: f64 = fd.iter().map(|a| a * a).sum::<f64>().sqrt();
     let gn: f64 = g.iter().map(|a| a * a).sum::<f64>().sqrt();
     (diff / norm.max(1e-12), gn)
@@ -151,7 +168,13 @@ fn spread_contacts(rng: &mut ChaCha8Rng) -> [usize; 4] {
 }
 
 /// Checks one term's gradient on `tries` random states where the term is non-zero.
-fn check_term<F: ObjectField>(field: &F, surface: &[Point3<f64>], term: &str, make: impl Fn(&mut ChaCha8Rng) -> GraspState, seed: u64) {
+fn check_term<F: ObjectField>(
+    field: &F,
+    surface: &[Point3<f64>],
+    term: &str,
+    make: impl Fn(&mut ChaCha8Rng) -> GraspState,
+    seed: u64,
+) {
     let mut cfg = only(term);
     cfg.hand_in_object = term == "pen";
     if term == "pen" && on_grid::<F>() {
@@ -172,7 +195,11 @@ fn check_term<F: ObjectField>(field: &F, surface: &[Point3<f64>], term: &str, ma
         }
         let (err, gn) = gradient_error(&energy, &state);
         assert!(gn > 0.0, "{term}: zero gradient at a non-zero value {b:?}");
-        assert!(err < 1e-4, "{term}: relative gradient error {err:.3e} (value {}, |g| {gn:.3e})", term_value(&b, term));
+        assert!(
+            err < 1e-4,
+            "{term}: relative gradient error {err:.3e} (value {}, |g| {gn:.3e})",
+            term_value(&b, term)
+        );
         checked += 1;
         if checked == 3 {
             return;
@@ -212,7 +239,12 @@ impl ObjectField for Ellipsoid {
         let gn = g.norm();
         let n = g / gn;
         let jn = (Matrix3::identity() - n * n.transpose()) * dg / gn;
-        FieldSample { distance: s * (rho - 1.0), gradient: g, normal: n, normal_jacobian: Some(jn) }
+        FieldSample {
+            distance: s * (rho - 1.0),
+            gradient: g,
+            normal: n,
+            normal_jacobian: Some(jn),
+        }
     }
 
     fn cull_margin(&self) -> f64 {
@@ -222,14 +254,26 @@ impl ObjectField for Ellipsoid {
 }
 
 fn analytic_ellipsoid() -> (Ellipsoid, Vec<Point3<f64>>) {
-    let e = Ellipsoid { centre: Vector3::new(0.005, -0.003, 0.04), axes: Vector3::new(0.045, 0.035, 0.06) };
-    let unit = SphereField { centre: Vector3::zeros(), radius: 1.0 };
-    let pts = sphere_points(&unit, 2000).into_iter().map(|p| Point3::from(e.centre + p.coords.component_mul(&e.axes))).collect();
+    let e = Ellipsoid {
+        centre: Vector3::new(0.005, -0.003, 0.04),
+        axes: Vector3::new(0.045, 0.035, 0.06),
+    };
+    let unit = SphereField {
+        centre: Vector3::zeros(),
+        radius: 1.0,
+    };
+    let pts = sphere_points(&unit, 2000)
+        .into_iter()
+        .map(|p| Point3::from(e.centre + p.coords.component_mul(&e.axes)))
+        .collect();
     (e, pts)
 }
 
 fn analytic_ball() -> (SphereField, Vec<Point3<f64>>) {
-    let s = SphereField { centre: Vector3::new(0.0, 0.0, 0.04), radius: 0.05 };
+    let s = SphereField {
+        centre: Vector3::new(0.0, 0.0, 0.04),
+        radius: 0.05,
+    };
     let pts = sphere_points(&s, 2000);
     (s, pts)
 }
@@ -247,7 +291,17 @@ fn normal_terms_gradients_on_analytic_fields() {
         st.contacts = Bimanual::new(spread_contacts(rng), spread_contacts(rng));
         st
     };
-    for (i, term) in ["fc", "vew", "gravity_support", "vertical_stability", "dis", "pen"].iter().enumerate() {
+    for (i, term) in [
+        "fc",
+        "vew",
+        "gravity_support",
+        "vertical_stability",
+        "dis",
+        "pen",
+    ]
+    .iter()
+    .enumerate()
+    {
         // On a sphere every normal is radial, so G has rank 5 and E_vew is only the
         // regularisation (1e12 and up): no meaningful gradient to check there.
         if *term != "vew" {
@@ -261,18 +315,31 @@ fn normal_terms_gradients_on_analytic_fields() {
 #[test]
 fn release_forms_gradients_on_analytic_ellipsoid() {
     let (ball, pts) = analytic_ellipsoid();
-    for (fc, vew) in [(FcForm::LogCondition, VewForm::ProductPow), (FcForm::DexGraspNet, VewForm::ProductPow)] {
+    for (fc, vew) in [
+        (FcForm::LogCondition, VewForm::ProductPow),
+        (FcForm::DexGraspNet, VewForm::ProductPow),
+    ] {
         let mut cfg = EnergyConfig::default();
         cfg.fc_form = fc;
         cfg.vew_form = vew;
-        cfg.weights = EnergyWeights { w_dis: 0.0, w_pen: 0.0, w_spen: 0.0, w_bimpen: 0.0, w_joints: 0.0, ..cfg.weights };
+        cfg.weights = EnergyWeights {
+            w_dis: 0.0,
+            w_pen: 0.0,
+            w_spen: 0.0,
+            w_bimpen: 0.0,
+            w_joints: 0.0,
+            ..cfg.weights
+        };
         let energy = BimanualEnergy::new(hands(), &ball, &pts, Point3::origin(), cfg);
         let mut rng = ChaCha8Rng::seed_from_u64(7);
         for _ in 0..3 {
             let mut state = random_state(&mut rng, 0.075, -0.03);
             state.contacts = Bimanual::new(spread_contacts(&mut rng), spread_contacts(&mut rng));
             let (err, _) = gradient_error(&energy, &state);
-            assert!(err < 1e-4, "{fc:?}/{vew:?}: relative gradient error {err:.3e}");
+            assert!(
+                err < 1e-4,
+                "{fc:?}/{vew:?}: relative gradient error {err:.3e}"
+            );
         }
     }
 }
@@ -304,13 +371,20 @@ fn convex_fc_form_gradient_through_the_energy() {
         }
         let (err, gn) = gradient_error(&energy, &state);
         assert!(gn > 0.0);
-        assert!(err < 1e-3, "convex E_fc: relative gradient error {err:.3e} (value {})", b.fc);
+        assert!(
+            err < 1e-3,
+            "convex E_fc: relative gradient error {err:.3e} (value {})",
+            b.fc
+        );
         checked += 1;
         if checked == 3 {
             break;
         }
     }
-    assert_eq!(checked, 3, "found too few states with a positive convex E_fc");
+    assert_eq!(
+        checked, 3,
+        "found too few states with a positive convex E_fc"
+    );
 }
 
 /// The convex E_fc in the energy agrees with the metric solved on the same contacts, and
@@ -341,12 +415,22 @@ fn convex_fc_form_matches_the_metric_and_ranks_grasps() {
         }
     }
     let direct = convex_force_closure(&p, &n, &ConvexFcParams::default()).unwrap();
-    assert!((b.fc - direct.value).abs() < 1e-9, "energy {} vs metric {}", b.fc, direct.value);
+    assert!(
+        (b.fc - direct.value).abs() < 1e-9,
+        "energy {} vs metric {}",
+        b.fc,
+        direct.value
+    );
     // The same positions all pushing along one normal cannot cancel their pushes: each
     // presses ≥ F_min along −n, so ‖Σ f‖ ≥ 8 F_min.
     let same = vec![n[0]; 8];
     let one_way = convex_force_closure(&p, &same, &ConvexFcParams::default()).unwrap();
-    assert!(one_way.value >= 8.0 - 1e-6 && one_way.value > b.fc + 1.0, "one way {} vs the grasp {}", one_way.value, b.fc);
+    assert!(
+        one_way.value >= 8.0 - 1e-6 && one_way.value > b.fc + 1.0,
+        "one way {} vs the grasp {}",
+        one_way.value,
+        b.fc
+    );
 }
 
 /// E_sp through the whole energy: its gradient with respect to the 62 pose numbers (the
@@ -370,7 +454,10 @@ fn spring_energy_gradients_through_the_energy() {
         let mut g = [0.0; GRASP_DIM];
         energy.evaluate(&state, &mut s, Some(&mut g));
         let analytic = *s.gain_gradient();
-        assert!(analytic.iter().any(|v| v.abs() > 1e-6), "no gain gradient: {analytic:?}");
+        assert!(
+            analytic.iter().any(|v| v.abs() > 1e-6),
+            "no gain gradient: {analytic:?}"
+        );
         for i in 0..8 {
             let h = 1e-6;
             let mut st = state;
@@ -379,7 +466,11 @@ fn spring_energy_gradients_through_the_energy() {
             st.log_gains[i] -= 2.0 * h;
             let em = energy.evaluate(&st, &mut s, None).spring;
             let fd = (ep - em) / (2.0 * h);
-            assert!((fd - analytic[i]).abs() < 1e-5 * (1.0 + fd.abs()), "gain {i}: analytic {} vs fd {fd}", analytic[i]);
+            assert!(
+                (fd - analytic[i]).abs() < 1e-5 * (1.0 + fd.abs()),
+                "gain {i}: analytic {} vs fd {fd}",
+                analytic[i]
+            );
         }
     }
 }
@@ -404,8 +495,17 @@ fn spring_energy_depends_on_gain_ratios_only() {
     let mut one = state;
     one.log_gains[2] += 1.0;
     let e2 = energy.evaluate(&one, &mut s, None).spring;
-    assert!((e2 - e0).abs() > 1e-6, "one gain changed, E_sp did not: {e0} vs {e2}");
-    let base = BimanualEnergy::new(hands(), &ell, &pts, Point3::origin(), EnergyConfig::default());
+    assert!(
+        (e2 - e0).abs() > 1e-6,
+        "one gain changed, E_sp did not: {e0} vs {e2}"
+    );
+    let base = BimanualEnergy::new(
+        hands(),
+        &ell,
+        &pts,
+        Point3::origin(),
+        EnergyConfig::default(),
+    );
     let mut sb = base.scratch();
     let mut g = [0.0; GRASP_DIM];
     let b = base.evaluate(&state, &mut sb, Some(&mut g));
@@ -437,7 +537,8 @@ fn position_terms_gradients_on_grid_object() {
         let mut st = random_state(rng, 0.06, -0.05);
         for side in Side::BOTH {
             let r = hands()[side].joint_ranges();
-            st.poses[side].joints = std::array::from_fn(|j| rng.random_range(r[j][0] - 0.3..r[j][1] + 0.3));
+            st.poses[side].joints =
+                std::array::from_fn(|j| rng.random_range(r[j][0] - 0.3..r[j][1] + 0.3));
         }
         st
     };
@@ -461,14 +562,21 @@ fn uncertainty_gradient_on_a_gpis_and_zero_on_a_grid() {
     check_term(plan.field, &plan.surface, "uncer", near, 8);
     let surface: Vec<_> = can.surface.iter().map(|s| s.position).collect();
     let energy = BimanualEnergy::new(hands(), &can.sdf, &surface, Point3::origin(), only("uncer"));
-    let b = energy.evaluate(&near(&mut ChaCha8Rng::seed_from_u64(1)), &mut energy.scratch(), None);
+    let b = energy.evaluate(
+        &near(&mut ChaCha8Rng::seed_from_u64(1)),
+        &mut energy.scratch(),
+        None,
+    );
     assert_eq!(b.uncer, 0.0);
 }
 
 /// The can seen from one view (+x), its GPIS on a 3 mm grid.
 fn can_one_view_grid() -> dualgrasp::partial::PartialObject {
     use dualgrasp::partial::{PartialObject, PartialSettings};
-    let settings = PartialSettings { grid_voxel: Some(0.003), ..PartialSettings::default() };
+    let settings = PartialSettings {
+        grid_voxel: Some(0.003),
+        ..PartialSettings::default()
+    };
     PartialObject::observe("can", &can().mesh, 1, &settings).unwrap()
 }
 
@@ -489,8 +597,20 @@ fn uncertain_margin_gradient_on_a_gpis_grid() {
     let partial = can_one_view_grid();
     let grid = partial.grid.as_ref().unwrap();
     let plan = partial.planning("can");
-    let energy = BimanualEnergy::new(hands(), grid, &plan.surface, Point3::origin(), pen_with_margin(2.0));
-    let plain = BimanualEnergy::new(hands(), grid, &plan.surface, Point3::origin(), pen_with_margin(0.0));
+    let energy = BimanualEnergy::new(
+        hands(),
+        grid,
+        &plan.surface,
+        Point3::origin(),
+        pen_with_margin(2.0),
+    );
+    let plain = BimanualEnergy::new(
+        hands(),
+        grid,
+        &plan.surface,
+        Point3::origin(),
+        pen_with_margin(0.0),
+    );
     let mut rng = ChaCha8Rng::seed_from_u64(21);
     let (mut s, mut checked) = (energy.scratch(), 0);
     for _ in 0..200 {
@@ -498,7 +618,12 @@ fn uncertain_margin_gradient_on_a_gpis_grid() {
         let b = energy.evaluate(&state, &mut s, None);
         let b0 = plain.evaluate(&state, &mut s, None);
         // The margin only adds depth; look for states where it adds some.
-        assert!(b.pen >= b0.pen - 1e-12, "margin lowered E_pen: {} < {}", b.pen, b0.pen);
+        assert!(
+            b.pen >= b0.pen - 1e-12,
+            "margin lowered E_pen: {} < {}",
+            b.pen,
+            b0.pen
+        );
         if b.pen - b0.pen < 1e-6 {
             continue;
         }
@@ -518,8 +643,20 @@ fn uncertain_margin_gradient_on_a_gpis_grid() {
 fn uncertain_margin_weighs_unseen_sides_and_not_exact_shapes() {
     let partial = can_one_view_grid();
     let plan = partial.planning("can");
-    let with = BimanualEnergy::new(hands(), plan.field, &plan.surface, Point3::origin(), pen_with_margin(2.0));
-    let without = BimanualEnergy::new(hands(), plan.field, &plan.surface, Point3::origin(), pen_with_margin(0.0));
+    let with = BimanualEnergy::new(
+        hands(),
+        plan.field,
+        &plan.surface,
+        Point3::origin(),
+        pen_with_margin(2.0),
+    );
+    let without = BimanualEnergy::new(
+        hands(),
+        plan.field,
+        &plan.surface,
+        Point3::origin(),
+        pen_with_margin(0.0),
+    );
     let mut s = with.scratch();
     let mut rng = ChaCha8Rng::seed_from_u64(22);
     // random_state puts the left hand at −x (the back), the right at +x (the front); move
@@ -530,19 +667,36 @@ fn uncertain_margin_weighs_unseen_sides_and_not_exact_shapes() {
         let (mut only_left, mut only_right) = (state, state);
         only_left.poses.right.translation += Vector3::new(1.0, 0.0, 0.0);
         only_right.poses.left.translation -= Vector3::new(1.0, 0.0, 0.0);
-        back += with.evaluate(&only_left, &mut s, None).pen - without.evaluate(&only_left, &mut s, None).pen;
-        front += with.evaluate(&only_right, &mut s, None).pen - without.evaluate(&only_right, &mut s, None).pen;
+        back += with.evaluate(&only_left, &mut s, None).pen
+            - without.evaluate(&only_left, &mut s, None).pen;
+        front += with.evaluate(&only_right, &mut s, None).pen
+            - without.evaluate(&only_right, &mut s, None).pen;
     }
     eprintln!("uncertain margin k = 2: added E_pen over 40 states, unseen back {back:.4} m, seen front {front:.4} m");
     // σ grows away from the data on every side (in the free space in front of the seen
     // surface too: the GPIS does not know what the camera saw empty), so the front pays as
     // well; the unseen back about 3 times as much (measured with σ above the seen level).
-    assert!(back > 0.0 && back > 2.0 * front, "back {back} vs front {front}");
+    assert!(
+        back > 0.0 && back > 2.0 * front,
+        "back {back} vs front {front}"
+    );
 
     let can = can();
     let surface: Vec<_> = can.surface.iter().map(|s| s.position).collect();
-    let with = BimanualEnergy::new(hands(), &can.sdf, &surface, Point3::origin(), pen_with_margin(2.0));
-    let without = BimanualEnergy::new(hands(), &can.sdf, &surface, Point3::origin(), pen_with_margin(0.0));
+    let with = BimanualEnergy::new(
+        hands(),
+        &can.sdf,
+        &surface,
+        Point3::origin(),
+        pen_with_margin(2.0),
+    );
+    let without = BimanualEnergy::new(
+        hands(),
+        &can.sdf,
+        &surface,
+        Point3::origin(),
+        pen_with_margin(0.0),
+    );
     let mut rng = ChaCha8Rng::seed_from_u64(23);
     for _ in 0..10 {
         let state = random_state(&mut rng, 0.03, -0.05);
@@ -556,7 +710,10 @@ fn uncertain_margin_weighs_unseen_sides_and_not_exact_shapes() {
 /// The margin is refused without the hand-point check it acts through, and when negative.
 #[test]
 fn uncertain_margin_needs_hand_in_object() {
-    let mut cfg = EnergyConfig { uncertain_margin: 1.0, ..EnergyConfig::default() };
+    let mut cfg = EnergyConfig {
+        uncertain_margin: 1.0,
+        ..EnergyConfig::default()
+    };
     let e = cfg.validate().unwrap_err();
     assert!(e.contains("hand_in_object"), "{e}");
     cfg.hand_in_object = true;
@@ -564,8 +721,14 @@ fn uncertain_margin_needs_hand_in_object() {
     cfg.uncertain_margin = -1.0;
     assert!(cfg.validate().is_err());
     // Off by default, and absent from what is written (results made without it unchanged).
-    assert!(!EnergyConfig::default().to_json().contains("uncertain_margin"));
-    let parsed = EnergyConfig::from_json_str(r#"{"hand_in_object": true, "uncertain_margin": 2}"#, "<string>").unwrap();
+    assert!(!EnergyConfig::default()
+        .to_json()
+        .contains("uncertain_margin"));
+    let parsed = EnergyConfig::from_json_str(
+        r#"{"hand_in_object": true, "uncertain_margin": 2}"#,
+        "<string>",
+    )
+    .unwrap();
     assert_eq!(parsed.uncertain_margin, 2.0);
 }
 
@@ -573,7 +736,12 @@ fn uncertain_margin_needs_hand_in_object() {
 #[test]
 fn total_gradient_of_every_variant() {
     let (ball, pts) = analytic_ellipsoid();
-    for v in [Variant::Baseline, Variant::Sep, Variant::Gravity, Variant::All] {
+    for v in [
+        Variant::Baseline,
+        Variant::Sep,
+        Variant::Gravity,
+        Variant::All,
+    ] {
         let mut cfg = v.config();
         cfg.weights.w_div = 1.0;
         let energy = BimanualEnergy::new(hands(), &ball, &pts, Point3::origin(), cfg);
@@ -607,9 +775,13 @@ fn contact_units_match_finite_differences() {
     type Unit = fn(&Contacts, Option<&mut ContactGrad>) -> f64;
     let units: [(&str, Unit); 8] = [
         ("fc", |c, g| contact::force_closure_dexgraspnet(c, 1.0, g)),
-        ("fc-log", |c, g| contact::force_closure_log_condition(c, 1e-9, 1.0, g)),
+        ("fc-log", |c, g| {
+            contact::force_closure_log_condition(c, 1e-9, 1.0, g)
+        }),
         ("vew", |c, g| contact::wrench_volume(c, 0.5, 1e-9, 1.0, g)),
-        ("vew-release", |c, g| contact::wrench_volume(c, 0.05, 1e-9, 1.0, g)),
+        ("vew-release", |c, g| {
+            contact::wrench_volume(c, 0.05, 1e-9, 1.0, g)
+        }),
         ("sep", |c, g| contact::separation(c, 0.2, 1.0, g)),
         ("div", |c, g| contact::diversity(c, 50.0, -1.0, 1.0, g)),
         ("gravity", |c, g| contact::gravity_support(c, 5.0, 1.0, g)),
@@ -650,7 +822,16 @@ fn contact_units_match_finite_differences() {
 fn terms_vanish_where_they_should() {
     let can = can();
     let surface: Vec<_> = can.surface.iter().map(|s| s.position).collect();
-    let energy = BimanualEnergy::new(hands(), &can.sdf, &surface, Point3::origin(), EnergyConfig { hand_in_object: true, ..Default::default() });
+    let energy = BimanualEnergy::new(
+        hands(),
+        &can.sdf,
+        &surface,
+        Point3::origin(),
+        EnergyConfig {
+            hand_in_object: true,
+            ..Default::default()
+        },
+    );
     let mut s = energy.scratch();
     let mut rng = ChaCha8Rng::seed_from_u64(11);
     // Hands 0.5 m either side: no penetration of any kind, contacts far apart.
@@ -696,13 +877,20 @@ fn contacts_on_the_surface_have_zero_distance() {
     h.right.forward(&right, &mut frames);
     let cp = h.right.contact_candidates()[k];
     let p = frames.point(cp.link, &cp.position);
-    let ball = SphereField { centre: Vector3::new(0.0, p.y, p.z), radius: p.x.abs() };
+    let ball = SphereField {
+        centre: Vector3::new(0.0, p.y, p.z),
+        radius: p.x.abs(),
+    };
     let pts = sphere_points(&ball, 500);
     let energy = BimanualEnergy::new(h, &ball, &pts, Point3::origin(), EnergyConfig::default());
     let mut s = energy.scratch();
     let b = energy.evaluate(&state, &mut s, None);
     assert!(b.dis < 1e-12, "{b:?}");
-    assert!(2.0 * p.x.abs() > 0.02 && b.sep == 0.0, "{b:?} (pair {} m apart)", 2.0 * p.x.abs());
+    assert!(
+        2.0 * p.x.abs() > 0.02 && b.sep == 0.0,
+        "{b:?} (pair {} m apart)",
+        2.0 * p.x.abs()
+    );
 }
 
 // ---- configs and variants ----
@@ -721,18 +909,32 @@ fn config_round_trip_and_unknown_keys() {
     std::fs::write(&path, &text).unwrap();
     assert_eq!(EnergyConfig::load(&path).unwrap(), c);
     // Missing keys take defaults; the seed's "w_view" spelling is accepted.
-    let partial = EnergyConfig::from_json_str(r#"{"weights": {"w_view": 0.5}, "fc_form": "log_condition"}"#, "p.json").unwrap();
+    let partial = EnergyConfig::from_json_str(
+        r#"{"weights": {"w_view": 0.5}, "fc_form": "log_condition"}"#,
+        "p.json",
+    )
+    .unwrap();
     assert_eq!(partial.weights.w_vew, 0.5);
     assert_eq!(partial.weights.w_dis, 150.0);
     assert_eq!(partial.fc_form, FcForm::LogCondition);
     // Unknown keys, top level and nested, are errors naming the key and the file.
-    for (text, key) in [(r#"{"w_dis": 1}"#, "w_dis"), (r#"{"weights": {"w_pne": 1}}"#, "w_pne"), (r#"{"fc_form": "svd"}"#, "svd")] {
-        let e = EnergyConfig::from_json_str(text, "bad.json").unwrap_err().to_string();
+    for (text, key) in [
+        (r#"{"w_dis": 1}"#, "w_dis"),
+        (r#"{"weights": {"w_pne": 1}}"#, "w_pne"),
+        (r#"{"fc_form": "svd"}"#, "svd"),
+    ] {
+        let e = EnergyConfig::from_json_str(text, "bad.json")
+            .unwrap_err()
+            .to_string();
         assert!(e.contains(key) && e.contains("bad.json"), "{e}");
     }
-    let e = EnergyConfig::from_json_str(r#"{"separation_threshold": -1}"#, "neg.json").unwrap_err().to_string();
+    let e = EnergyConfig::from_json_str(r#"{"separation_threshold": -1}"#, "neg.json")
+        .unwrap_err()
+        .to_string();
     assert!(e.contains("separation_threshold"), "{e}");
-    let e = EnergyConfig::load(&dir.join("missing.json")).unwrap_err().to_string();
+    let e = EnergyConfig::load(&dir.join("missing.json"))
+        .unwrap_err()
+        .to_string();
     assert!(e.contains("missing.json"), "{e}");
 }
 
@@ -741,39 +943,96 @@ fn variants_have_the_documented_weights() {
     let d = EnergyConfig::default();
     let w = d.weights;
     assert_eq!(
-        [w.w_dis, w.w_pen, w.w_spen, w.w_joints, w.w_bimpen, w.w_vew, w.w_contact_sep, w.w_gravity_support, w.w_vertical_stability],
+        [
+            w.w_dis,
+            w.w_pen,
+            w.w_spen,
+            w.w_joints,
+            w.w_bimpen,
+            w.w_vew,
+            w.w_contact_sep,
+            w.w_gravity_support,
+            w.w_vertical_stability
+        ],
         [150.0, 1000.0, 300.0, 40.0, 1000.0, 1.0, 0.0, 0.0, 0.0]
     );
-    assert_eq!((d.penetration, d.object_geometry), (PenetrationModel::Primitives, ObjectGeometry::ConvexPieces));
+    assert_eq!(
+        (d.penetration, d.object_geometry),
+        (PenetrationModel::Primitives, ObjectGeometry::ConvexPieces)
+    );
     // The released formulation, as results/bimangrasp_released.json selects it.
-    let text = std::fs::read_to_string(crate::common::repo_root().join("results/bimangrasp_released.json")).unwrap();
+    let text = std::fs::read_to_string(
+        crate::common::repo_root().join("results/bimangrasp_released.json"),
+    )
+    .unwrap();
     let v: serde_json::Value = serde_json::from_str(&text).unwrap();
-    let released = EnergyConfig::from_json_str(&v["energy"]["baseline"].to_string(), "released").unwrap();
+    let released =
+        EnergyConfig::from_json_str(&v["energy"]["baseline"].to_string(), "released").unwrap();
     let rw = released.weights;
     assert_eq!([rw.w_pen, rw.w_spen, rw.w_bimpen], [160.0, 10.0, 10.0]);
-    assert_eq!((released.penetration, released.object_geometry), (PenetrationModel::Bimangrasp, ObjectGeometry::Mesh));
+    assert_eq!(
+        (released.penetration, released.object_geometry),
+        (PenetrationModel::Bimangrasp, ObjectGeometry::Mesh)
+    );
     assert_eq!(d.separation_threshold, 0.02);
-    assert_eq!((d.fc_form, d.vew_form), (FcForm::DexGraspNet, VewForm::ProductPow));
+    assert_eq!(
+        (d.fc_form, d.vew_form),
+        (FcForm::DexGraspNet, VewForm::ProductPow)
+    );
     assert_eq!(Variant::Baseline.config(), d);
     let sep = Variant::Sep.config().weights;
-    assert_eq!(sep, EnergyWeights { w_contact_sep: 5.0, ..w });
+    assert_eq!(
+        sep,
+        EnergyWeights {
+            w_contact_sep: 5.0,
+            ..w
+        }
+    );
     let grav = Variant::Gravity.config().weights;
-    assert_eq!(grav, EnergyWeights { w_gravity_support: 10.0, w_vertical_stability: 20.0, ..w });
-    assert_eq!(Variant::All.config().weights, EnergyWeights { w_contact_sep: 5.0, w_gravity_support: 10.0, w_vertical_stability: 20.0, ..w });
+    assert_eq!(
+        grav,
+        EnergyWeights {
+            w_gravity_support: 10.0,
+            w_vertical_stability: 20.0,
+            ..w
+        }
+    );
+    assert_eq!(
+        Variant::All.config().weights,
+        EnergyWeights {
+            w_contact_sep: 5.0,
+            w_gravity_support: 10.0,
+            w_vertical_stability: 20.0,
+            ..w
+        }
+    );
     // One hand's 4 contacts leave E_vew undefined (det GGᵀ = 0): the single-hand variants
     // run without it, and are the baseline otherwise.
     for v in [Variant::Left, Variant::Right, Variant::Uni2bim] {
         let c = v.config();
-        assert_eq!(c.weights, EnergyWeights { w_vew: 0.0, ..w }, "{v} uses the baseline weights but E_vew");
-        assert_eq!(EnergyConfig { weights: d.weights, ..c }, d, "{v}: every other setting the baseline's");
+        assert_eq!(
+            c.weights,
+            EnergyWeights { w_vew: 0.0, ..w },
+            "{v} uses the baseline weights but E_vew"
+        );
+        assert_eq!(
+            EnergyConfig {
+                weights: d.weights,
+                ..c
+            },
+            d,
+            "{v}: every other setting the baseline's"
+        );
     }
     for v in Variant::ALL {
         assert_eq!(v.name().parse::<Variant>().unwrap(), v);
-        assert_eq!(serde_json::to_string(&v).unwrap(), format!("\"{}\"", v.name()));
+        assert_eq!(
+            serde_json::to_string(&v).unwrap(),
+            format!("\"{}\"", v.name())
+        );
     }
     assert!("both".parse::<Variant>().unwrap_err().contains("baseline"));
 }
-
 
 /// Joints 0.01 rad inside their limits (E_joint has a kink on the limit).
 fn inside_limits(state: &mut GraspState) {
@@ -794,7 +1053,8 @@ fn single_hand_gradients_on_analytic_ellipsoid() {
     for side in Side::BOTH {
         let mut cfg = Variant::All.config();
         cfg.weights.w_div = 1.0;
-        let energy = BimanualEnergy::new(hands(), &field, &pts, Point3::origin(), cfg).with_active(Active::only(side));
+        let energy = BimanualEnergy::new(hands(), &field, &pts, Point3::origin(), cfg)
+            .with_active(Active::only(side));
         assert_eq!(energy.active(), Active::only(side));
         let mut rng = ChaCha8Rng::seed_from_u64(41);
         let mut checked = 0;
@@ -807,12 +1067,26 @@ fn single_hand_gradients_on_analytic_ellipsoid() {
             let mut s = energy.scratch();
             let mut g = [f64::NAN; GRASP_DIM];
             let b = energy.evaluate(&state, &mut s, Some(&mut g));
-            assert_eq!((b.bimpen, b.sep), (0.0, 0.0), "{side:?}: cross terms in a single-hand energy");
-            let off = if side == Side::Left { POSE_DIM..GRASP_DIM } else { 0..POSE_DIM };
-            assert!(g[off].iter().all(|&v| v == 0.0), "{side:?}: inactive hand has a gradient");
+            assert_eq!(
+                (b.bimpen, b.sep),
+                (0.0, 0.0),
+                "{side:?}: cross terms in a single-hand energy"
+            );
+            let off = if side == Side::Left {
+                POSE_DIM..GRASP_DIM
+            } else {
+                0..POSE_DIM
+            };
+            assert!(
+                g[off].iter().all(|&v| v == 0.0),
+                "{side:?}: inactive hand has a gradient"
+            );
             let (err, gn) = gradient_error(&energy, &state);
             assert!(gn > 0.0);
-            assert!(err < 1e-4, "{side:?} gap {gap}: relative gradient error {err:.3e} ({b:?})");
+            assert!(
+                err < 1e-4,
+                "{side:?} gap {gap}: relative gradient error {err:.3e} ({b:?})"
+            );
             checked += 1;
         }
         assert_eq!(checked, 3);
@@ -832,7 +1106,8 @@ fn single_hand_position_terms_on_grid_object() {
             if term == "pen" {
                 cfg.penetration = PenetrationModel::Bimangrasp; // grid: see check_term
             }
-            let energy = BimanualEnergy::new(hands(), &can.sdf, &surface, Point3::origin(), cfg).with_active(Active::only(side));
+            let energy = BimanualEnergy::new(hands(), &can.sdf, &surface, Point3::origin(), cfg)
+                .with_active(Active::only(side));
             let mut rng = ChaCha8Rng::seed_from_u64(5);
             let mut s = energy.scratch();
             let mut checked = 0;
@@ -844,13 +1119,19 @@ fn single_hand_position_terms_on_grid_object() {
                     continue;
                 }
                 let (err, _) = gradient_error(&energy, &state);
-                assert!(err < 1e-4, "{side:?} {term}: relative gradient error {err:.3e}");
+                assert!(
+                    err < 1e-4,
+                    "{side:?} {term}: relative gradient error {err:.3e}"
+                );
                 checked += 1;
                 if checked == 2 {
                     break;
                 }
             }
-            assert_eq!(checked, 2, "{side:?} {term}: too few states with a non-zero value");
+            assert_eq!(
+                checked, 2,
+                "{side:?} {term}: too few states with a non-zero value"
+            );
         }
     }
 }
@@ -866,7 +1147,9 @@ fn inactive_hand_changes_nothing() {
     cfg.weights.w_div = 1.0;
     cfg.hand_in_object = true;
     for side in Side::BOTH {
-        let energy = BimanualEnergy::new(hands(), &can.sdf, &surface, Point3::origin(), cfg.clone()).with_active(Active::only(side));
+        let energy =
+            BimanualEnergy::new(hands(), &can.sdf, &surface, Point3::origin(), cfg.clone())
+                .with_active(Active::only(side));
         let mut rng = ChaCha8Rng::seed_from_u64(17);
         let mut s = energy.scratch();
         for _ in 0..5 {
@@ -881,39 +1164,67 @@ fn inactive_hand_changes_nothing() {
                 moved.poses[other] = match k {
                     0 => HandPose::default(),
                     1 => state.poses[side],
-                    2 => HandPose::from_rotation(Vector3::new(5.0, -3.0, 1.0), &Matrix3::identity(), [0.3; NUM_JOINTS]),
+                    2 => HandPose::from_rotation(
+                        Vector3::new(5.0, -3.0, 1.0),
+                        &Matrix3::identity(),
+                        [0.3; NUM_JOINTS],
+                    ),
                     _ => random_state(&mut rng, 0.02, 0.0).poses[other],
                 };
                 moved.contacts[other] = std::array::from_fn(|i| 30 + 7 * i + k);
                 let mut g = [0.0; GRASP_DIM];
                 let b = energy.evaluate(&moved, &mut s, Some(&mut g));
                 assert_eq!(b, b0, "{side:?} move {k}: the value changed");
-                assert_eq!(g.map(f64::to_bits), g0.map(f64::to_bits), "{side:?} move {k}: the gradient changed");
+                assert_eq!(
+                    g.map(f64::to_bits),
+                    g0.map(f64::to_bits),
+                    "{side:?} move {k}: the gradient changed"
+                );
             }
             // Against the bimanual energy with the other hand 5 m away and w_div off
             // (E_div's exp(−α d_min) is a cross term): the hand's own terms agree.
             let mut c2 = cfg.clone();
             c2.weights.w_div = 0.0;
-            let both = BimanualEnergy::new(hands(), &can.sdf, &surface, Point3::origin(), c2.clone());
-            let single = BimanualEnergy::new(hands(), &can.sdf, &surface, Point3::origin(), c2).with_active(Active::only(side));
+            let both =
+                BimanualEnergy::new(hands(), &can.sdf, &surface, Point3::origin(), c2.clone());
+            let single = BimanualEnergy::new(hands(), &can.sdf, &surface, Point3::origin(), c2)
+                .with_active(Active::only(side));
             let mut far = state;
             far.poses[side.other()].translation += Vector3::new(0.0, 0.0, 5.0);
-            let (bb, bs) = (both.evaluate(&far, &mut both.scratch(), None), single.evaluate(&far, &mut single.scratch(), None));
+            let (bb, bs) = (
+                both.evaluate(&far, &mut both.scratch(), None),
+                single.evaluate(&far, &mut single.scratch(), None),
+            );
             assert!((bb.spen - bs.spen - both_spen_other(&both, &far, side)).abs() < 1e-12);
-            assert!((bs.pen - bb.pen).abs() < 1e-12, "{side:?}: E_pen {} vs {}", bs.pen, bb.pen);
+            assert!(
+                (bs.pen - bb.pen).abs() < 1e-12,
+                "{side:?}: E_pen {} vs {}",
+                bs.pen,
+                bb.pen
+            );
             assert!(bs.joints <= bb.joints + 1e-12);
         }
     }
 }
 
 /// E_spen of the other hand alone (for the comparison above).
-fn both_spen_other<F: ObjectField>(both: &BimanualEnergy<F>, state: &GraspState, side: Side) -> f64 {
+fn both_spen_other<F: ObjectField>(
+    both: &BimanualEnergy<F>,
+    state: &GraspState,
+    side: Side,
+) -> f64 {
     let can = can();
     let surface: Vec<_> = can.surface.iter().map(|s| s.position).collect();
-    let other = BimanualEnergy::new(hands(), &can.sdf, &surface, Point3::origin(), both.config().clone()).with_active(Active::only(side.other()));
+    let other = BimanualEnergy::new(
+        hands(),
+        &can.sdf,
+        &surface,
+        Point3::origin(),
+        both.config().clone(),
+    )
+    .with_active(Active::only(side.other()));
     other.evaluate(state, &mut other.scratch(), None).spen
 }
-
 
 /// `evaluate_below` either finishes with exactly `evaluate`'s energy and gradient, or gives
 /// up only when `evaluate`'s total is above the limit; with a term that could lower the
@@ -921,38 +1232,71 @@ fn both_spen_other<F: ObjectField>(both: &BimanualEnergy<F>, state: &GraspState,
 #[test]
 fn evaluation_stops_only_above_its_limit() {
     // The optimiser's own object: the grid of the can's convex pieces, and the pieces.
-    let planning = dualgrasp::optimize::PlanningObject::from_model(can(), &EnergyConfig::default()).unwrap();
+    let planning =
+        dualgrasp::optimize::PlanningObject::from_model(can(), &EnergyConfig::default()).unwrap();
     let mut rng = ChaCha8Rng::seed_from_u64(41);
     let mut negative = EnergyConfig::default();
     negative.weights.w_pen = -1.0;
     for (config, may_stop) in [(EnergyConfig::default(), true), (negative, false)] {
-        let energy = BimanualEnergy::new(hands(), planning.field, &planning.surface, Point3::origin(), config).with_pieces(&planning.pieces);
+        let energy = BimanualEnergy::new(
+            hands(),
+            planning.field,
+            &planning.surface,
+            Point3::origin(),
+            config,
+        )
+        .with_pieces(&planning.pieces);
         let mut s = energy.scratch();
         let (mut stopped, mut finished) = (0, 0);
         for i in 0..300 {
             let state = random_state(&mut rng, if i % 2 == 0 { 0.06 } else { 0.03 }, -0.05);
             let mut g_full = [0.0; GRASP_DIM];
             let full = energy.evaluate(&state, &mut s, Some(&mut g_full));
-            let contact_part = full.total - energy.config().weights.w_pen * full.pen - energy.config().weights.w_spen * full.spen - energy.config().weights.w_bimpen * full.bimpen - energy.config().weights.w_joints * full.joints;
-            for limit in [full.total - 1e-9, full.total + 1e-9, 0.5 * (contact_part + full.total), contact_part - 1e-9, contact_part + 1e-9, f64::NEG_INFINITY] {
+            let contact_part = full.total
+                - energy.config().weights.w_pen * full.pen
+                - energy.config().weights.w_spen * full.spen
+                - energy.config().weights.w_bimpen * full.bimpen
+                - energy.config().weights.w_joints * full.joints;
+            for limit in [
+                full.total - 1e-9,
+                full.total + 1e-9,
+                0.5 * (contact_part + full.total),
+                contact_part - 1e-9,
+                contact_part + 1e-9,
+                f64::NEG_INFINITY,
+            ] {
                 let mut g = [0.0; GRASP_DIM];
                 match energy.evaluate_below(&state, &mut s, Some(&mut g), limit) {
                     Some(b) => {
                         finished += 1;
-                        assert_eq!(b.total.to_bits(), full.total.to_bits(), "state {i}, limit {limit}");
+                        assert_eq!(
+                            b.total.to_bits(),
+                            full.total.to_bits(),
+                            "state {i}, limit {limit}"
+                        );
                         assert_eq!(b, full);
                         assert_eq!(g.map(f64::to_bits), g_full.map(f64::to_bits));
                     }
                     None => {
                         stopped += 1;
-                        assert!(may_stop, "state {i}: stopped with a negative penalty weight");
-                        assert!(full.total > limit, "state {i}: stopped below the limit {limit} (total {})", full.total);
+                        assert!(
+                            may_stop,
+                            "state {i}: stopped with a negative penalty weight"
+                        );
+                        assert!(
+                            full.total > limit,
+                            "state {i}: stopped below the limit {limit} (total {})",
+                            full.total
+                        );
                     }
                 }
             }
         }
         if may_stop {
-            assert!(stopped > 300 && finished > 300, "stopped {stopped}, finished {finished}");
+            assert!(
+                stopped > 300 && finished > 300,
+                "stopped {stopped}, finished {finished}"
+            );
         }
     }
 }

@@ -3,7 +3,10 @@
 //! DexGraspBench's files and read back.
 use std::path::{Path, PathBuf};
 
-use dualgrasp::object::{urdf, Mesh, ObjectError, ObjectInput, ObjectModel, ObjectOptions, PieceSource, PreparedMesh, Scaling, SdfParams, Units};
+use dualgrasp::object::{
+    urdf, Mesh, ObjectError, ObjectInput, ObjectModel, ObjectOptions, PieceSource, PreparedMesh,
+    Scaling, SdfParams, Units,
+};
 use nalgebra::Point3;
 
 use crate::common::{pipeline, temp_dir, text, write_obj};
@@ -11,15 +14,27 @@ use crate::common::{pipeline, temp_dir, text, write_obj};
 /// An axis-aligned box as a closed outward mesh.
 fn cuboid(min: [f64; 3], max: [f64; 3]) -> Mesh {
     let v: Vec<Point3<f64>> = (0..8)
-        .map(|i| Point3::new(if i & 1 == 0 { min[0] } else { max[0] }, if i & 2 == 0 { min[1] } else { max[1] }, if i & 4 == 0 { min[2] } else { max[2] }))
+        .map(|i| {
+            Point3::new(
+                if i & 1 == 0 { min[0] } else { max[0] },
+                if i & 2 == 0 { min[1] } else { max[1] },
+                if i & 4 == 0 { min[2] } else { max[2] },
+            )
+        })
         .collect();
     let faces = vec![
-        [0, 2, 1], [1, 2, 3], // z min
-        [4, 5, 6], [5, 7, 6], // z max
-        [0, 1, 4], [1, 5, 4], // y min
-        [2, 6, 3], [3, 6, 7], // y max
-        [0, 4, 2], [2, 4, 6], // x min
-        [1, 3, 5], [3, 7, 5], // x max
+        [0, 2, 1],
+        [1, 2, 3], // z min
+        [4, 5, 6],
+        [5, 7, 6], // z max
+        [0, 1, 4],
+        [1, 5, 4], // y min
+        [2, 6, 3],
+        [3, 6, 7], // y max
+        [0, 4, 2],
+        [2, 4, 6], // x min
+        [1, 3, 5],
+        [3, 7, 5], // x max
     ];
     Mesh::new(v, faces)
 }
@@ -47,22 +62,42 @@ const URDF: &str = r#"<?xml version="1.0"?>
 fn layout_object(dir: &Path, name: &str, pieces: &[&str]) -> PathBuf {
     let coacd = dir.join(name).join("coacd");
     std::fs::create_dir_all(&coacd).unwrap();
-    write_obj(&coacd.join("decomposed.obj"), &cuboid([-1.0, -0.5, -0.5], [1.0, 0.5, 0.5]));
-    write_obj(&coacd.join("coacd_convex_piece_0.obj"), &cuboid([-1.0, -0.5, -0.5], [0.0, 0.5, 0.5]));
-    write_obj(&coacd.join("coacd_convex_piece_1.obj"), &cuboid([0.0, -0.5, -0.5], [1.0, 0.5, 0.5]));
+    write_obj(
+        &coacd.join("decomposed.obj"),
+        &cuboid([-1.0, -0.5, -0.5], [1.0, 0.5, 0.5]),
+    );
+    write_obj(
+        &coacd.join("coacd_convex_piece_0.obj"),
+        &cuboid([-1.0, -0.5, -0.5], [0.0, 0.5, 0.5]),
+    );
+    write_obj(
+        &coacd.join("coacd_convex_piece_1.obj"),
+        &cuboid([0.0, -0.5, -0.5], [1.0, 0.5, 0.5]),
+    );
     let collisions: String = pieces
         .iter()
         .map(|p| format!(r#"<collision><origin xyz="0 0 0" rpy="0 0 0"/><geometry><mesh filename="{p}" scale="1 1 1"/></geometry></collision>"#))
         .collect::<Vec<_>>()
         .join("\n    ");
-    std::fs::write(coacd.join("coacd.urdf"), URDF.replace("PIECES", &collisions)).unwrap();
+    std::fs::write(
+        coacd.join("coacd.urdf"),
+        URDF.replace("PIECES", &collisions),
+    )
+    .unwrap();
     coacd.join("coacd.urdf")
 }
 
 const PIECES: [&str; 2] = ["coacd_convex_piece_0.obj", "coacd_convex_piece_1.obj"];
 
 fn options() -> ObjectOptions {
-    ObjectOptions { sdf: SdfParams { voxel: 0.004, ..Default::default() }, n_surface: 200, ..Default::default() }
+    ObjectOptions {
+        sdf: SdfParams {
+            voxel: 0.004,
+            ..Default::default()
+        },
+        n_surface: 200,
+        ..Default::default()
+    }
 }
 
 #[test]
@@ -80,28 +115,62 @@ fn formats_a_layout_object_uses_its_urdf_pieces_scaled_like_its_mesh() {
     let input = ObjectInput::parse(u.to_str().unwrap());
     assert!(matches!(input, ObjectInput::Urdf(_)));
     assert_eq!(input.default_name(), "boxy");
-    let model = ObjectModel::load(input, "boxy", Scaling::Factor { scale: 0.06 }, &options()).unwrap();
+    let model =
+        ObjectModel::load(input, "boxy", Scaling::Factor { scale: 0.06 }, &options()).unwrap();
     // The mesh: 2 × 1 × 1 file units times 0.06, centred.
     let e = model.bounds.extent();
-    assert!((e.x - 0.12).abs() < 1e-12 && (e.y - 0.06).abs() < 1e-12 && (e.z - 0.06).abs() < 1e-12, "{e:?}");
+    assert!(
+        (e.x - 0.12).abs() < 1e-12 && (e.y - 0.06).abs() < 1e-12 && (e.z - 0.06).abs() < 1e-12,
+        "{e:?}"
+    );
     let convex = model.convex().unwrap();
-    assert_eq!(convex.pieces.len(), 2, "the URDF's two pieces, not a decomposition");
-    assert_eq!(convex.source, PieceSource::Urdf { urdf: u.display().to_string(), files: PIECES.map(String::from).to_vec() });
+    assert_eq!(
+        convex.pieces.len(),
+        2,
+        "the URDF's two pieces, not a decomposition"
+    );
+    assert_eq!(
+        convex.source,
+        PieceSource::Urdf {
+            urdf: u.display().to_string(),
+            files: PIECES.map(String::from).to_vec()
+        }
+    );
     // Each piece is its half of the scaled box: x in [-0.06, 0] and [0, 0.06].
-    let mut xs: Vec<(f64, f64)> = convex.pieces.iter().map(|p| (p.bounds().min.x, p.bounds().max.x)).collect();
+    let mut xs: Vec<(f64, f64)> = convex
+        .pieces
+        .iter()
+        .map(|p| (p.bounds().min.x, p.bounds().max.x))
+        .collect();
     xs.sort_by(|a, b| a.0.total_cmp(&b.0));
     for ((lo, hi), (elo, ehi)) in xs.iter().zip([(-0.06, 0.0), (0.0, 0.06)]) {
-        assert!((lo - elo).abs() < 1e-12 && (hi - ehi).abs() < 1e-12, "{xs:?}");
+        assert!(
+            (lo - elo).abs() < 1e-12 && (hi - ehi).abs() < 1e-12,
+            "{xs:?}"
+        );
     }
     // The grasp record's loader gives the same pieces.
-    let p = PreparedMesh::load(ObjectInput::parse(u.to_str().unwrap()), "boxy", Scaling::Factor { scale: 0.06 }, Units::Metres).unwrap();
-    assert_eq!(p.convex("boxy", &Default::default(), None).unwrap().pieces, convex.pieces);
+    let p = PreparedMesh::load(
+        ObjectInput::parse(u.to_str().unwrap()),
+        "boxy",
+        Scaling::Factor { scale: 0.06 },
+        Units::Metres,
+    )
+    .unwrap();
+    assert_eq!(
+        p.convex("boxy", &Default::default(), None).unwrap().pieces,
+        convex.pieces
+    );
 }
 
 #[test]
 fn formats_bad_layout_objects_get_errors_naming_the_file_and_the_fix() {
     let dir = temp_dir("formats-bad-objects");
-    let load = |u: &Path, scaling| PreparedMesh::load(ObjectInput::Urdf(u.into()), "x", scaling, Units::Metres).map(|_| ()).unwrap_err();
+    let load = |u: &Path, scaling| {
+        PreparedMesh::load(ObjectInput::Urdf(u.into()), "x", scaling, Units::Metres)
+            .map(|_| ())
+            .unwrap_err()
+    };
     let factor = Scaling::Factor { scale: 0.06 };
 
     // A URDF that does not parse.
@@ -110,12 +179,26 @@ fn formats_bad_layout_objects_get_errors_naming_the_file_and_the_fix() {
     let e = load(&u, factor);
     assert!(matches!(e, ObjectError::Urdf { .. }), "{e}");
     let msg = e.to_string();
-    assert!(msg.contains(&u.display().to_string()) && msg.contains("does not parse") && msg.contains("fix the XML"), "{msg}");
+    assert!(
+        msg.contains(&u.display().to_string())
+            && msg.contains("does not parse")
+            && msg.contains("fix the XML"),
+        "{msg}"
+    );
 
     // A piece that is not there.
-    let u = layout_object(&dir, "missing", &["coacd_convex_piece_0.obj", "coacd_convex_piece_7.obj"]);
+    let u = layout_object(
+        &dir,
+        "missing",
+        &["coacd_convex_piece_0.obj", "coacd_convex_piece_7.obj"],
+    );
     let msg = load(&u, factor).to_string();
-    assert!(msg.contains("coacd_convex_piece_7.obj") && msg.contains("is missing") && msg.contains("restore the file"), "{msg}");
+    assert!(
+        msg.contains("coacd_convex_piece_7.obj")
+            && msg.contains("is missing")
+            && msg.contains("restore the file"),
+        "{msg}"
+    );
 
     // A piece that is not convex.
     let u = layout_object(&dir, "concave", &PIECES);
@@ -124,7 +207,12 @@ fn formats_bad_layout_objects_get_errors_naming_the_file_and_the_fix() {
     let e = load(&u, factor);
     assert!(matches!(e, ObjectError::NonConvexPiece { .. }), "{e}");
     let msg = e.to_string();
-    assert!(msg.contains(&bad.display().to_string()) && msg.contains("not convex") && msg.contains("CoACD"), "{msg}");
+    assert!(
+        msg.contains(&bad.display().to_string())
+            && msg.contains("not convex")
+            && msg.contains("CoACD"),
+        "{msg}"
+    );
     assert!(urdf::check_convex(&cuboid([0.0; 3], [1.0, 2.0, 3.0])).is_ok());
     assert!(urdf::check_convex(&l_shape()).is_err());
 
@@ -139,32 +227,72 @@ fn formats_a_folder_of_layout_objects_runs_end_to_end_and_goes_on_past_a_bad_one
     let dir = temp_dir("formats-run-layout");
     let objects = dir.join("objects");
     let u = layout_object(&objects, "boxy", &PIECES);
-    layout_object(&objects, "broken", &["coacd_convex_piece_0.obj", "coacd_convex_piece_9.obj"]);
+    layout_object(
+        &objects,
+        "broken",
+        &["coacd_convex_piece_0.obj", "coacd_convex_piece_9.obj"],
+    );
     let out = dir.join("run");
     let args = [
-        "run", "--objects", objects.to_str().unwrap(), "--batch", "2", "--iters", "200", "--variants", "baseline", "--validate", "--scaling", "factor", "--scale", "0.06",
-        "--out", out.to_str().unwrap(), "--quiet",
+        "run",
+        "--objects",
+        objects.to_str().unwrap(),
+        "--batch",
+        "2",
+        "--iters",
+        "200",
+        "--variants",
+        "baseline",
+        "--validate",
+        "--scaling",
+        "factor",
+        "--scale",
+        "0.06",
+        "--out",
+        out.to_str().unwrap(),
+        "--quiet",
     ];
     let o = pipeline(&args);
     let all = text(&o);
     // Exit 1: outputs written, one object failed.
     assert_eq!(o.status.code(), Some(1), "{all}");
-    assert!(all.contains("coacd_convex_piece_9.obj"), "the broken object's error names its missing piece: {all}");
+    assert!(
+        all.contains("coacd_convex_piece_9.obj"),
+        "the broken object's error names its missing piece: {all}"
+    );
     let cell = out.join("baseline").join("boxy");
-    assert!(cell.join("validation.json").is_file(), "the good object was validated: {all}");
-    let grasps: serde_json::Value = serde_json::from_str(&std::fs::read_to_string(cell.join("grasps.json")).unwrap()).unwrap();
+    assert!(
+        cell.join("validation.json").is_file(),
+        "the good object was validated: {all}"
+    );
+    let grasps: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(cell.join("grasps.json")).unwrap()).unwrap();
     assert_eq!(grasps["source"]["input"], u.display().to_string());
-    assert_eq!(grasps["source"]["scaling"], serde_json::json!({"Factor": {"scale": 0.06}}));
+    assert_eq!(
+        grasps["source"]["scaling"],
+        serde_json::json!({"Factor": {"scale": 0.06}})
+    );
     assert_eq!(grasps["grasps"].as_array().unwrap().len(), 2);
-    let failed = std::fs::read_to_string(out.join("baseline").join("broken").join("error.txt")).unwrap();
-    assert!(failed.contains("coacd_convex_piece_9.obj") && failed.contains("is missing"), "{failed}");
+    let failed =
+        std::fs::read_to_string(out.join("baseline").join("broken").join("error.txt")).unwrap();
+    assert!(
+        failed.contains("coacd_convex_piece_9.obj") && failed.contains("is missing"),
+        "{failed}"
+    );
     let summary = std::fs::read_to_string(out.join("summary.md")).unwrap();
     assert!(summary.contains("## Collision geometry"), "{summary}");
-    assert!(summary.contains("`boxy`: the 2 pieces of") && summary.contains("`coacd_convex_piece_0.obj`, `coacd_convex_piece_1.obj`"), "{summary}");
+    assert!(
+        summary.contains("`boxy`: the 2 pieces of")
+            && summary.contains("`coacd_convex_piece_0.obj`, `coacd_convex_piece_1.obj`"),
+        "{summary}"
+    );
     // `pipeline report` rebuilds the same tables.
     let o = pipeline(&["report", out.to_str().unwrap()]);
     assert!(o.status.code().is_some_and(|c| c <= 1), "{}", text(&o));
-    assert_eq!(std::fs::read_to_string(out.join("summary.md")).unwrap(), summary);
+    assert_eq!(
+        std::fs::read_to_string(out.join("summary.md")).unwrap(),
+        summary
+    );
 }
 
 /// The committed fixtures in the field's two layouts: one L-shaped object (a 2 × 1 × 1 bar and
@@ -174,33 +302,69 @@ fn formats_a_folder_of_layout_objects_runs_end_to_end_and_goes_on_past_a_bad_one
 /// DexGraspBench's (`urdf/coacd.urdf`, pieces in `urdf/meshes/`, `<inertial>` with an `<origin>`
 /// only, the block's file centred on its own origin and put in place by a fixed joint).
 fn field_fixture(layout: &str) -> PathBuf {
-    crate::common::repo_root().join("tests").join("fixtures").join("field_objects").join(layout)
+    crate::common::repo_root()
+        .join("tests")
+        .join("fixtures")
+        .join("field_objects")
+        .join(layout)
 }
 
 #[test]
 fn formats_the_fields_object_urdfs_load_as_they_are_with_their_pieces_in_place() {
-    let bg = field_fixture("bimangrasp_layout").join("lshape").join("coacd").join("coacd.urdf");
-    let dgb = field_fixture("dexgraspbench_layout").join("lshape_dgb").join("urdf").join("coacd.urdf");
+    let bg = field_fixture("bimangrasp_layout")
+        .join("lshape")
+        .join("coacd")
+        .join("coacd.urdf");
+    let dgb = field_fixture("dexgraspbench_layout")
+        .join("lshape_dgb")
+        .join("urdf")
+        .join("coacd.urdf");
     let pieces = |u: &Path| {
-        let model = ObjectModel::load(ObjectInput::parse(u.to_str().unwrap()), "l", Scaling::Factor { scale: 0.1 }, &options()).unwrap();
-        let mut b: Vec<([f64; 3], [f64; 3])> = model.convex().unwrap().pieces.iter().map(|p| (p.bounds().min.into(), p.bounds().max.into())).collect();
+        let model = ObjectModel::load(
+            ObjectInput::parse(u.to_str().unwrap()),
+            "l",
+            Scaling::Factor { scale: 0.1 },
+            &options(),
+        )
+        .unwrap();
+        let mut b: Vec<([f64; 3], [f64; 3])> = model
+            .convex()
+            .unwrap()
+            .pieces
+            .iter()
+            .map(|p| (p.bounds().min.into(), p.bounds().max.into()))
+            .collect();
         b.sort_by(|x, y| x.0[0].total_cmp(&y.0[0]));
         (model.bounds.extent(), b)
     };
     let (extent, bg_pieces) = pieces(&bg);
-    assert!((extent.x - 0.2).abs() < 1e-12 && (extent.y - 0.1).abs() < 1e-12 && (extent.z - 0.2).abs() < 1e-12, "{extent:?}");
+    assert!(
+        (extent.x - 0.2).abs() < 1e-12
+            && (extent.y - 0.1).abs() < 1e-12
+            && (extent.z - 0.2).abs() < 1e-12,
+        "{extent:?}"
+    );
     let (_, dgb_pieces) = pieces(&dgb);
     assert_eq!(bg_pieces.len(), 2);
     // The same L in both layouts: the fixed joint's origin put the block where the other layout's file has it.
     for (a, b) in bg_pieces.iter().zip(&dgb_pieces) {
         for k in 0..3 {
-            assert!((a.0[k] - b.0[k]).abs() < 1e-12 && (a.1[k] - b.1[k]).abs() < 1e-12, "{bg_pieces:?} against {dgb_pieces:?}");
+            assert!(
+                (a.0[k] - b.0[k]).abs() < 1e-12 && (a.1[k] - b.1[k]).abs() < 1e-12,
+                "{bg_pieces:?} against {dgb_pieces:?}"
+            );
         }
     }
     // The block stands on the bar's top, flush with its right end.
     let (bar, block) = (bg_pieces[0], bg_pieces[1]);
-    assert!((block.0[2] - bar.1[2]).abs() < 1e-12 && (block.1[0] - bar.1[0]).abs() < 1e-12, "{bg_pieces:?}");
-    assert_eq!(urdf::piece_files(&dgb).unwrap(), ["meshes/convex_piece_000.obj", "meshes/convex_piece_001.obj"]);
+    assert!(
+        (block.0[2] - bar.1[2]).abs() < 1e-12 && (block.1[0] - bar.1[0]).abs() < 1e-12,
+        "{bg_pieces:?}"
+    );
+    assert_eq!(
+        urdf::piece_files(&dgb).unwrap(),
+        ["meshes/convex_piece_000.obj", "meshes/convex_piece_001.obj"]
+    );
 }
 
 #[test]
@@ -209,10 +373,18 @@ fn formats_urdf_elements_other_than_collision_meshes_are_ignored_and_real_faults
     write_obj(&dir.join("p.obj"), &cuboid([-0.5; 3], [0.5; 3]));
     let read = |body: &str| {
         let u = dir.join("o.urdf");
-        std::fs::write(&u, format!("<?xml version=\"1.0\"?>\n<robot name=\"r\">{body}</robot>")).unwrap();
+        std::fs::write(
+            &u,
+            format!("<?xml version=\"1.0\"?>\n<robot name=\"r\">{body}</robot>"),
+        )
+        .unwrap();
         urdf::collision_meshes(&u)
     };
-    let piece = |extra: &str| format!(r#"<collision>{extra}<geometry><mesh filename="p.obj" scale="2.0000E+00 1.0000E+00 5e-1"/></geometry></collision>"#);
+    let piece = |extra: &str| {
+        format!(
+            r#"<collision>{extra}<geometry><mesh filename="p.obj" scale="2.0000E+00 1.0000E+00 5e-1"/></geometry></collision>"#
+        )
+    };
     // Partial inertials, visuals with empty materials, unknown elements: read past.
     let ok = read(&format!(
         r#"<link name="a"><inertial><origin xyz="0 0 0"/></inertial><visual><geometry><mesh filename="p.obj"/></geometry><material name=""/></visual>{}</link>
@@ -230,9 +402,15 @@ fn formats_urdf_elements_other_than_collision_meshes_are_ignored_and_real_faults
     // What the program cannot do without, named.
     let err = |body: &str| read(body).unwrap_err().to_string();
     assert!(err(r#"<link name="a"><inertial><mass value="1"/></inertial><visual><geometry><mesh filename="p.obj"/></geometry></visual></link>"#).contains("lists no collision mesh"));
-    assert!(err(r#"<link name="a"><collision><geometry><box size="1 1 1"/></geometry></collision></link>"#).contains("collision primitive (<box>)"));
+    assert!(err(
+        r#"<link name="a"><collision><geometry><box size="1 1 1"/></geometry></collision></link>"#
+    )
+    .contains("collision primitive (<box>)"));
     assert!(err(r#"<link name="a">PIECE</link><link name="b"/><joint name="hinge" type="revolute"><parent link="a"/><child link="b"/></joint>"#.replace("PIECE", &piece("")).as_str()).contains("joint `hinge` is `revolute`"));
-    assert!(err(&piece(r#"<origin xyz="0 0"/>"#).replace("<collision>", r#"<link name="a"><collision>"#).replace("</collision>", "</collision></link>")).contains(r#"<origin xyz="0 0"> is not three numbers"#));
+    assert!(err(&piece(r#"<origin xyz="0 0"/>"#)
+        .replace("<collision>", r#"<link name="a"><collision>"#)
+        .replace("</collision>", "</collision></link>"))
+    .contains(r#"<origin xyz="0 0"> is not three numbers"#));
     let looped = format!(
         r#"<link name="a">{}</link><link name="b"/><joint name="x" type="fixed"><parent link="a"/><child link="b"/></joint><joint name="y" type="fixed"><parent link="b"/><child link="a"/></joint>"#,
         piece("")
@@ -243,19 +421,55 @@ fn formats_urdf_elements_other_than_collision_meshes_are_ignored_and_real_faults
 #[test]
 fn formats_the_fields_two_layouts_run_end_to_end_from_one_comma_separated_list() {
     let dir = temp_dir("formats-run-field-layouts");
-    let list = format!("{},{}", field_fixture("bimangrasp_layout").display(), field_fixture("dexgraspbench_layout").join("lshape_dgb").display());
+    let list = format!(
+        "{},{}",
+        field_fixture("bimangrasp_layout").display(),
+        field_fixture("dexgraspbench_layout")
+            .join("lshape_dgb")
+            .display()
+    );
     let out = dir.join("run");
     let o = pipeline(&[
-        "run", "--objects", &list, "--batch", "2", "--iters", "200", "--variants", "baseline", "--validate", "--scaling", "factor", "--scale", "0.08", "--out",
-        out.to_str().unwrap(), "--quiet",
+        "run",
+        "--objects",
+        &list,
+        "--batch",
+        "2",
+        "--iters",
+        "200",
+        "--variants",
+        "baseline",
+        "--validate",
+        "--scaling",
+        "factor",
+        "--scale",
+        "0.08",
+        "--out",
+        out.to_str().unwrap(),
+        "--quiet",
     ]);
     assert_eq!(o.status.code(), Some(0), "{}", text(&o));
     for name in ["lshape", "lshape_dgb"] {
-        assert!(out.join("baseline").join(name).join("validation.json").is_file(), "{name} was validated: {}", text(&o));
+        assert!(
+            out.join("baseline")
+                .join(name)
+                .join("validation.json")
+                .is_file(),
+            "{name} was validated: {}",
+            text(&o)
+        );
     }
     let summary = std::fs::read_to_string(out.join("summary.md")).unwrap();
-    assert!(summary.contains("- `lshape`: the 2 pieces of") && summary.contains("`coacd_convex_piece_0.obj`, `coacd_convex_piece_1.obj`"), "{summary}");
-    assert!(summary.contains("- `lshape_dgb`: the 2 pieces of") && summary.contains("`meshes/convex_piece_000.obj`, `meshes/convex_piece_001.obj`"), "{summary}");
+    assert!(
+        summary.contains("- `lshape`: the 2 pieces of")
+            && summary.contains("`coacd_convex_piece_0.obj`, `coacd_convex_piece_1.obj`"),
+        "{summary}"
+    );
+    assert!(
+        summary.contains("- `lshape_dgb`: the 2 pieces of")
+            && summary.contains("`meshes/convex_piece_000.obj`, `meshes/convex_piece_001.obj`"),
+        "{summary}"
+    );
 }
 
 // ---- Grasps out: export a committed run, read it back ----
@@ -271,19 +485,36 @@ fn committed_run() -> PathBuf {
 
 /// The grasps of the committed run: every cell's, as its files hold them.
 fn committed_grasps() -> usize {
-    committed_cells().iter().map(|(_, _, r)| r.grasps.len()).sum()
+    committed_cells()
+        .iter()
+        .map(|(_, _, r)| r.grasps.len())
+        .sum()
 }
 
 /// Exports the committed run in `format` into a fresh folder (once per format and test binary).
 fn exported(format: &str) -> PathBuf {
     static DONE: std::sync::Mutex<Vec<String>> = std::sync::Mutex::new(Vec::new());
-    let out = crate::common::repo_root().join("target").join("test-tmp").join(format!("formats-export-{format}"));
+    let out = crate::common::repo_root()
+        .join("target")
+        .join("test-tmp")
+        .join(format!("formats-export-{format}"));
     let mut done = DONE.lock().unwrap();
     if !done.iter().any(|f| f == format) {
         let _ = std::fs::remove_dir_all(&out);
-        let o = pipeline(&["export", committed_run().to_str().unwrap(), "--format", format, "--out", out.to_str().unwrap()]);
+        let o = pipeline(&[
+            "export",
+            committed_run().to_str().unwrap(),
+            "--format",
+            format,
+            "--out",
+            out.to_str().unwrap(),
+        ]);
         assert_eq!(o.status.code(), Some(0), "{}", text(&o));
-        assert!(text(&o).contains(&format!("{} grasps", committed_grasps())), "{}", text(&o));
+        assert!(
+            text(&o).contains(&format!("{} grasps", committed_grasps())),
+            "{}",
+            text(&o)
+        );
         done.push(format.into());
     }
     out
@@ -296,10 +527,20 @@ fn frame_of_exported(out: &Path, object: &str, scale: f64) -> ExportedObject {
     let folder = out.join("objects").join(object);
     let frame = ExportedObject::read(&folder).unwrap();
     assert_eq!(frame.scale, scale);
-    let urdf = urdf::find_urdf(&folder).unwrap_or_else(|| panic!("no URDF in {}", folder.display()));
-    let p = PreparedMesh::load(ObjectInput::Urdf(urdf), object, Scaling::Factor { scale }, Units::Metres).unwrap();
+    let urdf =
+        urdf::find_urdf(&folder).unwrap_or_else(|| panic!("no URDF in {}", folder.display()));
+    let p = PreparedMesh::load(
+        ObjectInput::Urdf(urdf),
+        object,
+        Scaling::Factor { scale },
+        Units::Metres,
+    )
+    .unwrap();
     let moved = (p.placement.offset - frame.offset).abs().max();
-    assert!(moved < 1e-6 * scale, "{object}: the exported object loads {moved} m from its recorded frame");
+    assert!(
+        moved < 1e-6 * scale,
+        "{object}: the exported object loads {moved} m from its recorded frame"
+    );
     frame
 }
 
@@ -311,7 +552,11 @@ fn committed_cells() -> Vec<(String, String, OptimizeResult)> {
     for v in &spec.variants {
         for o in &spec.objects {
             let key = v.to_string();
-            cells.push((key.clone(), o.name.clone(), OptimizeResult::read(&run.grasps_path(&key, &o.name)).unwrap()));
+            cells.push((
+                key.clone(),
+                o.name.clone(),
+                OptimizeResult::read(&run.grasps_path(&key, &o.name)).unwrap(),
+            ));
         }
     }
     cells
@@ -322,7 +567,12 @@ fn committed_cells() -> Vec<(String, String, OptimizeResult)> {
 fn pose_error(a: &HandPose, b: &HandPose) -> f64 {
     let r = (a.rotation() - b.rotation()).abs().max();
     let t = (a.translation - b.translation).abs().max();
-    let j = a.joints.iter().zip(&b.joints).map(|(x, y)| (x - y).abs()).fold(0.0, f64::max);
+    let j = a
+        .joints
+        .iter()
+        .zip(&b.joints)
+        .map(|(x, y)| (x - y).abs())
+        .fold(0.0, f64::max);
     r.max(t).max(j)
 }
 
@@ -333,7 +583,17 @@ fn formats_bimangrasp_export_then_import_gives_back_every_pose() {
     for (key, object, result) in committed_cells() {
         let file = out.join(&key).join(format!("{object}.npy"));
         let (_, raw) = npy::read(&file).unwrap();
-        let scale = npy::as_f64(npy::get(match &raw { serde_pickle::Value::List(l) => &l[0], _ => panic!("a list") }, "scale").unwrap()).unwrap();
+        let scale = npy::as_f64(
+            npy::get(
+                match &raw {
+                    serde_pickle::Value::List(l) => &l[0],
+                    _ => panic!("a list"),
+                },
+                "scale",
+            )
+            .unwrap(),
+        )
+        .unwrap();
         let frame = frame_of_exported(&out, &object, scale);
         let back = bimangrasp::read(&file, &frame).unwrap();
         assert_eq!(back.len(), result.grasps.len(), "{key}/{object}");
@@ -341,13 +601,23 @@ fn formats_bimangrasp_export_then_import_gives_back_every_pose() {
         // (their FFJ1, our FFJ2, range 0..1.571) is positive on the right, negative on the left.
         if let serde_pickle::Value::List(entries) = &raw {
             for e in entries {
-                let flex = |hand: &str| npy::as_f64(npy::get(npy::get(e, hand).unwrap(), "robot0:FFJ1").unwrap()).unwrap();
-                assert!(flex("qpos_right") >= -1e-12 && flex("qpos_left") <= 1e-12, "{key}/{object}: {} {}", flex("qpos_right"), flex("qpos_left"));
+                let flex = |hand: &str| {
+                    npy::as_f64(npy::get(npy::get(e, hand).unwrap(), "robot0:FFJ1").unwrap())
+                        .unwrap()
+                };
+                assert!(
+                    flex("qpos_right") >= -1e-12 && flex("qpos_left") <= 1e-12,
+                    "{key}/{object}: {} {}",
+                    flex("qpos_right"),
+                    flex("qpos_left")
+                );
             }
         }
         for (g, b) in result.grasps.iter().zip(&back) {
             let p = g.poses();
-            worst = worst.max(pose_error(&p.left, &b.left)).max(pose_error(&p.right, &b.right));
+            worst = worst
+                .max(pose_error(&p.left, &b.left))
+                .max(pose_error(&p.right, &b.right));
             n += 1;
         }
     }
@@ -362,15 +632,27 @@ fn formats_dexgraspbench_export_then_import_gives_back_every_pose() {
     let (mut worst, mut n) = (0.0f64, 0);
     for (key, object, result) in committed_cells() {
         for g in &result.grasps {
-            let file = out.join(&key).join(&object).join(format!("{}.npy", g.index));
+            let file = out
+                .join(&key)
+                .join(&object)
+                .join(format!("{}.npy", g.index));
             let (_, raw) = npy::read(&file).unwrap();
             let scale = npy::as_f64(npy::get(&raw, "obj_scale").unwrap()).unwrap();
             let frame = frame_of_exported(&out, &object, scale);
             let back = dexgraspbench::read(&file, &frame).unwrap();
             assert_eq!(back.joint_names, dexgraspbench::joint_names());
-            assert!(Path::new(&back.obj_path).join("info").join("simplified.json").is_file(), "{}", back.obj_path);
+            assert!(
+                Path::new(&back.obj_path)
+                    .join("info")
+                    .join("simplified.json")
+                    .is_file(),
+                "{}",
+                back.obj_path
+            );
             let p = g.poses();
-            worst = worst.max(pose_error(&p.left, &back.poses.left)).max(pose_error(&p.right, &back.poses.right));
+            worst = worst
+                .max(pose_error(&p.left, &back.poses.left))
+                .max(pose_error(&p.right, &back.poses.right));
             n += 1;
         }
     }
@@ -394,14 +676,20 @@ fn formats_euler_conventions_invert_and_differ() {
     assert!((r - (rz * ry * rx).into_inner()).norm() < 1e-12);
     let i = dexgraspbench::from_euler_intrinsic_xyz(&a);
     assert!((i - (rx * ry * rz).into_inner()).norm() < 1e-12);
-    assert!((i - r).norm() > 0.1, "the two conventions are different rotations");
+    assert!(
+        (i - r).norm() > 0.1,
+        "the two conventions are different rotations"
+    );
     let c = dexgraspbench::euler_intrinsic_xyz(&i);
     assert!(a.iter().zip(c).all(|(x, y)| (x - y).abs() < 1e-12));
     // The arm: joints → palm → joints.
     for side in [Side::Left, Side::Right] {
         let q = dexgraspbench::arm_qpos(side, &i, &nalgebra::Vector3::new(0.05, -0.02, 0.2));
         let (r2, p2) = dexgraspbench::palm_of_arm(side, &q);
-        assert!((r2 - i).norm() < 1e-12 && (p2 - nalgebra::Vector3::new(0.05, -0.02, 0.2)).norm() < 1e-12);
+        assert!(
+            (r2 - i).norm() < 1e-12
+                && (p2 - nalgebra::Vector3::new(0.05, -0.02, 0.2)).norm() < 1e-12
+        );
     }
 }
 
@@ -412,7 +700,8 @@ fn formats_euler_conventions_invert_and_differ() {
 /// the attached names get `mr_` / `ml_` in front (the two files share mesh names).
 fn menagerie_dual_arm_mjcf(menagerie: &Path) -> String {
     // The benchmark's dummy links' inertia (MuJoCo wants a mass on every moving body).
-    const INERTIAL: &str = "<inertial pos=\"0 0 0\" mass=\"0.001\" diaginertia=\"0.0001 0.0001 0.0001\"/>";
+    const INERTIAL: &str =
+        "<inertial pos=\"0 0 0\" mass=\"0.001\" diaginertia=\"0.0001 0.0001 0.0001\"/>";
     let arm = |p: &str, y: f64, model: &str, palm: &str, prefix: &str| {
         let slides = ["X", "Y", "Z"].iter().zip(["1 0 0", "0 1 0", "0 0 1"]);
         let mut open = format!("<body name=\"{p}base\" pos=\"0 {y} 0\">");
@@ -422,7 +711,9 @@ fn menagerie_dual_arm_mjcf(menagerie: &Path) -> String {
         for (axis, dir) in slides {
             open.push_str(&format!("<body name=\"{p}Rot{axis}B\"><joint name=\"{p}Rot{axis}J\" type=\"hinge\" axis=\"{dir}\"/>{INERTIAL}"));
         }
-        open.push_str(&format!("<attach model=\"{model}\" body=\"{palm}\" prefix=\"{prefix}\"/>"));
+        open.push_str(&format!(
+            "<attach model=\"{model}\" body=\"{palm}\" prefix=\"{prefix}\"/>"
+        ));
         open + &"</body>".repeat(7)
     };
     format!(
@@ -438,10 +729,15 @@ fn menagerie_dual_arm_mjcf(menagerie: &Path) -> String {
 fn formats_dexgraspbench_qpos_puts_every_menagerie_link_where_ours_is() {
     use dualgrasp::hand::{LinkFrames, LINK_NAMES};
     use mujoco_rs::prelude::*;
-    let Some(assets) = crate::common::shared_assets() else { return };
+    let Some(assets) = crate::common::shared_assets() else {
+        return;
+    };
     let menagerie = assets.join("shadow_hand_menagerie");
     if !menagerie.join("right_hand.xml").is_file() {
-        eprintln!("skipped: {} has no Menagerie Shadow hand", menagerie.display());
+        eprintln!(
+            "skipped: {} has no Menagerie Shadow hand",
+            menagerie.display()
+        );
         return;
     }
     let dir = temp_dir("formats-menagerie-fk");
@@ -452,13 +748,27 @@ fn formats_dexgraspbench_qpos_puts_every_menagerie_link_where_ours_is() {
     let out = exported("dexgraspbench");
     let hands = crate::common::hands();
     let (mut worst, mut links) = (0.0f64, 0);
-    for (key, object, result) in committed_cells().into_iter().filter(|(k, _, _)| k == "baseline" || k == "sep") {
+    for (key, object, result) in committed_cells()
+        .into_iter()
+        .filter(|(k, _, _)| k == "baseline" || k == "sep")
+    {
         let frame = ExportedObject::read(&out.join("objects").join(&object)).unwrap();
         for g in result.grasps.iter().take(4) {
             // The file as the benchmark reads it: its qpos by its joint names.
-            let (_, raw) = npy::read(&out.join(&key).join(&object).join(format!("{}.npy", g.index))).unwrap();
+            let (_, raw) = npy::read(
+                &out.join(&key)
+                    .join(&object)
+                    .join(format!("{}.npy", g.index)),
+            )
+            .unwrap();
             let names: Vec<String> = match npy::get(&raw, "joint_names").unwrap() {
-                serde_pickle::Value::List(l) => l.iter().map(|v| match v { serde_pickle::Value::String(s) => s.clone(), _ => panic!() }).collect(),
+                serde_pickle::Value::List(l) => l
+                    .iter()
+                    .map(|v| match v {
+                        serde_pickle::Value::String(s) => s.clone(),
+                        _ => panic!(),
+                    })
+                    .collect(),
                 _ => panic!("a list"),
             };
             let q = npy::as_floats(npy::get(&raw, "grasp_qpos").unwrap()).unwrap();
@@ -471,7 +781,9 @@ fn formats_dexgraspbench_qpos_puts_every_menagerie_link_where_ours_is() {
                 } else {
                     format!("ml_{name}")
                 };
-                let id = model.name_to_id(MjtObjBase::mjOBJ_JOINT, &mj).unwrap_or_else(|| panic!("no joint {mj}"));
+                let id = model
+                    .name_to_id(MjtObjBase::mjOBJ_JOINT, &mj)
+                    .unwrap_or_else(|| panic!("no joint {mj}"));
                 data.qpos_mut()[model.jnt_qposadr()[id] as usize] = *value;
             }
             data.kinematics();
@@ -481,7 +793,16 @@ fn formats_dexgraspbench_qpos_puts_every_menagerie_link_where_ours_is() {
                 let mut frames = LinkFrames::new(hand);
                 hand.forward(poses.get(side), &mut frames);
                 for (l, link) in LINK_NAMES.iter().enumerate() {
-                    let b = model.name_to_id(MjtObjBase::mjOBJ_BODY, &format!("{}{}{link}", if side == Side::Right { "mr_" } else { "ml_" }, side.prefix())).unwrap();
+                    let b = model
+                        .name_to_id(
+                            MjtObjBase::mjOBJ_BODY,
+                            &format!(
+                                "{}{}{link}",
+                                if side == Side::Right { "mr_" } else { "ml_" },
+                                side.prefix()
+                            ),
+                        )
+                        .unwrap();
                     let x = data.xpos()[b];
                     let theirs = nalgebra::Vector3::new(x[0], x[1], x[2]);
                     // Ours, moved into the exported object frame (the benchmark's world).
@@ -499,17 +820,29 @@ fn formats_dexgraspbench_qpos_puts_every_menagerie_link_where_ours_is() {
 
 #[test]
 fn formats_a_python_reader_with_numpy_loads_both_formats_and_finds_our_palms() {
-    let python = std::process::Command::new("python3").args(["-c", "import numpy"]).output();
+    let python = std::process::Command::new("python3")
+        .args(["-c", "import numpy"])
+        .output();
     if !python.as_ref().is_ok_and(|o| o.status.success()) {
         eprintln!("skipped: python3 with numpy not found (pip install numpy)");
         return;
     }
     let (b, d) = (exported("bimangrasp"), exported("dexgraspbench"));
-    let script = crate::common::repo_root().join("tests").join("python").join("read_exports.py");
+    let script = crate::common::repo_root()
+        .join("tests")
+        .join("python")
+        .join("read_exports.py");
     let cells = committed_cells();
     let mut checked = 0;
-    for (key, object, result) in cells.iter().filter(|(k, o, _)| k == "baseline" && (o == "can" || o == "mug")) {
-        let o = std::process::Command::new("python3").arg(&script).args([b.to_str().unwrap(), d.to_str().unwrap(), key, object]).output().unwrap();
+    for (key, object, result) in cells
+        .iter()
+        .filter(|(k, o, _)| k == "baseline" && (o == "can" || o == "mug"))
+    {
+        let o = std::process::Command::new("python3")
+            .arg(&script)
+            .args([b.to_str().unwrap(), d.to_str().unwrap(), key, object])
+            .output()
+            .unwrap();
         assert!(o.status.success(), "{}", text(&o));
         let v: serde_json::Value = serde_json::from_slice(&o.stdout).unwrap();
         for format in ["bimangrasp", "dexgraspbench"] {
@@ -522,13 +855,25 @@ fn formats_a_python_reader_with_numpy_loads_both_formats_and_finds_our_palms() {
                     let t = &theirs[if side == Side::Left { "left" } else { "right" }];
                     let r = p.rotation();
                     for i in 0..3 {
-                        assert!((t["translation"][i].as_f64().unwrap() - p.translation[i]).abs() < 1e-9, "{format} {key}/{object} #{} {side:?} translation", g.index);
+                        assert!(
+                            (t["translation"][i].as_f64().unwrap() - p.translation[i]).abs() < 1e-9,
+                            "{format} {key}/{object} #{} {side:?} translation",
+                            g.index
+                        );
                         for j in 0..3 {
-                            assert!((t["rotation"][i][j].as_f64().unwrap() - r[(i, j)]).abs() < 1e-9, "{format} {key}/{object} #{} {side:?} rotation", g.index);
+                            assert!(
+                                (t["rotation"][i][j].as_f64().unwrap() - r[(i, j)]).abs() < 1e-9,
+                                "{format} {key}/{object} #{} {side:?} rotation",
+                                g.index
+                            );
                         }
                     }
                 }
-                assert_eq!(theirs["scale"].as_f64().unwrap(), 1.0, "embedded objects are metric");
+                assert_eq!(
+                    theirs["scale"].as_f64().unwrap(),
+                    1.0,
+                    "embedded objects are metric"
+                );
                 checked += 1;
             }
         }
@@ -546,11 +891,28 @@ fn formats_bimangrasp_joint_signs_turn_their_axes_into_ours() {
     let y = [0.0, 1.0, 0.0];
     let x = [1.0, 0.0, 0.0];
     let theirs: [[f64; 3]; 22] = [
-        y, x, x, x, // FFJ3..FFJ0
-        y, x, x, x, // MFJ3..MFJ0
-        y, x, x, x, // RFJ3..RFJ0
-        [0.570977, 0.0, 0.820966], y, x, x, x, // LFJ4..LFJ0
-        [-s, 0.0, -s], [s, 0.0, -s], [s, 0.0, -s], y, y, // THJ4..THJ0
+        y,
+        x,
+        x,
+        x, // FFJ3..FFJ0
+        y,
+        x,
+        x,
+        x, // MFJ3..MFJ0
+        y,
+        x,
+        x,
+        x, // RFJ3..RFJ0
+        [0.570977, 0.0, 0.820966],
+        y,
+        x,
+        x,
+        x, // LFJ4..LFJ0
+        [-s, 0.0, -s],
+        [s, 0.0, -s],
+        [s, 0.0, -s],
+        y,
+        y, // THJ4..THJ0
     ];
     let hand = *crate::common::hands().get(Side::Right);
     let mut frames = LinkFrames::new(hand);
@@ -558,6 +920,10 @@ fn formats_bimangrasp_joint_signs_turn_their_axes_into_ours() {
     for (j, (name, sign)) in bimangrasp::JOINTS.iter().enumerate() {
         let b = nalgebra::Vector3::from(theirs[j]) * *sign;
         let ours = frames.joint_axis(j);
-        assert!(b.normalize().dot(ours) > 0.999, "{name} × {sign} vs our {}: {b:?} vs {ours:?}", JOINT_NAMES[j]);
+        assert!(
+            b.normalize().dot(ours) > 0.999,
+            "{name} × {sign} vs our {}: {b:?} vs {ours:?}",
+            JOINT_NAMES[j]
+        );
     }
 }

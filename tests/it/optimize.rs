@@ -9,17 +9,28 @@ use dualgrasp::object::{ObjectInput, ObjectModel, ObjectOptions, Scaling, SdfPar
 use dualgrasp::optimize::*;
 use nalgebra::Point3;
 
-
-
 fn settings(batch: usize, iters: u32, seed: u64, threads: usize) -> OptimizeSettings {
-    OptimizeSettings { iters, batch, seed, threads, record_every: 25, ..Default::default() }
+    OptimizeSettings {
+        iters,
+        batch,
+        seed,
+        threads,
+        record_every: 25,
+        ..Default::default()
+    }
 }
 
 fn bits(r: &OptimizeResult) -> Vec<u64> {
     let mut v = Vec::new();
     for g in &r.grasps {
         v.extend(g.left.iter().chain(&g.right).map(|x| x.to_bits()));
-        v.extend(g.contacts.left.iter().chain(&g.contacts.right).map(|&c| c as u64));
+        v.extend(
+            g.contacts
+                .left
+                .iter()
+                .chain(&g.contacts.right)
+                .map(|&c| c as u64),
+        );
         v.push(g.energy.total.to_bits());
         v.push(g.energy.dis.to_bits());
         v.push(g.energy.pen.to_bits());
@@ -35,7 +46,13 @@ fn initial_hands_on_opposite_sides_and_outside() {
     let can = can();
     let init = Initializer::new(&can.mesh, &can.name, hands()).unwrap();
     let surface: Vec<_> = can.surface.iter().map(|s| s.position).collect();
-    let energy = BimanualEnergy::new(hands(), &can.sdf, &surface, Point3::origin(), EnergyConfig::default());
+    let energy = BimanualEnergy::new(
+        hands(),
+        &can.sdf,
+        &surface,
+        Point3::origin(),
+        EnergyConfig::default(),
+    );
     let mut scratch = energy.scratch();
     let mut frames = hands().map(LinkFrames::new);
     let mut hull_count = 0;
@@ -43,16 +60,27 @@ fn initial_hands_on_opposite_sides_and_outside() {
         let mut rng = grasp_rng(3, "can", i, dualgrasp::energy::Active::Both);
         let s = init.sample(&mut rng);
         let (l, r) = (s.poses.left.translation, s.poses.right.translation);
-        assert!(l.x < 0.0 && r.x > 0.0, "grasp {i}: left palm x {} right palm x {}", l.x, r.x);
+        assert!(
+            l.x < 0.0 && r.x > 0.0,
+            "grasp {i}: left palm x {} right palm x {}",
+            l.x,
+            r.x
+        );
         for side in Side::BOTH {
             let pose = &s.poses[side];
             // Palm −y points roughly at the object (within the 30° cone of the inward
             // direction, which itself points at the hull).
             let to_object = (-pose.translation).normalize();
             let palm_normal = -pose.rotation().column(1).into_owned();
-            assert!(palm_normal.dot(&to_object) > 0.3, "grasp {i} {side:?}: palm faces away");
+            assert!(
+                palm_normal.dot(&to_object) > 0.3,
+                "grasp {i} {side:?}: palm faces away"
+            );
             let d = can.sdf.distance(&Point3::from(pose.translation));
-            assert!((0.18..0.45).contains(&d), "grasp {i} {side:?}: wrist {d} m from the object");
+            assert!(
+                (0.18..0.45).contains(&d),
+                "grasp {i} {side:?}: wrist {d} m from the object"
+            );
             // Joints within range, contacts distinct.
             for (q, rg) in pose.joints.iter().zip(hands()[side].joint_ranges()) {
                 assert!(*q >= rg[0] && *q <= rg[1]);
@@ -67,7 +95,10 @@ fn initial_hands_on_opposite_sides_and_outside() {
             hands()[side].forward(pose, &mut frames[side]);
             for p in hands()[side].contact_candidates() {
                 let w = frames[side].point(p.link, &p.position);
-                assert!(can.sdf.distance(&Point3::from(w)) > 0.02, "grasp {i} {side:?}: a finger starts near or inside the object");
+                assert!(
+                    can.sdf.distance(&Point3::from(w)) > 0.02,
+                    "grasp {i} {side:?}: a finger starts near or inside the object"
+                );
             }
         }
         let b = energy.evaluate(&s, &mut scratch, None);
@@ -82,7 +113,15 @@ fn candidate(total: f64, x0: f64) -> Candidate {
     poses.left.translation.x = x0;
     let mut grad = [0.0; STATE_DIM];
     grad[5] = x0 * 2.0;
-    Candidate { state: GraspState::new(poses, Bimanual::new([0, 1, 2, 3], [4, 5, 6, 7])), energy: EnergyBreakdown { total, dis: total / 2.0, ..Default::default() }, grad }
+    Candidate {
+        state: GraspState::new(poses, Bimanual::new([0, 1, 2, 3], [4, 5, 6, 7])),
+        energy: EnergyBreakdown {
+            total,
+            dis: total / 2.0,
+            ..Default::default()
+        },
+        grad,
+    }
 }
 
 #[test]
@@ -94,15 +133,28 @@ fn rejected_proposal_restores_the_state_exactly() {
     let mut current = before;
     assert!(!accept_or_reject(&mut current, &proposal, 0.5, 0.5));
     assert_eq!(current, before);
-    assert_eq!(current.state.to_array().map(f64::to_bits), before.state.to_array().map(f64::to_bits));
+    assert_eq!(
+        current.state.to_array().map(f64::to_bits),
+        before.state.to_array().map(f64::to_bits)
+    );
     // u = 0.1 < 0.135 accepts the worse proposal.
     assert!(accept_or_reject(&mut current, &proposal, 0.5, 0.1));
     assert_eq!(current, proposal);
     // A lower energy is always accepted; a NaN energy never.
     let mut current = before;
-    assert!(accept_or_reject(&mut current, &candidate(0.5, 0.2), 1e-3, 0.999_999));
+    assert!(accept_or_reject(
+        &mut current,
+        &candidate(0.5, 0.2),
+        1e-3,
+        0.999_999
+    ));
     let mut current = before;
-    assert!(!accept_or_reject(&mut current, &candidate(f64::NAN, 0.2), 10.0, 0.0));
+    assert!(!accept_or_reject(
+        &mut current,
+        &candidate(f64::NAN, 0.2),
+        10.0,
+        0.0
+    ));
     assert_eq!(current, before);
 }
 
@@ -115,10 +167,19 @@ fn schedule_and_redraw_constants() {
     assert!((s.step(100) - 0.005 * 0.95f64.powi(2)).abs() < 1e-15);
     assert_eq!(ContactRedraw::default().probability(1.0, 18.0), 0.5);
     assert!((ContactRedraw::Release.probability(18.0, 18.0) - 0.5).abs() < 1e-12);
-    let json = serde_json::to_string(&OptimizeSettings { contact_redraw: ContactRedraw::Release, ..Default::default() }).unwrap();
+    let json = serde_json::to_string(&OptimizeSettings {
+        contact_redraw: ContactRedraw::Release,
+        ..Default::default()
+    })
+    .unwrap();
     let back: OptimizeSettings = serde_json::from_str(&json).unwrap();
     assert_eq!(back.contact_redraw, ContactRedraw::Release);
-    assert_eq!(serde_json::from_str::<OptimizeSettings>(r#"{"iters": 10}"#).unwrap().iters, 10);
+    assert_eq!(
+        serde_json::from_str::<OptimizeSettings>(r#"{"iters": 10}"#)
+            .unwrap()
+            .iters,
+        10
+    );
     assert!(serde_json::from_str::<OptimizeSettings>(r#"{"iterations": 10}"#).is_err());
 }
 
@@ -131,7 +192,10 @@ fn the_schedule_stretches_over_the_run() {
     assert_eq!(s.length, 5000);
     assert_eq!(s.over(5000), s);
     let long = s.over(20000);
-    assert_eq!((long.annealing_period, long.step_size_period, long.length), (120, 200, 20000));
+    assert_eq!(
+        (long.annealing_period, long.step_size_period, long.length),
+        (120, 200, 20000)
+    );
     // The same temperature and step at the same fraction of the run.
     for k in [0u32, 29, 30, 1234, 4999] {
         assert_eq!(long.temperature(4 * k), s.temperature(k), "k {k}");
@@ -151,12 +215,25 @@ fn the_schedule_stretches_over_the_run() {
 fn energy_falls_on_the_can() {
     let mut calls = Vec::new();
     let mut observer = |p: &Progress| calls.push((p.iteration, p.mean_total));
-    let r = optimize_object(can(), hands(), &EnergyConfig::default(), &settings(8, 400, 1, 2), &mut observer).unwrap();
+    let r = optimize_object(
+        can(),
+        hands(),
+        &EnergyConfig::default(),
+        &settings(8, 400, 1, 2),
+        &mut observer,
+    )
+    .unwrap();
     let initial = r.grasps.iter().map(|g| g.initial_energy.total).sum::<f64>() / 8.0;
     let last = r.grasps.iter().map(|g| g.energy.total).sum::<f64>() / 8.0;
-    eprintln!("optimize: mean total {initial:.3} -> {last:.3} in 400 iterations; final {:?}", r.history.last().unwrap().mean);
+    eprintln!(
+        "optimize: mean total {initial:.3} -> {last:.3} in 400 iterations; final {:?}",
+        r.history.last().unwrap().mean
+    );
     assert!(last < 0.5 * initial, "mean total {initial} -> {last}");
-    assert!(r.grasps.iter().all(|g| g.energy.total <= g.initial_energy.total * 1.5));
+    assert!(r
+        .grasps
+        .iter()
+        .all(|g| g.energy.total <= g.initial_energy.total * 1.5));
     assert_eq!(calls.len(), 1 + 400 / 25);
     assert_eq!(calls.first().unwrap().0, 0);
     assert_eq!(calls.last().unwrap().0, 400);
@@ -166,7 +243,12 @@ fn energy_falls_on_the_can() {
     let back: GraspRecord = serde_json::from_str(&json).unwrap();
     // serde_json without `float_roundtrip` may be off by an ulp.
     assert_eq!(back.contacts, r.grasps[0].contacts);
-    for (a, b) in back.left.iter().chain(&back.right).zip(r.grasps[0].left.iter().chain(&r.grasps[0].right)) {
+    for (a, b) in back
+        .left
+        .iter()
+        .chain(&back.right)
+        .zip(r.grasps[0].left.iter().chain(&r.grasps[0].right))
+    {
         assert!((a - b).abs() <= 1e-15 * b.abs().max(1.0));
     }
 }
@@ -177,7 +259,10 @@ fn energy_falls_on_the_can() {
 /// `dualgrasp::optimize`.)
 #[test]
 fn hands_approach_the_can_with_the_release_vew() {
-    let cfg = EnergyConfig { vew_form: VewForm::ProductPow, ..Default::default() };
+    let cfg = EnergyConfig {
+        vew_form: VewForm::ProductPow,
+        ..Default::default()
+    };
     let r = optimize_object(can(), hands(), &cfg, &settings(8, 400, 2, 2), &mut ()).unwrap();
     let initial = r.grasps.iter().map(|g| g.initial_energy.dis).sum::<f64>() / 8.0;
     let last = r.grasps.iter().map(|g| g.energy.dis).sum::<f64>() / 8.0;
@@ -214,9 +299,24 @@ fn deterministic_over_threads_and_seeds() {
 #[test]
 #[ignore]
 fn throughput_on_the_can() {
-    let iters: u32 = std::env::var("DUALGRASP_OPT_ITERS").ok().and_then(|s| s.parse().ok()).unwrap_or(5000);
-    let mut s = OptimizeSettings { iters, batch: 64, seed: 0, threads: 2, record_every: 500, ..Default::default() };
-    let mut obs = |p: &Progress| eprintln!("  it {:5} T {:.3} mean {:.3} best {:.3} acc {:.2}", p.iteration, p.temperature, p.mean_total, p.best_total, p.acceptance);
+    let iters: u32 = std::env::var("DUALGRASP_OPT_ITERS")
+        .ok()
+        .and_then(|s| s.parse().ok())
+        .unwrap_or(5000);
+    let mut s = OptimizeSettings {
+        iters,
+        batch: 64,
+        seed: 0,
+        threads: 2,
+        record_every: 500,
+        ..Default::default()
+    };
+    let mut obs = |p: &Progress| {
+        eprintln!(
+            "  it {:5} T {:.3} mean {:.3} best {:.3} acc {:.2}",
+            p.iteration, p.temperature, p.mean_total, p.best_total, p.acceptance
+        )
+    };
     // DUALGRASP_OPT_VEW=release|off: the release's (Πσ)^(−1/10) E_vew, or w_vew 0.
     let mut cfg = EnergyConfig::default();
     match std::env::var("DUALGRASP_OPT_VEW").as_deref() {
@@ -233,20 +333,42 @@ fn throughput_on_the_can() {
     let object = if name == "can" {
         can()
     } else {
-        let options = ObjectOptions { sdf: SdfParams { voxel: 0.002, ..Default::default() }, ..Default::default() };
-        other = ObjectModel::load(ObjectInput::parse(&format!("embedded:{name}")), &name, Scaling::Metric, &options).unwrap();
+        let options = ObjectOptions {
+            sdf: SdfParams {
+                voxel: 0.002,
+                ..Default::default()
+            },
+            ..Default::default()
+        };
+        other = ObjectModel::load(
+            ObjectInput::parse(&format!("embedded:{name}")),
+            &name,
+            Scaling::Metric,
+            &options,
+        )
+        .unwrap();
         &other
     };
     let r = optimize_object(object, hands(), &cfg, &s, &mut obs).unwrap();
     eprintln!("optimize: {:.2} grasps/s (batch 64, {iters} iterations, 2 threads, {name}; {:.1} s annealing, {:.2} s setup)", r.timings.grasps_per_second, r.timings.anneal_seconds, r.timings.setup_seconds);
     let n = r.grasps.len() as f64;
-    let frac = |f: &dyn Fn(&EnergyBreakdown) -> bool| r.grasps.iter().filter(|g| f(&g.energy)).count() as f64 / n;
+    let frac = |f: &dyn Fn(&EnergyBreakdown) -> bool| {
+        r.grasps.iter().filter(|g| f(&g.energy)).count() as f64 / n
+    };
     for dis in [0.005, 0.01, 0.02, 0.05] {
         for pen in [0.001, 0.01, 0.02] {
-            eprintln!("  E_dis < {dis} and E_pen < {pen}: {:.0}%", 100.0 * frac(&|e| e.dis < dis && e.pen < pen));
+            eprintln!(
+                "  E_dis < {dis} and E_pen < {pen}: {:.0}%",
+                100.0 * frac(&|e| e.dis < dis && e.pen < pen)
+            );
         }
     }
-    eprintln!("  E_dis < 0.01: {:.0}%, E_pen < 0.01: {:.0}%, E_bimpen < 0.01: {:.0}%", 100.0 * frac(&|e| e.dis < 0.01), 100.0 * frac(&|e| e.pen < 0.01), 100.0 * frac(&|e| e.bimpen < 0.01));
+    eprintln!(
+        "  E_dis < 0.01: {:.0}%, E_pen < 0.01: {:.0}%, E_bimpen < 0.01: {:.0}%",
+        100.0 * frac(&|e| e.dis < 0.01),
+        100.0 * frac(&|e| e.pen < 0.01),
+        100.0 * frac(&|e| e.bimpen < 0.01)
+    );
     eprintln!("  final mean {:?}", r.history.last().unwrap().mean);
 }
 
@@ -265,24 +387,42 @@ fn single(side: Side) -> Variant {
 fn single_hand_runs_move_only_their_hand() {
     for side in Side::BOTH {
         let v = single(side);
-        let r = optimize_variant(can(), hands(), v, &v.config(), &settings(6, 300, 3, 2), &mut ()).unwrap();
+        let r = optimize_variant(
+            can(),
+            hands(),
+            v,
+            &v.config(),
+            &settings(6, 300, 3, 2),
+            &mut (),
+        )
+        .unwrap();
         assert_eq!(r.variant, Some(v));
         let other = side.other();
         let parked = parked_pose(hands()[other]);
         let initial = r.grasps.iter().map(|g| g.initial_energy.total).sum::<f64>() / 6.0;
         let last = r.grasps.iter().map(|g| g.energy.total).sum::<f64>() / 6.0;
-        eprintln!("optimize {v}: mean total {initial:.3} -> {last:.3}; final {:?}", r.history.last().unwrap().mean);
+        eprintln!(
+            "optimize {v}: mean total {initial:.3} -> {last:.3}; final {:?}",
+            r.history.last().unwrap().mean
+        );
         assert!(last < 0.5 * initial, "{v}: mean total {initial} -> {last}");
         let mut frames = LinkFrames::new(hands()[other]);
         for g in &r.grasps {
             assert_eq!(g.hands, Active::only(side));
             assert_eq!((g.energy.bimpen, g.energy.sep), (0.0, 0.0));
             let poses = g.poses();
-            assert_eq!(poses[other].to_array().map(f64::to_bits), parked.to_array().map(f64::to_bits), "{v}: the parked hand moved");
+            assert_eq!(
+                poses[other].to_array().map(f64::to_bits),
+                parked.to_array().map(f64::to_bits),
+                "{v}: the parked hand moved"
+            );
             hands()[other].forward_with_geoms(&poses[other], &mut frames);
             for p in hands()[other].contact_candidates() {
                 let w = frames.point(p.link, &p.position);
-                assert!(can().sdf.distance(&Point3::from(w)) >= 1.0, "{v}: parked hand within 1 m of the object");
+                assert!(
+                    can().sdf.distance(&Point3::from(w)) >= 1.0,
+                    "{v}: parked hand within 1 m of the object"
+                );
             }
             for geom in hands()[other].geoms() {
                 let c = frames.point(geom.link, &geom.pos);
@@ -293,15 +433,33 @@ fn single_hand_runs_move_only_their_hand() {
             assert!(g.energy.total < g.initial_energy.total * 1.5);
         }
         let json = serde_json::to_string(&r.grasps[0]).unwrap();
-        assert!(json.contains(&format!("\"hands\":\"{}\"", Active::only(side).name())), "{json}");
+        assert!(
+            json.contains(&format!("\"hands\":\"{}\"", Active::only(side).name())),
+            "{json}"
+        );
         let back: GraspRecord = serde_json::from_str(&json).unwrap();
         assert_eq!(back.hands, Active::only(side));
     }
     // Old records without `hands` read as both.
-    let mut v: serde_json::Value = serde_json::to_value(optimize_object(can(), hands(), &EnergyConfig::default(), &settings(1, 2, 0, 1), &mut ()).unwrap().grasps[0].clone()).unwrap();
+    let mut v: serde_json::Value = serde_json::to_value(
+        optimize_object(
+            can(),
+            hands(),
+            &EnergyConfig::default(),
+            &settings(1, 2, 0, 1),
+            &mut (),
+        )
+        .unwrap()
+        .grasps[0]
+            .clone(),
+    )
+    .unwrap();
     assert_eq!(v["hands"], "both");
     v.as_object_mut().unwrap().remove("hands");
-    assert_eq!(serde_json::from_value::<GraspRecord>(v).unwrap().hands, Active::Both);
+    assert_eq!(
+        serde_json::from_value::<GraspRecord>(v).unwrap().hands,
+        Active::Both
+    );
 }
 
 /// `left` and `uni2bim` are bit-identical over 1 and 2 threads; uni2bim's hands are
@@ -328,15 +486,31 @@ fn uni2bim_joins_the_single_hand_runs_deterministically() {
     assert!(seen.windows(2).all(|w| w[0].0 <= w[1].0));
     assert_eq!(u1.history.len(), left1.history.len());
     // Different streams per side: the left and right runs do not mirror one draw.
-    assert_ne!(left1.grasps[0].initial_energy.total.to_bits(), right.grasps[0].initial_energy.total.to_bits());
+    assert_ne!(
+        left1.grasps[0].initial_energy.total.to_bits(),
+        right.grasps[0].initial_energy.total.to_bits()
+    );
     // The energy the optimiser uses: the grid of the can's convex pieces, and the pieces.
     let planning = dualgrasp::optimize::PlanningObject::from_model(can(), &cfg).unwrap();
-    let full = BimanualEnergy::new(hands(), planning.field, &planning.surface, Point3::origin(), cfg.clone()).with_pieces(&planning.pieces);
+    let full = BimanualEnergy::new(
+        hands(),
+        planning.field,
+        &planning.surface,
+        Point3::origin(),
+        cfg.clone(),
+    )
+    .with_pieces(&planning.pieces);
     let mut scratch = full.scratch();
     for ((u, l), r) in u1.grasps.iter().zip(&left1.grasps).zip(&right.grasps) {
         assert_eq!(u.hands, Active::Both);
-        assert_eq!(u.left.iter().map(|x| x.to_bits()).collect::<Vec<_>>(), l.left.iter().map(|x| x.to_bits()).collect::<Vec<_>>());
-        assert_eq!(u.right.iter().map(|x| x.to_bits()).collect::<Vec<_>>(), r.right.iter().map(|x| x.to_bits()).collect::<Vec<_>>());
+        assert_eq!(
+            u.left.iter().map(|x| x.to_bits()).collect::<Vec<_>>(),
+            l.left.iter().map(|x| x.to_bits()).collect::<Vec<_>>()
+        );
+        assert_eq!(
+            u.right.iter().map(|x| x.to_bits()).collect::<Vec<_>>(),
+            r.right.iter().map(|x| x.to_bits()).collect::<Vec<_>>()
+        );
         assert_eq!(u.contacts, Bimanual::new(l.contacts.left, r.contacts.right));
         let state = u.state();
         assert_eq!(full.evaluate(&state, &mut scratch, None), u.energy);
@@ -350,7 +524,15 @@ fn uni2bim_joins_the_single_hand_runs_deterministically() {
 #[test]
 fn bimanual_variants_are_optimize_object() {
     let cfg = Variant::Sep.config();
-    let a = optimize_variant(can(), hands(), Variant::Sep, &cfg, &settings(2, 40, 5, 2), &mut ()).unwrap();
+    let a = optimize_variant(
+        can(),
+        hands(),
+        Variant::Sep,
+        &cfg,
+        &settings(2, 40, 5, 2),
+        &mut (),
+    )
+    .unwrap();
     let b = optimize_object(can(), hands(), &cfg, &settings(2, 40, 5, 2), &mut ()).unwrap();
     assert_eq!(bits(&a), bits(&b));
     assert_eq!((a.variant, b.variant), (Some(Variant::Sep), None));
@@ -363,11 +545,41 @@ fn bimanual_variants_are_optimize_object() {
 #[test]
 fn spring_variant_optimises_the_gains() {
     let v = Variant::Spring;
-    let a = optimize_variant(can(), hands(), v, &v.config(), &settings(4, 300, 2, 2), &mut ()).unwrap();
-    let b = optimize_variant(can(), hands(), v, &v.config(), &settings(4, 300, 2, 1), &mut ()).unwrap();
+    let a = optimize_variant(
+        can(),
+        hands(),
+        v,
+        &v.config(),
+        &settings(4, 300, 2, 2),
+        &mut (),
+    )
+    .unwrap();
+    let b = optimize_variant(
+        can(),
+        hands(),
+        v,
+        &v.config(),
+        &settings(4, 300, 2, 1),
+        &mut (),
+    )
+    .unwrap();
     assert_eq!(bits(&a), bits(&b));
-    assert_eq!(a.grasps.iter().map(|g| g.log_gains.map(f64::to_bits)).collect::<Vec<_>>(), b.grasps.iter().map(|g| g.log_gains.map(f64::to_bits)).collect::<Vec<_>>());
-    assert!(a.grasps.iter().all(|g| g.log_gains.iter().any(|s| s.abs() > 1e-4)), "gains did not move");
+    assert_eq!(
+        a.grasps
+            .iter()
+            .map(|g| g.log_gains.map(f64::to_bits))
+            .collect::<Vec<_>>(),
+        b.grasps
+            .iter()
+            .map(|g| g.log_gains.map(f64::to_bits))
+            .collect::<Vec<_>>()
+    );
+    assert!(
+        a.grasps
+            .iter()
+            .all(|g| g.log_gains.iter().any(|s| s.abs() > 1e-4)),
+        "gains did not move"
+    );
     let first: f64 = a.grasps.iter().map(|g| g.initial_energy.spring).sum();
     let last: f64 = a.grasps.iter().map(|g| g.energy.spring).sum();
     assert!(last < first, "E_sp rose: {first} → {last}");
@@ -375,8 +587,18 @@ fn spring_variant_optimises_the_gains() {
     assert!(json.contains("log_gains"));
     let back: GraspRecord = serde_json::from_str(&json).unwrap();
     assert_eq!(back.state().log_gains, a.grasps[0].log_gains);
-    let base = optimize_variant(can(), hands(), Variant::Baseline, &Variant::Baseline.config(), &settings(1, 20, 2, 2), &mut ()).unwrap();
-    assert!(!serde_json::to_string(&base.grasps[0]).unwrap().contains("log_gains"));
+    let base = optimize_variant(
+        can(),
+        hands(),
+        Variant::Baseline,
+        &Variant::Baseline.config(),
+        &settings(1, 20, 2, 2),
+        &mut (),
+    )
+    .unwrap();
+    assert!(!serde_json::to_string(&base.grasps[0])
+        .unwrap()
+        .contains("log_gains"));
     assert_eq!(base.grasps[0].log_gains, [0.0; 8]);
 }
 
@@ -389,7 +611,12 @@ impl<P: GraspProblem> GraspProblem for FullEvaluations<'_, P> {
     fn scratch(&self) -> P::Scratch {
         self.0.scratch()
     }
-    fn evaluate(&self, state: &GraspState, scratch: &mut P::Scratch, grad: &mut [f64; STATE_DIM]) -> EnergyBreakdown {
+    fn evaluate(
+        &self,
+        state: &GraspState,
+        scratch: &mut P::Scratch,
+        grad: &mut [f64; STATE_DIM],
+    ) -> EnergyBreakdown {
         self.0.evaluate(state, scratch, grad)
     }
     fn candidates(&self) -> Bimanual<usize> {
@@ -403,16 +630,28 @@ impl<P: GraspProblem> GraspProblem for FullEvaluations<'_, P> {
 fn early_rejection_changes_no_chain() {
     let can = can();
     let planning = PlanningObject::from_model(can, &EnergyConfig::default()).unwrap();
-    let energy = BimanualEnergy::new(hands(), planning.field, &planning.surface, Point3::origin(), EnergyConfig::default()).with_pieces(&planning.pieces);
+    let energy = BimanualEnergy::new(
+        hands(),
+        planning.field,
+        &planning.surface,
+        Point3::origin(),
+        EnergyConfig::default(),
+    )
+    .with_pieces(&planning.pieces);
     let init = Initializer::new(&can.mesh, &can.name, hands()).unwrap();
     let annealer = Annealer::default();
-    let pool = rayon::ThreadPoolBuilder::new().num_threads(2).build().unwrap();
+    let pool = rayon::ThreadPoolBuilder::new()
+        .num_threads(2)
+        .build()
+        .unwrap();
     let chains = |problem: &dyn Fn(GraspState, rand_chacha::ChaCha8Rng) -> Chain| -> Vec<Chain> {
-        (0..6).map(|i| {
-            let mut rng = grasp_rng(5, "can", i, dualgrasp::energy::Active::Both);
-            let state = init.sample(&mut rng);
-            problem(state, rng)
-        }).collect()
+        (0..6)
+            .map(|i| {
+                let mut rng = grasp_rng(5, "can", i, dualgrasp::energy::Active::Both);
+                let state = init.sample(&mut rng);
+                problem(state, rng)
+            })
+            .collect()
     };
     let full = FullEvaluations(&energy);
     let mut a = chains(&|st, rng| Chain::new(&energy, st, rng, &mut energy.scratch()));
@@ -421,7 +660,10 @@ fn early_rejection_changes_no_chain() {
     let hb = run(&full, &annealer, &mut b, 600, 100, &pool, &mut ());
     assert_eq!(ha, hb);
     for (x, y) in a.iter().zip(&b) {
-        assert_eq!(x.current.state.to_state_array().map(f64::to_bits), y.current.state.to_state_array().map(f64::to_bits));
+        assert_eq!(
+            x.current.state.to_state_array().map(f64::to_bits),
+            y.current.state.to_state_array().map(f64::to_bits)
+        );
         assert_eq!(x.current.energy, y.current.energy);
         assert_eq!(x.accepted, y.accepted);
     }
@@ -440,7 +682,10 @@ fn rejection_limit_is_on_the_safe_side_of_the_metropolis_test() {
         let u: f64 = rng.random();
         let exact = current - t * u.ln();
         let limit = rejection_limit(current, t, u);
-        assert!(limit >= exact && limit - exact <= 1e-8 * (current.abs() + exact.abs() + 1.0), "limit {limit} exact {exact}");
+        assert!(
+            limit >= exact && limit - exact <= 1e-8 * (current.abs() + exact.abs() + 1.0),
+            "limit {limit} exact {exact}"
+        );
         // Proposals around the threshold, down to the last bits.
         for k in -4i64..=4 {
             let proposal = f64::from_bits((exact.to_bits() as i64 + k) as u64);
@@ -464,11 +709,31 @@ fn rejection_limit_is_on_the_safe_side_of_the_metropolis_test() {
 fn every_grasp_carries_its_own_pregrasp_and_squeeze_one_centimetre_out_and_in() {
     use dualgrasp::optimize::closing::{design_hand, CLOSING_DEPTH, PREGRASP_CLEARANCE};
     let object = can();
-    let r = optimize_object(object, hands(), &EnergyConfig::default(), &settings(6, 1500, 3, 2), &mut |_: &Progress| {}).unwrap();
+    let r = optimize_object(
+        object,
+        hands(),
+        &EnergyConfig::default(),
+        &settings(6, 1500, 3, 2),
+        &mut |_: &Progress| {},
+    )
+    .unwrap();
     let field = object.collision_sdf().unwrap();
-    let pieces: Vec<ConvexPiece> = object.convex().unwrap().pieces.iter().filter_map(|m| ConvexPiece::new(&m.vertices)).collect();
+    let pieces: Vec<ConvexPiece> = object
+        .convex()
+        .unwrap()
+        .pieces
+        .iter()
+        .filter_map(|m| ConvexPiece::new(&m.vertices))
+        .collect();
     let surface: Vec<_> = object.surface.iter().map(|s| s.position).collect();
-    let energy = BimanualEnergy::new(hands(), field, &surface, Point3::origin(), EnergyConfig::default()).with_pieces(&pieces);
+    let energy = BimanualEnergy::new(
+        hands(),
+        field,
+        &surface,
+        Point3::origin(),
+        EnergyConfig::default(),
+    )
+    .with_pieces(&pieces);
     let mut scratch = energy.scratch();
     let (mut reached, mut moving, mut full_openings) = (0, 0, 0);
     for g in &r.grasps {
@@ -478,13 +743,20 @@ fn every_grasp_carries_its_own_pregrasp_and_squeeze_one_centimetre_out_and_in() 
         for side in Side::BOTH {
             let hand = hands()[side];
             let q = poses[side].joints;
-            let (full, _) = design_hand(hand, &poses[side], &g.contacts[side], field, CLOSING_DEPTH);
+            let (full, _) =
+                design_hand(hand, &poses[side], &g.contacts[side], field, CLOSING_DEPTH);
             let pre = closing.pregrasp[side];
-            let fraction = [1.0, 0.5, 0.25, 0.125, 0.0].into_iter().find(|f| (0..NUM_JOINTS).all(|k| pre[k] == q[k] + f * (full[k] - q[k])));
+            let fraction = [1.0, 0.5, 0.25, 0.125, 0.0]
+                .into_iter()
+                .find(|f| (0..NUM_JOINTS).all(|k| pre[k] == q[k] + f * (full[k] - q[k])));
             fractions.push(fraction.expect("the pregrasp is a fraction of the designed opening"));
             let ranges = hand.joint_ranges();
             for k in 0..NUM_JOINTS {
-                let expect = if pre == q { q[k] } else { (2.0 * q[k] - pre[k]).clamp(ranges[k][0], ranges[k][1]) };
+                let expect = if pre == q {
+                    q[k]
+                } else {
+                    (2.0 * q[k] - pre[k]).clamp(ranges[k][0], ranges[k][1])
+                };
                 assert_eq!(closing.squeeze[side][k], expect);
                 assert!(full[k] >= ranges[k][0] && full[k] <= ranges[k][1]);
             }
@@ -506,21 +778,37 @@ fn every_grasp_carries_its_own_pregrasp_and_squeeze_one_centimetre_out_and_in() 
                 reached += usize::from((out - CLOSING_DEPTH).abs() < 1e-3);
             }
         }
-        assert_eq!(fractions[0], fractions[1], "both hands open by one fraction");
+        assert_eq!(
+            fractions[0], fractions[1],
+            "both hands open by one fraction"
+        );
         full_openings += usize::from(fractions[0] == 1.0);
         // The pregrasp overlaps nothing deeper than the grasp does, or than the clearance.
         let grasp = GraspState::new(poses, g.contacts);
         let mut open = grasp;
         open.poses.left.joints = closing.pregrasp.left;
         open.poses.right.joints = closing.pregrasp.right;
-        let (d0, d) = (energy.deepest_penetrations(&grasp, &mut scratch), energy.deepest_penetrations(&open, &mut scratch));
-        for (at_pre, at_grasp) in [(d.hand_object, d0.hand_object), (d.self_collision, d0.self_collision), (d.inter_hand, d0.inter_hand)] {
-            assert!(at_pre <= at_grasp.max(PREGRASP_CLEARANCE), "{d:?} at the pregrasp, {d0:?} at the grasp");
+        let (d0, d) = (
+            energy.deepest_penetrations(&grasp, &mut scratch),
+            energy.deepest_penetrations(&open, &mut scratch),
+        );
+        for (at_pre, at_grasp) in [
+            (d.hand_object, d0.hand_object),
+            (d.self_collision, d0.self_collision),
+            (d.inter_hand, d0.inter_hand),
+        ] {
+            assert!(
+                at_pre <= at_grasp.max(PREGRASP_CLEARANCE),
+                "{d:?} at the pregrasp, {d0:?} at the grasp"
+            );
         }
         // Depth 0 gives the grasp back.
         let (pre, sq) = design_hand(hands().left, &poses.left, &g.contacts.left, field, 0.0);
         assert_eq!((pre, sq), (poses.left.joints, poses.left.joints));
     }
     eprintln!("closing: {reached} of {moving} finger contacts 1 cm out (±1 mm) at the designed opening; {full_openings} of {} grasps open fully", r.grasps.len());
-    assert!(moving > 0 && reached * 10 >= moving * 8, "{reached} of {moving}");
+    assert!(
+        moving > 0 && reached * 10 >= moving * 8,
+        "{reached} of {moving}"
+    );
 }

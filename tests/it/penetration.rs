@@ -16,7 +16,10 @@ use crate::common::{hands, repo_root};
 
 /// An embedded object at the default 1 mm grid, its pieces cached under target/.
 fn object(name: &str) -> ObjectModel {
-    let options = ObjectOptions { cache_dir: Some(repo_root().join("target/test-cache")), ..Default::default() };
+    let options = ObjectOptions {
+        cache_dir: Some(repo_root().join("target/test-cache")),
+        ..Default::default()
+    };
     ObjectModel::load(ObjectInput::parse(name), name, Scaling::Metric, &options).unwrap()
 }
 
@@ -37,7 +40,10 @@ fn near_poses(object: &ObjectModel, n: usize, seed: u64) -> Vec<GraspState> {
                 let t = p.translation;
                 p.translation = t * (reach / t.norm());
                 let r = hands()[side].joint_ranges();
-                p.joints = std::array::from_fn(|j| (FLEXED_POSE[j] + 0.25 * (r[j][1] - r[j][0]) * rng.random_range(-1.0..1.0)).clamp(r[j][0], r[j][1]));
+                p.joints = std::array::from_fn(|j| {
+                    (FLEXED_POSE[j] + 0.25 * (r[j][1] - r[j][0]) * rng.random_range(-1.0..1.0))
+                        .clamp(r[j][0], r[j][1])
+                });
             }
             s
         })
@@ -45,7 +51,11 @@ fn near_poses(object: &ObjectModel, n: usize, seed: u64) -> Vec<GraspState> {
 }
 
 fn as_poses(index: usize, s: &GraspState) -> GraspPoses {
-    GraspPoses { index, hands: vec![s.poses.left, s.poses.right], closing: None }
+    GraspPoses {
+        index,
+        hands: vec![s.poses.left, s.poses.right],
+        closing: None,
+    }
 }
 
 /// Largest disagreement allowed, metres: 0.5 mm, the 1 mm grid's
@@ -65,13 +75,30 @@ const KINDS: [&str; 3] = ["hand–object", "self", "inter-hand"];
 /// Compares energy and MuJoCo on `states`; returns the worst shallow differences, how many
 /// poses had each kind of penetration, how many comparisons were deep, and the
 /// disagreements.
-fn compare(object: &ObjectModel, states: &[GraspState]) -> ([f64; 3], [usize; 3], usize, usize, Vec<String>) {
+fn compare(
+    object: &ObjectModel,
+    states: &[GraspState],
+) -> ([f64; 3], [usize; 3], usize, usize, Vec<String>) {
     let cfg = EnergyConfig::default();
     let planning = PlanningObject::from_model(object, &cfg).unwrap();
-    let energy = BimanualEnergy::new(hands(), planning.field, &planning.surface, Point3::origin(), cfg).with_pieces(&planning.pieces);
+    let energy = BimanualEnergy::new(
+        hands(),
+        planning.field,
+        &planning.surface,
+        Point3::origin(),
+        cfg,
+    )
+    .with_pieces(&planning.pieces);
     let mut scratch = energy.scratch();
     let pieces = &object.convex().unwrap().pieces;
-    let validator = Validator::new(&object.name, pieces, &[Side::Left, Side::Right], &[1000.0], &ValidationConfig::default()).unwrap();
+    let validator = Validator::new(
+        &object.name,
+        pieces,
+        &[Side::Left, Side::Right],
+        &[1000.0],
+        &ValidationConfig::default(),
+    )
+    .unwrap();
     let mut ws = validator.workspace();
     let mut worst = [0.0f64; 3];
     let mut seen = [0usize; 3];
@@ -81,7 +108,14 @@ fn compare(object: &ObjectModel, states: &[GraspState]) -> ([f64; 3], [usize; 3]
     for (i, s) in states.iter().enumerate() {
         let e: Depths = energy.deepest_penetrations(s, &mut scratch);
         let m = validator.penetration_at(&as_poses(i, s), &mut ws).unwrap();
-        for (k, (a, b)) in [(e.hand_object, m.hand_object), (e.self_collision, m.self_collision), (e.inter_hand, m.inter_hand.max(0.0))].into_iter().enumerate() {
+        for (k, (a, b)) in [
+            (e.hand_object, m.hand_object),
+            (e.self_collision, m.self_collision),
+            (e.inter_hand, m.inter_hand.max(0.0)),
+        ]
+        .into_iter()
+        .enumerate()
+        {
             if a > 0.0 || b > 0.0 {
                 seen[k] += 1;
             }
@@ -103,7 +137,13 @@ fn compare(object: &ObjectModel, states: &[GraspState]) -> ([f64; 3], [usize; 3]
                 a.min(b) > 0.5 * SHALLOW
             };
             if !ok {
-                bad.push(format!("{} pose {i} {}: energy {:.2} mm, MuJoCo {:.2} mm", object.name, KINDS[k], a * 1e3, b * 1e3));
+                bad.push(format!(
+                    "{} pose {i} {}: energy {:.2} mm, MuJoCo {:.2} mm",
+                    object.name,
+                    KINDS[k],
+                    a * 1e3,
+                    b * 1e3
+                ));
             }
         }
     }
@@ -123,12 +163,28 @@ fn energy_penetration_matches_mujoco() {
     for name in ["mug", "box"] {
         let object = object(name);
         let mut states = near_poses(&object, 200, 11);
-        let settings = OptimizeSettings { iters: 300, batch: 60, seed: 3, threads: 2, ..Default::default() };
-        let r = optimize_object(&object, hands(), &EnergyConfig::default(), &settings, &mut ()).unwrap();
+        let settings = OptimizeSettings {
+            iters: 300,
+            batch: 60,
+            seed: 3,
+            threads: 2,
+            ..Default::default()
+        };
+        let r = optimize_object(
+            &object,
+            hands(),
+            &EnergyConfig::default(),
+            &settings,
+            &mut (),
+        )
+        .unwrap();
         for g in &r.grasps {
             // The validator clamps the joints into their ranges (the optimiser only
             // penalises leaving them): compare the pose it simulates.
-            let mut poses = Bimanual::new(HandPose::from_slice(&g.left).unwrap(), HandPose::from_slice(&g.right).unwrap());
+            let mut poses = Bimanual::new(
+                HandPose::from_slice(&g.left).unwrap(),
+                HandPose::from_slice(&g.right).unwrap(),
+            );
             for side in Side::BOTH {
                 let r = hands()[side].joint_ranges();
                 let q = &mut poses[side].joints;
@@ -147,15 +203,26 @@ fn energy_penetration_matches_mujoco() {
             worst[1] * 1e3,
             worst[2] * 1e3
         ));
-        assert!(seen.iter().all(|&n| n >= 20), "{name}: too few penetrating poses to test: {seen:?}");
+        assert!(
+            seen.iter().all(|&n| n >= 20),
+            "{name}: too few penetrating poses to test: {seen:?}"
+        );
         all_bad.extend(bad);
     }
     eprintln!("{}", report.join("\n"));
     assert!(total >= 500);
-    assert!(all_bad.is_empty(), "{} disagreements:\n{}", all_bad.len(), all_bad.iter().take(300).cloned().collect::<Vec<_>>().join("\n"));
+    assert!(
+        all_bad.is_empty(),
+        "{} disagreements:\n{}",
+        all_bad.len(),
+        all_bad
+            .iter()
+            .take(300)
+            .cloned()
+            .collect::<Vec<_>>()
+            .join("\n")
+    );
 }
-
-
 
 /// The capsule search of [`field_depth`] against closed forms: the field is the distance
 /// to the union of two balls (min of the two, so a segment can have two local minima),
@@ -167,7 +234,10 @@ fn energy_penetration_matches_mujoco() {
 fn capsule_depth_matches_closed_form() {
     use dualgrasp::hand::{field_depth, GeomShape, PlacedGeom};
     use nalgebra::{Matrix3, Rotation3, Unit, Vector3};
-    let balls = [(Vector3::new(0.0, 0.0, 0.0), 0.03), (Vector3::new(0.05, 0.0, 0.0), 0.02)];
+    let balls = [
+        (Vector3::new(0.0, 0.0, 0.0), 0.03),
+        (Vector3::new(0.05, 0.0, 0.0), 0.02),
+    ];
     let field = |p: &Vector3<f64>| {
         balls
             .iter()
@@ -185,27 +255,69 @@ fn capsule_depth_matches_closed_form() {
     let mut rng = ChaCha8Rng::seed_from_u64(21);
     let (mut penetrating, mut clear) = (0, 0);
     for i in 0..2000 {
-        let (radius, half_length) = (rng.random_range(0.005..0.012), rng.random_range(0.004..0.03));
-        let shape = GeomShape::Capsule { radius, half_length };
-        let centre = Vector3::new(rng.random_range(-0.05..0.1), rng.random_range(-0.06..0.06), rng.random_range(-0.06..0.06));
-        let axis = Unit::new_normalize(Vector3::new(rng.random_range(-1.0..1.0), rng.random_range(-1.0..1.0), rng.random_range(-1.0..1.0)));
-        let rot: Matrix3<f64> = *Rotation3::rotation_between(&Vector3::z(), &axis).unwrap_or(Rotation3::identity()).matrix();
-        let g = PlacedGeom { shape: &shape, centre, rot };
-        let (a, b) = (centre - axis.into_inner() * half_length, centre + axis.into_inner() * half_length);
-        let exact = balls.iter().map(|(c, r)| radius - (segment_distance(&a, &b, c) - r)).fold(f64::NEG_INFINITY, f64::max);
+        let (radius, half_length) = (
+            rng.random_range(0.005..0.012),
+            rng.random_range(0.004..0.03),
+        );
+        let shape = GeomShape::Capsule {
+            radius,
+            half_length,
+        };
+        let centre = Vector3::new(
+            rng.random_range(-0.05..0.1),
+            rng.random_range(-0.06..0.06),
+            rng.random_range(-0.06..0.06),
+        );
+        let axis = Unit::new_normalize(Vector3::new(
+            rng.random_range(-1.0..1.0),
+            rng.random_range(-1.0..1.0),
+            rng.random_range(-1.0..1.0),
+        ));
+        let rot: Matrix3<f64> = *Rotation3::rotation_between(&Vector3::z(), &axis)
+            .unwrap_or(Rotation3::identity())
+            .matrix();
+        let g = PlacedGeom {
+            shape: &shape,
+            centre,
+            rot,
+        };
+        let (a, b) = (
+            centre - axis.into_inner() * half_length,
+            centre + axis.into_inner() * half_length,
+        );
+        let exact = balls
+            .iter()
+            .map(|(c, r)| radius - (segment_distance(&a, &b, c) - r))
+            .fold(f64::NEG_INFINITY, f64::max);
         match field_depth(&g, field(&centre), &field, 0.0, 1e-9) {
             Some(hit) => {
                 penetrating += 1;
-                assert!((hit.depth - exact).abs() < 1e-7, "capsule {i}: depth {} against exact {exact}", hit.depth);
+                assert!(
+                    (hit.depth - exact).abs() < 1e-7,
+                    "capsule {i}: depth {} against exact {exact}",
+                    hit.depth
+                );
                 let d_point = radius - field(&hit.point).0;
-                assert!((d_point - hit.depth).abs() < 1e-12, "capsule {i}: the point is not where the depth is");
-                assert!(segment_distance(&a, &b, &hit.point) < 1e-9, "capsule {i}: the point is off the segment");
+                assert!(
+                    (d_point - hit.depth).abs() < 1e-12,
+                    "capsule {i}: the point is not where the depth is"
+                );
+                assert!(
+                    segment_distance(&a, &b, &hit.point) < 1e-9,
+                    "capsule {i}: the point is off the segment"
+                );
             }
             None => {
                 clear += 1;
-                assert!(exact <= 1e-9, "capsule {i}: called clear but {exact} m deep");
+                assert!(
+                    exact <= 1e-9,
+                    "capsule {i}: called clear but {exact} m deep"
+                );
             }
         }
     }
-    assert!(penetrating > 300 && clear > 300, "{penetrating} penetrating, {clear} clear: too few of one kind to test");
+    assert!(
+        penetrating > 300 && clear > 300,
+        "{penetrating} penetrating, {clear} clear: too few of one kind to test"
+    );
 }

@@ -8,27 +8,46 @@ use crate::common::{can, hands, temp_dir};
 use dualgrasp::energy::{Active, Bimanual, EnergyBreakdown, Variant};
 use dualgrasp::hand::*;
 use dualgrasp::object::{embedded, Mesh};
-use dualgrasp::optimize::{optimize_variant, parked_pose, GraspRecord, HistoryRow, OptimizeSettings};
-use dualgrasp::report::tessellate::{capsule, cuboid, decimate, hand_mesh, shape_mesh, sphere, Tessellation};
+use dualgrasp::optimize::{
+    optimize_variant, parked_pose, GraspRecord, HistoryRow, OptimizeSettings,
+};
+use dualgrasp::report::tessellate::{
+    capsule, cuboid, decimate, hand_mesh, shape_mesh, sphere, Tessellation,
+};
 use dualgrasp::report::*;
 use nalgebra::{Matrix3, Rotation3, Vector3};
 
 fn assert_closed(m: &Mesh, what: &str) {
     let t = m.topology();
-    assert!(t.is_watertight() && t.misoriented_edges == 0, "{what}: {t:?}");
+    assert!(
+        t.is_watertight() && t.misoriented_edges == 0,
+        "{what}: {t:?}"
+    );
     assert!(m.signed_volume() > 0.0, "{what}: outward orientation");
 }
 
 #[test]
 fn primitives_are_closed_with_vertices_on_the_surface() {
-    for t in [Tessellation { rings: 2, segments: 3 }, Tessellation::default(), Tessellation { rings: 16, segments: 40 }]
-    {
+    for t in [
+        Tessellation {
+            rings: 2,
+            segments: 3,
+        },
+        Tessellation::default(),
+        Tessellation {
+            rings: 16,
+            segments: 40,
+        },
+    ] {
         let (r, h) = (0.01, 0.02);
         let s = sphere(r, t);
         assert_eq!(s.vertices.len(), 2 + (t.rings - 1) * t.segments, "{t:?}");
         assert_eq!(s.faces.len(), 2 * t.segments * (t.rings - 1));
         assert_closed(&s, "sphere");
-        assert!(s.vertices.iter().all(|v| (v.coords.norm() - r).abs() < 1e-12));
+        assert!(s
+            .vertices
+            .iter()
+            .all(|v| (v.coords.norm() - r).abs() < 1e-12));
         assert!(s.signed_volume() <= 4.0 / 3.0 * std::f64::consts::PI * r.powi(3));
 
         let c = capsule(r, h, t);
@@ -36,7 +55,10 @@ fn primitives_are_closed_with_vertices_on_the_surface() {
         assert_closed(&c, "capsule");
         for v in &c.vertices {
             let axis = Vector3::new(0.0, 0.0, v.z.clamp(-h, h));
-            assert!(((v.coords - axis).norm() - r).abs() < 1e-12, "capsule vertex {v:?} off the surface");
+            assert!(
+                ((v.coords - axis).norm() - r).abs() < 1e-12,
+                "capsule vertex {v:?} off the surface"
+            );
         }
         let full = std::f64::consts::PI * r * r * (2.0 * h + 4.0 / 3.0 * r);
         assert!(
@@ -51,7 +73,16 @@ fn primitives_are_closed_with_vertices_on_the_surface() {
     assert_closed(&b, "box");
     assert!((b.signed_volume() - 8.0 * half.x * half.y * half.z).abs() < 1e-15);
     // Odd or too small counts are rounded up rather than producing open meshes.
-    assert_closed(&sphere(1.0, Tessellation { rings: 3, segments: 1 }), "sphere from odd rings");
+    assert_closed(
+        &sphere(
+            1.0,
+            Tessellation {
+                rings: 3,
+                segments: 1,
+            },
+        ),
+        "sphere from odd rings",
+    );
 }
 
 #[test]
@@ -73,7 +104,11 @@ fn hand_meshes_lie_on_the_collision_geoms() {
             assert!((8..=2 + t.rings * t.segments).contains(&n));
             for v in &m.vertices[start..start + n] {
                 let (d, _) = hand.geom_signed_distance(&frames, g, &v.coords);
-                assert!(d.abs() < 1e-9, "{side} geom {} vertex {d} m off its surface", geom.name);
+                assert!(
+                    d.abs() < 1e-9,
+                    "{side} geom {} vertex {d} m off its surface",
+                    geom.name
+                );
             }
             start += n;
         }
@@ -87,13 +122,30 @@ fn hand_meshes_lie_on_the_collision_geoms() {
 
 #[test]
 fn decimation_caps_the_faces_and_keeps_the_shape() {
-    let fine = sphere(0.05, Tessellation { rings: 200, segments: 200 });
+    let fine = sphere(
+        0.05,
+        Tessellation {
+            rings: 200,
+            segments: 200,
+        },
+    );
     assert!(fine.faces.len() > 39_000);
     let d = decimate(&fine, 5000);
-    assert!((1000..=5000).contains(&d.faces.len()), "{} faces", d.faces.len());
+    assert!(
+        (1000..=5000).contains(&d.faces.len()),
+        "{} faces",
+        d.faces.len()
+    );
     let (a, b) = (fine.bounds(), d.bounds());
-    assert!((a.min - b.min).norm() < 0.005 && (a.max - b.max).norm() < 0.005, "{a:?} vs {b:?}");
-    assert!(d.faces.iter().flatten().all(|&i| (i as usize) < d.vertices.len()));
+    assert!(
+        (a.min - b.min).norm() < 0.005 && (a.max - b.max).norm() < 0.005,
+        "{a:?} vs {b:?}"
+    );
+    assert!(d
+        .faces
+        .iter()
+        .flatten()
+        .all(|&i| (i as usize) < d.vertices.len()));
     let can = embedded("can").unwrap();
     assert_eq!(decimate(&can, 20_000), can);
 }
@@ -132,10 +184,15 @@ fn viewer_fragment_is_self_contained_and_leaves_a_parked_hand_out() {
     let can = embedded("can").unwrap();
     let opts = ViewOptions::default();
     let mut scene = Scene::new(hands(), &can, &opts);
-    scene.add_grasp(&hand_placed_grasp(Active::Both)).add_grasp(&hand_placed_grasp(Active::Left));
+    scene
+        .add_grasp(&hand_placed_grasp(Active::Both))
+        .add_grasp(&hand_placed_grasp(Active::Left));
     let f = scene.frames();
     assert!(f[0].hands.left.is_some() && f[0].hands.right.is_some());
-    assert!(f[1].hands.left.is_some() && f[1].hands.right.is_none(), "the parked right hand is not drawn");
+    assert!(
+        f[1].hands.left.is_some() && f[1].hands.right.is_none(),
+        "the parked right hand is not drawn"
+    );
     assert!(f[1].label.contains("grasp 3") && f[1].label.contains("left hand"));
 
     let one = grasp_view3d(hands(), &can, &hand_placed_grasp(Active::Left), &opts);
@@ -151,8 +208,25 @@ fn viewer_fragment_is_self_contained_and_leaves_a_parked_hand_out() {
         // The embedded JSON cannot end the script early.
         assert_eq!(html.matches("</script>").count(), 1);
     }
-    let id = |h: &str| h.split("id=\"").nth(1).unwrap().split('"').next().unwrap().to_string();
-    assert_ne!(id(&one), id(&grasp_view3d(hands(), &can, &hand_placed_grasp(Active::Left), &opts)), "unique ids");
+    let id = |h: &str| {
+        h.split("id=\"")
+            .nth(1)
+            .unwrap()
+            .split('"')
+            .next()
+            .unwrap()
+            .to_string()
+    };
+    assert_ne!(
+        id(&one),
+        id(&grasp_view3d(
+            hands(),
+            &can,
+            &hand_placed_grasp(Active::Left),
+            &opts
+        )),
+        "unique ids"
+    );
     // Compact: two grasps of both hands and a can well under 100 kB.
     assert!(two.len() < 100_000, "{} bytes", two.len());
 }
@@ -193,7 +267,10 @@ fn assert_well_formed(xml: &str) {
 fn check_text(text: &str) {
     for (i, _) in text.match_indices('&') {
         let entity = &text[i..text[i..].find(';').map_or(text.len(), |j| i + j + 1)];
-        assert!(["&amp;", "&lt;", "&gt;", "&quot;", "&#39;"].contains(&entity), "bad entity {entity}");
+        assert!(
+            ["&amp;", "&lt;", "&gt;", "&quot;", "&#39;"].contains(&entity),
+            "bad entity {entity}"
+        );
     }
 }
 
@@ -205,7 +282,9 @@ fn check_attributes(mut s: &str) {
         }
         let eq = s.find('=').expect("attribute without value");
         assert!(
-            s[..eq].chars().all(|c| c.is_ascii_alphanumeric() || c == '-' || c == ':'),
+            s[..eq]
+                .chars()
+                .all(|c| c.is_ascii_alphanumeric() || c == '-' || c == ':'),
             "attribute name {:?}",
             &s[..eq]
         );
@@ -223,7 +302,9 @@ fn series(n: usize) -> Vec<Series> {
         .map(|k| {
             Series::new(
                 format!("s{k} <&>"),
-                (0..20).map(|i| (i as f64 * 50.0, (k + 1) as f64 * (-0.1 * i as f64).exp())).collect(),
+                (0..20)
+                    .map(|i| (i as f64 * 50.0, (k + 1) as f64 * (-0.1 * i as f64).exp()))
+                    .collect(),
             )
         })
         .collect()
@@ -242,7 +323,10 @@ fn plots_are_well_formed_with_one_polyline_per_series() {
         }
     }
     // Constant and single-point series still get finite axes.
-    let flat = [Series::new("flat", vec![(0.0, 2.0), (10.0, 2.0)]), Series::new("dot", vec![(5.0, 2.0)])];
+    let flat = [
+        Series::new("flat", vec![(0.0, 2.0), (10.0, 2.0)]),
+        Series::new("dot", vec![(5.0, 2.0)]),
+    ];
     for log_y in [false, true] {
         let svg = line_plot("", "", "", &flat, log_y);
         assert_well_formed(&svg);
@@ -256,12 +340,25 @@ fn plots_are_well_formed_with_one_polyline_per_series() {
 #[test]
 fn log_plots_leave_out_non_positive_values() {
     let s = [
-        Series::new("mixed", vec![(0.0, 1.0), (1.0, 0.0), (2.0, -3.0), (3.0, 0.01), (4.0, f64::NAN)]),
+        Series::new(
+            "mixed",
+            vec![
+                (0.0, 1.0),
+                (1.0, 0.0),
+                (2.0, -3.0),
+                (3.0, 0.01),
+                (4.0, f64::NAN),
+            ],
+        ),
         Series::new("never positive", vec![(0.0, 0.0), (1.0, -1.0)]),
     ];
     let svg = line_plot("log", "x", "y", &s, true);
     assert_well_formed(&svg);
-    assert_eq!(svg.matches("<polyline").count(), 1, "only the series with positive values is drawn");
+    assert_eq!(
+        svg.matches("<polyline").count(),
+        1,
+        "only the series with positive values is drawn"
+    );
     assert!(svg.contains("never positive (no data)"));
     assert!(svg.contains("5 point(s) left out"), "{svg}");
     assert!(!svg.contains("NaN") && !svg.contains("inf"));
@@ -284,15 +381,28 @@ fn energy_history_plot_skips_terms_that_stay_zero() {
                 total: 2.0,
                 ..Default::default()
             };
-            HistoryRow { iteration: 25 * i, temperature: 18.0, step: 0.005, acceptance: 0.5, best_total: 1.0, mean }
+            HistoryRow {
+                iteration: 25 * i,
+                temperature: 18.0,
+                step: 0.005,
+                acceptance: 0.5,
+                best_total: 1.0,
+                mean,
+            }
         })
         .collect();
-    let names: Vec<String> = energy_history_series(&history).into_iter().map(|s| s.name).collect();
+    let names: Vec<String> = energy_history_series(&history)
+        .into_iter()
+        .map(|s| s.name)
+        .collect();
     assert_eq!(names, ["E_dis", "E_fc", "E_pen", "total (weighted)"]);
     let svg = energy_history_plot("can", &history);
     assert_well_formed(&svg);
     assert_eq!(svg.matches("<polyline").count(), 4);
-    assert!(svg.contains("4 point(s) left out"), "E_pen's zeros are left out on the log axis");
+    assert!(
+        svg.contains("4 point(s) left out"),
+        "E_pen's zeros are left out on the log axis"
+    );
 }
 
 // --- page --------------------------------------------------------------------------------
@@ -302,7 +412,10 @@ fn page_is_one_document_with_sections_and_tables() {
     let mut page = Page::new("Report <can>");
     page.section("Summary")
         .paragraph("a & b")
-        .table(&["variant", "success %"], &[vec!["baseline", "42.5"], vec!["sep <x>", "7"]])
+        .table(
+            &["variant", "success %"],
+            &[vec!["baseline", "42.5"], vec!["sep <x>", "7"]],
+        )
         .section("From markdown")
         .markdown_table("Intro line.\n\n| a | b |\n|---|--:|\n| 1 | x |\n| 2 |\n\nAfter.")
         .raw("<svg class=\"plot\"></svg>");
@@ -312,9 +425,16 @@ fn page_is_one_document_with_sections_and_tables() {
     assert_eq!(html.matches("<section").count(), 2);
     assert_eq!(html.matches("</section>").count(), 2);
     assert_eq!(html.matches("<table>").count(), 2);
-    assert!(html.contains("<title>Report &lt;can&gt;</title>") && html.contains("<td>sep &lt;x&gt;</td>"));
+    assert!(
+        html.contains("<title>Report &lt;can&gt;</title>")
+            && html.contains("<td>sep &lt;x&gt;</td>")
+    );
     assert!(html.contains("<td class=\"num\">42.5</td>") && html.contains("<p>a &amp; b</p>"));
-    assert!(html.contains("<p>Intro line.</p>") && html.contains("<p>After.</p>") && html.contains("<th>b</th>"));
+    assert!(
+        html.contains("<p>Intro line.</p>")
+            && html.contains("<p>After.</p>")
+            && html.contains("<th>b</th>")
+    );
     assert!(html.contains("<nav><a href=\"#s1-summary\">"));
     assert!(!html.contains("http"), "no external resources");
 }
@@ -327,10 +447,15 @@ pub(crate) fn chromium() -> Option<PathBuf> {
     let found = match std::env::var_os("CHROMIUM") {
         Some(p) => Some(PathBuf::from(p)).filter(|p| p.is_file()),
         None => std::env::var_os("PATH").and_then(|path| {
-            ["chromium", "chromium-browser", "google-chrome", "google-chrome-stable"]
-                .iter()
-                .flat_map(|name| std::env::split_paths(&path).map(move |dir| dir.join(name)))
-                .find(|p| p.is_file())
+            [
+                "chromium",
+                "chromium-browser",
+                "google-chrome",
+                "google-chrome-stable",
+            ]
+            .iter()
+            .flat_map(|name| std::env::split_paths(&path).map(move |dir| dir.join(name)))
+            .find(|p| p.is_file())
         }),
     };
     if found.is_none() {
@@ -343,8 +468,19 @@ pub(crate) fn chromium() -> Option<PathBuf> {
 /// `url` with the extra arguments `args`, returning its stdout; at most 60 s.
 fn run_chromium(chromium: &Path, args: &[String], url: &str, profile: &Path) -> String {
     let mut child = Command::new(chromium)
-        .args(["--headless", "--no-sandbox", "--disable-gpu", "--use-angle=swiftshader", "--enable-unsafe-swiftshader"])
-        .args(["--hide-scrollbars", "--force-device-scale-factor=1", "--window-size=1200,900", "--no-first-run"])
+        .args([
+            "--headless",
+            "--no-sandbox",
+            "--disable-gpu",
+            "--use-angle=swiftshader",
+            "--enable-unsafe-swiftshader",
+        ])
+        .args([
+            "--hide-scrollbars",
+            "--force-device-scale-factor=1",
+            "--window-size=1200,900",
+            "--no-first-run",
+        ])
         .arg(format!("--user-data-dir={}", profile.display()))
         .args(args)
         .arg(url)
@@ -375,7 +511,12 @@ fn run_chromium(chromium: &Path, args: &[String], url: &str, profile: &Path) -> 
 
 /// Screenshots `url` to `png`.
 pub(crate) fn screenshot(chromium: &Path, url: &str, png: &Path, profile: &Path) {
-    run_chromium(chromium, &[format!("--screenshot={}", png.display())], url, profile);
+    run_chromium(
+        chromium,
+        &[format!("--screenshot={}", png.display())],
+        url,
+        profile,
+    );
     assert!(png.is_file(), "chromium wrote no screenshot");
 }
 
@@ -428,34 +569,67 @@ pub(crate) fn hue_counts(png: &Path, colors: &[[u8; 3]]) -> (Vec<usize>, usize) 
 #[test]
 fn chromium_renders_the_grasp_viewer() {
     let Some(chromium) = chromium() else { return };
-    let settings =
-        OptimizeSettings { iters: 1500, batch: 3, seed: 1, threads: 2, record_every: 50, ..Default::default() };
-    let r =
-        optimize_variant(can(), hands(), Variant::Baseline, &Variant::Baseline.config(), &settings, &mut ()).unwrap();
+    let settings = OptimizeSettings {
+        iters: 1500,
+        batch: 3,
+        seed: 1,
+        threads: 2,
+        record_every: 50,
+        ..Default::default()
+    };
+    let r = optimize_variant(
+        can(),
+        hands(),
+        Variant::Baseline,
+        &Variant::Baseline.config(),
+        &settings,
+        &mut (),
+    )
+    .unwrap();
     let mut grasps = r.grasps.clone();
     grasps.sort_by(|a, b| a.energy.total.total_cmp(&b.energy.total));
-    eprintln!("report: best of 3 grasps E = {:.4}, E_dis = {:.4} m", grasps[0].energy.total, grasps[0].energy.dis);
+    eprintln!(
+        "report: best of 3 grasps E = {:.4}, E_dis = {:.4} m",
+        grasps[0].energy.total, grasps[0].energy.dis
+    );
 
-    let opts = ViewOptions { width: 640, height: 480, ..Default::default() };
+    let opts = ViewOptions {
+        width: 640,
+        height: 480,
+        ..Default::default()
+    };
     let mut page = Page::new("Viewer test: can");
-    page.section("Grasps").raw(&grasps_view3d(hands(), &can().mesh, &grasps, &opts));
+    page.section("Grasps")
+        .raw(&grasps_view3d(hands(), &can().mesh, &grasps, &opts));
     page.raw(&energy_history_plot("Energy", &r.history));
     let dir = temp_dir("report-chromium");
     let html = dir.join("report.html");
     std::fs::write(&html, page.finish()).unwrap();
 
-    let colors = [opts.object_color, opts.hand_colors.left, opts.hand_colors.right];
+    let colors = [
+        opts.object_color,
+        opts.hand_colors.left,
+        opts.hand_colors.right,
+    ];
     for (mode, hash) in [("webgl", ""), ("2d", "#dg2d")] {
         let png = dir.join(format!("{mode}.png"));
         let t0 = Instant::now();
-        screenshot(&chromium, &format!("file://{}{hash}", html.display()), &png, &dir.join(format!("profile-{mode}")));
+        screenshot(
+            &chromium,
+            &format!("file://{}{hash}", html.display()),
+            &png,
+            &dir.join(format!("profile-{mode}")),
+        );
         let (counts, distinct) = hue_counts(&png, &colors);
         eprintln!(
             "report: {mode} screenshot {} in {:.1} s: object/left/right pixels {counts:?}, {distinct} colours",
             png.display(),
             t0.elapsed().as_secs_f64()
         );
-        assert!(distinct > 50, "{mode}: the page looks blank ({distinct} colours)");
+        assert!(
+            distinct > 50,
+            "{mode}: the page looks blank ({distinct} colours)"
+        );
         for (name, n) in ["object", "left hand", "right hand"].iter().zip(&counts) {
             assert!(*n > 800, "{mode}: only {n} pixels of the {name} colour");
         }
@@ -470,7 +644,12 @@ fn chromium_viewer_turns_zooms_and_switches_grasps() {
     let can = embedded("can").unwrap();
     let mut second = hand_placed_grasp(Active::Left);
     second.index = 4;
-    let viewer = grasps_view3d(hands(), &can, &[hand_placed_grasp(Active::Both), second], &ViewOptions::default());
+    let viewer = grasps_view3d(
+        hands(),
+        &can,
+        &[hand_placed_grasp(Active::Both), second],
+        &ViewOptions::default(),
+    );
     // Synchronous (the viewer redraws on the next animation frame; `root.dgv.draw()` now),
     // so the DOM is final when Chromium dumps it.
     let probe = r#"<pre id="log"></pre><script>
@@ -509,13 +688,35 @@ try {
     let html = dir.join("page.html");
     std::fs::write(&html, page.finish()).unwrap();
     let args = ["--dump-dom".to_string()];
-    let dom = run_chromium(&chromium, &args, &format!("file://{}", html.display()), &dir.join("profile"));
-    let log = dom.split("<pre id=\"log\">").nth(1).and_then(|s| s.split("</pre>").next()).unwrap_or("");
+    let dom = run_chromium(
+        &chromium,
+        &args,
+        &format!("file://{}", html.display()),
+        &dir.join("profile"),
+    );
+    let log = dom
+        .split("<pre id=\"log\">")
+        .nth(1)
+        .and_then(|s| s.split("</pre>").next())
+        .unwrap_or("");
     eprintln!("report: interaction log {log:?}");
-    let title = dom.split("<title>").nth(1).and_then(|s| s.split("</title>").next()).unwrap_or("");
-    assert_eq!(title, "interaction", "the page's title is replaced by the first script error");
+    let title = dom
+        .split("<title>")
+        .nth(1)
+        .and_then(|s| s.split("</title>").next())
+        .unwrap_or("");
+    assert_eq!(
+        title, "interaction",
+        "the page's title is replaced by the first script error"
+    );
     assert!(log.ends_with("done"), "probe did not finish: {log:?}");
-    for want in ["turned", "zoomed", "switched", "label: grasp 4 · left hand", "back: grasp 3 · both hands"] {
+    for want in [
+        "turned",
+        "zoomed",
+        "switched",
+        "label: grasp 4 · left hand",
+        "back: grasp 3 · both hands",
+    ] {
         assert!(log.contains(want), "{want:?} missing from {log:?}");
     }
 }

@@ -1,25 +1,46 @@
 //! Tests of the scene builder: two hands plus an object in one MuJoCo model.
 use dualgrasp::hand::{Side, OPEN_POSE};
 use dualgrasp::object::{ObjectModel, ObjectOptions, Scaling};
-use dualgrasp::scene::{HandPlacement, Keyframe, PhysicsOptions, Scene, SceneError, SceneObject, OBJECT_BODY};
+use dualgrasp::scene::{
+    HandPlacement, Keyframe, PhysicsOptions, Scene, SceneError, SceneObject, OBJECT_BODY,
+};
 use mujoco_rs::prelude::*;
 use mujoco_rs::wrappers::mj_model::MjtObjBase;
 
 fn object(name: &str) -> ObjectModel {
-    let options = ObjectOptions { cache_dir: Some(crate::common::repo_root().join("target/test-cache")), ..ObjectOptions::default() };
-    ObjectModel::load(dualgrasp::object::ObjectInput::parse(name), name, Scaling::Metric, &options).unwrap()
+    let options = ObjectOptions {
+        cache_dir: Some(crate::common::repo_root().join("target/test-cache")),
+        ..ObjectOptions::default()
+    };
+    ObjectModel::load(
+        dualgrasp::object::ObjectInput::parse(name),
+        name,
+        Scaling::Metric,
+        &options,
+    )
+    .unwrap()
 }
 
 fn scene(obj: &ObjectModel, rho: f64) -> Scene {
     let pieces = &obj.convex().unwrap().pieces;
     let hands = HandPlacement::facing_pair(obj.bounds.extent().norm() / 2.0);
-    let open = Keyframe { name: "open".into(), joints: vec![OPEN_POSE; 2] };
-    let so = SceneObject { name: &obj.name, pieces, density: rho, position: [0.0; 3] };
+    let open = Keyframe {
+        name: "open".into(),
+        joints: vec![OPEN_POSE; 2],
+    };
+    let so = SceneObject {
+        name: &obj.name,
+        pieces,
+        density: rho,
+        position: [0.0; 3],
+    };
     Scene::build(&hands, Some(&so), &PhysicsOptions::default(), &[open]).unwrap()
 }
 
 fn object_mass(model: &MjModel) -> f64 {
-    model.body_mass()[model.name_to_id(MjtObjBase::mjOBJ_BODY, OBJECT_BODY).unwrap()]
+    model.body_mass()[model
+        .name_to_id(MjtObjBase::mjOBJ_BODY, OBJECT_BODY)
+        .unwrap()]
 }
 
 #[test]
@@ -41,7 +62,10 @@ fn object_mass_is_density_times_volume() {
     for rho in [500.0, 2500.0, 5000.0] {
         let mass = object_mass(&scene(&obj, rho).model);
         let expected = rho * volume;
-        assert!((mass - expected).abs() < 0.03 * expected, "ρ {rho}: mass {mass} vs ρ·V {expected}");
+        assert!(
+            (mass - expected).abs() < 0.03 * expected,
+            "ρ {rho}: mass {mass} vs ρ·V {expected}"
+        );
     }
 }
 
@@ -52,11 +76,17 @@ fn saved_scene_reloads_to_the_same_model() {
     let xml = s.to_xml().unwrap();
     let back = MjModel::from_xml_string(&xml).expect("the saved scene must load in MuJoCo");
     let (a, b) = (s.model.ffi(), back.ffi());
-    assert_eq!((a.nbody, a.njnt, a.ngeom, a.nu, a.nkey, a.nmesh), (b.nbody, b.njnt, b.ngeom, b.nu, b.nkey, b.nmesh));
+    assert_eq!(
+        (a.nbody, a.njnt, a.ngeom, a.nu, a.nkey, a.nmesh),
+        (b.nbody, b.njnt, b.ngeom, b.nu, b.nkey, b.nmesh)
+    );
     let close = |x: &[[f64; 3]], y: &[[f64; 3]], what: &str| {
         for (i, (p, q)) in x.iter().zip(y).enumerate() {
             for k in 0..3 {
-                assert!((p[k] - q[k]).abs() < 1e-6, "{what}[{i}] differs: {p:?} vs {q:?}");
+                assert!(
+                    (p[k] - q[k]).abs() < 1e-6,
+                    "{what}[{i}] differs: {p:?} vs {q:?}"
+                );
             }
         }
     };
@@ -82,11 +112,19 @@ fn hands_in_the_open_pose_touch_neither_the_object_nor_themselves() {
         let contacts: Vec<String> = (0..data.ffi().ncon as usize)
             .map(|i| {
                 let c = &data.contact()[i];
-                let name = |g: i32| s.model.id_to_name(MjtObjBase::mjOBJ_GEOM, g as usize).unwrap_or("?").to_string();
+                let name = |g: i32| {
+                    s.model
+                        .id_to_name(MjtObjBase::mjOBJ_GEOM, g as usize)
+                        .unwrap_or("?")
+                        .to_string()
+                };
                 format!("{}–{}", name(c.geom[0]), name(c.geom[1]))
             })
             .collect();
-        assert!(contacts.is_empty(), "{name}: contacts at the open pose: {contacts:?}");
+        assert!(
+            contacts.is_empty(),
+            "{name}: contacts at the open pose: {contacts:?}"
+        );
     }
 }
 
@@ -99,18 +137,35 @@ fn stepping_the_scene_under_gravity_stays_finite() {
     for _ in 0..500 {
         data.step();
     }
-    assert!(data.qpos().iter().all(|v| v.is_finite()), "NaN in qpos after 1 s");
+    assert!(
+        data.qpos().iter().all(|v| v.is_finite()),
+        "NaN in qpos after 1 s"
+    );
     // The hands are held, the ball is free: it has fallen, the fingers hold their targets.
     let (ka, q) = (s.model.key_qpos(), data.qpos());
-    assert!(q[2] < -0.5 * 9.81 * 0.9 * 0.9, "the free ball should fall (z = {})", q[2]);
-    let worst = (7..q.len()).map(|i| (q[i] - ka[i]).abs()).fold(0.0, f64::max);
-    assert!(worst < 0.05, "finger joints drifted {worst} rad from their targets");
+    assert!(
+        q[2] < -0.5 * 9.81 * 0.9 * 0.9,
+        "the free ball should fall (z = {})",
+        q[2]
+    );
+    let worst = (7..q.len())
+        .map(|i| (q[i] - ka[i]).abs())
+        .fold(0.0, f64::max);
+    assert!(
+        worst < 0.05,
+        "finger joints drifted {worst} rad from their targets"
+    );
 }
 
 #[test]
 fn two_hands_of_one_side_are_refused() {
     let mut hands = HandPlacement::facing_pair(0.1);
     hands[0].side = Side::Right;
-    let err = Scene::build(&hands, None, &PhysicsOptions::default(), &[]).err().unwrap();
-    assert!(matches!(err, SceneError::DuplicateSide(Side::Right)), "{err}");
+    let err = Scene::build(&hands, None, &PhysicsOptions::default(), &[])
+        .err()
+        .unwrap();
+    assert!(
+        matches!(err, SceneError::DuplicateSide(Side::Right)),
+        "{err}"
+    );
 }

@@ -2,7 +2,10 @@
 //! BimanGrasp's released point form): E_pen's search for each geom's depth in the object,
 //! E_spen's and E_bimpen's geom pairs, and the deepest depths the validator compares with.
 use super::{BimanualEnergy, EnergyScratch, GraspState, CULL_EPS};
-use crate::hand::{field_depth, pair_distance, pieces_depth, Active, Bimanual, GeomShape, Side, NUM_LINKS, POSE_DIM};
+use crate::hand::{
+    field_depth, pair_distance, pieces_depth, Active, Bimanual, GeomShape, Side, NUM_LINKS,
+    POSE_DIM,
+};
 use crate::object::ObjectField;
 use crate::V3;
 
@@ -35,7 +38,13 @@ impl<F: ObjectField> BimanualEnergy<'_, F> {
         }
         let mut deepest = 0.0;
         self.object_depths(s, 1.0, true, Some(&mut deepest), f64::INFINITY);
-        let push = |side: Side| if self.active.includes(side) { -V3::new(s.grad[side][0], s.grad[side][1], s.grad[side][2]) } else { V3::zeros() };
+        let push = |side: Side| {
+            if self.active.includes(side) {
+                -V3::new(s.grad[side][0], s.grad[side][1], s.grad[side][2])
+            } else {
+                V3::zeros()
+            }
+        };
         (deepest, Bimanual::new(push(Side::Left), push(Side::Right)))
     }
 
@@ -48,7 +57,14 @@ impl<F: ObjectField> BimanualEnergy<'_, F> {
     /// acts). `deepest` collects the largest primitive depth (and skips the points).
     /// Returns the sum and whether it is complete: the sum stops, partial, once it exceeds
     /// `stop_above`.
-    pub(super) fn object_depths(&self, s: &mut EnergyScratch, w: f64, want: bool, mut deepest: Option<&mut f64>, stop_above: f64) -> (f64, bool) {
+    pub(super) fn object_depths(
+        &self,
+        s: &mut EnergyScratch,
+        w: f64,
+        want: bool,
+        mut deepest: Option<&mut f64>,
+        stop_above: f64,
+    ) -> (f64, bool) {
         let slack = self.field.cull_margin() + CULL_EPS;
         let queries = std::cell::Cell::new(0u64);
         let field = |p: &V3| {
@@ -65,7 +81,8 @@ impl<F: ObjectField> BimanualEnergy<'_, F> {
                     continue;
                 }
                 let placed = hand.placed_geom(&s.frames[side], k);
-                let exact_box = matches!(geom.shape, GeomShape::Box { .. }) && !self.pieces.is_empty();
+                let exact_box =
+                    matches!(geom.shape, GeomShape::Box { .. }) && !self.pieces.is_empty();
                 geoms += 1;
                 boxes += exact_box as u64;
                 let hit = if exact_box {
@@ -74,7 +91,11 @@ impl<F: ObjectField> BimanualEnergy<'_, F> {
                     // deepest point in the grid says, and the grid's search can miss it.
                     pieces_depth(&placed, self.pieces)
                 } else {
-                    let centre = if self.field.metric_inside() { (s.geom_dobj[side][k], s.geom_gobj[side][k]) } else { self.field.distance_gradient(&placed.centre) };
+                    let centre = if self.field.metric_inside() {
+                        (s.geom_dobj[side][k], s.geom_gobj[side][k])
+                    } else {
+                        self.field.distance_gradient(&placed.centre)
+                    };
                     field_depth(&placed, centre, &field, 0.0, slack)
                 };
                 let Some(hit) = hit else { continue };
@@ -89,7 +110,13 @@ impl<F: ObjectField> BimanualEnergy<'_, F> {
                     *m = m.max(hit.depth);
                 }
                 if want {
-                    hand.accumulate_point_gradient(&s.frames[side], geom.link, &hit.point, &(-w * hit.gradient), &mut s.grad[side]);
+                    hand.accumulate_point_gradient(
+                        &s.frames[side],
+                        geom.link,
+                        &hit.point,
+                        &(-w * hit.gradient),
+                        &mut s.grad[side],
+                    );
                 }
             }
             if self.config.hand_in_object && deepest.is_none() {
@@ -106,7 +133,14 @@ impl<F: ObjectField> BimanualEnergy<'_, F> {
 
     /// E_spen on the primitives for one hand: Σ max(0, −distance) over the geom pairs MuJoCo
     /// collides within the hand ([`HandModel::self_pairs`]).
-    pub(super) fn self_overlap(&self, side: Side, s: &mut EnergyScratch, w: f64, want: bool, deepest: Option<&mut f64>) -> f64 {
+    pub(super) fn self_overlap(
+        &self,
+        side: Side,
+        s: &mut EnergyScratch,
+        w: f64,
+        want: bool,
+        deepest: Option<&mut f64>,
+    ) -> f64 {
         let hand = self.hands[side];
         let spheres = &s.geom_sphere[side];
         let mut e = 0.0;
@@ -118,13 +152,31 @@ impl<F: ObjectField> BimanualEnergy<'_, F> {
                 continue;
             }
             let frames = &s.frames[side];
-            let Some(c) = pair_distance(&hand.placed_geom(frames, a), &hand.placed_geom(frames, b), 0.0) else { continue };
+            let Some(c) = pair_distance(
+                &hand.placed_geom(frames, a),
+                &hand.placed_geom(frames, b),
+                0.0,
+            ) else {
+                continue;
+            };
             e -= c.distance;
             worst = worst.max(-c.distance);
             if want {
                 let geoms = hand.geoms();
-                hand.accumulate_point_gradient(&s.frames[side], geoms[a].link, &c.point_a, &(w * c.normal), &mut s.grad[side]);
-                hand.accumulate_point_gradient(&s.frames[side], geoms[b].link, &c.point_b, &(-w * c.normal), &mut s.grad[side]);
+                hand.accumulate_point_gradient(
+                    &s.frames[side],
+                    geoms[a].link,
+                    &c.point_a,
+                    &(w * c.normal),
+                    &mut s.grad[side],
+                );
+                hand.accumulate_point_gradient(
+                    &s.frames[side],
+                    geoms[b].link,
+                    &c.point_b,
+                    &(-w * c.normal),
+                    &mut s.grad[side],
+                );
             }
         }
         if let Some(m) = deepest {
@@ -135,7 +187,13 @@ impl<F: ObjectField> BimanualEnergy<'_, F> {
 
     /// E_bimpen on the primitives: Σ max(0, margin − distance) over all left × right geom
     /// pairs (the palms included), both poses get gradients.
-    pub(super) fn inter_hand_overlap(&self, s: &mut EnergyScratch, w: f64, want: bool, deepest: Option<&mut f64>) -> f64 {
+    pub(super) fn inter_hand_overlap(
+        &self,
+        s: &mut EnergyScratch,
+        w: f64,
+        want: bool,
+        deepest: Option<&mut f64>,
+    ) -> f64 {
         let margin = self.config.bimpen_margin;
         let ((cl, rl), (cr, rr)) = (s.hand_sphere.left, s.hand_sphere.right);
         if (cl - cr).norm() > rl + rr + margin + CULL_EPS {
@@ -167,12 +225,26 @@ impl<F: ObjectField> BimanualEnergy<'_, F> {
                 }
                 let pa = left.placed_geom(&s.frames.left, a);
                 let pb = right.placed_geom(&s.frames.right, b);
-                let Some(c) = pair_distance(&pa, &pb, margin) else { continue };
+                let Some(c) = pair_distance(&pa, &pb, margin) else {
+                    continue;
+                };
                 e += margin - c.distance;
                 worst = worst.max(-c.distance);
                 if want {
-                    left.accumulate_point_gradient(&s.frames.left, left.geoms()[a].link, &c.point_a, &(w * c.normal), &mut s.grad.left);
-                    right.accumulate_point_gradient(&s.frames.right, right.geoms()[b].link, &c.point_b, &(-w * c.normal), &mut s.grad.right);
+                    left.accumulate_point_gradient(
+                        &s.frames.left,
+                        left.geoms()[a].link,
+                        &c.point_a,
+                        &(w * c.normal),
+                        &mut s.grad.left,
+                    );
+                    right.accumulate_point_gradient(
+                        &s.frames.right,
+                        right.geoms()[b].link,
+                        &c.point_b,
+                        &(-w * c.normal),
+                        &mut s.grad.right,
+                    );
                 }
             }
         }
@@ -229,38 +301,50 @@ impl<F: ObjectField> BimanualEnergy<'_, F> {
                     best_n[i] = g;
                 };
                 match geom.shape {
-                    GeomShape::Capsule { radius, half_length } => {
+                    GeomShape::Capsule {
+                        radius,
+                        half_length,
+                    } => {
                         let u: V3 = rot.column(2).into_owned();
                         let reach = radius + 0.5 * half_length + margin;
-                        if dc > reach && self.field.distance(&(c + u * half_length)).abs() > reach && self.field.distance(&(c - u * half_length)).abs() > reach {
+                        if dc > reach
+                            && self.field.distance(&(c + u * half_length)).abs() > reach
+                            && self.field.distance(&(c - u * half_length)).abs() > reach
+                        {
                             continue;
                         }
                         let ext = u.abs() * half_length + V3::repeat(radius);
                         let r2 = radius * radius;
-                        self.object_points.for_each_in_box(&(c - ext), &(c + ext), |i, p| {
-                            let v = p - c;
-                            let t = u.dot(&v).clamp(-half_length, half_length);
-                            if (v - u * t).norm_squared() < r2 {
-                                visit(i, p);
-                            }
-                        });
+                        self.object_points
+                            .for_each_in_box(&(c - ext), &(c + ext), |i, p| {
+                                let v = p - c;
+                                let t = u.dot(&v).clamp(-half_length, half_length);
+                                if (v - u * t).norm_squared() < r2 {
+                                    visit(i, p);
+                                }
+                            });
                     }
                     GeomShape::Box { half } => {
                         let ext = rot.abs() * half;
-                        self.object_points.for_each_in_box(&(c - ext), &(c + ext), |i, p| {
-                            let l = rot.tr_mul(&(p - c));
-                            if l.x.abs() < half.x && l.y.abs() < half.y && l.z.abs() < half.z {
-                                visit(i, p);
-                            }
-                        });
+                        self.object_points
+                            .for_each_in_box(&(c - ext), &(c + ext), |i, p| {
+                                let l = rot.tr_mul(&(p - c));
+                                if l.x.abs() < half.x && l.y.abs() < half.y && l.z.abs() < half.z {
+                                    visit(i, p);
+                                }
+                            });
                     }
                     GeomShape::Sphere { radius } => {
                         let r2 = radius * radius;
-                        self.object_points.for_each_in_box(&(c - V3::repeat(radius)), &(c + V3::repeat(radius)), |i, p| {
-                            if (p - c).norm_squared() < r2 {
-                                visit(i, p);
-                            }
-                        });
+                        self.object_points.for_each_in_box(
+                            &(c - V3::repeat(radius)),
+                            &(c + V3::repeat(radius)),
+                            |i, p| {
+                                if (p - c).norm_squared() < r2 {
+                                    visit(i, p);
+                                }
+                            },
+                        );
                     }
                 }
             }
@@ -270,7 +354,13 @@ impl<F: ObjectField> BimanualEnergy<'_, F> {
                 if want {
                     // E = −d(p) with p fixed in the world: ∂E/∂x = +(∇d)ᵀ J_link(p).
                     let link = hand.geoms()[s.best_geom[i] as usize].link;
-                    hand.accumulate_point_gradient(frames, link, &pts[i], &(s.best_grad[i] * w), &mut s.grad[side]);
+                    hand.accumulate_point_gradient(
+                        frames,
+                        link,
+                        &pts[i],
+                        &(s.best_grad[i] * w),
+                        &mut s.grad[side],
+                    );
                 }
             }
             if self.config.hand_in_object {
@@ -285,7 +375,13 @@ impl<F: ObjectField> BimanualEnergy<'_, F> {
     /// ([`EnergyConfig::uncertain_margin`]) d_obj is the conservative d − k·σ, gradient
     /// ∇d − k∇σ, and the culling widens by k times the field's bound on σ (the geom test
     /// is a Lipschitz bound on d; d − kσ ≥ d − k·σ_max).
-    pub(super) fn hand_in_object(&self, side: Side, s: &mut EnergyScratch, w: f64, want: bool) -> f64 {
+    pub(super) fn hand_in_object(
+        &self,
+        side: Side,
+        s: &mut EnergyScratch,
+        w: f64,
+        want: bool,
+    ) -> f64 {
         let hand = self.hands[side];
         let k = self.config.uncertain_margin;
         let mut margin = self.field.cull_margin() + CULL_EPS;
@@ -296,7 +392,9 @@ impl<F: ObjectField> BimanualEnergy<'_, F> {
         }
         let mut e = 0.0;
         for hp in &self.hand_points[side] {
-            let near = hand.geoms().iter().enumerate().any(|(k, g)| g.link == hp.link && s.geom_dobj[side][k] <= s.geom_sphere[side][k].1 + margin);
+            let near = hand.geoms().iter().enumerate().any(|(k, g)| {
+                g.link == hp.link && s.geom_dobj[side][k] <= s.geom_sphere[side][k].1 + margin
+            });
             if !near {
                 continue;
             }
@@ -314,7 +412,13 @@ impl<F: ObjectField> BimanualEnergy<'_, F> {
             if d < 0.0 {
                 e -= d;
                 if want {
-                    hand.accumulate_point_gradient(&s.frames[side], hp.link, &p, &(-w * grad), &mut s.grad[side]);
+                    hand.accumulate_point_gradient(
+                        &s.frames[side],
+                        hp.link,
+                        &p,
+                        &(-w * grad),
+                        &mut s.grad[side],
+                    );
                 }
             }
         }
@@ -376,9 +480,21 @@ impl<F: ObjectField> BimanualEnergy<'_, F> {
                 }
                 e += margin - best;
                 if want {
-                    hand_a.accumulate_point_gradient(&s.frames[a], hp.link, &p, &(-w * best_g), &mut s.grad[a]);
+                    hand_a.accumulate_point_gradient(
+                        &s.frames[a],
+                        hp.link,
+                        &p,
+                        &(-w * best_g),
+                        &mut s.grad[a],
+                    );
                     let link_b = hand_b.geoms()[best_k].link;
-                    hand_b.accumulate_point_gradient(&s.frames[bs], link_b, &p, &(w * best_g), &mut s.grad[bs]);
+                    hand_b.accumulate_point_gradient(
+                        &s.frames[bs],
+                        link_b,
+                        &p,
+                        &(w * best_g),
+                        &mut s.grad[bs],
+                    );
                 }
             }
         }

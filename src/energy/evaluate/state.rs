@@ -23,7 +23,11 @@ pub struct GraspState {
 impl GraspState {
     /// Both poses and contacts, log-gains 0.
     pub fn new(poses: Bimanual<HandPose>, contacts: Bimanual<[usize; CONTACTS_PER_HAND]>) -> Self {
-        GraspState { poses, contacts, log_gains: [0.0; NUM_CONTACTS] }
+        GraspState {
+            poses,
+            contacts,
+            log_gains: [0.0; NUM_CONTACTS],
+        }
     }
 
     /// The 62-vector `[left pose (31), right pose (31)]`.
@@ -95,23 +99,60 @@ pub struct EnergyBreakdown {
 
 impl EnergyBreakdown {
     /// Field names in the order of [`EnergyBreakdown::values`] (also the CSV column names).
-    pub const NAMES: [&'static str; 14] =
-        ["dis", "fc", "vew", "pen", "spen", "bimpen", "joints", "sep", "div", "gravity_support", "vertical_stability", "uncer", "spring", "total"];
+    pub const NAMES: [&'static str; 14] = [
+        "dis",
+        "fc",
+        "vew",
+        "pen",
+        "spen",
+        "bimpen",
+        "joints",
+        "sep",
+        "div",
+        "gravity_support",
+        "vertical_stability",
+        "uncer",
+        "spring",
+        "total",
+    ];
 
     /// Every field, in the order of [`EnergyBreakdown::NAMES`].
     pub fn values(&self) -> [f64; 14] {
         [
-            self.dis, self.fc, self.vew, self.pen, self.spen, self.bimpen, self.joints, self.sep, self.div,
-            self.gravity_support, self.vertical_stability, self.uncer, self.spring, self.total,
+            self.dis,
+            self.fc,
+            self.vew,
+            self.pen,
+            self.spen,
+            self.bimpen,
+            self.joints,
+            self.sep,
+            self.div,
+            self.gravity_support,
+            self.vertical_stability,
+            self.uncer,
+            self.spring,
+            self.total,
         ]
     }
 
     /// Every field, mutably, in the order of [`EnergyBreakdown::NAMES`].
     pub fn values_mut(&mut self) -> [&mut f64; 14] {
         [
-            &mut self.dis, &mut self.fc, &mut self.vew, &mut self.pen, &mut self.spen, &mut self.bimpen,
-            &mut self.joints, &mut self.sep, &mut self.div, &mut self.gravity_support,
-            &mut self.vertical_stability, &mut self.uncer, &mut self.spring, &mut self.total,
+            &mut self.dis,
+            &mut self.fc,
+            &mut self.vew,
+            &mut self.pen,
+            &mut self.spen,
+            &mut self.bimpen,
+            &mut self.joints,
+            &mut self.sep,
+            &mut self.div,
+            &mut self.gravity_support,
+            &mut self.vertical_stability,
+            &mut self.uncer,
+            &mut self.spring,
+            &mut self.total,
         ]
     }
 }

@@ -69,7 +69,13 @@ pub fn distance_over(c: &Contacts, span: Span, w: f64, grad: Option<&mut Contact
     let e = c.d[span.clone()].iter().map(|d| d.abs()).sum();
     if let Some(gr) = grad {
         for i in span {
-            let s = if c.d[i] > 0.0 { 1.0 } else if c.d[i] < 0.0 { -1.0 } else { 0.0 };
+            let s = if c.d[i] > 0.0 {
+                1.0
+            } else if c.d[i] < 0.0 {
+                -1.0
+            } else {
+                0.0
+            };
             gr.x[i] += c.g[i] * (w * s);
         }
     }
@@ -83,7 +89,12 @@ pub fn force_closure_dexgraspnet(c: &Contacts, w: f64, grad: Option<&mut Contact
 }
 
 /// [`force_closure_dexgraspnet`] over the contacts in `span`.
-pub fn force_closure_dexgraspnet_over(c: &Contacts, span: Span, w: f64, grad: Option<&mut ContactGrad>) -> f64 {
+pub fn force_closure_dexgraspnet_over(
+    c: &Contacts,
+    span: Span,
+    w: f64,
+    grad: Option<&mut ContactGrad>,
+) -> f64 {
     let mut a = V3::zeros();
     let mut b = V3::zeros();
     for i in span.clone() {
@@ -133,15 +144,30 @@ fn chain_gram(c: &Contacts, span: Span, a: &Matrix6<f64>, gr: &mut ContactGrad) 
 /// E_vew = det(G Gᵀ + εI)^(−p): p = 1/2 is the seed's (det GGᵀ)^(−1/2) = 1/Π σ_i,
 /// p = 1/20 the release's (Π σ_i)^(−1/10). ∂E/∂G = −2p E M⁻¹ G. Returns +∞ (and no
 /// gradient) if M is not positive definite, which needs ε = 0 and a rank-deficient G.
-pub fn wrench_volume(c: &Contacts, p: f64, eps: f64, w: f64, grad: Option<&mut ContactGrad>) -> f64 {
+pub fn wrench_volume(
+    c: &Contacts,
+    p: f64,
+    eps: f64,
+    w: f64,
+    grad: Option<&mut ContactGrad>,
+) -> f64 {
     wrench_volume_over(c, ALL_SPAN, p, eps, w, grad)
 }
 
 /// [`wrench_volume`] over the contacts in `span` (G is 6×|span|; with 4 contacts of one
 /// hand GGᵀ has rank ≤ 4 < 6, so the value is set by ε and the grasp's 4 largest σ²).
-pub fn wrench_volume_over(c: &Contacts, span: Span, p: f64, eps: f64, w: f64, grad: Option<&mut ContactGrad>) -> f64 {
+pub fn wrench_volume_over(
+    c: &Contacts,
+    span: Span,
+    p: f64,
+    eps: f64,
+    w: f64,
+    grad: Option<&mut ContactGrad>,
+) -> f64 {
     let m = gram_over(c, span.clone(), eps);
-    let Some(ch) = m.cholesky() else { return f64::INFINITY };
+    let Some(ch) = m.cholesky() else {
+        return f64::INFINITY;
+    };
     let l = ch.l_dirty();
     let log_det: f64 = (0..6).map(|k| 2.0 * l[(k, k)].ln()).sum();
     let e = (-p * log_det).exp();
@@ -156,12 +182,23 @@ pub fn wrench_volume_over(c: &Contacts, span: Span, p: f64, eps: f64, w: f64, gr
 /// of G (square roots of the eigenvalues λ of M = GGᵀ + εI). With κ = √(λmax/λmin),
 /// ∂λ_k/∂G = 2 u_k u_kᵀ G, so ∂E/∂G = κ/(10(κ+1)) (u_max u_maxᵀ/λmax − u_min u_minᵀ/λmin) G.
 /// Smooth where the largest and smallest eigenvalues are simple.
-pub fn force_closure_log_condition(c: &Contacts, eps: f64, w: f64, grad: Option<&mut ContactGrad>) -> f64 {
+pub fn force_closure_log_condition(
+    c: &Contacts,
+    eps: f64,
+    w: f64,
+    grad: Option<&mut ContactGrad>,
+) -> f64 {
     force_closure_log_condition_over(c, ALL_SPAN, eps, w, grad)
 }
 
 /// [`force_closure_log_condition`] over the contacts in `span`.
-pub fn force_closure_log_condition_over(c: &Contacts, span: Span, eps: f64, w: f64, grad: Option<&mut ContactGrad>) -> f64 {
+pub fn force_closure_log_condition_over(
+    c: &Contacts,
+    span: Span,
+    eps: f64,
+    w: f64,
+    grad: Option<&mut ContactGrad>,
+) -> f64 {
     let m = gram_over(c, span.clone(), eps);
     let eig = m.symmetric_eigen();
     let (mut kmax, mut kmin) = (0, 0);
@@ -181,7 +218,8 @@ pub fn force_closure_log_condition_over(c: &Contacts, span: Span, eps: f64, w: f
     let e = (kappa + 1.0).ln() / 10.0;
     if let Some(gr) = grad {
         let (umax, umin) = (eig.eigenvectors.column(kmax), eig.eigenvectors.column(kmin));
-        let a = (umax * umax.transpose() / lmax - umin * umin.transpose() / lmin) * (kappa / (10.0 * (kappa + 1.0)) * w);
+        let a = (umax * umax.transpose() / lmax - umin * umin.transpose() / lmin)
+            * (kappa / (10.0 * (kappa + 1.0)) * w);
         chain_gram(c, span, &a, gr);
     }
     e
@@ -228,7 +266,13 @@ pub fn separation(c: &Contacts, delta: f64, w: f64, grad: Option<&mut ContactGra
 /// E_div = exp(−α d_min) + β (mean d_LL + mean d_RR): d_min as in [`separation`],
 /// mean d_LL (d_RR) the mean distance over the 6 pairs of left (right) contacts. See
 /// [`crate::energy::EnergyConfig::div_beta`] for the sign of β.
-pub fn diversity(c: &Contacts, alpha: f64, beta: f64, w: f64, grad: Option<&mut ContactGrad>) -> f64 {
+pub fn diversity(
+    c: &Contacts,
+    alpha: f64,
+    beta: f64,
+    w: f64,
+    grad: Option<&mut ContactGrad>,
+) -> f64 {
     let (d, i, j) = closest_pair(c);
     let pen = (-alpha * d).exp();
     let pairs = (HALF * (HALF - 1) / 2) as f64;
@@ -256,7 +300,13 @@ pub fn diversity(c: &Contacts, alpha: f64, beta: f64, w: f64, grad: Option<&mut 
 /// E_div of one hand: β · mean d over the 6 pairs of that hand's contacts in `span`.
 /// The exp(−α d_min) part needs both hands (d_min is a left–right distance) and is
 /// absent, as the single-hand energy has no cross-hand terms.
-pub fn diversity_single(c: &Contacts, span: Span, beta: f64, w: f64, grad: Option<&mut ContactGrad>) -> f64 {
+pub fn diversity_single(
+    c: &Contacts,
+    span: Span,
+    beta: f64,
+    w: f64,
+    grad: Option<&mut ContactGrad>,
+) -> f64 {
     let k = span.len();
     if k < 2 {
         return 0.0;
@@ -281,12 +331,23 @@ pub fn diversity_single(c: &Contacts, span: Span, beta: f64, w: f64, grad: Optio
 /// E_gravity_support = ReLU(threshold − Σ_i f_i,z), with f_i = −n_i the unit direction
 /// in which contact i pushes the object (inward normal) and world z up (gravity −z).
 /// Contacts under the object push up (f_z > 0) and lower the energy.
-pub fn gravity_support(c: &Contacts, threshold: f64, w: f64, grad: Option<&mut ContactGrad>) -> f64 {
+pub fn gravity_support(
+    c: &Contacts,
+    threshold: f64,
+    w: f64,
+    grad: Option<&mut ContactGrad>,
+) -> f64 {
     gravity_support_over(c, ALL_SPAN, threshold, w, grad)
 }
 
 /// [`gravity_support`] over the contacts in `span`.
-pub fn gravity_support_over(c: &Contacts, span: Span, threshold: f64, w: f64, grad: Option<&mut ContactGrad>) -> f64 {
+pub fn gravity_support_over(
+    c: &Contacts,
+    span: Span,
+    threshold: f64,
+    w: f64,
+    grad: Option<&mut ContactGrad>,
+) -> f64 {
     let up: f64 = c.n[span.clone()].iter().map(|n| -n.z).sum();
     let e = threshold - up;
     if e <= 0.0 {
@@ -309,7 +370,12 @@ pub fn vertical_stability(c: &Contacts, w: f64, grad: Option<&mut ContactGrad>) 
 }
 
 /// [`vertical_stability`] over the contacts in `span`.
-pub fn vertical_stability_over(c: &Contacts, span: Span, w: f64, grad: Option<&mut ContactGrad>) -> f64 {
+pub fn vertical_stability_over(
+    c: &Contacts,
+    span: Span,
+    w: f64,
+    grad: Option<&mut ContactGrad>,
+) -> f64 {
     let mut tau = V3::zeros();
     for i in span.clone() {
         tau -= c.x[i].cross(&c.n[i]);

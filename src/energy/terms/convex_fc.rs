@@ -44,7 +44,10 @@ pub struct ConvexFcParams {
 
 impl Default for ConvexFcParams {
     fn default() -> Self {
-        ConvexFcParams { mu: 0.6, f_min: 1.0 }
+        ConvexFcParams {
+            mu: 0.6,
+            f_min: 1.0,
+        }
     }
 }
 
@@ -83,23 +86,43 @@ pub enum ConvexFcError {
 }
 
 /// E_fc for contacts at `p` (relative to the object centre) with outward normals `n`.
-pub fn convex_force_closure(p: &[V3], n: &[V3], params: &ConvexFcParams) -> Result<ConvexFc, ConvexFcError> {
+pub fn convex_force_closure(
+    p: &[V3],
+    n: &[V3],
+    params: &ConvexFcParams,
+) -> Result<ConvexFc, ConvexFcError> {
     let m = p.len();
     if m == 0 || n.len() != m {
-        return Err(ConvexFcError::Shape { points: m, normals: n.len() });
+        return Err(ConvexFcError::Shape {
+            points: m,
+            normals: n.len(),
+        });
     }
     if !(params.mu >= 0.0 && params.mu.is_finite()) {
-        return Err(ConvexFcError::BadParams { reason: format!("mu must be finite and ≥ 0, got {}", params.mu) });
+        return Err(ConvexFcError::BadParams {
+            reason: format!("mu must be finite and ≥ 0, got {}", params.mu),
+        });
     }
     if !(params.f_min > 0.0 && params.f_min.is_finite()) {
-        return Err(ConvexFcError::BadParams { reason: format!("f_min must be a positive force in newtons, got {}", params.f_min) });
+        return Err(ConvexFcError::BadParams {
+            reason: format!(
+                "f_min must be a positive force in newtons, got {}",
+                params.f_min
+            ),
+        });
     }
     for i in 0..m {
         if !p[i].iter().chain(n[i].iter()).all(|c| c.is_finite()) {
-            return Err(ConvexFcError::BadContact { index: i, what: "position or normal is not finite".into() });
+            return Err(ConvexFcError::BadContact {
+                index: i,
+                what: "position or normal is not finite".into(),
+            });
         }
         if n[i].norm() < 1e-9 {
-            return Err(ConvexFcError::BadContact { index: i, what: "normal is zero".into() });
+            return Err(ConvexFcError::BadContact {
+                index: i,
+                what: "normal is zero".into(),
+            });
         }
     }
     let cone = (1.0 + params.mu * params.mu).sqrt();
@@ -156,27 +179,62 @@ pub fn convex_force_closure(p: &[V3], n: &[V3], params: &ConvexFcParams) -> Resu
     q[tf] = 1.0;
     q[tt] = 1.0;
     let pmat = CscMatrix::<f64>::zeros((cols, cols));
-    let mut cones = vec![SupportedConeT::SecondOrderConeT(4), SupportedConeT::SecondOrderConeT(4)];
+    let mut cones = vec![
+        SupportedConeT::SecondOrderConeT(4),
+        SupportedConeT::SecondOrderConeT(4),
+    ];
     cones.extend(std::iter::repeat_n(SupportedConeT::SecondOrderConeT(4), m));
     cones.push(SupportedConeT::NonnegativeConeT(m));
     // Tight tolerances: the value is differenced by the annealer and the tests; looser
     // ones (1e-6, 1e-8) were measured to save < 15 % of the solve time.
-    let settings = DefaultSettings::<f64> { verbose: false, tol_gap_abs: 1e-10, tol_gap_rel: 1e-10, tol_feas: 1e-10, ..DefaultSettings::default() };
-    let mut solver = DefaultSolver::new(&pmat, &q, &a, &b, &cones, settings)
-        .map_err(|e| ConvexFcError::Solver { status: format!("setup failed ({e})"), contacts: m })?;
+    let settings = DefaultSettings::<f64> {
+        verbose: false,
+        tol_gap_abs: 1e-10,
+        tol_gap_rel: 1e-10,
+        tol_feas: 1e-10,
+        ..DefaultSettings::default()
+    };
+    let mut solver = DefaultSolver::new(&pmat, &q, &a, &b, &cones, settings).map_err(|e| {
+        ConvexFcError::Solver {
+            status: format!("setup failed ({e})"),
+            contacts: m,
+        }
+    })?;
     solver.solve();
     let sol = &solver.solution;
-    if !matches!(sol.status, SolverStatus::Solved | SolverStatus::AlmostSolved) {
-        return Err(ConvexFcError::Solver { status: format!("{:?}", sol.status), contacts: m });
+    if !matches!(
+        sol.status,
+        SolverStatus::Solved | SolverStatus::AlmostSolved
+    ) {
+        return Err(ConvexFcError::Solver {
+            status: format!("{:?}", sol.status),
+            contacts: m,
+        });
     }
     let (x, z) = (&sol.x, &sol.z);
-    let forces: Vec<V3> = (0..m).map(|i| V3::new(x[3 * i], x[3 * i + 1], x[3 * i + 2])).collect();
+    let forces: Vec<V3> = (0..m)
+        .map(|i| V3::new(x[3 * i], x[3 * i + 1], x[3 * i + 2]))
+        .collect();
     let net_force = forces.iter().sum::<V3>().norm();
-    let net_torque = p.iter().zip(&forces).map(|(pi, f)| pi.cross(f)).sum::<V3>().norm();
+    let net_torque = p
+        .iter()
+        .zip(&forces)
+        .map(|(pi, f)| pi.cross(f))
+        .sum::<V3>()
+        .norm();
     let z_tau = V3::new(z[5], z[6], z[7]);
     let grad_p = forces.iter().map(|f| -f.cross(&z_tau)).collect();
-    let grad_n = (0..m).map(|i| forces[i] * (cone * z[8 + 4 * i] + z[nn + i])).collect();
-    Ok(ConvexFc { value: net_force + net_torque, net_force, net_torque, forces, grad_p, grad_n })
+    let grad_n = (0..m)
+        .map(|i| forces[i] * (cone * z[8 + 4 * i] + z[nn + i]))
+        .collect();
+    Ok(ConvexFc {
+        value: net_force + net_torque,
+        net_force,
+        net_torque,
+        forces,
+        grad_p,
+        grad_n,
+    })
 }
 
 /// E_fc in the energy ([`crate::energy::FcForm::Convex`]): [`convex_force_closure`] over
@@ -186,7 +244,13 @@ pub fn convex_force_closure(p: &[V3], n: &[V3], params: &ConvexFcParams) -> Resu
 /// failure) it returns `m · F_min` for the `m` contacts of the span, with no gradient: the
 /// net force of `m` pushes that cancel nothing, an upper-end value, so the annealer moves
 /// away from such states rather than stalling on a NaN.
-pub fn convex_force_closure_energy(c: &Contacts, span: Span, params: &ConvexFcParams, w: f64, grad: Option<&mut ContactGrad>) -> f64 {
+pub fn convex_force_closure_energy(
+    c: &Contacts,
+    span: Span,
+    params: &ConvexFcParams,
+    w: f64,
+    grad: Option<&mut ContactGrad>,
+) -> f64 {
     let usable: Vec<usize> = span.clone().filter(|&i| c.n[i].norm() > 1e-9).collect();
     let fallback = span.len() as f64 * params.f_min;
     if usable.is_empty() {

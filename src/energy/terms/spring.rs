@@ -81,7 +81,9 @@ pub struct SpringEnergy {
 #[derive(Debug, Clone, PartialEq, thiserror::Error)]
 pub enum SpringError {
     /// Fewer than 3 contacts: the equilibrium rotation is not unique.
-    #[error("E_sp needs at least 3 contacts (the equilibrium rotation is not unique with {contacts})")]
+    #[error(
+        "E_sp needs at least 3 contacts (the equilibrium rotation is not unique with {contacts})"
+    )]
     TooFew { contacts: usize },
     /// Bad input on one contact.
     #[error("spring contact {index}: {what}")]
@@ -125,7 +127,11 @@ fn margin_parts(u: &V3, m: &V3, c: f64) -> (f64, V3, V3) {
 }
 
 /// E_sp of `contacts` with friction `mu`; with `grad`, fills it (overwriting).
-pub fn spring_energy(contacts: &[SpringContact], mu: f64, grad: Option<&mut SpringGrad>) -> Result<SpringEnergy, SpringError> {
+pub fn spring_energy(
+    contacts: &[SpringContact],
+    mu: f64,
+    grad: Option<&mut SpringGrad>,
+) -> Result<SpringEnergy, SpringError> {
     let m = contacts.len();
     if m < 3 {
         return Err(SpringError::TooFew { contacts: m });
@@ -134,11 +140,23 @@ pub fn spring_energy(contacts: &[SpringContact], mu: f64, grad: Option<&mut Spri
         return Err(SpringError::BadMu { mu });
     }
     for (index, s) in contacts.iter().enumerate() {
-        if !s.p.iter().chain(s.n.iter()).chain(s.target.iter()).all(|v| v.is_finite()) {
-            return Err(SpringError::BadContact { index, what: "a position, normal or target is not finite".into() });
+        if !s
+            .p
+            .iter()
+            .chain(s.n.iter())
+            .chain(s.target.iter())
+            .all(|v| v.is_finite())
+        {
+            return Err(SpringError::BadContact {
+                index,
+                what: "a position, normal or target is not finite".into(),
+            });
         }
         if !(s.gain > 0.0 && s.gain.is_finite()) {
-            return Err(SpringError::BadContact { index, what: format!("gain must be a positive stiffness in N/m, got {}", s.gain) });
+            return Err(SpringError::BadContact {
+                index,
+                what: format!("gain must be a positive stiffness in N/m, got {}", s.gain),
+            });
         }
         if (s.target - s.p).norm() < 1e-9 {
             return Err(SpringError::BadContact { index, what: "target coincides with the contact (no force, no direction); move the target into the object".into() });
@@ -150,9 +168,15 @@ pub fn spring_energy(contacts: &[SpringContact], mu: f64, grad: Option<&mut Spri
     let ksum: f64 = contacts.iter().map(|s| s.gain).sum();
     let pbar = contacts.iter().map(|s| s.p * s.gain).sum::<V3>() / ksum;
     let obar = contacts.iter().map(|s| s.target * s.gain).sum::<V3>() / ksum;
-    let h: Matrix3<f64> = contacts.iter().map(|s| (s.p - pbar) * (s.target - obar).transpose() * s.gain).sum();
+    let h: Matrix3<f64> = contacts
+        .iter()
+        .map(|s| (s.p - pbar) * (s.target - obar).transpose() * s.gain)
+        .sum();
     let svd = h.svd(true, true);
-    let (u, vt) = (svd.u.ok_or(SpringError::Degenerate)?, svd.v_t.ok_or(SpringError::Degenerate)?);
+    let (u, vt) = (
+        svd.u.ok_or(SpringError::Degenerate)?,
+        svd.v_t.ok_or(SpringError::Degenerate)?,
+    );
     let v = vt.transpose();
     let d = (v * u.transpose()).determinant().signum();
     let rot = v * Matrix3::from_diagonal(&V3::new(1.0, 1.0, d)) * u.transpose();
@@ -202,12 +226,14 @@ pub fn spring_energy(contacts: &[SpringContact], mu: f64, grad: Option<&mut Spri
         let r = q[i] - centre;
         let e = q[i] - s.target;
         let rx = r.cross_matrix();
-        let ww = -rx * rx + (e * r.transpose() + r * e.transpose()) * 0.5 - Matrix3::identity() * r.dot(&e);
+        let ww = -rx * rx + (e * r.transpose() + r * e.transpose()) * 0.5
+            - Matrix3::identity() * r.dot(&e);
         let mut blk = Matrix6::zeros();
         blk.fixed_view_mut::<3, 3>(0, 0).copy_from(&ww);
         blk.fixed_view_mut::<3, 3>(0, 3).copy_from(&rx);
         blk.fixed_view_mut::<3, 3>(3, 0).copy_from(&(-rx));
-        blk.fixed_view_mut::<3, 3>(3, 3).copy_from(&Matrix3::identity());
+        blk.fixed_view_mut::<3, 3>(3, 3)
+            .copy_from(&Matrix3::identity());
         hm += blk * s.gain;
     }
     let hm = (hm + hm.transpose()) * 0.5;
@@ -218,7 +244,10 @@ pub fn spring_energy(contacts: &[SpringContact], mu: f64, grad: Option<&mut Spri
     }
     if let Some(g) = grad {
         let lambda = hm.cholesky().ok_or(SpringError::Degenerate)?.solve(&ge);
-        let (lw, lt): (V3, V3) = (lambda.fixed_rows::<3>(0).into(), lambda.fixed_rows::<3>(3).into());
+        let (lw, lt): (V3, V3) = (
+            lambda.fixed_rows::<3>(0).into(),
+            lambda.fixed_rows::<3>(3).into(),
+        );
         for (i, s) in contacts.iter().enumerate() {
             let r = q[i] - centre;
             let e = q[i] - s.target;
@@ -228,9 +257,21 @@ pub fn spring_energy(contacts: &[SpringContact], mu: f64, grad: Option<&mut Spri
             let dq = -(lw.cross(&(s.target - centre)) + lt) * s.gain;
             gp[i] += rot.transpose() * dq;
         }
-        *g = SpringGrad { p: gp, n: gn, target: go, gain: gk };
+        *g = SpringGrad {
+            p: gp,
+            n: gn,
+            target: go,
+            gain: gk,
+        };
     }
-    Ok(SpringEnergy { value, margins_initial: eps0, margins_equilibrium: eps1, rotation: rot, translation: trans, leaky })
+    Ok(SpringEnergy {
+        value,
+        margins_initial: eps0,
+        margins_equilibrium: eps1,
+        rotation: rot,
+        translation: trans,
+        leaky,
+    })
 }
 
 /// E_sp in the energy: the contacts of `span` ([`Contacts`], positions relative to the

@@ -13,7 +13,12 @@ fn variance(field: &impl ObjectField, p: &V3) -> (f64, V3) {
 
 /// E_uncer over world positions `points`; with `grad` (one entry per point), adds
 /// `w · ∂E/∂p_i`.
-pub fn uncertainty(points: &[V3], field: &impl ObjectField, w: f64, grad: Option<&mut [V3]>) -> f64 {
+pub fn uncertainty(
+    points: &[V3],
+    field: &impl ObjectField,
+    w: f64,
+    grad: Option<&mut [V3]>,
+) -> f64 {
     let mut e = 0.0;
     let mut grad = grad;
     for (i, p) in points.iter().enumerate() {
@@ -28,7 +33,14 @@ pub fn uncertainty(points: &[V3], field: &impl ObjectField, w: f64, grad: Option
 
 /// E_uncer over the contacts in `span` (positions are relative to `centre`, as in
 /// [`Contacts`]); adds `w · ∂E/∂x_i` to `grad.x`.
-pub fn uncertainty_over(c: &Contacts, span: Span, centre: &V3, field: &impl ObjectField, w: f64, grad: Option<&mut ContactGrad>) -> f64 {
+pub fn uncertainty_over(
+    c: &Contacts,
+    span: Span,
+    centre: &V3,
+    field: &impl ObjectField,
+    w: f64,
+    grad: Option<&mut ContactGrad>,
+) -> f64 {
     let mut e = 0.0;
     let mut grad = grad;
     for i in span {

@@ -11,10 +11,20 @@ impl Validator {
     /// bookkeeping. Returns the steps, the wall seconds spent inside them, and whether every
     /// test ended with the object where the validator's did (bit for bit). The reference of
     /// `pipeline bench validate`'s overhead ratio; never part of an outcome.
-    pub fn replay_bare(&self, grasp: &GraspPoses, outcome: &GraspOutcome, ws: &mut Workspace) -> Result<BareReplay, ValidateError> {
+    pub fn replay_bare(
+        &self,
+        grasp: &GraspPoses,
+        outcome: &GraspOutcome,
+        ws: &mut Workspace,
+    ) -> Result<BareReplay, ValidateError> {
         self.check_grasp(grasp)?;
         if outcome.gated {
-            return Ok(BareReplay { steps: 0, seconds: 0.0, same: true, contacts: 0 });
+            return Ok(BareReplay {
+                steps: 0,
+                seconds: 0.0,
+                same: true,
+                contacts: 0,
+            });
         }
         let joints: Vec<[f64; NUM_JOINTS]> = grasp.hands.iter().map(|h| h.joints).collect();
         let squeeze = self.squeeze_targets(grasp, &joints, &mut ws.data[0]);
@@ -40,7 +50,8 @@ impl Validator {
             }
             data.read_state_into(STATE, &mut ws.saved);
             for (test, result) in self.tests.iter().zip(&outcome.densities[k].tests) {
-                data.set_state(&ws.saved, STATE).expect("a state read from the same model");
+                data.set_state(&ws.saved, STATE)
+                    .expect("a state read from the same model");
                 self.apply_load(test, &dm.body_mass, data);
                 let n = (result.seconds / dt).round() as usize;
                 let t0 = std::time::Instant::now();
@@ -53,7 +64,12 @@ impl Validator {
                 same &= self.object_motion(data).0 == result.displacement;
             }
         }
-        Ok(BareReplay { steps, seconds, same, contacts })
+        Ok(BareReplay {
+            steps,
+            seconds,
+            same,
+            contacts,
+        })
     }
 
     /// The grasp stages and hold tests at one density.
@@ -78,10 +94,16 @@ impl Validator {
             stage_displacement: 0.0,
             stage_contacts: 0,
             tests: Vec::new(),
-            convex_fc: self.config.convex_fc.enabled.then(|| ConvexFcOutcome::missing(FcMissing::Diverged)),
+            convex_fc: self
+                .config
+                .convex_fc
+                .enabled
+                .then(|| ConvexFcOutcome::missing(FcMissing::Diverged)),
         };
         if let Err(reason) = self.close_hand(grasp, joints, squeeze, data) {
-            out.failure = Some(FailurePattern::Unstable(format!("closing the hand: {reason}")));
+            out.failure = Some(FailurePattern::Unstable(format!(
+                "closing the hand: {reason}"
+            )));
             return out;
         }
         let dt = cfg.physics.timestep;
@@ -96,10 +118,18 @@ impl Validator {
         }
 
         let hold_steps = (cfg.stages.hold_seconds / dt).round().max(1.0) as usize;
-        let check_steps = cfg.criteria.check_every.map(|t| ((t / dt).round() as usize).max(1));
-        let lost = if cfg.criteria.pose_limits { cfg.criteria.max_displacement * cfg.criteria.early_stop_factor } else { LOST_WITHOUT_LIMITS };
+        let check_steps = cfg
+            .criteria
+            .check_every
+            .map(|t| ((t / dt).round() as usize).max(1));
+        let lost = if cfg.criteria.pose_limits {
+            cfg.criteria.max_displacement * cfg.criteria.early_stop_factor
+        } else {
+            LOST_WITHOUT_LIMITS
+        };
         for test in &self.tests {
-            data.set_state(saved, STATE).expect("a state read from the same model");
+            data.set_state(saved, STATE)
+                .expect("a state read from the same model");
             self.apply_load(test, &dm.body_mass, data);
             let mut result = TestOutcome {
                 test: test.name.to_string(),
@@ -120,7 +150,13 @@ impl Validator {
                 }
                 if let Some(m) = motion.as_deref_mut() {
                     if i % CHECK_EVERY == 0 || i == hold_steps {
-                        m.push(self.motion_sample(grasp.index, dm.density, test.name, i as f64 * dt, data));
+                        m.push(self.motion_sample(
+                            grasp.index,
+                            dm.density,
+                            test.name,
+                            i as f64 * dt,
+                            data,
+                        ));
                     }
                 }
                 // Checked every 10 steps: the object moves at most a few mm in between.
@@ -132,7 +168,10 @@ impl Validator {
                 // DexGraspBench's checks during the hold: the first beyond the limits fails.
                 if check_steps.is_some_and(|n| i % n == 0 && i < hold_steps) {
                     let (disp, rot) = self.object_motion(data);
-                    if cfg.criteria.pose_limits && !(disp < cfg.criteria.max_displacement && rot < cfg.criteria.max_rotation_deg) {
+                    if cfg.criteria.pose_limits
+                        && !(disp < cfg.criteria.max_displacement
+                            && rot < cfg.criteria.max_rotation_deg)
+                    {
                         result.stopped_early = true;
                         result.seconds = i as f64 * dt;
                         break;
@@ -144,7 +183,8 @@ impl Validator {
             result.displacement = disp;
             result.rotation_deg = rot;
             result.contacts = self.hand_object_contacts(data);
-            let within = !cfg.criteria.pose_limits || (disp < cfg.criteria.max_displacement && rot < cfg.criteria.max_rotation_deg);
+            let within = !cfg.criteria.pose_limits
+                || (disp < cfg.criteria.max_displacement && rot < cfg.criteria.max_rotation_deg);
             result.passed = result.unstable.is_none()
                 && !result.stopped_early
                 && within
@@ -167,7 +207,9 @@ impl Validator {
     pub(super) fn apply_load(&self, test: &LoadTest, masses: &[f64], data: &mut MjData<&MjModel>) {
         let g = Vector3::from(test.gravity_dir) * self.gravity;
         let magnitude = match self.config.loads {
-            super::super::Loads::Protocol => self.config.force_scale * masses[self.object_body] * self.gravity,
+            super::super::Loads::Protocol => {
+                self.config.force_scale * masses[self.object_body] * self.gravity
+            }
             super::super::Loads::ForceOnly { newtons } => newtons,
         };
         let extra = Vector3::from(test.force_dir) * magnitude;
@@ -187,7 +229,8 @@ impl Validator {
         if data.warning()[MjtWarning::mjWARN_BADQACC as usize].number > 0 {
             return Some("MuJoCo reported a NaN/huge acceleration and reset".into());
         }
-        if !data.qpos().iter().all(|v| v.is_finite()) || !data.qvel().iter().all(|v| v.is_finite()) {
+        if !data.qpos().iter().all(|v| v.is_finite()) || !data.qvel().iter().all(|v| v.is_finite())
+        {
             return Some("non-finite state".into());
         }
         let v = data.qvel();

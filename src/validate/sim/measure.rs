@@ -24,7 +24,11 @@ impl Validator {
     /// The deepest hand–object, self and inter-hand penetrations of `grasp` at its pose, as
     /// [`Validator::validate`] measures them before any step (for comparing with the
     /// energy's own measure).
-    pub fn penetration_at(&self, grasp: &GraspPoses, ws: &mut Workspace) -> Result<PenetrationDepths, ValidateError> {
+    pub fn penetration_at(
+        &self,
+        grasp: &GraspPoses,
+        ws: &mut Workspace,
+    ) -> Result<PenetrationDepths, ValidateError> {
         self.check_grasp(grasp)?;
         let joints: Vec<[f64; NUM_JOINTS]> = grasp.hands.iter().map(|h| h.joints).collect();
         Ok(self.penetration(grasp, &joints, &mut ws.data[0]))
@@ -33,18 +37,28 @@ impl Validator {
     /// Deepest penetrations at the grasp pose, from MuJoCo's contacts (hand–object, self)
     /// and from pairwise geom distances (hand–hand, which also covers the two palms that
     /// MuJoCo does not collide with each other).
-    pub(super) fn penetration(&self, grasp: &GraspPoses, joints: &[[f64; NUM_JOINTS]], data: &mut MjData<&MjModel>) -> PenetrationDepths {
+    pub(super) fn penetration(
+        &self,
+        grasp: &GraspPoses,
+        joints: &[[f64; NUM_JOINTS]],
+        data: &mut MjData<&MjModel>,
+    ) -> PenetrationDepths {
         self.place(grasp, joints, data);
         let mut p = PenetrationDepths::default();
         for c in data.contact() {
-            let (a, b) = (self.owner[c.geom[0] as usize], self.owner[c.geom[1] as usize]);
+            let (a, b) = (
+                self.owner[c.geom[0] as usize],
+                self.owner[c.geom[1] as usize],
+            );
             let depth = (-c.dist).max(0.0);
             match (a, b) {
                 (Owner::Object, Owner::Hand(_)) | (Owner::Hand(_), Owner::Object) => {
                     p.hand_object = p.hand_object.max(depth);
                     p.contacts += 1;
                 }
-                (Owner::Hand(i), Owner::Hand(j)) if i == j => p.self_collision = p.self_collision.max(depth),
+                (Owner::Hand(i), Owner::Hand(j)) if i == j => {
+                    p.self_collision = p.self_collision.max(depth)
+                }
                 (Owner::Hand(_), Owner::Hand(_)) => p.inter_hand = p.inter_hand.max(depth),
                 _ => {}
             }
@@ -65,10 +79,21 @@ impl Validator {
     /// of mass and the object's outward normals at the post-squeeze state, world axes.
     /// None when the simulation diverged closing the hand. For inspection and tests: it
     /// replays the stages (200 of the 3200 steps of a `gravity6` density).
-    pub fn convex_fc_contacts(&self, grasp: &GraspPoses, k: usize, ws: &mut Workspace) -> Result<Option<(Vec<Vector3<f64>>, Vec<Vector3<f64>>)>, ValidateError> {
+    pub fn convex_fc_contacts(
+        &self,
+        grasp: &GraspPoses,
+        k: usize,
+        ws: &mut Workspace,
+    ) -> Result<Option<(Vec<Vector3<f64>>, Vec<Vector3<f64>>)>, ValidateError> {
         self.check_grasp(grasp)?;
         if k >= self.models.len() {
-            return Err(ValidateError::BadGrasp { index: grasp.index, message: format!("density index {k} for a validator of {} densities", self.models.len()) });
+            return Err(ValidateError::BadGrasp {
+                index: grasp.index,
+                message: format!(
+                    "density index {k} for a validator of {} densities",
+                    self.models.len()
+                ),
+            });
         }
         let joints: Vec<[f64; NUM_JOINTS]> = grasp.hands.iter().map(|h| h.joints).collect();
         let squeeze = self.squeeze_targets(grasp, &joints, &mut ws.data[0]);
@@ -90,19 +115,53 @@ impl Validator {
     /// one contact per hand geom × convex piece, so a link across a seam of the
     /// decomposition would otherwise count twice, at nearly the same point); then at most
     /// `max_contacts` of them, the deepest (ties by geom id), in geom order.
-    pub(super) fn convex_fc(&self, data: &mut MjData<&MjModel>, fc: &mut FcScratch) -> ConvexFcOutcome {
+    pub(super) fn convex_fc(
+        &self,
+        data: &mut MjData<&MjModel>,
+        fc: &mut FcScratch,
+    ) -> ConvexFcOutcome {
         let t0 = std::time::Instant::now();
         let settings = &self.config.convex_fc;
         let (contacts, mu) = self.convex_fc_contact_set(data, fc);
         let used = fc.p.len();
-        let mut out = ConvexFcOutcome { value: None, missing: None, contacts, used, mu, closure_mu: None };
+        let mut out = ConvexFcOutcome {
+            value: None,
+            missing: None,
+            contacts,
+            used,
+            mu,
+            closure_mu: None,
+        };
         if used < 2 {
             out.missing = Some(FcMissing::FewContacts);
             return out;
         }
-        let closed = |mu: f64| convex_force_closure(&fc.p, &fc.n, &ConvexFcParams { mu, f_min: settings.f_min }).map(|r| r.value < FC_ZERO * settings.f_min);
-        match convex_force_closure(&fc.p, &fc.n, &ConvexFcParams { mu, f_min: settings.f_min }) {
-            Ok(r) => out.value = Some(if r.value < FC_ZERO * settings.f_min { 0.0 } else { r.value }),
+        let closed = |mu: f64| {
+            convex_force_closure(
+                &fc.p,
+                &fc.n,
+                &ConvexFcParams {
+                    mu,
+                    f_min: settings.f_min,
+                },
+            )
+            .map(|r| r.value < FC_ZERO * settings.f_min)
+        };
+        match convex_force_closure(
+            &fc.p,
+            &fc.n,
+            &ConvexFcParams {
+                mu,
+                f_min: settings.f_min,
+            },
+        ) {
+            Ok(r) => {
+                out.value = Some(if r.value < FC_ZERO * settings.f_min {
+                    0.0
+                } else {
+                    r.value
+                })
+            }
             Err(e) => out.missing = Some(FcMissing::Solver(e.to_string())),
         }
         fc.solves += 1;
@@ -131,14 +190,21 @@ impl Validator {
     /// Fills `fc.p`, `fc.n` with the metric's contact set at the current state (see
     /// [`Validator::convex_fc`]); returns MuJoCo's hand–object contact count and the μ
     /// of the cones.
-    pub(super) fn convex_fc_contact_set(&self, data: &mut MjData<&MjModel>, fc: &mut FcScratch) -> (usize, f64) {
+    pub(super) fn convex_fc_contact_set(
+        &self,
+        data: &mut MjData<&MjModel>,
+        fc: &mut FcScratch,
+    ) -> (usize, f64) {
         let settings = &self.config.convex_fc;
         // Contacts and centre of mass at exactly the saved state (a step leaves the ones of
         // its start).
         data.forward();
         fc.pick.clear();
         for (i, c) in data.contact().iter().enumerate() {
-            let hand_geom = match (self.owner[c.geom[0] as usize], self.owner[c.geom[1] as usize]) {
+            let hand_geom = match (
+                self.owner[c.geom[0] as usize],
+                self.owner[c.geom[1] as usize],
+            ) {
                 (Owner::Object, Owner::Hand(_)) => c.geom[1],
                 (Owner::Hand(_), Owner::Object) => c.geom[0],
                 _ => continue,
@@ -146,10 +212,12 @@ impl Validator {
             fc.pick.push((hand_geom as usize, c.dist, i));
         }
         let contacts = fc.pick.len();
-        fc.pick.sort_by(|a, b| a.0.cmp(&b.0).then(a.1.total_cmp(&b.1)).then(a.2.cmp(&b.2)));
+        fc.pick
+            .sort_by(|a, b| a.0.cmp(&b.0).then(a.1.total_cmp(&b.1)).then(a.2.cmp(&b.2)));
         fc.pick.dedup_by_key(|e| e.0);
         if fc.pick.len() > settings.max_contacts {
-            fc.pick.sort_by(|a, b| a.1.total_cmp(&b.1).then(a.0.cmp(&b.0)));
+            fc.pick
+                .sort_by(|a, b| a.1.total_cmp(&b.1).then(a.0.cmp(&b.0)));
             fc.pick.truncate(settings.max_contacts);
             fc.pick.sort_by_key(|e| e.0);
         }
@@ -161,7 +229,11 @@ impl Validator {
         for &(_, _, i) in &fc.pick {
             let c = &all[i];
             let normal = Vector3::new(c.frame[0], c.frame[1], c.frame[2]);
-            let outward = if self.owner[c.geom[0] as usize] == Owner::Object { normal } else { -normal };
+            let outward = if self.owner[c.geom[0] as usize] == Owner::Object {
+                normal
+            } else {
+                -normal
+            };
             fc.p.push(Vector3::from(c.pos) - com);
             fc.n.push(outward);
             mu = mu.min(c.friction[0]);
@@ -175,7 +247,11 @@ impl Validator {
     /// The failure pattern of a failed density outcome, in the documented order.
     pub(super) fn blame(&self, out: &DensityOutcome, p: &PenetrationDepths) -> FailurePattern {
         if let Some(t) = out.tests.iter().find(|t| t.unstable.is_some()) {
-            return FailurePattern::Unstable(format!("test {}: {}", t.test, t.unstable.as_deref().unwrap_or("")));
+            return FailurePattern::Unstable(format!(
+                "test {}: {}",
+                t.test,
+                t.unstable.as_deref().unwrap_or("")
+            ));
         }
         let depth = self.config.penetration.pattern_depth;
         if p.inter_hand > depth {
@@ -187,7 +263,12 @@ impl Validator {
         if out.stage_contacts == 0 {
             return FailurePattern::NoContact;
         }
-        let failed: Vec<&str> = out.tests.iter().filter(|t| !t.passed).map(|t| t.test.as_str()).collect();
+        let failed: Vec<&str> = out
+            .tests
+            .iter()
+            .filter(|t| !t.passed)
+            .map(|t| t.test.as_str())
+            .collect();
         FailurePattern::Slipped(failed.join(" "))
     }
 
@@ -200,7 +281,14 @@ impl Validator {
         (disp, (2.0 * w.acos()).to_degrees())
     }
 
-    pub(super) fn motion_sample(&self, grasp: usize, density: f64, test: &'static str, seconds: f64, data: &MjData<&MjModel>) -> MotionSample {
+    pub(super) fn motion_sample(
+        &self,
+        grasp: usize,
+        density: f64,
+        test: &'static str,
+        seconds: f64,
+        data: &MjData<&MjModel>,
+    ) -> MotionSample {
         let (displacement, rotation_deg) = self.object_motion(data);
         let v = &data.qvel()[self.object_dof..self.object_dof + 6];
         MotionSample {
@@ -223,15 +311,25 @@ impl Validator {
         if contacts > 0 || reach <= 0.0 {
             return contacts > 0;
         }
-        self.hand_geoms.iter().flatten().any(|&g| self.object_geoms.iter().any(|&o| data.geom_distance(o, g, reach, None) < reach))
+        self.hand_geoms.iter().flatten().any(|&g| {
+            self.object_geoms
+                .iter()
+                .any(|&o| data.geom_distance(o, g, reach, None) < reach)
+        })
     }
 
     pub(super) fn hand_object_contacts(&self, data: &MjData<&MjModel>) -> usize {
         data.contact()
             .iter()
             .filter(|c| {
-                let (a, b) = (self.owner[c.geom[0] as usize], self.owner[c.geom[1] as usize]);
-                matches!((a, b), (Owner::Object, Owner::Hand(_)) | (Owner::Hand(_), Owner::Object))
+                let (a, b) = (
+                    self.owner[c.geom[0] as usize],
+                    self.owner[c.geom[1] as usize],
+                );
+                matches!(
+                    (a, b),
+                    (Owner::Object, Owner::Hand(_)) | (Owner::Hand(_), Owner::Object)
+                )
             })
             .count()
     }

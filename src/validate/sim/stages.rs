@@ -6,10 +6,18 @@ use super::*;
 
 impl Validator {
     /// The squeeze targets of the config's [`Squeeze`] mode.
-    pub(super) fn squeeze_targets(&self, grasp: &GraspPoses, joints: &[[f64; NUM_JOINTS]], data: &mut MjData<&MjModel>) -> Vec<[f64; NUM_JOINTS]> {
+    pub(super) fn squeeze_targets(
+        &self,
+        grasp: &GraspPoses,
+        joints: &[[f64; NUM_JOINTS]],
+        data: &mut MjData<&MjModel>,
+    ) -> Vec<[f64; NUM_JOINTS]> {
         match (self.config.stages.squeeze, &grasp.closing) {
             (Squeeze::Designed, Some(closing)) => closing.iter().map(|c| c.1).collect(),
-            (Squeeze::Scale | Squeeze::Designed, _) => joints.iter().map(|js| js.map(|q| q * self.config.stages.squeeze_scale)).collect(),
+            (Squeeze::Scale | Squeeze::Designed, _) => joints
+                .iter()
+                .map(|js| js.map(|q| q * self.config.stages.squeeze_scale))
+                .collect(),
             (Squeeze::ContactNormal, _) => self.contact_normal_targets(grasp, data).0,
         }
     }
@@ -29,7 +37,11 @@ impl Validator {
     /// each convex piece of the object: fromto runs from the object's point to the link's,
     /// and (to − from)/distance is the object's outward normal for a separated and a
     /// penetrating pair alike.
-    pub(super) fn contact_normal_targets(&self, grasp: &GraspPoses, data: &mut MjData<&MjModel>) -> (Vec<[f64; NUM_JOINTS]>, Vec<SqueezeContact>) {
+    pub(super) fn contact_normal_targets(
+        &self,
+        grasp: &GraspPoses,
+        data: &mut MjData<&MjModel>,
+    ) -> (Vec<[f64; NUM_JOINTS]>, Vec<SqueezeContact>) {
         let joints: Vec<[f64; NUM_JOINTS]> = grasp.hands.iter().map(|h| h.joints).collect();
         self.place(grasp, &joints, data);
         let reach = self.config.stages.contact_reach;
@@ -37,7 +49,10 @@ impl Validator {
         // Every density's model has the same bodies and geoms.
         let model = &self.models[0].model;
         let body_of = model.geom_bodyid().to_vec();
-        let (contype, conaff) = (model.geom_contype().to_vec(), model.geom_conaffinity().to_vec());
+        let (contype, conaff) = (
+            model.geom_contype().to_vec(),
+            model.geom_conaffinity().to_vec(),
+        );
         let nv = model.ffi().nv as usize;
         let mut contacts = Vec::new();
         let mut targets = Vec::with_capacity(self.sides.len());
@@ -90,8 +105,18 @@ impl Validator {
                 let rel = [p[0] - xpos[0], p[1] - xpos[1], p[2] - xpos[2]];
                 // local = Rᵀ (p − x), R row-major.
                 let local = std::array::from_fn(|c| (0..3).map(|r| xmat[3 * r + c] * rel[r]).sum());
-                let body = model.id_to_name(MjtObjBase::mjOBJ_BODY, b).unwrap_or("").to_string();
-                contacts.push(SqueezeContact { hand: h, body, point: p, local, normal: n, distance: d });
+                let body = model
+                    .id_to_name(MjtObjBase::mjOBJ_BODY, b)
+                    .unwrap_or("")
+                    .to_string();
+                contacts.push(SqueezeContact {
+                    hand: h,
+                    body,
+                    point: p,
+                    local,
+                    normal: n,
+                    distance: d,
+                });
             }
             // Step direction −g: the linearised inward motion of contact i is α·(J_i g)·n_i.
             // α makes the mean over the links that can move (a palm is held by its wrist
@@ -101,11 +126,16 @@ impl Validator {
                 if j.iter().all(|row| row.iter().all(|x| *x == 0.0)) {
                     continue;
                 }
-                let jg: [f64; 3] = std::array::from_fn(|r| (0..NUM_JOINTS).map(|k| j[r][k] * g[k]).sum());
+                let jg: [f64; 3] =
+                    std::array::from_fn(|r| (0..NUM_JOINTS).map(|k| j[r][k] * g[k]).sum());
                 inward += jg[0] * n[0] + jg[1] * n[1] + jg[2] * n[2];
                 moving += 1;
             }
-            let alpha = if inward > 1e-18 { push * moving as f64 / inward } else { 0.0 };
+            let alpha = if inward > 1e-18 {
+                push * moving as f64 / inward
+            } else {
+                0.0
+            };
             let q = &joints[h];
             let target: [f64; NUM_JOINTS] = std::array::from_fn(|k| {
                 let [lo, hi] = self.layout.range[h][k];
@@ -119,23 +149,38 @@ impl Validator {
     /// The contact-normal squeeze of `grasp` (see [`Squeeze::ContactNormal`]): the joint
     /// targets per hand, in the validator's side order, and the links that took part. For
     /// inspection and tests.
-    pub fn contact_normal_squeeze(&self, grasp: &GraspPoses, ws: &mut Workspace) -> Result<(Vec<[f64; NUM_JOINTS]>, Vec<SqueezeContact>), ValidateError> {
+    pub fn contact_normal_squeeze(
+        &self,
+        grasp: &GraspPoses,
+        ws: &mut Workspace,
+    ) -> Result<(Vec<[f64; NUM_JOINTS]>, Vec<SqueezeContact>), ValidateError> {
         self.check_grasp(grasp)?;
         Ok(self.contact_normal_targets(grasp, &mut ws.data[0]))
     }
 
     /// The pregrasp joint angles and the squeeze targets the validator closes `grasp` with,
     /// per hand in the validator's side order (the replay's keyframes).
-    pub fn closing_targets(&self, grasp: &GraspPoses, ws: &mut Workspace) -> Result<(Vec<[f64; NUM_JOINTS]>, Vec<[f64; NUM_JOINTS]>), ValidateError> {
+    pub fn closing_targets(
+        &self,
+        grasp: &GraspPoses,
+        ws: &mut Workspace,
+    ) -> Result<(Vec<[f64; NUM_JOINTS]>, Vec<[f64; NUM_JOINTS]>), ValidateError> {
         self.check_grasp(grasp)?;
         let joints: Vec<[f64; NUM_JOINTS]> = grasp.hands.iter().map(|h| h.joints).collect();
-        Ok((self.pregrasp_joints(grasp, &joints), self.squeeze_targets(grasp, &joints, &mut ws.data[0])))
+        Ok((
+            self.pregrasp_joints(grasp, &joints),
+            self.squeeze_targets(grasp, &joints, &mut ws.data[0]),
+        ))
     }
 
     /// The pregrasp's joint angles (the stages start there, and `penetration.gate_at:
     /// pregrasp` gates there): the grasp's own under [`Squeeze::Designed`] when it has one,
     /// else `stages.pregrasp_scale` × the grasp's.
-    pub(super) fn pregrasp_joints(&self, grasp: &GraspPoses, joints: &[[f64; NUM_JOINTS]]) -> Vec<[f64; NUM_JOINTS]> {
+    pub(super) fn pregrasp_joints(
+        &self,
+        grasp: &GraspPoses,
+        joints: &[[f64; NUM_JOINTS]],
+    ) -> Vec<[f64; NUM_JOINTS]> {
         if let (Squeeze::Designed, Some(closing)) = (self.config.stages.squeeze, &grasp.closing) {
             return closing.iter().map(|c| c.0).collect();
         }
@@ -145,7 +190,12 @@ impl Validator {
 
     /// Puts the scene at the start of a simulation: fresh reset, wrists at the grasp poses,
     /// finger joints and targets at `joints`, object at its planned pose, at rest.
-    pub(super) fn place(&self, grasp: &GraspPoses, joints: &[[f64; NUM_JOINTS]], data: &mut MjData<&MjModel>) {
+    pub(super) fn place(
+        &self,
+        grasp: &GraspPoses,
+        joints: &[[f64; NUM_JOINTS]],
+        data: &mut MjData<&MjModel>,
+    ) {
         data.reset();
         for (pose, &m) in grasp.hands.iter().zip(&self.mocap) {
             let q = UnitQuaternion::from_matrix(&pose.rotation());
@@ -161,7 +211,13 @@ impl Validator {
     /// The stages without load, from a fresh start: the fingers close from pregrasp to the
     /// grasp, then to the `squeeze` targets. A stage of zero duration is skipped; the
     /// targets are the squeeze's at the end either way. Err: why the simulation diverged.
-    pub(super) fn close_hand(&self, grasp: &GraspPoses, joints: &[[f64; NUM_JOINTS]], squeeze: &[[f64; NUM_JOINTS]], data: &mut MjData<&MjModel>) -> Result<(), String> {
+    pub(super) fn close_hand(
+        &self,
+        grasp: &GraspPoses,
+        joints: &[[f64; NUM_JOINTS]],
+        squeeze: &[[f64; NUM_JOINTS]],
+        data: &mut MjData<&MjModel>,
+    ) -> Result<(), String> {
         self.close_hand_stepping(grasp, joints, squeeze, data, &mut |data| {
             data.step();
             self.diverged(data).map_or(Ok(()), Err)
@@ -183,7 +239,10 @@ impl Validator {
         let dt = cfg.physics.timestep;
         let mut target = pregrasp.clone();
         let squeeze_steps = (cfg.stages.squeeze_seconds / dt).round() as usize;
-        for (from, to, seconds) in [(&pregrasp[..], joints, cfg.stages.grasp_seconds), (joints, squeeze, cfg.stages.squeeze_seconds)] {
+        for (from, to, seconds) in [
+            (&pregrasp[..], joints, cfg.stages.grasp_seconds),
+            (joints, squeeze, cfg.stages.squeeze_seconds),
+        ] {
             let steps = (seconds / dt).round() as usize;
             for i in 1..=steps {
                 // A new target every step, or (`target_levels`) a staircase of equal steps,
