@@ -10,6 +10,15 @@
 //! file), [`stats`] (intervals and tests for the tables), [`tables`] (the run's tables),
 //! [`report`] (pictures and the report page), [`files`] (atomic writes, CSV, error
 //! records), [`export`] (grasps out to BimanGrasp's and DexGraspBench's files), [`mujoco_log`] (MuJoCo's messages), [`progress`] (how long work reports how far it is), [`ycb`] (installing the YCB scans), [`bench`] (the measurements of `pipeline bench`).
+// Lints left off on purpose: `!(x > 0.0)` is how the code rejects NaN with the bound (the
+// `partial_cmp` form hides that); pipeline stages take their settings as arguments, and
+// index loops walk parallel arrays; tuples of loaded parts stay unnamed where they are used once.
+#![allow(
+    clippy::neg_cmp_op_on_partial_ord,
+    clippy::too_many_arguments,
+    clippy::needless_range_loop,
+    clippy::type_complexity
+)]
 /// A 3-vector in f64 (positions, directions, gradients: the crate's geometry is f64).
 pub type V3 = nalgebra::Vector3<f64>;
 

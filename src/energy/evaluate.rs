@@ -370,7 +370,7 @@ impl<'a, F: ObjectField> BimanualEnergy<'a, F> {
             && w.w_spen >= 0.0
             && w.w_bimpen >= 0.0
             && w.w_joints >= 0.0;
-        let contact_terms = stoppable.then(|| {
+        let contact_terms = stoppable.then_some({
             w.w_dis * b.dis
                 + w.w_fc * b.fc
                 + w.w_vew * b.vew

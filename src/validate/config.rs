@@ -698,8 +698,10 @@ impl ValidationConfig {
                     f.kp
                 ));
             }
-            if !(f.armature >= 0.0 && f.armature.is_finite())
-                || !(f.damping >= 0.0 && f.damping.is_finite())
+            if !(f.armature >= 0.0
+                && f.armature.is_finite()
+                && f.damping >= 0.0
+                && f.damping.is_finite())
             {
                 return Err(format!(
                     "fingers.armature and fingers.damping must be zero or positive, got {} and {}",

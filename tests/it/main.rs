@@ -1,4 +1,5 @@
 //! One integration-test binary (links once: cheap on 2 cores).
+#![allow(clippy::needless_range_loop, clippy::type_complexity)] // index loops over parallel arrays; test tables of closures
 mod calibrate;
 mod cli;
 mod common;

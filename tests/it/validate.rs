@@ -637,10 +637,10 @@ fn hands_inside_each_other_are_gated_and_never_count_as_held() {
     // (same orientation, 1.5 cm further from the box): the right palm still presses the box, the hands overlap by
     // centimetres.
     let mut g = clamp(0.002, 0.0);
-    let right = g.hands[1].clone();
+    let right = g.hands[1];
     g.hands[0] = HandPose {
         translation: right.translation + Vector3::new(0.0, 0.015, 0.0),
-        ..right.clone()
+        ..right
     };
     for protocol in [Protocol::Gravity6, Protocol::Force6, Protocol::Bimangrasp] {
         let v = validator(&[100.0], protocol);
