@@ -283,8 +283,8 @@ pub struct Stages {
 impl Default for Stages {
     fn default() -> Self {
         Stages {
-            pregrasp_scale: 0.9,
-            squeeze_scale: 1.1,
+            pregrasp_scale: crate::optimize::closing::SCALED_PREGRASP,
+            squeeze_scale: crate::optimize::closing::SCALED_SQUEEZE,
             grasp_seconds: 0.4,
             squeeze_seconds: 0.4,
             hold_seconds: 2.0,
