@@ -35,6 +35,7 @@ pub mod object;
 pub mod optimize;
 pub mod partial;
 pub mod progress;
+pub mod pybullet_objects;
 pub mod report;
 pub mod run_config;
 pub mod scene;

@@ -28,9 +28,10 @@ fn is_mesh(p: &Path) -> bool {
 /// - a mesh file: that one object;
 /// - an object URDF (`.urdf`): that object, named by its object folder ([`super::urdf::object_name`]);
 /// - a folder that is itself a DexGraspNet/BimanGrasp-layout object (holds `coacd/coacd.urdf`
-///   or `urdf/coacd.urdf`): that one object, named by the folder;
+///   or `urdf/coacd.urdf`), or holds exactly one `.urdf` file (pybullet's `NNN/NNN.urdf`):
+///   that one object, named by the folder;
 /// - a folder: every mesh file in it (named by file stem), and every sub-folder that is a
-///   layout object (its URDF) or holds mesh files (named by the folder; its `textured.obj`
+///   layout object or holds one URDF (its URDF) or holds mesh files (named by the folder; its `textured.obj`
 ///   if present, else its first mesh file by name, so a DexYCB-style `NNN_name/textured.obj`
 ///   tree works).
 ///
@@ -50,7 +51,7 @@ pub fn discover(path: &Path) -> Result<Vec<FoundObject>, ObjectError> {
             path: path.to_path_buf(),
         }]);
     }
-    if path.is_dir() && (path.join("coacd").is_dir() || path.join("urdf").is_dir()) {
+    if path.is_dir() {
         if let Some(urdf) = super::urdf::find_urdf(path) {
             let name = path
                 .canonicalize()

@@ -48,6 +48,21 @@ pub fn load_mesh_with_report(path: impl AsRef<Path>) -> Result<(Mesh, LoadReport
 type Raw = (Vec<Point3<f64>>, Vec<[i64; 3]>);
 
 fn read_obj(file: &str, bytes: &[u8]) -> Result<Raw, ObjectError> {
+    let mut vertices = Vec::new();
+    let mut faces = Vec::new();
+    for (_, v, f) in obj_models(file, bytes)? {
+        let base = vertices.len() as i64;
+        vertices.extend(v);
+        faces.extend(f.into_iter().map(|f| f.map(|i| i + base)));
+    }
+    Ok((vertices, faces))
+}
+
+/// The models tobj reads from an OBJ file: (name, vertices, faces with model-local indices).
+fn obj_models(
+    file: &str,
+    bytes: &[u8],
+) -> Result<Vec<(String, Vec<Point3<f64>>, Vec<[i64; 3]>)>, ObjectError> {
     let options = tobj::LoadOptions {
         triangulate: true,
         single_index: false,
@@ -81,24 +96,24 @@ fn read_obj(file: &str, bytes: &[u8]) -> Result<Raw, ObjectError> {
             })
         }
     };
-    let mut vertices = Vec::new();
-    let mut faces = Vec::new();
-    for m in &models {
-        let base = vertices.len() as i64;
-        vertices.extend(
-            m.mesh
+    Ok(models
+        .into_iter()
+        .map(|m| {
+            let vertices = m
+                .mesh
                 .positions
                 .chunks_exact(3)
-                .map(|p| Point3::new(p[0] as f64, p[1] as f64, p[2] as f64)),
-        );
-        faces.extend(
-            m.mesh
+                .map(|p| Point3::new(p[0] as f64, p[1] as f64, p[2] as f64))
+                .collect();
+            let faces = m
+                .mesh
                 .indices
                 .chunks_exact(3)
-                .map(|f| [f[0] as i64 + base, f[1] as i64 + base, f[2] as i64 + base]),
-        );
-    }
-    Ok((vertices, faces))
+                .map(|f| [f[0] as i64, f[1] as i64, f[2] as i64])
+                .collect();
+            (m.name, vertices, faces)
+        })
+        .collect())
 }
 
 /// Finds the first OBJ face corner that refers to a missing vertex: (face, 0-based index,
@@ -166,4 +181,42 @@ fn read_stl(file: &str, bytes: &[u8]) -> Result<Raw, ObjectError> {
         .map(|f| f.vertices.map(|i| i as i64))
         .collect();
     Ok((vertices, faces))
+}
+
+/// The objects (`o`) and groups (`g`) of an OBJ file, each as its own validated mesh, in file
+/// order; parts with no face are skipped. A file without `o`/`g` lines is one part. Used for
+/// collision files that hold a whole convex decomposition (`o convex_0`, `o convex_1`, …, as
+/// pybullet's and V-HACD's exports write them), where each part is one convex piece.
+pub fn load_obj_parts(path: impl AsRef<Path>) -> Result<Vec<(String, Mesh)>, ObjectError> {
+    let path = path.as_ref();
+    let file = path.display().to_string();
+    if !path.exists() {
+        return Err(ObjectError::NotFound { file });
+    }
+    let bytes = std::fs::read(path).map_err(|e| ObjectError::Unreadable {
+        file: file.clone(),
+        reason: e.to_string(),
+    })?;
+    let models = obj_models(&file, &bytes)?;
+    let mut parts = Vec::new();
+    for (k, (name, vertices, faces)) in models.into_iter().enumerate() {
+        if faces.is_empty() {
+            continue;
+        }
+        let label = if name.is_empty() || name == "unnamed_object" {
+            format!("part {k}")
+        } else {
+            name
+        };
+        let (mesh, _) = validate_raw(&format!("{file} ({label})"), vertices, faces)?;
+        parts.push((label, mesh));
+    }
+    if parts.is_empty() {
+        return Err(ObjectError::Empty {
+            file,
+            vertices: 0,
+            faces: 0,
+        });
+    }
+    Ok(parts)
 }

@@ -224,15 +224,25 @@ impl PreparedMesh {
         let (source, file, mesh, report) = match input.into() {
             ObjectInput::Urdf(path) => {
                 let u = urdf::read(&path)?;
-                let (mesh, report) = load_mesh_with_report(&u.mesh_file)?;
                 let file = path.display().to_string();
+                let (mesh, report, mesh_name) = match &u.mesh {
+                    urdf::ObjectMesh::File(m) => {
+                        let (mesh, report) = load_mesh_with_report(m)?;
+                        (mesh, report, m.display().to_string())
+                    }
+                    urdf::ObjectMesh::Pieces => {
+                        let hulls: Vec<Mesh> = u.pieces.iter().map(|(_, m)| m.clone()).collect();
+                        let (mesh, report) = validate_mesh(&file, urdf::pieces_surface(&hulls))?;
+                        (mesh, report, format!("{file} (its collision pieces)"))
+                    }
+                };
                 let diagonal = mesh.bounds().diagonal() * units.to_metres();
                 if scaling == Scaling::Metric && diagonal > super::placement::MAX_METRIC_DIAGONAL {
                     return Err(ObjectError::InvalidOption {
                         file,
                         reason: format!(
                             "its mesh {} spans {diagonal:.3} m: DexGraspNet/BimanGrasp meshes are normalised, give the scale as their loaders do: --scaling factor --scale 0.16 (BimanGrasp's large objects 0.15–0.17, DexGraspNet 0.06–0.15)",
-                            u.mesh_file.display()
+                            mesh_name
                         ),
                     });
                 }

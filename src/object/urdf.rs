@@ -15,7 +15,7 @@ use std::path::{Path, PathBuf};
 use nalgebra::{Isometry3, Point3, Translation3, UnitQuaternion};
 
 use super::error::ObjectError;
-use super::io::load_mesh_with_report;
+use super::io::{load_mesh_with_report, load_obj_parts};
 use super::mesh::Mesh;
 
 /// The URDF file name of the layout.
@@ -34,21 +34,37 @@ pub const CONVEX_TOLERANCE: f64 = 1e-4;
 pub struct UrdfObject {
     /// The URDF file.
     pub urdf: PathBuf,
-    /// The mesh file used for the signed distance grid and the surface samples.
-    pub mesh_file: PathBuf,
+    /// The mesh the signed distance grid and the surface samples are built from.
+    pub mesh: ObjectMesh,
     /// The collision pieces, in the URDF's order: the file each came from (as written in
     /// the URDF) and its convex hull in file coordinates.
     pub pieces: Vec<(String, Mesh)>,
 }
 
 /// The URDF of the layout object in folder `dir`, if there is one (`coacd/coacd.urdf`,
-/// `urdf/coacd.urdf`, or `coacd.urdf` in `dir` itself).
+/// `urdf/coacd.urdf`, or `coacd.urdf` in `dir` itself; else the folder's only `.urdf` file).
 pub fn find_urdf(dir: &Path) -> Option<PathBuf> {
     ["coacd", "urdf", "."]
         .iter()
         .map(|sub| dir.join(sub).join(URDF_FILE))
         .find(|p| p.is_file())
         .map(|p| clean(&p))
+        .or_else(|| sole_urdf(dir))
+}
+
+/// The one `.urdf` file in `dir` (pybullet's `random_urdfs/NNN/NNN.urdf`), if it holds
+/// exactly one.
+fn sole_urdf(dir: &Path) -> Option<PathBuf> {
+    let mut urdfs = std::fs::read_dir(dir)
+        .ok()?
+        .filter_map(|e| e.ok().map(|e| e.path()))
+        .filter(|p| {
+            p.is_file()
+                && p.extension()
+                    .is_some_and(|e| e.eq_ignore_ascii_case("urdf"))
+        });
+    let first = urdfs.next()?;
+    urdfs.next().is_none().then(|| clean(&first))
 }
 
 fn clean(p: &Path) -> PathBuf {
@@ -96,42 +112,126 @@ pub fn read(urdf: &Path) -> Result<UrdfObject, ObjectError> {
                 path.display()
             )));
         }
-        let (mut mesh, _) = load_mesh_with_report(&path)
-            .map_err(|e| fail(format!("collision piece `{}`: {e}", c.filename)))?;
-        let s = c.scale;
-        for v in &mut mesh.vertices {
-            *v = c.pose * Point3::new(v.x * s[0], v.y * s[1], v.z * s[2]);
-        }
-        check_convex(&mesh).map_err(|(excess, tol)| ObjectError::NonConvexPiece {
-            file: path.display().to_string(),
-            urdf: file.clone(),
-            excess,
-            tol,
-        })?;
-        let Some(hull) = convex_hull_mesh(&mesh.vertices) else {
-            return Err(fail(format!("collision piece `{}` is flat or empty (its vertices span no volume); remove it from the URDF", c.filename)));
+        // An OBJ may hold a whole decomposition, one `o` part a piece (pybullet's and
+        // V-HACD's exports); any other file, or an OBJ of one part, is one piece.
+        let is_obj = path
+            .extension()
+            .is_some_and(|e| e.eq_ignore_ascii_case("obj"));
+        let parts: Vec<(String, Mesh)> = if is_obj {
+            let parts = load_obj_parts(&path)
+                .map_err(|e| fail(format!("collision piece `{}`: {e}", c.filename)))?;
+            if parts.len() == 1 {
+                vec![(c.filename.clone(), parts.into_iter().next().unwrap().1)]
+            } else {
+                parts
+                    .into_iter()
+                    .map(|(label, m)| (format!("{}#{label}", c.filename), m))
+                    .collect()
+            }
+        } else {
+            let (mesh, _) = load_mesh_with_report(&path)
+                .map_err(|e| fail(format!("collision piece `{}`: {e}", c.filename)))?;
+            vec![(c.filename.clone(), mesh)]
         };
-        pieces.push((c.filename, hull));
+        for (label, mut mesh) in parts {
+            let s = c.scale;
+            for v in &mut mesh.vertices {
+                *v = c.pose * Point3::new(v.x * s[0], v.y * s[1], v.z * s[2]);
+            }
+            check_convex(&mesh).map_err(|(excess, tol)| ObjectError::NonConvexPiece {
+                file: if label == c.filename {
+                    path.display().to_string()
+                } else {
+                    format!(
+                        "{} (part `{}`)",
+                        path.display(),
+                        &label[c.filename.len() + 1..]
+                    )
+                },
+                urdf: file.clone(),
+                excess,
+                tol,
+            })?;
+            let Some(hull) = convex_hull_mesh(&mesh.vertices) else {
+                return Err(fail(format!("collision piece `{label}` is flat or empty (its vertices span no volume); remove it from the URDF")));
+            };
+            pieces.push((label, hull));
+        }
     }
-    let mesh_file = MESH_CANDIDATES
+    let mesh = match MESH_CANDIDATES
         .iter()
         .map(|c| clean(&dir.join(c)))
         .find(|p| p.is_file())
-        .ok_or_else(|| {
-            fail(format!(
-                "no object mesh beside it: looked for {} (put the object's mesh there)",
-                MESH_CANDIDATES
-                    .iter()
-                    .map(|c| clean(&dir.join(c)).display().to_string())
-                    .collect::<Vec<_>>()
-                    .join(" and ")
-            ))
-        })?;
+    {
+        Some(path) => ObjectMesh::File(path),
+        None => ObjectMesh::Pieces,
+    };
     Ok(UrdfObject {
         urdf: urdf.to_path_buf(),
-        mesh_file,
+        mesh,
         pieces,
     })
+}
+
+/// The outer surface of a union of convex pieces: every face of every piece except those
+/// whose centroid lies strictly inside another piece (the faces two touching or overlapping
+/// pieces share inside the object). What remains is the object's skin, open only along the
+/// seams where a face is partly covered; its winding number still tells inside from out.
+pub fn pieces_surface(pieces: &[Mesh]) -> Mesh {
+    let planes: Vec<Vec<(nalgebra::Vector3<f64>, f64)>> = pieces
+        .iter()
+        .map(|m| {
+            let c = m
+                .vertices
+                .iter()
+                .fold(nalgebra::Vector3::zeros(), |a, v| a + v.coords)
+                / m.vertices.len().max(1) as f64;
+            m.faces
+                .iter()
+                .filter_map(|f| {
+                    let [a, b, d] = f.map(|i| m.vertices[i as usize]);
+                    let n = (b - a).cross(&(d - a));
+                    let len = n.norm();
+                    (len > 0.0).then(|| {
+                        let mut n = n / len;
+                        // Outward whatever the winding: the centroid is behind the plane.
+                        if n.dot(&(c - a.coords)) > 0.0 {
+                            n = -n;
+                        }
+                        (n, n.dot(&a.coords))
+                    })
+                })
+                .collect()
+        })
+        .collect();
+    let mut out = Mesh::new(Vec::new(), Vec::new());
+    for (k, m) in pieces.iter().enumerate() {
+        let tol = 1e-9 * m.bounds().diagonal();
+        let mut kept = Mesh::new(m.vertices.clone(), Vec::new());
+        for f in &m.faces {
+            let [a, b, d] = f.map(|i| m.vertices[i as usize]);
+            let centroid = (a.coords + b.coords + d.coords) / 3.0;
+            let covered = planes.iter().enumerate().any(|(j, p)| {
+                j != k && !p.is_empty() && p.iter().all(|(n, off)| n.dot(&centroid) < off - tol)
+            });
+            if !covered {
+                kept.faces.push(*f);
+            }
+        }
+        out.append(&kept);
+    }
+    out
+}
+
+/// Where a URDF object's own mesh (the one the signed distance grid and the surface samples
+/// are built from) comes from.
+#[derive(Debug, Clone, PartialEq)]
+pub enum ObjectMesh {
+    /// A mesh file of the layout beside the URDF ([`MESH_CANDIDATES`]), in file coordinates.
+    File(PathBuf),
+    /// No such file (a URDF that lists only its collision pieces, as pybullet's objects do):
+    /// the pieces' outer surface ([`pieces_surface`]), in the URDF's coordinates.
+    Pieces,
 }
 
 /// One `<collision>` mesh of an object URDF, placed in the object frame.
@@ -367,13 +467,11 @@ pub fn check_convex(mesh: &Mesh) -> Result<(), (f64, f64)> {
     }
 }
 
-/// The collision mesh files `urdf` lists, as written in it, without reading them (for the
-/// tables' note of which pieces each object used).
+/// The collision pieces `urdf` lists, named as in [`UrdfObject::pieces`] (the file as written
+/// in it, `file#part` for each part of a multi-part OBJ), for the tables' note of which
+/// pieces each object used. Reads the URDF and its pieces.
 pub fn piece_files(urdf: &Path) -> Result<Vec<String>, ObjectError> {
-    Ok(collision_meshes(urdf)?
-        .into_iter()
-        .map(|c| c.filename)
-        .collect())
+    Ok(read(urdf)?.pieces.into_iter().map(|(f, _)| f).collect())
 }
 
 /// The convex hull of `points` as a closed mesh that passes [`check_convex`]. parry3d's

@@ -927,3 +927,148 @@ fn formats_bimangrasp_joint_signs_turn_their_axes_into_ours() {
         );
     }
 }
+
+/// pybullet's procedural object 000 as its wheel (pybullet 3.2.7) ships it: a URDF whose one
+/// collision mesh is an OBJ of five convex parts (`o convex_0` …), scaled by 0.015, and no
+/// separate object mesh.
+#[test]
+fn formats_a_pybullet_object_loads_its_parts_as_pieces_and_its_surface_from_them() {
+    let dir = field_fixture("pybullet_layout").join("000");
+    let found = dualgrasp::object::discover(&field_fixture("pybullet_layout")).unwrap();
+    assert_eq!(found.len(), 1);
+    assert_eq!(found[0].name, "000");
+    assert_eq!(found[0].path, dir.join("000.urdf"));
+    let model = ObjectModel::load(
+        ObjectInput::parse(dir.to_str().unwrap()),
+        "000",
+        Scaling::Metric,
+        &ObjectOptions {
+            sdf: SdfParams {
+                voxel: 0.002,
+                ..Default::default()
+            },
+            n_surface: 400,
+            ..Default::default()
+        },
+    )
+    .unwrap();
+    let files = urdf::piece_files(&dir.join("000.urdf")).unwrap();
+    assert_eq!(
+        files,
+        (0..5)
+            .map(|k| format!("000.obj#convex_{k}"))
+            .collect::<Vec<_>>()
+    );
+    let pieces = model.convex().unwrap();
+    assert_eq!(pieces.pieces.len(), 5);
+    assert!(matches!(pieces.source, PieceSource::Urdf { .. }));
+    // The URDF's 0.015 applies: the file spans several units, the object centimetres.
+    let size = model.bounds.extent().max();
+    assert!((0.04..0.2).contains(&size), "{size} m across");
+    // The surface is the pieces' skin: no sample lies inside the union (on a face two
+    // parts share), every one is on the collided surface.
+    let union = model.collision_sdf().unwrap();
+    let worst = model
+        .surface
+        .iter()
+        .map(|s| union.distance(&s.position).abs())
+        .fold(0.0f64, f64::max);
+    assert!(
+        worst < 0.0015,
+        "a surface sample lies {worst} m off the pieces' union"
+    );
+    // The optimiser's grid agrees in sign with the union's away from the surface.
+    let b = model.bounds;
+    let mut disagree = 0;
+    let mut counted = 0;
+    for i in 0..12 {
+        for j in 0..12 {
+            for k in 0..12 {
+                let f = |a: f64, lo: f64, hi: f64| lo + (hi - lo) * (a + 0.5) / 12.0;
+                let p = Point3::new(
+                    f(i as f64, b.min.x, b.max.x),
+                    f(j as f64, b.min.y, b.max.y),
+                    f(k as f64, b.min.z, b.max.z),
+                );
+                let d = union.distance(&p);
+                if d.abs() > 0.004 {
+                    counted += 1;
+                    if (model.sdf.distance(&p) > 0.0) != (d > 0.0) {
+                        disagree += 1;
+                    }
+                }
+            }
+        }
+    }
+    assert!(
+        counted > 500 && disagree == 0,
+        "{disagree} of {counted} points disagree in sign"
+    );
+}
+
+/// A multi-part OBJ whose one part is concave is refused, naming the part.
+#[test]
+fn formats_a_concave_part_of_a_multi_part_collision_obj_is_named() {
+    let dir = temp_dir("multipart_concave");
+    let mut obj = String::new();
+    // Part one: a unit cube (convex).
+    obj.push_str("o good\n");
+    for v in [
+        [0., 0., 0.],
+        [1., 0., 0.],
+        [1., 1., 0.],
+        [0., 1., 0.],
+        [0., 0., 1.],
+        [1., 0., 1.],
+        [1., 1., 1.],
+        [0., 1., 1.],
+    ] {
+        obj.push_str(&format!("v {} {} {}\n", v[0], v[1], v[2]));
+    }
+    for f in [
+        [1, 3, 2],
+        [1, 4, 3],
+        [5, 6, 7],
+        [5, 7, 8],
+        [1, 2, 6],
+        [1, 6, 5],
+        [2, 3, 7],
+        [2, 7, 6],
+        [3, 4, 8],
+        [3, 8, 7],
+        [4, 1, 5],
+        [4, 5, 8],
+    ] {
+        obj.push_str(&format!("f {} {} {}\n", f[0], f[1], f[2]));
+    }
+    // Part two: an L-shaped prism (concave), beside it.
+    obj.push_str("o bent\n");
+    let l = [[2., 0.], [4., 0.], [4., 1.], [3., 1.], [3., 2.], [2., 2.]];
+    for z in [0., 1.] {
+        for p in l {
+            obj.push_str(&format!("v {} {} {z}\n", p[0], p[1]));
+        }
+    }
+    // Bottom and top by a fan, and the six sides (the notch's sides have vertices on both
+    // sides of their planes).
+    for k in 1..5 {
+        obj.push_str(&format!("f 9 {} {}\n", 10 + k, 9 + k));
+        obj.push_str(&format!("f 15 {} {}\n", 15 + k, 16 + k));
+    }
+    for k in 0..6 {
+        let (a, b) = (9 + k, 9 + (k + 1) % 6);
+        obj.push_str(&format!("f {a} {b} {}\n", b + 6));
+        obj.push_str(&format!("f {a} {} {}\n", b + 6, a + 6));
+    }
+    std::fs::write(dir.join("parts.obj"), obj).unwrap();
+    std::fs::write(
+        dir.join("thing.urdf"),
+        r#"<robot name="thing"><link name="l"><collision><geometry><mesh filename="parts.obj"/></geometry></collision></link></robot>"#,
+    )
+    .unwrap();
+    let err = urdf::read(&dir.join("thing.urdf")).unwrap_err().to_string();
+    assert!(
+        err.contains("part `bent`") && err.contains("not convex"),
+        "{err}"
+    );
+}
