@@ -300,8 +300,9 @@ pub fn energy(object: &ObjectModel) -> anyhow::Result<(Vec<Rate>, EnergyProfile)
         energy.evaluate(&states[i % states.len()], &mut scratch, Some(&mut grad));
     }
     let profile = scratch.timings;
-    // SpringGrasp's terms: the convex E_fc is a conic program per evaluation.
-    for v in [Variant::Convex, Variant::Spring] {
+    // SpringGrasp's terms (the convex E_fc is a conic program per evaluation) and BODex's
+    // wrench QP (six small QPs per evaluation).
+    for v in [Variant::Convex, Variant::Spring, Variant::WrenchQp] {
         let energy = BimanualEnergy::new(
             Bimanual::new(&left, &right),
             planning.field,

@@ -14,6 +14,7 @@ use std::path::Path;
 use serde::{Deserialize, Serialize};
 
 pub use super::terms::convex_fc::ConvexFcParams;
+pub use super::terms::wrench_qp::WrenchQpParams;
 
 /// Weights of the energy terms: the total is `Σ w_term · E_term`.
 #[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
@@ -98,6 +99,10 @@ pub enum FcForm {
     /// A second-order cone program per evaluation, several times the cost of the rest of
     /// the energy (docs/performance.md).
     Convex,
+    /// BODex's force-closure QP: the mean over six unit pure forces of how well contact
+    /// forces in μ = 0.1 cones, with bounded and summed normal pushes, resist 0.2 of each
+    /// ([`crate::energy::terms::wrench_qp`], settings in [`EnergyConfig::wrench_qp`]).
+    WrenchQp,
 }
 
 /// E_sp's model (SpringGrasp appendix E, [`crate::energy::terms::spring`]), fitted to this
@@ -237,6 +242,9 @@ pub struct EnergyConfig {
     /// μ and F_min of the convex force-closure form ([`FcForm::Convex`]).
     #[serde(default)]
     pub convex_fc: ConvexFcParams,
+    /// The wrench QP's settings ([`FcForm::WrenchQp`]); written only when not BODex's.
+    #[serde(default, skip_serializing_if = "is_default_wrench_qp")]
+    pub wrench_qp: WrenchQpParams,
     /// E_sp's controller model (read when `w_spring` > 0).
     #[serde(default)]
     pub spring: SpringSettings,
@@ -260,6 +268,7 @@ impl Default for EnergyConfig {
             hand_in_object: false,
             uncertain_margin: 0.0,
             convex_fc: ConvexFcParams::default(),
+            wrench_qp: WrenchQpParams::default(),
             spring: SpringSettings::default(),
         }
     }
@@ -371,6 +380,7 @@ impl EnergyConfig {
                 self.uncertain_margin
             ));
         }
+        self.wrench_qp.check()?;
         let (fc, sp) = (&self.convex_fc, &self.spring);
         if !(fc.mu.is_finite() && fc.mu >= 0.0) {
             return Err(format!(
@@ -442,7 +452,15 @@ pub enum Variant {
     /// Both hands sampled by the diffusion model (`crate::diffusion`) and polished by a
     /// few iterations of the annealer under the baseline energy.
     Diffusion,
+    /// BODex's force-closure QP in place of the DexGraspNet E_fc ([`FcForm::WrenchQp`],
+    /// w_fc [`WRENCH_QP_WEIGHT`]): contacts whose forces, in cones of μ 0.1, resist a push
+    /// along each of the six axes.
+    #[serde(rename = "wrench_qp")]
+    WrenchQp,
 }
+
+/// w_fc of the `wrench_qp` variant (BODex weighs its QP energy by 100).
+pub const WRENCH_QP_WEIGHT: f64 = 100.0;
 
 /// w_spring of the `spring` variant: E_sp's 16 contact-state terms span about −2 (every
 /// force inside its cone at both states) to +10 (forces far outside), against a baseline
@@ -456,7 +474,7 @@ pub const UNCER_WEIGHT: f64 = 500.0;
 
 impl Variant {
     /// Every variant, in declaration order.
-    pub const ALL: [Variant; 12] = [
+    pub const ALL: [Variant; 13] = [
         Variant::Baseline,
         Variant::Sep,
         Variant::Gravity,
@@ -469,6 +487,7 @@ impl Variant {
         Variant::Spring,
         Variant::Uncer,
         Variant::Diffusion,
+        Variant::WrenchQp,
     ];
 
     /// The rows of the BimanGrasp tables and ours (what `pipeline run` runs by default).
@@ -499,6 +518,7 @@ impl Variant {
             Variant::Spring => "spring",
             Variant::Uncer => "uncer",
             Variant::Diffusion => "diffusion",
+            Variant::WrenchQp => "wrench_qp",
         }
     }
 
@@ -525,6 +545,10 @@ impl Variant {
         }
         match self {
             Variant::Convex => c.fc_form = FcForm::Convex,
+            Variant::WrenchQp => {
+                c.fc_form = FcForm::WrenchQp;
+                c.weights.w_fc = WRENCH_QP_WEIGHT;
+            }
             Variant::Spring => c.weights.w_spring = SPRING_WEIGHT,
             Variant::Uncer => c.weights.w_uncer = UNCER_WEIGHT,
             _ => {}
@@ -558,4 +582,8 @@ impl std::str::FromStr for Variant {
 /// and results made with it off, serialise unchanged).
 fn is_zero(v: &f64) -> bool {
     *v == 0.0
+}
+
+fn is_default_wrench_qp(p: &WrenchQpParams) -> bool {
+    *p == WrenchQpParams::default()
 }

@@ -90,6 +90,9 @@ pub struct BimanualEnergy<'a, F: ObjectField> {
     hands: Bimanual<&'a HandModel>,
     field: &'a F,
     centre: V3,
+    /// The largest side of the surface samples' bounding box, metres: the length torques are
+    /// measured over in the wrench QP (BODex's box length).
+    length: f64,
     object_points: PointGrid,
     hand_points: Bimanual<Vec<HandPoint>>,
     ranges: Bimanual<[[f64; 2]; NUM_JOINTS]>,
@@ -132,10 +135,20 @@ impl<'a, F: ObjectField> BimanualEnergy<'a, F> {
         }
         let object_points = PointGrid::new(surface.iter().map(|p| p.coords).collect(), POINT_CELL);
         let n = config.hand_points;
+        let (lo, hi) = surface.iter().fold(
+            (V3::repeat(f64::INFINITY), V3::repeat(f64::NEG_INFINITY)),
+            |(lo, hi), p| (lo.inf(&p.coords), hi.sup(&p.coords)),
+        );
+        let length = (hi - lo).max();
         BimanualEnergy {
             hands,
             field,
             centre: centre.coords,
+            length: if length.is_finite() && length > 0.0 {
+                length
+            } else {
+                1.0
+            },
             object_points,
             hand_points: hands.map(|h| {
                 if n > 0 {
@@ -300,6 +313,14 @@ impl<'a, F: ObjectField> BimanualEnergy<'a, F> {
                 c,
                 span.clone(),
                 &self.config.convex_fc,
+                w.w_fc,
+                g.as_deref_mut(),
+            ),
+            FcForm::WrenchQp => terms::wrench_qp::wrench_qp_energy(
+                c,
+                span.clone(),
+                self.length,
+                &self.config.wrench_qp,
                 w.w_fc,
                 g.as_deref_mut(),
             ),

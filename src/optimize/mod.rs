@@ -337,7 +337,7 @@ fn anneal_variant<F: ObjectField>(
         )
     };
     match variant {
-        Variant::Baseline | Variant::Sep | Variant::Gravity | Variant::All | Variant::Stability | Variant::Convex | Variant::Spring | Variant::Uncer => {
+        Variant::Baseline | Variant::Sep | Variant::Gravity | Variant::All | Variant::Stability | Variant::Convex | Variant::Spring | Variant::Uncer | Variant::WrenchQp => {
             let run = run_batch(object, hands, energy_config, settings, Active::Both, &pool, observer)?;
             Ok(run.into_result(object.name, Some(variant), settings))
         }

@@ -345,6 +345,7 @@ pub fn paper_label(v: Variant) -> &'static str {
         Variant::Spring => "Both Hands + spring equilibrium E_sp (SpringGrasp)",
         Variant::Uncer => "Both Hands + shape uncertainty E_uncer (SpringGrasp)",
         Variant::Diffusion => "Both Hands (Diffusion)",
+        Variant::WrenchQp => "Both Hands + force-closure QP (BODex)",
     }
 }
 

@@ -433,6 +433,43 @@ fn convex_fc_form_matches_the_metric_and_ranks_grasps() {
     );
 }
 
+/// BODex's wrench QP as E_fc through the whole energy: the gradient with the QP's solution
+/// held fixed, chained through the normal Jacobian of the analytic ellipsoid to the 62
+/// pose numbers, against finite differences of the solved QP (solved to convergence here,
+/// so that the envelope theorem applies), at states where the term is well above 0.
+#[test]
+fn wrench_qp_form_gradient_through_the_energy() {
+    let (ell, pts) = analytic_ellipsoid();
+    let mut cfg = only("fc");
+    cfg.fc_form = FcForm::WrenchQp;
+    cfg.wrench_qp.iterations = 20_000;
+    let energy = BimanualEnergy::new(hands(), &ell, &pts, Point3::origin(), cfg);
+    let mut rng = ChaCha8Rng::seed_from_u64(37);
+    let mut s = energy.scratch();
+    let mut checked = 0;
+    for _ in 0..50 {
+        let mut state = random_state(&mut rng, 0.075, -0.03);
+        state.contacts = Bimanual::new(spread_contacts(&mut rng), spread_contacts(&mut rng));
+        let b = energy.evaluate(&state, &mut s, None);
+        assert!(b.fc.is_finite() && b.fc >= 0.0, "wrench QP E_fc {}", b.fc);
+        if b.fc < 5e-3 {
+            continue;
+        }
+        let (err, gn) = gradient_error(&energy, &state);
+        assert!(gn > 0.0);
+        assert!(
+            err < 1e-3,
+            "wrench QP E_fc: relative gradient error {err:.3e} (value {})",
+            b.fc
+        );
+        checked += 1;
+        if checked == 2 {
+            break;
+        }
+    }
+    assert_eq!(checked, 2, "found too few states with a positive wrench QP");
+}
+
 /// E_sp through the whole energy: its gradient with respect to the 62 pose numbers (the
 /// contacts, their normals and the targets that move with them) and to the 8 log-gains,
 /// against finite differences on the analytic ellipsoid.

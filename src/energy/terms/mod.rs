@@ -16,5 +16,6 @@ pub mod convex_fc;
 pub mod joints;
 pub mod spring;
 pub mod uncertainty;
+pub mod wrench_qp;
 
 pub use contact::{ContactGrad, Contacts, Span, NUM_CONTACTS};
