@@ -13,6 +13,8 @@
 #                                          # sweep reads)
 #   scripts/sweep_seed_terms.sh dexycb40000  # vertical stability alone against results/ycb_dexycb
 #                                            # at the default 40000 iterations
+#   scripts/sweep_seed_terms.sh wrench_qp    # the seed's terms on top of BODex's force-closure
+#                                            # QP, against results/ycb_dexycb_wrench_qp
 #
 # Every sweep but dexycb40000 runs 5000 iterations (`--iters 5000`: the seed's per-iteration
 # schedule, the default until 2026-12-17) against a base run of its own in the sweep's
@@ -61,6 +63,17 @@ case "$which" in
     run_options=(--objects .cache/dexycb --batch 16 --iters 40000 --scaling normalized --scale 0.16 --protocol bimangrasp,gravity6,force6 --fail-fast)
     base_options=("${run_options[@]}")
     ;;
+  wrench_qp)
+    # The seed's terms on top of BODex's force-closure QP (fc_form wrench_qp, w_fc 100),
+    # against results/ycb_dexycb_wrench_qp (its baseline, 4 grasps an object; its
+    # wrench_qp row is the QP alone).
+    [ -d .cache/dexycb ] || pipeline fetch-ycb .cache/dexycb --dexycb
+    base=results/ycb_dexycb_wrench_qp
+    out=results/sweeps/dexycb_wrench_qp
+    settings="qp_sep_w5 qp_gs_w10_vs_w20 qp_vs_w20"
+    run_options=(--objects .cache/dexycb --batch 4 --scaling normalized --scale 0.16 --protocol bimangrasp,force6)
+    base_options=("${run_options[@]}" --variants baseline,wrench_qp)
+    ;;
   embedded)
     out=results/sweeps/embedded
     base=$out/embedded_5000
@@ -68,7 +81,7 @@ case "$which" in
     run_options=(--batch 16 --iters 5000)
     base_options=(--batch 16 --iters 5000 --variants baseline,sep,gravity,all)
     ;;
-  *) echo "usage: $0 dexycb|embedded|dexycb64|dexycb40000" >&2; exit 2 ;;
+  *) echo "usage: $0 dexycb|embedded|dexycb64|dexycb40000|wrench_qp" >&2; exit 2 ;;
 esac
 
 mkdir -p "$out"
