@@ -1,5 +1,5 @@
 #!/usr/bin/env bash
-# The seed team's terms swept: one `pipeline run` per setting, each a single
+# The proposal's terms swept: one `pipeline run` per setting, each a single
 # variant whose energy is the baseline's plus the setting's changes
 # (results/sweeps/configs/<setting>.json), on the same objects, optimiser settings, seed
 # and protocols as a committed base run, so every grasp pairs with the base run's
@@ -13,10 +13,10 @@
 #                                          # sweep reads)
 #   scripts/sweep_seed_terms.sh dexycb40000  # vertical stability alone against results/ycb_dexycb
 #                                            # at the default 40000 iterations
-#   scripts/sweep_seed_terms.sh wrench_qp    # the seed's terms on top of BODex's force-closure
+#   scripts/sweep_seed_terms.sh wrench_qp    # the proposal's terms on top of BODex's force-closure
 #                                            # QP, against results/ycb_dexycb_wrench_qp
 #
-# Every sweep but dexycb40000 runs 5000 iterations (`--iters 5000`: the seed's per-iteration
+# Every sweep but dexycb40000 runs 5000 iterations (`--iters 5000`: the proposal's per-iteration
 # schedule, the default until 2026-12-17) against a base run of its own in the sweep's
 # folder, made here first when it is missing: dexycb's `ycb_dexycb_5000/` and embedded's `embedded_5000/` are
 # the baseline, sep, gravity and all variants of `results/ycb_dexycb` and
@@ -64,7 +64,7 @@ case "$which" in
     base_options=("${run_options[@]}")
     ;;
   wrench_qp)
-    # The seed's terms on top of BODex's force-closure QP (fc_form wrench_qp, w_fc 100),
+    # The proposal's terms on top of BODex's force-closure QP (fc_form wrench_qp, w_fc 100),
     # against results/ycb_dexycb_wrench_qp (its baseline, 4 grasps an object; its
     # wrench_qp row is the QP alone).
     [ -d .cache/dexycb ] || pipeline fetch-ycb .cache/dexycb --dexycb

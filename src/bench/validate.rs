@@ -117,7 +117,7 @@ pub struct ConvexFcCost {
     pub same_without: bool,
 }
 
-/// Validates 16 baseline grasps of `object` (2000 iterations of the seed's per-iteration
+/// Validates 16 baseline grasps of `object` (2000 iterations of the proposal's per-iteration
 /// schedule, seed 0, so the figures stay comparable over time) under `config` at
 /// [`DENSITIES`], with the self and inter-hand gates off so that every grasp is simulated;
 /// then the comparisons of [`ValidateBench`].

@@ -106,7 +106,7 @@ pub struct OptimizerArgs {
     #[arg(long, default_value_t = 64)]
     pub batch: usize,
     /// Annealing iterations. The schedule cools over the whole run (its periods are written
-    /// for 5000 iterations and stretched by iters/5000): 5000 is the seed's per-iteration
+    /// for 5000 iterations and stretched by iters/5000): 5000 is the proposal's per-iteration
     /// schedule exactly, the default 40000 the same cooling eight times slower, which holds more
     /// grasps in simulation and keeps the contacts on the surface (docs/results.md).
     #[arg(long, default_value_t = dualgrasp::optimize::DEFAULT_ITERS)]

@@ -1,13 +1,13 @@
 //! Energy weights and parameters (serde, unknown keys rejected), the default table of the
-//! seed document (BimanGrasp's improvement proposal; "seed" below), and the named variants.
+//! proposal (BimanGrasp's improvement proposal; "the proposal" below), and the named variants.
 //!
-//! Defaults are the seed document's "Default Parameter" table (w_dis 150, w_joints 40, w_vew 1,
+//! Defaults are the proposal's "Default Parameter" table (w_dis 150, w_joints 40, w_vew 1,
 //! w_contact_sep 0, w_gravity_support 0, w_vertical_stability 0, separation_threshold
 //! 0.02) but for the penetration weights, re-tuned for the penetration terms on the
-//! collision primitives (the seed's w_pen 160, w_spen 10, w_bimpen 10 were set for the
+//! collision primitives (the proposal's w_pen 160, w_spen 10, w_bimpen 10 were set for the
 //! released point-based forms; `results/bimangrasp_released.json` restores them with
 //! that form). Parameters
-//! the seed names without a value (E_div's α and β, the gravity-support threshold) get
+//! the proposal names without a value (E_div's α and β, the gravity-support threshold) get
 //! documented choices of this crate.
 use std::path::Path;
 
@@ -20,16 +20,16 @@ pub use super::terms::wrench_qp::WrenchQpParams;
 #[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields, default)]
 pub struct EnergyWeights {
-    /// E_dis, hand–object distance of the 8 active contacts. Default 150 (seed).
+    /// E_dis, hand–object distance of the 8 active contacts. Default 150 (the proposal).
     pub w_dis: f64,
     /// E_fc, force closure (form chosen by [`EnergyConfig::fc_form`]). Default 1: the seed
     /// table gives no w_fc; DexGraspNet and BimanGrasp add E_fc unweighted.
     pub w_fc: f64,
     /// E_vew, wrench ellipse volume (form chosen by [`EnergyConfig::vew_form`]).
-    /// Default 1 (seed "w_view"; the key `w_view` is accepted as an alias).
+    /// Default 1 (the proposal's "w_view"; the key `w_view` is accepted as an alias).
     #[serde(alias = "w_view")]
     pub w_vew: f64,
-    /// E_pen, hand–object penetration. Default 1000 (the seed's 160 was set for the
+    /// E_pen, hand–object penetration. Default 1000 (the proposal's 160 was set for the
     /// released form, a sum over many object points inside a hand; on the primitives a
     /// penetrating geom counts once, and at 160 the grasps kept 1.1 mm of mean depth on the
     /// embedded objects, at 1000 0.3 mm).
@@ -41,17 +41,17 @@ pub struct EnergyWeights {
     /// of mean inter-hand penetration on the embedded objects with the primitives, 0 at
     /// 1000).
     pub w_bimpen: f64,
-    /// E_joint, joint-limit violation over the 44 joints. Default 40 (seed "w_joints").
+    /// E_joint, joint-limit violation over the 44 joints. Default 40 (the proposal's "w_joints").
     pub w_joints: f64,
     /// E_sep, contact separation between the two hands ((δ − d_min)² below δ). Default 0
-    /// (seed "w_contact_sep").
+    /// (the proposal's "w_contact_sep").
     pub w_contact_sep: f64,
     /// E_div, contact diversity (exp(−α d_min) + β (mean d_LL + mean d_RR)). Default 0:
-    /// the seed defines the term but gives it no weight of its own.
+    /// the proposal defines the term but gives it no weight of its own.
     pub w_div: f64,
-    /// E_gravity_support, ReLU(threshold − Σ n_z). Default 0 (seed).
+    /// E_gravity_support, ReLU(threshold − Σ n_z). Default 0 (the proposal).
     pub w_gravity_support: f64,
-    /// E_vertical_stability, ‖Σ r_i × f_i‖. Default 0 (seed).
+    /// E_vertical_stability, ‖Σ r_i × f_i‖. Default 0 (the proposal).
     pub w_vertical_stability: f64,
     /// E_uncer, SpringGrasp's Σ shape variance at the contacts (GPIS objects only; m³ of
     /// the GPIS latent function, so weights are large, e.g. 1000). Default 0.
@@ -141,7 +141,7 @@ impl Default for SpringSettings {
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Default, Serialize, Deserialize)]
 #[serde(rename_all = "snake_case")]
 pub enum VewForm {
-    /// The seed's slide formula (det GGᵀ)^(−1/2) = 1/Π σ_i. Far from the object it
+    /// The proposal's slide formula (det GGᵀ)^(−1/2) = 1/Π σ_i. Far from the object it
     /// reaches 10⁴–10⁷ and, at w_vew 1, the annealer rejects almost every step.
     InverseSqrtDet,
     /// The BimanGrasp release's (Π σ_i)^(−1/10) = (det GGᵀ)^(−1/20). Default: the
@@ -157,7 +157,7 @@ pub enum PenetrationModel {
     /// On the collision primitives MuJoCo simulates (default): E_pen = Σ over hand geoms of
     /// the depth of the geom in the object (its deepest core point, r − d), E_spen = Σ over
     /// the geom pairs MuJoCo collides within a hand of their overlap, E_bimpen = Σ over all
-    /// left × right geom pairs of max(0, margin − distance). Closer to the seed's Table I
+    /// left × right geom pairs of max(0, margin − distance). Closer to the proposal's Table I
     /// (E_objpen as a sum over the hand against the object's distance) than the release.
     #[default]
     Primitives,
@@ -186,7 +186,7 @@ pub struct EnergyConfig {
     /// Term weights.
     pub weights: EnergyWeights,
     /// δ of E_sep, metres: left–right contact pairs closer than this are penalised.
-    /// Default 0.02 (seed "separation_threshold").
+    /// Default 0.02 (the proposal's "separation_threshold").
     pub separation_threshold: f64,
     /// α of E_div, 1/metre: the decay rate of exp(−α d_min). Default 50 = 1/δ (the seed
     /// gives no value), so the penalty falls to 1/e at d_min = δ.
@@ -199,7 +199,7 @@ pub struct EnergyConfig {
     /// Threshold of E_gravity_support = ReLU(threshold − Σ_i n_i,z), where n_i is the
     /// direction in which contact i pushes the object (the inward normal −∇d). Default 1:
     /// the contacts together must push up at least as much as one contact directly under
-    /// the object pushing straight up (the seed gives no value).
+    /// the object pushing straight up (the proposal gives no value).
     pub gravity_threshold: f64,
     /// How E_pen, E_spen and E_bimpen see the hands. Default [`PenetrationModel::Primitives`].
     pub penetration: PenetrationModel,
@@ -423,7 +423,7 @@ impl EnergyConfig {
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Hash, Serialize, Deserialize)]
 #[serde(rename_all = "lowercase")]
 pub enum Variant {
-    /// The seed's default table.
+    /// The proposal's default table.
     Baseline,
     /// Baseline + w_contact_sep 5.
     Sep,

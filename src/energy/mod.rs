@@ -1,11 +1,11 @@
 //! The grasp energy: BimanGrasp's terms (E_dis, E_fc, E_vew, E_pen, E_spen, E_bimpen,
-//! E_joint), the new ones of the seed document, BimanGrasp's improvement proposal (E_sep,
+//! E_joint), the new ones of BimanGrasp's improvement proposal (E_sep,
 //! E_div, E_gravity_support, E_vertical_stability), and SpringGrasp's (E_uncer, E_sp, the
 //! convex force-closure metric), with analytic gradients chained once through both
 //! hands' Jacobians to the 62 pose parameters (31 left, then 31 right).
 //!
 //! - [`EnergyConfig`] / [`EnergyWeights`]: weights and parameters (serde, unknown keys
-//!   rejected), defaults from the seed document's table; [`Variant`]: the named presets.
+//!   rejected), defaults from the proposal's table; [`Variant`]: the named presets.
 //! - [`ObjectField`] (it lives in [`crate::object`]): what the energy reads of the object,
 //!   its signed distance and normals, and a variance for E_uncer where the shape has one
 //!   ([`crate::object::SdfGrid`], the GPIS of a partial cloud [`crate::gpis::Gpis`], or the

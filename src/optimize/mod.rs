@@ -13,7 +13,7 @@
 //! is the same in a batch of 8 and of 64). Single-hand runs use their own streams (the
 //! same function with the hand), shared by `left` / `right` and the halves of `uni2bim`.
 //!
-//! E_vew's form matters for the search: with the seed's slide form (det GGᵀ)^(−1/2)
+//! E_vew's form matters for the search: with the proposal's slide form (det GGᵀ)^(−1/2)
 //! (`vew_form: inverse_sqrt_det`) the annealer rejects almost every proposal while the
 //! hands are far and they never reach the object; the release's (Πσ)^(−1/10), the default,
 //! does (docs/performance.md).
@@ -70,7 +70,7 @@ pub struct OptimizeSettings {
     pub schedule: Schedule,
 }
 
-/// The default annealing length: the seed's cooling (written for 5000 iterations) spread
+/// The default annealing length: the proposal's cooling (written for 5000 iterations) spread
 /// eight times slower, which holds more grasps in simulation and keeps the contacts on the
 /// surface (docs/results.md). The CLI's `--iters` default is this constant too.
 pub const DEFAULT_ITERS: u32 = 40000;

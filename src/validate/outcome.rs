@@ -1,7 +1,7 @@
 //! What validation finds: per grasp × density × test, and why a grasp failed.
 use serde::{Deserialize, Serialize};
 
-/// Why a grasp failed at a density. Patterns A–D are the seed's; the first that applies in
+/// Why a grasp failed at a density. Patterns A–D are the proposal's; the first that applies in
 /// this order is reported: unstable, penetration (the gate), inter-hand penetration,
 /// self-penetration, no contact, slipped.
 #[derive(Debug, Clone, PartialEq, Eq, Serialize, Deserialize)]

@@ -141,7 +141,7 @@ fn chain_gram(c: &Contacts, span: Span, a: &Matrix6<f64>, gr: &mut ContactGrad) 
     }
 }
 
-/// E_vew = det(G Gᵀ + εI)^(−p): p = 1/2 is the seed's (det GGᵀ)^(−1/2) = 1/Π σ_i,
+/// E_vew = det(G Gᵀ + εI)^(−p): p = 1/2 is the proposal's (det GGᵀ)^(−1/2) = 1/Π σ_i,
 /// p = 1/20 the release's (Π σ_i)^(−1/10). ∂E/∂G = −2p E M⁻¹ G. Returns +∞ (and no
 /// gradient) if M is not positive definite, which needs ε = 0 and a rank-deficient G.
 pub fn wrench_volume(
