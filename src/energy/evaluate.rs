@@ -190,6 +190,68 @@ impl<'a, F: ObjectField> BimanualEnergy<'a, F> {
         self.active
     }
 
+    /// With BODex's QP as E_fc (six small QPs, most of an evaluation), whether the other
+    /// contact terms alone already exceed `limit`: the QP is ≥ 0 and so are the terms after
+    /// the contacts, so such a proposal is rejected whatever the QP gives. Values only, no
+    /// gradient; when it does not stop, the evaluation goes on exactly as without it (the
+    /// margin keeps rounding from ever stopping one the full sum would not).
+    fn rejected_before_the_qp(&self, s: &EnergyScratch, limit: f64) -> bool {
+        let w = self.config.weights;
+        if self.config.fc_form != FcForm::WrenchQp
+            || !(limit < f64::INFINITY)
+            || w.w_fc < 0.0
+            || w.w_pen < 0.0
+            || w.w_spen < 0.0
+            || w.w_bimpen < 0.0
+            || w.w_joints < 0.0
+            || w.w_uncer != 0.0
+            || w.w_spring != 0.0
+        {
+            return false;
+        }
+        let c = &s.contacts;
+        let span = self.span();
+        let eps = self.config.gram_regularization;
+        let p = match self.config.vew_form {
+            VewForm::InverseSqrtDet => 0.5,
+            VewForm::ProductPow => 0.05,
+        };
+        let dis = contact::distance_over(c, span.clone(), w.w_dis, None);
+        let vew = contact::wrench_volume_over(c, span.clone(), p, eps, w.w_vew, None);
+        let (sep, div) = if self.active == Active::Both {
+            (
+                contact::separation(c, self.config.separation_threshold, w.w_contact_sep, None),
+                contact::diversity(
+                    c,
+                    self.config.div_alpha,
+                    self.config.div_beta,
+                    w.w_div,
+                    None,
+                ),
+            )
+        } else {
+            (
+                0.0,
+                contact::diversity_single(c, span.clone(), self.config.div_beta, w.w_div, None),
+            )
+        };
+        let gs = contact::gravity_support_over(
+            c,
+            span.clone(),
+            self.config.gravity_threshold,
+            w.w_gravity_support,
+            None,
+        );
+        let vs = contact::vertical_stability_over(c, span, w.w_vertical_stability, None);
+        let partial = w.w_dis * dis
+            + w.w_vew * vew
+            + w.w_contact_sep * sep
+            + w.w_div * div
+            + w.w_gravity_support * gs
+            + w.w_vertical_stability * vs;
+        partial > limit + 1e-9 * (1.0 + limit.abs())
+    }
+
     /// The contacts the contact terms read.
     fn span(&self) -> Span {
         match self.active {
@@ -288,6 +350,10 @@ impl<'a, F: ObjectField> BimanualEnergy<'a, F> {
 
         // Contacts: E_dis, E_fc, E_vew, E_sep, E_div, E_gravity_support, E_vertical_stability.
         self.read_contacts(state, s);
+        if self.rejected_before_the_qp(s, limit) {
+            s.timings.contacts += clock.lap();
+            return None;
+        }
         s.contact_grad.clear();
         let c = &s.contacts;
         let mut g = if want {

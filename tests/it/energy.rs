@@ -1274,7 +1274,13 @@ fn evaluation_stops_only_above_its_limit() {
     let mut rng = ChaCha8Rng::seed_from_u64(41);
     let mut negative = EnergyConfig::default();
     negative.weights.w_pen = -1.0;
-    for (config, may_stop) in [(EnergyConfig::default(), true), (negative, false)] {
+    // BODex's QP as E_fc stops before the QP when the other contact terms exceed the limit.
+    let qp = dualgrasp::energy::Variant::WrenchQp.config();
+    for (config, may_stop) in [
+        (EnergyConfig::default(), true),
+        (negative, false),
+        (qp, true),
+    ] {
         let energy = BimanualEnergy::new(
             hands(),
             planning.field,
@@ -1294,12 +1300,15 @@ fn evaluation_stops_only_above_its_limit() {
                 - energy.config().weights.w_spen * full.spen
                 - energy.config().weights.w_bimpen * full.bimpen
                 - energy.config().weights.w_joints * full.joints;
+            let without_fc = contact_part - energy.config().weights.w_fc * full.fc;
             for limit in [
                 full.total - 1e-9,
                 full.total + 1e-9,
                 0.5 * (contact_part + full.total),
                 contact_part - 1e-9,
                 contact_part + 1e-9,
+                without_fc - 1e-6,
+                without_fc + 1e-6,
                 f64::NEG_INFINITY,
             ] {
                 let mut g = [0.0; GRASP_DIM];
@@ -1331,7 +1340,7 @@ fn evaluation_stops_only_above_its_limit() {
         }
         if may_stop {
             assert!(
-                stopped > 300 && finished > 300,
+                stopped > 400 && finished > 400,
                 "stopped {stopped}, finished {finished}"
             );
         }
