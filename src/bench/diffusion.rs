@@ -32,7 +32,7 @@ impl DiffusionBench {
 
 /// Samples `batch` grasps of `object` with `steps` DDIM steps, polishes them with each
 /// of `polish_iters` iterations, and optimises `batch` grasps with `optimise_iters`, all on
-/// `threads` threads (the optimiser's pool; candle's own threads for the network).
+/// `threads` threads (the optimiser's pool; the network on rayon's global pool).
 pub fn diffusion(
     object: &ObjectModel,
     model: &DiffusionModel,

@@ -3,16 +3,21 @@
 //! iterations of the annealer (variant `diffusion`).
 //!
 //! - [`features`]: the object encoding, a basis point set of signed distances;
-//! - [`net`]: the denoiser (a residual MLP on candle's CPU tensors), its noise schedule and
-//!   its optimiser;
+//! - [`net`]: the denoiser (a residual MLP in our own f32 code, the same bits on every
+//!   CPU), its gradients, its noise schedule and its optimiser; [`gemm`] its matrix
+//!   product, [`detmath`] its exponential, logarithm, sine and cosine, [`safetensors`] its
+//!   weights' file format;
 //! - [`data`]: the training set from run folders (grasps that passed a protocol at a
 //!   density and no gate), augmented by rotations;
 //! - [`train`]: the training loop with checkpoints and resume;
 //! - [`model`]: the model folder (weights and manifest) and DDIM sampling.
 pub mod data;
+pub mod detmath;
 pub mod features;
+pub mod gemm;
 pub mod model;
 pub mod net;
+pub mod safetensors;
 pub mod train;
 
 pub use data::{build as build_training_set, mesh_sha256, DataOptions, TrainingSet};

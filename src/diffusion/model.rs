@@ -2,14 +2,13 @@
 //! from it (DDIM, deterministic under the seed).
 use std::path::{Path, PathBuf};
 
-use candle_core::{Device, Tensor};
 use nalgebra::{Matrix3, Vector3};
 use rand_chacha::ChaCha8Rng;
 use serde::{Deserialize, Serialize};
 use sha2::{Digest, Sha256};
 
 use super::features::{basis_points, encode};
-use super::net::{normal, predict_noise, time_embedding, Architecture, NoiseSchedule, Weights};
+use super::net::{normal, time_embedding, Architecture, Denoiser, NoiseSchedule, Tensor, Weights};
 use crate::hand::{Bimanual, HandModel, HandPose, Side, NUM_JOINTS, POSE_DIM};
 use crate::object::ObjectField;
 
@@ -32,8 +31,6 @@ pub enum DiffusionError {
     Mismatch { path: String, reason: String },
     #[error("the diffusion model at {path} is damaged: {reason}. Fix: rebuild it with `{REBUILD_COMMAND}`")]
     Damaged { path: String, reason: String },
-    #[error("tensor computation: {0}")]
-    Tensor(#[from] candle_core::Error),
 }
 
 /// The basis point set a model was trained with.
@@ -171,7 +168,7 @@ pub(crate) fn hex(bytes: &[u8]) -> String {
 pub struct DiffusionModel {
     pub manifest: Manifest,
     pub path: PathBuf,
-    weights: Weights,
+    denoiser: Denoiser,
     basis: Vec<Vector3<f64>>,
     alpha_bar: Vec<f64>,
 }
@@ -212,16 +209,15 @@ impl DiffusionModel {
                 ),
             });
         }
-        let weights: Weights = candle_core::safetensors::load_buffer(&bytes, &Device::Cpu)?
-            .into_iter()
-            .collect();
+        let weights: Weights =
+            super::safetensors::read(&bytes).map_err(|e| damaged(e.to_string()))?;
         for (name, inputs, outputs) in manifest.architecture.layers() {
             let ok = weights
                 .get(&format!("{name}.weight"))
-                .is_some_and(|t| t.dims() == [outputs, inputs])
+                .is_some_and(|t| t.shape == [outputs, inputs])
                 && weights
                     .get(&format!("{name}.bias"))
-                    .is_some_and(|t| t.dims() == [outputs]);
+                    .is_some_and(|t| t.shape == [outputs]);
             if !ok {
                 return Err(damaged(format!(
                     "layer {name} is missing or has the wrong shape"
@@ -240,9 +236,9 @@ impl DiffusionModel {
         );
         let alpha_bar = manifest.noise.alpha_bar();
         DiffusionModel {
-            manifest,
             path,
-            weights,
+            denoiser: Denoiser::new(manifest.architecture, weights),
+            manifest,
             basis,
             alpha_bar,
         }
@@ -263,8 +259,9 @@ impl DiffusionModel {
 
     /// `n` grasps of the object with feature `feature`, by `steps` DDIM steps (η = 0)
     /// from noise drawn for grasp i from its own stream (tag `dualgrasp/diffusion`, `seed`,
-    /// `object`, i): the same seed gives the same grasps. Joints are clamped into the
-    /// hands' ranges.
+    /// `object`, i): the same seed gives the same grasps, bit for bit on any CPU and thread
+    /// count, and grasp i does not depend on the others in the batch. Joints are clamped
+    /// into the hands' ranges.
     pub fn sample(
         &self,
         feature: &[f32],
@@ -276,21 +273,23 @@ impl DiffusionModel {
     ) -> Result<Vec<Bimanual<HandPose>>, DiffusionError> {
         let arch = &self.manifest.architecture;
         let dim = arch.grasp_dim;
+        if feature.len() != arch.feature_dim {
+            return Err(DiffusionError::Mismatch {
+                path: self.path.display().to_string(),
+                reason: format!(
+                    "it reads object features of {} numbers, not {}",
+                    arch.feature_dim,
+                    feature.len()
+                ),
+            });
+        }
         let mut x = Vec::with_capacity(n * dim);
         for i in 0..n {
             let mut rng = noise_rng(seed, object, i);
             x.extend((0..dim).map(|_| normal(&mut rng)));
         }
-        let features = Tensor::from_vec(
-            feature
-                .iter()
-                .copied()
-                .cycle()
-                .take(n * feature.len())
-                .collect::<Vec<f32>>(),
-            (n, feature.len()),
-            &Device::Cpu,
-        )?;
+        // Every grasp shares the feature and, at each step, the time: one row of each.
+        let features = Tensor::matrix(1, feature.len(), feature.to_vec());
         let t_max = self.alpha_bar.len();
         let steps = steps.clamp(1, t_max);
         let times: Vec<usize> = (0..steps)
@@ -303,15 +302,9 @@ impl DiffusionModel {
             } else {
                 1.0
             };
-            let xt = Tensor::from_vec(
-                x.iter().map(|&v| v as f32).collect::<Vec<f32>>(),
-                (n, dim),
-                &Device::Cpu,
-            )?;
-            let temb = time_embedding(&vec![t as f64; n], arch.time_dim)?;
-            let eps: Vec<f32> = predict_noise(arch, &self.weights, &xt, &temb, &features)?
-                .flatten_all()?
-                .to_vec1()?;
+            let xt = Tensor::matrix(n, dim, x.iter().map(|&v| v as f32).collect());
+            let temb = time_embedding(&[t as f64], arch.time_dim);
+            let eps = self.denoiser.predict_noise(&xt, &temb, &features).data;
             for (xi, &e) in x.iter_mut().zip(&eps) {
                 let e = e as f64;
                 let x0 = ((*xi - (1.0 - ab).sqrt() * e) / ab.sqrt()).clamp(-5.0, 5.0);
@@ -345,12 +338,8 @@ impl DiffusionModel {
     pub fn write(dir: &Path, manifest: &mut Manifest, weights: &Weights) -> anyhow::Result<()> {
         use anyhow::Context as _;
         std::fs::create_dir_all(dir).with_context(|| format!("cannot create {}", dir.display()))?;
-        let map = weights
-            .iter()
-            .map(|(k, v)| (k.clone(), v.clone()))
-            .collect();
         manifest.weights_sha256 = hex(&Sha256::digest(save_tensors(
-            &map,
+            weights,
             &dir.join(WEIGHTS_FILE),
         )?));
         crate::files::write_atomically(
@@ -364,7 +353,7 @@ impl DiffusionModel {
 /// Writes `tensors` as safetensors to `path` through a temporary file renamed into place
 /// (an interrupted write leaves no partial file); returns the bytes written.
 pub(crate) fn save_tensors(
-    tensors: &std::collections::HashMap<String, Tensor>,
+    tensors: &std::collections::BTreeMap<String, Tensor>,
     path: &Path,
 ) -> anyhow::Result<Vec<u8>> {
     use anyhow::Context as _;
@@ -373,13 +362,62 @@ pub(crate) fn save_tensors(
         .map(|n| n.to_string_lossy().into_owned())
         .unwrap_or_default();
     let tmp = path.with_file_name(format!(".{name}.tmp"));
-    candle_core::safetensors::save(tensors, &tmp)
-        .with_context(|| format!("cannot write {}", tmp.display()))?;
-    let bytes = std::fs::read(&tmp)?;
+    let bytes = super::safetensors::write(tensors);
+    std::fs::write(&tmp, &bytes).with_context(|| format!("cannot write {}", tmp.display()))?;
     std::fs::rename(&tmp, path).with_context(|| format!("cannot write {}", path.display()))?;
     Ok(bytes)
 }
 
 fn noise_rng(seed: u64, object: &str, index: usize) -> ChaCha8Rng {
     crate::optimize::tagged_rng(b"dualgrasp/diffusion", seed, object, index)
+}
+
+#[cfg(test)]
+mod speed {
+    /// Sampling throughput of the shipped model, wall and CPU time (`cargo test --release
+    /// --lib sampling_speed -- --ignored --nocapture`).
+    #[test]
+    #[ignore]
+    fn sampling_speed() {
+        use crate::hand::{Bimanual, HandModel, Side};
+        let model = super::DiffusionModel::load(&crate::diffusion::resolve_model_path(
+            crate::diffusion::DEFAULT_MODEL,
+        ))
+        .unwrap();
+        let (l, r) = (
+            HandModel::load(Side::Left).unwrap(),
+            HandModel::load(Side::Right).unwrap(),
+        );
+        let field = crate::object::SphereField {
+            centre: nalgebra::Vector3::zeros(),
+            radius: 0.08,
+        };
+        let feature = model.feature(&field, &nalgebra::Matrix3::identity());
+        let cpu = || -> f64 {
+            std::fs::read_dir("/proc/self/task")
+                .map(|d| {
+                    d.filter_map(|t| std::fs::read_to_string(t.ok()?.path().join("schedstat")).ok())
+                        .filter_map(|s| s.split_whitespace().next()?.parse::<f64>().ok())
+                        .sum::<f64>()
+                        / 1e9
+                })
+                .unwrap_or(0.0)
+        };
+        for n in [16, 32, 64] {
+            let (t, c) = (std::time::Instant::now(), cpu());
+            let reps = 4u64;
+            for i in 0..reps {
+                model
+                    .sample(&feature, "sphere", i, n, 25, Bimanual::new(&l, &r))
+                    .unwrap();
+            }
+            let per = (reps as usize * n) as f64;
+            println!(
+                "{n} grasps × 25 steps: {:.2} ms a grasp, {:.2} CPU-ms a grasp ({} threads)",
+                t.elapsed().as_secs_f64() / per * 1e3,
+                (cpu() - c) / per * 1e3,
+                rayon::current_num_threads()
+            );
+        }
+    }
 }

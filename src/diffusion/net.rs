@@ -1,17 +1,69 @@
-//! The denoiser, its noise schedule and its optimiser, on candle's CPU tensors (f32).
+//! The denoiser, its noise schedule and its optimiser, in our own f32 code.
 //!
 //! A residual MLP predicts the noise ε in a noisy normalised grasp x_t, given the diffusion
 //! time t (sinusoidal embedding) and the object feature (basis point set): the feature and
 //! the time are each projected to `cond` numbers, summed, and added into every residual
-//! block. Candle's own generator cannot be seeded, so every random number (initial
-//! weights, batches, times, noise) comes from our ChaCha8 streams, and the variables are
-//! kept in a map sorted by name: the same seed gives the same weights.
+//! block. The forward pass, its gradients (written out layer by layer) and AdamW are plain
+//! loops over f32 numbers whose order is fixed in the source: matrix products sum in
+//! increasing k ([`super::gemm`]), SiLU's exponential and every other transcendental
+//! function is [`super::detmath`]'s, and nothing picks code by the CPU's features. So the
+//! same weights and inputs give the same bits on every x86-64 CPU and with any number of
+//! threads. Every random number (initial weights, batches, times, noise) comes from our
+//! ChaCha8 streams and the variables are kept in a map sorted by name: the same seed gives
+//! the same weights.
 use std::collections::BTreeMap;
 
-use candle_core::{DType, Device, Tensor, Var};
 use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
+use rayon::prelude::*;
 use serde::{Deserialize, Serialize};
+
+use super::detmath;
+use super::gemm::{matmul, matmul_packed, MatRef, Packed};
+
+/// An f32 array with a shape, row-major.
+#[derive(Clone, Debug, PartialEq)]
+pub struct Tensor {
+    pub shape: Vec<usize>,
+    pub data: Vec<f32>,
+}
+
+impl Tensor {
+    /// `data` with `shape` (their sizes must agree).
+    pub fn new(shape: Vec<usize>, data: Vec<f32>) -> Tensor {
+        assert_eq!(
+            shape.iter().product::<usize>(),
+            data.len(),
+            "a tensor of shape {shape:?}"
+        );
+        Tensor { shape, data }
+    }
+
+    /// Zeros of `shape`.
+    pub fn zeros(shape: Vec<usize>) -> Tensor {
+        let n = shape.iter().product();
+        Tensor::new(shape, vec![0.0; n])
+    }
+
+    /// A `rows × cols` matrix.
+    pub fn matrix(rows: usize, cols: usize, data: Vec<f32>) -> Tensor {
+        Tensor::new(vec![rows, cols], data)
+    }
+
+    /// The first dimension (1 for a scalar).
+    pub fn rows(&self) -> usize {
+        self.shape.first().copied().unwrap_or(1)
+    }
+
+    /// Numbers per row.
+    pub fn cols(&self) -> usize {
+        self.shape.iter().skip(1).product()
+    }
+
+    fn view(&self) -> MatRef<'_> {
+        MatRef::new(&self.data, self.rows(), self.cols())
+    }
+}
 
 /// The network's sizes (stored in the model's manifest).
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]
@@ -77,7 +129,7 @@ pub type Weights = BTreeMap<String, Tensor>;
 /// Initial weights from `seed`: uniform in ±1/√inputs (PyTorch's default for linear
 /// layers), biases 0, the output layer scaled by 0.1 so the first predictions are small;
 /// drawn layer by layer in name order.
-pub fn initial_weights(arch: &Architecture, seed: u64) -> candle_core::Result<Weights> {
+pub fn initial_weights(arch: &Architecture, seed: u64) -> Weights {
     let mut rng = ChaCha8Rng::seed_from_u64(seed);
     let mut w = Weights::new();
     for (name, inputs, outputs) in arch.layers() {
@@ -87,53 +139,365 @@ pub fn initial_weights(arch: &Architecture, seed: u64) -> candle_core::Result<We
             .collect();
         w.insert(
             format!("{name}.weight"),
-            Tensor::from_vec(values, (outputs, inputs), &Device::Cpu)?,
+            Tensor::matrix(outputs, inputs, values),
         );
-        w.insert(
-            format!("{name}.bias"),
-            Tensor::zeros(outputs, DType::F32, &Device::Cpu)?,
-        );
+        w.insert(format!("{name}.bias"), Tensor::zeros(vec![outputs]));
     }
-    Ok(w)
+    w
 }
 
 /// The sinusoidal embedding of diffusion times, `[n, dim]`.
-pub fn time_embedding(times: &[f64], dim: usize) -> candle_core::Result<Tensor> {
+pub fn time_embedding(times: &[f64], dim: usize) -> Tensor {
     let half = dim / 2;
+    let ln_10000 = detmath::ln(10000.0);
     let freq: Vec<f64> = (0..half)
-        .map(|j| (-(10000f64.ln()) * j as f64 / half as f64).exp())
+        .map(|j| detmath::exp(-ln_10000 * j as f64 / half as f64))
         .collect();
     let mut v = Vec::with_capacity(times.len() * dim);
     for &t in times {
-        v.extend(freq.iter().map(|f| (t * f).sin() as f32));
-        v.extend(freq.iter().map(|f| (t * f).cos() as f32));
+        v.extend(freq.iter().map(|f| detmath::sin(t * f) as f32));
+        v.extend(freq.iter().map(|f| detmath::cos(t * f) as f32));
+        v.resize(v.len() + dim - 2 * half, 0.0);
     }
-    Tensor::from_vec(v, (times.len(), dim), &Device::Cpu)
+    Tensor::matrix(times.len(), dim, v)
 }
 
-fn linear(w: &Weights, name: &str, x: &Tensor) -> candle_core::Result<Tensor> {
-    let weight = &w[&format!("{name}.weight")];
-    let bias = &w[&format!("{name}.bias")];
-    x.matmul(&weight.t()?)?.broadcast_add(bias)
+fn weight<'a>(w: &'a Weights, name: &str) -> &'a Tensor {
+    w.get(&format!("{name}.weight"))
+        .unwrap_or_else(|| panic!("the weights have no layer {name}"))
+}
+
+fn bias<'a>(w: &'a Weights, name: &str) -> &'a Tensor {
+    w.get(&format!("{name}.bias"))
+        .unwrap_or_else(|| panic!("the weights have no layer {name}"))
+}
+
+/// The weights a forward pass reads, with each layer's Wᵀ packed for the product when
+/// they are read many times (the sampler's).
+#[derive(Clone, Copy)]
+struct Net<'a> {
+    w: &'a Weights,
+    packed: Option<&'a BTreeMap<String, Packed>>,
+}
+
+/// x · Wᵀ + b of layer `name`, `[x.rows, outputs]`.
+fn linear(net: Net, name: &str, x: MatRef) -> Vec<f32> {
+    let b = bias(net.w, name);
+    let mut y = match net.packed.and_then(|p| p.get(name)) {
+        Some(p) => matmul_packed(x, p),
+        None => matmul(x, weight(net.w, name).view().t()),
+    };
+    for row in y.chunks_exact_mut(b.data.len()) {
+        for (v, b) in row.iter_mut().zip(&b.data) {
+            *v += b;
+        }
+    }
+    y
+}
+
+/// Rows of this many numbers are what elementwise work is split into between threads.
+const CHUNK: usize = 4096;
+
+fn silu(x: &[f32]) -> Vec<f32> {
+    let mut out = vec![0f32; x.len()];
+    out.par_chunks_mut(CHUNK)
+        .zip(x.par_chunks(CHUNK))
+        .for_each(|(o, x)| {
+            for (o, &x) in o.iter_mut().zip(x) {
+                *o = x * detmath::sigmoid(x);
+            }
+        });
+    out
+}
+
+/// The gradient at the input of SiLU(x) from the gradient `g` at its output:
+/// g · σ(x) (1 + x (1 − σ(x))).
+fn silu_backward(x: &[f32], g: &[f32]) -> Vec<f32> {
+    let mut out = vec![0f32; x.len()];
+    out.par_chunks_mut(CHUNK)
+        .zip(x.par_chunks(CHUNK).zip(g.par_chunks(CHUNK)))
+        .for_each(|(o, (x, g))| {
+            for ((o, &x), &g) in o.iter_mut().zip(x).zip(g) {
+                let s = detmath::sigmoid(x);
+                *o = g * (s * (1.0 + x * (1.0 - s)));
+            }
+        });
+    out
+}
+
+fn add(a: &[f32], b: &[f32]) -> Vec<f32> {
+    a.iter().zip(b).map(|(x, y)| x + y).collect()
+}
+
+/// `a[i] + b[i mod b.len()]`: a matrix plus one row broadcast (or plus a matrix).
+fn add_rows(a: &[f32], b: &[f32]) -> Vec<f32> {
+    if a.len() == b.len() {
+        return add(a, b);
+    }
+    a.chunks_exact(b.len())
+        .flat_map(|row| row.iter().zip(b).map(|(x, y)| x + y))
+        .collect()
+}
+
+/// Sum over the rows, in row order.
+fn column_sums(v: &[f32], cols: usize) -> Vec<f32> {
+    let mut s = vec![0f32; cols];
+    for row in v.chunks_exact(cols) {
+        for (s, x) in s.iter_mut().zip(row) {
+            *s += x;
+        }
+    }
+    s
+}
+
+/// What the forward pass keeps for the gradients.
+struct Trace {
+    /// Conditioning before and after SiLU (one row when shared by every grasp).
+    cond_pre: Vec<f32>,
+    cond: Vec<f32>,
+    /// The input layer's input, [x, cond].
+    input: Vec<f32>,
+    /// The residual stream before each block and after the last.
+    h: Vec<Vec<f32>>,
+    /// Each block's a + c, before SiLU.
+    u: Vec<Vec<f32>>,
+    out: Vec<f32>,
+}
+
+/// The forward pass on `n` grasps `x`; `time` and `feature` have `n` rows, or one that every
+/// grasp shares (then the conditioning is computed once: the same bits, as each row of a
+/// product is computed on its own).
+fn forward(arch: &Architecture, w: Net, x: &Tensor, time: &Tensor, feature: &Tensor) -> Trace {
+    let n = x.rows();
+    let cond_rows = time.rows();
+    assert_eq!(x.cols(), arch.grasp_dim, "grasp numbers");
+    assert_eq!(time.cols(), arch.time_dim, "time-embedding numbers");
+    assert_eq!(feature.cols(), arch.feature_dim, "feature numbers");
+    assert!(
+        feature.rows() == cond_rows && (cond_rows == n || cond_rows == 1),
+        "time and feature rows: one, or one a grasp"
+    );
+    let cond_pre = add(
+        &linear(w, "cond", feature.view()),
+        &linear(w, "time", time.view()),
+    );
+    let cond = silu(&cond_pre);
+    let (g, c) = (arch.grasp_dim, arch.cond_dim);
+    let mut input = Vec::with_capacity(n * (g + c));
+    for i in 0..n {
+        input.extend_from_slice(&x.data[i * g..(i + 1) * g]);
+        let r = if cond_rows == 1 { 0 } else { i };
+        input.extend_from_slice(&cond[r * c..(r + 1) * c]);
+    }
+    let mut h = vec![linear(w, "input", MatRef::new(&input, n, g + c))];
+    let mut u = Vec::with_capacity(arch.blocks);
+    let hidden = arch.hidden;
+    let cond_view = MatRef::new(&cond, cond_rows, c);
+    for b in 0..arch.blocks {
+        let last = &h[b];
+        let s1 = silu(last);
+        let a = linear(w, &format!("block{b}.a"), MatRef::new(&s1, n, hidden));
+        let cb = linear(w, &format!("block{b}.c"), cond_view);
+        let ub = add_rows(&a, &cb);
+        let s2 = silu(&ub);
+        let next = add(
+            last,
+            &linear(w, &format!("block{b}.b"), MatRef::new(&s2, n, hidden)),
+        );
+        u.push(ub);
+        h.push(next);
+    }
+    let s = silu(h.last().expect("the input layer's output"));
+    let out = linear(w, "output", MatRef::new(&s, n, hidden));
+    Trace {
+        cond_pre,
+        cond,
+        input,
+        h,
+        u,
+        out,
+    }
 }
 
 /// ε̂(x_t, t, feature): `x` `[n, grasp_dim]`, `time` `[n, time_dim]`, `feature`
-/// `[n, feature_dim]`.
+/// `[n, feature_dim]` (or one row of each, shared by all n grasps).
 pub fn predict_noise(
     arch: &Architecture,
     w: &Weights,
     x: &Tensor,
     time: &Tensor,
     feature: &Tensor,
-) -> candle_core::Result<Tensor> {
-    let cond = (linear(w, "cond", feature)? + linear(w, "time", time)?)?.silu()?;
-    let mut h = linear(w, "input", &Tensor::cat(&[x, &cond], 1)?)?;
-    for b in 0..arch.blocks {
-        let a = linear(w, &format!("block{b}.a"), &h.silu()?)?;
-        let c = linear(w, &format!("block{b}.c"), &cond)?;
-        h = (h + linear(w, &format!("block{b}.b"), &(a + c)?.silu()?)?)?;
+) -> Tensor {
+    let net = Net { w, packed: None };
+    Tensor::matrix(
+        x.rows(),
+        arch.grasp_dim,
+        forward(arch, net, x, time, feature).out,
+    )
+}
+
+/// A denoiser ready for many forward passes: its weights, each layer's matrix packed once
+/// for the product. Its predictions are [`predict_noise`]'s, bit for bit.
+pub struct Denoiser {
+    pub arch: Architecture,
+    weights: Weights,
+    packed: BTreeMap<String, Packed>,
+}
+
+impl Denoiser {
+    /// `weights` (every layer of `arch`) packed.
+    pub fn new(arch: Architecture, weights: Weights) -> Denoiser {
+        let packed = arch
+            .layers()
+            .into_iter()
+            .map(|(name, _, _)| {
+                let p = Packed::new(weight(&weights, &name).view().t());
+                (name, p)
+            })
+            .collect();
+        Denoiser {
+            arch,
+            weights,
+            packed,
+        }
     }
-    linear(w, "output", &h.silu()?)
+
+    /// The weights.
+    pub fn weights(&self) -> &Weights {
+        &self.weights
+    }
+
+    /// ε̂ as [`predict_noise`] gives it.
+    pub fn predict_noise(&self, x: &Tensor, time: &Tensor, feature: &Tensor) -> Tensor {
+        let net = Net {
+            w: &self.weights,
+            packed: Some(&self.packed),
+        };
+        Tensor::matrix(
+            x.rows(),
+            self.arch.grasp_dim,
+            forward(&self.arch, net, x, time, feature).out,
+        )
+    }
+}
+
+/// The gradient of a layer's weight and bias from the gradient `dy` at its output and its
+/// input `x` (`n` rows each).
+fn layer_gradients(
+    grads: &mut Weights,
+    name: &str,
+    dy: &[f32],
+    x: &[f32],
+    n: usize,
+    inputs: usize,
+) {
+    let outputs = dy.len() / n;
+    let dw = matmul(MatRef::new(dy, n, outputs).t(), MatRef::new(x, n, inputs));
+    grads.insert(
+        format!("{name}.weight"),
+        Tensor::matrix(outputs, inputs, dw),
+    );
+    grads.insert(
+        format!("{name}.bias"),
+        Tensor::new(vec![outputs], column_sums(dy, outputs)),
+    );
+}
+
+/// The gradient at a layer's input, dy · W.
+fn input_gradient(w: &Weights, name: &str, dy: &[f32], n: usize) -> Vec<f32> {
+    let wt = weight(w, name);
+    matmul(MatRef::new(dy, n, wt.rows()), wt.view())
+}
+
+/// Every weight's gradient of a loss whose gradient at the output is `dout`, by the chain
+/// rule through the layers of [`forward`] in reverse (time and feature one row a grasp).
+fn backward(
+    arch: &Architecture,
+    w: &Weights,
+    time: &Tensor,
+    feature: &Tensor,
+    t: &Trace,
+    dout: &[f32],
+) -> Weights {
+    let n = time.rows();
+    let (g, c, hidden) = (arch.grasp_dim, arch.cond_dim, arch.hidden);
+    let mut grads = Weights::new();
+    let h_last = t.h.last().expect("the input layer's output");
+    layer_gradients(&mut grads, "output", dout, &silu(h_last), n, hidden);
+    let mut dh = silu_backward(h_last, &input_gradient(w, "output", dout, n));
+    let mut dcond = vec![0f32; n * c];
+    for b in (0..arch.blocks).rev() {
+        let (h_in, u) = (&t.h[b], &t.u[b]);
+        // h_{b+1} = h_b + SiLU(u)·W_bᵀ + b_b, u = SiLU(h_b)·W_aᵀ + b_a + cond·W_cᵀ + b_c.
+        let name = |l: &str| format!("block{b}.{l}");
+        layer_gradients(&mut grads, &name("b"), &dh, &silu(u), n, hidden);
+        let du = silu_backward(u, &input_gradient(w, &name("b"), &dh, n));
+        layer_gradients(&mut grads, &name("a"), &du, &silu(h_in), n, hidden);
+        layer_gradients(&mut grads, &name("c"), &du, &t.cond, n, c);
+        dcond = add(&dcond, &input_gradient(w, &name("c"), &du, n));
+        dh = add(
+            &dh,
+            &silu_backward(h_in, &input_gradient(w, &name("a"), &du, n)),
+        );
+    }
+    layer_gradients(&mut grads, "input", &dh, &t.input, n, g + c);
+    let din = input_gradient(w, "input", &dh, n);
+    for (i, row) in din.chunks_exact(g + c).enumerate() {
+        for (d, x) in dcond[i * c..(i + 1) * c].iter_mut().zip(&row[g..]) {
+            *d += x;
+        }
+    }
+    let dpre = silu_backward(&t.cond_pre, &dcond);
+    layer_gradients(
+        &mut grads,
+        "cond",
+        &dpre,
+        &feature.data,
+        n,
+        arch.feature_dim,
+    );
+    layer_gradients(&mut grads, "time", &dpre, &time.data, n, arch.time_dim);
+    grads
+}
+
+/// The mean squared error of ε̂ against `noise` (summed in f64, in order) and the
+/// gradient at the output, 2 (ε̂ − noise) / N in f32.
+fn mse(out: &[f32], noise: &[f32]) -> (f64, Vec<f32>) {
+    assert_eq!(out.len(), noise.len());
+    let count = out.len();
+    let diff: Vec<f32> = out.iter().zip(noise).map(|(o, e)| o - e).collect();
+    let loss = diff.iter().map(|&d| d as f64 * d as f64).sum::<f64>() / count as f64;
+    let scale = (2.0 / count as f64) as f32;
+    (loss, diff.iter().map(|d| d * scale).collect())
+}
+
+/// The ε-prediction loss of a batch (mean squared error over every number).
+pub fn loss(
+    arch: &Architecture,
+    w: &Weights,
+    x: &Tensor,
+    time: &Tensor,
+    feature: &Tensor,
+    noise: &Tensor,
+) -> f64 {
+    let net = Net { w, packed: None };
+    mse(&forward(arch, net, x, time, feature).out, &noise.data).0
+}
+
+/// The loss of a batch and its gradient for every weight (`time` and `feature` one row a
+/// grasp).
+pub fn loss_and_gradients(
+    arch: &Architecture,
+    w: &Weights,
+    x: &Tensor,
+    time: &Tensor,
+    feature: &Tensor,
+    noise: &Tensor,
+) -> (f64, Weights) {
+    assert_eq!(time.rows(), x.rows(), "one time a grasp");
+    let trace = forward(arch, Net { w, packed: None }, x, time, feature);
+    let (l, dout) = mse(&trace.out, &noise.data);
+    (l, backward(arch, w, time, feature, &trace, &dout))
 }
 
 /// The DDPM noise schedule: T steps of the cosine schedule (Nichol & Dhariwal 2021),
@@ -149,9 +513,9 @@ impl NoiseSchedule {
     /// ᾱ_t, clipped so that β_t ≤ 0.999.
     pub fn alpha_bar(&self) -> Vec<f64> {
         let f = |t: f64| {
-            ((t / self.steps as f64 + 0.008) / 1.008 * std::f64::consts::PI / 2.0)
-                .cos()
-                .powi(2)
+            let c =
+                detmath::cos((t / self.steps as f64 + 0.008) / 1.008 * std::f64::consts::PI / 2.0);
+            c * c
         };
         let mut out = Vec::with_capacity(self.steps);
         let mut prod = 1.0;
@@ -168,18 +532,19 @@ impl NoiseSchedule {
 pub fn normal(rng: &mut ChaCha8Rng) -> f64 {
     let u1: f64 = rng.random::<f64>().max(1e-300);
     let u2: f64 = rng.random();
-    (-2.0 * u1.ln()).sqrt() * (2.0 * std::f64::consts::PI * u2).cos()
+    (-2.0 * detmath::ln(u1)).sqrt() * detmath::cos(2.0 * std::f64::consts::PI * u2)
 }
 
 /// Adam with decoupled weight decay, written out so that its state (the moments and the
-/// step) can be checkpointed and a resumed training gives the same weights.
+/// step) can be checkpointed and a resumed training gives the same weights. Each number is
+/// updated on its own in f32, so splitting the work between threads changes nothing.
 pub struct AdamW {
     /// The variables, by name.
-    pub vars: BTreeMap<String, Var>,
+    pub weights: Weights,
     /// First moments.
-    pub m: BTreeMap<String, Tensor>,
+    pub m: Weights,
     /// Second moments.
-    pub v: BTreeMap<String, Tensor>,
+    pub v: Weights,
     /// Steps taken.
     pub step: u64,
     /// β₁, β₂, ε, weight decay.
@@ -190,60 +555,300 @@ pub struct AdamW {
 
 impl AdamW {
     /// Fresh moments for `weights`.
-    pub fn new(weights: &Weights) -> candle_core::Result<AdamW> {
-        let mut vars = BTreeMap::new();
-        let (mut m, mut v) = (BTreeMap::new(), BTreeMap::new());
-        for (name, t) in weights {
-            vars.insert(name.clone(), Var::from_tensor(t)?);
-            m.insert(name.clone(), t.zeros_like()?);
-            v.insert(name.clone(), t.zeros_like()?);
-        }
-        Ok(AdamW {
-            vars,
-            m,
-            v,
+    pub fn new(weights: Weights) -> AdamW {
+        let zeros = |w: &Weights| -> Weights {
+            w.iter()
+                .map(|(k, t)| (k.clone(), Tensor::zeros(t.shape.clone())))
+                .collect()
+        };
+        AdamW {
+            m: zeros(&weights),
+            v: zeros(&weights),
+            weights,
             step: 0,
             betas: (0.9, 0.999),
             eps: 1e-8,
             weight_decay: 1e-4,
-        })
+        }
     }
 
-    /// The variables as tensors the forward pass reads (tracked for the gradient).
-    pub fn weights(&self) -> Weights {
-        self.vars
-            .iter()
-            .map(|(k, v)| (k.clone(), v.as_tensor().clone()))
-            .collect()
-    }
-
-    /// The variables' current values, detached.
-    pub fn values(&self) -> candle_core::Result<Weights> {
-        self.vars
-            .iter()
-            .map(|(k, v)| Ok((k.clone(), v.as_tensor().detach().copy()?)))
-            .collect()
-    }
-
-    /// One step on `loss` at learning rate `lr`.
-    pub fn step(&mut self, loss: &Tensor, lr: f64) -> candle_core::Result<()> {
-        let grads = loss.backward()?;
+    /// One step along `grads` (one tensor per variable) at learning rate `lr`.
+    pub fn step(&mut self, grads: &Weights, lr: f64) {
         self.step += 1;
         let (b1, b2) = self.betas;
-        let c1 = 1.0 - b1.powi(self.step as i32);
-        let c2 = 1.0 - b2.powi(self.step as i32);
-        for (name, var) in &self.vars {
-            let Some(g) = grads.get(var.as_tensor()) else {
-                continue;
-            };
-            let m = ((&self.m[name] * b1)? + (g * (1.0 - b1))?)?;
-            let v = ((&self.v[name] * b2)? + (g.sqr()? * (1.0 - b2))?)?;
-            let update = ((&m / c1)? / ((&v / c2)?.sqrt()? + self.eps)?)?;
-            let decayed = (var.as_tensor().detach() * (1.0 - lr * self.weight_decay))?;
-            var.set(&(decayed - (update * lr)?)?)?;
-            self.m.insert(name.clone(), m);
-            self.v.insert(name.clone(), v);
+        let c1 = (1.0 - b1.powi(self.step as i32)) as f32;
+        let c2 = (1.0 - b2.powi(self.step as i32)) as f32;
+        let (b1f, b2f) = (b1 as f32, b2 as f32);
+        let (a1, a2) = ((1.0 - b1) as f32, (1.0 - b2) as f32);
+        let eps = self.eps as f32;
+        let decay = (1.0 - lr * self.weight_decay) as f32;
+        let lr = lr as f32;
+        for (name, w) in self.weights.iter_mut() {
+            let g = &grads
+                .get(name)
+                .unwrap_or_else(|| panic!("no gradient for {name}"))
+                .data;
+            let m = &mut self.m.get_mut(name).expect("a moment a variable").data;
+            let v = &mut self.v.get_mut(name).expect("a moment a variable").data;
+            assert_eq!(g.len(), w.data.len(), "{name}: gradient size");
+            w.data
+                .par_chunks_mut(CHUNK)
+                .zip(m.par_chunks_mut(CHUNK))
+                .zip(v.par_chunks_mut(CHUNK))
+                .zip(g.par_chunks(CHUNK))
+                .for_each(|(((w, m), v), g)| {
+                    for i in 0..w.len() {
+                        m[i] = m[i] * b1f + g[i] * a1;
+                        v[i] = v[i] * b2f + g[i] * g[i] * a2;
+                        let update = (m[i] / c1) / ((v[i] / c2).sqrt() + eps);
+                        w[i] = w[i] * decay - update * lr;
+                    }
+                });
         }
-        Ok(())
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use sha2::{Digest, Sha256};
+
+    fn small() -> Architecture {
+        Architecture {
+            grasp_dim: 6,
+            feature_dim: 10,
+            time_dim: 8,
+            cond_dim: 5,
+            hidden: 12,
+            blocks: 2,
+        }
+    }
+
+    fn random(rows: usize, cols: usize, rng: &mut ChaCha8Rng) -> Tensor {
+        Tensor::matrix(
+            rows,
+            cols,
+            (0..rows * cols).map(|_| normal(rng) as f32).collect(),
+        )
+    }
+
+    /// Weights with nonzero biases (the initial ones are zero) and a batch, all from `seed`.
+    fn case(arch: &Architecture, n: usize, seed: u64) -> (Weights, [Tensor; 4]) {
+        let mut w = initial_weights(arch, seed);
+        let mut rng = ChaCha8Rng::seed_from_u64(seed + 100);
+        for (k, t) in w.iter_mut() {
+            if k.ends_with(".bias") {
+                for v in &mut t.data {
+                    *v = 0.1 * normal(&mut rng) as f32;
+                }
+            }
+        }
+        let x = random(n, arch.grasp_dim, &mut rng);
+        let times: Vec<f64> = (0..n).map(|i| (i * 37 % 1000) as f64).collect();
+        let time = time_embedding(&times, arch.time_dim);
+        let feature = random(n, arch.feature_dim, &mut rng);
+        let noise = random(n, arch.grasp_dim, &mut rng);
+        (w, [x, time, feature, noise])
+    }
+
+    /// The same network in f64 by plain loops, from the definition.
+    fn reference(
+        arch: &Architecture,
+        w: &Weights,
+        x: &Tensor,
+        time: &Tensor,
+        feature: &Tensor,
+    ) -> Vec<f64> {
+        let lin = |name: &str, input: &[f64]| -> Vec<f64> {
+            let (wt, b) = (weight(w, name), bias(w, name));
+            let (o, i) = (wt.rows(), wt.cols());
+            (0..o)
+                .map(|j| {
+                    b.data[j] as f64
+                        + (0..i)
+                            .map(|k| wt.data[j * i + k] as f64 * input[k])
+                            .sum::<f64>()
+                })
+                .collect()
+        };
+        let silu =
+            |v: Vec<f64>| -> Vec<f64> { v.into_iter().map(|x| x / (1.0 + (-x).exp())).collect() };
+        let row = |t: &Tensor, i: usize| -> Vec<f64> {
+            t.data[i * t.cols()..(i + 1) * t.cols()]
+                .iter()
+                .map(|&v| v as f64)
+                .collect()
+        };
+        let mut out = Vec::new();
+        for i in 0..x.rows() {
+            let cond = silu(add64(
+                &lin("cond", &row(feature, i)),
+                &lin("time", &row(time, i)),
+            ));
+            let mut input = row(x, i);
+            input.extend(&cond);
+            let mut h = lin("input", &input);
+            for b in 0..arch.blocks {
+                let a = lin(&format!("block{b}.a"), &silu(h.clone()));
+                let c = lin(&format!("block{b}.c"), &cond);
+                let r = lin(&format!("block{b}.b"), &silu(add64(&a, &c)));
+                h = add64(&h, &r);
+            }
+            out.extend(lin("output", &silu(h)));
+        }
+        out
+    }
+
+    fn add64(a: &[f64], b: &[f64]) -> Vec<f64> {
+        a.iter().zip(b).map(|(x, y)| x + y).collect()
+    }
+
+    #[test]
+    fn the_forward_pass_is_the_network_computed_in_f64() {
+        let arch = small();
+        let (w, [x, time, feature, _]) = case(&arch, 9, 1);
+        let got = predict_noise(&arch, &w, &x, &time, &feature);
+        let want = reference(&arch, &w, &x, &time, &feature);
+        let scale = want.iter().map(|v| v.abs()).fold(0.0, f64::max);
+        assert!(scale > 0.1, "a test that computes something: {scale}");
+        for (g, r) in got.data.iter().zip(&want) {
+            assert!((*g as f64 - r).abs() < 1e-5 * scale, "{g} against {r}");
+        }
+    }
+
+    #[test]
+    fn shared_conditioning_gives_the_bits_of_repeated_rows() {
+        let arch = small();
+        let (w, [x, time, feature, _]) = case(&arch, 5, 2);
+        let one = |t: &Tensor| Tensor::matrix(1, t.cols(), t.data[..t.cols()].to_vec());
+        let repeat = |t: &Tensor| Tensor::matrix(5, t.cols(), t.data[..t.cols()].repeat(5));
+        let shared = predict_noise(&arch, &w, &x, &one(&time), &one(&feature));
+        let full = predict_noise(&arch, &w, &x, &repeat(&time), &repeat(&feature));
+        assert_eq!(shared, full);
+        // The packed weights the sampler reads give the same bits.
+        let packed = Denoiser::new(arch, w.clone()).predict_noise(&x, &one(&time), &one(&feature));
+        assert_eq!(packed, shared);
+        // And a grasp does not depend on the others in its batch.
+        let first = predict_noise(
+            &arch,
+            &w,
+            &Tensor::matrix(1, arch.grasp_dim, x.data[..arch.grasp_dim].to_vec()),
+            &one(&time),
+            &one(&feature),
+        );
+        assert_eq!(first.data, shared.data[..arch.grasp_dim]);
+    }
+
+    #[test]
+    fn the_gradients_are_the_loss_s_finite_differences() {
+        let arch = small();
+        let (w, [x, time, feature, noise]) = case(&arch, 7, 3);
+        let (l0, grads) = loss_and_gradients(&arch, &w, &x, &time, &feature, &noise);
+        assert!(l0 > 0.0);
+        // The f64 loss of the f64 network, for central differences at f64 precision.
+        let loss64 = |w: &Weights| -> f64 {
+            let out = reference(&arch, w, &x, &time, &feature);
+            out.iter()
+                .zip(&noise.data)
+                .map(|(o, e)| (o - *e as f64).powi(2))
+                .sum::<f64>()
+                / out.len() as f64
+        };
+        let mut checked = 0;
+        for (name, g) in &grads {
+            assert_eq!(g.shape, w[name].shape, "{name}");
+            // A few entries of every tensor, spread over it.
+            let n = g.data.len();
+            for idx in [0, n / 3, n / 2, n - 1] {
+                let h = 1e-3f32;
+                let mut plus = w.clone();
+                plus.get_mut(name).unwrap().data[idx] += h;
+                let mut minus = w.clone();
+                minus.get_mut(name).unwrap().data[idx] -= h;
+                let step = plus[name].data[idx] as f64 - minus[name].data[idx] as f64;
+                let fd = (loss64(&plus) - loss64(&minus)) / step;
+                let got = g.data[idx] as f64;
+                assert!(
+                    (got - fd).abs() <= 2e-4 * fd.abs().max(1e-2),
+                    "{name}[{idx}]: backprop {got}, finite difference {fd}"
+                );
+                checked += 1;
+            }
+        }
+        assert_eq!(checked, 4 * 2 * arch.layers().len());
+    }
+
+    #[test]
+    fn the_thread_count_does_not_change_a_training_step() {
+        let arch = Architecture {
+            grasp_dim: 62,
+            feature_dim: 64,
+            time_dim: 16,
+            cond_dim: 32,
+            hidden: 96,
+            blocks: 2,
+        };
+        let (w, [x, time, feature, noise]) = case(&arch, 40, 4);
+        let step = |threads: usize| {
+            rayon::ThreadPoolBuilder::new()
+                .num_threads(threads)
+                .build()
+                .unwrap()
+                .install(|| {
+                    let (l, g) = loss_and_gradients(&arch, &w, &x, &time, &feature, &noise);
+                    let mut adam = AdamW::new(w.clone());
+                    adam.step(&g, 1e-3);
+                    (l.to_bits(), bits(&adam.weights), bits(&g))
+                })
+        };
+        let one = step(1);
+        assert_eq!(one, step(2));
+        assert_eq!(one, step(5));
+        assert_ne!(one.1, bits(&w), "the step moved the weights");
+    }
+
+    fn bits(w: &Weights) -> Vec<u32> {
+        w.values()
+            .flat_map(|t| t.data.iter().map(|v| v.to_bits()))
+            .collect()
+    }
+
+    fn sha(values: impl Iterator<Item = f32>) -> String {
+        let mut h = Sha256::new();
+        for v in values {
+            h.update(v.to_le_bytes());
+        }
+        super::super::model::hex(&h.finalize())
+    }
+
+    /// The exact bits of a forward pass and of one training step, fixed here: a CPU, thread
+    /// count or build that computed any number differently fails this test.
+    #[test]
+    fn a_forward_pass_and_a_training_step_give_the_committed_bits() {
+        let arch = Architecture {
+            grasp_dim: 62,
+            feature_dim: 64,
+            time_dim: 16,
+            cond_dim: 32,
+            hidden: 64,
+            blocks: 2,
+        };
+        let (w, [x, time, feature, noise]) = case(&arch, 24, 5);
+        let out = predict_noise(&arch, &w, &x, &time, &feature);
+        let (l, g) = loss_and_gradients(&arch, &w, &x, &time, &feature, &noise);
+        let mut adam = AdamW::new(w);
+        adam.step(&g, 1e-3);
+        adam.step(&g, 2e-3);
+        let weights = sha(adam.weights.values().flat_map(|t| t.data.iter().copied()));
+        let moments = sha(adam.v.values().flat_map(|t| t.data.iter().copied()));
+        assert_eq!(
+            (sha(out.data.iter().copied()), l.to_bits(), weights, moments),
+            (
+                String::from("72bcc2f811730c2a34e692f001940eb6f685ccfe87599a119e9cf709655a3846"),
+                0x3ff0_0728_1a13_a8b6u64,
+                String::from("098001aaf2d0d8b30dd0b1d1cc4fd1da6d267811eae040bcc60a47668e539e33"),
+                String::from("a63f457e04de7adaa16e8cd7360fd44dfb4e1c139afda264bc11547953404e2d")
+            )
+        );
     }
 }

@@ -7,7 +7,6 @@
 use std::path::Path;
 
 use anyhow::Context as _;
-use candle_core::{Device, Tensor};
 use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 use serde::{Deserialize, Serialize};
@@ -19,8 +18,8 @@ use super::model::{
     TrainSettings, GRASP_DIM,
 };
 use super::net::{
-    initial_weights, normal, predict_noise, time_embedding, AdamW, Architecture, NoiseSchedule,
-    Weights,
+    initial_weights, loss_and_gradients, normal, time_embedding, AdamW, Architecture,
+    NoiseSchedule, Tensor, Weights,
 };
 use crate::progress::{Progress, Stage, Update};
 
@@ -92,7 +91,7 @@ fn draw_batch(
     arch: &Architecture,
     n: usize,
     rng: &mut ChaCha8Rng,
-) -> candle_core::Result<Batch> {
+) -> Batch {
     let (mut x, mut noise, mut feature, mut times) = (
         Vec::with_capacity(n * GRASP_DIM),
         Vec::with_capacity(n * GRASP_DIM),
@@ -115,19 +114,16 @@ fn draw_batch(
         feature.extend_from_slice(&object.features[r]);
         times.push(t as f64);
     }
-    let dev = Device::Cpu;
-    Ok(Batch {
-        x: Tensor::from_vec(x, (n, GRASP_DIM), &dev)?,
-        time: time_embedding(&times, arch.time_dim)?,
-        feature: Tensor::from_vec(feature, (n, arch.feature_dim), &dev)?,
-        noise: Tensor::from_vec(noise, (n, GRASP_DIM), &dev)?,
-    })
+    Batch {
+        x: Tensor::matrix(n, GRASP_DIM, x),
+        time: time_embedding(&times, arch.time_dim),
+        feature: Tensor::matrix(n, arch.feature_dim, feature),
+        noise: Tensor::matrix(n, GRASP_DIM, noise),
+    }
 }
 
-fn loss(arch: &Architecture, w: &Weights, b: &Batch) -> candle_core::Result<Tensor> {
-    (predict_noise(arch, w, &b.x, &b.time, &b.feature)? - &b.noise)?
-        .sqr()?
-        .mean_all()
+fn loss(arch: &Architecture, w: &Weights, b: &Batch) -> f64 {
+    super::net::loss(arch, w, &b.x, &b.time, &b.feature, &b.noise)
 }
 
 /// The learning rate of step `s`: linear warm-up, then a cosine down to 1 % at the end.
@@ -138,7 +134,7 @@ pub fn learning_rate(settings: &TrainSettings, s: u64) -> f64 {
     }
     let span = settings.steps.saturating_sub(settings.warmup_steps).max(1) as f64;
     let f = ((s - settings.warmup_steps) as f64 / span).min(1.0);
-    lr * (0.01 + 0.99 * 0.5 * (1.0 + (std::f64::consts::PI * f).cos()))
+    lr * (0.01 + 0.99 * 0.5 * (1.0 + super::detmath::cos(std::f64::consts::PI * f)))
 }
 
 /// Trains a model on `set` and writes it into `out` (`denoiser.safetensors`,
@@ -213,15 +209,24 @@ pub fn train_until(
         if info.fingerprint != fingerprint {
             anyhow::bail!("the checkpoint in {} was made with other data or settings. Fix: train with the same options, or delete it to start again", ckpt.display());
         }
-        let tensors =
-            candle_core::safetensors::load(ckpt.join("checkpoint.safetensors"), &Device::Cpu)?;
+        let path = ckpt.join("checkpoint.safetensors");
+        let tensors = super::safetensors::read(
+            &std::fs::read(&path).with_context(|| format!("cannot read {}", path.display()))?,
+        )
+        .with_context(|| {
+            format!(
+                "{} is damaged; delete {} to start again",
+                path.display(),
+                ckpt.display()
+            )
+        })?;
         let pick = |prefix: &str| -> Weights {
             tensors
                 .iter()
                 .filter_map(|(k, v)| k.strip_prefix(prefix).map(|n| (n.to_string(), v.clone())))
                 .collect()
         };
-        let mut adam = AdamW::new(&pick("w/"))?;
+        let mut adam = AdamW::new(pick("w/"));
         adam.m = pick("m/");
         adam.v = pick("v/");
         adam.step = info.step;
@@ -229,7 +234,7 @@ pub fn train_until(
         (adam, info.losses, info.step, best)
     } else {
         (
-            AdamW::new(&initial_weights(&arch, settings.seed)?)?,
+            AdamW::new(initial_weights(&arch, settings.seed)),
             Vec::new(),
             0,
             None,
@@ -248,16 +253,16 @@ pub fn train_until(
             &arch,
             VALIDATION_DRAWS,
             &mut rng,
-        )?)
+        ))
     };
     let save_checkpoint = |adam: &AdamW,
                            losses: &[LossRow],
                            best: &Option<(u64, f64, Weights)>|
      -> anyhow::Result<()> {
         std::fs::create_dir_all(&ckpt)?;
-        let mut map = std::collections::HashMap::new();
-        for (k, v) in adam.values()? {
-            map.insert(format!("w/{k}"), v);
+        let mut map = std::collections::BTreeMap::new();
+        for (k, v) in &adam.weights {
+            map.insert(format!("w/{k}"), v.clone());
         }
         for (k, v) in &adam.m {
             map.insert(format!("m/{k}"), v.clone());
@@ -293,26 +298,32 @@ pub fn train_until(
             &arch,
             settings.batch,
             &mut rng,
-        )?;
-        let l = loss(&arch, &adam.weights(), &batch)?;
-        let value = l.to_scalar::<f32>()? as f64;
+        );
+        let (value, grads) = loss_and_gradients(
+            &arch,
+            &adam.weights,
+            &batch.x,
+            &batch.time,
+            &batch.feature,
+            &batch.noise,
+        );
         if !value.is_finite() {
             anyhow::bail!(
                 "the training loss became {value} at step {s}. Fix: lower --learning-rate"
             );
         }
-        adam.step(&l, learning_rate(settings, s))?;
+        adam.step(&grads, learning_rate(settings, s));
         running += value;
         count += 1;
         let done = s + 1;
         if done % settings.eval_every == 0 || done == settings.steps {
             let v = match &validation {
-                Some(b) => Some(loss(&arch, &adam.values()?, b)?.to_scalar::<f32>()? as f64),
+                Some(b) => Some(loss(&arch, &adam.weights, b)),
                 None => None,
             };
             if let (Keep::Best, Some(v)) = (settings.keep, v) {
                 if best.as_ref().is_none_or(|(_, b, _)| v < *b) {
-                    best = Some((done, v, adam.values()?));
+                    best = Some((done, v, adam.weights.clone()));
                 }
             }
             losses.push(LossRow {
@@ -347,7 +358,7 @@ pub fn train_until(
             message: &message,
         });
     }
-    let last = adam.values()?;
+    let last = adam.weights;
     let (weights, kept_step) = match best {
         Some((step, _, w)) if step < settings.steps => (w, Some(step)),
         _ => (last, None),

@@ -366,12 +366,19 @@ fn sampling_is_deterministic_and_a_bad_model_says_how_to_make_one() {
     let c = model.sample(&feature, "ball", 6, 4, 10, h).unwrap();
     assert_ne!(a, c);
     let one = model.sample(&feature, "ball", 5, 1, 10, h).unwrap();
-    for (x, y) in one[0].left.to_array().iter().zip(a[0].left.to_array()) {
-        assert!(
-            (x - y).abs() < 1e-5,
-            "grasp 0 does not depend on the batch: {x} against {y}"
-        );
-    }
+    assert_eq!(
+        one[0], a[0],
+        "grasp 0 does not depend on the batch: equal, not just close"
+    );
+    let on = |threads: usize| {
+        rayon::ThreadPoolBuilder::new()
+            .num_threads(threads)
+            .build()
+            .unwrap()
+            .install(|| model.sample(&feature, "ball", 5, 4, 10, h).unwrap())
+    };
+    assert_eq!(on(1), a, "one thread gives the same grasps");
+    assert_eq!(on(3), a, "three threads give the same grasps");
     for g in &a {
         for (q, rg) in g.right.joints.iter().zip(r.joint_ranges()) {
             assert!(*q >= rg[0] && *q <= rg[1], "joints in range");
@@ -515,6 +522,51 @@ fn a_run_of_the_diffusion_variant_marks_the_objects_seen_in_training() {
     assert!(
         error.contains("not the one this run was started with"),
         "{error}"
+    );
+}
+
+/// The shipped model's samples of a fixed sphere, to the bit: the network's arithmetic is
+/// fixed in the source, so a CPU (with or without AVX-512, AVX2 or FMA), build or thread
+/// count that computed one number differently fails here. Retraining the shipped model
+/// changes the weights, and with them these constants.
+#[test]
+fn the_shipped_model_samples_the_committed_bits() {
+    use sha2::{Digest, Sha256};
+    let model = DiffusionModel::load(&dualgrasp::diffusion::resolve_model_path(
+        dualgrasp::diffusion::DEFAULT_MODEL,
+    ))
+    .unwrap();
+    // The weights file reads and writes back to its own bytes.
+    let path = model.path.join(WEIGHTS_FILE);
+    let bytes = std::fs::read(&path).unwrap();
+    let tensors = dualgrasp::diffusion::safetensors::read(&bytes).unwrap();
+    assert_eq!(dualgrasp::diffusion::safetensors::write(&tensors), bytes);
+    let (l, r) = hands();
+    let field = SphereField {
+        centre: Vector3::zeros(),
+        radius: 0.09,
+    };
+    let feature = model.feature(&field, &Matrix3::identity());
+    let grasps = model
+        .sample(&feature, "sphere", 0, 3, 25, Bimanual::new(&l, &r))
+        .unwrap();
+    let mut h = Sha256::new();
+    for g in &grasps {
+        for side in [g.left, g.right] {
+            for v in side.to_array() {
+                h.update(v.to_le_bytes());
+            }
+        }
+    }
+    let digest: String = h.finalize().iter().map(|b| format!("{b:02x}")).collect();
+    assert_eq!(
+        (model.manifest.weights_sha256.as_str(), digest.as_str()),
+        (
+            "ab4548ad63fb43a5acc55edecfdb539b6c59c4cc5673e0636f4ddd6d4cba6c9b",
+            "4b12a66e2b119b72563d3ab892472ad3c63185576c20338901ab2b5205f03874"
+        ),
+        "the first grasp: {:?}",
+        grasps[0]
     );
 }
 
