@@ -11,12 +11,41 @@ use crate::validate::ObjectValidation;
 /// The difference [`grasps_needed`] sizes runs for, percentage points.
 pub const NEEDED_DIFFERENCE_PP: f64 = 5.0;
 
+/// Where a variant's grasps start, which decides whether its grasp `i` of an object pairs
+/// with the baseline's.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum Start {
+    /// The optimiser's two-hand initialisation, drawn from the stream of (seed, object,
+    /// index) (`optimize::grasp_rng`): the baseline's.
+    TwoHands,
+    /// Each hand optimised from its own single-hand stream.
+    SingleHands,
+    /// Sampled by the diffusion model from its own noise stream of (seed, object, index),
+    /// then polished: nothing is shared with the baseline's start.
+    Sampled,
+}
+
+/// Where `v`'s grasps start.
+pub fn start(v: Variant) -> Start {
+    match v {
+        Variant::Left | Variant::Right | Variant::Uni2bim => Start::SingleHands,
+        Variant::Diffusion => Start::Sampled,
+        Variant::Baseline
+        | Variant::Sep
+        | Variant::Gravity
+        | Variant::All
+        | Variant::Stability
+        | Variant::Convex
+        | Variant::Spring
+        | Variant::Uncer => Start::TwoHands,
+    }
+}
+
 /// Whether a variant's grasp `i` of an object starts from the same initial grasp as the
-/// baseline's (same seed, object and index on the same random stream, see
-/// `optimize::grasp_rng`): every two-hand variant does; `left`, `right` and `uni2bim` draw
-/// from the single-hand streams.
+/// baseline's, so that McNemar's test on the pairs applies: the two-hand optimised
+/// variants do; the single-hand variants and the sampled ones do not.
 pub fn paired_with_baseline(v: Variant) -> bool {
-    !matches!(v, Variant::Left | Variant::Right | Variant::Uni2bim)
+    start(v) == start(Variant::Baseline)
 }
 
 /// The validated objects of a variant, by name.

@@ -1,8 +1,10 @@
 //! `summary.md`: the tables for humans (and, through the same Markdown, the report page's).
 use std::fmt::Write as _;
 
+use super::compare;
 use super::summarise::quality_recorded;
 use super::{GateRow, Rate, Spread, Summary, VariantSummary};
+use crate::energy::Variant;
 use crate::stats::{BOOTSTRAP_RESAMPLES, BOOTSTRAP_SEED};
 use crate::validate::{FailurePattern, FcMissing};
 
@@ -72,8 +74,15 @@ mod text {
         "seed, object and index, which start from the same initial grasp in every two-hand variant;",
         "`left`, `right` and `uni2bim` draw their hands from the single-hand streams, so their grasps are",
         "not paired with the baseline's and the test is skipped (–).",
-        "A difference is resolved when its interval excludes 0 and, where McNemar applies, p < 0.05.",
     ];
+    /// After [`VERSUS`] when a variant in the table samples its grasps.
+    pub const VERSUS_SAMPLED: &[&str] = &[
+        "{variants} samples its grasps from the diffusion model, each from its own noise stream of seed,",
+        "object and index, and polishes them: they are not paired with the baseline's either, and the",
+        "test is skipped (–).",
+    ];
+    pub const VERSUS_RESOLVED: &str =
+        "A difference is resolved when its interval excludes 0 and, where McNemar applies, p < 0.05.";
     pub const NO_BASELINE: &str = "No `baseline` in this run: nothing to compare with.";
     pub const ONLY_BASELINE: &str =
         "No variant besides `baseline` on the same view and objects: nothing to compare.";
@@ -518,9 +527,26 @@ impl Summary {
             paragraph(s, text::ONLY_BASELINE);
             return;
         }
-        let intro = prose(text::VERSUS)
+        let mut intro = prose(text::VERSUS)
             .replace("{resamples}", &BOOTSTRAP_RESAMPLES.to_string())
             .replace("{seed}", &BOOTSTRAP_SEED.to_string());
+        // Decided by where each compared variant's grasps start, not by its name.
+        let mut sampled: Vec<&str> = self
+            .variants
+            .iter()
+            .filter(|v| !v.versus_baseline.is_empty())
+            .filter_map(|v| v.variant.parse::<Variant>().ok())
+            .filter(|v| compare::start(*v) == compare::Start::Sampled)
+            .map(|v| v.name())
+            .collect();
+        sampled.dedup();
+        if !sampled.is_empty() {
+            let names: Vec<String> = sampled.iter().map(|n| format!("`{n}`")).collect();
+            intro.push(' ');
+            intro.push_str(&prose(text::VERSUS_SAMPLED).replace("{variants}", &names.join(", ")));
+        }
+        intro.push(' ');
+        intro.push_str(text::VERSUS_RESOLVED);
         paragraph(s, &intro);
         let heads = [
             "method",

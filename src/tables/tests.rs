@@ -171,7 +171,7 @@ fn the_comparisons_of_a_run_agree_with_its_rates_and_pairing() {
             );
             let contains_zero = c.ci95_pp[0] <= 0.0 && 0.0 <= c.ci95_pp[1];
             match (v.variant.as_str(), c.mcnemar) {
-                ("left" | "right" | "uni2bim", m) => {
+                ("left" | "right" | "uni2bim" | "diffusion", m) => {
                     assert_eq!(m, None, "{} is not paired with the baseline", v.key);
                     assert_eq!(c.resolved, !contains_zero);
                 }
@@ -272,6 +272,32 @@ fn summary_md_gives_intervals_and_says_when_a_difference_is_not_resolved() {
     assert!(md.contains("no: interval contains 0"));
     assert!(md.contains("## Grasps needed to resolve a difference"));
     assert!(md.contains("two independent proportions"));
+    // The diffusion grasps are sampled, paired with none of the baseline's: no McNemar on
+    // their rows, and the note says why.
+    let rows: Vec<&str> = md
+        .lines()
+        .filter(|l| l.starts_with("| diffusion vs baseline |"))
+        .collect();
+    assert_eq!(rows.len(), spec.densities.len());
+    for line in rows {
+        assert_eq!(line.split(" | ").nth(6), Some("–"), "{line}");
+    }
+    assert!(md.contains("`diffusion` samples its grasps from the diffusion model"));
+    // A run without a sampled variant has no such note.
+    let optimised: Vec<VariantData> = data
+        .into_iter()
+        .filter(|d| d.variant != Variant::Diffusion)
+        .collect();
+    let md = summarise(&spec, &optimised, Vec::new()).to_markdown();
+    assert!(md.contains("## Against the baseline") && !md.contains("samples its grasps"));
+}
+
+#[test]
+fn only_the_two_hand_optimised_variants_pair_with_the_baseline() {
+    for v in Variant::ALL {
+        let unpaired = matches!(v.name(), "left" | "right" | "uni2bim" | "diffusion");
+        assert_eq!(compare::paired_with_baseline(v), !unpaired, "{v}");
+    }
 }
 
 /// The grasp-quality AUC: 1 when every held grasp scores below every failed one, 0 the
