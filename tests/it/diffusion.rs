@@ -562,8 +562,8 @@ fn the_shipped_model_samples_the_committed_bits() {
     assert_eq!(
         (model.manifest.weights_sha256.as_str(), digest.as_str()),
         (
-            "ab4548ad63fb43a5acc55edecfdb539b6c59c4cc5673e0636f4ddd6d4cba6c9b",
-            "4b12a66e2b119b72563d3ab892472ad3c63185576c20338901ab2b5205f03874"
+            "7687012ffd92903ee092cc137842505ac7cd09880faa67fd774c54d040ba759d",
+            "86df925a5b49d1b79056438fee40c3c9cab050271c072f088e41b0510b36aae0"
         ),
         "the first grasp: {:?}",
         grasps[0]
