@@ -59,6 +59,9 @@ const MR: usize = 4;
 const NR: usize = 8;
 /// Output columns a task computes (a multiple of `NR`).
 const NC: usize = 64;
+/// Copies of each number of A's panels: on x86-64 each is stored four times, so that the
+/// kernel loads it as a register of four equal lanes (one load, no shuffle).
+const A_COPIES: usize = if cfg!(target_arch = "x86_64") { 4 } else { 1 };
 
 /// C = A · B, row-major `a.rows × b.cols`.
 pub fn matmul(a: MatRef, b: MatRef) -> Vec<f32> {
@@ -99,6 +102,10 @@ pub fn matmul_packed(a: MatRef, b: &Packed) -> Vec<f32> {
     })
 }
 
+/// Products of fewer multiply-adds than this run on the calling thread: handing them to
+/// rayon's threads costs more than they do. (Where a block runs never changes its bits.)
+const PARALLEL_FROM: usize = 1 << 20;
+
 /// The `a.rows × n` product assembled from blocks of `NC` columns, each computed whole by
 /// `block(j0, j1)` on one of rayon's threads.
 fn run_blocks(a: MatRef, n: usize, block: impl Fn(usize, usize) -> Vec<f32> + Sync) -> Vec<f32> {
@@ -107,13 +114,16 @@ fn run_blocks(a: MatRef, n: usize, block: impl Fn(usize, usize) -> Vec<f32> + Sy
     if m == 0 || n == 0 {
         return c;
     }
-    let blocks: Vec<(usize, Vec<f32>)> = (0..n.div_ceil(NC))
-        .into_par_iter()
-        .map(|blk| {
-            let j0 = blk * NC;
-            (j0, block(j0, (j0 + NC).min(n)))
-        })
-        .collect();
+    let one = |blk: usize| {
+        let j0 = blk * NC;
+        (j0, block(j0, (j0 + NC).min(n)))
+    };
+    let count = n.div_ceil(NC);
+    let blocks: Vec<(usize, Vec<f32>)> = if m * n * a.cols < PARALLEL_FROM {
+        (0..count).map(one).collect()
+    } else {
+        (0..count).into_par_iter().map(one).collect()
+    };
     for (j0, block) in blocks {
         let w = block.len() / m;
         for i in 0..m {
@@ -148,14 +158,15 @@ fn column_block(a: MatRef, bp: &[f32], w: usize) -> Vec<f32> {
     let panels = w.div_ceil(NR);
     debug_assert_eq!(bp.len(), panels * k * NR);
     let mut out = vec![0f32; m * w];
-    let mut ap = vec![0f32; k * MR];
+    let mut ap = vec![0f32; k * MR * A_COPIES];
     for i0 in (0..m).step_by(MR) {
         let rows = MR.min(m - i0);
-        // A's rows i0.. in a panel, k-major, zero beyond m.
+        // A's rows i0.. in a panel, k-major, each number A_COPIES times, zero beyond m.
         ap.fill(0.0);
         for ii in 0..rows {
             for kk in 0..k {
-                ap[kk * MR + ii] = a.at(i0 + ii, kk);
+                let at = (kk * MR + ii) * A_COPIES;
+                ap[at..at + A_COPIES].fill(a.at(i0 + ii, kk));
             }
         }
         for p in 0..panels {
@@ -170,24 +181,27 @@ fn column_block(a: MatRef, bp: &[f32], w: usize) -> Vec<f32> {
     out
 }
 
-/// The MR × NR tile of a panel of A (k × MR) times a panel of B (k × NR), summed in
+/// The MR × NR tile of a panel of A (k × MR, each number `A_COPIES` times) times a panel of
+/// B (k × NR), summed in
 /// increasing k from 0. On x86-64 by the SSE instructions every x86-64 CPU has (part of the
 /// baseline target, so nothing is chosen at run time), four columns a register; elsewhere
 /// by the same arithmetic in plain Rust. Each lane is one element's own product and sum:
 /// the bits are the scalar loop's.
 #[inline(always)]
 fn kernel(ap: &[f32], bp: &[f32], k: usize) -> [[f32; NR]; MR] {
-    assert!(ap.len() >= k * MR && bp.len() >= k * NR, "packed panels");
+    assert!(
+        ap.len() >= k * MR * A_COPIES && bp.len() >= k * NR,
+        "packed panels"
+    );
     #[cfg(target_arch = "x86_64")]
     {
         use std::arch::x86_64::{
-            __m128, _mm_add_ps, _mm_load1_ps, _mm_loadu_ps, _mm_mul_ps, _mm_setzero_ps,
-            _mm_storeu_ps,
+            __m128, _mm_add_ps, _mm_loadu_ps, _mm_mul_ps, _mm_setzero_ps, _mm_storeu_ps,
         };
         const _: () = assert!(MR == 4 && NR == 8, "the SSE kernel is 4 × 8");
         let mut out = [[0f32; NR]; MR];
         // SAFETY: SSE is part of the x86-64 baseline; every load reads inside the panels
-        // (checked above: k steps of MR and NR numbers), every store inside `out`.
+        // (checked above: k steps of MR · A_COPIES and NR numbers), every store inside `out`.
         unsafe {
             let zero = _mm_setzero_ps();
             let mut acc: [[__m128; 2]; MR] = [[zero; 2]; MR];
@@ -196,7 +210,7 @@ fn kernel(ap: &[f32], bp: &[f32], k: usize) -> [[f32; NR]; MR] {
                 let b0 = _mm_loadu_ps(pb.add(kk * NR));
                 let b1 = _mm_loadu_ps(pb.add(kk * NR + 4));
                 for (i, acc) in acc.iter_mut().enumerate() {
-                    let a = _mm_load1_ps(pa.add(kk * MR + i));
+                    let a = _mm_loadu_ps(pa.add((kk * MR + i) * A_COPIES));
                     acc[0] = _mm_add_ps(acc[0], _mm_mul_ps(a, b0));
                     acc[1] = _mm_add_ps(acc[1], _mm_mul_ps(a, b1));
                 }
@@ -211,10 +225,14 @@ fn kernel(ap: &[f32], bp: &[f32], k: usize) -> [[f32; NR]; MR] {
     #[cfg(not(target_arch = "x86_64"))]
     {
         let mut acc = [[0f32; NR]; MR];
-        for (a, b) in ap.chunks_exact(MR).zip(bp.chunks_exact(NR)).take(k) {
+        for (a, b) in ap
+            .chunks_exact(MR * A_COPIES)
+            .zip(bp.chunks_exact(NR))
+            .take(k)
+        {
             for i in 0..MR {
                 for j in 0..NR {
-                    acc[i][j] += a[i] * b[j];
+                    acc[i][j] += a[i * A_COPIES] * b[j];
                 }
             }
         }

@@ -295,22 +295,26 @@ impl DiffusionModel {
         let times: Vec<usize> = (0..steps)
             .map(|i| (steps - i) * t_max / steps - 1)
             .collect();
-        for (k, &t) in times.iter().enumerate() {
-            let ab = self.alpha_bar[t];
-            let ab_prev = if k + 1 < times.len() {
-                self.alpha_bar[times[k + 1]]
-            } else {
-                1.0
-            };
-            let xt = Tensor::matrix(n, dim, x.iter().map(|&v| v as f32).collect());
-            let temb = time_embedding(&[t as f64], arch.time_dim);
-            let eps = self.denoiser.predict_noise(&xt, &temb, &features).data;
-            for (xi, &e) in x.iter_mut().zip(&eps) {
-                let e = e as f64;
-                let x0 = ((*xi - (1.0 - ab).sqrt() * e) / ab.sqrt()).clamp(-5.0, 5.0);
-                *xi = ab_prev.sqrt() * x0 + (1.0 - ab_prev).sqrt() * e;
+        // The whole loop on one of rayon's threads, so that its products split between
+        // them without a hand-over from this thread at every layer.
+        rayon::scope(|_| {
+            for (k, &t) in times.iter().enumerate() {
+                let ab = self.alpha_bar[t];
+                let ab_prev = if k + 1 < times.len() {
+                    self.alpha_bar[times[k + 1]]
+                } else {
+                    1.0
+                };
+                let xt = Tensor::matrix(n, dim, x.iter().map(|&v| v as f32).collect());
+                let temb = time_embedding(&[t as f64], arch.time_dim);
+                let eps = self.denoiser.predict_noise(&xt, &temb, &features).data;
+                for (xi, &e) in x.iter_mut().zip(&eps) {
+                    let e = e as f64;
+                    let x0 = ((*xi - (1.0 - ab).sqrt() * e) / ab.sqrt()).clamp(-5.0, 5.0);
+                    *xi = ab_prev.sqrt() * x0 + (1.0 - ab_prev).sqrt() * e;
+                }
             }
-        }
+        });
         let norm = &self.manifest.normalisation;
         let ranges = hands.map(|h| h.joint_ranges());
         Ok(x.chunks(dim)

@@ -195,18 +195,32 @@ fn linear(net: Net, name: &str, x: MatRef) -> Vec<f32> {
     y
 }
 
-/// Rows of this many numbers are what elementwise work is split into between threads.
+/// Elementwise work is split between threads in pieces of this many numbers, and only
+/// when there are at least `PARALLEL_FROM` of them (each number is computed on its own, so
+/// the split never changes a bit).
 const CHUNK: usize = 4096;
+const PARALLEL_FROM: usize = 8 * CHUNK;
+
+/// `f(i, out)` for every piece of `out` of `CHUNK` numbers, `i` its first index.
+fn elementwise(out: &mut [f32], f: impl Fn(usize, &mut [f32]) + Sync) {
+    if out.len() < PARALLEL_FROM {
+        for (c, o) in out.chunks_mut(CHUNK).enumerate() {
+            f(c * CHUNK, o);
+        }
+    } else {
+        out.par_chunks_mut(CHUNK)
+            .enumerate()
+            .for_each(|(c, o)| f(c * CHUNK, o));
+    }
+}
 
 fn silu(x: &[f32]) -> Vec<f32> {
     let mut out = vec![0f32; x.len()];
-    out.par_chunks_mut(CHUNK)
-        .zip(x.par_chunks(CHUNK))
-        .for_each(|(o, x)| {
-            for (o, &x) in o.iter_mut().zip(x) {
-                *o = x * detmath::sigmoid(x);
-            }
-        });
+    elementwise(&mut out, |at, o| {
+        for (o, &x) in o.iter_mut().zip(&x[at..]) {
+            *o = x * detmath::sigmoid(x);
+        }
+    });
     out
 }
 
@@ -214,14 +228,12 @@ fn silu(x: &[f32]) -> Vec<f32> {
 /// g · σ(x) (1 + x (1 − σ(x))).
 fn silu_backward(x: &[f32], g: &[f32]) -> Vec<f32> {
     let mut out = vec![0f32; x.len()];
-    out.par_chunks_mut(CHUNK)
-        .zip(x.par_chunks(CHUNK).zip(g.par_chunks(CHUNK)))
-        .for_each(|(o, (x, g))| {
-            for ((o, &x), &g) in o.iter_mut().zip(x).zip(g) {
-                let s = detmath::sigmoid(x);
-                *o = g * (s * (1.0 + x * (1.0 - s)));
-            }
-        });
+    elementwise(&mut out, |at, o| {
+        for ((o, &x), &g) in o.iter_mut().zip(&x[at..]).zip(&g[at..]) {
+            let s = detmath::sigmoid(x);
+            *o = g * (s * (1.0 + x * (1.0 - s)));
+        }
+    });
     out
 }
 
