@@ -490,8 +490,9 @@ impl Variant {
         Variant::WrenchQp,
     ];
 
-    /// The rows of the BimanGrasp tables and ours (what `pipeline run` runs by default).
-    pub const PAPER: [Variant; 9] = [
+    /// The rows of the BimanGrasp tables and ours, and BODex's QP (what `pipeline run` runs
+    /// by default).
+    pub const PAPER: [Variant; 10] = [
         Variant::Baseline,
         Variant::Sep,
         Variant::Gravity,
@@ -501,6 +502,7 @@ impl Variant {
         Variant::Right,
         Variant::Uni2bim,
         Variant::Diffusion,
+        Variant::WrenchQp,
     ];
 
     /// The lowercase name (`baseline`, `sep`, …).

@@ -37,7 +37,8 @@ pub fn start(v: Variant) -> Start {
         | Variant::Stability
         | Variant::Convex
         | Variant::Spring
-        | Variant::Uncer => Start::TwoHands,
+        | Variant::Uncer
+        | Variant::WrenchQp => Start::TwoHands,
     }
 }
 
