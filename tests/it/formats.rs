@@ -598,16 +598,21 @@ fn formats_bimangrasp_export_then_import_gives_back_every_pose() {
         let back = bimangrasp::read(&file, &frame).unwrap();
         assert_eq!(back.len(), result.grasps.len(), "{key}/{object}");
         // Their convention: the left hand's joint ranges are the right's negated, so a flexion
-        // (their FFJ1, our FFJ2, range 0..1.571) is positive on the right, negative on the left.
+        // (their FFJ1, our FFJ2, range 0..1.571) is written as it is for the right hand and
+        // negated for the left (positive on the right, negative on the left within the range).
         if let serde_pickle::Value::List(entries) = &raw {
-            for e in entries {
+            assert_eq!(entries.len(), result.grasps.len(), "{key}/{object}");
+            for (e, g) in entries.iter().zip(&result.grasps) {
                 let flex = |hand: &str| {
                     npy::as_f64(npy::get(npy::get(e, hand).unwrap(), "robot0:FFJ1").unwrap())
                         .unwrap()
                 };
+                let ours = g.poses();
+                let (right, left) = (ours.right.joints[2], ours.left.joints[2]);
                 assert!(
-                    flex("qpos_right") >= -1e-12 && flex("qpos_left") <= 1e-12,
-                    "{key}/{object}: {} {}",
+                    (flex("qpos_right") - right).abs() < 1e-12
+                        && (flex("qpos_left") + left).abs() < 1e-12,
+                    "{key}/{object}: theirs {} {}, ours {right} {left}",
                     flex("qpos_right"),
                     flex("qpos_left")
                 );
