@@ -396,12 +396,12 @@ mod tests {
         let (mut ri, mut ci, mut vals) = (vec![], vec![], vec![]);
         let mut b = vec![];
         let mut row = 0;
-        let mut put = |r: usize,
-                       c: usize,
-                       v: f64,
-                       ri: &mut Vec<usize>,
-                       ci: &mut Vec<usize>,
-                       vals: &mut Vec<f64>| {
+        let put = |r: usize,
+                   c: usize,
+                   v: f64,
+                   ri: &mut Vec<usize>,
+                   ci: &mut Vec<usize>,
+                   vals: &mut Vec<f64>| {
             if v != 0.0 {
                 ri.push(r);
                 ci.push(c);
