@@ -27,13 +27,7 @@ pub fn load_mesh_with_report(path: impl AsRef<Path>) -> Result<(Mesh, LoadReport
     if !SUPPORTED_EXTENSIONS.contains(&ext.as_str()) {
         return Err(ObjectError::UnsupportedExtension { file, ext });
     }
-    if !path.exists() {
-        return Err(ObjectError::NotFound { file });
-    }
-    let bytes = std::fs::read(path).map_err(|e| ObjectError::Unreadable {
-        file: file.clone(),
-        reason: e.to_string(),
-    })?;
+    let bytes = read_bytes(path, &file)?;
     let (vertices, faces) = match ext.as_str() {
         "obj" => read_obj(&file, &bytes)?,
         "stl" => read_stl(&file, &bytes)?,
@@ -46,6 +40,18 @@ pub fn load_mesh_with_report(path: impl AsRef<Path>) -> Result<(Mesh, LoadReport
 }
 
 type Raw = (Vec<Point3<f64>>, Vec<[i64; 3]>);
+
+/// The bytes of `path` (named `file` in errors): a missing file and an unreadable one get
+/// their own errors.
+fn read_bytes(path: &Path, file: &str) -> Result<Vec<u8>, ObjectError> {
+    if !path.exists() {
+        return Err(ObjectError::NotFound { file: file.into() });
+    }
+    std::fs::read(path).map_err(|e| ObjectError::Unreadable {
+        file: file.into(),
+        reason: e.to_string(),
+    })
+}
 
 fn read_obj(file: &str, bytes: &[u8]) -> Result<Raw, ObjectError> {
     let mut vertices = Vec::new();
@@ -190,13 +196,7 @@ fn read_stl(file: &str, bytes: &[u8]) -> Result<Raw, ObjectError> {
 pub fn load_obj_parts(path: impl AsRef<Path>) -> Result<Vec<(String, Mesh)>, ObjectError> {
     let path = path.as_ref();
     let file = path.display().to_string();
-    if !path.exists() {
-        return Err(ObjectError::NotFound { file });
-    }
-    let bytes = std::fs::read(path).map_err(|e| ObjectError::Unreadable {
-        file: file.clone(),
-        reason: e.to_string(),
-    })?;
+    let bytes = read_bytes(path, &file)?;
     let models = obj_models(&file, &bytes)?;
     let mut parts = Vec::new();
     for (k, (name, vertices, faces)) in models.into_iter().enumerate() {
