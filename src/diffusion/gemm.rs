@@ -8,8 +8,9 @@
 //! blocks of output columns, each computed whole by one thread.
 //!
 //! The speed comes from register blocking: a micro-kernel keeps an `MR × NR` tile of C in
-//! registers while it runs through k, reading A and B from panels packed contiguously
-//! (the compiler vectorises the tile's `NR` columns with the baseline SSE2 instructions).
+//! registers while it runs through k, reading A and B from panels packed contiguously; on
+//! x86-64 it is written with SSE instructions (four lanes, part of the baseline target, so
+//! nothing is chosen at run time), elsewhere in plain Rust with the same arithmetic.
 use rayon::prelude::*;
 
 /// A read-only matrix view: element (r, c) is `data[r * row_stride + c * col_stride]`, so a
@@ -58,7 +59,7 @@ const MR: usize = 4;
 /// Columns of the register tile.
 const NR: usize = 8;
 /// Output columns a task computes (a multiple of `NR`).
-const NC: usize = 64;
+const NC: usize = 128;
 /// Copies of each number of A's panels: on x86-64 each is stored four times, so that the
 /// kernel loads it as a register of four equal lanes (one load, no shuffle).
 const A_COPIES: usize = if cfg!(target_arch = "x86_64") { 4 } else { 1 };

@@ -226,6 +226,22 @@ pub fn train_until(
                 .filter_map(|(k, v)| k.strip_prefix(prefix).map(|n| (n.to_string(), v.clone())))
                 .collect()
         };
+        for prefix in ["w/", "m/", "v/"] {
+            let t = pick(prefix);
+            let fits = arch.layers().iter().all(|(name, inputs, outputs)| {
+                t.get(&format!("{name}.weight"))
+                    .is_some_and(|w| w.shape == [*outputs, *inputs])
+                    && t.get(&format!("{name}.bias"))
+                        .is_some_and(|b| b.shape == [*outputs])
+            });
+            if !fits || t.len() != 2 * arch.layers().len() {
+                anyhow::bail!(
+                    "{} does not hold this network's layers; delete {} to start again",
+                    path.display(),
+                    ckpt.display()
+                );
+            }
+        }
         let mut adam = AdamW::new(pick("w/"));
         adam.m = pick("m/");
         adam.v = pick("v/");

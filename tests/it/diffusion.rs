@@ -319,6 +319,34 @@ fn a_resumed_training_equals_an_uninterrupted_one_and_keeps_the_best_held_out_we
     .unwrap_err()
     .to_string();
     assert!(other.contains("other data or settings"), "{other}");
+    // A checkpoint whose tensors are not this network's is refused with the way out.
+    let broken = dir.join("broken").join(".checkpoint");
+    copy_dir(&dir.join("parts").join(".checkpoint"), &broken);
+    let mut one = std::collections::BTreeMap::new();
+    one.insert(
+        "w/cond.bias".to_string(),
+        dualgrasp::diffusion::net::Tensor::zeros(vec![3]),
+    );
+    std::fs::write(
+        broken.join("checkpoint.safetensors"),
+        dualgrasp::diffusion::safetensors::write(&one),
+    )
+    .unwrap();
+    let err = train(
+        &set,
+        tiny_arch(),
+        BASIS,
+        &s,
+        &dir.join("broken"),
+        true,
+        &Silent,
+    )
+    .unwrap_err()
+    .to_string();
+    assert!(
+        err.contains("does not hold this network's layers") && err.contains("delete"),
+        "{err}"
+    );
     train(
         &set,
         tiny_arch(),
