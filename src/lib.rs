@@ -36,6 +36,7 @@ pub mod optimize;
 pub mod partial;
 pub mod progress;
 pub mod pybullet_objects;
+pub mod pypi;
 pub mod report;
 pub mod run_config;
 pub mod scene;

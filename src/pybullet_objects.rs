@@ -7,9 +7,6 @@
 //! platform and Python version makes the download the same on every machine) and Python's
 //! `zipfile` unpacks the URDF and OBJ files, so the crate needs no archive dependencies.
 use std::path::{Path, PathBuf};
-use std::process::Command;
-
-use crate::ycb::python;
 
 /// The package that carries the objects.
 pub const PYBULLET_PACKAGE: &str = "pybullet==3.2.7";
@@ -20,20 +17,8 @@ pub const PYBULLET_OBJECTS: usize = 1000;
 /// Errors of [`fetch`], each with the way out.
 #[derive(Debug, thiserror::Error)]
 pub enum FetchError {
-    #[error("cannot run `{python} -m pip`: {source}. Fix: install Python 3 with pip, or set PYTHON to one")]
-    NoPython {
-        python: String,
-        source: std::io::Error,
-    },
-    #[error("`pip download {PYBULLET_PACKAGE}` failed (exit {code:?}): {stderr}\nFix: check that PyPI is reachable")]
-    Download { code: Option<i32>, stderr: String },
-    #[error("cannot unpack the {PYBULLET_PACKAGE} wheel: {0}")]
-    Unpack(String),
-    #[error("cannot write {path}: {source}")]
-    Io {
-        path: PathBuf,
-        source: std::io::Error,
-    },
+    #[error(transparent)]
+    Pypi(#[from] crate::pypi::PypiError),
     #[error("only {0} of the {PYBULLET_OBJECTS} objects are complete (URDF and OBJ) after the install; run it again")]
     Incomplete(usize),
 }
@@ -59,46 +44,8 @@ pub fn count_present(dir: &Path) -> usize {
 /// interrupted install leaves no half-written file. Returns the number installed (0 when all
 /// were present).
 pub fn fetch(dir: &Path) -> Result<usize, FetchError> {
-    let io = |path: &Path| {
-        let path = path.to_path_buf();
-        move |source| FetchError::Io { path, source }
-    };
-    std::fs::create_dir_all(dir).map_err(io(dir))?;
     if count_present(dir) == PYBULLET_OBJECTS {
         return Ok(0);
-    }
-    let work = dir.join(".download");
-    let _ = std::fs::remove_dir_all(&work);
-    std::fs::create_dir_all(&work).map_err(io(&work))?;
-    let python = python();
-    let out = Command::new(&python)
-        .args([
-            "-m",
-            "pip",
-            "download",
-            "--quiet",
-            "--no-deps",
-            "--only-binary=:all:",
-            "--platform",
-            "manylinux2014_x86_64",
-            "--python-version",
-            "3.11",
-            "--implementation",
-            "cp",
-            PYBULLET_PACKAGE,
-            "-d",
-        ])
-        .arg(&work)
-        .output()
-        .map_err(|source| FetchError::NoPython {
-            python: python.clone(),
-            source,
-        })?;
-    if !out.status.success() {
-        return Err(FetchError::Download {
-            code: out.status.code(),
-            stderr: String::from_utf8_lossy(&out.stderr).trim().to_string(),
-        });
     }
     let script = r#"
 import sys, zipfile, os, glob
@@ -122,22 +69,20 @@ if n == 0:
     sys.exit("no pybullet_data/random_urdfs/*/*.urdf in " + wheels[0])
 print(n)
 "#;
-    let out = Command::new(&python)
-        .arg("-c")
-        .arg(script)
-        .arg(&work)
-        .arg(dir)
-        .output()
-        .map_err(|source| FetchError::NoPython {
-            python: python.clone(),
-            source,
-        })?;
-    let _ = std::fs::remove_dir_all(&work);
-    if !out.status.success() {
-        return Err(FetchError::Unpack(
-            String::from_utf8_lossy(&out.stderr).trim().to_string(),
-        ));
-    }
+    crate::pypi::install(
+        PYBULLET_PACKAGE,
+        &[
+            "--only-binary=:all:",
+            "--platform",
+            "manylinux2014_x86_64",
+            "--python-version",
+            "3.11",
+            "--implementation",
+            "cp",
+        ],
+        script,
+        dir,
+    )?;
     let present = count_present(dir);
     if present != PYBULLET_OBJECTS {
         return Err(FetchError::Incomplete(present));
