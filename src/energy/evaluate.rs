@@ -631,6 +631,7 @@ impl<'a, F: ObjectField> BimanualEnergy<'a, F> {
                 s.contacts.n[i] = f.normal;
                 s.contacts.d[i] = f.distance;
                 s.contacts.g[i] = f.gradient;
+                s.contacts.link[i] = cp.link;
             }
         }
     }

@@ -40,6 +40,8 @@ pub struct Contacts {
     pub d: [f64; NUM_CONTACTS],
     /// ∇d at each contact.
     pub g: [V3; NUM_CONTACTS],
+    /// The hand link each contact is on (an index of [`crate::hand::LINK_NAMES`]).
+    pub link: [usize; NUM_CONTACTS],
 }
 
 /// Gradients of the contact terms with respect to positions and normals.

@@ -21,6 +21,7 @@
 //! n_i by the smallest rotation, ∂E/∂n_i = −f_n,i g_i − (g_i·n_i) F_i,t with
 //! g_i = 2 (ρ_f + ρ_τ × r_i) the residual's part of ∂φ/∂F_i.
 use super::contact::{ContactGrad, Contacts, Span};
+use crate::energy::CONTACTS_PER_HAND;
 
 use crate::V3;
 
@@ -41,6 +42,21 @@ pub struct WrenchQpParams {
     pub total_weight: f64,
     /// λ on Σ f_n² (BODex 0.01).
     pub regularization: f64,
+    /// BimanBODex's bimanual form: the residual of both hands' forces, of the left hand's
+    /// alone and of the right hand's alone, one third each and with one set of forces, so
+    /// that each hand can resist the push by itself; and the normal pushes bounded per hand
+    /// (`hand_min`), over the first three fingers (`fingers_min`) and over the thumb
+    /// (`thumb_min` to `thumb_max`) instead of `total_min` over all contacts. Off: one
+    /// residual over every contact (BODex's one-hand form, applied to both hands at once).
+    pub per_hand: bool,
+    /// With `per_hand`: each hand's normal pushes sum to at least this (BimanBODex 1).
+    pub hand_min: f64,
+    /// With `per_hand`: a hand's pushes by the first, middle and ring fingers sum to at
+    /// least this (BimanBODex 0.4).
+    pub fingers_min: f64,
+    /// With `per_hand`: a hand's thumb pushes sum to between these (BimanBODex 0.5 and 1).
+    pub thumb_min: f64,
+    pub thumb_max: f64,
     /// Projected-gradient iterations per direction: the value is that of the forces reached,
     /// above the optimum by what the iterations left. On two hands' eight contacts 25 (about
     /// 20 µs for all six directions) leave 0.0001–0.006 against the term's scale k² = 0.04
@@ -58,6 +74,11 @@ impl Default for WrenchQpParams {
             total_min: 1.0,
             total_weight: 1.0,
             regularization: 0.01,
+            per_hand: false,
+            hand_min: 1.0,
+            fingers_min: 0.4,
+            thumb_min: 0.5,
+            thumb_max: 1.0,
             iterations: 25,
         }
     }
@@ -71,9 +92,13 @@ impl WrenchQpParams {
             && ok(self.k)
             && ok(self.total_min)
             && ok(self.total_weight)
-            && ok(self.regularization))
+            && ok(self.regularization)
+            && ok(self.hand_min)
+            && ok(self.fingers_min)
+            && ok(self.thumb_min)
+            && self.thumb_max >= self.thumb_min)
         {
-            return Err(format!("wrench_qp: mu, k, total_min, total_weight and regularization must be finite and ≥ 0, got {self:?}"));
+            return Err(format!("wrench_qp: mu, k, total_min, total_weight, regularization, hand_min, fingers_min and thumb_min must be finite and ≥ 0, and thumb_max ≥ thumb_min, got {self:?}"));
         }
         if !(self.f_min.is_finite() && self.f_min >= 0.0 && self.f_max > self.f_min) {
             return Err(format!(
@@ -101,6 +126,112 @@ pub const DIRECTIONS: [[f64; 3]; 6] = [
     [0.0, 0.0, 1.0],
 ];
 
+/// Which contacts each residual and each bound on the normal pushes reads, as bit masks over
+/// the contacts (at most 32).
+#[derive(Debug, Clone, PartialEq)]
+pub struct Layout {
+    /// (contacts, weight) of each residual ‖Σ F − k w‖² + ‖Σ r × F‖² over those contacts.
+    pub groups: Vec<(u32, f64)>,
+    /// Bounds lo ≤ Σ f_n ≤ hi over some contacts, each a penalty β·(shortfall² + excess²).
+    pub bounds: Vec<Bound>,
+}
+
+/// A bound on the sum of some contacts' normal pushes.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Bound {
+    pub contacts: u32,
+    pub lo: f64,
+    pub hi: f64,
+}
+
+/// Where a contact sits, for the bounds of [`WrenchQpParams::per_hand`].
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Digit {
+    /// First, middle or ring finger.
+    Finger,
+    Thumb,
+    /// Palm or little finger.
+    Other,
+}
+
+impl Layout {
+    /// One residual over all `m` contacts and Σ f_n ≥ `total_min` (BODex's one-hand form).
+    pub fn single(m: usize, p: &WrenchQpParams) -> Layout {
+        let all = mask_of(0..m);
+        Layout {
+            groups: vec![(all, 1.0)],
+            bounds: vec![Bound {
+                contacts: all,
+                lo: p.total_min,
+                hi: f64::INFINITY,
+            }],
+        }
+    }
+
+    /// BimanBODex's form for contacts of `hands` (0 or 1 per contact) on `digits`: the
+    /// residual over every contact and over each hand's alone, equally weighted, and each
+    /// hand's bounds (a hand with no contact has none; a bound over digits a hand does not
+    /// touch with stays short, a constant that makes grasps without them cost more).
+    pub fn per_hand(hands: &[u8], digits: &[Digit], p: &WrenchQpParams) -> Layout {
+        let m = hands.len();
+        let all = mask_of(0..m);
+        let of = |keep: &dyn Fn(usize) -> bool| mask_of((0..m).filter(|&i| keep(i)));
+        let present: Vec<u8> = [0u8, 1].into_iter().filter(|h| hands.contains(h)).collect();
+        let mut groups = vec![];
+        if present.len() > 1 {
+            let w = 1.0 / 3.0;
+            groups.push((all, w));
+            for &h in &present {
+                groups.push((of(&|i| hands[i] == h), w));
+            }
+        } else {
+            groups.push((all, 1.0));
+        }
+        let mut bounds = vec![];
+        for &h in &present {
+            let open = f64::INFINITY;
+            bounds.push(Bound {
+                contacts: of(&|i| hands[i] == h),
+                lo: p.hand_min,
+                hi: open,
+            });
+            let on = |d: Digit| of(&|i| hands[i] == h && digits[i] == d);
+            bounds.push(Bound {
+                contacts: on(Digit::Finger),
+                lo: p.fingers_min,
+                hi: open,
+            });
+            bounds.push(Bound {
+                contacts: on(Digit::Thumb),
+                lo: p.thumb_min,
+                hi: p.thumb_max,
+            });
+        }
+        Layout { groups, bounds }
+    }
+
+    /// The most bounds any one contact is in.
+    fn bounds_per_contact(&self, m: usize) -> usize {
+        (0..m)
+            .map(|i| {
+                self.bounds
+                    .iter()
+                    .filter(|b| b.contacts >> i & 1 == 1)
+                    .count()
+            })
+            .max()
+            .unwrap_or(0)
+    }
+}
+
+fn mask_of(contacts: impl Iterator<Item = usize>) -> u32 {
+    contacts.fold(0, |m, i| m | 1 << i)
+}
+
+fn member(mask: u32, i: usize) -> bool {
+    mask >> i & 1 == 1
+}
+
 /// The solution for one direction.
 #[derive(Debug, Clone, PartialEq)]
 pub struct DirectionSolution {
@@ -108,8 +239,8 @@ pub struct DirectionSolution {
     pub value: f64,
     /// The contact forces on the object (world vectors).
     pub forces: Vec<V3>,
-    /// ρ = (Σ F_i − k w, Σ r_i × F_i).
-    pub residual: (V3, V3),
+    /// ρ_g = (Σ F_i − k w, Σ r_i × F_i) of each group of the layout.
+    pub residuals: Vec<(V3, V3)>,
 }
 
 /// The QP for contacts at `x` (relative to the object centre, metres) with outward unit
@@ -119,15 +250,25 @@ pub fn solve_direction(
     n: &[V3],
     length: f64,
     direction: V3,
+    layout: &Layout,
     p: &WrenchQpParams,
 ) -> DirectionSolution {
     let m = x.len();
+    assert!(m <= 32, "the wrench QP takes at most 32 contacts");
     let r: Vec<V3> = x.iter().map(|xi| xi / length).collect();
-    let lipschitz = 2.0
-        * (m as f64
-            + r.iter().map(|ri| ri.norm_squared()).sum::<f64>()
-            + p.regularization
-            + p.total_weight * m as f64);
+    let mut residual_part = 0.0;
+    for &(g, w) in &layout.groups {
+        let (mut count, mut r2) = (0.0, 0.0);
+        for (i, ri) in r.iter().enumerate() {
+            if member(g, i) {
+                count += 1.0;
+                r2 += ri.norm_squared();
+            }
+        }
+        residual_part += w * (count + r2);
+    }
+    let bounds = (layout.bounds_per_contact(m) * m) as f64;
+    let lipschitz = 2.0 * (residual_part + p.regularization + p.total_weight * bounds);
     let step = 1.0 / lipschitz;
     // Start: every contact pushes straight in with an equal share of the required sum.
     let start = (p.total_min / m.max(1) as f64).clamp(p.f_min, p.f_max);
@@ -136,8 +277,9 @@ pub fn solve_direction(
     let mut y = f.clone();
     let mut t = 1.0f64;
     let mut grad = vec![V3::zeros(); m];
+    let mut res = vec![(V3::zeros(), V3::zeros()); layout.groups.len()];
     for _ in 0..p.iterations {
-        gradient(&y, &r, n, direction, p, &mut grad);
+        gradient(&y, &r, n, direction, layout, p, &mut res, &mut grad);
         for i in 0..m {
             f[i] = project(y[i] - grad[i] * step, &n[i], p);
         }
@@ -156,47 +298,97 @@ pub fn solve_direction(
         }
         prev.copy_from_slice(&f);
     }
-    let (rf, rt) = residual(&f, &r, direction, p.k);
-    let value = objective(&f, n, (rf, rt), p);
+    residuals(&f, &r, direction, layout, p.k, &mut res);
+    let value = objective(&f, n, &res, layout, p);
     DirectionSolution {
         value,
         forces: f,
-        residual: (rf, rt),
+        residuals: res,
     }
 }
 
-fn residual(f: &[V3], r: &[V3], direction: V3, k: f64) -> (V3, V3) {
-    let mut rf = -direction * k;
-    let mut rt = V3::zeros();
-    for (fi, ri) in f.iter().zip(r) {
-        rf += fi;
-        rt += ri.cross(fi);
+fn residuals(f: &[V3], r: &[V3], direction: V3, layout: &Layout, k: f64, out: &mut [(V3, V3)]) {
+    for (&(g, _), o) in layout.groups.iter().zip(out.iter_mut()) {
+        let mut rf = -direction * k;
+        let mut rt = V3::zeros();
+        for (i, (fi, ri)) in f.iter().zip(r).enumerate() {
+            if member(g, i) {
+                rf += fi;
+                rt += ri.cross(fi);
+            }
+        }
+        *o = (rf, rt);
     }
-    (rf, rt)
 }
 
-fn objective(f: &[V3], n: &[V3], (rf, rt): (V3, V3), p: &WrenchQpParams) -> f64 {
-    let mut sum_fn = 0.0;
+/// Each bound's shortfall below lo and excess above hi.
+fn bound_misses(f: &[V3], n: &[V3], b: &Bound) -> (f64, f64) {
+    let mut sum = 0.0;
+    for (i, (fi, ni)) in f.iter().zip(n).enumerate() {
+        if member(b.contacts, i) {
+            sum += -fi.dot(ni);
+        }
+    }
+    ((b.lo - sum).max(0.0), (sum - b.hi).max(0.0))
+}
+
+fn objective(f: &[V3], n: &[V3], res: &[(V3, V3)], layout: &Layout, p: &WrenchQpParams) -> f64 {
     let mut sq = 0.0;
     for (fi, ni) in f.iter().zip(n) {
         let fnorm = -fi.dot(ni);
-        sum_fn += fnorm;
         sq += fnorm * fnorm;
     }
-    let short = (p.total_min - sum_fn).max(0.0);
-    rf.norm_squared() + rt.norm_squared() + p.regularization * sq + p.total_weight * short * short
+    let mut value = 0.0;
+    for (&(_, w), (rf, rt)) in layout.groups.iter().zip(res) {
+        value += w * (rf.norm_squared() + rt.norm_squared());
+    }
+    value += p.regularization * sq;
+    for b in &layout.bounds {
+        let (short, excess) = bound_misses(f, n, b);
+        value += p.total_weight * short * short + p.total_weight * excess * excess;
+    }
+    value
 }
 
-/// ∂φ/∂F_i for every contact.
-fn gradient(f: &[V3], r: &[V3], n: &[V3], direction: V3, p: &WrenchQpParams, out: &mut [V3]) {
-    let (rf, rt) = residual(f, r, direction, p.k);
-    let sum_fn: f64 = f.iter().zip(n).map(|(fi, ni)| -fi.dot(ni)).sum();
-    let short = (p.total_min - sum_fn).max(0.0);
+/// ∂φ/∂F_i for every contact (the groups' residuals left in `res`).
+#[allow(clippy::too_many_arguments)]
+fn gradient(
+    f: &[V3],
+    r: &[V3],
+    n: &[V3],
+    direction: V3,
+    layout: &Layout,
+    p: &WrenchQpParams,
+    res: &mut [(V3, V3)],
+    out: &mut [V3],
+) {
+    residuals(f, r, direction, layout, p.k, res);
+    let mut pushes = [0.0f64; 32];
+    for b in &layout.bounds {
+        let (short, excess) = bound_misses(f, n, b);
+        for (i, push) in pushes.iter_mut().enumerate().take(f.len()) {
+            if member(b.contacts, i) {
+                *push += 2.0 * p.total_weight * short - 2.0 * p.total_weight * excess;
+            }
+        }
+    }
     for i in 0..f.len() {
         let fnorm = -f[i].dot(&n[i]);
-        out[i] = (rf + rt.cross(&r[i])) * 2.0
-            + n[i] * (2.0 * p.total_weight * short - 2.0 * p.regularization * fnorm);
+        out[i] =
+            residual_pull(layout, res, r, i) + n[i] * (pushes[i] - 2.0 * p.regularization * fnorm);
     }
+}
+
+/// Σ over the groups holding contact i of 2 w_g (ρ_f,g + ρ_τ,g × r_i): the residuals' part
+/// of ∂φ/∂F_i.
+fn residual_pull(layout: &Layout, res: &[(V3, V3)], r: &[V3], i: usize) -> V3 {
+    let mut g = V3::zeros();
+    for (&(mask, w), (rf, rt)) in layout.groups.iter().zip(res) {
+        if member(mask, i) {
+            g += (rf + rt.cross(&r[i])) * 2.0 * w;
+        }
+    }
+    g
 }
 
 /// The nearest force to `v` with f_n = −v·n in [f_min, f_max] and its tangential part within
@@ -227,6 +419,7 @@ pub fn wrench_qp(
     x: &[V3],
     n: &[V3],
     length: f64,
+    layout: &Layout,
     p: &WrenchQpParams,
 ) -> (f64, Vec<V3>, Vec<V3>, Vec<DirectionSolution>) {
     let m = x.len();
@@ -238,22 +431,39 @@ pub fn wrench_qp(
     let scale = 1.0 / DIRECTIONS.len() as f64;
     for d in DIRECTIONS {
         let dir = V3::new(d[0], d[1], d[2]);
-        let s = solve_direction(x, n, length, dir, p);
+        let s = solve_direction(x, n, length, dir, layout, p);
         total += s.value * scale;
-        let (rf, rt) = s.residual;
         for i in 0..m {
             let fi = s.forces[i];
             let fnorm = -fi.dot(&n[i]);
             let ft = fi + n[i] * fnorm;
-            // Only the residual moves with the contact frame: the push terms read the local
+            // Only the residuals move with the contact frame: the push terms read the local
             // normal force, which the frame's turn leaves as it is.
-            let g = (rf + rt.cross(&r[i])) * 2.0;
-            gx[i] += fi.cross(&rt) * (2.0 * scale / length);
+            let g = residual_pull(layout, &s.residuals, &r, i);
+            let mut torque = V3::zeros();
+            for (&(mask, w), (_, rt)) in layout.groups.iter().zip(&s.residuals) {
+                if member(mask, i) {
+                    torque += rt * w;
+                }
+            }
+            gx[i] += fi.cross(&torque) * (2.0 * scale / length);
             gn[i] += (-g * fnorm - ft * g.dot(&n[i])) * scale;
         }
         sols.push(s);
     }
     (total, gx, gn, sols)
+}
+
+/// Which digit a link of [`crate::hand::LINK_NAMES`] belongs to.
+pub fn digit_of_link(link: usize) -> Digit {
+    let name = crate::hand::LINK_NAMES[link];
+    if name.starts_with("th") {
+        Digit::Thumb
+    } else if ["ff", "mf", "rf"].iter().any(|f| name.starts_with(f)) {
+        Digit::Finger
+    } else {
+        Digit::Other
+    }
 }
 
 /// E_fc in the energy ([`crate::energy::FcForm::WrenchQp`]): [`wrench_qp`] over the
@@ -273,7 +483,17 @@ pub fn wrench_qp_energy(
     }
     let x: Vec<V3> = usable.iter().map(|&i| c.x[i]).collect();
     let n: Vec<V3> = usable.iter().map(|&i| c.n[i]).collect();
-    let (value, gx, gn, _) = wrench_qp(&x, &n, length, params);
+    let layout = if params.per_hand {
+        let hands: Vec<u8> = usable
+            .iter()
+            .map(|&i| (i / CONTACTS_PER_HAND) as u8)
+            .collect();
+        let digits: Vec<Digit> = usable.iter().map(|&i| digit_of_link(c.link[i])).collect();
+        Layout::per_hand(&hands, &digits, params)
+    } else {
+        Layout::single(usable.len(), params)
+    };
+    let (value, gx, gn, _) = wrench_qp(&x, &n, length, &layout, params);
     if let Some(g) = grad {
         for (k, &i) in usable.iter().enumerate() {
             g.x[i] += gx[k] * w;
@@ -330,41 +550,57 @@ mod tests {
     fn opposed_contacts_hold_sideways_forces_and_one_sided_ones_do_not() {
         let p = WrenchQpParams::default();
         let (x, n) = ring();
-        let (good, ..) = wrench_qp(&x, &n, 0.1, &p);
+        let (good, ..) = wrench_qp(&x, &n, 0.1, &Layout::single(x.len(), &p), &p);
         // All four on one side (+x face): nothing resists +x pushes into that face's back.
         let x1: Vec<V3> = (0..4)
             .map(|i| V3::new(0.05, -0.03 + 0.02 * i as f64, 0.0))
             .collect();
         let n1 = vec![V3::new(1.0, 0.0, 0.0); 4];
-        let (bad, ..) = wrench_qp(&x1, &n1, 0.1, &p);
+        let (bad, ..) = wrench_qp(&x1, &n1, 0.1, &Layout::single(x1.len(), &p), &p);
         assert!(bad > 10.0 * good && bad > 0.01, "good {good}, bad {bad}");
     }
 
     /// The same program solved exactly by clarabel (friction cones as second-order cones,
-    /// the sum bound through a slack), an independent reference.
-    fn reference(x: &[V3], n: &[V3], length: f64, dir: V3, p: &WrenchQpParams) -> f64 {
+    /// each bound on a sum of normal pushes through slacks), an independent reference.
+    fn reference(
+        x: &[V3],
+        n: &[V3],
+        length: f64,
+        dir: V3,
+        layout: &Layout,
+        p: &WrenchQpParams,
+    ) -> f64 {
         use clarabel::algebra::CscMatrix;
         use clarabel::solver::{DefaultSettings, DefaultSolver, IPSolver, SupportedConeT};
         let m = x.len();
-        let cols = 3 * m + 1;
+        let nb = layout.bounds.len();
+        // Variables: the 3m forces, then a shortfall and an excess slack per bound.
+        let cols = 3 * m + 2 * nb;
         let r: Vec<V3> = x.iter().map(|v| v / length).collect();
-        // A: 6 × 3m, rows (Σ F, Σ r × F).
-        let mut a = vec![vec![0.0; 3 * m]; 6];
-        for i in 0..m {
-            let rx = r[i].cross_matrix();
-            for j in 0..3 {
-                a[j][3 * i + j] = 1.0;
-                for k in 0..3 {
-                    a[3 + j][3 * i + k] = rx[(j, k)];
+        let mut pm = vec![vec![0.0; cols]; cols];
+        let mut q = vec![0.0; cols];
+        let mut constant = 0.0;
+        for &(mask, w) in &layout.groups {
+            // A_g: 6 × 3m, rows (Σ F, Σ r × F) over the group.
+            let mut a = vec![vec![0.0; 3 * m]; 6];
+            for i in (0..m).filter(|&i| member(mask, i)) {
+                let rx = r[i].cross_matrix();
+                for j in 0..3 {
+                    a[j][3 * i + j] = 1.0;
+                    for k in 0..3 {
+                        a[3 + j][3 * i + k] = rx[(j, k)];
+                    }
                 }
             }
-        }
-        let mut pm = vec![vec![0.0; cols]; cols];
-        for row in &a {
-            for u in 0..3 * m {
-                for v in 0..3 * m {
-                    pm[u][v] += 2.0 * row[u] * row[v];
+            let target = [dir.x * p.k, dir.y * p.k, dir.z * p.k, 0.0, 0.0, 0.0];
+            for (row, t) in a.iter().zip(target) {
+                for u in 0..3 * m {
+                    q[u] -= 2.0 * w * t * row[u];
+                    for v in 0..3 * m {
+                        pm[u][v] += 2.0 * w * row[u] * row[v];
+                    }
                 }
+                constant += w * t * t;
             }
         }
         for i in 0..m {
@@ -374,13 +610,8 @@ mod tests {
                 }
             }
         }
-        pm[3 * m][3 * m] = 2.0 * p.total_weight;
-        let mut q = vec![0.0; cols];
-        let target = [dir.x * p.k, dir.y * p.k, dir.z * p.k, 0.0, 0.0, 0.0];
-        for (row, t) in a.iter().zip(target) {
-            for u in 0..3 * m {
-                q[u] -= 2.0 * t * row[u];
-            }
+        for b in 0..2 * nb {
+            pm[3 * m + b][3 * m + b] = 2.0 * p.total_weight;
         }
         let (mut ri, mut ci, mut vals) = (vec![], vec![], vec![]);
         for u in 0..cols {
@@ -396,48 +627,58 @@ mod tests {
         let (mut ri, mut ci, mut vals) = (vec![], vec![], vec![]);
         let mut b = vec![];
         let mut row = 0;
-        let put = |r: usize,
-                   c: usize,
-                   v: f64,
-                   ri: &mut Vec<usize>,
-                   ci: &mut Vec<usize>,
-                   vals: &mut Vec<f64>| {
+        let mut put = |r: usize, c: usize, v: f64| {
             if v != 0.0 {
                 ri.push(r);
                 ci.push(c);
                 vals.push(v);
             }
         };
-        // Nonnegative rows: n·F ≤ −f_min, −n·F ≤ f_max, Σ n·F − s ≤ −S, −s ≤ 0.
+        // Nonnegative rows: n·F ≤ −f_min and −n·F ≤ f_max per contact; per bound
+        // Σ n·F − s ≤ −lo, −Σ n·F − e ≤ hi (when finite), −s ≤ 0, −e ≤ 0.
         for i in 0..m {
             for u in 0..3 {
-                put(row, 3 * i + u, n[i][u], &mut ri, &mut ci, &mut vals);
-                put(row + 1, 3 * i + u, -n[i][u], &mut ri, &mut ci, &mut vals);
-                put(2 * m, 3 * i + u, n[i][u], &mut ri, &mut ci, &mut vals);
+                put(row, 3 * i + u, n[i][u]);
+                put(row + 1, 3 * i + u, -n[i][u]);
             }
             b.push(-p.f_min);
             b.push(p.f_max);
             row += 2;
         }
-        put(2 * m, 3 * m, -1.0, &mut ri, &mut ci, &mut vals);
-        b.push(-p.total_min);
-        put(2 * m + 1, 3 * m, -1.0, &mut ri, &mut ci, &mut vals);
-        b.push(0.0);
-        row = 2 * m + 2;
+        for (k, bound) in layout.bounds.iter().enumerate() {
+            let (s, e) = (3 * m + 2 * k, 3 * m + 2 * k + 1);
+            for i in (0..m).filter(|&i| member(bound.contacts, i)) {
+                for u in 0..3 {
+                    put(row, 3 * i + u, n[i][u]);
+                    if bound.hi.is_finite() {
+                        put(row + 1, 3 * i + u, -n[i][u]);
+                    }
+                }
+            }
+            put(row, s, -1.0);
+            b.push(-bound.lo);
+            put(row + 1, e, -1.0);
+            b.push(if bound.hi.is_finite() { bound.hi } else { 0.0 });
+            put(row + 2, s, -1.0);
+            put(row + 3, e, -1.0);
+            b.extend([0.0, 0.0]);
+            row += 4;
+        }
+        let nonnegative = row;
         // Cones: (−μ n·F, (I − nnᵀ) F) ∈ SOC.
         for i in 0..m {
             for u in 0..3 {
-                put(row, 3 * i + u, p.mu * n[i][u], &mut ri, &mut ci, &mut vals);
+                put(row, 3 * i + u, p.mu * n[i][u]);
                 for v in 0..3 {
                     let pt = if u == v { 1.0 } else { 0.0 } - n[i][u] * n[i][v];
-                    put(row + 1 + u, 3 * i + v, -pt, &mut ri, &mut ci, &mut vals);
+                    put(row + 1 + u, 3 * i + v, -pt);
                 }
             }
             b.extend([0.0; 4]);
             row += 4;
         }
         let amat = CscMatrix::new_from_triplets(row, cols, ri, ci, vals);
-        let mut cones = vec![SupportedConeT::NonnegativeConeT(2 * m + 2)];
+        let mut cones = vec![SupportedConeT::NonnegativeConeT(nonnegative)];
         cones.extend(std::iter::repeat_n(SupportedConeT::SecondOrderConeT(4), m));
         let settings = DefaultSettings::<f64> {
             verbose: false,
@@ -448,8 +689,7 @@ mod tests {
         };
         let mut solver = DefaultSolver::new(&pmat, &q, &amat, &b, &cones, settings).unwrap();
         solver.solve();
-        let target_sq = p.k * p.k;
-        solver.solution.obj_val + target_sq
+        solver.solution.obj_val + constant
     }
 
     /// Eight contacts of two hands on a box, one side poorly placed.
@@ -484,12 +724,20 @@ mod tests {
         for (x, n) in [(&x, &n), (&x1, &n1)] {
             for d in DIRECTIONS {
                 let dir = V3::new(d[0], d[1], d[2]);
-                let exact = reference(x, n, 0.12, dir, &WrenchQpParams::default());
+                let exact = reference(
+                    x,
+                    n,
+                    0.12,
+                    dir,
+                    &Layout::single(x.len(), &WrenchQpParams::default()),
+                    &WrenchQpParams::default(),
+                );
                 let long = WrenchQpParams {
                     iterations: 5000,
                     ..Default::default()
                 };
-                let ours = solve_direction(x, n, 0.12, dir, &long).value;
+                let ours =
+                    solve_direction(x, n, 0.12, dir, &Layout::single(x.len(), &long), &long).value;
                 assert!(
                     (ours - exact).abs() < 1e-7 * (1.0 + exact),
                     "{d:?}: {ours} against {exact}"
@@ -497,7 +745,15 @@ mod tests {
                 // The default iterations stay above the optimum (their forces are feasible)
                 // and within a sixth of the term's scale k² = 0.04 of it (the hardest
                 // direction here, +z, which only friction at μ 0.1 resists, is the slowest).
-                let short = solve_direction(x, n, 0.12, dir, &WrenchQpParams::default()).value;
+                let short = solve_direction(
+                    x,
+                    n,
+                    0.12,
+                    dir,
+                    &Layout::single(x.len(), &WrenchQpParams::default()),
+                    &WrenchQpParams::default(),
+                )
+                .value;
                 assert!(
                     short >= exact - 1e-9 && short - exact < 0.04 / 6.0,
                     "{d:?}: {short} against {exact}"
@@ -513,8 +769,9 @@ mod tests {
             iterations: 20000,
             ..Default::default()
         };
-        let value = |x: &[V3], n: &[V3]| wrench_qp(x, n, 0.12, &p).0;
-        let (_, gx, gn, _) = wrench_qp(&x, &n, 0.12, &p);
+        let layout = Layout::single(x.len(), &p);
+        let value = |x: &[V3], n: &[V3]| wrench_qp(x, n, 0.12, &layout, &p).0;
+        let (_, gx, gn, _) = wrench_qp(&x, &n, 0.12, &layout, &p);
         let h = 1e-6;
         for i in 0..x.len() {
             for a in 0..3 {
@@ -545,5 +802,148 @@ mod tests {
                 );
             }
         }
+    }
+    /// The hands and digits of [`two_hands`]' contacts: the left hand's first, middle finger,
+    /// thumb and palm, the right hand's first finger, thumb, ring finger and little finger.
+    fn two_hands_layout(p: &WrenchQpParams) -> Layout {
+        use Digit::*;
+        let hands = [0, 0, 0, 0, 1, 1, 1, 1];
+        let digits = [Finger, Finger, Thumb, Other, Finger, Thumb, Finger, Other];
+        Layout::per_hand(&hands, &digits, p)
+    }
+
+    #[test]
+    fn the_per_hand_form_reaches_the_exact_optimum_and_its_gradient_is_right() {
+        let (x, n) = two_hands();
+        let long = WrenchQpParams {
+            per_hand: true,
+            iterations: 20000,
+            ..Default::default()
+        };
+        let layout = two_hands_layout(&long);
+        assert_eq!(layout.groups.len(), 3);
+        assert_eq!(layout.bounds.len(), 6);
+        for d in DIRECTIONS {
+            let dir = V3::new(d[0], d[1], d[2]);
+            let exact = reference(&x, &n, 0.12, dir, &layout, &long);
+            let ours = solve_direction(&x, &n, 0.12, dir, &layout, &long).value;
+            assert!(
+                (ours - exact).abs() < 1e-6 * (1.0 + exact),
+                "{d:?}: {ours} against {exact}"
+            );
+        }
+        let value = |x: &[V3], n: &[V3]| wrench_qp(x, n, 0.12, &layout, &long).0;
+        let (_, gx, gn, _) = wrench_qp(&x, &n, 0.12, &layout, &long);
+        let h = 1e-6;
+        for i in 0..x.len() {
+            for a in 0..3 {
+                let (mut xp, mut xm) = (x.clone(), x.clone());
+                xp[i][a] += h;
+                xm[i][a] -= h;
+                let fd = (value(&xp, &n) - value(&xm, &n)) / (2.0 * h);
+                assert!(
+                    (fd - gx[i][a]).abs() < 1e-4 * (1.0 + fd.abs()),
+                    "x[{i}][{a}]: fd {fd}, analytic {}",
+                    gx[i][a]
+                );
+                let mut e = V3::zeros();
+                e[a] = 1.0;
+                let e = e - n[i] * n[i].dot(&e);
+                if e.norm() < 1e-9 {
+                    continue;
+                }
+                let (mut np, mut nm) = (n.clone(), n.clone());
+                np[i] = (n[i] + e * h).normalize();
+                nm[i] = (n[i] - e * h).normalize();
+                let fd = (value(&x, &np) - value(&x, &nm)) / (2.0 * h);
+                let an = gn[i].dot(&e);
+                assert!(
+                    (fd - an).abs() < 1e-4 * (1.0 + fd.abs()),
+                    "n[{i}] along {e:?}: fd {fd}, analytic {an}"
+                );
+            }
+        }
+    }
+
+    /// Each hand pinching a box between its thumb and fingers holds by itself; each hand
+    /// pressing one face only holds only with the other. The one-residual form sees little
+    /// difference between the two, the per-hand form a large one.
+    #[test]
+    fn the_per_hand_form_asks_each_hand_to_hold_by_itself() {
+        use Digit::*;
+        let p = WrenchQpParams {
+            per_hand: true,
+            ..Default::default()
+        };
+        let face = |s: f64, y: f64, z: f64| (V3::new(s * 0.05, y, z), V3::new(s, 0.0, 0.0));
+        let top = |s: f64, x: f64, y: f64| (V3::new(x, y, s * 0.05), V3::new(0.0, 0.0, s));
+        // Pinches: the left hand on ±z near −x, the right hand on ±z near +x.
+        let pinch = [
+            top(1.0, -0.03, 0.01),
+            top(1.0, -0.03, -0.01),
+            top(-1.0, -0.03, 0.0),
+            face(-1.0, 0.0, 0.0),
+            top(1.0, 0.03, 0.01),
+            top(1.0, 0.03, -0.01),
+            top(-1.0, 0.03, 0.0),
+            face(1.0, 0.0, 0.0),
+        ];
+        // One face each: the left hand on −x, the right hand on +x, and a contact each on ±z.
+        let faces = [
+            face(-1.0, 0.01, 0.01),
+            face(-1.0, -0.01, 0.01),
+            face(-1.0, 0.0, -0.01),
+            top(1.0, -0.03, 0.0),
+            face(1.0, 0.01, 0.01),
+            face(1.0, -0.01, 0.01),
+            face(1.0, 0.0, -0.01),
+            top(-1.0, 0.03, 0.0),
+        ];
+        let digits = [Finger, Finger, Thumb, Other, Finger, Finger, Thumb, Other];
+        let hands = [0, 0, 0, 0, 1, 1, 1, 1];
+        let value = |set: &[(V3, V3); 8], layout: &Layout| {
+            let (x, n): (Vec<V3>, Vec<V3>) = set.iter().copied().unzip();
+            wrench_qp(&x, &n, 0.1, layout, &p).0
+        };
+        let per_hand = Layout::per_hand(&hands, &digits, &p);
+        let single = Layout::single(8, &WrenchQpParams::default());
+        let (pinch_hands, faces_hands) = (value(&pinch, &per_hand), value(&faces, &per_hand));
+        let (pinch_one, faces_one) = (value(&pinch, &single), value(&faces, &single));
+        assert!(
+            faces_hands > 3.0 * pinch_hands,
+            "per hand: pinch {pinch_hands}, faces {faces_hands}"
+        );
+        eprintln!("one residual: pinch {pinch_one}, faces {faces_one}; per hand: pinch {pinch_hands}, faces {faces_hands}");
+        assert!(
+            faces_hands / pinch_hands > 2.0 * (faces_one / pinch_one),
+            "one residual: pinch {pinch_one}, faces {faces_one}; per hand: pinch {pinch_hands}, faces {faces_hands}"
+        );
+    }
+
+    #[test]
+    fn a_hand_without_a_thumb_contact_costs_its_thumb_bound() {
+        use Digit::*;
+        let p = WrenchQpParams {
+            per_hand: true,
+            ..Default::default()
+        };
+        let (x, n) = two_hands();
+        let with = Layout::per_hand(
+            &[0, 0, 0, 0, 1, 1, 1, 1],
+            &[Finger, Finger, Thumb, Other, Finger, Thumb, Finger, Other],
+            &p,
+        );
+        let without = Layout::per_hand(
+            &[0, 0, 0, 0, 1, 1, 1, 1],
+            &[Finger, Finger, Other, Other, Finger, Thumb, Finger, Other],
+            &p,
+        );
+        let (a, ..) = wrench_qp(&x, &n, 0.12, &with, &p);
+        let (b, ..) = wrench_qp(&x, &n, 0.12, &without, &p);
+        // The left thumb's bound then stays 0.5 short: β · 0.25 in every direction at least.
+        assert!(
+            b >= 0.25 * p.total_weight - 1e-12 && b > a,
+            "with a thumb {a}, without {b}"
+        );
     }
 }
