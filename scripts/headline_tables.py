@@ -22,12 +22,13 @@ LABELS = {
     "gravity": "Both Hands + gravity support + vertical stability",
     "all": "Both Hands + all new terms",
     "stability": "Both Hands + vertical stability",
+    "wrench_qp": "Both Hands + force-closure QP, BODex's",
     "uni2bim": "Uni2Bim",
     "left": "Left Hand Only",
     "right": "Right Hand Only",
     "diffusion": "Both Hands (Diffusion)",
 }
-ORDER = ["baseline", "sep", "gravity", "all", "stability", "uni2bim", "left", "right", "diffusion"]
+ORDER = ["baseline", "sep", "gravity", "all", "stability", "wrench_qp", "uni2bim", "left", "right", "diffusion"]
 
 
 def cell(rate):

@@ -23,7 +23,9 @@
 pub type V3 = nalgebra::Vector3<f64>;
 
 pub mod bench;
+pub mod dexgraspbench_geometry;
 pub mod diffusion;
+pub mod dummy_arm;
 pub mod energy;
 pub mod estimate;
 pub mod experiment;

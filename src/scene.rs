@@ -134,6 +134,46 @@ pub struct PhysicsOptions {
     /// and hand–hand contacts at the hands' own.
     #[serde(default, skip_serializing_if = "FrictionCombine::is_max")]
     pub friction_combine: FrictionCombine,
+    /// How the wrists are held: `mocap` (the default: exactly at the grasp's poses, the
+    /// "hands fixed" of the Isaac validators) or `arms` (BimanDexGraspBench's dummy arms,
+    /// [`crate::dummy_arm`]: six PD-held joints from a fixed base, which give under load).
+    #[serde(default, skip_serializing_if = "Wrists::is_mocap")]
+    pub wrists: Wrists,
+    /// The hands' collision geometry: `ours` (the default: the optimiser's primitives,
+    /// `models/*_hand.xml`) or `dexgraspbench` (BimanDexGraspBench's,
+    /// [`crate::dexgraspbench_geometry`]).
+    #[serde(default, skip_serializing_if = "HandGeometry::is_ours")]
+    pub hand_geometry: HandGeometry,
+}
+
+/// Which collision geometry the hands of a scene have ([`PhysicsOptions::hand_geometry`]).
+#[derive(Debug, Clone, Copy, Default, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum HandGeometry {
+    #[default]
+    Ours,
+    Dexgraspbench,
+}
+
+impl HandGeometry {
+    fn is_ours(&self) -> bool {
+        *self == HandGeometry::Ours
+    }
+}
+
+/// How a scene holds its wrists ([`PhysicsOptions::wrists`]).
+#[derive(Debug, Clone, Copy, Default, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum Wrists {
+    #[default]
+    Mocap,
+    Arms,
+}
+
+impl Wrists {
+    fn is_mocap(&self) -> bool {
+        *self == Wrists::Mocap
+    }
 }
 
 fn is_zero_u32(x: &u32) -> bool {
@@ -170,6 +210,8 @@ impl PhysicsOptions {
             hand_solimp: None,
             hand_friction: None,
             friction_combine: FrictionCombine::Max,
+            wrists: Wrists::Mocap,
+            hand_geometry: HandGeometry::Ours,
         }
     }
 
@@ -196,6 +238,8 @@ impl PhysicsOptions {
             hand_solimp: None,
             hand_friction: None,
             friction_combine: FrictionCombine::Max,
+            wrists: Wrists::Mocap,
+            hand_geometry: HandGeometry::Ours,
         }
     }
 
@@ -217,6 +261,8 @@ impl PhysicsOptions {
             hand_solimp: None,
             hand_friction: None,
             friction_combine: FrictionCombine::Max,
+            wrists: Wrists::Mocap,
+            hand_geometry: HandGeometry::Ours,
         }
     }
 }
@@ -374,11 +420,26 @@ impl Scene {
                 return Err(SceneError::DuplicateSide(h.side));
             }
         }
-        let root = root_xml(object, physics)?;
+        let arms: Vec<Side> = match physics.wrists {
+            Wrists::Mocap => Vec::new(),
+            Wrists::Arms => hands.iter().map(|h| h.side).collect(),
+        };
+        let root = root_xml(object, physics, &arms)?;
         let mut spec = MjSpec::from_xml_string(&root).map_err(mujoco_err("scene root"))?;
         for h in hands {
-            let mut hand_spec =
-                MjSpec::from_xml_string(hand::mjcf(h.side)).map_err(mujoco_err("hand model"))?;
+            let text = match physics.hand_geometry {
+                HandGeometry::Ours => hand::mjcf(h.side).to_string(),
+                HandGeometry::Dexgraspbench => {
+                    crate::dexgraspbench_geometry::apply(hand::mjcf(h.side), h.side.prefix())
+                }
+            };
+            // On the benchmark's arms every hand body compensates gravity, as there.
+            let text = if arms.is_empty() {
+                text
+            } else {
+                text.replace("<body name=", "<body gravcomp=\"1\" name=")
+            };
+            let mut hand_spec = MjSpec::from_xml_string(&text).map_err(mujoco_err("hand model"))?;
             let root_joint = format!("{}root", h.side.prefix());
             if let Some(joint) = hand_spec.joint_mut(&root_joint) {
                 // SAFETY: the handle is not used after the deletion, and nothing else refers
@@ -396,7 +457,7 @@ impl Scene {
                     .with_bodyname1(&palm)
                     .with_bodyname2(child);
             }
-            if mocap_palms {
+            if mocap_palms && arms.is_empty() {
                 let body = hand_spec
                     .body_mut(&palm)
                     .ok_or_else(|| SceneError::Mujoco {
@@ -405,12 +466,23 @@ impl Scene {
                     })?;
                 body.set_mocap(true);
             }
-            let q = h.rotation.quaternion();
-            let frame = spec
-                .world_body_mut()
-                .add_frame()
-                .with_pos([h.position.x, h.position.y, h.position.z])
-                .with_quat([q.w, q.i, q.j, q.k]);
+            let frame = if arms.is_empty() {
+                let q = h.rotation.quaternion();
+                spec.world_body_mut()
+                    .add_frame()
+                    .with_pos([h.position.x, h.position.y, h.position.z])
+                    .with_quat([q.w, q.i, q.j, q.k])
+            } else {
+                // On its arm: the palm at the last link's offset, placed by the arm's joints.
+                let flange = crate::dummy_arm::flange_body(h.side.prefix());
+                spec.body_mut(&flange)
+                    .ok_or_else(|| SceneError::Mujoco {
+                        what: "dummy arm".into(),
+                        message: format!("no body named {flange}"),
+                    })?
+                    .add_frame()
+                    .with_pos([0.0, 0.0, crate::dummy_arm::PALM_OFFSET])
+            };
             frame
                 .attach_by_deep_copy(&mut hand_spec, "", "")
                 .map_err(mujoco_err("hand attachment"))?;
@@ -457,6 +529,7 @@ impl Scene {
             return Ok(Scene { spec, model, sides });
         }
         let layout = JointLayout::new(&model, &sides)?;
+        let arm_layout = ArmLayout::new(&model, &arms)?;
         for key in keyframes {
             if key.joints.len() != hands.len() {
                 return Err(SceneError::KeyframeHands {
@@ -468,6 +541,14 @@ impl Scene {
             let mut qpos = model.qpos0().to_vec();
             let mut ctrl = vec![0.0; model.ffi().nu as usize];
             layout.write(&key.joints, &mut qpos, &mut ctrl);
+            for (arm, h) in arm_layout.arms.iter().zip(hands) {
+                arm.place(
+                    &h.rotation.to_rotation_matrix().into_inner(),
+                    &h.position,
+                    &mut qpos,
+                    &mut ctrl,
+                );
+            }
             let k = spec.add_key().with_name(&key.name);
             k.set_qpos(&qpos);
             k.set_ctrl(&ctrl);
@@ -484,6 +565,9 @@ impl Scene {
             return Ok(());
         }
         for a in self.spec.actuator_iter_mut() {
+            if crate::dummy_arm::is_arm_element(a.name()) {
+                continue;
+            }
             a.gainprm_mut()[0] *= kp_scale;
             a.biasprm_mut()[1] *= kp_scale;
             let f = a.forcerange_mut();
@@ -510,6 +594,9 @@ impl Scene {
         damping: f64,
     ) -> Result<(), SceneError> {
         for a in self.spec.actuator_iter_mut() {
+            if crate::dummy_arm::is_arm_element(a.name()) {
+                continue;
+            }
             a.gainprm_mut()[0] = kp;
             a.biasprm_mut()[1] = -kp;
             a.biasprm_mut()[2] = 0.0;
@@ -529,7 +616,7 @@ impl Scene {
             }
         }
         for j in self.spec.joint_iter_mut() {
-            if j.type_() == MjtJoint::mjJNT_HINGE {
+            if j.type_() == MjtJoint::mjJNT_HINGE && !crate::dummy_arm::is_arm_element(j.name()) {
                 j.set_armature(armature);
                 j.damping_mut()[0] = damping;
             }
@@ -546,6 +633,9 @@ impl Scene {
     /// damping 0.05, armature 0.0002 and frictionloss 0.01; then recompiles.
     pub fn set_dexgraspbench_fingers(&mut self) -> Result<(), SceneError> {
         for a in self.spec.actuator_iter_mut() {
+            if crate::dummy_arm::is_arm_element(a.name()) {
+                continue;
+            }
             let (kp, limit) = crate::validate::FingerGains::dexgraspbench(a.name());
             a.gainprm_mut()[0] = kp;
             a.biasprm_mut()[1] = -kp;
@@ -554,7 +644,7 @@ impl Scene {
             *a.forcerange_mut() = [-limit, limit];
         }
         for j in self.spec.joint_iter_mut() {
-            if j.type_() == MjtJoint::mjJNT_HINGE {
+            if j.type_() == MjtJoint::mjJNT_HINGE && !crate::dummy_arm::is_arm_element(j.name()) {
                 j.set_armature(0.0002);
                 j.damping_mut()[0] = 0.05;
                 j.set_frictionloss(0.01);
@@ -693,8 +783,74 @@ impl JointLayout {
     }
 }
 
+/// The qpos addresses and actuators of one hand's dummy arm ([`crate::dummy_arm`]).
+#[derive(Debug, Clone, PartialEq)]
+pub struct Arm {
+    pub qpos: [usize; 6],
+    pub actuator: [usize; 6],
+}
+
+impl Arm {
+    /// Writes the joint values (and, as targets, the controls) that put the palm at rotation
+    /// `r`, position `p` (world; the arm's base is at the origin).
+    pub fn place(
+        &self,
+        r: &nalgebra::Matrix3<f64>,
+        p: &Vector3<f64>,
+        qpos: &mut [f64],
+        ctrl: &mut [f64],
+    ) {
+        let q = crate::dummy_arm::joint_values(r, p);
+        for k in 0..6 {
+            qpos[self.qpos[k]] = q[k];
+            ctrl[self.actuator[k]] = q[k];
+        }
+    }
+}
+
+/// The dummy arms of a scene, in the order of the sides given.
+#[derive(Debug, Clone, PartialEq)]
+pub struct ArmLayout {
+    pub arms: Vec<Arm>,
+}
+
+impl ArmLayout {
+    /// Resolves the arm joints and actuators of `sides` by name.
+    pub fn new(model: &MjModel, sides: &[Side]) -> Result<Self, SceneError> {
+        let missing = |kind: &str, name: &str| SceneError::Mujoco {
+            what: "dummy arm".into(),
+            message: format!("no {kind} named {name}"),
+        };
+        let mut arms = Vec::with_capacity(sides.len());
+        for side in sides {
+            let mut arm = Arm {
+                qpos: [0; 6],
+                actuator: [0; 6],
+            };
+            for (k, joint) in crate::dummy_arm::ARM_JOINTS.iter().enumerate() {
+                let j = crate::dummy_arm::joint_name(side.prefix(), joint);
+                let id = model
+                    .name_to_id(MjtObjBase::mjOBJ_JOINT, &j)
+                    .ok_or_else(|| missing("joint", &j))?;
+                arm.qpos[k] = model.jnt_qposadr()[id] as usize;
+                let a = crate::dummy_arm::actuator_name(side.prefix(), joint);
+                arm.actuator[k] = model
+                    .name_to_id(MjtObjBase::mjOBJ_ACTUATOR, &a)
+                    .ok_or_else(|| missing("actuator", &a))?;
+            }
+            arms.push(arm);
+        }
+        Ok(ArmLayout { arms })
+    }
+}
+
 /// The scene's own MJCF: options, light, and the object body with its convex pieces.
-fn root_xml(object: Option<&SceneObject>, physics: &PhysicsOptions) -> Result<String, SceneError> {
+/// `arms`: the sides whose dummy arms ([`crate::dummy_arm`]) the world holds.
+fn root_xml(
+    object: Option<&SceneObject>,
+    physics: &PhysicsOptions,
+    arms: &[Side],
+) -> Result<String, SceneError> {
     let p = physics;
     let cone = match p.cone {
         Cone::Pyramidal => "pyramidal",
@@ -751,6 +907,21 @@ fn root_xml(object: Option<&SceneObject>, physics: &PhysicsOptions) -> Result<St
         }
         xml.push_str("    </body>\n");
     }
-    xml.push_str("  </worldbody>\n</mujoco>\n");
+    let chains: Vec<(String, String)> = arms
+        .iter()
+        .map(|s| crate::dummy_arm::mjcf(s.prefix()))
+        .collect();
+    for (bodies, _) in &chains {
+        xml.push_str(bodies);
+    }
+    xml.push_str("  </worldbody>\n");
+    if !chains.is_empty() {
+        xml.push_str("  <actuator>\n");
+        for (_, actuators) in &chains {
+            xml.push_str(actuators);
+        }
+        xml.push_str("  </actuator>\n");
+    }
+    xml.push_str("</mujoco>\n");
     Ok(xml)
 }

@@ -28,7 +28,7 @@
 use std::path::Path;
 
 use anyhow::Context as _;
-use nalgebra::{Matrix3, Rotation3, Vector3};
+use nalgebra::{Matrix3, Vector3};
 use serde_pickle::Value;
 
 use super::npy;
@@ -36,8 +36,9 @@ use super::ExportedObject;
 use crate::hand::{Bimanual, HandPose, Side, JOINT_NAMES, NUM_JOINTS};
 use crate::optimize::OptimizeResult;
 
-/// The palm's offset along the arm's last frame's z, metres (`rh_palm pos="0 0 0.034"`).
-pub const PALM_OFFSET: f64 = 0.034;
+pub use crate::dummy_arm::{
+    euler_intrinsic_xyz, from_euler_intrinsic_xyz, ARM_JOINTS, PALM_OFFSET,
+};
 
 /// The base of an arm in the benchmark's world: right (0, −0.1, 0), left (0, 0.1, 0).
 pub fn arm_base(side: Side) -> Vector3<f64> {
@@ -61,9 +62,6 @@ fn hand_prefix(side: Side) -> &'static str {
     }
 }
 
-/// The six arm joints, unprefixed, in qpos order.
-pub const ARM_JOINTS: [&str; 6] = ["TransXJ", "TransYJ", "TransZJ", "RotXJ", "RotYJ", "RotZJ"];
-
 /// The qpos layout: right arm (6), left arm (6), right hand (22), left hand (22).
 pub fn joint_names() -> Vec<String> {
     let mut names = Vec::new();
@@ -84,34 +82,15 @@ pub fn joint_names() -> Vec<String> {
     names
 }
 
-/// Intrinsic x-y-z Euler angles of `r`: `r = Rx(a)·Ry(b)·Rz(c)`.
-pub fn euler_intrinsic_xyz(r: &Matrix3<f64>) -> [f64; 3] {
-    // rᵀ = Rz(−c)·Ry(−b)·Rx(−a): the static x-y-z angles of rᵀ are (−a, −b, −c).
-    let (x, y, z) = Rotation3::from_matrix_unchecked(r.transpose()).euler_angles();
-    [-x, -y, -z]
-}
-
-/// The rotation of intrinsic x-y-z Euler angles, `Rx(a)·Ry(b)·Rz(c)`.
-pub fn from_euler_intrinsic_xyz(a: &[f64; 3]) -> Matrix3<f64> {
-    (Rotation3::from_axis_angle(&Vector3::x_axis(), a[0])
-        * Rotation3::from_axis_angle(&Vector3::y_axis(), a[1])
-        * Rotation3::from_axis_angle(&Vector3::z_axis(), a[2]))
-    .into_inner()
-}
-
 /// The six arm joint values that put the palm at rotation `r`, position `p` (benchmark world).
 pub fn arm_qpos(side: Side, r: &Matrix3<f64>, p: &Vector3<f64>) -> [f64; 6] {
-    let t = p - arm_base(side) - r * Vector3::new(0.0, 0.0, PALM_OFFSET);
-    let e = euler_intrinsic_xyz(r);
-    [t.x, t.y, t.z, e[0], e[1], e[2]]
+    crate::dummy_arm::joint_values(r, &(p - arm_base(side)))
 }
 
 /// The palm rotation and position of six arm joint values.
 pub fn palm_of_arm(side: Side, q: &[f64]) -> (Matrix3<f64>, Vector3<f64>) {
-    let r = from_euler_intrinsic_xyz(&[q[3], q[4], q[5]]);
-    let p =
-        arm_base(side) + Vector3::new(q[0], q[1], q[2]) + r * Vector3::new(0.0, 0.0, PALM_OFFSET);
-    (r, p)
+    let (r, p) = crate::dummy_arm::palm_of(q);
+    (r, arm_base(side) + p)
 }
 
 /// The qpos of both hands' wrist poses with the finger angles `fingers`, [`joint_names`] order.

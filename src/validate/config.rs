@@ -23,8 +23,9 @@ pub enum Protocol {
     /// BimanDexGraspBench's `fc` test, setting by setting where MuJoCo allows: its finger
     /// gains, no gravity, 1 N along −x, +x, −y, +y, −z, +z on a 0.1 kg object, 1 s stages
     /// of 25 targets, the pose checked every 0.2 s (5 cm, 15°, no contact needed), gated at
-    /// the pregrasp (1 cm), its contact softness and noslip. The hands stay mocap (its
-    /// PD-held arms are not reproduced).
+    /// the pregrasp (1 cm), its contact softness and noslip, the hands on its PD-held dummy
+    /// arms and with its collision geometry (Menagerie's primitives, the distal links'
+    /// hulls).
     #[serde(rename = "force6")]
     #[value(name = "force6")]
     Force6,
@@ -47,6 +48,11 @@ pub enum Protocol {
     #[serde(rename = "bimangrasp-v1")]
     #[value(name = "bimangrasp-v1")]
     BimangraspV1,
+    /// `force6` as it was until 2026-12-24: mocap wrists, held exactly, and the hands'
+    /// collision geometry our own primitives (the optimiser's).
+    #[serde(rename = "force6-v2")]
+    #[value(name = "force6-v2")]
+    Force6V2,
 }
 
 impl std::fmt::Display for Protocol {
@@ -57,6 +63,7 @@ impl std::fmt::Display for Protocol {
             Protocol::Bimangrasp => "bimangrasp",
             Protocol::Force6V1 => "force6-v1",
             Protocol::BimangraspV1 => "bimangrasp-v1",
+            Protocol::Force6V2 => "force6-v2",
         })
     }
 }
@@ -93,7 +100,7 @@ impl Protocol {
                     force_dir: [0.0; 3],
                 })
                 .collect(),
-            Protocol::Force6 | Protocol::Force6V1 => {
+            Protocol::Force6 | Protocol::Force6V1 | Protocol::Force6V2 => {
                 let down = [0.0, 0.0, -1.0];
                 let mut v = vec![LoadTest {
                     name: "gravity",
@@ -121,8 +128,14 @@ impl Protocol {
                 friction_everywhere: true,
                 ..PhysicsOptions::dexgraspbench()
             },
-            // DexGraspBench's hand geoms' contact softness and its two noslip iterations.
+            // DexGraspBench's hand geoms' contact softness and its two noslip iterations, its
+            // dummy arms and its hand geometry.
             Protocol::Force6 => PhysicsOptions {
+                wrists: crate::scene::Wrists::Arms,
+                hand_geometry: crate::scene::HandGeometry::Dexgraspbench,
+                ..Protocol::Force6V2.physics()
+            },
+            Protocol::Force6V2 => PhysicsOptions {
                 friction_everywhere: true,
                 noslip_iterations: 2,
                 hand_solref: Some([0.005, 1.0]),
@@ -542,8 +555,8 @@ impl ValidationConfig {
     /// The defaults of a protocol: its physics preset, the stages and criteria above.
     ///
     /// `gravity6` stiffens the fingers (kp ×5, force limit ×2) for a firmer hold. `force6`
-    /// is BimanDexGraspBench's `fc` test (see [`Protocol::Force6`]); `force6-v1` keeps the
-    /// hand files' gains. `bimangrasp` is the Isaac validator: fingers at kp 1000 (armature
+    /// is BimanDexGraspBench's `fc` test (see [`Protocol::Force6`]); `force6-v2` holds its hands
+    /// on mocap wrists with our geometry; `force6-v1` keeps the hand files' gains. `bimangrasp` is the Isaac validator: fingers at kp 1000 (armature
     /// 0.1, damping 0, see [`FingerDrive`]) limited to the authors' hand files' ±0.9 N·m
     /// (±0.7245 on J1), no pregrasp or squeeze stage (the hold tests start at the grasp pose
     /// with the squeezed targets, gravity on from the first step), the contact-normal
@@ -597,7 +610,7 @@ impl ValidationConfig {
             });
             cfg.criteria.contact_distance = 0.01;
         }
-        if protocol == Protocol::Force6 {
+        if matches!(protocol, Protocol::Force6 | Protocol::Force6V2) {
             // Each grasp's own closing (BimanDexGraspBench reads the file's). `gravity6` keeps
             // the 0.9 / 1.1 scaling: with its stiff fingers (kp ×5) the 1 cm squeeze held
             // fewer grasps of the embedded objects (docs/validation.md).

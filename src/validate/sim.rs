@@ -21,7 +21,8 @@ use crate::energy::terms::convex_fc::{convex_force_closure, ConvexFcParams};
 use crate::hand::{HandPose, Side, NUM_JOINTS};
 use crate::object::Mesh;
 use crate::scene::{
-    JointLayout, PhysicsOptions, Scene, SceneError, SceneObject, OBJECT_BODY, OBJECT_JOINT,
+    Arm, ArmLayout, JointLayout, PhysicsOptions, Scene, SceneError, SceneObject, Wrists,
+    OBJECT_BODY, OBJECT_JOINT,
 };
 
 mod holds;
@@ -53,6 +54,15 @@ pub enum ValidateError {
     BadGrasp { index: usize, message: String },
 }
 
+/// How the validator holds one wrist.
+#[derive(Debug, Clone, PartialEq)]
+enum Wrist {
+    /// The palm is this mocap body.
+    Mocap(usize),
+    /// The palm rides its dummy arm, whose joints and targets put it there.
+    Arm(Arm),
+}
+
 /// Which part of the scene a geom belongs to.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 enum Owner {
@@ -75,8 +85,8 @@ pub struct Validator {
     models: Vec<DensityModel>,
     layout: JointLayout,
     object_body: usize,
-    /// Mocap index of each hand's palm, in `sides` order.
-    mocap: Vec<usize>,
+    /// How each hand's wrist is put at its pose, in `sides` order.
+    wrists: Vec<Wrist>,
     object_qpos: usize,
     object_dof: usize,
     owner: Vec<Owner>,
@@ -274,11 +284,20 @@ impl Validator {
             .iter()
             .map(|s| body_id(model, &format!("{}palm", s.prefix())))
             .collect::<Result<_, _>>()?;
-        let mocap: Vec<usize> = palms
-            .iter()
-            .map(|&p| model.body_mocapid()[p] as usize)
-            .collect();
+        let wrists: Vec<Wrist> = match config.physics.wrists {
+            Wrists::Mocap => palms
+                .iter()
+                .map(|&p| Wrist::Mocap(model.body_mocapid()[p] as usize))
+                .collect(),
+            Wrists::Arms => ArmLayout::new(model, sides)?
+                .arms
+                .into_iter()
+                .map(Wrist::Arm)
+                .collect(),
+        };
         let rootid = model.body_rootid();
+        // A hand's root body: its palm when mocap, its arm's base when on an arm.
+        let hand_roots: Vec<usize> = palms.iter().map(|&p| rootid[p] as usize).collect();
         let owner: Vec<Owner> = model
             .geom_bodyid()
             .iter()
@@ -286,7 +305,7 @@ impl Validator {
                 let root = rootid[b as usize] as usize;
                 if root == object_body {
                     Owner::Object
-                } else if let Some(h) = palms.iter().position(|&p| p == root) {
+                } else if let Some(h) = hand_roots.iter().position(|&p| p == root) {
                     Owner::Hand(h)
                 } else {
                     Owner::World
@@ -324,7 +343,7 @@ impl Validator {
             models,
             layout,
             object_body,
-            mocap,
+            wrists,
             object_qpos,
             object_dof,
             owner,

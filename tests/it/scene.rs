@@ -169,3 +169,70 @@ fn two_hands_of_one_side_are_refused() {
         "{err}"
     );
 }
+
+#[test]
+fn hands_on_the_benchmarks_dummy_arms_sit_at_their_placements() {
+    use dualgrasp::scene::{HandGeometry, Wrists};
+    let obj = object("can");
+    let pieces = &obj.convex().unwrap().pieces;
+    let mut hands = HandPlacement::facing_pair(obj.bounds.extent().norm() / 2.0);
+    // A turn about every axis, so that the arm's three hinges all take part.
+    hands[0].rotation =
+        nalgebra::UnitQuaternion::from_euler_angles(0.3, -0.7, 1.9) * hands[0].rotation;
+    let so = SceneObject {
+        name: &obj.name,
+        pieces,
+        density: 1000.0,
+        position: [0.0; 3],
+    };
+    let key = Keyframe {
+        name: "open".into(),
+        joints: vec![OPEN_POSE; 2],
+    };
+    let physics = PhysicsOptions {
+        wrists: Wrists::Arms,
+        hand_geometry: HandGeometry::Dexgraspbench,
+        ..PhysicsOptions::dexgraspbench()
+    };
+    let s = Scene::build(&hands, Some(&so), &physics, &[key]).unwrap();
+    let m = &s.model;
+    // Six arm joints and six arm actuators per hand on top of the fingers'.
+    assert_eq!(m.ffi().njnt, 1 + 2 * (22 + 6));
+    assert_eq!(m.ffi().nu, 2 * (22 + 6));
+    let mut d = MjData::new(m);
+    d.reset_keyframe(0).unwrap();
+    d.forward();
+    for h in &hands {
+        let palm = m
+            .name_to_id(MjtObjBase::mjOBJ_BODY, &format!("{}palm", h.side.prefix()))
+            .unwrap();
+        let p = d.xpos()[palm];
+        let q = d.xquat()[palm];
+        let got = nalgebra::UnitQuaternion::from_quaternion(nalgebra::Quaternion::new(
+            q[0], q[1], q[2], q[3],
+        ));
+        assert!(
+            (nalgebra::Vector3::from(p) - h.position).norm() < 1e-9,
+            "{:?}: palm at {p:?}, placed at {:?}",
+            h.side,
+            h.position
+        );
+        assert!(got.angle_to(&h.rotation) < 1e-9, "{:?}", h.side);
+    }
+    // Held by their drives at rest: a second of simulation leaves the palms within a
+    // millimetre (nothing touches; the arms compensate gravity as the benchmark's).
+    for _ in 0..250 {
+        d.step();
+    }
+    for h in &hands {
+        let palm = m
+            .name_to_id(MjtObjBase::mjOBJ_BODY, &format!("{}palm", h.side.prefix()))
+            .unwrap();
+        let p = nalgebra::Vector3::from(d.xpos()[palm]);
+        assert!(
+            (p - h.position).norm() < 1e-3,
+            "{:?} drifted to {p:?}",
+            h.side
+        );
+    }
+}

@@ -69,7 +69,8 @@ fn validator(densities: &[f64], protocol: Protocol) -> Validator {
 
 #[test]
 fn a_box_clamped_between_two_palms_holds_in_every_direction() {
-    for protocol in [Protocol::Gravity6, Protocol::Force6] {
+    // Our palms' geometry (`force6` has the benchmark's, whose heel box reaches further).
+    for protocol in [Protocol::Gravity6, Protocol::Force6V2] {
         let v = validator(&[100.0], protocol);
         let out = v.validate(&clamp(0.002, 0.0), &mut v.workspace()).unwrap();
         assert!(!out.gated, "{:?}", out.penetration);
@@ -418,6 +419,7 @@ fn the_stiffest_settings_do_not_blow_up() {
     for protocol in [
         Protocol::Gravity6,
         Protocol::Force6V1,
+        Protocol::Force6V2,
         Protocol::Force6,
         Protocol::Bimangrasp,
     ] {

@@ -203,7 +203,8 @@ impl Validator {
     }
 
     /// Gravity on every body along the test's direction, plus the test's extra force on the
-    /// object, as Cartesian forces at the bodies' centres of mass.
+    /// object, as Cartesian forces at the bodies' centres of mass. Hands on dummy arms are
+    /// gravity-compensated, as the benchmark's (`gravcomp`): only the object feels it.
     pub(super) fn apply_load(&self, test: &LoadTest, masses: &[f64], data: &mut MjData<&MjModel>) {
         let g = Vector3::from(test.gravity_dir) * self.gravity;
         let magnitude = match self.config.loads {
@@ -214,8 +215,13 @@ impl Validator {
         };
         let extra = Vector3::from(test.force_dir) * magnitude;
         let xfrc = data.xfrc_applied_mut();
+        let compensated = self.config.physics.wrists == crate::scene::Wrists::Arms;
         for (b, m) in masses.iter().enumerate() {
-            let mut f = g * *m;
+            let mut f = if compensated && b != self.object_body {
+                Vector3::zeros()
+            } else {
+                g * *m
+            };
             if b == self.object_body {
                 f += extra;
             }

@@ -197,10 +197,23 @@ impl Validator {
         data: &mut MjData<&MjModel>,
     ) {
         data.reset();
-        for (pose, &m) in grasp.hands.iter().zip(&self.mocap) {
-            let q = UnitQuaternion::from_matrix(&pose.rotation());
-            data.mocap_pos_mut()[m] = [pose.translation.x, pose.translation.y, pose.translation.z];
-            data.mocap_quat_mut()[m] = [q.w, q.i, q.j, q.k];
+        for (pose, wrist) in grasp.hands.iter().zip(&self.wrists) {
+            match wrist {
+                Wrist::Mocap(m) => {
+                    let q = UnitQuaternion::from_matrix(&pose.rotation());
+                    data.mocap_pos_mut()[*m] =
+                        [pose.translation.x, pose.translation.y, pose.translation.z];
+                    data.mocap_quat_mut()[*m] = [q.w, q.i, q.j, q.k];
+                }
+                Wrist::Arm(arm) => {
+                    // The palm's pose through the arm's joints, held there by its drives.
+                    let q = crate::dummy_arm::joint_values(&pose.rotation(), &pose.translation);
+                    for (k, v) in q.iter().enumerate() {
+                        data.qpos_mut()[arm.qpos[k]] = *v;
+                        data.ctrl_mut()[arm.actuator[k]] = *v;
+                    }
+                }
+            }
         }
         // Joint angles and targets clamped exactly as a saved scene's keyframes hold them.
         self.layout.write_positions(joints, data.qpos_mut());
