@@ -126,18 +126,26 @@ pub const DIRECTIONS: [[f64; 3]; 6] = [
     [0.0, 0.0, 1.0],
 ];
 
+/// Most residual groups and push bounds of a layout (BimanBODex's: both hands and each
+/// hand; three bounds a hand).
+pub const MAX_GROUPS: usize = 3;
+pub const MAX_BOUNDS: usize = 6;
+
 /// Which contacts each residual and each bound on the normal pushes reads, as bit masks over
-/// the contacts (at most 32).
-#[derive(Debug, Clone, PartialEq)]
+/// the contacts (at most 32). Fixed capacity, so that the energy's hot loop allocates nothing
+/// for it.
+#[derive(Debug, Clone, Copy, PartialEq)]
 pub struct Layout {
     /// (contacts, weight) of each residual ‖Σ F − k w‖² + ‖Σ r × F‖² over those contacts.
-    pub groups: Vec<(u32, f64)>,
+    groups: [(u32, f64); MAX_GROUPS],
+    n_groups: usize,
     /// Bounds lo ≤ Σ f_n ≤ hi over some contacts, each a penalty β·(shortfall² + excess²).
-    pub bounds: Vec<Bound>,
+    bounds: [Bound; MAX_BOUNDS],
+    n_bounds: usize,
 }
 
 /// A bound on the sum of some contacts' normal pushes.
-#[derive(Debug, Clone, Copy, PartialEq)]
+#[derive(Debug, Clone, Copy, PartialEq, Default)]
 pub struct Bound {
     pub contacts: u32,
     pub lo: f64,
@@ -155,17 +163,46 @@ pub enum Digit {
 }
 
 impl Layout {
+    fn empty() -> Layout {
+        Layout {
+            groups: [(0, 0.0); MAX_GROUPS],
+            n_groups: 0,
+            bounds: [Bound::default(); MAX_BOUNDS],
+            n_bounds: 0,
+        }
+    }
+
+    fn push_group(&mut self, contacts: u32, weight: f64) {
+        self.groups[self.n_groups] = (contacts, weight);
+        self.n_groups += 1;
+    }
+
+    fn push_bound(&mut self, bound: Bound) {
+        self.bounds[self.n_bounds] = bound;
+        self.n_bounds += 1;
+    }
+
+    /// (contacts, weight) of each residual group.
+    pub fn groups(&self) -> &[(u32, f64)] {
+        &self.groups[..self.n_groups]
+    }
+
+    /// The bounds on sums of normal pushes.
+    pub fn bounds(&self) -> &[Bound] {
+        &self.bounds[..self.n_bounds]
+    }
+
     /// One residual over all `m` contacts and Σ f_n ≥ `total_min` (BODex's one-hand form).
     pub fn single(m: usize, p: &WrenchQpParams) -> Layout {
         let all = mask_of(0..m);
-        Layout {
-            groups: vec![(all, 1.0)],
-            bounds: vec![Bound {
-                contacts: all,
-                lo: p.total_min,
-                hi: f64::INFINITY,
-            }],
-        }
+        let mut layout = Layout::empty();
+        layout.push_group(all, 1.0);
+        layout.push_bound(Bound {
+            contacts: all,
+            lo: p.total_min,
+            hi: f64::INFINITY,
+        });
+        layout
     }
 
     /// BimanBODex's form for contacts of `hands` (0 or 1 per contact) on `digits`: the
@@ -176,38 +213,38 @@ impl Layout {
         let m = hands.len();
         let all = mask_of(0..m);
         let of = |keep: &dyn Fn(usize) -> bool| mask_of((0..m).filter(|&i| keep(i)));
-        let present: Vec<u8> = [0u8, 1].into_iter().filter(|h| hands.contains(h)).collect();
-        let mut groups = vec![];
-        if present.len() > 1 {
+        let present = |h: u8| hands.contains(&h);
+        let both = present(0) && present(1);
+        let mut layout = Layout::empty();
+        if both {
             let w = 1.0 / 3.0;
-            groups.push((all, w));
-            for &h in &present {
-                groups.push((of(&|i| hands[i] == h), w));
+            layout.push_group(all, w);
+            for h in [0u8, 1] {
+                layout.push_group(of(&|i| hands[i] == h), w);
             }
         } else {
-            groups.push((all, 1.0));
+            layout.push_group(all, 1.0);
         }
-        let mut bounds = vec![];
-        for &h in &present {
+        for h in [0u8, 1].into_iter().filter(|&h| present(h)) {
             let open = f64::INFINITY;
-            bounds.push(Bound {
+            layout.push_bound(Bound {
                 contacts: of(&|i| hands[i] == h),
                 lo: p.hand_min,
                 hi: open,
             });
             let on = |d: Digit| of(&|i| hands[i] == h && digits[i] == d);
-            bounds.push(Bound {
+            layout.push_bound(Bound {
                 contacts: on(Digit::Finger),
                 lo: p.fingers_min,
                 hi: open,
             });
-            bounds.push(Bound {
+            layout.push_bound(Bound {
                 contacts: on(Digit::Thumb),
                 lo: p.thumb_min,
                 hi: p.thumb_max,
             });
         }
-        Layout { groups, bounds }
+        layout
     }
 
     /// The most bounds any one contact is in.
@@ -239,8 +276,9 @@ pub struct DirectionSolution {
     pub value: f64,
     /// The contact forces on the object (world vectors).
     pub forces: Vec<V3>,
-    /// ρ_g = (Σ F_i − k w, Σ r_i × F_i) of each group of the layout.
-    pub residuals: Vec<(V3, V3)>,
+    /// ρ_g = (Σ F_i − k w, Σ r_i × F_i) of each group of the layout (the first
+    /// `layout.groups().len()`).
+    pub residuals: [(V3, V3); MAX_GROUPS],
 }
 
 /// The QP for contacts at `x` (relative to the object centre, metres) with outward unit
@@ -257,7 +295,7 @@ pub fn solve_direction(
     assert!(m <= 32, "the wrench QP takes at most 32 contacts");
     let r: Vec<V3> = x.iter().map(|xi| xi / length).collect();
     let mut residual_part = 0.0;
-    for &(g, w) in &layout.groups {
+    for &(g, w) in layout.groups() {
         let (mut count, mut r2) = (0.0, 0.0);
         for (i, ri) in r.iter().enumerate() {
             if member(g, i) {
@@ -277,9 +315,19 @@ pub fn solve_direction(
     let mut y = f.clone();
     let mut t = 1.0f64;
     let mut grad = vec![V3::zeros(); m];
-    let mut res = vec![(V3::zeros(), V3::zeros()); layout.groups.len()];
+    let mut res = [(V3::zeros(), V3::zeros()); MAX_GROUPS];
+    let res_used = layout.groups().len();
     for _ in 0..p.iterations {
-        gradient(&y, &r, n, direction, layout, p, &mut res, &mut grad);
+        gradient(
+            &y,
+            &r,
+            n,
+            direction,
+            layout,
+            p,
+            &mut res[..res_used],
+            &mut grad,
+        );
         for i in 0..m {
             f[i] = project(y[i] - grad[i] * step, &n[i], p);
         }
@@ -298,8 +346,8 @@ pub fn solve_direction(
         }
         prev.copy_from_slice(&f);
     }
-    residuals(&f, &r, direction, layout, p.k, &mut res);
-    let value = objective(&f, n, &res, layout, p);
+    residuals(&f, &r, direction, layout, p.k, &mut res[..res_used]);
+    let value = objective(&f, n, &res[..res_used], layout, p);
     DirectionSolution {
         value,
         forces: f,
@@ -308,7 +356,7 @@ pub fn solve_direction(
 }
 
 fn residuals(f: &[V3], r: &[V3], direction: V3, layout: &Layout, k: f64, out: &mut [(V3, V3)]) {
-    for (&(g, _), o) in layout.groups.iter().zip(out.iter_mut()) {
+    for (&(g, _), o) in layout.groups().iter().zip(out.iter_mut()) {
         let mut rf = -direction * k;
         let mut rt = V3::zeros();
         for (i, (fi, ri)) in f.iter().zip(r).enumerate() {
@@ -339,11 +387,11 @@ fn objective(f: &[V3], n: &[V3], res: &[(V3, V3)], layout: &Layout, p: &WrenchQp
         sq += fnorm * fnorm;
     }
     let mut value = 0.0;
-    for (&(_, w), (rf, rt)) in layout.groups.iter().zip(res) {
+    for (&(_, w), (rf, rt)) in layout.groups().iter().zip(res) {
         value += w * (rf.norm_squared() + rt.norm_squared());
     }
     value += p.regularization * sq;
-    for b in &layout.bounds {
+    for b in layout.bounds() {
         let (short, excess) = bound_misses(f, n, b);
         value += p.total_weight * short * short + p.total_weight * excess * excess;
     }
@@ -364,7 +412,7 @@ fn gradient(
 ) {
     residuals(f, r, direction, layout, p.k, res);
     let mut pushes = [0.0f64; 32];
-    for b in &layout.bounds {
+    for b in layout.bounds() {
         let (short, excess) = bound_misses(f, n, b);
         for (i, push) in pushes.iter_mut().enumerate().take(f.len()) {
             if member(b.contacts, i) {
@@ -383,7 +431,7 @@ fn gradient(
 /// of ∂φ/∂F_i.
 fn residual_pull(layout: &Layout, res: &[(V3, V3)], r: &[V3], i: usize) -> V3 {
     let mut g = V3::zeros();
-    for (&(mask, w), (rf, rt)) in layout.groups.iter().zip(res) {
+    for (&(mask, w), (rf, rt)) in layout.groups().iter().zip(res) {
         if member(mask, i) {
             g += (rf + rt.cross(&r[i])) * 2.0 * w;
         }
@@ -441,7 +489,7 @@ pub fn wrench_qp(
             // normal force, which the frame's turn leaves as it is.
             let g = residual_pull(layout, &s.residuals, &r, i);
             let mut torque = V3::zeros();
-            for (&(mask, w), (_, rt)) in layout.groups.iter().zip(&s.residuals) {
+            for (&(mask, w), (_, rt)) in layout.groups().iter().zip(&s.residuals) {
                 if member(mask, i) {
                     torque += rt * w;
                 }
@@ -573,14 +621,14 @@ mod tests {
         use clarabel::algebra::CscMatrix;
         use clarabel::solver::{DefaultSettings, DefaultSolver, IPSolver, SupportedConeT};
         let m = x.len();
-        let nb = layout.bounds.len();
+        let nb = layout.bounds().len();
         // Variables: the 3m forces, then a shortfall and an excess slack per bound.
         let cols = 3 * m + 2 * nb;
         let r: Vec<V3> = x.iter().map(|v| v / length).collect();
         let mut pm = vec![vec![0.0; cols]; cols];
         let mut q = vec![0.0; cols];
         let mut constant = 0.0;
-        for &(mask, w) in &layout.groups {
+        for &(mask, w) in layout.groups() {
             // A_g: 6 × 3m, rows (Σ F, Σ r × F) over the group.
             let mut a = vec![vec![0.0; 3 * m]; 6];
             for i in (0..m).filter(|&i| member(mask, i)) {
@@ -645,7 +693,7 @@ mod tests {
             b.push(p.f_max);
             row += 2;
         }
-        for (k, bound) in layout.bounds.iter().enumerate() {
+        for (k, bound) in layout.bounds().iter().enumerate() {
             let (s, e) = (3 * m + 2 * k, 3 * m + 2 * k + 1);
             for i in (0..m).filter(|&i| member(bound.contacts, i)) {
                 for u in 0..3 {
@@ -762,39 +810,33 @@ mod tests {
         }
     }
 
-    #[test]
-    fn the_gradient_matches_finite_differences_of_the_optimum() {
-        let (x, n) = two_hands();
-        let p = WrenchQpParams {
-            iterations: 20000,
-            ..Default::default()
-        };
-        let layout = Layout::single(x.len(), &p);
-        let value = |x: &[V3], n: &[V3]| wrench_qp(x, n, 0.12, &layout, &p).0;
-        let (_, gx, gn, _) = wrench_qp(&x, &n, 0.12, &layout, &p);
+    /// [`wrench_qp`]'s gradient against central differences of its value, by position and
+    /// by normal (moved within the sphere's tangent plane; the caller normalises).
+    fn assert_gradient_matches_fd(x: &[V3], n: &[V3], layout: &Layout, p: &WrenchQpParams) {
+        let value = |x: &[V3], n: &[V3]| wrench_qp(x, n, 0.12, layout, p).0;
+        let (_, gx, gn, _) = wrench_qp(x, n, 0.12, layout, p);
         let h = 1e-6;
         for i in 0..x.len() {
             for a in 0..3 {
-                let (mut xp, mut xm) = (x.clone(), x.clone());
+                let (mut xp, mut xm) = (x.to_vec(), x.to_vec());
                 xp[i][a] += h;
                 xm[i][a] -= h;
-                let fd = (value(&xp, &n) - value(&xm, &n)) / (2.0 * h);
+                let fd = (value(&xp, n) - value(&xm, n)) / (2.0 * h);
                 assert!(
                     (fd - gx[i][a]).abs() < 1e-4 * (1.0 + fd.abs()),
                     "x[{i}][{a}]: fd {fd}, analytic {}",
                     gx[i][a]
                 );
-                // Normals: moved within the sphere's tangent plane (the caller normalises).
                 let mut e = V3::zeros();
                 e[a] = 1.0;
                 let e = e - n[i] * n[i].dot(&e);
                 if e.norm() < 1e-9 {
                     continue;
                 }
-                let (mut np, mut nm) = (n.clone(), n.clone());
+                let (mut np, mut nm) = (n.to_vec(), n.to_vec());
                 np[i] = (n[i] + e * h).normalize();
                 nm[i] = (n[i] - e * h).normalize();
-                let fd = (value(&x, &np) - value(&x, &nm)) / (2.0 * h);
+                let fd = (value(x, &np) - value(x, &nm)) / (2.0 * h);
                 let an = gn[i].dot(&e);
                 assert!(
                     (fd - an).abs() < 1e-4 * (1.0 + fd.abs()),
@@ -803,6 +845,17 @@ mod tests {
             }
         }
     }
+
+    #[test]
+    fn the_gradient_matches_finite_differences_of_the_optimum() {
+        let (x, n) = two_hands();
+        let p = WrenchQpParams {
+            iterations: 20000,
+            ..Default::default()
+        };
+        assert_gradient_matches_fd(&x, &n, &Layout::single(x.len(), &p), &p);
+    }
+
     /// The hands and digits of [`two_hands`]' contacts: the left hand's first, middle finger,
     /// thumb and palm, the right hand's first finger, thumb, ring finger and little finger.
     fn two_hands_layout(p: &WrenchQpParams) -> Layout {
@@ -821,8 +874,8 @@ mod tests {
             ..Default::default()
         };
         let layout = two_hands_layout(&long);
-        assert_eq!(layout.groups.len(), 3);
-        assert_eq!(layout.bounds.len(), 6);
+        assert_eq!(layout.groups().len(), 3);
+        assert_eq!(layout.bounds().len(), 6);
         for d in DIRECTIONS {
             let dir = V3::new(d[0], d[1], d[2]);
             let exact = reference(&x, &n, 0.12, dir, &layout, &long);
@@ -832,37 +885,7 @@ mod tests {
                 "{d:?}: {ours} against {exact}"
             );
         }
-        let value = |x: &[V3], n: &[V3]| wrench_qp(x, n, 0.12, &layout, &long).0;
-        let (_, gx, gn, _) = wrench_qp(&x, &n, 0.12, &layout, &long);
-        let h = 1e-6;
-        for i in 0..x.len() {
-            for a in 0..3 {
-                let (mut xp, mut xm) = (x.clone(), x.clone());
-                xp[i][a] += h;
-                xm[i][a] -= h;
-                let fd = (value(&xp, &n) - value(&xm, &n)) / (2.0 * h);
-                assert!(
-                    (fd - gx[i][a]).abs() < 1e-4 * (1.0 + fd.abs()),
-                    "x[{i}][{a}]: fd {fd}, analytic {}",
-                    gx[i][a]
-                );
-                let mut e = V3::zeros();
-                e[a] = 1.0;
-                let e = e - n[i] * n[i].dot(&e);
-                if e.norm() < 1e-9 {
-                    continue;
-                }
-                let (mut np, mut nm) = (n.clone(), n.clone());
-                np[i] = (n[i] + e * h).normalize();
-                nm[i] = (n[i] - e * h).normalize();
-                let fd = (value(&x, &np) - value(&x, &nm)) / (2.0 * h);
-                let an = gn[i].dot(&e);
-                assert!(
-                    (fd - an).abs() < 1e-4 * (1.0 + fd.abs()),
-                    "n[{i}] along {e:?}: fd {fd}, analytic {an}"
-                );
-            }
-        }
+        assert_gradient_matches_fd(&x, &n, &layout, &long);
     }
 
     /// Each hand pinching a box between its thumb and fingers holds by itself; each hand
