@@ -9,8 +9,9 @@ use std::process::ExitCode;
 use anyhow::Context as _;
 use dualgrasp::files::write_atomically;
 use dualgrasp::optimize::OptimizeResult;
-use dualgrasp::scene::{HandPlacement, Keyframe, PhysicsOptions, Scene, SceneObject};
-use dualgrasp::validate::{poses_from_records, Protocol, ValidationConfig, Validator};
+use dualgrasp::scene::{HandPlacement, Keyframe, PhysicsOptions, Scene, SceneObject, OBJECT_BODY};
+use dualgrasp::validate::{poses_from_records, FingerGains, Protocol, ValidationConfig, Validator};
+use mujoco_rs::wrappers::mj_model::MjtObjBase;
 
 use super::common::ObjectArgs;
 
@@ -94,16 +95,35 @@ pub fn run(args: Args) -> anyhow::Result<ExitCode> {
         density: args.rho,
         position: [0.0; 3],
     };
-    let mut scene = Scene::build(&placements, Some(&so), &physics, &keys)?;
-    scene.scale_actuators(config.finger_kp_scale, config.finger_force_scale)?;
-    if let Some(f) = &config.fingers {
-        scene.set_finger_drive(
-            f.kp,
-            f.force_limit,
-            f.distal_force_limit,
-            f.armature,
-            f.damping,
-        )?;
+    // The fingers, and the object's mass, as the validator has them.
+    let build = |density: f64| -> anyhow::Result<Scene> {
+        let so = SceneObject { density, ..so };
+        let mut scene = Scene::build(&placements, Some(&so), &physics, &keys)?;
+        scene.scale_actuators(config.finger_kp_scale, config.finger_force_scale)?;
+        if let Some(f) = &config.fingers {
+            scene.set_finger_drive(
+                f.kp,
+                f.force_limit,
+                f.distal_force_limit,
+                f.armature,
+                f.damping,
+            )?;
+        }
+        if config.finger_gains == FingerGains::DexGraspBench {
+            scene.set_dexgraspbench_fingers()?;
+        }
+        Ok(scene)
+    };
+    let mut scene = build(args.rho)?;
+    if let Some(mass) = config.object_mass {
+        let body = scene
+            .model
+            .name_to_id(MjtObjBase::mjOBJ_BODY, OBJECT_BODY)
+            .context("the replay scene has no object body")?;
+        let at = scene.model.body_mass()[body];
+        if at > 0.0 {
+            scene = build(args.rho * mass / at)?;
+        }
     }
     let xml = scene.to_xml()?;
     write_atomically(&args.out, xml.as_bytes())

@@ -709,6 +709,39 @@ fn validate_and_replay_work_on_optimiser_output() {
             "keyframe {key}"
         );
     }
+    // Under `force6` the replay has the validator's fingers, arms and 0.1 kg object.
+    let xml6 = dir.join("replay_force6.xml");
+    let o = pipeline(&[
+        "replay",
+        "--grasps",
+        grasps.to_str().unwrap(),
+        "--protocol",
+        "force6",
+        "--out",
+        xml6.to_str().unwrap(),
+    ]);
+    assert!(o.status.success(), "{}", text(&o));
+    let m6 = MjModel::from_xml(&xml6).expect("the force6 replay scene loads");
+    use mujoco_rs::wrappers::mj_model::MjtObjBase;
+    let thj5 = m6
+        .name_to_id(MjtObjBase::mjOBJ_ACTUATOR, "rh_A_THJ5")
+        .unwrap();
+    assert!(
+        (m6.actuator_gainprm()[thj5][0] - 0.4).abs() < 1e-12,
+        "THJ5's kp"
+    );
+    assert!(m6
+        .name_to_id(MjtObjBase::mjOBJ_JOINT, "rh_arm_RotZJ")
+        .is_some());
+    let body = m6
+        .name_to_id(MjtObjBase::mjOBJ_BODY, dualgrasp::scene::OBJECT_BODY)
+        .unwrap();
+    // 0.1 kg to the precision the XML prints the density with (at ρ = 500 it would be kilograms).
+    assert!(
+        (m6.body_mass()[body] - 0.1).abs() < 1e-6,
+        "{}",
+        m6.body_mass()[body]
+    );
     let o = pipeline(&[
         "replay",
         "--grasps",
