@@ -9,9 +9,10 @@ use std::process::ExitCode;
 use anyhow::Context as _;
 use dualgrasp::files::write_atomically;
 use dualgrasp::optimize::OptimizeResult;
-use dualgrasp::scene::{HandPlacement, Keyframe, PhysicsOptions, Scene, SceneObject, OBJECT_BODY};
-use dualgrasp::validate::{poses_from_records, FingerGains, Protocol, ValidationConfig, Validator};
-use mujoco_rs::wrappers::mj_model::MjtObjBase;
+use dualgrasp::scene::{HandPlacement, Keyframe, PhysicsOptions, Scene, SceneObject};
+use dualgrasp::validate::{
+    build_at_object_mass, drive_fingers, poses_from_records, Protocol, ValidationConfig, Validator,
+};
 
 use super::common::ObjectArgs;
 
@@ -99,32 +100,10 @@ pub fn run(args: Args) -> anyhow::Result<ExitCode> {
     let build = |density: f64| -> anyhow::Result<Scene> {
         let so = SceneObject { density, ..so };
         let mut scene = Scene::build(&placements, Some(&so), &physics, &keys)?;
-        scene.scale_actuators(config.finger_kp_scale, config.finger_force_scale)?;
-        if let Some(f) = &config.fingers {
-            scene.set_finger_drive(
-                f.kp,
-                f.force_limit,
-                f.distal_force_limit,
-                f.armature,
-                f.damping,
-            )?;
-        }
-        if config.finger_gains == FingerGains::DexGraspBench {
-            scene.set_dexgraspbench_fingers()?;
-        }
+        drive_fingers(&mut scene, &config)?;
         Ok(scene)
     };
-    let mut scene = build(args.rho)?;
-    if let Some(mass) = config.object_mass {
-        let body = scene
-            .model
-            .name_to_id(MjtObjBase::mjOBJ_BODY, OBJECT_BODY)
-            .context("the replay scene has no object body")?;
-        let at = scene.model.body_mass()[body];
-        if at > 0.0 {
-            scene = build(args.rho * mass / at)?;
-        }
-    }
+    let scene = build_at_object_mass(&config, args.rho, &build)?;
     let xml = scene.to_xml()?;
     write_atomically(&args.out, xml.as_bytes())
         .with_context(|| format!("cannot write {}", args.out.display()))?;

@@ -27,6 +27,6 @@ pub use outcome::{
     TESTS_CSV_HEADER,
 };
 pub use sim::{
-    poses_from_records, BareReplay, GraspPoses, MotionSample, SqueezeContact, ValidateError,
-    Validator, Workspace,
+    build_at_object_mass, drive_fingers, poses_from_records, BareReplay, GraspPoses, MotionSample,
+    SqueezeContact, ValidateError, Validator, Workspace,
 };

@@ -238,32 +238,11 @@ impl Validator {
                 position: [0.0; 3],
             };
             let mut scene = Scene::build_mocap(sides, Some(&so), &physics)?;
-            scene.scale_actuators(config.finger_kp_scale, config.finger_force_scale)?;
-            if let Some(f) = &config.fingers {
-                scene.set_finger_drive(
-                    f.kp,
-                    f.force_limit,
-                    f.distal_force_limit,
-                    f.armature,
-                    f.damping,
-                )?;
-            }
-            if config.finger_gains == super::FingerGains::DexGraspBench {
-                scene.set_dexgraspbench_fingers()?;
-            }
+            drive_fingers(&mut scene, config)?;
             Ok(scene)
         };
         for &density in densities {
-            let mut scene = build(density)?;
-            if let Some(mass) = config.object_mass {
-                // A fixed mass: the density that gives it with these pieces (MuJoCo's mass is
-                // density × volume), the column's density kept as its label.
-                let body = body_id(&scene.model, OBJECT_BODY)?;
-                let at = scene.model.body_mass()[body];
-                if at > 0.0 {
-                    scene = build(density * mass / at)?;
-                }
-            }
+            let scene = build_at_object_mass(config, density, &build)?;
             let model = scene.model;
             let body_mass = model.body_mass().to_vec();
             models.push(DensityModel {
@@ -508,6 +487,45 @@ impl Validator {
         }
         Ok(())
     }
+}
+
+/// The finger drives of `config` on a built scene: its gain and force scales, its fixed
+/// drive (`fingers`) and BimanDexGraspBench's per-joint gains (`finger_gains`). The
+/// validator's scenes and `pipeline replay`'s share it.
+pub fn drive_fingers(scene: &mut Scene, config: &ValidationConfig) -> Result<(), SceneError> {
+    scene.scale_actuators(config.finger_kp_scale, config.finger_force_scale)?;
+    if let Some(f) = &config.fingers {
+        scene.set_finger_drive(
+            f.kp,
+            f.force_limit,
+            f.distal_force_limit,
+            f.armature,
+            f.damping,
+        )?;
+    }
+    if config.finger_gains == super::FingerGains::DexGraspBench {
+        scene.set_dexgraspbench_fingers()?;
+    }
+    Ok(())
+}
+
+/// `build`'s scene at `density`, or, when `config` fixes the object's mass, at the density
+/// that gives it with these pieces (MuJoCo's mass is density × volume; the column's density
+/// stays its label).
+pub fn build_at_object_mass<E: From<ValidateError>>(
+    config: &ValidationConfig,
+    density: f64,
+    build: &dyn Fn(f64) -> Result<Scene, E>,
+) -> Result<Scene, E> {
+    let scene = build(density)?;
+    if let Some(mass) = config.object_mass {
+        let body = body_id(&scene.model, OBJECT_BODY)?;
+        let at = scene.model.body_mass()[body];
+        if at > 0.0 {
+            return build(density * mass / at);
+        }
+    }
+    Ok(scene)
 }
 
 /// Steps between the hold tests' checks of the object (and motion samples).
