@@ -6,7 +6,7 @@ use dualgrasp::object::{
     ConvexDecomposition, ObjectInput, ObjectModel, ObjectOptions, ObjectRef, PreparedMesh, Scaling,
     Units,
 };
-use dualgrasp::optimize::{OptimizeResult, OptimizeSettings};
+use dualgrasp::optimize::{OptimizeResult, OptimizeSettings, SqueezeDesign};
 use dualgrasp::tables::Summary;
 
 /// How objects are read and sized.
@@ -117,6 +117,12 @@ pub struct OptimizerArgs {
     /// Worker threads (0: one per core). Results do not depend on it.
     #[arg(long, default_value_t = 0)]
     pub threads: usize,
+    /// How each grasp's squeeze (the finger targets past the grasp that the validator's
+    /// `force6` and both exports close with) is designed: `bodex` (BODex's: every contact
+    /// commanded as far in as the pregrasp opened it) or `balanced` (forces that balance
+    /// on the object, against BimanDexGraspBench's finger drives; docs/validation.md).
+    #[arg(long, value_enum, default_value_t = SqueezeDesign::Bodex)]
+    pub squeeze: SqueezeDesign,
 }
 
 impl OptimizerArgs {
@@ -132,6 +138,7 @@ impl OptimizerArgs {
             seed: self.seed,
             threads: self.threads,
             record_every: (self.iters / 100).max(1),
+            squeeze: self.squeeze,
             ..OptimizeSettings::default()
         })
     }

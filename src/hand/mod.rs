@@ -20,6 +20,7 @@
 mod bimanual;
 mod collide;
 mod distance;
+mod drive;
 mod error;
 mod kinematics;
 mod mirror;
@@ -33,6 +34,7 @@ pub use collide::{
     field_depth, pair_distance, pieces_depth, ConvexPiece, FieldDepth, PairDistance, PlacedGeom,
 };
 pub use distance::HandDistance;
+pub use drive::{dexgraspbench_drive, dexgraspbench_drives};
 pub use error::HandError;
 pub use kinematics::LinkFrames;
 pub use mirror::mirror_mjcf;

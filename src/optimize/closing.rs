@@ -1,17 +1,25 @@
 //! Each grasp's own pregrasp and squeeze, designed from its contacts after the optimiser
-//! (BODex's recipe, `docs/validation.md`): the **pregrasp** keeps the wrist and opens the
-//! fingers until every contact of the grasp sits [`CLOSING_DEPTH`] out along the object's
-//! outward normal; the **squeeze** is `2·q_grasp − q_pre`, every contact commanded about as
-//! far into the object. With soft position-driven fingers (BimanDexGraspBench's kp of
-//! 0.4–1.5 N·m/rad) the squeeze depth is what grips; a fixed 0.9 / 1.1 scaling of the joint
-//! angles instead moves contacts by whatever the joint values happen to be (nothing for a
-//! joint near 0, centimetres for a curled one).
+//! (`docs/validation.md`). The **pregrasp** is BODex's: the wrist stays and the fingers open
+//! until every contact of the grasp sits [`CLOSING_DEPTH`] out along the object's outward
+//! normal. The **squeeze** is one of two designs ([`SqueezeDesign`]): BODex's,
+//! `2·q_grasp − q_pre`, every contact commanded as far into the object as it was opened,
+//! with whatever force the joints' levers give; or the **balanced** squeeze
+//! ([`balanced_squeeze`]), which presses with forces that balance on the object: each
+//! finger contact is given a force of about [`SQUEEZE`]`.force` inwards, adjusted inside its
+//! friction cone until the forces and their moments on the object cancel, and each finger's
+//! position targets are set past the grasp by what its drives (BimanDexGraspBench's gains,
+//! `crate::hand::dexgraspbench_drive`) need to press with them. With drives this soft
+//! (0.4–1.5 N·m/rad) and an object free in space the squeeze is what grips, and an
+//! unbalanced one pushes the object out of the hands before any load comes; a fixed
+//! 0.9 / 1.1 scaling of the joint angles moves contacts by whatever the joint values happen
+//! to be.
 use nalgebra::{DMatrix, DVector, Vector3};
 use serde::{Deserialize, Serialize};
 
 use crate::energy::{BimanualEnergy, Depths, EnergyScratch, GraspState, CONTACTS_PER_HAND};
 use crate::hand::{
-    Active, Bimanual, HandModel, HandPose, LinkFrames, Side, JOINT_OFFSET, NUM_JOINTS,
+    dexgraspbench_drives, Active, Bimanual, HandModel, HandPose, LinkFrames, Side, JOINT_OFFSET,
+    NUM_JOINTS,
 };
 use crate::object::ObjectField;
 
@@ -47,8 +55,27 @@ const DAMPING: f64 = 0.005;
 pub struct Closing {
     /// The fingers opened until each contact is [`CLOSING_DEPTH`] out.
     pub pregrasp: Bimanual<[f64; NUM_JOINTS]>,
-    /// `2·q_grasp − q_pre`, clamped to the joint ranges.
+    /// The targets past the grasp ([`SqueezeDesign`]), clamped to the joint ranges.
     pub squeeze: Bimanual<[f64; NUM_JOINTS]>,
+}
+
+/// How the squeeze past each grasp is designed (`OptimizeSettings::squeeze`).
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Serialize, Deserialize, clap::ValueEnum)]
+#[serde(rename_all = "snake_case")]
+pub enum SqueezeDesign {
+    /// BODex's: `2·q_grasp − q_pre`, every contact commanded as far in as it was opened.
+    #[default]
+    Bodex,
+    /// [`balanced_squeeze`] at [`SQUEEZE`]: forces that balance on the object, against
+    /// BimanDexGraspBench's finger drives.
+    Balanced,
+}
+
+impl SqueezeDesign {
+    /// Whether this is the default (kept out of settings files, which then read as before).
+    pub fn is_bodex(&self) -> bool {
+        *self == SqueezeDesign::Bodex
+    }
 }
 
 impl Closing {
@@ -74,13 +101,15 @@ const OPENING_FRACTIONS: [f64; 5] = [1.0, 0.5, 0.25, 0.125, 0.0];
 /// swing its middle link inwards, or an abduction into its neighbour. The largest fraction
 /// of the opening in [`OPENING_FRACTIONS`] whose pregrasp overlaps nothing deeper than
 /// `max(grasp's own depth, PREGRASP_CLEARANCE)` (on the collision primitives, as
-/// [`BimanualEnergy::deepest_penetrations`] measures them) is kept; the squeeze is then
-/// `2·q − q_pre` of that pregrasp, so it presses as deep as the fingers opened.
+/// [`BimanualEnergy::deepest_penetrations`] measures them) is kept. The squeeze is then
+/// `squeeze`'s: BODex's `2·q − q_pre` of that pregrasp (as deep as the fingers opened), or
+/// [`balanced_squeeze`] at [`SQUEEZE`].
 pub fn design_clear<F: ObjectField>(
     energy: &BimanualEnergy<'_, F>,
     field: &F,
     state: &GraspState,
     active: Active,
+    squeeze: SqueezeDesign,
     scratch: &mut EnergyScratch,
 ) -> Closing {
     let hands = energy.hands();
@@ -110,16 +139,31 @@ pub fn design_clear<F: ObjectField>(
             open.poses[side].joints = pregrasp[side];
         }
         if fraction == 0.0 || clear(&energy.deepest_penetrations(&open, scratch)) {
-            let squeeze = Bimanual::from_fn(|side| -> [f64; NUM_JOINTS] {
-                let (q, r) = (state.poses[side].joints, ranges[side]);
-                std::array::from_fn(|k| {
-                    if fraction == 0.0 {
-                        q[k]
-                    } else {
-                        (2.0 * q[k] - pregrasp[side][k]).clamp(r[k][0], r[k][1])
-                    }
-                })
-            });
+            let squeeze = match squeeze {
+                SqueezeDesign::Bodex => Bimanual::from_fn(|side| -> [f64; NUM_JOINTS] {
+                    let (q, r) = (state.poses[side].joints, ranges[side]);
+                    std::array::from_fn(|k| {
+                        if fraction == 0.0 {
+                            q[k]
+                        } else {
+                            (2.0 * q[k] - pregrasp[side][k]).clamp(r[k][0], r[k][1])
+                        }
+                    })
+                }),
+                SqueezeDesign::Balanced => {
+                    let (gains, limits) = dexgraspbench_drives();
+                    balanced_squeeze(
+                        hands,
+                        &state.poses,
+                        &state.contacts,
+                        active,
+                        field,
+                        SQUEEZE,
+                        &gains,
+                        &limits,
+                    )
+                }
+            };
             return Closing { pregrasp, squeeze };
         }
     }
@@ -226,4 +270,178 @@ pub fn design<F: ObjectField>(
         pregrasp: Bimanual::new(l.0, r.0),
         squeeze: Bimanual::new(l.1, r.1),
     }
+}
+
+/// The force and friction of the balanced squeeze ([`SqueezeDesign::Balanced`]; measured on
+/// the DexYCB grasps under `force6`, `docs/validation.md`).
+pub const SQUEEZE: Balance = Balance {
+    force: 3.0,
+    mu: 0.3,
+};
+
+/// The settings of [`balanced_squeeze`].
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Balance {
+    /// The inward force each finger contact is to press with, N.
+    pub force: f64,
+    /// The friction coefficient the contact forces may use.
+    pub mu: f64,
+}
+
+/// One contact of a grasp with the force the squeeze presses it with
+/// ([`squeeze_forces`]).
+#[derive(Clone, Debug, PartialEq)]
+pub struct PressingContact {
+    pub side: Side,
+    /// Where it touches, in the grasp frame.
+    pub point: Vector3<f64>,
+    /// The object's outward unit normal there.
+    pub normal: Vector3<f64>,
+    /// The point's 3 × 22 Jacobian in the finger joints; `None` on the palm, which no
+    /// finger joint moves (it presses back only as far as the object is pushed into it).
+    pub jacobian: Option<[[f64; NUM_JOINTS]; 3]>,
+    /// The force of the hand on the object there, N.
+    pub force: Vector3<f64>,
+}
+
+/// A length that puts torques (N·m) beside forces (N) in the balance, metres.
+const BALANCE_LENGTH: f64 = 0.1;
+/// Weight of the pull towards each finger contact's nominal force, against the balance.
+const BALANCE_REGULARISER: f64 = 0.05;
+/// Projected-gradient steps of the balance.
+const BALANCE_STEPS: usize = 4000;
+
+/// The contacts of the hands in `active` (the grasp's contact candidates `contacts` at
+/// `poses`, against `field`) with the forces of the balanced squeeze: f_i in the friction
+/// cone of `balance.mu`, every finger contact pressing in with at least half of
+/// `balance.force`, palm contacts free, minimising ½‖Σ f_i‖² + ½‖Σ a_i × f_i‖² (a_i the
+/// contact's offset from the contacts' mean over [`BALANCE_LENGTH`]) plus
+/// [`BALANCE_REGULARISER`]·½‖f_i − f⁰_i‖² towards `balance.force` along each finger
+/// contact's inward normal; projected gradient steps from f⁰, a fixed count, so the result
+/// is the same bits on every machine.
+pub fn squeeze_forces<F: ObjectField>(
+    hands: Bimanual<&HandModel>,
+    poses: &Bimanual<HandPose>,
+    contacts: &Bimanual<[usize; CONTACTS_PER_HAND]>,
+    active: Active,
+    field: &F,
+    balance: Balance,
+) -> Vec<PressingContact> {
+    let mut cs: Vec<PressingContact> = Vec::new();
+    for side in Side::BOTH {
+        if !active.includes(side) {
+            continue;
+        }
+        let hand = hands[side];
+        let mut frames = LinkFrames::new(hand);
+        hand.forward(&poses[side], &mut frames);
+        let candidates = hand.contact_candidates();
+        for &c in &contacts[side] {
+            let c = &candidates[c];
+            let p = frames.point(c.link, &c.position);
+            let Some(n) = field.distance_gradient(&p).1.try_normalize(1e-12) else {
+                continue;
+            };
+            let jacobian = (!hand.chain(c.link).is_empty()).then(|| {
+                let j = hand.point_jacobian(&frames, c.link, &c.position);
+                std::array::from_fn(|r| std::array::from_fn(|k| j[(r, JOINT_OFFSET + k)]))
+            });
+            let force = if jacobian.is_some() {
+                -n * balance.force
+            } else {
+                Vector3::zeros()
+            };
+            cs.push(PressingContact {
+                side,
+                point: p,
+                normal: n,
+                jacobian,
+                force,
+            });
+        }
+    }
+    balance_forces(&mut cs, balance);
+    cs
+}
+
+/// Squeeze targets whose finger forces are in equilibrium on the object: the forces of
+/// [`squeeze_forces`], and each hand's targets `q + K⁻¹ Σ J_iᵀ f_i`, what its position
+/// drives (gains `gains`, N·m/rad) need to press with those forces once the fingers stop on
+/// the object. Where a joint's torque would pass 0.9 of its limit (`limits`, N·m) the
+/// forces are scaled down together, so the balance holds; targets are clamped to the joint
+/// ranges. A hand outside `active` keeps its joints.
+#[allow(clippy::too_many_arguments)]
+pub fn balanced_squeeze<F: ObjectField>(
+    hands: Bimanual<&HandModel>,
+    poses: &Bimanual<HandPose>,
+    contacts: &Bimanual<[usize; CONTACTS_PER_HAND]>,
+    active: Active,
+    field: &F,
+    balance: Balance,
+    gains: &[f64; NUM_JOINTS],
+    limits: &[f64; NUM_JOINTS],
+) -> Bimanual<[f64; NUM_JOINTS]> {
+    let cs = squeeze_forces(hands, poses, contacts, active, field, balance);
+    let mut tau = Bimanual::from_fn(|_| [0.0; NUM_JOINTS]);
+    for c in &cs {
+        if let Some(j) = &c.jacobian {
+            for (k, t) in tau[c.side].iter_mut().enumerate() {
+                *t += (0..3).map(|r| j[r][k] * c.force[r]).sum::<f64>();
+            }
+        }
+    }
+    let worst = Side::BOTH
+        .iter()
+        .flat_map(|&s| (0..NUM_JOINTS).map(move |k| (s, k)))
+        .map(|(s, k)| tau[s][k].abs() / (0.9 * limits[k]))
+        .fold(1.0, f64::max);
+    Bimanual::from_fn(|side| {
+        let (q, r) = (poses[side].joints, hands[side].joint_ranges());
+        std::array::from_fn(|k| (q[k] + tau[side][k] / worst / gains[k]).clamp(r[k][0], r[k][1]))
+    })
+}
+
+/// [`squeeze_forces`]'s minimisation, from the nominal forces in `cs`.
+fn balance_forces(cs: &mut [PressingContact], balance: Balance) {
+    let nominal: Vec<Vector3<f64>> = cs.iter().map(|c| c.force).collect();
+    let centre = cs.iter().map(|c| c.point).sum::<Vector3<f64>>() / cs.len().max(1) as f64;
+    let arms: Vec<Vector3<f64>> = cs
+        .iter()
+        .map(|c| (c.point - centre) / BALANCE_LENGTH)
+        .collect();
+    let lipschitz: f64 =
+        arms.iter().map(|a| 1.0 + a.norm_squared()).sum::<f64>() + BALANCE_REGULARISER;
+    let step = 1.0 / lipschitz;
+    for _ in 0..BALANCE_STEPS {
+        let net: Vector3<f64> = cs.iter().map(|c| c.force).sum();
+        let moment: Vector3<f64> = cs.iter().zip(&arms).map(|(c, a)| a.cross(&c.force)).sum();
+        for ((c, a), f0) in cs.iter_mut().zip(&arms).zip(&nominal) {
+            // ∂/∂f_i of ½‖Σf‖² + ½‖Σ a × f‖² is Σf + (Σ a×f) × a_i.
+            let mut g = net + moment.cross(a);
+            let min_normal = if c.jacobian.is_some() {
+                g += BALANCE_REGULARISER * (c.force - f0);
+                0.5 * balance.force
+            } else {
+                0.0
+            };
+            c.force = project_cone(c.force - step * g, &c.normal, balance.mu, min_normal);
+        }
+    }
+}
+/// `f` moved into the friction cone of inward normal −`normal` with coefficient `mu`, its
+/// normal part at least `min_normal`.
+fn project_cone(f: Vector3<f64>, normal: &Vector3<f64>, mu: f64, min_normal: f64) -> Vector3<f64> {
+    let inward = -normal;
+    let fn_ = f.dot(&inward);
+    let ft = f - inward * fn_;
+    let t = ft.norm();
+    let (fn_, ft) = if t <= mu * fn_ {
+        (fn_, ft)
+    } else if mu * t <= -fn_ {
+        (0.0, Vector3::zeros())
+    } else {
+        let n = (fn_ + mu * t) / (1.0 + mu * mu);
+        (n, ft * (mu * n / t))
+    };
+    inward * fn_.max(min_normal) + ft
 }

@@ -28,6 +28,7 @@ pub use anneal::{
     accept_or_reject, mean_breakdown, rejection_limit, run, Annealer, Candidate, Chain,
     ContactRedraw, GraspProblem, HistoryRow, Observer, Progress, ReportIterations, Schedule,
 };
+pub use closing::SqueezeDesign;
 pub use init::{
     InitError, Initializer, CONE_HALF_ANGLE, HULL_INFLATION, JOINT_JITTER, SIDE_MARGIN,
     WRIST_DISTANCE,
@@ -68,6 +69,10 @@ pub struct OptimizeSettings {
     pub record_every: u32,
     /// Temperature, step and RMSProp constants.
     pub schedule: Schedule,
+    /// How each grasp's squeeze is designed after the optimiser (default BODex's; left out
+    /// of the files when it is, so files written before the choice existed read as they were).
+    #[serde(skip_serializing_if = "SqueezeDesign::is_bodex")]
+    pub squeeze: SqueezeDesign,
 }
 
 /// The default annealing length: the proposal's cooling (written for 5000 iterations) spread
@@ -85,6 +90,7 @@ impl Default for OptimizeSettings {
             contact_redraw: ContactRedraw::default(),
             record_every: 50,
             schedule: Schedule::default(),
+            squeeze: SqueezeDesign::default(),
         }
     }
 }
@@ -272,8 +278,9 @@ pub fn optimize_variant_on<F: ObjectField>(
     ))
 }
 
-/// Every grasp of `result` with its own pregrasp and squeeze ([`closing::design_clear`]),
-/// against the field and pieces the optimiser planned on.
+/// Every grasp of `result` with its own pregrasp and squeeze ([`closing::design_clear`], the
+/// squeeze of `result.settings.squeeze`), against the field and pieces the optimiser
+/// planned on.
 pub fn with_closing<F: ObjectField>(
     mut result: OptimizeResult,
     object: &PlanningObject<F>,
@@ -290,6 +297,7 @@ pub fn with_closing<F: ObjectField>(
         .with_pieces(&object.pieces)
         .with_active(active)
     };
+    let squeeze = result.settings.squeeze;
     let mut energies: Vec<(Active, BimanualEnergy<'_, F>)> = Vec::new();
     for g in &mut result.grasps {
         let Ok(poses) = g.checked_poses() else {
@@ -309,6 +317,7 @@ pub fn with_closing<F: ObjectField>(
             object.field,
             &GraspState::new(poses, g.contacts),
             g.hands,
+            squeeze,
             &mut scratch,
         ));
     }

@@ -222,16 +222,7 @@ impl FingerGains {
 
     /// DexGraspBench's (kp N·m/rad, force limit N·m) of a finger joint by name (`rh_FFJ2`).
     pub fn dexgraspbench(joint: &str) -> (f64, f64) {
-        let j = joint.rsplit('_').next().unwrap_or(joint);
-        match j {
-            "THJ5" => (0.4, 3.0),
-            "THJ4" => (1.0, 2.0),
-            "THJ3" => (0.5, 1.0),
-            "THJ2" => (1.5, 1.0),
-            "THJ1" => (1.0, 1.0),
-            _ if j.ends_with("J2") || j.ends_with("J1") => (0.5, 1.0),
-            _ => (1.0, 1.0),
-        }
+        crate::hand::dexgraspbench_drive(joint)
     }
 }
 

@@ -2,6 +2,7 @@
 #![allow(clippy::needless_range_loop, clippy::type_complexity)] // index loops over parallel arrays; test tables of closures
 mod calibrate;
 mod cli;
+mod closing;
 mod common;
 mod diffusion;
 mod docs;
