@@ -314,3 +314,46 @@ fn the_balanced_squeeze_presses_with_forces_that_balance_on_the_object() {
     );
     assert!(median(&balanced) < 0.2 * median(&nominal));
 }
+
+/// `--squeeze balanced` reaches the design through the CLI and is recorded: `pipeline
+/// optimize` writes it into the grasps' settings, the pregrasps are BODex's as by default,
+/// and the squeezes differ; by default the settings name no squeeze (files read as before).
+#[test]
+fn the_squeeze_flag_designs_and_records_the_balanced_squeeze() {
+    use crate::common::{pipeline, temp_dir, text};
+    let dir = temp_dir("closing_squeeze_flag");
+    let grasps = |design: &str| -> serde_json::Value {
+        let out = dir.join(design);
+        let mut args = vec![
+            "optimize",
+            "--objects",
+            "can",
+            "--batch",
+            "2",
+            "--iters",
+            "200",
+        ];
+        args.extend(["--squeeze", design, "--out", out.to_str().unwrap()]);
+        let o = pipeline(&args);
+        assert_eq!(o.status.code(), Some(0), "{}", text(&o));
+        serde_json::from_str(&std::fs::read_to_string(out.join("can/grasps.json")).unwrap())
+            .unwrap()
+    };
+    let (bodex, balanced) = (grasps("bodex"), grasps("balanced"));
+    assert!(bodex["settings"].get("squeeze").is_none());
+    assert_eq!(balanced["settings"]["squeeze"], "balanced");
+    let closings = |g: &serde_json::Value| -> Vec<serde_json::Value> {
+        g["grasps"]
+            .as_array()
+            .unwrap()
+            .iter()
+            .map(|x| x["closing"].clone())
+            .collect()
+    };
+    let (a, b) = (closings(&bodex), closings(&balanced));
+    assert_eq!(a.len(), 2);
+    for (a, b) in a.iter().zip(&b) {
+        assert_eq!(a["pregrasp"], b["pregrasp"]);
+        assert_ne!(a["squeeze"], b["squeeze"]);
+    }
+}
