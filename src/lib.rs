@@ -3,10 +3,10 @@
 //! One module a concern (see docs/ARCHITECTURE.md): [`object`] (meshes, signed distance,
 //! convex pieces, the field the energy reads, the object as planned on), [`hand`] (models,
 //! kinematics, collision primitives, the pair of hands), [`energy`] (the grasp energy),
-//! [`optimize`] (initialisation, the annealer, and [`optimize::record`], the grasp record
-//! and its files), [`estimate`] (the energy gate and the calibrated hold models), [`partial`] (point clouds,
+//! [`optimize`] (initialisation, the annealer), [`estimate`] (the energy gate and the calibrated hold models), [`partial`] (point clouds,
 //! the GPIS fitted to them, planning on it), [`scene`] (MuJoCo scenes), [`validate`]
-//! (MuJoCo validation), [`experiment`] (the run folder), [`run_config`] (the `--config`
+//! (MuJoCo validation), [`run`] (the run layer: the spec, the run folder, the cells, and [`run::record`], the
+//! grasp record and its files), [`experiment`] (running a spec, the friction sweep), [`run_config`] (the `--config`
 //! file), [`stats`] (intervals and tests for the tables), [`tables`] (the run's tables),
 //! [`report`] (pictures and the report page), [`files`] (atomic writes, CSV, error
 //! records), [`export`] (grasps out to BimanGrasp's and DexGraspBench's files), [`mujoco_log`] (MuJoCo's messages), [`progress`] (how long work reports how far it is), [`ycb`] (installing the YCB scans), [`bench`] (the measurements of `pipeline bench`).
@@ -40,6 +40,7 @@ pub mod progress;
 pub mod pybullet_objects;
 pub mod pypi;
 pub mod report;
+pub mod run;
 pub mod run_config;
 pub mod scene;
 pub mod shard;

@@ -18,8 +18,8 @@ use std::str::FromStr;
 use serde::{Deserialize, Serialize};
 
 use crate::energy::Variant;
-pub use crate::experiment::{cells, Cell};
-use crate::experiment::{CellState, PlannedOn, RunDir, RunSpec};
+pub use crate::run::{cells, Cell};
+use crate::run::{CellState, PlannedOn, RunDir, RunSpec};
 
 /// One share of a run: the `index`-th (1-based) of `count`.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]

@@ -6,7 +6,8 @@ use dualgrasp::object::{
     ConvexDecomposition, ObjectInput, ObjectModel, ObjectOptions, ObjectRef, PreparedMesh, Scaling,
     Units,
 };
-use dualgrasp::optimize::{OptimizeResult, OptimizeSettings};
+use dualgrasp::optimize::OptimizeSettings;
+use dualgrasp::run::record::OptimizeResult;
 use dualgrasp::tables::Summary;
 
 /// How objects are read and sized.

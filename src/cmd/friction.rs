@@ -5,7 +5,7 @@ use std::process::ExitCode;
 
 use dualgrasp::energy::Variant;
 use dualgrasp::experiment::friction::{self, FrictionSettings, FrictionVary};
-use dualgrasp::experiment::RunDir;
+use dualgrasp::run::RunDir;
 use dualgrasp::validate::Protocol;
 
 use super::progress::Terminal;

@@ -22,8 +22,9 @@ use dualgrasp::energy::{EnergyConfig, Variant};
 use dualgrasp::estimate::{Estimate, EstimateThresholds};
 use dualgrasp::files::{csv_text, write_atomically};
 use dualgrasp::hand::{Bimanual, HandModel, Side};
-use dualgrasp::optimize::{optimize_variant, OptimizeResult, OptimizeSettings, ReportIterations};
+use dualgrasp::optimize::{optimize_variant, OptimizeSettings, ReportIterations};
 use dualgrasp::progress::{Progress, Stage, Update};
+use dualgrasp::run::record::OptimizeResult;
 use dualgrasp::run_config::RunConfig;
 use serde::Serialize;
 
@@ -210,7 +211,7 @@ fn optimize_one(
     Ok((result, estimate))
 }
 
-fn mean(result: &OptimizeResult, f: impl Fn(&dualgrasp::optimize::GraspRecord) -> f64) -> f64 {
+fn mean(result: &OptimizeResult, f: impl Fn(&dualgrasp::run::record::GraspRecord) -> f64) -> f64 {
     result.grasps.iter().map(f).sum::<f64>() / result.grasps.len().max(1) as f64
 }
 

@@ -8,7 +8,7 @@ use std::process::ExitCode;
 
 use anyhow::Context as _;
 use dualgrasp::files::write_atomically;
-use dualgrasp::optimize::OptimizeResult;
+use dualgrasp::run::record::OptimizeResult;
 use dualgrasp::scene::{HandPlacement, Keyframe, PhysicsOptions, Scene, SceneObject};
 use dualgrasp::validate::{
     build_at_object_mass, drive_fingers, poses_from_records, Protocol, ValidationConfig, Validator,

@@ -8,8 +8,8 @@ use std::path::PathBuf;
 use std::process::ExitCode;
 
 use dualgrasp::estimate::Calibration;
-use dualgrasp::experiment::{CellState, RunDir};
 use dualgrasp::report::write_report;
+use dualgrasp::run::{CellState, RunDir};
 use dualgrasp::shard;
 
 use super::common::print_summary;

@@ -6,9 +6,10 @@ use std::process::ExitCode;
 use std::time::Instant;
 
 use dualgrasp::energy::Variant;
-use dualgrasp::experiment::{self, RunDir, RunObject, RunOptions, RunOutcome, RunSpec};
+use dualgrasp::experiment::{self, RunOptions, RunOutcome};
 use dualgrasp::optimize::OptimizeSettings;
 use dualgrasp::partial::PartialSettings;
+use dualgrasp::run::{RunDir, RunObject, RunSpec};
 use dualgrasp::run_config::RunConfig;
 use dualgrasp::shard::Shard;
 use dualgrasp::validate::{Protocol, ValidationConfig};

@@ -6,8 +6,8 @@ use std::path::PathBuf;
 use std::process::ExitCode;
 
 use anyhow::Context as _;
-use dualgrasp::experiment::RunDir;
 use dualgrasp::files::write_atomically;
+use dualgrasp::run::RunDir;
 use dualgrasp::tables::sweep::sweep;
 
 #[derive(Debug, clap::Args)]

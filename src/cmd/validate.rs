@@ -16,8 +16,8 @@ use std::time::Instant;
 
 use anyhow::Context as _;
 use dualgrasp::files::{csv_text, write_atomically};
-use dualgrasp::optimize::record::grasp_files;
-use dualgrasp::optimize::OptimizeResult;
+use dualgrasp::run::record::grasp_files;
+use dualgrasp::run::record::OptimizeResult;
 use dualgrasp::validate::{
     motion_csv, tests_csv, validate_result, FailurePattern, MotionSample, ObjectValidation,
     Protocol, ValidationConfig, TESTS_CSV_HEADER,

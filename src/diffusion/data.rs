@@ -13,9 +13,9 @@ use super::features::{basis_points, encode};
 use super::model::{hex, BasisSpec, DataSpec, TrainedObject, GRASP_DIM};
 use super::net::normal;
 use crate::energy::Variant;
-use crate::experiment::{PlannedOn, RunDir};
 use crate::hand::{HandPose, POSE_DIM};
 use crate::object::{ObjectInput, ObjectModel, ObjectOptions, ObjectSource};
+use crate::run::{PlannedOn, RunDir};
 
 /// What to read.
 #[derive(Clone, Debug)]
@@ -164,7 +164,7 @@ pub fn build(
                 };
                 read_any = true;
                 let result =
-                    crate::optimize::OptimizeResult::read(&dir.grasps_path(&folder, &o.name))?;
+                    crate::run::record::OptimizeResult::read(&dir.grasps_path(&folder, &o.name))?;
                 candidates += result.grasps.len();
                 for outcome in &validation.grasps {
                     let ok = !outcome.gated && outcome.at(options.rho).is_some_and(|d| d.success);

@@ -24,14 +24,11 @@ pub use data::{build as build_training_set, mesh_sha256, DataOptions, TrainingSe
 pub use model::{DiffusionError, DiffusionModel, Manifest, GRASP_DIM, REBUILD_COMMAND};
 pub use train::{train, train_until};
 
-use serde::{Deserialize, Serialize};
-
 use crate::energy::{EnergyConfig, Variant};
 use crate::hand::{Bimanual, HandModel};
 use crate::object::{ObjectModel, PlanningObject};
-use crate::optimize::{
-    polish, Observer, OptimizeError, OptimizeResult, OptimizeSettings, SampledBy,
-};
+use crate::optimize::{polish, Observer, OptimizeError, OptimizeSettings};
+use crate::run::record::{OptimizeResult, SampledBy};
 
 /// The default model folder, relative to the working directory (then to the source tree).
 pub const DEFAULT_MODEL: &str = "models/diffusion";
@@ -42,19 +39,8 @@ pub const DEFAULT_STEPS: usize = 25;
 /// Annealer iterations that polish each sample.
 pub const DEFAULT_POLISH: u32 = 1000;
 
-/// How a run samples the `diffusion` variant (`run.json`).
-#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
-#[serde(deny_unknown_fields)]
-pub struct DiffusionSettings {
-    /// The model folder.
-    pub model: String,
-    /// SHA-256 of its weights: a resumed run refuses another model.
-    pub weights_sha256: String,
-    /// DDIM steps per sample.
-    pub steps: usize,
-    /// Annealer iterations of the polish.
-    pub polish_iters: u32,
-}
+/// How a run samples the `diffusion` variant, as its spec stores it.
+pub use crate::run::DiffusionSettings;
 
 /// The model folder a user means by `path`: as given when it exists, else the shipped one
 /// in the source tree this program was built from.

@@ -11,11 +11,11 @@ use std::path::PathBuf;
 use anyhow::Context as _;
 use serde::{Deserialize, Serialize};
 
-use super::{Cell, RunDir, RunSpec};
 use crate::energy::Variant;
 use crate::files::{csv_text, write_atomically};
 use crate::object::ObjectOptions;
 use crate::progress::{Progress, Stage, Update};
+use crate::run::{Cell, RunDir, RunSpec};
 use crate::tables::{paper_label, Rate};
 use crate::validate::{tests_csv, validate_result, ObjectValidation, Protocol, ValidationConfig};
 
@@ -226,9 +226,9 @@ pub fn sweep(
         units: spec.units,
         ..ObjectOptions::default()
     };
-    let cells: Vec<Cell> = super::cells(&spec)
+    let cells: Vec<Cell> = crate::run::cells(&spec)
         .into_iter()
-        .filter(|c| c.seen == super::PlannedOn::Full && settings.variants.contains(&c.variant))
+        .filter(|c| c.seen == crate::run::PlannedOn::Full && settings.variants.contains(&c.variant))
         .collect();
     let total = (cells.len() * configs.len()) as u64;
     let mut rows: Vec<FrictionRow> = settings
@@ -308,7 +308,7 @@ fn sweep_cell(
     progress: &dyn Progress,
 ) -> anyhow::Result<Vec<ObjectValidation>> {
     let state = dir.cell_state(spec, cell);
-    if let super::CellState::Failed(msg) = state {
+    if let crate::run::CellState::Failed(msg) = state {
         anyhow::bail!("the run's cell failed: {msg}");
     }
     if !dir.grasps_path(&cell.folder(), &cell.object).is_file() {

@@ -11,18 +11,19 @@ use std::path::PathBuf;
 
 use anyhow::Context as _;
 
-use super::{cells, cells_named, spec_difference, Cell, PlannedOn, RunDir, RunObject, RunSpec};
 use crate::diffusion::{DiffusionModel, DiffusionSettings};
 use crate::energy::{Bimanual, Variant};
 use crate::files::write_atomically;
 use crate::hand::{HandModel, Side};
 use crate::object::{ObjectInput, ObjectModel, ObjectOptions, ObjectRef};
-use crate::optimize::{
-    optimize_variant, optimize_variant_on, OptimizeResult, OptimizeSettings, ReportIterations,
-};
+use crate::optimize::{optimize_variant, optimize_variant_on, OptimizeSettings, ReportIterations};
 use crate::partial::PartialObject;
 use crate::progress::{Progress, Stage, Update};
 use crate::report::write_report;
+use crate::run::record::OptimizeResult;
+use crate::run::{
+    cells, cells_named, spec_difference, Cell, PlannedOn, RunDir, RunObject, RunSpec,
+};
 use crate::shard::{self, Assignment, Shard};
 use crate::tables::Summary;
 use crate::validate::{tests_csv, validate_result};
@@ -167,7 +168,7 @@ pub fn run(
         if left > 0 {
             let failed = mine
                 .iter()
-                .filter(|c| matches!(dir.cell_state(spec, c), super::CellState::Failed(_)))
+                .filter(|c| matches!(dir.cell_state(spec, c), crate::run::CellState::Failed(_)))
                 .count();
             return Ok(RunOutcome::ShardDone {
                 shard: s,
@@ -361,7 +362,7 @@ fn run_cell(
         let result = dir.read_cell(&key, &object.name)?.0;
         // A cell kept lean (grasps.json alone) gets its history back: the same bytes the
         // optimiser wrote, both files coming from the one record.
-        let history = cell.join(crate::optimize::record::HISTORY_FILE);
+        let history = cell.join(crate::run::record::HISTORY_FILE);
         if !history.is_file() {
             write_atomically(&history, result.history_csv().as_bytes())?;
         }

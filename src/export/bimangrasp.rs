@@ -34,7 +34,7 @@ use serde_pickle::Value;
 use super::npy;
 use super::ExportedObject;
 use crate::hand::{HandPose, Side, NUM_JOINTS};
-use crate::optimize::OptimizeResult;
+use crate::run::record::OptimizeResult;
 
 /// Their name and sign for each of our joints, in [`crate::hand::JOINT_NAMES`] order:
 /// their value = sign × ours. The signs compare the joint axes of BimanGrasp's

@@ -34,7 +34,7 @@ use serde_pickle::Value;
 use super::npy;
 use super::ExportedObject;
 use crate::hand::{Bimanual, HandPose, Side, JOINT_NAMES, NUM_JOINTS};
-use crate::optimize::OptimizeResult;
+use crate::run::record::OptimizeResult;
 
 pub use crate::dummy_arm::{
     euler_intrinsic_xyz, from_euler_intrinsic_xyz, ARM_JOINTS, PALM_OFFSET,

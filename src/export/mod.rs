@@ -27,10 +27,10 @@ use std::path::{Path, PathBuf};
 use anyhow::Context as _;
 use nalgebra::{Matrix3, Vector3};
 
-use crate::experiment::RunDir;
 use crate::hand::HandPose;
 use crate::object::{ConvexDecomposition, ObjectOptions, PreparedMesh};
-use crate::optimize::OptimizeResult;
+use crate::run::record::OptimizeResult;
+use crate::run::RunDir;
 
 pub mod bimangrasp;
 pub mod dexgraspbench;

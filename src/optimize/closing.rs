@@ -7,23 +7,18 @@
 //! angles instead moves contacts by whatever the joint values happen to be (nothing for a
 //! joint near 0, centimetres for a curled one).
 use nalgebra::{DMatrix, DVector, Vector3};
-use serde::{Deserialize, Serialize};
 
 use crate::energy::{BimanualEnergy, Depths, EnergyScratch, GraspState, CONTACTS_PER_HAND};
 use crate::hand::{
     Active, Bimanual, HandModel, HandPose, LinkFrames, Side, JOINT_OFFSET, NUM_JOINTS,
 };
 use crate::object::ObjectField;
+/// A grasp's closing and the scaling of a record without one, as the grasp record stores
+/// them ([`crate::run::record`]).
+pub use crate::run::record::{Closing, SCALED_PREGRASP, SCALED_SQUEEZE};
 
 /// How far out (pregrasp) and in (squeeze) each contact is commanded, metres (BODex: 1 cm).
 pub const CLOSING_DEPTH: f64 = 0.01;
-/// The closing of a grasp without its own (a record written before grasps carried one):
-/// DexGraspBench's recipe for static grasps, the finger angles × 0.9 (pregrasp) and × 1.1
-/// (squeeze).
-pub const SCALED_PREGRASP: f64 = 0.9;
-/// See [`SCALED_PREGRASP`].
-pub const SCALED_SQUEEZE: f64 = 1.1;
-
 /// Gauss–Newton steps towards the pregrasp's contact targets (each a damped least-squares
 /// solve on the finger joints, at most [`MAX_STEP`] per joint).
 const STEPS: usize = 12;
@@ -39,27 +34,6 @@ const REACHED: f64 = 1e-5;
 /// Damping of the least-squares solve, m/rad: keeps the step small where the rows are
 /// nearly dependent (two contacts on one finger asking for different motions).
 const DAMPING: f64 = 0.005;
-
-/// A grasp's designed finger joint angles before (pregrasp) and past (squeeze) its grasp, per
-/// hand; the wrist poses are the grasp's.
-#[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
-#[serde(deny_unknown_fields)]
-pub struct Closing {
-    /// The fingers opened until each contact is [`CLOSING_DEPTH`] out.
-    pub pregrasp: Bimanual<[f64; NUM_JOINTS]>,
-    /// `2·q_grasp − q_pre`, clamped to the joint ranges.
-    pub squeeze: Bimanual<[f64; NUM_JOINTS]>,
-}
-
-impl Closing {
-    /// The [`SCALED_PREGRASP`] / [`SCALED_SQUEEZE`] closing of `poses`.
-    pub fn scaled(poses: &Bimanual<HandPose>) -> Closing {
-        Closing {
-            pregrasp: poses.map(|p| p.joints.map(|q| q * SCALED_PREGRASP)),
-            squeeze: poses.map(|p| p.joints.map(|q| q * SCALED_SQUEEZE)),
-        }
-    }
-}
 
 /// How deep the opened fingers may overlap the object, each other or the other hand,
 /// metres, where the grasp itself overlaps less: half the benchmark's 1 cm pregrasp gate,

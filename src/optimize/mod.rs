@@ -20,26 +20,27 @@
 mod anneal;
 pub mod closing;
 mod init;
-pub mod record;
 
 /// The object as the optimiser plans on it, re-exported from [`crate::object`] where it lives.
 pub use crate::object::PlanningObject;
+/// The optimiser's settings, as the grasp record stores them ([`crate::run::record`]).
+pub use crate::run::record::{
+    ContactRedraw, HistoryRow, OptimizeSettings, Schedule, DEFAULT_ITERS,
+};
 pub use anneal::{
     accept_or_reject, mean_breakdown, rejection_limit, run, Annealer, Candidate, Chain,
-    ContactRedraw, GraspProblem, HistoryRow, Observer, Progress, ReportIterations, Schedule,
+    GraspProblem, Observer, Progress, ReportIterations,
 };
 pub use init::{
     InitError, Initializer, CONE_HALF_ANGLE, HULL_INFLATION, JOINT_JITTER, SIDE_MARGIN,
     WRIST_DISTANCE,
 };
-pub use record::{GraspRecord, OptimizeResult, OptimizeTimings, SampledBy};
 
 use std::time::Instant;
 
 use nalgebra::Point3;
 use rand::SeedableRng;
 use rand_chacha::ChaCha8Rng;
-use serde::{Deserialize, Serialize};
 use sha2::{Digest, Sha256};
 
 use crate::energy::{
@@ -47,47 +48,7 @@ use crate::energy::{
 };
 use crate::hand::{Active, Bimanual, ConvexPiece, HandModel, HandPose, Side, NUM_JOINTS};
 use crate::object::{ObjectField, ObjectModel, SdfGrid};
-
-/// Settings of one optimisation run (serde; unknown keys rejected; missing keys default).
-#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
-#[serde(deny_unknown_fields, default)]
-pub struct OptimizeSettings {
-    /// Annealing iterations (default [`DEFAULT_ITERS`]; the schedule is stretched over them, see
-    /// [`Schedule::over`]).
-    pub iters: u32,
-    /// Grasps per object (default 64).
-    pub batch: usize,
-    /// Random seed (default 0).
-    pub seed: u64,
-    /// Worker threads (default 0: rayon's default, one per core).
-    pub threads: usize,
-    /// Contact re-draw rule (default: probability 0.5).
-    pub contact_redraw: ContactRedraw,
-    /// Record the history (and call the observer) every this many iterations
-    /// (default 50; 0: only at the start and the end).
-    pub record_every: u32,
-    /// Temperature, step and RMSProp constants.
-    pub schedule: Schedule,
-}
-
-/// The default annealing length: the proposal's cooling (written for 5000 iterations) spread
-/// eight times slower, which holds more grasps in simulation and keeps the contacts on the
-/// surface (docs/results.md). The CLI's `--iters` default is this constant too.
-pub const DEFAULT_ITERS: u32 = 40000;
-
-impl Default for OptimizeSettings {
-    fn default() -> Self {
-        OptimizeSettings {
-            iters: DEFAULT_ITERS,
-            batch: 64,
-            seed: 0,
-            threads: 0,
-            contact_redraw: ContactRedraw::default(),
-            record_every: 50,
-            schedule: Schedule::default(),
-        }
-    }
-}
+use crate::run::record::{GraspRecord, OptimizeResult, OptimizeTimings};
 
 /// Errors of [`optimize_object`].
 #[derive(Debug, thiserror::Error)]

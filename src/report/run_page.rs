@@ -6,11 +6,12 @@ use anyhow::Context as _;
 use super::{energy_history_plot, escape, Page, Scene, ViewOptions};
 use crate::energy::EnergyBreakdown;
 use crate::estimate::Calibration;
-use crate::experiment::{RunDir, RunSpec};
 use crate::files::write_atomically;
 use crate::hand::{Bimanual, HandModel, Side};
 use crate::object::{ObjectInput, PreparedMesh};
-use crate::optimize::{GraspRecord, HistoryRow, OptimizeResult};
+use crate::optimize::HistoryRow;
+use crate::run::record::{GraspRecord, OptimizeResult};
+use crate::run::{RunDir, RunSpec};
 use crate::tables::{read_run, summarise_with, Summary, VariantData};
 use crate::validate::ObjectValidation;
 

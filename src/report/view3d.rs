@@ -27,7 +27,7 @@ use serde_json::{json, Value};
 use super::tessellate::{decimate, hand_mesh, Tessellation};
 use crate::hand::{Active, Bimanual, HandModel, HandPose, Side};
 use crate::object::{Mesh, SurfacePoint};
-use crate::optimize::GraspRecord;
+use crate::run::record::GraspRecord;
 
 /// Size, colours and detail of a viewer.
 #[derive(Clone, Debug, PartialEq)]

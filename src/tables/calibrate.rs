@@ -2,7 +2,7 @@
 //! validated runs, one model per validation config ([`crate::estimate::HoldModel`]).
 use crate::energy::Variant;
 use crate::estimate::{features, outcome_settings, Calibration, FitInfo, HoldModel, NF};
-use crate::experiment::RunDir;
+use crate::run::RunDir;
 use crate::validate::ValidationConfig;
 
 /// Ridge penalty of the shipped fits: small beside the thousands of rows a run gives, it

@@ -10,8 +10,8 @@ use super::{
 };
 use crate::energy::{EnergyBreakdown, Variant};
 use crate::estimate::{features, Calibration, Estimate, EstimateThresholds, HoldModel};
-use crate::experiment::{Cell, CellState, PlannedOn, RunDir, RunSpec};
-use crate::optimize::OptimizeResult;
+use crate::run::record::OptimizeResult;
+use crate::run::{Cell, CellState, PlannedOn, RunDir, RunSpec};
 use crate::validate::{ObjectValidation, ValidationConfig};
 
 impl Spread {

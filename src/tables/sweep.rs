@@ -19,7 +19,7 @@ use super::compare::{compare, held, paired_with_baseline, validated};
 use super::markdown::p_text;
 use super::{read_run, Comparison, Rate, VariantData};
 use crate::energy::{EnergyConfig, Variant};
-use crate::experiment::{RunDir, RunSpec};
+use crate::run::{RunDir, RunSpec};
 use crate::validate::{DensityOutcome, GraspOutcome, ObjectValidation};
 
 /// Version of the `sweep.json` layout.
@@ -172,12 +172,12 @@ pub(crate) fn read_lean_run(
     let validations = spec.validations();
     let mut data = Vec::new();
     for &variant in &spec.variants {
-        let key = crate::experiment::PlannedOn::Full.folder(variant);
+        let key = crate::run::PlannedOn::Full.folder(variant);
         let mut objects = Vec::new();
         let mut more: Vec<Vec<Option<ObjectValidation>>> =
             vec![Vec::new(); validations.len().saturating_sub(1)];
         for o in &spec.objects {
-            if let crate::experiment::CellState::Failed(msg) = dir.state(&key, &o.name) {
+            if let crate::run::CellState::Failed(msg) = dir.state(&key, &o.name) {
                 objects.push((o.name.clone(), Err(msg)));
                 more.iter_mut().for_each(|m| m.push(None));
                 continue;
@@ -209,7 +209,7 @@ pub(crate) fn read_lean_run(
         }
         data.push(VariantData {
             variant,
-            seen: crate::experiment::PlannedOn::Full,
+            seen: crate::run::PlannedOn::Full,
             objects,
             more,
         });
@@ -400,7 +400,7 @@ pub fn sweep(base: &RunDir, base_label: &str, runs: &[RunDir]) -> anyhow::Result
     let base_validations = spec.validations();
     let base_full: Vec<&VariantData> = data
         .iter()
-        .filter(|vd| vd.seen == crate::experiment::PlannedOn::Full)
+        .filter(|vd| vd.seen == crate::run::PlannedOn::Full)
         .collect();
     let baseline_vd = base_full
         .iter()

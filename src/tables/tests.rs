@@ -110,8 +110,8 @@ fn summary_csv_quotes_an_object_name_with_a_comma_or_a_quote_and_reads_back() {
 }
 
 /// The committed embedded run (read only), as the tables read it.
-fn embedded() -> (crate::experiment::RunSpec, Vec<VariantData>) {
-    let (spec, data, pending) = read_run(&crate::experiment::RunDir::new("results/embedded"))
+fn embedded() -> (crate::run::RunSpec, Vec<VariantData>) {
+    let (spec, data, pending) = read_run(&crate::run::RunDir::new("results/embedded"))
         .expect("results/embedded is committed");
     assert!(pending.is_empty());
     (spec, data)

@@ -79,7 +79,7 @@ fn run_batch(
 /// hands are those of the records (one for single-hand variants). With `record_motion`,
 /// also every hold test's object motion, in grasp order (else none).
 pub fn validate_result(
-    result: &crate::optimize::OptimizeResult,
+    result: &crate::run::record::OptimizeResult,
     pieces: &[crate::object::Mesh],
     densities: &[f64],
     config: &super::ValidationConfig,

@@ -547,7 +547,7 @@ fn missing(kind: &str, name: &str) -> ValidateError {
 /// The validator's hands and the active-hand poses of every record. All records of one
 /// file must use the same hands (one optimiser variant).
 pub fn poses_from_records(
-    records: &[crate::optimize::GraspRecord],
+    records: &[crate::run::record::GraspRecord],
 ) -> Result<(Vec<Side>, Vec<GraspPoses>), ValidateError> {
     let active = records.first().map(|r| r.hands).unwrap_or_default();
     let sides = active.sides();

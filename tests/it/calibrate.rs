@@ -232,7 +232,7 @@ fn calibrate_fits_a_model_per_protocol_and_the_tables_predict_with_it() {
 #[test]
 fn the_shipped_prediction_is_nearer_the_simulator_than_the_energy_gate_on_the_committed_runs() {
     for run in ["results/ycb_dexycb", "results/embedded"] {
-        let dir = dualgrasp::experiment::RunDir::new(crate::common::repo_root().join(run));
+        let dir = dualgrasp::run::RunDir::new(crate::common::repo_root().join(run));
         let (spec, data, pending) = dualgrasp::tables::read_run(&dir).unwrap();
         assert!(pending.is_empty(), "{run}: {pending:?}");
         let summary = dualgrasp::tables::summarise(&spec, &data, pending);

@@ -15,13 +15,14 @@ use dualgrasp::diffusion::{
     TrainingSet, GRASP_DIM,
 };
 use dualgrasp::energy::Variant;
-use dualgrasp::experiment::{self, RunDir, RunObject, RunOptions, RunSpec};
+use dualgrasp::experiment::{self, RunOptions};
 use dualgrasp::hand::{Bimanual, HandModel, HandPose, Side};
 use dualgrasp::object::{
     ObjectField, ObjectInput, ObjectModel, ObjectOptions, Scaling, SphereField,
 };
 use dualgrasp::optimize::OptimizeSettings;
 use dualgrasp::progress::Silent;
+use dualgrasp::run::{RunDir, RunObject, RunSpec};
 use nalgebra::{Matrix3, Vector3};
 
 const BASIS: BasisSpec = BasisSpec {

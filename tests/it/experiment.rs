@@ -3,10 +3,11 @@
 use std::path::Path;
 
 use dualgrasp::energy::Variant;
-use dualgrasp::experiment::{self, RunDir, RunObject, RunOptions, RunOutcome, RunSpec};
+use dualgrasp::experiment::{self, RunOptions, RunOutcome};
 use dualgrasp::object::{Scaling, Units};
 use dualgrasp::optimize::OptimizeSettings;
 use dualgrasp::progress::{Progress, Stage, Update};
+use dualgrasp::run::{RunDir, RunObject, RunSpec};
 use dualgrasp::shard::Shard;
 use dualgrasp::validate::{Protocol, ValidationConfig};
 

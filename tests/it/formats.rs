@@ -476,7 +476,7 @@ fn formats_the_fields_two_layouts_run_end_to_end_from_one_comma_separated_list()
 
 use dualgrasp::export::{bimangrasp, dexgraspbench, npy, ExportedObject};
 use dualgrasp::hand::{HandPose, Side};
-use dualgrasp::optimize::OptimizeResult;
+use dualgrasp::run::record::OptimizeResult;
 
 /// The committed run the export tests read (5 embedded objects, 9 variants, 16 grasps each).
 fn committed_run() -> PathBuf {
@@ -546,7 +546,7 @@ fn frame_of_exported(out: &Path, object: &str, scale: f64) -> ExportedObject {
 
 /// The committed run's cells: (cell folder, object, grasps).
 fn committed_cells() -> Vec<(String, String, OptimizeResult)> {
-    let run = dualgrasp::experiment::RunDir::new(committed_run());
+    let run = dualgrasp::run::RunDir::new(committed_run());
     let spec = run.read_spec().unwrap();
     let mut cells = Vec::new();
     for v in &spec.variants {

@@ -7,6 +7,7 @@ use dualgrasp::energy::*;
 use dualgrasp::hand::*;
 use dualgrasp::object::{ObjectInput, ObjectModel, ObjectOptions, Scaling, SdfParams};
 use dualgrasp::optimize::*;
+use dualgrasp::run::record::{GraspRecord, OptimizeResult};
 use nalgebra::Point3;
 
 fn settings(batch: usize, iters: u32, seed: u64, threads: usize) -> OptimizeSettings {

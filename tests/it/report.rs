@@ -8,13 +8,12 @@ use crate::common::{can, hands, temp_dir};
 use dualgrasp::energy::{Active, Bimanual, EnergyBreakdown, Variant};
 use dualgrasp::hand::*;
 use dualgrasp::object::{embedded, Mesh};
-use dualgrasp::optimize::{
-    optimize_variant, parked_pose, GraspRecord, HistoryRow, OptimizeSettings,
-};
+use dualgrasp::optimize::{optimize_variant, parked_pose, HistoryRow, OptimizeSettings};
 use dualgrasp::report::tessellate::{
     capsule, cuboid, decimate, hand_mesh, shape_mesh, sphere, Tessellation,
 };
 use dualgrasp::report::*;
+use dualgrasp::run::record::GraspRecord;
 use nalgebra::{Matrix3, Rotation3, Vector3};
 
 fn assert_closed(m: &Mesh, what: &str) {

@@ -5,7 +5,7 @@ use std::path::{Path, PathBuf};
 use std::process::{Child, Command, Output, Stdio};
 use std::time::{Duration, Instant};
 
-use dualgrasp::experiment::{RunObject, RunSpec};
+use dualgrasp::run::{RunObject, RunSpec};
 use dualgrasp::shard::{assign, cell_cost, cells, Assignment, Shard};
 
 use crate::common::{pipeline, repo_root, text};

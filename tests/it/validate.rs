@@ -337,7 +337,7 @@ fn bad_densities_and_configs_are_refused_with_the_reason() {
 
 /// Optimiser output for the can: a small, real batch.
 fn can_grasps(batch: usize) -> Vec<GraspPoses> {
-    static G: std::sync::OnceLock<Vec<dualgrasp::optimize::GraspRecord>> =
+    static G: std::sync::OnceLock<Vec<dualgrasp::run::record::GraspRecord>> =
         std::sync::OnceLock::new();
     let records = G.get_or_init(|| {
         let settings = OptimizeSettings {
@@ -602,13 +602,13 @@ fn a_replayed_grasp_moves_as_the_validator_reported() {
 
 /// The committed optimised grasps of the embedded objects (`results/embedded`: 16 grasps
 /// × 5 objects × 7 variants) with each object's convex pieces.
-fn committed_grasps(variants: &[&str]) -> Vec<(String, Vec<dualgrasp::optimize::GraspRecord>)> {
+fn committed_grasps(variants: &[&str]) -> Vec<(String, Vec<dualgrasp::run::record::GraspRecord>)> {
     let root = crate::common::repo_root().join("results/embedded");
     let mut out = Vec::new();
     for v in variants {
         for o in ["ball", "bottle", "box", "can", "mug"] {
             let text = std::fs::read_to_string(root.join(v).join(o).join("grasps.json")).unwrap();
-            let r: dualgrasp::optimize::OptimizeResult = serde_json::from_str(&text).unwrap();
+            let r: dualgrasp::run::record::OptimizeResult = serde_json::from_str(&text).unwrap();
             out.push((o.to_string(), r.grasps));
         }
     }

@@ -9,8 +9,12 @@ use std::path::{Path, PathBuf};
 use anyhow::Context as _;
 use serde::{Deserialize, Serialize};
 
-use super::closing::Closing;
-use super::{HistoryRow, OptimizeSettings};
+mod settings;
+pub use settings::{
+    Closing, ContactRedraw, HistoryRow, OptimizeSettings, Schedule, DEFAULT_ITERS, SCALED_PREGRASP,
+    SCALED_SQUEEZE,
+};
+
 use crate::energy::terms::NUM_CONTACTS;
 use crate::energy::{EnergyBreakdown, GraspState, Variant, CONTACTS_PER_HAND};
 use crate::files::write_atomically;
@@ -42,7 +46,7 @@ pub struct GraspRecord {
     /// Fraction of proposals accepted.
     pub acceptance: f64,
     /// The hands of the grasp: `both`, or `left` / `right` for a single-hand grasp
-    /// (the other hand is parked at [`parked_pose`](super::parked_pose), outside the energy, and is to be
+    /// (the other hand is parked at [`parked_pose`](crate::optimize::parked_pose), outside the energy, and is to be
     /// left out of validation). Missing in older files: `both`.
     #[serde(default)]
     pub hands: Active,
@@ -50,7 +54,7 @@ pub struct GraspRecord {
     /// as in `contacts`, left then right). Written only when one is non-zero (E_sp was on).
     #[serde(default, skip_serializing_if = "all_zero")]
     pub log_gains: [f64; NUM_CONTACTS],
-    /// The grasp's own pregrasp and squeeze finger angles ([`super::closing`]), what the
+    /// The grasp's own pregrasp and squeeze finger angles ([`crate::optimize::closing`]), what the
     /// protocols with a closing stage and both exports use. Missing in files written before
     /// they were designed: those grasps close by the stages' 0.9 / 1.1 scaling.
     #[serde(default, skip_serializing_if = "Option::is_none")]
@@ -117,7 +121,7 @@ pub struct OptimizeResult {
     /// the report can rebuild it from this file alone. Set by the caller that loaded it.
     #[serde(default)]
     pub source: Option<ObjectRef>,
-    /// The variant run by [`optimize_variant`](super::optimize_variant) (`None` from [`optimize_object`](super::optimize_object), whose
+    /// The variant run by [`optimize_variant`](crate::optimize::optimize_variant) (`None` from [`optimize_object`](crate::optimize::optimize_object), whose
     /// caller chose the weights).
     #[serde(default)]
     pub variant: Option<Variant>,
