@@ -1,4 +1,6 @@
-//! Writing result files so that an interrupted run never leaves a half-written one.
+//! Writing result files so that an interrupted run never leaves a half-written one, and
+//! reading stored JSON files with errors that name the file ([`read_json`],
+//! [`StoredFileError`]).
 use std::io::Write as _;
 use std::path::Path;
 
@@ -98,4 +100,74 @@ where
     }
     String::from_utf8(w.into_inner().expect("writing CSV to memory"))
         .expect("UTF-8 fields give UTF-8 CSV")
+}
+
+/// What is wrong with a stored file (a run's `run.json`, `grasps.json`, validation files):
+/// each variant names the file and what it was to be.
+#[derive(Debug, thiserror::Error)]
+pub enum StoredFileError {
+    /// The file cannot be read (missing, a folder, no permission).
+    #[error("cannot read {}: {io}", path.display())]
+    Unreadable {
+        path: std::path::PathBuf,
+        io: std::io::Error,
+    },
+    /// The file ends early (a write that was cut off, a copy cut short).
+    #[error("{} is truncated: the {what} ends early ({detail})", path.display())]
+    Truncated {
+        path: std::path::PathBuf,
+        what: &'static str,
+        detail: String,
+    },
+    /// The file is whole but is no such file: not JSON, the wrong fields, or numbers that
+    /// do not fit together.
+    #[error("{} is garbled: not a {what} as dualgrasp writes it ({detail})", path.display())]
+    Garbled {
+        path: std::path::PathBuf,
+        what: &'static str,
+        detail: String,
+    },
+}
+
+impl StoredFileError {
+    /// The file the error is about.
+    pub fn path(&self) -> &Path {
+        match self {
+            StoredFileError::Unreadable { path, .. }
+            | StoredFileError::Truncated { path, .. }
+            | StoredFileError::Garbled { path, .. } => path,
+        }
+    }
+
+    /// A garbled `what` at `path`, for the checks after parsing.
+    pub fn garbled(path: &Path, what: &'static str, detail: impl Into<String>) -> Self {
+        StoredFileError::Garbled {
+            path: path.to_path_buf(),
+            what,
+            detail: detail.into(),
+        }
+    }
+}
+
+/// Reads the JSON file `path`, a `what` (`grasps file`, `run spec`, …): truncated when the
+/// text ends inside a value, garbled when it is not JSON or not that structure.
+pub fn read_json<T: serde::de::DeserializeOwned>(
+    path: &Path,
+    what: &'static str,
+) -> Result<T, StoredFileError> {
+    let bytes = std::fs::read(path).map_err(|io| StoredFileError::Unreadable {
+        path: path.to_path_buf(),
+        io,
+    })?;
+    serde_json::from_slice(&bytes).map_err(|e| {
+        let detail = e.to_string();
+        match e.classify() {
+            serde_json::error::Category::Eof => StoredFileError::Truncated {
+                path: path.to_path_buf(),
+                what,
+                detail,
+            },
+            _ => StoredFileError::garbled(path, what, detail),
+        }
+    })
 }

@@ -69,7 +69,11 @@ pub fn optimize(
         config.clone(),
     )
     .with_pieces(&planning.pieces);
-    let states: Vec<GraspState> = result.grasps.iter().map(|g| g.state()).collect();
+    let states = result
+        .grasps
+        .iter()
+        .map(|g| g.state())
+        .collect::<Result<Vec<GraspState>, _>>()?;
     let mut scratch = energy.scratch();
     scratch.profile = true;
     let mut grad = [0.0; GRASP_DIM];

@@ -9,7 +9,7 @@ use dualgrasp::energy::Variant;
 use dualgrasp::experiment::{self, RunOptions, RunOutcome};
 use dualgrasp::optimize::OptimizeSettings;
 use dualgrasp::partial::PartialSettings;
-use dualgrasp::run::{RunDir, RunObject, RunSpec};
+use dualgrasp::run::{RunDir, RunObject, RunSpec, SpecError};
 use dualgrasp::run_config::RunConfig;
 use dualgrasp::shard::Shard;
 use dualgrasp::validate::{Protocol, ValidationConfig};
@@ -94,19 +94,8 @@ pub fn run(args: Args) -> anyhow::Result<ExitCode> {
         threads: 0,
         ..args.optimizer.settings()?
     };
-    if args.variants.is_empty() {
-        anyhow::bail!(
-            "--variants is empty (known: {})",
-            Variant::ALL.map(|v| v.name()).join(", ")
-        );
-    }
-    if let Some(bad) = args.observe.iter().find(|k| !(1..=3).contains(*k)) {
-        anyhow::bail!("--observe takes numbers of views from 1 to 3, got {bad}");
-    }
-    if let Some(bad) = args.rho.iter().find(|r| !(**r > 0.0 && r.is_finite())) {
-        anyhow::bail!("--rho must hold positive densities in kg/m³, got {bad}");
-    }
     let spec = build_spec(&args, optimize)?;
+    spec.check().map_err(flag_advice)?;
     let dir = RunDir::new(&args.out);
     let options = RunOptions {
         threads: args.optimizer.threads,
@@ -160,6 +149,27 @@ pub fn run(args: Args) -> anyhow::Result<ExitCode> {
     }
 }
 
+/// What to change on the command line for a spec that is not valid.
+fn flag_advice(err: SpecError) -> anyhow::Error {
+    match err {
+        SpecError::NoVariants => anyhow::anyhow!(
+            "--variants is empty (known: {})",
+            Variant::ALL.map(|v| v.name()).join(", ")
+        ),
+        SpecError::Views(bad) => {
+            anyhow::anyhow!("--observe takes numbers of views from 1 to 3, got {bad}")
+        }
+        SpecError::Density(bad) => {
+            anyhow::anyhow!("--rho must hold positive densities in kg/m³, got {bad}")
+        }
+        SpecError::ProtocolTwice(p) => anyhow::anyhow!("--protocol names {p} twice"),
+        SpecError::Validation { .. } => anyhow::anyhow!("run config: {err}"),
+        SpecError::Schedule(_) | SpecError::EnergyCount { .. } => {
+            anyhow::anyhow!("run config: {err} (see --config)")
+        }
+    }
+}
+
 fn build_spec(args: &Args, mut optimize: OptimizeSettings) -> anyhow::Result<RunSpec> {
     let file = match &args.config {
         Some(path) => RunConfig::load(path)?,
@@ -170,11 +180,6 @@ fn build_spec(args: &Args, mut optimize: OptimizeSettings) -> anyhow::Result<Run
     file.check_partial()?;
     if args.protocol.is_empty() {
         anyhow::bail!("--protocol is empty (known: gravity6, force6, bimangrasp)");
-    }
-    for (i, p) in args.protocol.iter().enumerate() {
-        if args.protocol[..i].contains(p) {
-            anyhow::bail!("--protocol names {p} twice");
-        }
     }
     if let Some(v) = &file.validation {
         v.check()

@@ -15,6 +15,7 @@ use super::net::normal;
 use crate::energy::Variant;
 use crate::hand::{HandPose, POSE_DIM};
 use crate::object::{ObjectInput, ObjectModel, ObjectOptions, ObjectSource};
+use crate::run::record::{GraspRecord, OptimizeResult};
 use crate::run::{PlannedOn, RunDir};
 
 /// What to read.
@@ -154,8 +155,7 @@ pub fn build(
                     skipped.push(format!("{} / {folder}: not optimised", o.name));
                     continue;
                 }
-                let Some(validation) = dir.read_validation(&folder, &o.name, k, validations[k])?
-                else {
+                let Some(validation) = dir.read_validation(&spec, &folder, &o.name, k)? else {
                     skipped.push(format!(
                         "{} / {folder}: not validated under {}",
                         o.name, options.protocol
@@ -163,16 +163,12 @@ pub fn build(
                     continue;
                 };
                 read_any = true;
-                let result =
-                    crate::run::record::OptimizeResult::read(&dir.grasps_path(&folder, &o.name))?;
+                let result = OptimizeResult::read(&dir.grasps_path(&folder, &o.name))?;
                 candidates += result.grasps.len();
                 for outcome in &validation.grasps {
                     let ok = !outcome.gated && outcome.at(options.rho).is_some_and(|d| d.success);
                     if let (true, Some(g)) = (ok, result.grasps.get(outcome.index)) {
-                        let mut x = [0.0; GRASP_DIM];
-                        x[..POSE_DIM].copy_from_slice(&g.left);
-                        x[POSE_DIM..].copy_from_slice(&g.right);
-                        grasps.push(x);
+                        grasps.push(grasp_vector(g));
                     }
                 }
             }
@@ -239,6 +235,20 @@ pub fn build(
         spec,
         skipped,
     })
+}
+
+/// A grasp as the model's vector, left pose then right. The record comes from
+/// [`OptimizeResult::read`], which refuses poses that are not 31 numbers each; a pose of
+/// another length fills what it has.
+fn grasp_vector(g: &GraspRecord) -> [f64; GRASP_DIM] {
+    let mut x = [0.0; GRASP_DIM];
+    for (to, from) in x[..POSE_DIM].iter_mut().zip(&g.left) {
+        *to = *from;
+    }
+    for (to, from) in x[POSE_DIM..].iter_mut().zip(&g.right) {
+        *to = *from;
+    }
+    x
 }
 
 impl TrainingSet {

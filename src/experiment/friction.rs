@@ -314,7 +314,7 @@ fn sweep_cell(
     if !dir.grasps_path(&cell.folder(), &cell.object).is_file() {
         anyhow::bail!("not optimised yet: finish the run first (`pipeline run --resume`)");
     }
-    let (result, _) = dir.read_cell(&cell.folder(), &cell.object)?;
+    let (result, _) = dir.read_cell(spec, &cell.folder(), &cell.object)?;
     let mut pieces = None;
     let mut out = Vec::with_capacity(configs.len());
     for (mu, config) in settings.mus.iter().zip(configs) {

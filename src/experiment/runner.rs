@@ -67,6 +67,9 @@ pub fn run(
     options: &RunOptions,
     progress: &dyn Progress,
 ) -> anyhow::Result<RunOutcome> {
+    if let Err(e) = spec.check() {
+        return Err(anyhow::Error::new(e).context("the run spec is not valid"));
+    }
     // Held while this shard runs, so the same shard never runs twice at once.
     let mut _lock = None;
     let mine: Vec<Cell> = match options.shard {
@@ -359,7 +362,7 @@ fn run_cell(
     std::fs::create_dir_all(&cell).with_context(|| format!("cannot create {}", cell.display()))?;
     let _ = std::fs::remove_file(dir.error_path(&key, &object.name));
     let result: OptimizeResult = if dir.grasps_path(&key, &object.name).is_file() {
-        let result = dir.read_cell(&key, &object.name)?.0;
+        let result = dir.read_cell(spec, &key, &object.name)?.0;
         // A cell kept lean (grasps.json alone) gets its history back: the same bytes the
         // optimiser wrote, both files coming from the one record.
         let history = cell.join(crate::run::record::HISTORY_FILE);

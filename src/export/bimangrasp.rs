@@ -154,9 +154,7 @@ pub fn write(
     let mut scaled = 0;
     let mut entries = Vec::with_capacity(result.grasps.len());
     for g in &result.grasps {
-        let poses = g
-            .checked_poses()
-            .with_context(|| format!("grasp {}", g.index))?;
+        let poses = g.poses().with_context(|| format!("grasp {}", g.index))?;
         let (closing, own) = g
             .closing_or_scaled()
             .with_context(|| format!("grasp {}", g.index))?;

@@ -140,9 +140,7 @@ pub fn write_all(
     let names = Value::List(joint_names().into_iter().map(Value::String).collect());
     let mut scaled = 0;
     for g in &result.grasps {
-        let poses = g
-            .checked_poses()
-            .with_context(|| format!("grasp {}", g.index))?;
+        let poses = g.poses().with_context(|| format!("grasp {}", g.index))?;
         let (closing, own) = g
             .closing_or_scaled()
             .with_context(|| format!("grasp {}", g.index))?;

@@ -253,7 +253,7 @@ pub fn with_closing<F: ObjectField>(
     };
     let mut energies: Vec<(Active, BimanualEnergy<'_, F>)> = Vec::new();
     for g in &mut result.grasps {
-        let Ok(poses) = g.checked_poses() else {
+        let Ok(poses) = g.poses() else {
             continue;
         };
         if !energies.iter().any(|(a, _)| *a == g.hands) {

@@ -182,7 +182,7 @@ fn report_html(spec: &RunSpec, data: &[VariantData], summary: &Summary) -> anyho
         };
         let mut scene = Scene::new(Bimanual::new(&hands.0, &hands.1), &mesh, &options);
         for (label, g) in &frames {
-            scene.add_poses(label.clone(), &g.poses(), g.hands);
+            scene.add_poses(label.clone(), &g.poses()?, g.hands);
         }
         page.raw(&format!("<h3>{}</h3>\n", escape(&o.name)));
         page.raw(&scene.to_html());
@@ -304,7 +304,7 @@ fn best_of_run(
         ..ViewOptions::default()
     };
     let mut scene = Scene::new(Bimanual::new(&hands.0, &hands.1), &mesh, &options);
-    scene.add_poses(label, &g.poses(), g.hands);
+    scene.add_poses(label, &g.poses()?, g.hands);
     Ok(Some(scene.to_html()))
 }
 

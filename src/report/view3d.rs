@@ -25,7 +25,7 @@ use nalgebra::{Point3, Vector3};
 use serde_json::{json, Value};
 
 use super::tessellate::{decimate, hand_mesh, Tessellation};
-use crate::hand::{Active, Bimanual, HandModel, HandPose, Side};
+use crate::hand::{Active, Bimanual, HandError, HandModel, HandPose, Side};
 use crate::object::{Mesh, SurfacePoint};
 use crate::run::record::GraspRecord;
 
@@ -204,8 +204,9 @@ impl<'a> Scene<'a> {
         self
     }
 
-    /// Adds an optimised grasp, labelled with its index, hands and total energy.
-    pub fn add_grasp(&mut self, grasp: &GraspRecord) -> &mut Self {
+    /// Adds an optimised grasp, labelled with its index, hands and total energy; an error
+    /// when its poses are not 31 numbers each.
+    pub fn add_grasp(&mut self, grasp: &GraspRecord) -> Result<&mut Self, HandError> {
         let hands = match grasp.hands {
             Active::Both => "both hands",
             Active::Left => "left hand",
@@ -215,7 +216,8 @@ impl<'a> Scene<'a> {
             "grasp {} · {hands} · E = {:.4}",
             grasp.index, grasp.energy.total
         );
-        self.add_poses(label, &grasp.poses(), grasp.hands)
+        let poses = grasp.poses()?;
+        Ok(self.add_poses(label, &poses, grasp.hands))
     }
 
     /// The object mesh as drawn (after decimation).
@@ -393,30 +395,32 @@ pub fn view3d(
     scene.to_html()
 }
 
-/// One optimised grasp as a viewer (its parked hand, if any, not drawn).
+/// One optimised grasp as a viewer (its parked hand, if any, not drawn); an error when its
+/// poses are not poses.
 pub fn grasp_view3d(
     hands: Bimanual<&HandModel>,
     object: &Mesh,
     grasp: &GraspRecord,
     options: &ViewOptions,
-) -> String {
+) -> Result<String, HandError> {
     let mut scene = Scene::new(hands, object, options);
-    scene.add_grasp(grasp);
-    scene.to_html()
+    scene.add_grasp(grasp)?;
+    Ok(scene.to_html())
 }
 
-/// Several grasps of one object in one viewer with a selector (the object stored once).
+/// Several grasps of one object in one viewer with a selector (the object stored once); an
+/// error when a grasp's poses are not poses.
 pub fn grasps_view3d(
     hands: Bimanual<&HandModel>,
     object: &Mesh,
     grasps: &[GraspRecord],
     options: &ViewOptions,
-) -> String {
+) -> Result<String, HandError> {
     let mut scene = Scene::new(hands, object, options);
     for g in grasps {
-        scene.add_grasp(g);
+        scene.add_grasp(g)?;
     }
-    scene.to_html()
+    Ok(scene.to_html())
 }
 
 /// Centre and radius of a sphere around `points` (box centre, farthest point); a unit

@@ -1,9 +1,10 @@
 //! The run folder ([`RunDir`]): where each file of a run lives, what is on disk for each
 //! cell, and the checked reads of its files.
-use std::path::PathBuf;
+use std::path::{Path, PathBuf};
 
 use super::record::{OptimizeResult, GRASPS_FILE};
 use super::{CellState, RunSpec};
+use crate::files::{read_json, StoredFileError};
 use crate::validate::{ObjectValidation, ValidationConfig};
 
 /// A run folder.
@@ -89,48 +90,36 @@ impl RunDir {
         }
     }
 
-    /// Reads the `k`-th validation of a cell, if it is on disk.
+    /// Reads the validation of a cell of `spec`'s run under the run's `k`-th validation
+    /// ([`RunSpec::validations`]), if it is on disk: a named error when it is truncated or
+    /// garbled (not JSON, not a validation file, not at the run's densities, a grasp without
+    /// a result at each of them).
     pub fn read_validation(
         &self,
-        key: &str,
+        spec: &RunSpec,
+        folder: &str,
         object: &str,
         k: usize,
-        config: &ValidationConfig,
-    ) -> anyhow::Result<Option<ObjectValidation>> {
-        let vp = self.validation_path_of(key, object, k, config);
-        if !vp.is_file() {
+    ) -> Result<Option<ObjectValidation>, StoredFileError> {
+        let Some(config) = spec.validations().get(k).copied() else {
+            return Ok(None);
+        };
+        let path = self.validation_path_of(folder, object, k, config);
+        if !path.is_file() {
             return Ok(None);
         }
-        let text = std::fs::read_to_string(&vp)
-            .map_err(|e| anyhow::anyhow!("cannot read {}: {e}", vp.display()))?;
-        Ok(Some(serde_json::from_str(&text).map_err(|e| {
-            anyhow::anyhow!(
-                "{} is damaged ({e}); delete it and rerun with --resume",
-                vp.display()
-            )
-        })?))
+        let v: ObjectValidation = read_json(&path, VALIDATION)?;
+        check_validation(&path, spec, &v)?;
+        Ok(Some(v))
     }
 
     pub fn error_path(&self, folder: &str, object: &str) -> PathBuf {
         self.cell(folder, object).join(crate::files::ERROR_FILE)
     }
 
-    /// Reads `run.json`.
-    pub fn read_spec(&self) -> anyhow::Result<RunSpec> {
-        let path = self.spec_path();
-        let text = std::fs::read_to_string(&path).map_err(|e| {
-            anyhow::anyhow!(
-                "{} is not a run folder: cannot read {}: {e}",
-                self.root.display(),
-                path.display()
-            )
-        })?;
-        serde_json::from_str(&text).map_err(|e| {
-            anyhow::anyhow!(
-                "{}: not a run spec written by `pipeline run`: {e}",
-                path.display()
-            )
-        })
+    /// Reads `run.json`: a named error when it is missing, truncated or garbled.
+    pub fn read_spec(&self) -> Result<RunSpec, StoredFileError> {
+        read_json(&self.spec_path(), "run spec")
     }
 
     /// What is on disk for one object × variant.
@@ -147,28 +136,55 @@ impl RunDir {
         }
     }
 
-    /// Reads one cell's results.
+    /// Reads one cell's results: its grasps and its validation under the run's first
+    /// validation, if it has one; named errors as [`OptimizeResult::read`] and
+    /// [`RunDir::read_validation`] give them.
     pub fn read_cell(
         &self,
+        spec: &RunSpec,
         folder: &str,
         object: &str,
-    ) -> anyhow::Result<(OptimizeResult, Option<ObjectValidation>)> {
-        let damaged =
-            |e: anyhow::Error| anyhow::anyhow!("{e:#}; delete it and rerun with --resume");
-        let grasps = OptimizeResult::read(&self.grasps_path(folder, object)).map_err(damaged)?;
-        let vp = self.validation_path(folder, object);
-        let validation = if vp.is_file() {
-            let text = std::fs::read_to_string(&vp)
-                .map_err(|e| anyhow::anyhow!("cannot read {}: {e}", vp.display()))?;
-            Some(serde_json::from_str(&text).map_err(|e| {
-                anyhow::anyhow!(
-                    "{} is damaged ({e}); delete it and rerun with --resume",
-                    vp.display()
-                )
-            })?)
-        } else {
-            None
-        };
-        Ok((grasps, validation))
+    ) -> Result<(OptimizeResult, Option<ObjectValidation>), StoredFileError> {
+        let grasps = OptimizeResult::read(&self.grasps_path(folder, object))?;
+        Ok((grasps, self.read_validation(spec, folder, object, 0)?))
+    }
+}
+
+/// What a validation file is called in errors.
+const VALIDATION: &str = "validation file";
+
+/// The checks of a validation file of `spec`'s run beyond its JSON structure: what the
+/// tables index by density holds one entry per density of the run.
+fn check_validation(
+    path: &Path,
+    spec: &RunSpec,
+    v: &ObjectValidation,
+) -> Result<(), StoredFileError> {
+    let garbled = |detail: String| Err(StoredFileError::garbled(path, VALIDATION, detail));
+    if v.densities != spec.densities {
+        return garbled(format!(
+            "validated at ρ = {:?}, the run at {:?}",
+            v.densities, spec.densities
+        ));
+    }
+    if v.masses.len() != v.densities.len() {
+        return garbled(format!(
+            "{} masses for {} densities",
+            v.masses.len(),
+            v.densities.len()
+        ));
+    }
+    match v
+        .grasps
+        .iter()
+        .find(|g| g.densities.len() != v.densities.len())
+    {
+        Some(g) => garbled(format!(
+            "grasp {} has results at {} densities, not {}",
+            g.index,
+            g.densities.len(),
+            v.densities.len()
+        )),
+        None => Ok(()),
     }
 }

@@ -31,4 +31,4 @@ mod spec;
 
 pub use cell::{cells, cells_named, Cell, CellState};
 pub use dir::RunDir;
-pub use spec::{spec_difference, DiffusionSettings, PlannedOn, RunObject, RunSpec};
+pub use spec::{spec_difference, DiffusionSettings, PlannedOn, RunObject, RunSpec, SpecError};

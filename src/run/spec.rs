@@ -1,13 +1,13 @@
 //! The run spec, `run.json`: everything that decides a run's results ([`RunSpec`]), its
 //! objects ([`RunObject`]), what the planner saw ([`PlannedOn`]), and the rules a spec
-//! must keep ([`RunSpec::check`], errors [`SpecError`]).
+//! must keep ([`RunSpec::check`], errors [`SpecError`], which name no command-line flag).
 use serde::{Deserialize, Serialize};
 
 use crate::energy::{EnergyConfig, Variant};
 use crate::object::{Scaling, Units};
 use crate::optimize::OptimizeSettings;
 use crate::partial::PartialSettings;
-use crate::validate::ValidationConfig;
+use crate::validate::{Protocol, ValidationConfig};
 
 /// One object of a run: its name in tables and how to load it.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
@@ -114,6 +114,68 @@ impl RunSpec {
             .chain(self.observe.iter().map(|&k| PlannedOn::Views(k)))
             .collect()
     }
+
+    /// The rules of a valid spec, checked before any work: at least one variant, an energy
+    /// config for each, 1 to 3 views to plan from, positive finite densities, each protocol
+    /// validated once, and optimiser and validation settings in range.
+    pub fn check(&self) -> Result<(), SpecError> {
+        if self.variants.is_empty() {
+            return Err(SpecError::NoVariants);
+        }
+        if self.energy.len() != self.variants.len() {
+            return Err(SpecError::EnergyCount {
+                variants: self.variants.len(),
+                energies: self.energy.len(),
+            });
+        }
+        if let Some(&bad) = self.observe.iter().find(|k| !(1..=3).contains(*k)) {
+            return Err(SpecError::Views(bad));
+        }
+        if let Some(&bad) = self
+            .densities
+            .iter()
+            .find(|r| !(**r > 0.0 && r.is_finite()))
+        {
+            return Err(SpecError::Density(bad));
+        }
+        let validations = self.validations();
+        for (i, v) in validations.iter().enumerate() {
+            if validations[..i].iter().any(|w| w.protocol == v.protocol) {
+                return Err(SpecError::ProtocolTwice(v.protocol));
+            }
+            v.check().map_err(|message| SpecError::Validation {
+                protocol: v.protocol,
+                message,
+            })?;
+        }
+        self.optimize.schedule.check().map_err(SpecError::Schedule)
+    }
+}
+
+/// Why a [`RunSpec`] is not a valid one ([`RunSpec::check`]).
+#[derive(Debug, Clone, PartialEq, thiserror::Error)]
+pub enum SpecError {
+    /// No variant to run.
+    #[error("the run names no variant")]
+    NoVariants,
+    /// The energy configs do not go one to a variant.
+    #[error("the run has {energies} energy configs for {variants} variants")]
+    EnergyCount { variants: usize, energies: usize },
+    /// A number of views outside 1 to 3.
+    #[error("a run plans from 1 to 3 observed views, not {0}")]
+    Views(usize),
+    /// A density that is not a positive number.
+    #[error("object densities are positive numbers of kg/m³, not {0}")]
+    Density(f64),
+    /// One protocol asked for twice.
+    #[error("the run validates under {0} twice")]
+    ProtocolTwice(Protocol),
+    /// A validation setting out of range.
+    #[error("validation under {protocol}: {message}")]
+    Validation { protocol: Protocol, message: String },
+    /// An annealing schedule setting out of range.
+    #[error("optimiser: {0}")]
+    Schedule(String),
 }
 
 /// The first field in which two specs differ (for a clear resume error), if any.

@@ -185,7 +185,7 @@ pub fn read_run(dir: &RunDir) -> anyhow::Result<(RunSpec, Vec<VariantData>, Vec<
                 match dir.state_of(&spec, &key, &o.name) {
                     CellState::Failed(msg) => objects.push((o.name.clone(), Err(msg))),
                     state if state.is_complete(spec.validate) => {
-                        objects.push((o.name.clone(), Ok(dir.read_cell(&key, &o.name)?)))
+                        objects.push((o.name.clone(), Ok(dir.read_cell(&spec, &key, &o.name)?)))
                     }
                     _ => pending.push(
                         Cell {
@@ -199,11 +199,11 @@ pub fn read_run(dir: &RunDir) -> anyhow::Result<(RunSpec, Vec<VariantData>, Vec<
                 }
             }
             let mut more = Vec::with_capacity(spec.more_validations.len());
-            for (k, config) in spec.more_validations.iter().enumerate() {
+            for k in 0..spec.more_validations.len() {
                 let mut per_object = Vec::with_capacity(objects.len());
                 for (name, cell) in &objects {
                     per_object.push(if cell.is_ok() {
-                        dir.read_validation(&key, name, k + 1, config)?
+                        dir.read_validation(&spec, &key, name, k + 1)?
                     } else {
                         None
                     });

@@ -185,10 +185,10 @@ pub(crate) fn read_lean_run(
             if !dir.grasps_path(&key, &o.name).is_file() {
                 anyhow::bail!("{who}: {name} is not finished ({key}/{} has no grasps.json); resume it with its `pipeline run … --resume` first", o.name);
             }
-            let (opt, _) = dir.read_cell(&key, &o.name)?;
+            let (opt, _) = dir.read_cell(&spec, &key, &o.name)?;
             let mut per = Vec::with_capacity(validations.len());
             for (k, config) in validations.iter().enumerate() {
-                let v = match dir.read_validation(&key, &o.name, k, config)? {
+                let v = match dir.read_validation(&spec, &key, &o.name, k)? {
                     Some(v) => v,
                     None => {
                         let tests = dir.tests_path_of(&key, &o.name, k, config);

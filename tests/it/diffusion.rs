@@ -505,7 +505,7 @@ fn a_run_of_the_diffusion_variant_marks_the_objects_seen_in_training() {
     let run_dir = RunDir::new(dir.join("run"));
     experiment::run(&run_dir, &spec, &RunOptions::default(), &Silent).unwrap();
     for (name, seen) in [("ball", true), ("box", false)] {
-        let (result, _) = run_dir.read_cell("diffusion", name).unwrap();
+        let (result, _) = run_dir.read_cell(&spec, "diffusion", name).unwrap();
         assert_eq!(result.grasps.len(), 3);
         assert_eq!(
             result.settings.iters, 20,

@@ -607,7 +607,7 @@ fn formats_bimangrasp_export_then_import_gives_back_every_pose() {
                     npy::as_f64(npy::get(npy::get(e, hand).unwrap(), "robot0:FFJ1").unwrap())
                         .unwrap()
                 };
-                let ours = g.poses();
+                let ours = g.poses().unwrap();
                 let (right, left) = (ours.right.joints[2], ours.left.joints[2]);
                 assert!(
                     (flex("qpos_right") - right).abs() < 1e-12
@@ -619,7 +619,7 @@ fn formats_bimangrasp_export_then_import_gives_back_every_pose() {
             }
         }
         for (g, b) in result.grasps.iter().zip(&back) {
-            let p = g.poses();
+            let p = g.poses().unwrap();
             worst = worst
                 .max(pose_error(&p.left, &b.left))
                 .max(pose_error(&p.right, &b.right));
@@ -654,7 +654,7 @@ fn formats_dexgraspbench_export_then_import_gives_back_every_pose() {
                 "{}",
                 back.obj_path
             );
-            let p = g.poses();
+            let p = g.poses().unwrap();
             worst = worst
                 .max(pose_error(&p.left, &back.poses.left))
                 .max(pose_error(&p.right, &back.poses.right));
@@ -792,7 +792,7 @@ fn formats_dexgraspbench_qpos_puts_every_menagerie_link_where_ours_is() {
                 data.qpos_mut()[model.jnt_qposadr()[id] as usize] = *value;
             }
             data.kinematics();
-            let poses = g.poses();
+            let poses = g.poses().unwrap();
             for side in [Side::Left, Side::Right] {
                 let hand = *hands.get(side);
                 let mut frames = LinkFrames::new(hand);
@@ -854,7 +854,7 @@ fn formats_a_python_reader_with_numpy_loads_both_formats_and_finds_our_palms() {
             let grasps = v[format].as_array().unwrap();
             assert_eq!(grasps.len(), result.grasps.len());
             for (g, theirs) in result.grasps.iter().zip(grasps) {
-                let poses = g.poses();
+                let poses = g.poses().unwrap();
                 for side in [Side::Left, Side::Right] {
                     let p = poses.get(side);
                     let t = &theirs[if side == Side::Left { "left" } else { "right" }];

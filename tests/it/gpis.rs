@@ -913,7 +913,7 @@ fn grasps_planned_on_a_partial_view_land_on_the_true_surface() {
     let hands = crate::common::hands();
     let mut true_dis = Vec::new();
     for g in &r.grasps {
-        let poses = g.poses();
+        let poses = g.poses().unwrap();
         let mut sum = 0.0;
         for side in dualgrasp::hand::Side::BOTH {
             let hand = hands[side];

@@ -20,5 +20,6 @@ mod report;
 mod run;
 mod scene;
 mod slurm;
+mod stored;
 mod sweep;
 mod validate;

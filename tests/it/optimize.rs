@@ -411,7 +411,7 @@ fn single_hand_runs_move_only_their_hand() {
         for g in &r.grasps {
             assert_eq!(g.hands, Active::only(side));
             assert_eq!((g.energy.bimpen, g.energy.sep), (0.0, 0.0));
-            let poses = g.poses();
+            let poses = g.poses().unwrap();
             assert_eq!(
                 poses[other].to_array().map(f64::to_bits),
                 parked.to_array().map(f64::to_bits),
@@ -513,7 +513,7 @@ fn uni2bim_joins_the_single_hand_runs_deterministically() {
             r.right.iter().map(|x| x.to_bits()).collect::<Vec<_>>()
         );
         assert_eq!(u.contacts, Bimanual::new(l.contacts.left, r.contacts.right));
-        let state = u.state();
+        let state = u.state().unwrap();
         assert_eq!(full.evaluate(&state, &mut scratch, None), u.energy);
         // Both hands' terms are in it: E_dis adds the two single-hand E_dis.
         assert!((u.energy.dis - (l.energy.dis + r.energy.dis)).abs() < 1e-12);
@@ -587,7 +587,7 @@ fn spring_variant_optimises_the_gains() {
     let json = serde_json::to_string(&a.grasps[0]).unwrap();
     assert!(json.contains("log_gains"));
     let back: GraspRecord = serde_json::from_str(&json).unwrap();
-    assert_eq!(back.state().log_gains, a.grasps[0].log_gains);
+    assert_eq!(back.state().unwrap().log_gains, a.grasps[0].log_gains);
     let base = optimize_variant(
         can(),
         hands(),
@@ -739,7 +739,7 @@ fn every_grasp_carries_its_own_pregrasp_and_squeeze_one_centimetre_out_and_in() 
     let (mut reached, mut moving, mut full_openings) = (0, 0, 0);
     for g in &r.grasps {
         let closing = g.closing.expect("optimize_object designs the closing");
-        let poses = g.poses();
+        let poses = g.poses().unwrap();
         let mut fractions = Vec::new();
         for side in Side::BOTH {
             let hand = hands()[side];

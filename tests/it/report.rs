@@ -185,7 +185,9 @@ fn viewer_fragment_is_self_contained_and_leaves_a_parked_hand_out() {
     let mut scene = Scene::new(hands(), &can, &opts);
     scene
         .add_grasp(&hand_placed_grasp(Active::Both))
-        .add_grasp(&hand_placed_grasp(Active::Left));
+        .unwrap()
+        .add_grasp(&hand_placed_grasp(Active::Left))
+        .unwrap();
     let f = scene.frames();
     assert!(f[0].hands.left.is_some() && f[0].hands.right.is_some());
     assert!(
@@ -194,7 +196,7 @@ fn viewer_fragment_is_self_contained_and_leaves_a_parked_hand_out() {
     );
     assert!(f[1].label.contains("grasp 3") && f[1].label.contains("left hand"));
 
-    let one = grasp_view3d(hands(), &can, &hand_placed_grasp(Active::Left), &opts);
+    let one = grasp_view3d(hands(), &can, &hand_placed_grasp(Active::Left), &opts).unwrap();
     assert!(!one.contains("right hand") && one.contains("left hand") && !one.contains("<select"));
     let two = scene.to_html();
     assert!(two.contains("<select") && two.contains("<canvas"));
@@ -218,12 +220,7 @@ fn viewer_fragment_is_self_contained_and_leaves_a_parked_hand_out() {
     };
     assert_ne!(
         id(&one),
-        id(&grasp_view3d(
-            hands(),
-            &can,
-            &hand_placed_grasp(Active::Left),
-            &opts
-        )),
+        id(&grasp_view3d(hands(), &can, &hand_placed_grasp(Active::Left), &opts).unwrap()),
         "unique ids"
     );
     // Compact: two grasps of both hands and a can well under 100 kB.
@@ -599,7 +596,7 @@ fn chromium_renders_the_grasp_viewer() {
     };
     let mut page = Page::new("Viewer test: can");
     page.section("Grasps")
-        .raw(&grasps_view3d(hands(), &can().mesh, &grasps, &opts));
+        .raw(&grasps_view3d(hands(), &can().mesh, &grasps, &opts).unwrap());
     page.raw(&energy_history_plot("Energy", &r.history));
     let dir = temp_dir("report-chromium");
     let html = dir.join("report.html");
@@ -648,7 +645,8 @@ fn chromium_viewer_turns_zooms_and_switches_grasps() {
         &can,
         &[hand_placed_grasp(Active::Both), second],
         &ViewOptions::default(),
-    );
+    )
+    .unwrap();
     // Synchronous (the viewer redraws on the next animation frame; `root.dgv.draw()` now),
     // so the DOM is final when Chromium dumps it.
     let probe = r#"<pre id="log"></pre><script>

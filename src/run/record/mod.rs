@@ -17,7 +17,7 @@ pub use settings::{
 
 use crate::energy::terms::NUM_CONTACTS;
 use crate::energy::{EnergyBreakdown, GraspState, Variant, CONTACTS_PER_HAND};
-use crate::files::write_atomically;
+use crate::files::{read_json, write_atomically, StoredFileError};
 use crate::hand::{Active, Bimanual, HandPose};
 use crate::object::{
     ConvexDecomposition, ObjectInput, ObjectOptions, ObjectRef, PreparedMesh, Scaling, Units,
@@ -27,6 +27,8 @@ use crate::object::{
 pub const GRASPS_FILE: &str = "grasps.json";
 /// The energy history of an object's folder.
 pub const HISTORY_FILE: &str = "history.csv";
+/// What a grasps file is called in errors.
+const WHAT: &str = "grasps file";
 
 /// One optimised grasp.
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
@@ -66,16 +68,9 @@ fn all_zero(x: &[f64; NUM_CONTACTS]) -> bool {
 }
 
 impl GraspRecord {
-    /// The two poses.
-    pub fn poses(&self) -> Bimanual<HandPose> {
-        Bimanual::new(
-            HandPose::from_slice(&self.left).expect("31 numbers"),
-            HandPose::from_slice(&self.right).expect("31 numbers"),
-        )
-    }
-
-    /// The two poses, or why they are not poses (a stored file with the wrong count of numbers).
-    pub fn checked_poses(&self) -> Result<Bimanual<HandPose>, crate::hand::HandError> {
+    /// The two poses, or why they are not poses (31 numbers each; a record read by
+    /// [`OptimizeResult::read`] has been checked).
+    pub fn poses(&self) -> Result<Bimanual<HandPose>, crate::hand::HandError> {
         Ok(Bimanual::new(
             HandPose::from_slice(&self.left)?,
             HandPose::from_slice(&self.right)?,
@@ -87,17 +82,17 @@ impl GraspRecord {
     pub fn closing_or_scaled(&self) -> Result<(Closing, bool), crate::hand::HandError> {
         match self.closing {
             Some(c) => Ok((c, true)),
-            None => Ok((Closing::scaled(&self.checked_poses()?), false)),
+            None => Ok((Closing::scaled(&self.poses()?), false)),
         }
     }
 
     /// The optimiser state this record holds (poses, contacts, log-gains).
-    pub fn state(&self) -> GraspState {
-        GraspState {
-            poses: self.poses(),
+    pub fn state(&self) -> Result<GraspState, crate::hand::HandError> {
+        Ok(GraspState {
+            poses: self.poses()?,
             contacts: self.contacts,
             log_gains: self.log_gains,
-        }
+        })
     }
 }
 
@@ -197,16 +192,20 @@ impl OptimizeResult {
         Ok(())
     }
 
-    /// Reads a `grasps.json` file.
-    pub fn read(file: &Path) -> anyhow::Result<Self> {
-        let text = std::fs::read_to_string(file)
-            .with_context(|| format!("cannot read {}", file.display()))?;
-        serde_json::from_str(&text).with_context(|| {
-            format!(
-                "{} is not a grasps file written by dualgrasp",
-                file.display()
-            )
-        })
+    /// Reads a `grasps.json` file: a named error when it is truncated or garbled (not JSON,
+    /// not a grasps file, a pose that is not 31 numbers).
+    pub fn read(file: &Path) -> Result<Self, StoredFileError> {
+        let result: OptimizeResult = read_json(file, WHAT)?;
+        for g in &result.grasps {
+            if let Err(e) = g.poses() {
+                return Err(StoredFileError::garbled(
+                    file,
+                    WHAT,
+                    format!("grasp {}: {e}", g.index),
+                ));
+            }
+        }
+        Ok(result)
     }
 
     /// The object of these grasps and its convex pieces: loaded from the recorded
