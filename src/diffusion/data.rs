@@ -15,8 +15,8 @@ use super::net::normal;
 use crate::energy::Variant;
 use crate::hand::{HandPose, POSE_DIM};
 use crate::object::{ObjectInput, ObjectModel, ObjectOptions, ObjectSource};
-use crate::run::record::{GraspRecord, OptimizeResult};
-use crate::run::{PlannedOn, RunDir};
+use crate::run::record::GraspRecord;
+use crate::run::{Cell, PlannedOn, RunDir};
 
 /// What to read.
 #[derive(Clone, Debug)]
@@ -145,17 +145,26 @@ pub fn build(
             });
             let mut grasps = Vec::new();
             let mut read_any = false;
-            for &variant in options
-                .variants
-                .iter()
-                .filter(|v| spec.variants.contains(v))
-            {
-                let folder = PlannedOn::Full.folder(variant);
-                if !dir.grasps_path(&folder, &o.name).is_file() {
+            // In the order of `options.variants`: the set's grasps are in that order.
+            for (variant_index, &variant) in options.variants.iter().filter_map(|v| {
+                let index = spec.variants.iter().position(|w| w == v)?;
+                Some((index, v))
+            }) {
+                let cell = dir.stored_cell(
+                    &spec,
+                    Cell {
+                        seen: PlannedOn::Full,
+                        variant_index,
+                        variant,
+                        object: o.name.clone(),
+                    },
+                );
+                let folder = cell.cell.folder();
+                if !cell.is_optimized() {
                     skipped.push(format!("{} / {folder}: not optimised", o.name));
                     continue;
                 }
-                let Some(validation) = dir.read_validation(&spec, &folder, &o.name, k)? else {
+                let Some(validation) = cell.validation(k)? else {
                     skipped.push(format!(
                         "{} / {folder}: not validated under {}",
                         o.name, options.protocol
@@ -163,7 +172,7 @@ pub fn build(
                     continue;
                 };
                 read_any = true;
-                let result = OptimizeResult::read(&dir.grasps_path(&folder, &o.name))?;
+                let result = cell.grasps()?;
                 candidates += result.grasps.len();
                 for outcome in &validation.grasps {
                     let ok = !outcome.gated && outcome.at(options.rho).is_some_and(|d| d.success);
@@ -238,7 +247,7 @@ pub fn build(
 }
 
 /// A grasp as the model's vector, left pose then right. The record comes from
-/// [`OptimizeResult::read`], which refuses poses that are not 31 numbers each; a pose of
+/// [`OptimizeResult::read`](crate::run::record::OptimizeResult::read), which refuses poses that are not 31 numbers each; a pose of
 /// another length fills what it has.
 fn grasp_vector(g: &GraspRecord) -> [f64; GRASP_DIM] {
     let mut x = [0.0; GRASP_DIM];

@@ -29,7 +29,6 @@ use nalgebra::{Matrix3, Vector3};
 
 use crate::hand::HandPose;
 use crate::object::{ConvexDecomposition, ObjectOptions, PreparedMesh};
-use crate::run::record::OptimizeResult;
 use crate::run::RunDir;
 
 pub mod bimangrasp;
@@ -174,62 +173,57 @@ pub fn export_run(
         String,
         Option<(PreparedMesh, ConvexDecomposition, ExportedObject)>,
     )> = Vec::new();
-    for seen in spec.conditions() {
-        for &variant in &spec.variants {
-            let key = seen.folder(variant);
-            for o in &spec.objects {
-                let path = dir.grasps_path(&key, &o.name);
-                if !path.is_file() {
-                    continue;
-                }
-                let result = OptimizeResult::read(&path)?;
-                if !objects.iter().any(|(n, _)| n == &o.name) {
-                    let loaded = result
-                        .load_object(spec.scaling, spec.units, options)
-                        .and_then(|(prepared, convex)| {
-                            let frame = object_frame(&prepared, out.join("objects").join(&o.name));
-                            write_object(&prepared, &convex, &frame, format, &o.name)?;
-                            frame.write()?;
-                            Ok((prepared, convex, frame))
-                        });
-                    match loaded {
-                        Ok(l) => {
-                            summary.objects += 1;
-                            objects.push((o.name.clone(), Some(l)));
-                        }
-                        Err(e) => {
-                            summary.failed.push(format!("{}: {e:#}", o.name));
-                            objects.push((o.name.clone(), None));
-                        }
+    for folder in dir.folders(&spec) {
+        let key = folder.name();
+        for c in folder.cells.iter().filter(|c| c.is_optimized()) {
+            let object = &c.cell.object;
+            let result = c.grasps()?;
+            if !objects.iter().any(|(n, _)| n == object) {
+                let loaded = result
+                    .load_object(spec.scaling, spec.units, options)
+                    .and_then(|(prepared, convex)| {
+                        let frame = object_frame(&prepared, out.join("objects").join(object));
+                        write_object(&prepared, &convex, &frame, format, object)?;
+                        frame.write()?;
+                        Ok((prepared, convex, frame))
+                    });
+                match loaded {
+                    Ok(l) => {
+                        summary.objects += 1;
+                        objects.push((object.clone(), Some(l)));
+                    }
+                    Err(e) => {
+                        summary.failed.push(format!("{object}: {e:#}"));
+                        objects.push((object.clone(), None));
                     }
                 }
-                let Some((_, _, frame)) = &objects
-                    .iter()
-                    .find(|(n, _)| n == &o.name)
-                    .expect("just added")
-                    .1
-                else {
-                    continue;
-                };
-                let written = match format {
-                    Format::Bimangrasp => bimangrasp::write(
-                        &out.join(&key).join(format!("{}.npy", o.name)),
-                        &result,
-                        frame,
-                    )
-                    .map(|(n, scaled)| (1, n, scaled)),
-                    Format::Dexgraspbench => {
-                        dexgraspbench::write_all(&out.join(&key).join(&o.name), &result, frame)
-                    }
-                };
-                match written {
-                    Ok((files, grasps, scaled)) => {
-                        summary.files += files;
-                        summary.grasps += grasps;
-                        summary.scaled += scaled;
-                    }
-                    Err(e) => summary.failed.push(format!("{key}/{}: {e:#}", o.name)),
+            }
+            let Some((_, _, frame)) = &objects
+                .iter()
+                .find(|(n, _)| n == object)
+                .expect("just added")
+                .1
+            else {
+                continue;
+            };
+            let written = match format {
+                Format::Bimangrasp => bimangrasp::write(
+                    &out.join(&key).join(format!("{object}.npy")),
+                    &result,
+                    frame,
+                )
+                .map(|(n, scaled)| (1, n, scaled)),
+                Format::Dexgraspbench => {
+                    dexgraspbench::write_all(&out.join(&key).join(object), &result, frame)
                 }
+            };
+            match written {
+                Ok((files, grasps, scaled)) => {
+                    summary.files += files;
+                    summary.grasps += grasps;
+                    summary.scaled += scaled;
+                }
+                Err(e) => summary.failed.push(format!("{key}/{object}: {e:#}")),
             }
         }
     }

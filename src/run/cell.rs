@@ -1,7 +1,12 @@
-//! The cells of a run, one object under one variant and one planning condition, and the
-//! one rule of what a cell on disk still needs.
+//! The cells of a run, one object under one variant and one planning condition, the one
+//! rule of what a cell on disk still needs, and the run folder's cells as stored
+//! ([`RunDir::folders`], [`StoredCell`]): what the tables, the exports and the training set
+//! read a run through.
+use super::record::OptimizeResult;
 use super::{PlannedOn, RunDir, RunSpec};
 use crate::energy::Variant;
+use crate::files::StoredFileError;
+use crate::validate::ObjectValidation;
 
 /// One cell of a run: an object under one variant and one planning condition.
 #[derive(Debug, Clone, PartialEq)]
@@ -95,6 +100,102 @@ impl RunDir {
     /// What is on disk for `cell` of `spec`'s run ([`RunDir::state_of`]).
     pub fn cell_state(&self, spec: &RunSpec, cell: &Cell) -> CellState {
         self.state_of(spec, &cell.folder(), &cell.object)
+    }
+
+    /// The folders of `spec`'s run in the order of the tables and the exports: per planning
+    /// condition, per variant, each with its objects' cells in the spec's order. What
+    /// every reader of a whole run loops over.
+    pub fn folders<'a>(&'a self, spec: &'a RunSpec) -> impl Iterator<Item = StoredFolder<'a>> {
+        spec.conditions().into_iter().flat_map(move |seen| {
+            spec.variants
+                .iter()
+                .enumerate()
+                .map(move |(variant_index, &variant)| StoredFolder {
+                    seen,
+                    variant_index,
+                    variant,
+                    cells: spec
+                        .objects
+                        .iter()
+                        .map(|o| {
+                            self.stored_cell(
+                                spec,
+                                Cell {
+                                    seen,
+                                    variant_index,
+                                    variant,
+                                    object: o.name.clone(),
+                                },
+                            )
+                        })
+                        .collect(),
+                })
+        })
+    }
+
+    /// `cell` of `spec`'s run, to read.
+    pub fn stored_cell<'a>(&'a self, spec: &'a RunSpec, cell: Cell) -> StoredCell<'a> {
+        StoredCell {
+            dir: self,
+            spec,
+            cell,
+        }
+    }
+}
+
+/// One folder of a run: a variant under a planning condition, and its cells.
+pub struct StoredFolder<'a> {
+    pub seen: PlannedOn,
+    /// Index of the variant in the spec's `variants`.
+    pub variant_index: usize,
+    pub variant: Variant,
+    /// One cell per object of the spec, in its order.
+    pub cells: Vec<StoredCell<'a>>,
+}
+
+impl StoredFolder<'_> {
+    /// The folder's name under the run folder ([`PlannedOn::folder`]).
+    pub fn name(&self) -> String {
+        self.seen.folder(self.variant)
+    }
+}
+
+/// A cell of a run folder as stored: what is on disk for it and the checked reads of its
+/// files ([`RunDir::read_cell`], [`RunDir::read_validation`]).
+pub struct StoredCell<'a> {
+    dir: &'a RunDir,
+    spec: &'a RunSpec,
+    pub cell: Cell,
+}
+
+impl StoredCell<'_> {
+    /// What is on disk for the cell ([`RunDir::cell_state`]).
+    pub fn state(&self) -> CellState {
+        self.dir.cell_state(self.spec, &self.cell)
+    }
+
+    /// Whether its grasps are on disk.
+    pub fn is_optimized(&self) -> bool {
+        self.dir
+            .grasps_path(&self.cell.folder(), &self.cell.object)
+            .is_file()
+    }
+
+    /// Its grasps.
+    pub fn grasps(&self) -> Result<OptimizeResult, StoredFileError> {
+        OptimizeResult::read(&self.dir.grasps_path(&self.cell.folder(), &self.cell.object))
+    }
+
+    /// Its validation under the run's `k`-th validation, if it is on disk.
+    pub fn validation(&self, k: usize) -> Result<Option<ObjectValidation>, StoredFileError> {
+        self.dir
+            .read_validation(self.spec, &self.cell.folder(), &self.cell.object, k)
+    }
+
+    /// Its grasps and its validation under the run's first validation, if it has one.
+    pub fn read(&self) -> Result<(OptimizeResult, Option<ObjectValidation>), StoredFileError> {
+        self.dir
+            .read_cell(self.spec, &self.cell.folder(), &self.cell.object)
     }
 }
 

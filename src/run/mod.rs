@@ -29,6 +29,6 @@ mod dir;
 pub mod record;
 mod spec;
 
-pub use cell::{cells, cells_named, Cell, CellState};
+pub use cell::{cells, cells_named, Cell, CellState, StoredCell, StoredFolder};
 pub use dir::RunDir;
 pub use spec::{spec_difference, DiffusionSettings, PlannedOn, RunObject, RunSpec, SpecError};

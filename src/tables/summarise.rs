@@ -11,7 +11,7 @@ use super::{
 use crate::energy::{EnergyBreakdown, Variant};
 use crate::estimate::{features, Calibration, Estimate, EstimateThresholds, HoldModel};
 use crate::run::record::OptimizeResult;
-use crate::run::{Cell, CellState, PlannedOn, RunDir, RunSpec};
+use crate::run::{CellState, PlannedOn, RunDir, RunSpec};
 use crate::validate::{ObjectValidation, ValidationConfig};
 
 impl Spread {
@@ -177,46 +177,32 @@ pub fn read_run(dir: &RunDir) -> anyhow::Result<(RunSpec, Vec<VariantData>, Vec<
     let spec = dir.read_spec()?;
     let mut data = Vec::new();
     let mut pending = Vec::new();
-    for seen in spec.conditions() {
-        for (variant_index, &variant) in spec.variants.iter().enumerate() {
-            let key = seen.folder(variant);
-            let mut objects = Vec::new();
-            for o in &spec.objects {
-                match dir.state_of(&spec, &key, &o.name) {
-                    CellState::Failed(msg) => objects.push((o.name.clone(), Err(msg))),
-                    state if state.is_complete(spec.validate) => {
-                        objects.push((o.name.clone(), Ok(dir.read_cell(&spec, &key, &o.name)?)))
+    for folder in dir.folders(&spec) {
+        let mut objects = Vec::new();
+        let mut more = vec![Vec::with_capacity(folder.cells.len()); spec.more_validations.len()];
+        for c in &folder.cells {
+            let name = c.cell.object.clone();
+            // `more` holds a validation (or none) per object in `objects`.
+            match c.state() {
+                CellState::Failed(msg) => {
+                    objects.push((name, Err(msg)));
+                    more.iter_mut().for_each(|per_object| per_object.push(None));
+                }
+                state if state.is_complete(spec.validate) => {
+                    objects.push((name, Ok(c.read()?)));
+                    for (k, per_object) in more.iter_mut().enumerate() {
+                        per_object.push(c.validation(k + 1)?);
                     }
-                    _ => pending.push(
-                        Cell {
-                            seen,
-                            variant_index,
-                            variant,
-                            object: o.name.clone(),
-                        }
-                        .name(),
-                    ),
                 }
+                _ => pending.push(c.cell.name()),
             }
-            let mut more = Vec::with_capacity(spec.more_validations.len());
-            for k in 0..spec.more_validations.len() {
-                let mut per_object = Vec::with_capacity(objects.len());
-                for (name, cell) in &objects {
-                    per_object.push(if cell.is_ok() {
-                        dir.read_validation(&spec, &key, name, k + 1)?
-                    } else {
-                        None
-                    });
-                }
-                more.push(per_object);
-            }
-            data.push(VariantData {
-                variant,
-                seen,
-                objects,
-                more,
-            });
         }
+        data.push(VariantData {
+            variant: folder.variant,
+            seen: folder.seen,
+            objects,
+            more,
+        });
     }
     Ok((spec, data, pending))
 }

@@ -19,7 +19,7 @@ use super::compare::{compare, held, paired_with_baseline, validated};
 use super::markdown::p_text;
 use super::{read_run, Comparison, Rate, VariantData};
 use crate::energy::{EnergyConfig, Variant};
-use crate::run::{RunDir, RunSpec};
+use crate::run::{CellState, PlannedOn, RunDir, RunSpec};
 use crate::validate::{DensityOutcome, GraspOutcome, ObjectValidation};
 
 /// Version of the `sweep.json` layout.
@@ -171,31 +171,32 @@ pub(crate) fn read_lean_run(
     let spec = dir.read_spec()?;
     let validations = spec.validations();
     let mut data = Vec::new();
-    for &variant in &spec.variants {
-        let key = crate::run::PlannedOn::Full.folder(variant);
+    for folder in dir.folders(&spec).filter(|f| f.seen == PlannedOn::Full) {
+        let key = folder.name();
         let mut objects = Vec::new();
         let mut more: Vec<Vec<Option<ObjectValidation>>> =
             vec![Vec::new(); validations.len().saturating_sub(1)];
-        for o in &spec.objects {
-            if let crate::run::CellState::Failed(msg) = dir.state(&key, &o.name) {
-                objects.push((o.name.clone(), Err(msg)));
+        for c in &folder.cells {
+            let object = &c.cell.object;
+            if let CellState::Failed(msg) = c.state() {
+                objects.push((object.clone(), Err(msg)));
                 more.iter_mut().for_each(|m| m.push(None));
                 continue;
             }
-            if !dir.grasps_path(&key, &o.name).is_file() {
-                anyhow::bail!("{who}: {name} is not finished ({key}/{} has no grasps.json); resume it with its `pipeline run … --resume` first", o.name);
+            if !c.is_optimized() {
+                anyhow::bail!("{who}: {name} is not finished ({key}/{object} has no grasps.json); resume it with its `pipeline run … --resume` first");
             }
-            let (opt, _) = dir.read_cell(&spec, &key, &o.name)?;
+            let (opt, _) = c.read()?;
             let mut per = Vec::with_capacity(validations.len());
             for (k, config) in validations.iter().enumerate() {
-                let v = match dir.read_validation(&spec, &key, &o.name, k)? {
+                let v = match c.validation(k)? {
                     Some(v) => v,
                     None => {
-                        let tests = dir.tests_path_of(&key, &o.name, k, config);
+                        let tests = dir.tests_path_of(&key, object, k, config);
                         if !tests.is_file() {
-                            anyhow::bail!("{who}: {name} is not finished ({key}/{} has no {} validation); resume it with its `pipeline run … --resume` first", o.name, config.protocol);
+                            anyhow::bail!("{who}: {name} is not finished ({key}/{object} has no {} validation); resume it with its `pipeline run … --resume` first", config.protocol);
                         }
-                        outcomes_from_tests_csv(&tests, &o.name, &spec.densities)?
+                        outcomes_from_tests_csv(&tests, object, &spec.densities)?
                     }
                 };
                 per.push(v);
@@ -205,11 +206,11 @@ pub(crate) fn read_lean_run(
             for (m, v) in more.iter_mut().zip(per) {
                 m.push(Some(v));
             }
-            objects.push((o.name.clone(), Ok((opt, first))));
+            objects.push((object.clone(), Ok((opt, first))));
         }
         data.push(VariantData {
-            variant,
-            seen: crate::run::PlannedOn::Full,
+            variant: folder.variant,
+            seen: PlannedOn::Full,
             objects,
             more,
         });
@@ -400,7 +401,7 @@ pub fn sweep(base: &RunDir, base_label: &str, runs: &[RunDir]) -> anyhow::Result
     let base_validations = spec.validations();
     let base_full: Vec<&VariantData> = data
         .iter()
-        .filter(|vd| vd.seen == crate::run::PlannedOn::Full)
+        .filter(|vd| vd.seen == PlannedOn::Full)
         .collect();
     let baseline_vd = base_full
         .iter()
