@@ -1,7 +1,7 @@
 //! The training set: the verified grasps of ordinary run folders (`pipeline run
 //! --validate`), those that passed a named protocol at a named density and no penetration
 //! gate, with each object's feature under a set of rotations.
-use std::path::PathBuf;
+use std::path::{Path, PathBuf};
 
 use anyhow::Context as _;
 use nalgebra::{Matrix3, Quaternion, Rotation3, UnitQuaternion};
@@ -13,10 +13,12 @@ use super::features::{basis_points, encode};
 use super::model::{hex, BasisSpec, DataSpec, TrainedObject, GRASP_DIM};
 use super::net::normal;
 use crate::energy::Variant;
+use crate::files::StoredFileError;
 use crate::hand::{HandPose, POSE_DIM};
 use crate::object::{ObjectInput, ObjectModel, ObjectOptions, ObjectSource};
 use crate::run::record::GraspRecord;
-use crate::run::{Cell, PlannedOn, RunDir};
+use crate::run::{Cell, PlannedOn, RunDir, RunObject, RunSpec};
+use crate::V3;
 
 /// What to read.
 #[derive(Clone, Debug)]
@@ -143,44 +145,9 @@ pub fn build(
                 total: spec.objects.len() as u64,
                 message: &format!("reading {}", o.name),
             });
-            let mut grasps = Vec::new();
-            let mut read_any = false;
-            // In the order of `options.variants`: the set's grasps are in that order.
-            for (variant_index, &variant) in options.variants.iter().filter_map(|v| {
-                let index = spec.variants.iter().position(|w| w == v)?;
-                Some((index, v))
-            }) {
-                let cell = dir.stored_cell(
-                    &spec,
-                    Cell {
-                        seen: PlannedOn::Full,
-                        variant_index,
-                        variant,
-                        object: o.name.clone(),
-                    },
-                );
-                let folder = cell.cell.folder();
-                if !cell.is_optimized() {
-                    skipped.push(format!("{} / {folder}: not optimised", o.name));
-                    continue;
-                }
-                let Some(validation) = cell.validation(k)? else {
-                    skipped.push(format!(
-                        "{} / {folder}: not validated under {}",
-                        o.name, options.protocol
-                    ));
-                    continue;
-                };
-                read_any = true;
-                let result = cell.grasps()?;
-                candidates += result.grasps.len();
-                for outcome in &validation.grasps {
-                    let ok = !outcome.gated && outcome.at(options.rho).is_some_and(|d| d.success);
-                    if let (true, Some(g)) = (ok, result.grasps.get(outcome.index)) {
-                        grasps.push(grasp_vector(g));
-                    }
-                }
-            }
+            let (grasps, read, read_any) =
+                verified_grasps(&dir, &spec, &o.name, k, options, &mut skipped)?;
+            candidates += read;
             if grasps.is_empty() {
                 if read_any {
                     skipped.push(format!("{}: no verified grasp", o.name));
@@ -193,33 +160,8 @@ pub fn build(
                     o.name
                 );
             }
-            let input = ObjectInput::parse(&o.input);
-            let object_options = ObjectOptions {
-                cache_dir: options.cache_dir.clone(),
-                units: spec.units,
-                ..ObjectOptions::default()
-            };
-            let model = ObjectModel::load(input, &o.name, spec.scaling, &object_options)
-                .with_context(|| {
-                    format!("cannot load object `{}` of {}", o.input, run.display())
-                })?;
-            let rots = rotations(&o.name, options.rotations);
-            let features = rots
-                .iter()
-                .map(|r| encode(&model.sdf, &basis, options.basis.radius, r))
-                .collect();
             total += grasps.len();
-            objects.push(SetObject {
-                info: TrainedObject {
-                    name: o.name.clone(),
-                    mesh_sha256: mesh_sha256(&model)?,
-                    grasps: grasps.len(),
-                    held_out: is_held_out(&o.name, options.held_out_fraction),
-                },
-                rotations: rots,
-                features,
-                grasps,
-            });
+            objects.push(set_object(o, &spec, run, grasps, &basis, options)?);
         }
     }
     objects.sort_by(|a, b| a.info.name.cmp(&b.info.name));
@@ -243,6 +185,93 @@ pub fn build(
         objects,
         spec,
         skipped,
+    })
+}
+
+/// The verified grasps of `object` in one run: those of its cells under `options.variants`
+/// (in that order) that passed the run's `k`-th validation at `options.rho` and no gate.
+/// Cells not optimised or not validated there are listed in `skipped`. Also the number of
+/// grasps read and whether any cell was.
+fn verified_grasps(
+    dir: &RunDir,
+    spec: &RunSpec,
+    object: &str,
+    k: usize,
+    options: &DataOptions,
+    skipped: &mut Vec<String>,
+) -> Result<(Vec<[f64; GRASP_DIM]>, usize, bool), StoredFileError> {
+    let (mut grasps, mut read, mut read_any) = (Vec::new(), 0, false);
+    for (variant_index, &variant) in options.variants.iter().filter_map(|v| {
+        let index = spec.variants.iter().position(|w| w == v)?;
+        Some((index, v))
+    }) {
+        let cell = dir.stored_cell(
+            spec,
+            Cell {
+                seen: PlannedOn::Full,
+                variant_index,
+                variant,
+                object: object.to_string(),
+            },
+        );
+        let folder = cell.cell.folder();
+        if !cell.is_optimized() {
+            skipped.push(format!("{object} / {folder}: not optimised"));
+            continue;
+        }
+        let Some(validation) = cell.validation(k)? else {
+            skipped.push(format!(
+                "{object} / {folder}: not validated under {}",
+                options.protocol
+            ));
+            continue;
+        };
+        read_any = true;
+        let result = cell.grasps()?;
+        read += result.grasps.len();
+        for outcome in &validation.grasps {
+            let ok = !outcome.gated && outcome.at(options.rho).is_some_and(|d| d.success);
+            if let (true, Some(g)) = (ok, result.grasps.get(outcome.index)) {
+                grasps.push(grasp_vector(g));
+            }
+        }
+    }
+    Ok((grasps, read, read_any))
+}
+
+/// Object `o` of the run at `run` with its verified `grasps`: loaded, its feature under
+/// each of its rotations.
+fn set_object(
+    o: &RunObject,
+    spec: &RunSpec,
+    run: &Path,
+    grasps: Vec<[f64; GRASP_DIM]>,
+    basis: &[V3],
+    options: &DataOptions,
+) -> anyhow::Result<SetObject> {
+    let input = ObjectInput::parse(&o.input);
+    let object_options = ObjectOptions {
+        cache_dir: options.cache_dir.clone(),
+        units: spec.units,
+        ..ObjectOptions::default()
+    };
+    let model = ObjectModel::load(input, &o.name, spec.scaling, &object_options)
+        .with_context(|| format!("cannot load object `{}` of {}", o.input, run.display()))?;
+    let rots = rotations(&o.name, options.rotations);
+    let features = rots
+        .iter()
+        .map(|r| encode(&model.sdf, basis, options.basis.radius, r))
+        .collect();
+    Ok(SetObject {
+        info: TrainedObject {
+            name: o.name.clone(),
+            mesh_sha256: mesh_sha256(&model)?,
+            grasps: grasps.len(),
+            held_out: is_held_out(&o.name, options.held_out_fraction),
+        },
+        rotations: rots,
+        features,
+        grasps,
     })
 }
 

@@ -67,22 +67,8 @@ pub fn run(
     options: &RunOptions,
     progress: &dyn Progress,
 ) -> anyhow::Result<RunOutcome> {
-    if let Err(e) = spec.check() {
-        return Err(anyhow::Error::new(e).context("the run spec is not valid"));
-    }
-    // Held while this shard runs, so the same shard never runs twice at once.
-    let mut _lock = None;
-    let mine: Vec<Cell> = match options.shard {
-        Some(s) => {
-            let (assignment, lock) = join_shared_run(dir, spec, s, options.resume)?;
-            _lock = Some(lock);
-            cells_named(spec, &assignment.cells)
-        }
-        None => {
-            open_run(dir, spec, options.resume)?;
-            cells(spec)
-        }
-    };
+    // The lock is held while this shard runs, so the same shard never runs twice at once.
+    let (mine, _lock) = own_cells(dir, spec, options)?;
     let hands = (HandModel::load(Side::Left)?, HandModel::load(Side::Right)?);
     let sampler = spec
         .diffusion
@@ -163,6 +149,39 @@ pub fn run(
         }
         report(done, &o.name);
     }
+    finish(dir, spec, options, &mine)
+}
+
+/// The cells this process owns once the spec is checked and the folder opened: all of
+/// them, or its shard's (with the shard's lock).
+fn own_cells(
+    dir: &RunDir,
+    spec: &RunSpec,
+    options: &RunOptions,
+) -> anyhow::Result<(Vec<Cell>, Option<std::fs::File>)> {
+    if let Err(e) = spec.check() {
+        return Err(anyhow::Error::new(e).context("the run spec is not valid"));
+    }
+    match options.shard {
+        Some(s) => {
+            let (assignment, lock) = join_shared_run(dir, spec, s, options.resume)?;
+            Ok((cells_named(spec, &assignment.cells), Some(lock)))
+        }
+        None => {
+            open_run(dir, spec, options.resume)?;
+            Ok((cells(spec), None))
+        }
+    }
+}
+
+/// After this process's cells (`mine`): a shard that leaves cells of the run unfinished
+/// says so; otherwise the tables and the report are written.
+fn finish(
+    dir: &RunDir,
+    spec: &RunSpec,
+    options: &RunOptions,
+    mine: &[Cell],
+) -> anyhow::Result<RunOutcome> {
     if let Some(s) = options.shard {
         let left = cells(spec)
             .iter()
@@ -362,7 +381,7 @@ fn run_cell(
     std::fs::create_dir_all(&cell).with_context(|| format!("cannot create {}", cell.display()))?;
     let _ = std::fs::remove_file(dir.error_path(&key, &object.name));
     let result: OptimizeResult = if dir.grasps_path(&key, &object.name).is_file() {
-        let result = dir.read_cell(spec, &key, &object.name)?.0;
+        let result = dir.stored_cell(spec, c.clone()).grasps()?;
         // A cell kept lean (grasps.json alone) gets its history back: the same bytes the
         // optimiser wrote, both files coming from the one record.
         let history = cell.join(crate::run::record::HISTORY_FILE);
@@ -420,41 +439,56 @@ fn run_cell(
         result
     };
     if spec.validate {
-        let convex = object
-            .convex()
-            .with_context(|| format!("cannot decompose {} into convex pieces", object.name))?;
-        // The further protocols first: `validation.json`, written last, marks the cell
-        // finished for runs of one protocol (and `pipeline report` of older code).
-        let validations = spec.validations();
-        let order = (1..validations.len()).chain(std::iter::once(0));
-        for k in order {
-            let config = validations[k];
-            if dir
-                .validation_path_of(&key, &object.name, k, config)
-                .is_file()
-            {
-                continue;
-            }
-            let message = format!("{} / {key} / {}", object.name, config.protocol);
-            let (mut v, _) = validate_result(
-                &result,
-                &convex.pieces,
-                &spec.densities,
-                config,
-                options.threads,
-                Some((progress, &message)),
-                false,
-            )?;
-            v.seconds = 0.0;
-            write_atomically(
-                &dir.tests_path_of(&key, &object.name, k, config),
-                tests_csv(&object.name, &v.grasps, true).as_bytes(),
-            )?;
-            write_atomically(
-                &dir.validation_path_of(&key, &object.name, k, config),
-                serde_json::to_string(&v)?.as_bytes(),
-            )?;
+        validate_cell(dir, spec, &key, object, &result, options, progress)?;
+    }
+    Ok(())
+}
+
+/// Validates the grasps `result` of the cell in folder `key` under each validation of the
+/// run it does not hold yet, writing each one's `tests*.csv` and `validation*.json`.
+fn validate_cell(
+    dir: &RunDir,
+    spec: &RunSpec,
+    key: &str,
+    object: &ObjectModel,
+    result: &OptimizeResult,
+    options: &RunOptions,
+    progress: &dyn Progress,
+) -> anyhow::Result<()> {
+    let convex = object
+        .convex()
+        .with_context(|| format!("cannot decompose {} into convex pieces", object.name))?;
+    // The further protocols first: `validation.json`, written last, marks the cell
+    // finished for runs of one protocol (and `pipeline report` of older code).
+    let validations = spec.validations();
+    let order = (1..validations.len()).chain(std::iter::once(0));
+    for k in order {
+        let config = validations[k];
+        if dir
+            .validation_path_of(key, &object.name, k, config)
+            .is_file()
+        {
+            continue;
         }
+        let message = format!("{} / {key} / {}", object.name, config.protocol);
+        let (mut v, _) = validate_result(
+            result,
+            &convex.pieces,
+            &spec.densities,
+            config,
+            options.threads,
+            Some((progress, &message)),
+            false,
+        )?;
+        v.seconds = 0.0;
+        write_atomically(
+            &dir.tests_path_of(key, &object.name, k, config),
+            tests_csv(&object.name, &v.grasps, true).as_bytes(),
+        )?;
+        write_atomically(
+            &dir.validation_path_of(key, &object.name, k, config),
+            serde_json::to_string(&v)?.as_bytes(),
+        )?;
     }
     Ok(())
 }
