@@ -26,7 +26,7 @@ use crate::run::{
 };
 use crate::shard::{self, Assignment, Shard};
 use crate::tables::Summary;
-use crate::validate::{tests_csv, validate_result};
+use crate::validate::validate_result;
 
 /// How to run a spec: what does not change its results.
 #[derive(Debug, Clone, Default)]
@@ -445,7 +445,7 @@ fn run_cell(
 }
 
 /// Validates the grasps `result` of the cell in folder `key` under each validation of the
-/// run it does not hold yet, writing each one's `tests*.csv` and `validation*.json`.
+/// run it does not hold yet, each written by [`RunDir::write_validation`].
 fn validate_cell(
     dir: &RunDir,
     spec: &RunSpec,
@@ -471,7 +471,7 @@ fn validate_cell(
             continue;
         }
         let message = format!("{} / {key} / {}", object.name, config.protocol);
-        let (mut v, _) = validate_result(
+        let (v, _) = validate_result(
             result,
             &convex.pieces,
             &spec.densities,
@@ -480,15 +480,7 @@ fn validate_cell(
             Some((progress, &message)),
             false,
         )?;
-        v.seconds = 0.0;
-        write_atomically(
-            &dir.tests_path_of(key, &object.name, k, config),
-            tests_csv(&object.name, &v.grasps, true).as_bytes(),
-        )?;
-        write_atomically(
-            &dir.validation_path_of(key, &object.name, k, config),
-            serde_json::to_string(&v)?.as_bytes(),
-        )?;
+        dir.write_validation(key, &object.name, k, config, &v)?;
     }
     Ok(())
 }

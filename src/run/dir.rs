@@ -1,11 +1,11 @@
 //! The run folder ([`RunDir`]): where each file of a run lives, what is on disk for each
-//! cell, and the checked reads of its files.
+//! cell, the checked reads of its files and the writes of its validations.
 use std::path::{Path, PathBuf};
 
 use super::record::{OptimizeResult, GRASPS_FILE};
 use super::{CellState, RunSpec};
-use crate::files::{read_json, StoredFileError};
-use crate::validate::{ObjectValidation, ValidationConfig};
+use crate::files::{read_json, write_atomically, StoredFileError};
+use crate::validate::{tests_csv, ObjectValidation, ValidationConfig};
 
 /// A run folder.
 #[derive(Debug, Clone)]
@@ -111,6 +111,32 @@ impl RunDir {
         let v: ObjectValidation = read_json(&path, VALIDATION)?;
         check_validation(&path, spec, &v)?;
         Ok(Some(v))
+    }
+
+    /// Writes a cell's validation under the run's `k`-th validation (`config`): its
+    /// `tests*.csv`, then its `validation*.json`, whose presence marks it done, each
+    /// atomically; with no wall-clock seconds in it.
+    pub fn write_validation(
+        &self,
+        folder: &str,
+        object: &str,
+        k: usize,
+        config: &ValidationConfig,
+        v: &ObjectValidation,
+    ) -> anyhow::Result<()> {
+        write_atomically(
+            &self.tests_path_of(folder, object, k, config),
+            tests_csv(object, &v.grasps, true).as_bytes(),
+        )?;
+        let untimed = ObjectValidation {
+            seconds: 0.0,
+            ..v.clone()
+        };
+        write_atomically(
+            &self.validation_path_of(folder, object, k, config),
+            serde_json::to_string(&untimed)?.as_bytes(),
+        )?;
+        Ok(())
     }
 
     pub fn error_path(&self, folder: &str, object: &str) -> PathBuf {
