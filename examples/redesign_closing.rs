@@ -13,8 +13,9 @@ use std::path::{Path, PathBuf};
 use anyhow::Context as _;
 use dualgrasp::hand::{Bimanual, HandModel, Side};
 use dualgrasp::object::{ObjectInput, ObjectModel, ObjectOptions};
-use dualgrasp::optimize::record::GRASPS_FILE;
-use dualgrasp::optimize::{with_closing, OptimizeResult, PlanningObject, SqueezeDesign};
+use dualgrasp::optimize::{with_closing, PlanningObject, SqueezeDesign};
+use dualgrasp::run::record::OptimizeResult;
+use dualgrasp::run::record::GRASPS_FILE;
 
 fn grasps_files(dir: &Path, out: &mut Vec<PathBuf>) -> anyhow::Result<()> {
     let mut entries: Vec<PathBuf> = std::fs::read_dir(dir)

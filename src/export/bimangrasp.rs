@@ -34,7 +34,7 @@ use serde_pickle::Value;
 use super::npy;
 use super::ExportedObject;
 use crate::hand::{HandPose, Side, NUM_JOINTS};
-use crate::optimize::OptimizeResult;
+use crate::run::record::OptimizeResult;
 
 /// Their name and sign for each of our joints, in [`crate::hand::JOINT_NAMES`] order:
 /// their value = sign × ours. The signs compare the joint axes of BimanGrasp's
@@ -154,9 +154,7 @@ pub fn write(
     let mut scaled = 0;
     let mut entries = Vec::with_capacity(result.grasps.len());
     for g in &result.grasps {
-        let poses = g
-            .checked_poses()
-            .with_context(|| format!("grasp {}", g.index))?;
+        let poses = g.poses().with_context(|| format!("grasp {}", g.index))?;
         let (closing, own) = g
             .closing_or_scaled()
             .with_context(|| format!("grasp {}", g.index))?;

@@ -34,7 +34,7 @@ use serde_pickle::Value;
 use super::npy;
 use super::ExportedObject;
 use crate::hand::{Bimanual, HandPose, Side, JOINT_NAMES, NUM_JOINTS};
-use crate::optimize::OptimizeResult;
+use crate::run::record::OptimizeResult;
 
 pub use crate::dummy_arm::{
     euler_intrinsic_xyz, from_euler_intrinsic_xyz, ARM_JOINTS, PALM_OFFSET,
@@ -140,9 +140,7 @@ pub fn write_all(
     let names = Value::List(joint_names().into_iter().map(Value::String).collect());
     let mut scaled = 0;
     for g in &result.grasps {
-        let poses = g
-            .checked_poses()
-            .with_context(|| format!("grasp {}", g.index))?;
+        let poses = g.poses().with_context(|| format!("grasp {}", g.index))?;
         let (closing, own) = g
             .closing_or_scaled()
             .with_context(|| format!("grasp {}", g.index))?;

@@ -14,7 +14,6 @@
 //! 0.9 / 1.1 scaling of the joint angles moves contacts by whatever the joint values happen
 //! to be.
 use nalgebra::{DMatrix, DVector, Vector3};
-use serde::{Deserialize, Serialize};
 
 use crate::energy::{BimanualEnergy, Depths, EnergyScratch, GraspState, CONTACTS_PER_HAND};
 use crate::hand::{
@@ -22,16 +21,12 @@ use crate::hand::{
     NUM_JOINTS,
 };
 use crate::object::ObjectField;
+/// A grasp's closing and the scaling of a record without one, as the grasp record stores
+/// them ([`crate::run::record`]).
+pub use crate::run::record::{Closing, SqueezeDesign, SCALED_PREGRASP, SCALED_SQUEEZE};
 
 /// How far out (pregrasp) and in (squeeze) each contact is commanded, metres (BODex: 1 cm).
 pub const CLOSING_DEPTH: f64 = 0.01;
-/// The closing of a grasp without its own (a record written before grasps carried one):
-/// DexGraspBench's recipe for static grasps, the finger angles × 0.9 (pregrasp) and × 1.1
-/// (squeeze).
-pub const SCALED_PREGRASP: f64 = 0.9;
-/// See [`SCALED_PREGRASP`].
-pub const SCALED_SQUEEZE: f64 = 1.1;
-
 /// Gauss–Newton steps towards the pregrasp's contact targets (each a damped least-squares
 /// solve on the finger joints, at most [`MAX_STEP`] per joint).
 const STEPS: usize = 12;
@@ -47,46 +42,6 @@ const REACHED: f64 = 1e-5;
 /// Damping of the least-squares solve, m/rad: keeps the step small where the rows are
 /// nearly dependent (two contacts on one finger asking for different motions).
 const DAMPING: f64 = 0.005;
-
-/// A grasp's designed finger joint angles before (pregrasp) and past (squeeze) its grasp, per
-/// hand; the wrist poses are the grasp's.
-#[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
-#[serde(deny_unknown_fields)]
-pub struct Closing {
-    /// The fingers opened until each contact is [`CLOSING_DEPTH`] out.
-    pub pregrasp: Bimanual<[f64; NUM_JOINTS]>,
-    /// The targets past the grasp ([`SqueezeDesign`]), clamped to the joint ranges.
-    pub squeeze: Bimanual<[f64; NUM_JOINTS]>,
-}
-
-/// How the squeeze past each grasp is designed (`OptimizeSettings::squeeze`).
-#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Serialize, Deserialize, clap::ValueEnum)]
-#[serde(rename_all = "snake_case")]
-pub enum SqueezeDesign {
-    /// BODex's: `2·q_grasp − q_pre`, every contact commanded as far in as it was opened.
-    #[default]
-    Bodex,
-    /// [`balanced_squeeze`] at [`SQUEEZE`]: forces that balance on the object, against
-    /// BimanDexGraspBench's finger drives.
-    Balanced,
-}
-
-impl SqueezeDesign {
-    /// Whether this is the default (kept out of settings files, which then read as before).
-    pub fn is_bodex(&self) -> bool {
-        *self == SqueezeDesign::Bodex
-    }
-}
-
-impl Closing {
-    /// The [`SCALED_PREGRASP`] / [`SCALED_SQUEEZE`] closing of `poses`.
-    pub fn scaled(poses: &Bimanual<HandPose>) -> Closing {
-        Closing {
-            pregrasp: poses.map(|p| p.joints.map(|q| q * SCALED_PREGRASP)),
-            squeeze: poses.map(|p| p.joints.map(|q| q * SCALED_SQUEEZE)),
-        }
-    }
-}
 
 /// How deep the opened fingers may overlap the object, each other or the other hand,
 /// metres, where the grasp itself overlaps less: half the benchmark's 1 cm pregrasp gate,

@@ -6,11 +6,12 @@ use anyhow::Context as _;
 use super::{energy_history_plot, escape, Page, Scene, ViewOptions};
 use crate::energy::EnergyBreakdown;
 use crate::estimate::Calibration;
-use crate::experiment::{RunDir, RunSpec};
 use crate::files::write_atomically;
 use crate::hand::{Bimanual, HandModel, Side};
 use crate::object::{ObjectInput, PreparedMesh};
-use crate::optimize::{GraspRecord, HistoryRow, OptimizeResult};
+use crate::optimize::HistoryRow;
+use crate::run::record::{GraspRecord, OptimizeResult};
+use crate::run::{RunDir, RunSpec};
 use crate::tables::{read_run, summarise_with, Summary, VariantData};
 use crate::validate::ObjectValidation;
 
@@ -181,7 +182,7 @@ fn report_html(spec: &RunSpec, data: &[VariantData], summary: &Summary) -> anyho
         };
         let mut scene = Scene::new(Bimanual::new(&hands.0, &hands.1), &mesh, &options);
         for (label, g) in &frames {
-            scene.add_poses(label.clone(), &g.poses(), g.hands);
+            scene.add_poses(label.clone(), &g.poses()?, g.hands);
         }
         page.raw(&format!("<h3>{}</h3>\n", escape(&o.name)));
         page.raw(&scene.to_html());
@@ -303,7 +304,7 @@ fn best_of_run(
         ..ViewOptions::default()
     };
     let mut scene = Scene::new(Bimanual::new(&hands.0, &hands.1), &mesh, &options);
-    scene.add_poses(label, &g.poses(), g.hands);
+    scene.add_poses(label, &g.poses()?, g.hands);
     Ok(Some(scene.to_html()))
 }
 

@@ -11,6 +11,7 @@ use dualgrasp::optimize::closing::{
     PREGRASP_CLEARANCE, SQUEEZE,
 };
 use dualgrasp::optimize::*;
+use dualgrasp::run::record::OptimizeResult;
 use nalgebra::{Point3, Vector3};
 
 /// Six grasps of the can, each with its closing of `squeeze`.
@@ -109,7 +110,7 @@ fn every_grasp_carries_its_own_pregrasp_one_centimetre_out_and_its_squeeze() {
     let (mut reached, mut moving, mut full_openings) = (0, 0, 0);
     for (g, b) in r.grasps.iter().zip(&balanced.grasps) {
         let closing = g.closing.expect("optimize_object designs the closing");
-        let poses = g.poses();
+        let poses = g.poses().unwrap();
         assert_eq!((&g.left, &g.right), (&b.left, &b.right));
         let opening = Side::BOTH.map(|side| {
             opening_of(
@@ -247,7 +248,7 @@ fn the_balanced_squeeze_presses_with_forces_that_balance_on_the_object() {
     let (gains, limits) = dexgraspbench_drives();
     let (mut balanced, mut nominal) = (Vec::new(), Vec::new());
     for g in &r.grasps {
-        let poses = g.poses();
+        let poses = g.poses().unwrap();
         let cs = squeeze_forces(hands(), &poses, &g.contacts, g.hands, field(), SQUEEZE);
         assert!(cs.iter().any(|c| c.jacobian.is_some()));
         for c in &cs {

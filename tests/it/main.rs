@@ -21,5 +21,6 @@ mod report;
 mod run;
 mod scene;
 mod slurm;
+mod stored;
 mod sweep;
 mod validate;

@@ -8,13 +8,12 @@ use crate::common::{can, hands, temp_dir};
 use dualgrasp::energy::{Active, Bimanual, EnergyBreakdown, Variant};
 use dualgrasp::hand::*;
 use dualgrasp::object::{embedded, Mesh};
-use dualgrasp::optimize::{
-    optimize_variant, parked_pose, GraspRecord, HistoryRow, OptimizeSettings,
-};
+use dualgrasp::optimize::{optimize_variant, parked_pose, HistoryRow, OptimizeSettings};
 use dualgrasp::report::tessellate::{
     capsule, cuboid, decimate, hand_mesh, shape_mesh, sphere, Tessellation,
 };
 use dualgrasp::report::*;
+use dualgrasp::run::record::GraspRecord;
 use nalgebra::{Matrix3, Rotation3, Vector3};
 
 fn assert_closed(m: &Mesh, what: &str) {
@@ -186,7 +185,9 @@ fn viewer_fragment_is_self_contained_and_leaves_a_parked_hand_out() {
     let mut scene = Scene::new(hands(), &can, &opts);
     scene
         .add_grasp(&hand_placed_grasp(Active::Both))
-        .add_grasp(&hand_placed_grasp(Active::Left));
+        .unwrap()
+        .add_grasp(&hand_placed_grasp(Active::Left))
+        .unwrap();
     let f = scene.frames();
     assert!(f[0].hands.left.is_some() && f[0].hands.right.is_some());
     assert!(
@@ -195,7 +196,7 @@ fn viewer_fragment_is_self_contained_and_leaves_a_parked_hand_out() {
     );
     assert!(f[1].label.contains("grasp 3") && f[1].label.contains("left hand"));
 
-    let one = grasp_view3d(hands(), &can, &hand_placed_grasp(Active::Left), &opts);
+    let one = grasp_view3d(hands(), &can, &hand_placed_grasp(Active::Left), &opts).unwrap();
     assert!(!one.contains("right hand") && one.contains("left hand") && !one.contains("<select"));
     let two = scene.to_html();
     assert!(two.contains("<select") && two.contains("<canvas"));
@@ -219,12 +220,7 @@ fn viewer_fragment_is_self_contained_and_leaves_a_parked_hand_out() {
     };
     assert_ne!(
         id(&one),
-        id(&grasp_view3d(
-            hands(),
-            &can,
-            &hand_placed_grasp(Active::Left),
-            &opts
-        )),
+        id(&grasp_view3d(hands(), &can, &hand_placed_grasp(Active::Left), &opts).unwrap()),
         "unique ids"
     );
     // Compact: two grasps of both hands and a can well under 100 kB.
@@ -600,7 +596,7 @@ fn chromium_renders_the_grasp_viewer() {
     };
     let mut page = Page::new("Viewer test: can");
     page.section("Grasps")
-        .raw(&grasps_view3d(hands(), &can().mesh, &grasps, &opts));
+        .raw(&grasps_view3d(hands(), &can().mesh, &grasps, &opts).unwrap());
     page.raw(&energy_history_plot("Energy", &r.history));
     let dir = temp_dir("report-chromium");
     let html = dir.join("report.html");
@@ -649,7 +645,8 @@ fn chromium_viewer_turns_zooms_and_switches_grasps() {
         &can,
         &[hand_placed_grasp(Active::Both), second],
         &ViewOptions::default(),
-    );
+    )
+    .unwrap();
     // Synchronous (the viewer redraws on the next animation frame; `root.dgv.draw()` now),
     // so the DOM is final when Chromium dumps it.
     let probe = r#"<pre id="log"></pre><script>
