@@ -5,7 +5,7 @@
 //! simulated outcomes of another run by `pipeline calibrate`.
 use serde::{Deserialize, Serialize};
 
-use crate::energy::EnergyBreakdown;
+use crate::energy::{EnergyBreakdown, Term};
 
 /// Thresholds on the unweighted terms.
 #[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
@@ -103,46 +103,77 @@ impl Estimate {
 /// fail alike: on the YCB runs the larger objects fail more at one density than the density
 /// alone explains. Every term is an input, not only the baseline's, so grasps of the
 /// variants with more terms are told apart by what those terms measure.
-pub const FEATURES: [&str; 13] = [
-    "ln_dis",
-    "ln_fc",
-    "ln_pen",
-    "ln_spen",
-    "ln_bimpen",
-    "one_hand",
-    "ln_rho",
-    "ln_volume",
-    "ln_vew",
-    "div",
-    "ln_gravity_support",
-    "ln_vertical_stability",
-    "ln_sep",
+pub const FEATURES: [&str; INPUTS.len()] = {
+    let mut names = [""; INPUTS.len()];
+    let mut i = 0;
+    while i < INPUTS.len() {
+        names[i] = INPUTS[i].0;
+        i += 1;
+    }
+    names
+};
+
+/// What one input of the hold models reads.
+#[derive(Clone, Copy, Debug)]
+enum Input {
+    /// ln(max(E, 0) + offset) of an energy term.
+    LnTerm(Term, f64),
+    /// An energy term as it is (0 where it is not finite).
+    Term(Term),
+    /// 1 when one hand grasps alone.
+    OneHand,
+    /// ln(density / 1000 kg/m³).
+    LnDensity,
+    /// ln(volume in litres).
+    LnVolume,
+}
+
+/// The inputs with their names, in [`features`] order (the order the shipped models'
+/// coefficients are in). The offsets are about each term's resolution (0.1 mm; 0.01 for
+/// E_fc and the dimensionless terms), so that terms below it count as zero.
+const INPUTS: [(&str, Input); 13] = [
+    ("ln_dis", Input::LnTerm(Term::Dis, 1e-4)),
+    ("ln_fc", Input::LnTerm(Term::Fc, 1e-2)),
+    ("ln_pen", Input::LnTerm(Term::Pen, 1e-4)),
+    ("ln_spen", Input::LnTerm(Term::Spen, 1e-4)),
+    ("ln_bimpen", Input::LnTerm(Term::Bimpen, 1e-4)),
+    ("one_hand", Input::OneHand),
+    ("ln_rho", Input::LnDensity),
+    ("ln_volume", Input::LnVolume),
+    ("ln_vew", Input::LnTerm(Term::Vew, 1e-2)),
+    ("div", Input::Term(Term::Div)),
+    (
+        "ln_gravity_support",
+        Input::LnTerm(Term::GravitySupport, 1e-2),
+    ),
+    (
+        "ln_vertical_stability",
+        Input::LnTerm(Term::VerticalStability, 1e-2),
+    ),
+    ("ln_sep", Input::LnTerm(Term::Sep, 1e-4)),
 ];
 
 /// Number of [`FEATURES`].
 pub const NF: usize = FEATURES.len();
 
 /// The predictor's inputs for one grasp on an object simulated with `mass` kg at `density`
-/// kg/m³. The offsets are about each term's resolution (0.1 mm; 0.01 for E_fc and the
-/// dimensionless terms), so that terms below it count as zero.
+/// kg/m³ ([`INPUTS`]).
 pub fn features(b: &EnergyBreakdown, one_hand: bool, density: f64, mass: f64) -> [f64; NF] {
-    let ln = |v: f64, offset: f64| (v.max(0.0) + offset).ln();
     let volume_litres = (mass / density * 1000.0).max(1e-9);
-    [
-        ln(b.dis, 1e-4),
-        ln(b.fc, 1e-2),
-        ln(b.pen, 1e-4),
-        ln(b.spen, 1e-4),
-        ln(b.bimpen, 1e-4),
-        one_hand as u8 as f64,
-        (density / 1000.0).max(1e-9).ln(),
-        volume_litres.ln(),
-        ln(b.vew, 1e-2),
-        if b.div.is_finite() { b.div } else { 0.0 },
-        ln(b.gravity_support, 1e-2),
-        ln(b.vertical_stability, 1e-2),
-        ln(b.sep, 1e-4),
-    ]
+    INPUTS.map(|(_, input)| match input {
+        Input::LnTerm(term, offset) => (term.value(b).max(0.0) + offset).ln(),
+        Input::Term(term) => {
+            let v = term.value(b);
+            if v.is_finite() {
+                v
+            } else {
+                0.0
+            }
+        }
+        Input::OneHand => one_hand as u8 as f64,
+        Input::LnDensity => (density / 1000.0).max(1e-9).ln(),
+        Input::LnVolume => volume_litres.ln(),
+    })
 }
 
 /// Where a model was fitted: counts of its training rows (one a grasp and density).

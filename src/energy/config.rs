@@ -13,6 +13,8 @@ use std::path::Path;
 
 use serde::{Deserialize, Serialize};
 
+use super::term::Term;
+
 pub use super::terms::convex_fc::ConvexFcParams;
 pub use super::terms::wrench_qp::WrenchQpParams;
 
@@ -336,24 +338,12 @@ impl EnergyConfig {
     /// Checks domains: finite weights and parameters, non-negative thresholds.
     pub fn validate(&self) -> Result<(), String> {
         let w = &self.weights;
-        let named = [
-            ("w_dis", w.w_dis),
-            ("w_fc", w.w_fc),
-            ("w_vew", w.w_vew),
-            ("w_pen", w.w_pen),
-            ("w_spen", w.w_spen),
-            ("w_bimpen", w.w_bimpen),
-            ("w_joints", w.w_joints),
-            ("w_contact_sep", w.w_contact_sep),
-            ("w_div", w.w_div),
-            ("w_gravity_support", w.w_gravity_support),
-            ("w_vertical_stability", w.w_vertical_stability),
-            ("w_uncer", w.w_uncer),
-            ("w_spring", w.w_spring),
+        let weights = Term::ALL.map(|t| (t.weight_key(), t.weight(w)));
+        let named = weights.into_iter().chain([
             ("div_alpha", self.div_alpha),
             ("div_beta", self.div_beta),
             ("gravity_threshold", self.gravity_threshold),
-        ];
+        ]);
         for (name, v) in named {
             if !v.is_finite() {
                 return Err(format!("{name} must be finite, got {v}"));

@@ -4,10 +4,11 @@ use std::time::Instant;
 
 use nalgebra::Point3;
 
-use super::config::{EnergyConfig, FcForm, PenetrationModel, VewForm};
+use super::config::{EnergyConfig, PenetrationModel};
 use super::point_grid::PointGrid;
-use super::terms::contact::{self, ALL_SPAN, LEFT_SPAN, RIGHT_SPAN};
-use super::terms::{self, joints, ContactGrad, Contacts, Span, NUM_CONTACTS};
+use super::term::{self, Group, Term};
+use super::terms::contact::{ALL_SPAN, LEFT_SPAN, RIGHT_SPAN};
+use super::terms::{joints, ContactGrad, Contacts, Span, NUM_CONTACTS};
 use crate::hand::{
     Active, Bimanual, ConvexPiece, HandModel, HandPoint, LinkFrames, Side, JOINT_OFFSET,
     NUM_JOINTS, POSE_DIM,
@@ -29,6 +30,7 @@ pub const GRASP_DIM: usize = 2 * POSE_DIM;
 /// controllers (4 left, 4 right; [`GraspState::log_gains`]).
 pub const STATE_DIM: usize = GRASP_DIM + NUM_CONTACTS;
 
+mod contacts;
 mod penetration;
 mod state;
 
@@ -190,68 +192,6 @@ impl<'a, F: ObjectField> BimanualEnergy<'a, F> {
         self.active
     }
 
-    /// With BODex's QP as E_fc (six small QPs, most of an evaluation), whether the other
-    /// contact terms alone already exceed `limit`: the QP is ≥ 0 and so are the terms after
-    /// the contacts, so such a proposal is rejected whatever the QP gives. Values only, no
-    /// gradient; when it does not stop, the evaluation goes on exactly as without it (the
-    /// margin keeps rounding from ever stopping one the full sum would not).
-    fn rejected_before_the_qp(&self, s: &EnergyScratch, limit: f64) -> bool {
-        let w = self.config.weights;
-        if self.config.fc_form != FcForm::WrenchQp
-            || !(limit < f64::INFINITY)
-            || w.w_fc < 0.0
-            || w.w_pen < 0.0
-            || w.w_spen < 0.0
-            || w.w_bimpen < 0.0
-            || w.w_joints < 0.0
-            || w.w_uncer != 0.0
-            || w.w_spring != 0.0
-        {
-            return false;
-        }
-        let c = &s.contacts;
-        let span = self.span();
-        let eps = self.config.gram_regularization;
-        let p = match self.config.vew_form {
-            VewForm::InverseSqrtDet => 0.5,
-            VewForm::ProductPow => 0.05,
-        };
-        let dis = contact::distance_over(c, span.clone(), w.w_dis, None);
-        let vew = contact::wrench_volume_over(c, span.clone(), p, eps, w.w_vew, None);
-        let (sep, div) = if self.active == Active::Both {
-            (
-                contact::separation(c, self.config.separation_threshold, w.w_contact_sep, None),
-                contact::diversity(
-                    c,
-                    self.config.div_alpha,
-                    self.config.div_beta,
-                    w.w_div,
-                    None,
-                ),
-            )
-        } else {
-            (
-                0.0,
-                contact::diversity_single(c, span.clone(), self.config.div_beta, w.w_div, None),
-            )
-        };
-        let gs = contact::gravity_support_over(
-            c,
-            span.clone(),
-            self.config.gravity_threshold,
-            w.w_gravity_support,
-            None,
-        );
-        let vs = contact::vertical_stability_over(c, span, w.w_vertical_stability, None);
-        let partial = w.w_dis * dis
-            + w.w_vew * vew
-            + w.w_contact_sep * sep
-            + w.w_div * div
-            + w.w_gravity_support * gs
-            + w.w_vertical_stability * vs;
-        partial > limit + 1e-9 * (1.0 + limit.abs())
-    }
-
     /// The contacts the contact terms read.
     fn span(&self) -> Span {
         match self.active {
@@ -336,7 +276,6 @@ impl<'a, F: ObjectField> BimanualEnergy<'a, F> {
     ) -> Option<EnergyBreakdown> {
         let want = grad.is_some();
         let w = self.config.weights;
-        let mut b = EnergyBreakdown::default();
         let mut clock = Stopwatch::new(s.profile);
         for side in Side::BOTH {
             s.grad[side] = [0.0; POSE_DIM];
@@ -348,130 +287,28 @@ impl<'a, F: ObjectField> BimanualEnergy<'a, F> {
         }
         s.timings.kinematics += clock.lap();
 
-        // Contacts: E_dis, E_fc, E_vew, E_sep, E_div, E_gravity_support, E_vertical_stability.
         self.read_contacts(state, s);
-        if self.rejected_before_the_qp(s, limit) {
+        if self.rejected_before_the_qp(state, s, limit) {
             s.timings.contacts += clock.lap();
             return None;
         }
         s.contact_grad.clear();
-        let c = &s.contacts;
-        let mut g = if want {
-            Some(&mut s.contact_grad)
-        } else {
-            None
-        };
-        let eps = self.config.gram_regularization;
-        let span = self.span();
-        b.dis = contact::distance_over(c, span.clone(), w.w_dis, g.as_deref_mut());
-        b.fc = match self.config.fc_form {
-            FcForm::DexGraspNet => {
-                contact::force_closure_dexgraspnet_over(c, span.clone(), w.w_fc, g.as_deref_mut())
-            }
-            FcForm::LogCondition => contact::force_closure_log_condition_over(
-                c,
-                span.clone(),
-                eps,
-                w.w_fc,
-                g.as_deref_mut(),
-            ),
-            FcForm::Convex => terms::convex_fc::convex_force_closure_energy(
-                c,
-                span.clone(),
-                &self.config.convex_fc,
-                w.w_fc,
-                g.as_deref_mut(),
-            ),
-            FcForm::WrenchQp => terms::wrench_qp::wrench_qp_energy(
-                c,
-                span.clone(),
-                self.length,
-                &self.config.wrench_qp,
-                w.w_fc,
-                g.as_deref_mut(),
-            ),
-        };
-        let p = match self.config.vew_form {
-            VewForm::InverseSqrtDet => 0.5,
-            VewForm::ProductPow => 0.05,
-        };
-        b.vew = contact::wrench_volume_over(c, span.clone(), p, eps, w.w_vew, g.as_deref_mut());
-        if self.active == Active::Both {
-            b.sep = contact::separation(
-                c,
-                self.config.separation_threshold,
-                w.w_contact_sep,
-                g.as_deref_mut(),
-            );
-            b.div = contact::diversity(
-                c,
-                self.config.div_alpha,
-                self.config.div_beta,
-                w.w_div,
-                g.as_deref_mut(),
-            );
-        } else {
-            b.div = contact::diversity_single(
-                c,
-                span.clone(),
-                self.config.div_beta,
-                w.w_div,
-                g.as_deref_mut(),
-            );
-        }
-        b.gravity_support = contact::gravity_support_over(
-            c,
-            span.clone(),
-            self.config.gravity_threshold,
-            w.w_gravity_support,
-            g.as_deref_mut(),
-        );
-        if w.w_uncer > 0.0 {
-            b.uncer = terms::uncertainty::uncertainty_over(
-                c,
-                span.clone(),
-                &self.centre,
-                self.field,
-                w.w_uncer,
-                g.as_deref_mut(),
-            );
-        }
         s.gain_grad = [0.0; NUM_CONTACTS];
-        if w.w_spring > 0.0 {
-            let gg = if want { Some(&mut s.gain_grad) } else { None };
-            b.spring = terms::spring::spring_energy_over(
-                c,
-                span.clone(),
-                &state.log_gains,
-                &self.config.spring,
-                w.w_spring,
-                g.as_deref_mut(),
-                gg,
-            );
-        }
-        b.vertical_stability = contact::vertical_stability_over(c, span, w.w_vertical_stability, g);
-        // What the terms computed so far add up to, when the terms still to come cannot
-        // lower the total (None: the evaluation runs to the end).
-        let stoppable = limit < f64::INFINITY
-            && w.w_pen >= 0.0
-            && w.w_spen >= 0.0
-            && w.w_bimpen >= 0.0
-            && w.w_joints >= 0.0;
-        let contact_terms = stoppable.then_some({
-            w.w_dis * b.dis
-                + w.w_fc * b.fc
-                + w.w_vew * b.vew
-                + w.w_contact_sep * b.sep
-                + w.w_div * b.div
-                + w.w_gravity_support * b.gravity_support
-                + w.w_vertical_stability * b.vertical_stability
-                + w.w_uncer * b.uncer
-                + w.w_spring * b.spring
+        let mut b = self.contact_terms(
+            &s.contacts,
+            &state.log_gains,
+            want.then_some(&mut s.contact_grad),
+            want.then_some(&mut s.gain_grad),
+            true,
+        );
+        // What the contact terms add up to, when the terms still to come cannot lower the
+        // total (None: the evaluation runs to the end).
+        let stoppable = limit < f64::INFINITY && self.later_terms_never_negative();
+        let contact_sum = stoppable.then(|| {
+            term::weighted_sum(&w, &b, term::in_group(Group::Contacts))
+                .expect("there are contact terms")
         });
-        // The running total of the terms computed so far, checked against the limit after
-        // each group (None: never stops).
-        let mut so_far = contact_terms;
-        if so_far.is_some_and(|e| e > limit) {
+        if contact_sum.is_some_and(|e| e > limit) {
             s.timings.contacts += clock.lap();
             return None;
         }
@@ -485,10 +322,36 @@ impl<'a, F: ObjectField> BimanualEnergy<'a, F> {
         }
         s.timings.kinematics += clock.lap();
 
+        self.hand_terms(state, s, want, (limit, contact_sum), &mut clock, &mut b)?;
+        if s.profile {
+            s.timings.evaluations += 1;
+        }
+        b.total = term::weighted_sum(&w, &b, Term::ALL).expect("there are terms");
+        if let Some(out) = grad {
+            out[..POSE_DIM].copy_from_slice(&s.grad.left);
+            out[POSE_DIM..].copy_from_slice(&s.grad.right);
+        }
+        Some(b)
+    }
+
+    /// The terms of the hands' geometry (E_pen, E_spen, E_bimpen) and E_joint into `b`,
+    /// their gradients into `s.grad`, after the geoms are placed. `stop` is the limit and
+    /// the contact terms' sum when the evaluation may stop early: `None` as soon as the
+    /// running total passes the limit, after (or during) E_pen and after E_spen.
+    fn hand_terms(
+        &self,
+        state: &GraspState,
+        s: &mut EnergyScratch,
+        want: bool,
+        (limit, contact_sum): (f64, Option<f64>),
+        clock: &mut Stopwatch,
+        b: &mut EnergyBreakdown,
+    ) -> Option<()> {
+        let w = self.config.weights;
         let primitives = self.config.penetration == PenetrationModel::Primitives;
         // A fitted shape is no distance deep inside: its E_pen stays the object-points form.
         // E_pen may stop summing once it alone carries the total past the limit.
-        let pen_stop = match contact_terms {
+        let pen_stop = match contact_sum {
             Some(c) if w.w_pen > 0.0 => (limit - c) / w.w_pen,
             _ => f64::INFINITY,
         };
@@ -503,25 +366,13 @@ impl<'a, F: ObjectField> BimanualEnergy<'a, F> {
             self.penetration(s, w.w_pen, want)
         };
         s.timings.pen += clock.lap();
-        so_far = so_far.map(|e| e + w.w_pen * b.pen);
+        // The running total of the terms computed so far (None: never stops).
+        let mut so_far = contact_sum.map(|e| e + w.w_pen * b.pen);
         if so_far.is_some_and(|e| e > limit) {
             return None;
         }
 
-        for (_, side) in self.sides() {
-            if primitives {
-                b.spen += self.self_overlap(side, s, w.w_spen, want, None);
-                continue;
-            }
-            let mut tmp = [0.0; POSE_DIM];
-            b.spen += self.hands[side]
-                .self_penetration(&s.frames[side], if want { Some(&mut tmp) } else { None });
-            if want {
-                for (a, t) in s.grad[side].iter_mut().zip(&tmp) {
-                    *a += w.w_spen * t;
-                }
-            }
-        }
+        b.spen = self.self_penetration_of_hands(s, want, primitives);
         s.timings.spen += clock.lap();
         so_far = so_far.map(|e| e + w.w_spen * b.spen);
         if so_far.is_some_and(|e| e > limit) {
@@ -547,28 +398,34 @@ impl<'a, F: ObjectField> BimanualEnergy<'a, F> {
                 joints::joint_limits(&state.poses[side].joints, &self.ranges[side], w.w_joints, g);
         }
         s.timings.joints += clock.lap();
-        if s.profile {
-            s.timings.evaluations += 1;
-        }
+        Some(())
+    }
 
-        b.total = w.w_dis * b.dis
-            + w.w_fc * b.fc
-            + w.w_vew * b.vew
-            + w.w_pen * b.pen
-            + w.w_spen * b.spen
-            + w.w_bimpen * b.bimpen
-            + w.w_joints * b.joints
-            + w.w_contact_sep * b.sep
-            + w.w_div * b.div
-            + w.w_gravity_support * b.gravity_support
-            + w.w_vertical_stability * b.vertical_stability
-            + w.w_uncer * b.uncer
-            + w.w_spring * b.spring;
-        if let Some(out) = grad {
-            out[..POSE_DIM].copy_from_slice(&s.grad.left);
-            out[POSE_DIM..].copy_from_slice(&s.grad.right);
+    /// E_spen of the hands in the energy: the primitives' self-overlap, or the released
+    /// keypoint form; its gradient (weighted) into `s.grad`.
+    fn self_penetration_of_hands(
+        &self,
+        s: &mut EnergyScratch,
+        want: bool,
+        primitives: bool,
+    ) -> f64 {
+        let w_spen = self.config.weights.w_spen;
+        let mut spen = 0.0;
+        for (_, side) in self.sides() {
+            if primitives {
+                spen += self.self_overlap(side, s, w_spen, want, None);
+                continue;
+            }
+            let mut tmp = [0.0; POSE_DIM];
+            spen += self.hands[side]
+                .self_penetration(&s.frames[side], if want { Some(&mut tmp) } else { None });
+            if want {
+                for (a, t) in s.grad[side].iter_mut().zip(&tmp) {
+                    *a += w_spen * t;
+                }
+            }
         }
-        Some(b)
+        spen
     }
 
     /// Kinematics, geom placement and bounds of the hands in the energy for `state`.
@@ -616,51 +473,6 @@ impl<'a, F: ObjectField> BimanualEnergy<'a, F> {
             .map(|(c, r)| (c - mean).norm() + r)
             .fold(0.0, f64::max);
         s.hand_sphere[side] = (mean, r);
-    }
-
-    /// Fills `s.contacts` from the active candidates.
-    fn read_contacts(&self, state: &GraspState, s: &mut EnergyScratch) {
-        for (h, side) in self.sides() {
-            let cands = self.hands[side].contact_candidates();
-            for (k, &idx) in state.contacts[side].iter().enumerate() {
-                let cp = &cands[idx];
-                let world = s.frames[side].point(cp.link, &cp.position);
-                let f = self.field.sample(&world);
-                let i = h * CONTACTS_PER_HAND + k;
-                s.contacts.x[i] = world - self.centre;
-                s.contacts.n[i] = f.normal;
-                s.contacts.d[i] = f.distance;
-                s.contacts.g[i] = f.gradient;
-                s.contacts.link[i] = cp.link;
-            }
-        }
-    }
-
-    /// Chains the contact gradient (positions, and normals through ∂n/∂x when the
-    /// field gives it) to the poses.
-    fn chain_contacts(&self, state: &GraspState, s: &mut EnergyScratch) {
-        for (h, side) in self.sides() {
-            let hand = self.hands[side];
-            let cands = hand.contact_candidates();
-            for (k, &idx) in state.contacts[side].iter().enumerate() {
-                let i = h * CONTACTS_PER_HAND + k;
-                let world = s.contacts.x[i] + self.centre;
-                let mut gx = s.contact_grad.x[i];
-                let gn = s.contact_grad.n[i];
-                if gn != V3::zeros() {
-                    if let Some(j) = self.field.sample(&world).normal_jacobian {
-                        gx += j.transpose() * gn;
-                    }
-                }
-                hand.accumulate_point_gradient(
-                    &s.frames[side],
-                    cands[idx].link,
-                    &world,
-                    &gx,
-                    &mut s.grad[side],
-                );
-            }
-        }
     }
 }
 

@@ -10,6 +10,8 @@
 //!   its signed distance and normals, and a variance for E_uncer where the shape has one
 //!   ([`crate::object::SdfGrid`], the GPIS of a partial cloud [`crate::gpis::Gpis`], or the
 //!   analytic [`SphereField`] of the tests).
+//! - [`Term`]: each term declared once (name, weight, where its value and gradient are
+//!   computed); the breakdown's lists, the config's weight list and the sums derive from it.
 //! - [`terms`]: each term as a small unit over contact points / normals.
 //! - [`BimanualEnergy::evaluate`]: all terms for one [`GraspState`], an
 //!   [`EnergyBreakdown`] (always), the 62-gradient (optionally), no allocation
@@ -37,6 +39,7 @@
 mod config;
 mod evaluate;
 mod point_grid;
+mod term;
 pub mod terms;
 
 /// The pair type and the active hands, re-exported from [`crate::hand`] where they live.
@@ -52,3 +55,4 @@ pub use evaluate::{
     CONTACTS_PER_HAND, GRASP_DIM, STATE_DIM,
 };
 pub use point_grid::PointGrid;
+pub use term::{Group, Term};

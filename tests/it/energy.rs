@@ -26,43 +26,14 @@ fn sphere_points(s: &SphereField, n: usize) -> Vec<Point3<f64>> {
 fn only(term: &str) -> EnergyConfig {
     let mut c = EnergyConfig::default();
     let w = &mut c.weights;
-    for (name, v) in [
-        ("dis", &mut w.w_dis),
-        ("fc", &mut w.w_fc),
-        ("vew", &mut w.w_vew),
-        ("pen", &mut w.w_pen),
-        ("spen", &mut w.w_spen),
-        ("bimpen", &mut w.w_bimpen),
-        ("joints", &mut w.w_joints),
-        ("sep", &mut w.w_contact_sep),
-        ("div", &mut w.w_div),
-        ("gravity_support", &mut w.w_gravity_support),
-        ("vertical_stability", &mut w.w_vertical_stability),
-        ("uncer", &mut w.w_uncer),
-        ("spring", &mut w.w_spring),
-    ] {
-        *v = if name == term { 1.0 } else { 0.0 };
+    for t in Term::ALL {
+        *t.weight_mut(w) = if t.name() == term { 1.0 } else { 0.0 };
     }
     c
 }
 
 fn term_value(b: &EnergyBreakdown, term: &str) -> f64 {
-    match term {
-        "dis" => b.dis,
-        "fc" => b.fc,
-        "vew" => b.vew,
-        "pen" => b.pen,
-        "spen" => b.spen,
-        "bimpen" => b.bimpen,
-        "joints" => b.joints,
-        "sep" => b.sep,
-        "div" => b.div,
-        "gravity_support" => b.gravity_support,
-        "vertical_stability" => b.vertical_stability,
-        "uncer" => b.uncer,
-        "spring" => b.spring,
-        _ => unreachable!(),
-    }
+    Term::named(term).expect("a term's name").value(b)
 }
 
 fn small_rotation(rng: &mut ChaCha8Rng, angle: f64) -> Matrix3<f64> {

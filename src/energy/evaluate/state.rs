@@ -59,7 +59,8 @@ impl GraspState {
     }
 }
 
-/// Every term's unweighted value and the weighted total (always returned).
+/// Every term's unweighted value and the weighted total (always returned); its name and
+/// value lists are derived from the terms' declaration ([`crate::energy::Term`]).
 #[derive(Clone, Copy, Debug, Default, PartialEq, Serialize, Deserialize)]
 pub struct EnergyBreakdown {
     /// E_dis, metres (Σ |d| over the 8 contacts).
@@ -95,66 +96,6 @@ pub struct EnergyBreakdown {
     pub spring: f64,
     /// Σ w · E.
     pub total: f64,
-}
-
-impl EnergyBreakdown {
-    /// Field names in the order of [`EnergyBreakdown::values`] (also the CSV column names).
-    pub const NAMES: [&'static str; 14] = [
-        "dis",
-        "fc",
-        "vew",
-        "pen",
-        "spen",
-        "bimpen",
-        "joints",
-        "sep",
-        "div",
-        "gravity_support",
-        "vertical_stability",
-        "uncer",
-        "spring",
-        "total",
-    ];
-
-    /// Every field, in the order of [`EnergyBreakdown::NAMES`].
-    pub fn values(&self) -> [f64; 14] {
-        [
-            self.dis,
-            self.fc,
-            self.vew,
-            self.pen,
-            self.spen,
-            self.bimpen,
-            self.joints,
-            self.sep,
-            self.div,
-            self.gravity_support,
-            self.vertical_stability,
-            self.uncer,
-            self.spring,
-            self.total,
-        ]
-    }
-
-    /// Every field, mutably, in the order of [`EnergyBreakdown::NAMES`].
-    pub fn values_mut(&mut self) -> [&mut f64; 14] {
-        [
-            &mut self.dis,
-            &mut self.fc,
-            &mut self.vew,
-            &mut self.pen,
-            &mut self.spen,
-            &mut self.bimpen,
-            &mut self.joints,
-            &mut self.sep,
-            &mut self.div,
-            &mut self.gravity_support,
-            &mut self.vertical_stability,
-            &mut self.uncer,
-            &mut self.spring,
-            &mut self.total,
-        ]
-    }
 }
 
 /// Nanoseconds spent per stage, accumulated over evaluations while
