@@ -196,161 +196,19 @@ impl HandModel {
     /// Reads a hand from an already compiled MuJoCo model holding exactly this hand (its
     /// bodies named `prefix + LINK_NAMES[i]`, joints `prefix + JOINT_NAMES[j]`).
     pub fn from_mujoco(side: Side, model: &MjModel) -> Result<HandModel, HandError> {
-        let prefix = side.prefix();
         let invalid = |message: String| HandError::Invalid { side, message };
+        let (body_of_link, link_of_body) = link_bodies(side, model)?;
+        check_root(side, model, body_of_link[0])?;
+        let (joints, joint_of_link) = read_joints(side, model, &link_of_body)?;
+        let links = read_links(
+            side,
+            model,
+            &body_of_link,
+            &link_of_body,
+            &joints,
+            &joint_of_link,
+        )?;
         let nbody = model.ffi().nbody as usize;
-
-        // Bodies → links, by name.
-        let mut body_of_link = Vec::with_capacity(LINK_NAMES.len());
-        let mut link_of_body = vec![None; nbody];
-        for (i, name) in LINK_NAMES.iter().enumerate() {
-            let full = format!("{prefix}{name}");
-            let id = model
-                .name_to_id(MjtObjBase::mjOBJ_BODY, &full)
-                .ok_or(HandError::Missing {
-                    side,
-                    kind: "body",
-                    name: full,
-                })?;
-            body_of_link.push(id);
-            link_of_body[id] = Some(i);
-        }
-
-        // The root: a child of the world with one free joint.
-        let root_body = body_of_link[0];
-        if model.body_parentid()[root_body] != 0 {
-            return Err(invalid(format!(
-                "{prefix}palm must be a child of the world body"
-            )));
-        }
-        let root_name = format!("{prefix}{ROOT_JOINT}");
-        let root_joint = model
-            .name_to_id(MjtObjBase::mjOBJ_JOINT, &root_name)
-            .ok_or(HandError::Missing {
-                side,
-                kind: "joint",
-                name: root_name.clone(),
-            })?;
-        if model.jnt_type()[root_joint] != MjtJoint::mjJNT_FREE
-            || model.jnt_bodyid()[root_joint] as usize != root_body
-            || model.body_jntnum()[root_body] != 1
-        {
-            return Err(invalid(format!(
-                "{root_name} must be the only joint of {prefix}palm, a free joint"
-            )));
-        }
-
-        // Joints, by name.
-        let mut joints = Vec::with_capacity(NUM_JOINTS);
-        let mut joint_of_link = vec![None; LINK_NAMES.len()];
-        for (j, name) in JOINT_NAMES.iter().enumerate() {
-            let full = format!("{prefix}{name}");
-            let id =
-                model
-                    .name_to_id(MjtObjBase::mjOBJ_JOINT, &full)
-                    .ok_or(HandError::Missing {
-                        side,
-                        kind: "joint",
-                        name: full.clone(),
-                    })?;
-            if model.jnt_type()[id] != MjtJoint::mjJNT_HINGE {
-                return Err(invalid(format!("{full} must be a hinge")));
-            }
-            let body = model.jnt_bodyid()[id] as usize;
-            let link = link_of_body[body]
-                .ok_or_else(|| invalid(format!("{full} is on a body that is not a hand link")))?;
-            if model.body_jntnum()[body] != 1 {
-                return Err(invalid(format!(
-                    "{prefix}{} must have exactly one joint",
-                    LINK_NAMES[link]
-                )));
-            }
-            if joint_of_link[link].is_some() {
-                return Err(invalid(format!(
-                    "two joints on {prefix}{}",
-                    LINK_NAMES[link]
-                )));
-            }
-            joint_of_link[link] = Some(j);
-            let axis = vec3(&model.jnt_axis()[id]).normalize();
-            let range = model.jnt_range()[id];
-            let qpos0 = model.qpos0()[model.jnt_qposadr()[id] as usize];
-            joints.push(Joint {
-                name,
-                link,
-                axis,
-                anchor: vec3(&model.jnt_pos()[id]),
-                range,
-                qpos0,
-            });
-        }
-
-        // Links.
-        let mut links: Vec<Link> = Vec::with_capacity(LINK_NAMES.len());
-        for (i, name) in LINK_NAMES.iter().enumerate() {
-            let body = body_of_link[i];
-            let pos = vec3(&model.body_pos()[body]);
-            let rot = quat_to_matrix(&model.body_quat()[body]);
-            let (parent, joint) = if i == 0 {
-                (None, None)
-            } else {
-                let parent_body = model.body_parentid()[body] as usize;
-                let parent = link_of_body[parent_body].ok_or_else(|| {
-                    invalid(format!(
-                        "{prefix}{name} hangs from a body that is not a hand link"
-                    ))
-                })?;
-                if parent >= i {
-                    return Err(invalid(format!(
-                        "{prefix}{name} comes before its parent in LINK_NAMES"
-                    )));
-                }
-                let joint = joint_of_link[i]
-                    .ok_or_else(|| invalid(format!("{prefix}{name} has no finger joint")))?;
-                (Some(parent), Some(joint))
-            };
-            let (k0, k1, k2, anchor_in_parent, chain) = match joint {
-                None => (
-                    rot,
-                    Matrix3::zeros(),
-                    Matrix3::zeros(),
-                    Vector3::zeros(),
-                    Vec::new(),
-                ),
-                Some(j) => {
-                    let a = joints[j].axis;
-                    let aat = a * a.transpose();
-                    let k2 = rot * aat;
-                    let k0 = rot - k2;
-                    let k1 = rot * skew(&a);
-                    let mut chain = links[parent.unwrap()].chain.clone();
-                    chain.push(j);
-                    (k0, k1, k2, pos + rot * joints[j].anchor, chain)
-                }
-            };
-            let fast_axis = joint.and_then(|j| {
-                let a = joints[j].axis;
-                let k = a.iamax();
-                let exact =
-                    (a[k].abs() - 1.0).abs() < 1e-15 && (a.norm_squared() - 1.0).abs() < 1e-15;
-                (exact && rot == Matrix3::identity()).then(|| (k, a[k].signum()))
-            });
-            let anchor_at_origin = joint.is_none_or(|j| joints[j].anchor == Vector3::zeros());
-            links.push(Link {
-                name,
-                parent,
-                pos,
-                rot,
-                joint,
-                k0,
-                k1,
-                k2,
-                anchor_in_parent,
-                chain,
-                fast_axis,
-                anchor_at_origin,
-            });
-        }
         if nbody != LINK_NAMES.len() + 1 {
             return Err(invalid(format!(
                 "expected {} bodies besides the world, found {}",
@@ -359,43 +217,7 @@ impl HandModel {
             )));
         }
 
-        // Collision geoms: every geom that can collide.
-        let ngeom = model.ffi().ngeom as usize;
-        let mut geoms = Vec::new();
-        let mut mj_geom = Vec::new();
-        for g in 0..ngeom {
-            if model.geom_contype()[g] == 0 && model.geom_conaffinity()[g] == 0 {
-                continue;
-            }
-            let name = model
-                .id_to_name(MjtObjBase::mjOBJ_GEOM, g)
-                .unwrap_or("")
-                .to_string();
-            let body = model.geom_bodyid()[g] as usize;
-            let link =
-                link_of_body.get(body).copied().flatten().ok_or_else(|| {
-                    invalid(format!("collision geom `{name}` is not on a hand link"))
-                })?;
-            let size = model.geom_size()[g];
-            let shape = match model.geom_type()[g] {
-                MjtGeomBase::mjGEOM_SPHERE => GeomShape::Sphere { radius: size[0] },
-                MjtGeomBase::mjGEOM_CAPSULE => GeomShape::Capsule { radius: size[0], half_length: size[1] },
-                MjtGeomBase::mjGEOM_BOX => GeomShape::Box { half: vec3(&size) },
-                other => return Err(invalid(format!("collision geom `{name}` has type {other:?}; only sphere, capsule, box are supported"))),
-            };
-            mj_geom.push(g);
-            geoms.push(Geom {
-                name,
-                link,
-                shape,
-                pos: vec3(&model.geom_pos()[g]),
-                rot: quat_to_matrix(&model.geom_quat()[g]),
-            });
-        }
-        if geoms.is_empty() {
-            return Err(invalid("no collision geoms".into()));
-        }
-
+        let (geoms, mj_geom) = read_collision_geoms(side, model, &link_of_body)?;
         let self_pairs = colliding_pairs(model, &mj_geom);
         let mut hand = HandModel {
             side,
@@ -445,4 +267,236 @@ impl HandModel {
     pub fn chain(&self, link: usize) -> &[usize] {
         &self.links[link].chain
     }
+}
+
+/// Each link's body id (in [`LINK_NAMES`] order) and each body's link, by name.
+fn link_bodies(side: Side, model: &MjModel) -> Result<(Vec<usize>, Vec<Option<usize>>), HandError> {
+    let prefix = side.prefix();
+    let nbody = model.ffi().nbody as usize;
+    let mut body_of_link = Vec::with_capacity(LINK_NAMES.len());
+    let mut link_of_body = vec![None; nbody];
+    for (i, name) in LINK_NAMES.iter().enumerate() {
+        let full = format!("{prefix}{name}");
+        let id = model
+            .name_to_id(MjtObjBase::mjOBJ_BODY, &full)
+            .ok_or(HandError::Missing {
+                side,
+                kind: "body",
+                name: full,
+            })?;
+        body_of_link.push(id);
+        link_of_body[id] = Some(i);
+    }
+
+    Ok((body_of_link, link_of_body))
+}
+
+/// Checks the root: a child of the world with one free joint.
+fn check_root(side: Side, model: &MjModel, root_body: usize) -> Result<(), HandError> {
+    let prefix = side.prefix();
+    let invalid = |message: String| HandError::Invalid { side, message };
+    if model.body_parentid()[root_body] != 0 {
+        return Err(invalid(format!(
+            "{prefix}palm must be a child of the world body"
+        )));
+    }
+    let root_name = format!("{prefix}{ROOT_JOINT}");
+    let root_joint = model
+        .name_to_id(MjtObjBase::mjOBJ_JOINT, &root_name)
+        .ok_or(HandError::Missing {
+            side,
+            kind: "joint",
+            name: root_name.clone(),
+        })?;
+    if model.jnt_type()[root_joint] != MjtJoint::mjJNT_FREE
+        || model.jnt_bodyid()[root_joint] as usize != root_body
+        || model.body_jntnum()[root_body] != 1
+    {
+        return Err(invalid(format!(
+            "{root_name} must be the only joint of {prefix}palm, a free joint"
+        )));
+    }
+
+    Ok(())
+}
+
+/// The finger joints in [`JOINT_NAMES`] order, each a hinge alone on a hand link, and each
+/// link's joint.
+fn read_joints(
+    side: Side,
+    model: &MjModel,
+    link_of_body: &[Option<usize>],
+) -> Result<(Vec<Joint>, Vec<Option<usize>>), HandError> {
+    let prefix = side.prefix();
+    let invalid = |message: String| HandError::Invalid { side, message };
+    let mut joints = Vec::with_capacity(NUM_JOINTS);
+    let mut joint_of_link = vec![None; LINK_NAMES.len()];
+    for (j, name) in JOINT_NAMES.iter().enumerate() {
+        let full = format!("{prefix}{name}");
+        let id = model
+            .name_to_id(MjtObjBase::mjOBJ_JOINT, &full)
+            .ok_or(HandError::Missing {
+                side,
+                kind: "joint",
+                name: full.clone(),
+            })?;
+        if model.jnt_type()[id] != MjtJoint::mjJNT_HINGE {
+            return Err(invalid(format!("{full} must be a hinge")));
+        }
+        let body = model.jnt_bodyid()[id] as usize;
+        let link = link_of_body[body]
+            .ok_or_else(|| invalid(format!("{full} is on a body that is not a hand link")))?;
+        if model.body_jntnum()[body] != 1 {
+            return Err(invalid(format!(
+                "{prefix}{} must have exactly one joint",
+                LINK_NAMES[link]
+            )));
+        }
+        if joint_of_link[link].is_some() {
+            return Err(invalid(format!(
+                "two joints on {prefix}{}",
+                LINK_NAMES[link]
+            )));
+        }
+        joint_of_link[link] = Some(j);
+        let axis = vec3(&model.jnt_axis()[id]).normalize();
+        let range = model.jnt_range()[id];
+        let qpos0 = model.qpos0()[model.jnt_qposadr()[id] as usize];
+        joints.push(Joint {
+            name,
+            link,
+            axis,
+            anchor: vec3(&model.jnt_pos()[id]),
+            range,
+            qpos0,
+        });
+    }
+
+    Ok((joints, joint_of_link))
+}
+
+/// The links in [`LINK_NAMES`] order (each after its parent), with their kinematic
+/// constants: the rotation split along the joint axis, the chain of joints from the root.
+fn read_links(
+    side: Side,
+    model: &MjModel,
+    body_of_link: &[usize],
+    link_of_body: &[Option<usize>],
+    joints: &[Joint],
+    joint_of_link: &[Option<usize>],
+) -> Result<Vec<Link>, HandError> {
+    let prefix = side.prefix();
+    let invalid = |message: String| HandError::Invalid { side, message };
+    let mut links: Vec<Link> = Vec::with_capacity(LINK_NAMES.len());
+    for (i, name) in LINK_NAMES.iter().enumerate() {
+        let body = body_of_link[i];
+        let pos = vec3(&model.body_pos()[body]);
+        let rot = quat_to_matrix(&model.body_quat()[body]);
+        let (parent, joint) = if i == 0 {
+            (None, None)
+        } else {
+            let parent_body = model.body_parentid()[body] as usize;
+            let parent = link_of_body[parent_body].ok_or_else(|| {
+                invalid(format!(
+                    "{prefix}{name} hangs from a body that is not a hand link"
+                ))
+            })?;
+            if parent >= i {
+                return Err(invalid(format!(
+                    "{prefix}{name} comes before its parent in LINK_NAMES"
+                )));
+            }
+            let joint = joint_of_link[i]
+                .ok_or_else(|| invalid(format!("{prefix}{name} has no finger joint")))?;
+            (Some(parent), Some(joint))
+        };
+        let (k0, k1, k2, anchor_in_parent, chain) = match joint {
+            None => (
+                rot,
+                Matrix3::zeros(),
+                Matrix3::zeros(),
+                Vector3::zeros(),
+                Vec::new(),
+            ),
+            Some(j) => {
+                let a = joints[j].axis;
+                let aat = a * a.transpose();
+                let k2 = rot * aat;
+                let k0 = rot - k2;
+                let k1 = rot * skew(&a);
+                let mut chain = links[parent.unwrap()].chain.clone();
+                chain.push(j);
+                (k0, k1, k2, pos + rot * joints[j].anchor, chain)
+            }
+        };
+        let fast_axis = joint.and_then(|j| {
+            let a = joints[j].axis;
+            let k = a.iamax();
+            let exact = (a[k].abs() - 1.0).abs() < 1e-15 && (a.norm_squared() - 1.0).abs() < 1e-15;
+            (exact && rot == Matrix3::identity()).then(|| (k, a[k].signum()))
+        });
+        let anchor_at_origin = joint.is_none_or(|j| joints[j].anchor == Vector3::zeros());
+        links.push(Link {
+            name,
+            parent,
+            pos,
+            rot,
+            joint,
+            k0,
+            k1,
+            k2,
+            anchor_in_parent,
+            chain,
+            fast_axis,
+            anchor_at_origin,
+        });
+    }
+    Ok(links)
+}
+
+/// Every geom that can collide, with its MuJoCo geom id.
+fn read_collision_geoms(
+    side: Side,
+    model: &MjModel,
+    link_of_body: &[Option<usize>],
+) -> Result<(Vec<Geom>, Vec<usize>), HandError> {
+    let invalid = |message: String| HandError::Invalid { side, message };
+    let ngeom = model.ffi().ngeom as usize;
+    let mut geoms = Vec::new();
+    let mut mj_geom = Vec::new();
+    for g in 0..ngeom {
+        if model.geom_contype()[g] == 0 && model.geom_conaffinity()[g] == 0 {
+            continue;
+        }
+        let name = model
+            .id_to_name(MjtObjBase::mjOBJ_GEOM, g)
+            .unwrap_or("")
+            .to_string();
+        let body = model.geom_bodyid()[g] as usize;
+        let link = link_of_body
+            .get(body)
+            .copied()
+            .flatten()
+            .ok_or_else(|| invalid(format!("collision geom `{name}` is not on a hand link")))?;
+        let size = model.geom_size()[g];
+        let shape = match model.geom_type()[g] {
+            MjtGeomBase::mjGEOM_SPHERE => GeomShape::Sphere { radius: size[0] },
+            MjtGeomBase::mjGEOM_CAPSULE => GeomShape::Capsule { radius: size[0], half_length: size[1] },
+            MjtGeomBase::mjGEOM_BOX => GeomShape::Box { half: vec3(&size) },
+            other => return Err(invalid(format!("collision geom `{name}` has type {other:?}; only sphere, capsule, box are supported"))),
+        };
+        mj_geom.push(g);
+        geoms.push(Geom {
+            name,
+            link,
+            shape,
+            pos: vec3(&model.geom_pos()[g]),
+            rot: quat_to_matrix(&model.geom_quat()[g]),
+        });
+    }
+    if geoms.is_empty() {
+        return Err(invalid("no collision geoms".into()));
+    }
+
+    Ok((geoms, mj_geom))
 }
