@@ -174,88 +174,9 @@ pub fn train_until(
     let norm = normalisation(set);
     let train_pairs = set.pairs(false);
     let held_pairs = set.pairs(true);
-    let fingerprint = {
-        let mut h = Sha256::new();
-        h.update(
-            serde_json::to_string(&(
-                &arch,
-                &basis,
-                settings,
-                &set.spec,
-                set.objects.iter().map(|o| &o.info).collect::<Vec<_>>(),
-            ))?
-            .as_bytes(),
-        );
-        for o in &set.objects {
-            for g in &o.grasps {
-                for v in g {
-                    h.update(v.to_le_bytes());
-                }
-            }
-        }
-        hex(&h.finalize())
-    };
+    let fingerprint = fingerprint(set, &arch, &basis, settings)?;
     let ckpt = out.join(CHECKPOINT_DIR);
-    let (mut adam, mut losses, start, mut best): (_, _, _, Option<(u64, f64, Weights)>) = if ckpt
-        .join("checkpoint.json")
-        .is_file()
-    {
-        if !resume {
-            anyhow::bail!("{} holds an unfinished training. Fix: pass --resume to continue it, or delete {} to start again", out.display(), ckpt.display());
-        }
-        let info: CheckpointInfo =
-            serde_json::from_str(&std::fs::read_to_string(ckpt.join("checkpoint.json"))?)
-                .context("the checkpoint is damaged; delete it to start again")?;
-        if info.fingerprint != fingerprint {
-            anyhow::bail!("the checkpoint in {} was made with other data or settings. Fix: train with the same options, or delete it to start again", ckpt.display());
-        }
-        let path = ckpt.join("checkpoint.safetensors");
-        let tensors = super::safetensors::read(
-            &std::fs::read(&path).with_context(|| format!("cannot read {}", path.display()))?,
-        )
-        .with_context(|| {
-            format!(
-                "{} is damaged; delete {} to start again",
-                path.display(),
-                ckpt.display()
-            )
-        })?;
-        let pick = |prefix: &str| -> Weights {
-            tensors
-                .iter()
-                .filter_map(|(k, v)| k.strip_prefix(prefix).map(|n| (n.to_string(), v.clone())))
-                .collect()
-        };
-        for prefix in ["w/", "m/", "v/"] {
-            let t = pick(prefix);
-            let fits = arch.layers().iter().all(|(name, inputs, outputs)| {
-                t.get(&format!("{name}.weight"))
-                    .is_some_and(|w| w.shape == [*outputs, *inputs])
-                    && t.get(&format!("{name}.bias"))
-                        .is_some_and(|b| b.shape == [*outputs])
-            });
-            if !fits || t.len() != 2 * arch.layers().len() {
-                anyhow::bail!(
-                    "{} does not hold this network's layers; delete {} to start again",
-                    path.display(),
-                    ckpt.display()
-                );
-            }
-        }
-        let mut adam = AdamW::new(pick("w/"));
-        adam.m = pick("m/");
-        adam.v = pick("v/");
-        adam.step = info.step;
-        let best = info.best.map(|(step, loss)| (step, loss, pick("b/")));
-        (adam, info.losses, info.step, best)
-    } else {
-        (
-            AdamW::new(initial_weights(&arch, settings.seed)),
-            Vec::new(),
-            0,
-            None,
-        )
-    };
+    let mut state = starting_state(out, resume, &fingerprint, &arch, settings)?;
     // The held-out draws are the same at every evaluation.
     let validation = if held_pairs.is_empty() {
         None
@@ -271,78 +192,31 @@ pub fn train_until(
             &mut rng,
         ))
     };
-    let save_checkpoint = |adam: &AdamW,
-                           losses: &[LossRow],
-                           best: &Option<(u64, f64, Weights)>|
-     -> anyhow::Result<()> {
-        std::fs::create_dir_all(&ckpt)?;
-        let mut map = std::collections::BTreeMap::new();
-        for (k, v) in &adam.weights {
-            map.insert(format!("w/{k}"), v.clone());
-        }
-        for (k, v) in &adam.m {
-            map.insert(format!("m/{k}"), v.clone());
-        }
-        for (k, v) in &adam.v {
-            map.insert(format!("v/{k}"), v.clone());
-        }
-        if let Some((_, _, w)) = best {
-            for (k, v) in w {
-                map.insert(format!("b/{k}"), v.clone());
-            }
-        }
-        super::model::save_tensors(&map, &ckpt.join("checkpoint.safetensors"))?;
-        let info = CheckpointInfo {
-            step: adam.step,
-            fingerprint: fingerprint.clone(),
-            losses: losses.to_vec(),
-            best: best.as_ref().map(|(s, l, _)| (*s, *l)),
-        };
-        Ok(crate::files::write_atomically(
-            &ckpt.join("checkpoint.json"),
-            serde_json::to_string(&info)?.as_bytes(),
-        )?)
-    };
+    let save_checkpoint = |state: &TrainingState| write_checkpoint(&ckpt, &fingerprint, state);
     let (mut running, mut count) = (0.0f64, 0u64);
-    for s in start..settings.steps {
-        let mut rng = step_rng(settings.seed, b"dualgrasp/train", s);
-        let batch = draw_batch(
+    for s in state.start..settings.steps {
+        let value = train_step(
             set,
             &train_pairs,
-            &norm,
-            &alpha_bar,
+            (&norm, &alpha_bar),
             &arch,
-            settings.batch,
-            &mut rng,
-        );
-        let (value, grads) = loss_and_gradients(
-            &arch,
-            &adam.weights,
-            &batch.x,
-            &batch.time,
-            &batch.feature,
-            &batch.noise,
-        );
-        if !value.is_finite() {
-            anyhow::bail!(
-                "the training loss became {value} at step {s}. Fix: lower --learning-rate"
-            );
-        }
-        adam.step(&grads, learning_rate(settings, s));
+            settings,
+            &mut state.adam,
+            s,
+        )?;
         running += value;
         count += 1;
         let done = s + 1;
         if done % settings.eval_every == 0 || done == settings.steps {
-            let v = match &validation {
-                Some(b) => Some(loss(&arch, &adam.weights, b)),
-                None => None,
-            };
+            let v = validation
+                .as_ref()
+                .map(|b| loss(&arch, &state.adam.weights, b));
             if let (Keep::Best, Some(v)) = (settings.keep, v) {
-                if best.as_ref().is_none_or(|(_, b, _)| v < *b) {
-                    best = Some((done, v, adam.weights.clone()));
+                if state.best.as_ref().is_none_or(|(_, b, _)| v < *b) {
+                    state.best = Some((done, v, state.adam.weights.clone()));
                 }
             }
-            losses.push(LossRow {
+            state.losses.push(LossRow {
                 step: done,
                 train: running / count as f64,
                 validation: v,
@@ -351,29 +225,60 @@ pub fn train_until(
             count = 0;
         }
         if done % settings.checkpoint_every == 0 && done < settings.steps {
-            save_checkpoint(&adam, &losses, &best)?;
+            save_checkpoint(&state)?;
         }
         if stop.is_some_and(|k| done >= k) && done < settings.steps {
-            save_checkpoint(&adam, &losses, &best)?;
+            save_checkpoint(&state)?;
             return Ok(None);
         }
-        let last = losses.last();
-        let message = match last {
-            Some(LossRow {
-                train,
-                validation: Some(v),
-                ..
-            }) => format!("loss {train:.4}, held-out {v:.4}"),
-            Some(LossRow { train, .. }) => format!("loss {train:.4}"),
-            None => format!("loss {value:.4}"),
-        };
         progress.update(&Update {
             stage: Stage::Train,
             done,
             total: settings.steps,
-            message: &message,
+            message: &loss_message(state.losses.last(), value),
         });
     }
+    let trained = Trained {
+        arch,
+        basis,
+        noise,
+        norm,
+    };
+    let manifest = write_model(out, set, settings, trained, state)?;
+    if ckpt.is_dir() {
+        std::fs::remove_dir_all(&ckpt)
+            .with_context(|| format!("cannot remove {}", ckpt.display()))?;
+    }
+    Ok(Some(manifest))
+}
+
+/// What a model was trained as: the network, the object features, the noise schedule, the
+/// grasps' normalisation.
+struct Trained {
+    arch: Architecture,
+    basis: BasisSpec,
+    noise: NoiseSchedule,
+    norm: Normalisation,
+}
+
+/// Writes the finished model into `out` (the best held-out weights if they came before
+/// the last step and `settings` keep them, the last otherwise) and returns its manifest.
+fn write_model(
+    out: &Path,
+    set: &TrainingSet,
+    settings: &TrainSettings,
+    trained: Trained,
+    state: TrainingState,
+) -> anyhow::Result<Manifest> {
+    let Trained {
+        arch,
+        basis,
+        noise,
+        norm,
+    } = trained;
+    let TrainingState {
+        adam, losses, best, ..
+    } = state;
     let last = adam.weights;
     let (weights, kept_step) = match best {
         Some((step, _, w)) if step < settings.steps => (w, Some(step)),
@@ -395,9 +300,206 @@ pub fn train_until(
         weights_sha256: String::new(),
     };
     DiffusionModel::write(out, &mut manifest, &weights)?;
-    if ckpt.is_dir() {
-        std::fs::remove_dir_all(&ckpt)
-            .with_context(|| format!("cannot remove {}", ckpt.display()))?;
+    Ok(manifest)
+}
+
+/// Training step `s`: a batch drawn with the step's seed from `pairs`, the loss and its
+/// gradients, one AdamW step. Returns the batch's loss; an error if it is not finite.
+fn train_step(
+    set: &TrainingSet,
+    pairs: &[(usize, usize)],
+    (norm, alpha_bar): (&Normalisation, &[f64]),
+    arch: &Architecture,
+    settings: &TrainSettings,
+    adam: &mut AdamW,
+    s: u64,
+) -> anyhow::Result<f64> {
+    let mut rng = step_rng(settings.seed, b"dualgrasp/train", s);
+    let batch = draw_batch(set, pairs, norm, alpha_bar, arch, settings.batch, &mut rng);
+    let (value, grads) = loss_and_gradients(
+        arch,
+        &adam.weights,
+        &batch.x,
+        &batch.time,
+        &batch.feature,
+        &batch.noise,
+    );
+    if !value.is_finite() {
+        anyhow::bail!("the training loss became {value} at step {s}. Fix: lower --learning-rate");
     }
-    Ok(Some(manifest))
+    adam.step(&grads, learning_rate(settings, s));
+    Ok(value)
+}
+
+/// The step, held-out loss and weights of the best held-out loss so far.
+type BestWeights = (u64, f64, Weights);
+
+/// Where a training stands: the optimiser (weights, moments, step), the loss rows so far,
+/// the step to go on from, the best held-out weights.
+struct TrainingState {
+    adam: AdamW,
+    losses: Vec<LossRow>,
+    start: u64,
+    best: Option<BestWeights>,
+}
+
+/// The state a training starts from: the checkpoint in `out` if there is one (refused
+/// without `resume`), fresh weights otherwise.
+fn starting_state(
+    out: &Path,
+    resume: bool,
+    fingerprint: &str,
+    arch: &Architecture,
+    settings: &TrainSettings,
+) -> anyhow::Result<TrainingState> {
+    let ckpt = out.join(CHECKPOINT_DIR);
+    Ok(if ckpt.join("checkpoint.json").is_file() {
+        if !resume {
+            anyhow::bail!("{} holds an unfinished training. Fix: pass --resume to continue it, or delete {} to start again", out.display(), ckpt.display());
+        }
+        read_checkpoint(&ckpt, fingerprint, arch)?
+    } else {
+        TrainingState {
+            adam: AdamW::new(initial_weights(arch, settings.seed)),
+            losses: Vec::new(),
+            start: 0,
+            best: None,
+        }
+    })
+}
+
+/// What a checkpoint must match to be resumed: the settings, the data's description and
+/// every grasp number, hashed.
+fn fingerprint(
+    set: &TrainingSet,
+    arch: &Architecture,
+    basis: &BasisSpec,
+    settings: &TrainSettings,
+) -> anyhow::Result<String> {
+    let mut h = Sha256::new();
+    h.update(
+        serde_json::to_string(&(
+            arch,
+            basis,
+            settings,
+            &set.spec,
+            set.objects.iter().map(|o| &o.info).collect::<Vec<_>>(),
+        ))?
+        .as_bytes(),
+    );
+    for o in &set.objects {
+        for g in &o.grasps {
+            for v in g {
+                h.update(v.to_le_bytes());
+            }
+        }
+    }
+    Ok(hex(&h.finalize()))
+}
+
+/// The training state in the checkpoint folder `ckpt`, refused when it was made with
+/// another `fingerprint`, is damaged, or does not hold `arch`'s layers.
+fn read_checkpoint(
+    ckpt: &Path,
+    fingerprint: &str,
+    arch: &Architecture,
+) -> anyhow::Result<TrainingState> {
+    let info: CheckpointInfo =
+        serde_json::from_str(&std::fs::read_to_string(ckpt.join("checkpoint.json"))?)
+            .context("the checkpoint is damaged; delete it to start again")?;
+    if info.fingerprint != fingerprint {
+        anyhow::bail!("the checkpoint in {} was made with other data or settings. Fix: train with the same options, or delete it to start again", ckpt.display());
+    }
+    let path = ckpt.join("checkpoint.safetensors");
+    let tensors = super::safetensors::read(
+        &std::fs::read(&path).with_context(|| format!("cannot read {}", path.display()))?,
+    )
+    .with_context(|| {
+        format!(
+            "{} is damaged; delete {} to start again",
+            path.display(),
+            ckpt.display()
+        )
+    })?;
+    let pick = |prefix: &str| -> Weights {
+        tensors
+            .iter()
+            .filter_map(|(k, v)| k.strip_prefix(prefix).map(|n| (n.to_string(), v.clone())))
+            .collect()
+    };
+    for prefix in ["w/", "m/", "v/"] {
+        let t = pick(prefix);
+        let fits = arch.layers().iter().all(|(name, inputs, outputs)| {
+            t.get(&format!("{name}.weight"))
+                .is_some_and(|w| w.shape == [*outputs, *inputs])
+                && t.get(&format!("{name}.bias"))
+                    .is_some_and(|b| b.shape == [*outputs])
+        });
+        if !fits || t.len() != 2 * arch.layers().len() {
+            anyhow::bail!(
+                "{} does not hold this network's layers; delete {} to start again",
+                path.display(),
+                ckpt.display()
+            );
+        }
+    }
+    let mut adam = AdamW::new(pick("w/"));
+    adam.m = pick("m/");
+    adam.v = pick("v/");
+    adam.step = info.step;
+    let best = info.best.map(|(step, loss)| (step, loss, pick("b/")));
+    Ok(TrainingState {
+        adam,
+        losses: info.losses,
+        start: info.step,
+        best,
+    })
+}
+
+/// Writes the training state into the checkpoint folder `ckpt`: the weights, moments and
+/// best weights (prefixes `w/`, `m/`, `v/`, `b/`) and `checkpoint.json`.
+fn write_checkpoint(ckpt: &Path, fingerprint: &str, state: &TrainingState) -> anyhow::Result<()> {
+    let TrainingState {
+        adam, losses, best, ..
+    } = state;
+    std::fs::create_dir_all(ckpt)?;
+    let mut map = std::collections::BTreeMap::new();
+    for (k, v) in &adam.weights {
+        map.insert(format!("w/{k}"), v.clone());
+    }
+    for (k, v) in &adam.m {
+        map.insert(format!("m/{k}"), v.clone());
+    }
+    for (k, v) in &adam.v {
+        map.insert(format!("v/{k}"), v.clone());
+    }
+    if let Some((_, _, w)) = best {
+        for (k, v) in w {
+            map.insert(format!("b/{k}"), v.clone());
+        }
+    }
+    super::model::save_tensors(&map, &ckpt.join("checkpoint.safetensors"))?;
+    let info = CheckpointInfo {
+        step: adam.step,
+        fingerprint: fingerprint.to_string(),
+        losses: losses.to_vec(),
+        best: best.as_ref().map(|(s, l, _)| (*s, *l)),
+    };
+    Ok(crate::files::write_atomically(
+        &ckpt.join("checkpoint.json"),
+        serde_json::to_string(&info)?.as_bytes(),
+    )?)
+}
+
+/// The progress line: the last logged losses, or this step's loss before the first.
+fn loss_message(last: Option<&LossRow>, value: f64) -> String {
+    match last {
+        Some(LossRow {
+            train,
+            validation: Some(v),
+            ..
+        }) => format!("loss {train:.4}, held-out {v:.4}"),
+        Some(LossRow { train, .. }) => format!("loss {train:.4}"),
+        None => format!("loss {value:.4}"),
+    }
 }

@@ -8,6 +8,7 @@ use crate::hand::{
 };
 use crate::object::ObjectField;
 use crate::V3;
+use nalgebra::Matrix3;
 
 impl<F: ObjectField> BimanualEnergy<'_, F> {
     /// The deepest hand–object, self and inter-hand penetrations of `state` on the collision
@@ -300,53 +301,7 @@ impl<F: ObjectField> BimanualEnergy<'_, F> {
                     best_g[i] = k as u32;
                     best_n[i] = g;
                 };
-                match geom.shape {
-                    GeomShape::Capsule {
-                        radius,
-                        half_length,
-                    } => {
-                        let u: V3 = rot.column(2).into_owned();
-                        let reach = radius + 0.5 * half_length + margin;
-                        if dc > reach
-                            && self.field.distance(&(c + u * half_length)).abs() > reach
-                            && self.field.distance(&(c - u * half_length)).abs() > reach
-                        {
-                            continue;
-                        }
-                        let ext = u.abs() * half_length + V3::repeat(radius);
-                        let r2 = radius * radius;
-                        self.object_points
-                            .for_each_in_box(&(c - ext), &(c + ext), |i, p| {
-                                let v = p - c;
-                                let t = u.dot(&v).clamp(-half_length, half_length);
-                                if (v - u * t).norm_squared() < r2 {
-                                    visit(i, p);
-                                }
-                            });
-                    }
-                    GeomShape::Box { half } => {
-                        let ext = rot.abs() * half;
-                        self.object_points
-                            .for_each_in_box(&(c - ext), &(c + ext), |i, p| {
-                                let l = rot.tr_mul(&(p - c));
-                                if l.x.abs() < half.x && l.y.abs() < half.y && l.z.abs() < half.z {
-                                    visit(i, p);
-                                }
-                            });
-                    }
-                    GeomShape::Sphere { radius } => {
-                        let r2 = radius * radius;
-                        self.object_points.for_each_in_box(
-                            &(c - V3::repeat(radius)),
-                            &(c + V3::repeat(radius)),
-                            |i, p| {
-                                if (p - c).norm_squared() < r2 {
-                                    visit(i, p);
-                                }
-                            },
-                        );
-                    }
-                }
+                self.object_points_in_geom(&geom.shape, &rot, (c, dc), margin, &mut visit);
             }
             for &i in s.candidates.iter() {
                 let i = i as usize;
@@ -368,6 +323,66 @@ impl<F: ObjectField> BimanualEnergy<'_, F> {
             }
         }
         e
+    }
+
+    /// Calls `visit` on the object points inside a geom of `shape` at centre `c` with
+    /// rotation `rot`, whose centre is `dc` from the object: for a capsule none when the
+    /// object is out of reach of its centre and both segment ends too.
+    fn object_points_in_geom(
+        &self,
+        shape: &GeomShape,
+        rot: &Matrix3<f64>,
+        (c, dc): (V3, f64),
+        margin: f64,
+        visit: &mut impl FnMut(usize, &V3),
+    ) {
+        match *shape {
+            GeomShape::Capsule {
+                radius,
+                half_length,
+            } => {
+                let u: V3 = rot.column(2).into_owned();
+                let reach = radius + 0.5 * half_length + margin;
+                if dc > reach
+                    && self.field.distance(&(c + u * half_length)).abs() > reach
+                    && self.field.distance(&(c - u * half_length)).abs() > reach
+                {
+                    return;
+                }
+                let ext = u.abs() * half_length + V3::repeat(radius);
+                let r2 = radius * radius;
+                self.object_points
+                    .for_each_in_box(&(c - ext), &(c + ext), |i, p| {
+                        let v = p - c;
+                        let t = u.dot(&v).clamp(-half_length, half_length);
+                        if (v - u * t).norm_squared() < r2 {
+                            visit(i, p);
+                        }
+                    });
+            }
+            GeomShape::Box { half } => {
+                let ext = rot.abs() * half;
+                self.object_points
+                    .for_each_in_box(&(c - ext), &(c + ext), |i, p| {
+                        let l = rot.tr_mul(&(p - c));
+                        if l.x.abs() < half.x && l.y.abs() < half.y && l.z.abs() < half.z {
+                            visit(i, p);
+                        }
+                    });
+            }
+            GeomShape::Sphere { radius } => {
+                let r2 = radius * radius;
+                self.object_points.for_each_in_box(
+                    &(c - V3::repeat(radius)),
+                    &(c + V3::repeat(radius)),
+                    |i, p| {
+                        if (p - c).norm_squared() < r2 {
+                            visit(i, p);
+                        }
+                    },
+                );
+            }
+        }
     }
 
     /// Σ max(0, −d_obj(p)) over the hand's surface points, skipping links none of whose

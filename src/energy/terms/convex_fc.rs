@@ -85,12 +85,9 @@ pub enum ConvexFcError {
     Solver { status: String, contacts: usize },
 }
 
-/// E_fc for contacts at `p` (relative to the object centre) with outward normals `n`.
-pub fn convex_force_closure(
-    p: &[V3],
-    n: &[V3],
-    params: &ConvexFcParams,
-) -> Result<ConvexFc, ConvexFcError> {
+/// Checks the contacts (as many normals as points, finite, no zero normal) and the
+/// settings (μ ≥ 0, F_min > 0, both finite).
+fn check_contacts(p: &[V3], n: &[V3], params: &ConvexFcParams) -> Result<(), ConvexFcError> {
     let m = p.len();
     if m == 0 || n.len() != m {
         return Err(ConvexFcError::Shape {
@@ -125,7 +122,14 @@ pub fn convex_force_closure(
             });
         }
     }
-    let cone = (1.0 + params.mu * params.mu).sqrt();
+    Ok(())
+}
+
+/// The conic program's constraint matrix A (s = b − A x): columns f_0 … f_{m−1} (3 each),
+/// t_force, t_torque; rows the two net-wrench cones, the friction cones (`cone` =
+/// √(1 + μ²)) and the minimal pushes.
+fn constraints(p: &[V3], n: &[V3], cone: f64) -> CscMatrix<f64> {
+    let m = p.len();
     // Columns: f_0 .. f_{m−1} (3 each), t_force, t_torque.
     let (tf, tt) = (3 * m, 3 * m + 1);
     let cols = 3 * m + 2;
@@ -170,7 +174,24 @@ pub fn convex_force_closure(
         }
     }
     let rows = nn + m;
-    let a = CscMatrix::new_from_triplets(rows, cols, ri, ci, vals);
+    CscMatrix::new_from_triplets(rows, cols, ri, ci, vals)
+}
+
+/// E_fc for contacts at `p` (relative to the object centre) with outward normals `n`.
+pub fn convex_force_closure(
+    p: &[V3],
+    n: &[V3],
+    params: &ConvexFcParams,
+) -> Result<ConvexFc, ConvexFcError> {
+    check_contacts(p, n, params)?;
+    let m = p.len();
+    let cone = (1.0 + params.mu * params.mu).sqrt();
+    // Columns: f_0 .. f_{m−1} (3 each), t_force, t_torque.
+    let (tf, tt) = (3 * m, 3 * m + 1);
+    let cols = 3 * m + 2;
+    let nn = 8 + 4 * m;
+    let rows = nn + m;
+    let a = constraints(p, n, cone);
     let mut b = vec![0.0; rows];
     for bi in b.iter_mut().skip(nn) {
         *bi = -params.f_min;

@@ -126,12 +126,8 @@ fn margin_parts(u: &V3, m: &V3, c: f64) -> (f64, V3, V3) {
     (eps, (m - uh * uh.dot(m)) / r, uh)
 }
 
-/// E_sp of `contacts` with friction `mu`; with `grad`, fills it (overwriting).
-pub fn spring_energy(
-    contacts: &[SpringContact],
-    mu: f64,
-    grad: Option<&mut SpringGrad>,
-) -> Result<SpringEnergy, SpringError> {
+/// Checks the springs (at least 3, finite, positive gains, targets off the contacts) and μ.
+fn check_springs(contacts: &[SpringContact], mu: f64) -> Result<(), SpringError> {
     let m = contacts.len();
     if m < 3 {
         return Err(SpringError::TooFew { contacts: m });
@@ -162,9 +158,20 @@ pub fn spring_energy(
             return Err(SpringError::BadContact { index, what: "target coincides with the contact (no force, no direction); move the target into the object".into() });
         }
     }
-    let c = 1.0 / (1.0 + mu * mu).sqrt();
+    Ok(())
+}
 
-    // Equilibrium: weighted Kabsch of the contacts onto the targets.
+/// Where the springs hold the contacts: the rigid motion x ↦ `rot` x + `trans` taking them
+/// onto their targets in least squares, weighted by the gains; `obar` the targets'
+/// weighted mean.
+struct Equilibrium {
+    rot: Matrix3<f64>,
+    trans: V3,
+    obar: V3,
+}
+
+/// The equilibrium: the weighted Kabsch fit of the contacts onto the targets.
+fn equilibrium(contacts: &[SpringContact]) -> Result<Equilibrium, SpringError> {
     let ksum: f64 = contacts.iter().map(|s| s.gain).sum();
     let pbar = contacts.iter().map(|s| s.p * s.gain).sum::<V3>() / ksum;
     let obar = contacts.iter().map(|s| s.target * s.gain).sum::<V3>() / ksum;
@@ -181,6 +188,41 @@ pub fn spring_energy(
     let d = (v * u.transpose()).determinant().signum();
     let rot = v * Matrix3::from_diagonal(&V3::new(1.0, 1.0, d)) * u.transpose();
     let trans = obar - rot * pbar;
+    Ok(Equilibrium { rot, trans, obar })
+}
+
+/// Hessian of V = ½ Σ k ‖q(ω, τ) − o‖² in (ω, τ) at the equilibrium contacts `q`,
+/// q(ω, τ) = Exp(ω)(q − c) + c + τ about the chart centre c = `centre`.
+fn equilibrium_hessian(contacts: &[SpringContact], q: &[V3], centre: &V3) -> Matrix6<f64> {
+    let mut hm = Matrix6::zeros();
+    for (i, s) in contacts.iter().enumerate() {
+        let r = q[i] - *centre;
+        let e = q[i] - s.target;
+        let rx = r.cross_matrix();
+        let ww = -rx * rx + (e * r.transpose() + r * e.transpose()) * 0.5
+            - Matrix3::identity() * r.dot(&e);
+        let mut blk = Matrix6::zeros();
+        blk.fixed_view_mut::<3, 3>(0, 0).copy_from(&ww);
+        blk.fixed_view_mut::<3, 3>(0, 3).copy_from(&rx);
+        blk.fixed_view_mut::<3, 3>(3, 0).copy_from(&(-rx));
+        blk.fixed_view_mut::<3, 3>(3, 3)
+            .copy_from(&Matrix3::identity());
+        hm += blk * s.gain;
+    }
+    hm
+}
+
+/// E_sp of `contacts` with friction `mu`; with `grad`, fills it (overwriting).
+pub fn spring_energy(
+    contacts: &[SpringContact],
+    mu: f64,
+    grad: Option<&mut SpringGrad>,
+) -> Result<SpringEnergy, SpringError> {
+    check_springs(contacts, mu)?;
+    let m = contacts.len();
+    let c = 1.0 / (1.0 + mu * mu).sqrt();
+
+    let Equilibrium { rot, trans, obar } = equilibrium(contacts)?;
 
     let mut value = 0.0;
     let mut leaky = 0;
@@ -220,22 +262,7 @@ pub fn spring_energy(
         ge.fixed_rows_mut::<3>(3).add_assign(&a);
     }
 
-    // Hessian of V = ½ Σ k ‖q(ω, τ) − o‖² at the equilibrium, q(ω, τ) = Exp(ω)(q − c) + c + τ.
-    let mut hm = Matrix6::zeros();
-    for (i, s) in contacts.iter().enumerate() {
-        let r = q[i] - centre;
-        let e = q[i] - s.target;
-        let rx = r.cross_matrix();
-        let ww = -rx * rx + (e * r.transpose() + r * e.transpose()) * 0.5
-            - Matrix3::identity() * r.dot(&e);
-        let mut blk = Matrix6::zeros();
-        blk.fixed_view_mut::<3, 3>(0, 0).copy_from(&ww);
-        blk.fixed_view_mut::<3, 3>(0, 3).copy_from(&rx);
-        blk.fixed_view_mut::<3, 3>(3, 0).copy_from(&(-rx));
-        blk.fixed_view_mut::<3, 3>(3, 3)
-            .copy_from(&Matrix3::identity());
-        hm += blk * s.gain;
-    }
+    let hm = equilibrium_hessian(contacts, &q, &centre);
     let hm = (hm + hm.transpose()) * 0.5;
     // A free rotation (collinear contacts, or all targets at one point) makes H singular.
     let eig = hm.symmetric_eigenvalues();
