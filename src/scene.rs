@@ -10,9 +10,8 @@ use std::fmt::Write as _;
 use mujoco_rs::prelude::*;
 use mujoco_rs::wrappers::mj_model::MjtObjBase;
 use nalgebra::{UnitQuaternion, Vector3};
-use serde::{Deserialize, Serialize};
 
-use crate::hand::{self, Side, JOINT_NAMES};
+use crate::hand::{self, Side};
 use crate::object::Mesh;
 
 /// Name of the object body and of its free joint in every scene.
@@ -22,256 +21,11 @@ pub const OBJECT_JOINT: &str = "object_root";
 /// Prefix of the names of the object's geoms (`object_geom0`, one per convex piece).
 const OBJECT_GEOM: &str = "object_geom";
 
-/// MuJoCo's integrator choice.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
-#[serde(rename_all = "lowercase")]
-pub enum Integrator {
-    Euler,
-    Implicitfast,
-    Implicit,
-    Rk4,
-}
+mod layout;
+mod physics;
 
-impl Integrator {
-    fn mjcf(self) -> &'static str {
-        match self {
-            Integrator::Euler => "Euler",
-            Integrator::Implicitfast => "implicitfast",
-            Integrator::Implicit => "implicit",
-            Integrator::Rk4 => "RK4",
-        }
-    }
-}
-
-/// Friction cone model.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
-#[serde(rename_all = "lowercase")]
-pub enum Cone {
-    Pyramidal,
-    Elliptic,
-}
-
-/// How a hand–object contact's sliding friction comes from the hand's and the object's
-/// values.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize)]
-#[serde(rename_all = "lowercase")]
-pub enum FrictionCombine {
-    /// The larger of the two (MuJoCo's rule for geoms of equal priority).
-    #[default]
-    Max,
-    /// Their mean, (a + b) / 2: PhysX's default (`PxCombineMode::eAVERAGE`), which Isaac Gym
-    /// leaves in place, so an Isaac validator with hand friction 3 and object friction μ
-    /// runs its hand–object contacts at (3 + μ) / 2.
-    Average,
-}
-
-impl FrictionCombine {
-    fn is_max(&self) -> bool {
-        *self == FrictionCombine::Max
-    }
-
-    /// The sliding friction of a contact between a hand geom at `hand` and an object geom
-    /// at `object`.
-    pub fn combine(&self, hand: f64, object: f64) -> f64 {
-        match self {
-            FrictionCombine::Max => hand.max(object),
-            FrictionCombine::Average => 0.5 * (hand + object),
-        }
-    }
-}
-
-/// Physics settings of a scene. Three documented presets: [`PhysicsOptions::gravity6`]
-/// (friction 3 of the Isaac Gym validators on DexGraspBench's MuJoCo step, for the strict
-/// `gravity6` protocol), [`PhysicsOptions::dexgraspbench`] (the stricter MuJoCo protocol)
-/// and [`PhysicsOptions::bimangrasp`] (the Isaac Gym validator whose numbers the BimanGrasp
-/// table reports, mapped onto MuJoCo).
-#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
-#[serde(deny_unknown_fields)]
-pub struct PhysicsOptions {
-    /// Simulation step, seconds.
-    pub timestep: f64,
-    pub integrator: Integrator,
-    pub cone: Cone,
-    /// Ratio of frictional to normal constraint impedance (MuJoCo `impratio`).
-    pub impratio: f64,
-    /// Sliding, torsional, rolling friction of the object's geoms (MuJoCo takes the
-    /// larger of the two geoms' values for a contact).
-    pub friction: [f64; 3],
-    /// Contact dimensionality of the object's geoms (3: sliding only, 4: + torsion).
-    pub condim: u32,
-    /// Gravity vector, m/s².
-    pub gravity: [f64; 3],
-    /// Constraint solver iterations.
-    pub iterations: u32,
-    /// Give every geom, the hands' included, the object's `friction` (and keep their
-    /// condim), so every contact runs at it: MuJoCo takes the larger of two geoms' friction
-    /// and the hand files' geoms have 1.0, so without this a lower object friction (0.6 of
-    /// DexGraspBench) is overridden. Default false: files written before the option ran
-    /// with the hand files' friction.
-    #[serde(default)]
-    pub friction_everywhere: bool,
-    /// Iterations of MuJoCo's noslip solver after the main one (`noslip_iterations`): it
-    /// removes the slip MuJoCo's soft friction allows under a sustained load, as a rigid
-    /// contact solver's friction (PhysX's) has none. 0 (default): off.
-    #[serde(default, skip_serializing_if = "is_zero_u32")]
-    pub noslip_iterations: u32,
-    /// The hand geoms' contact `solref` and `solimp` (MuJoCo mixes them with the object's
-    /// per contact); None (default): MuJoCo's defaults (0.02 1 and 0.9 0.95 0.001).
-    /// DexGraspBench's hands: 0.005 1 and 0.5 0.99 0.0001, stiffer contacts.
-    #[serde(default, skip_serializing_if = "Option::is_none")]
-    pub hand_solref: Option<[f64; 2]>,
-    #[serde(default, skip_serializing_if = "Option::is_none")]
-    pub hand_solimp: Option<[f64; 3]>,
-    /// With `friction_everywhere`: the hand geoms' own sliding friction, when it is not the
-    /// object's (`friction[0]`). Isaac Gym's validators set the hand's and the object's
-    /// apart (DexGraspNet's `IsaacValidator(hand_friction, obj_friction)`). None (default):
-    /// the object's.
-    #[serde(default, skip_serializing_if = "Option::is_none")]
-    pub hand_friction: Option<f64>,
-    /// With `hand_friction`: how a hand–object contact's sliding friction comes from the
-    /// two (`max`, MuJoCo's, the default; `average`, PhysX's). The object's geoms are given
-    /// the combined value and a higher contact priority, so hand–object contacts run at it
-    /// and hand–hand contacts at the hands' own.
-    #[serde(default, skip_serializing_if = "FrictionCombine::is_max")]
-    pub friction_combine: FrictionCombine,
-    /// How the wrists are held: `mocap` (the default: exactly at the grasp's poses, the
-    /// "hands fixed" of the Isaac validators) or `arms` (BimanDexGraspBench's dummy arms,
-    /// [`crate::dummy_arm`]: six PD-held joints from a fixed base, which give under load).
-    #[serde(default, skip_serializing_if = "Wrists::is_mocap")]
-    pub wrists: Wrists,
-    /// The hands' collision geometry: `ours` (the default: the optimiser's primitives,
-    /// `models/*_hand.xml`) or `dexgraspbench` (BimanDexGraspBench's,
-    /// [`crate::dexgraspbench_geometry`]).
-    #[serde(default, skip_serializing_if = "HandGeometry::is_ours")]
-    pub hand_geometry: HandGeometry,
-}
-
-/// Which collision geometry the hands of a scene have ([`PhysicsOptions::hand_geometry`]).
-#[derive(Debug, Clone, Copy, Default, PartialEq, Eq, Serialize, Deserialize)]
-#[serde(rename_all = "snake_case")]
-pub enum HandGeometry {
-    #[default]
-    Ours,
-    Dexgraspbench,
-}
-
-impl HandGeometry {
-    fn is_ours(&self) -> bool {
-        *self == HandGeometry::Ours
-    }
-}
-
-/// How a scene holds its wrists ([`PhysicsOptions::wrists`]).
-#[derive(Debug, Clone, Copy, Default, PartialEq, Eq, Serialize, Deserialize)]
-#[serde(rename_all = "snake_case")]
-pub enum Wrists {
-    #[default]
-    Mocap,
-    Arms,
-}
-
-impl Wrists {
-    fn is_mocap(&self) -> bool {
-        *self == Wrists::Mocap
-    }
-}
-
-fn is_zero_u32(x: &u32) -> bool {
-    *x == 0
-}
-
-impl PhysicsOptions {
-    /// The physics of the strict `gravity6` protocol: the Isaac Gym validators' friction 3.0
-    /// on DexGraspBench's MuJoCo step (dt 4 ms, implicitfast); it is not the Isaac
-    /// validator (that is [`PhysicsOptions::bimangrasp`]). 2 ms gave the same outcomes on 16
-    /// optimised can grasps at twice the cost, and `tests/it/validate.rs` checks the
-    /// stiffest gains stay stable at 4 ms. Hand geoms keep their own friction (1.0, below
-    /// the object's 3.0, so contacts run at 3.0 anyway); the `gravity6` protocol also sets
-    /// `friction_everywhere`.
-    pub fn gravity6() -> Self {
-        Self::isaac_like()
-    }
-
-    /// The same as [`PhysicsOptions::gravity6`] (its older name, kept for `pipeline scene
-    /// --physics isaac`).
-    pub fn isaac_like() -> Self {
-        PhysicsOptions {
-            timestep: 0.004,
-            integrator: Integrator::Implicitfast,
-            cone: Cone::Pyramidal,
-            impratio: 1.0,
-            friction: [3.0, 0.02, 0.0001],
-            condim: 4,
-            gravity: [0.0, 0.0, -9.81],
-            iterations: 100,
-            friction_everywhere: false,
-            noslip_iterations: 0,
-            hand_solref: None,
-            hand_solimp: None,
-            hand_friction: None,
-            friction_combine: FrictionCombine::Max,
-            wrists: Wrists::Mocap,
-            hand_geometry: HandGeometry::Ours,
-        }
-    }
-
-    /// BimanGrasp's / DexGraspNet's Isaac Gym validator (PhysX, dt 1/60 s with 2 substeps)
-    /// mapped onto MuJoCo: dt 1/120 s, the substep PhysX integrates with (MuJoCo has no
-    /// substeps; stepping 1/120 s twice is the same as 1/60 s with 2 substeps, and the hold's
-    /// 2 s are 240 steps); friction 3 on every geom (Isaac: 3 on hand and object); sliding
-    /// friction only (condim 3: PhysX's default contacts have no torsional or rolling
-    /// friction); pyramidal cones, implicitfast, 100 solver iterations (PhysX's 8 position
-    /// iterations have no MuJoCo counterpart).
-    pub fn bimangrasp() -> Self {
-        PhysicsOptions {
-            timestep: 1.0 / 120.0,
-            integrator: Integrator::Implicitfast,
-            cone: Cone::Pyramidal,
-            impratio: 1.0,
-            friction: [3.0, 0.0, 0.0],
-            condim: 3,
-            gravity: [0.0, 0.0, -9.81],
-            iterations: 100,
-            friction_everywhere: true,
-            noslip_iterations: 0,
-            hand_solref: None,
-            hand_solimp: None,
-            hand_friction: None,
-            friction_combine: FrictionCombine::Max,
-            wrists: Wrists::Mocap,
-            hand_geometry: HandGeometry::Ours,
-        }
-    }
-
-    /// DexGraspBench / BimanDexGraspBench: dt 0.004, implicitfast, elliptic cones,
-    /// impratio 10, friction [0.6, 0.02], condim 4.
-    pub fn dexgraspbench() -> Self {
-        PhysicsOptions {
-            timestep: 0.004,
-            integrator: Integrator::Implicitfast,
-            cone: Cone::Elliptic,
-            impratio: 10.0,
-            friction: [0.6, 0.02, 0.0001],
-            condim: 4,
-            gravity: [0.0, 0.0, -9.81],
-            iterations: 100,
-            friction_everywhere: false,
-            noslip_iterations: 0,
-            hand_solref: None,
-            hand_solimp: None,
-            hand_friction: None,
-            friction_combine: FrictionCombine::Max,
-            wrists: Wrists::Mocap,
-            hand_geometry: HandGeometry::Ours,
-        }
-    }
-}
-
-impl Default for PhysicsOptions {
-    fn default() -> Self {
-        Self::isaac_like()
-    }
-}
+pub use layout::{Arm, ArmLayout, JointLayout};
+pub use physics::{Cone, FrictionCombine, HandGeometry, Integrator, PhysicsOptions, Wrists};
 
 /// Where a hand is held: the palm frame in world coordinates and its 22 finger joints
 /// (order of [`JOINT_NAMES`]).
@@ -427,132 +181,15 @@ impl Scene {
         let root = root_xml(object, physics, &arms)?;
         let mut spec = MjSpec::from_xml_string(&root).map_err(mujoco_err("scene root"))?;
         for h in hands {
-            let text = match physics.hand_geometry {
-                HandGeometry::Ours => hand::mjcf(h.side).to_string(),
-                HandGeometry::Dexgraspbench => {
-                    crate::dexgraspbench_geometry::apply(hand::mjcf(h.side), h.side.prefix())
-                }
-            };
-            // On the benchmark's arms every hand body compensates gravity, as there.
-            let text = if arms.is_empty() {
-                text
-            } else {
-                text.replace("<body name=", "<body gravcomp=\"1\" name=")
-            };
-            let mut hand_spec = MjSpec::from_xml_string(&text).map_err(mujoco_err("hand model"))?;
-            let root_joint = format!("{}root", h.side.prefix());
-            if let Some(joint) = hand_spec.joint_mut(&root_joint) {
-                // SAFETY: the handle is not used after the deletion, and nothing else refers
-                // to the joint.
-                unsafe { joint.delete() }.map_err(mujoco_err("hand root joint"))?;
-            }
-            // With its root joint gone the palm is welded to the world, and MuJoCo's
-            // parent–child contact filter does not apply to the world: exclude the palm's
-            // contacts with its child links explicitly, as the filter did before.
-            let palm = format!("{}palm", h.side.prefix());
-            let children = palm_children(&mut hand_spec, &palm)?;
-            for child in &children {
-                hand_spec
-                    .add_exclude()
-                    .with_bodyname1(&palm)
-                    .with_bodyname2(child);
-            }
-            if mocap_palms && arms.is_empty() {
-                let body = hand_spec
-                    .body_mut(&palm)
-                    .ok_or_else(|| SceneError::Mujoco {
-                        what: "hand model".into(),
-                        message: format!("no body named {palm}"),
-                    })?;
-                body.set_mocap(true);
-            }
-            let frame = if arms.is_empty() {
-                let q = h.rotation.quaternion();
-                spec.world_body_mut()
-                    .add_frame()
-                    .with_pos([h.position.x, h.position.y, h.position.z])
-                    .with_quat([q.w, q.i, q.j, q.k])
-            } else {
-                // On its arm: the palm at the last link's offset, placed by the arm's joints.
-                let flange = crate::dummy_arm::flange_body(h.side.prefix());
-                spec.body_mut(&flange)
-                    .ok_or_else(|| SceneError::Mujoco {
-                        what: "dummy arm".into(),
-                        message: format!("no body named {flange}"),
-                    })?
-                    .add_frame()
-                    .with_pos([0.0, 0.0, crate::dummy_arm::PALM_OFFSET])
-            };
-            frame
-                .attach_by_deep_copy(&mut hand_spec, "", "")
-                .map_err(mujoco_err("hand attachment"))?;
+            attach_hand(&mut spec, h, physics, !arms.is_empty(), mocap_palms)?;
         }
-        if physics.friction_everywhere {
-            let hand = physics.hand_friction.unwrap_or(physics.friction[0]);
-            let contact = physics.friction_combine.combine(hand, physics.friction[0]);
-            for g in spec.geom_iter_mut() {
-                let is_object = g.name().starts_with(OBJECT_GEOM);
-                let mut friction = physics.friction;
-                friction[0] = if is_object { contact } else { hand };
-                *g.friction_mut() = friction;
-                if physics.condim == 3 {
-                    g.set_condim(3);
-                }
-                // The object's value must decide its contacts with a hand, whichever is
-                // larger: MuJoCo takes a higher-priority geom's friction as it is.
-                if physics.hand_friction.is_some() && is_object {
-                    g.set_priority(1);
-                }
-            }
-        }
-        if physics.hand_solref.is_some() || physics.hand_solimp.is_some() {
-            for g in spec.geom_iter_mut() {
-                if !(g.name().starts_with("rh_") || g.name().starts_with("lh_")) {
-                    continue;
-                }
-                if let Some(r) = physics.hand_solref {
-                    let sr = g.solref_mut();
-                    sr[0] = r[0];
-                    sr[1] = r[1];
-                }
-                if let Some(i) = physics.hand_solimp {
-                    let si = g.solimp_mut();
-                    si[0] = i[0];
-                    si[1] = i[1];
-                    si[2] = i[2];
-                }
-            }
-        }
+        set_contact_properties(&mut spec, physics);
         let model = spec.compile().map_err(mujoco_err("scene"))?;
         let sides: Vec<Side> = hands.iter().map(|h| h.side).collect();
         if keyframes.is_empty() {
             return Ok(Scene { spec, model, sides });
         }
-        let layout = JointLayout::new(&model, &sides)?;
-        let arm_layout = ArmLayout::new(&model, &arms)?;
-        for key in keyframes {
-            if key.joints.len() != hands.len() {
-                return Err(SceneError::KeyframeHands {
-                    name: key.name.clone(),
-                    got: key.joints.len(),
-                    want: hands.len(),
-                });
-            }
-            let mut qpos = model.qpos0().to_vec();
-            let mut ctrl = vec![0.0; model.ffi().nu as usize];
-            layout.write(&key.joints, &mut qpos, &mut ctrl);
-            for (arm, h) in arm_layout.arms.iter().zip(hands) {
-                arm.place(
-                    &h.rotation.to_rotation_matrix().into_inner(),
-                    &h.position,
-                    &mut qpos,
-                    &mut ctrl,
-                );
-            }
-            let k = spec.add_key().with_name(&key.name);
-            k.set_qpos(&qpos);
-            k.set_ctrl(&ctrl);
-        }
+        add_keyframes(&mut spec, &model, (hands, &sides, &arms), keyframes)?;
         let model = spec.compile().map_err(mujoco_err("scene with keyframes"))?;
         Ok(Scene { spec, model, sides })
     }
@@ -667,6 +304,156 @@ impl Scene {
     }
 }
 
+/// Attaches the hand of `h` to `spec`: its geometry (ours or the benchmark's), its root
+/// joint removed, its palm's contacts with its child links excluded; at the wrist pose in
+/// the world (a mocap palm with `mocap_palms`) or, `on_arms`, on its dummy arm's flange.
+fn attach_hand(
+    spec: &mut MjSpec,
+    h: &HandPlacement,
+    physics: &PhysicsOptions,
+    on_arms: bool,
+    mocap_palms: bool,
+) -> Result<(), SceneError> {
+    let text = match physics.hand_geometry {
+        HandGeometry::Ours => hand::mjcf(h.side).to_string(),
+        HandGeometry::Dexgraspbench => {
+            crate::dexgraspbench_geometry::apply(hand::mjcf(h.side), h.side.prefix())
+        }
+    };
+    // On the benchmark's arms every hand body compensates gravity, as there.
+    let text = if !on_arms {
+        text
+    } else {
+        text.replace("<body name=", "<body gravcomp=\"1\" name=")
+    };
+    let mut hand_spec = MjSpec::from_xml_string(&text).map_err(mujoco_err("hand model"))?;
+    let root_joint = format!("{}root", h.side.prefix());
+    if let Some(joint) = hand_spec.joint_mut(&root_joint) {
+        // SAFETY: the handle is not used after the deletion, and nothing else refers
+        // to the joint.
+        unsafe { joint.delete() }.map_err(mujoco_err("hand root joint"))?;
+    }
+    // With its root joint gone the palm is welded to the world, and MuJoCo's
+    // parent–child contact filter does not apply to the world: exclude the palm's
+    // contacts with its child links explicitly, as the filter did before.
+    let palm = format!("{}palm", h.side.prefix());
+    let children = palm_children(&mut hand_spec, &palm)?;
+    for child in &children {
+        hand_spec
+            .add_exclude()
+            .with_bodyname1(&palm)
+            .with_bodyname2(child);
+    }
+    if mocap_palms && !on_arms {
+        let body = hand_spec
+            .body_mut(&palm)
+            .ok_or_else(|| SceneError::Mujoco {
+                what: "hand model".into(),
+                message: format!("no body named {palm}"),
+            })?;
+        body.set_mocap(true);
+    }
+    let frame = if !on_arms {
+        let q = h.rotation.quaternion();
+        spec.world_body_mut()
+            .add_frame()
+            .with_pos([h.position.x, h.position.y, h.position.z])
+            .with_quat([q.w, q.i, q.j, q.k])
+    } else {
+        // On its arm: the palm at the last link's offset, placed by the arm's joints.
+        let flange = crate::dummy_arm::flange_body(h.side.prefix());
+        spec.body_mut(&flange)
+            .ok_or_else(|| SceneError::Mujoco {
+                what: "dummy arm".into(),
+                message: format!("no body named {flange}"),
+            })?
+            .add_frame()
+            .with_pos([0.0, 0.0, crate::dummy_arm::PALM_OFFSET])
+    };
+    frame
+        .attach_by_deep_copy(&mut hand_spec, "", "")
+        .map_err(mujoco_err("hand attachment"))?;
+    Ok(())
+}
+
+/// The physics options' contact settings on the geoms: friction everywhere (the hands'
+/// own, the object's combined with it) and the hands' contact softness.
+fn set_contact_properties(spec: &mut MjSpec, physics: &PhysicsOptions) {
+    if physics.friction_everywhere {
+        let hand = physics.hand_friction.unwrap_or(physics.friction[0]);
+        let contact = physics.friction_combine.combine(hand, physics.friction[0]);
+        for g in spec.geom_iter_mut() {
+            let is_object = g.name().starts_with(OBJECT_GEOM);
+            let mut friction = physics.friction;
+            friction[0] = if is_object { contact } else { hand };
+            *g.friction_mut() = friction;
+            if physics.condim == 3 {
+                g.set_condim(3);
+            }
+            // The object's value must decide its contacts with a hand, whichever is
+            // larger: MuJoCo takes a higher-priority geom's friction as it is.
+            if physics.hand_friction.is_some() && is_object {
+                g.set_priority(1);
+            }
+        }
+    }
+    if physics.hand_solref.is_some() || physics.hand_solimp.is_some() {
+        for g in spec.geom_iter_mut() {
+            if !(g.name().starts_with("rh_") || g.name().starts_with("lh_")) {
+                continue;
+            }
+            if let Some(r) = physics.hand_solref {
+                let sr = g.solref_mut();
+                sr[0] = r[0];
+                sr[1] = r[1];
+            }
+            if let Some(i) = physics.hand_solimp {
+                let si = g.solimp_mut();
+                si[0] = i[0];
+                si[1] = i[1];
+                si[2] = i[2];
+            }
+        }
+    }
+}
+
+/// Adds `keyframes` to `spec` (compiled as `model`): each key's finger joints and targets
+/// for the `hands` (on `sides`), and on the dummy arms (`arms`) the arm joints placing each
+/// wrist.
+fn add_keyframes(
+    spec: &mut MjSpec,
+    model: &MjModel,
+    (hands, sides, arms): (&[HandPlacement], &[Side], &[Side]),
+    keyframes: &[Keyframe],
+) -> Result<(), SceneError> {
+    let layout = JointLayout::new(model, sides)?;
+    let arm_layout = ArmLayout::new(model, arms)?;
+    for key in keyframes {
+        if key.joints.len() != hands.len() {
+            return Err(SceneError::KeyframeHands {
+                name: key.name.clone(),
+                got: key.joints.len(),
+                want: hands.len(),
+            });
+        }
+        let mut qpos = model.qpos0().to_vec();
+        let mut ctrl = vec![0.0; model.ffi().nu as usize];
+        layout.write(&key.joints, &mut qpos, &mut ctrl);
+        for (arm, h) in arm_layout.arms.iter().zip(hands) {
+            arm.place(
+                &h.rotation.to_rotation_matrix().into_inner(),
+                &h.position,
+                &mut qpos,
+                &mut ctrl,
+            );
+        }
+        let k = spec.add_key().with_name(&key.name);
+        k.set_qpos(&qpos);
+        k.set_ctrl(&ctrl);
+    }
+    Ok(())
+}
+
 /// Names of the bodies whose parent is `palm` in a hand spec.
 fn palm_children(hand_spec: &mut MjSpec, palm: &str) -> Result<Vec<String>, SceneError> {
     let model = hand_spec.compile().map_err(mujoco_err("hand model"))?;
@@ -704,144 +491,6 @@ fn name_attached_defaults(xml: &str) -> String {
     }
     out.push_str(rest);
     out
-}
-
-/// Where each hand's finger joints and actuators live in a compiled scene, by name.
-pub struct JointLayout {
-    /// Per hand, per joint in [`JOINT_NAMES`] order: qpos address.
-    pub qpos: Vec<[usize; 22]>,
-    /// Per hand, per joint: the actuator driving that joint, if any.
-    pub actuator: Vec<[Option<usize>; 22]>,
-    /// Per hand, per joint: the range angles are clamped to (the actuator's ctrlrange,
-    /// which the hand files set to the joint range; unbounded without an actuator).
-    pub range: Vec<[[f64; 2]; 22]>,
-}
-
-impl JointLayout {
-    /// Resolves every finger joint and its actuator by name.
-    pub fn new(model: &MjModel, sides: &[Side]) -> Result<Self, SceneError> {
-        let adr = model.jnt_qposadr();
-        let trnid = model.actuator_trnid();
-        let ctrlrange = model.actuator_ctrlrange();
-        let mut qpos = Vec::new();
-        let mut actuator = Vec::new();
-        let mut range = Vec::new();
-        for side in sides {
-            let mut q = [0usize; 22];
-            let mut a = [None; 22];
-            for (k, name) in JOINT_NAMES.iter().enumerate() {
-                let full = format!("{}{}", side.prefix(), name);
-                let id = model
-                    .name_to_id(MjtObjBase::mjOBJ_JOINT, &full)
-                    .ok_or_else(|| SceneError::Mujoco {
-                        what: "hand model".into(),
-                        message: format!("no joint named {full}"),
-                    })?;
-                q[k] = adr[id] as usize;
-                a[k] = (0..trnid.len()).find(|&u| {
-                    model.actuator_trntype()[u] == MjtTrn::mjTRN_JOINT && trnid[u][0] as usize == id
-                });
-            }
-            range.push(a.map(|u| u.map_or([f64::NEG_INFINITY, f64::INFINITY], |u| ctrlrange[u])));
-            qpos.push(q);
-            actuator.push(a);
-        }
-        Ok(JointLayout {
-            qpos,
-            actuator,
-            range,
-        })
-    }
-
-    /// Writes the hands' joint angles, clamped to [`JointLayout::range`], into `qpos` and,
-    /// as position targets, into `ctrl` (the validator and saved keyframes alike).
-    pub fn write(&self, joints: &[[f64; 22]], qpos: &mut [f64], ctrl: &mut [f64]) {
-        self.write_positions(joints, qpos);
-        self.write_targets(joints, ctrl);
-    }
-
-    /// Writes the clamped joint angles into `qpos` only.
-    pub fn write_positions(&self, joints: &[[f64; 22]], qpos: &mut [f64]) {
-        for (h, js) in joints.iter().enumerate() {
-            for (k, q) in js.iter().enumerate() {
-                let [lo, hi] = self.range[h][k];
-                qpos[self.qpos[h][k]] = q.clamp(lo, hi);
-            }
-        }
-    }
-
-    /// Writes the clamped joint angles as position targets into `ctrl` only.
-    pub fn write_targets(&self, joints: &[[f64; 22]], ctrl: &mut [f64]) {
-        for (h, js) in joints.iter().enumerate() {
-            for (k, q) in js.iter().enumerate() {
-                if let Some(u) = self.actuator[h][k] {
-                    let [lo, hi] = self.range[h][k];
-                    ctrl[u] = q.clamp(lo, hi);
-                }
-            }
-        }
-    }
-}
-
-/// The qpos addresses and actuators of one hand's dummy arm ([`crate::dummy_arm`]).
-#[derive(Debug, Clone, PartialEq)]
-pub struct Arm {
-    pub qpos: [usize; 6],
-    pub actuator: [usize; 6],
-}
-
-impl Arm {
-    /// Writes the joint values (and, as targets, the controls) that put the palm at rotation
-    /// `r`, position `p` (world; the arm's base is at the origin).
-    pub fn place(
-        &self,
-        r: &nalgebra::Matrix3<f64>,
-        p: &Vector3<f64>,
-        qpos: &mut [f64],
-        ctrl: &mut [f64],
-    ) {
-        let q = crate::dummy_arm::joint_values(r, p);
-        for k in 0..6 {
-            qpos[self.qpos[k]] = q[k];
-            ctrl[self.actuator[k]] = q[k];
-        }
-    }
-}
-
-/// The dummy arms of a scene, in the order of the sides given.
-#[derive(Debug, Clone, PartialEq)]
-pub struct ArmLayout {
-    pub arms: Vec<Arm>,
-}
-
-impl ArmLayout {
-    /// Resolves the arm joints and actuators of `sides` by name.
-    pub fn new(model: &MjModel, sides: &[Side]) -> Result<Self, SceneError> {
-        let missing = |kind: &str, name: &str| SceneError::Mujoco {
-            what: "dummy arm".into(),
-            message: format!("no {kind} named {name}"),
-        };
-        let mut arms = Vec::with_capacity(sides.len());
-        for side in sides {
-            let mut arm = Arm {
-                qpos: [0; 6],
-                actuator: [0; 6],
-            };
-            for (k, joint) in crate::dummy_arm::ARM_JOINTS.iter().enumerate() {
-                let j = crate::dummy_arm::joint_name(side.prefix(), joint);
-                let id = model
-                    .name_to_id(MjtObjBase::mjOBJ_JOINT, &j)
-                    .ok_or_else(|| missing("joint", &j))?;
-                arm.qpos[k] = model.jnt_qposadr()[id] as usize;
-                let a = crate::dummy_arm::actuator_name(side.prefix(), joint);
-                arm.actuator[k] = model
-                    .name_to_id(MjtObjBase::mjOBJ_ACTUATOR, &a)
-                    .ok_or_else(|| missing("actuator", &a))?;
-            }
-            arms.push(arm);
-        }
-        Ok(ArmLayout { arms })
-    }
 }
 
 /// The scene's own MJCF: options, light, and the object body with its convex pieces.
