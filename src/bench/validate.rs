@@ -6,11 +6,11 @@ use std::time::Instant;
 
 use super::hands;
 use crate::energy::Variant;
-use crate::hand::Bimanual;
+use crate::hand::{Bimanual, Side};
 use crate::object::ObjectModel;
 use crate::optimize::{optimize_variant, OptimizeSettings, Schedule};
 use crate::validate::{
-    poses_from_records, validate_batch, GraspOutcome, ValidationConfig, Validator,
+    poses_from_records, validate_batch, GraspOutcome, GraspPoses, ValidationConfig, Validator,
 };
 
 /// The densities the benchmark validates at, kg/m³.
@@ -129,28 +129,7 @@ pub fn validate(
     let mut config = config.clone();
     config.penetration.inter_hand_gate = None;
     config.penetration.self_gate = None;
-    let (left, right) = hands()?;
-    let settings = OptimizeSettings {
-        iters: 2000,
-        batch: 16,
-        threads,
-        record_every: 2000,
-        schedule: Schedule {
-            length: 0,
-            ..Default::default()
-        },
-        ..Default::default()
-    };
-    let variant = Variant::Baseline;
-    let result = optimize_variant(
-        object,
-        Bimanual::new(&left, &right),
-        variant,
-        &variant.config(),
-        &settings,
-        &mut (),
-    )?;
-    let (sides, grasps) = poses_from_records(&result.grasps)?;
+    let (sides, grasps) = bench_grasps(object, threads)?;
     let pieces = &object.convex()?.pieces;
     let t0 = Instant::now();
     let validator = Validator::new(&object.name, pieces, &sides, &DENSITIES, &config)?;
@@ -159,26 +138,7 @@ pub fn validate(
     let outcomes = validate_batch(&validator, &grasps, threads, None)?;
     let seconds = t0.elapsed().as_secs_f64();
     let dt = config.physics.timestep;
-    let stage_steps = ((config.stages.grasp_seconds + config.stages.squeeze_seconds) / dt).round();
-    // A fixed mass simulates one density for all (the others are copies of its outcome).
-    let simulated_densities = if config.object_mass.is_some() {
-        1
-    } else {
-        DENSITIES.len()
-    };
-    let mut steps = 0.0;
-    for g in &outcomes {
-        for d in g.densities.iter().take(simulated_densities) {
-            if !g.gated {
-                steps += stage_steps;
-            }
-            steps += d
-                .tests
-                .iter()
-                .map(|t| (t.seconds / dt).round())
-                .sum::<f64>();
-        }
-    }
+    let (steps, stage_steps, simulated_densities) = simulated_steps(&config, &outcomes);
     let gated = outcomes.iter().filter(|g| g.gated).count();
     let successes = (0..DENSITIES.len())
         .map(|k| outcomes.iter().filter(|g| g.densities[k].success).count())
@@ -195,23 +155,7 @@ pub fn validate(
             Ok((outcomes, t0.elapsed().as_secs_f64()))
         };
     let (fast, fast_seconds) = again(&|c| c.criteria.stop_at_first_failure = true)?;
-    let fail_fast = FailFastCompare {
-        seconds: fast_seconds,
-        same_success: outcomes.iter().zip(&fast).all(|(a, b)| {
-            a.densities
-                .iter()
-                .zip(&b.densities)
-                .all(|(x, y)| x.success == y.success)
-        }),
-        other_pattern: outcomes
-            .iter()
-            .zip(&fast)
-            .flat_map(|(a, b)| a.densities.iter().zip(&b.densities))
-            .filter(|(x, y)| {
-                x.failure.as_ref().map(|f| f.name()) != y.failure.as_ref().map(|f| f.name())
-            })
-            .count(),
-    };
+    let fail_fast = compare_fail_fast(&outcomes, &fast, fast_seconds);
 
     let simulated = outcomes.iter().filter(|g| !g.gated).count().max(1) as f64;
     let hold_steps = (config.stages.hold_seconds / dt).round();
@@ -268,6 +212,89 @@ pub fn validate(
         bare,
         convex_fc,
     })
+}
+
+/// The benchmark's grasps: 16 baseline grasps of `object` from 2000 iterations of the
+/// proposal's per-iteration schedule, seed 0, with the sides they use.
+fn bench_grasps(
+    object: &ObjectModel,
+    threads: usize,
+) -> anyhow::Result<(Vec<Side>, Vec<GraspPoses>)> {
+    let (left, right) = hands()?;
+    let settings = OptimizeSettings {
+        iters: 2000,
+        batch: 16,
+        threads,
+        record_every: 2000,
+        schedule: Schedule {
+            length: 0,
+            ..Default::default()
+        },
+        ..Default::default()
+    };
+    let variant = Variant::Baseline;
+    let result = optimize_variant(
+        object,
+        Bimanual::new(&left, &right),
+        variant,
+        &variant.config(),
+        &settings,
+        &mut (),
+    )?;
+    Ok(poses_from_records(&result.grasps)?)
+}
+
+/// The MuJoCo steps the validation of `outcomes` under `config` took (the stages of each
+/// grasp not gated, every hold test's), the steps of one grasp's stages, and how many
+/// densities were simulated (one with a fixed mass: the others copy its outcome).
+fn simulated_steps(config: &ValidationConfig, outcomes: &[GraspOutcome]) -> (f64, f64, usize) {
+    let dt = config.physics.timestep;
+    let stage_steps = ((config.stages.grasp_seconds + config.stages.squeeze_seconds) / dt).round();
+    // A fixed mass simulates one density for all (the others are copies of its outcome).
+    let simulated_densities = if config.object_mass.is_some() {
+        1
+    } else {
+        DENSITIES.len()
+    };
+    let mut steps = 0.0;
+    for g in outcomes {
+        for d in g.densities.iter().take(simulated_densities) {
+            if !g.gated {
+                steps += stage_steps;
+            }
+            steps += d
+                .tests
+                .iter()
+                .map(|t| (t.seconds / dt).round())
+                .sum::<f64>();
+        }
+    }
+    (steps, stage_steps, simulated_densities)
+}
+
+/// The fail-fast batch `fast` (validated in `seconds`) against the full one.
+fn compare_fail_fast(
+    outcomes: &[GraspOutcome],
+    fast: &[GraspOutcome],
+    seconds: f64,
+) -> FailFastCompare {
+    FailFastCompare {
+        seconds,
+        same_success: outcomes.iter().zip(fast).all(|(a, b)| {
+            a.densities
+                .iter()
+                .zip(&b.densities)
+                .all(|(x, y)| x.success == y.success)
+        }),
+        other_pattern: outcomes
+            .iter()
+            .zip(fast)
+            .flat_map(|(a, b)| a.densities.iter().zip(&b.densities))
+            .filter(|(x, y)| {
+                x.failure.as_ref().map(|f| f.name()) != y.failure.as_ref().map(|f| f.name())
+            })
+            .count(),
+    }
 }
 
 /// The validator against MuJoCo alone, on one thread, back to back on the same grasps: its

@@ -19,6 +19,10 @@ use parry3d_f64::query::{PointQuery, PointQueryWithLocation};
 use rayon::prelude::*;
 use std::collections::VecDeque;
 
+mod storage;
+
+use storage::{nodes, Blocks, CoarseMin, COARSE_ROUNDING};
+
 /// How the grid is laid out.
 #[derive(Debug, Clone, Copy, PartialEq, serde::Serialize, serde::Deserialize)]
 pub struct SdfParams {
@@ -69,175 +73,6 @@ pub struct SdfGrid {
     coarse: CoarseMin,
     /// How the signs were settled when the grid was built.
     pub stats: SignStats,
-}
-
-/// One storage block of [`Blocks`]: 4 × 2 × 2 node values, x fastest, on one cache line.
-#[derive(Debug, Clone, Copy, PartialEq)]
-#[repr(C, align(64))]
-struct Block([f32; 16]);
-
-/// Node values in blocks of 4 × 2 × 2 (x, y, z), the blocks x fastest, then y, then z.
-/// Node (i, j, k) is value `(i & 3) | (j & 1) << 2 | (k & 1) << 3` of block
-/// `(i >> 2, j >> 1, k >> 1)`. The blocks past the last node hold zeros, never read.
-#[derive(Debug, Clone, PartialEq)]
-struct Blocks {
-    blocks: Vec<Block>,
-    /// Blocks along x, and blocks along x times along y.
-    stride: [usize; 2],
-}
-
-impl Blocks {
-    /// `values` of a grid with `dims` nodes, x fastest.
-    fn new(dims: [usize; 3], values: &[f32]) -> Blocks {
-        let nb = [
-            dims[0].div_ceil(4),
-            dims[1].div_ceil(2),
-            dims[2].div_ceil(2),
-        ];
-        let mut b = Blocks {
-            blocks: vec![Block([0.0; 16]); nb[0] * nb[1] * nb[2]],
-            stride: [nb[0], nb[0] * nb[1]],
-        };
-        for ([i, j, k], &v) in nodes(dims).zip(values) {
-            let at = b.index(i, j, k);
-            b.data_mut()[at] = v;
-        }
-        b
-    }
-
-    /// The flat position of node (i, j, k) in [`Blocks::data`].
-    #[inline]
-    fn index(&self, i: usize, j: usize, k: usize) -> usize {
-        16 * ((i >> 2) + self.stride[0] * (j >> 1) + self.stride[1] * (k >> 1))
-            + ((i & 3) | (j & 1) << 2 | (k & 1) << 3)
-    }
-
-    /// The eight node values of cell `c` (its nodes c + (x, y, z), x, y, z ∈ {0, 1}), in
-    /// the order 000, 100, 010, 110, 001, 101, 011, 111.
-    #[inline]
-    fn cell(&self, c: [usize; 3]) -> [f64; 8] {
-        let v = self.data();
-        let [i, j, k] = c;
-        // index() is a sum of independent x, y and z parts; each axis's part for node
-        // + 1 is its part for the node plus a step (to the next lane, or to the next
-        // block's first lane).
-        let x0 = ((i >> 2) << 4) | (i & 3);
-        let x1 = x0 + if i & 3 == 3 { 13 } else { 1 };
-        let y0 = 16 * self.stride[0] * (j >> 1) + ((j & 1) << 2);
-        let y1 = y0
-            + if j & 1 == 1 {
-                16 * self.stride[0] - 4
-            } else {
-                4
-            };
-        let z0 = 16 * self.stride[1] * (k >> 1) + ((k & 1) << 3);
-        let z1 = z0
-            + if k & 1 == 1 {
-                16 * self.stride[1] - 8
-            } else {
-                8
-            };
-        // Every step is positive, so x1 + y1 + z1 is the largest of the eight positions:
-        // one bounds check for all of them.
-        assert!(x1 + y1 + z1 < v.len(), "cell {c:?} outside the grid");
-        // SAFETY: each position is at most x1 + y1 + z1, checked above.
-        let at = |x: usize, y: usize, z: usize| unsafe { *v.get_unchecked(x + y + z) } as f64;
-        [
-            at(x0, y0, z0),
-            at(x1, y0, z0),
-            at(x0, y1, z0),
-            at(x1, y1, z0),
-            at(x0, y0, z1),
-            at(x1, y0, z1),
-            at(x0, y1, z1),
-            at(x1, y1, z1),
-        ]
-    }
-
-    #[inline]
-    fn data(&self) -> &[f32] {
-        // SAFETY: a Block is 16 f32 with no padding (repr(C), 64 bytes, align 64).
-        unsafe {
-            std::slice::from_raw_parts(self.blocks.as_ptr().cast::<f32>(), 16 * self.blocks.len())
-        }
-    }
-
-    fn data_mut(&mut self) -> &mut [f32] {
-        // SAFETY: as in `data`.
-        unsafe {
-            std::slice::from_raw_parts_mut(
-                self.blocks.as_mut_ptr().cast::<f32>(),
-                16 * self.blocks.len(),
-            )
-        }
-    }
-}
-
-/// Cells of [`CoarseMin`] are 2^COARSE_SHIFT voxels wide.
-const COARSE_SHIFT: usize = 3;
-
-/// Subtracted from [`CoarseMin`]'s bound, metres: far more than the rounding of the
-/// interpolation in f64 (which can dip an ulp below its smallest node), far less than
-/// any distance a caller culls at.
-const COARSE_ROUNDING: f64 = 1e-6;
-
-/// The smallest node value over each block of 8 × 8 × 8 cells (its 9 × 9 × 9 nodes, so a
-/// block's minimum bounds the interpolant in every cell of the block). 1/512 of the grid:
-/// a few kB to a few hundred, in cache where the grid is not.
-#[derive(Debug, Clone, PartialEq)]
-struct CoarseMin {
-    min: Vec<f32>,
-    dims: [usize; 2],
-}
-
-impl CoarseMin {
-    fn new(dims: [usize; 3], values: &[f32]) -> CoarseMin {
-        // Cells run 0..dims − 1 along each axis, blocks over cells.
-        let nb = dims.map(|n| (n - 1).div_ceil(1 << COARSE_SHIFT));
-        let mut min = vec![f32::INFINITY; nb[0] * nb[1] * nb[2]];
-        for ([i, j, k], &v) in nodes(dims).zip(values) {
-            // A node belongs to the blocks of the cells it is a corner of: on a block's
-            // face it belongs to both sides.
-            for bk in blocks_of(k, dims[2]) {
-                for bj in blocks_of(j, dims[1]) {
-                    for bi in blocks_of(i, dims[0]) {
-                        let m = &mut min[bi + nb[0] * (bj + nb[1] * bk)];
-                        *m = m.min(v);
-                    }
-                }
-            }
-        }
-        CoarseMin {
-            min,
-            dims: [nb[0], nb[1]],
-        }
-    }
-
-    /// The bound for the cell whose lowest node is `c`.
-    #[inline]
-    fn min_around(&self, c: [usize; 3]) -> f32 {
-        let [bi, bj, bk] = c.map(|x| x >> COARSE_SHIFT);
-        self.min[bi + self.dims[0] * (bj + self.dims[1] * bk)]
-    }
-}
-
-/// The node indices of a grid with `dims` nodes, x fastest, then y, then z (the order of
-/// [`SdfGrid::values`] and of the cache file).
-fn nodes(dims: [usize; 3]) -> impl Iterator<Item = [usize; 3]> {
-    (0..dims[2])
-        .flat_map(move |k| (0..dims[1]).flat_map(move |j| (0..dims[0]).map(move |i| [i, j, k])))
-}
-
-/// The blocks whose cells have node `i` (of `nodes` along an axis) as a corner: those of
-/// cells i − 1 and i, where they exist.
-fn blocks_of(i: usize, nodes: usize) -> std::ops::RangeInclusive<usize> {
-    let first = if i > 0 { (i - 1) >> COARSE_SHIFT } else { 0 };
-    let last = if i + 1 < nodes {
-        i >> COARSE_SHIFT
-    } else {
-        (i - 1) >> COARSE_SHIFT
-    };
-    first..=last
 }
 
 /// Far nodes (flood-fill domain) are farther than this many voxels from the surface.
@@ -393,116 +228,19 @@ impl SdfGrid {
     pub fn build(mesh: &Mesh, params: &SdfParams) -> SdfGrid {
         let (origin, h, dims) = layout(&mesh.bounds(), params);
         let node = |i: usize| node_position(origin, h, dims, i);
-
         // 1. Exact unsigned distance and the pseudo-normal sign at every node.
-        let trimesh = mesh.to_trimesh();
-        let normals = PseudoNormals::new(mesh);
-        let total = dims.iter().product::<usize>();
-        let mut dist = vec![0.0f64; total];
-        let mut sign = vec![0i8; total];
-        dist.par_chunks_mut(dims[0])
-            .zip(sign.par_chunks_mut(dims[0]))
-            .enumerate()
-            .for_each(|(row, (d, s))| {
-                let mut bound = f64::MAX;
-                for x in 0..dims[0] {
-                    let p = node(row * dims[0] + x);
-                    // The previous node is one voxel away: the distance grows by at most h.
-                    let found = trimesh
-                        .project_local_point_and_get_location_with_max_dist(&p, false, bound)
-                        .or_else(|| {
-                            trimesh.project_local_point_and_get_location_with_max_dist(
-                                &p,
-                                false,
-                                f64::MAX,
-                            )
-                        });
-                    let (proj, (f, loc)) = found.expect("a mesh with faces has a closest point");
-                    d[x] = (proj.point - p).norm();
-                    s[x] = normals.sign(mesh, &p, &proj.point, f, &loc);
-                    bound = d[x] + h * 1.001 + 1e-12;
-                }
-            });
-
+        let (dist, mut sign) = distances_and_normal_signs(mesh, &node, h, dims);
         // 2. Flood "outside" from the border through nodes far from the surface.
         let far = FAR_VOXELS * h;
-        let mut flooded = vec![false; total];
-        let mut queue = VecDeque::new();
-        for i in 0..total {
-            let (x, y, z) = (
-                i % dims[0],
-                (i / dims[0]) % dims[1],
-                i / (dims[0] * dims[1]),
-            );
-            let border = x == 0
-                || y == 0
-                || z == 0
-                || x + 1 == dims[0]
-                || y + 1 == dims[1]
-                || z + 1 == dims[2];
-            if border && dist[i] > far {
-                flooded[i] = true;
-                queue.push_back(i);
-            }
-        }
-        let strides = [1isize, dims[0] as isize, (dims[0] * dims[1]) as isize];
-        let neighbours = |i: usize| {
-            let c = [
-                i % dims[0],
-                (i / dims[0]) % dims[1],
-                i / (dims[0] * dims[1]),
-            ];
-            let mut out = [usize::MAX; 6];
-            for a in 0..3 {
-                if c[a] > 0 {
-                    out[2 * a] = (i as isize - strides[a]) as usize;
-                }
-                if c[a] + 1 < dims[a] {
-                    out[2 * a + 1] = (i as isize + strides[a]) as usize;
-                }
-            }
-            out
-        };
-        while let Some(i) = queue.pop_front() {
-            for j in neighbours(i) {
-                if j != usize::MAX && !flooded[j] && dist[j] > far {
-                    flooded[j] = true;
-                    queue.push_back(j);
-                }
-            }
-        }
-
+        let flooded = flood_outside(&dist, dims, far);
         // 3. Where the pseudo-normal disagrees with the flood fill (far nodes) or with a
         //    neighbour it cannot be separated from by the surface (d_a + d_b > h), ask the
         //    winding number.
-        let suspect: Vec<usize> = (0..total)
-            .into_par_iter()
-            .filter(|&i| {
-                if dist[i] > far && (flooded[i] != (sign[i] > 0)) {
-                    return true;
-                }
-                neighbours(i).iter().any(|&j| {
-                    j != usize::MAX && sign[j] != sign[i] && dist[i] + dist[j] > h * 1.0001
-                })
-            })
-            .collect();
-        let tree = WindingTree::new(mesh);
-        let settled: Vec<i8> = suspect
-            .par_iter()
-            .map(|&i| {
-                if tree.winding_number(&node(i)) > 0.5 {
-                    -1
-                } else {
-                    1
-                }
-            })
-            .collect();
-        for (&i, &s) in suspect.iter().zip(&settled) {
-            sign[i] = s;
-        }
+        let settled = settle_by_winding(mesh, &node, (&dist, &flooded, &mut sign), dims, (far, h));
+        let total = dist.len();
         let stats = SignStats {
-            by_normal: total - suspect.len(),
-            by_winding: suspect.len(),
+            by_normal: total - settled,
+            by_winding: settled,
             flooded: flooded.iter().filter(|&&f| f).count(),
         };
         let values: Vec<f32> = dist
@@ -512,6 +250,135 @@ impl SdfGrid {
             .collect();
         SdfGrid::assemble(origin, h, dims, &values, stats)
     }
+}
+
+/// Step 1 of the build: each node's exact distance to the mesh and the sign of the
+/// pseudo-normal at its closest point (`node(i)` the position of node i, `h` the voxel).
+fn distances_and_normal_signs(
+    mesh: &Mesh,
+    node: &(impl Fn(usize) -> Point3<f64> + Sync),
+    h: f64,
+    dims: [usize; 3],
+) -> (Vec<f64>, Vec<i8>) {
+    let trimesh = mesh.to_trimesh();
+    let normals = PseudoNormals::new(mesh);
+    let total = dims.iter().product::<usize>();
+    let mut dist = vec![0.0f64; total];
+    let mut sign = vec![0i8; total];
+    dist.par_chunks_mut(dims[0])
+        .zip(sign.par_chunks_mut(dims[0]))
+        .enumerate()
+        .for_each(|(row, (d, s))| {
+            let mut bound = f64::MAX;
+            for x in 0..dims[0] {
+                let p = node(row * dims[0] + x);
+                // The previous node is one voxel away: the distance grows by at most h.
+                let found = trimesh
+                    .project_local_point_and_get_location_with_max_dist(&p, false, bound)
+                    .or_else(|| {
+                        trimesh.project_local_point_and_get_location_with_max_dist(
+                            &p,
+                            false,
+                            f64::MAX,
+                        )
+                    });
+                let (proj, (f, loc)) = found.expect("a mesh with faces has a closest point");
+                d[x] = (proj.point - p).norm();
+                s[x] = normals.sign(mesh, &p, &proj.point, f, &loc);
+                bound = d[x] + h * 1.001 + 1e-12;
+            }
+        });
+    (dist, sign)
+}
+
+/// Step 2 of the build: the nodes reached from the grid's border through nodes farther
+/// than `far` from the surface.
+fn flood_outside(dist: &[f64], dims: [usize; 3], far: f64) -> Vec<bool> {
+    let total = dist.len();
+    let mut flooded = vec![false; total];
+    let mut queue = VecDeque::new();
+    for i in 0..total {
+        let (x, y, z) = (
+            i % dims[0],
+            (i / dims[0]) % dims[1],
+            i / (dims[0] * dims[1]),
+        );
+        let border =
+            x == 0 || y == 0 || z == 0 || x + 1 == dims[0] || y + 1 == dims[1] || z + 1 == dims[2];
+        if border && dist[i] > far {
+            flooded[i] = true;
+            queue.push_back(i);
+        }
+    }
+    while let Some(i) = queue.pop_front() {
+        for j in neighbours(i, dims) {
+            if j != usize::MAX && !flooded[j] && dist[j] > far {
+                flooded[j] = true;
+                queue.push_back(j);
+            }
+        }
+    }
+    flooded
+}
+
+/// The indices of node i's 6 neighbours in a grid of `dims` nodes (usize::MAX past the
+/// border).
+fn neighbours(i: usize, dims: [usize; 3]) -> [usize; 6] {
+    let strides = [1isize, dims[0] as isize, (dims[0] * dims[1]) as isize];
+    let c = [
+        i % dims[0],
+        (i / dims[0]) % dims[1],
+        i / (dims[0] * dims[1]),
+    ];
+    let mut out = [usize::MAX; 6];
+    for a in 0..3 {
+        if c[a] > 0 {
+            out[2 * a] = (i as isize - strides[a]) as usize;
+        }
+        if c[a] + 1 < dims[a] {
+            out[2 * a + 1] = (i as isize + strides[a]) as usize;
+        }
+    }
+    out
+}
+
+/// Step 3 of the build: the signs of the suspect nodes (a far node whose sign contradicts
+/// the flood fill, or a node with a neighbour of the other sign the surface cannot pass
+/// between) settled by the winding number. Returns how many were settled so.
+fn settle_by_winding(
+    mesh: &Mesh,
+    node: &(impl Fn(usize) -> Point3<f64> + Sync),
+    (dist, flooded, sign): (&[f64], &[bool], &mut [i8]),
+    dims: [usize; 3],
+    (far, h): (f64, f64),
+) -> usize {
+    let total = dist.len();
+    let suspect: Vec<usize> = (0..total)
+        .into_par_iter()
+        .filter(|&i| {
+            if dist[i] > far && (flooded[i] != (sign[i] > 0)) {
+                return true;
+            }
+            neighbours(i, dims)
+                .iter()
+                .any(|&j| j != usize::MAX && sign[j] != sign[i] && dist[i] + dist[j] > h * 1.0001)
+        })
+        .collect();
+    let tree = WindingTree::new(mesh);
+    let settled: Vec<i8> = suspect
+        .par_iter()
+        .map(|&i| {
+            if tree.winding_number(&node(i)) > 0.5 {
+                -1
+            } else {
+                1
+            }
+        })
+        .collect();
+    for (&i, &s) in suspect.iter().zip(&settled) {
+        sign[i] = s;
+    }
+    suspect.len()
 }
 
 /// The grid's layout over the box `b`: origin, voxel (grown until the node count fits
@@ -637,96 +504,4 @@ pub(crate) fn extend_past_box(
 }
 
 #[cfg(test)]
-mod tests {
-    use super::*;
-
-    /// The blocked layout reads back the values it was given, node for node, and a cell
-    /// reads its eight nodes, on dims that are not multiples of the block (partial blocks
-    /// at every far face).
-    #[test]
-    fn blocks_hold_the_nodes_they_were_given() {
-        let dims = [7, 5, 3];
-        let linear: Vec<f32> = (0..dims.iter().product::<usize>())
-            .map(|n| n as f32 * 0.5 - 20.0)
-            .collect();
-        let b = Blocks::new(dims, &linear);
-        let at = |i: usize, j: usize, k: usize| linear[i + dims[0] * (j + dims[1] * k)] as f64;
-        for k in 0..dims[2] {
-            for j in 0..dims[1] {
-                for i in 0..dims[0] {
-                    assert_eq!(
-                        b.data()[b.index(i, j, k)] as f64,
-                        at(i, j, k),
-                        "node ({i}, {j}, {k})"
-                    );
-                    if i + 1 < dims[0] && j + 1 < dims[1] && k + 1 < dims[2] {
-                        let want = [
-                            at(i, j, k),
-                            at(i + 1, j, k),
-                            at(i, j + 1, k),
-                            at(i + 1, j + 1, k),
-                            at(i, j, k + 1),
-                            at(i + 1, j, k + 1),
-                            at(i, j + 1, k + 1),
-                            at(i + 1, j + 1, k + 1),
-                        ];
-                        assert_eq!(b.cell([i, j, k]), want, "cell ({i}, {j}, {k})");
-                    }
-                }
-            }
-        }
-        let g = SdfGrid::from_parts(
-            Point3::origin(),
-            0.001,
-            dims,
-            linear.clone(),
-            SignStats::default(),
-        )
-        .unwrap();
-        assert_eq!(g.values(), linear);
-        assert_eq!(std::mem::align_of::<Block>(), 64);
-        assert_eq!(std::mem::size_of::<Block>(), 64);
-    }
-
-    /// The coarse bound never exceeds the query, anywhere in or around the grid (dims not
-    /// multiples of the block, points past every face), and it is close: the field here is
-    /// 1-Lipschitz (a sphere's distance), so the bound is within a block's diagonal of it.
-    #[test]
-    fn coarse_bound_is_below_the_query_and_close_to_it() {
-        let dims = [27, 19, 12];
-        let voxel = 0.002;
-        let centre = Vector3::new(0.026, 0.02, 0.01);
-        let mut linear = Vec::new();
-        for k in 0..dims[2] {
-            for j in 0..dims[1] {
-                for i in 0..dims[0] {
-                    let p = Vector3::new(i as f64, j as f64, k as f64) * voxel;
-                    linear.push(((p - centre).norm() - 0.012) as f32);
-                }
-            }
-        }
-        let g = SdfGrid::from_parts(Point3::origin(), voxel, dims, linear, SignStats::default())
-            .unwrap();
-        let mut x = 0x2545_f491_4f6c_dd1du64;
-        let mut uniform = || {
-            x ^= x << 13;
-            x ^= x >> 7;
-            x ^= x << 17;
-            (x >> 11) as f64 / (1u64 << 53) as f64
-        };
-        let diagonal = 8.0 * voxel * 3f64.sqrt();
-        for _ in 0..20_000 {
-            let p = Point3::new(
-                uniform() * 0.07 - 0.009,
-                uniform() * 0.05 - 0.007,
-                uniform() * 0.04 - 0.008,
-            );
-            let (d, bound) = (g.distance(&p), g.distance_lower_bound(&p));
-            assert!(bound <= d, "bound {bound} above the query {d} at {p}");
-            assert!(
-                d - bound < diagonal + 1e-5,
-                "bound {bound} too loose for {d} at {p}"
-            );
-        }
-    }
-}
+mod tests;
