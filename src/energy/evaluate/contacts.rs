@@ -62,8 +62,10 @@ impl<F: ObjectField> BimanualEnergy<'_, F> {
         let w = self.config.weights;
         let cfg = &self.config;
         let span = self.span();
-        let mut b = EnergyBreakdown::default();
-        b.dis = contact::distance_over(c, span.clone(), w.w_dis, g.as_deref_mut());
+        let mut b = EnergyBreakdown {
+            dis: contact::distance_over(c, span.clone(), w.w_dis, g.as_deref_mut()),
+            ..EnergyBreakdown::default()
+        };
         if with_fc {
             b.fc = self.force_closure(c, g.as_deref_mut());
         }
