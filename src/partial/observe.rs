@@ -156,20 +156,7 @@ pub fn observe(
     if views.is_empty() {
         return Err(ObserveError::ViewCount { count: 0 });
     }
-    if mesh.faces.is_empty() {
-        return Err(ObserveError::BadMesh {
-            reason: "it has no faces".into(),
-        });
-    }
-    if let Some(i) = mesh
-        .vertices
-        .iter()
-        .position(|v| !v.coords.iter().all(|c| c.is_finite()))
-    {
-        return Err(ObserveError::BadMesh {
-            reason: format!("vertex {i} is not finite"),
-        });
-    }
+    check_mesh(mesh)?;
     sensor.check()?;
     let bounds = mesh.bounds();
     let centre = bounds.center();
@@ -179,18 +166,7 @@ pub fn observe(
             reason: format!("camera distance {} m must exceed the object's bounding-sphere radius {radius:.3} m; move the camera back", sensor.distance),
         });
     }
-    let mut dirs = Vec::with_capacity(views.len());
-    for (index, v) in views.iter().enumerate() {
-        match v.try_normalize(1e-12) {
-            Some(d) if d.iter().all(|c| c.is_finite()) => dirs.push(d),
-            _ => {
-                return Err(ObserveError::BadView {
-                    index,
-                    direction: [v.x, v.y, v.z],
-                })
-            }
-        }
-    }
+    let dirs = view_directions(views)?;
 
     let trimesh = mesh.to_trimesh();
     let n_faces = mesh.faces.len() as u32;
@@ -248,6 +224,42 @@ pub fn observe(
         }
     }
     Ok(out)
+}
+
+/// Checks that the mesh can be seen: it has faces and finite vertices.
+fn check_mesh(mesh: &Mesh) -> Result<(), ObserveError> {
+    if mesh.faces.is_empty() {
+        return Err(ObserveError::BadMesh {
+            reason: "it has no faces".into(),
+        });
+    }
+    if let Some(i) = mesh
+        .vertices
+        .iter()
+        .position(|v| !v.coords.iter().all(|c| c.is_finite()))
+    {
+        return Err(ObserveError::BadMesh {
+            reason: format!("vertex {i} is not finite"),
+        });
+    }
+    Ok(())
+}
+
+/// The views as unit directions; an error for a zero or non-finite one.
+fn view_directions(views: &[Vector3<f64>]) -> Result<Vec<Vector3<f64>>, ObserveError> {
+    let mut dirs = Vec::with_capacity(views.len());
+    for (index, v) in views.iter().enumerate() {
+        match v.try_normalize(1e-12) {
+            Some(d) if d.iter().all(|c| c.is_finite()) => dirs.push(d),
+            _ => {
+                return Err(ObserveError::BadView {
+                    index,
+                    direction: [v.x, v.y, v.z],
+                })
+            }
+        }
+    }
+    Ok(dirs)
 }
 
 /// The positions of an observed cloud (what [`super::gpis::Gpis::fit`] takes).
