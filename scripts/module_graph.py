@@ -24,9 +24,8 @@ LAYERS = [
 SUBLAYERS = {"run": ["record"]}
 # The re-exports of `crate::partial` at the crate's root.
 ALIASES = {"gpis": "partial", "observe": "partial"}
-# Edges that are known and printed but not failed: scene.rs takes the finger drive's
-# gains from the validator's protocol config (`validate::FingerGains`).
-KNOWN = {("scene", "validate")}
+# Edges that are known and printed but not failed (none: add one only with its reason).
+KNOWN = set()
 
 SRC = pathlib.Path(__file__).resolve().parent.parent / "src"
 PATH = re.compile(r"\bcrate::(\w+)(?:::(\w+))?")
