@@ -282,22 +282,7 @@ fn changes(
 
 /// The energy term a weight multiplies (the names of `EnergyBreakdown`).
 fn term_of_weight(key: &str) -> Option<&'static str> {
-    Some(match key {
-        "w_dis" => "dis",
-        "w_fc" => "fc",
-        "w_vew" => "vew",
-        "w_pen" => "pen",
-        "w_spen" => "spen",
-        "w_bimpen" => "bimpen",
-        "w_joints" => "joints",
-        "w_contact_sep" => "sep",
-        "w_div" => "div",
-        "w_gravity_support" => "gravity_support",
-        "w_vertical_stability" => "vertical_stability",
-        "w_uncer" => "uncer",
-        "w_spring" => "spring",
-        _ => return None,
-    })
+    crate::energy::Term::of_weight(key).map(|t| t.name())
 }
 
 fn row(
