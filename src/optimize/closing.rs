@@ -17,8 +17,8 @@ use nalgebra::{DMatrix, DVector, Vector3};
 
 use crate::energy::{BimanualEnergy, Depths, EnergyScratch, GraspState, CONTACTS_PER_HAND};
 use crate::hand::{
-    dexgraspbench_drives, Active, Bimanual, HandModel, HandPose, LinkFrames, Side, JOINT_OFFSET,
-    NUM_JOINTS,
+    dexgraspbench_drives, Active, Bimanual, HandModel, HandPoint, HandPose, LinkFrames, Side,
+    JOINT_OFFSET, NUM_JOINTS,
 };
 use crate::object::ObjectField;
 /// A grasp's closing and the scaling of a record without one, as the grasp record stores
@@ -146,19 +146,13 @@ pub fn design_hand<F: ObjectField>(
     };
     let mut frames = LinkFrames::new(hand);
     hand.forward(pose, &mut frames);
-    let candidates = hand.contact_candidates();
     // (link, point in the link frame, point at the grasp, outward normal there), for the
     // contacts a finger moves.
-    let targets: Vec<(usize, Vector3<f64>, Vector3<f64>, Vector3<f64>)> = contacts
-        .iter()
-        .map(|&c| &candidates[c])
-        .filter(|c| !hand.chain(c.link).is_empty())
-        .filter_map(|c| {
-            let p = frames.point(c.link, &c.position);
-            let n = field.distance_gradient(&p).1.try_normalize(1e-12)?;
-            Some((c.link, c.position, p, n))
-        })
-        .collect();
+    let targets: Vec<(usize, Vector3<f64>, Vector3<f64>, Vector3<f64>)> =
+        contact_points(hand, &frames, contacts, field)
+            .filter(|(c, _, _)| !hand.chain(c.link).is_empty())
+            .map(|(c, p, n)| (c.link, c.position, p, n))
+            .collect();
     if depth == 0.0 || targets.is_empty() {
         return (pose.joints, pose.joints);
     }
@@ -201,6 +195,24 @@ pub fn design_hand<F: ObjectField>(
     }
     let squeeze = clamp(std::array::from_fn(|k| 2.0 * pose.joints[k] - q[k]));
     (q, squeeze)
+}
+
+/// Each of `contacts` (indices into the hand's contact candidates) with its point at the
+/// pose of `frames` and the object's outward unit normal there; a contact where the field
+/// has no direction is left out.
+fn contact_points<'h, F: ObjectField>(
+    hand: &'h HandModel,
+    frames: &'h LinkFrames,
+    contacts: &'h [usize; CONTACTS_PER_HAND],
+    field: &'h F,
+) -> impl Iterator<Item = (&'h HandPoint, Vector3<f64>, Vector3<f64>)> + 'h {
+    let candidates = hand.contact_candidates();
+    contacts.iter().filter_map(move |&c| {
+        let c = &candidates[c];
+        let p = frames.point(c.link, &c.position);
+        let n = field.distance_gradient(&p).1.try_normalize(1e-12)?;
+        Some((c, p, n))
+    })
 }
 
 /// The [`Closing`] of a grasp of `hands` at `poses` with `contacts`: designed for the hands in
@@ -290,13 +302,7 @@ pub fn squeeze_forces<F: ObjectField>(
         let hand = hands[side];
         let mut frames = LinkFrames::new(hand);
         hand.forward(&poses[side], &mut frames);
-        let candidates = hand.contact_candidates();
-        for &c in &contacts[side] {
-            let c = &candidates[c];
-            let p = frames.point(c.link, &c.position);
-            let Some(n) = field.distance_gradient(&p).1.try_normalize(1e-12) else {
-                continue;
-            };
+        for (c, p, n) in contact_points(hand, &frames, &contacts[side], field) {
             let jacobian = (!hand.chain(c.link).is_empty()).then(|| {
                 let j = hand.point_jacobian(&frames, c.link, &c.position);
                 std::array::from_fn(|r| std::array::from_fn(|k| j[(r, JOINT_OFFSET + k)]))
